@@ -1,0 +1,144 @@
+"""Reading validated TOML: every value is checked for type, shape and range, unknown keys are
+rejected, and every error names the file, the key path and what is allowed.
+
+The parameter sets in ``forcer/data`` and, later, scenario files are read through
+:class:`TomlTable`, so they all report errors the same way.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from forcer.errors import ConfigError
+
+__all__ = ["TomlTable", "load_toml"]
+
+
+def load_toml(path: str | Path) -> "TomlTable":
+    """Read a TOML file into a :class:`TomlTable` (raises ConfigError if unreadable)."""
+    path = Path(path)
+    try:
+        with path.open("rb") as handle:
+            data = tomllib.load(handle)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot be read: {exc}") from None
+    return TomlTable(data, str(path), "")
+
+
+class TomlTable:
+    """A TOML table that hands out checked values and remembers which keys were read.
+
+    Call :meth:`finish` after reading to reject keys the schema does not know.
+    """
+
+    def __init__(self, data: dict[str, Any], file: str, path: str) -> None:
+        self._data = data
+        self._file = file
+        self._path = path
+        self._used: set[str] = set()
+
+    # -- helpers -------------------------------------------------------------------------
+    def _key(self, key: str) -> str:
+        return f"{self._path}.{key}" if self._path else key
+
+    def error(self, key: str, message: str) -> ConfigError:
+        """A ConfigError naming this file and the key path."""
+        return ConfigError(f"{self._file}: {self._key(key)}: {message}")
+
+    def _get(self, key: str, default: Any) -> Any:
+        self._used.add(key)
+        if key not in self._data:
+            if default is _REQUIRED:
+                raise self.error(key, "missing (required)")
+            return default
+        return self._data[key]
+
+    # -- scalar values -------------------------------------------------------------------
+    def string(self, key: str, default: Any = None) -> str:
+        """A string value (required unless a default is given)."""
+        value = self._get(key, _REQUIRED if default is None else default)
+        if not isinstance(value, str):
+            raise self.error(key, f"must be a string, got {value!r}")
+        return value
+
+    def number(self, key: str, *, low: float = -math.inf, high: float = math.inf,
+               low_open: bool = False, default: Any = None) -> float:
+        """A finite real number in [low, high] ((low, high] when ``low_open``)."""
+        value = self._get(key, _REQUIRED if default is None else default)
+        return self._check_number(key, value, low, high, low_open)
+
+    def integer(self, key: str, *, low: int, high: int, default: Any = None) -> int:
+        """An integer in [low, high]."""
+        value = self._get(key, _REQUIRED if default is None else default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.error(key, f"must be an integer, got {value!r}")
+        if not low <= value <= high:
+            raise self.error(key, f"{value} is out of range; allowed {low} to {high}")
+        return value
+
+    def vector(self, key: str, length: int, *, low: float = -math.inf, high: float = math.inf,
+               low_open: bool = False) -> np.ndarray:
+        """A list of ``length`` finite numbers, each in [low, high]."""
+        value = self._get(key, _REQUIRED)
+        if not isinstance(value, list) or len(value) != length:
+            raise self.error(key, f"must be a list of {length} numbers, got {value!r}")
+        out = [self._check_number(f"{key}[{i}]", v, low, high, low_open)
+               for i, v in enumerate(value)]
+        return np.array(out, dtype=float)
+
+    def matrix(self, key: str, rows: int, cols: int, **limits: Any) -> np.ndarray:
+        """A list of ``rows`` lists of ``cols`` numbers."""
+        value = self._get(key, _REQUIRED)
+        if not isinstance(value, list) or len(value) != rows:
+            raise self.error(key, f"must be a list of {rows} lists of {cols} numbers")
+        sub = TomlTable({str(i): row for i, row in enumerate(value)}, self._file, self._path)
+        return np.array([sub.vector(str(i), cols, **limits) for i in range(rows)])
+
+    def _check_number(self, key: str, value: Any, low: float, high: float,
+                      low_open: bool) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(key, f"must be a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise self.error(key, f"must be finite, got {value}")
+        below = value <= low if low_open else value < low
+        if below or value > high:
+            bracket = "(" if low_open else "["
+            raise self.error(key, f"{value:g} is out of range; allowed {bracket}{low:g}, {high:g}]")
+        return value
+
+    # -- nested tables -------------------------------------------------------------------
+    def table(self, key: str) -> "TomlTable":
+        """A required sub-table."""
+        value = self._get(key, _REQUIRED)
+        if not isinstance(value, dict):
+            raise self.error(key, "must be a table")
+        return TomlTable(value, self._file, self._key(key))
+
+    def tables(self, key: str, count: int) -> list["TomlTable"]:
+        """A required array of exactly ``count`` tables (``[[key]]`` entries)."""
+        value = self._get(key, _REQUIRED)
+        if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+            raise self.error(key, f"must be {count} [[{key}]] tables")
+        if len(value) != count:
+            raise self.error(key, f"has {len(value)} entries; exactly {count} are needed")
+        return [TomlTable(v, self._file, f"{self._key(key)}[{i}]") for i, v in enumerate(value)]
+
+    def finish(self) -> None:
+        """Reject every key that was not read."""
+        unknown = sorted(set(self._data) - self._used)
+        if unknown:
+            known = ", ".join(sorted(self._used))
+            raise self.error(unknown[0], f"unknown key; allowed keys here: {known}")
+
+
+_REQUIRED = object()

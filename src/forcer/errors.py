@@ -1,0 +1,48 @@
+"""One exception tree for Forcer.
+
+Every error Forcer raises on purpose derives from :class:`ForcerError`, so a caller can catch
+them all in one place. Errors about bad input also derive from :class:`ValueError`.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "ForcerError",
+    "ConfigError",
+    "ModelInputError",
+    "ReachError",
+    "SingularityError",
+    "SafetyStop",
+    "SensorFault",
+]
+
+
+class ForcerError(Exception):
+    """Base class of every error Forcer raises on purpose."""
+
+
+class ConfigError(ForcerError, ValueError):
+    """A configuration or parameter file is missing, malformed or out of range.
+
+    The message names the file, the key path and what is allowed.
+    """
+
+
+class ModelInputError(ForcerError, ValueError):
+    """A model function was called with an argument of the wrong shape or a non-finite value."""
+
+
+class ReachError(ForcerError, ValueError):
+    """A requested tool position lies outside the arm's reach."""
+
+
+class SingularityError(ForcerError, ValueError):
+    """A Jacobian inverse was asked for too close to a kinematic singularity."""
+
+
+class SafetyStop(ForcerError):
+    """A safety condition stopped the arm (over-force, joint range, timeout, non-finite value)."""
+
+
+class SensorFault(ForcerError):
+    """The force sensor delivered something unusable (malformed packet, non-finite value)."""

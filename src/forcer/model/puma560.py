@@ -1,0 +1,148 @@
+"""The PUMA 560 model: forward kinematics (0T6 extended to the tool tip), the geometric
+Jacobian, and the full dynamics and friction of eq. 3.19.
+
+Units: joint angles in rad, SI elsewhere. World frame W = DH frame 0 of the thesis (Fig. 4.2):
+origin on the waist axis at shoulder height, z up, gravity along -z.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from forcer.errors import ModelInputError
+from forcer.model.dynamics import RigidBodyDynamics
+from forcer.model.friction import FrictionModel, MotorModel
+from forcer.model.parameters import Puma560Parameters, load_parameters, preset_path
+from forcer.model.payload import Payload, load_payload
+
+__all__ = ["Puma560", "as_joint_vector"]
+
+_DEFAULT_PAYLOAD = "thesis"
+
+
+def as_joint_vector(values, name: str = "q") -> np.ndarray:
+    """``values`` as a finite float array of shape (6,), or a ModelInputError saying why not."""
+    array = np.asarray(values, dtype=float)
+    if array.shape != (6,):
+        raise ModelInputError(f"{name} must have shape (6,), got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ModelInputError(f"{name} must be finite, got {array}")
+    return array
+
+
+class Puma560:
+    """A PUMA 560 arm built from one parameter set, with an optional payload.
+
+    Build it with :meth:`from_preset` or :meth:`from_file`. The thesis payload (Table 4.2:
+    JR3 transducer plus nozzle tool) is attached by default; ``payload=None`` gives the bare arm
+    with the tool point at the joint-6 flange.
+    """
+
+    def __init__(self, parameters: Puma560Parameters, payload: Payload | None) -> None:
+        self.parameters = parameters
+        self.payload = payload
+        self.tool_length_m = payload.tool_length_m if payload is not None else 0.0
+        self.gravity_m_s2 = parameters.gravity_m_s2
+        self.joint_limits_rad = parameters.joint_limits_rad
+        self.friction_model = FrictionModel.from_parameters(parameters)
+        self.motors = MotorModel.from_parameters(parameters)
+        self.dynamics = RigidBodyDynamics(parameters, payload)
+        p = parameters
+        self._ca = np.cos(p.alpha_rad)
+        self._sa = np.sin(p.alpha_rad)
+        self._a = np.array(p.a_m)
+        self._d = np.array(p.d_m)
+
+    # -- construction ----------------------------------------------------------------------
+    @classmethod
+    def from_preset(cls, name: str = "thesis",
+                    payload: str | Path | Payload | None = _DEFAULT_PAYLOAD) -> "Puma560":
+        """A shipped parameter set by name (``"thesis"``, ``"corke-1994"``)."""
+        return cls.from_file(preset_path(name), payload=payload)
+
+    @classmethod
+    def from_file(cls, path: str | Path,
+                  payload: str | Path | Payload | None = _DEFAULT_PAYLOAD) -> "Puma560":
+        """A parameter set from a TOML file in the format of ``forcer/data/puma560``."""
+        if payload is not None and not isinstance(payload, Payload):
+            payload = load_payload(payload)
+        return cls(load_parameters(path), payload)
+
+    def __repr__(self) -> str:
+        payload = self.payload.name if self.payload is not None else None
+        return f"Puma560(parameters={self.parameters.name!r}, payload={payload!r})"
+
+    # -- kinematics ------------------------------------------------------------------------
+    def link_poses(self, q) -> list[np.ndarray]:
+        """Poses X_W1 ... X_W6 of the DH link frames in world (frame 6 at the flange)."""
+        q = as_joint_vector(q)
+        cq, sq = np.cos(q), np.sin(q)
+        X = np.eye(4)
+        poses = []
+        for i in range(6):
+            ca, sa = self._ca[i], self._sa[i]
+            A = np.array([
+                [cq[i], -sq[i] * ca, sq[i] * sa, self._a[i] * cq[i]],
+                [sq[i], cq[i] * ca, -cq[i] * sa, self._a[i] * sq[i]],
+                [0.0, sa, ca, self._d[i]],
+                [0.0, 0.0, 0.0, 1.0],
+            ])
+            X = X @ A
+            poses.append(X)
+        return poses
+
+    def fkine(self, q) -> np.ndarray:
+        """Pose of the tool tip in world, X_WT (4x4): the thesis's 0T6 (eq. 3.22) extended by
+        the tool length along a. Its rotation block is the [n s a] matrix 0R6."""
+        X_W6 = self.link_poses(q)[-1]
+        X_WT = X_W6.copy()
+        X_WT[:3, 3] += self.tool_length_m * X_W6[:3, 2]
+        return X_WT
+
+    def jacobian(self, q) -> np.ndarray:
+        """Geometric Jacobian of the tool tip in world (6x6), rows (vx, vy, vz, wx, wy, wz):
+        column i is (z_{i-1} x (p_tip - o_{i-1}), z_{i-1})."""
+        poses = self.link_poses(q)
+        X_W6 = poses[-1]
+        p_tip = X_W6[:3, 3] + self.tool_length_m * X_W6[:3, 2]
+        frames = [np.eye(4)] + poses[:-1]
+        J = np.empty((6, 6))
+        for i, X in enumerate(frames):
+            z = X[:3, 2]
+            J[:3, i] = np.cross(z, p_tip - X[:3, 3])
+            J[3:, i] = z
+        return J
+
+    def within_limits(self, q) -> bool:
+        """True if every joint angle lies inside its range (limits included)."""
+        q = as_joint_vector(q)
+        lower, upper = self.joint_limits_rad[:, 0], self.joint_limits_rad[:, 1]
+        return bool(np.all((q >= lower) & (q <= upper)))
+
+    # -- dynamics (eq. 3.19) ---------------------------------------------------------------
+    def inertia(self, q) -> np.ndarray:
+        """I(q): 6x6 joint-space inertia with the reflected rotor inertias (kg m^2)."""
+        return self.dynamics.inertia(as_joint_vector(q))
+
+    def gravity(self, q) -> np.ndarray:
+        """S(q) of eq. 3.19: the joint torques the actuators must supply to hold the arm and
+        payload still (N m)."""
+        return self.dynamics.gravity(as_joint_vector(q))
+
+    def coriolis(self, q, qd) -> np.ndarray:
+        """C(q, q_d) of eq. 3.19: Coriolis and centrifugal torques (N m)."""
+        return self.dynamics.coriolis(as_joint_vector(q), as_joint_vector(qd, "qd"))
+
+    def friction(self, qd) -> np.ndarray:
+        """V(q_d) of eq. 3.19: Coulomb + viscous friction torque while moving, as a torque the
+        actuators must supply (same sign as q_d; N m). See ``friction_model`` for stiction."""
+        return self.friction_model.torque(as_joint_vector(qd, "qd"))
+
+    # -- the thesis's 2-DOF closed forms ---------------------------------------------------
+    def planar(self, singularity_margin_deg: float = 2.0):
+        """Closed forms for links 2 and 3 with joints 1, 4, 5, 6 at zero (thesis 3.1.6)."""
+        from forcer.model.planar import PlanarArm
+
+        return PlanarArm(self, singularity_margin_deg=singularity_margin_deg)
