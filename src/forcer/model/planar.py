@@ -130,11 +130,12 @@ class PlanarArm:
         r2 = px * px + pz * pz
         R = self._forearm_m
         s = (r2 - self.a2**2 - R**2) / (2.0 * self.a2 * R)   # = sin(q3 + psi)
-        if abs(s) > 1.0:
+        if abs(s) > 1.0 + 1e-12:   # allow rounding at the boundary of the annulus
             raise ReachError(
                 f"tool position (px, pz) = ({px:.4f}, {pz:.4f}) m is {math.sqrt(r2):.4f} m from "
                 f"the shoulder; links 2-3 reach from {abs(R - self.a2):.4f} to "
                 f"{R + self.a2:.4f} m")
+        s = min(1.0, max(-1.0, s))
         angle = math.asin(s) if elbow == "up" else math.pi - math.asin(s)
         q3 = angle - self._psi
         A = self.a2 + self.a3 * math.cos(q3) + self.d64 * math.sin(q3)

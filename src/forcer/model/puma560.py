@@ -76,7 +76,8 @@ class Puma560:
 
     # -- kinematics ------------------------------------------------------------------------
     def link_poses(self, q) -> list[np.ndarray]:
-        """Poses X_W1 ... X_W6 of the DH link frames in world (frame 6 at the flange)."""
+        """Poses X_W1 ... X_W6 of the DH link frames in world (frame 6 at the flange), by the
+        plain DH product A_1 ... A_6: the reference the Pinocchio kinematics are tested against."""
         q = as_joint_vector(q)
         cq, sq = np.cos(q), np.sin(q)
         X = np.eye(4)
@@ -95,25 +96,16 @@ class Puma560:
 
     def fkine(self, q) -> np.ndarray:
         """Pose of the tool tip in world, X_WT (4x4): the thesis's 0T6 (eq. 3.22) extended by
-        the tool length along a. Its rotation block is the [n s a] matrix 0R6."""
-        X_W6 = self.link_poses(q)[-1]
-        X_WT = X_W6.copy()
-        X_WT[:3, 3] += self.tool_length_m * X_W6[:3, 2]
-        return X_WT
+        the tool length along a. Its rotation block is the [n s a] matrix 0R6.
+
+        Computed by Pinocchio (about 1 us); ``link_poses`` is the plain DH reference it is
+        tested against."""
+        return self.dynamics.tool_pose(as_joint_vector(q))
 
     def jacobian(self, q) -> np.ndarray:
         """Geometric Jacobian of the tool tip in world (6x6), rows (vx, vy, vz, wx, wy, wz):
-        column i is (z_{i-1} x (p_tip - o_{i-1}), z_{i-1})."""
-        poses = self.link_poses(q)
-        X_W6 = poses[-1]
-        p_tip = X_W6[:3, 3] + self.tool_length_m * X_W6[:3, 2]
-        frames = [np.eye(4)] + poses[:-1]
-        J = np.empty((6, 6))
-        for i, X in enumerate(frames):
-            z = X[:3, 2]
-            J[:3, i] = np.cross(z, p_tip - X[:3, 3])
-            J[3:, i] = z
-        return J
+        column i is (z_{i-1} x (p_tip - o_{i-1}), z_{i-1}) (eq. 3.28 for all six joints)."""
+        return self.dynamics.tool_jacobian(as_joint_vector(q))
 
     def within_limits(self, q) -> bool:
         """True if every joint angle lies inside its range (limits included)."""

@@ -1,0 +1,31 @@
+"""Shared fixtures: the arms every model test runs against."""
+
+import numpy as np
+import pytest
+
+from forcer import Puma560
+
+ARM_CASES = [("thesis", "thesis"), ("thesis", None), ("corke-1994", "thesis"),
+             ("corke-1994", None)]
+
+
+@pytest.fixture(params=ARM_CASES, ids=[f"{s}-{p or 'bare'}" for s, p in ARM_CASES], scope="module")
+def arm(request):
+    name, payload = request.param
+    return Puma560.from_preset(name, payload=payload)
+
+
+@pytest.fixture(scope="module")
+def thesis_arm():
+    return Puma560.from_preset("thesis")
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(12345)
+
+
+def random_q(rng, arm, n):
+    """n joint vectors drawn uniformly inside the arm's joint ranges."""
+    lower, upper = arm.joint_limits_rad[:, 0], arm.joint_limits_rad[:, 1]
+    return rng.uniform(lower, upper, size=(n, 6))

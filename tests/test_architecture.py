@@ -1,0 +1,46 @@
+"""Layering rules of ARCHITECTURE.md: model/, sensing/ and control/ stay free of the simulator
+and of the hardware level."""
+
+import ast
+from pathlib import Path
+
+import forcer
+
+PACKAGE = Path(forcer.__file__).parent
+PURE_LAYERS = ["model", "sensing", "control"]
+FORBIDDEN = ("mujoco", "forcer.hardware")
+
+
+def _imports(path: Path):
+    tree = ast.parse(path.read_text(), filename=str(path))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            yield from (alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:   # relative import: resolve against the package path
+                parts = path.relative_to(PACKAGE.parent).with_suffix("").parts[:-node.level]
+                yield ".".join(parts + ((node.module,) if node.module else ()))
+            elif node.module:
+                yield node.module
+
+
+def _offences(folder: Path):
+    return [(str(p.relative_to(PACKAGE)), name) for p in sorted(folder.rglob("*.py"))
+            for name in _imports(p)
+            if any(name == f or name.startswith(f + ".") for f in FORBIDDEN)]
+
+
+def test_pure_layers_do_not_import_the_simulator_or_hardware():
+    present = [layer for layer in PURE_LAYERS if (PACKAGE / layer).exists()]
+    assert "model" in present   # the rule must always have something to check
+    assert {layer: _offences(PACKAGE / layer) for layer in present} == {l: [] for l in present}
+
+
+def test_the_checker_catches_an_offending_import(tmp_path, monkeypatch):
+    bad = PACKAGE / "model" / "_probe_offender.py"
+    bad.write_text("import mujoco\nfrom ..hardware import interface\n")
+    try:
+        found = {name for _, name in _offences(PACKAGE / "model")}
+    finally:
+        bad.unlink()
+    assert found == {"mujoco", "forcer.hardware"}

@@ -1,0 +1,41 @@
+"""The ``forcer`` command as a user runs it."""
+
+import subprocess
+import sys
+
+import forcer
+from forcer.cli import main
+
+
+def _run(*args):
+    return subprocess.run([sys.executable, "-m", "forcer", *args], capture_output=True,
+                          text=True, timeout=120)
+
+
+def test_bare_command_prints_version_and_subcommands():
+    out = _run()
+    assert out.returncode == 0
+    assert f"forcer {forcer.__version__}" in out.stdout
+    assert "demo" in out.stdout and "model" in out.stdout
+
+
+def test_demo_runs_and_says_what_is_available():
+    out = _run("demo")
+    assert out.returncode == 0, out.stderr
+    assert "(-0.32565, +0.14909, +1.14390)" in out.stdout   # the stationary pose's tool tip
+    assert "joint-2 gravity torque" in out.stdout
+
+
+def test_model_command_lists_and_rejects_with_exit_code_2(capsys):
+    assert main(["model", "--list"]) == 0
+    assert "corke-1994, thesis" in capsys.readouterr().out
+    assert main(["model", "--preset", "nope"]) == 2
+    assert "available: corke-1994, thesis" in capsys.readouterr().err
+    assert main(["model", "--file", "/nonexistent.toml"]) == 2
+    assert "no such file" in capsys.readouterr().err
+
+
+def test_model_command_on_the_bare_corke_arm(capsys):
+    assert main(["model", "--preset", "corke-1994", "--payload", "none"]) == 0
+    out = capsys.readouterr().out
+    assert "parameter set: corke-1994" in out and "payload: none" in out
