@@ -1,12 +1,14 @@
 """Forcer: a compliant-motion control environment for the PUMA 560 (after a 1988 thesis)."""
 
 from forcer.errors import (
+    CalibrationError,
     ConfigError,
     ForcerError,
     ModelInputError,
     ReachError,
     SafetyStop,
     SensorFault,
+    SensorTimeout,
     SingularityError,
 )
 from forcer.model import Payload, Puma560
@@ -14,6 +16,7 @@ from forcer.model import Payload, Puma560
 __version__ = "0.1.0"
 
 __all__ = [
+    "CalibrationError",
     "ConfigError",
     "ForcerError",
     "ModelInputError",
@@ -22,6 +25,7 @@ __all__ = [
     "ReachError",
     "SafetyStop",
     "SensorFault",
+    "SensorTimeout",
     "SingularityError",
     "__version__",
 ]

@@ -14,6 +14,8 @@ __all__ = [
     "SingularityError",
     "SafetyStop",
     "SensorFault",
+    "SensorTimeout",
+    "CalibrationError",
 ]
 
 
@@ -46,3 +48,11 @@ class SafetyStop(ForcerError):
 
 class SensorFault(ForcerError):
     """The force sensor delivered something unusable (malformed packet, non-finite value)."""
+
+
+class SensorTimeout(SensorFault):
+    """The force sensor had no new sample when it was read (GFORCE's timeout error)."""
+
+
+class CalibrationError(ForcerError, ValueError):
+    """A calibration cannot be trusted: too few or degenerate poses, or a poor fit."""

@@ -1,0 +1,258 @@
+"""The JR3 Universal Force Sensor as the thesis's controller saw it (sections 3.2.1, 4.2).
+
+The device turns the true wrench on the transducer (sensor frame S, about the sensor centre So,
+the external load on the tool side in the JR3's sign convention, eq. 3.71) into signed 12-bit
+counts per axis: count = round(F / (full scale / 2048)), clipped to [-2048, 2047] and flagged at
+saturation, after a constant bias (the "bolting" error), an optional gain error and seeded
+Gaussian noise. One conversion takes a cycle (about 10 ms); the counts travel in an 11-word DMA
+packet. A read with no new sample since the last read fails with SensorTimeout, as GFORCE did.
+
+Time is an integer number of microseconds (``time_us``), never accumulated in floating point.
+
+Packet layout (1-based words as in the thesis; words 3-8 and the doubled trailer are the
+thesis's, the rest is Forcer's definition because the thesis does not describe them):
+
+====  ===========================================================================
+word  content
+====  ===========================================================================
+1     header, 0x4A52 ("JR")
+2     status: bits 0-5 saturation flags of Fx, Fy, Fz, Mx, My, Mz;
+      bits 8-15 sample sequence number mod 256
+3-8   Fx, Fy, Fz, Mx, My, Mz counts, 16-bit two's complement, in [-2048, 2047]
+9     checksum: sum of words 1-8 mod 65536
+10    trailer, 0x5AA5
+11    trailer again (the JR3 sends it twice; its manual says 10 words)
+====  ===========================================================================
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from forcer.errors import ModelInputError, SensorFault, SensorTimeout
+
+__all__ = [
+    "AXES",
+    "HEADER_WORD",
+    "PACKET_WORDS",
+    "TRAILER_WORD",
+    "JR3Defects",
+    "JR3Reading",
+    "JR3Sensor",
+    "JR3Spec",
+    "decode_packet",
+    "encode_packet",
+]
+
+AXES = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
+PACKET_WORDS = 11
+HEADER_WORD = 0x4A52
+TRAILER_WORD = 0x5AA5
+COUNT_MIN, COUNT_MAX = -2048, 2047
+
+
+def _frozen(values, shape=(6,)) -> np.ndarray:
+    array = np.array(values, dtype=float)
+    if array.shape != shape:
+        raise ModelInputError(f"expected shape {shape}, got {array.shape}")
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True)
+class JR3Spec:
+    """What the sensor is: full scales (Table 4.1) and conversion cycle (section 4.2).
+
+    Attributes:
+        full_scale: per axis, N for Fx Fy Fz and N m for Mx My Mz; 2048 counts each.
+        cycle_us: time from one sample to the next (10 ms); a sample latched at k cycles is
+            readable from k + 1 cycles on.
+    """
+
+    full_scale: np.ndarray = field(
+        default_factory=lambda: _frozen([111.2, 111.2, 222.4, 8.473, 8.473, 8.473]))
+    cycle_us: int = 10_000
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "full_scale", _frozen(self.full_scale))
+        if not np.all(self.full_scale > 0):
+            raise ModelInputError(f"full_scale must be positive, got {self.full_scale}")
+        if not (isinstance(self.cycle_us, int) and self.cycle_us > 0):
+            raise ModelInputError(f"cycle_us must be a positive integer, got {self.cycle_us!r}")
+
+    @property
+    def count_size(self) -> np.ndarray:
+        """One count per axis, full scale / 2048 (CFORCE's scale factor; 0.0543 N for Fx)."""
+        return self.full_scale / 2048.0
+
+    def mean_reading_std(self, noise_std, n_samples: int) -> np.ndarray:
+        """Standard deviation (N, N m) of the mean of ``n_samples`` readings with Gaussian noise
+        ``noise_std`` per axis. Noise of half a count or more dithers the rounding, which then
+        averages out like noise (variance count^2 / 12 per sample); weaker noise leaves the
+        rounding error in place, up to half a count."""
+        noise_std = np.asarray(noise_std, dtype=float)
+        rounding_var = self.count_size**2 / 12.0
+        dithered = noise_std >= 0.5 * self.count_size
+        return np.sqrt(noise_std**2 / n_samples
+                       + np.where(dithered, rounding_var / n_samples, rounding_var))
+
+    @property
+    def resolution(self) -> np.ndarray:
+        """Table 5.1's "resolution", full scale / 4096: half a count, the largest rounding
+        error (0.0271 N for Fx, 0.0543 N for Fz, 0.0021 N m for the moments)."""
+        return self.full_scale / 4096.0
+
+
+@dataclass(frozen=True)
+class JR3Defects:
+    """What is wrong with the sensor, in sensor units (N, N m) per axis.
+
+    Attributes:
+        bias: constant offset added to every reading (the "bolting" error).
+        gain: multiplicative gain per axis (1 = perfect; 1.01 = 1 % gain drift).
+        noise_std: standard deviation of the Gaussian noise added before rounding.
+    """
+
+    bias: np.ndarray = field(default_factory=lambda: _frozen(np.zeros(6)))
+    gain: np.ndarray = field(default_factory=lambda: _frozen(np.ones(6)))
+    noise_std: np.ndarray = field(default_factory=lambda: _frozen(np.zeros(6)))
+
+    def __post_init__(self) -> None:
+        for name in ("bias", "gain", "noise_std"):
+            value = _frozen(getattr(self, name))
+            if not np.all(np.isfinite(value)):
+                raise ModelInputError(f"JR3Defects.{name} must be finite, got {value}")
+            object.__setattr__(self, name, value)
+        if np.any(self.noise_std < 0) or np.any(self.gain <= 0):
+            raise ModelInputError("JR3Defects: noise_std must be >= 0 and gain > 0")
+
+
+@dataclass(frozen=True)
+class JR3Reading:
+    """One decoded sample: counts (int, 6), saturation flags (bool, 6), sequence mod 256."""
+
+    counts: np.ndarray
+    saturated: np.ndarray
+    sequence: int
+
+
+def encode_packet(counts: np.ndarray, saturated: np.ndarray, sequence: int) -> np.ndarray:
+    """The 11-word DMA packet (uint16) for one sample."""
+    counts = np.asarray(counts)
+    if counts.shape != (6,) or np.any(counts < COUNT_MIN) or np.any(counts > COUNT_MAX):
+        raise ModelInputError(f"counts must be 6 integers in [{COUNT_MIN}, {COUNT_MAX}], "
+                              f"got {counts}")
+    flags = int(sum(1 << i for i, s in enumerate(np.asarray(saturated, dtype=bool)) if s))
+    words = np.zeros(PACKET_WORDS, dtype=np.uint16)
+    words[0] = HEADER_WORD
+    words[1] = flags | ((sequence % 256) << 8)
+    words[2:8] = counts.astype(np.int64) & 0xFFFF
+    words[8] = int(np.sum(words[:8], dtype=np.int64)) & 0xFFFF
+    words[9] = words[10] = TRAILER_WORD
+    return words
+
+
+def decode_packet(words) -> JR3Reading:
+    """Check and unpack an 11-word packet; SensorFault names what is malformed."""
+    array = np.asarray(words)
+    if array.shape != (PACKET_WORDS,):
+        raise SensorFault(f"JR3 packet must have {PACKET_WORDS} words, got shape {array.shape}")
+    if not np.issubdtype(array.dtype, np.integer):
+        if not np.all(np.isfinite(array)) or np.any(array != np.round(array)):
+            raise SensorFault(f"JR3 packet words must be integers, got {array}")
+    array = array.astype(np.int64)
+    if np.any(array < 0) or np.any(array > 0xFFFF):
+        raise SensorFault(f"JR3 packet words must be 16-bit (0..65535), got {array}")
+    if array[0] != HEADER_WORD:
+        raise SensorFault(f"JR3 packet header is 0x{array[0]:04X}, expected 0x{HEADER_WORD:04X}")
+    if array[9] != TRAILER_WORD or array[10] != TRAILER_WORD:
+        raise SensorFault(f"JR3 packet trailer words are 0x{array[9]:04X}, 0x{array[10]:04X}; "
+                          f"expected 0x{TRAILER_WORD:04X} twice")
+    checksum = int(np.sum(array[:8])) & 0xFFFF
+    if array[8] != checksum:
+        raise SensorFault(f"JR3 packet checksum is 0x{array[8]:04X}, the words sum to "
+                          f"0x{checksum:04X}")
+    if array[1] & 0x00C0:
+        raise SensorFault(f"JR3 packet status word 0x{array[1]:04X} has reserved bits 6-7 set")
+    counts = np.where(array[2:8] >= 0x8000, array[2:8] - 0x10000, array[2:8])
+    if np.any(counts < COUNT_MIN) or np.any(counts > COUNT_MAX):
+        bad = [f"{AXES[i]}={counts[i]}" for i in range(6) if not COUNT_MIN <= counts[i] <= COUNT_MAX]
+        raise SensorFault(f"JR3 packet counts out of the 12-bit range: {', '.join(bad)}")
+    saturated = np.array([(array[1] >> i) & 1 for i in range(6)], dtype=bool)
+    return JR3Reading(counts.astype(np.int64), saturated, int(array[1] >> 8))
+
+
+class JR3Sensor:
+    """The device: converts true wrenches to counts and serves packets on its cycle.
+
+    Args:
+        spec: full scales and cycle.
+        defects: bias, gain, noise.
+        rng: the random generator for the noise (passed in, never global).
+
+    Use :meth:`convert` for one conversion with no timing. For the timed device, call
+    :meth:`update` with the current time and the true wrench as often as the plant steps (it
+    latches the wrench at each cycle boundary), and :meth:`read_packet` when the controller
+    reads.
+    """
+
+    def __init__(self, spec: JR3Spec | None = None, defects: JR3Defects | None = None,
+                 rng: np.random.Generator | None = None) -> None:
+        self.spec = spec or JR3Spec()
+        self.defects = defects or JR3Defects()
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.reset()
+
+    def reset(self, rng: np.random.Generator | None = None) -> None:
+        """Forget all samples (and optionally take a new random generator)."""
+        if rng is not None:
+            self.rng = rng
+        self._converting: JR3Reading | None = None   # latched, conversion under way
+        self._converting_index = -1
+        self._finished: JR3Reading | None = None     # newest finished sample
+        self._finished_index = -1
+        self._read_index = -1                        # cycle index of the newest sample read
+
+    def convert(self, wrench_So_S) -> tuple[np.ndarray, np.ndarray]:
+        """Counts (int, 6) and saturation flags (bool, 6) for the true wrench F_So_S."""
+        wrench = np.asarray(wrench_So_S, dtype=float)
+        if wrench.shape != (6,) or not np.all(np.isfinite(wrench)):
+            raise SensorFault(f"true wrench on the transducer must be 6 finite numbers, got "
+                              f"{wrench}")
+        d = self.defects
+        value = d.gain * wrench + d.bias
+        if np.any(d.noise_std > 0):
+            value = value + self.rng.normal(0.0, 1.0, 6) * d.noise_std
+        raw = np.round(value / self.spec.count_size)
+        saturated = (raw < COUNT_MIN) | (raw > COUNT_MAX)
+        return np.clip(raw, COUNT_MIN, COUNT_MAX).astype(np.int64), saturated
+
+    def update(self, time_us: int, wrench_So_S) -> None:
+        """Advance the device to ``time_us``; latch ``wrench_So_S`` if a cycle began since the
+        last latch (the wrench is taken as the one at the cycle boundary). A latched sample
+        is finished, and readable, one cycle later."""
+        index = time_us // self.spec.cycle_us
+        self._promote(index)
+        if index > self._converting_index:
+            counts, saturated = self.convert(wrench_So_S)
+            self._converting = JR3Reading(counts, saturated, index % 256)
+            self._converting_index = index
+
+    def _promote(self, index_now: int) -> None:
+        if self._converting is not None and self._converting_index < index_now:
+            self._finished, self._finished_index = self._converting, self._converting_index
+            self._converting, self._converting_index = None, self._converting_index
+
+    def read_packet(self, time_us: int) -> np.ndarray:
+        """The packet of the newest finished sample not read yet; SensorTimeout if there is
+        none (a read less than a cycle after the previous one)."""
+        self._promote(time_us // self.spec.cycle_us)
+        if self._finished is None or self._finished_index <= self._read_index:
+            raise SensorTimeout(
+                f"JR3 read at t = {time_us} us: no new sample since the last read "
+                f"(one conversion takes {self.spec.cycle_us} us)")
+        self._read_index = self._finished_index
+        reading = self._finished
+        return encode_packet(reading.counts, reading.saturated, reading.sequence)

@@ -1,0 +1,111 @@
+"""The JR3 device model: counts, full scales, saturation, defects, packets and the cycle."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from forcer import SensorFault
+from forcer.errors import SensorTimeout
+from forcer.sensing import JR3Defects, JR3Sensor, JR3Spec, decode_packet, encode_packet
+
+
+def test_table_5_1_resolution_is_half_a_count():
+    spec = JR3Spec()
+    np.testing.assert_allclose(spec.full_scale, [111.2, 111.2, 222.4, 8.473, 8.473, 8.473])
+    assert np.round(spec.resolution, 4).tolist() == [0.0271, 0.0271, 0.0543, 0.0021, 0.0021, 0.0021]
+    assert np.round(spec.count_size, 4).tolist()[:3] == [0.0543, 0.0543, 0.1086]
+    np.testing.assert_allclose(spec.resolution, spec.count_size / 2)
+
+
+def test_conversion_rounds_to_counts_and_flags_saturation():
+    sensor = JR3Sensor()
+    counts, sat = sensor.convert([1.0, -1.0, 10.0, 0.5, 0.0, -8.473])
+    assert counts.tolist() == [18, -18, 92, 121, 0, -2048]   # 1/0.0543 = 18.4, 10/0.1086 = 92.1
+    assert not sat.any()
+    counts, sat = sensor.convert([200.0, 0, -300.0, 9.0, 0, 0])
+    assert counts.tolist() == [2047, 0, -2048, 2047, 0, 0]
+    assert sat.tolist() == [True, False, True, True, False, False]
+
+
+def test_bias_gain_and_noise():
+    spec = JR3Spec()
+    biased = JR3Sensor(defects=JR3Defects(bias=[0.543, 0, 0, 0, 0, 0], gain=[1, 2, 1, 1, 1, 1]))
+    counts, _ = biased.convert([0.0, 0.543, 0, 0, 0, 0])
+    assert counts.tolist() == [10, 20, 0, 0, 0, 0]
+    noisy = JR3Sensor(defects=JR3Defects(noise_std=spec.count_size * 3),
+                      rng=np.random.default_rng(7))
+    samples = np.array([noisy.convert(np.zeros(6))[0] for _ in range(4000)])
+    np.testing.assert_allclose(samples.std(axis=0), 3 * np.sqrt(1 + 1 / 108), rtol=0.06)
+    again = JR3Sensor(defects=JR3Defects(noise_std=spec.count_size * 3),
+                      rng=np.random.default_rng(7))
+    assert np.array_equal(samples[0], again.convert(np.zeros(6))[0])   # seeded: repeatable
+
+
+@settings(max_examples=200, deadline=None)
+@given(counts=st.lists(st.integers(-2048, 2047), min_size=6, max_size=6),
+       sat=st.lists(st.booleans(), min_size=6, max_size=6), seq=st.integers(0, 10**6))
+def test_packet_round_trip(counts, sat, seq):
+    words = encode_packet(np.array(counts), np.array(sat), seq)
+    assert words.shape == (11,) and words.dtype == np.uint16
+    assert words[9] == words[10]                    # the trailer word is sent twice
+    reading = decode_packet(words)
+    assert reading.counts.tolist() == counts
+    assert reading.saturated.tolist() == sat
+    assert reading.sequence == seq % 256
+
+
+def _good_packet():
+    return encode_packet(np.array([1, -2, 3, -4, 5, -6]), np.zeros(6, bool), 3)
+
+
+@pytest.mark.parametrize("corrupt, message", [
+    (lambda w: w[:10], "must have 11 words"),
+    (lambda w: np.concatenate([[0x1234], w[1:]]), "header is 0x1234"),
+    (lambda w: np.concatenate([w[:10], [0]]), "trailer words"),
+    (lambda w: np.concatenate([w[:2], [w[2] + 1], w[3:]]), "checksum"),
+    (lambda w: w.astype(float) + 0.5, "must be integers"),
+    (lambda w: np.where(np.arange(11) == 4, 70000, w.astype(np.int64)), "16-bit"),
+])
+def test_malformed_packets_are_rejected_with_the_reason(corrupt, message):
+    with pytest.raises(SensorFault, match=message):
+        decode_packet(corrupt(_good_packet()))
+
+
+def test_counts_outside_12_bits_are_rejected():
+    words = _good_packet().astype(np.int64)
+    words[2] = 3000
+    words[8] = int(np.sum(words[:8])) & 0xFFFF
+    with pytest.raises(SensorFault, match="12-bit range: Fx=3000"):
+        decode_packet(words)
+
+
+def test_the_cycle_serves_each_sample_once_and_times_out_in_between():
+    sensor = JR3Sensor(JR3Spec(cycle_us=10_000))
+    wrench = lambda t: np.array([t / 1000.0, 0, 0, 0, 0, 0])   # noqa: E731  Fx grows 1 N/ms
+    got = {}
+    for t in range(0, 40_001, 1_000):        # plant steps and controller reads every 1 ms
+        sensor.update(t, wrench(t))
+        try:
+            got[t] = decode_packet(sensor.read_packet(t))
+        except SensorTimeout:
+            pass
+    assert sorted(got) == [10_000, 20_000, 30_000, 40_000]   # one new sample per cycle
+    # the sample read at 20 ms was latched at 10 ms (one conversion cycle old)
+    assert got[20_000].counts[0] == round(10.0 / (111.2 / 2048))
+    assert [r.sequence for r in got.values()] == [0, 1, 2, 3]
+    with pytest.raises(SensorTimeout, match="no new sample"):
+        sensor.read_packet(40_500)
+
+
+def test_14_ms_reads_of_a_10_ms_sensor_never_time_out():
+    sensor = JR3Sensor()
+    for t in range(0, 200_001, 1_000):
+        sensor.update(t, np.zeros(6))
+        if t % 14_000 == 0 and t > 0:
+            sensor.read_packet(t)
+
+
+def test_non_finite_true_wrench_is_a_sensor_fault():
+    with pytest.raises(SensorFault, match="finite"):
+        JR3Sensor().convert([0, 0, np.nan, 0, 0, 0])
