@@ -39,3 +39,14 @@ def test_model_command_on_the_bare_corke_arm(capsys):
     assert main(["model", "--preset", "corke-1994", "--payload", "none"]) == 0
     out = capsys.readouterr().out
     assert "parameter set: corke-1994" in out and "payload: none" in out
+
+
+def test_accuracy_command_prints_table_5_2_and_the_study(capsys):
+    assert main(["accuracy", "--calibration", "multi-pose", "--offsets-deg", "1", "0", "-1",
+                 "--study"]) == 0
+    out = capsys.readouterr().out
+    assert "F_int error, multi-pose calibration" in out
+    assert "encoder corrections found" in out and "[-1." in out
+    assert "wrist load" in out and "thesis Table 5.2" in out
+    assert main(["accuracy", "--samples", "0"]) == 2
+    assert "--samples must be at least 1" in capsys.readouterr().err

@@ -15,6 +15,7 @@ SUBCOMMANDS = {
     "demo": "the main job (for now: a tour of the model; the compliance demo comes with the "
             "organizer)",
     "model": "summarise a PUMA 560 parameter set beside the thesis's figures",
+    "accuracy": "the force-sensing accuracy test of thesis Table 5.2, and what explains it",
 }
 
 
@@ -37,7 +38,45 @@ def _parser() -> argparse.ArgumentParser:
                             "(default: thesis)")
     model.add_argument("--list", action="store_true",
                        help="list the shipped parameter sets and payloads")
+    accuracy = sub.add_parser("accuracy", help=SUBCOMMANDS["accuracy"])
+    accuracy.add_argument("--calibration", choices=["ready-pose", "multi-pose", "both"],
+                          default="both", help="calibration before the test poses (default both)")
+    accuracy.add_argument("--offsets-deg", type=float, nargs=3, default=[2.0, 0.0, -2.0],
+                          metavar=("J4", "J5", "J6"),
+                          help="encoder reading errors of joints 4-6 (default 2 0 -2)")
+    accuracy.add_argument("--drift", type=float, nargs=6, default=[0.0] * 6,
+                          metavar="F", help="bias drift after calibration, Fx..Mz (N, N m)")
+    accuracy.add_argument("--samples", type=int, default=100,
+                          help="samples averaged per reading (default 100)")
+    accuracy.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    accuracy.add_argument("--study", action="store_true",
+                          help="also run the defect study: which error gives the thesis's 4-6 N")
     return parser
+
+
+def _accuracy(args) -> str:
+    import numpy as np
+
+    from forcer.errors import ConfigError
+    from forcer.sensing.accuracy import ErrorSources, defect_study, force_accuracy_experiment
+
+    if args.samples < 1:
+        raise ConfigError(f"--samples must be at least 1, got {args.samples}")
+    sources = ErrorSources(encoder_offsets_deg=np.concatenate([np.zeros(3), args.offsets_deg]),
+                           bias_drift=np.array(args.drift), samples_per_reading=args.samples)
+    methods = ["ready-pose", "multi-pose"] if args.calibration == "both" else [args.calibration]
+    parts = []
+    for method in methods:
+        result = force_accuracy_experiment(sources=sources, calibration=method, seed=args.seed)
+        parts.append(result.table())
+        if method == "multi-pose":
+            parts.append("encoder corrections found (deg, joints 4-6, to add to the readings; "
+                         f"the reading errors were {args.offsets_deg}), per run: "
+                         + "; ".join(np.array2string(o, precision=3)
+                                     for o in result.estimated_offsets_deg))
+    if args.study:
+        parts.append(defect_study(seed=args.seed).table())
+    return "\n\n".join(parts)
 
 
 def _overview() -> str:
@@ -90,6 +129,8 @@ def main(argv: list[str] | None = None) -> int:
                 from forcer.organizer.model_report import model_summary
 
                 print(model_summary(_build_arm(args.preset, args.file, args.payload)))
+        elif args.command == "accuracy":
+            print(_accuracy(args))
     except ForcerError as exc:
         print(f"forcer: error: {exc}", file=sys.stderr)
         return 2

@@ -88,10 +88,11 @@ def remove_tool_weight(F_totext_Tt_W, R_WS, sensed_mass_kg: float, sensed_cg_Tt_
     with the thesis's r = -Lcgs a this is eq. 3.60: F_g = MTS g [0, 0, -1, a_y Lcgs,
     -a_x Lcgs, 0].
     """
-    weight_W = np.array([0.0, 0.0, -sensed_mass_kg * gravity_m_s2])
-    r_W = R_WS @ sensed_cg_Tt_S
-    F_g = np.concatenate([weight_W, np.cross(r_W, weight_W)])
-    return -F_totext_Tt_W + F_g
+    weight = sensed_mass_kg * gravity_m_s2
+    rx, ry, _ = R_WS @ sensed_cg_Tt_S
+    # r x (0, 0, -W) = (-ry W, rx W, 0)
+    F_g = np.array([0.0, 0.0, -weight, -ry * weight, rx * weight, 0.0])
+    return F_g - F_totext_Tt_W
 
 
 def apply_deadband(F, band_N: float, band_Nm: float) -> np.ndarray:
