@@ -7,19 +7,11 @@ measured in the same run (a 4x4 numpy matrix product), so figures compare across
 from __future__ import annotations
 
 import argparse
-import statistics
-import timeit
 
 import numpy as np
+from timing import print_table
 
 from forcer import Puma560
-
-
-def _median_us(fn, repeats: int) -> float:
-    timer = timeit.Timer(fn)
-    number, _ = timer.autorange()          # calls per repeat so one repeat takes >= 0.2 s
-    runs = timer.repeat(repeat=repeats, number=number)
-    return statistics.median(runs) / number * 1e6
 
 
 def main() -> None:
@@ -58,13 +50,7 @@ def main() -> None:
         ("planar.inertia_thesis", lambda: planar.inertia_thesis(q23)),
         ("planar.gravity_thesis", lambda: planar.gravity_thesis(q23)),
     ]
-    baseline = None
-    print(f"{'function':34s} {'us/call':>9s} {'x baseline':>11s}")
-    for name, fn in cases:
-        us = _median_us(fn, args.repeats)
-        baseline = baseline or us
-        print(f"{name:34s} {us:9.2f} {us / baseline:11.1f}")
-
+    print_table(cases, args.repeats)
 
 if __name__ == "__main__":
     main()

@@ -8,10 +8,9 @@ baseline measured in the same run (a 4x4 numpy matrix product).
 from __future__ import annotations
 
 import argparse
-import statistics
-import timeit
 
 import numpy as np
+from timing import print_table
 
 from forcer import Puma560
 from forcer.sensing import ForcePipeline, JR3Sensor, decode_packet, encode_packet
@@ -19,12 +18,6 @@ from forcer.sensing.pipeline import (check_limits, remove_tool_weight, rotate_to
                                      scale_counts, shift_to_tool_tip, subtract_calibration)
 
 THESIS_FORCE_CALCULATIONS_US = 1400.0
-
-
-def _median_us(fn, repeats: int) -> float:
-    timer = timeit.Timer(fn)
-    number, _ = timer.autorange()
-    return statistics.median(timer.repeat(repeat=repeats, number=number)) / number * 1e6
 
 
 def main() -> None:
@@ -57,14 +50,7 @@ def main() -> None:
          lambda: remove_tool_weight(F, R_WS, c.sensed_mass_kg, c.sensed_cg_Tt_S, 9.8062)),
         ("interface_force (whole pipeline)", lambda: pipeline.interface_force(counts, q)),
     ]
-    baseline = None
-    print(f"{'call':36s} {'us/call':>9s} {'x baseline':>11s}")
-    whole = 0.0
-    for name, fn in cases:
-        us = _median_us(fn, args.repeats)
-        baseline = baseline or us
-        whole = us
-        print(f"{name:36s} {us:9.2f} {us / baseline:11.1f}")
+    whole = print_table(cases, args.repeats)
     print(f"\nthesis (PDP-11/73, Table 5.3) force calculations: {THESIS_FORCE_CALCULATIONS_US:.0f} us;"
           f" Forcer's whole pipeline is {THESIS_FORCE_CALCULATIONS_US / whole:.0f}x faster")
 

@@ -29,3 +29,8 @@ def random_q(rng, arm, n):
     """n joint vectors drawn uniformly inside the arm's joint ranges."""
     lower, upper = arm.joint_limits_rad[:, 0], arm.joint_limits_rad[:, 1]
     return rng.uniform(lower, upper, size=(n, 6))
+
+
+def full_q(q23):
+    """The six joint angles with joints 1, 4, 5, 6 at zero."""
+    return np.array([0.0, q23[0], q23[1], 0.0, 0.0, 0.0])

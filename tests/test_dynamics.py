@@ -6,7 +6,7 @@ import pytest
 
 from forcer import Puma560
 from forcer.spatial import translation_z
-from tests.conftest import random_q
+from tests.conftest import full_q, random_q
 
 
 def _bodies(arm, q):
@@ -70,16 +70,12 @@ def test_coriolis_satisfies_the_energy_identity(arm, rng):
         np.testing.assert_allclose(arm.coriolis(q, np.zeros(6)), 0.0, atol=1e-12)
 
 
-def _full(q23):
-    return np.array([0.0, q23[0], q23[1], 0.0, 0.0, 0.0])
-
-
 def test_exact_planar_inertia_and_gravity_equal_the_6dof_model(arm, rng):
     planar = arm.planar()
     for q in random_q(rng, arm, 100):
         q23 = q[1:3]
-        M = arm.inertia(_full(q23))[1:3, 1:3]
-        g = arm.gravity(_full(q23))[1:3]
+        M = arm.inertia(full_q(q23))[1:3, 1:3]
+        g = arm.gravity(full_q(q23))[1:3]
         np.testing.assert_allclose(planar.inertia(q23), M, rtol=1e-6)
-        scale = np.max(np.abs(arm.gravity(_full([0.0, 0.0]))[1:3]))
+        scale = np.max(np.abs(arm.gravity(full_q([0.0, 0.0]))[1:3]))
         np.testing.assert_allclose(planar.gravity(q23), g, rtol=1e-6, atol=1e-6 * scale)

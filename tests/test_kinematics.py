@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from forcer import ModelInputError, Puma560, ReachError, SingularityError
-from tests.conftest import random_q
+from tests.conftest import full_q, random_q
 
 D = np.deg2rad
 
@@ -74,18 +74,14 @@ def test_jacobian_equals_finite_differences_of_fkine(arm, rng):
         np.testing.assert_allclose(arm.jacobian(q), J_fd, atol=1e-6)
 
 
-def _full(q23):
-    return np.array([0.0, q23[0], q23[1], 0.0, 0.0, 0.0])
-
-
 def test_planar_position_and_jacobian_equal_the_6dof_model(arm, rng):
     planar = arm.planar()
     for q in random_q(rng, arm, 50):
         q23 = q[1:3]
-        X = arm.fkine(_full(q23))
+        X = arm.fkine(full_q(q23))
         np.testing.assert_allclose(planar.position(q23), X[[0, 2], 3], atol=1e-9)
         assert abs(X[1, 3] - planar.d2) < 1e-12
-        J6 = arm.jacobian(_full(q23))
+        J6 = arm.jacobian(full_q(q23))
         np.testing.assert_allclose(planar.jacobian(q23), J6[np.ix_([0, 2], [1, 2])], atol=1e-9)
 
 
