@@ -1,0 +1,151 @@
+"""The simulated arm behind :class:`~forcer.hardware.interface.ArmInterface`: the MuJoCo plant,
+the JR3 model fed by the F/T site, encoders and motor amplifiers."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from forcer.errors import ConfigError, SafetyStop
+from forcer.hardware.interface import ArmInterface
+from forcer.hardware.sim.plant import MujocoPlant
+from forcer.hardware.sim.scenes import Scene
+from forcer.model.friction import MotorModel
+from forcer.model.parameters import load_parameters, preset_path
+from forcer.model.payload import load_payload
+from forcer.sensing.jr3 import JR3Defects, JR3Sensor, JR3Spec
+
+__all__ = ["SimulatedArm", "default_encoder_resolution_rad"]
+
+
+def default_encoder_resolution_rad(motors: MotorModel) -> np.ndarray:
+    """Joint-angle step of an encoder with 1000 counts per motor revolution (a 250-line
+    encoder read in quadrature; an assumption, the thesis gives no figure): 2 pi / (1000 |G|)."""
+    return 2 * np.pi / (1000.0 * np.abs(motors.gear_ratio))
+
+
+class SimulatedArm(ArmInterface):
+    """A PUMA 560 in MuJoCo, as a coordinator sees a real one.
+
+    Args:
+        plant: the MuJoCo plant (its parameter set is the *plant's*, not the controller's).
+        sensor: the JR3 model fed by the plant's F/T site (None for a bare arm).
+        interrupt_period_us: the arm interface's interrupt (7 ms on the thesis's PUMA); a
+            multiple of the plant step.
+        encoder_offsets_rad: calibration error of each encoder (reading minus truth).
+        encoder_resolution_rad: encoder step per joint (default: see
+            :func:`default_encoder_resolution_rad`).
+    """
+
+    def __init__(self, plant: MujocoPlant, sensor: JR3Sensor | None,
+                 interrupt_period_us: int = 7000, encoder_offsets_rad=None,
+                 encoder_resolution_rad=None) -> None:
+        if interrupt_period_us % plant.timestep_us or interrupt_period_us <= 0:
+            raise ConfigError(f"interrupt period {interrupt_period_us} us is not a positive "
+                              f"multiple of the plant step {plant.timestep_us} us")
+        self.plant = plant
+        self.sensor = sensor
+        self.motors = MotorModel.from_parameters(plant.params)
+        self._interrupt_us = interrupt_period_us
+        self.encoder_offsets_rad = (np.zeros(6) if encoder_offsets_rad is None
+                                    else np.asarray(encoder_offsets_rad, float))
+        self.encoder_resolution_rad = (default_encoder_resolution_rad(self.motors)
+                                       if encoder_resolution_rad is None
+                                       else np.asarray(encoder_resolution_rad, float))
+        self.joint_limits_rad = plant.params.joint_limits_rad
+        self._steps = 0
+        self._interrupts = 0
+        self._stopped: str | None = None
+        self.current_A = np.zeros(6)
+        if sensor is not None:
+            sensor.update(0, plant.ft_wrench_So_S())
+
+    @classmethod
+    def build(cls, plant_set: str = "corke-1994", payload: str | None = "thesis",
+              scene: Scene | str = "free-space", friction: str = "stiction",
+              q0=None, timestep_us: int = 1000, sensor_defects: JR3Defects | None = None,
+              seed: int = 0, **options) -> "SimulatedArm":
+        """Everything from names: the plant's parameter set and payload presets, a scene, the
+        friction mode, the start pose q0 (rad; default the ready pose)."""
+        params = load_parameters(preset_path(plant_set))
+        payload_obj = load_payload(payload) if payload is not None else None
+        scene_obj = scene if isinstance(scene, Scene) else Scene.make(scene)
+        plant = MujocoPlant(params, payload_obj, scene_obj, friction, timestep_us)
+        plant.reset(np.deg2rad([0, -90, 90, 0, 0, 0]) if q0 is None else np.asarray(q0, float))
+        sensor = None
+        if payload_obj is not None:
+            sensor = JR3Sensor(JR3Spec(), sensor_defects, rng=np.random.default_rng(seed))
+        return cls(plant, sensor, **options)
+
+    # -- ArmInterface -----------------------------------------------------------------------
+    @property
+    def interrupt_period_us(self) -> int:
+        return self._interrupt_us
+
+    @property
+    def time_us(self) -> int:
+        return self._steps * self.plant.timestep_us
+
+    @property
+    def stopped(self) -> str | None:
+        return self._stopped
+
+    def wait_for_interrupt(self) -> int:
+        """Run the plant to the next interrupt, latching the JR3 at each of its cycle
+        boundaries on the way; stop the arm if a joint leaves its range."""
+        dt = self.plant.timestep_us
+        end = self.time_us + self._interrupt_us
+        while self.time_us < end:
+            n = (end - self.time_us) // dt
+            if self.sensor is not None:
+                cycle = self.sensor.spec.cycle_us
+                next_latch = (self.time_us // cycle + 1) * cycle
+                n = min(n, max(1, -(-(next_latch - self.time_us) // dt)))
+            self.plant.step(n)
+            self._steps += n
+            if self.sensor is not None:
+                self.sensor.update(self.time_us, self.plant.ft_wrench_So_S())
+        self._interrupts += 1
+        if self._stopped is None:
+            self._check_range()
+        return self._interrupts
+
+    def read_encoders(self) -> np.ndarray:
+        reading = self.plant.q + self.encoder_offsets_rad
+        return np.round(reading / self.encoder_resolution_rad) * self.encoder_resolution_rad
+
+    def write_currents(self, current_A) -> None:
+        current = np.asarray(current_A, dtype=float)
+        if current.shape != (6,) or not np.all(np.isfinite(current)):
+            self.stop_arm(f"non-finite or malformed current command {current}")
+            raise SafetyStop(self._stopped)
+        if self._stopped is not None:
+            return
+        limit = self.motors.current_limit_A
+        self.current_A = np.clip(current, -limit, limit)
+        self.plant.set_joint_torques(self.motors.current_to_torque(self.current_A))
+
+    def read_force_packet(self) -> np.ndarray:
+        if self.sensor is None:
+            raise ConfigError("this arm has no force sensor (payload=None)")
+        return self.sensor.read_packet(self.time_us)
+
+    def stop_arm(self, reason: str) -> None:
+        if self._stopped is None:
+            self._stopped = reason
+        self.current_A = np.zeros(6)
+        self.plant.set_joint_torques(np.zeros(6))
+        self.plant.lock_brakes()
+
+    def power_off(self) -> None:
+        self.stop_arm("arm power off")
+
+    # -- internals ----------------------------------------------------------------------------
+    def _check_range(self) -> None:
+        q = self.plant.q
+        lower, upper = self.joint_limits_rad[:, 0], self.joint_limits_rad[:, 1]
+        outside = (q < lower) | (q > upper)
+        if np.any(outside):
+            j = int(np.argmax(outside))
+            self.stop_arm(f"joint {j + 1} at {np.degrees(q[j]):.2f} deg left its range "
+                          f"{np.degrees(lower[j]):.0f}..{np.degrees(upper[j]):.0f} deg")
+            raise SafetyStop(self._stopped)

@@ -1,0 +1,207 @@
+"""MJCF for the PUMA 560, generated from a parameter set and a payload (no hand-kept copy).
+
+Body i carries link i and rotates about its own z axis; its frame is DH frame i-1 turned by
+q_i, placed in body i-1 by the fixed part ``Tz(d) Tx(a) Rx(alpha)`` of DH transform i-1 (as in
+forcer.model.dynamics). Link i's centre of mass and inertia, given in DH frame i, are moved into
+body i through the fixed part of its own transform. So the plant's kinematics and mass
+properties are the model's.
+
+The payload is split at the strain gauges: the transducer's unsensed part is welded to the
+flange, the sensed part (Mss) and the tool hang below the F/T site at the sensor centre. Both
+parts together have the payload's mass, centre of gravity and inertia.
+
+Friction (per joint, joint side): viscous as joint damping B G^2; Coulomb and stiction as a
+LuGre element on a passive dcmotor actuator with the mean of the direction-dependent levels,
+plus a constant torque (see ``friction_offset_Nm``) that restores the asymmetry: moving + the
+joint feels about Tc+, moving - about Tc- (within 5 % on the PUMA's joints).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from forcer.errors import ConfigError
+from forcer.model.friction import FrictionModel
+from forcer.model.parameters import Puma560Parameters
+from forcer.model.payload import Payload
+from forcer.spatial import dh_fixed_part
+
+__all__ = ["FRICTION_MODES", "FrictionPlantSettings", "arm_bodies_xml", "friction_offset_Nm",
+           "physical_inertia", "quat_of"]
+
+FRICTION_MODES = ("none", "coulomb-viscous", "stiction")
+SHAFT_RADIUS_M = 0.0127          # 1 in shaft
+UNSENSED_INERTIA = 1e-7          # the unsensed transducer part as (nearly) a point mass
+
+
+@dataclass(frozen=True)
+class FrictionPlantSettings:
+    """How the LuGre bristles are tuned (per joint, from its rotor inertia).
+
+    The bristle stiffness is J (2 pi f)^2 with f = ``bristle_frequency_Hz``, its damping
+    ``bristle_damping_ratio`` of critical: stiff enough that presliding motion stays at tenths
+    of a milliradian, soft enough for a 1 ms step.
+    """
+
+    bristle_frequency_Hz: float = 30.0
+    bristle_damping_ratio: float = 0.3
+
+
+def quat_of(R: np.ndarray) -> np.ndarray:
+    """MuJoCo quaternion (w, x, y, z) of a rotation matrix."""
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, np.asarray(R, dtype=float).reshape(-1))
+    return quat
+
+
+def _fmt(values) -> str:
+    return " ".join(f"{v:.12g}" for v in np.ravel(values))
+
+
+def physical_inertia(inertia: np.ndarray) -> np.ndarray:
+    """The inertia with its two smaller principal moments raised, equally, until they sum to
+    1 % more than the largest, as MuJoCo requires (corke-1994's links 1 and 3 break the
+    triangle inequality). Unchanged if it is already physical. The largest moment, the one a
+    link's own joint usually sees, never changes."""
+    values, vectors = np.linalg.eigh(inertia)
+    a, b, c = values   # ascending
+    if a + b >= 1.01 * c and a > 0:
+        return inertia
+    delta = max(0.5 * (1.01 * c - a - b), 1e-9)
+    values = np.array([a + delta, b + delta, c])
+    return vectors @ np.diag(values) @ vectors.T
+
+
+def _inertial_xml(X_body_link: np.ndarray, mass: float, com: np.ndarray,
+                  inertia: np.ndarray) -> str:
+    R = X_body_link[:3, :3]
+    pos = R @ com + X_body_link[:3, 3]
+    I = physical_inertia(R @ inertia @ R.T)
+    full = [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
+    return f'<inertial pos="{_fmt(pos)}" mass="{max(mass, 1e-4):.12g}" fullinertia="{_fmt(full)}"/>'
+
+
+def friction_offset_Nm(friction: FrictionModel) -> np.ndarray:
+    """The constant torque per joint that, added to the symmetric LuGre friction of the mean
+    levels, makes the plant's friction direction-dependent (it is applied on the joint as its
+    negative).
+
+    Kinetic levels would be exact with (Tc+ + Tc-)/2 and static levels with (Ts+ + Ts-)/2; one
+    constant cannot do both when static/Coulomb != 1, so it takes their mean. For the PUMA's
+    joint 2 that leaves every level within 5 % of the parameter set's.
+    """
+    kinetic = 0.5 * (friction.coulomb_positive_Nm + friction.coulomb_negative_Nm)
+    static = 0.5 * (friction.static_positive_Nm + friction.static_negative_Nm)
+    return 0.5 * (kinetic + static)
+
+
+def _payload_xml(payload: Payload) -> str:
+    """Unsensed transducer part on the flange; the sensed part and tool below the F/T site."""
+    m_unsensed = payload.transducer_mass_kg - payload.sensed_transducer_mass_kg
+    m_sensed = payload.sensed_mass_kg
+    z_sensor = payload.sensor_from_flange_m
+    z_cg_sensed = payload.tool_length_m - payload.sensed_cg_from_tip_m       # from the flange
+    z_cg_all = payload.cg_from_flange_m
+    z_cg_unsensed = (payload.mass_kg * z_cg_all - m_sensed * z_cg_sensed) / max(m_unsensed, 1e-12)
+    # Inertia of the sensed part about its own centre of gravity: the payload's, less what the
+    # two parts' offsets from the common centre of gravity already contribute.
+    transverse = (m_unsensed * (z_cg_unsensed - z_cg_all) ** 2
+                  + m_sensed * (z_cg_sensed - z_cg_all) ** 2)
+    I = np.diag(payload.inertia_about_cg_kg_m2).copy()
+    I_sensed = I - np.array([transverse, transverse, 0.0]) - UNSENSED_INERTIA
+    if np.any(I_sensed <= 0):
+        raise ConfigError(f"payload {payload.name!r}: inertia_about_cg_kg_m2 {list(I)} is "
+                          "smaller than its masses' offsets alone imply; raise it")
+    tip_from_sensor = payload.sensor_to_tip_m
+    head_radius, head_length = _nozzle_head()
+    shaft_from = z_sensor     # the transducer face: the transducer is 2 z_sensor thick
+    shaft_to = tip_from_sensor - head_length
+    lines = [
+        f'<body name="transducer" pos="0 0 0">',
+        f'  <inertial pos="0 0 {z_cg_unsensed:.12g}" mass="{m_unsensed:.12g}" '
+        f'diaginertia="{_fmt([UNSENSED_INERTIA] * 3)}"/>',
+        f'  <geom class="visual" type="cylinder" size="0.0508 {z_sensor:.6g}" pos="0 0 {z_sensor:.6g}" rgba="0.2 0.2 0.2 1"/>',
+        f'  <body name="sensed" pos="0 0 {z_sensor:.12g}">',
+        f'    <site name="ft" pos="0 0 0" size="0.005"/>',
+        f'    <site name="tool_tip" pos="0 0 {tip_from_sensor:.12g}" size="0.004"/>',
+        f'    <inertial pos="0 0 {z_cg_sensed - z_sensor:.12g}" mass="{m_sensed:.12g}" '
+        f'diaginertia="{_fmt(I_sensed)}"/>',
+        f'    <geom name="shaft" class="tool" type="capsule" size="{SHAFT_RADIUS_M}" '
+        f'fromto="0 0 {shaft_from:.6g} 0 0 {shaft_to:.6g}" rgba="0.7 0.7 0.75 1"/>',
+        f'    <geom name="nozzle" class="tool" type="cylinder" size="{head_radius:.6g} '
+        f'{head_length / 2:.6g}" pos="0 0 {tip_from_sensor - head_length / 2:.12g}" rgba="0.85 0.6 0.2 1"/>',
+        '  </body>',
+        '</body>',
+    ]
+    return "\n".join(lines)
+
+
+def _nozzle_head() -> tuple[float, float]:
+    """Radius and length of the half-scale nozzle head (Appendix B: the half-scale port is
+    5.305 in / 2 across, with 0.05 in of radial clearance; insertion depth 6.245 in / 2)."""
+    from forcer.hardware.sim.scenes import PORT_RADIUS_M, NOZZLE_CLEARANCE_M
+
+    return PORT_RADIUS_M - NOZZLE_CLEARANCE_M, 0.5 * 6.245 * 0.0254
+
+
+def arm_bodies_xml(params: Puma560Parameters, payload: Payload | None, friction: str,
+                   extended_range_deg: float = 5.0) -> tuple[str, str]:
+    """(worldbody XML of the arm, actuator XML). Joint ranges are the set's limits widened by
+    ``extended_range_deg`` (the mechanical stops lie beyond the software limits)."""
+    if friction not in FRICTION_MODES:
+        raise ConfigError(f"plant friction {friction!r} is not one of {', '.join(FRICTION_MODES)}")
+    lines = []
+    X_parent = np.eye(4)
+    depth = 0
+    for i in range(6):
+        link = params.links[i]
+        X_link = dh_fixed_part(params.d_m[i], params.a_m[i], params.alpha_rad[i])
+        lower, upper = np.rad2deg(params.joint_limits_rad[i]) + [-extended_range_deg,
+                                                                   extended_range_deg]
+        drive = params.drives[i]
+        damping = drive.viscous_joint_Nm_s_per_rad if friction != "none" else 0.0
+        indent = "  " * depth
+        lines.append(f'{indent}<body name="link{i + 1}" pos="{_fmt(X_parent[:3, 3])}" '
+                     f'quat="{_fmt(quat_of(X_parent[:3, :3]))}">')
+        lines.append(f'{indent}  <joint name="j{i + 1}" type="hinge" axis="0 0 1" '
+                     f'range="{lower:.6g} {upper:.6g}" armature="{drive.armature_kg_m2:.12g}" '
+                     f'damping="{damping:.12g}"/>')
+        lines.append(f'{indent}  {_inertial_xml(X_link, link.mass_kg, link.com_m, link.inertia_kg_m2)}')
+        p = X_link[:3, 3]
+        if np.linalg.norm(p) > 1e-6:
+            lines.append(f'{indent}  <geom class="visual" type="capsule" size="0.04" '
+                         f'fromto="0 0 0 {_fmt(p)}"/>')
+        else:
+            lines.append(f'{indent}  <geom class="visual" type="sphere" size="0.05"/>')
+        X_parent = X_link
+        depth += 1
+    indent = "  " * depth
+    lines.append(f'{indent}<body name="flange" pos="{_fmt(X_parent[:3, 3])}" '
+                 f'quat="{_fmt(quat_of(X_parent[:3, :3]))}">')
+    lines.append(f'{indent}  <site name="flange" size="0.004"/>')
+    if payload is not None:
+        lines.extend(f"{indent}  {line}" for line in _payload_xml(payload).splitlines())
+    lines.append(f"{indent}</body>")
+    for d in range(depth - 1, -1, -1):
+        lines.append("  " * d + "</body>")
+    actuators = [f'<motor name="m{i + 1}" joint="j{i + 1}" gear="1"/>' for i in range(6)]
+    if friction != "none":
+        model = FrictionModel.from_parameters(params)
+        settings = FrictionPlantSettings()
+        for i, drive in enumerate(params.drives):
+            coulomb = 0.5 * (model.coulomb_positive_Nm[i] - model.coulomb_negative_Nm[i])
+            static = coulomb
+            if friction == "stiction":
+                static = 0.5 * (model.static_positive_Nm[i] - model.static_negative_Nm[i])
+            J = max(drive.armature_kg_m2, 0.05)
+            stiffness = J * (2 * math.pi * settings.bristle_frequency_Hz) ** 2
+            damping = settings.bristle_damping_ratio * 2 * math.sqrt(stiffness * J)
+            actuators.append(
+                f'<dcmotor name="friction{i + 1}" joint="j{i + 1}" input="none" resistance="1" '
+                f'motorconst="0" lugre="{stiffness:.6g} {damping:.6g} {coulomb:.6g} '
+                f'{static:.6g} {model.stribeck_velocity_rad_s[i]:.6g}"/>')
+    return "\n".join(lines), "\n".join(actuators)

@@ -1,0 +1,137 @@
+"""The MuJoCo plant: the arm built from a parameter set, its payload with the F/T site, a
+scene, and plant friction. No coordinator logic here: torques in, state and wrench out."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from forcer.errors import ConfigError
+from forcer.hardware.sim.mjcf import FRICTION_MODES, arm_bodies_xml, friction_offset_Nm
+from forcer.hardware.sim.scenes import Scene, scene_xml
+from forcer.model.friction import FrictionModel
+from forcer.model.parameters import Puma560Parameters
+from forcer.model.payload import Payload
+
+__all__ = ["MujocoPlant", "plant_xml"]
+
+
+def plant_xml(params: Puma560Parameters, payload: Payload | None, scene: Scene,
+              friction: str, timestep_us: int) -> str:
+    """The whole MJCF document: options, arm, scene, actuators, brakes and the F/T sensor."""
+    arm, actuators = arm_bodies_xml(params, payload, friction)
+    sensors = ('<force name="ft_force" site="ft"/>\n<torque name="ft_torque" site="ft"/>'
+               if payload is not None else "")
+    brakes = "\n".join(f'<joint name="brake{i + 1}" joint1="j{i + 1}" polycoef="0 1 0 0 0" '
+                       'active="false" solref="0.002 1"/>' for i in range(3))
+    return f"""<mujoco model="puma560-{params.name}">
+<compiler angle="degree" autolimits="true"/>
+<option timestep="{timestep_us * 1e-6:.9g}" integrator="implicitfast" cone="elliptic"
+        impratio="10" gravity="0 0 {-params.gravity_m_s2:.9g}"/>
+<visual><global offwidth="960" offheight="720"/></visual>
+<default>
+  <default class="visual"><geom contype="0" conaffinity="0" group="1" rgba="0.85 0.85 0.8 1"/></default>
+  <default class="tool"><geom contype="1" conaffinity="1" group="2" friction="0.5 0.005 0.0001"
+      solref="0.004 1" solimp="0 0.95 0.0005" condim="3"/></default>
+</default>
+<worldbody>
+<light pos="-0.5 -1.5 2.0" dir="0.2 0.6 -1"/>
+<geom name="pedestal" class="visual" type="cylinder" size="0.1 0.33" pos="0 0 -0.42" rgba="0.4 0.4 0.45 1"/>
+{arm}
+{scene_xml(scene)}
+</worldbody>
+<actuator>
+{actuators}
+</actuator>
+<equality>
+{brakes}
+</equality>
+<sensor>
+{sensors}
+</sensor>
+</mujoco>"""
+
+
+class MujocoPlant:
+    """The simulated PUMA 560 with payload and scene.
+
+    Args:
+        params: the plant's parameter set (chosen independently of the controller's).
+        payload: the payload, or None for the bare arm.
+        scene: the environment.
+        friction: "none", "coulomb-viscous" or "stiction".
+        timestep_us: the physics step, integer microseconds (default 1 ms).
+    """
+
+    def __init__(self, params: Puma560Parameters, payload: Payload | None,
+                 scene: Scene | None = None, friction: str = "stiction",
+                 timestep_us: int = 1000) -> None:
+        if friction not in FRICTION_MODES:
+            raise ConfigError(f"plant friction {friction!r}: allowed {', '.join(FRICTION_MODES)}")
+        if not (isinstance(timestep_us, int) and 100 <= timestep_us <= 5000):
+            raise ConfigError(f"plant timestep_us {timestep_us!r}: allowed integers 100..5000")
+        self.params = params
+        self.payload = payload
+        self.scene = scene if scene is not None else Scene.make("free-space")
+        self.friction = friction
+        self.timestep_us = timestep_us
+        self.xml = plant_xml(params, payload, self.scene, friction, timestep_us)
+        try:
+            self.model = mujoco.MjModel.from_xml_string(self.xml)
+        except ValueError as exc:
+            raise ConfigError(f"the generated plant model does not compile: {exc}") from None
+        self.data = mujoco.MjData(self.model)
+        self._qpos = np.array([self.model.jnt_qposadr[self.model.joint(f"j{i + 1}").id]
+                               for i in range(6)])
+        self._dof = np.array([self.model.jnt_dofadr[self.model.joint(f"j{i + 1}").id]
+                              for i in range(6)])
+        self._motor = np.array([self.model.actuator(f"m{i + 1}").id for i in range(6)])
+        self._brakes = np.array([self.model.equality(f"brake{i + 1}").id for i in range(3)])
+        self._offset_Nm = (friction_offset_Nm(FrictionModel.from_parameters(params))
+                           if friction != "none" else np.zeros(6))
+        if payload is not None:
+            self._ft_force = self.model.sensor("ft_force").adr[0]
+            self._ft_torque = self.model.sensor("ft_torque").adr[0]
+        self.reset(np.zeros(6))
+
+    def reset(self, q: np.ndarray) -> None:
+        """Put the arm at rest at joint angles q (rad), brakes off."""
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[self._qpos] = q
+        self.data.qfrc_applied[self._dof] = -self._offset_Nm
+        self.data.eq_active[self._brakes] = 0
+        mujoco.mj_forward(self.model, self.data)
+
+    # -- state ----------------------------------------------------------------------------
+    @property
+    def q(self) -> np.ndarray:
+        """True joint angles (rad)."""
+        return self.data.qpos[self._qpos].copy()
+
+    @property
+    def qd(self) -> np.ndarray:
+        """True joint velocities (rad/s)."""
+        return self.data.qvel[self._dof].copy()
+
+    def ft_wrench_So_S(self) -> np.ndarray:
+        """The external load on the tool side of the transducer, JR3 convention (eq. 3.71):
+        sensor frame, about the sensor centre. MuJoCo's force/torque sensors give the wrench
+        the parent applies to the child; the JR3 reports the load on the child, its negative."""
+        sensordata = self.data.sensordata
+        return -np.concatenate([sensordata[self._ft_force:self._ft_force + 3],
+                                sensordata[self._ft_torque:self._ft_torque + 3]])
+
+    # -- inputs ---------------------------------------------------------------------------
+    def set_joint_torques(self, tau_Nm: np.ndarray) -> None:
+        """Motor torques at the joints (N m), held until changed."""
+        self.data.ctrl[self._motor] = tau_Nm
+
+    def lock_brakes(self) -> None:
+        """Engage the brakes of joints 1-3 where they are now."""
+        for k, eq in enumerate(self._brakes):
+            self.model.eq_data[eq, 0] = self.data.qpos[self._qpos[k]]
+            self.data.eq_active[eq] = 1
+
+    def step(self, n: int = 1) -> None:
+        """Advance n physics steps."""
+        mujoco.mj_step(self.model, self.data, nstep=n)

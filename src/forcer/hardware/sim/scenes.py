@@ -1,0 +1,296 @@
+"""The test scenes of thesis section 4.3 and Appendix B, each selectable by name.
+
+World coordinates are the thesis's base frame (z up, origin at shoulder height). Every scene's
+parameters are a frozen dataclass with documented defaults; ``SCENES`` maps names to them.
+
+Contact settings follow ../shared/reference/mujoco-notes.md: implicitfast, elliptic cones,
+impratio 10, 1 ms steps, and for the stiff aluminium ``solimp`` with d0 = 0 and a 0.5 mm width,
+which stops the tool hopping on a stiff plate while sliding.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from forcer.errors import ConfigError
+
+__all__ = ["NOZZLE_CLEARANCE_M", "PORT_RADIUS_M", "SCENES", "Scene", "scene_xml"]
+
+INCH = 0.0254
+# Half-scale UARRSI receiver port (Appendix B: 5.305 in across at full scale), straight bore.
+PORT_RADIUS_M = 0.5 * 5.305 * INCH / 2.0
+NOZZLE_CLEARANCE_M = 0.05 * INCH            # radial, as the mock-up nozzle was made
+STIFF = 'solref="0.004 1" solimp="0 0.95 0.0005"'
+
+
+@dataclass(frozen=True)
+class FreeSpace:
+    """No environment: the tool touches nothing."""
+
+
+@dataclass(frozen=True)
+class AluminiumPlatform:
+    """The 0.25 in sand-blasted aluminium platform: stiff, friction about 0.5 (section 5.4).
+
+    Attributes:
+        height_m: z of the top surface (default -0.30 m: the lower part of the chapter-5
+            circle, which reaches z = -0.331 m, lies below it).
+        centre_x_m: x of the platform's centre.
+        friction: sliding friction coefficient.
+        size_m: side of the square platform.
+    """
+
+    height_m: float = -0.30
+    centre_x_m: float = -0.90
+    friction: float = 0.5
+    size_m: float = 0.6
+
+
+@dataclass(frozen=True)
+class FoamPlatform:
+    """The 2 in high-density foam platform, modelled as a rigid top on a sprung vertical slide
+    so its stiffness is exact (a documented value, not measured in the thesis).
+
+    Attributes:
+        height_m: z of the unloaded top surface.
+        stiffness_N_per_m: vertical stiffness of the foam.
+        damping_N_s_per_m: its damping.
+        friction: friction coefficient of the foam's surface.
+    """
+
+    height_m: float = -0.30
+    centre_x_m: float = -0.90
+    stiffness_N_per_m: float = 5000.0
+    damping_N_s_per_m: float = 50.0
+    friction: float = 0.8
+    size_m: float = 0.6
+
+
+@dataclass(frozen=True)
+class HardwoodCutouts:
+    """The 2 in hardwood laminate with rectangular cut-outs, for peg-in-hole.
+
+    Attributes:
+        height_m: z of the top surface.
+        hole_half_widths_m: half side of each square hole, left to right along x.
+        friction: wood on aluminium.
+    """
+
+    height_m: float = -0.30
+    centre_x_m: float = -0.90
+    thickness_m: float = 2 * INCH
+    hole_half_widths_m: tuple = (0.0350, 0.0400, 0.0500)
+    friction: float = 0.4
+    size_m: float = 0.6
+
+
+@dataclass(frozen=True)
+class UarrsiMockup:
+    """The half-scale UARRSI mock-up on the aluminium platform (Appendix B).
+
+    A slipway 11.5 x 6.5 in (half of 23 x 13 in) runs along -x; its floor ramps down at 15 deg
+    to a squared-off receiver port (no conical lead-in) whose axis points 30 deg below the
+    platform surface. The round port is built from ``port_segments`` convex staves. At the
+    bottom of the bore a spring-loaded poppet valve opens at ``poppet_opening_force_N`` and has
+    ``poppet_stroke_m`` of travel; the latch reports engagement when it is pushed through its
+    stroke.
+
+    Attributes:
+        height_m: z of the platform surface.
+        port_x_m: x of the centre of the port mouth.
+        port_segments: convex segments round the bore (36 keeps the effective clearance within
+            10 % of nominal).
+        poppet_opening_force_N: spring preload (full scale 60-100 lbf; scaled down so the
+            PUMA can push it, see mujoco-notes.md).
+        poppet_stiffness_N_per_m: spring rate beyond the preload.
+        poppet_stroke_m: travel to the latch.
+        friction: sand-blasted aluminium.
+    """
+
+    height_m: float = -0.30
+    port_x_m: float = -0.95
+    port_segments: int = 36
+    port_depth_m: float = 0.5 * 6.245 * INCH
+    poppet_opening_force_N: float = 40.0
+    poppet_stiffness_N_per_m: float = 1500.0
+    poppet_stroke_m: float = 0.009
+    friction: float = 0.3
+    slipway_length_m: float = 11.5 * INCH
+    slipway_width_m: float = 6.5 * INCH
+    ramp_deg: float = 15.0
+    port_axis_deg: float = 30.0
+
+
+SCENES = {
+    "free-space": FreeSpace,
+    "aluminium-platform": AluminiumPlatform,
+    "foam-platform": FoamPlatform,
+    "hardwood-cutouts": HardwoodCutouts,
+    "uarrsi-mockup": UarrsiMockup,
+}
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A named scene and its parameters."""
+
+    name: str
+    params: object
+
+    @classmethod
+    def make(cls, name: str, **params) -> "Scene":
+        """A scene by name with parameters overriding the defaults (ConfigError if unknown)."""
+        if name not in SCENES:
+            raise ConfigError(f"unknown scene {name!r}; available: {', '.join(SCENES)}")
+        kind = SCENES[name]
+        allowed = {f.name for f in fields(kind)}
+        unknown = sorted(set(params) - allowed)
+        if unknown:
+            raise ConfigError(f"scene {name!r}: unknown parameter {unknown[0]!r}; allowed: "
+                              f"{', '.join(sorted(allowed)) or 'none'}")
+        return cls(name, kind(**params))
+
+
+def _box(name, pos, half, quat=(1, 0, 0, 0), friction=0.5, rgba="0.75 0.75 0.78 1",
+         extra=STIFF) -> str:
+    return (f'<geom name="{name}" type="box" pos="{_f(pos)}" size="{_f(half)}" '
+            f'quat="{_f(quat)}" friction="{friction:g} 0.005 0.0001" rgba="{rgba}" {extra}/>')
+
+
+def _f(values) -> str:
+    return " ".join(f"{v:.9g}" for v in np.ravel(values))
+
+
+def _quat_y(angle_rad: float) -> tuple:
+    """Quaternion of a rotation about world y."""
+    return (math.cos(angle_rad / 2), 0.0, math.sin(angle_rad / 2), 0.0)
+
+
+def scene_xml(scene: Scene) -> str:
+    """Worldbody XML of the scene's environment (geoms and bodies)."""
+    p = scene.params
+    floor = '<geom name="floor" type="plane" pos="0 0 -0.75" size="2 2 0.1" rgba="0.3 0.33 0.36 1" contype="0" conaffinity="0"/>'
+    if isinstance(p, FreeSpace):
+        return floor
+    if isinstance(p, AluminiumPlatform):
+        t = 0.25 * INCH / 2
+        return "\n".join([floor, _box("platform", (p.centre_x_m, 0.15, p.height_m - t),
+                                      (p.size_m / 2, p.size_m / 2, t), friction=p.friction)])
+    if isinstance(p, FoamPlatform):
+        t = INCH
+        return "\n".join([floor,
+            f'<body name="foam" pos="{_f((p.centre_x_m, 0.15, p.height_m - t))}">',
+            f'  <joint name="foam_slide" type="slide" axis="0 0 1" stiffness="{p.stiffness_N_per_m:g}" '
+            f'damping="{p.damping_N_s_per_m:g}" range="-0.05 0.0" limited="true"/>',
+            f'  <inertial pos="0 0 0" mass="0.5" diaginertia="0.01 0.01 0.01"/>',
+            "  " + _box("foam_top", (0, 0, 0), (p.size_m / 2, p.size_m / 2, t),
+                        friction=p.friction, rgba="0.9 0.85 0.4 1"),
+            '</body>'])
+    if isinstance(p, HardwoodCutouts):
+        return "\n".join([floor] + _board_with_holes(p))
+    if isinstance(p, UarrsiMockup):
+        return "\n".join([floor] + _uarrsi(p))
+    raise ConfigError(f"scene {scene.name!r} has no builder")
+
+
+def _board_with_holes(p: HardwoodCutouts) -> list[str]:
+    """Boxes that tile a board of side size_m with square holes along x at y = 0.15."""
+    half_t = p.thickness_m / 2
+    z = p.height_m - half_t
+    y0 = 0.15
+    n = len(p.hole_half_widths_m)
+    x_lo, x_hi = p.centre_x_m - p.size_m / 2, p.centre_x_m + p.size_m / 2
+    pitch = p.size_m / n
+    geoms = []
+    x_edge = x_lo
+    for k, hw in enumerate(p.hole_half_widths_m):
+        cx = x_lo + pitch * (k + 0.5)
+        # strip before the hole, full width in y
+        geoms.append(_box(f"wood_x{k}", ((x_edge + cx - hw) / 2, y0, z),
+                          ((cx - hw - x_edge) / 2, p.size_m / 2, half_t), friction=p.friction,
+                          rgba="0.55 0.35 0.2 1"))
+        # the two strips beside the hole
+        for side, sign in (("a", 1), ("b", -1)):
+            y_mid = y0 + sign * (hw + (p.size_m / 2 - hw) / 2)
+            geoms.append(_box(f"wood_y{k}{side}", (cx, y_mid, z),
+                              (hw, (p.size_m / 2 - hw) / 2, half_t), friction=p.friction,
+                              rgba="0.55 0.35 0.2 1"))
+        x_edge = cx + hw
+    geoms.append(_box("wood_end", ((x_edge + x_hi) / 2, y0, z), ((x_hi - x_edge) / 2,
+                                                                p.size_m / 2, half_t),
+                      friction=p.friction, rgba="0.55 0.35 0.2 1"))
+    return geoms
+
+
+def _uarrsi(p: UarrsiMockup) -> list[str]:
+    """Platform with a slipway along -x ending in the receiver port block."""
+    y0 = 0.15
+    t = 0.25 * INCH / 2
+    lines = []
+    ramp = math.radians(p.ramp_deg)
+    axis_angle = math.radians(p.port_axis_deg)
+    # port mouth centre on the ramp's lower end; the bore goes into the block along
+    # u = (-cos a, 0, -sin a)
+    mouth = np.array([p.port_x_m, y0, p.height_m - p.slipway_length_m * math.sin(ramp) * 0.5])
+    u = np.array([-math.cos(axis_angle), 0.0, -math.sin(axis_angle)])
+    # platform around the slipway (two side plates and one behind)
+    x_start = p.port_x_m + p.slipway_length_m * math.cos(ramp)
+    half_w = p.slipway_width_m / 2
+    lines.append(_box("platform_side_a", ((x_start + p.port_x_m) / 2 - 0.05, y0 + half_w + 0.15, p.height_m - t),
+                      (0.3, 0.15, t), friction=p.friction))
+    lines.append(_box("platform_side_b", ((x_start + p.port_x_m) / 2 - 0.05, y0 - half_w - 0.15, p.height_m - t),
+                      (0.3, 0.15, t), friction=p.friction))
+    lines.append(_box("platform_behind", (x_start + 0.1, y0, p.height_m - t), (0.1, half_w, t),
+                      friction=p.friction))
+    # the ramp: a plate from the platform edge (x_start, height) down to the mouth's floor
+    ramp_len = p.slipway_length_m
+    ramp_top = np.array([x_start, y0, p.height_m])
+    floor_end = mouth + np.array([0.0, 0.0, -PORT_RADIUS_M / math.cos(axis_angle)])
+    direction = floor_end - ramp_top
+    ramp_len = float(np.linalg.norm(direction))
+    ramp_angle = math.atan2(-direction[2], -direction[0])
+    centre = (ramp_top + floor_end) / 2 + np.array([-math.sin(ramp_angle), 0, -math.cos(ramp_angle)]) * t
+    lines.append(_box("ramp", centre, (ramp_len / 2, half_w, t), quat=_quat_y(ramp_angle),
+                      friction=p.friction))
+    for side, sign in (("a", 1), ("b", -1)):
+        lines.append(_box(f"slipway_wall_{side}", (centre[0], y0 + sign * (half_w + t), centre[2] + 0.02),
+                          (ramp_len / 2, t, 0.03), quat=_quat_y(ramp_angle), friction=p.friction))
+    # the bore: staves round the axis u, inner faces at PORT_RADIUS_M
+    n = p.port_segments
+    depth = p.port_depth_m
+    stave_half_width = PORT_RADIUS_M * math.tan(math.pi / n) * 1.02
+    stave_thickness = 0.006
+    # frame of the bore: e1 = u, e2 = y, e3 = u x y
+    e2 = np.array([0.0, 1.0, 0.0])
+    e3 = np.cross(u, e2)
+    R_bore = np.column_stack([e3, e2, u])   # local z along the bore
+    for k in range(n):
+        phi = 2 * math.pi * k / n
+        radial = math.cos(phi) * e3 + math.sin(phi) * e2
+        centre = mouth + u * depth / 2 + radial * (PORT_RADIUS_M + stave_thickness / 2)
+        tangent = np.cross(u, radial)
+        R = np.column_stack([radial, tangent, u])
+        lines.append(_box(f"port_{k}", centre, (stave_thickness / 2, stave_half_width, depth / 2),
+                          quat=_quat_of_matrix(R), friction=p.friction, rgba="0.6 0.6 0.65 1"))
+    # the poppet: a disc at the bottom of the bore on a sprung slide along u
+    preload_travel = p.poppet_opening_force_N / p.poppet_stiffness_N_per_m
+    poppet_pos = mouth + u * depth
+    lines += [
+        f'<body name="poppet" pos="{_f(poppet_pos)}" quat="{_f(_quat_of_matrix(R_bore))}">',
+        f'  <joint name="poppet_slide" type="slide" axis="0 0 1" stiffness="{p.poppet_stiffness_N_per_m:g}" '
+        f'springref="{-preload_travel:.9g}" range="0 {p.poppet_stroke_m:.9g}" limited="true" damping="20"/>',
+        '  <inertial pos="0 0 0" mass="0.05" diaginertia="1e-5 1e-5 1e-5"/>',
+        f'  <geom name="poppet_face" type="cylinder" size="{PORT_RADIUS_M * 0.98:.9g} 0.002" '
+        f'pos="0 0 0.002" rgba="0.8 0.2 0.2 1" solref="0.003 1" solimp="0.99 0.99 0.001"/>',
+        '</body>',
+    ]
+    return lines
+
+
+def _quat_of_matrix(R: np.ndarray) -> tuple:
+    from forcer.hardware.sim.mjcf import quat_of
+
+    return tuple(quat_of(R))
