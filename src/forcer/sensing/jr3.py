@@ -141,17 +141,20 @@ class JR3Reading:
 def encode_packet(counts: np.ndarray, saturated: np.ndarray, sequence: int) -> np.ndarray:
     """The 11-word DMA packet (uint16) for one sample."""
     counts = np.asarray(counts)
-    if counts.shape != (6,) or np.any(counts < COUNT_MIN) or np.any(counts > COUNT_MAX):
+    if counts.shape != (6,) or counts.min() < COUNT_MIN or counts.max() > COUNT_MAX:
         raise ModelInputError(f"counts must be 6 integers in [{COUNT_MIN}, {COUNT_MAX}], "
                               f"got {counts}")
-    flags = int(sum(1 << i for i, s in enumerate(np.asarray(saturated, dtype=bool)) if s))
-    words = np.zeros(PACKET_WORDS, dtype=np.uint16)
+    flags = int(np.dot(np.asarray(saturated, dtype=np.int64), _FLAG_BITS))
+    words = np.empty(PACKET_WORDS, dtype=np.int64)
     words[0] = HEADER_WORD
     words[1] = flags | ((sequence % 256) << 8)
     words[2:8] = counts.astype(np.int64) & 0xFFFF
-    words[8] = int(np.sum(words[:8], dtype=np.int64)) & 0xFFFF
+    words[8] = words[:8].sum() & 0xFFFF
     words[9] = words[10] = TRAILER_WORD
-    return words
+    return words.astype(np.uint16)
+
+
+_FLAG_BITS = 1 << np.arange(6, dtype=np.int64)
 
 
 def decode_packet(words) -> JR3Reading:
@@ -201,6 +204,7 @@ class JR3Sensor:
     def __init__(self, spec: JR3Spec | None = None, defects: JR3Defects | None = None,
                  rng: np.random.Generator | None = None) -> None:
         self.spec = spec or JR3Spec()
+        self._counts_per_unit = 1.0 / self.spec.count_size
         self.defects = defects or JR3Defects()
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.reset()
@@ -218,16 +222,26 @@ class JR3Sensor:
     def convert(self, wrench_So_S) -> tuple[np.ndarray, np.ndarray]:
         """Counts (int, 6) and saturation flags (bool, 6) for the true wrench F_So_S."""
         wrench = np.asarray(wrench_So_S, dtype=float)
-        if wrench.shape != (6,) or not np.all(np.isfinite(wrench)):
+        if wrench.shape != (6,) or not np.isfinite(wrench).all():
             raise SensorFault(f"true wrench on the transducer must be 6 finite numbers, got "
                               f"{wrench}")
         d = self.defects
         value = d.gain * wrench + d.bias
-        if np.any(d.noise_std > 0):
-            value = value + self.rng.normal(0.0, 1.0, 6) * d.noise_std
-        raw = np.round(value / self.spec.count_size)
+        if self._noisy:
+            value = value + self.rng.standard_normal(6) * d.noise_std
+        raw = np.round(value * self._counts_per_unit)
         saturated = (raw < COUNT_MIN) | (raw > COUNT_MAX)
         return np.clip(raw, COUNT_MIN, COUNT_MAX).astype(np.int64), saturated
+
+    @property
+    def defects(self) -> JR3Defects:
+        """The sensor's defects (replace them to model a drift)."""
+        return self._defects
+
+    @defects.setter
+    def defects(self, value: JR3Defects) -> None:
+        self._defects = value
+        self._noisy = bool(np.any(value.noise_std > 0))
 
     def update(self, time_us: int, wrench_So_S) -> None:
         """Advance the device to ``time_us``; latch ``wrench_So_S`` if a cycle began since the

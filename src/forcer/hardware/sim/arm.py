@@ -52,6 +52,10 @@ class SimulatedArm(ArmInterface):
                                        if encoder_resolution_rad is None
                                        else np.asarray(encoder_resolution_rad, float))
         self.joint_limits_rad = plant.params.joint_limits_rad
+        self._lower = np.ascontiguousarray(self.joint_limits_rad[:, 0])
+        self._upper = np.ascontiguousarray(self.joint_limits_rad[:, 1])
+        self._current_limit = self.motors.current_limit_A
+        self._torque_per_A = self.motors.gear_ratio * self.motors.torque_constant_Nm_per_A
         self._steps = 0
         self._interrupts = 0
         self._stopped: str | None = None
@@ -94,16 +98,17 @@ class SimulatedArm(ArmInterface):
         boundaries on the way; stop the arm if a joint leaves its range."""
         dt = self.plant.timestep_us
         end = self.time_us + self._interrupt_us
+        sensor = self.sensor
         while self.time_us < end:
             n = (end - self.time_us) // dt
-            if self.sensor is not None:
-                cycle = self.sensor.spec.cycle_us
+            if sensor is not None:
+                cycle = sensor.spec.cycle_us
                 next_latch = (self.time_us // cycle + 1) * cycle
-                n = min(n, max(1, -(-(next_latch - self.time_us) // dt)))
+                n = min(n, -(-(next_latch - self.time_us) // dt))
             self.plant.step(n)
             self._steps += n
-            if self.sensor is not None:
-                self.sensor.update(self.time_us, self.plant.ft_wrench_So_S())
+            if sensor is not None and self.time_us % sensor.spec.cycle_us < dt:
+                sensor.update(self.time_us, self.plant.ft_wrench_So_S())
         self._interrupts += 1
         if self._stopped is None:
             self._check_range()
@@ -115,14 +120,13 @@ class SimulatedArm(ArmInterface):
 
     def write_currents(self, current_A) -> None:
         current = np.asarray(current_A, dtype=float)
-        if current.shape != (6,) or not np.all(np.isfinite(current)):
+        if current.shape != (6,) or not np.isfinite(current).all():
             self.stop_arm(f"non-finite or malformed current command {current}")
             raise SafetyStop(self._stopped)
         if self._stopped is not None:
             return
-        limit = self.motors.current_limit_A
-        self.current_A = np.clip(current, -limit, limit)
-        self.plant.set_joint_torques(self.motors.current_to_torque(self.current_A))
+        self.current_A = np.minimum(np.maximum(current, -self._current_limit), self._current_limit)
+        self.plant.set_joint_torques(self.current_A * self._torque_per_A)
 
     def read_force_packet(self) -> np.ndarray:
         if self.sensor is None:
@@ -142,10 +146,9 @@ class SimulatedArm(ArmInterface):
     # -- internals ----------------------------------------------------------------------------
     def _check_range(self) -> None:
         q = self.plant.q
-        lower, upper = self.joint_limits_rad[:, 0], self.joint_limits_rad[:, 1]
-        outside = (q < lower) | (q > upper)
-        if np.any(outside):
+        outside = (q < self._lower) | (q > self._upper)
+        if outside.any():
             j = int(np.argmax(outside))
             self.stop_arm(f"joint {j + 1} at {np.degrees(q[j]):.2f} deg left its range "
-                          f"{np.degrees(lower[j]):.0f}..{np.degrees(upper[j]):.0f} deg")
+                          f"{np.degrees(self._lower[j]):.0f}..{np.degrees(self._upper[j]):.0f} deg")
             raise SafetyStop(self._stopped)

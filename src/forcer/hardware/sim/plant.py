@@ -90,8 +90,8 @@ class MujocoPlant:
         self._offset_Nm = (friction_offset_Nm(FrictionModel.from_parameters(params))
                            if friction != "none" else np.zeros(6))
         if payload is not None:
-            self._ft_force = self.model.sensor("ft_force").adr[0]
-            self._ft_torque = self.model.sensor("ft_torque").adr[0]
+            force, torque = (self.model.sensor(n).adr[0] for n in ("ft_force", "ft_torque"))
+            self._ft_slice = np.r_[force:force + 3, torque:torque + 3]
         self.reset(np.zeros(6))
 
     def reset(self, q: np.ndarray) -> None:
@@ -117,9 +117,7 @@ class MujocoPlant:
         """The external load on the tool side of the transducer, JR3 convention (eq. 3.71):
         sensor frame, about the sensor centre. MuJoCo's force/torque sensors give the wrench
         the parent applies to the child; the JR3 reports the load on the child, its negative."""
-        sensordata = self.data.sensordata
-        return -np.concatenate([sensordata[self._ft_force:self._ft_force + 3],
-                                sensordata[self._ft_torque:self._ft_torque + 3]])
+        return -self.data.sensordata[self._ft_slice]
 
     # -- inputs ---------------------------------------------------------------------------
     def set_joint_torques(self, tau_Nm: np.ndarray) -> None:

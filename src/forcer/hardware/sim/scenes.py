@@ -17,7 +17,8 @@ import numpy as np
 
 from forcer.errors import ConfigError
 
-__all__ = ["NOZZLE_CLEARANCE_M", "PORT_RADIUS_M", "SCENES", "Scene", "scene_xml"]
+__all__ = ["NOZZLE_CLEARANCE_M", "PORT_RADIUS_M", "SCENES", "Scene", "latch_engaged",
+           "port_clearance_range_m", "port_geometry", "scene_xml"]
 
 INCH = 0.0254
 # Half-scale UARRSI receiver port (Appendix B: 5.305 in across at full scale), straight bore.
@@ -101,27 +102,42 @@ class UarrsiMockup:
     Attributes:
         height_m: z of the platform surface.
         port_x_m: x of the centre of the port mouth.
-        port_segments: convex segments round the bore (36 keeps the effective clearance within
-            10 % of nominal).
+        port_segments: convex staves round the bore; their flat inner faces touch the nominal
+            circle, so the clearance is nominal at the faces and largest at the seams:
+            40 staves keep it within 10 % (36 would give +10.1 % at the seams).
         poppet_opening_force_N: spring preload (full scale 60-100 lbf; scaled down so the
             PUMA can push it, see mujoco-notes.md).
         poppet_stiffness_N_per_m: spring rate beyond the preload.
         poppet_stroke_m: travel to the latch.
+        latch_margin_m: the latch engages within this distance of full stroke.
         friction: sand-blasted aluminium.
     """
 
     height_m: float = -0.30
-    port_x_m: float = -0.95
-    port_segments: int = 36
+    port_x_m: float = -1.00
+    port_segments: int = 40
     port_depth_m: float = 0.5 * 6.245 * INCH
     poppet_opening_force_N: float = 40.0
     poppet_stiffness_N_per_m: float = 1500.0
     poppet_stroke_m: float = 0.009
+    latch_margin_m: float = 0.0005
     friction: float = 0.3
     slipway_length_m: float = 11.5 * INCH
     slipway_width_m: float = 6.5 * INCH
     ramp_deg: float = 15.0
     port_axis_deg: float = 30.0
+
+
+def latch_engaged(params: UarrsiMockup, poppet_position_m: float) -> bool:
+    """True when the poppet has been pushed through its stroke and the latch hooks engage."""
+    return poppet_position_m >= params.poppet_stroke_m - params.latch_margin_m
+
+
+def port_clearance_range_m(params: UarrsiMockup, nozzle_radius_m: float) -> tuple[float, float]:
+    """Smallest and largest radial clearance round a nozzle in the faceted bore: at the flat
+    faces and at the seams between staves."""
+    seam_radius = PORT_RADIUS_M / math.cos(math.pi / params.port_segments)
+    return PORT_RADIUS_M - nozzle_radius_m, seam_radius - nozzle_radius_m
 
 
 SCENES = {
@@ -225,66 +241,75 @@ def _board_with_holes(p: HardwoodCutouts) -> list[str]:
     return geoms
 
 
+def port_geometry(p: UarrsiMockup) -> dict:
+    """Where the mock-up's parts are (world): the bore axis u (pointing into the port), the
+    mouth centre, the lower lip (where the ramp meets the mouth), the ramp's direction (up the
+    slipway) and the poppet face."""
+    alpha = math.radians(p.port_axis_deg)
+    ramp = math.radians(p.ramp_deg)
+    u = np.array([-math.cos(alpha), 0.0, -math.sin(alpha)])
+    down = np.array([math.sin(alpha), 0.0, -math.cos(alpha)])     # across the bore, downward
+    up_ramp = np.array([math.cos(ramp), 0.0, math.sin(ramp)])
+    lip_z = p.height_m - p.slipway_length_m * math.sin(ramp)
+    mouth_x = p.port_x_m
+    mouth = np.array([mouth_x, 0.15, lip_z - PORT_RADIUS_M * down[2]])
+    lip = mouth + PORT_RADIUS_M * down
+    return {"u": u, "down": down, "up_ramp": up_ramp, "mouth": mouth, "lip": lip,
+            "ramp_top": lip + p.slipway_length_m * up_ramp,
+            "poppet": mouth + p.port_depth_m * u}
+
+
 def _uarrsi(p: UarrsiMockup) -> list[str]:
-    """Platform with a slipway along -x ending in the receiver port block."""
+    """Platform round a slipway along -x; the ramp descends to the lower lip of the port."""
+    geo = port_geometry(p)
     y0 = 0.15
     t = 0.25 * INCH / 2
-    lines = []
-    ramp = math.radians(p.ramp_deg)
-    axis_angle = math.radians(p.port_axis_deg)
-    # port mouth centre on the ramp's lower end; the bore goes into the block along
-    # u = (-cos a, 0, -sin a)
-    mouth = np.array([p.port_x_m, y0, p.height_m - p.slipway_length_m * math.sin(ramp) * 0.5])
-    u = np.array([-math.cos(axis_angle), 0.0, -math.sin(axis_angle)])
-    # platform around the slipway (two side plates and one behind)
-    x_start = p.port_x_m + p.slipway_length_m * math.cos(ramp)
     half_w = p.slipway_width_m / 2
-    lines.append(_box("platform_side_a", ((x_start + p.port_x_m) / 2 - 0.05, y0 + half_w + 0.15, p.height_m - t),
-                      (0.3, 0.15, t), friction=p.friction))
-    lines.append(_box("platform_side_b", ((x_start + p.port_x_m) / 2 - 0.05, y0 - half_w - 0.15, p.height_m - t),
-                      (0.3, 0.15, t), friction=p.friction))
-    lines.append(_box("platform_behind", (x_start + 0.1, y0, p.height_m - t), (0.1, half_w, t),
-                      friction=p.friction))
-    # the ramp: a plate from the platform edge (x_start, height) down to the mouth's floor
-    ramp_len = p.slipway_length_m
-    ramp_top = np.array([x_start, y0, p.height_m])
-    floor_end = mouth + np.array([0.0, 0.0, -PORT_RADIUS_M / math.cos(axis_angle)])
-    direction = floor_end - ramp_top
-    ramp_len = float(np.linalg.norm(direction))
-    ramp_angle = math.atan2(-direction[2], -direction[0])
-    centre = (ramp_top + floor_end) / 2 + np.array([-math.sin(ramp_angle), 0, -math.cos(ramp_angle)]) * t
-    lines.append(_box("ramp", centre, (ramp_len / 2, half_w, t), quat=_quat_y(ramp_angle),
-                      friction=p.friction))
+    ramp = math.radians(p.ramp_deg)
+    lines = []
+    top = geo["ramp_top"]
+    # platform: either side of the slipway, and on beyond the ramp's top
+    x_mid = (top[0] + geo["mouth"][0]) / 2
+    x_half = (top[0] - geo["mouth"][0]) / 2 + 0.05
     for side, sign in (("a", 1), ("b", -1)):
-        lines.append(_box(f"slipway_wall_{side}", (centre[0], y0 + sign * (half_w + t), centre[2] + 0.02),
-                          (ramp_len / 2, t, 0.03), quat=_quat_y(ramp_angle), friction=p.friction))
-    # the bore: staves round the axis u, inner faces at PORT_RADIUS_M
+        lines.append(_box(f"platform_{side}", (x_mid, y0 + sign * (half_w + 0.1), p.height_m - t),
+                          (x_half, 0.1, t), friction=p.friction))
+    lines.append(_box("platform_beyond", (top[0] + 0.1, y0, p.height_m - t), (0.1, half_w, t),
+                      friction=p.friction))
+    # the ramp plate, its top face on the line lip -> ramp_top
+    normal = np.array([-math.sin(ramp), 0.0, math.cos(ramp)])
+    centre = (geo["lip"] + top) / 2 - normal * t
+    lines.append(_box("ramp", centre, (p.slipway_length_m / 2, half_w, t),
+                      quat=_quat_y(-ramp), friction=p.friction))
+    for side, sign in (("a", 1), ("b", -1)):
+        lines.append(_box(f"slipway_wall_{side}", centre + np.array([0, sign * (half_w + t), 0]) + normal * 0.03,
+                          (p.slipway_length_m / 2, t, 0.03), quat=_quat_y(-ramp), friction=p.friction))
+    # the bore: staves round u, inner faces on a circle of PORT_RADIUS_M
+    u, mouth, depth = geo["u"], geo["mouth"], p.port_depth_m
     n = p.port_segments
-    depth = p.port_depth_m
-    stave_half_width = PORT_RADIUS_M * math.tan(math.pi / n) * 1.02
+    stave_half_width = PORT_RADIUS_M * math.tan(math.pi / n)
     stave_thickness = 0.006
-    # frame of the bore: e1 = u, e2 = y, e3 = u x y
     e2 = np.array([0.0, 1.0, 0.0])
-    e3 = np.cross(u, e2)
-    R_bore = np.column_stack([e3, e2, u])   # local z along the bore
+    e3 = np.cross(e2, u)
     for k in range(n):
         phi = 2 * math.pi * k / n
         radial = math.cos(phi) * e3 + math.sin(phi) * e2
-        centre = mouth + u * depth / 2 + radial * (PORT_RADIUS_M + stave_thickness / 2)
         tangent = np.cross(u, radial)
+        centre = mouth + u * depth / 2 + radial * (PORT_RADIUS_M + stave_thickness / 2)
         R = np.column_stack([radial, tangent, u])
-        lines.append(_box(f"port_{k}", centre, (stave_thickness / 2, stave_half_width, depth / 2),
+        lines.append(_box(f"port_{k}", centre, (stave_thickness / 2, stave_half_width * (1 + stave_thickness / PORT_RADIUS_M), depth / 2),
                           quat=_quat_of_matrix(R), friction=p.friction, rgba="0.6 0.6 0.65 1"))
-    # the poppet: a disc at the bottom of the bore on a sprung slide along u
+    # the poppet: a disc at the bottom of the bore on a sprung slide along u, preloaded
     preload_travel = p.poppet_opening_force_N / p.poppet_stiffness_N_per_m
-    poppet_pos = mouth + u * depth
+    R_bore = np.column_stack([e3, e2, u])
     lines += [
-        f'<body name="poppet" pos="{_f(poppet_pos)}" quat="{_f(_quat_of_matrix(R_bore))}">',
+        f'<body name="poppet" pos="{_f(geo["poppet"])}" quat="{_f(_quat_of_matrix(R_bore))}">',
         f'  <joint name="poppet_slide" type="slide" axis="0 0 1" stiffness="{p.poppet_stiffness_N_per_m:g}" '
-        f'springref="{-preload_travel:.9g}" range="0 {p.poppet_stroke_m:.9g}" limited="true" damping="20"/>',
-        '  <inertial pos="0 0 0" mass="0.05" diaginertia="1e-5 1e-5 1e-5"/>',
-        f'  <geom name="poppet_face" type="cylinder" size="{PORT_RADIUS_M * 0.98:.9g} 0.002" '
-        f'pos="0 0 0.002" rgba="0.8 0.2 0.2 1" solref="0.003 1" solimp="0.99 0.99 0.001"/>',
+        f'springref="{-preload_travel:.9g}" range="0 {p.poppet_stroke_m:.9g}" damping="5" '
+        'solreflimit="0.002 1"/>',
+        '  <inertial pos="0 0 0.002" mass="0.05" diaginertia="1e-5 1e-5 1e-5"/>',
+        f'  <geom name="poppet_face" type="cylinder" size="{PORT_RADIUS_M * 0.95:.9g} 0.002" '
+        f'pos="0 0 0.002" rgba="0.8 0.2 0.2 1" friction="{p.friction:g} 0.005 0.0001" {STIFF}/>',
         '</body>',
     ]
     return lines

@@ -1,0 +1,89 @@
+"""Steps per second of the simulated plant behind the arm interface, with and without contact,
+against bare ``mj_step`` on the same model in the same run (goal: overhead at most 1.3x).
+
+    python3 benchmarks/plant.py [--seconds 5]
+
+"interface" is what a coordinator does every interrupt: write currents, wait for the
+interrupt (the plant steps, the JR3 latches on its cycle), read the encoders and the force
+packet. It is timed at a 1 ms interrupt (one plant step per call, the worst case) and at the
+thesis's 7 ms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import mujoco
+import numpy as np
+
+from forcer import Puma560, SensorTimeout
+from forcer.hardware.sim.arm import SimulatedArm
+from forcer.hardware.sim.scenes import Scene
+
+POSE = np.deg2rad([0.0, -115.0, 0.0, 0.0, 0.0, 0.0])
+
+
+def _arm(scene: Scene, interrupt_us: int) -> SimulatedArm:
+    return SimulatedArm.build(plant_set="corke-1994", scene=scene, friction="stiction", q0=POSE,
+                              interrupt_period_us=interrupt_us)
+
+
+def _bare_steps_per_s(arm: SimulatedArm, seconds: float) -> float:
+    model, data = arm.plant.model, arm.plant.data
+    steps, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        for _ in range(1000):
+            mujoco.mj_step(model, data)
+        steps += 1000
+    return steps / (time.perf_counter() - start)
+
+
+KP_NM_PER_RAD = np.array([300.0, 300.0, 300.0, 30.0, 30.0, 30.0])
+
+
+def _interface_steps_per_s(arm: SimulatedArm, hold_Nm: np.ndarray, seconds: float) -> float:
+    """A coordinator's minimum: gravity plus a stiff joint spring, as currents, each interrupt."""
+    per_interrupt = arm.interrupt_period_us // arm.plant.timestep_us
+    to_current = arm.motors.torque_to_current
+    q = arm.read_encoders()
+    calls, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        for _ in range(100):
+            arm.write_currents(to_current(hold_Nm + KP_NM_PER_RAD * (POSE - q)))
+            arm.wait_for_interrupt()
+            q = arm.read_encoders()
+            try:
+                arm.read_force_packet()
+            except SensorTimeout:
+                pass
+        calls += 100
+    return calls * per_interrupt / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=3.0, help="time per measurement")
+    args = parser.parse_args()
+    model = Puma560.from_preset("corke-1994")
+    tip = model.fkine(POSE)[:3, 3]
+    scenes = {
+        "free space": Scene.make("free-space"),
+        "contact (tool on the plate)": Scene.make("aluminium-platform", height_m=tip[2] + 0.0005,
+                                                 centre_x_m=tip[0]),
+    }
+    hold = model.gravity(POSE)
+    print(f"{'case':30s} {'interrupt':>9s} {'bare steps/s':>13s} {'interface':>11s} {'overhead':>9s}")
+    for label, scene in scenes.items():
+        for interrupt_us in (1000, 7000):
+            arm = _arm(scene, interrupt_us)
+            _interface_steps_per_s(arm, hold, 0.2)        # settle onto the plate
+            contacts = arm.plant.data.ncon
+            bare = _bare_steps_per_s(_arm(scene, interrupt_us), args.seconds)
+            through = _interface_steps_per_s(arm, hold, args.seconds)
+            print(f"{label:30s} {interrupt_us / 1000:7.0f}ms {bare:13.0f} {through:11.0f} "
+                  f"{bare / through:8.2f}x   (contacts: {contacts})")
+
+
+if __name__ == "__main__":
+    main()
