@@ -52,6 +52,7 @@ class SimulatedArm(ArmInterface):
                                        if encoder_resolution_rad is None
                                        else np.asarray(encoder_resolution_rad, float))
         self.joint_limits_rad = plant.params.joint_limits_rad
+        self._counts_per_rad = 1.0 / self.encoder_resolution_rad
         self._lower = np.ascontiguousarray(self.joint_limits_rad[:, 0])
         self._upper = np.ascontiguousarray(self.joint_limits_rad[:, 1])
         self._current_limit = self.motors.current_limit_A
@@ -97,26 +98,27 @@ class SimulatedArm(ArmInterface):
         """Run the plant to the next interrupt, latching the JR3 at each of its cycle
         boundaries on the way; stop the arm if a joint leaves its range."""
         dt = self.plant.timestep_us
-        end = self.time_us + self._interrupt_us
+        now = self._steps * dt
+        end = now + self._interrupt_us
         sensor = self.sensor
-        while self.time_us < end:
-            n = (end - self.time_us) // dt
+        while now < end:
+            n = (end - now) // dt
             if sensor is not None:
                 cycle = sensor.spec.cycle_us
-                next_latch = (self.time_us // cycle + 1) * cycle
-                n = min(n, -(-(next_latch - self.time_us) // dt))
+                n = min(n, -(-((now // cycle + 1) * cycle - now) // dt))
             self.plant.step(n)
             self._steps += n
-            if sensor is not None and self.time_us % sensor.spec.cycle_us < dt:
-                sensor.update(self.time_us, self.plant.ft_wrench_So_S())
+            now = self._steps * dt
+            if sensor is not None and now % cycle < dt:
+                sensor.update(now, self.plant.ft_wrench_So_S())
         self._interrupts += 1
         if self._stopped is None:
             self._check_range()
         return self._interrupts
 
     def read_encoders(self) -> np.ndarray:
-        reading = self.plant.q + self.encoder_offsets_rad
-        return np.round(reading / self.encoder_resolution_rad) * self.encoder_resolution_rad
+        reading = self.plant.data.qpos[:6] + self.encoder_offsets_rad
+        return np.round(reading * self._counts_per_rad) * self.encoder_resolution_rad
 
     def write_currents(self, current_A) -> None:
         current = np.asarray(current_A, dtype=float)
@@ -145,7 +147,7 @@ class SimulatedArm(ArmInterface):
 
     # -- internals ----------------------------------------------------------------------------
     def _check_range(self) -> None:
-        q = self.plant.q
+        q = self.plant.data.qpos[:6]
         outside = (q < self._lower) | (q > self._upper)
         if outside.any():
             j = int(np.argmax(outside))

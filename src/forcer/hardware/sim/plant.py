@@ -86,6 +86,11 @@ class MujocoPlant:
         self._dof = np.array([self.model.jnt_dofadr[self.model.joint(f"j{i + 1}").id]
                               for i in range(6)])
         self._motor = np.array([self.model.actuator(f"m{i + 1}").id for i in range(6)])
+        # the arm comes first in the model: its joints, dofs and motors are the first six
+        for name, index in (("qpos", self._qpos), ("dof", self._dof), ("motor", self._motor)):
+            if not np.array_equal(index, np.arange(6)):
+                raise ConfigError(f"plant model: the arm's {name} indices are {index}, "
+                                  "expected 0..5")
         self._brakes = np.array([self.model.equality(f"brake{i + 1}").id for i in range(3)])
         self._offset_Nm = (friction_offset_Nm(FrictionModel.from_parameters(params))
                            if friction != "none" else np.zeros(6))
@@ -106,12 +111,12 @@ class MujocoPlant:
     @property
     def q(self) -> np.ndarray:
         """True joint angles (rad)."""
-        return self.data.qpos[self._qpos].copy()
+        return self.data.qpos[:6].copy()
 
     @property
     def qd(self) -> np.ndarray:
         """True joint velocities (rad/s)."""
-        return self.data.qvel[self._dof].copy()
+        return self.data.qvel[:6].copy()
 
     def ft_wrench_So_S(self) -> np.ndarray:
         """The external load on the tool side of the transducer, JR3 convention (eq. 3.71):
@@ -122,7 +127,7 @@ class MujocoPlant:
     # -- inputs ---------------------------------------------------------------------------
     def set_joint_torques(self, tau_Nm: np.ndarray) -> None:
         """Motor torques at the joints (N m), held until changed."""
-        self.data.ctrl[self._motor] = tau_Nm
+        self.data.ctrl[:6] = tau_Nm
 
     def lock_brakes(self) -> None:
         """Engage the brakes of joints 1-3 where they are now."""
