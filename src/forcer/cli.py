@@ -16,6 +16,7 @@ SUBCOMMANDS = {
             "organizer)",
     "model": "summarise a PUMA 560 parameter set beside the thesis's figures",
     "accuracy": "the force-sensing accuracy test of thesis Table 5.2, and what explains it",
+    "run": "run a scenario (a TOML file or a shipped chapter-5 name) and save its results",
 }
 
 
@@ -51,7 +52,35 @@ def _parser() -> argparse.ArgumentParser:
     accuracy.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
     accuracy.add_argument("--study", action="store_true",
                           help="also run the defect study: which error gives the thesis's 4-6 N")
+    run = sub.add_parser("run", help=SUBCOMMANDS["run"])
+    run.add_argument("scenario", help="a run file (TOML) or a shipped scenario: "
+                                      "stationary, linear, circular, velocity-effects")
+    run.add_argument("--out", default=None, help="output folder (default out/NAME)")
+    run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                     help="override a key, e.g. --set controller.M_kg=20 (repeatable)")
     return parser
+
+
+def _run(args) -> str:
+    from pathlib import Path
+
+    from forcer.organizer.runner import run
+    from forcer.organizer.scenario import load_run_config
+
+    config = load_run_config(args.scenario, args.set)
+    out = Path(args.out) if args.out else Path("out") / config.name
+    print(f"running {config.name}: {config.duration_s} s at a {config.servo_period_us} us servo "
+          f"-> {out}", flush=True)
+    result = run(config, out)
+    s = result.summary
+    lines = [f"{'stopped: ' + result.stop_reason if result.stop_reason else 'ran to the end'}"
+             f" after {s['simulated_s']:.2f} s simulated ({s['wall_s']:.1f} s wall)"]
+    for key in ("F_int_Fx_mean_N", "F_int_Fz_mean_N", "F_int_Fz_peak_N", "tracking_x_rms_m",
+                "tracking_z_rms_m", "contact_fraction"):
+        if key in s:
+            lines.append(f"  {key} = {s[key]:.4g}")
+    lines.append(f"wrote {out}/summary.json, history.csv, history.npz, events.json")
+    return "\n".join(lines)
 
 
 def _accuracy(args) -> str:
@@ -131,6 +160,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(model_summary(_build_arm(args.preset, args.file, args.payload)))
         elif args.command == "accuracy":
             print(_accuracy(args))
+        elif args.command == "run":
+            print(_run(args))
     except ForcerError as exc:
         print(f"forcer: error: {exc}", file=sys.stderr)
         return 2

@@ -1,7 +1,6 @@
-"""Trajectories. For now: the exact geometry of the thesis's chapter-5 test motions
-(thesis-notes.md section 7; tables 5.4-5.6), in the world xz plane of links 2-3.
-
-Set-point tables, interpolation and CSV loading arrive with the coordinator.
+"""Trajectories: set-point tables with N linear interpolations between set points (a set
+point lasts N + 1 servo cycles, thesis section 4.4), and the exact geometry of the chapter-5
+test motions (thesis-notes.md section 7; Tables 5.4-5.6), in the world xz plane of links 2-3.
 """
 
 from __future__ import annotations
@@ -9,6 +8,9 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = [
+    "THESIS_MAX_SET_POINTS",
+    "Interpolator",
+    "SetPointTable",
     "CIRCLE_CENTRE_XZ_M",
     "CIRCLE_RADIUS_M",
     "LINEAR_X_M",
@@ -41,3 +43,57 @@ def circle_path_xz(n_points: int) -> np.ndarray:
     cx, cz = CIRCLE_CENTRE_XZ_M
     return np.column_stack([cx + CIRCLE_RADIUS_M * np.sin(theta),
                             cz + CIRCLE_RADIUS_M * np.cos(theta)])
+
+
+THESIS_MAX_SET_POINTS = 1000      # the Servo processor's memory: 1000 x 6 set points
+
+
+class SetPointTable:
+    """Set points (n, 2) of the tool tip (x, z) in m, with the matching velocity table (n, 2)
+    in m/s that the full law uses (zeros if not given).
+
+    Args:
+        positions_xz: the set points.
+        velocities_xz: commanded velocities at the set points.
+        thesis_limit: refuse more than 1000 set points, as the thesis's Servo processor.
+    """
+
+    def __init__(self, positions_xz, velocities_xz=None, thesis_limit: bool = False) -> None:
+        positions = np.asarray(positions_xz, dtype=float)
+        if positions.ndim != 2 or positions.shape[1] != 2 or len(positions) == 0:
+            raise ValueError(f"set points must be an (n, 2) array of (x, z), got {positions.shape}")
+        if not np.all(np.isfinite(positions)):
+            raise ValueError("set points must be finite")
+        if thesis_limit and len(positions) > THESIS_MAX_SET_POINTS:
+            raise ValueError(f"{len(positions)} set points; the thesis's Servo processor held at "
+                             f"most {THESIS_MAX_SET_POINTS}")
+        velocities = (np.zeros_like(positions) if velocities_xz is None
+                      else np.asarray(velocities_xz, dtype=float))
+        if velocities.shape != positions.shape or not np.all(np.isfinite(velocities)):
+            raise ValueError("the velocity table must be finite and match the set points")
+        self.positions_xz, self.velocities_xz = positions, velocities
+
+
+class Interpolator:
+    """Walks a set-point table: N linear interpolations between set points, so each set point
+    lasts N + 1 servo cycles; after the last one it holds it."""
+
+    def __init__(self, table: SetPointTable, interpolations: int) -> None:
+        if interpolations < 0:
+            raise ValueError(f"interpolations must be >= 0, got {interpolations}")
+        self.table, self.n = table, interpolations
+        self.cycle = 0
+
+    @property
+    def cycles_per_set_point(self) -> int:
+        return self.n + 1
+
+    def next(self) -> tuple[np.ndarray, np.ndarray]:
+        """(x0, v0) for this servo cycle."""
+        p, v = self.table.positions_xz, self.table.velocities_xz
+        i, j = divmod(self.cycle, self.n + 1)
+        self.cycle += 1
+        if i >= len(p) - 1:
+            return p[-1].copy(), v[-1].copy()
+        s = j / (self.n + 1)
+        return p[i] + s * (p[i + 1] - p[i]), v[i] + s * (v[i + 1] - v[i])

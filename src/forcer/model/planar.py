@@ -213,6 +213,31 @@ class PlanarArm:
                + self.g * self.m2 * (self.y2c * s2 - (self.a2 + self.x2c) * c2))
         return np.array([s_2, s_3])
 
+    def coriolis(self, q23, qd23) -> np.ndarray:
+        """C(q, q_d) of joints 2-3, exact: I depends on q3 only, so with D = dI/dq3
+        C = D q3_d q_d - 1/2 [0, q_d^T D q_d]."""
+        _, q3 = _q23(q23)
+        qd = np.asarray(qd23, dtype=float)
+        du = -(self.a3 + self.x3c) * math.sin(q3) + self.z3c * math.cos(q3)
+        D = self.m3 * self.a2 * du * np.array([[2.0, 1.0], [1.0, 0.0]])
+        return D @ qd * qd[1] - 0.5 * np.array([0.0, qd @ D @ qd])
+
+    def jacobian_dot(self, q23, qd23) -> np.ndarray:
+        """dJ/dt of eq. 3.30 along q_d (for the full law's J_dot q_d term)."""
+        q2, q3 = _q23(q23)
+        qd2, qd3 = np.asarray(qd23, dtype=float)
+        w23 = qd2 + qd3
+        s2, c2 = math.sin(q2), math.cos(q2)
+        s23, c23 = math.sin(q2 + q3), math.cos(q2 + q3)
+        dj12 = (-self.d64 * s23 - self.a3 * c23) * w23
+        dj22 = (-self.d64 * c23 + self.a3 * s23) * w23
+        return np.array([[dj12 - self.a2 * c2 * qd2, dj12], [dj22 + self.a2 * s2 * qd2, dj22]])
+
+    def cartesian_inertia(self, q23) -> np.ndarray:
+        """Lambda = (J I^-1 J^T)^-1: the arm's inertia felt at the tool tip in x, z (kg)."""
+        J = self.jacobian(q23)
+        return np.linalg.inv(J @ np.linalg.solve(self.inertia(q23), J.T))
+
     # -- the thesis's printed forms --------------------------------------------------------
     def loaded_link3_thesis(self) -> tuple[float, float, float]:
         """(m3h, x3h, z3h) of eq. 3.33-3.34: Tarn's lumped link 3 + wrist with the payload as a

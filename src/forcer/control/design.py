@@ -1,0 +1,102 @@
+"""Design helpers for the impedance law: target dynamics from (wn, zeta, K) and the
+discrete-time checks of thesis section 5.2.2, plus the sampled force-feedback loop.
+
+Eq. 3.14-3.15: wn = sqrt(K / M), 2 zeta wn = B / M, so M = K / wn^2 and B = 2 zeta wn M.
+"""
+
+from __future__ import annotations
+
+import cmath
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["DesignCheck", "check_design", "target_dynamics"]
+
+
+def target_dynamics(wn_rad_s: float, zeta: float, K_N_per_m: float) -> tuple[float, float]:
+    """(M kg, B N s/m) for a natural frequency, damping ratio and stiffness (eq. 3.14-3.15).
+
+    Table 5.4: (7.0, 1.0, 300) -> (6.122, 85.714); Table 5.5: (10.0, 1.15, 300) -> (3.0, 69.0).
+    """
+    if wn_rad_s <= 0 or zeta < 0 or K_N_per_m <= 0:
+        raise ValueError(f"need wn > 0, zeta >= 0, K > 0; got {wn_rad_s}, {zeta}, {K_N_per_m}")
+    M = K_N_per_m / wn_rad_s**2
+    return M, 2.0 * zeta * wn_rad_s * M
+
+
+@dataclass(frozen=True)
+class DesignCheck:
+    """What a design does when sampled at ``servo_period_s`` (per Cartesian axis x, z).
+
+    Attributes:
+        wn_rad_s, zeta: the continuous design, per axis.
+        poles_s: s-plane poles per axis (2 each).
+        sigma_limit: -0.1 / Ts; poles left of it break the continuous design (section 5.2.2).
+        poles_z: the sampled design's z-plane poles, exp(s Ts).
+        settling_time_s: 4 / |sigma| of the slower pole, per axis.
+        structural_limit_Hz: the highest controllable structural mode, 1 / (20 Ts).
+        force_loop_eigenvalues: of (I - Lambda M^-1), the one-period force loop on a stiff
+            contact (None without a Cartesian inertia). The argument holds when the contact
+            settles within one servo period (a stiff surface, a slow servo): F(k) =
+            (I - Lambda M^-1) F(k-1) + ..., since the arm barely moves; a soft contact or a
+            fast servo can stay stable beyond it (a 1 ms servo on the simulated aluminium
+            plate does, with the thesis's M).
+        safe_mass_kg: the smallest target mass per axis that keeps that loop inside the unit
+            circle (Lambda_ii / 2), or None.
+        warnings: plain-language warnings.
+    """
+
+    wn_rad_s: np.ndarray
+    zeta: np.ndarray
+    poles_s: np.ndarray
+    sigma_limit: float
+    poles_z: np.ndarray
+    settling_time_s: np.ndarray
+    structural_limit_Hz: float
+    force_loop_eigenvalues: np.ndarray | None
+    safe_mass_kg: np.ndarray | None
+    warnings: list = field(default_factory=list)
+
+
+def check_design(M, B, K, servo_period_s: float, cartesian_inertia=None) -> DesignCheck:
+    """Check a diagonal (M, B, K) design (scalars or per axis) at a servo period.
+
+    ``cartesian_inertia`` is the arm's 2x2 Cartesian inertia Lambda at the tool (x, z), for the
+    force-loop check.
+    """
+    M, B, K = (np.broadcast_to(np.asarray(v, dtype=float), (2,)).copy() for v in (M, B, K))
+    if np.any(M <= 0) or np.any(K <= 0) or np.any(B < 0) or servo_period_s <= 0:
+        raise ValueError("M and K must be positive, B non-negative, the servo period positive")
+    wn = np.sqrt(K / M)
+    zeta = B / (2.0 * M * wn)
+    poles = []
+    for w, z in zip(wn, zeta):
+        root = cmath.sqrt(complex(z * z - 1.0))
+        poles.append([-z * w + w * root, -z * w - w * root])
+    poles = np.array(poles)
+    sigma_limit = -0.1 / servo_period_s
+    warnings = []
+    for axis, row in zip("xz", poles):
+        worst = min(p.real for p in row)
+        if worst < sigma_limit:
+            warnings.append(f"{axis}: pole at sigma = {worst:.2f} 1/s is left of -0.1/Ts = "
+                            f"{sigma_limit:.2f} 1/s; the sampled system will not behave as "
+                            "designed (section 5.2.2)")
+    slow = np.array([max(p.real for p in row) for row in poles])
+    settling = np.where(slow < 0, 4.0 / np.abs(slow), math.inf)
+    eigenvalues = safe = None
+    if cartesian_inertia is not None:
+        Lam = np.asarray(cartesian_inertia, dtype=float)
+        eigenvalues = np.linalg.eigvals(np.eye(2) - Lam @ np.diag(1.0 / M))
+        safe = np.diag(Lam) / 2.0
+        if np.any(np.abs(eigenvalues) >= 1.0):
+            warnings.append(
+                f"force loop: (I - Lambda M^-1) has eigenvalues {np.round(eigenvalues, 3)} outside "
+                f"the unit circle: with M = {np.round(M, 3)} kg against the arm's Cartesian inertia "
+                f"diag {np.round(np.diag(Lam), 2)} kg, on a contact stiff enough to settle within "
+                f"one servo period the force chatters at half the servo rate; M above "
+                f"{np.round(safe, 2)} kg is safe")
+    return DesignCheck(wn, zeta, poles, sigma_limit, np.exp(poles * servo_period_s), settling,
+                       1.0 / (20.0 * servo_period_s), eigenvalues, safe, warnings)

@@ -1,0 +1,74 @@
+"""Stop conditions of the Servo processor, each raising SafetyStop with its reason.
+
+Over-force is the force pipeline's MAXFOR check; the rest live here: joint range, workspace
+(the links 2-3 reach), sensor timeouts (too many missed packets in a row), stale
+coefficients (the Parallel processor late or dead), proximity to the 2-DOF singularity and
+any non-finite value. The servo stops the arm on any of them and saves the history.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from forcer.errors import SafetyStop
+
+__all__ = ["SafetyLimits", "check_coefficient_age", "check_finite", "check_joint_range",
+           "check_missed_packets", "check_singularity"]
+
+
+@dataclass(frozen=True)
+class SafetyLimits:
+    """Limits of the stop conditions.
+
+    Attributes:
+        max_missed_packets: force-sensor reads in a row that may time out.
+        max_coefficient_age: servo periods a coefficient set may be old (default: set from the
+            Parallel period by the servo: period + 1).
+        singularity_margin_deg: minimum distance of q3 from the links 2-3 singularity.
+    """
+
+    max_missed_packets: int = 3
+    max_coefficient_age: int | None = None
+    singularity_margin_deg: float = 2.0
+
+
+def check_finite(name: str, values) -> None:
+    """Stop on NaN or infinity."""
+    values = np.asarray(values, dtype=float)
+    if not np.isfinite(values).all():
+        raise SafetyStop(f"non-finite {name}: {values}")
+
+
+def check_joint_range(q, limits_rad) -> None:
+    """Stop when a measured joint angle leaves its range."""
+    q = np.asarray(q)
+    outside = (q < limits_rad[:, 0]) | (q > limits_rad[:, 1])
+    if outside.any():
+        j = int(np.argmax(outside))
+        raise SafetyStop(f"joint {j + 1} at {math.degrees(q[j]):.2f} deg is outside "
+                         f"{math.degrees(limits_rad[j, 0]):.0f}..{math.degrees(limits_rad[j, 1]):.0f} deg")
+
+
+def check_missed_packets(missed: int, limits: SafetyLimits) -> None:
+    """Stop after too many force-sensor timeouts in a row."""
+    if missed > limits.max_missed_packets:
+        raise SafetyStop(f"force sensor: {missed} reads in a row timed out "
+                         f"(allowed {limits.max_missed_packets})")
+
+
+def check_coefficient_age(age: int, allowed: int) -> None:
+    """Stop when the Parallel processor's newest coefficients are too old."""
+    if age > allowed:
+        raise SafetyStop(f"stale coefficients: {age} servo periods old (allowed {allowed}); "
+                         "the Parallel processor is late or dead")
+
+
+def check_singularity(planar, q23, margin_deg: float) -> None:
+    """Stop within ``margin_deg`` of the links 2-3 singularity."""
+    distance = math.degrees(planar.singularity_distance_rad(q23))
+    if distance < margin_deg:
+        raise SafetyStop(f"q3 = {math.degrees(q23[1]):.2f} deg is {distance:.2f} deg from the "
+                         f"links 2-3 singularity (margin {margin_deg} deg)")

@@ -1,0 +1,134 @@
+"""Build the simulated hardware and the coordinator from a RunConfig, run, return a RunResult
+(and write summary.json and the history to an output folder)."""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from forcer.control import trajectory as paths
+from forcer.control.joint_pd import JointPD
+from forcer.control.trajectory import Interpolator, SetPointTable
+from forcer.coordinator.clock import Clock
+from forcer.coordinator.history import History
+from forcer.coordinator.parallel import InProcessParallel
+from forcer.coordinator.servo import HISTORY_CHANNELS, ServoConfig, ServoProcessor
+from forcer.errors import ForcerError
+from forcer.hardware.sim.arm import SimulatedArm
+from forcer.hardware.sim.scenes import Scene
+from forcer.model.puma560 import Puma560
+from forcer.organizer.scenario import RunConfig
+from forcer.sensing.jr3 import JR3Defects, JR3Spec
+from forcer.sensing.pipeline import ForcePipeline
+
+__all__ = ["RunResult", "run"]
+
+READY_Q_DEG = (0.0, -90.0, 90.0, 0.0, 0.0, 0.0)
+
+
+@dataclass
+class RunResult:
+    """What a run produced: the config, the history, why it stopped (None: ran to the end),
+    the summary metrics and where it was written."""
+
+    config: RunConfig
+    history: History
+    stop_reason: str | None
+    summary: dict
+    out_dir: Path | None
+
+
+def _table(config: RunConfig, planar, start_q) -> SetPointTable:
+    start = planar.position(start_q[1:3])
+    target = np.array(config.target_xz_m) if config.target_xz_m is not None else start
+    if config.trajectory == "hold":
+        return SetPointTable([start, target])
+    if config.trajectory == "step":
+        return SetPointTable([target])
+    if config.trajectory == "linear":
+        return SetPointTable(paths.linear_path_xz(config.set_points))
+    return SetPointTable(paths.circle_path_xz(config.set_points))
+
+
+def build(config: RunConfig, out_dir: str | Path | None = None):
+    """(servo, interpolator, n_cycles, start_q): everything wired, nothing run yet."""
+    model = Puma560.from_preset(config.controller_set)
+    start_q = np.deg2rad(config.start_q_deg)
+    q_power_on = np.deg2rad(READY_Q_DEG) if config.sequence == "thesis" else start_q
+    spec = JR3Spec(cycle_us=config.sensor_cycle_us)
+    defects = JR3Defects(bias=config.sensor_bias,
+                         noise_std=config.sensor_noise_counts * spec.count_size)
+    hardware = SimulatedArm.build(
+        plant_set=config.plant_set, scene=Scene.make(config.scene, **config.scene_params),
+        friction=config.plant_friction, q0=q_power_on, timestep_us=config.plant_timestep_us,
+        sensor_defects=defects, sensor_cycle_us=config.sensor_cycle_us, seed=config.seed,
+        interrupt_period_us=config.interrupt_us,
+        encoder_offsets_rad=np.deg2rad(config.encoder_offsets_deg))
+    clock = Clock(config.plant_timestep_us, config.interrupt_us, config.servo_period_us,
+                  config.parallel_servo_periods, config.sensor_cycle_us)
+    servo_config = ServoConfig(
+        clock=clock, gains=config.gains, law=config.law, force_term=config.force_term,
+        joint_pd=JointPD.from_design(config.wrist_wn_rad_s, config.wrist_zeta),
+        friction_compensation=config.friction_compensation, deadband=config.deadband)
+    planar = model.planar()
+    parallel = InProcessParallel(planar, config.gains, config.force_term, config.model)
+    history = History(HISTORY_CHANNELS, out_dir, clock.servo_period_s)
+    servo = ServoProcessor(hardware, model, ForcePipeline.thesis(model), parallel, servo_config,
+                           history)
+    interpolator = Interpolator(_table(config, planar, start_q), config.interpolations)
+    n_cycles = round(config.duration_s / clock.servo_period_s)
+    return servo, interpolator, n_cycles, start_q
+
+
+def run(config: RunConfig, out_dir: str | Path | None = None) -> RunResult:
+    """Run the configured sequence; a stop ends the run safely and is reported, not raised."""
+    out = Path(out_dir) if out_dir is not None else None
+    servo, interpolator, n_cycles, start_q = build(config, out)
+    wall = time.perf_counter()
+    stop_reason = None
+    try:
+        if config.sequence == "thesis":
+            servo.move_to(np.deg2rad(READY_Q_DEG), 0.5)
+            servo.pipeline.calibrate_ready_pose(servo.collect_counts(50))
+            servo.move_to(start_q, 4.0)
+        servo.run_impedance(interpolator, n_cycles)
+    except ForcerError as exc:
+        stop_reason = f"{type(exc).__name__}: {exc}"
+        servo.stop(stop_reason)
+    except BaseException as exc:           # interrupted or crashed: stop, save, re-raise
+        servo.stop(f"aborted: {type(exc).__name__}: {exc}")
+        servo.history.close()
+        raise
+    servo.history.close()
+    summary = summarize(servo.history, config, stop_reason, time.perf_counter() - wall)
+    if out is not None:
+        (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    return RunResult(config, servo.history, stop_reason, summary, out)
+
+
+def summarize(history: History, config: RunConfig, stop_reason, wall_s: float) -> dict:
+    """Named metrics with units over the impedance phase."""
+    phase = history.array("phase")
+    active = phase == 1
+    F = history.array("F_int")[active]
+    error = (history.array("x0") - history.array("x_2dof"))[active]
+    t = history.array("t")
+    metrics = {
+        "name": config.name, "stopped": stop_reason,
+        "simulated_s": float(t[-1] + config.servo_period_us * 1e-6) if len(t) else 0.0,
+        "wall_s": wall_s,
+    }
+    if len(F):
+        for i, axis in enumerate(("Fx", "Fy", "Fz", "Mx", "My", "Mz")):
+            unit = "N" if i < 3 else "N m"
+            metrics[f"F_int_{axis}_mean_{unit.replace(' ', '')}"] = float(F[:, i].mean())
+            metrics[f"F_int_{axis}_peak_{unit.replace(' ', '')}"] = float(np.abs(F[:, i]).max())
+        for i, axis in enumerate(("x", "z")):
+            metrics[f"tracking_{axis}_rms_m"] = float(np.sqrt(np.mean(error[:, i] ** 2)))
+            metrics[f"tracking_{axis}_max_m"] = float(np.abs(error[:, i]).max())
+        metrics["contact_fraction"] = float(np.mean(np.linalg.norm(F[:, :3], axis=1) > 0.5))
+    return metrics

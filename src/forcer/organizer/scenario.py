@@ -1,0 +1,229 @@
+"""Run configurations: one validated schema, read from TOML, every key checked (unknown keys,
+wrong types and out-of-range values are refused with the file, the key path and what is
+allowed). ``--set key.path=value`` style overrides go through :func:`apply_overrides`.
+
+Schema (defaults in brackets)::
+
+    name = "..."                      # required
+    duration_s = 5.0                  # impedance phase length, (0, 3600]
+    seed = 0
+    sequence = "direct"               # "direct": start at the start pose; "thesis": power on at
+                                      # the ready pose, calibrate there, move to the start pose
+    [plant]
+    parameter_set = "corke-1994"      # the plant's set, independent of the controller's
+    friction = "stiction"             # none | coulomb-viscous | stiction
+    timestep_us = 1000
+    encoder_offsets_deg = [0, 0, 0, 0, 0, 0]
+    [plant.scene]
+    name = "free-space"               # and that scene's parameters (see forcer.hardware.sim.scenes)
+    [sensor]
+    cycle_us = 10000                  # the JR3's conversion cycle
+    noise_counts = 0.0
+    bias = [0, 0, 0, 0, 0, 0]         # N, N m
+    [controller]
+    parameter_set = "thesis"
+    law = "simplified"                # simplified (eq. 3.21) | full (eq. 3.20)
+    force_term = "hogan"              # hogan | thesis | positive | passive
+    model = "exact"                   # exact | thesis (printed eq. 3.32-3.35)
+    K_N_per_m = 300.0
+    M_kg = ... and B_N_s_per_m = ...  # or wn_rad_s and zeta
+    interrupt_us = 7000               # the arm's interrupt
+    servo_period_us = 14000           # a multiple of the interrupt
+    parallel_servo_periods = 1
+    wrist_wn_rad_s = 15.0             # PD of joints 1, 4, 5, 6 (GAININP.DAT is not in the thesis)
+    wrist_zeta = 1.0
+    friction_compensation = "none"    # none | coulomb-viscous | stiction
+    deadband_N = 0.0                  # 0: off
+    deadband_Nm = 0.0
+    [trajectory]
+    kind = "hold"                     # hold | step | linear | circular
+    start_q_deg = [0, -115, 0, 0, 0, 0]
+    target_xz_m = [x, z]              # hold / step: where x0 goes (default: the start tip)
+    interpolations = 19
+    set_points = 200                  # linear / circular: set points along the path
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from forcer.config import TomlTable, load_toml
+from forcer.control.impedance import FORCE_TERMS, ImpedanceGains
+from forcer.errors import ConfigError
+from forcer.hardware.sim.mjcf import FRICTION_MODES
+from forcer.hardware.sim.scenes import SCENES
+from forcer.model.parameters import available_presets
+
+__all__ = ["RunConfig", "apply_overrides", "builtin_scenarios", "load_run_config",
+           "parse_run_config"]
+
+TRAJECTORIES = ("hold", "step", "linear", "circular")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """A validated run (see the module docstring for the keys)."""
+
+    name: str
+    duration_s: float = 5.0
+    seed: int = 0
+    sequence: str = "direct"
+    plant_set: str = "corke-1994"
+    plant_friction: str = "stiction"
+    plant_timestep_us: int = 1000
+    encoder_offsets_deg: tuple = (0.0,) * 6
+    scene: str = "free-space"
+    scene_params: dict = field(default_factory=dict)
+    sensor_cycle_us: int = 10_000
+    sensor_noise_counts: float = 0.0
+    sensor_bias: tuple = (0.0,) * 6
+    controller_set: str = "thesis"
+    law: str = "simplified"
+    force_term: str = "hogan"
+    model: str = "exact"
+    gains: ImpedanceGains = field(default_factory=lambda: ImpedanceGains.from_design(7.0, 1.0, 300.0))
+    interrupt_us: int = 7000
+    servo_period_us: int = 14_000
+    parallel_servo_periods: int = 1
+    wrist_wn_rad_s: float = 15.0
+    wrist_zeta: float = 1.0
+    friction_compensation: str = "none"
+    deadband: tuple | None = None
+    trajectory: str = "hold"
+    start_q_deg: tuple = (0.0, -115.0, 0.0, 0.0, 0.0, 0.0)
+    target_xz_m: tuple | None = None
+    interpolations: int = 19
+    set_points: int = 200
+    source: str = "<built in>"
+
+
+def _choice(t: TomlTable, key: str, allowed, default: str) -> str:
+    value = t.string(key, default=default)
+    if value not in allowed:
+        raise t.error(key, f"{value!r} is not allowed; allowed: {', '.join(allowed)}")
+    return value
+
+
+def parse_run_config(t: TomlTable) -> RunConfig:
+    """Validate a parsed TOML table into a RunConfig."""
+    d = RunConfig(name="")
+    name = t.string("name")
+    duration = t.number("duration_s", low=0.0, high=3600.0, low_open=True, default=d.duration_s)
+    seed = t.integer("seed", low=0, high=2**31, default=d.seed)
+    sequence = _choice(t, "sequence", ("direct", "thesis"), d.sequence)
+
+    plant = t.table("plant") if "plant" in t._data else TomlTable({}, t._file, "plant")
+    plant_set = _choice(plant, "parameter_set", available_presets(), d.plant_set)
+    friction = _choice(plant, "friction", FRICTION_MODES, d.plant_friction)
+    timestep = plant.integer("timestep_us", low=100, high=5000, default=d.plant_timestep_us)
+    offsets = (tuple(plant.vector("encoder_offsets_deg", 6, low=-10, high=10))
+               if "encoder_offsets_deg" in plant._data else d.encoder_offsets_deg)
+    scene_table = plant.table("scene") if "scene" in plant._data else TomlTable(
+        {}, t._file, "plant.scene")
+    scene = _choice(scene_table, "name", tuple(SCENES), d.scene)
+    scene_params = {k: v for k, v in scene_table._data.items() if k != "name"}
+    scene_table._used.update(scene_params)   # checked by Scene.make
+    scene_table.finish()
+    plant.finish()
+
+    sensor = t.table("sensor") if "sensor" in t._data else TomlTable({}, t._file, "sensor")
+    cycle = sensor.integer("cycle_us", low=100, high=100_000, default=d.sensor_cycle_us)
+    noise = sensor.number("noise_counts", low=0.0, high=100.0, default=d.sensor_noise_counts)
+    bias = (tuple(sensor.vector("bias", 6, low=-100, high=100)) if "bias" in sensor._data
+            else d.sensor_bias)
+    sensor.finish()
+
+    c = t.table("controller") if "controller" in t._data else TomlTable({}, t._file, "controller")
+    controller_set = _choice(c, "parameter_set", available_presets(), d.controller_set)
+    law = _choice(c, "law", ("simplified", "full"), d.law)
+    force_term = _choice(c, "force_term", FORCE_TERMS, d.force_term)
+    model = _choice(c, "model", ("exact", "thesis"), d.model)
+    K = c.number("K_N_per_m", low=0.0, high=1e6, low_open=True, default=300.0)
+    if "wn_rad_s" in c._data or "zeta" in c._data:
+        if "M_kg" in c._data or "B_N_s_per_m" in c._data:
+            raise c.error("wn_rad_s", "give either wn_rad_s and zeta, or M_kg and B_N_s_per_m")
+        gains = ImpedanceGains.from_design(c.number("wn_rad_s", low=0.0, high=1000, low_open=True),
+                                           c.number("zeta", low=0.0, high=10.0), K)
+    else:
+        M = c.number("M_kg", low=0.0, high=1000.0, low_open=True, default=6.122)
+        B = c.number("B_N_s_per_m", low=0.0, high=1e5, default=2.0 * math.sqrt(K * M))
+        gains = ImpedanceGains(K=K, B=B, M=M)
+    interrupt = c.integer("interrupt_us", low=100, high=100_000, default=d.interrupt_us)
+    servo = c.integer("servo_period_us", low=100, high=1_000_000, default=d.servo_period_us)
+    parallel = c.integer("parallel_servo_periods", low=1, high=1000, default=1)
+    wrist_wn = c.number("wrist_wn_rad_s", low=0.0, high=1000.0, low_open=True,
+                        default=d.wrist_wn_rad_s)
+    wrist_zeta = c.number("wrist_zeta", low=0.0, high=10.0, default=d.wrist_zeta)
+    comp = _choice(c, "friction_compensation", ("none", "coulomb-viscous", "stiction"),
+                   d.friction_compensation)
+    band_N = c.number("deadband_N", low=0.0, high=1000.0, default=0.0)
+    band_Nm = c.number("deadband_Nm", low=0.0, high=100.0, default=0.0)
+    c.finish()
+
+    tr = t.table("trajectory") if "trajectory" in t._data else TomlTable({}, t._file, "trajectory")
+    kind = _choice(tr, "kind", TRAJECTORIES, d.trajectory)
+    start = (tuple(tr.vector("start_q_deg", 6, low=-360, high=360)) if "start_q_deg" in tr._data
+             else d.start_q_deg)
+    target = (tuple(tr.vector("target_xz_m", 2, low=-2.0, high=2.0))
+              if "target_xz_m" in tr._data else None)
+    interpolations = tr.integer("interpolations", low=0, high=100_000, default=d.interpolations)
+    set_points = tr.integer("set_points", low=2, high=100_000, default=d.set_points)
+    tr.finish()
+    t.finish()
+    return RunConfig(name, duration, seed, sequence, plant_set, friction, timestep, offsets, scene,
+                     scene_params, cycle, noise, bias, controller_set, law, force_term, model,
+                     gains, interrupt, servo, parallel, wrist_wn, wrist_zeta, comp,
+                     (band_N, band_Nm) if band_N > 0 or band_Nm > 0 else None, kind, start,
+                     target, interpolations, set_points, t._file)
+
+
+def builtin_scenarios() -> list[str]:
+    """Names of the shipped run files (the chapter-5 parameter sets)."""
+    from importlib import resources
+
+    folder = resources.files("forcer.data") / "scenarios"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def load_run_config(path: str | Path, overrides: list[str] = ()) -> RunConfig:
+    """Read a run file (or a shipped scenario by name), apply ``key.path=value`` overrides,
+    validate."""
+    if isinstance(path, str) and path in builtin_scenarios():
+        from importlib import resources
+
+        path = Path(str(resources.files("forcer.data") / "scenarios" / f"{path}.toml"))
+    elif not Path(path).exists() and not str(path).endswith(".toml"):
+        raise ConfigError(f"no run file or scenario {str(path)!r}; scenarios: "
+                          f"{', '.join(builtin_scenarios())}")
+    table = load_toml(path)
+    apply_overrides(table._data, overrides, str(path))
+    return parse_run_config(table)
+
+
+def apply_overrides(data: dict, overrides, file: str) -> None:
+    """Set ``a.b.c=value`` (value in TOML syntax; bare words are strings) into nested dicts."""
+    for item in overrides:
+        if "=" not in item:
+            raise ConfigError(f"--set {item!r}: expected key.path=value")
+        key, text = item.split("=", 1)
+        try:
+            value = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text
+        node = data
+        parts = key.strip().split(".")
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"{file}: --set {key}: {part} is not a table")
+        node[parts[-1]] = value
+
+
+def with_changes(config: RunConfig, **changes) -> RunConfig:
+    """A copy with some fields changed (for tests and sweeps)."""
+    return replace(config, **changes)
