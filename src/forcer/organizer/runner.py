@@ -25,7 +25,7 @@ from forcer.organizer.scenario import RunConfig
 from forcer.sensing.jr3 import JR3Defects, JR3Spec
 from forcer.sensing.pipeline import ForcePipeline
 
-__all__ = ["RunResult", "run"]
+__all__ = ["RunResult", "build", "execute", "run"]
 
 READY_Q_DEG = (0.0, -90.0, 90.0, 0.0, 0.0, 0.0)
 
@@ -87,7 +87,12 @@ def build(config: RunConfig, out_dir: str | Path | None = None):
 def run(config: RunConfig, out_dir: str | Path | None = None) -> RunResult:
     """Run the configured sequence; a stop ends the run safely and is reported, not raised."""
     out = Path(out_dir) if out_dir is not None else None
-    servo, interpolator, n_cycles, start_q = build(config, out)
+    return execute(config, *build(config, out), out)
+
+
+def execute(config: RunConfig, servo: ServoProcessor, interpolator: Interpolator, n_cycles: int,
+            start_q: np.ndarray, out: Path | None = None) -> RunResult:
+    """Run what :func:`build` wired (tests inject faults in between)."""
     wall = time.perf_counter()
     stop_reason = None
     try:
@@ -102,8 +107,10 @@ def run(config: RunConfig, out_dir: str | Path | None = None) -> RunResult:
     except BaseException as exc:           # interrupted or crashed: stop, save, re-raise
         servo.stop(f"aborted: {type(exc).__name__}: {exc}")
         servo.history.close()
+        servo.parallel.close()
         raise
     servo.history.close()
+    servo.parallel.close()
     summary = summarize(servo.history, config, stop_reason, time.perf_counter() - wall)
     if out is not None:
         (out / "summary.json").write_text(json.dumps(summary, indent=2))

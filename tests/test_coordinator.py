@@ -1,0 +1,79 @@
+"""The coordinator's clock, interpolation, Parallel-processor lag and history buffers."""
+
+import json
+
+import numpy as np
+import pytest
+
+from forcer import ConfigError, Puma560
+from forcer.control.impedance import ImpedanceGains
+from forcer.control.trajectory import Interpolator, SetPointTable
+from forcer.coordinator.clock import Clock
+from forcer.coordinator.history import History
+from forcer.coordinator.parallel import InProcessParallel
+
+
+def test_clock_rates_and_their_checks():
+    thesis = Clock.thesis(servo_ms=14)
+    assert thesis.interrupts_per_servo == 2 and thesis.force_servo_periods == 1
+    assert Clock.thesis(servo_ms=7).force_servo_periods == 2       # IMPSER2 3.0: every 14 ms
+    assert Clock.modern(1000, sensor_cycle_us=10_000).force_servo_periods == 10
+    assert Clock.modern(1000).force_servo_periods == 1
+    with pytest.raises(ConfigError, match="servo period 10000 us is not a multiple of the arm "
+                                          "interrupt 7000 us; allowed: 7000, 14000"):
+        Clock(1000, 7000, 10_000, 1, 10_000)
+    with pytest.raises(ConfigError, match="interrupt period 7500 us is not a multiple of the "
+                                          "base tick 1000 us"):
+        Clock(1000, 7500, 15_000, 1, 10_000)
+    with pytest.raises(ConfigError, match="parallel_servo_periods must be a positive integer"):
+        Clock(1000, 1000, 1000, 0, 1000)
+    assert Clock.thesis().time_s(1000) == pytest.approx(14.0)
+    assert [Clock(1000, 1000, 1000, 3, 1000).is_parallel_tick(k) for k in range(4)] == \
+        [True, False, False, True]
+
+
+def test_interpolation_holds_each_set_point_for_n_plus_1_cycles():
+    table = SetPointTable([[0.0, 0.0], [1.0, 2.0], [3.0, 2.0]], [[0, 0], [1, 1], [0, 0]])
+    interpolator = Interpolator(table, interpolations=3)
+    points = [interpolator.next()[0] for _ in range(10)]
+    np.testing.assert_allclose(points[:5], [[0, 0], [0.25, 0.5], [0.5, 1.0], [0.75, 1.5], [1, 2]])
+    np.testing.assert_allclose(points[8:], [[3.0, 2.0]] * 2)          # holds the last set point
+    assert interpolator.cycles_per_set_point == 4
+    with pytest.raises(ValueError, match="at most 1000"):
+        SetPointTable(np.zeros((1001, 2)), thesis_limit=True)
+    SetPointTable(np.zeros((1001, 2)))                                 # unlimited otherwise
+    with pytest.raises(ValueError, match=r"\(n, 2\)"):
+        SetPointTable(np.zeros((5, 3)))
+
+
+def test_parallel_coefficients_lag_one_period():
+    planar = Puma560.from_preset("thesis").planar()
+    parallel = InProcessParallel(planar, ImpedanceGains.from_design(7.0, 1.0, 300.0))
+    q_a, q_b = np.deg2rad([-115.0, 0.0]), np.deg2rad([-110.0, 5.0])
+    parallel.prime(0, q_a)
+    c, age = parallel.coefficients(0)
+    np.testing.assert_allclose(c.q23, q_a)
+    assert age == 1
+    parallel.post(0, q_b)                        # q(0) posted at tick 0 ...
+    c, _ = parallel.coefficients(0)
+    np.testing.assert_allclose(c.q23, q_a)       # ... is not used at tick 0 ...
+    c, age = parallel.coefficients(1)
+    np.testing.assert_allclose(c.q23, q_b)       # ... but from tick 1 on
+    assert age == 1
+    assert parallel.coefficients(5)[1] == 5
+
+
+def test_history_flushes_incrementally_and_survives_an_abort(tmp_path):
+    history = History({"t": (1, "s"), "q": (2, "rad")}, tmp_path, servo_period_s=0.01,
+                      flush_seconds=0.05)
+    for k in range(12):
+        history.append(t=k * 0.01, q=[k, -k])
+    lines = (tmp_path / "history.csv").read_text().splitlines()
+    assert lines[0] == "t (s),q[0] (rad),q[1] (rad)"
+    assert len(lines) == 1 + 10                  # flushed every 5 rows: 10 on disk, 2 pending
+    history.event("stop", 0.12, "injected")
+    assert json.loads((tmp_path / "events.json").read_text())[0]["detail"] == "injected"
+    assert len((tmp_path / "history.csv").read_text().splitlines()) == 13
+    history.close()
+    data = np.load(tmp_path / "history.npz")
+    np.testing.assert_allclose(data["q"][:, 0], np.arange(12))

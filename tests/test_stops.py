@@ -1,0 +1,118 @@
+"""Every stop condition, injected: the arm stops, the reason is said, the history is on disk,
+and no non-finite current is ever sent."""
+
+import json
+
+import numpy as np
+import pytest
+
+from forcer.coordinator.parallel import InProcessParallel
+from forcer.organizer.runner import build, execute
+from forcer.organizer.scenario import load_run_config
+from forcer.sensing.jr3 import JR3Spec
+
+
+def _run_with(tmp_path, overrides, inject=None):
+    config = load_run_config("plate-press", ["duration_s=1.0", *overrides])
+    servo, interpolator, n_cycles, start_q = build(config, tmp_path)
+    if inject is not None:
+        inject(servo)
+    result = execute(config, servo, interpolator, n_cycles, start_q, tmp_path)
+    assert result.stop_reason is not None, "the fault did not stop the run"
+    assert servo.hw.stopped is not None                       # the arm itself is stopped
+    np.testing.assert_array_equal(servo.hw.current_A, 0.0)
+    events = json.loads((tmp_path / "events.json").read_text())
+    assert events[-1]["kind"] == "stop" and events[-1]["detail"] == result.stop_reason
+    rows = (tmp_path / "history.csv").read_text().splitlines()
+    assert len(rows) >= 2                                     # header and at least one cycle
+    currents = np.load(tmp_path / "history.npz")["current"]
+    assert np.all(np.isfinite(currents))
+    return result
+
+
+def test_over_force_stops_with_maxfor(tmp_path):
+    def overload_later(servo):        # a 10 N m moment bias appears after 0.1 s (JR3: 8.473)
+        sensor, real = servo.hw.sensor, servo.hw.sensor.update
+
+        def update(time_us, wrench):
+            if time_us > 100_000:
+                wrench = wrench + np.array([0, 0, 0, 10.0, 0, 0])
+            real(time_us, wrench)
+        sensor.update = update
+    result = _run_with(tmp_path, [], overload_later)
+    assert "MAXFOR" in result.stop_reason and "Mx" in result.stop_reason
+
+
+def test_joint_range_stops(tmp_path):
+    def encoder_slips(servo):          # after 50 reads joint 6's encoder jumps by 300 deg
+        real, calls = servo.hw.read_encoders, {"n": 0}
+
+        def read():
+            calls["n"] += 1
+            return real() + (np.deg2rad([0, 0, 0, 0, 0, 300]) if calls["n"] > 50 else 0.0)
+        servo.hw.read_encoders = read
+    result = _run_with(tmp_path, [], encoder_slips)
+    assert "joint 6" in result.stop_reason and "outside" in result.stop_reason
+
+
+def test_sensor_timeouts_stop(tmp_path):
+    def slow_sensor(servo):
+        servo.hw.sensor.spec = JR3Spec(cycle_us=50_000)      # the sensor falls behind
+    result = _run_with(tmp_path, [], slow_sensor)
+    assert "reads in a row timed out" in result.stop_reason
+
+
+def test_stale_coefficients_stop(tmp_path):
+    class DyingParallel(InProcessParallel):
+        def post(self, servo_index, q23):
+            if servo_index < 100:
+                super().post(servo_index, q23)               # then it dies silently
+
+    def kill_parallel(servo):
+        p = servo.parallel
+        servo.parallel = DyingParallel(p.planar, p.gains, p.force_term, p.model)
+    result = _run_with(tmp_path, [], kill_parallel)
+    assert "stale coefficients" in result.stop_reason
+    age = np.load(tmp_path / "history.npz")["coefficient_age"]
+    assert age.max() <= servo_max_age(result) and len(age) <= 100 + 2 + 1
+
+
+def servo_max_age(result):
+    return result.config.parallel_servo_periods + 1
+
+
+def test_singularity_proximity_stops(tmp_path):
+    # arm nearly stretched upward (q3 = 85 deg; singular at 91.39 deg), the virtual trajectory
+    # pulled 5 cm beyond its reach: the law stretches it into the margin
+    result = _run_with(tmp_path, ["trajectory.start_q_deg=[0, -90, 85, 0, 0, 0]",
+                                  "trajectory.target_xz_m=[-0.097, 1.3153]",
+                                  "trajectory.interpolations=50",
+                                  "plant.scene.height_m=-2.0"])
+    assert "singularity" in result.stop_reason
+
+
+def test_non_finite_joint_angles_stop(tmp_path):
+    def corrupt_encoders(servo):
+        real = servo.hw.read_encoders
+        calls = {"n": 0}
+
+        def read():
+            calls["n"] += 1
+            q = real()
+            return q * np.nan if calls["n"] > 50 else q
+        servo.hw.read_encoders = read
+    result = _run_with(tmp_path, [], corrupt_encoders)
+    assert "non-finite joint angles" in result.stop_reason
+
+
+def test_non_finite_current_is_never_sent(tmp_path):
+    def corrupt_model(servo):
+        real = servo.model.gravity
+        calls = {"n": 0}
+
+        def gravity(q):
+            calls["n"] += 1
+            return real(q) + (np.inf if calls["n"] > 30 else 0.0)
+        servo.model.gravity = gravity
+    result = _run_with(tmp_path, [], corrupt_model)
+    assert "non-finite joint torques" in result.stop_reason
