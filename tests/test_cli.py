@@ -1,5 +1,6 @@
 """The ``forcer`` command as a user runs it."""
 
+import json
 import subprocess
 import sys
 
@@ -50,3 +51,17 @@ def test_accuracy_command_prints_table_5_2_and_the_study(capsys):
     assert "wrist load" in out and "thesis Table 5.2" in out
     assert main(["accuracy", "--samples", "0"]) == 2
     assert "--samples must be at least 1" in capsys.readouterr().err
+
+
+def test_run_command_writes_summary_and_history(tmp_path, capsys):
+    out = tmp_path / "press"
+    assert main(["run", "plate-press", "--out", str(out), "--set", "duration_s=0.5"]) == 0
+    text = capsys.readouterr().out
+    assert "ran to the end" in text and "F_int_Fz_mean_N" in text
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["name"] == "plate-press" and summary["stopped"] is None
+    assert (out / "history.csv").read_text().startswith("t (s),")
+    assert main(["run", "plate-press", "--set", "controller.law='fancy'"]) == 2
+    assert "controller.law: 'fancy' is not allowed; allowed: simplified, full" in \
+        capsys.readouterr().err
+    assert main(["run", "no-such-scenario"]) == 2

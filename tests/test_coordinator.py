@@ -77,3 +77,36 @@ def test_history_flushes_incrementally_and_survives_an_abort(tmp_path):
     history.close()
     data = np.load(tmp_path / "history.npz")
     np.testing.assert_allclose(data["q"][:, 0], np.arange(12))
+
+
+def test_csv_set_points_are_loaded_and_checked(tmp_path):
+    from forcer.control.trajectory import load_set_points_csv, validate_table
+
+    planar = Puma560.from_preset("thesis").planar()
+    limits = Puma560.from_preset("thesis").joint_limits_rad
+    good = tmp_path / "good.csv"
+    good.write_text("x_m,z_m,vx_m_s,vz_m_s\n-0.9339,0.0185,0,0\n-0.9339,-0.10,0,-0.01\n")
+    table = load_set_points_csv(good)
+    np.testing.assert_allclose(table.velocities_xz[1], [0, -0.01])
+    angles = validate_table(table, planar, limits, "up")
+    np.testing.assert_allclose(np.degrees(angles[0]), [-115, 0], atol=0.05)
+    far = tmp_path / "far.csv"
+    far.write_text("x_m,z_m\n-0.9339,0.0185\n-2.0,0.0\n")
+    with pytest.raises(ValueError, match="set point 1 .* outside the workspace"):
+        validate_table(load_set_points_csv(far), planar, limits, "up")
+    for text, message in (("x,z\n1,2\n", "header"), ("x_m,z_m\n1,oops\n", "line 2"),
+                          ("x_m,z_m\n1\n", "has 1 values"), ("x_m,z_m\n", "no set points")):
+        bad = tmp_path / "bad.csv"
+        bad.write_text(text)
+        with pytest.raises(ValueError, match=message):
+            load_set_points_csv(bad)
+
+
+def test_runs_refuse_unreachable_trajectories_before_anything_moves():
+    from forcer.organizer.runner import build
+    from forcer.organizer.scenario import load_run_config
+
+    config = load_run_config("plate-press", ["trajectory.target_xz_m=[1.9, 0.0]"])
+    with pytest.raises(ConfigError, match="plate-press.toml: trajectory: set point 1 .* outside "
+                                          "the workspace"):
+        build(config)

@@ -83,9 +83,11 @@ def servo_max_age(result):
 
 def test_singularity_proximity_stops(tmp_path):
     # arm nearly stretched upward (q3 = 85 deg; singular at 91.39 deg), the virtual trajectory
-    # pulled 5 cm beyond its reach: the law stretches it into the margin
+    # to a reachable point 1 deg (in q3) from the singularity: the law stretches the arm into
+    # the 2 deg margin
     result = _run_with(tmp_path, ["trajectory.start_q_deg=[0, -90, 85, 0, 0, 0]",
-                                  "trajectory.target_xz_m=[-0.097, 1.3153]",
+                                  "trajectory.elbow='up'", "duration_s=4.0",
+                                  "trajectory.target_xz_m=[-0.01464, 1.27049]",
                                   "trajectory.interpolations=50",
                                   "plant.scene.height_m=-2.0"])
     assert "singularity" in result.stop_reason

@@ -9,6 +9,8 @@ import numpy as np
 
 __all__ = [
     "THESIS_MAX_SET_POINTS",
+    "load_set_points_csv",
+    "validate_table",
     "Interpolator",
     "SetPointTable",
     "CIRCLE_CENTRE_XZ_M",
@@ -97,3 +99,68 @@ class Interpolator:
             return p[-1].copy(), v[-1].copy()
         s = j / (self.n + 1)
         return p[i] + s * (p[i + 1] - p[i]), v[i] + s * (v[i + 1] - v[i])
+
+
+def validate_table(table: SetPointTable, planar, joint_limits_rad, elbow: str = "up",
+                   source: str = "trajectory") -> np.ndarray:
+    """Check every set point is reachable by links 2-3 on the given elbow with joints 2 and 3
+    inside their ranges; return the (n, 2) joint angles. Raises ValueError naming the first
+    bad row."""
+    from forcer.errors import ReachError
+
+    lower, upper = joint_limits_rad[1:3, 0], joint_limits_rad[1:3, 1]
+    angles = []
+    for row, (x, z) in enumerate(table.positions_xz):
+        try:
+            q23 = planar.inverse_position(float(x), float(z), elbow=elbow)
+        except ReachError as exc:
+            raise ValueError(f"{source}: set point {row} (x {x:.4f}, z {z:.4f} m) is outside "
+                             f"the workspace: {exc}") from None
+        candidates = [q23 + 2 * np.pi * np.array([a, b]) for a in (-1, 0, 1) for b in (-1, 0, 1)]
+        inside = [c for c in candidates if np.all(c >= lower) and np.all(c <= upper)]
+        if not inside:
+            raise ValueError(f"{source}: set point {row} (x {x:.4f}, z {z:.4f} m) needs joint "
+                             f"angles (q2, q3) = {np.round(np.degrees(q23), 2)} deg, outside the "
+                             f"joint ranges {np.round(np.degrees(joint_limits_rad[1:3]), 0).tolist()}")
+        angles.append(inside[0])
+    return np.array(angles)
+
+
+def load_set_points_csv(path, thesis_limit: bool = False) -> SetPointTable:
+    """Set points from a CSV file with a header: columns ``x_m, z_m`` and optionally
+    ``vx_m_s, vz_m_s``. Errors name the file, the row and the column."""
+    import csv
+    from pathlib import Path
+
+    path = Path(path)
+    try:
+        with path.open(newline="") as handle:
+            rows = list(csv.reader(handle))
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot be read: {exc}") from None
+    if not rows:
+        raise ValueError(f"{path}: empty; expected a header x_m,z_m[,vx_m_s,vz_m_s]")
+    header = [h.strip() for h in rows[0]]
+    allowed = (["x_m", "z_m"], ["x_m", "z_m", "vx_m_s", "vz_m_s"])
+    if header not in allowed:
+        raise ValueError(f"{path}: header {header}; allowed: x_m,z_m or x_m,z_m,vx_m_s,vz_m_s")
+    values = []
+    for number, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise ValueError(f"{path}: line {number} has {len(row)} values, the header "
+                             f"{len(header)}")
+        try:
+            parsed = [float(v) for v in row]
+        except ValueError:
+            raise ValueError(f"{path}: line {number}: {row} are not all numbers") from None
+        if not np.all(np.isfinite(parsed)):
+            raise ValueError(f"{path}: line {number}: {row} must be finite")
+        values.append(parsed)
+    if not values:
+        raise ValueError(f"{path}: no set points after the header")
+    data = np.array(values)
+    velocities = data[:, 2:4] if data.shape[1] == 4 else None
+    try:
+        return SetPointTable(data[:, :2], velocities, thesis_limit=thesis_limit)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None

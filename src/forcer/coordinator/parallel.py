@@ -1,7 +1,9 @@
 """The Parallel processor (CIMPG2VAX): impedance coefficients from the joint angles, with the
 thesis's one-period lag: coefficients computed from q(k) are used from servo tick k + 1 on.
 
-This is the in-process mode (deterministic; the default for simulation).
+Two modes: :class:`InProcessParallel` (deterministic; the default for simulation) and
+:class:`ProcessParallel`, a separate OS process exchanging 2 numbers in and 14 out through
+shared memory, as the thesis's MicroVax did.
 """
 
 from __future__ import annotations
@@ -10,7 +12,7 @@ import numpy as np
 
 from forcer.control.impedance import ImpedanceCoefficients, ImpedanceGains, impedance_coefficients
 
-__all__ = ["InProcessParallel"]
+__all__ = ["InProcessParallel", "ProcessParallel"]
 
 
 class InProcessParallel:
@@ -51,3 +53,132 @@ class InProcessParallel:
 
     def close(self) -> None:
         """Nothing to release in-process."""
+
+
+def _worker(shm_name: str, spec: dict) -> None:
+    """The coefficient process: wait for q, compute the 14 numbers, hand them back.
+
+    The handshake is lock-free, through the shared buffer only (no locks a killed process
+    could leave held): slot 0 is the request tick, written after q; slot 3 the answer's tick,
+    written after the coefficients; slot 19 asks the process to quit.
+    """
+    import time
+    from multiprocessing import shared_memory
+
+    from forcer.model.puma560 import Puma560
+
+    arm = Puma560.from_file(spec["parameters"], payload=spec["payload"])
+    planar = arm.planar(spec["margin_deg"])
+    gains = ImpedanceGains(K=spec["K"], B=spec["B"], M=spec["M"])
+    shm = shared_memory.SharedMemory(name=shm_name)
+    buffer = np.ndarray((_SLOTS,), dtype=np.float64, buffer=shm.buf)
+    last = np.nan            # answer whatever is waiting, even a request made before we started
+    try:
+        while buffer[19] == 0.0:
+            tick = buffer[0]
+            if tick == last or np.isnan(tick):
+                time.sleep(20e-6)
+                continue
+            last = tick
+            q23 = buffer[1:3].copy()
+            try:
+                c = impedance_coefficients(planar, q23, gains, spec["force_term"], spec["model"])
+                buffer[4:18] = c.as_vector()
+                buffer[18] = 0.0
+            except Exception:               # near a singularity: report, the servo decides
+                buffer[18] = 1.0
+            buffer[3] = tick
+    finally:
+        del buffer
+        shm.close()
+
+
+_SLOTS = 20      # tick in, q2, q3, tick out, 14 coefficients, error flag, quit flag
+
+
+class ProcessParallel:
+    """The Parallel processor as a separate OS process, as the MicroVax was: 2 numbers in,
+    14 out, through shared memory.
+
+    In simulated time it runs lock-step: the servo posts q(k); before tick k + 1 uses
+    coefficients it waits (up to ``timeout_s`` of wall time) for the answer. A late or dead
+    process leaves the old coefficients in place, so their age grows and the servo's
+    stale-coefficient check stops the arm. Results are bit-identical to
+    :class:`InProcessParallel`.
+    """
+
+    def __init__(self, arm, gains: ImpedanceGains, force_term: str = "hogan",
+                 model: str = "exact", singularity_margin_deg: float = 2.0,
+                 timeout_s: float = 2.0) -> None:
+        import multiprocessing as mp
+        from multiprocessing import shared_memory
+
+        self.planar = arm.planar(singularity_margin_deg)
+        self.gains, self.force_term, self.model = gains, force_term, model
+        self.timeout_s = timeout_s
+        self._shm = shared_memory.SharedMemory(create=True, size=_SLOTS * 8)
+        self._buffer = np.ndarray((_SLOTS,), dtype=np.float64, buffer=self._shm.buf)
+        self._buffer[:] = np.nan
+        self._buffer[19] = 0.0
+        spec = {"parameters": arm.parameters.source, "payload": arm.payload,
+                "margin_deg": singularity_margin_deg, "K": gains.K.tolist(),
+                "B": gains.B.tolist(), "M": gains.M.tolist(), "force_term": force_term,
+                "model": model}
+        self.process = mp.get_context("spawn").Process(
+            target=_worker, args=(self._shm.name, spec), daemon=True, name="forcer-parallel")
+        self.process.start()
+        self._ready: tuple[int, ImpedanceCoefficients] | None = None
+        self._pending: int | None = None
+
+    def _send(self, servo_index: int, q23) -> None:
+        self._buffer[1:3] = q23
+        self._buffer[0] = servo_index          # last: the tick is the flag
+
+    def _collect(self, servo_index: int, timeout_s: float) -> bool:
+        import time
+
+        deadline = time.perf_counter() + timeout_s
+        while self._buffer[3] != servo_index:
+            if not self.process.is_alive() or time.perf_counter() > deadline:
+                return False
+            time.sleep(20e-6)
+        if self._buffer[18] != 0.0:
+            return False
+        v = self._buffer[4:18].copy()
+        q23 = self._buffer[1:3].copy()
+        self._ready = (servo_index, ImpedanceCoefficients(
+            q23, v[0:4].reshape(2, 2), v[4:8].reshape(2, 2), v[8:12].reshape(2, 2), v[12:14]))
+        return True
+
+    def prime(self, servo_index: int, q23) -> None:
+        """Coefficients before GO, usable from ``servo_index`` on (waits for the process to
+        start, up to 60 s)."""
+        from forcer.errors import SafetyStop
+
+        self._send(servo_index - 1, q23)
+        if not self._collect(servo_index - 1, 60.0):
+            raise SafetyStop("the Parallel processor did not answer before GO")
+        self._pending = None
+
+    def post(self, servo_index: int, q23) -> None:
+        """The servo hands over q(k); the answer is collected before tick k + 1."""
+        self._send(servo_index, q23)
+        self._pending = servo_index
+
+    def coefficients(self, servo_index: int) -> tuple[ImpedanceCoefficients, int]:
+        if self._pending is not None and self._pending < servo_index:
+            self._collect(self._pending, self.timeout_s)
+            self._pending = None
+        computed_at, coefficients = self._ready
+        return coefficients, servo_index - computed_at
+
+    def close(self) -> None:
+        """Stop the process and free the shared memory."""
+        self._buffer[19] = 1.0
+        self.process.join(timeout=2.0)
+        if self.process.is_alive():
+            self.process.kill()
+            self.process.join(timeout=2.0)
+        del self._buffer
+        self._shm.close()
+        self._shm.unlink()

@@ -35,10 +35,16 @@ _FGL_ALPHA = np.deg2rad([-90.0, 0.0, 90.0, -90.0, 90.0, 0.0])
 
 
 def _q23(values) -> tuple[float, float]:
-    array = np.asarray(values, dtype=float)
-    if array.shape != (2,) or not np.all(np.isfinite(array)):
+    try:
+        if len(values) != 2:
+            raise TypeError
+        q2, q3 = float(values[0]), float(values[1])
+    except (TypeError, ValueError):
+        raise ModelInputError(f"q23 must be two finite joint angles (q2, q3) in rad, got "
+                              f"{values!r}") from None
+    if not (math.isfinite(q2) and math.isfinite(q3)):
         raise ModelInputError(f"q23 must be two finite joint angles (q2, q3) in rad, got {values!r}")
-    return float(array[0]), float(array[1])
+    return q2, q3
 
 
 class PlanarArm:

@@ -27,7 +27,7 @@ def as_joint_vector(values, name: str = "q") -> np.ndarray:
     array = np.asarray(values, dtype=float)
     if array.shape != (6,):
         raise ModelInputError(f"{name} must have shape (6,), got {array.shape}")
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise ModelInputError(f"{name} must be finite, got {array}")
     return array
 

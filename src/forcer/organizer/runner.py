@@ -15,9 +15,9 @@ from forcer.control.joint_pd import JointPD
 from forcer.control.trajectory import Interpolator, SetPointTable
 from forcer.coordinator.clock import Clock
 from forcer.coordinator.history import History
-from forcer.coordinator.parallel import InProcessParallel
+from forcer.coordinator.parallel import InProcessParallel, ProcessParallel
 from forcer.coordinator.servo import HISTORY_CHANNELS, ServoConfig, ServoProcessor
-from forcer.errors import ForcerError
+from forcer.errors import ConfigError, ForcerError
 from forcer.hardware.sim.arm import SimulatedArm
 from forcer.hardware.sim.scenes import Scene
 from forcer.model.puma560 import Puma560
@@ -51,6 +51,8 @@ def _table(config: RunConfig, planar, start_q) -> SetPointTable:
         return SetPointTable([target])
     if config.trajectory == "linear":
         return SetPointTable(paths.linear_path_xz(config.set_points))
+    if config.trajectory == "csv":
+        return paths.load_set_points_csv(config.csv)
     return SetPointTable(paths.circle_path_xz(config.set_points))
 
 
@@ -75,11 +77,20 @@ def build(config: RunConfig, out_dir: str | Path | None = None):
         joint_pd=JointPD.from_design(config.wrist_wn_rad_s, config.wrist_zeta),
         friction_compensation=config.friction_compensation, deadband=config.deadband)
     planar = model.planar()
-    parallel = InProcessParallel(planar, config.gains, config.force_term, config.model)
+    if config.parallel_mode == "process":
+        parallel = ProcessParallel(model, config.gains, config.force_term, config.model)
+    else:
+        parallel = InProcessParallel(planar, config.gains, config.force_term, config.model)
     history = History(HISTORY_CHANNELS, out_dir, clock.servo_period_s)
     servo = ServoProcessor(hardware, model, ForcePipeline.thesis(model), parallel, servo_config,
                            history)
-    interpolator = Interpolator(_table(config, planar, start_q), config.interpolations)
+    try:
+        table = _table(config, planar, start_q)
+        paths.validate_table(table, planar, model.joint_limits_rad, config.elbow,
+                             source=f"{config.source}: trajectory")
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    interpolator = Interpolator(table, config.interpolations)
     n_cycles = round(config.duration_s / clock.servo_period_s)
     return servo, interpolator, n_cycles, start_q
 

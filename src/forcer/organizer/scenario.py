@@ -30,13 +30,16 @@ Schema (defaults in brackets)::
     interrupt_us = 7000               # the arm's interrupt
     servo_period_us = 14000           # a multiple of the interrupt
     parallel_servo_periods = 1
+    parallel_mode = "in-process"      # in-process | process (an OS process, shared memory)
     wrist_wn_rad_s = 15.0             # PD of joints 1, 4, 5, 6 (GAININP.DAT is not in the thesis)
     wrist_zeta = 1.0
     friction_compensation = "none"    # none | coulomb-viscous | stiction
     deadband_N = 0.0                  # 0: off
     deadband_Nm = 0.0
     [trajectory]
-    kind = "hold"                     # hold | step | linear | circular
+    kind = "hold"                     # hold | step | linear | circular | csv
+    csv = "path.csv"                  # kind csv: columns x_m,z_m[,vx_m_s,vz_m_s]
+    elbow = "up"                      # the links 2-3 branch the set points are checked on
     start_q_deg = [0, -115, 0, 0, 0, 0]
     target_xz_m = [x, z]              # hold / step: where x0 goes (default: the start tip)
     interpolations = 19
@@ -62,7 +65,7 @@ from forcer.model.parameters import available_presets
 __all__ = ["RunConfig", "apply_overrides", "builtin_scenarios", "load_run_config",
            "parse_run_config"]
 
-TRAJECTORIES = ("hold", "step", "linear", "circular")
+TRAJECTORIES = ("hold", "step", "linear", "circular", "csv")
 
 
 @dataclass(frozen=True)
@@ -90,6 +93,7 @@ class RunConfig:
     interrupt_us: int = 7000
     servo_period_us: int = 14_000
     parallel_servo_periods: int = 1
+    parallel_mode: str = "in-process"
     wrist_wn_rad_s: float = 15.0
     wrist_zeta: float = 1.0
     friction_compensation: str = "none"
@@ -99,6 +103,8 @@ class RunConfig:
     target_xz_m: tuple | None = None
     interpolations: int = 19
     set_points: int = 200
+    csv: str | None = None
+    elbow: str = "up"
     source: str = "<built in>"
 
 
@@ -156,6 +162,7 @@ def parse_run_config(t: TomlTable) -> RunConfig:
     interrupt = c.integer("interrupt_us", low=100, high=100_000, default=d.interrupt_us)
     servo = c.integer("servo_period_us", low=100, high=1_000_000, default=d.servo_period_us)
     parallel = c.integer("parallel_servo_periods", low=1, high=1000, default=1)
+    parallel_mode = _choice(c, "parallel_mode", ("in-process", "process"), d.parallel_mode)
     wrist_wn = c.number("wrist_wn_rad_s", low=0.0, high=1000.0, low_open=True,
                         default=d.wrist_wn_rad_s)
     wrist_zeta = c.number("wrist_zeta", low=0.0, high=10.0, default=d.wrist_zeta)
@@ -173,13 +180,19 @@ def parse_run_config(t: TomlTable) -> RunConfig:
               if "target_xz_m" in tr._data else None)
     interpolations = tr.integer("interpolations", low=0, high=100_000, default=d.interpolations)
     set_points = tr.integer("set_points", low=2, high=100_000, default=d.set_points)
+    csv_path = None
+    if kind == "csv":
+        csv_path = tr.string("csv")
+        if not Path(csv_path).is_absolute():
+            csv_path = str(Path(t._file).parent / csv_path)
+    elbow = _choice(tr, "elbow", ("up", "down"), d.elbow)
     tr.finish()
     t.finish()
     return RunConfig(name, duration, seed, sequence, plant_set, friction, timestep, offsets, scene,
                      scene_params, cycle, noise, bias, controller_set, law, force_term, model,
-                     gains, interrupt, servo, parallel, wrist_wn, wrist_zeta, comp,
+                     gains, interrupt, servo, parallel, parallel_mode, wrist_wn, wrist_zeta, comp,
                      (band_N, band_Nm) if band_N > 0 or band_Nm > 0 else None, kind, start,
-                     target, interpolations, set_points, t._file)
+                     target, interpolations, set_points, csv_path, elbow, t._file)
 
 
 def builtin_scenarios() -> list[str]:

@@ -163,28 +163,28 @@ def decode_packet(words) -> JR3Reading:
     if array.shape != (PACKET_WORDS,):
         raise SensorFault(f"JR3 packet must have {PACKET_WORDS} words, got shape {array.shape}")
     if not np.issubdtype(array.dtype, np.integer):
-        if not np.all(np.isfinite(array)) or np.any(array != np.round(array)):
+        if not np.isfinite(array).all() or (array != np.round(array)).any():
             raise SensorFault(f"JR3 packet words must be integers, got {array}")
-    array = array.astype(np.int64)
-    if np.any(array < 0) or np.any(array > 0xFFFF):
+    w = [int(v) for v in array.tolist()]
+    if min(w) < 0 or max(w) > 0xFFFF:
         raise SensorFault(f"JR3 packet words must be 16-bit (0..65535), got {array}")
-    if array[0] != HEADER_WORD:
-        raise SensorFault(f"JR3 packet header is 0x{array[0]:04X}, expected 0x{HEADER_WORD:04X}")
-    if array[9] != TRAILER_WORD or array[10] != TRAILER_WORD:
-        raise SensorFault(f"JR3 packet trailer words are 0x{array[9]:04X}, 0x{array[10]:04X}; "
+    if w[0] != HEADER_WORD:
+        raise SensorFault(f"JR3 packet header is 0x{w[0]:04X}, expected 0x{HEADER_WORD:04X}")
+    if w[9] != TRAILER_WORD or w[10] != TRAILER_WORD:
+        raise SensorFault(f"JR3 packet trailer words are 0x{w[9]:04X}, 0x{w[10]:04X}; "
                           f"expected 0x{TRAILER_WORD:04X} twice")
-    checksum = int(np.sum(array[:8])) & 0xFFFF
-    if array[8] != checksum:
-        raise SensorFault(f"JR3 packet checksum is 0x{array[8]:04X}, the words sum to "
+    checksum = sum(w[:8]) & 0xFFFF
+    if w[8] != checksum:
+        raise SensorFault(f"JR3 packet checksum is 0x{w[8]:04X}, the words sum to "
                           f"0x{checksum:04X}")
-    if array[1] & 0x00C0:
-        raise SensorFault(f"JR3 packet status word 0x{array[1]:04X} has reserved bits 6-7 set")
-    counts = np.where(array[2:8] >= 0x8000, array[2:8] - 0x10000, array[2:8])
-    if np.any(counts < COUNT_MIN) or np.any(counts > COUNT_MAX):
-        bad = [f"{AXES[i]}={counts[i]}" for i in range(6) if not COUNT_MIN <= counts[i] <= COUNT_MAX]
+    if w[1] & 0x00C0:
+        raise SensorFault(f"JR3 packet status word 0x{w[1]:04X} has reserved bits 6-7 set")
+    counts = [v - 0x10000 if v >= 0x8000 else v for v in w[2:8]]
+    bad = [f"{AXES[i]}={c}" for i, c in enumerate(counts) if not COUNT_MIN <= c <= COUNT_MAX]
+    if bad:
         raise SensorFault(f"JR3 packet counts out of the 12-bit range: {', '.join(bad)}")
-    saturated = np.array([(array[1] >> i) & 1 for i in range(6)], dtype=bool)
-    return JR3Reading(counts.astype(np.int64), saturated, int(array[1] >> 8))
+    saturated = np.array([(w[1] >> i) & 1 for i in range(6)], dtype=bool)
+    return JR3Reading(np.array(counts, dtype=np.int64), saturated, w[1] >> 8)
 
 
 class JR3Sensor:

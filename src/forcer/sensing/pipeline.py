@@ -53,12 +53,12 @@ def check_limits(F_totext_So_S, limits, saturated=None) -> None:
     Raises SafetyStop naming the axis, the value and the limit.
     """
     over = np.abs(F_totext_So_S) > limits
-    if np.any(over):
+    if over.any():
         i = int(np.argmax(over))
         unit = "N" if i < 3 else "N m"
         raise SafetyStop(f"MAXFOR: sensor load {AXES[i]} = {F_totext_So_S[i]:+.3f} {unit} "
                          f"exceeds the limit +-{limits[i]:.3f} {unit}")
-    if saturated is not None and np.any(saturated):
+    if saturated is not None and saturated.any():
         i = int(np.argmax(saturated))
         raise SafetyStop(f"MAXFOR: the JR3 saturated on {AXES[i]} (beyond its full scale)")
 
@@ -184,7 +184,7 @@ class ForcePipeline:
         tool tip. Raises SensorFault for non-finite or malformed counts, SafetyStop over the
         limits. ``trace``, if a dict, receives every intermediate wrench by monogram name."""
         counts = np.asarray(counts, dtype=float)
-        if counts.shape != (6,) or not np.all(np.isfinite(counts)):
+        if counts.shape != (6,) or not np.isfinite(counts).all():
             raise SensorFault(f"force sensor counts must be 6 finite numbers, got {counts}")
         try:
             R_WS = self.sensor_rotation(q)
