@@ -45,3 +45,26 @@ def test_killing_the_coefficient_process_stops_the_arm_within_two_periods(tmp_pa
     assert stopped_tick - killed_at["tick"] <= 2
     assert json.loads((tmp_path / "events.json").read_text())[-1]["kind"] == "stop"
     assert np.all(np.isfinite(np.load(tmp_path / "history.npz")["current"]))
+
+
+def test_free_running_mode_uses_the_newest_answer_and_says_how_old():
+    import time
+
+    from forcer import Puma560
+    from forcer.control.impedance import ImpedanceGains
+    from forcer.coordinator.parallel import ProcessParallel
+
+    arm = Puma560.from_preset("thesis")
+    parallel = ProcessParallel(arm, ImpedanceGains.from_design(7.0, 1.0, 300.0), lockstep=False)
+    try:
+        q = np.deg2rad([-115.0, 0.0])
+        parallel.prime(0, q)
+        parallel.post(0, q + 0.01)
+        _, age_now = parallel.coefficients(1)         # asked at once: not there yet, or just
+        assert age_now in (1, 2)
+        time.sleep(0.2)
+        coefficients, age = parallel.coefficients(5)  # arrived meanwhile: the new one
+        np.testing.assert_allclose(coefficients.q23, q + 0.01)
+        assert age == 5
+    finally:
+        parallel.close()

@@ -78,7 +78,7 @@ def test_stale_coefficients_stop(tmp_path):
 
 
 def servo_max_age(result):
-    return result.config.parallel_servo_periods + 1
+    return result.config.parallel_servo_periods
 
 
 def test_singularity_proximity_stops(tmp_path):

@@ -90,6 +90,12 @@ class Interpolator:
     def cycles_per_set_point(self) -> int:
         return self.n + 1
 
+    @property
+    def set_point_index(self) -> int:
+        """The set point the last ``next()`` started from (the thesis saved its history once
+        per set point)."""
+        return min((self.cycle - 1) // (self.n + 1), len(self.table.positions_xz) - 1)
+
     def next(self) -> tuple[np.ndarray, np.ndarray]:
         """(x0, v0) for this servo cycle."""
         p, v = self.table.positions_xz, self.table.velocities_xz

@@ -109,13 +109,14 @@ class ProcessParallel:
 
     def __init__(self, arm, gains: ImpedanceGains, force_term: str = "hogan",
                  model: str = "exact", singularity_margin_deg: float = 2.0,
-                 timeout_s: float = 2.0) -> None:
+                 timeout_s: float = 2.0, lockstep: bool = True) -> None:
         import multiprocessing as mp
         from multiprocessing import shared_memory
 
         self.planar = arm.planar(singularity_margin_deg)
         self.gains, self.force_term, self.model = gains, force_term, model
         self.timeout_s = timeout_s
+        self.lockstep = lockstep
         self._shm = shared_memory.SharedMemory(create=True, size=_SLOTS * 8)
         self._buffer = np.ndarray((_SLOTS,), dtype=np.float64, buffer=self._shm.buf)
         self._buffer[:] = np.nan
@@ -161,14 +162,25 @@ class ProcessParallel:
         self._pending = None
 
     def post(self, servo_index: int, q23) -> None:
-        """The servo hands over q(k); the answer is collected before tick k + 1."""
+        """The servo hands over q(k); the answer is collected before tick k + 1 (lock-step),
+        or whenever it has arrived (free-running; a post while one is outstanding is skipped,
+        as a busy processor would)."""
+        if not self.lockstep and self._pending is not None:
+            return
         self._send(servo_index, q23)
         self._pending = servo_index
 
     def coefficients(self, servo_index: int) -> tuple[ImpedanceCoefficients, int]:
+        """Lock-step: wait for the answer to the last post. Free-running (``lockstep=False``,
+        what a wall-clock runner uses): take it only if it has already arrived, else keep the
+        older coefficients; the returned age says how old they are."""
         if self._pending is not None and self._pending < servo_index:
-            self._collect(self._pending, self.timeout_s)
-            self._pending = None
+            if self.lockstep:
+                self._collect(self._pending, self.timeout_s)
+                self._pending = None
+            elif self._buffer[3] == self._pending:
+                self._collect(self._pending, 0.0)
+                self._pending = None
         computed_at, coefficients = self._ready
         return coefficients, servo_index - computed_at
 

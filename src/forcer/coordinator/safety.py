@@ -25,8 +25,9 @@ class SafetyLimits:
 
     Attributes:
         max_missed_packets: force-sensor reads in a row that may time out.
-        max_coefficient_age: servo periods a coefficient set may be old (default: set from the
-            Parallel period by the servo: period + 1).
+        max_coefficient_age: servo periods a coefficient set may be old (default: the
+            Parallel period, the age lock-step coefficients always have; a free-running
+            Parallel processor needs more).
         singularity_margin_deg: minimum distance of q3 from the links 2-3 singularity.
     """
 

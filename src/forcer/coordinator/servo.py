@@ -34,6 +34,7 @@ HISTORY_CHANNELS = {
     "x_2dof": (2, "m (x, z) from the thesis's 2-DOF kinematics"),
     "tip": (3, "m (x, y, z) from all six joints"), "x0": (2, "m"), "F_int": (6, "N, N m"),
     "tau": (6, "N m"), "current": (6, "A"), "coefficient_age": (1, "servo periods"),
+    "set_point": (1, "index, -1 while moving between poses"),
 }
 
 
@@ -91,8 +92,9 @@ class ServoProcessor:
         self.readings = 0
         self.last_counts = None
         period = config.clock.parallel_servo_periods
+        # lock-step coefficients are always exactly one Parallel period old
         self.max_age = (config.safety.max_coefficient_age
-                        if config.safety.max_coefficient_age is not None else period + 1)
+                        if config.safety.max_coefficient_age is not None else period)
 
     # -- the pieces of a cycle --------------------------------------------------------------
     def _measure(self):
@@ -120,7 +122,7 @@ class ServoProcessor:
             F_int = apply_deadband(F_int, *self.config.deadband)
         self.F_int = F_int
 
-    def _send(self, tau: np.ndarray, q, qd, x0, phase: int, age: int) -> None:
+    def _send(self, tau: np.ndarray, q, qd, x0, phase: int, age: int, set_point: int = -1) -> None:
         check_finite("joint torques", tau)
         current = self.model.motors.torque_to_current(tau)
         check_finite("motor currents", current)
@@ -128,7 +130,7 @@ class ServoProcessor:
         self.history.append(t=self.config.clock.time_s(self.tick), phase=phase, q=q, qd=qd,
                             x_2dof=self.planar.position(q[1:3]),
                             tip=self.model.fkine(q)[:3, 3], x0=x0, F_int=self.F_int, tau=tau,
-                            current=current, coefficient_age=age)
+                            current=current, coefficient_age=age, set_point=set_point)
         for _ in range(self.config.clock.interrupts_per_servo):
             self.hw.wait_for_interrupt()
         self.tick += 1
@@ -202,7 +204,7 @@ class ServoProcessor:
             tau += self._friction(qd, tau)
             if self.config.law == "simplified" and self.config.clock.is_parallel_tick(self.tick):
                 self.parallel.post(self.tick, q23)
-            self._send(tau, q, qd, x0, 1, age)
+            self._send(tau, q, qd, x0, 1, age, interpolator.set_point_index)
 
     def stop(self, reason: str) -> None:
         """Stop the arm and record why (the history is flushed)."""

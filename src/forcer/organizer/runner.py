@@ -49,11 +49,12 @@ def _table(config: RunConfig, planar, start_q) -> SetPointTable:
         return SetPointTable([start, target])
     if config.trajectory == "step":
         return SetPointTable([target])
+    thesis_hardware = config.interrupt_us == 7000     # the Servo processor's memory limit
     if config.trajectory == "linear":
-        return SetPointTable(paths.linear_path_xz(config.set_points))
+        return SetPointTable(paths.linear_path_xz(config.set_points), thesis_limit=thesis_hardware)
     if config.trajectory == "csv":
-        return paths.load_set_points_csv(config.csv)
-    return SetPointTable(paths.circle_path_xz(config.set_points))
+        return paths.load_set_points_csv(config.csv, thesis_limit=thesis_hardware)
+    return SetPointTable(paths.circle_path_xz(config.set_points), thesis_limit=thesis_hardware)
 
 
 def build(config: RunConfig, out_dir: str | Path | None = None):
