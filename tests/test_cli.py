@@ -20,11 +20,13 @@ def test_bare_command_prints_version_and_subcommands():
     assert "demo" in out.stdout and "model" in out.stdout
 
 
-def test_demo_runs_and_says_what_is_available():
-    out = _run("demo")
+def test_demo_runs_the_press_and_writes_its_figure(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "forcer", "demo"], capture_output=True,
+                         text=True, timeout=600, cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     assert "(-0.32565, +0.14909, +1.14390)" in out.stdout   # the stationary pose's tool tip
-    assert "joint-2 gravity torque" in out.stdout
+    assert "steady press" in out.stdout and "expected 15.00 N" in out.stdout
+    assert (tmp_path / "out" / "demo" / "plate-press.png").stat().st_size > 10_000
 
 
 def test_model_command_lists_and_rejects_with_exit_code_2(capsys):

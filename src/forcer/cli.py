@@ -12,8 +12,8 @@ from forcer import __version__
 from forcer.errors import ForcerError
 
 SUBCOMMANDS = {
-    "demo": "the main job (for now: a tour of the model; the compliance demo comes with the "
-            "organizer)",
+    "demo": "the main job: the plate press under Hogan's law, the thesis's printed law and "
+            "the passive law, with a figure (out/demo)",
     "model": "summarise a PUMA 560 parameter set beside the thesis's figures",
     "accuracy": "the force-sensing accuracy test of thesis Table 5.2, and what explains it",
     "run": "run a scenario (a TOML file or a shipped chapter-5 name) and save its results",
@@ -125,18 +125,19 @@ def _build_arm(preset: str, file: str | None, payload: str):
 
 
 def _demo() -> str:
+    from forcer.organizer.demo import run_demo
     from forcer.organizer.model_report import model_summary
 
+    print(f"forcer {__version__} demo: the thesis's sign question, answered by simulation\n")
+    print(model_summary(_build_arm("thesis", None, "thesis")).split("joint-2 gravity")[0])
+    print("The press (forcer run plate-press): the thesis arm and tool in MuJoCo, the tool")
+    print("straight down on the aluminium plate, the virtual trajectory 5 cm below it.")
+    run_demo(echo=print)
     return "\n".join([
-        f"forcer {__version__} demo",
         "",
-        "Built so far: the PUMA 560 model (FGL kinematics, Pinocchio dynamics, the thesis's",
-        "links 2-3 closed forms, friction and motors). The experiments of thesis chapter 5",
-        "and the refuelling demonstration arrive with the coordinator and organizer.",
-        "",
-        model_summary(_build_arm("thesis", None, "thesis")),
-        "",
-        "next: 'forcer model --list', 'forcer model --preset corke-1994'",
+        "Hogan's law presses with K d; the force term the thesis printed gives about 2.3x less",
+        "(K d / (1 + 2 M / Lambda)), the active-compliance finding of section 5.4.",
+        "more: forcer run stationary | linear | circular, forcer accuracy, forcer model",
     ])
 
 

@@ -51,6 +51,9 @@ class ServoConfig:
         joint_pd: PD gains for joints 1, 4, 5, 6 (and for pose moves).
         friction_compensation: "none", "coulomb-viscous" or "stiction".
         deadband: (N, N m) or None.
+        velocity_filter_Hz: first-order low-pass on the joint velocities estimated from encoder
+            differences (None: raw differences, as the thesis). At 1 ms one encoder count of
+            a wrist joint is 0.08 rad/s, which the derivative gains turn into torque chatter.
         safety: stop limits.
     """
 
@@ -62,6 +65,7 @@ class ServoConfig:
     move_pd: JointPD = field(default_factory=lambda: JointPD.from_design(8.0, 1.0))
     friction_compensation: str = "none"
     deadband: tuple | None = None
+    velocity_filter_Hz: float | None = 50.0
     safety: SafetyLimits = field(default_factory=SafetyLimits)
 
 
@@ -88,6 +92,10 @@ class ServoProcessor:
         self.tick = 0
         self.q_prev = hardware.read_encoders()
         self.F_int = np.zeros(6)
+        self.qd = np.zeros(6)
+        f = config.velocity_filter_Hz
+        self._alpha = (None if f is None
+                       else 1.0 - float(np.exp(-2 * np.pi * f * config.clock.servo_period_s)))
         self.missed = 0
         self.readings = 0
         self.last_counts = None
@@ -101,9 +109,10 @@ class ServoProcessor:
         q = self.hw.read_encoders()
         check_finite("joint angles", q)
         check_joint_range(q, self.model.joint_limits_rad)
-        qd = (q - self.q_prev) / self.config.clock.servo_period_s
+        qd_raw = (q - self.q_prev) / self.config.clock.servo_period_s
         self.q_prev = q
-        return q, qd
+        self.qd = qd_raw if self._alpha is None else self.qd + self._alpha * (qd_raw - self.qd)
+        return q, self.qd
 
     def _read_force(self, q) -> None:
         if not self.config.clock.is_force_tick(self.tick):

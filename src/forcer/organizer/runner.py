@@ -76,7 +76,8 @@ def build(config: RunConfig, out_dir: str | Path | None = None):
     servo_config = ServoConfig(
         clock=clock, gains=config.gains, law=config.law, force_term=config.force_term,
         joint_pd=JointPD.from_design(config.wrist_wn_rad_s, config.wrist_zeta),
-        friction_compensation=config.friction_compensation, deadband=config.deadband)
+        friction_compensation=config.friction_compensation, deadband=config.deadband,
+        velocity_filter_Hz=config.velocity_filter_Hz)
     planar = model.planar()
     if config.parallel_mode == "process":
         parallel = ProcessParallel(model, config.gains, config.force_term, config.model)

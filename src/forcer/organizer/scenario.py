@@ -36,6 +36,7 @@ Schema (defaults in brackets)::
     friction_compensation = "none"    # none | coulomb-viscous | stiction
     deadband_N = 0.0                  # 0: off
     deadband_Nm = 0.0
+    velocity_filter_Hz = 50.0         # low-pass on encoder-difference velocities; 0: raw
     [trajectory]
     kind = "hold"                     # hold | step | linear | circular | csv
     csv = "path.csv"                  # kind csv: columns x_m,z_m[,vx_m_s,vz_m_s]
@@ -98,6 +99,7 @@ class RunConfig:
     wrist_zeta: float = 1.0
     friction_compensation: str = "none"
     deadband: tuple | None = None
+    velocity_filter_Hz: float | None = 50.0
     trajectory: str = "hold"
     start_q_deg: tuple = (0.0, -115.0, 0.0, 0.0, 0.0, 0.0)
     target_xz_m: tuple | None = None
@@ -170,6 +172,7 @@ def parse_run_config(t: TomlTable) -> RunConfig:
                    d.friction_compensation)
     band_N = c.number("deadband_N", low=0.0, high=1000.0, default=0.0)
     band_Nm = c.number("deadband_Nm", low=0.0, high=100.0, default=0.0)
+    velocity_filter = c.number("velocity_filter_Hz", low=0.0, high=10_000.0, default=50.0)
     c.finish()
 
     tr = t.table("trajectory") if "trajectory" in t._data else TomlTable({}, t._file, "trajectory")
@@ -191,7 +194,8 @@ def parse_run_config(t: TomlTable) -> RunConfig:
     return RunConfig(name, duration, seed, sequence, plant_set, friction, timestep, offsets, scene,
                      scene_params, cycle, noise, bias, controller_set, law, force_term, model,
                      gains, interrupt, servo, parallel, parallel_mode, wrist_wn, wrist_zeta, comp,
-                     (band_N, band_Nm) if band_N > 0 or band_Nm > 0 else None, kind, start,
+                     (band_N, band_Nm) if band_N > 0 or band_Nm > 0 else None,
+                     velocity_filter if velocity_filter > 0 else None, kind, start,
                      target, interpolations, set_points, csv_path, elbow, t._file)
 
 
