@@ -4,7 +4,6 @@ exact links 2-3 closed forms against the 6-DOF model."""
 import numpy as np
 import pytest
 
-from forcer import Puma560
 from forcer.spatial import translation_z
 from tests.conftest import full_q, random_q
 

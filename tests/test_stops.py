@@ -4,7 +4,6 @@ and no non-finite current is ever sent."""
 import json
 
 import numpy as np
-import pytest
 
 from forcer.coordinator.parallel import InProcessParallel
 from forcer.organizer.runner import build, execute

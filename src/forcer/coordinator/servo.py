@@ -21,7 +21,7 @@ from forcer.coordinator.history import History
 from forcer.coordinator.safety import (SafetyLimits, check_coefficient_age, check_finite,
                                        check_joint_range, check_missed_packets,
                                        check_singularity)
-from forcer.errors import ForcerError, SafetyStop, SensorTimeout
+from forcer.errors import ForcerError, SensorTimeout
 from forcer.hardware.interface import ArmInterface
 from forcer.model.puma560 import Puma560
 from forcer.sensing.jr3 import decode_packet

@@ -16,6 +16,7 @@ from forcer.model.dynamics import RigidBodyDynamics
 from forcer.model.friction import FrictionModel, MotorModel
 from forcer.model.parameters import Puma560Parameters, load_parameters, preset_path
 from forcer.model.payload import Payload, load_payload
+from forcer.spatial import dh_transform
 
 __all__ = ["Puma560", "as_joint_vector"]
 
@@ -49,11 +50,6 @@ class Puma560:
         self.friction_model = FrictionModel.from_parameters(parameters)
         self.motors = MotorModel.from_parameters(parameters)
         self.dynamics = RigidBodyDynamics(parameters, payload)
-        p = parameters
-        self._ca = np.cos(p.alpha_rad)
-        self._sa = np.sin(p.alpha_rad)
-        self._a = np.array(p.a_m)
-        self._d = np.array(p.d_m)
 
     # -- construction ----------------------------------------------------------------------
     @classmethod
@@ -79,18 +75,11 @@ class Puma560:
         """Poses X_W1 ... X_W6 of the DH link frames in world (frame 6 at the flange), by the
         plain DH product A_1 ... A_6: the reference the Pinocchio kinematics are tested against."""
         q = as_joint_vector(q)
-        cq, sq = np.cos(q), np.sin(q)
+        p = self.parameters
         X = np.eye(4)
         poses = []
         for i in range(6):
-            ca, sa = self._ca[i], self._sa[i]
-            A = np.array([
-                [cq[i], -sq[i] * ca, sq[i] * sa, self._a[i] * cq[i]],
-                [sq[i], cq[i] * ca, -cq[i] * sa, self._a[i] * sq[i]],
-                [0.0, sa, ca, self._d[i]],
-                [0.0, 0.0, 0.0, 1.0],
-            ])
-            X = X @ A
+            X = X @ dh_transform(q[i], p.d_m[i], p.a_m[i], p.alpha_rad[i])
             poses.append(X)
         return poses
 

@@ -51,10 +51,8 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
-
-import numpy as np
 
 from forcer.config import TomlTable, load_toml
 from forcer.control.impedance import FORCE_TERMS, ImpedanceGains
@@ -239,8 +237,3 @@ def apply_overrides(data: dict, overrides, file: str) -> None:
             if not isinstance(node, dict):
                 raise ConfigError(f"{file}: --set {key}: {part} is not a table")
         node[parts[-1]] = value
-
-
-def with_changes(config: RunConfig, **changes) -> RunConfig:
-    """A copy with some fields changed (for tests and sweeps)."""
-    return replace(config, **changes)

@@ -121,12 +121,12 @@ def _payload_xml(payload: Payload) -> str:
     shaft_from = z_sensor     # the transducer face: the transducer is 2 z_sensor thick
     shaft_to = tip_from_sensor - head_length
     lines = [
-        f'<body name="transducer" pos="0 0 0">',
+        '<body name="transducer" pos="0 0 0">',
         f'  <inertial pos="0 0 {z_cg_unsensed:.12g}" mass="{m_unsensed:.12g}" '
         f'diaginertia="{_fmt([UNSENSED_INERTIA] * 3)}"/>',
         f'  <geom class="visual" type="cylinder" size="0.0508 {z_sensor:.6g}" pos="0 0 {z_sensor:.6g}" rgba="0.2 0.2 0.2 1"/>',
         f'  <body name="sensed" pos="0 0 {z_sensor:.12g}">',
-        f'    <site name="ft" pos="0 0 0" size="0.005"/>',
+        '    <site name="ft" pos="0 0 0" size="0.005"/>',
         f'    <site name="tool_tip" pos="0 0 {tip_from_sensor:.12g}" size="0.004"/>',
         f'    <inertial pos="0 0 {z_cg_sensed - z_sensor:.12g}" mass="{m_sensed:.12g}" '
         f'diaginertia="{_fmt(I_sensed)}"/>',

@@ -14,7 +14,7 @@ import math
 import mujoco
 import numpy as np
 
-from forcer.hardware.sim.mjcf import _payload_xml, quat_of
+from forcer.hardware.sim.mjcf import _payload_xml
 from forcer.hardware.sim.scenes import Scene, scene_xml
 from forcer.model.payload import Payload, load_payload
 
@@ -156,8 +156,3 @@ class ToolRig:
     def joint_position(self, name: str) -> float:
         """Position of a scene joint (for example the poppet's slide)."""
         return float(self.data.qpos[self.model.joint(name).qposadr[0]])
-
-    def quat_of_pitch(self, pitch: float) -> np.ndarray:
-        """Quaternion of the tool frame for a pitch (for cameras and checks)."""
-        c, s = math.cos(pitch), math.sin(pitch)
-        return quat_of(np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]))

@@ -201,7 +201,7 @@ def scene_xml(scene: Scene) -> str:
             f'<body name="foam" pos="{_f((p.centre_x_m, 0.15, p.height_m - t))}">',
             f'  <joint name="foam_slide" type="slide" axis="0 0 1" stiffness="{p.stiffness_N_per_m:g}" '
             f'damping="{p.damping_N_s_per_m:g}" range="-0.05 0.0" limited="true"/>',
-            f'  <inertial pos="0 0 0" mass="0.5" diaginertia="0.01 0.01 0.01"/>',
+            '  <inertial pos="0 0 0" mass="0.5" diaginertia="0.01 0.01 0.01"/>',
             "  " + _box("foam_top", (0, 0, 0), (p.size_m / 2, p.size_m / 2, t),
                         friction=p.friction, rgba="0.9 0.85 0.4 1"),
             '</body>'])
