@@ -63,7 +63,18 @@ def test_run_command_writes_summary_and_history(tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["name"] == "plate-press" and summary["stopped"] is None
     assert (out / "history.csv").read_text().startswith("t (s),")
+    for figure in ("xz_path.png", "xz_time.png", "force_time.png"):
+        assert (out / figure).stat().st_size > 10_000
     assert main(["run", "plate-press", "--set", "controller.law='fancy'"]) == 2
     assert "controller.law: 'fancy' is not allowed; allowed: simplified, full" in \
         capsys.readouterr().err
     assert main(["run", "no-such-scenario"]) == 2
+
+
+def test_list_names_every_shipped_scenario(capsys):
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    for name in ("stationary", "linear", "circular", "velocity-effects", "plate-press",
+                 "compliance-active", "compliance-passive"):
+        assert name in out
+    assert "Table 5.4" in out

@@ -17,6 +17,7 @@ SUBCOMMANDS = {
     "model": "summarise a PUMA 560 parameter set beside the thesis's figures",
     "accuracy": "the force-sensing accuracy test of thesis Table 5.2, and what explains it",
     "run": "run a scenario (a TOML file or a shipped chapter-5 name) and save its results",
+    "list": "list the shipped scenarios",
 }
 
 
@@ -52,9 +53,10 @@ def _parser() -> argparse.ArgumentParser:
     accuracy.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
     accuracy.add_argument("--study", action="store_true",
                           help="also run the defect study: which error gives the thesis's 4-6 N")
+    sub.add_parser("list", help=SUBCOMMANDS["list"])
     run = sub.add_parser("run", help=SUBCOMMANDS["run"])
-    run.add_argument("scenario", help="a run file (TOML) or a shipped scenario: "
-                                      "stationary, linear, circular, velocity-effects")
+    run.add_argument("scenario", help="a run file (TOML) or a shipped scenario "
+                                      "(see 'forcer list')")
     run.add_argument("--out", default=None, help="output folder (default out/NAME)")
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                      help="override a key, e.g. --set controller.M_kg=20 (repeatable)")
@@ -72,6 +74,9 @@ def _run(args) -> str:
     print(f"running {config.name}: {config.duration_s} s at a {config.servo_period_us} us servo "
           f"-> {out}", flush=True)
     result = run(config, out)
+    from forcer.organizer.plots import write_figures
+
+    figures = write_figures(out)
     s = result.summary
     lines = [f"{'stopped: ' + result.stop_reason if result.stop_reason else 'ran to the end'}"
              f" after {s['simulated_s']:.2f} s simulated ({s['wall_s']:.1f} s wall)"]
@@ -79,7 +84,8 @@ def _run(args) -> str:
                 "tracking_z_rms_m", "contact_fraction"):
         if key in s:
             lines.append(f"  {key} = {s[key]:.4g}")
-    lines.append(f"wrote {out}/summary.json, history.csv, history.npz, events.json")
+    lines.append(f"wrote {out}/summary.json, history.csv, history.npz, events.json, "
+                 + ", ".join(p.name for p in figures))
     return "\n".join(lines)
 
 
@@ -163,6 +169,11 @@ def main(argv: list[str] | None = None) -> int:
             print(_accuracy(args))
         elif args.command == "run":
             print(_run(args))
+        elif args.command == "list":
+            from forcer.organizer.scenario import builtin_scenarios, scenario_description
+
+            for name in builtin_scenarios():
+                print(f"  {name:20s} {scenario_description(name)}")
     except ForcerError as exc:
         print(f"forcer: error: {exc}", file=sys.stderr)
         return 2
