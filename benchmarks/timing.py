@@ -2,15 +2,9 @@
 
 from __future__ import annotations
 
-import statistics
-import timeit
+from forcer.organizer.timing import median_us
 
-
-def median_us(fn, repeats: int) -> float:
-    """Median microseconds per call of ``fn`` over ``repeats`` runs of >= 0.2 s each."""
-    timer = timeit.Timer(fn)
-    number, _ = timer.autorange()
-    return statistics.median(timer.repeat(repeat=repeats, number=number)) / number * 1e6
+__all__ = ["median_us", "print_table"]
 
 
 def print_table(cases, repeats: int) -> float:

@@ -4,6 +4,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 import forcer
 from forcer.cli import main
 
@@ -78,3 +80,55 @@ def test_list_names_every_shipped_scenario(capsys):
                  "compliance-active", "compliance-passive"):
         assert name in out
     assert "Table 5.4" in out
+    for name in ("force-accuracy", "timing", "sample-time"):
+        assert name in out
+
+
+def test_experiments_write_their_tables(tmp_path, capsys):
+    assert main(["run", "force-accuracy", "--out", str(tmp_path / "fa")]) == 0
+    summary = json.loads((tmp_path / "fa" / "summary.json").read_text())
+    assert summary["multi_pose_max_force_error_N"] < summary["noise_level_N_Nm"][0]
+    assert "wrist load" in (tmp_path / "fa" / "table.md").read_text()
+    assert main(["run", "timing", "--out", str(tmp_path / "t")]) == 0
+    table = (tmp_path / "t" / "table.md").read_text()
+    assert "| total | 9.85 |" in table and "speed-up" in table
+
+
+@pytest.mark.slow
+def test_sample_time_experiment_runs_three_servo_periods(tmp_path):
+    assert main(["run", "sample-time", "--out", str(tmp_path / "st"),
+                 "--set", "duration_s=3", "--set", "sequence=direct"]) == 0
+    summary = json.loads((tmp_path / "st" / "summary.json").read_text())
+    assert set(summary["cases"]) == {"14ms", "7ms", "1ms"}
+    assert (tmp_path / "st" / "1ms" / "history.npz").exists()
+
+
+def test_same_seed_same_summary_apart_from_timing(tmp_path):
+    for name in ("a", "b"):
+        assert main(["run", "plate-press", "--out", str(tmp_path / name), "--set",
+                     "duration_s=0.3", "--set", "sensor.noise_counts=1.0"]) == 0
+    a, b = (json.loads((tmp_path / n / "summary.json").read_text()) for n in ("a", "b"))
+    a.pop("timing"), b.pop("timing")
+    assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["colour=3"], "colour: unknown key"),
+    (["controller.M_kg='heavy'"], "controller.M_kg: must be a number"),
+    (["controller.K_N_per_m=-5"], "controller.K_N_per_m: -5 is out of range"),
+    (["controller.interrupt_us=7000", "controller.servo_period_us=10000"],
+     "servo period 10000 us is not a multiple of the arm interrupt 7000 us"),
+    (["trajectory.target_xz_m=[1.9, 0.0]"], "outside the workspace"),
+    (["trajectory.start_q_deg=[0, 60, 0, 0, 0, 0]"], "outside the joint ranges"),
+    (["plant.scene.colour='red'"], "plant.scene: scene 'aluminium-platform': unknown parameter "
+                                   "'colour'"),
+])
+def test_config_errors_exit_2_and_leave_no_output(tmp_path, capsys, overrides, message):
+    out = tmp_path / "refused"
+    args = ["run", "plate-press", "--out", str(out)]
+    for item in overrides:
+        args += ["--set", item]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert not out.exists()

@@ -66,9 +66,15 @@ def _parser() -> argparse.ArgumentParser:
 def _run(args) -> str:
     from pathlib import Path
 
+    from forcer.organizer.experiments import EXPERIMENTS, run_experiment
     from forcer.organizer.runner import run
     from forcer.organizer.scenario import load_run_config
 
+    if args.scenario in EXPERIMENTS:
+        out = Path(args.out) if args.out else Path("out") / args.scenario
+        print(f"running the {args.scenario} experiment -> {out}", flush=True)
+        run_experiment(args.scenario, out, args.set)
+        return (out / "table.md").read_text() + f"\nwrote {out}/summary.json, table.md"
     config = load_run_config(args.scenario, args.set)
     out = Path(args.out) if args.out else Path("out") / config.name
     print(f"running {config.name}: {config.duration_s} s at a {config.servo_period_us} us servo "
@@ -79,7 +85,7 @@ def _run(args) -> str:
     figures = write_figures(out)
     s = result.summary
     lines = [f"{'stopped: ' + result.stop_reason if result.stop_reason else 'ran to the end'}"
-             f" after {s['simulated_s']:.2f} s simulated ({s['wall_s']:.1f} s wall)"]
+             f" after {s['simulated_s']:.2f} s simulated ({s['timing']['wall_s']:.1f} s wall)"]
     for key in ("F_int_Fx_mean_N", "F_int_Fz_mean_N", "F_int_Fz_peak_N", "tracking_x_rms_m",
                 "tracking_z_rms_m", "contact_fraction"):
         if key in s:
@@ -170,10 +176,15 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "run":
             print(_run(args))
         elif args.command == "list":
+            from forcer.organizer.experiments import EXPERIMENTS
             from forcer.organizer.scenario import builtin_scenarios, scenario_description
 
+            print("scenarios (forcer run NAME):")
             for name in builtin_scenarios():
                 print(f"  {name:20s} {scenario_description(name)}")
+            print("experiments (forcer run NAME):")
+            for name, (_, text) in EXPERIMENTS.items():
+                print(f"  {name:20s} {text}")
     except ForcerError as exc:
         print(f"forcer: error: {exc}", file=sys.stderr)
         return 2

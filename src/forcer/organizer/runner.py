@@ -58,27 +58,41 @@ def _table(config: RunConfig, planar, start_q) -> SetPointTable:
 
 
 def build(config: RunConfig, out_dir: str | Path | None = None):
-    """(servo, interpolator, n_cycles, start_q): everything wired, nothing run yet."""
+    """(servo, interpolator, n_cycles, start_q): everything wired, nothing run yet.
+
+    Everything that can be wrong with the configuration is checked before any output exists
+    (ConfigError), so a refused run leaves nothing that looks like a result.
+    """
     model = Puma560.from_preset(config.controller_set)
+    planar = model.planar()
     start_q = np.deg2rad(config.start_q_deg)
+    clock = Clock(config.plant_timestep_us, config.interrupt_us, config.servo_period_us,
+                  config.parallel_servo_periods, config.sensor_cycle_us)
+    if not model.within_limits(start_q):
+        raise ConfigError(f"{config.source}: trajectory.start_q_deg {list(config.start_q_deg)} "
+                          "is outside the joint ranges")
+    try:
+        table = _table(config, planar, start_q)
+        paths.validate_table(table, planar, model.joint_limits_rad, config.elbow,
+                             source=f"{config.source}: trajectory")
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    scene = Scene.make(config.scene, **config.scene_params)
     q_power_on = np.deg2rad(READY_Q_DEG) if config.sequence == "thesis" else start_q
     spec = JR3Spec(cycle_us=config.sensor_cycle_us)
     defects = JR3Defects(bias=config.sensor_bias,
                          noise_std=config.sensor_noise_counts * spec.count_size)
     hardware = SimulatedArm.build(
-        plant_set=config.plant_set, scene=Scene.make(config.scene, **config.scene_params),
-        friction=config.plant_friction, q0=q_power_on, timestep_us=config.plant_timestep_us,
-        sensor_defects=defects, sensor_cycle_us=config.sensor_cycle_us, seed=config.seed,
+        plant_set=config.plant_set, scene=scene, friction=config.plant_friction, q0=q_power_on,
+        timestep_us=config.plant_timestep_us, sensor_defects=defects,
+        sensor_cycle_us=config.sensor_cycle_us, seed=config.seed,
         interrupt_period_us=config.interrupt_us,
         encoder_offsets_rad=np.deg2rad(config.encoder_offsets_deg))
-    clock = Clock(config.plant_timestep_us, config.interrupt_us, config.servo_period_us,
-                  config.parallel_servo_periods, config.sensor_cycle_us)
     servo_config = ServoConfig(
         clock=clock, gains=config.gains, law=config.law, force_term=config.force_term,
         joint_pd=JointPD.from_design(config.wrist_wn_rad_s, config.wrist_zeta),
         friction_compensation=config.friction_compensation, deadband=config.deadband,
         velocity_filter_Hz=config.velocity_filter_Hz)
-    planar = model.planar()
     if config.parallel_mode == "process":
         parallel = ProcessParallel(model, config.gains, config.force_term, config.model)
     else:
@@ -86,12 +100,6 @@ def build(config: RunConfig, out_dir: str | Path | None = None):
     history = History(HISTORY_CHANNELS, out_dir, clock.servo_period_s)
     servo = ServoProcessor(hardware, model, ForcePipeline.thesis(model), parallel, servo_config,
                            history)
-    try:
-        table = _table(config, planar, start_q)
-        paths.validate_table(table, planar, model.joint_limits_rad, config.elbow,
-                             source=f"{config.source}: trajectory")
-    except ValueError as exc:
-        raise ConfigError(str(exc)) from None
     interpolator = Interpolator(table, config.interpolations)
     n_cycles = round(config.duration_s / clock.servo_period_s)
     return servo, interpolator, n_cycles, start_q
@@ -140,7 +148,7 @@ def summarize(history: History, config: RunConfig, stop_reason, wall_s: float) -
     metrics = {
         "name": config.name, "stopped": stop_reason,
         "simulated_s": float(t[-1] + config.servo_period_us * 1e-6) if len(t) else 0.0,
-        "wall_s": wall_s,
+        "timing": {"wall_s": wall_s},      # the only field that differs between equal runs
     }
     if len(F):
         for i, axis in enumerate(("Fx", "Fy", "Fz", "Mx", "My", "Mz")):

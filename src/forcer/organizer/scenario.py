@@ -133,7 +133,13 @@ def parse_run_config(t: TomlTable) -> RunConfig:
         {}, t._file, "plant.scene")
     scene = _choice(scene_table, "name", tuple(SCENES), d.scene)
     scene_params = {k: v for k, v in scene_table._data.items() if k != "name"}
-    scene_table._used.update(scene_params)   # checked by Scene.make
+    scene_table._used.update(scene_params)
+    try:
+        from forcer.hardware.sim.scenes import Scene
+
+        Scene.make(scene, **scene_params)
+    except (ConfigError, TypeError) as exc:
+        raise ConfigError(f"{t._file}: plant.scene: {exc}") from None
     scene_table.finish()
     plant.finish()
 

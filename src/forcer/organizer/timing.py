@@ -1,0 +1,126 @@
+"""The servo cycle's cost, piece by piece, beside the thesis's PDP-11/73 (Table 5.3).
+
+The servo runs against a stand-in arm that answers at once (fixed encoders and force packet),
+so the figures are the coordinator's own work, without the plant. Used by the ``timing``
+experiment and by benchmarks/servo.py.
+"""
+
+from __future__ import annotations
+
+import statistics
+import timeit
+
+import mujoco
+import numpy as np
+
+from forcer.control.impedance import full_law_torque, impedance_coefficients, simplified_law_torque
+from forcer.control.trajectory import Interpolator, SetPointTable
+from forcer.hardware.interface import ArmInterface
+from forcer.hardware.sim.arm import SimulatedArm
+from forcer.hardware.sim.scenes import Scene
+from forcer.sensing import decode_packet, encode_packet
+
+__all__ = ["TABLE_5_3_MS", "measure_servo_timing"]
+
+TABLE_5_3_MS = {"basic law": 7.50, "interpolation": 0.70, "force calculations": 1.40,
+                "overhead": 0.25, "total": 9.85}
+
+
+def median_us(fn, repeats: int) -> float:
+    """Median microseconds per call over ``repeats`` runs of >= 0.2 s each."""
+    timer = timeit.Timer(fn)
+    number, _ = timer.autorange()
+    return statistics.median(timer.repeat(repeat=repeats, number=number)) / number * 1e6
+
+
+class InstantArm(ArmInterface):
+    """Answers every call at once: the servo's own cost, without a plant."""
+
+    def __init__(self, q, packet, interrupt_us):
+        self.q, self.packet, self._interrupt = q, packet, interrupt_us
+
+    interrupt_period_us = property(lambda self: self._interrupt)
+    time_us = property(lambda self: 0)
+    stopped = property(lambda self: None)
+
+    def wait_for_interrupt(self):
+        return 0
+
+    def read_encoders(self):
+        return self.q.copy()
+
+    def write_currents(self, current_A):
+        pass
+
+    def read_force_packet(self):
+        return self.packet
+
+    def stop_arm(self, reason):
+        pass
+
+    def power_off(self):
+        pass
+
+
+def measure_servo_timing(repeats: int = 7) -> dict:
+    """Microseconds per Table 5.3 row, per coefficient update, per full-law evaluation, and one
+    bare mj_step of the plate-press scene, all measured in this call."""
+    from forcer.organizer.runner import build
+    from forcer.organizer.scenario import load_run_config
+
+    config = load_run_config("plate-press")
+    servo, interpolator, _, start_q = build(config)
+    packet = encode_packet(np.array([10, -20, -300, 5, 2, 1]), np.zeros(6, bool), 1)
+    servo.hw = InstantArm(start_q, packet, config.interrupt_us)
+    servo.parallel.prime(0, start_q[1:3])
+    model, planar, gains = servo.model, servo.planar, config.gains
+    q23, qd23 = start_q[1:3], np.array([0.01, -0.02])
+    c = impedance_coefficients(planar, q23, gains)
+    x, F = planar.position(q23), np.array([1.0, -5.0])
+    x0 = x + 0.01
+    table = Interpolator(SetPointTable(np.zeros((1000, 2))), 19)
+
+    def basic_law():
+        tau = servo.config.joint_pd.torque(start_q, start_q, np.zeros(6)) + model.gravity(start_q)
+        tau[1:3] = simplified_law_torque(c, gains, x0, x, qd23, F)
+        return model.motors.torque_to_current(tau)
+
+    def force_calculations():
+        reading = decode_packet(packet)
+        return servo.pipeline.interface_force(reading.counts, start_q, reading.saturated)
+
+    rows = {
+        "basic law": median_us(basic_law, repeats),
+        "interpolation": median_us(table.next, repeats),
+        "force calculations": median_us(force_calculations, repeats),
+        "total": median_us(lambda: servo.run_impedance(interpolator, 1), repeats),
+    }
+    rows["overhead"] = max(rows["total"] - rows["basic law"] - rows["interpolation"]
+                           - rows["force calculations"], 0.0)
+    sim = SimulatedArm.build(plant_set="thesis", friction="none", q0=start_q,
+                             scene=Scene.make(config.scene, **config.scene_params))
+    servo.history.close()
+    return {
+        "rows_us": rows,
+        "speed_up": {k: TABLE_5_3_MS[k] * 1000 / v if v > 0 else None for k, v in rows.items()},
+        "coefficient_update_us": median_us(lambda: impedance_coefficients(planar, q23, gains),
+                                           repeats),
+        "full_law_us": median_us(lambda: full_law_torque(planar, q23, qd23, gains, x0,
+                                                         np.zeros(2), F), repeats),
+        "mj_step_us": median_us(lambda: mujoco.mj_step(sim.plant.model, sim.plant.data), repeats),
+    }
+
+
+def timing_table(result: dict) -> str:
+    """Markdown table beside Table 5.3."""
+    lines = ["| Table 5.3 row | thesis (PDP-11/73) ms | Forcer us | speed-up |", "|---|---|---|---|"]
+    for row in ("basic law", "interpolation", "force calculations", "overhead", "total"):
+        us = result["rows_us"][row]
+        up = result["speed_up"][row]
+        lines.append(f"| {row} | {TABLE_5_3_MS[row]:.2f} | {us:.1f} | "
+                     f"{'n/a' if up is None else f'{up:.0f}x'} |")
+    lines += ["", f"coefficient update (Parallel processor): {result['coefficient_update_us']:.1f} us; "
+              f"full law (eq. 3.20): {result['full_law_us']:.1f} us; one bare mj_step of the "
+              f"plate-press scene: {result['mj_step_us']:.1f} us, so a servo cycle costs "
+              f"{result['rows_us']['total'] / result['mj_step_us']:.1f} steps (goal: 5)"]
+    return "\n".join(lines)
