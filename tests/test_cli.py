@@ -101,6 +101,7 @@ def test_sample_time_experiment_runs_three_servo_periods(tmp_path):
     summary = json.loads((tmp_path / "st" / "summary.json").read_text())
     assert set(summary["cases"]) == {"14ms", "7ms", "1ms"}
     assert (tmp_path / "st" / "1ms" / "history.npz").exists()
+    assert "Fz_ripple_in_contact_N" in summary["cases"]["1ms"]
 
 
 def test_same_seed_same_summary_apart_from_timing(tmp_path):

@@ -78,13 +78,26 @@ class SetPointTable:
 
 class Interpolator:
     """Walks a set-point table: N linear interpolations between set points, so each set point
-    lasts N + 1 servo cycles; after the last one it holds it."""
+    lasts N + 1 servo cycles; after the last one it holds it.
+
+    ``lead_in(from_xz, cycles)`` first ramps x0 from where the tool actually is to the first
+    set point, so GO never starts with a jump (the arm rarely ends a joint-PD move exactly on
+    the start pose when its joints stick).
+    """
 
     def __init__(self, table: SetPointTable, interpolations: int) -> None:
         if interpolations < 0:
             raise ValueError(f"interpolations must be >= 0, got {interpolations}")
         self.table, self.n = table, interpolations
         self.cycle = 0
+        self._lead_from: np.ndarray | None = None
+        self._lead_cycles = 0
+        self._lead_done = 0
+
+    def lead_in(self, from_xz, cycles: int) -> None:
+        """Ramp from ``from_xz`` to the first set point over ``cycles`` servo cycles first."""
+        self._lead_from = np.asarray(from_xz, dtype=float).copy()
+        self._lead_cycles, self._lead_done = max(0, int(cycles)), 0
 
     @property
     def cycles_per_set_point(self) -> int:
@@ -94,11 +107,16 @@ class Interpolator:
     def set_point_index(self) -> int:
         """The set point the last ``next()`` started from (the thesis saved its history once
         per set point)."""
-        return min((self.cycle - 1) // (self.n + 1), len(self.table.positions_xz) - 1)
+        return max(-1, min((self.cycle - 1) // (self.n + 1), len(self.table.positions_xz) - 1))
 
     def next(self) -> tuple[np.ndarray, np.ndarray]:
         """(x0, v0) for this servo cycle."""
         p, v = self.table.positions_xz, self.table.velocities_xz
+        if self._lead_done < self._lead_cycles:
+            self._lead_done += 1
+            s = self._lead_done / self._lead_cycles
+            blend = s * s * (3 - 2 * s)
+            return self._lead_from + blend * (p[0] - self._lead_from), np.zeros(2)
         i, j = divmod(self.cycle, self.n + 1)
         self.cycle += 1
         if i >= len(p) - 1:

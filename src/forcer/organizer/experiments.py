@@ -45,27 +45,36 @@ def _sample_time(out: Path, overrides) -> dict:
     from forcer.organizer.runner import run
     from forcer.organizer.scenario import load_run_config
 
+    # the same path speed at every servo period: a set point lasts (N + 1) Ts = 20 x 14 ms
     cases = {
         "14ms": ["controller.interrupt_us=7000", "controller.servo_period_us=14000",
-                 "sensor.cycle_us=10000"],
+                 "sensor.cycle_us=10000", "trajectory.interpolations=19"],
         "7ms": ["controller.interrupt_us=7000", "controller.servo_period_us=7000",
-                "sensor.cycle_us=10000"],
+                "sensor.cycle_us=10000", "trajectory.interpolations=39"],
         "1ms": ["controller.interrupt_us=1000", "controller.servo_period_us=1000",
-                "sensor.cycle_us=1000"],
+                "sensor.cycle_us=1000", "trajectory.interpolations=279"],
     }
     summary = {"name": "sample-time", "cases": {}}
-    rows = ["| servo | sensor | F_int Z peak N | F_int Z sd in contact N | stopped |",
+    rows = ["| servo | sensor | F_int Z peak N | F_int Z ripple in contact N | stopped |",
             "|---|---|---|---|---|"]
     for label, case in cases.items():
         result = run(load_run_config("compliance-active", [*case, *overrides]), out / label)
         F = result.history.array("F_int")
-        contact = np.linalg.norm(F[:, :3], axis=1) > 0.5
-        sd = float(F[contact, 2].std()) if contact.any() else 0.0
-        summary["cases"][label] = {"summary": result.summary, "Fz_sd_in_contact_N": sd}
+        sd = _ripple(F[:, 2], round(0.1 / (result.config.servo_period_us * 1e-6)))
+        summary["cases"][label] = {"summary": result.summary, "Fz_ripple_in_contact_N": sd}
         rows.append(f"| {label} | {result.config.sensor_cycle_us / 1000:g} ms | "
                     f"{np.abs(F[:, 2]).max():.1f} | {sd:.2f} | {result.stop_reason or 'no'} |")
     (out / "table.md").write_text("\n".join(rows) + "\n")
     return summary
+
+
+def _ripple(force: np.ndarray, window: int) -> float:
+    """Standard deviation, over the samples in contact, of the force minus its moving average
+    over ``window`` samples (0.1 s): the chatter, without the slow force profile."""
+    window = max(1, window)
+    smooth = np.convolve(force, np.ones(window) / window, mode="same")
+    contact = np.abs(smooth) > 0.5
+    return float((force - smooth)[contact].std()) if contact.any() else 0.0
 
 
 EXPERIMENTS = {

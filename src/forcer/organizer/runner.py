@@ -121,6 +121,9 @@ def execute(config: RunConfig, servo: ServoProcessor, interpolator: Interpolator
             servo.move_to(np.deg2rad(READY_Q_DEG), 0.5)
             servo.pipeline.calibrate_ready_pose(servo.collect_counts(50))
             servo.move_to(start_q, 4.0)
+            # GO from where the tool really is: ramp x0 to the first set point over 1 s
+            here = servo.planar.position(servo.hw.read_encoders()[1:3])
+            interpolator.lead_in(here, round(1.0 / (config.servo_period_us * 1e-6)))
         servo.run_impedance(interpolator, n_cycles)
     except ForcerError as exc:
         stop_reason = f"{type(exc).__name__}: {exc}"
