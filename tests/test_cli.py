@@ -22,15 +22,6 @@ def test_bare_command_prints_version_and_subcommands():
     assert "demo" in out.stdout and "model" in out.stdout
 
 
-def test_demo_runs_the_press_and_writes_its_figure(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "forcer", "demo"], capture_output=True,
-                         text=True, timeout=600, cwd=tmp_path)
-    assert out.returncode == 0, out.stderr
-    assert "(-0.32565, +0.14909, +1.14390)" in out.stdout   # the stationary pose's tool tip
-    assert "steady press" in out.stdout and "expected 15.00 N" in out.stdout
-    assert (tmp_path / "out" / "demo" / "plate-press.png").stat().st_size > 10_000
-
-
 def test_model_command_lists_and_rejects_with_exit_code_2(capsys):
     assert main(["model", "--list"]) == 0
     assert "corke-1994, thesis" in capsys.readouterr().out
@@ -133,3 +124,24 @@ def test_config_errors_exit_2_and_leave_no_output(tmp_path, capsys, overrides, m
     err = capsys.readouterr().err
     assert message in err
     assert not out.exists()
+
+
+@pytest.mark.slow
+def test_quick_demo_writes_the_report_with_every_figure(tmp_path):
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--quick"]) == 0
+    page = (out / "report.html").read_text()
+    assert page.count("data:image/png;base64,") == 1 + 3 * 6      # press + 3 per scenario run
+    md = (out / "report.md").read_text()
+    for section in ("plate-press", "compliance-active", "compliance-active-thesis-law",
+                    "compliance-passive", "linear", "circular", "stationary", "force-accuracy"):
+        assert f"## {section}" in md
+    summary = json.loads((out / "linear" / "summary.json").read_text())
+    for key in ("stopped", "simulated_s", "timing", "tracking_x_rms_m", "F_int_Fz_peak_N",
+                "contact_fraction"):
+        assert key in summary
+
+
+def test_report_refuses_folders_without_results(tmp_path, capsys):
+    assert main(["report", str(tmp_path), "--out", str(tmp_path / "r")]) == 2
+    assert "no summary.json" in capsys.readouterr().err

@@ -9,11 +9,12 @@ import argparse
 import sys
 
 from forcer import __version__
-from forcer.errors import ForcerError
+from forcer.errors import ConfigError, ForcerError
 
 SUBCOMMANDS = {
-    "demo": "the main job: the plate press under Hogan's law, the thesis's printed law and "
-            "the passive law, with a figure (out/demo)",
+    "demo": "the main job: the thesis's experiments in simulation and the report "
+            "(./forcer-demo/report.html, about a minute)",
+    "report": "an HTML and Markdown report from saved run folders",
     "model": "summarise a PUMA 560 parameter set beside the thesis's figures",
     "accuracy": "the force-sensing accuracy test of thesis Table 5.2, and what explains it",
     "run": "run a scenario (a TOML file or a shipped chapter-5 name) and save its results",
@@ -29,7 +30,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"forcer {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    sub.add_parser("demo", help=SUBCOMMANDS["demo"])
+    demo = sub.add_parser("demo", help=SUBCOMMANDS["demo"])
+    demo.add_argument("--out", default="forcer-demo", help="output folder (default forcer-demo)")
+    demo.add_argument("--quick", action="store_true", help="short runs (a smoke test)")
+    report = sub.add_parser("report", help=SUBCOMMANDS["report"])
+    report.add_argument("folders", nargs="+", help="run folders written by 'forcer run'")
+    report.add_argument("--out", default="report", help="output folder (default report)")
     model = sub.add_parser("model", help=SUBCOMMANDS["model"])
     source = model.add_mutually_exclusive_group()
     source.add_argument("--preset", default="thesis",
@@ -136,21 +142,23 @@ def _build_arm(preset: str, file: str | None, payload: str):
     return Puma560.from_preset(preset, payload=payload_arg)
 
 
-def _demo() -> str:
+def _demo(args) -> str:
     from forcer.organizer.demo import run_demo
-    from forcer.organizer.model_report import model_summary
 
-    print(f"forcer {__version__} demo: the thesis's sign question, answered by simulation\n")
-    print(model_summary(_build_arm("thesis", None, "thesis")).split("joint-2 gravity")[0])
-    print("The press (forcer run plate-press): the thesis arm and tool in MuJoCo, the tool")
-    print("straight down on the aluminium plate, the virtual trajectory 5 cm below it.")
-    run_demo(echo=print)
-    return "\n".join([
-        "",
-        "Hogan's law presses with K d; the force term the thesis printed gives about 2.3x less",
-        "(K d / (1 + 2 M / Lambda)), the active-compliance finding of section 5.4.",
-        "more: forcer run stationary | linear | circular, forcer accuracy, forcer model",
-    ])
+    print(f"forcer {__version__} demo: the thesis's experiments in simulation -> {args.out}/",
+          flush=True)
+    report = run_demo(args.out, quick=args.quick, echo=print)
+    return f"open {report} in a browser (figures are embedded)"
+
+
+def _report(args) -> str:
+    from forcer.organizer.report import write_report
+
+    try:
+        html_path, md_path = write_report(args.folders, args.out)
+    except FileNotFoundError as exc:
+        raise ConfigError(str(exc)) from None
+    return f"wrote {html_path} and {md_path}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -160,7 +168,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.command is None:
             print(_overview())
         elif args.command == "demo":
-            print(_demo())
+            print(_demo(args))
+        elif args.command == "report":
+            print(_report(args))
         elif args.command == "model":
             if args.list:
                 from forcer.model import available_payloads, available_presets

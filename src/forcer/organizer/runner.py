@@ -161,5 +161,7 @@ def summarize(history: History, config: RunConfig, stop_reason, wall_s: float) -
         for i, axis in enumerate(("x", "z")):
             metrics[f"tracking_{axis}_rms_m"] = float(np.sqrt(np.mean(error[:, i] ** 2)))
             metrics[f"tracking_{axis}_max_m"] = float(np.abs(error[:, i]).max())
-        metrics["contact_fraction"] = float(np.mean(np.linalg.norm(F[:, :3], axis=1) > 0.5))
+        contact = np.linalg.norm(F[:, :3], axis=1) > 0.5
+        metrics["contact_fraction"] = float(np.mean(contact))
+        metrics["F_int_Fz_mean_in_contact_N"] = float(F[contact, 2].mean()) if contact.any() else 0.0
     return metrics
