@@ -74,3 +74,19 @@ def test_positive_force_feedback_diverges():
     print(f"\n+(J^T + IJM): stopped after {len(F)} cycles: {result.stop_reason}")
     assert result.stop_reason is not None and "MAXFOR" in result.stop_reason
     assert np.all(np.isfinite(result.history.array("current")))
+
+
+@pytest.mark.slow
+def test_the_passive_law_presses_with_the_arms_inertia_over_M():
+    """Without force feedback the statics are IJM K e = J^T F, so F = Lambda M^-1 K e with
+    Lambda = J^-T I J^-1 (the tool is axial here, so the wrist PD does not bend)."""
+    d = 0.05
+    result, Fz = _press(d, force_term="passive")
+    assert result.stop_reason is None
+    planar = Puma560.from_preset("thesis").planar()
+    Lam = planar.cartesian_inertia(START[1:3])
+    x = result.history.array("x_2dof")[-1000:].mean(axis=0)
+    x0 = result.history.array("x0")[-1]
+    predicted = (Lam @ (K * (x0 - x) / 20.0))[1]
+    print(f"\npassive: {Fz.mean():.3f} N, Lambda M^-1 K e = {predicted:.3f} N")
+    assert Fz.mean() == pytest.approx(predicted, rel=0.15)
