@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["DesignCheck", "check_design", "target_dynamics"]
+__all__ = ["DesignCheck", "check_design", "quasi_static_force", "target_dynamics"]
 
 
 def target_dynamics(wn_rad_s: float, zeta: float, K_N_per_m: float) -> tuple[float, float]:
@@ -100,3 +100,28 @@ def check_design(M, B, K, servo_period_s: float, cartesian_inertia=None) -> Desi
                 f"{np.round(safe, 2)} kg is safe")
     return DesignCheck(wn, zeta, poles, sigma_limit, np.exp(poles * servo_period_s), settling,
                        1.0 / (20.0 * servo_period_s), eigenvalues, safe, warnings)
+
+
+def quasi_static_force(force_term: str, cartesian_inertia, M, K, error_xz) -> np.ndarray:
+    """F_int (x, z) at rest in contact, from the closed-loop statics of each law.
+
+    At rest the law's torque equals S + J^T F (the arm holds the contact), so with
+    A = Lambda M^-1 (Lambda = J^-T I J^-1 the Cartesian inertia) and e = x0 - x:
+
+    - "hogan", +(J^T - IJM): A (K e - F) = 0, so F = K e;
+    - "thesis", -(J^T + IJM): A K e = (2 I + A) F, so F = (2 I + A)^-1 A K e, which is
+      K e / (1 + 2 M / Lambda) on one axis;
+    - "passive", no force term: F = A K e (the arm's inertia over the target's, times K e;
+      the wrist's PD compliance comes on top where the load bends the wrist).
+    """
+    M = np.broadcast_to(np.asarray(M, dtype=float), (2,))
+    K = np.broadcast_to(np.asarray(K, dtype=float), (2,))
+    A = np.asarray(cartesian_inertia, dtype=float) / M        # Lambda M^-1 (columns scaled)
+    Ke = K * np.asarray(error_xz, dtype=float)
+    if force_term == "hogan":
+        return Ke
+    if force_term == "thesis":
+        return np.linalg.solve(A + 2.0 * np.eye(2), A @ Ke)
+    if force_term == "passive":
+        return A @ Ke
+    raise ValueError(f"no statics for force term {force_term!r}; use hogan, thesis or passive")

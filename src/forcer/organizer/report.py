@@ -31,7 +31,32 @@ THESIS_FINDINGS = {
 }
 
 
-def _verdict(name: str, s: dict) -> str:
+def _compliance_verdict(name: str, s: dict, folder: Path, context: dict) -> str:
+    from forcer.organizer.statics import statics_check
+
+    mean = abs(s.get("F_int_Fz_mean_in_contact_N", 0))
+    check = statics_check(folder)
+    statics = (f"; closed-loop statics of this law predict the slow contact forces to "
+               f"{100 * check['median_relative_error']:.0f} % (median; plant friction "
+               f"{s.get('plant', {}).get('friction', '?')})" if check else "")
+    stop = f"; stopped: {s['stopped']}" if s.get("stopped") else ""
+    passive = context.get("compliance-passive")
+    if name == "compliance-passive" or passive is None:
+        return f"mean normal force in contact {mean:.1f} N, peak {s.get('F_int_Fz_peak_N', 0):.1f} N{statics}{stop}"
+    ratio = mean / max(abs(passive.get("F_int_Fz_mean_in_contact_N", 0)), 1e-9)
+    term = s.get("controller", {}).get("force_term")
+    if term == "thesis":
+        head = ("reproduced with the printed sign" if ratio < 0.75 else "not reproduced") + (
+            f": active {mean:.1f} N is {ratio:.2f} x the passive (thesis about 1/3); the printed "
+            "term divides K e by 1 + 2 M / Lambda")
+    else:
+        head = (f"not reproduced with Hogan's law: active {mean:.1f} N is {ratio:.2f} x the "
+                "passive; Hogan's law delivers K (x0 - x), so the thesis's lower active force "
+                "came from its printed sign")
+    return head + statics + stop
+
+
+def _verdict(name: str, s: dict, folder: Path | None = None, context: dict | None = None) -> str:
     """One line: is the thesis's finding reproduced, and why not where it is not."""
     if name == "linear":
         x, z = 100 * s.get("tracking_x_max_m", 0), 100 * s.get("tracking_z_max_m", 0)
@@ -40,10 +65,7 @@ def _verdict(name: str, s: dict) -> str:
                 f"{z:.1f} cm (Z) beside 2.7 and 6.8 cm; friction without compensation and the "
                 "thesis model against the corke-1994 plant set their size")
     if name.startswith("compliance"):
-        mean = abs(s.get("F_int_Fz_mean_in_contact_N", 0))
-        peak = s.get("F_int_Fz_peak_N", 0)
-        stop = f"; stopped: {s['stopped']}" if s.get("stopped") else ""
-        return (f"mean normal force in contact {mean:.1f} N, peak {peak:.1f} N{stop}")
+        return _compliance_verdict(name, s, folder, context or {})
     if name == "plate-press":
         return "see the table: the steady press under each force term beside its prediction"
     if name == "force-accuracy":
@@ -76,13 +98,17 @@ def write_report(run_dirs, out_dir) -> tuple[Path, Path]:
     body = ["<h1>Forcer report</h1>",
             "<p>Forcer's numbers beside the thesis's, one section per run.</p>"]
     summary_rows = []
+    loaded = []
     for folder in map(Path, run_dirs):
         summary_file = folder / "summary.json"
         if not summary_file.exists():
             raise FileNotFoundError(f"{folder}: no summary.json; run it with 'forcer run' first")
         s = json.loads(summary_file.read_text())
         name = folder.name if folder.name in THESIS_FINDINGS else s.get("name", folder.name)
-        verdict = _verdict(name, s)
+        loaded.append((folder, name, s))
+    context = {name: s for _, name, s in loaded}
+    for folder, name, s in loaded:
+        verdict = _verdict(name, s, folder, context)
         thesis = THESIS_FINDINGS.get(name, "no thesis figure")
         summary_rows.append((name, thesis, verdict))
         md += [f"## {name}", "", f"- thesis: {thesis}", f"- Forcer: {verdict}"]

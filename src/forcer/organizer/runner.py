@@ -152,6 +152,11 @@ def summarize(history: History, config: RunConfig, stop_reason, wall_s: float) -
         "name": config.name, "stopped": stop_reason,
         "simulated_s": float(t[-1] + config.servo_period_us * 1e-6) if len(t) else 0.0,
         "timing": {"wall_s": wall_s},      # the only field that differs between equal runs
+        "controller": {"parameter_set": config.controller_set, "force_term": config.force_term,
+                       "K_N_per_m": config.gains.K.tolist(), "B_N_s_per_m": config.gains.B.tolist(),
+                       "M_kg": config.gains.M.tolist(), "servo_period_us": config.servo_period_us},
+        "plant": {"parameter_set": config.plant_set, "friction": config.plant_friction,
+                  "scene": config.scene},
     }
     if len(F):
         for i, axis in enumerate(("Fx", "Fy", "Fz", "Mx", "My", "Mz")):
@@ -161,6 +166,14 @@ def summarize(history: History, config: RunConfig, stop_reason, wall_s: float) -
         for i, axis in enumerate(("x", "z")):
             metrics[f"tracking_{axis}_rms_m"] = float(np.sqrt(np.mean(error[:, i] ** 2)))
             metrics[f"tracking_{axis}_max_m"] = float(np.abs(error[:, i]).max())
+        surface = config.scene_params.get("height_m") if config.scene != "free-space" else None
+        if surface is not None:
+            penetration = surface - history.array("x0")[active][:, 1]
+            pressing = (penetration > 0.005) & (np.abs(F[:, 2]) > 0.5)
+            if pressing.sum() > 10:
+                slope = np.polyfit(penetration[pressing], -F[pressing, 2], 1)[0]
+                metrics["force_vs_virtual_penetration_N_per_m"] = float(slope)
+                metrics["max_virtual_penetration_m"] = float(penetration.max())
         contact = np.linalg.norm(F[:, :3], axis=1) > 0.5
         metrics["contact_fraction"] = float(np.mean(contact))
         metrics["F_int_Fz_mean_in_contact_N"] = float(F[contact, 2].mean()) if contact.any() else 0.0

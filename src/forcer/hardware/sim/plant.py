@@ -31,7 +31,7 @@ def plant_xml(params: Puma560Parameters, payload: Payload | None, scene: Scene,
 <visual><global offwidth="960" offheight="720"/></visual>
 <default>
   <default class="visual"><geom contype="0" conaffinity="0" group="1" rgba="0.85 0.85 0.8 1"/></default>
-  <default class="tool"><geom contype="1" conaffinity="1" group="2" friction="0.5 0.005 0.0001"
+  <default class="tool"><geom contype="1" conaffinity="1" group="2" friction="0.01 0.005 0.0001"
       solref="0.004 1" solimp="0 0.95 0.0005" condim="3"/></default>
 </default>
 <worldbody>
