@@ -15,8 +15,10 @@ __all__ = ["THESIS_FINDINGS", "write_report"]
 # What the thesis reported (thesis-notes.md sections 6-7), per experiment name.
 THESIS_FINDINGS = {
     "linear": "tracking errors up to 2.7 cm in X and 6.8 cm in Z mid-way; stick-slip pauses",
-    "circular": "tracking of the circle with stick-slip; errors of centimetres",
-    "stationary": "holds the pose; errors from friction and model mismatch",
+    "circular": "oscillates about the path, lags it, and runs displaced slightly left of (-X) "
+                "and above (+Z) it; stick-slip stops (section 5.3.1.3)",
+    "stationary": "tracked well but for a 1.5 cm jump in X (stiction) and a 0.5 cm start-up "
+                  "jump, left uncorrected (section 5.3.1.1)",
     "velocity-effects": "4 interpolations (faster) against 19: faster motion tracks worse",
     "compliance-active": "active compliance: mean normal force 2-3 N, peaks 13 N",
     "compliance-active-thesis-law": "active compliance: mean normal force 2-3 N, peaks 13 N",
@@ -66,6 +68,22 @@ def _verdict(name: str, s: dict, folder: Path | None = None, context: dict | Non
                 "thesis model against the corke-1994 plant set their size")
     if name.startswith("compliance"):
         return _compliance_verdict(name, s, folder, context or {})
+    if name == "stationary":
+        x, z = 100 * s.get("tracking_x_max_m", 0), 100 * s.get("tracking_z_max_m", 0)
+        ok = max(x, z) < 3.0
+        return (f"{'reproduced' if ok else 'not reproduced'}: largest errors {x:.1f} cm (X), "
+                f"{z:.1f} cm (Z) beside the thesis's 1.5 cm jump; stiction leaves small errors "
+                "uncorrected" + ("" if ok else ", and here the thesis model's gravity against "
+                                 "the corke-1994 plant adds a steady offset"))
+    if name == "circular":
+        ex, ez = s.get("tracking_x_mean_m", 0), s.get("tracking_z_mean_m", 0)
+        left, above = ex > 0, ez < 0          # error = x0 - x
+        ok = left and above
+        return (f"{'reproduced' if ok else 'partly reproduced'}: the track runs on average "
+                f"{100 * abs(ex):.1f} cm {'left of' if left else 'right of'} and "
+                f"{100 * abs(ez):.1f} cm {'above' if above else 'below'} the path (thesis: "
+                "left and above), RMS errors "
+                f"{100 * s.get('tracking_x_rms_m', 0):.1f} / {100 * s.get('tracking_z_rms_m', 0):.1f} cm")
     if name == "plate-press":
         return "see the table: the steady press under each force term beside its prediction"
     if name == "force-accuracy":

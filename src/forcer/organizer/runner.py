@@ -63,7 +63,7 @@ def build(config: RunConfig, out_dir: str | Path | None = None):
     Everything that can be wrong with the configuration is checked before any output exists
     (ConfigError), so a refused run leaves nothing that looks like a result.
     """
-    model = Puma560.from_preset(config.controller_set)
+    model = Puma560.from_preset(config.controller_set, payload=config.payload)
     planar = model.planar()
     start_q = np.deg2rad(config.start_q_deg)
     clock = Clock(config.plant_timestep_us, config.interrupt_us, config.servo_period_us,
@@ -83,7 +83,7 @@ def build(config: RunConfig, out_dir: str | Path | None = None):
     defects = JR3Defects(bias=config.sensor_bias,
                          noise_std=config.sensor_noise_counts * spec.count_size)
     hardware = SimulatedArm.build(
-        plant_set=config.plant_set, scene=scene, friction=config.plant_friction, q0=q_power_on,
+        plant_set=config.plant_set, payload=config.payload, scene=scene, friction=config.plant_friction, q0=q_power_on,
         timestep_us=config.plant_timestep_us, sensor_defects=defects,
         sensor_cycle_us=config.sensor_cycle_us, seed=config.seed,
         interrupt_period_us=config.interrupt_us,
@@ -164,6 +164,7 @@ def summarize(history: History, config: RunConfig, stop_reason, wall_s: float) -
             metrics[f"F_int_{axis}_mean_{unit.replace(' ', '')}"] = float(F[:, i].mean())
             metrics[f"F_int_{axis}_peak_{unit.replace(' ', '')}"] = float(np.abs(F[:, i]).max())
         for i, axis in enumerate(("x", "z")):
+            metrics[f"tracking_{axis}_mean_m"] = float(error[:, i].mean())    # x0 - x
             metrics[f"tracking_{axis}_rms_m"] = float(np.sqrt(np.mean(error[:, i] ** 2)))
             metrics[f"tracking_{axis}_max_m"] = float(np.abs(error[:, i]).max())
         surface = config.scene_params.get("height_m") if config.scene != "free-space" else None

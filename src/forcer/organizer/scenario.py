@@ -9,6 +9,8 @@ Schema (defaults in brackets)::
     seed = 0
     sequence = "direct"               # "direct": start at the start pose; "thesis": power on at
                                       # the ready pose, calibrate there, move to the start pose
+    payload = "thesis"                # transducer + tool, on the plant and in the controller's
+                                      # model: a preset or a payload .toml file
     [plant]
     parameter_set = "corke-1994"      # the plant's set, independent of the controller's
     friction = "stiction"             # none | coulomb-viscous | stiction
@@ -75,6 +77,7 @@ class RunConfig:
     duration_s: float = 5.0
     seed: int = 0
     sequence: str = "direct"
+    payload: str = "thesis"
     plant_set: str = "corke-1994"
     plant_friction: str = "stiction"
     plant_timestep_us: int = 1000
@@ -122,6 +125,15 @@ def parse_run_config(t: TomlTable) -> RunConfig:
     duration = t.number("duration_s", low=0.0, high=3600.0, low_open=True, default=d.duration_s)
     seed = t.integer("seed", low=0, high=2**31, default=d.seed)
     sequence = _choice(t, "sequence", ("direct", "thesis"), d.sequence)
+    payload = t.string("payload", default=d.payload)
+    from forcer.model.payload import available_payloads
+
+    if payload not in available_payloads():
+        payload_path = Path(payload) if Path(payload).is_absolute() else Path(t._file).parent / payload
+        if payload_path.suffix != ".toml" or not payload_path.exists():
+            raise t.error("payload", f"{payload!r} is neither a payload preset "
+                                     f"({', '.join(available_payloads())}) nor a .toml file")
+        payload = str(payload_path)
 
     plant = t.table("plant") if "plant" in t._data else TomlTable({}, t._file, "plant")
     plant_set = _choice(plant, "parameter_set", available_presets(), d.plant_set)
@@ -195,7 +207,7 @@ def parse_run_config(t: TomlTable) -> RunConfig:
     elbow = _choice(tr, "elbow", ("up", "down"), d.elbow)
     tr.finish()
     t.finish()
-    return RunConfig(name, duration, seed, sequence, plant_set, friction, timestep, offsets, scene,
+    return RunConfig(name, duration, seed, sequence, payload, plant_set, friction, timestep, offsets, scene,
                      scene_params, cycle, noise, bias, controller_set, law, force_term, model,
                      gains, interrupt, servo, parallel, parallel_mode, wrist_wn, wrist_zeta, comp,
                      (band_N, band_Nm) if band_N > 0 or band_Nm > 0 else None,
