@@ -50,16 +50,16 @@ class InstantArm(ArmInterface):
         return self.q.copy()
 
     def write_currents(self, current_A):
-        pass
+        """Currents go nowhere: there is no arm behind this stand-in."""
 
     def read_force_packet(self):
         return self.packet
 
     def stop_arm(self, reason):
-        pass
+        """Nothing to stop."""
 
     def power_off(self):
-        pass
+        """Nothing to power off."""
 
 
 def measure_servo_timing(repeats: int = 7) -> dict:
