@@ -8,10 +8,10 @@ import pytest
 
 from forcer import ConfigError
 from forcer.hardware.sim.arm import SimulatedArm
-from forcer.hardware.sim.mjcf import _nozzle_head
+from forcer.hardware.sim.geometry import NOZZLE_CLEARANCE_M, NOZZLE_HEAD_RADIUS_M
 from forcer.hardware.sim.render import render_png
 from forcer.hardware.sim.rig import ToolRig
-from forcer.hardware.sim.scenes import (NOZZLE_CLEARANCE_M, SCENES, Scene, latch_engaged,
+from forcer.hardware.sim.scenes import (SCENES, Scene, latch_engaged,
                                         port_clearance_range_m, port_geometry)
 from forcer.sensing import JR3Sensor, JR3Spec
 
@@ -134,7 +134,7 @@ def test_misaligned_nozzle_jams():
 
 def test_faceted_port_clearance_is_within_10_percent_of_nominal():
     params = Scene.make("uarrsi-mockup").params
-    nozzle_radius, _ = _nozzle_head()
+    nozzle_radius = NOZZLE_HEAD_RADIUS_M
     low, high = port_clearance_range_m(params, nozzle_radius)
     assert low == pytest.approx(NOZZLE_CLEARANCE_M)
     assert high <= 1.10 * NOZZLE_CLEARANCE_M

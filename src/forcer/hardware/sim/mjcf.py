@@ -21,17 +21,17 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
 from forcer.errors import ConfigError
+from forcer.hardware.sim.geometry import NOZZLE_HEAD_LENGTH_M, NOZZLE_HEAD_RADIUS_M, quat_of
 from forcer.model.friction import FrictionModel
 from forcer.model.parameters import Puma560Parameters
 from forcer.model.payload import Payload
 from forcer.spatial import dh_fixed_part
 
 __all__ = ["FRICTION_MODES", "FrictionPlantSettings", "arm_bodies_xml", "friction_offset_Nm",
-           "physical_inertia", "quat_of"]
+           "mjcf_head", "payload_xml", "physical_inertia"]
 
 FRICTION_MODES = ("none", "coulomb-viscous", "stiction")
 SHAFT_RADIUS_M = 0.0127          # 1 in shaft
@@ -51,15 +51,25 @@ class FrictionPlantSettings:
     bristle_damping_ratio: float = 0.3
 
 
-def quat_of(R: np.ndarray) -> np.ndarray:
-    """MuJoCo quaternion (w, x, y, z) of a rotation matrix."""
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, np.asarray(R, dtype=float).reshape(-1))
-    return quat
-
-
 def _fmt(values) -> str:
     return " ".join(f"{v:.12g}" for v in np.ravel(values))
+
+
+def mjcf_head(model_name: str, timestep_us: int, gravity_m_s2: float) -> str:
+    """The opening of a Forcer MJCF document: compiler, options (the contact settings of
+    mujoco-notes.md: implicitfast, elliptic cones, impratio 10) and the geom classes. The tool
+    class has a low friction so that MuJoCo, which takes the larger of two geoms' values,
+    uses the scene's."""
+    return f"""<mujoco model="{model_name}">
+<compiler angle="degree" autolimits="true"/>
+<option timestep="{timestep_us * 1e-6:.9g}" integrator="implicitfast" cone="elliptic"
+        impratio="10" gravity="0 0 {-gravity_m_s2:.9g}"/>
+<visual><global offwidth="960" offheight="720"/></visual>
+<default>
+  <default class="visual"><geom contype="0" conaffinity="0" group="1" rgba="0.85 0.85 0.8 1"/></default>
+  <default class="tool"><geom contype="1" conaffinity="1" group="2" friction="0.01 0.005 0.0001"
+      solref="0.004 1" solimp="0 0.95 0.0005" condim="3"/></default>
+</default>"""
 
 
 def physical_inertia(inertia: np.ndarray) -> np.ndarray:
@@ -99,7 +109,7 @@ def friction_offset_Nm(friction: FrictionModel) -> np.ndarray:
     return 0.5 * (kinetic + static)
 
 
-def _payload_xml(payload: Payload) -> str:
+def payload_xml(payload: Payload) -> str:
     """Unsensed transducer part on the flange; the sensed part and tool below the F/T site."""
     m_unsensed = payload.transducer_mass_kg - payload.sensed_transducer_mass_kg
     m_sensed = payload.sensed_mass_kg
@@ -117,7 +127,7 @@ def _payload_xml(payload: Payload) -> str:
         raise ConfigError(f"payload {payload.name!r}: inertia_about_cg_kg_m2 {list(I)} is "
                           "smaller than its masses' offsets alone imply; raise it")
     tip_from_sensor = payload.sensor_to_tip_m
-    head_radius, head_length = _nozzle_head()
+    head_radius, head_length = NOZZLE_HEAD_RADIUS_M, NOZZLE_HEAD_LENGTH_M
     shaft_from = z_sensor     # the transducer face: the transducer is 2 z_sensor thick
     shaft_to = tip_from_sensor - head_length
     lines = [
@@ -138,14 +148,6 @@ def _payload_xml(payload: Payload) -> str:
         '</body>',
     ]
     return "\n".join(lines)
-
-
-def _nozzle_head() -> tuple[float, float]:
-    """Radius and length of the half-scale nozzle head (Appendix B: the half-scale port is
-    5.305 in / 2 across, with 0.05 in of radial clearance; insertion depth 6.245 in / 2)."""
-    from forcer.hardware.sim.scenes import PORT_RADIUS_M, NOZZLE_CLEARANCE_M
-
-    return PORT_RADIUS_M - NOZZLE_CLEARANCE_M, 0.5 * 6.245 * 0.0254
 
 
 def arm_bodies_xml(params: Puma560Parameters, payload: Payload | None, friction: str,
@@ -184,7 +186,7 @@ def arm_bodies_xml(params: Puma560Parameters, payload: Payload | None, friction:
                  f'quat="{_fmt(quat_of(X_parent[:3, :3]))}">')
     lines.append(f'{indent}  <site name="flange" size="0.004"/>')
     if payload is not None:
-        lines.extend(f"{indent}  {line}" for line in _payload_xml(payload).splitlines())
+        lines.extend(f"{indent}  {line}" for line in payload_xml(payload).splitlines())
     lines.append(f"{indent}</body>")
     for d in range(depth - 1, -1, -1):
         lines.append("  " * d + "</body>")

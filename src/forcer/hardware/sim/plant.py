@@ -7,7 +7,8 @@ import mujoco
 import numpy as np
 
 from forcer.errors import ConfigError
-from forcer.hardware.sim.mjcf import FRICTION_MODES, arm_bodies_xml, friction_offset_Nm
+from forcer.hardware.sim.mjcf import (FRICTION_MODES, arm_bodies_xml, friction_offset_Nm,
+                                      mjcf_head)
 from forcer.hardware.sim.scenes import Scene, scene_xml
 from forcer.model.friction import FrictionModel
 from forcer.model.parameters import Puma560Parameters
@@ -24,16 +25,7 @@ def plant_xml(params: Puma560Parameters, payload: Payload | None, scene: Scene,
                if payload is not None else "")
     brakes = "\n".join(f'<joint name="brake{i + 1}" joint1="j{i + 1}" polycoef="0 1 0 0 0" '
                        'active="false" solref="0.002 1"/>' for i in range(3))
-    return f"""<mujoco model="puma560-{params.name}">
-<compiler angle="degree" autolimits="true"/>
-<option timestep="{timestep_us * 1e-6:.9g}" integrator="implicitfast" cone="elliptic"
-        impratio="10" gravity="0 0 {-params.gravity_m_s2:.9g}"/>
-<visual><global offwidth="960" offheight="720"/></visual>
-<default>
-  <default class="visual"><geom contype="0" conaffinity="0" group="1" rgba="0.85 0.85 0.8 1"/></default>
-  <default class="tool"><geom contype="1" conaffinity="1" group="2" friction="0.01 0.005 0.0001"
-      solref="0.004 1" solimp="0 0.95 0.0005" condim="3"/></default>
-</default>
+    return f"""{mjcf_head(f"puma560-{params.name}", timestep_us, params.gravity_m_s2)}
 <worldbody>
 <light pos="-0.5 -1.5 2.0" dir="0.2 0.6 -1"/>
 <geom name="pedestal" class="visual" type="cylinder" size="0.1 0.33" pos="0 0 -0.42" rgba="0.4 0.4 0.45 1"/>

@@ -14,7 +14,7 @@ import math
 import mujoco
 import numpy as np
 
-from forcer.hardware.sim.mjcf import _payload_xml
+from forcer.hardware.sim.mjcf import mjcf_head, payload_xml
 from forcer.hardware.sim.scenes import Scene, scene_xml
 from forcer.model.payload import Payload, load_payload
 
@@ -35,17 +35,8 @@ class ToolRig:
                  timestep_us: int = 1000, gravity_m_s2: float = 9.81) -> None:
         self.payload = payload if payload is not None else load_payload("thesis")
         self.scene = scene
-        payload_xml = _payload_xml(self.payload)
-        xml = f"""<mujoco model="tool-rig">
-<compiler angle="radian" autolimits="true"/>
-<option timestep="{timestep_us * 1e-6:.9g}" integrator="implicitfast" cone="elliptic"
-        impratio="10" gravity="0 0 {-gravity_m_s2:.9g}"/>
-<visual><global offwidth="960" offheight="720"/></visual>
-<default>
-  <default class="visual"><geom contype="0" conaffinity="0" group="1"/></default>
-  <default class="tool"><geom contype="1" conaffinity="1" group="2" friction="0.05 0.005 0.0001"
-      solref="0.004 1" solimp="0 0.95 0.0005" condim="3"/></default>
-</default>
+        tool = payload_xml(self.payload)
+        xml = f"""{mjcf_head("tool-rig", timestep_us, gravity_m_s2)}
 <worldbody>
 <light pos="-0.5 -1.5 2.0" dir="0.2 0.6 -1"/>
 <body name="rig_x" pos="0 {Y_LINE} 0">
@@ -58,7 +49,7 @@ class ToolRig:
       <joint name="rig_pitch" type="hinge" axis="0 1 0" damping="2"/>
       <inertial pos="0 0 0" mass="0.2" diaginertia="1e-3 1e-3 1e-3"/>
       <body name="flange">
-{payload_xml}
+{tool}
       </body>
     </body>
   </body>

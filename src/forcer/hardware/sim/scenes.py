@@ -16,14 +16,11 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from forcer.errors import ConfigError
+from forcer.hardware.sim.geometry import INCH, PORT_RADIUS_M, quat_of
 
-__all__ = ["NOZZLE_CLEARANCE_M", "PORT_RADIUS_M", "SCENES", "Scene", "latch_engaged",
+__all__ = ["SCENES", "Scene", "latch_engaged",
            "port_clearance_range_m", "port_geometry", "scene_xml"]
 
-INCH = 0.0254
-# Half-scale UARRSI receiver port (Appendix B: 5.305 in across at full scale), straight bore.
-PORT_RADIUS_M = 0.5 * 5.305 * INCH / 2.0
-NOZZLE_CLEARANCE_M = 0.05 * INCH            # radial, as the mock-up nozzle was made
 STIFF = 'solref="0.004 1" solimp="0 0.95 0.0005"'
 
 
@@ -298,12 +295,12 @@ def _uarrsi(p: UarrsiMockup) -> list[str]:
         centre = mouth + u * depth / 2 + radial * (PORT_RADIUS_M + stave_thickness / 2)
         R = np.column_stack([radial, tangent, u])
         lines.append(_box(f"port_{k}", centre, (stave_thickness / 2, stave_half_width * (1 + stave_thickness / PORT_RADIUS_M), depth / 2),
-                          quat=_quat_of_matrix(R), friction=p.friction, rgba="0.6 0.6 0.65 1"))
+                          quat=quat_of(R), friction=p.friction, rgba="0.6 0.6 0.65 1"))
     # the poppet: a disc at the bottom of the bore on a sprung slide along u, preloaded
     preload_travel = p.poppet_opening_force_N / p.poppet_stiffness_N_per_m
     R_bore = np.column_stack([e3, e2, u])
     lines += [
-        f'<body name="poppet" pos="{_f(geo["poppet"])}" quat="{_f(_quat_of_matrix(R_bore))}">',
+        f'<body name="poppet" pos="{_f(geo["poppet"])}" quat="{_f(quat_of(R_bore))}">',
         f'  <joint name="poppet_slide" type="slide" axis="0 0 1" stiffness="{p.poppet_stiffness_N_per_m:g}" '
         f'springref="{-preload_travel:.9g}" range="0 {p.poppet_stroke_m:.9g}" damping="5" '
         'solreflimit="0.002 1"/>',
@@ -313,9 +310,3 @@ def _uarrsi(p: UarrsiMockup) -> list[str]:
         '</body>',
     ]
     return lines
-
-
-def _quat_of_matrix(R: np.ndarray) -> tuple:
-    from forcer.hardware.sim.mjcf import quat_of
-
-    return tuple(quat_of(R))
