@@ -131,14 +131,14 @@ class ServoProcessor:
             F_int = apply_deadband(F_int, *self.config.deadband)
         self.F_int = F_int
 
-    def _send(self, tau: np.ndarray, q, qd, x0, phase: int, age: int, set_point: int = -1) -> None:
+    def _send(self, tau: np.ndarray, q, qd, x_2dof, x0, phase: int, age: int,
+              set_point: int = -1) -> None:
         check_finite("joint torques", tau)
         current = self.model.motors.torque_to_current(tau)
         check_finite("motor currents", current)
         self.hw.write_currents(current)
         self.history.append(t=self.config.clock.time_s(self.tick), phase=phase, q=q, qd=qd,
-                            x_2dof=self.planar.position(q[1:3]),
-                            tip=self.model.fkine(q)[:3, 3], x0=x0, F_int=self.F_int, tau=tau,
+                            x_2dof=x_2dof, tip=self.model.fkine(q)[:3, 3], x0=x0, F_int=self.F_int, tau=tau,
                             current=current, coefficient_age=age, set_point=set_point)
         for _ in range(self.config.clock.interrupts_per_servo):
             self.hw.wait_for_interrupt()
@@ -152,8 +152,17 @@ class ServoProcessor:
                                      stiction=(mode == "stiction"), torque_demand=tau)
 
     # -- modes ----------------------------------------------------------------------------
+    def _hold_cycle(self, q_ref) -> None:
+        """One cycle of joint PD with gravity compensation towards q_ref (pose moves)."""
+        q, qd = self._measure()
+        self._read_force(q)
+        tau = self.model.gravity(q) + self.config.move_pd.torque(q_ref, q, qd)
+        tau += self._friction(qd, tau)
+        self._send(tau, q, qd, self.planar.position(q[1:3]), self.planar.position(q_ref[1:3]),
+                   0, 0)
+
     def move_to(self, q_target, duration_s: float, settle_s: float = 0.5) -> None:
-        """Joint PD with gravity compensation along a straight joint-space ramp to q_target
+        """Joint PD with gravity compensation along a smooth joint-space ramp to q_target
         (the PFMAGE/TESTST moves), then hold for ``settle_s``."""
         q_start = self.hw.read_encoders()
         q_target = np.asarray(q_target, dtype=float)
@@ -161,13 +170,7 @@ class ServoProcessor:
         n_total = n_move + round(settle_s / self.config.clock.servo_period_s)
         for i in range(n_total):
             s = min(1.0, (i + 1) / n_move)
-            blend = s * s * (3 - 2 * s)
-            q_ref = q_start + blend * (q_target - q_start)
-            q, qd = self._measure()
-            self._read_force(q)
-            tau = self.model.gravity(q) + self.config.move_pd.torque(q_ref, q, qd)
-            tau += self._friction(qd, tau)
-            self._send(tau, q, qd, self.planar.position(q_ref[1:3]), 0, 0)
+            self._hold_cycle(q_start + s * s * (3 - 2 * s) * (q_target - q_start))
 
     def collect_counts(self, n_samples: int) -> np.ndarray:
         """Hold still under joint PD and return the next ``n_samples`` sensor readings (counts)
@@ -176,12 +179,9 @@ class ServoProcessor:
         samples = []
         while len(samples) < n_samples:
             before = self.readings
-            q, qd = self._measure()
-            self._read_force(q)
+            self._hold_cycle(q_hold)
             if self.readings > before:
                 samples.append(self.last_counts)
-            tau = self.model.gravity(q) + self.config.move_pd.torque(q_hold, q, qd)
-            self._send(tau, q, qd, self.planar.position(q_hold[1:3]), 0, 0)
         return np.array(samples)
 
     def run_impedance(self, interpolator: Interpolator, n_cycles: int, q_hold=None) -> None:
@@ -199,12 +199,12 @@ class ServoProcessor:
             self._read_force(q)
             x0, v0 = interpolator.next()
             F_xz = self.F_int[[0, 2]]
+            x = self.planar.position(q23)
             age = 0
             if self.config.law == "simplified":
                 coefficients, age = self.parallel.coefficients(self.tick)
                 check_coefficient_age(age, self.max_age)
-                tau23 = simplified_law_torque(coefficients, gains, x0, self.planar.position(q23),
-                                              qd23, F_xz)
+                tau23 = simplified_law_torque(coefficients, gains, x0, x, qd23, F_xz)
             else:
                 tau23 = full_law_torque(self.planar, q23, qd23, gains, x0, v0, F_xz,
                                         self.config.force_term)
@@ -213,7 +213,7 @@ class ServoProcessor:
             tau += self._friction(qd, tau)
             if self.config.law == "simplified" and self.config.clock.is_parallel_tick(self.tick):
                 self.parallel.post(self.tick, q23)
-            self._send(tau, q, qd, x0, 1, age, interpolator.set_point_index)
+            self._send(tau, q, qd, x, x0, 1, age, interpolator.set_point_index)
 
     def stop(self, reason: str) -> None:
         """Stop the arm and record why (the history is flushed)."""
