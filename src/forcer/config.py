@@ -47,6 +47,26 @@ class TomlTable:
         self._used: set[str] = set()
 
     # -- helpers -------------------------------------------------------------------------
+    @property
+    def file(self) -> str:
+        """The file this table was read from."""
+        return self._file
+
+    @property
+    def raw(self) -> dict:
+        """The parsed values, unchecked (to apply overrides before validation)."""
+        return self._data
+
+    def has(self, key: str) -> bool:
+        """Whether the key is present."""
+        return key in self._data
+
+    def rest(self) -> dict:
+        """The keys not read yet, with their raw values; they count as read from now on."""
+        items = {k: v for k, v in self._data.items() if k not in self._used}
+        self._used.update(items)
+        return items
+
     def _key(self, key: str) -> str:
         return f"{self._path}.{key}" if self._path else key
 
@@ -86,8 +106,12 @@ class TomlTable:
         return value
 
     def vector(self, key: str, length: int, *, low: float = -math.inf, high: float = math.inf,
-               low_open: bool = False) -> np.ndarray:
-        """A list of ``length`` finite numbers, each in [low, high]."""
+               low_open: bool = False, default: Any = None) -> np.ndarray:
+        """A list of ``length`` finite numbers, each in [low, high] (required unless a
+        default is given)."""
+        if default is not None and key not in self._data:
+            self._used.add(key)
+            return np.array(default, dtype=float)
         value = self._get(key, _REQUIRED)
         if not isinstance(value, list) or len(value) != length:
             raise self.error(key, f"must be a list of {length} numbers, got {value!r}")
@@ -117,8 +141,11 @@ class TomlTable:
         return value
 
     # -- nested tables -------------------------------------------------------------------
-    def table(self, key: str) -> "TomlTable":
-        """A required sub-table."""
+    def table(self, key: str, optional: bool = False) -> "TomlTable":
+        """A sub-table; with ``optional`` an empty one when the key is absent."""
+        if optional and key not in self._data:
+            self._used.add(key)
+            return TomlTable({}, self._file, self._key(key))
         value = self._get(key, _REQUIRED)
         if not isinstance(value, dict):
             raise self.error(key, "must be a table")

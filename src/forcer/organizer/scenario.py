@@ -129,47 +129,44 @@ def parse_run_config(t: TomlTable) -> RunConfig:
     from forcer.model.payload import available_payloads
 
     if payload not in available_payloads():
-        payload_path = Path(payload) if Path(payload).is_absolute() else Path(t._file).parent / payload
+        payload_path = Path(payload) if Path(payload).is_absolute() else Path(t.file).parent / payload
         if payload_path.suffix != ".toml" or not payload_path.exists():
             raise t.error("payload", f"{payload!r} is neither a payload preset "
                                      f"({', '.join(available_payloads())}) nor a .toml file")
         payload = str(payload_path)
 
-    plant = t.table("plant") if "plant" in t._data else TomlTable({}, t._file, "plant")
+    plant = t.table("plant", optional=True)
     plant_set = _choice(plant, "parameter_set", available_presets(), d.plant_set)
     friction = _choice(plant, "friction", FRICTION_MODES, d.plant_friction)
     timestep = plant.integer("timestep_us", low=100, high=5000, default=d.plant_timestep_us)
-    offsets = (tuple(plant.vector("encoder_offsets_deg", 6, low=-10, high=10))
-               if "encoder_offsets_deg" in plant._data else d.encoder_offsets_deg)
-    scene_table = plant.table("scene") if "scene" in plant._data else TomlTable(
-        {}, t._file, "plant.scene")
+    offsets = tuple(plant.vector("encoder_offsets_deg", 6, low=-10, high=10,
+                                 default=d.encoder_offsets_deg))
+    scene_table = plant.table("scene", optional=True)
     scene = _choice(scene_table, "name", tuple(SCENES), d.scene)
-    scene_params = {k: v for k, v in scene_table._data.items() if k != "name"}
-    scene_table._used.update(scene_params)
+    scene_params = scene_table.rest()
     try:
         from forcer.hardware.sim.scenes import Scene
 
         Scene.make(scene, **scene_params)
     except (ConfigError, TypeError) as exc:
-        raise ConfigError(f"{t._file}: plant.scene: {exc}") from None
+        raise ConfigError(f"{t.file}: plant.scene: {exc}") from None
     scene_table.finish()
     plant.finish()
 
-    sensor = t.table("sensor") if "sensor" in t._data else TomlTable({}, t._file, "sensor")
+    sensor = t.table("sensor", optional=True)
     cycle = sensor.integer("cycle_us", low=100, high=100_000, default=d.sensor_cycle_us)
     noise = sensor.number("noise_counts", low=0.0, high=100.0, default=d.sensor_noise_counts)
-    bias = (tuple(sensor.vector("bias", 6, low=-100, high=100)) if "bias" in sensor._data
-            else d.sensor_bias)
+    bias = tuple(sensor.vector("bias", 6, low=-100, high=100, default=d.sensor_bias))
     sensor.finish()
 
-    c = t.table("controller") if "controller" in t._data else TomlTable({}, t._file, "controller")
+    c = t.table("controller", optional=True)
     controller_set = _choice(c, "parameter_set", available_presets(), d.controller_set)
     law = _choice(c, "law", ("simplified", "full"), d.law)
     force_term = _choice(c, "force_term", FORCE_TERMS, d.force_term)
     model = _choice(c, "model", ("exact", "thesis"), d.model)
     K = c.number("K_N_per_m", low=0.0, high=1e6, low_open=True, default=300.0)
-    if "wn_rad_s" in c._data or "zeta" in c._data:
-        if "M_kg" in c._data or "B_N_s_per_m" in c._data:
+    if c.has("wn_rad_s") or c.has("zeta"):
+        if c.has("M_kg") or c.has("B_N_s_per_m"):
             raise c.error("wn_rad_s", "give either wn_rad_s and zeta, or M_kg and B_N_s_per_m")
         gains = ImpedanceGains.from_design(c.number("wn_rad_s", low=0.0, high=1000, low_open=True),
                                            c.number("zeta", low=0.0, high=10.0), K)
@@ -191,19 +188,18 @@ def parse_run_config(t: TomlTable) -> RunConfig:
     velocity_filter = c.number("velocity_filter_Hz", low=0.0, high=10_000.0, default=50.0)
     c.finish()
 
-    tr = t.table("trajectory") if "trajectory" in t._data else TomlTable({}, t._file, "trajectory")
+    tr = t.table("trajectory", optional=True)
     kind = _choice(tr, "kind", TRAJECTORIES, d.trajectory)
-    start = (tuple(tr.vector("start_q_deg", 6, low=-360, high=360)) if "start_q_deg" in tr._data
-             else d.start_q_deg)
+    start = tuple(tr.vector("start_q_deg", 6, low=-360, high=360, default=d.start_q_deg))
     target = (tuple(tr.vector("target_xz_m", 2, low=-2.0, high=2.0))
-              if "target_xz_m" in tr._data else None)
+              if tr.has("target_xz_m") else None)
     interpolations = tr.integer("interpolations", low=0, high=100_000, default=d.interpolations)
     set_points = tr.integer("set_points", low=2, high=100_000, default=d.set_points)
     csv_path = None
     if kind == "csv":
         csv_path = tr.string("csv")
         if not Path(csv_path).is_absolute():
-            csv_path = str(Path(t._file).parent / csv_path)
+            csv_path = str(Path(t.file).parent / csv_path)
     elbow = _choice(tr, "elbow", ("up", "down"), d.elbow)
     tr.finish()
     t.finish()
@@ -212,7 +208,7 @@ def parse_run_config(t: TomlTable) -> RunConfig:
                      gains, interrupt, servo, parallel, parallel_mode, wrist_wn, wrist_zeta, comp,
                      (band_N, band_Nm) if band_N > 0 or band_Nm > 0 else None,
                      velocity_filter if velocity_filter > 0 else None, kind, start,
-                     target, interpolations, set_points, csv_path, elbow, t._file)
+                     target, interpolations, set_points, csv_path, elbow, t.file)
 
 
 def builtin_scenarios() -> list[str]:
@@ -249,7 +245,7 @@ def load_run_config(path: str | Path, overrides: list[str] = ()) -> RunConfig:
         raise ConfigError(f"no run file or scenario {str(path)!r}; scenarios: "
                           f"{', '.join(builtin_scenarios())}")
     table = load_toml(path)
-    apply_overrides(table._data, overrides, str(path))
+    apply_overrides(table.raw, overrides, str(path))
     return parse_run_config(table)
 
 
