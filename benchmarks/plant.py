@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from contextlib import suppress
 
 import mujoco
 import numpy as np
@@ -53,10 +54,8 @@ def _interface_steps_per_s(arm: SimulatedArm, hold_Nm: np.ndarray, seconds: floa
             arm.write_currents(to_current(hold_Nm + KP_NM_PER_RAD * (POSE - q)))
             arm.wait_for_interrupt()
             q = arm.read_encoders()
-            try:
+            with suppress(SensorTimeout):          # 7 ms reads of a 10 ms sensor
                 arm.read_force_packet()
-            except SensorTimeout:
-                pass
         calls += 100
     return calls * per_interrupt / (time.perf_counter() - start)
 

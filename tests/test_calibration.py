@@ -44,7 +44,7 @@ def test_sensed_mass_procedure_finds_mss_and_the_z_constant(arm):
                                          _readings(arm, sensor, up, n=400),
                                          tool_mass_kg=arm.payload.tool_mass_kg)
     # 400 samples of 1-count noise: the mass is good to about 0.0004 kg (1 sd)
-    assert pipeline.sensed_transducer_mass_kg == pytest.approx(0.0771, abs=0.0015)
+    assert cal.sensed_mass_kg - arm.payload.tool_mass_kg == pytest.approx(0.0771, abs=0.0015)
     assert cal.sensed_mass_kg == pytest.approx(0.37651, abs=0.0015)
     assert cal.constants_So_S[2] == pytest.approx(BIAS[2], abs=0.01)
     with pytest.raises(CalibrationError, match="must exceed"):

@@ -1,5 +1,7 @@
 """The JR3 device model: counts, full scales, saturation, defects, packets and the cycle."""
 
+from contextlib import suppress
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -86,10 +88,8 @@ def test_the_cycle_serves_each_sample_once_and_times_out_in_between():
     got = {}
     for t in range(0, 40_001, 1_000):        # plant steps and controller reads every 1 ms
         sensor.update(t, wrench(t))
-        try:
+        with suppress(SensorTimeout):              # between samples: nothing new
             got[t] = decode_packet(sensor.read_packet(t))
-        except SensorTimeout:
-            pass
     assert sorted(got) == [10_000, 20_000, 30_000, 40_000]   # one new sample per cycle
     # the sample read at 20 ms was latched at 10 ms (one conversion cycle old)
     assert got[20_000].counts[0] == round(10.0 / (111.2 / 2048))

@@ -1,6 +1,8 @@
 """The simulated hardware level: plant/model consistency, the F/T site and JR3 feed, friction,
 encoders, amplifiers and stops."""
 
+from contextlib import suppress
+
 import numpy as np
 import pytest
 
@@ -79,10 +81,8 @@ def test_pipeline_reads_zero_at_rest_at_20_random_poses():
         while len(out) < n:
             arm.write_currents(arm.motors.torque_to_current(model.gravity(arm.plant.q)))
             arm.wait_for_interrupt()
-            try:
+            with suppress(SensorTimeout):          # between sensor samples
                 out.append((decode_packet(arm.read_force_packet()).counts, arm.read_encoders()))
-            except SensorTimeout:
-                pass
         return out
 
     arm.plant.reset(D([0, -90, 90, 0, 0, 0]))

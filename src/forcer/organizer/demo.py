@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from forcer.control.design import quasi_static_force
 from forcer.model.puma560 import Puma560
 from forcer.organizer.experiments import run_experiment
 from forcer.organizer.plots import write_figures
@@ -75,17 +76,19 @@ def _press_folder(out: Path) -> Path:
     folder.mkdir(exist_ok=True)
     summaries = {term: json.loads((out / f"plate-press-{term}" / "summary.json").read_text())
                  for term, _ in PRESS_CASES}
-    model = Puma560.from_preset("thesis")
-    lam = model.planar().cartesian_inertia(np.deg2rad([0.0, 180.0]))[1, 1]
-    K, d, M = 300.0, 0.05, 20.0
-    lines = ["| force term | steady press, last second (N) | expected (N) |", "|---|---|---|"]
+    config = load_run_config("plate-press")
+    model = Puma560.from_preset(config.controller_set)
+    Lam = model.planar().cartesian_inertia(np.deg2rad(config.start_q_deg)[1:3])
+    error = np.array([0.0, config.target_xz_m[1] - config.scene_params["height_m"]])  # -d
+    lines = ["| force term | steady press, last second (N) | closed-loop statics (N) |",
+             "|---|---|---|"]
+    formula = {"hogan": "K d", "thesis": "K d / (1 + 2 M / Lambda)",
+               "passive": "Lambda M^-1 K d"}
     for term, label in PRESS_CASES:
         with np.load(out / f"plate-press-{term}" / "history.npz") as h:
             steady = float(-h["F_int"][-1000:, 2].mean())
-        expected = {"hogan": f"K d = {K * d:.2f}",
-                    "thesis": f"K d / (1 + 2 M / Lambda) = {K * d / (1 + 2 * M / lam):.2f}",
-                    "passive": "no force feedback"}[term]
-        lines.append(f"| {label} | {steady:.2f} | {expected} |")
+        predicted = -quasi_static_force(term, Lam, config.gains.M, config.gains.K, error)[1]
+        lines.append(f"| {label} | {steady:.2f} | {formula[term]} = {predicted:.2f} |")
     (folder / "table.md").write_text("\n".join(lines) + "\n")
     (folder / "summary.json").write_text(json.dumps({"name": "plate-press",
                                                      **summaries["hogan"]}, indent=2))
@@ -103,7 +106,9 @@ def _press_figure(out: Path, path: Path) -> Path:
     for term, label in PRESS_CASES:
         with np.load(out / f"plate-press-{term}" / "history.npz") as h:
             ax.plot(h["t"], -h["F_int"][:, 2], label=label)
-    ax.axhline(15.0, color="k", linestyle="--", linewidth=0.8, label="K d (designed)")
+    config = load_run_config("plate-press")
+    kd = config.gains.K[1] * (config.scene_params["height_m"] - config.target_xz_m[1])
+    ax.axhline(kd, color="k", linestyle="--", linewidth=0.8, label="K d (designed)")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("press on the plate, -F_int z (N)")
     ax.set_title("Virtual trajectory 5 cm below a stiff plate, K = 300 N/m, 1 ms servo")

@@ -58,7 +58,7 @@ def _compliance_verdict(name: str, s: dict, folder: Path, context: dict) -> str:
     return head + statics + stop
 
 
-def _verdict(name: str, s: dict, folder: Path | None = None, context: dict | None = None) -> str:
+def _verdict(name: str, s: dict, folder: Path, context: dict) -> str:
     """One line: is the thesis's finding reproduced, and why not where it is not."""
     if name == "linear":
         x, z = 100 * s.get("tracking_x_max_m", 0), 100 * s.get("tracking_z_max_m", 0)
@@ -67,7 +67,7 @@ def _verdict(name: str, s: dict, folder: Path | None = None, context: dict | Non
                 f"{z:.1f} cm (Z) beside 2.7 and 6.8 cm; friction without compensation and the "
                 "thesis model against the corke-1994 plant set their size")
     if name.startswith("compliance"):
-        return _compliance_verdict(name, s, folder, context or {})
+        return _compliance_verdict(name, s, folder, context)
     if name == "stationary":
         x, z = 100 * s.get("tracking_x_max_m", 0), 100 * s.get("tracking_z_max_m", 0)
         ok = max(x, z) < 3.0

@@ -226,15 +226,14 @@ class ForcePipeline:
 
     def calibrate_sensed_mass(self, counts_down, counts_up, tool_mass_kg: float) -> Calibration:
         """Eq. 3.66-3.72: the sensed transducer mass Mss from the tool hanging straight down
-        and pointing straight up; sets MTS = MTool + Mss and Fcz. Returns the new calibration;
-        ``sensed_transducer_mass_kg`` gives Mss alone."""
+        and pointing straight up; sets MTS = MTool + Mss and Fcz. Returns the new calibration
+        (Mss is its ``sensed_mass_kg`` less ``tool_mass_kg``)."""
         from forcer.sensing.calibration import sensed_mass_from_two_readings
 
         fcz, mss = sensed_mass_from_two_readings(counts_down, counts_up, self.spec.count_size,
                                                  tool_mass_kg, self.gravity_m_s2)
         constants = np.array(self.calibration.constants_So_S, dtype=float)
         constants[2] = fcz
-        self.sensed_transducer_mass_kg = mss
         self.calibration = replace(self.calibration, constants_So_S=constants,
                                    sensed_mass_kg=tool_mass_kg + mss, method="sensed mass")
         return self.calibration
