@@ -1,5 +1,6 @@
 """The coordinator's clock, interpolation, Parallel-processor lag and history buffers."""
 
+import csv
 import json
 
 import numpy as np
@@ -9,7 +10,8 @@ from forcer import ConfigError, Puma560
 from forcer.control.impedance import ImpedanceGains
 from forcer.control.trajectory import Interpolator, SetPointTable
 from forcer.coordinator.clock import Clock
-from forcer.coordinator.history import History
+from forcer.coordinator.history import Channel, History
+from forcer.organizer.results import RunHistory
 from forcer.coordinator.parallel import InProcessParallel
 
 
@@ -63,20 +65,54 @@ def test_parallel_coefficients_lag_one_period():
     assert parallel.coefficients(5)[1] == 5
 
 
-def test_history_flushes_incrementally_and_survives_an_abort(tmp_path):
-    history = History({"t": (1, "s"), "q": (2, "rad")}, tmp_path, servo_period_s=0.01,
-                      flush_seconds=0.05)
+def _toy_history(folder, rows_per_flush=5):
+    channels = [Channel("t", ("s",)), Channel("q", ("rad", "rad"), components=("a", "b")),
+                Channel("sum", ("rad",), derived_from="q")]
+    return History(channels, folder, rows_per_flush, derive={"sum": lambda q: q.sum(axis=1)})
+
+
+def test_history_streams_in_chunks_and_survives_an_abort(tmp_path):
+    history = _toy_history(tmp_path)
     for k in range(12):
-        history.append(t=k * 0.01, q=[k, -k])
-    lines = (tmp_path / "history.csv").read_text().splitlines()
-    assert lines[0] == "t (s),q[0] (rad),q[1] (rad)"
-    assert len(lines) == 1 + 10                  # flushed every 5 rows: 10 on disk, 2 pending
+        history.append(k * 0.01, [k, -2 * k])
+    saved = RunHistory(tmp_path)
+    assert saved.rows == 10 and saved.truncated          # flushed every 5 rows, 2 pending
+    np.testing.assert_array_equal(saved.array("q")[:, 1], -2 * np.arange(10))
+    np.testing.assert_array_equal(saved.array("sum"), -np.arange(10))   # derived at flush
     history.event("stop", 0.12, "injected")
     assert json.loads((tmp_path / "events.json").read_text())[0]["detail"] == "injected"
-    assert len((tmp_path / "history.csv").read_text().splitlines()) == 13
+    assert RunHistory(tmp_path).rows == 12
     history.close()
-    data = np.load(tmp_path / "history.npz")
-    np.testing.assert_allclose(data["q"][:, 0], np.arange(12))
+    saved = RunHistory(tmp_path)
+    assert saved.rows == 12 and not saved.truncated
+    with (tmp_path / "history.csv").open(newline="") as handle:
+        rows = list(csv.reader(handle))
+    assert rows[0] == ["t", "q_a", "q_b", "sum"] and rows[1] == ["s", "rad", "rad", "rad"]
+    assert [float(v) for v in rows[-1]] == [0.11, 11.0, -22.0, -11.0]
+    with np.load(tmp_path / "history.npz") as data:
+        np.testing.assert_array_equal(data["q"][:, 0], np.arange(12))
+        assert data["t"].shape == (12,) and data["sum"][3] == -3
+
+
+def test_history_units_with_commas_stay_in_their_column(tmp_path):
+    history = History([Channel("F", ("N", "N m"), components=("x", "m"))], tmp_path, 10)
+    history.append([1.5, 2.5])
+    history.close()
+    with (tmp_path / "history.csv").open(newline="") as handle:
+        reader = csv.DictReader(handle)
+        units, values = next(reader), next(reader)
+    assert units == {"F_x": "N", "F_m": "N m"} and values == {"F_x": "1.5", "F_m": "2.5"}
+
+
+def test_memory_history_matches_the_file(tmp_path):
+    on_disk, in_memory = _toy_history(tmp_path), _toy_history(None)
+    for k in range(23):
+        for h in (on_disk, in_memory):
+            h.append(k * 0.01, [k, k * k])
+    for h in (on_disk, in_memory):
+        h.close()
+    for name in ("t", "q", "sum"):
+        np.testing.assert_array_equal(in_memory.array(name), RunHistory(tmp_path).array(name))
 
 
 def test_csv_set_points_are_loaded_and_checked(tmp_path):

@@ -1,11 +1,10 @@
 """The Parallel processor as a separate OS process: the same torques as in-process, and a
 killed process stops the arm."""
 
-import json
-
 import numpy as np
 import pytest
 
+from forcer.organizer.results import load_run
 from forcer.organizer.runner import build, execute, run
 from forcer.organizer.scenario import load_run_config
 
@@ -27,8 +26,8 @@ def test_process_and_in_process_give_identical_torques():
 @pytest.mark.slow
 def test_killing_the_coefficient_process_stops_the_arm_within_two_periods(tmp_path):
     config = load_run_config("plate-press", OVERRIDES + ["controller.parallel_mode='process'"])
-    servo, interpolator, n_cycles, start_q = build(config, tmp_path)
-    parallel = servo.parallel
+    built = build(config, tmp_path)
+    parallel = built.servo.parallel
     post, killed_at = parallel.post, {}
 
     def post_then_die(servo_index, q23):
@@ -38,13 +37,14 @@ def test_killing_the_coefficient_process_stops_the_arm_within_two_periods(tmp_pa
             parallel.process.join()
             killed_at["tick"] = servo_index
     parallel.post = post_then_die
-    result = execute(config, servo, interpolator, n_cycles, start_q, tmp_path)
+    result = execute(config, built, tmp_path)
     assert "stale coefficients" in result.stop_reason
     stopped_tick = len(result.history.array("t"))
     print(f"\nkilled after tick {killed_at['tick']}, stopped before tick {stopped_tick}")
     assert stopped_tick - killed_at["tick"] <= 2
-    assert json.loads((tmp_path / "events.json").read_text())[-1]["kind"] == "stop"
-    assert np.all(np.isfinite(np.load(tmp_path / "history.npz")["current"]))
+    saved = load_run(tmp_path)
+    assert saved.events[-1]["kind"] == "stop"
+    assert np.all(np.isfinite(saved.history.array("current")))
 
 
 def test_free_running_mode_uses_the_newest_answer_and_says_how_old():

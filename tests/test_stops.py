@@ -1,11 +1,10 @@
 """Every stop condition, injected: the arm stops, the reason is said, the history is on disk,
 and no non-finite current is ever sent."""
 
-import json
-
 import numpy as np
 
 from forcer.coordinator.parallel import InProcessParallel
+from forcer.organizer.results import load_run
 from forcer.organizer.runner import build, execute
 from forcer.organizer.scenario import load_run_config
 from forcer.sensing.jr3 import JR3Spec
@@ -13,19 +12,21 @@ from forcer.sensing.jr3 import JR3Spec
 
 def _run_with(tmp_path, overrides, inject=None):
     config = load_run_config("plate-press", ["duration_s=1.0", *overrides])
-    servo, interpolator, n_cycles, start_q = build(config, tmp_path)
+    built = build(config, tmp_path)
+    servo = built.servo
     if inject is not None:
         inject(servo)
-    result = execute(config, servo, interpolator, n_cycles, start_q, tmp_path)
+    result = execute(config, built, tmp_path)
     assert result.stop_reason is not None, "the fault did not stop the run"
+    assert result.stop.kind == "safety"
     assert servo.hw.stopped is not None                       # the arm itself is stopped
     np.testing.assert_array_equal(servo.hw.current_A, 0.0)
-    events = json.loads((tmp_path / "events.json").read_text())
-    assert events[-1]["kind"] == "stop" and events[-1]["detail"] == result.stop_reason
-    rows = (tmp_path / "history.csv").read_text().splitlines()
-    assert len(rows) >= 2                                     # header and at least one cycle
-    currents = np.load(tmp_path / "history.npz")["current"]
-    assert np.all(np.isfinite(currents))
+    saved = load_run(tmp_path)
+    assert saved.events[-1]["kind"] == "stop" and saved.events[-1]["detail"] == result.stop_reason
+    assert saved.stop["reason"] == result.stop_reason and not saved.truncated
+    assert saved.history.rows >= 1
+    assert np.all(np.isfinite(saved.history.array("current")))
+    assert len((tmp_path / "history.csv").read_text().splitlines()) == 2 + saved.history.rows
     return result
 
 
@@ -72,7 +73,7 @@ def test_stale_coefficients_stop(tmp_path):
         servo.parallel = DyingParallel(p.planar, p.gains, p.force_term, p.model)
     result = _run_with(tmp_path, [], kill_parallel)
     assert "stale coefficients" in result.stop_reason
-    age = np.load(tmp_path / "history.npz")["coefficient_age"]
+    age = load_run(tmp_path).history.array("coefficient_age")
     assert age.max() <= servo_max_age(result) and len(age) <= 100 + 2 + 1
 
 

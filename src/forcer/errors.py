@@ -13,6 +13,7 @@ __all__ = [
     "ReachError",
     "SingularityError",
     "SafetyStop",
+    "Interrupted",
     "SensorFault",
     "SensorTimeout",
     "CalibrationError",
@@ -44,6 +45,15 @@ class SingularityError(ForcerError, ValueError):
 
 class SafetyStop(ForcerError):
     """A safety condition stopped the arm (over-force, joint range, timeout, non-finite value)."""
+
+
+class Interrupted(SafetyStop):
+    """The run was stopped from outside (Ctrl-C, SIGTERM): the arm stopped at a cycle
+    boundary and the history was saved. ``signal`` is the signal number, if any."""
+
+    def __init__(self, reason: str, signal: int | None = None) -> None:
+        super().__init__(reason)
+        self.signal = signal
 
 
 class SensorFault(ForcerError):

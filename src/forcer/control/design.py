@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from forcer.errors import ConfigError
+
 __all__ = ["DesignCheck", "check_design", "quasi_static_force", "target_dynamics"]
 
 
@@ -21,7 +23,7 @@ def target_dynamics(wn_rad_s: float, zeta: float, K_N_per_m: float) -> tuple[flo
     Table 5.4: (7.0, 1.0, 300) -> (6.122, 85.714); Table 5.5: (10.0, 1.15, 300) -> (3.0, 69.0).
     """
     if wn_rad_s <= 0 or zeta < 0 or K_N_per_m <= 0:
-        raise ValueError(f"need wn > 0, zeta >= 0, K > 0; got {wn_rad_s}, {zeta}, {K_N_per_m}")
+        raise ConfigError(f"need wn > 0, zeta >= 0, K > 0; got {wn_rad_s}, {zeta}, {K_N_per_m}")
     M = K_N_per_m / wn_rad_s**2
     return M, 2.0 * zeta * wn_rad_s * M
 
@@ -68,7 +70,7 @@ def check_design(M, B, K, servo_period_s: float, cartesian_inertia=None) -> Desi
     """
     M, B, K = (np.broadcast_to(np.asarray(v, dtype=float), (2,)).copy() for v in (M, B, K))
     if np.any(M <= 0) or np.any(K <= 0) or np.any(B < 0) or servo_period_s <= 0:
-        raise ValueError("M and K must be positive, B non-negative, the servo period positive")
+        raise ConfigError("M and K must be positive, B non-negative, the servo period positive")
     wn = np.sqrt(K / M)
     zeta = B / (2.0 * M * wn)
     poles = []
@@ -124,4 +126,4 @@ def quasi_static_force(force_term: str, cartesian_inertia, M, K, error_xz) -> np
         return np.linalg.solve(A + 2.0 * np.eye(2), A @ Ke)
     if force_term == "passive":
         return A @ Ke
-    raise ValueError(f"no statics for force term {force_term!r}; use hogan, thesis or passive")
+    raise ConfigError(f"no statics for force term {force_term!r}; use hogan, thesis or passive")

@@ -29,6 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from forcer.errors import ConfigError
+
 from forcer.control.design import target_dynamics
 
 __all__ = ["FORCE_TERMS", "ImpedanceCoefficients", "ImpedanceGains", "full_law_torque",
@@ -50,7 +52,7 @@ class ImpedanceGains:
             value = np.broadcast_to(np.asarray(getattr(self, name), dtype=float), (2,)).copy()
             if not np.all(np.isfinite(value)) or np.any(value < 0) or (
                     name != "B" and np.any(value <= 0)):
-                raise ValueError(f"impedance {name} must be positive and finite, got {value}")
+                raise ConfigError(f"impedance {name} must be positive and finite, got {value}")
             value.setflags(write=False)
             object.__setattr__(self, name, value)
 
@@ -87,7 +89,7 @@ def _force_term(kind: str, J: np.ndarray, IJM: np.ndarray) -> np.ndarray:
         return J.T + IJM
     if kind == "passive":
         return np.zeros((2, 2))
-    raise ValueError(f"force term {kind!r} is not one of {', '.join(FORCE_TERMS)}")
+    raise ConfigError(f"force term {kind!r} is not one of {', '.join(FORCE_TERMS)}")
 
 
 def impedance_coefficients(planar, q23, gains: ImpedanceGains, force_term: str = "hogan",
@@ -103,7 +105,7 @@ def impedance_coefficients(planar, q23, gains: ImpedanceGains, force_term: str =
     elif model == "thesis":
         I, S = planar.inertia_thesis(q23), planar.gravity_thesis(q23)
     else:
-        raise ValueError(f"model must be 'exact' or 'thesis', got {model!r}")
+        raise ConfigError(f"model must be 'exact' or 'thesis', got {model!r}")
     J = planar.jacobian(q23)
     IJM = I @ planar.inverse_jacobian(q23) / gains.M      # column j scaled by 1/M_j
     IJMBJ = (IJM * gains.B) @ J

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from forcer.errors import ConfigError
+
 __all__ = [
     "THESIS_MAX_SET_POINTS",
     "load_set_points_csv",
@@ -63,16 +65,16 @@ class SetPointTable:
     def __init__(self, positions_xz, velocities_xz=None, thesis_limit: bool = False) -> None:
         positions = np.asarray(positions_xz, dtype=float)
         if positions.ndim != 2 or positions.shape[1] != 2 or len(positions) == 0:
-            raise ValueError(f"set points must be an (n, 2) array of (x, z), got {positions.shape}")
+            raise ConfigError(f"set points must be an (n, 2) array of (x, z), got {positions.shape}")
         if not np.all(np.isfinite(positions)):
-            raise ValueError("set points must be finite")
+            raise ConfigError("set points must be finite")
         if thesis_limit and len(positions) > THESIS_MAX_SET_POINTS:
-            raise ValueError(f"{len(positions)} set points; the thesis's Servo processor held at "
+            raise ConfigError(f"{len(positions)} set points; the thesis's Servo processor held at "
                              f"most {THESIS_MAX_SET_POINTS}")
         velocities = (np.zeros_like(positions) if velocities_xz is None
                       else np.asarray(velocities_xz, dtype=float))
         if velocities.shape != positions.shape or not np.all(np.isfinite(velocities)):
-            raise ValueError("the velocity table must be finite and match the set points")
+            raise ConfigError("the velocity table must be finite and match the set points")
         self.positions_xz, self.velocities_xz = positions, velocities
 
 
@@ -87,7 +89,7 @@ class Interpolator:
 
     def __init__(self, table: SetPointTable, interpolations: int) -> None:
         if interpolations < 0:
-            raise ValueError(f"interpolations must be >= 0, got {interpolations}")
+            raise ConfigError(f"interpolations must be >= 0, got {interpolations}")
         self.table, self.n = table, interpolations
         self.cycle = 0
         self._lead_from: np.ndarray | None = None
@@ -128,7 +130,7 @@ class Interpolator:
 def validate_table(table: SetPointTable, planar, joint_limits_rad, elbow: str = "up",
                    source: str = "trajectory") -> np.ndarray:
     """Check every set point is reachable by links 2-3 on the given elbow with joints 2 and 3
-    inside their ranges; return the (n, 2) joint angles. Raises ValueError naming the first
+    inside their ranges; return the (n, 2) joint angles. Raises ConfigError naming the first
     bad row."""
     from forcer.errors import ReachError
 
@@ -138,12 +140,12 @@ def validate_table(table: SetPointTable, planar, joint_limits_rad, elbow: str = 
         try:
             q23 = planar.inverse_position(float(x), float(z), elbow=elbow)
         except ReachError as exc:
-            raise ValueError(f"{source}: set point {row} (x {x:.4f}, z {z:.4f} m) is outside "
+            raise ConfigError(f"{source}: set point {row} (x {x:.4f}, z {z:.4f} m) is outside "
                              f"the workspace: {exc}") from None
         candidates = [q23 + 2 * np.pi * np.array([a, b]) for a in (-1, 0, 1) for b in (-1, 0, 1)]
         inside = [c for c in candidates if np.all(c >= lower) and np.all(c <= upper)]
         if not inside:
-            raise ValueError(f"{source}: set point {row} (x {x:.4f}, z {z:.4f} m) needs joint "
+            raise ConfigError(f"{source}: set point {row} (x {x:.4f}, z {z:.4f} m) needs joint "
                              f"angles (q2, q3) = {np.round(np.degrees(q23), 2)} deg, outside the "
                              f"joint ranges {np.round(np.degrees(joint_limits_rad[1:3]), 0).tolist()}")
         angles.append(inside[0])
@@ -161,30 +163,30 @@ def load_set_points_csv(path, thesis_limit: bool = False) -> SetPointTable:
         with path.open(newline="") as handle:
             rows = list(csv.reader(handle))
     except OSError as exc:
-        raise ValueError(f"{path}: cannot be read: {exc}") from None
+        raise ConfigError(f"{path}: cannot be read: {exc}") from None
     if not rows:
-        raise ValueError(f"{path}: empty; expected a header x_m,z_m[,vx_m_s,vz_m_s]")
+        raise ConfigError(f"{path}: empty; expected a header x_m,z_m[,vx_m_s,vz_m_s]")
     header = [h.strip() for h in rows[0]]
     allowed = (["x_m", "z_m"], ["x_m", "z_m", "vx_m_s", "vz_m_s"])
     if header not in allowed:
-        raise ValueError(f"{path}: header {header}; allowed: x_m,z_m or x_m,z_m,vx_m_s,vz_m_s")
+        raise ConfigError(f"{path}: header {header}; allowed: x_m,z_m or x_m,z_m,vx_m_s,vz_m_s")
     values = []
     for number, row in enumerate(rows[1:], start=2):
         if len(row) != len(header):
-            raise ValueError(f"{path}: line {number} has {len(row)} values, the header "
+            raise ConfigError(f"{path}: line {number} has {len(row)} values, the header "
                              f"{len(header)}")
         try:
             parsed = [float(v) for v in row]
         except ValueError:
-            raise ValueError(f"{path}: line {number}: {row} are not all numbers") from None
+            raise ConfigError(f"{path}: line {number}: {row} are not all numbers") from None
         if not np.all(np.isfinite(parsed)):
-            raise ValueError(f"{path}: line {number}: {row} must be finite")
+            raise ConfigError(f"{path}: line {number}: {row} must be finite")
         values.append(parsed)
     if not values:
-        raise ValueError(f"{path}: no set points after the header")
+        raise ConfigError(f"{path}: no set points after the header")
     data = np.array(values)
     velocities = data[:, 2:4] if data.shape[1] == 4 else None
     try:
         return SetPointTable(data[:, :2], velocities, thesis_limit=thesis_limit)
     except ValueError as exc:
-        raise ValueError(f"{path}: {exc}") from None
+        raise ConfigError(f"{path}: {exc}") from None

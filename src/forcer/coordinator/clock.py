@@ -15,7 +15,9 @@ from dataclasses import dataclass
 
 from forcer.errors import ConfigError
 
-__all__ = ["Clock"]
+__all__ = ["Clock", "THESIS_INTERRUPT_US"]
+
+THESIS_INTERRUPT_US = 7000      # the PUMA arm interface's interrupt on the thesis's hardware
 
 
 @dataclass(frozen=True)
@@ -46,7 +48,7 @@ class Clock:
     def thesis(cls, servo_ms: int = 14, parallel_servo_periods: int = 1,
                base_tick_us: int = 1000, sensor_cycle_us: int = 10_000) -> "Clock":
         """The thesis's hardware: 7 ms interrupts, the servo a multiple of them."""
-        return cls(base_tick_us, 7000, servo_ms * 1000, parallel_servo_periods, sensor_cycle_us)
+        return cls(base_tick_us, THESIS_INTERRUPT_US, servo_ms * 1000, parallel_servo_periods, sensor_cycle_us)
 
     @classmethod
     def modern(cls, servo_us: int = 1000, parallel_servo_periods: int = 1,
@@ -66,6 +68,19 @@ class Clock:
     @property
     def servo_period_s(self) -> float:
         return self.servo_us * 1e-6
+
+    @property
+    def is_thesis_hardware(self) -> bool:
+        """The thesis's arm interface (7 ms interrupts), whose Servo processor held at most
+        1000 set points."""
+        return self.interrupt_us == THESIS_INTERRUPT_US
+
+    def servo_cycles(self, duration_s: float) -> int:
+        """The number of servo cycles in ``duration_s`` seconds (rounded to the nearest; the
+        one place a duration becomes ticks)."""
+        if not duration_s >= 0:
+            raise ConfigError(f"clock: a duration must be >= 0 s, got {duration_s!r}")
+        return round(duration_s * 1e6 / self.servo_us)
 
     def is_parallel_tick(self, servo_index: int) -> bool:
         return servo_index % self.parallel_servo_periods == 0

@@ -1,84 +1,228 @@
-"""History buffers: named channels with units, appended every servo cycle and flushed to disk
-incrementally (CSV, at most ``flush_every`` rows or ``flush_seconds`` old), so an abort, an
-exception or a killed process leaves everything up to the last flush. ``close`` also writes the
-whole history as .npz."""
+"""History buffers (the thesis's post-test data), streamed to disk as the run goes.
+
+Each row is one servo cycle: named channels, each with a width and a unit per column. Rows go
+into a preallocated chunk; a full chunk (``rows_per_flush`` rows, 0.1 s of servo time by
+default) is appended to ``history.f64`` (raw little-endian float64 rows, append-only) and the
+chunk is reused, so memory stays flat however long the run. ``history.json`` describes the
+columns and says whether the history was closed; a run killed without warning leaves every
+flushed row readable (:mod:`forcer.organizer.results` reads it and says it is truncated).
+
+Channels computed only for the log (the six-joint tool tip) are ``derived``: filled at flush
+time, vectorised over the chunk, from the columns of another channel, never in the servo
+cycle.
+
+``close`` flushes, then writes ``history.csv`` (csv module; a header row of column names and
+one of units) and ``history.npz`` (one array per channel), both streamed from
+``history.f64`` in chunks, and marks ``history.json`` complete. Every JSON file is written
+atomically (a temporary file, then a rename), so a kill never leaves a half-written one.
+"""
 
 from __future__ import annotations
 
+import csv
 import json
+import os
+import zipfile
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
-__all__ = ["History"]
+from forcer.errors import ForcerError
+
+__all__ = ["Channel", "History", "HISTORY_FORMAT", "write_json_atomic"]
+
+HISTORY_FORMAT = "forcer-history-1"
+_READ_ROWS = 20_000          # rows per chunk when converting the stream at close
+
+
+@dataclass(frozen=True)
+class Channel:
+    """One logged quantity.
+
+    Attributes:
+        name: channel name (``F_int``, ``q``, ...).
+        units: one unit per column (``("N", "N", "N", "N m", "N m", "N m")``).
+        description: what it is, frame included.
+        components: column suffixes (default ``0, 1, ...``; none for a scalar channel).
+        derived_from: for a derived channel, the channel its values are computed from.
+    """
+
+    name: str
+    units: tuple[str, ...]
+    description: str = ""
+    components: tuple[str, ...] | None = None
+    derived_from: str | None = None
+
+    @property
+    def width(self) -> int:
+        return len(self.units)
+
+    @property
+    def columns(self) -> list[str]:
+        if self.width == 1 and self.components is None:
+            return [self.name]
+        parts = self.components or tuple(str(i) for i in range(self.width))
+        return [f"{self.name}_{p}" for p in parts]
+
+
+def write_json_atomic(path: Path, data) -> None:
+    """Write JSON to ``path`` through a temporary file and a rename (never half-written)."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(data, indent=1, default=float))
+    os.replace(tmp, path)
 
 
 class History:
-    """Channels: name -> (width, unit). Each row is one servo cycle."""
+    """Rows of channels, streamed in chunks.
 
-    def __init__(self, channels: dict[str, tuple[int, str]], folder: str | Path | None,
-                 servo_period_s: float, flush_seconds: float = 0.1) -> None:
-        self.channels = dict(channels)
+    Args:
+        channels: the logged channels, in column order.
+        folder: where the stream goes; None keeps the rows in memory (short runs in tests).
+        rows_per_flush: chunk size in rows.
+        derive: for each derived channel, a function of the source channel's (n, width)
+            block returning the (n, derived width) block (vectorised).
+        meta: extra facts for ``history.json`` (the servo period, ...).
+    """
+
+    def __init__(self, channels: list[Channel], folder: str | Path | None,
+                 rows_per_flush: int, derive: dict[str, Callable] | None = None,
+                 meta: dict | None = None) -> None:
+        self.channels = {c.name: c for c in channels}
         self.folder = Path(folder) if folder is not None else None
-        self.flush_every = max(1, int(round(flush_seconds / servo_period_s)))
-        self._rows: list[np.ndarray] = []
-        self._unflushed = 0
+        self.rows_per_flush = max(1, int(rows_per_flush))
+        self._slices: dict[str, slice] = {}
+        start = 0
+        for c in channels:
+            self._slices[c.name] = slice(start, start + c.width)
+            start += c.width
+        self.width = start
+        self.columns = [col for c in channels for col in c.columns]
+        self.units = [u for c in channels for u in c.units]
+        self._derive = [(self._slices[name], self._slices[self.channels[name].derived_from], fn)
+                        for name, fn in (derive or {}).items()]
+        missing = [c.name for c in channels if c.derived_from and c.name not in (derive or {})]
+        if missing:
+            raise ForcerError(f"derived channels without a function: {missing}")
+        self._logged = [self._slices[c.name] for c in channels if c.derived_from is None]
+        self.logged_names = [c.name for c in channels if c.derived_from is None]
+        self._chunk = np.zeros((self.rows_per_flush, self.width))
+        self._fill = 0
+        self.rows = 0                          # rows appended so far
         self.events: list[dict] = []
-        self._columns = [f"{name}[{i}]" if width > 1 else name
-                         for name, (width, _) in self.channels.items() for i in range(width)]
-        self._width = len(self._columns)
+        self.closed = False
+        self._memory: list[np.ndarray] = []    # folder None: flushed chunks
+        self.meta = dict(meta or {})
         if self.folder is not None:
             self.folder.mkdir(parents=True, exist_ok=True)
-            units = [unit for _, (width, unit) in self.channels.items() for _ in range(width)]
-            header = ",".join(f"{c} ({u})" for c, u in zip(self._columns, units))
-            self._csv = (self.folder / "history.csv").open("w")
-            self._csv.write(header + "\n")
-            self._csv.flush()
+            self._stream = (self.folder / "history.f64").open("wb", buffering=0)
+            self._write_header(complete=False)
+            write_json_atomic(self.folder / "events.json", self.events)
 
-    def append(self, **values) -> None:
-        """One row; every channel must be given."""
-        row = np.empty(self._width)
-        i = 0
-        for name, (width, _) in self.channels.items():
-            row[i:i + width] = values[name]
-            i += width
-        self._rows.append(row)
-        self._unflushed += 1
-        if self._unflushed >= self.flush_every:
+    # -- the servo cycle's side ---------------------------------------------------------------
+    def append(self, *values) -> None:
+        """One row: the logged (non-derived) channels' values in channel order."""
+        row = self._chunk[self._fill]
+        for s, v in zip(self._logged, values):
+            row[s] = v
+        self._fill += 1
+        self.rows += 1
+        if self._fill == self.rows_per_flush:
             self.flush()
 
     def event(self, kind: str, time_s: float, detail: str) -> None:
-        """A stop or other event, kept beside the channels (written at every flush)."""
+        """A stop or other event, kept beside the channels (events.json, rewritten
+        atomically)."""
         self.events.append({"kind": kind, "time_s": time_s, "detail": detail})
         self.flush()
+        if self.folder is not None:
+            write_json_atomic(self.folder / "events.json", self.events)
 
     def flush(self) -> None:
-        if self.folder is None:
-            self._unflushed = 0
+        """Fill the derived channels of the pending rows and append them to the stream."""
+        if self._fill == 0:
             return
-        for row in self._rows[len(self._rows) - self._unflushed:]:
-            self._csv.write(",".join(f"{v:.9g}" for v in row) + "\n")
-        self._csv.flush()
-        self._unflushed = 0
-        (self.folder / "events.json").write_text(json.dumps(self.events, indent=1))
+        block = self._chunk[:self._fill]
+        for target, source, fn in self._derive:
+            block[:, target] = np.reshape(fn(block[:, source]), (len(block), -1))
+        if self.folder is None:
+            self._memory.append(block.copy())
+        else:
+            self._stream.write(np.ascontiguousarray(block, dtype="<f8").tobytes())
+        self._fill = 0
 
+    # -- reading back -------------------------------------------------------------------------
     def array(self, name: str) -> np.ndarray:
-        """One channel over all rows so far."""
-        start = 0
-        for channel, (width, _) in self.channels.items():
-            if channel == name:
-                data = np.array(self._rows)[:, start:start + width] if self._rows else \
-                    np.empty((0, width))
-                return data[:, 0] if width == 1 else data
-            start += width
-        raise KeyError(f"no channel {name!r}; channels: {', '.join(self.channels)}")
-
-    def close(self) -> None:
-        """Flush, write history.npz and close the CSV."""
+        """One channel over all rows so far (flushed or not); 1-D for a scalar channel."""
+        if name not in self._slices:
+            raise KeyError(f"no channel {name!r}; channels: {', '.join(self.channels)}")
         self.flush()
+        s = self._slices[name]
+        if self.folder is None:
+            data = (np.concatenate(self._memory)[:, s] if self._memory
+                    else np.empty((0, s.stop - s.start)))
+        else:
+            data = np.fromfile(self.folder / "history.f64", dtype="<f8").reshape(-1, self.width)[:, s]
+        data = np.array(data)
+        return data[:, 0] if data.shape[1] == 1 else data
+
+    # -- the end --------------------------------------------------------------------------------
+    def close(self) -> None:
+        """Flush, write history.csv and history.npz from the stream, mark the history complete.
+        Closing twice does nothing."""
+        if self.closed:
+            return
+        self.flush()
+        self.closed = True
         if self.folder is None:
             return
-        self._csv.close()
-        arrays = {name: self.array(name) for name in self.channels}
-        np.savez(self.folder / "history.npz", **arrays,
-                 units=np.array([f"{n}:{u}" for n, (_, u) in self.channels.items()]))
+        self._stream.close()
+        self._write_csv()
+        self._write_npz()
+        self._write_header(complete=True)
+
+    def _write_header(self, complete: bool) -> None:
+        header = {
+            "format": HISTORY_FORMAT, "complete": complete, "rows": self.rows if complete else None,
+            "dtype": "<f8", "width": self.width, "rows_per_flush": self.rows_per_flush,
+            "channels": [{"name": c.name, "units": list(c.units), "columns": c.columns,
+                          "description": c.description} for c in self.channels.values()],
+            **self.meta,
+        }
+        write_json_atomic(self.folder / "history.json", header)
+
+    def _chunks(self):
+        rows = self.rows
+        with (self.folder / "history.f64").open("rb") as stream:
+            for start in range(0, rows, _READ_ROWS):
+                n = min(_READ_ROWS, rows - start)
+                yield np.fromfile(stream, dtype="<f8", count=n * self.width).reshape(n, self.width)
+
+    def _write_csv(self) -> None:
+        tmp = self.folder / ".history.csv.tmp"
+        with tmp.open("w", newline="") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(self.columns)
+            writer.writerow(self.units)
+            for chunk in self._chunks():
+                writer.writerows(chunk.tolist())
+        os.replace(tmp, self.folder / "history.csv")
+
+    def _write_npz(self) -> None:
+        """One .npy entry per channel, each streamed from the file: no whole-history copy."""
+        tmp = self.folder / ".history.npz.tmp"
+        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_STORED, allowZip64=True) as zf:
+            for name, channel in self.channels.items():
+                s = self._slices[name]
+                shape = (self.rows,) if channel.width == 1 else (self.rows, channel.width)
+                with zf.open(f"{name}.npy", "w", force_zip64=True) as entry:
+                    np.lib.format.write_array_header_1_0(
+                        entry, {"descr": "<f8", "fortran_order": False, "shape": shape})
+                    for chunk in self._chunks():
+                        entry.write(np.ascontiguousarray(chunk[:, s]).tobytes())
+            with zf.open("units.npy", "w") as entry:
+                np.lib.format.write_array(entry, np.array(
+                    [f"{n}:{', '.join(c.units)}" for n, c in self.channels.items()]))
+        os.replace(tmp, self.folder / "history.npz")

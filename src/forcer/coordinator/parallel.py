@@ -10,12 +10,36 @@ from __future__ import annotations
 
 import numpy as np
 
+from abc import ABC, abstractmethod
+
 from forcer.control.impedance import ImpedanceCoefficients, ImpedanceGains, impedance_coefficients
+from forcer.errors import SafetyStop
 
-__all__ = ["InProcessParallel", "ProcessParallel"]
+__all__ = ["InProcessParallel", "ParallelProcessor", "ProcessParallel"]
 
 
-class InProcessParallel:
+class ParallelProcessor(ABC):
+    """What the Servo processor asks of a coefficient processor (CIMPG2VAX): 2 numbers in
+    (q2, q3 at tick k), 14 out (IJM, IJMBJ, the force term, S), usable from tick k + 1."""
+
+    @abstractmethod
+    def prime(self, servo_index: int, q23) -> None:
+        """Coefficients before GO (from the start pose), usable from ``servo_index`` on."""
+
+    @abstractmethod
+    def post(self, servo_index: int, q23) -> None:
+        """The servo hands over q(k); the answer is usable from k + 1."""
+
+    @abstractmethod
+    def coefficients(self, servo_index: int) -> tuple[ImpedanceCoefficients, int]:
+        """The newest coefficients usable at this tick, and their age in servo periods."""
+
+    @abstractmethod
+    def close(self) -> None:
+        """Release what the processor holds (a process, shared memory)."""
+
+
+class InProcessParallel(ParallelProcessor):
     """Computes coefficients when posted q(k) and serves them from tick k + 1.
 
     Args:
@@ -35,19 +59,16 @@ class InProcessParallel:
         return impedance_coefficients(self.planar, q23, self.gains, self.force_term, self.model)
 
     def prime(self, servo_index: int, q23) -> None:
-        """Coefficients before GO (from the start pose), usable from ``servo_index`` on."""
         self._ready, self._pending = (servo_index - 1, self.compute(q23)), None
 
     def post(self, servo_index: int, q23) -> None:
-        """The servo hands over q(k); the result is usable from k + 1."""
         self._pending = (servo_index, self.compute(q23))
 
     def coefficients(self, servo_index: int) -> tuple[ImpedanceCoefficients, int]:
-        """The newest coefficients usable at this tick, and their age in servo periods."""
         if self._pending is not None and self._pending[0] < servo_index:
             self._ready, self._pending = self._pending, None
         if self._ready is None:
-            raise RuntimeError("the Parallel processor has no coefficients: call prime() first")
+            raise SafetyStop("the Parallel processor has no coefficients: prime() was not called")
         computed_at, coefficients = self._ready
         return coefficients, servo_index - computed_at
 
@@ -96,7 +117,7 @@ def _worker(shm_name: str, spec: dict) -> None:
 _SLOTS = 20      # tick in, q2, q3, tick out, 14 coefficients, error flag, quit flag
 
 
-class ProcessParallel:
+class ProcessParallel(ParallelProcessor):
     """The Parallel processor as a separate OS process, as the MicroVax was: 2 numbers in,
     14 out, through shared memory.
 
@@ -154,8 +175,6 @@ class ProcessParallel:
     def prime(self, servo_index: int, q23) -> None:
         """Coefficients before GO, usable from ``servo_index`` on (waits for the process to
         start, up to 60 s)."""
-        from forcer.errors import SafetyStop
-
         self._send(servo_index - 1, q23)
         if not self._collect(servo_index - 1, 60.0):
             raise SafetyStop("the Parallel processor did not answer before GO")

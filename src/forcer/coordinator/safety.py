@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from forcer.errors import SafetyStop
+from forcer.errors import Interrupted, SafetyStop
 
-__all__ = ["SafetyLimits", "check_coefficient_age", "check_finite", "check_joint_range",
+__all__ = ["SafetyLimits", "StopRequest", "check_coefficient_age", "check_finite", "check_joint_range",
            "check_missed_packets", "check_singularity"]
 
 
@@ -34,6 +34,28 @@ class SafetyLimits:
     max_missed_packets: int = 3
     max_coefficient_age: int | None = None
     singularity_margin_deg: float = 2.0
+
+
+class StopRequest:
+    """A stop asked for from outside the servo loop (a signal handler, a user interface).
+
+    Setting it is all a signal handler does; the servo checks it at every cycle boundary and
+    raises :class:`~forcer.errors.Interrupted` there, so the arm stops between two whole
+    cycles and the history stays consistent.
+    """
+
+    def __init__(self) -> None:
+        self.reason: str | None = None
+        self.signal: int | None = None
+
+    def request(self, reason: str, signal: int | None = None) -> None:
+        if self.reason is None:
+            self.reason, self.signal = reason, signal
+
+    def check(self) -> None:
+        """Raise Interrupted if a stop was asked for."""
+        if self.reason is not None:
+            raise Interrupted(self.reason, self.signal)
 
 
 def check_finite(name: str, values) -> None:

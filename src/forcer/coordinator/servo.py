@@ -17,25 +17,55 @@ from forcer.control.impedance import ImpedanceGains, full_law_torque, simplified
 from forcer.control.joint_pd import JointPD, friction_compensation
 from forcer.control.trajectory import Interpolator
 from forcer.coordinator.clock import Clock
-from forcer.coordinator.history import History
-from forcer.coordinator.safety import (SafetyLimits, check_coefficient_age, check_finite,
-                                       check_joint_range, check_missed_packets,
+from forcer.coordinator.history import Channel, History
+from forcer.coordinator.parallel import ParallelProcessor
+from forcer.coordinator.safety import (SafetyLimits, StopRequest, check_coefficient_age,
+                                       check_finite, check_joint_range, check_missed_packets,
                                        check_singularity)
-from forcer.errors import ForcerError, SensorTimeout
+from forcer.errors import ConfigError, ForcerError, SensorTimeout
 from forcer.hardware.interface import ArmInterface
 from forcer.model.puma560 import Puma560
 from forcer.sensing.jr3 import decode_packet
-from forcer.sensing.pipeline import ForcePipeline, apply_deadband
+from forcer.sensing.pipeline import ForcePipeline
 
-__all__ = ["HISTORY_CHANNELS", "ServoConfig", "ServoProcessor"]
+__all__ = ["HISTORY_CHANNELS", "LAWS", "FRICTION_COMPENSATION", "PHASES", "ServoConfig",
+           "ServoProcessor", "servo_history"]
 
-HISTORY_CHANNELS = {
-    "t": (1, "s"), "phase": (1, "0 move, 1 impedance"), "q": (6, "rad"), "qd": (6, "rad/s"),
-    "x_2dof": (2, "m (x, z) from the thesis's 2-DOF kinematics"),
-    "tip": (3, "m (x, y, z) from all six joints"), "x0": (2, "m"), "F_int": (6, "N, N m"),
-    "tau": (6, "N m"), "current": (6, "A"), "coefficient_age": (1, "servo periods"),
-    "set_point": (1, "index, -1 while moving between poses"),
-}
+LAWS = ("simplified", "full")
+FRICTION_COMPENSATION = ("none", "coulomb-viscous", "stiction")
+PHASES = {"move": 0, "impedance": 1}
+_JOINTS = tuple(str(j) for j in range(1, 7))
+_WRENCH = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
+
+HISTORY_CHANNELS = [
+    Channel("t", ("s",), "time of the servo tick"),
+    Channel("phase", ("-",), "0 moving between poses (joint PD), 1 impedance control"),
+    Channel("q", ("rad",) * 6, "joint angles as the encoders read them", _JOINTS),
+    Channel("qd", ("rad/s",) * 6, "joint velocities from encoder differences (filtered)",
+            _JOINTS),
+    Channel("x_2dof", ("m", "m"), "tool (x, z) from the thesis's links 2-3 kinematics",
+            ("x", "z")),
+    Channel("tip", ("m",) * 3, "tool tip (x, y, z) in world from all six joints",
+            ("x", "y", "z"), derived_from="q"),
+    Channel("x0", ("m", "m"), "the virtual trajectory (set point) x0, (x, z) in world",
+            ("x", "z")),
+    Channel("F_int", ("N", "N", "N", "N m", "N m", "N m"),
+            "interface force: the wrench the tool applies to the environment, world axes, "
+            "about the tool tip (held between sensor samples)", _WRENCH),
+    Channel("tau", ("N m",) * 6, "joint torque commands", _JOINTS),
+    Channel("current", ("A",) * 6, "motor current commands", _JOINTS),
+    Channel("coefficient_age", ("servo periods",), "age of the impedance coefficients used"),
+    Channel("set_point", ("-",), "set-point index, -1 while moving between poses"),
+]
+
+
+def servo_history(model: Puma560, clock: Clock, folder, flush_s: float = 0.1,
+                  meta: dict | None = None) -> History:
+    """The Servo processor's history: HISTORY_CHANNELS, flushed every ``flush_s`` of servo
+    time, the tool tip derived from q at flush time."""
+    return History(HISTORY_CHANNELS, folder, clock.servo_cycles(flush_s),
+                   derive={"tip": model.tool_tip_positions},
+                   meta={"servo_period_s": clock.servo_period_s, **(meta or {})})
 
 
 @dataclass(frozen=True)
@@ -48,9 +78,9 @@ class ServoConfig:
         law: "simplified" (eq. 3.21, coefficients from the Parallel processor) or "full"
             (eq. 3.20 with v0, Coriolis and J_dot, computed in the servo).
         force_term: see forcer.control.impedance.FORCE_TERMS.
-        joint_pd: PD gains for joints 1, 4, 5, 6 (and for pose moves).
+        joint_pd: PD gains for joints 1, 4, 5, 6.
+        move_pd: PD gains for the moves between poses.
         friction_compensation: "none", "coulomb-viscous" or "stiction".
-        deadband: (N, N m) or None.
         velocity_filter_Hz: first-order low-pass on the joint velocities estimated from encoder
             differences (None: raw differences, as the thesis). At 1 ms one encoder count of
             a wrist joint is 0.08 rad/s, which the derivative gains turn into torque chatter.
@@ -64,9 +94,20 @@ class ServoConfig:
     joint_pd: JointPD = field(default_factory=lambda: JointPD.from_design(15.0, 1.0))
     move_pd: JointPD = field(default_factory=lambda: JointPD.from_design(8.0, 1.0))
     friction_compensation: str = "none"
-    deadband: tuple | None = None
     velocity_filter_Hz: float | None = 50.0
     safety: SafetyLimits = field(default_factory=SafetyLimits)
+
+    def __post_init__(self) -> None:
+        from forcer.control.impedance import FORCE_TERMS
+
+        for name, allowed in (("law", LAWS), ("force_term", FORCE_TERMS),
+                              ("friction_compensation", FRICTION_COMPENSATION)):
+            if getattr(self, name) not in allowed:
+                raise ConfigError(f"servo {name} {getattr(self, name)!r} is not allowed; "
+                                  f"allowed: {', '.join(allowed)}")
+        if self.velocity_filter_Hz is not None and not self.velocity_filter_Hz > 0:
+            raise ConfigError(f"servo velocity_filter_Hz must be > 0 or None, got "
+                              f"{self.velocity_filter_Hz!r}")
 
 
 class ServoProcessor:
@@ -75,19 +116,26 @@ class ServoProcessor:
     Args:
         hardware: the arm (simulated or real).
         model: the controller's model (its own parameter set).
-        pipeline: the force pipeline (calibrated or not).
+        pipeline: the force pipeline (calibrated or not; its deadband, if any, is the one).
         parallel: the coefficient processor.
         config: rates, gains and options.
-        history: where every cycle is logged.
+        history: where every cycle is logged (the logged channels of HISTORY_CHANNELS).
+        stop_request: checked every cycle; a stop asked for from outside (a signal) stops the
+            arm at the next cycle boundary with an :class:`~forcer.errors.Interrupted`.
+        progress: called with the simulated time (s) about every 0.1 s of it.
     """
 
     def __init__(self, hardware: ArmInterface, model: Puma560, pipeline: ForcePipeline,
-                 parallel, config: ServoConfig, history: History) -> None:
+                 parallel: ParallelProcessor, config: ServoConfig, history: History,
+                 stop_request: StopRequest | None = None, progress=None) -> None:
         if hardware.interrupt_period_us != config.clock.interrupt_us:
-            raise ForcerError(f"the hardware interrupts every {hardware.interrupt_period_us} us, "
+            raise ConfigError(f"the hardware interrupts every {hardware.interrupt_period_us} us, "
                               f"the clock expects {config.clock.interrupt_us} us")
         self.hw, self.model, self.pipeline, self.parallel = hardware, model, pipeline, parallel
         self.config, self.history = config, history
+        self.stop_request = stop_request if stop_request is not None else StopRequest()
+        self.progress = progress
+        clock = config.clock
         self.planar = model.planar(config.safety.singularity_margin_deg)
         self.tick = 0
         self.q_prev = hardware.read_encoders()
@@ -95,27 +143,35 @@ class ServoProcessor:
         self.qd = np.zeros(6)
         f = config.velocity_filter_Hz
         self._alpha = (None if f is None
-                       else 1.0 - float(np.exp(-2 * np.pi * f * config.clock.servo_period_s)))
+                       else 1.0 - float(np.exp(-2 * np.pi * f * clock.servo_period_s)))
         self.missed = 0
         self.readings = 0
         self.last_counts = None
-        period = config.clock.parallel_servo_periods
         # lock-step coefficients are always exactly one Parallel period old
         self.max_age = (config.safety.max_coefficient_age
-                        if config.safety.max_coefficient_age is not None else period)
+                        if config.safety.max_coefficient_age is not None
+                        else clock.parallel_servo_periods)
+        # the hot path's constants, computed once
+        self._dt = clock.servo_period_s
+        self._force_every = clock.force_servo_periods
+        self._parallel_every = clock.parallel_servo_periods
+        self._interrupts = clock.interrupts_per_servo
+        self._progress_every = clock.servo_cycles(0.1)
+        self._limits = model.joint_limits_rad
+        self._to_current = model.motors.torque_to_current
 
     # -- the pieces of a cycle --------------------------------------------------------------
     def _measure(self):
         q = self.hw.read_encoders()
         check_finite("joint angles", q)
-        check_joint_range(q, self.model.joint_limits_rad)
-        qd_raw = (q - self.q_prev) / self.config.clock.servo_period_s
+        check_joint_range(q, self._limits)
+        qd_raw = (q - self.q_prev) / self._dt
         self.q_prev = q
         self.qd = qd_raw if self._alpha is None else self.qd + self._alpha * (qd_raw - self.qd)
         return q, self.qd
 
     def _read_force(self, q) -> None:
-        if not self.config.clock.is_force_tick(self.tick):
+        if self.tick % self._force_every:
             return
         try:
             reading = decode_packet(self.hw.read_force_packet())
@@ -126,23 +182,23 @@ class ServoProcessor:
         self.missed = 0
         self.readings += 1
         self.last_counts = reading.counts
-        F_int = self.pipeline.interface_force(reading.counts, q, reading.saturated)
-        if self.config.deadband is not None:
-            F_int = apply_deadband(F_int, *self.config.deadband)
-        self.F_int = F_int
+        self.F_int = self.pipeline.interface_force(reading.counts, q, reading.saturated)
 
     def _send(self, tau: np.ndarray, q, qd, x_2dof, x0, phase: int, age: int,
               set_point: int = -1) -> None:
         check_finite("joint torques", tau)
-        current = self.model.motors.torque_to_current(tau)
+        current = self._to_current(tau)
         check_finite("motor currents", current)
         self.hw.write_currents(current)
-        self.history.append(t=self.config.clock.time_s(self.tick), phase=phase, q=q, qd=qd,
-                            x_2dof=x_2dof, tip=self.model.fkine(q)[:3, 3], x0=x0, F_int=self.F_int, tau=tau,
-                            current=current, coefficient_age=age, set_point=set_point)
-        for _ in range(self.config.clock.interrupts_per_servo):
+        self.history.append(self.tick * self._dt, phase, q, qd, x_2dof, x0, self.F_int, tau,
+                            current, age, set_point)
+        for _ in range(self._interrupts):
             self.hw.wait_for_interrupt()
         self.tick += 1
+        if self.stop_request.reason is not None:
+            self.stop_request.check()
+        if self.progress is not None and self.tick % self._progress_every == 0:
+            self.progress(self.tick * self._dt)
 
     def _friction(self, qd, tau) -> np.ndarray:
         mode = self.config.friction_compensation
@@ -159,15 +215,16 @@ class ServoProcessor:
         tau = self.model.gravity(q) + self.config.move_pd.torque(q_ref, q, qd)
         tau += self._friction(qd, tau)
         self._send(tau, q, qd, self.planar.position(q[1:3]), self.planar.position(q_ref[1:3]),
-                   0, 0)
+                   PHASES["move"], 0)
 
     def move_to(self, q_target, duration_s: float, settle_s: float = 0.5) -> None:
         """Joint PD with gravity compensation along a smooth joint-space ramp to q_target
         (the PFMAGE/TESTST moves), then hold for ``settle_s``."""
         q_start = self.hw.read_encoders()
         q_target = np.asarray(q_target, dtype=float)
-        n_move = max(1, round(duration_s / self.config.clock.servo_period_s))
-        n_total = n_move + round(settle_s / self.config.clock.servo_period_s)
+        clock = self.config.clock
+        n_move = max(1, clock.servo_cycles(duration_s))
+        n_total = n_move + clock.servo_cycles(settle_s)
         for i in range(n_total):
             s = min(1.0, (i + 1) / n_move)
             self._hold_cycle(q_start + s * s * (3 - 2 * s) * (q_target - q_start))
@@ -190,32 +247,35 @@ class ServoProcessor:
         q_now = self.hw.read_encoders()
         q_hold = q_now.copy() if q_hold is None else np.asarray(q_hold, dtype=float)
         gains = self.config.gains
-        if self.config.law == "simplified":
+        simplified = self.config.law == "simplified"
+        if simplified:
             self.parallel.prime(self.tick, q_now[1:3])
+        planar, margin = self.planar, self.config.safety.singularity_margin_deg
+        pd, gravity, impedance = self.config.joint_pd, self.model.gravity, PHASES["impedance"]
         for _ in range(n_cycles):
             q, qd = self._measure()
             q23, qd23 = q[1:3], qd[1:3]
-            check_singularity(self.planar, q23, self.config.safety.singularity_margin_deg)
+            check_singularity(planar, q23, margin)
             self._read_force(q)
             x0, v0 = interpolator.next()
-            F_xz = self.F_int[[0, 2]]
-            x = self.planar.position(q23)
+            F_xz = self.F_int[0:3:2]                 # (Fx, Fz)
+            x = planar.position(q23)
             age = 0
-            if self.config.law == "simplified":
+            if simplified:
                 coefficients, age = self.parallel.coefficients(self.tick)
                 check_coefficient_age(age, self.max_age)
                 tau23 = simplified_law_torque(coefficients, gains, x0, x, qd23, F_xz)
             else:
-                tau23 = full_law_torque(self.planar, q23, qd23, gains, x0, v0, F_xz,
+                tau23 = full_law_torque(planar, q23, qd23, gains, x0, v0, F_xz,
                                         self.config.force_term)
-            tau = self.config.joint_pd.torque(q_hold, q, qd) + self.model.gravity(q)
+            tau = pd.torque(q_hold, q, qd) + gravity(q)
             tau[1:3] = tau23
             tau += self._friction(qd, tau)
-            if self.config.law == "simplified" and self.config.clock.is_parallel_tick(self.tick):
+            if simplified and self.tick % self._parallel_every == 0:
                 self.parallel.post(self.tick, q23)
-            self._send(tau, q, qd, x, x0, 1, age, interpolator.set_point_index)
+            self._send(tau, q, qd, x, x0, impedance, age, interpolator.set_point_index)
 
     def stop(self, reason: str) -> None:
         """Stop the arm and record why (the history is flushed)."""
         self.hw.stop_arm(reason)
-        self.history.event("stop", self.config.clock.time_s(self.tick), reason)
+        self.history.event("stop", self.tick * self._dt, reason)

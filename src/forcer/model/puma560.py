@@ -91,6 +91,27 @@ class Puma560:
         tested against."""
         return self.dynamics.tool_pose(as_joint_vector(q))
 
+    def tool_tip_positions(self, q_rows) -> np.ndarray:
+        """Tool-tip positions in world (n, 3) for n joint vectors (n, 6) at once: the plain DH
+        product A_1 ... A_6 (eq. 3.22) and the tool length along a, vectorised over the rows
+        (for logs and plots, where a per-row ``fkine`` would cost a call per row)."""
+        q_rows = np.asarray(q_rows, dtype=float)
+        if q_rows.ndim != 2 or q_rows.shape[1] != 6:
+            raise ModelInputError(f"q_rows must have shape (n, 6), got {q_rows.shape}")
+        p = self.parameters
+        n = len(q_rows)
+        X = np.broadcast_to(np.eye(4), (n, 4, 4))
+        for i in range(6):
+            ct, st = np.cos(q_rows[:, i]), np.sin(q_rows[:, i])
+            ca, sa = np.cos(p.alpha_rad[i]), np.sin(p.alpha_rad[i])
+            A = np.zeros((n, 4, 4))
+            A[:, 0, 0], A[:, 0, 1], A[:, 0, 2], A[:, 0, 3] = ct, -st * ca, st * sa, p.a_m[i] * ct
+            A[:, 1, 0], A[:, 1, 1], A[:, 1, 2], A[:, 1, 3] = st, ct * ca, -ct * sa, p.a_m[i] * st
+            A[:, 2, 1], A[:, 2, 2], A[:, 2, 3] = sa, ca, p.d_m[i]
+            A[:, 3, 3] = 1.0
+            X = X @ A
+        return X[:, :3, 3] + self.tool_length_m * X[:, :3, 2]
+
     def jacobian(self, q) -> np.ndarray:
         """Geometric Jacobian of the tool tip in world (6x6), rows (vx, vy, vz, wx, wy, wz):
         column i is (z_{i-1} x (p_tip - o_{i-1}), z_{i-1}) (eq. 3.28 for all six joints)."""

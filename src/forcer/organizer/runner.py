@@ -1,9 +1,17 @@
-"""Build the simulated hardware and the coordinator from a RunConfig, run, return a RunResult
-(and write summary.json and the history to an output folder)."""
+"""Build the simulated hardware and the coordinator from a RunConfig, let the coordinator run
+its sequence, and save the run: config.json first, the history as it streams, then
+summary.json (also after a safety stop or an interruption) and the figures.
+
+Ctrl-C and SIGTERM during a run stop the arm at the next servo-cycle boundary (the handlers
+only set a :class:`~forcer.coordinator.safety.StopRequest`); the summary then names the
+interruption as the stop. A second Ctrl-C raises KeyboardInterrupt at once.
+"""
 
 from __future__ import annotations
 
-import json
+import contextlib
+import signal
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -13,21 +21,21 @@ import numpy as np
 from forcer.control import trajectory as paths
 from forcer.control.joint_pd import JointPD
 from forcer.control.trajectory import Interpolator, SetPointTable
-from forcer.coordinator.clock import Clock
-from forcer.coordinator.history import History
+from forcer.coordinator.history import History, write_json_atomic
 from forcer.coordinator.parallel import InProcessParallel, ProcessParallel
-from forcer.coordinator.servo import HISTORY_CHANNELS, ServoConfig, ServoProcessor
-from forcer.errors import ConfigError, ForcerError
+from forcer.coordinator.safety import StopRequest
+from forcer.coordinator.sequence import READY_Q_DEG, RunSequence, Stop, run_sequence
+from forcer.coordinator.servo import ServoConfig, ServoProcessor, servo_history
+from forcer.errors import ConfigError
 from forcer.hardware.sim.arm import SimulatedArm
 from forcer.hardware.sim.scenes import Scene
 from forcer.model.puma560 import Puma560
+from forcer.organizer.results import summarize
 from forcer.organizer.scenario import RunConfig
 from forcer.sensing.jr3 import JR3Defects, JR3Spec
 from forcer.sensing.pipeline import ForcePipeline
 
-__all__ = ["RunResult", "build", "execute", "run"]
-
-READY_Q_DEG = (0.0, -90.0, 90.0, 0.0, 0.0, 0.0)
+__all__ = ["BuiltRun", "RunResult", "build", "execute", "handle_signals", "run"]
 
 
 @dataclass
@@ -37,28 +45,42 @@ class RunResult:
 
     config: RunConfig
     history: History
-    stop_reason: str | None
+    stop: Stop | None
     summary: dict
     out_dir: Path | None
 
+    @property
+    def stop_reason(self) -> str | None:
+        return self.stop.reason if self.stop is not None else None
 
-def _table(config: RunConfig, planar, start_q) -> SetPointTable:
+
+@dataclass
+class BuiltRun:
+    """Everything wired, nothing run yet (tests inject faults in between)."""
+
+    servo: ServoProcessor
+    interpolator: Interpolator
+    sequence: RunSequence
+
+
+def _table(config: RunConfig, planar, start_q, thesis_limit: bool) -> SetPointTable:
     start = planar.position(start_q[1:3])
     target = np.array(config.target_xz_m) if config.target_xz_m is not None else start
     if config.trajectory == "hold":
         return SetPointTable([start, target])
     if config.trajectory == "step":
         return SetPointTable([target])
-    thesis_hardware = config.interrupt_us == 7000     # the Servo processor's memory limit
     if config.trajectory == "linear":
-        return SetPointTable(paths.linear_path_xz(config.set_points), thesis_limit=thesis_hardware)
+        return SetPointTable(paths.linear_path_xz(config.set_points), thesis_limit=thesis_limit)
     if config.trajectory == "csv":
-        return paths.load_set_points_csv(config.csv, thesis_limit=thesis_hardware)
-    return SetPointTable(paths.circle_path_xz(config.set_points), thesis_limit=thesis_hardware)
+        return paths.load_set_points_csv(config.csv, thesis_limit=thesis_limit)
+    return SetPointTable(paths.circle_path_xz(config.set_points), thesis_limit=thesis_limit)
 
 
-def build(config: RunConfig, out_dir: str | Path | None = None):
-    """(servo, interpolator, n_cycles, start_q): everything wired, nothing run yet.
+def build(config: RunConfig, out_dir: str | Path | None = None,
+          stop_request: StopRequest | None = None, progress=None) -> BuiltRun:
+    """Wire the hardware, the force pipeline, the Parallel and Servo processors and the
+    history for ``config``.
 
     Everything that can be wrong with the configuration is checked before any output exists
     (ConfigError), so a refused run leaves nothing that looks like a result.
@@ -66,116 +88,86 @@ def build(config: RunConfig, out_dir: str | Path | None = None):
     model = Puma560.from_preset(config.controller_set, payload=config.payload)
     planar = model.planar()
     start_q = np.deg2rad(config.start_q_deg)
-    clock = Clock(config.plant_timestep_us, config.interrupt_us, config.servo_period_us,
-                  config.parallel_servo_periods, config.sensor_cycle_us)
+    clock = config.clock()
     if not model.within_limits(start_q):
         raise ConfigError(f"{config.source}: trajectory.start_q_deg {list(config.start_q_deg)} "
                           "is outside the joint ranges")
-    try:
-        table = _table(config, planar, start_q)
-        paths.validate_table(table, planar, model.joint_limits_rad, config.elbow,
-                             source=f"{config.source}: trajectory")
-    except ValueError as exc:
-        raise ConfigError(str(exc)) from None
+    table = _table(config, planar, start_q, clock.is_thesis_hardware)
+    paths.validate_table(table, planar, model.joint_limits_rad, config.elbow,
+                         source=f"{config.source}: trajectory")
     scene = Scene.make(config.scene, **config.scene_params)
-    q_power_on = np.deg2rad(READY_Q_DEG) if config.sequence == "thesis" else start_q
-    spec = JR3Spec(cycle_us=config.sensor_cycle_us)
+    calibrate = config.sequence == "thesis"
+    spec = JR3Spec(cycle_us=config.sensor_cycle_us)          # the one sensor description
     defects = JR3Defects(bias=config.sensor_bias,
                          noise_std=config.sensor_noise_counts * spec.count_size)
-    hardware = SimulatedArm.build(
-        plant_set=config.plant_set, payload=config.payload, scene=scene, friction=config.plant_friction, q0=q_power_on,
-        timestep_us=config.plant_timestep_us, sensor_defects=defects,
-        sensor_cycle_us=config.sensor_cycle_us, seed=config.seed,
-        interrupt_period_us=config.interrupt_us,
-        encoder_offsets_rad=np.deg2rad(config.encoder_offsets_deg))
     servo_config = ServoConfig(
         clock=clock, gains=config.gains, law=config.law, force_term=config.force_term,
         joint_pd=JointPD.from_design(config.wrist_wn_rad_s, config.wrist_zeta),
-        friction_compensation=config.friction_compensation, deadband=config.deadband,
+        friction_compensation=config.friction_compensation,
         velocity_filter_Hz=config.velocity_filter_Hz)
+    pipeline = ForcePipeline.thesis(model, spec=spec, deadband=config.deadband)
+    hardware = SimulatedArm.build(
+        plant_set=config.plant_set, payload=config.payload, scene=scene,
+        friction=config.plant_friction,
+        q0=np.deg2rad(READY_Q_DEG) if calibrate else start_q,
+        timestep_us=config.plant_timestep_us, sensor_spec=spec, sensor_defects=defects,
+        seed=config.seed, interrupt_period_us=config.interrupt_us,
+        encoder_offsets_rad=np.deg2rad(config.encoder_offsets_deg))
     if config.parallel_mode == "process":
         parallel = ProcessParallel(model, config.gains, config.force_term, config.model)
     else:
         parallel = InProcessParallel(planar, config.gains, config.force_term, config.model)
-    history = History(HISTORY_CHANNELS, out_dir, clock.servo_period_s)
-    servo = ServoProcessor(hardware, model, ForcePipeline.thesis(model), parallel, servo_config,
-                           history)
-    interpolator = Interpolator(table, config.interpolations)
-    n_cycles = round(config.duration_s / clock.servo_period_s)
-    return servo, interpolator, n_cycles, start_q
-
-
-def run(config: RunConfig, out_dir: str | Path | None = None) -> RunResult:
-    """Run the configured sequence; a stop ends the run safely and is reported, not raised."""
     out = Path(out_dir) if out_dir is not None else None
-    return execute(config, *build(config, out), out)
-
-
-def execute(config: RunConfig, servo: ServoProcessor, interpolator: Interpolator, n_cycles: int,
-            start_q: np.ndarray, out: Path | None = None) -> RunResult:
-    """Run what :func:`build` wired (tests inject faults in between)."""
-    wall = time.perf_counter()
-    stop_reason = None
-    try:
-        if config.sequence == "thesis":
-            servo.move_to(np.deg2rad(READY_Q_DEG), 0.5)
-            servo.pipeline.calibrate_ready_pose(servo.collect_counts(50))
-            servo.move_to(start_q, 4.0)
-            # GO from where the tool really is: ramp x0 to the first set point over 1 s
-            here = servo.planar.position(servo.hw.read_encoders()[1:3])
-            interpolator.lead_in(here, round(1.0 / (config.servo_period_us * 1e-6)))
-        servo.run_impedance(interpolator, n_cycles)
-    except ForcerError as exc:
-        stop_reason = f"{type(exc).__name__}: {exc}"
-        servo.stop(stop_reason)
-    except BaseException as exc:           # interrupted or crashed: stop, save, re-raise
-        servo.stop(f"aborted: {type(exc).__name__}: {exc}")
-        servo.history.close()
-        servo.parallel.close()
-        raise
-    servo.history.close()
-    servo.parallel.close()
-    summary = summarize(servo.history, config, stop_reason, time.perf_counter() - wall)
     if out is not None:
-        (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    return RunResult(config, servo.history, stop_reason, summary, out)
+        out.mkdir(parents=True, exist_ok=True)
+        write_json_atomic(out / "config.json", config.record())
+    history = servo_history(model, clock, out, meta={"name": config.name})
+    servo = ServoProcessor(hardware, model, pipeline, parallel, servo_config, history,
+                           stop_request, progress)
+    sequence = RunSequence(start_q, config.duration_s, calibrate=calibrate)
+    return BuiltRun(servo, Interpolator(table, config.interpolations), sequence)
 
 
-def summarize(history: History, config: RunConfig, stop_reason, wall_s: float) -> dict:
-    """Named metrics with units over the impedance phase."""
-    phase = history.array("phase")
-    active = phase == 1
-    F = history.array("F_int")[active]
-    error = (history.array("x0") - history.array("x_2dof"))[active]
-    t = history.array("t")
-    metrics = {
-        "name": config.name, "stopped": stop_reason,
-        "simulated_s": float(t[-1] + config.servo_period_us * 1e-6) if len(t) else 0.0,
-        "timing": {"wall_s": wall_s},      # the only field that differs between equal runs
-        "controller": {"parameter_set": config.controller_set, "force_term": config.force_term,
-                       "K_N_per_m": config.gains.K.tolist(), "B_N_s_per_m": config.gains.B.tolist(),
-                       "M_kg": config.gains.M.tolist(), "servo_period_us": config.servo_period_us},
-        "plant": {"parameter_set": config.plant_set, "friction": config.plant_friction,
-                  "scene": config.scene},
-    }
-    if len(F):
-        for i, axis in enumerate(("Fx", "Fy", "Fz", "Mx", "My", "Mz")):
-            unit = "N" if i < 3 else "N m"
-            metrics[f"F_int_{axis}_mean_{unit.replace(' ', '')}"] = float(F[:, i].mean())
-            metrics[f"F_int_{axis}_peak_{unit.replace(' ', '')}"] = float(np.abs(F[:, i]).max())
-        for i, axis in enumerate(("x", "z")):
-            metrics[f"tracking_{axis}_mean_m"] = float(error[:, i].mean())    # x0 - x
-            metrics[f"tracking_{axis}_rms_m"] = float(np.sqrt(np.mean(error[:, i] ** 2)))
-            metrics[f"tracking_{axis}_max_m"] = float(np.abs(error[:, i]).max())
-        surface = config.scene_params.get("height_m") if config.scene != "free-space" else None
-        if surface is not None:
-            penetration = surface - history.array("x0")[active][:, 1]
-            pressing = (penetration > 0.005) & (np.abs(F[:, 2]) > 0.5)
-            if pressing.sum() > 10:
-                slope = np.polyfit(penetration[pressing], -F[pressing, 2], 1)[0]
-                metrics["force_vs_virtual_penetration_N_per_m"] = float(slope)
-                metrics["max_virtual_penetration_m"] = float(penetration.max())
-        contact = np.linalg.norm(F[:, :3], axis=1) > 0.5
-        metrics["contact_fraction"] = float(np.mean(contact))
-        metrics["F_int_Fz_mean_in_contact_N"] = float(F[contact, 2].mean()) if contact.any() else 0.0
-    return metrics
+def execute(config: RunConfig, built: BuiltRun, out_dir: str | Path | None = None) -> RunResult:
+    """Let the coordinator run what :func:`build` wired, then summarise (and save the
+    summary)."""
+    wall = time.perf_counter()
+    stop = run_sequence(built.servo, built.sequence, built.interpolator)
+    history = built.servo.history
+    summary = summarize(config, history, stop, time.perf_counter() - wall)
+    out = Path(out_dir) if out_dir is not None else None
+    if out is not None:
+        write_json_atomic(out / "summary.json", summary)
+    return RunResult(config, history, stop, summary, out)
+
+
+def run(config: RunConfig, out_dir: str | Path | None = None, progress=None) -> RunResult:
+    """Run the configured sequence; a stop ends the run safely and is reported, not raised.
+    Ctrl-C and SIGTERM stop it the same way (see :func:`handle_signals`)."""
+    stop_request = StopRequest()
+    built = build(config, out_dir, stop_request, progress)
+    with handle_signals(stop_request):
+        return execute(config, built, out_dir)
+
+
+@contextlib.contextmanager
+def handle_signals(stop_request: StopRequest):
+    """While the block runs, SIGINT and SIGTERM ask ``stop_request`` for a stop instead of
+    killing the process (a second SIGINT raises KeyboardInterrupt at once). Outside the main
+    thread nothing is installed."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    names = {signal.SIGINT: "Ctrl-C (SIGINT)", signal.SIGTERM: "SIGTERM"}
+
+    def handler(signum, frame):
+        if signum == signal.SIGINT and stop_request.reason is not None:
+            raise KeyboardInterrupt
+        stop_request.request(names[signum], signum)
+
+    previous = {s: signal.signal(s, handler) for s in names}
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)

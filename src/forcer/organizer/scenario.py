@@ -109,6 +109,32 @@ class RunConfig:
     csv: str | None = None
     elbow: str = "up"
     source: str = "<built in>"
+    overrides: tuple = ()
+    document: dict = field(default_factory=dict, compare=False)
+
+    def record(self) -> dict:
+        """What config.json holds: the scenario document as it ran (file values with the
+        overrides applied), the overrides, the source file, and the resolved values."""
+        from dataclasses import asdict
+
+        resolved = asdict(self)
+        resolved.pop("document")
+        resolved["gains"] = {"K_N_per_m": self.gains.K.tolist(),
+                             "B_N_s_per_m": self.gains.B.tolist(), "M_kg": self.gains.M.tolist()}
+        return {"source": self.source, "overrides": list(self.overrides),
+                "document": self.document, "resolved": resolved}
+
+    def clock(self):
+        """The run's rates as a validated :class:`~forcer.coordinator.clock.Clock`."""
+        from forcer.coordinator.clock import Clock
+
+        return Clock(self.plant_timestep_us, self.interrupt_us, self.servo_period_us,
+                     self.parallel_servo_periods, self.sensor_cycle_us)
+
+    @property
+    def label(self) -> str:
+        """The name and what was overridden, e.g. ``plate-press [controller.force_term=thesis]``."""
+        return self.name + (f" [{', '.join(self.overrides)}]" if self.overrides else "")
 
 
 def _choice(t: TomlTable, key: str, allowed, default: str) -> str:
@@ -118,8 +144,12 @@ def _choice(t: TomlTable, key: str, allowed, default: str) -> str:
     return value
 
 
-def parse_run_config(t: TomlTable) -> RunConfig:
-    """Validate a parsed TOML table into a RunConfig."""
+def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
+    """Validate a parsed TOML table into a RunConfig (``overrides``: the ``key=value`` items
+    already applied to it, kept for the record)."""
+    import copy
+
+    document = copy.deepcopy(t.raw)
     d = RunConfig(name="")
     name = t.string("name")
     duration = t.number("duration_s", low=0.0, high=3600.0, low_open=True, default=d.duration_s)
@@ -208,7 +238,8 @@ def parse_run_config(t: TomlTable) -> RunConfig:
                      gains, interrupt, servo, parallel, parallel_mode, wrist_wn, wrist_zeta, comp,
                      (band_N, band_Nm) if band_N > 0 or band_Nm > 0 else None,
                      velocity_filter if velocity_filter > 0 else None, kind, start,
-                     target, interpolations, set_points, csv_path, elbow, t.file)
+                     target, interpolations, set_points, csv_path, elbow, t.file,
+                     tuple(overrides), document)
 
 
 def builtin_scenarios() -> list[str]:
@@ -246,7 +277,7 @@ def load_run_config(path: str | Path, overrides: list[str] = ()) -> RunConfig:
                           f"{', '.join(builtin_scenarios())}")
     table = load_toml(path)
     apply_overrides(table.raw, overrides, str(path))
-    return parse_run_config(table)
+    return parse_run_config(table, overrides)
 
 
 def apply_overrides(data: dict, overrides, file: str) -> None:

@@ -155,10 +155,11 @@ class ForcePipeline:
         self.gravity_m_s2 = arm.gravity_m_s2
 
     @classmethod
-    def thesis(cls, arm: Puma560 | None = None, **options) -> "ForcePipeline":
-        """The thesis's pipeline: Table 4.1 full scales, Table 4.2 tool (LTS, MTS, Lcgs),
-        LIMIT = 1, no deadband, calibration constants zero until calibrated. The arm defaults
-        to ``Puma560.from_preset("thesis")`` and must carry a payload."""
+    def thesis(cls, arm: Puma560 | None = None, spec: JR3Spec | None = None,
+               **options) -> "ForcePipeline":
+        """The thesis's pipeline: Table 4.1 full scales (or ``spec``), Table 4.2 tool (LTS,
+        MTS, Lcgs), LIMIT = 1, no deadband, calibration constants zero until calibrated. The
+        arm defaults to ``Puma560.from_preset("thesis")`` and must carry a payload."""
         arm = arm if arm is not None else Puma560.from_preset("thesis")
         if arm.payload is None:
             raise ModelInputError("ForcePipeline.thesis needs an arm with a payload "
@@ -171,7 +172,8 @@ class ForcePipeline:
             joint_offsets_rad=np.zeros(6),
             method="none (constants zero)",
         )
-        return cls(arm, JR3Spec(), p.sensor_to_tip_m, calibration, **options)
+        return cls(arm, spec if spec is not None else JR3Spec(), p.sensor_to_tip_m,
+                   calibration, **options)
 
     # -- running -----------------------------------------------------------------------------
     def sensor_rotation(self, q) -> np.ndarray:

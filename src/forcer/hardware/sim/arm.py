@@ -67,10 +67,12 @@ class SimulatedArm(ArmInterface):
     @classmethod
     def build(cls, plant_set: str = "corke-1994", payload: str | None = "thesis",
               scene: Scene | str = "free-space", friction: str = "stiction",
-              q0=None, timestep_us: int = 1000, sensor_defects: JR3Defects | None = None,
-              sensor_cycle_us: int = 10_000, seed: int = 0, **options) -> "SimulatedArm":
+              q0=None, timestep_us: int = 1000, sensor_spec: JR3Spec | None = None,
+              sensor_defects: JR3Defects | None = None, seed: int = 0,
+              **options) -> "SimulatedArm":
         """Everything from names: the plant's parameter set and payload presets, a scene, the
-        friction mode, the start pose q0 (rad; default the ready pose)."""
+        friction mode, the start pose q0 (rad; default the ready pose), the sensor's
+        description (default: the JR3 of Table 4.1, 10 ms cycle) and defects."""
         params = load_parameters(preset_path(plant_set))
         payload_obj = load_payload(payload) if payload is not None else None
         scene_obj = scene if isinstance(scene, Scene) else Scene.make(scene)
@@ -78,7 +80,7 @@ class SimulatedArm(ArmInterface):
         plant.reset(np.deg2rad([0, -90, 90, 0, 0, 0]) if q0 is None else np.asarray(q0, float))
         sensor = None
         if payload_obj is not None:
-            sensor = JR3Sensor(JR3Spec(cycle_us=sensor_cycle_us), sensor_defects,
+            sensor = JR3Sensor(sensor_spec or JR3Spec(), sensor_defects,
                                rng=np.random.default_rng(seed))
         return cls(plant, sensor, **options)
 

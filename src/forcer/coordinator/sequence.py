@@ -1,0 +1,104 @@
+"""The run sequence the coordinator carries out (the thesis's PFMAGE/TESTST set-up, then GO):
+ready pose, calibration there, the move to the start pose, the lead-in, impedance control,
+and the stop. The organizer's runner builds the parts and calls :func:`run_sequence`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from forcer.control.trajectory import Interpolator
+from forcer.coordinator.servo import ServoProcessor
+from forcer.errors import ForcerError, Interrupted
+
+__all__ = ["READY_Q_DEG", "RunSequence", "Stop", "run_sequence"]
+
+READY_Q_DEG = (0.0, -90.0, 90.0, 0.0, 0.0, 0.0)     # the sensor calibration pose (eq. 3.61)
+
+
+@dataclass(frozen=True)
+class RunSequence:
+    """What the coordinator does, in order.
+
+    Attributes:
+        start_q_rad: the test's start pose (rad, 6).
+        impedance_s: how long impedance control runs (GO to the end).
+        calibrate: True: the thesis's sequence (power on at the ready pose, calibrate the
+            sensor there from ``calibration_samples`` readings, move to the start pose);
+            False: start at the start pose with the sensor's constants as they are.
+        calibration_samples: sensor readings averaged for the ready-pose constants.
+        ready_move_s, start_move_s: durations of the joint-PD moves.
+        lead_in_s: x0 ramps from where the tool is to the first set point over this time
+            (thesis sequence only: after a PD move the tool is not exactly on the path).
+    """
+
+    start_q_rad: np.ndarray
+    impedance_s: float
+    calibrate: bool = False
+    calibration_samples: int = 50
+    ready_move_s: float = 0.5
+    start_move_s: float = 4.0
+    lead_in_s: float = 1.0
+
+    @property
+    def ready_q_rad(self) -> np.ndarray:
+        return np.deg2rad(READY_Q_DEG)
+
+    def simulated_s(self, settle_s: float = 0.5) -> float:
+        """Rough length of the whole sequence in simulated seconds (for progress)."""
+        if not self.calibrate:
+            return self.impedance_s
+        return (self.ready_move_s + settle_s + 0.5 + self.start_move_s + settle_s
+                + self.impedance_s)
+
+
+@dataclass(frozen=True)
+class Stop:
+    """Why a run ended early: ``kind`` is "safety" (a stop condition or a fault),
+    "interrupted" (Ctrl-C or SIGTERM) or "error" (an unexpected exception, re-raised)."""
+
+    kind: str
+    reason: str
+    signal: int | None = None
+
+
+def run_sequence(servo: ServoProcessor, sequence: RunSequence,
+                 interpolator: Interpolator) -> Stop | None:
+    """Run the sequence; return None if it ran to the end, else the :class:`Stop`.
+
+    Every stop stops the arm and records the event in the history. Forcer's own errors
+    (safety stops, sensor faults, interruptions) end the run and are returned; anything else
+    stops the arm, is recorded and re-raised. The history and the Parallel processor are
+    closed in every case.
+    """
+    clock = servo.config.clock
+    stop = None
+    try:
+        if sequence.calibrate:
+            servo.move_to(sequence.ready_q_rad, sequence.ready_move_s)
+            servo.pipeline.calibrate_ready_pose(servo.collect_counts(sequence.calibration_samples))
+            servo.move_to(sequence.start_q_rad, sequence.start_move_s)
+            here = servo.planar.position(servo.hw.read_encoders()[1:3])
+            interpolator.lead_in(here, clock.servo_cycles(sequence.lead_in_s))
+        servo.run_impedance(interpolator, clock.servo_cycles(sequence.impedance_s))
+    except Interrupted as exc:
+        stop = Stop("interrupted", f"interrupted: {exc}", exc.signal)
+    except ForcerError as exc:
+        stop = Stop("safety", f"{type(exc).__name__}: {exc}")
+    except BaseException as exc:           # a crash: stop, save, re-raise
+        servo.stop(f"aborted: {type(exc).__name__}: {exc}")
+        _close(servo)
+        raise
+    if stop is not None:
+        servo.stop(stop.reason)
+    _close(servo)
+    return stop
+
+
+def _close(servo: ServoProcessor) -> None:
+    try:
+        servo.history.close()
+    finally:
+        servo.parallel.close()

@@ -1,0 +1,297 @@
+"""Saved runs, loaded: the one way plots, statics, the report, the demo and the tests read a run.
+
+A run folder holds (see docs/results.md):
+
+- ``config.json``: the scenario as it ran (the file's values with the overrides applied), the
+  overrides, the source file and the resolved values;
+- ``history.json`` + ``history.f64``: the streamed history (written as the run goes; a run
+  killed without warning leaves it readable up to the last flush, and :class:`RunHistory` says
+  it is truncated); ``history.csv`` and ``history.npz``: the same, written at the end;
+- ``events.json``: stops and other events; ``summary.json``: the metrics (written at the end,
+  also after a safety stop or an interruption);
+- ``tables.json`` (experiments): tables as data, rendered by the report; ``*.png`` figures.
+
+The summary's headline quantities for contact runs (``summary["contact"]``) are over the last
+second of impedance control: the contact-normal force, mean and standard deviation, *positive
+when the tool pushes on the surface* (minus F_int along the surface's outward normal), beside
+the closed-form prediction of the law that ran
+(:func:`forcer.control.design.quasi_static_force` from the logged x0 - x and the arm's
+Cartesian inertia there) and their relative difference.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from forcer.coordinator.history import HISTORY_FORMAT
+from forcer.errors import ForcerError
+
+__all__ = ["LoadedRun", "ResultsError", "RunHistory", "contact_surface", "load_run",
+           "summarize", "STEADY_WINDOW_S"]
+
+STEADY_WINDOW_S = 1.0       # "steady": the last second of impedance control
+_CONTACT_N = 0.5            # |F| above this counts as contact
+
+
+class ResultsError(ForcerError):
+    """A folder is not a readable run (missing or malformed files)."""
+
+
+class RunHistory:
+    """A saved history, read from its stream (``history.f64``) through a memory map.
+
+    ``truncated`` is True when the run never closed its history (killed): the rows are those
+    flushed before the kill.
+    """
+
+    def __init__(self, folder: Path) -> None:
+        header_path = folder / "history.json"
+        try:
+            header = json.loads(header_path.read_text())
+        except (OSError, ValueError) as exc:
+            raise ResultsError(f"{folder}: no readable history.json ({exc})") from None
+        if header.get("format") != HISTORY_FORMAT:
+            raise ResultsError(f"{header_path}: format {header.get('format')!r}, expected "
+                               f"{HISTORY_FORMAT!r}")
+        self.folder = folder
+        self.header = header
+        self.width = int(header["width"])
+        self.complete = bool(header["complete"])
+        self.servo_period_s = header.get("servo_period_s")
+        self.channels = {c["name"]: c for c in header["channels"]}
+        self._slices = {}
+        start = 0
+        for c in header["channels"]:
+            self._slices[c["name"]] = slice(start, start + len(c["units"]))
+            start += len(c["units"])
+        stream = folder / "history.f64"
+        size = stream.stat().st_size if stream.exists() else 0
+        rows = size // (8 * self.width)
+        if self.complete and header.get("rows") is not None:
+            rows = min(rows, int(header["rows"]))
+        self.rows = rows
+        self._map = (np.memmap(stream, dtype="<f8", mode="r", shape=(rows, self.width))
+                     if rows else np.empty((0, self.width)))
+
+    @property
+    def truncated(self) -> bool:
+        return not self.complete
+
+    def units(self, name: str) -> list[str]:
+        return list(self._channel(name)["units"])
+
+    def _channel(self, name: str) -> dict:
+        if name not in self.channels:
+            raise KeyError(f"no channel {name!r}; channels: {', '.join(self.channels)}")
+        return self.channels[name]
+
+    def array(self, name: str, rows: slice = slice(None)) -> np.ndarray:
+        """One channel (a copy); 1-D for a scalar channel. ``rows`` selects rows."""
+        self._channel(name)
+        data = np.array(self._map[rows, self._slices[name]])
+        return data[:, 0] if data.shape[1] == 1 else data
+
+
+@dataclass
+class LoadedRun:
+    """One run folder, read.
+
+    Attributes:
+        folder: where it is.
+        name: the scenario or experiment name.
+        kind: "scenario" (a closed-loop run with a history) or "experiment".
+        record: config.json (None for experiments that have none).
+        summary: summary.json, or None if the run never wrote it (killed).
+        history: the history (None for experiments without one).
+        events: events.json.
+        tables: tables.json (experiments), a list of table dicts.
+        figures: the PNG figures in the folder.
+    """
+
+    folder: Path
+    name: str
+    kind: str
+    record: dict | None
+    summary: dict | None
+    history: RunHistory | None
+    events: list = field(default_factory=list)
+    tables: list = field(default_factory=list)
+    figures: list = field(default_factory=list)
+
+    @property
+    def overrides(self) -> list[str]:
+        return list((self.record or {}).get("overrides", []))
+
+    @property
+    def label(self) -> str:
+        """Name plus overrides: what tells runs of one scenario apart."""
+        return self.name + (f" [{', '.join(self.overrides)}]" if self.overrides else "")
+
+    @property
+    def stop(self) -> dict | None:
+        """Why the run ended early ({"kind", "reason", ...}), None if it ran to the end.
+        A run killed before writing its summary is reported as "killed"."""
+        if self.summary is None:
+            return {"kind": "killed", "reason": "the run was killed before it finished "
+                    "(no summary.json); its history ends at the last flush"}
+        return self.summary.get("stop")
+
+    @property
+    def interrupted(self) -> bool:
+        return self.stop is not None and self.stop["kind"] in ("interrupted", "killed")
+
+    @property
+    def truncated(self) -> bool:
+        return self.history is not None and self.history.truncated
+
+    def config(self):
+        """The RunConfig as it ran, rebuilt from config.json (scenario runs only)."""
+        from forcer.config import TomlTable
+        from forcer.organizer.scenario import parse_run_config
+
+        if self.record is None:
+            raise ResultsError(f"{self.folder}: no config.json")
+        table = TomlTable(json.loads(json.dumps(self.record["document"])),
+                          self.record["source"], "")
+        return parse_run_config(table, self.record.get("overrides", ()))
+
+
+def _read_json(path: Path, what: str):
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        return None
+    except (OSError, ValueError) as exc:
+        raise ResultsError(f"{path}: unreadable {what} ({exc})") from None
+
+
+def load_run(folder) -> LoadedRun:
+    """Read a run folder written by ``forcer run`` (or an experiment). Raises ResultsError
+    with one line when the folder holds no run."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise ResultsError(f"{folder}: no such run folder")
+    record = _read_json(folder / "config.json", "config")
+    summary = _read_json(folder / "summary.json", "summary")
+    has_history = (folder / "history.json").exists()
+    if record is None and summary is None and not has_history:
+        raise ResultsError(f"{folder}: no summary.json, config.json or history; run it with "
+                           "'forcer run' first")
+    history = RunHistory(folder) if has_history else None
+    name = ((summary or {}).get("name") or (record or {}).get("document", {}).get("name")
+            or folder.name)
+    kind = (summary or {}).get("kind", "scenario" if has_history else "experiment")
+    return LoadedRun(folder, name, kind, record, summary, history,
+                     _read_json(folder / "events.json", "events") or [],
+                     _read_json(folder / "tables.json", "tables") or [],
+                     sorted(folder.glob("*.png")))
+
+
+# -- the summary ---------------------------------------------------------------------------------
+def contact_surface(config) -> tuple[np.ndarray, float] | None:
+    """(outward normal in world, height along it) of the scene's contact surface, or None in
+    free space. The platform scenes are horizontal: normal +z, at ``height_m``."""
+    if config.scene == "free-space":
+        return None
+    height = config.scene_params.get("height_m")
+    if height is None:
+        from forcer.hardware.sim.scenes import Scene
+
+        height = getattr(Scene.make(config.scene).params, "height_m", None)
+    if height is None:
+        return None
+    return np.array([0.0, 0.0, 1.0]), float(height)
+
+
+def summarize(config, history, stop, wall_s: float) -> dict:
+    """Named metrics with units over the impedance phase. ``history`` is anything with
+    ``array(name)`` (a live History or a RunHistory); ``stop`` a
+    :class:`~forcer.coordinator.sequence.Stop` or None."""
+    servo_s = config.servo_period_us * 1e-6
+    phase = history.array("phase")
+    t = history.array("t")
+    active = phase == 1
+    metrics = {
+        "name": config.name, "label": config.label, "kind": "scenario",
+        "stopped": stop.reason if stop is not None else None,
+        "stop": None if stop is None else {"kind": stop.kind, "reason": stop.reason,
+                                           "signal": stop.signal},
+        "simulated_s": float(t[-1] + servo_s) if len(t) else 0.0,
+        "timing": {"wall_s": wall_s},      # the only field that differs between equal runs
+        "overrides": list(config.overrides),
+        "controller": {"parameter_set": config.controller_set, "law": config.law,
+                       "force_term": config.force_term,
+                       "K_N_per_m": config.gains.K.tolist(), "B_N_s_per_m": config.gains.B.tolist(),
+                       "M_kg": config.gains.M.tolist(), "servo_period_us": config.servo_period_us,
+                       "deadband": list(config.deadband) if config.deadband else None},
+        "plant": {"parameter_set": config.plant_set, "friction": config.plant_friction,
+                  "scene": config.scene},
+        "payload": config.payload,
+    }
+    if not active.any():
+        return metrics
+    F = history.array("F_int")[active]
+    x0 = history.array("x0")[active]
+    x = history.array("x_2dof")[active]
+    error = x0 - x
+    for i, axis in enumerate(("Fx", "Fy", "Fz", "Mx", "My", "Mz")):
+        unit = "N" if i < 3 else "Nm"
+        metrics[f"F_int_{axis}_mean_{unit}"] = float(F[:, i].mean())
+        metrics[f"F_int_{axis}_peak_{unit}"] = float(np.abs(F[:, i]).max())
+    for i, axis in enumerate(("x", "z")):
+        metrics[f"tracking_{axis}_mean_m"] = float(error[:, i].mean())    # x0 - x
+        metrics[f"tracking_{axis}_rms_m"] = float(np.sqrt(np.mean(error[:, i] ** 2)))
+        metrics[f"tracking_{axis}_max_m"] = float(np.abs(error[:, i]).max())
+    contact = np.linalg.norm(F[:, :3], axis=1) > _CONTACT_N
+    metrics["contact_fraction"] = float(np.mean(contact))
+    metrics["F_int_Fz_mean_in_contact_N"] = float(F[contact, 2].mean()) if contact.any() else 0.0
+    surface = contact_surface(config)
+    if surface is None:
+        return metrics
+    normal, height = surface
+    penetration = height - x0[:, 1]
+    pressing = (penetration > 0.005) & (np.abs(F[:, 2]) > _CONTACT_N)
+    if pressing.sum() > 10:
+        slope = np.polyfit(penetration[pressing], -F[pressing, 2], 1)[0]
+        metrics["force_vs_virtual_penetration_N_per_m"] = float(slope)
+        metrics["max_virtual_penetration_m"] = float(penetration.max())
+    window = min(len(F), config.clock().servo_cycles(STEADY_WINDOW_S))
+    q23 = history.array("q")[active][-window:, 1:3].mean(axis=0)
+    metrics["contact"] = steady_contact(config, F[-window:], error[-window:], q23, normal,
+                                        window * servo_s)
+    return metrics
+
+
+def steady_contact(config, F_window, error_window, q23, normal, window_s: float) -> dict:
+    """The headline contact quantities over a window (see the module docstring)."""
+    from forcer.control.design import quasi_static_force
+    from forcer.model.puma560 import Puma560
+
+    press = -(F_window[:, :3] @ normal)
+    result = {
+        "window_s": float(window_s),
+        "normal_W": normal.tolist(),
+        "sign": "positive when the tool pushes on the surface: -F_int . n",
+        "in_contact_fraction": float(np.mean(np.linalg.norm(F_window[:, :3], axis=1) > _CONTACT_N)),
+        "normal_force_mean_N": float(press.mean()),
+        "normal_force_sd_N": float(press.std()),
+        "predicted_normal_force_N": None, "prediction": None, "relative_difference": None,
+    }
+    formulas = {"hogan": "K (x0 - x)", "thesis": "K (x0 - x) / (1 + 2 M / Lambda)",
+                "passive": "Lambda M^-1 K (x0 - x)"}
+    if config.force_term not in formulas:
+        return result
+    planar = Puma560.from_preset(config.controller_set, payload=config.payload).planar()
+    Lam = planar.cartesian_inertia(q23)
+    F_xz = quasi_static_force(config.force_term, Lam, config.gains.M, config.gains.K,
+                              error_window.mean(axis=0))
+    predicted = -float(np.array([F_xz[0], 0.0, F_xz[1]]) @ normal)
+    result.update(predicted_normal_force_N=predicted,
+                  prediction=f"{config.force_term}: {formulas[config.force_term]}",
+                  relative_difference=(float((press.mean() - predicted) / abs(predicted))
+                                       if abs(predicted) > 1e-9 else None))
+    return result
