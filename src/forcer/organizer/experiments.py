@@ -1,27 +1,70 @@
-"""Named experiments that are more than one scenario run: ``force-accuracy`` (Table 5.2),
+"""The experiments that are more than one closed-loop run: ``force-accuracy`` (Table 5.2),
 ``timing`` (Table 5.3 on this machine) and ``sample-time`` (compliance-active at 14 and 7 ms
-with the JR3's 10 ms, and at 1 ms with a 1 ms sensor). Each writes summary.json and a
-Markdown table into its folder; single scenarios run through ``forcer run NAME`` directly."""
+with the JR3's 10 ms, and at 1 ms with a 1 ms sensor). Each is registered in
+:mod:`forcer.organizer.registry`; each writes summary.json (``"kind": "experiment"``) and its
+tables as data (tables.json) into its folder, and has a verdict over the loaded result.
+"""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["EXPERIMENTS", "run_experiment"]
+from forcer.coordinator.history import write_json_atomic
+from forcer.organizer.registry import NOT, PARTLY, REPRODUCED, Verdict
+from forcer.organizer.tables import Table
+
+__all__ = ["force_accuracy", "force_accuracy_verdict", "sample_time", "sample_time_verdict",
+           "timing", "timing_verdict", "write_experiment"]
 
 
-def _force_accuracy(out: Path, overrides) -> dict:
+def write_experiment(out: Path, summary: dict, tables: list[Table]) -> dict:
+    """Save an experiment's summary and tables (atomically)."""
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out / "tables.json", [t.as_dict() for t in tables])
+    write_json_atomic(out / "summary.json", {"kind": "experiment", "stop": None, **summary})
+    return summary
+
+
+# -- force-accuracy ---------------------------------------------------------------------------
+def _accuracy_table(result) -> Table:
+    from forcer.sensing.accuracy import TABLE_5_2_POSES_DEG, TABLE_5_2_THESIS
+    from forcer.sensing.jr3 import AXES
+
+    table = Table(f"F_int error after {result.calibration} calibration: Forcer / thesis "
+                  "(N, N m)", ["case", "pose (deg)", "run", *AXES])
+    for case, pose in enumerate(TABLE_5_2_POSES_DEG):
+        for run in range(result.errors.shape[1]):
+            thesis = TABLE_5_2_THESIS[case, run] if run < 2 else np.full(6, np.nan)
+            table.add(case + 1, str(tuple(int(v) for v in pose)), run + 1,
+                      *(f"{f:+.3f} / {t:+.3f}" for f, t in zip(result.errors[case, run], thesis)))
+    table.notes.append("noise level (4 sd): " + ", ".join(
+        f"{a} {v:.3f}" for a, v in zip(AXES, result.noise_level)))
+    return table
+
+
+def force_accuracy(out: Path, overrides, progress=None) -> dict:
+    """Table 5.2 after ready-pose and after multi-pose calibration, and the defect study."""
     from forcer.sensing.accuracy import defect_study, force_accuracy_experiment
 
+    if overrides:
+        from forcer.errors import ConfigError
+
+        raise ConfigError(f"force-accuracy takes no --set overrides (got {list(overrides)}); "
+                          "use 'forcer accuracy' and its options")
     ready = force_accuracy_experiment(calibration="ready-pose")
     multi = force_accuracy_experiment(calibration="multi-pose")
     study = defect_study()
-    (out / "table.md").write_text("```\n" + "\n\n".join([ready.table(), multi.table(),
-                                                         study.table()]) + "\n```\n")
-    return {
+    cases = [f"case {c + 1}" for c in range(4)]
+    study_table = Table("Largest |F| (N) / |M| (N m) error per Table 5.2 case, ready-pose "
+                        "calibration, by error source", ["error source", *cases])
+    for label, rows in study.rows.items():
+        study_table.add(label, *(f"{f:.2f} / {m:.2f}" for f, m in rows))
+    multi_table = _accuracy_table(multi)
+    multi_table.notes.append("encoder corrections found (deg, joints 4-6), per run: " + "; ".join(
+        np.array2string(o, precision=3) for o in multi.estimated_offsets_deg))
+    summary = {
         "name": "force-accuracy",
         "ready_pose_max_force_error_N": ready.max_abs()[0],
         "ready_pose_max_moment_error_Nm": ready.max_abs()[1],
@@ -31,40 +74,88 @@ def _force_accuracy(out: Path, overrides) -> dict:
         "noise_level_N_Nm": ready.noise_level.tolist(),
         "defect_study_max_force_moment_per_case": {k: v.tolist() for k, v in study.rows.items()},
     }
+    return write_experiment(out, summary, [_accuracy_table(ready), multi_table, study_table])
 
 
-def _timing(out: Path, overrides) -> dict:
-    from forcer.organizer.timing import measure_servo_timing, timing_table
+def force_accuracy_verdict(run, others) -> Verdict:
+    s = run.summary
+    return Verdict(PARTLY, f"encoder offsets alone give at most "
+                           f"{s['ready_pose_max_force_error_N']:.2f} N, not the thesis's 4-6 N, "
+                           "which a wrist-angle-dependent load reproduces; multi-pose "
+                           "calibration brings every case to "
+                           f"{s['multi_pose_max_force_error_N']:.3f} N")
+
+
+# -- timing -------------------------------------------------------------------------------------
+def timing(out: Path, overrides, progress=None) -> dict:
+    """Table 5.3 on this machine."""
+    from forcer.organizer.timing import TABLE_5_3_MS, measure_servo_timing
 
     result = measure_servo_timing()
-    (out / "table.md").write_text(timing_table(result) + "\n")
-    return {"name": "timing", **result}
+    table = Table("The servo cycle beside Table 5.3 (PDP-11/73)",
+                  ["Table 5.3 row", "thesis ms", "Forcer us", "speed-up"])
+    for row in ("basic law", "interpolation", "force calculations", "overhead", "total"):
+        up = result["speed_up"][row]
+        table.add(row, TABLE_5_3_MS[row], round(result["rows_us"][row], 1),
+                  "n/a" if up is None else f"{up:.0f}x")
+    table.notes.append(
+        f"coefficient update (Parallel processor) {result['coefficient_update_us']:.1f} us; "
+        f"full law (eq. 3.20) {result['full_law_us']:.1f} us; one bare mj_step of the "
+        f"plate-press scene {result['mj_step_us']:.1f} us, so a servo cycle costs "
+        f"{result['rows_us']['total'] / result['mj_step_us']:.1f} steps")
+    return write_experiment(out, {"name": "timing", **result}, [table])
 
 
-def _sample_time(out: Path, overrides) -> dict:
+def timing_verdict(run, others) -> Verdict:
+    total = run.summary["rows_us"]["total"]
+    return Verdict(REPRODUCED, f"a servo cycle takes {total:.0f} us here, "
+                               f"{9850 / total:.0f}x faster than the PDP-11/73's 9.85 ms")
+
+
+# -- sample-time --------------------------------------------------------------------------------
+# the same path speed at every servo period: a set point lasts (N + 1) Ts = 20 x 14 ms
+SAMPLE_TIME_CASES = {
+    "14ms": ("controller.interrupt_us=7000", "controller.servo_period_us=14000",
+             "sensor.cycle_us=10000", "trajectory.interpolations=19"),
+    "7ms": ("controller.interrupt_us=7000", "controller.servo_period_us=7000",
+            "sensor.cycle_us=10000", "trajectory.interpolations=39"),
+    "1ms": ("controller.interrupt_us=1000", "controller.servo_period_us=1000",
+            "sensor.cycle_us=1000", "trajectory.interpolations=279"),
+}
+
+
+def sample_time(out: Path, overrides, progress=None) -> dict:
+    """compliance-active at three servo periods; the force ripple on the plate of each."""
+    from forcer.organizer.plots import write_figures
+    from forcer.organizer.results import load_run
     from forcer.organizer.runner import run
     from forcer.organizer.scenario import load_run_config
 
-    # the same path speed at every servo period: a set point lasts (N + 1) Ts = 20 x 14 ms
-    cases = {
-        "14ms": ["controller.interrupt_us=7000", "controller.servo_period_us=14000",
-                 "sensor.cycle_us=10000", "trajectory.interpolations=19"],
-        "7ms": ["controller.interrupt_us=7000", "controller.servo_period_us=7000",
-                "sensor.cycle_us=10000", "trajectory.interpolations=39"],
-        "1ms": ["controller.interrupt_us=1000", "controller.servo_period_us=1000",
-                "sensor.cycle_us=1000", "trajectory.interpolations=279"],
-    }
     summary = {"name": "sample-time", "cases": {}}
-    rows = ["| servo | sensor | F_int Z peak N | F_int Z ripple in contact N | stopped |",
-            "|---|---|---|---|---|"]
-    for label, case in cases.items():
-        result = run(load_run_config("compliance-active", [*case, *overrides]), out / label)
+    table = Table("Force ripple on the plate against the servo period (compliance-active)",
+                  ["servo", "sensor", "F_int Z peak (N)", "F_int Z ripple in contact (N)",
+                   "stopped"])
+    done_s = 0.0
+    for label, case in SAMPLE_TIME_CASES.items():
+        config = load_run_config("compliance-active", [*case, *overrides])
+        report = (None if progress is None
+                  else (lambda t, base=done_s: progress(base + t)))
+        result = run(config, out / label, progress=report)
+        done_s += result.summary["simulated_s"]
+        write_figures(load_run(out / label))
         F = result.history.array("F_int")
-        sd = _ripple(F[:, 2], round(0.1 / (result.config.servo_period_us * 1e-6)))
+        sd = _ripple(F[:, 2], config.clock().servo_cycles(0.1))
         summary["cases"][label] = {"summary": result.summary, "Fz_ripple_in_contact_N": sd}
-        rows.append(f"| {label} | {result.config.sensor_cycle_us / 1000:g} ms | "
-                    f"{np.abs(F[:, 2]).max():.1f} | {sd:.2f} | {result.stop_reason or 'no'} |")
-    (out / "table.md").write_text("\n".join(rows) + "\n")
+        table.add(label, f"{config.sensor_cycle_us / 1000:g} ms", float(np.abs(F[:, 2]).max()),
+                  round(sd, 2), result.stop_reason or "no")
+        if result.stop is not None and result.stop.kind == "interrupted":
+            summary["stop"] = {"kind": "interrupted", "reason": result.stop.reason,
+                               "signal": result.stop.signal}
+            break
+    stop = summary.pop("stop", None)
+    write_experiment(out, summary, [table])
+    if stop is not None:
+        write_json_atomic(out / "summary.json", {"kind": "experiment", **summary, "stop": stop})
     return summary
 
 
@@ -77,19 +168,12 @@ def _ripple(force: np.ndarray, window: int) -> float:
     return float((force - smooth)[contact].std()) if contact.any() else 0.0
 
 
-EXPERIMENTS = {
-    "force-accuracy": (_force_accuracy, "thesis Table 5.2: force-sensing accuracy, ready-pose and "
-                                        "multi-pose calibration, and which defect explains it"),
-    "timing": (_timing, "thesis Table 5.3 on this machine: the servo cycle piece by piece"),
-    "sample-time": (_sample_time, "compliance-active at a 14 and a 7 ms servo (10 ms JR3) and at "
-                                  "1 ms with a 1 ms sensor"),
-}
-
-
-def run_experiment(name: str, out_dir: str | Path, overrides=()) -> dict:
-    """Run a named experiment into ``out_dir``; return (and write) its summary."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    summary = EXPERIMENTS[name][0](out, list(overrides))
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
-    return summary
+def sample_time_verdict(run, others) -> Verdict:
+    ripple = {k: v["Fz_ripple_in_contact_N"] for k, v in run.summary["cases"].items()}
+    if "14ms" not in ripple or "1ms" not in ripple:
+        return Verdict(PARTLY, "not every servo period ran: ripple " + ", ".join(
+            f"{k} {v:.2f} N" for k, v in ripple.items()))
+    falls = ripple["1ms"] < ripple["14ms"]
+    return Verdict(REPRODUCED if falls else NOT,
+                   f"the force ripple on the plate is {ripple['14ms']:.2f} N at 14 ms and "
+                   f"{ripple['1ms']:.2f} N at 1 ms with a 1 ms sensor")

@@ -1,0 +1,318 @@
+"""The experiment registry: one entry per experiment, and everything the organizer does with
+experiments (``forcer list``, ``forcer run``, ``forcer report``, ``forcer demo``) is driven by
+it. Adding an experiment is one :class:`Experiment` entry (here, or in your own
+:class:`Registry`) plus its scenario file.
+
+An entry says what to run (a scenario file, or a function for experiments made of more than
+one run), which thesis finding it reproduces (with table or section), how to judge a loaded
+run against that finding (a verdict), which demo runs it contributes, and which figures it
+draws beyond the standard three of a closed-loop run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from forcer.errors import ConfigError
+
+__all__ = ["DEFAULT_REGISTRY", "Experiment", "Registry", "Verdict", "judge"]
+
+REPRODUCED, PARTLY, NOT, INTERRUPTED, NO_FINDING = (
+    "reproduced", "partly reproduced", "not reproduced", "interrupted", "no thesis figure")
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """A run judged against the thesis: ``status`` is one of "reproduced", "partly
+    reproduced", "not reproduced", "interrupted", "no thesis figure"; ``text`` says why in one
+    line, with the numbers."""
+
+    status: str
+    text: str
+
+    def line(self) -> str:
+        return f"{self.status}: {self.text}" if self.text else self.status
+
+
+@dataclass(frozen=True)
+class DemoRun:
+    """One run the demo makes of an experiment: a folder-name suffix ("" for none) and the
+    overrides that set it apart."""
+
+    suffix: str = ""
+    overrides: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One experiment.
+
+    Attributes:
+        name: what ``forcer run NAME`` takes.
+        summary: one line for ``forcer list``.
+        finding: what the thesis reported (with its table or section); "" if it has none.
+        scenario: a shipped scenario's name, or a TOML file, for a single closed-loop run.
+        run: for experiments of several runs or none: ``run(out_dir, overrides, progress)``
+            writes the folder (summary.json with ``"kind": "experiment"``, tables.json) and
+            returns the summary.
+        verdict: ``verdict(run, others)`` -> Verdict, from a loaded run and the other runs in
+            the same report by experiment name (for comparisons such as active against
+            passive); None: no verdict beyond the numbers.
+        stop_is_finding: a safety stop is what the thesis found (else a run that ended on a
+            safety stop is never called "reproduced").
+        demo: the runs ``forcer demo`` makes of it (empty: not in the demo).
+        in_quick_demo: also in ``forcer demo --quick``.
+        figures: ``figures(runs, out_dir)`` -> list of PNG paths: figures over all runs of the
+            experiment in a report (the standard per-run figures are drawn anyway).
+    """
+
+    name: str
+    summary: str
+    finding: str = ""
+    scenario: str | Path | None = None
+    run: Callable | None = None
+    verdict: Callable | None = None
+    stop_is_finding: bool = False
+    demo: tuple[DemoRun, ...] = ()
+    in_quick_demo: bool = True
+    figures: Callable | None = None
+
+    def __post_init__(self) -> None:
+        if (self.scenario is None) == (self.run is None):
+            raise ConfigError(f"experiment {self.name!r}: give exactly one of scenario and run")
+
+
+def judge(experiment: Experiment | None, run, others: dict) -> Verdict:
+    """The verdict on a loaded run, with the rules every experiment shares: an interrupted or
+    killed run is "interrupted"; a run that ended on a safety stop is not "reproduced" unless
+    that stop is the finding (it says so)."""
+    stop = run.stop
+    if stop is not None and stop["kind"] in ("interrupted", "killed"):
+        simulated = (run.summary or {}).get("simulated_s")
+        after = f" after {simulated:.2f} s simulated" if simulated is not None else ""
+        return Verdict(INTERRUPTED, f"{stop['reason']}{after}; the numbers cover what ran")
+    if experiment is None or experiment.verdict is None:
+        text = "" if stop is None else f"stopped: {stop['reason']}"
+        return Verdict(NO_FINDING, text)
+    verdict = experiment.verdict(run, others)
+    if stop is not None and not experiment.stop_is_finding:
+        status = NOT if verdict.status == REPRODUCED else verdict.status
+        return Verdict(status, f"ended on a safety stop ({stop['reason']}); {verdict.text}")
+    return verdict
+
+
+class Registry:
+    """Experiments by name."""
+
+    def __init__(self, experiments=()) -> None:
+        self._entries: dict[str, Experiment] = {}
+        for experiment in experiments:
+            self.add(experiment)
+
+    def add(self, experiment: Experiment) -> Experiment:
+        if experiment.name in self._entries:
+            raise ConfigError(f"experiment {experiment.name!r} is registered twice")
+        self._entries[experiment.name] = experiment
+        return experiment
+
+    def get(self, name: str) -> Experiment:
+        if name not in self._entries:
+            raise ConfigError(f"no experiment {name!r}; experiments: {', '.join(self._entries)}")
+        return self._entries[name]
+
+    def find(self, name: str) -> Experiment | None:
+        return self._entries.get(name)
+
+    def names(self) -> list[str]:
+        return list(self._entries)
+
+    def __iter__(self):
+        return iter(self._entries.values())
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._entries
+
+
+# -- the shipped experiments' verdicts -------------------------------------------------------
+def _cm(run, key: str) -> float:
+    return 100 * run.summary.get(key, 0.0)
+
+
+def _linear(run, others) -> Verdict:
+    x, z = _cm(run, "tracking_x_max_m"), _cm(run, "tracking_z_max_m")
+    ok = 0.3 < z / 6.8 < 3.0
+    return Verdict(REPRODUCED if ok else NOT,
+                   f"largest errors {x:.1f} cm (X), {z:.1f} cm (Z) beside 2.7 and 6.8 cm; "
+                   "friction without compensation and the thesis model against the corke-1994 "
+                   "plant set their size")
+
+
+def _stationary(run, others) -> Verdict:
+    x, z = _cm(run, "tracking_x_max_m"), _cm(run, "tracking_z_max_m")
+    ok = max(x, z) < 3.0
+    return Verdict(REPRODUCED if ok else NOT,
+                   f"largest errors {x:.1f} cm (X), {z:.1f} cm (Z) beside the thesis's 1.5 cm "
+                   "jump; stiction leaves small errors uncorrected"
+                   + ("" if ok else ", and here the thesis model's gravity against the "
+                      "corke-1994 plant adds a steady offset"))
+
+
+def _circular(run, others) -> Verdict:
+    s = run.summary
+    ex, ez = s.get("tracking_x_mean_m", 0.0), s.get("tracking_z_mean_m", 0.0)
+    left, above = ex > 0, ez < 0          # error = x0 - x
+    return Verdict(REPRODUCED if left and above else PARTLY,
+                   f"the track runs on average {100 * abs(ex):.1f} cm "
+                   f"{'left of' if left else 'right of'} and {100 * abs(ez):.1f} cm "
+                   f"{'above' if above else 'below'} the path (thesis: left and above), RMS "
+                   f"errors {_cm(run, 'tracking_x_rms_m'):.1f} / {_cm(run, 'tracking_z_rms_m'):.1f} cm")
+
+
+def _velocity(run, others) -> Verdict:
+    slow = others.get("linear")
+    x, z = _cm(run, "tracking_x_rms_m"), _cm(run, "tracking_z_rms_m")
+    if slow is None or slow.summary is None:
+        return Verdict(PARTLY, f"RMS errors {x:.1f} cm (X), {z:.1f} cm (Z) at 4 interpolations; "
+                               "run 'linear' (19) beside it to compare")
+    sx, sz = _cm(slow, "tracking_x_rms_m"), _cm(slow, "tracking_z_rms_m")
+    worse = x + z > sx + sz
+    return Verdict(REPRODUCED if worse else NOT,
+                   f"RMS errors {x:.1f} / {z:.1f} cm at 4 interpolations against {sx:.1f} / "
+                   f"{sz:.1f} cm at 19")
+
+
+def _steady_press(run) -> str:
+    c = run.summary.get("contact") or {}
+    if c.get("predicted_normal_force_N") is None:
+        return (f"steady press {c.get('normal_force_mean_N', 0.0):.2f} N "
+                f"(sd {c.get('normal_force_sd_N', 0.0):.2f})")
+    return (f"steady press {c['normal_force_mean_N']:.2f} N (sd {c['normal_force_sd_N']:.2f}) "
+            f"over the last {c['window_s']:.0f} s beside {c['predicted_normal_force_N']:.2f} N "
+            f"predicted by {c['prediction']} ({100 * c['relative_difference']:+.1f} %)")
+
+
+def _plate_press(run, others) -> Verdict:
+    c = run.summary.get("contact") or {}
+    diff = c.get("relative_difference")
+    if diff is None:
+        return Verdict(PARTLY, _steady_press(run) + "; this force term has no closed form")
+    return Verdict(REPRODUCED if abs(diff) < 0.05 else NOT, _steady_press(run))
+
+
+def _compliance(run, others) -> Verdict:
+    s = run.summary
+    mean = abs(s.get("F_int_Fz_mean_in_contact_N", 0.0))
+    peak = s.get("F_int_Fz_peak_N", 0.0)
+    passive = others.get("compliance-passive")
+    term = s.get("controller", {}).get("force_term")
+    if term == "passive" or passive is None or passive.summary is None:
+        return Verdict(PARTLY, f"mean normal force in contact {mean:.1f} N, peak {peak:.1f} N "
+                               "(thesis: about 10 N passive, 2-3 N active)")
+    ratio = mean / max(abs(passive.summary.get("F_int_Fz_mean_in_contact_N", 0.0)), 1e-9)
+    if term == "thesis":
+        return Verdict(REPRODUCED if ratio < 0.75 else NOT,
+                       f"with the printed sign the active {mean:.1f} N is {ratio:.2f} x the "
+                       "passive (thesis about 1/3); the printed term divides K e by "
+                       "1 + 2 M / Lambda")
+    return Verdict(NOT, f"with Hogan's law the active {mean:.1f} N is {ratio:.2f} x the "
+                        "passive; Hogan's law delivers K (x0 - x), so the thesis's lower active "
+                        "force came from its printed sign")
+
+
+def _passive(run, others) -> Verdict:
+    s = run.summary
+    mean = abs(s.get("F_int_Fz_mean_in_contact_N", 0.0))
+    tangential = abs(s.get("F_int_Fx_mean_N", 0.0))
+    ok = 3.0 < mean < 30.0
+    return Verdict(REPRODUCED if ok else NOT,
+                   f"mean normal force in contact {mean:.1f} N, mean tangential "
+                   f"{tangential:.1f} N (thesis: about 10 N and 4 N)")
+
+
+def _experiment_run(module: str, function: str) -> Callable:
+    """A runner imported when called (keeps ``forcer list`` fast)."""
+    def run(out, overrides, progress=None):
+        import importlib
+
+        return getattr(importlib.import_module(module), function)(out, overrides, progress)
+    run.__name__ = function
+    return run
+
+
+def _experiment_verdict(module: str, function: str) -> Callable:
+    def verdict(run, others):
+        import importlib
+
+        return getattr(importlib.import_module(module), function)(run, others)
+    verdict.__name__ = function
+    return verdict
+
+
+def _press_figure(runs, out):
+    from forcer.organizer.plots import press_comparison_figure
+
+    return press_comparison_figure(runs, out)
+
+
+_EXPERIMENTS = "forcer.organizer.experiments"
+
+DEFAULT_REGISTRY = Registry([
+    Experiment("plate-press", "the sign proof: a static press on the stiff plate under Hogan's "
+               "law, the thesis's printed term and the passive law (not a thesis test)",
+               "(not a thesis test) Hogan's law gives K d, the printed term "
+               "K d / (1 + 2 M / Lambda), the passive law Lambda M^-1 K d (section 4.4.2 and "
+               "eq. 3.20 against Appendix A)",
+               scenario="plate-press", verdict=_plate_press,
+               demo=tuple(DemoRun(term, (f"controller.force_term={term}",))
+                          for term in ("hogan", "thesis", "passive")),
+               figures=_press_figure),
+    Experiment("compliance-active", "thesis section 5.4.1: active compliance on the stiff "
+               "plate along the circle of Table 5.6",
+               "active compliance: mean normal force 2-3 N, peaks 13 N, about 1/3 of the "
+               "passive (section 5.4)", scenario="compliance-active", verdict=_compliance,
+               demo=(DemoRun(), DemoRun("thesis-law", ("controller.force_term=thesis",)))),
+    Experiment("compliance-passive", "thesis section 5.4.2: passive compliance (force terms "
+               "removed) on the same plate",
+               "passive compliance (joint-5 PD only): about 10 N normal, 4 N tangential "
+               "(section 5.4.2)", scenario="compliance-passive", verdict=_passive,
+               demo=(DemoRun(),)),
+    Experiment("compliance-active-within-limits", "section 5.4.1 with the plate 6 cm lower, so "
+               "the JR3 stays within its limits", "active compliance within the sensor's "
+               "limits (section 5.4.1)", scenario="compliance-active-within-limits",
+               verdict=_compliance),
+    Experiment("linear", "thesis Table 5.5: the linear test in free space",
+               "tracking errors up to 2.7 cm in X and 6.8 cm in Z mid-way; stick-slip pauses "
+               "(section 5.3.1.2)", scenario="linear", verdict=_linear, demo=(DemoRun(),)),
+    Experiment("circular", "thesis Table 5.6: the circle in free space",
+               "oscillates about the path, lags it, and runs displaced slightly left of (-X) "
+               "and above (+Z) it; stick-slip stops (section 5.3.1.3)", scenario="circular",
+               verdict=_circular, demo=(DemoRun(),)),
+    Experiment("stationary", "thesis Table 5.4: the stationary test",
+               "tracked well but for a 1.5 cm jump in X (stiction) and a 0.5 cm start-up jump, "
+               "left uncorrected (section 5.3.1.1)", scenario="stationary",
+               verdict=_stationary, demo=(DemoRun(),)),
+    Experiment("velocity-effects", "thesis Table 5.7: the linear test at 4 interpolations",
+               "4 interpolations (faster) against 19: faster motion tracks worse (Table 5.7)",
+               scenario="velocity-effects", verdict=_velocity),
+    Experiment("force-accuracy", "thesis Table 5.2: force-sensing accuracy, ready-pose and "
+               "multi-pose calibration, and which defect explains it",
+               "Table 5.2: errors up to about 4-6 N and 1.5 N m where joints 4 and 6 moved, "
+               "blamed on encoder calibration",
+               run=_experiment_run(_EXPERIMENTS, "force_accuracy"),
+               verdict=_experiment_verdict(_EXPERIMENTS, "force_accuracy_verdict"),
+               demo=(DemoRun(),)),
+    Experiment("timing", "thesis Table 5.3 on this machine: the servo cycle piece by piece",
+               "Table 5.3: 9.85 ms per servo cycle on the PDP-11/73 (law 7.50, interpolation "
+               "0.70, force 1.40, overhead 0.25 ms)",
+               run=_experiment_run(_EXPERIMENTS, "timing"),
+               verdict=_experiment_verdict(_EXPERIMENTS, "timing_verdict"),
+               demo=(DemoRun(),), in_quick_demo=False),
+    Experiment("sample-time", "compliance-active at a 14 and a 7 ms servo (10 ms JR3) and at "
+               "1 ms with a 1 ms sensor",
+               "recommendation: a shorter sample time (a separate force processor, chapter 6)",
+               run=_experiment_run(_EXPERIMENTS, "sample_time"),
+               verdict=_experiment_verdict(_EXPERIMENTS, "sample_time_verdict"),
+               demo=(DemoRun(),), in_quick_demo=False),
+])
