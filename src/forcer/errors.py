@@ -16,6 +16,7 @@ __all__ = [
     "SensorFault",
     "SensorTimeout",
     "CalibrationError",
+    "OutputDirError",
 ]
 
 
@@ -56,3 +57,11 @@ class SensorTimeout(SensorFault):
 
 class CalibrationError(ForcerError, ValueError):
     """A calibration cannot be trusted: too few or degenerate poses, or a poor fit."""
+
+
+class OutputDirError(ForcerError):
+    """An output folder (``--out``) cannot be used: a file is in the way, it is not writable,
+    or it holds results that may not be replaced.
+
+    The message names the folder, what is wrong and what to do.
+    """
