@@ -9,7 +9,6 @@ import argparse
 import sys
 
 from forcer import __version__
-from forcer.errors import ConfigError, ForcerError
 
 SUBCOMMANDS = {
     "demo": "the main job: the thesis's experiments in simulation and the report "
@@ -17,8 +16,8 @@ SUBCOMMANDS = {
     "report": "an HTML and Markdown report from saved run folders",
     "model": "summarise a PUMA 560 parameter set beside the thesis's figures",
     "accuracy": "the force-sensing accuracy test of thesis Table 5.2, and what explains it",
-    "run": "run a scenario (a TOML file or a shipped chapter-5 name) and save its results",
-    "list": "list the shipped scenarios",
+    "run": "run an experiment (see 'forcer list') or a scenario file and save its results",
+    "list": "list the experiments",
 }
 
 
@@ -33,9 +32,13 @@ def _parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help=SUBCOMMANDS["demo"])
     demo.add_argument("--out", default="forcer-demo", help="output folder (default forcer-demo)")
     demo.add_argument("--quick", action="store_true", help="short runs (a smoke test)")
+    demo.add_argument("--overwrite", action="store_true",
+                      help="replace an earlier demo in that folder")
     report = sub.add_parser("report", help=SUBCOMMANDS["report"])
     report.add_argument("folders", nargs="+", help="run folders written by 'forcer run'")
     report.add_argument("--out", default="report", help="output folder (default report)")
+    report.add_argument("--overwrite", action="store_true",
+                        help="replace an earlier report in that folder")
     model = sub.add_parser("model", help=SUBCOMMANDS["model"])
     source = model.add_mutually_exclusive_group()
     source.add_argument("--preset", default="thesis",
@@ -61,44 +64,98 @@ def _parser() -> argparse.ArgumentParser:
                           help="also run the defect study: which error gives the thesis's 4-6 N")
     sub.add_parser("list", help=SUBCOMMANDS["list"])
     run = sub.add_parser("run", help=SUBCOMMANDS["run"])
-    run.add_argument("scenario", help="a run file (TOML) or a shipped scenario "
-                                      "(see 'forcer list')")
-    run.add_argument("--out", default=None, help="output folder (default out/NAME)")
+    run.add_argument("scenario", help="an experiment name (see 'forcer list') or a scenario "
+                                      "file (TOML)")
+    run.add_argument("--out", default=None, help="output folder (default out/NAME); it must be "
+                                                 "new or empty, unless --overwrite")
+    run.add_argument("--overwrite", action="store_true",
+                     help="clear the output folder first (only one Forcer wrote)")
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                      help="override a key, e.g. --set controller.M_kg=20 (repeatable)")
     return parser
 
 
-def _run(args) -> str:
+def _progress(label: str, total: float, unit: str = "s simulated"):
+    """A progress reporter on stderr (``unit``: what ``total`` counts)."""
+    from forcer.organizer.progress import Progress
+
+    unit, _, what = unit.partition(" ")
+    return Progress(total, label, unit=unit, what=what)
+
+
+def _contact_lines(summary: dict) -> list[str]:
+    c = summary.get("contact")
+    if not c:
+        return []
+    lines = [f"  steady press on the surface, last {c['window_s']:.0f} s: "
+             f"{c['normal_force_mean_N']:.2f} N (sd {c['normal_force_sd_N']:.2f} N; positive: "
+             "the tool pushes on it)"]
+    if c.get("predicted_normal_force_N") is not None:
+        lines.append(f"  predicted by {c['prediction']}: {c['predicted_normal_force_N']:.2f} N "
+                     f"({100 * c['relative_difference']:+.1f} %)")
+    return lines
+
+
+def _run(args, registry) -> tuple[str, int]:
     from pathlib import Path
 
-    from forcer.organizer.experiments import EXPERIMENTS, run_experiment
-    from forcer.organizer.runner import run
+    from forcer.organizer.outdir import check_out_dir
+    from forcer.organizer.plots import write_figures
+    from forcer.organizer.results import load_run
+    from forcer.organizer.runner import run, simulated_length_s
     from forcer.organizer.scenario import load_run_config
 
-    if args.scenario in EXPERIMENTS:
-        out = Path(args.out) if args.out else Path("out") / args.scenario
-        print(f"running the {args.scenario} experiment -> {out}", flush=True)
-        run_experiment(args.scenario, out, args.set)
-        return (out / "table.md").read_text() + f"\nwrote {out}/summary.json, table.md"
-    config = load_run_config(args.scenario, args.set)
-    out = Path(args.out) if args.out else Path("out") / config.name
-    print(f"running {config.name}: {config.duration_s} s at a {config.servo_period_us} us servo "
-          f"-> {out}", flush=True)
-    result = run(config, out)
-    from forcer.organizer.plots import write_figures
-
-    figures = write_figures(out)
+    experiment = registry.find(args.scenario)
+    if experiment is not None and experiment.run is not None:
+        out = check_out_dir(Path(args.out) if args.out else Path("out") / args.scenario,
+                            args.overwrite)
+        return _run_experiment(experiment, out, args)
+    source = experiment.scenario if experiment is not None else args.scenario
+    config = load_run_config(source, args.set)
+    out = check_out_dir(Path(args.out) if args.out else Path("out") / config.name,
+                        args.overwrite)
+    print(f"running {config.label}: {config.duration_s:g} s at a {config.servo_period_us} us "
+          f"servo -> {out}", flush=True)
+    with _progress(config.label, simulated_length_s(config)) as progress:
+        result = run(config, out, progress=progress.update, overwrite=args.overwrite)
+    figures = write_figures(load_run(out))
     s = result.summary
-    lines = [f"{'stopped: ' + result.stop_reason if result.stop_reason else 'ran to the end'}"
-             f" after {s['simulated_s']:.2f} s simulated ({s['timing']['wall_s']:.1f} s wall)"]
+    if result.stop is not None and result.stop.kind == "interrupted":
+        return (f"{result.stop.reason} after {s['simulated_s']:.2f} s simulated; what ran is "
+                f"saved in {out} (summary.json, history, figures)", _exit_code(result.stop))
+    head = "ran to the end" if result.stop is None else f"stopped: {result.stop.reason}"
+    lines = [f"{head} after {s['simulated_s']:.2f} s simulated ({s['timing']['wall_s']:.1f} s wall)"]
     for key in ("F_int_Fx_mean_N", "F_int_Fz_mean_N", "F_int_Fz_peak_N", "tracking_x_rms_m",
                 "tracking_z_rms_m", "contact_fraction"):
         if key in s:
             lines.append(f"  {key} = {s[key]:.4g}")
-    lines.append(f"wrote {out}/summary.json, history.csv, history.npz, events.json, "
-                 + ", ".join(p.name for p in figures))
-    return "\n".join(lines)
+    lines += _contact_lines(s)
+    lines.append(f"wrote {out}/summary.json, config.json, history.csv, history.npz, "
+                 "events.json, " + ", ".join(p.name for p in figures))
+    return "\n".join(lines), _exit_code(result.stop)
+
+
+def _exit_code(stop) -> int:
+    """0, or 130 / 143 when Ctrl-C / SIGTERM interrupted the run (128 + the signal)."""
+    if stop is not None and stop.kind == "interrupted" and stop.signal is not None:
+        return 128 + stop.signal
+    return 0
+
+
+def _run_experiment(experiment, out, args) -> tuple[str, int]:
+    from forcer.organizer.outdir import prepare_out_dir
+    from forcer.organizer.results import load_run
+    from forcer.organizer.tables import Table
+
+    print(f"running the {experiment.name} experiment -> {out}", flush=True)
+    prepare_out_dir(out, args.overwrite)
+    with _progress(experiment.name, 0.0, experiment.progress_unit) as progress:
+        experiment.run(out, list(args.set), progress.update)
+    saved = load_run(out)
+    text = "\n\n".join(Table.from_dict(t).to_markdown() for t in saved.tables)
+    stop = saved.stop
+    code = 128 + stop["signal"] if stop and stop.get("signal") else 0
+    return text + f"\nwrote {out}/summary.json, tables.json", code
 
 
 def _accuracy(args) -> str:
@@ -142,60 +199,122 @@ def _build_arm(preset: str, file: str | None, payload: str):
     return Puma560.from_preset(preset, payload=payload_arg)
 
 
-def _demo(args) -> str:
+def _demo(args, registry) -> tuple[str, int]:
     from forcer.organizer.demo import run_demo
+    from forcer.organizer.outdir import check_out_dir
 
-    print(f"forcer {__version__} demo: the thesis's experiments in simulation -> {args.out}/",
+    out = check_out_dir(args.out, args.overwrite)
+    print(f"forcer {__version__} demo: the thesis's experiments in simulation -> {out}/",
           flush=True)
-    report = run_demo(args.out, quick=args.quick, echo=print)
-    return f"open {report} in a browser (figures are embedded)"
+    result = run_demo(out, quick=args.quick, echo=print, registry=registry,
+                      overwrite=args.overwrite, progress=_progress)
+    if result.interrupted is not None:
+        return (f"{result.interrupted.reason}; the report of what ran: {result.report}",
+                _exit_code(result.interrupted))
+    return f"open {result.report} in a browser (figures are embedded)", 0
 
 
-def _report(args) -> str:
+def _report(args, registry) -> tuple[str, int]:
+    from forcer.organizer.outdir import check_out_dir, prepare_out_dir
     from forcer.organizer.report import write_report
 
-    try:
-        html_path, md_path = write_report(args.folders, args.out)
-    except FileNotFoundError as exc:
-        raise ConfigError(str(exc)) from None
-    return f"wrote {html_path} and {md_path}"
+    check_out_dir(args.out, args.overwrite)
+    from forcer.organizer.results import load_run
+
+    for folder in args.folders:          # refuse before the output folder is touched
+        load_run(folder)
+    prepare_out_dir(args.out, args.overwrite)
+    html_path, md_path = write_report(args.folders, args.out, registry)
+    return f"wrote {html_path} and {md_path}", 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``forcer`` console script."""
+def _list(registry) -> str:
+    from forcer.organizer.scenario import builtin_scenarios
+
+    lines = ["experiments (forcer run NAME; the thesis finding each reproduces is in the report):"]
+    lines += [f"  {e.name:32s} {e.summary}" for e in registry]
+    others = [n for n in builtin_scenarios() if n not in registry]
+    if others:
+        lines += ["other scenario files (forcer run NAME):"] + [f"  {n}" for n in others]
+    lines.append("or: forcer run FILE.toml (your own scenario; the keys are in "
+                 "forcer.organizer.scenario)")
+    return "\n".join(lines)
+
+
+def _dispatch(args, registry) -> tuple[str, int]:
+    if args.command is None:
+        return _overview(), 0
+    if args.command == "demo":
+        return _demo(args, registry)
+    if args.command == "report":
+        return _report(args, registry)
+    if args.command == "model":
+        if args.list:
+            from forcer.model import available_payloads, available_presets
+
+            return ("parameter sets: " + ", ".join(available_presets()) + "\npayloads: "
+                    + ", ".join(available_payloads()) + ", none"), 0
+        from forcer.organizer.model_report import model_summary
+
+        return model_summary(_build_arm(args.preset, args.file, args.payload)), 0
+    if args.command == "accuracy":
+        return _accuracy(args), 0
+    if args.command == "run":
+        return _run(args, registry)
+    return _list(registry), 0
+
+
+def main(argv: list[str] | None = None, registry=None) -> int:
+    """Entry point of the ``forcer`` console script. ``registry``: the experiments to offer
+    (default: the shipped ones)."""
+    import os
+
+    from forcer.errors import ForcerError
+
+    if registry is None:
+        from forcer.organizer.registry import DEFAULT_REGISTRY as registry
     args = _parser().parse_args(argv)
+    previous = _terminate_cleanly()
     try:
-        if args.command is None:
-            print(_overview())
-        elif args.command == "demo":
-            print(_demo(args))
-        elif args.command == "report":
-            print(_report(args))
-        elif args.command == "model":
-            if args.list:
-                from forcer.model import available_payloads, available_presets
-
-                print("parameter sets: " + ", ".join(available_presets()))
-                print("payloads: " + ", ".join(available_payloads()) + ", none")
-            else:
-                from forcer.organizer.model_report import model_summary
-
-                print(model_summary(_build_arm(args.preset, args.file, args.payload)))
-        elif args.command == "accuracy":
-            print(_accuracy(args))
-        elif args.command == "run":
-            print(_run(args))
-        elif args.command == "list":
-            from forcer.organizer.experiments import EXPERIMENTS
-            from forcer.organizer.scenario import builtin_scenarios, scenario_description
-
-            print("scenarios (forcer run NAME):")
-            for name in builtin_scenarios():
-                print(f"  {name:20s} {scenario_description(name)}")
-            print("experiments (forcer run NAME):")
-            for name, (_, text) in EXPERIMENTS.items():
-                print(f"  {name:20s} {text}")
+        text, code = _dispatch(args, registry)
+        print(text, flush=True)
+        return code
     except ForcerError as exc:
         print(f"forcer: error: {exc}", file=sys.stderr)
         return 2
-    return 0
+    except KeyboardInterrupt:
+        print("forcer: interrupted (Ctrl-C)", file=sys.stderr)
+        return 130
+    except _Terminated:
+        print("forcer: terminated (SIGTERM)", file=sys.stderr)
+        return 143
+    except BrokenPipeError:
+        # the reader went away (forcer list | head -1): end quietly, and keep Python from
+        # complaining about the closed stdout at exit
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
+    finally:
+        if previous is not None:
+            import signal
+
+            signal.signal(signal.SIGTERM, previous)
+
+
+class _Terminated(BaseException):
+    """SIGTERM outside a run (a run turns it into a clean stop of its own)."""
+
+
+def _terminate_cleanly():
+    """SIGTERM ends the command with one line and exit 143 (main thread only); returns the
+    previous handler."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def handler(signum, frame):
+        raise _Terminated
+
+    return signal.signal(signal.SIGTERM, handler)

@@ -59,9 +59,10 @@ class StopRequest:
 
 
 def check_finite(name: str, values) -> None:
-    """Stop on NaN or infinity."""
+    """Stop on NaN or infinity (tested through the sum of the values, which is not finite
+    when any of them is not; a sum past 1e308 stops too: no such number is a command)."""
     values = np.asarray(values, dtype=float)
-    if not np.isfinite(values).all():
+    if not math.isfinite(sum(values.ravel().tolist())):
         raise SafetyStop(f"non-finite {name}: {values}")
 
 

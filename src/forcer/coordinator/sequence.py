@@ -46,11 +46,13 @@ class RunSequence:
     def ready_q_rad(self) -> np.ndarray:
         return np.deg2rad(READY_Q_DEG)
 
-    def simulated_s(self, settle_s: float = 0.5) -> float:
-        """Rough length of the whole sequence in simulated seconds (for progress)."""
+    def simulated_s(self, clock, settle_s: float = 0.5) -> float:
+        """The length of the whole sequence in simulated seconds (for progress)."""
         if not self.calibrate:
             return self.impedance_s
-        return (self.ready_move_s + settle_s + 0.5 + self.start_move_s + settle_s
+        calibration_s = (self.calibration_samples * clock.force_servo_periods
+                         * clock.servo_period_s)
+        return (self.ready_move_s + settle_s + calibration_s + self.start_move_s + settle_s
                 + self.impedance_s)
 
 
@@ -84,7 +86,7 @@ def run_sequence(servo: ServoProcessor, sequence: RunSequence,
             interpolator.lead_in(here, clock.servo_cycles(sequence.lead_in_s))
         servo.run_impedance(interpolator, clock.servo_cycles(sequence.impedance_s))
     except Interrupted as exc:
-        stop = Stop("interrupted", f"interrupted: {exc}", exc.signal)
+        stop = Stop("interrupted", f"interrupted by {exc}", exc.signal)
     except ForcerError as exc:
         stop = Stop("safety", f"{type(exc).__name__}: {exc}")
     except BaseException as exc:           # a crash: stop, save, re-raise

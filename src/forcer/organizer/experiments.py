@@ -45,7 +45,8 @@ def _accuracy_table(result) -> Table:
 
 
 def force_accuracy(out: Path, overrides, progress=None) -> dict:
-    """Table 5.2 after ready-pose and after multi-pose calibration, and the defect study."""
+    """Table 5.2 after ready-pose and after multi-pose calibration, and the defect study
+    (``progress(done, total)`` is told the steps done of 3)."""
     from forcer.sensing.accuracy import defect_study, force_accuracy_experiment
 
     if overrides:
@@ -53,9 +54,13 @@ def force_accuracy(out: Path, overrides, progress=None) -> dict:
 
         raise ConfigError(f"force-accuracy takes no --set overrides (got {list(overrides)}); "
                           "use 'forcer accuracy' and its options")
+    step = progress or (lambda done, total: None)
     ready = force_accuracy_experiment(calibration="ready-pose")
+    step(1, 3)
     multi = force_accuracy_experiment(calibration="multi-pose")
+    step(2, 3)
     study = defect_study()
+    step(3, 3)
     cases = [f"case {c + 1}" for c in range(4)]
     study_table = Table("Largest |F| (N) / |M| (N m) error per Table 5.2 case, ready-pose "
                         "calibration, by error source", ["error source", *cases])
@@ -91,7 +96,7 @@ def timing(out: Path, overrides, progress=None) -> dict:
     """Table 5.3 on this machine."""
     from forcer.organizer.timing import TABLE_5_3_MS, measure_servo_timing
 
-    result = measure_servo_timing()
+    result = measure_servo_timing(progress=progress)
     table = Table("The servo cycle beside Table 5.3 (PDP-11/73)",
                   ["Table 5.3 row", "thesis ms", "Forcer us", "speed-up"])
     for row in ("basic law", "interpolation", "force calculations", "overhead", "total"):
@@ -135,11 +140,15 @@ def sample_time(out: Path, overrides, progress=None) -> dict:
     table = Table("Force ripple on the plate against the servo period (compliance-active)",
                   ["servo", "sensor", "F_int Z peak (N)", "F_int Z ripple in contact (N)",
                    "stopped"])
+    from forcer.organizer.runner import simulated_length_s
+
+    configs = {label: load_run_config("compliance-active", [*case, *overrides])
+               for label, case in SAMPLE_TIME_CASES.items()}
+    total_s = sum(simulated_length_s(c) for c in configs.values())
     done_s = 0.0
-    for label, case in SAMPLE_TIME_CASES.items():
-        config = load_run_config("compliance-active", [*case, *overrides])
+    for label, config in configs.items():
         report = (None if progress is None
-                  else (lambda t, base=done_s: progress(base + t)))
+                  else (lambda t, base=done_s: progress(base + t, total_s)))
         result = run(config, out / label, progress=report)
         done_s += result.summary["simulated_s"]
         write_figures(load_run(out / label))

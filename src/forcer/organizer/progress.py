@@ -108,14 +108,17 @@ class Progress:
         self._width = len(text)
         self._write(f"\r{text}{pad}{end}")
 
-    def update(self, done: float) -> None:
+    def update(self, done: float, total: float | None = None) -> None:
         """Records that ``done`` of ``total`` is finished and writes if it is time to.
 
         Args:
             done: The work finished so far, in the units of ``total``.
+            total: A new total, when the work turns out longer or shorter than first said.
         """
         if self.closed:
             return
+        if total is not None:
+            self.total = float(total)
         self.done = float(done)
         now = self.clock()
         elapsed = now - self.start

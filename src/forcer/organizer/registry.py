@@ -66,6 +66,7 @@ class Experiment:
         in_quick_demo: also in ``forcer demo --quick``.
         figures: ``figures(runs, out_dir)`` -> list of PNG paths: figures over all runs of the
             experiment in a report (the standard per-run figures are drawn anyway).
+        progress_unit: what a ``run`` function's ``progress(done, total)`` counts.
     """
 
     name: str
@@ -78,6 +79,7 @@ class Experiment:
     demo: tuple[DemoRun, ...] = ()
     in_quick_demo: bool = True
     figures: Callable | None = None
+    progress_unit: str = "s simulated"
 
     def __post_init__(self) -> None:
         if (self.scenario is None) == (self.run is None):
@@ -302,13 +304,13 @@ DEFAULT_REGISTRY = Registry([
                "blamed on encoder calibration",
                run=_experiment_run(_EXPERIMENTS, "force_accuracy"),
                verdict=_experiment_verdict(_EXPERIMENTS, "force_accuracy_verdict"),
-               demo=(DemoRun(),)),
+               demo=(DemoRun(),), progress_unit="steps"),
     Experiment("timing", "thesis Table 5.3 on this machine: the servo cycle piece by piece",
                "Table 5.3: 9.85 ms per servo cycle on the PDP-11/73 (law 7.50, interpolation "
                "0.70, force 1.40, overhead 0.25 ms)",
                run=_experiment_run(_EXPERIMENTS, "timing"),
                verdict=_experiment_verdict(_EXPERIMENTS, "timing_verdict"),
-               demo=(DemoRun(),), in_quick_demo=False),
+               demo=(DemoRun(),), in_quick_demo=False, progress_unit="steps"),
     Experiment("sample-time", "compliance-active at a 14 and a 7 ms servo (10 ms JR3) and at "
                "1 ms with a 1 ms sensor",
                "recommendation: a shorter sample time (a separate force processor, chapter 6)",

@@ -27,15 +27,18 @@ from forcer.coordinator.safety import StopRequest
 from forcer.coordinator.sequence import READY_Q_DEG, RunSequence, Stop, run_sequence
 from forcer.coordinator.servo import ServoConfig, ServoProcessor, servo_history
 from forcer.errors import ConfigError
+from forcer.hardware.interface import ArmInterface
 from forcer.hardware.sim.arm import SimulatedArm
 from forcer.hardware.sim.scenes import Scene
 from forcer.model.puma560 import Puma560
+from forcer.organizer.outdir import prepare_out_dir
 from forcer.organizer.results import summarize
 from forcer.organizer.scenario import RunConfig
 from forcer.sensing.jr3 import JR3Defects, JR3Spec
 from forcer.sensing.pipeline import ForcePipeline
 
-__all__ = ["BuiltRun", "RunResult", "build", "execute", "handle_signals", "run"]
+__all__ = ["BuiltRun", "RunResult", "build", "execute", "handle_signals", "run",
+           "run_sequence_of", "simulated_length_s"]
 
 
 @dataclass
@@ -78,9 +81,13 @@ def _table(config: RunConfig, planar, start_q, thesis_limit: bool) -> SetPointTa
 
 
 def build(config: RunConfig, out_dir: str | Path | None = None,
-          stop_request: StopRequest | None = None, progress=None) -> BuiltRun:
+          stop_request: StopRequest | None = None, progress=None,
+          hardware: ArmInterface | None = None, overwrite: bool = False) -> BuiltRun:
     """Wire the hardware, the force pipeline, the Parallel and Servo processors and the
-    history for ``config``.
+    history for ``config``. ``hardware``: another arm to run on (default: the simulated arm
+    the config describes; e.g. a :class:`~forcer.hardware.fake.KinematicArm`). The output
+    folder is made (and, with ``overwrite``, cleared) only after every check has passed: see
+    :func:`forcer.organizer.outdir.prepare_out_dir`.
 
     Everything that can be wrong with the configuration is checked before any output exists
     (ConfigError), so a refused run leaves nothing that looks like a result.
@@ -106,7 +113,7 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
         friction_compensation=config.friction_compensation,
         velocity_filter_Hz=config.velocity_filter_Hz)
     pipeline = ForcePipeline.thesis(model, spec=spec, deadband=config.deadband)
-    hardware = SimulatedArm.build(
+    hardware = hardware if hardware is not None else SimulatedArm.build(
         plant_set=config.plant_set, payload=config.payload, scene=scene,
         friction=config.plant_friction,
         q0=np.deg2rad(READY_Q_DEG) if calibrate else start_q,
@@ -119,13 +126,23 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
         parallel = InProcessParallel(planar, config.gains, config.force_term, config.model)
     out = Path(out_dir) if out_dir is not None else None
     if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
+        prepare_out_dir(out, overwrite)
         write_json_atomic(out / "config.json", config.record())
     history = servo_history(model, clock, out, meta={"name": config.name})
     servo = ServoProcessor(hardware, model, pipeline, parallel, servo_config, history,
                            stop_request, progress)
-    sequence = RunSequence(start_q, config.duration_s, calibrate=calibrate)
-    return BuiltRun(servo, Interpolator(table, config.interpolations), sequence)
+    return BuiltRun(servo, Interpolator(table, config.interpolations), run_sequence_of(config))
+
+
+def run_sequence_of(config: RunConfig) -> RunSequence:
+    """The coordinator's sequence for a config."""
+    return RunSequence(np.deg2rad(config.start_q_deg), config.duration_s,
+                       calibrate=config.sequence == "thesis")
+
+
+def simulated_length_s(config: RunConfig) -> float:
+    """How many simulated seconds the whole run takes (moves and calibration included)."""
+    return run_sequence_of(config).simulated_s(config.clock())
 
 
 def execute(config: RunConfig, built: BuiltRun, out_dir: str | Path | None = None) -> RunResult:
@@ -141,11 +158,14 @@ def execute(config: RunConfig, built: BuiltRun, out_dir: str | Path | None = Non
     return RunResult(config, history, stop, summary, out)
 
 
-def run(config: RunConfig, out_dir: str | Path | None = None, progress=None) -> RunResult:
+def run(config: RunConfig, out_dir: str | Path | None = None, progress=None,
+        overwrite: bool = False) -> RunResult:
     """Run the configured sequence; a stop ends the run safely and is reported, not raised.
-    Ctrl-C and SIGTERM stop it the same way (see :func:`handle_signals`)."""
+    Ctrl-C and SIGTERM stop it the same way (see :func:`handle_signals`). ``progress`` is
+    called with the simulated seconds done; ``overwrite`` lets a non-empty Forcer output
+    folder be cleared first."""
     stop_request = StopRequest()
-    built = build(config, out_dir, stop_request, progress)
+    built = build(config, out_dir, stop_request, progress, overwrite=overwrite)
     with handle_signals(stop_request):
         return execute(config, built, out_dir)
 

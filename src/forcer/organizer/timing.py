@@ -1,7 +1,8 @@
 """The servo cycle's cost, piece by piece, beside the thesis's PDP-11/73 (Table 5.3).
 
-The servo runs against a stand-in arm that answers at once (fixed encoders and force packet),
-so the figures are the coordinator's own work, without the plant. Used by the ``timing``
+The servo runs against :class:`~forcer.hardware.fake.KinematicArm`, which answers at once
+(fixed encoders and force packet), so the figures are the coordinator's own work, without the
+plant. Used by the ``timing``
 experiment and by benchmarks/servo.py.
 """
 
@@ -15,10 +16,11 @@ import numpy as np
 
 from forcer.control.impedance import full_law_torque, impedance_coefficients, simplified_law_torque
 from forcer.control.trajectory import Interpolator, SetPointTable
-from forcer.hardware.interface import ArmInterface
+from forcer.coordinator.parallel import ParallelProcessor
+from forcer.hardware.fake import KinematicArm
 from forcer.hardware.sim.arm import SimulatedArm
 from forcer.hardware.sim.scenes import Scene
-from forcer.sensing import decode_packet, encode_packet
+from forcer.sensing import JR3Spec, decode_packet
 
 __all__ = ["TABLE_5_3_MS", "measure_servo_timing"]
 
@@ -33,45 +35,44 @@ def median_us(fn, repeats: int) -> float:
     return statistics.median(timer.repeat(repeat=repeats, number=number)) / number * 1e6
 
 
-class InstantArm(ArmInterface):
-    """Answers every call at once: the servo's own cost, without a plant."""
+class _AnsweredParallel(ParallelProcessor):
+    """The Servo processor's side of the coefficient handshake only: the coefficients are
+    computed on the Parallel processor (another processor, timed on its own as the
+    coefficient update), so here they are there at once."""
 
-    def __init__(self, q, packet, interrupt_us):
-        self.q, self.packet, self._interrupt = q, packet, interrupt_us
+    def __init__(self, inner: ParallelProcessor) -> None:
+        self.inner = inner
 
-    interrupt_period_us = property(lambda self: self._interrupt)
-    time_us = property(lambda self: 0)
-    stopped = property(lambda self: None)
+    def prime(self, servo_index: int, q23) -> None:
+        self.inner.prime(servo_index, q23)
+        self._coefficients, _ = self.inner.coefficients(servo_index)
 
-    def wait_for_interrupt(self):
-        return 0
+    def post(self, servo_index: int, q23) -> None:
+        self._posted = servo_index
 
-    def read_encoders(self):
-        return self.q.copy()
+    def coefficients(self, servo_index: int):
+        return self._coefficients, 1
 
-    def write_currents(self, current_A):
-        """Currents go nowhere: there is no arm behind this stand-in."""
-
-    def read_force_packet(self):
-        return self.packet
-
-    def stop_arm(self, reason):
-        """Nothing to stop."""
-
-    def power_off(self):
-        """Nothing to power off."""
+    def close(self) -> None:
+        self.inner.close()
 
 
-def measure_servo_timing(repeats: int = 7) -> dict:
+def measure_servo_timing(repeats: int = 7, cycles: int = 2000, progress=None) -> dict:
     """Microseconds per Table 5.3 row, per coefficient update, per full-law evaluation, and one
-    bare mj_step of the plate-press scene, all measured in this call."""
+    bare mj_step of the plate-press scene, all measured in this call. The total is a whole
+    servo cycle of the impedance loop (history included), averaged over ``cycles``."""
     from forcer.organizer.runner import build
     from forcer.organizer.scenario import load_run_config
 
     config = load_run_config("plate-press")
-    servo, interpolator, _, start_q = build(config)
-    packet = encode_packet(np.array([10, -20, -300, 5, 2, 1]), np.zeros(6, bool), 1)
-    servo.hw = InstantArm(start_q, packet, config.interrupt_us)
+    start_q = np.deg2rad(config.start_q_deg)
+    spec = JR3Spec(cycle_us=config.sensor_cycle_us)
+    wrench = np.array([10, -20, -300, 5, 2, 1]) * spec.count_size
+    arm = KinematicArm(start_q, config.interrupt_us, wrench, spec)
+    built = build(config, hardware=arm)
+    servo, interpolator = built.servo, built.interpolator
+    servo.parallel = _AnsweredParallel(servo.parallel)
+    packet = arm.read_force_packet()
     servo.parallel.prime(0, start_q[1:3])
     model, planar, gains = servo.model, servo.planar, config.gains
     q23, qd23 = start_q[1:3], np.array([0.01, -0.02])
@@ -89,26 +90,29 @@ def measure_servo_timing(repeats: int = 7) -> dict:
         reading = decode_packet(packet)
         return servo.pipeline.interface_force(reading.counts, start_q, reading.saturated)
 
-    rows = {
-        "basic law": median_us(basic_law, repeats),
-        "interpolation": median_us(table.next, repeats),
-        "force calculations": median_us(force_calculations, repeats),
-        "total": median_us(lambda: servo.run_impedance(interpolator, 1), repeats),
-    }
+    step = progress or (lambda done, total: None)
+    pieces = {"basic law": basic_law, "interpolation": table.next,
+              "force calculations": force_calculations,
+              "total": lambda: servo.run_impedance(interpolator, cycles)}
+    rows = {}
+    for i, (name, fn) in enumerate(pieces.items()):
+        rows[name] = median_us(fn, repeats) / (cycles if name == "total" else 1)
+        step(i + 1, 7)
     rows["overhead"] = max(rows["total"] - rows["basic law"] - rows["interpolation"]
                            - rows["force calculations"], 0.0)
     sim = SimulatedArm.build(plant_set="thesis", friction="none", q0=start_q,
                              scene=Scene.make(config.scene, **config.scene_params))
     servo.history.close()
-    return {
-        "rows_us": rows,
-        "speed_up": {k: TABLE_5_3_MS[k] * 1000 / v if v > 0 else None for k, v in rows.items()},
-        "coefficient_update_us": median_us(lambda: impedance_coefficients(planar, q23, gains),
-                                           repeats),
-        "full_law_us": median_us(lambda: full_law_torque(planar, q23, qd23, gains, x0,
-                                                         np.zeros(2), F), repeats),
-        "mj_step_us": median_us(lambda: mujoco.mj_step(sim.plant.model, sim.plant.data), repeats),
-    }
+    extra = {"coefficient_update_us": lambda: impedance_coefficients(planar, q23, gains),
+             "full_law_us": lambda: full_law_torque(planar, q23, qd23, gains, x0, np.zeros(2), F),
+             "mj_step_us": lambda: mujoco.mj_step(sim.plant.model, sim.plant.data)}
+    result = {"rows_us": rows,
+              "speed_up": {k: TABLE_5_3_MS[k] * 1000 / v if v > 0 else None
+                           for k, v in rows.items()}}
+    for i, (name, fn) in enumerate(extra.items()):
+        result[name] = median_us(fn, repeats)
+        step(5 + i, 7)
+    return result
 
 
 def timing_table(result: dict) -> str:
