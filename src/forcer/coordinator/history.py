@@ -31,7 +31,7 @@ import numpy as np
 
 from forcer.errors import ForcerError
 
-__all__ = ["Channel", "History", "HISTORY_FORMAT", "write_json_atomic"]
+__all__ = ["Channel", "History", "HISTORY_FORMAT", "read_columns", "write_json_atomic"]
 
 HISTORY_FORMAT = "forcer-history-1"
 _READ_ROWS = 20_000          # rows per chunk when converting the stream at close
@@ -65,6 +65,33 @@ class Channel:
             return [self.name]
         parts = self.components or tuple(str(i) for i in range(self.width))
         return [f"{self.name}_{p}" for p in parts]
+
+
+def read_columns(path: Path, width: int, columns: slice, rows: range) -> np.ndarray:
+    """The rows ``rows`` (a range with step >= 1) of the columns ``columns`` of a row stream
+    of ``width`` float64 columns, read in chunks (memory: the result plus one chunk, whatever
+    the file's size)."""
+    step = rows.step
+    out = np.empty((len(rows), columns.stop - columns.start))
+    per_chunk = max(1, _READ_ROWS // step) * step          # whole steps per chunk
+    with Path(path).open("rb") as stream:
+        stream.seek(rows.start * width * 8)
+        filled = 0
+        for first in range(rows.start, rows.stop, per_chunk):
+            count = min(per_chunk, rows.stop - first)
+            chunk = np.fromfile(stream, dtype="<f8", count=count * width).reshape(-1, width)
+            picked = chunk[::step, columns]
+            out[filled:filled + len(picked)] = picked
+            filled += len(picked)
+    return out
+
+
+def row_range(rows: slice, n: int) -> range:
+    """The rows a slice selects out of ``n`` (step >= 1)."""
+    selected = range(n)[rows]
+    if selected.step < 1:
+        raise ForcerError("a history is read forwards: the row step must be >= 1")
+    return selected
 
 
 def write_json_atomic(path: Path, data) -> None:
@@ -154,18 +181,20 @@ class History:
         self._fill = 0
 
     # -- reading back -------------------------------------------------------------------------
-    def array(self, name: str) -> np.ndarray:
-        """One channel over all rows so far (flushed or not); 1-D for a scalar channel."""
+    def array(self, name: str, rows: slice = slice(None)) -> np.ndarray:
+        """One channel over the rows so far (flushed or not); 1-D for a scalar channel.
+        ``rows``: a slice of rows, e.g. ``slice(-1000, None)``."""
         if name not in self._slices:
             raise KeyError(f"no channel {name!r}; channels: {', '.join(self.channels)}")
         self.flush()
         s = self._slices[name]
+        selected = row_range(rows, self.rows)
         if self.folder is None:
-            data = (np.concatenate(self._memory)[:, s] if self._memory
+            data = (np.concatenate([chunk[:, s] for chunk in self._memory]) if self._memory
                     else np.empty((0, s.stop - s.start)))
+            data = data[selected.start:selected.stop:selected.step]
         else:
-            data = np.fromfile(self.folder / "history.f64", dtype="<f8").reshape(-1, self.width)[:, s]
-        data = np.array(data)
+            data = read_columns(self.folder / "history.f64", self.width, s, selected)
         return data[:, 0] if data.shape[1] == 1 else data
 
     # -- the end --------------------------------------------------------------------------------

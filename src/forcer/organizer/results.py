@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from forcer.coordinator.history import HISTORY_FORMAT
+from forcer.coordinator.history import HISTORY_FORMAT, read_columns, row_range
 from forcer.errors import ForcerError
 
 __all__ = ["LoadedRun", "ResultsError", "RunHistory", "contact_surface", "load_run",
@@ -42,7 +42,8 @@ class ResultsError(ForcerError):
 
 
 class RunHistory:
-    """A saved history, read from its stream (``history.f64``) through a memory map.
+    """A saved history, read from its stream (``history.f64``) in chunks, channel by channel
+    (memory: what is asked for, whatever the run's length).
 
     ``truncated`` is True when the run never closed its history (killed): the rows are those
     flushed before the kill.
@@ -68,14 +69,12 @@ class RunHistory:
         for c in header["channels"]:
             self._slices[c["name"]] = slice(start, start + len(c["units"]))
             start += len(c["units"])
-        stream = folder / "history.f64"
-        size = stream.stat().st_size if stream.exists() else 0
+        self._stream = folder / "history.f64"
+        size = self._stream.stat().st_size if self._stream.exists() else 0
         rows = size // (8 * self.width)
         if self.complete and header.get("rows") is not None:
             rows = min(rows, int(header["rows"]))
         self.rows = rows
-        self._map = (np.memmap(stream, dtype="<f8", mode="r", shape=(rows, self.width))
-                     if rows else np.empty((0, self.width)))
 
     @property
     def truncated(self) -> bool:
@@ -90,9 +89,12 @@ class RunHistory:
         return self.channels[name]
 
     def array(self, name: str, rows: slice = slice(None)) -> np.ndarray:
-        """One channel (a copy); 1-D for a scalar channel. ``rows`` selects rows."""
+        """One channel; 1-D for a scalar channel. ``rows``: a slice of rows, e.g.
+        ``slice(-1000, None)`` for the last 1000 or ``slice(None, None, 10)`` for every
+        tenth (plots of long runs)."""
         self._channel(name)
-        data = np.array(self._map[rows, self._slices[name]])
+        data = read_columns(self._stream, self.width, self._slices[name],
+                            row_range(rows, self.rows))
         return data[:, 0] if data.shape[1] == 1 else data
 
 
@@ -234,36 +236,78 @@ def summarize(config, history, stop, wall_s: float) -> dict:
     }
     if not active.any():
         return metrics
-    F = history.array("F_int")[active]
-    x0 = history.array("x0")[active]
-    x = history.array("x_2dof")[active]
-    error = x0 - x
-    for i, axis in enumerate(("Fx", "Fy", "Fz", "Mx", "My", "Mz")):
-        unit = "N" if i < 3 else "Nm"
-        metrics[f"F_int_{axis}_mean_{unit}"] = float(F[:, i].mean())
-        metrics[f"F_int_{axis}_peak_{unit}"] = float(np.abs(F[:, i]).max())
-    for i, axis in enumerate(("x", "z")):
-        metrics[f"tracking_{axis}_mean_m"] = float(error[:, i].mean())    # x0 - x
-        metrics[f"tracking_{axis}_rms_m"] = float(np.sqrt(np.mean(error[:, i] ** 2)))
-        metrics[f"tracking_{axis}_max_m"] = float(np.abs(error[:, i]).max())
-    contact = np.linalg.norm(F[:, :3], axis=1) > _CONTACT_N
-    metrics["contact_fraction"] = float(np.mean(contact))
-    metrics["F_int_Fz_mean_in_contact_N"] = float(F[contact, 2].mean()) if contact.any() else 0.0
+    # the impedance phase is the run's last stretch: rows first..rows-1, read in chunks so
+    # memory stays flat however long the run
+    first, rows = int(np.argmax(active)), len(phase)
     surface = contact_surface(config)
+    sums = _Sums()
+    for start in range(first, rows, _SUMMARY_ROWS):
+        part = slice(start, min(start + _SUMMARY_ROWS, rows))
+        sums.add(history.array("F_int", part), history.array("x0", part),
+                 history.array("x_2dof", part), None if surface is None else surface[1])
+    metrics.update(sums.metrics())
     if surface is None:
         return metrics
-    normal, height = surface
-    penetration = height - x0[:, 1]
-    pressing = (penetration > 0.005) & (np.abs(F[:, 2]) > _CONTACT_N)
-    if pressing.sum() > 10:
-        slope = np.polyfit(penetration[pressing], -F[pressing, 2], 1)[0]
-        metrics["force_vs_virtual_penetration_N_per_m"] = float(slope)
-        metrics["max_virtual_penetration_m"] = float(penetration.max())
-    window = min(len(F), config.clock().servo_cycles(STEADY_WINDOW_S))
-    q23 = history.array("q")[active][-window:, 1:3].mean(axis=0)
-    metrics["contact"] = steady_contact(config, F[-window:], error[-window:], q23, normal,
-                                        window * servo_s)
+    window = min(rows - first, config.clock().servo_cycles(STEADY_WINDOW_S))
+    last = slice(rows - window, rows)
+    error = history.array("x0", last) - history.array("x_2dof", last)
+    q23 = history.array("q", last)[:, 1:3].mean(axis=0)
+    metrics["contact"] = steady_contact(config, history.array("F_int", last), error, q23,
+                                        surface[0], window * servo_s)
     return metrics
+
+
+_SUMMARY_ROWS = 50_000
+
+
+class _Sums:
+    """Running sums over chunks of the impedance phase, for :func:`summarize`."""
+
+    def __init__(self) -> None:
+        self.n = 0
+        self.F_sum, self.F_peak = np.zeros(6), np.zeros(6)
+        self.e_sum, self.e_sq, self.e_max = np.zeros(2), np.zeros(2), np.zeros(2)
+        self.contact, self.Fz_contact = 0, 0.0
+        self.fit = np.zeros(5)          # n, sum p, sum f, sum p^2, sum p f (force on penetration)
+        self.max_penetration = -np.inf
+
+    def add(self, F, x0, x, surface_height) -> None:
+        error = x0 - x
+        self.n += len(F)
+        self.F_sum += F.sum(axis=0)
+        self.F_peak = np.maximum(self.F_peak, np.abs(F).max(axis=0))
+        self.e_sum += error.sum(axis=0)
+        self.e_sq += (error ** 2).sum(axis=0)
+        self.e_max = np.maximum(self.e_max, np.abs(error).max(axis=0))
+        contact = np.linalg.norm(F[:, :3], axis=1) > _CONTACT_N
+        self.contact += int(contact.sum())
+        self.Fz_contact += float(F[contact, 2].sum())
+        if surface_height is not None:
+            penetration = surface_height - x0[:, 1]
+            pressing = (penetration > 0.005) & (np.abs(F[:, 2]) > _CONTACT_N)
+            p, f = penetration[pressing], -F[pressing, 2]
+            self.fit += [len(p), p.sum(), f.sum(), (p * p).sum(), (p * f).sum()]
+            self.max_penetration = max(self.max_penetration, float(penetration.max()))
+
+    def metrics(self) -> dict:
+        out = {}
+        for i, axis in enumerate(("Fx", "Fy", "Fz", "Mx", "My", "Mz")):
+            unit = "N" if i < 3 else "Nm"
+            out[f"F_int_{axis}_mean_{unit}"] = float(self.F_sum[i] / self.n)
+            out[f"F_int_{axis}_peak_{unit}"] = float(self.F_peak[i])
+        for i, axis in enumerate(("x", "z")):
+            out[f"tracking_{axis}_mean_m"] = float(self.e_sum[i] / self.n)    # x0 - x
+            out[f"tracking_{axis}_rms_m"] = float(np.sqrt(self.e_sq[i] / self.n))
+            out[f"tracking_{axis}_max_m"] = float(self.e_max[i])
+        out["contact_fraction"] = self.contact / self.n
+        out["F_int_Fz_mean_in_contact_N"] = (self.Fz_contact / self.contact if self.contact
+                                             else 0.0)
+        n, sp, sf, spp, spf = self.fit
+        if n > 10 and n * spp - sp * sp > 0:
+            out["force_vs_virtual_penetration_N_per_m"] = float((n * spf - sp * sf)
+                                                                / (n * spp - sp * sp))
+            out["max_virtual_penetration_m"] = self.max_penetration
+        return out
 
 
 def steady_contact(config, F_window, error_window, q23, normal, window_s: float) -> dict:

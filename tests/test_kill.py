@@ -1,0 +1,57 @@
+"""A run killed without warning (SIGKILL: nothing can be caught) leaves its history readable up
+to the last flush, and the reader says it is truncated."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from forcer.coordinator.servo import HISTORY_CHANNELS
+from forcer.organizer.results import load_run
+
+WIDTH = sum(c.width for c in HISTORY_CHANNELS)
+FLUSH_ROWS = 100          # 0.1 s of servo time at the plate press's 1 ms servo
+
+
+@pytest.mark.slow
+def test_sigkill_at_random_moments_leaves_the_history_up_to_the_last_flush(tmp_path):
+    rng = np.random.default_rng(2026)
+    for trial in range(10):
+        out = tmp_path / f"run{trial}"
+        child = subprocess.Popen([sys.executable, "-m", "forcer", "run", "plate-press", "--out",
+                                  str(out), "--set", "duration_s=300"],
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        stream = out / "history.f64"
+        deadline = time.monotonic() + 60
+        while not (stream.exists() and stream.stat().st_size > 0):
+            assert time.monotonic() < deadline and child.poll() is None
+            time.sleep(0.005)
+        # watch the stream grow for a random time, then freeze the process and kill it
+        end = time.monotonic() + rng.uniform(0.05, 1.5)
+        size, grew_at = stream.stat().st_size, time.monotonic()
+        while time.monotonic() < end:
+            now_size = stream.stat().st_size
+            if now_size != size:
+                size, grew_at = now_size, time.monotonic()
+            time.sleep(0.002)
+        child.send_signal(signal.SIGSTOP)
+        frozen_at = time.monotonic()
+        on_disk = stream.stat().st_size // (8 * WIDTH)
+        os.kill(child.pid, signal.SIGKILL)
+        child.wait(timeout=30)
+
+        saved = load_run(out)
+        assert saved.truncated and saved.stop["kind"] == "killed"
+        rows = saved.history.rows
+        assert rows == on_disk and rows % FLUSH_ROWS == 0       # whole flushes, all of them
+        t = saved.history.array("t")
+        np.testing.assert_allclose(t, np.arange(rows) * 1e-3, atol=1e-12)
+        for channel in ("q", "F_int", "current", "tip"):
+            assert np.isfinite(saved.history.array(channel)).all()
+        # the stream kept growing until the kill: what was lost is at most the one flush
+        # interval being filled (0.1 s of servo time, about 15-30 ms of wall time here)
+        assert frozen_at - grew_at < 0.5, (trial, frozen_at - grew_at)
