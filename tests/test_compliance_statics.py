@@ -4,6 +4,7 @@ closed-loop statics within 15 %."""
 
 import pytest
 
+from forcer.organizer.results import load_run
 from forcer.organizer.runner import run
 from forcer.organizer.scenario import load_run_config
 from forcer.organizer.statics import statics_check
@@ -19,7 +20,7 @@ def test_quasi_static_forces_follow_the_statics(tmp_path, term):
     result = run(load_run_config(scenario, [f"controller.force_term={term}", *FRICTIONLESS]),
                  tmp_path)
     assert result.stop_reason is None
-    check = statics_check(tmp_path)
+    check = statics_check(load_run(tmp_path))
     print(f"\n{term}: median relative error {100 * check['median_relative_error']:.1f} % over "
           f"{check['samples']} slow samples in contact")
     assert check["samples"] > 20
