@@ -1,4 +1,4 @@
-"""The demo's report as a reader sees it: opened in headless Chromium, every figure loads;
+"""The report as a reader sees it: opened in headless Chromium, every figure loads;
 read as HTML, its tables are tables (not Markdown shown in <pre>).
 
 CI installs Chromium with scripts/install-browser; without it these tests fail (not skip).
@@ -10,7 +10,6 @@ import json
 import re
 import shutil
 import subprocess
-import sys
 
 import pytest
 
@@ -172,13 +171,24 @@ noise: Fx 0.064 | Fy 0.064 - both in N</pre><pre>title
 
 
 @pytest.mark.slow
-def test_the_demo_report_shows_every_figure_and_real_tables(tmp_path):
-    browser()                                       # fail early, before the demo runs
-    out = tmp_path / "demo"
-    done = subprocess.run([sys.executable, "-m", "forcer", "demo", "--quick", "--out", str(out)],
-                          capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr[-2000:]
-    page = out / "report.html"
+def test_the_report_shows_every_figure_and_real_tables(tmp_path):
+    """A report over short runs of every kind (a group of two presses, a safety stop, free
+    space, an experiment with tables), opened in Chromium."""
+    from forcer.organizer.experiments import force_accuracy
+    from forcer.organizer.report import write_report
+    from forcer.organizer.runner import run
+    from forcer.organizer.scenario import load_run_config
+
+    browser()                                       # fail early, before the runs
+    runs = {"press-hogan": ("plate-press", ["duration_s=1"]),
+            "press-thesis": ("plate-press", ["duration_s=1", "controller.force_term=thesis"]),
+            "press-stop": ("plate-press", ["duration_s=0.6", "controller.K_N_per_m=3000",
+                                           "trajectory.target_xz_m=[0.45212, -0.95]"]),
+            "linear": ("linear", ["duration_s=1", "sequence=direct"])}
+    for folder, (scenario, overrides) in runs.items():
+        run(load_run_config(scenario, overrides), tmp_path / folder)
+    force_accuracy(tmp_path / "force-accuracy", [])
+    page, _ = write_report([tmp_path / f for f in [*runs, "force-accuracy"]], tmp_path / "report")
     images, broken = image_check(page, tmp_path)
     assert images >= 1 and broken == [], f"{len(broken)} of {images} images did not load: {broken}"
     text = page.read_text(encoding="utf-8")
