@@ -80,11 +80,15 @@ def _deadband(run: LoadedRun):
     return tuple(band) if band and any(b > 0 for b in band) else None
 
 
-def _impedance_rows(run: LoadedRun) -> np.ndarray:
-    """Indices of the impedance-control rows (all rows if there are none)."""
-    phase = run.history.array("phase")
-    rows = np.nonzero(phase == 1)[0]
-    return rows if len(rows) else np.arange(len(phase))
+def _impedance_rows(run: LoadedRun):
+    """The impedance-control rows: a slice when they are one stretch (as in every run
+    sequence), else their indices; all rows if there are none."""
+    rows = np.nonzero(run.history.array("phase") == 1)[0]
+    if not len(rows):
+        return slice(None)
+    if rows[-1] - rows[0] + 1 == len(rows):
+        return slice(int(rows[0]), int(rows[-1]) + 1)
+    return rows
 
 
 def draw_figures(run: LoadedRun) -> dict:
@@ -101,11 +105,11 @@ def draw_figures(run: LoadedRun) -> dict:
         return {}
     rows = _impedance_rows(run)
     h = run.history
-    t = h.array("t")[rows]
-    x0 = h.array("x0")[rows]
-    x2 = h.array("x_2dof")[rows]
-    tip = h.array("tip")[rows][:, [0, 2]]
-    F = h.array("F_int")[rows]
+    t = h.array("t", rows)
+    x0 = h.array("x0", rows)
+    x2 = h.array("x_2dof", rows)
+    tip = h.array("tip", rows)[:, [0, 2]]
+    F = h.array("F_int", rows)[:, [0, 2]]
     units = h.units("F_int")
     surface = contact_surface(run.config()) if run.record is not None else None
     figures = {}
@@ -116,7 +120,8 @@ def draw_figures(run: LoadedRun) -> dict:
     ax.plot(x2[step, 0], x2[step, 1], label="tool, 2-DOF kinematics (as the thesis logged)")
     ax.plot(tip[step, 0], tip[step, 1], alpha=0.8, label="tool tip, all six joints")
     if surface is not None:
-        _draw_surface(ax, surface, np.concatenate([x0[:, 0], x2[:, 0], tip[:, 0]]))
+        _draw_surface(ax, surface, [min(a[:, 0].min() for a in (x0, x2, tip)),
+                                    max(a[:, 0].max() for a in (x0, x2, tip))])
     ax.set_xlabel("X (m)")
     ax.set_ylabel("Z (m)")
     ax.set_aspect("equal", adjustable="datalim")
@@ -145,9 +150,9 @@ def draw_figures(run: LoadedRun) -> dict:
 
     fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), dpi=110, sharex=True)
     band = _deadband(run)
-    zero = not np.any(F[:, :3])
-    for ax, (i, name) in zip(axes, ((0, "X"), (2, "Z"))):
-        ax.plot(*envelope(t, F[:, i]), label=f"F_int {name}")
+    zero = not np.any(F)
+    for ax, (i, column, name) in zip(axes, ((0, 0, "X"), (2, 1, "Z"))):
+        ax.plot(*envelope(t, F[:, column]), label=f"F_int {name}")
         if band is not None and band[0] > 0:
             for sign in (1, -1):
                 ax.axhline(sign * band[0], color="grey", linestyle=":", linewidth=1,
@@ -174,13 +179,15 @@ def _zero_text(band) -> str:
     return "F_int was zero in every sample"
 
 
-def _draw_surface(ax, surface, xs: np.ndarray) -> None:
-    """The surface n . p = height as a line across the X range of ``xs`` (XZ plane)."""
+def _draw_surface(ax, surface, x_range) -> None:
+    """The surface n . p = height as a line across ``x_range`` (low, high) of the XZ plane,
+    widened to at least 6 cm."""
     normal, height = surface
     if abs(normal[2]) < 1e-9:
         return
-    half = max(0.6 * np.ptp(xs), 0.03)
-    x = np.array([-half, half]) + 0.5 * (xs.min() + xs.max())
+    low, high = x_range
+    half = max(0.6 * (high - low), 0.03)
+    x = np.array([-half, half]) + 0.5 * (low + high)
     z = (height - normal[0] * x) / normal[2]
     ax.plot(x, z, color="tab:brown", linewidth=2, zorder=1, label=surface_label(surface))
 
@@ -231,10 +238,10 @@ def draw_press_comparison(runs: list[LoadedRun]):
     for index, run in enumerate(runs):
         color = f"C{index % 10}"
         rows = _impedance_rows(run)
-        t = run.history.array("t")[rows]
+        t = run.history.array("t", rows)
         surface = contact_surface(run.config()) if run.record is not None else None
         normal = surface[0] if surface is not None else np.array([0.0, 0.0, 1.0])
-        press = -(run.history.array("F_int")[rows][:, :3] @ normal)
+        press = -(run.history.array("F_int", rows)[:, :3] @ normal)
         predicted = ((run.summary or {}).get("contact") or {}).get("predicted_normal_force_N")
         label = _run_label(run) + ("" if predicted is None else f"; predicted {predicted:.2f} N")
         ax.plot(*envelope(t, press), color=color, label=label)
@@ -268,7 +275,11 @@ def press_comparison_figure(runs: list[LoadedRun], out_dir: Path) -> list[Path]:
 
 
 def _save(fig, path: Path) -> Path:
+    """Save and close; Agg renders long lines in chunks (dense envelopes otherwise take
+    seconds and ~100 MB each)."""
+    plt = _pyplot()
     fig.tight_layout()
-    fig.savefig(path)
-    _pyplot().close(fig)
+    with plt.rc_context({"agg.path.chunksize": 2000}):
+        fig.savefig(path)
+    plt.close(fig)
     return path
