@@ -87,7 +87,7 @@ def _contact_lines(summary: dict) -> list[str]:
     c = summary.get("contact")
     if not c:
         return []
-    lines = [f"  steady press on the surface, last {c['window_s']:.0f} s: "
+    lines = [f"  steady press on the surface, last {c['window_s']:.3g} s: "
              f"{c['normal_force_mean_N']:.2f} N (sd {c['normal_force_sd_N']:.2f} N; positive: "
              "the tool pushes on it)"]
     if c.get("predicted_normal_force_N") is not None:

@@ -22,7 +22,7 @@ from forcer.coordinator.parallel import ParallelProcessor
 from forcer.coordinator.safety import (SafetyLimits, StopRequest, check_coefficient_age,
                                        check_finite, check_joint_range, check_missed_packets,
                                        check_singularity)
-from forcer.errors import ConfigError, ForcerError, SensorTimeout
+from forcer.errors import ConfigError, SensorTimeout
 from forcer.hardware.interface import ArmInterface
 from forcer.model.puma560 import Puma560
 from forcer.sensing.jr3 import decode_packet

@@ -191,7 +191,7 @@ def _steady_press(run) -> str:
         return (f"steady press {c.get('normal_force_mean_N', 0.0):.2f} N "
                 f"(sd {c.get('normal_force_sd_N', 0.0):.2f})")
     return (f"steady press {c['normal_force_mean_N']:.2f} N (sd {c['normal_force_sd_N']:.2f}) "
-            f"over the last {c['window_s']:.0f} s beside {c['predicted_normal_force_N']:.2f} N "
+            f"over the last {c['window_s']:.2g} s beside {c['predicted_normal_force_N']:.2f} N "
             f"predicted by {c['prediction']} ({100 * c['relative_difference']:+.1f} %)")
 
 

@@ -1,6 +1,8 @@
 """The compliance pair of section 5.4 (the circle cut by the aluminium platform) with plant
 joint friction and contact friction off: the measured quasi-static forces follow each law's
-closed-loop statics within 15 %."""
+closed-loop statics (median over the slow samples in contact) at the agreement documented in
+docs/results.md: Hogan's law 6.7 %, the printed term 2.9 %, the passive law 13.6 % (the wrist's
+PD compliance comes on top of the passive statics where the load bends the wrist)."""
 
 import pytest
 
@@ -14,14 +16,13 @@ FRICTIONLESS = ["plant.friction=none", "plant.scene.friction=0.0", "sequence=dir
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("term", ["hogan", "thesis", "passive"])
-def test_quasi_static_forces_follow_the_statics(tmp_path, term):
+@pytest.mark.parametrize("term, agreement", [("hogan", 0.08), ("thesis", 0.04),
+                                             ("passive", 0.15)])
+def test_quasi_static_forces_follow_the_statics(tmp_path, term, agreement):
     scenario = "compliance-passive" if term == "passive" else "compliance-active"
     result = run(load_run_config(scenario, [f"controller.force_term={term}", *FRICTIONLESS]),
                  tmp_path)
     assert result.stop_reason is None
     check = statics_check(load_run(tmp_path))
-    print(f"\n{term}: median relative error {100 * check['median_relative_error']:.1f} % over "
-          f"{check['samples']} slow samples in contact")
     assert check["samples"] > 20
-    assert check["median_relative_error"] < 0.15
+    assert check["median_relative_error"] < agreement

@@ -166,7 +166,7 @@ def test_interrupted_and_killed_runs_are_reported_as_such(report, runs):
     assert killed.stop["kind"] == "killed" and killed.truncated and killed.history.rows == 200
     page = _page(report[1])
     body = _run_section(page, interrupted.label)
-    assert "Forcer: interrupted" in body and "interrupted: test" in body
+    assert "Forcer: interrupted" in body and "interrupted by test" in body
     body = _run_section(page, killed.label)
     assert "Forcer: interrupted" in body and "history truncated: 200 rows" in body
     assert "metrics (computed from the truncated history)" in body

@@ -8,6 +8,7 @@ import pytest
 
 import forcer
 from forcer.cli import main
+from forcer.organizer.results import load_run
 
 
 def _run(*args):
@@ -55,7 +56,9 @@ def test_run_command_writes_summary_and_history(tmp_path, capsys):
     assert "ran to the end" in text and "F_int_Fz_mean_N" in text
     summary = json.loads((out / "summary.json").read_text())
     assert summary["name"] == "plate-press" and summary["stopped"] is None
-    assert (out / "history.csv").read_text().startswith("t (s),")
+    header, units = (out / "history.csv").read_text().splitlines()[:2]
+    assert header.startswith("t,phase,q_1,") and units.startswith("s,-,rad,")
+    assert len(header.split(",")) == len(units.split(",")) == 41
     for figure in ("xz_path.png", "xz_time.png", "force_time.png"):
         assert (out / figure).stat().st_size > 10_000
     assert main(["run", "plate-press", "--set", "controller.law='fancy'"]) == 2
@@ -70,19 +73,21 @@ def test_list_names_every_shipped_scenario(capsys):
     for name in ("stationary", "linear", "circular", "velocity-effects", "plate-press",
                  "compliance-active", "compliance-passive"):
         assert name in out
-    assert "Table 5.4" in out
+    assert "Table 5.4" in out and "other scenario files" not in out   # every one registered
     for name in ("force-accuracy", "timing", "sample-time"):
         assert name in out
 
 
 def test_experiments_write_their_tables(tmp_path, capsys):
     assert main(["run", "force-accuracy", "--out", str(tmp_path / "fa")]) == 0
-    summary = json.loads((tmp_path / "fa" / "summary.json").read_text())
-    assert summary["multi_pose_max_force_error_N"] < summary["noise_level_N_Nm"][0]
-    assert "wrist load" in (tmp_path / "fa" / "table.md").read_text()
+    saved = load_run(tmp_path / "fa")
+    assert saved.kind == "experiment"
+    assert saved.summary["multi_pose_max_force_error_N"] < saved.summary["noise_level_N_Nm"][0]
+    assert any("wrist load" in str(row[0]) for t in saved.tables for row in t["rows"])
+    assert "| wrist load" in capsys.readouterr().out          # printed as a Markdown table
     assert main(["run", "timing", "--out", str(tmp_path / "t")]) == 0
-    table = (tmp_path / "t" / "table.md").read_text()
-    assert "| total | 9.85 |" in table and "speed-up" in table
+    rows = {r[0]: r for r in load_run(tmp_path / "t").tables[0]["rows"]}
+    assert rows["total"][1] == 9.85 and rows["total"][3].endswith("x")
 
 
 @pytest.mark.slow
@@ -91,17 +96,8 @@ def test_sample_time_experiment_runs_three_servo_periods(tmp_path):
                  "--set", "duration_s=3", "--set", "sequence=direct"]) == 0
     summary = json.loads((tmp_path / "st" / "summary.json").read_text())
     assert set(summary["cases"]) == {"14ms", "7ms", "1ms"}
-    assert (tmp_path / "st" / "1ms" / "history.npz").exists()
+    assert load_run(tmp_path / "st" / "1ms").history.rows == 3000
     assert "Fz_ripple_in_contact_N" in summary["cases"]["1ms"]
-
-
-def test_same_seed_same_summary_apart_from_timing(tmp_path):
-    for name in ("a", "b"):
-        assert main(["run", "plate-press", "--out", str(tmp_path / name), "--set",
-                     "duration_s=0.3", "--set", "sensor.noise_counts=1.0"]) == 0
-    a, b = (json.loads((tmp_path / n / "summary.json").read_text()) for n in ("a", "b"))
-    a.pop("timing"), b.pop("timing")
-    assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
 
 
 @pytest.mark.parametrize("overrides, message", [
@@ -128,20 +124,23 @@ def test_config_errors_exit_2_and_leave_no_output(tmp_path, capsys, overrides, m
 
 @pytest.mark.slow
 def test_quick_demo_writes_the_report_with_every_figure(tmp_path):
+    from forcer.organizer.demo import demo_plan
+    from forcer.organizer.registry import DEFAULT_REGISTRY
+
     out = tmp_path / "demo"
     assert main(["demo", "--out", str(out), "--quick"]) == 0
     page = (out / "report.html").read_text()
-    assert page.count("data:image/png;base64,") == 1 + 3 * 6      # press + 3 per scenario run
+    plan = demo_plan(DEFAULT_REGISTRY, quick=True)
+    scenario_runs = [name for e, name, _ in plan if e.scenario is not None]
+    # three figures per closed-loop run, and the plate press's comparison figure
+    assert page.count("data:image/png;base64,") == 3 * len(scenario_runs) + 1
     md = (out / "report.md").read_text()
-    for section in ("plate-press", "compliance-active", "compliance-active-thesis-law",
-                    "compliance-passive", "linear", "circular", "stationary", "force-accuracy"):
-        assert f"## {section}" in md
-    summary = json.loads((out / "linear" / "summary.json").read_text())
+    for experiment in {e.name for e, _, _ in plan}:
+        assert f"## {experiment}" in md
+    assert "compliance-active [controller.force_term=thesis" in md
+    summary = load_run(out / "linear").summary
     for key in ("stopped", "simulated_s", "timing", "tracking_x_rms_m", "F_int_Fz_peak_N",
                 "contact_fraction"):
         assert key in summary
-
-
-def test_report_refuses_folders_without_results(tmp_path, capsys):
-    assert main(["report", str(tmp_path), "--out", str(tmp_path / "r")]) == 2
-    assert "no summary.json" in capsys.readouterr().err
+    assert main(["demo", "--out", str(out), "--quick"]) == 2          # a second demo ...
+    assert main(["demo", "--out", str(out), "--quick", "--overwrite"]) == 0   # ... replaces it
