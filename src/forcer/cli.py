@@ -18,6 +18,7 @@ SUBCOMMANDS = {
     "accuracy": "the force-sensing accuracy test of thesis Table 5.2, and what explains it",
     "run": "run an experiment (see 'forcer list') or a scenario file and save its results",
     "list": "list the experiments",
+    "export": "write a saved run as MCAP (opens in Foxglove)",
 }
 
 
@@ -63,6 +64,13 @@ def _parser() -> argparse.ArgumentParser:
     accuracy.add_argument("--study", action="store_true",
                           help="also run the defect study: which error gives the thesis's 4-6 N")
     sub.add_parser("list", help=SUBCOMMANDS["list"])
+    export = sub.add_parser("export", help=SUBCOMMANDS["export"])
+    export.add_argument("folder", help="a run folder written by 'forcer run'")
+    export.add_argument("--mcap", action="store_true", required=True,
+                        help="as MCAP: one topic per channel group, JSON messages with schemas")
+    export.add_argument("--out", default=None, help="the file (default FOLDER/run.mcap)")
+    export.add_argument("--every", type=int, default=1,
+                        help="keep every n-th servo tick (default 1: all)")
     run = sub.add_parser("run", help=SUBCOMMANDS["run"])
     run.add_argument("scenario", help="an experiment name (see 'forcer list') or a scenario "
                                       "file (TOML)")
@@ -228,6 +236,20 @@ def _report(args, registry) -> tuple[str, int]:
     return f"wrote {html_path} and {md_path}", 0
 
 
+def _export(args) -> str:
+    from pathlib import Path
+
+    from forcer.organizer.export import TOPICS, export_mcap
+    from forcer.organizer.results import load_run
+
+    run = load_run(args.folder)
+    path = export_mcap(run, Path(args.out) if args.out else Path(args.folder) / "run.mcap",
+                       args.every)
+    note = " (the history is truncated: the run was killed)" if run.truncated else ""
+    return (f"wrote {path}: {run.history.rows // args.every} ticks on "
+            f"{', '.join(TOPICS)} and /events{note}")
+
+
 def _list(registry) -> str:
     from forcer.organizer.scenario import builtin_scenarios
 
@@ -261,6 +283,8 @@ def _dispatch(args, registry) -> tuple[str, int]:
         return _accuracy(args), 0
     if args.command == "run":
         return _run(args, registry)
+    if args.command == "export":
+        return _export(args), 0
     return _list(registry), 0
 
 
