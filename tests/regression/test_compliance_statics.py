@@ -1,8 +1,8 @@
 """The compliance pair of section 5.4 (the circle cut by the aluminium platform) with plant
 joint friction and contact friction off: the measured quasi-static forces follow each law's
 closed-loop statics (median over the slow samples in contact) at the agreement documented in
-docs/results.md: Hogan's law 6.7 %, the printed term 2.9 %, the passive law 13.6 % (the wrist's
-PD compliance comes on top of the passive statics where the load bends the wrist)."""
+docs/results.md: Hogan's law 8 %, the printed term 4 %, the passive law 15 % (the wrist's PD
+compliance comes on top of the passive statics where the load bends the wrist)."""
 
 import pytest
 
