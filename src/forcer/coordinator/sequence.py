@@ -82,8 +82,7 @@ def run_sequence(servo: ServoProcessor, sequence: RunSequence,
             servo.move_to(sequence.ready_q_rad, sequence.ready_move_s)
             servo.pipeline.calibrate_ready_pose(servo.collect_counts(sequence.calibration_samples))
             servo.move_to(sequence.start_q_rad, sequence.start_move_s)
-            here = servo.planar.position(servo.hw.read_encoders()[1:3])
-            interpolator.lead_in(here, clock.servo_cycles(sequence.lead_in_s))
+            interpolator.lead_in(servo.tool_xz(), clock.servo_cycles(sequence.lead_in_s))
         servo.run_impedance(interpolator, clock.servo_cycles(sequence.impedance_s))
     except Interrupted as exc:
         stop = Stop("interrupted", f"interrupted by {exc}", exc.signal)

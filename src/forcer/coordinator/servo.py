@@ -275,6 +275,10 @@ class ServoProcessor:
                 self.parallel.post(self.tick, q23)
             self._send(tau, q, qd, x, x0, impedance, age, interpolator.set_point_index)
 
+    def tool_xz(self) -> np.ndarray:
+        """Where the tool is now, (x, z) from the encoders through the 2-DOF kinematics."""
+        return self.planar.position(self.hw.read_encoders()[1:3])
+
     def stop(self, reason: str) -> None:
         """Stop the arm and record why (the history is flushed)."""
         self.hw.stop_arm(reason)

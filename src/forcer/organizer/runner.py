@@ -22,7 +22,7 @@ from forcer.control import trajectory as paths
 from forcer.control.joint_pd import JointPD
 from forcer.control.trajectory import Interpolator, SetPointTable
 from forcer.coordinator.history import History, write_json_atomic
-from forcer.coordinator.parallel import InProcessParallel, ProcessParallel
+from forcer.coordinator.parallel import InProcessParallel, ParallelProcessor, ProcessParallel
 from forcer.coordinator.safety import StopRequest
 from forcer.coordinator.sequence import READY_Q_DEG, RunSequence, Stop, run_sequence
 from forcer.coordinator.servo import ServoConfig, ServoProcessor, servo_history
@@ -82,10 +82,12 @@ def _table(config: RunConfig, planar, start_q, thesis_limit: bool) -> SetPointTa
 
 def build(config: RunConfig, out_dir: str | Path | None = None,
           stop_request: StopRequest | None = None, progress=None,
-          hardware: ArmInterface | None = None, overwrite: bool = False) -> BuiltRun:
+          hardware: ArmInterface | None = None, parallel: ParallelProcessor | None = None,
+          overwrite: bool = False) -> BuiltRun:
     """Wire the hardware, the force pipeline, the Parallel and Servo processors and the
     history for ``config``. ``hardware``: another arm to run on (default: the simulated arm
-    the config describes; e.g. a :class:`~forcer.hardware.fake.KinematicArm`). The output
+    the config describes; e.g. a :class:`~forcer.hardware.fake.KinematicArm`); ``parallel``:
+    another coefficient processor (default: the one the config names). The output
     folder is made (and, with ``overwrite``, cleared) only after every check has passed: see
     :func:`forcer.organizer.outdir.prepare_out_dir`.
 
@@ -120,9 +122,9 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
         timestep_us=config.plant_timestep_us, sensor_spec=spec, sensor_defects=defects,
         seed=config.seed, interrupt_period_us=config.interrupt_us,
         encoder_offsets_rad=np.deg2rad(config.encoder_offsets_deg))
-    if config.parallel_mode == "process":
+    if parallel is None and config.parallel_mode == "process":
         parallel = ProcessParallel(model, config.gains, config.force_term, config.model)
-    else:
+    elif parallel is None:
         parallel = InProcessParallel(planar, config.gains, config.force_term, config.model)
     out = Path(out_dir) if out_dir is not None else None
     if out is not None:
