@@ -113,3 +113,20 @@ def test_uncorrected_encoder_offsets_are_a_poor_fit(arm):
     poses = _poses(arm, _sensor(4), D([0, 0, 0, 2, 0, -2]))
     with pytest.raises(CalibrationError, match="estimate_offsets"):
         ForcePipeline.thesis(arm).calibrate_multi_pose(poses)
+
+
+def test_calibration_does_not_import_the_pipeline():
+    """No import circle: calibration.py imports neither the pipeline nor the package; the
+    pipeline imports Calibration from it, and the public names are the same objects."""
+    import ast
+
+    import forcer.sensing.calibration as calibration
+    import forcer.sensing.pipeline as pipeline
+    from forcer.sensing import Calibration
+
+    tree = ast.parse(open(calibration.__file__).read())
+    imported = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
+    imported |= {a.name for node in ast.walk(tree) if isinstance(node, ast.Import)
+                 for a in node.names}
+    assert not {"forcer.sensing", "forcer.sensing.pipeline"} & imported
+    assert Calibration is calibration.Calibration is pipeline.Calibration

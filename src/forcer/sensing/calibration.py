@@ -1,5 +1,6 @@
 """Calibration of the force pipeline: the thesis's two procedures and a multi-pose least
-squares that goes beyond them.
+squares that goes beyond them, and the Calibration record they produce (the pipeline
+imports it from here; this module does not import the pipeline).
 
 * Ready pose (eq. 3.61-3.65): constants from one pose where 0R6 = I.
 * Sensed mass (eq. 3.66-3.72): tool hanging down, then pointing up.
@@ -18,9 +19,9 @@ import numpy as np
 
 from forcer.errors import CalibrationError, ModelInputError, SensorFault
 from forcer.sensing.jr3 import AXES
-from forcer.sensing.pipeline import Calibration
 
 __all__ = [
+    "Calibration",
     "MultiPoseResult",
     "PoseReadings",
     "default_calibration_poses_deg",
@@ -30,6 +31,27 @@ __all__ = [
 ]
 
 GRAVITY_DIRECTION_W = np.array([0.0, 0.0, -1.0])
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """What calibration determines (sensor-frame constants and the sensed tool).
+
+    Attributes:
+        constants_So_S: F_c of eq. 3.38, per axis (N, N m), sensor frame about So.
+        sensed_mass_kg: MTS = MTool + Mss (eq. 3.66).
+        sensed_cg_Tt_S: centre of gravity of MTS from the tool tip, sensor axes (m); the
+            thesis's is (0, 0, -Lcgs).
+        joint_offsets_rad: encoder offsets (6,) to add to measured joint angles before 0R6 is
+            computed (zero unless a multi-pose calibration estimated them).
+        method: how it was obtained.
+    """
+
+    constants_So_S: np.ndarray
+    sensed_mass_kg: float
+    sensed_cg_Tt_S: np.ndarray
+    joint_offsets_rad: np.ndarray
+    method: str = "none"
 
 
 def _mean_counts(counts) -> np.ndarray:

@@ -15,12 +15,14 @@ opposite to the environment's force on the tool; gravity is not an environment f
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
 from forcer.errors import ModelInputError, SafetyStop, SensorFault
 from forcer.model.puma560 import Puma560, as_joint_vector
+from forcer.sensing.calibration import (Calibration, fit_multi_pose, ready_pose_constants,
+                                        sensed_mass_from_two_readings)
 from forcer.sensing.jr3 import AXES, JR3Spec
 
 __all__ = [
@@ -105,27 +107,6 @@ def apply_deadband(F, band_N: float, band_Nm: float) -> np.ndarray:
 
 
 # -- the pipeline ----------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Calibration:
-    """What calibration determines (sensor-frame constants and the sensed tool).
-
-    Attributes:
-        constants_So_S: F_c of eq. 3.38, per axis (N, N m), sensor frame about So.
-        sensed_mass_kg: MTS = MTool + Mss (eq. 3.66).
-        sensed_cg_Tt_S: centre of gravity of MTS from the tool tip, sensor axes (m); the
-            thesis's is (0, 0, -Lcgs).
-        joint_offsets_rad: encoder offsets (6,) to add to measured joint angles before 0R6 is
-            computed (zero unless a multi-pose calibration estimated them).
-        method: how it was obtained.
-    """
-
-    constants_So_S: np.ndarray
-    sensed_mass_kg: float
-    sensed_cg_Tt_S: np.ndarray
-    joint_offsets_rad: np.ndarray
-    method: str = "none"
-
-
 class ForcePipeline:
     """Counts and joint angles in, interface force F_int_Tt_W out.
 
@@ -216,8 +197,6 @@ class ForcePipeline:
         except Fcz = Fmz + MTS g; the weight has no lever arm about the sensor there. The
         result replaces ``self.calibration`` and is returned.
         """
-        from forcer.sensing.calibration import ready_pose_constants
-
         constants = ready_pose_constants(counts, self.spec.count_size,
                                          self.calibration.sensed_mass_kg, self.gravity_m_s2)
         self.calibration = replace(self.calibration, constants_So_S=constants,
@@ -228,8 +207,6 @@ class ForcePipeline:
         """Eq. 3.66-3.72: the sensed transducer mass Mss from the tool hanging straight down
         and pointing straight up; sets MTS = MTool + Mss and Fcz. Returns the new calibration
         (Mss is its ``sensed_mass_kg`` less ``tool_mass_kg``)."""
-        from forcer.sensing.calibration import sensed_mass_from_two_readings
-
         fcz, mss = sensed_mass_from_two_readings(counts_down, counts_up, self.spec.count_size,
                                                  tool_mass_kg, self.gravity_m_s2)
         constants = np.array(self.calibration.constants_So_S, dtype=float)
@@ -243,8 +220,6 @@ class ForcePipeline:
         mass and centre of gravity, optionally encoder offsets of joints 4-6. Sets the
         calibration and returns the MultiPoseResult with its residuals (see
         :func:`forcer.sensing.calibration.fit_multi_pose`)."""
-        from forcer.sensing.calibration import fit_multi_pose
-
         result = fit_multi_pose(self, poses, estimate_offsets=estimate_offsets, **options)
         self.calibration = result.calibration
         return result
