@@ -6,7 +6,8 @@ against bare ``mj_step`` on the same model in the same run (goal: overhead at mo
 "interface" is what a coordinator does every interrupt: write currents, wait for the
 interrupt (the plant steps, the JR3 latches on its cycle), read the encoders and the force
 packet. It is timed at a 1 ms interrupt (one plant step per call, the worst case) and at the
-thesis's 7 ms.
+thesis's 7 ms. "bare" is one mj_step per Python call on a second arm settled the same way
+(held at the pose, on the plate in the contact case), so both time the same physics.
 """
 
 from __future__ import annotations
@@ -78,7 +79,11 @@ def main() -> None:
             arm = _arm(scene, interrupt_us)
             _interface_steps_per_s(arm, hold, 0.2)        # settle onto the plate
             contacts = arm.plant.data.ncon
-            bare = _bare_steps_per_s(_arm(scene, interrupt_us), args.seconds)
+            # bare steps from the same settled state, the last currents held (a fresh arm with
+            # no currents would fall onto its joint limits and time different physics)
+            settled = _arm(scene, interrupt_us)
+            _interface_steps_per_s(settled, hold, 0.2)
+            bare = _bare_steps_per_s(settled, args.seconds)
             through = _interface_steps_per_s(arm, hold, args.seconds)
             print(f"{label:30s} {interrupt_us / 1000:7.0f}ms {bare:13.0f} {through:11.0f} "
                   f"{bare / through:8.2f}x   (contacts: {contacts})")

@@ -109,3 +109,77 @@ def test_14_ms_reads_of_a_10_ms_sensor_never_time_out():
 def test_non_finite_true_wrench_is_a_sensor_fault():
     with pytest.raises(SensorFault, match="finite"):
         JR3Sensor().convert([0, 0, np.nan, 0, 0, 0])
+
+
+# -- the plain numpy forms the device model used to have: its fast paths must equal them ----
+def _reference_convert(sensor, wrench):
+    d = sensor.defects
+    value = d.gain * np.asarray(wrench, dtype=float) + d.bias
+    if np.any(d.noise_std > 0):
+        value = value + sensor.rng.standard_normal(6) * d.noise_std
+    with np.errstate(over="ignore"):
+        raw = np.round(value * (1.0 / sensor.spec.count_size))
+    saturated = (raw < -2048) | (raw > 2047)
+    return np.clip(raw, -2048, 2047).astype(np.int64), saturated
+
+
+def _reference_packet(counts, saturated, sequence):
+    words = np.empty(11, dtype=np.int64)
+    words[0] = 0x4A52
+    words[1] = int(np.dot(np.asarray(saturated, dtype=np.int64), 1 << np.arange(6))) | (
+        (sequence % 256) << 8)
+    words[2:8] = np.asarray(counts).astype(np.int64) & 0xFFFF
+    words[8] = words[:8].sum() & 0xFFFF
+    words[9] = words[10] = 0x5AA5
+    return words.astype(np.uint16)
+
+
+@pytest.mark.parametrize("noisy", [False, True])
+def test_fast_conversion_equals_the_plain_form_bit_for_bit(noisy):
+    rng = np.random.default_rng(11)
+    spec = JR3Spec()
+    defects = JR3Defects(bias=rng.normal(0, 2, 6), gain=rng.uniform(0.9, 1.1, 6),
+                         noise_std=spec.count_size * (2 if noisy else 0))
+    fast = JR3Sensor(spec, defects, rng=np.random.default_rng(5))
+    plain = JR3Sensor(spec, defects, rng=np.random.default_rng(5))
+    cases = [rng.normal(0, 1, 6) * spec.full_scale * scale for scale in (0.01, 0.5, 1.5)
+             for _ in range(300)]
+    cases += [(np.arange(6) - 2.5) * spec.count_size,                  # exact half counts
+              np.full(6, 1e300), np.full(6, -1e308), -0.0 * np.ones(6)]  # beyond any scale
+    for wrench in cases:
+        counts, saturated = fast.convert(wrench)
+        want_counts, want_saturated = _reference_convert(plain, wrench)
+        assert counts.dtype == np.int64 and saturated.dtype == bool
+        assert np.array_equal(counts, want_counts), wrench
+        assert np.array_equal(saturated, want_saturated), wrench
+
+
+def test_timed_packets_equal_the_plain_conversion_and_encoding():
+    spec = JR3Spec(cycle_us=10_000)
+    defects = JR3Defects(noise_std=spec.count_size)
+    sensor = JR3Sensor(spec, defects, rng=np.random.default_rng(3))
+    plain = JR3Sensor(spec, defects, rng=np.random.default_rng(3))
+    rng = np.random.default_rng(4)
+    for k in range(300):
+        wrench = rng.normal(0, 1.2, 6) * spec.full_scale
+        sensor.update(k * 10_000, wrench)
+        if k:
+            expected = _reference_packet(*_reference_convert(plain, previous), k - 1)
+            assert np.array_equal(sensor.read_packet(k * 10_000), expected)
+        previous = wrench
+
+
+@settings(max_examples=300, deadline=None)
+@given(counts=st.lists(st.integers(-2048, 2047), min_size=6, max_size=6),
+       sat=st.lists(st.booleans(), min_size=6, max_size=6), seq=st.integers(0, 10**9))
+def test_fast_packet_encoding_equals_the_plain_form(counts, sat, seq):
+    got = encode_packet(np.array(counts), np.array(sat), seq)
+    assert got.dtype == np.uint16
+    assert np.array_equal(got, _reference_packet(counts, sat, seq))
+
+
+def test_encode_refuses_counts_outside_12_bits():
+    from forcer.errors import ModelInputError
+    for bad in ([2048, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, -2049], [0, 0, 0]):
+        with pytest.raises(ModelInputError, match="counts must be 6 integers"):
+            encode_packet(np.array(bad), np.zeros(6, bool), 0)

@@ -210,3 +210,46 @@ def test_bad_options_are_refused():
         SimulatedArm.build(friction="sticky")
     with pytest.raises(ConfigError, match="unknown scene"):
         SimulatedArm.build(scene="moon")
+
+
+@pytest.mark.parametrize("timestep_us, interrupt_us, cycle_us", [
+    (1000, 7000, 10_000), (1000, 1000, 10_000), (2000, 6000, 9_000), (2000, 4000, 1_500),
+    (500, 3500, 10_000)])
+def test_the_jr3_latches_at_the_first_plant_step_of_each_cycle(timestep_us, interrupt_us,
+                                                               cycle_us):
+    """The wait loop steps the plant in runs between latches; it must latch exactly where
+    stepping one plant step at a time would: at every step time t with t % cycle < step."""
+    arm = SimulatedArm.build(plant_set="thesis", friction="none", timestep_us=timestep_us,
+                             interrupt_period_us=interrupt_us, sensor_cycle_us=cycle_us)
+    latched, update = [], arm.sensor.update
+    arm.sensor.update = lambda t, wrench: (latched.append((t, arm.plant.data.time)),
+                                           update(t, wrench))
+    for _ in range(60):
+        arm.wait_for_interrupt()
+    end = 60 * interrupt_us
+    expected = [t for t in range(timestep_us, end + 1, timestep_us) if t % cycle_us < timestep_us]
+    assert [t for t, _ in latched] == expected
+    # the wrench is taken after the plant has really reached that time
+    np.testing.assert_allclose([s for _, s in latched], np.array(expected) * 1e-6, atol=1e-9)
+    assert arm.time_us == end
+
+
+def test_fast_encoders_and_currents_equal_the_plain_forms():
+    offsets = D([0.3, -0.2, 0.1, 2.0, 0, -2.0])
+    arm = SimulatedArm.build(plant_set="thesis", friction="stiction", encoder_offsets_rad=offsets)
+    rng = np.random.default_rng(8)
+    limit = arm.motors.current_limit_A
+    torque_per_A = arm.motors.gear_ratio * arm.motors.torque_constant_Nm_per_A
+    for _ in range(200):
+        arm.plant.data.qpos[:6] = rng.uniform(-3, 3, 6)
+        q = arm.plant.data.qpos[:6]
+        step = arm.encoder_resolution_rad
+        assert np.array_equal(arm.read_encoders(), np.round((q + offsets) * (1.0 / step)) * step)
+        current = rng.normal(0, 1.5, 6) * limit
+        arm.write_currents(current)
+        plain = np.clip(current, -limit, limit)
+        assert np.array_equal(arm.current_A, plain)
+        assert np.array_equal(arm.plant.data.ctrl[:6], plain * torque_per_A)
+    reading = arm.read_encoders()
+    reading[:] = 0.0                                  # the caller owns what it got
+    assert not np.array_equal(arm.read_encoders(), reading)

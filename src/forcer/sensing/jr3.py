@@ -27,6 +27,7 @@ word  content
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -51,6 +52,8 @@ PACKET_WORDS = 11
 HEADER_WORD = 0x4A52
 TRAILER_WORD = 0x5AA5
 COUNT_MIN, COUNT_MAX = -2048, 2047
+_SIX = range(6)
+_NO_NOISE = (0.0,) * 6
 
 
 def _frozen(values, shape=(6,)) -> np.ndarray:
@@ -141,20 +144,23 @@ class JR3Reading:
 def encode_packet(counts: np.ndarray, saturated: np.ndarray, sequence: int) -> np.ndarray:
     """The 11-word DMA packet (uint16) for one sample."""
     counts = np.asarray(counts)
-    if counts.shape != (6,) or counts.min() < COUNT_MIN or counts.max() > COUNT_MAX:
+    values = counts.tolist() if counts.shape == (6,) else None
+    if values is None or min(values) < COUNT_MIN or max(values) > COUNT_MAX:
         raise ModelInputError(f"counts must be 6 integers in [{COUNT_MIN}, {COUNT_MAX}], "
                               f"got {counts}")
-    flags = int(np.dot(np.asarray(saturated, dtype=np.int64), _FLAG_BITS))
-    words = np.empty(PACKET_WORDS, dtype=np.int64)
-    words[0] = HEADER_WORD
-    words[1] = flags | ((sequence % 256) << 8)
-    words[2:8] = counts.astype(np.int64) & 0xFFFF
-    words[8] = words[:8].sum() & 0xFFFF
-    words[9] = words[10] = TRAILER_WORD
-    return words.astype(np.uint16)
+    flags = 0
+    for i, s in enumerate(np.asarray(saturated, dtype=np.int64).tolist()):
+        flags += s << i
+    return np.array(_packet_words([int(c) for c in values], flags, sequence), dtype=np.uint16)
 
 
-_FLAG_BITS = 1 << np.arange(6, dtype=np.int64)
+def _packet_words(counts: list, flags: int, sequence: int) -> list:
+    """The packet's words as Python ints (0..65535) from 6 int counts and the flag bits."""
+    words = [HEADER_WORD, flags | ((sequence % 256) << 8)] + [c & 0xFFFF for c in counts]
+    words.append(sum(words) & 0xFFFF)
+    words[1] &= 0xFFFF
+    words += (TRAILER_WORD, TRAILER_WORD)
+    return words
 
 
 def decode_packet(words) -> JR3Reading:
@@ -204,7 +210,8 @@ class JR3Sensor:
     def __init__(self, spec: JR3Spec | None = None, defects: JR3Defects | None = None,
                  rng: np.random.Generator | None = None) -> None:
         self.spec = spec or JR3Spec()
-        self._counts_per_unit = 1.0 / self.spec.count_size
+        self._counts_per_unit = (1.0 / self.spec.count_size).tolist()
+        self._cycle_us = self.spec.cycle_us
         self.defects = defects or JR3Defects()
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.reset()
@@ -213,25 +220,45 @@ class JR3Sensor:
         """Forget all samples (and optionally take a new random generator)."""
         if rng is not None:
             self.rng = rng
-        self._converting: JR3Reading | None = None   # latched, conversion under way
+        self._converting: list | None = None   # packet words latched, conversion under way
         self._converting_index = -1
-        self._finished: JR3Reading | None = None     # newest finished sample
+        self._finished: list | None = None     # packet words of the newest finished sample
         self._finished_index = -1
-        self._read_index = -1                        # cycle index of the newest sample read
+        self._read_index = -1                  # cycle index of the newest sample read
 
     def convert(self, wrench_So_S) -> tuple[np.ndarray, np.ndarray]:
-        """Counts (int, 6) and saturation flags (bool, 6) for the true wrench F_So_S."""
+        """Counts (int, 6) and saturation flags (bool, 6) for the true wrench F_So_S:
+        round((gain F + bias + noise) / count size), clipped to 12 bits."""
+        counts, flags = self._convert(wrench_So_S)
+        return (np.array(counts, dtype=np.int64),
+                np.array([(flags >> i) & 1 for i in range(6)], dtype=bool))
+
+    def _convert(self, wrench_So_S) -> tuple[list, int]:
+        """:meth:`convert` on plain Python floats, the saturation flags as status-word bits:
+        the numbers are the same, a 6-vector is cheaper this way than through numpy."""
         wrench = np.asarray(wrench_So_S, dtype=float)
-        if wrench.shape != (6,) or not np.isfinite(wrench).all():
+        values = wrench.tolist() if wrench.shape == (6,) else None
+        if values is None or not (math.isfinite(sum(values))
+                                  or all(map(math.isfinite, values))):
             raise SensorFault(f"true wrench on the transducer must be 6 finite numbers, got "
                               f"{wrench}")
-        d = self.defects
-        value = d.gain * wrench + d.bias
+        gain, bias, per_count = self._gain, self._bias, self._counts_per_unit
         if self._noisy:
-            value = value + self.rng.standard_normal(6) * d.noise_std
-        raw = np.round(value * self._counts_per_unit)
-        saturated = (raw < COUNT_MIN) | (raw > COUNT_MAX)
-        return np.clip(raw, COUNT_MIN, COUNT_MAX).astype(np.int64), saturated
+            noise = [n * s for n, s in zip(self.rng.standard_normal(6).tolist(),
+                                           self._noise_std)]
+        else:
+            noise = _NO_NOISE
+        try:       # round() is half to even, as np.round
+            raw = [round((gain[i] * values[i] + bias[i] + noise[i]) * per_count[i])
+                   for i in _SIX]
+        except OverflowError:                    # so large it scaled to +-inf: saturated
+            scaled = [(gain[i] * values[i] + bias[i] + noise[i]) * per_count[i] for i in _SIX]
+            raw = [round(v) if math.isfinite(v) else COUNT_MAX + 1 if v > 0 else COUNT_MIN - 1
+                   for v in scaled]
+        if min(raw) >= COUNT_MIN and max(raw) <= COUNT_MAX:
+            return raw, 0
+        flags = sum(1 << i for i, r in enumerate(raw) if not COUNT_MIN <= r <= COUNT_MAX)
+        return [min(max(r, COUNT_MIN), COUNT_MAX) for r in raw], flags
 
     @property
     def defects(self) -> JR3Defects:
@@ -241,32 +268,33 @@ class JR3Sensor:
     @defects.setter
     def defects(self, value: JR3Defects) -> None:
         self._defects = value
+        self._gain, self._bias = value.gain.tolist(), value.bias.tolist()
+        self._noise_std = value.noise_std.tolist()
         self._noisy = bool(np.any(value.noise_std > 0))
 
     def update(self, time_us: int, wrench_So_S) -> None:
         """Advance the device to ``time_us``; latch ``wrench_So_S`` if a cycle began since the
         last latch (the wrench is taken as the one at the cycle boundary). A latched sample
         is finished, and readable, one cycle later."""
-        index = time_us // self.spec.cycle_us
+        index = time_us // self._cycle_us
         self._promote(index)
         if index > self._converting_index:
-            counts, saturated = self.convert(wrench_So_S)
-            self._converting = JR3Reading(counts, saturated, index % 256)
+            counts, flags = self._convert(wrench_So_S)
+            self._converting = _packet_words(counts, flags, index)
             self._converting_index = index
 
     def _promote(self, index_now: int) -> None:
         if self._converting is not None and self._converting_index < index_now:
             self._finished, self._finished_index = self._converting, self._converting_index
-            self._converting, self._converting_index = None, self._converting_index
+            self._converting = None
 
     def read_packet(self, time_us: int) -> np.ndarray:
         """The packet of the newest finished sample not read yet; SensorTimeout if there is
         none (a read less than a cycle after the previous one)."""
-        self._promote(time_us // self.spec.cycle_us)
+        self._promote(time_us // self._cycle_us)
         if self._finished is None or self._finished_index <= self._read_index:
             raise SensorTimeout(
                 f"JR3 read at t = {time_us} us: no new sample since the last read "
-                f"(one conversion takes {self.spec.cycle_us} us)")
+                f"(one conversion takes {self._cycle_us} us)")
         self._read_index = self._finished_index
-        reading = self._finished
-        return encode_packet(reading.counts, reading.saturated, reading.sequence)
+        return np.array(self._finished, dtype=np.uint16)

@@ -3,6 +3,8 @@ the JR3 model fed by the F/T site, encoders and motor amplifiers."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from forcer.errors import ConfigError, SafetyStop
@@ -55,9 +57,14 @@ class SimulatedArm(ArmInterface):
         self._counts_per_rad = 1.0 / self.encoder_resolution_rad
         self._lower = np.ascontiguousarray(self.joint_limits_rad[:, 0])
         self._upper = np.ascontiguousarray(self.joint_limits_rad[:, 1])
+        self._limits = list(zip(self._lower.tolist(), self._upper.tolist()))
         self._current_limit = self.motors.current_limit_A
+        self._minus_current_limit = -self._current_limit
         self._torque_per_A = self.motors.gear_ratio * self.motors.torque_constant_Nm_per_A
+        self._encoder_buffer = np.empty(6)
+        self._interrupt_steps = interrupt_period_us // plant.timestep_us
         self._steps = 0
+        self._latch_step = self._next_latch_step()
         self._interrupts = 0
         self._stopped: str | None = None
         self.current_A = np.zeros(6)
@@ -97,38 +104,45 @@ class SimulatedArm(ArmInterface):
 
     def wait_for_interrupt(self) -> int:
         """Run the plant to the next interrupt, latching the JR3 at each of its cycle
-        boundaries on the way; stop the arm if a joint leaves its range."""
-        dt = self.plant.timestep_us
-        now = self._steps * dt
-        end = now + self._interrupt_us
-        sensor = self.sensor
-        while now < end:
-            n = (end - now) // dt
-            if sensor is not None:
-                cycle = sensor.spec.cycle_us
-                n = min(n, -(-((now // cycle + 1) * cycle - now) // dt))
-            self.plant.step(n)
-            self._steps += n
-            now = self._steps * dt
-            if sensor is not None and now % cycle < dt:
-                sensor.update(now, self.plant.ft_wrench_So_S())
+        boundaries on the way (at the first plant step at or after the boundary); stop the arm
+        if a joint leaves its range."""
+        plant, sensor = self.plant, self.sensor
+        steps = self._steps
+        end = steps + self._interrupt_steps
+        if sensor is None:
+            plant.step(end - steps)
+            self._steps = steps = end
+        latch = self._latch_step
+        while steps < end:
+            stop = end if end < latch else latch
+            plant.step(stop - steps)
+            self._steps = steps = stop
+            if stop == latch:
+                sensor.update(stop * plant.timestep_us, plant.ft_wrench_So_S())
+                self._latch_step = latch = self._next_latch_step()
         self._interrupts += 1
         if self._stopped is None:
             self._check_range()
         return self._interrupts
 
     def read_encoders(self) -> np.ndarray:
-        reading = self.plant.data.qpos[:6] + self.encoder_offsets_rad
-        return np.round(reading * self._counts_per_rad) * self.encoder_resolution_rad
+        buffer = self._encoder_buffer
+        np.add(self.plant.data.qpos[:6], self.encoder_offsets_rad, out=buffer)
+        np.multiply(buffer, self._counts_per_rad, out=buffer)
+        np.rint(buffer, out=buffer)                  # = np.round, half to even
+        return buffer * self.encoder_resolution_rad
 
     def write_currents(self, current_A) -> None:
         current = np.asarray(current_A, dtype=float)
-        if current.shape != (6,) or not np.isfinite(current).all():
+        # a finite sum means every current is finite; an infinite one is checked per element
+        if current.shape != (6,) or not (math.isfinite(sum(current.tolist()))
+                                         or np.isfinite(current).all()):
             self.stop_arm(f"non-finite or malformed current command {current}")
             raise SafetyStop(self._stopped)
         if self._stopped is not None:
             return
-        self.current_A = np.minimum(np.maximum(current, -self._current_limit), self._current_limit)
+        self.current_A = np.minimum(np.maximum(current, self._minus_current_limit),
+                                    self._current_limit)
         self.plant.set_joint_torques(self.current_A * self._torque_per_A)
 
     def read_force_packet(self) -> np.ndarray:
@@ -147,11 +161,20 @@ class SimulatedArm(ArmInterface):
         self.stop_arm("arm power off")
 
     # -- internals ----------------------------------------------------------------------------
+    def _next_latch_step(self) -> int:
+        """The first plant step at or after the JR3's next cycle boundary (a sample is latched
+        there); a cycle shorter than the step latches at every step."""
+        if self.sensor is None:
+            return -1
+        dt, cycle = self.plant.timestep_us, self.sensor.spec.cycle_us
+        boundary = (self._steps * dt // cycle + 1) * cycle
+        return -(-boundary // dt)
+
     def _check_range(self) -> None:
         q = self.plant.data.qpos[:6]
-        outside = (q < self._lower) | (q > self._upper)
-        if outside.any():
-            j = int(np.argmax(outside))
-            self.stop_arm(f"joint {j + 1} at {np.degrees(q[j]):.2f} deg left its range "
-                          f"{np.degrees(self._lower[j]):.0f}..{np.degrees(self._upper[j]):.0f} deg")
-            raise SafetyStop(self._stopped)
+        for j, (x, (lower, upper)) in enumerate(zip(q.tolist(), self._limits)):
+            if x < lower or x > upper:
+                self.stop_arm(f"joint {j + 1} at {np.degrees(q[j]):.2f} deg left its range "
+                              f"{np.degrees(self._lower[j]):.0f}.."
+                              f"{np.degrees(self._upper[j]):.0f} deg")
+                raise SafetyStop(self._stopped)

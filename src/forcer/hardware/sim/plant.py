@@ -88,7 +88,8 @@ class MujocoPlant:
                            if friction != "none" else np.zeros(6))
         if payload is not None:
             force, torque = (self.model.sensor(n).adr[0] for n in ("ft_force", "ft_torque"))
-            self._ft_slice = np.r_[force:force + 3, torque:torque + 3]
+            self._ft_slice = (slice(force, force + 6) if torque == force + 3
+                              else np.r_[force:force + 3, torque:torque + 3])
         self.reset(np.zeros(6))
 
     def reset(self, q: np.ndarray) -> None:
