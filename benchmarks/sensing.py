@@ -36,6 +36,11 @@ def main() -> None:
     F = scale_counts(counts, pipeline.spec.count_size)
     A, B = np.random.default_rng(0).normal(size=(2, 4, 4))
 
+    def force_tick(words):
+        """What the Servo processor does on a force tick (goal: at most about 10 us)."""
+        reading = decode_packet(words)
+        return pipeline.interface_force(reading.counts, q, reading.saturated)
+
     cases = [
         ("baseline: numpy 4x4 @ 4x4", lambda: A @ B),
         ("JR3Sensor.convert (device model)", lambda: sensor.convert(F)),
@@ -48,11 +53,16 @@ def main() -> None:
         ("rotate_to_world (eq. 3.51)", lambda: rotate_to_world(F, R_WS)),
         ("remove_tool_weight (eq. 3.54-3.60)",
          lambda: remove_tool_weight(F, R_WS, c.sensed_mass_kg, c.sensed_cg_Tt_S, 9.8062)),
-        ("interface_force (whole pipeline)", lambda: pipeline.interface_force(counts, q)),
+        ("interface_force_staged (reference)",
+         lambda: pipeline.interface_force_staged(counts, q, saturated)),
+        ("interface_force (whole pipeline)",
+         lambda: pipeline.interface_force(counts, q, saturated)),
+        ("force tick: decode + interface_force", lambda: force_tick(packet)),
     ]
     whole = print_table(cases, args.repeats)
     print(f"\nthesis (PDP-11/73, Table 5.3) force calculations: {THESIS_FORCE_CALCULATIONS_US:.0f} us;"
-          f" Forcer's whole pipeline is {THESIS_FORCE_CALCULATIONS_US / whole:.0f}x faster")
+          f" Forcer's force tick (decode + pipeline) is {THESIS_FORCE_CALCULATIONS_US / whole:.0f}x"
+          " faster")
 
 
 if __name__ == "__main__":

@@ -204,3 +204,78 @@ def test_nothing_non_finite_comes_out(arm):
     for _ in range(100):
         out = pipeline.interface_force(rng.integers(-2048, 2048, 6) * 0.5, random_rotation_pose(rng, arm))
         assert np.all(np.isfinite(out))
+
+
+# -- the fused fast path against the staged reference --------------------------------------
+def _calibrations(arm):
+    from dataclasses import replace
+
+    base = ForcePipeline.thesis(arm).calibration
+    rng = np.random.default_rng(21)
+    return [base,
+            replace(base, constants_So_S=rng.normal(0, 3, 6), method="random constants"),
+            replace(base, constants_So_S=rng.normal(0, 3, 6), sensed_cg_Tt_S=[0.01, -0.02, -0.2],
+                    joint_offsets_rad=D([0.5, -0.3, 0.2, 1.0, -2.0, 3.0]), method="offsets")]
+
+
+def _outcome(call):
+    try:
+        return call(), None
+    except Exception as exc:   # noqa: BLE001  the type and message are what is compared
+        return None, (type(exc), str(exc))
+
+
+@pytest.mark.parametrize("deadband", [None, (6.0, 0.5)])
+def test_fused_interface_force_equals_the_staged_stages(arm, deadband):
+    from forcer.sensing.accuracy import TABLE_5_2_POSES_DEG
+
+    pipeline = ForcePipeline.thesis(arm, limit_factors=[0.9, 0.9, 0.8, 0.7, 0.7, 0.7],
+                                    deadband=deadband)
+    rng = np.random.default_rng(9)
+    poses = [D(p) for p in TABLE_5_2_POSES_DEG] + [random_rotation_pose(rng, arm)
+                                                   for _ in range(30)]
+    checked = errors = 0
+    for calibration in _calibrations(arm):
+        pipeline.calibration = calibration          # the fused path follows a new record
+        for q in poses:
+            for scale in (50, 900, 2047):
+                counts = rng.integers(-scale, scale + 1, 6)
+                saturated = rng.random(6) < 0.03
+                for c, s in ((counts, None), (counts * 0.5, saturated), (counts.tolist(), None)):
+                    fast_trace, staged_trace = {}, {}
+                    fast = _outcome(lambda: pipeline.interface_force(c, q, s, fast_trace))
+                    staged = _outcome(lambda: pipeline.interface_force_staged(c, q, s,
+                                                                              staged_trace))
+                    assert fast[1] == staged[1]
+                    if fast[1] is not None:
+                        errors += 1
+                        continue
+                    np.testing.assert_allclose(fast[0], staged[0], rtol=0, atol=1e-12)
+                    assert fast_trace.keys() == staged_trace.keys()
+                    for key in staged_trace:
+                        np.testing.assert_allclose(fast_trace[key], staged_trace[key], rtol=0,
+                                                   atol=1e-12, err_msg=key)
+                    assert _outcome(lambda: pipeline.interface_force(c, q, s))[0].tolist() == \
+                        fast[0].tolist()                             # no trace: same numbers
+                    checked += 1
+    assert checked > 300 and errors > 50              # both outcomes were exercised
+
+
+def test_fused_interface_force_raises_the_staged_errors(arm):
+    pipeline = ForcePipeline.thesis(arm, limit_factors=[1, 0.5, 0.5, 1, 1, 0.5])
+    q = D([0, -90, 90, 0, 0, 0])
+    cases = [([0, 0, np.nan, 0, 0, 0], q, None), ([np.inf, 0, 0, 0, 0, 0], q, None),
+             ([1e308, 1e308, 0, 0, 0, 0], q, None), ([1, 2, 3], q, None),
+             (np.zeros(6), [0, np.nan, 0, 0, 0, 0], None), (np.zeros(6), [0, 0, 0], None),
+             ([0, 0, 1500, 0, 0, 0], q, None), ([0, -1100, 0, 0, 0, 0], q, None),
+             ([0, 0, 0, 0, 0, -2047], q, None),
+             ([2047, 0, 0, 0, 0, 0], q, np.eye(6, dtype=bool)[0]),
+             ([0, 0, 0, 0, 0, 0], q, np.eye(6, dtype=bool)[4])]
+    for counts, joints, saturated in cases:
+        fast = _outcome(lambda: pipeline.interface_force(counts, joints, saturated))
+        staged = _outcome(lambda: pipeline.interface_force_staged(counts, joints, saturated))
+        assert staged[1] is not None and fast[1] == staged[1], (counts, joints)
+        assert issubclass(fast[1][0], (SensorFault, SafetyStop))
+    huge_q = [1e308, 1e308, 0, 0, 0, 0]            # finite: no error, though sum(q) is inf
+    np.testing.assert_allclose(pipeline.interface_force(np.ones(6), huge_q),
+                               pipeline.interface_force_staged(np.ones(6), huge_q), atol=1e-12)

@@ -53,6 +53,18 @@ class Calibration:
     joint_offsets_rad: np.ndarray
     method: str = "none"
 
+    def __post_init__(self) -> None:
+        # a frozen record: its arrays are read-only copies (the pipeline caches them)
+        for name, shape in (("constants_So_S", (6,)), ("sensed_cg_Tt_S", (3,)),
+                            ("joint_offsets_rad", (6,))):
+            value = np.array(getattr(self, name), dtype=float)
+            if value.shape != shape or not np.all(np.isfinite(value)):
+                raise ModelInputError(f"Calibration.{name} must be {shape[0]} finite numbers, "
+                                      f"got {value}")
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "sensed_mass_kg", float(self.sensed_mass_kg))
+
 
 def _mean_counts(counts) -> np.ndarray:
     array = np.asarray(counts, dtype=float)

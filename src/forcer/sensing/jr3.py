@@ -168,10 +168,11 @@ def decode_packet(words) -> JR3Reading:
     array = np.asarray(words)
     if array.shape != (PACKET_WORDS,):
         raise SensorFault(f"JR3 packet must have {PACKET_WORDS} words, got shape {array.shape}")
-    if not np.issubdtype(array.dtype, np.integer):
+    w = array.tolist()
+    if array.dtype.kind not in "iu":            # not an integer array
         if not np.isfinite(array).all() or (array != np.round(array)).any():
             raise SensorFault(f"JR3 packet words must be integers, got {array}")
-    w = [int(v) for v in array.tolist()]
+        w = [int(v) for v in w]
     if min(w) < 0 or max(w) > 0xFFFF:
         raise SensorFault(f"JR3 packet words must be 16-bit (0..65535), got {array}")
     if w[0] != HEADER_WORD:
@@ -186,11 +187,13 @@ def decode_packet(words) -> JR3Reading:
     if w[1] & 0x00C0:
         raise SensorFault(f"JR3 packet status word 0x{w[1]:04X} has reserved bits 6-7 set")
     counts = [v - 0x10000 if v >= 0x8000 else v for v in w[2:8]]
-    bad = [f"{AXES[i]}={c}" for i, c in enumerate(counts) if not COUNT_MIN <= c <= COUNT_MAX]
-    if bad:
+    if min(counts) < COUNT_MIN or max(counts) > COUNT_MAX:
+        bad = [f"{AXES[i]}={c}" for i, c in enumerate(counts) if not COUNT_MIN <= c <= COUNT_MAX]
         raise SensorFault(f"JR3 packet counts out of the 12-bit range: {', '.join(bad)}")
-    saturated = np.array([(w[1] >> i) & 1 for i in range(6)], dtype=bool)
-    return JR3Reading(np.array(counts, dtype=np.int64), saturated, w[1] >> 8)
+    status = w[1]
+    saturated = np.array([status & 1, status & 2, status & 4, status & 8, status & 16,
+                          status & 32], dtype=bool)
+    return JR3Reading(np.array(counts, dtype=np.int64), saturated, status >> 8)
 
 
 class JR3Sensor:

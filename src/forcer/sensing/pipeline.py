@@ -15,6 +15,8 @@ opposite to the environment's force on the tool; gravity is not an environment f
 
 from __future__ import annotations
 
+import math
+import operator
 from dataclasses import replace
 
 import numpy as np
@@ -36,6 +38,8 @@ __all__ = [
     "shift_to_tool_tip",
     "subtract_calibration",
 ]
+
+_SIX = range(6)
 
 
 # -- stages --------------------------------------------------------------------------------
@@ -134,6 +138,7 @@ class ForcePipeline:
             raise ModelInputError(f"deadband must be (band_N >= 0, band_Nm >= 0), got {deadband}")
         self.deadband = deadband
         self.gravity_m_s2 = arm.gravity_m_s2
+        self._fast: tuple = (None,)       # see _fast_constants
 
     @classmethod
     def thesis(cls, arm: Puma560 | None = None, **options) -> "ForcePipeline":
@@ -163,7 +168,64 @@ class ForcePipeline:
     def interface_force(self, counts, q, saturated=None, trace: dict | None = None) -> np.ndarray:
         """F_int_Tt_W: the wrench the tool applies to the environment, world axes, about the
         tool tip. Raises SensorFault for non-finite or malformed counts, SafetyStop over the
-        limits. ``trace``, if a dict, receives every intermediate wrench by monogram name."""
+        limits. ``trace``, if a dict, receives every intermediate wrench by monogram name.
+
+        This is the stages of :meth:`interface_force_staged` (eq. 3.36-3.60) fused on plain
+        Python floats, the same numbers to rounding; any input that would raise is handed to
+        the staged form, so the errors are its errors."""
+        counts_array = np.asarray(counts, dtype=float)
+        q_array = np.asarray(q, dtype=float)
+        if counts_array.shape != (6,) or q_array.shape != (6,):
+            return self.interface_force_staged(counts, q, saturated, trace)
+        n = counts_array.tolist()
+        if not (math.isfinite(sum(n)) and math.isfinite(sum(q_array.tolist()))):
+            return self.interface_force_staged(counts, q, saturated, trace)
+        fast = self._fast
+        if fast[0] is not self.calibration:
+            fast = self._fast = self._fast_constants()
+        _, per_count, constants, limits, offsets, lts, weight, (cx, cy, cz) = fast
+        # eq. 3.36-3.38: scale the counts, subtract the calibration constants
+        F_m = [n[i] * per_count[i] for i in _SIX]
+        F = [F_m[i] - constants[i] for i in _SIX]
+        # eq. 3.39: anything over a limit, or saturated, stops in the staged form
+        if any(map(operator.gt, map(abs, F), limits)) or (
+                saturated is not None and any(np.asarray(saturated).tolist())):
+            return self.interface_force_staged(counts, q, saturated, trace)
+        # eq. 3.42-3.46: moments about the tool tip
+        fx, fy, fz, mx, my, mz = F
+        mx += lts * fy
+        my -= lts * fx
+        # eq. 3.51: world axes, R_WS = 0R6 (as fkine, q already checked)
+        X_WT = self.arm.dynamics.tool_pose(q_array if offsets is None else q_array + offsets)
+        (r00, r01, r02, _), (r10, r11, r12, _), (r20, r21, r22, _), _ = X_WT.tolist()
+        Fw = [r00 * fx + r01 * fy + r02 * fz, r10 * fx + r11 * fy + r12 * fz,
+              r20 * fx + r21 * fy + r22 * fz, r00 * mx + r01 * my + r02 * mz,
+              r10 * mx + r11 * my + r12 * mz, r20 * mx + r21 * my + r22 * mz]
+        # eq. 3.54-3.60: F_int = F_g - F_totext, the sensed weight at r = R_WS cg from the tip
+        rx = r00 * cx + r01 * cy + r02 * cz
+        ry = r10 * cx + r11 * cy + r12 * cz
+        F_int = np.array([-Fw[0], -Fw[1], -weight - Fw[2], -ry * weight - Fw[3],
+                          rx * weight - Fw[4], -Fw[5]])
+        result = F_int if self.deadband is None else apply_deadband(F_int, *self.deadband)
+        if trace is not None:
+            trace.update(F_m_So_S=np.array(F_m), F_totext_So_S=np.array(F),
+                         F_totext_Tt_S=np.array([fx, fy, fz, mx, my, mz]),
+                         F_totext_Tt_W=np.array(Fw), F_int_Tt_W=F_int, R_WS=X_WT[:3, :3])
+        return result
+
+    def _fast_constants(self) -> tuple:
+        """What :meth:`interface_force` needs from the calibration, as Python floats (rebuilt
+        whenever ``calibration`` is replaced; it is a frozen record)."""
+        c = self.calibration
+        offsets = c.joint_offsets_rad if np.any(c.joint_offsets_rad) else None
+        return (c, self.spec.count_size.tolist(), c.constants_So_S.tolist(),
+                self.limits.tolist(), offsets, self.sensor_to_tip_m,
+                c.sensed_mass_kg * self.gravity_m_s2, tuple(c.sensed_cg_Tt_S.tolist()))
+
+    def interface_force_staged(self, counts, q, saturated=None,
+                               trace: dict | None = None) -> np.ndarray:
+        """:meth:`interface_force` stage by stage, each stage the documented function of this
+        module (the reference the fused form is tested against)."""
         counts = np.asarray(counts, dtype=float)
         if counts.shape != (6,) or not np.isfinite(counts).all():
             raise SensorFault(f"force sensor counts must be 6 finite numbers, got {counts}")
