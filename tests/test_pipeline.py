@@ -279,3 +279,56 @@ def test_fused_interface_force_raises_the_staged_errors(arm):
     huge_q = [1e308, 1e308, 0, 0, 0, 0]            # finite: no error, though sum(q) is inf
     np.testing.assert_allclose(pipeline.interface_force(np.ones(6), huge_q),
                                pipeline.interface_force_staged(np.ones(6), huge_q), atol=1e-12)
+
+
+# -- counts for a pose and a load (the pipeline run backwards) -----------------------------
+BIAS = np.array([1.5, -2.0, 3.0, 0.1, -0.15, 0.05])
+
+
+def test_counts_for_a_load_are_what_the_transducer_carries_rounded(arm):
+    from forcer.sensing.accuracy import TABLE_5_2_POSES_DEG
+
+    pipeline = ForcePipeline.thesis(arm)
+    rng = np.random.default_rng(17)
+    half = SPEC.count_size / 2
+    L = arm.payload.sensor_to_tip_m
+    # half a count per sensor axis, carried to world axes at the tip (shift, then rotation)
+    bound_F = np.linalg.norm(half[:3])
+    bound_M = np.linalg.norm([half[3] + L * half[1], half[4] + L * half[0], half[5]])
+    poses = [D(p) for p in TABLE_5_2_POSES_DEG] + [D([0, -90, 90, 0, 0, 0])] + [
+        random_rotation_pose(rng, arm) for _ in range(20)]
+    for q in poses:
+        for F in (np.zeros(6), np.array([0, 0, -10.0, 0, 0, 0]),
+                  np.r_[rng.normal(0, 5, 3), rng.normal(0, 0.3, 3)]):
+            counts = pipeline.counts_for(q, F, BIAS)
+            assert counts.dtype == np.int64
+            # independent ground truth: the environment pushes the tool with -F_int
+            exact = (transducer_wrench(arm, q, -F) + BIAS) / SPEC.count_size
+            assert np.all(np.abs(counts - exact) <= 0.5 + 1e-9)
+            trace = {}
+            back = pipeline.interface_force(pipeline.counts_for(q, F), q, trace=trace)
+            assert np.all(np.abs(trace["F_totext_So_S"] - (exact * SPEC.count_size - BIAS))
+                          <= half + 1e-9)
+            assert np.linalg.norm(back[:3] - F[:3]) <= bound_F + 1e-9
+            assert np.linalg.norm(back[3:] - F[3:]) <= bound_M + 1e-9
+
+
+def test_counts_for_then_ready_pose_calibration_recovers_the_bias(arm):
+    pipeline = ForcePipeline.thesis(arm)
+    ready = D([0, -90, 90, 0, 0, 0])
+    pipeline.calibrate_ready_pose(pipeline.counts_for(ready, None, BIAS))
+    assert np.all(np.abs(pipeline.calibration.constants_So_S - BIAS) <= SPEC.count_size / 2)
+    q = D([40, -120, -15, -25, 63, 75])
+    F = pipeline.interface_force(pipeline.counts_for(q, [0, 0, -10.0, 0, 0, 0], BIAS), q)
+    np.testing.assert_allclose(F, [0, 0, -10.0, 0, 0, 0], atol=0.2)
+
+
+def test_counts_for_refuses_loads_beyond_full_scale_and_bad_input(arm):
+    pipeline = ForcePipeline.thesis(arm)
+    q = D([0, -90, 90, 0, 0, 0])
+    with pytest.raises(ModelInputError, match="beyond the sensor's 12 bits"):
+        pipeline.counts_for(q, [0, 0, 300.0, 0, 0, 0])
+    with pytest.raises(ModelInputError, match="6 finite numbers"):
+        pipeline.counts_for(q, [0, 0, np.nan, 0, 0, 0])
+    with pytest.raises(ModelInputError, match="q must"):
+        pipeline.counts_for([0, 0, 0], None)

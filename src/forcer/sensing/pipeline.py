@@ -250,6 +250,40 @@ class ForcePipeline:
                          F_int_Tt_W=F_int_Tt_W, R_WS=R_WS)
         return result
 
+    def counts_for(self, q, F_int_Tt_W=None, constants_So_S=None) -> np.ndarray:
+        """The counts (int, 6) a sensor would report at joint angles ``q`` while the tool
+        applies ``F_int_Tt_W`` to the environment (world axes, about the tool tip, as
+        :meth:`interface_force` returns it; default none): eq. 3.36-3.60 run backwards,
+
+            F_totext_Tt_W = F_g - F_int, F_Tt_S = R_WS^T F_totext_Tt_W (eq. 3.60, 3.51),
+            Mx_So = Mx_Tt - LTS Fy, My_So = My_Tt + LTS Fx (eq. 3.42-3.46),
+            counts = round((F_totext_So_S + F_c) / (Fscale / 2048)) (eq. 3.36-3.38),
+
+        with this pipeline's sensed tool and R_WS, and the sensor's own offsets F_c
+        (``constants_So_S``, N and N m; default this calibration's constants, so that
+        ``interface_force(counts_for(q, F), q)`` returns F to within half a count). For
+        example readings and tests; a real sensor adds noise. ModelInputError for a load
+        beyond the sensor's 12 bits.
+        """
+        c = self.calibration
+        R_WS = self.sensor_rotation(q)
+        F_int = np.zeros(6) if F_int_Tt_W is None else np.asarray(F_int_Tt_W, dtype=float)
+        bias = c.constants_So_S if constants_So_S is None else np.asarray(constants_So_S, float)
+        if F_int.shape != (6,) or bias.shape != (6,) or not (
+                np.isfinite(F_int).all() and np.isfinite(bias).all()):
+            raise ModelInputError(f"counts_for needs 6 finite numbers for F_int_Tt_W and for "
+                                  f"constants_So_S, got {F_int} and {bias}")
+        # F_int = F_g - F_totext is its own inverse: F_totext = F_g - F_int
+        F_totext_Tt_W = remove_tool_weight(F_int, R_WS, c.sensed_mass_kg, c.sensed_cg_Tt_S,
+                                           self.gravity_m_s2)
+        F_totext_Tt_S = np.concatenate([R_WS.T @ F_totext_Tt_W[:3], R_WS.T @ F_totext_Tt_W[3:]])
+        F_totext_So_S = shift_to_tool_tip(F_totext_Tt_S, -self.sensor_to_tip_m)  # tip -> So
+        counts = np.round((F_totext_So_S + bias) / self.spec.count_size)
+        if np.any((counts < -2048) | (counts > 2047)):
+            raise ModelInputError(f"counts_for: the load needs counts {counts}, beyond the "
+                                  f"sensor's 12 bits [-2048, 2047]")
+        return counts.astype(np.int64)
+
     # -- calibration (thesis procedures) ---------------------------------------------------
     def calibrate_ready_pose(self, counts) -> Calibration:
         """Eq. 3.61-3.65: calibration constants from readings taken at the ready pose
