@@ -156,10 +156,11 @@ def encode_packet(counts: np.ndarray, saturated: np.ndarray, sequence: int) -> n
 
 def _packet_words(counts: list, flags: int, sequence: int) -> list:
     """The packet's words as Python ints (0..65535) from 6 int counts and the flag bits."""
-    words = [HEADER_WORD, flags | ((sequence % 256) << 8)] + [c & 0xFFFF for c in counts]
-    words.append(sum(words) & 0xFFFF)
-    words[1] &= 0xFFFF
-    words += (TRAILER_WORD, TRAILER_WORD)
+    status = flags | ((sequence % 256) << 8)
+    a, b, c, d, e, f = counts
+    words = [HEADER_WORD, status & 0xFFFF, a & 0xFFFF, b & 0xFFFF, c & 0xFFFF, d & 0xFFFF,
+             e & 0xFFFF, f & 0xFFFF, 0, TRAILER_WORD, TRAILER_WORD]
+    words[8] = (HEADER_WORD + status + sum(words[2:8])) & 0xFFFF     # checksum of words 1-8
     return words
 
 
@@ -252,8 +253,11 @@ class JR3Sensor:
         else:
             noise = _NO_NOISE
         try:       # round() is half to even, as np.round
-            raw = [round((gain[i] * values[i] + bias[i] + noise[i]) * per_count[i])
-                   for i in _SIX]
+            if self._ideal:                      # gain 1, bias 0, no noise: 1 F + 0 = F
+                raw = [round(f * c) for f, c in zip(values, per_count)]
+            else:
+                raw = [round((gain[i] * values[i] + bias[i] + noise[i]) * per_count[i])
+                       for i in _SIX]
         except OverflowError:                    # so large it scaled to +-inf: saturated
             scaled = [(gain[i] * values[i] + bias[i] + noise[i]) * per_count[i] for i in _SIX]
             raw = [round(v) if math.isfinite(v) else COUNT_MAX + 1 if v > 0 else COUNT_MIN - 1
@@ -274,14 +278,17 @@ class JR3Sensor:
         self._gain, self._bias = value.gain.tolist(), value.bias.tolist()
         self._noise_std = value.noise_std.tolist()
         self._noisy = bool(np.any(value.noise_std > 0))
+        self._ideal = not self._noisy and not np.any(value.bias) and np.all(value.gain == 1.0)
 
     def update(self, time_us: int, wrench_So_S) -> None:
         """Advance the device to ``time_us``; latch ``wrench_So_S`` if a cycle began since the
         last latch (the wrench is taken as the one at the cycle boundary). A latched sample
         is finished, and readable, one cycle later."""
         index = time_us // self._cycle_us
-        self._promote(index)
         if index > self._converting_index:
+            if self._converting is not None:            # the sample under way is finished
+                self._finished, self._finished_index = self._converting, self._converting_index
+                self._converting = None
             counts, flags = self._convert(wrench_So_S)
             self._converting = _packet_words(counts, flags, index)
             self._converting_index = index

@@ -64,7 +64,7 @@ class SimulatedArm(ArmInterface):
         self._encoder_buffer = np.empty(6)
         self._interrupt_steps = interrupt_period_us // plant.timestep_us
         self._steps = 0
-        self._latch_step = self._next_latch_step()
+        self._latch_step = self._latch_after(0) if sensor is not None else -1
         self._interrupts = 0
         self._stopped: str | None = None
         self.current_A = np.zeros(6)
@@ -107,19 +107,19 @@ class SimulatedArm(ArmInterface):
         boundaries on the way (at the first plant step at or after the boundary); stop the arm
         if a joint leaves its range."""
         plant, sensor = self.plant, self.sensor
-        steps = self._steps
-        end = steps + self._interrupt_steps
+        end = self._steps + self._interrupt_steps
         if sensor is None:
-            plant.step(end - steps)
-            self._steps = steps = end
-        latch = self._latch_step
-        while steps < end:
-            stop = end if end < latch else latch
-            plant.step(stop - steps)
-            self._steps = steps = stop
-            if stop == latch:
-                sensor.update(stop * plant.timestep_us, plant.ft_wrench_So_S())
-                self._latch_step = latch = self._next_latch_step()
+            plant.step(self._interrupt_steps)
+            self._steps = end
+        else:
+            steps, latch = self._steps, self._latch_step
+            while steps < end:
+                stop = end if end < latch else latch
+                plant.step(stop - steps)
+                self._steps = steps = stop
+                if stop == latch:
+                    sensor.update(stop * plant.timestep_us, plant.ft_wrench_So_S())
+                    self._latch_step = latch = self._latch_after(stop)
         self._interrupts += 1
         if self._stopped is None:
             self._check_range()
@@ -127,7 +127,7 @@ class SimulatedArm(ArmInterface):
 
     def read_encoders(self) -> np.ndarray:
         buffer = self._encoder_buffer
-        np.add(self.plant.data.qpos[:6], self.encoder_offsets_rad, out=buffer)
+        np.add(self.plant.arm_qpos, self.encoder_offsets_rad, out=buffer)
         np.multiply(buffer, self._counts_per_rad, out=buffer)
         np.rint(buffer, out=buffer)                  # = np.round, half to even
         return buffer * self.encoder_resolution_rad
@@ -148,7 +148,7 @@ class SimulatedArm(ArmInterface):
     def read_force_packet(self) -> np.ndarray:
         if self.sensor is None:
             raise ConfigError("this arm has no force sensor (payload=None)")
-        return self.sensor.read_packet(self.time_us)
+        return self.sensor.read_packet(self._steps * self.plant.timestep_us)
 
     def stop_arm(self, reason: str) -> None:
         if self._stopped is None:
@@ -161,17 +161,14 @@ class SimulatedArm(ArmInterface):
         self.stop_arm("arm power off")
 
     # -- internals ----------------------------------------------------------------------------
-    def _next_latch_step(self) -> int:
-        """The first plant step at or after the JR3's next cycle boundary (a sample is latched
-        there); a cycle shorter than the step latches at every step."""
-        if self.sensor is None:
-            return -1
+    def _latch_after(self, step: int) -> int:
+        """The first plant step at or after the JR3's next cycle boundary after ``step`` (a
+        sample is latched there); a cycle shorter than the plant step latches at every step."""
         dt, cycle = self.plant.timestep_us, self.sensor.spec.cycle_us
-        boundary = (self._steps * dt // cycle + 1) * cycle
-        return -(-boundary // dt)
+        return -(-((step * dt // cycle + 1) * cycle) // dt)
 
     def _check_range(self) -> None:
-        q = self.plant.data.qpos[:6]
+        q = self.plant.arm_qpos
         for j, (x, (lower, upper)) in enumerate(zip(q.tolist(), self._limits)):
             if x < lower or x > upper:
                 self.stop_arm(f"joint {j + 1} at {np.degrees(q[j]):.2f} deg left its range "

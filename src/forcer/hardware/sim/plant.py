@@ -83,6 +83,8 @@ class MujocoPlant:
             if not np.array_equal(index, np.arange(6)):
                 raise ConfigError(f"plant model: the arm's {name} indices are {index}, "
                                   "expected 0..5")
+        self.arm_qpos = self.data.qpos[:6]        # live views into MjData (never reallocated)
+        self._ctrl = self.data.ctrl[:6]
         self._brakes = np.array([self.model.equality(f"brake{i + 1}").id for i in range(3)])
         self._offset_Nm = (friction_offset_Nm(FrictionModel.from_parameters(params))
                            if friction != "none" else np.zeros(6))
@@ -120,7 +122,7 @@ class MujocoPlant:
     # -- inputs ---------------------------------------------------------------------------
     def set_joint_torques(self, tau_Nm: np.ndarray) -> None:
         """Motor torques at the joints (N m), held until changed."""
-        self.data.ctrl[:6] = tau_Nm
+        self._ctrl[:] = tau_Nm
 
     def lock_brakes(self) -> None:
         """Engage the brakes of joints 1-3 where they are now."""
@@ -130,4 +132,4 @@ class MujocoPlant:
 
     def step(self, n: int = 1) -> None:
         """Advance n physics steps."""
-        mujoco.mj_step(self.model, self.data, nstep=n)
+        mujoco.mj_step(self.model, self.data, n)
