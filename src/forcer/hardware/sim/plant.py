@@ -83,7 +83,9 @@ class MujocoPlant:
             if not np.array_equal(index, np.arange(6)):
                 raise ConfigError(f"plant model: the arm's {name} indices are {index}, "
                                   "expected 0..5")
-        self.arm_qpos = self.data.qpos[:6]        # live views into MjData (never reallocated)
+        # live views into MjData (it is never reallocated); arm_qpos is the read-only one
+        self.arm_qpos = self.data.qpos[:6]
+        self.arm_qpos.setflags(write=False)
         self._ctrl = self.data.ctrl[:6]
         self._brakes = np.array([self.model.equality(f"brake{i + 1}").id for i in range(3)])
         self._offset_Nm = (friction_offset_Nm(FrictionModel.from_parameters(params))
