@@ -183,3 +183,23 @@ def test_encode_refuses_counts_outside_12_bits():
     for bad in ([2048, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, -2049], [0, 0, 0]):
         with pytest.raises(ModelInputError, match="counts must be 6 integers"):
             encode_packet(np.array(bad), np.zeros(6, bool), 0)
+
+
+@pytest.mark.parametrize("form", [list, lambda w: w.astype(np.int64), lambda w: w.astype(float),
+                                  lambda w: w.astype(np.int32)])
+def test_decode_reads_any_integer_valued_form_of_a_packet(form):
+    words = encode_packet(np.array([2047, -2048, 0, -1, 1, 300]),
+                          np.array([1, 0, 1, 0, 0, 1], bool), 260)
+    reading = decode_packet(form(words))
+    assert reading.counts.tolist() == [2047, -2048, 0, -1, 1, 300]
+    assert reading.saturated.tolist() == [True, False, True, False, False, True]
+    assert reading.sequence == 4
+    reading.saturated[0] = False                     # each reading owns its arrays
+    assert decode_packet(words).saturated[0]
+
+
+def test_negative_words_are_not_16_bit():
+    words = _good_packet().astype(np.int64)
+    words[3] = -1
+    with pytest.raises(SensorFault, match="16-bit"):
+        decode_packet(words)

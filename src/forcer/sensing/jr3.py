@@ -174,7 +174,7 @@ def decode_packet(words) -> JR3Reading:
         if not np.isfinite(array).all() or (array != np.round(array)).any():
             raise SensorFault(f"JR3 packet words must be integers, got {array}")
         w = [int(v) for v in w]
-    if min(w) < 0 or max(w) > 0xFFFF:
+    if array.dtype != np.uint16 and (min(w) < 0 or max(w) > 0xFFFF):
         raise SensorFault(f"JR3 packet words must be 16-bit (0..65535), got {array}")
     if w[0] != HEADER_WORD:
         raise SensorFault(f"JR3 packet header is 0x{w[0]:04X}, expected 0x{HEADER_WORD:04X}")
@@ -191,10 +191,11 @@ def decode_packet(words) -> JR3Reading:
     if min(counts) < COUNT_MIN or max(counts) > COUNT_MAX:
         bad = [f"{AXES[i]}={c}" for i, c in enumerate(counts) if not COUNT_MIN <= c <= COUNT_MAX]
         raise SensorFault(f"JR3 packet counts out of the 12-bit range: {', '.join(bad)}")
-    status = w[1]
-    saturated = np.array([status & 1, status & 2, status & 4, status & 8, status & 16,
-                          status & 32], dtype=bool)
-    return JR3Reading(np.array(counts, dtype=np.int64), saturated, status >> 8)
+    return JR3Reading(np.array(counts, dtype=np.int64), _SATURATION[w[1] & 0x3F].copy(),
+                      w[1] >> 8)
+
+
+_SATURATION = [np.array([(bits >> i) & 1 for i in range(6)], dtype=bool) for bits in range(64)]
 
 
 class JR3Sensor:

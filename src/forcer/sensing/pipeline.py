@@ -39,8 +39,6 @@ __all__ = [
     "subtract_calibration",
 ]
 
-_SIX = range(6)
-
 
 # -- stages --------------------------------------------------------------------------------
 def scale_counts(counts, count_size) -> np.ndarray:
@@ -185,8 +183,8 @@ class ForcePipeline:
             fast = self._fast = self._fast_constants()
         _, per_count, constants, limits, offsets, lts, weight, (cx, cy, cz) = fast
         # eq. 3.36-3.38: scale the counts, subtract the calibration constants
-        F_m = [n[i] * per_count[i] for i in _SIX]
-        F = [F_m[i] - constants[i] for i in _SIX]
+        F_m = list(map(operator.mul, n, per_count))
+        F = list(map(operator.sub, F_m, constants))
         # eq. 3.39: anything over a limit, or saturated, stops in the staged form
         if any(map(operator.gt, map(abs, F), limits)) or (
                 saturated is not None and any(np.asarray(saturated).tolist())):
