@@ -159,14 +159,12 @@ def test_timed_packets_equal_the_plain_conversion_and_encoding():
     defects = JR3Defects(noise_std=spec.count_size)
     sensor = JR3Sensor(spec, defects, rng=np.random.default_rng(3))
     plain = JR3Sensor(spec, defects, rng=np.random.default_rng(3))
-    rng = np.random.default_rng(4)
-    for k in range(300):
-        wrench = rng.normal(0, 1.2, 6) * spec.full_scale
+    wrenches = np.random.default_rng(4).normal(0, 1.2, (300, 6)) * spec.full_scale
+    for k, wrench in enumerate(wrenches):
         sensor.update(k * 10_000, wrench)
-        if k:
-            expected = _reference_packet(*_reference_convert(plain, previous), k - 1)
+        if k:                                # the sample latched one cycle ago
+            expected = _reference_packet(*_reference_convert(plain, wrenches[k - 1]), k - 1)
             assert np.array_equal(sensor.read_packet(k * 10_000), expected)
-        previous = wrench
 
 
 @settings(max_examples=300, deadline=None)
