@@ -235,8 +235,7 @@ class JR3Sensor:
         """Counts (int, 6) and saturation flags (bool, 6) for the true wrench F_So_S:
         round((gain F + bias + noise) / count size), clipped to 12 bits."""
         counts, flags = self._convert(wrench_So_S)
-        return (np.array(counts, dtype=np.int64),
-                np.array([(flags >> i) & 1 for i in range(6)], dtype=bool))
+        return np.array(counts, dtype=np.int64), _SATURATION[flags].copy()
 
     def _convert(self, wrench_So_S) -> tuple[list, int]:
         """:meth:`convert` on plain Python floats, the saturation flags as status-word bits:
@@ -252,7 +251,7 @@ class JR3Sensor:
             noise = [n * s for n, s in zip(self.rng.standard_normal(6).tolist(),
                                            self._noise_std)]
         else:
-            noise = _NO_NOISE
+            noise = _NO_NOISE                    # + 0.0 changes no count
         try:       # round() is half to even, as np.round
             if self._ideal:                      # gain 1, bias 0, no noise: 1 F + 0 = F
                 raw = [round(f * c) for f, c in zip(values, per_count)]
@@ -286,10 +285,8 @@ class JR3Sensor:
         last latch (the wrench is taken as the one at the cycle boundary). A latched sample
         is finished, and readable, one cycle later."""
         index = time_us // self._cycle_us
+        self._promote(index)
         if index > self._converting_index:
-            if self._converting is not None:            # the sample under way is finished
-                self._finished, self._finished_index = self._converting, self._converting_index
-                self._converting = None
             counts, flags = self._convert(wrench_So_S)
             self._converting = _packet_words(counts, flags, index)
             self._converting_index = index
