@@ -212,8 +212,9 @@ class ForcePipeline:
         return result
 
     def _fast_constants(self) -> tuple:
-        """What :meth:`interface_force` needs from the calibration, as Python floats (rebuilt
-        whenever ``calibration`` is replaced; it is a frozen record)."""
+        """What :meth:`interface_force` needs, as Python floats: rebuilt whenever
+        ``calibration`` is replaced (a frozen record); spec, limits, LTS and g are set once, at
+        construction."""
         c = self.calibration
         offsets = c.joint_offsets_rad if np.any(c.joint_offsets_rad) else None
         return (c, self.spec.count_size.tolist(), c.constants_So_S.tolist(),
