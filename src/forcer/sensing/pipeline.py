@@ -15,12 +15,16 @@ opposite to the environment's force on the tool; gravity is not an environment f
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import math
+import operator
+from dataclasses import replace
 
 import numpy as np
 
 from forcer.errors import ModelInputError, SafetyStop, SensorFault
 from forcer.model.puma560 import Puma560, as_joint_vector
+from forcer.sensing.calibration import (Calibration, fit_multi_pose, ready_pose_constants,
+                                        sensed_mass_from_two_readings)
 from forcer.sensing.jr3 import AXES, JR3Spec
 
 __all__ = [
@@ -105,27 +109,6 @@ def apply_deadband(F, band_N: float, band_Nm: float) -> np.ndarray:
 
 
 # -- the pipeline ----------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Calibration:
-    """What calibration determines (sensor-frame constants and the sensed tool).
-
-    Attributes:
-        constants_So_S: F_c of eq. 3.38, per axis (N, N m), sensor frame about So.
-        sensed_mass_kg: MTS = MTool + Mss (eq. 3.66).
-        sensed_cg_Tt_S: centre of gravity of MTS from the tool tip, sensor axes (m); the
-            thesis's is (0, 0, -Lcgs).
-        joint_offsets_rad: encoder offsets (6,) to add to measured joint angles before 0R6 is
-            computed (zero unless a multi-pose calibration estimated them).
-        method: how it was obtained.
-    """
-
-    constants_So_S: np.ndarray
-    sensed_mass_kg: float
-    sensed_cg_Tt_S: np.ndarray
-    joint_offsets_rad: np.ndarray
-    method: str = "none"
-
-
 class ForcePipeline:
     """Counts and joint angles in, interface force F_int_Tt_W out.
 
@@ -153,6 +136,7 @@ class ForcePipeline:
             raise ModelInputError(f"deadband must be (band_N >= 0, band_Nm >= 0), got {deadband}")
         self.deadband = deadband
         self.gravity_m_s2 = arm.gravity_m_s2
+        self._fast: tuple = (None,)       # see _fast_constants
 
     @classmethod
     def thesis(cls, arm: Puma560 | None = None, spec: JR3Spec | None = None,
@@ -184,7 +168,65 @@ class ForcePipeline:
     def interface_force(self, counts, q, saturated=None, trace: dict | None = None) -> np.ndarray:
         """F_int_Tt_W: the wrench the tool applies to the environment, world axes, about the
         tool tip. Raises SensorFault for non-finite or malformed counts, SafetyStop over the
-        limits. ``trace``, if a dict, receives every intermediate wrench by monogram name."""
+        limits. ``trace``, if a dict, receives every intermediate wrench by monogram name.
+
+        This is the stages of :meth:`interface_force_staged` (eq. 3.36-3.60) fused on plain
+        Python floats, the same numbers to rounding; any input that would raise is handed to
+        the staged form, so the errors are its errors."""
+        counts_array = np.asarray(counts, dtype=float)
+        q_array = np.asarray(q, dtype=float)
+        if counts_array.shape != (6,) or q_array.shape != (6,):
+            return self.interface_force_staged(counts, q, saturated, trace)
+        n = counts_array.tolist()
+        if not (math.isfinite(sum(n)) and math.isfinite(sum(q_array.tolist()))):
+            return self.interface_force_staged(counts, q, saturated, trace)
+        fast = self._fast
+        if fast[0] is not self.calibration:
+            fast = self._fast = self._fast_constants()
+        _, per_count, constants, limits, offsets, lts, weight, (cx, cy, cz) = fast
+        # eq. 3.36-3.38: scale the counts, subtract the calibration constants
+        F_m = list(map(operator.mul, n, per_count))
+        F = list(map(operator.sub, F_m, constants))
+        # eq. 3.39: anything over a limit, or saturated, stops in the staged form
+        if any(map(operator.gt, map(abs, F), limits)) or (
+                saturated is not None and any(np.asarray(saturated).tolist())):
+            return self.interface_force_staged(counts, q, saturated, trace)
+        # eq. 3.42-3.46: moments about the tool tip
+        fx, fy, fz, mx, my, mz = F
+        mx += lts * fy
+        my -= lts * fx
+        # eq. 3.51: world axes, R_WS = 0R6 (as fkine, q already checked)
+        X_WT = self.arm.dynamics.tool_pose(q_array if offsets is None else q_array + offsets)
+        (r00, r01, r02, _), (r10, r11, r12, _), (r20, r21, r22, _), _ = X_WT.tolist()
+        Fw = [r00 * fx + r01 * fy + r02 * fz, r10 * fx + r11 * fy + r12 * fz,
+              r20 * fx + r21 * fy + r22 * fz, r00 * mx + r01 * my + r02 * mz,
+              r10 * mx + r11 * my + r12 * mz, r20 * mx + r21 * my + r22 * mz]
+        # eq. 3.54-3.60: F_int = F_g - F_totext, the sensed weight at r = R_WS cg from the tip
+        rx = r00 * cx + r01 * cy + r02 * cz
+        ry = r10 * cx + r11 * cy + r12 * cz
+        F_int = np.array([-Fw[0], -Fw[1], -weight - Fw[2], -ry * weight - Fw[3],
+                          rx * weight - Fw[4], -Fw[5]])
+        result = F_int if self.deadband is None else apply_deadband(F_int, *self.deadband)
+        if trace is not None:
+            trace.update(F_m_So_S=np.array(F_m), F_totext_So_S=np.array(F),
+                         F_totext_Tt_S=np.array([fx, fy, fz, mx, my, mz]),
+                         F_totext_Tt_W=np.array(Fw), F_int_Tt_W=F_int, R_WS=X_WT[:3, :3])
+        return result
+
+    def _fast_constants(self) -> tuple:
+        """What :meth:`interface_force` needs, as Python floats: rebuilt whenever
+        ``calibration`` is replaced (a frozen record); spec, limits, LTS and g are set once, at
+        construction."""
+        c = self.calibration
+        offsets = c.joint_offsets_rad if np.any(c.joint_offsets_rad) else None
+        return (c, self.spec.count_size.tolist(), c.constants_So_S.tolist(),
+                self.limits.tolist(), offsets, self.sensor_to_tip_m,
+                c.sensed_mass_kg * self.gravity_m_s2, tuple(c.sensed_cg_Tt_S.tolist()))
+
+    def interface_force_staged(self, counts, q, saturated=None,
+                               trace: dict | None = None) -> np.ndarray:
+        """:meth:`interface_force` stage by stage, each stage the documented function of this
+        module (the reference the fused form is tested against)."""
         counts = np.asarray(counts, dtype=float)
         if counts.shape != (6,) or not np.isfinite(counts).all():
             raise SensorFault(f"force sensor counts must be 6 finite numbers, got {counts}")
@@ -209,6 +251,40 @@ class ForcePipeline:
                          F_int_Tt_W=F_int_Tt_W, R_WS=R_WS)
         return result
 
+    def counts_for(self, q, F_int_Tt_W=None, constants_So_S=None) -> np.ndarray:
+        """The counts (int, 6) a sensor would report at joint angles ``q`` while the tool
+        applies ``F_int_Tt_W`` to the environment (world axes, about the tool tip, as
+        :meth:`interface_force` returns it; default none): eq. 3.36-3.60 run backwards,
+
+            F_totext_Tt_W = F_g - F_int, F_Tt_S = R_WS^T F_totext_Tt_W (eq. 3.60, 3.51),
+            Mx_So = Mx_Tt - LTS Fy, My_So = My_Tt + LTS Fx (eq. 3.42-3.46),
+            counts = round((F_totext_So_S + F_c) / (Fscale / 2048)) (eq. 3.36-3.38),
+
+        with this pipeline's sensed tool and R_WS, and the sensor's own offsets F_c
+        (``constants_So_S``, N and N m; default this calibration's constants, so that
+        ``interface_force(counts_for(q, F), q)`` returns F to within half a count). For
+        example readings and tests; a real sensor adds noise. ModelInputError for a load
+        beyond the sensor's 12 bits.
+        """
+        c = self.calibration
+        R_WS = self.sensor_rotation(q)
+        F_int = np.zeros(6) if F_int_Tt_W is None else np.asarray(F_int_Tt_W, dtype=float)
+        bias = c.constants_So_S if constants_So_S is None else np.asarray(constants_So_S, float)
+        if F_int.shape != (6,) or bias.shape != (6,) or not (
+                np.isfinite(F_int).all() and np.isfinite(bias).all()):
+            raise ModelInputError(f"counts_for needs 6 finite numbers for F_int_Tt_W and for "
+                                  f"constants_So_S, got {F_int} and {bias}")
+        # F_int = F_g - F_totext is its own inverse: F_totext = F_g - F_int
+        F_totext_Tt_W = remove_tool_weight(F_int, R_WS, c.sensed_mass_kg, c.sensed_cg_Tt_S,
+                                           self.gravity_m_s2)
+        F_totext_Tt_S = np.concatenate([R_WS.T @ F_totext_Tt_W[:3], R_WS.T @ F_totext_Tt_W[3:]])
+        F_totext_So_S = shift_to_tool_tip(F_totext_Tt_S, -self.sensor_to_tip_m)  # tip -> So
+        counts = np.round((F_totext_So_S + bias) / self.spec.count_size)
+        if np.any((counts < -2048) | (counts > 2047)):
+            raise ModelInputError(f"counts_for: the load needs counts {counts}, beyond the "
+                                  f"sensor's 12 bits [-2048, 2047]")
+        return counts.astype(np.int64)
+
     # -- calibration (thesis procedures) ---------------------------------------------------
     def calibrate_ready_pose(self, counts) -> Calibration:
         """Eq. 3.61-3.65: calibration constants from readings taken at the ready pose
@@ -218,8 +294,6 @@ class ForcePipeline:
         except Fcz = Fmz + MTS g; the weight has no lever arm about the sensor there. The
         result replaces ``self.calibration`` and is returned.
         """
-        from forcer.sensing.calibration import ready_pose_constants
-
         constants = ready_pose_constants(counts, self.spec.count_size,
                                          self.calibration.sensed_mass_kg, self.gravity_m_s2)
         self.calibration = replace(self.calibration, constants_So_S=constants,
@@ -230,8 +304,6 @@ class ForcePipeline:
         """Eq. 3.66-3.72: the sensed transducer mass Mss from the tool hanging straight down
         and pointing straight up; sets MTS = MTool + Mss and Fcz. Returns the new calibration
         (Mss is its ``sensed_mass_kg`` less ``tool_mass_kg``)."""
-        from forcer.sensing.calibration import sensed_mass_from_two_readings
-
         fcz, mss = sensed_mass_from_two_readings(counts_down, counts_up, self.spec.count_size,
                                                  tool_mass_kg, self.gravity_m_s2)
         constants = np.array(self.calibration.constants_So_S, dtype=float)
@@ -245,8 +317,6 @@ class ForcePipeline:
         mass and centre of gravity, optionally encoder offsets of joints 4-6. Sets the
         calibration and returns the MultiPoseResult with its residuals (see
         :func:`forcer.sensing.calibration.fit_multi_pose`)."""
-        from forcer.sensing.calibration import fit_multi_pose
-
         result = fit_multi_pose(self, poses, estimate_offsets=estimate_offsets, **options)
         self.calibration = result.calibration
         return result

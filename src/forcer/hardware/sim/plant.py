@@ -83,12 +83,17 @@ class MujocoPlant:
             if not np.array_equal(index, np.arange(6)):
                 raise ConfigError(f"plant model: the arm's {name} indices are {index}, "
                                   "expected 0..5")
+        # live views into MjData (it is never reallocated); arm_qpos is the read-only one
+        self.arm_qpos = self.data.qpos[:6]
+        self.arm_qpos.setflags(write=False)
+        self._ctrl = self.data.ctrl[:6]
         self._brakes = np.array([self.model.equality(f"brake{i + 1}").id for i in range(3)])
         self._offset_Nm = (friction_offset_Nm(FrictionModel.from_parameters(params))
                            if friction != "none" else np.zeros(6))
         if payload is not None:
             force, torque = (self.model.sensor(n).adr[0] for n in ("ft_force", "ft_torque"))
-            self._ft_slice = np.r_[force:force + 3, torque:torque + 3]
+            self._ft_slice = (slice(force, force + 6) if torque == force + 3
+                              else np.r_[force:force + 3, torque:torque + 3])
         self.reset(np.zeros(6))
 
     def reset(self, q: np.ndarray) -> None:
@@ -119,7 +124,7 @@ class MujocoPlant:
     # -- inputs ---------------------------------------------------------------------------
     def set_joint_torques(self, tau_Nm: np.ndarray) -> None:
         """Motor torques at the joints (N m), held until changed."""
-        self.data.ctrl[:6] = tau_Nm
+        self._ctrl[:] = tau_Nm
 
     def lock_brakes(self) -> None:
         """Engage the brakes of joints 1-3 where they are now."""
@@ -129,4 +134,4 @@ class MujocoPlant:
 
     def step(self, n: int = 1) -> None:
         """Advance n physics steps."""
-        mujoco.mj_step(self.model, self.data, nstep=n)
+        mujoco.mj_step(self.model, self.data, n)
