@@ -1,25 +1,28 @@
 """Steps per second of the simulated plant behind the arm interface, with and without contact,
 against bare ``mj_step`` on the same model in the same run (goal: overhead at most 1.3x).
 
-    python3 benchmarks/plant.py [--seconds 5]
+    python3 benchmarks/plant.py [--seconds 3]
 
 "interface" is what a coordinator does every interrupt: write currents, wait for the
-interrupt (the plant steps, the JR3 latches on its cycle), read the encoders and the force
-packet. It is timed at a 1 ms interrupt (one plant step per call, the worst case) and at the
-thesis's 7 ms. "bare" is one mj_step per Python call on a second arm settled the same way
-(held at the pose, on the plate in the contact case), so both time the same physics.
+interrupt (the plant steps, the JR3 latches on its cycle), read the encoders, and read the
+force packet on the force ticks the coordinator's clock sets (``Clock.force_servo_periods``:
+every second interrupt at 7 ms with the JR3's 10 ms cycle, as IMPSER2 version 3.0 did; every
+tenth at 1 ms). It is timed at a 1 ms interrupt (one plant step per call, the worst case) and
+at the thesis's 7 ms. "bare" is one mj_step per Python call on a second arm settled the same way
+(held at the pose, on the plate in the contact case), so both time the same physics. The two alternate in ten short blocks per case and the median
+ratio is printed.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
-from contextlib import suppress
 
 import mujoco
 import numpy as np
 
-from forcer import Puma560, SensorTimeout
+from forcer import Puma560
+from forcer.coordinator.clock import Clock
 from forcer.hardware.sim.arm import SimulatedArm
 from forcer.hardware.sim.scenes import Scene
 
@@ -41,21 +44,25 @@ def _bare_steps_per_s(arm: SimulatedArm, seconds: float) -> float:
     return steps / (time.perf_counter() - start)
 
 
+BLOCKS = 10           # alternating bare / interface blocks per case (the median ratio is shown)
 KP_NM_PER_RAD = np.array([300.0, 300.0, 300.0, 30.0, 30.0, 30.0])
 
 
 def _interface_steps_per_s(arm: SimulatedArm, hold_Nm: np.ndarray, seconds: float) -> float:
     """A coordinator's minimum: gravity plus a stiff joint spring, as currents, each interrupt."""
     per_interrupt = arm.interrupt_period_us // arm.plant.timestep_us
+    clock = Clock(arm.plant.timestep_us, arm.interrupt_period_us, arm.interrupt_period_us, 1,
+                  arm.sensor.spec.cycle_us)
+    force_every = clock.force_servo_periods
     to_current = arm.motors.torque_to_current
     q = arm.read_encoders()
     calls, start = 0, time.perf_counter()
     while time.perf_counter() - start < seconds:
         for _ in range(100):
             arm.write_currents(to_current(hold_Nm + KP_NM_PER_RAD * (POSE - q)))
-            arm.wait_for_interrupt()
+            interrupts = arm.wait_for_interrupt()
             q = arm.read_encoders()
-            with suppress(SensorTimeout):          # 7 ms reads of a 10 ms sensor
+            if interrupts % force_every == 0:      # a force tick: a new sample is there
                 arm.read_force_packet()
         calls += 100
     return calls * per_interrupt / (time.perf_counter() - start)
@@ -63,7 +70,8 @@ def _interface_steps_per_s(arm: SimulatedArm, hold_Nm: np.ndarray, seconds: floa
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=3.0, help="time per measurement")
+    parser.add_argument("--seconds", type=float, default=3.0,
+                        help="time per case and side, split into alternating blocks")
     args = parser.parse_args()
     model = Puma560.from_preset("corke-1994")
     tip = model.fkine(POSE)[:3, 3]
@@ -83,10 +91,14 @@ def main() -> None:
             # no currents would fall onto its joint limits and time different physics)
             settled = _arm(scene, interrupt_us)
             _interface_steps_per_s(settled, hold, 0.2)
-            bare = _bare_steps_per_s(settled, args.seconds)
-            through = _interface_steps_per_s(arm, hold, args.seconds)
+            # alternate short blocks of each, so a change in the machine's speed during the
+            # measurement (other processes, clock scaling) reaches both alike
+            pairs = [(_bare_steps_per_s(settled, block), _interface_steps_per_s(arm, hold, block))
+                     for block in [args.seconds / BLOCKS] * BLOCKS]
+            bare, through = (float(np.median(v)) for v in zip(*pairs))
+            ratio = float(np.median([b / t for b, t in pairs]))
             print(f"{label:30s} {interrupt_us / 1000:7.0f}ms {bare:13.0f} {through:11.0f} "
-                  f"{bare / through:8.2f}x   (contacts: {contacts})")
+                  f"{ratio:8.2f}x   (contacts: {contacts})")
 
 
 if __name__ == "__main__":

@@ -220,7 +220,8 @@ def test_the_jr3_latches_at_the_first_plant_step_of_each_cycle(timestep_us, inte
     """The wait loop steps the plant in runs between latches; it must latch exactly where
     stepping one plant step at a time would: at every step time t with t % cycle < step."""
     arm = SimulatedArm.build(plant_set="thesis", friction="none", timestep_us=timestep_us,
-                             interrupt_period_us=interrupt_us, sensor_cycle_us=cycle_us)
+                             interrupt_period_us=interrupt_us,
+                             sensor_spec=JR3Spec(cycle_us=cycle_us))
     latched, update = [], arm.sensor.update
     arm.sensor.update = lambda t, wrench: (latched.append((t, arm.plant.data.time)),
                                            update(t, wrench))

@@ -109,12 +109,12 @@ def test_non_finite_joint_angles_stop(tmp_path):
 
 def test_non_finite_current_is_never_sent(tmp_path):
     def corrupt_model(servo):
-        real = servo.model.gravity
+        real = servo.model.dynamics.gravity
         calls = {"n": 0}
 
         def gravity(q):
             calls["n"] += 1
             return real(q) + (np.inf if calls["n"] > 30 else 0.0)
-        servo.model.gravity = gravity
+        servo.model.dynamics.gravity = gravity
     result = _run_with(tmp_path, [], corrupt_model)
     assert "non-finite joint torques" in result.stop_reason

@@ -133,7 +133,9 @@ class History:
         missing = [c.name for c in channels if c.derived_from and c.name not in (derive or {})]
         if missing:
             raise ForcerError(f"derived channels without a function: {missing}")
-        self._logged = [self._slices[c.name] for c in channels if c.derived_from is None]
+        # a scalar channel is written by index (cheaper than a one-element slice)
+        self._logged = [self._slices[c.name].start if c.width == 1 else self._slices[c.name]
+                        for c in channels if c.derived_from is None]
         self.logged_names = [c.name for c in channels if c.derived_from is None]
         self._chunk = np.zeros((self.rows_per_flush, self.width))
         self._fill = 0

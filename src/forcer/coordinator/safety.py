@@ -67,13 +67,15 @@ def check_finite(name: str, values) -> None:
 
 
 def check_joint_range(q, limits_rad) -> None:
-    """Stop when a measured joint angle leaves its range."""
-    q = np.asarray(q)
-    outside = (q < limits_rad[:, 0]) | (q > limits_rad[:, 1])
-    if outside.any():
-        j = int(np.argmax(outside))
-        raise SafetyStop(f"joint {j + 1} at {math.degrees(q[j]):.2f} deg is outside "
-                         f"{math.degrees(limits_rad[j, 0]):.0f}..{math.degrees(limits_rad[j, 1]):.0f} deg")
+    """Stop when a measured joint angle is not finite or leaves its range (one pass: a NaN
+    fails every comparison, so it is caught here and then named)."""
+    values = np.asarray(q, dtype=float).tolist()
+    for j, x in enumerate(values):
+        lower, upper = limits_rad[j]
+        if not lower <= x <= upper:
+            check_finite("joint angles", values)
+            raise SafetyStop(f"joint {j + 1} at {math.degrees(x):.2f} deg is outside "
+                             f"{math.degrees(lower):.0f}..{math.degrees(upper):.0f} deg")
 
 
 def check_missed_packets(missed: int, limits: SafetyLimits) -> None:

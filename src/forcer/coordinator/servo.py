@@ -157,14 +157,13 @@ class ServoProcessor:
         self._parallel_every = clock.parallel_servo_periods
         self._interrupts = clock.interrupts_per_servo
         self._progress_every = clock.servo_cycles(0.1)
-        self._limits = model.joint_limits_rad
+        self._limits = model.joint_limits_rad.tolist()
         self._to_current = model.motors.torque_to_current
 
     # -- the pieces of a cycle --------------------------------------------------------------
     def _measure(self):
         q = self.hw.read_encoders()
-        check_finite("joint angles", q)
-        check_joint_range(q, self._limits)
+        check_joint_range(q, self._limits)          # a non-finite angle is caught there too
         qd_raw = (q - self.q_prev) / self._dt
         self.q_prev = q
         self.qd = qd_raw if self._alpha is None else self.qd + self._alpha * (qd_raw - self.qd)
@@ -251,7 +250,11 @@ class ServoProcessor:
         if simplified:
             self.parallel.prime(self.tick, q_now[1:3])
         planar, margin = self.planar, self.config.safety.singularity_margin_deg
-        pd, gravity, impedance = self.config.joint_pd, self.model.gravity, PHASES["impedance"]
+        # q is checked (finite, in range) in _measure, so the model's own argument checks are
+        # skipped on the hot path: gravity straight from the rigid-body dynamics
+        pd, gravity = self.config.joint_pd, self.model.dynamics.gravity
+        impedance = PHASES["impedance"]
+        friction = self.config.friction_compensation != "none"
         for _ in range(n_cycles):
             q, qd = self._measure()
             q23, qd23 = q[1:3], qd[1:3]
@@ -270,7 +273,8 @@ class ServoProcessor:
                                         self.config.force_term)
             tau = pd.torque(q_hold, q, qd) + gravity(q)
             tau[1:3] = tau23
-            tau += self._friction(qd, tau)
+            if friction:
+                tau += self._friction(qd, tau)
             if simplified and self.tick % self._parallel_every == 0:
                 self.parallel.post(self.tick, q23)
             self._send(tau, q, qd, x, x0, impedance, age, interpolator.set_point_index)

@@ -129,5 +129,5 @@ def timing_table(result: dict) -> str:
     lines += ["", f"coefficient update (Parallel processor): {result['coefficient_update_us']:.1f} us; "
               f"full law (eq. 3.20): {result['full_law_us']:.1f} us; one bare mj_step of the "
               f"plate-press scene: {result['mj_step_us']:.1f} us, so a servo cycle costs "
-              f"{result['rows_us']['total'] / result['mj_step_us']:.1f} steps (goal: 5)"]
+              f"{result['rows_us']['total'] / result['mj_step_us']:.1f} steps"]
     return "\n".join(lines)

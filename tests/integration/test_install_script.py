@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "install-system-packages"
+SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "install-system-packages"
 BASH = shutil.which("bash")
 pytestmark = pytest.mark.skipif(BASH is None or shutil.which("grep") is None,
                                 reason="needs bash and grep")
