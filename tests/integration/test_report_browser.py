@@ -171,27 +171,21 @@ noise: Fx 0.064 | Fy 0.064 - both in N</pre><pre>title
 
 
 @pytest.mark.slow
-def test_the_report_shows_every_figure_and_real_tables(tmp_path):
-    """A report over short runs of every kind (a group of two presses, a safety stop, free
-    space, an experiment with tables), opened in Chromium."""
-    from forcer.organizer.experiments import force_accuracy
-    from forcer.organizer.report import write_report
-    from forcer.organizer.runner import run
-    from forcer.organizer.scenario import load_run_config
+def test_the_demo_report_shows_every_figure_and_real_tables(tmp_path):
+    """`forcer demo --quick`'s report.html opened in Chromium: every image loads, the tables
+    are real tables, no Markdown is left in <pre>."""
+    import subprocess
+    import sys
 
-    browser()                                       # fail early, before the runs
-    runs = {"press-hogan": ("plate-press", ["duration_s=1"]),
-            "press-thesis": ("plate-press", ["duration_s=1", "controller.force_term=thesis"]),
-            "press-stop": ("plate-press", ["duration_s=0.6", "controller.K_N_per_m=3000",
-                                           "trajectory.target_xz_m=[0.45212, -0.95]"]),
-            "linear": ("linear", ["duration_s=1", "sequence=direct"])}
-    for folder, (scenario, overrides) in runs.items():
-        run(load_run_config(scenario, overrides), tmp_path / folder)
-    force_accuracy(tmp_path / "force-accuracy", [])
-    page, _ = write_report([tmp_path / f for f in [*runs, "force-accuracy"]], tmp_path / "report")
+    browser()                                       # fail early, before the demo
+    out = tmp_path / "demo"
+    done = subprocess.run([sys.executable, "-m", "forcer", "demo", "--quick", "--out", str(out)],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    page = out / "report.html"
     images, broken = image_check(page, tmp_path)
-    assert images >= 1 and broken == [], f"{len(broken)} of {images} images did not load: {broken}"
+    assert images >= 19 and broken == [], f"{len(broken)} of {images} images did not load: {broken}"
     text = page.read_text(encoding="utf-8")
-    assert _parse(text).tables >= 1, "the report has no <table>"
+    assert _parse(text).tables >= 10, "the report has too few <table>s"
     found = markdown_in_pre(text)
     assert found == [], f"Markdown shown as text in <pre> instead of rendered: {found}"
