@@ -179,3 +179,14 @@ def test_run_prints_the_steady_force_and_its_prediction(tmp_path, capsys):
     assert contact["prediction"] == "hogan: K (x0 - x)"
     np.testing.assert_allclose(contact["predicted_normal_force_N"], 15.0, rtol=0.01)
     assert abs(contact["relative_difference"]) < 0.05
+
+
+@pytest.mark.parametrize("experiment, item, said", [
+    ("timing", "duration_s=1", "timing takes no --set overrides"),
+    ("sample-time", "controller.K_N_per_m=-1", "controller.K_N_per_m: -1 is out of range")])
+def test_experiments_refuse_bad_overrides_and_leave_no_folder(tmp_path, capsys, experiment, item,
+                                                              said):
+    out = tmp_path / "refused"
+    assert main(["run", experiment, "--out", str(out), "--set", item]) == 2
+    assert said in _one_line_error(capsys)
+    assert not out.exists()

@@ -49,11 +49,6 @@ def force_accuracy(out: Path, overrides, progress=None) -> dict:
     (``progress(done, total)`` is told the steps done of 3)."""
     from forcer.sensing.accuracy import defect_study, force_accuracy_experiment
 
-    if overrides:
-        from forcer.errors import ConfigError
-
-        raise ConfigError(f"force-accuracy takes no --set overrides (got {list(overrides)}); "
-                          "use 'forcer accuracy' and its options")
     step = progress or (lambda done, total: None)
     ready = force_accuracy_experiment(calibration="ready-pose")
     step(1, 3)

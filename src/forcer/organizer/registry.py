@@ -67,6 +67,8 @@ class Experiment:
         figures: ``figures(runs, out_dir)`` -> list of PNG paths: figures over all runs of the
             experiment in a report (the standard per-run figures are drawn anyway).
         progress_unit: what a ``run`` function's ``progress(done, total)`` counts.
+        takes_overrides: a ``run`` function applies ``--set`` overrides (to its scenarios);
+            if False, overrides are refused before anything is written.
     """
 
     name: str
@@ -80,6 +82,12 @@ class Experiment:
     in_quick_demo: bool = True
     figures: Callable | None = None
     progress_unit: str = "s simulated"
+    takes_overrides: bool = True
+
+    def check_overrides(self, overrides) -> None:
+        """ConfigError if ``overrides`` are given to an experiment that takes none."""
+        if overrides and not self.takes_overrides:
+            raise ConfigError(f"{self.name} takes no --set overrides (got {list(overrides)})")
 
     def __post_init__(self) -> None:
         if (self.scenario is None) == (self.run is None):
@@ -304,13 +312,14 @@ DEFAULT_REGISTRY = Registry([
                "blamed on encoder calibration",
                run=_experiment_run(_EXPERIMENTS, "force_accuracy"),
                verdict=_experiment_verdict(_EXPERIMENTS, "force_accuracy_verdict"),
-               demo=(DemoRun(),), progress_unit="steps"),
+               demo=(DemoRun(),), progress_unit="steps", takes_overrides=False),
     Experiment("timing", "thesis Table 5.3 on this machine: the servo cycle piece by piece",
                "Table 5.3: 9.85 ms per servo cycle on the PDP-11/73 (law 7.50, interpolation "
                "0.70, force 1.40, overhead 0.25 ms)",
                run=_experiment_run(_EXPERIMENTS, "timing"),
                verdict=_experiment_verdict(_EXPERIMENTS, "timing_verdict"),
-               demo=(DemoRun(),), in_quick_demo=False, progress_unit="steps"),
+               demo=(DemoRun(),), in_quick_demo=False, progress_unit="steps",
+               takes_overrides=False),
     Experiment("sample-time", "compliance-active at a 14 and a 7 ms servo (10 ms JR3) and at "
                "1 ms with a 1 ms sensor",
                "recommendation: a shorter sample time (a separate force processor, chapter 6)",
