@@ -14,6 +14,7 @@ __all__ = [
     "SingularityError",
     "SafetyStop",
     "Interrupted",
+    "ChannelError",
     "SensorFault",
     "SensorTimeout",
     "CalibrationError",
@@ -55,6 +56,10 @@ class Interrupted(SafetyStop):
     def __init__(self, reason: str, signal: int | None = None) -> None:
         super().__init__(reason)
         self.signal = signal
+
+
+class ChannelError(ForcerError, KeyError):
+    """A history channel that does not exist was asked for (the message lists those that do)."""
 
 
 class SensorFault(ForcerError):

@@ -44,3 +44,17 @@ def test_the_checker_catches_an_offending_import(tmp_path, monkeypatch):
     finally:
         bad.unlink()
     assert found == {"mujoco", "forcer.hardware"}
+
+
+def test_deliberate_errors_derive_from_forcer_error():
+    """errors.py promises one tree: Forcer raises no bare built-in exception on purpose (the one
+    exception: a TypeError that planar.py raises and catches itself to share a message)."""
+    builtin = {"ValueError", "RuntimeError", "KeyError", "TypeError", "Exception", "IndexError"}
+    found = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Raise) and node.exc is not None:
+                call = node.exc.func if isinstance(node.exc, ast.Call) else node.exc
+                if isinstance(call, ast.Name) and call.id in builtin:
+                    found.append(f"{path.relative_to(PACKAGE)}:{node.lineno} {call.id}")
+    assert found == ["model/planar.py:40 TypeError"]

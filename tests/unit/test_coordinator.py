@@ -41,10 +41,10 @@ def test_interpolation_holds_each_set_point_for_n_plus_1_cycles():
     np.testing.assert_allclose(points[:5], [[0, 0], [0.25, 0.5], [0.5, 1.0], [0.75, 1.5], [1, 2]])
     np.testing.assert_allclose(points[8:], [[3.0, 2.0]] * 2)          # holds the last set point
     assert interpolator.cycles_per_set_point == 4
-    with pytest.raises(ValueError, match="at most 1000"):
+    with pytest.raises(ConfigError, match="at most 1000"):
         SetPointTable(np.zeros((1001, 2)), thesis_limit=True)
     SetPointTable(np.zeros((1001, 2)))                                 # unlimited otherwise
-    with pytest.raises(ValueError, match=r"\(n, 2\)"):
+    with pytest.raises(ConfigError, match=r"\(n, 2\)"):
         SetPointTable(np.zeros((5, 3)))
 
 
@@ -128,13 +128,13 @@ def test_csv_set_points_are_loaded_and_checked(tmp_path):
     np.testing.assert_allclose(np.degrees(angles[0]), [-115, 0], atol=0.05)
     far = tmp_path / "far.csv"
     far.write_text("x_m,z_m\n-0.9339,0.0185\n-2.0,0.0\n")
-    with pytest.raises(ValueError, match="set point 1 .* outside the workspace"):
+    with pytest.raises(ConfigError, match="set point 1 .* outside the workspace"):
         validate_table(load_set_points_csv(far), planar, limits, "up")
     for text, message in (("x,z\n1,2\n", "header"), ("x_m,z_m\n1,oops\n", "line 2"),
                           ("x_m,z_m\n1\n", "has 1 values"), ("x_m,z_m\n", "no set points")):
         bad = tmp_path / "bad.csv"
         bad.write_text(text)
-        with pytest.raises(ValueError, match=message):
+        with pytest.raises(ConfigError, match=message):
             load_set_points_csv(bad)
 
 

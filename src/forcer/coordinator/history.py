@@ -29,7 +29,7 @@ from typing import Callable
 
 import numpy as np
 
-from forcer.errors import ForcerError
+from forcer.errors import ChannelError, ForcerError
 
 __all__ = ["Channel", "History", "HISTORY_FORMAT", "read_columns", "write_json_atomic"]
 
@@ -187,7 +187,7 @@ class History:
         """One channel over the rows so far (flushed or not); 1-D for a scalar channel.
         ``rows``: a slice of rows, e.g. ``slice(-1000, None)``."""
         if name not in self._slices:
-            raise KeyError(f"no channel {name!r}; channels: {', '.join(self.channels)}")
+            raise ChannelError(f"no channel {name!r}; channels: {', '.join(self.channels)}")
         self.flush()
         s = self._slices[name]
         selected = row_range(rows, self.rows)

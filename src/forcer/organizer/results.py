@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from forcer.coordinator.history import HISTORY_FORMAT, read_columns, row_range
-from forcer.errors import ForcerError
+from forcer.errors import ChannelError, ForcerError
 
 __all__ = ["LoadedRun", "ResultsError", "RunHistory", "contact_surface", "load_run",
            "summarize", "STEADY_WINDOW_S"]
@@ -85,7 +85,7 @@ class RunHistory:
 
     def _channel(self, name: str) -> dict:
         if name not in self.channels:
-            raise KeyError(f"no channel {name!r}; channels: {', '.join(self.channels)}")
+            raise ChannelError(f"no channel {name!r}; channels: {', '.join(self.channels)}")
         return self.channels[name]
 
     def array(self, name: str, rows: slice = slice(None)) -> np.ndarray:

@@ -6,6 +6,8 @@ from __future__ import annotations
 import html
 from dataclasses import dataclass, field
 
+from forcer.errors import ForcerError
+
 __all__ = ["Table", "format_cell"]
 
 
@@ -32,12 +34,12 @@ class Table:
     def __post_init__(self) -> None:
         for row in self.rows:
             if len(row) != len(self.columns):
-                raise ValueError(f"table {self.title!r}: a row has {len(row)} cells for "
+                raise ForcerError(f"table {self.title!r}: a row has {len(row)} cells for "
                                  f"{len(self.columns)} columns")
 
     def add(self, *cells) -> None:
         if len(cells) != len(self.columns):
-            raise ValueError(f"table {self.title!r}: {len(cells)} cells for "
+            raise ForcerError(f"table {self.title!r}: {len(cells)} cells for "
                              f"{len(self.columns)} columns")
         self.rows.append(list(cells))
 

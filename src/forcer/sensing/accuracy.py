@@ -23,6 +23,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from forcer.errors import ConfigError, ModelInputError
 from forcer.model.puma560 import Puma560
 from forcer.sensing.calibration import PoseReadings, default_calibration_poses_deg
 from forcer.sensing.jr3 import AXES, JR3Defects, JR3Sensor, JR3Spec
@@ -57,7 +58,7 @@ TABLE_5_2_THESIS = np.array([
 def _vector(values, shape=(6,)) -> np.ndarray:
     array = np.array(values, dtype=float)
     if array.shape != shape:
-        raise ValueError(f"expected shape {shape}, got {array.shape}")
+        raise ModelInputError(f"expected shape {shape}, got {array.shape}")
     return array
 
 
@@ -158,7 +159,7 @@ def force_accuracy_experiment(arm: Puma560 | None = None, sources: ErrorSources 
         seed: seeds the sensor noise.
     """
     if calibration not in ("ready-pose", "multi-pose"):
-        raise ValueError(f"calibration must be 'ready-pose' or 'multi-pose', got {calibration!r}")
+        raise ConfigError(f"calibration must be 'ready-pose' or 'multi-pose', got {calibration!r}")
     arm = arm if arm is not None else Puma560.from_preset("thesis")
     sources = sources if sources is not None else ErrorSources()
     spec = JR3Spec()
