@@ -29,6 +29,9 @@ def load_toml(path: str | Path) -> "TomlTable":
         raise ConfigError(f"{path}: no such file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start}); TOML "
+                          "files are UTF-8") from None
     except OSError as exc:
         raise ConfigError(f"{path}: cannot be read: {exc}") from None
     return TomlTable(data, str(path), "")

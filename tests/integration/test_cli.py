@@ -110,6 +110,9 @@ def test_sample_time_experiment_runs_three_servo_periods(tmp_path):
     (["trajectory.start_q_deg=[0, 60, 0, 0, 0, 0]"], "outside the joint ranges"),
     (["plant.scene.colour='red'"], "plant.scene: scene 'aluminium-platform': unknown parameter "
                                    "'colour'"),
+    (["plant.scene.height_m=nan"], "height_m = nan is not allowed; allowed: a number in [-2, 2]"),
+    (["plant.scene.friction=-1"], "friction = -1 is not allowed"),
+    (["duration_s=1e-9"], "duration_s: 1e-09 s is shorter than one servo period (1000 us)"),
 ])
 def test_config_errors_exit_2_and_leave_no_output(tmp_path, capsys, overrides, message):
     out = tmp_path / "refused"

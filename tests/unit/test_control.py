@@ -129,3 +129,22 @@ def test_friction_compensation_deadband_and_stiction():
     assert with_stiction[0] == f.static_positive_Nm[0]
     assert with_stiction[1] == f.static_negative_Nm[1]
     assert with_stiction[5] == f.static_negative_Nm[5]
+
+
+def test_a_target_mass_that_is_not_finite_is_refused():
+    from forcer.control.design import target_dynamics
+    from forcer.errors import ConfigError
+
+    for wn in (1e-200, float("nan"), float("inf"), 0.0):
+        with pytest.raises(ConfigError):
+            target_dynamics(wn, 1.0, 300.0)
+
+
+def test_a_toml_file_that_is_not_utf8_is_refused(tmp_path):
+    from forcer.config import load_toml
+    from forcer.errors import ConfigError
+
+    bad = tmp_path / "bad.toml"
+    bad.write_bytes(b'name = "\xff\xfe"\n')
+    with pytest.raises(ConfigError, match="bad.toml: not UTF-8 text"):
+        load_toml(bad)

@@ -130,6 +130,14 @@ def test_csv_set_points_are_loaded_and_checked(tmp_path):
     far.write_text("x_m,z_m\n-0.9339,0.0185\n-2.0,0.0\n")
     with pytest.raises(ConfigError, match="set point 1 .* outside the workspace"):
         validate_table(load_set_points_csv(far), planar, limits, "up")
+    big = tmp_path / "big.csv"
+    big.write_text("x_m,z_m\n" + "1" * 200_000 + ",0\n")
+    with pytest.raises(ConfigError, match="big.csv: not a readable CSV file"):
+        load_set_points_csv(big)
+    latin = tmp_path / "latin.csv"
+    latin.write_bytes(b"x_m,z_m\n\xff,0\n")
+    with pytest.raises(ConfigError, match="latin.csv: not UTF-8 text"):
+        load_set_points_csv(latin)
     for text, message in (("x,z\n1,2\n", "header"), ("x_m,z_m\n1,oops\n", "line 2"),
                           ("x_m,z_m\n1\n", "has 1 values"), ("x_m,z_m\n", "no set points")):
         bad = tmp_path / "bad.csv"

@@ -22,10 +22,16 @@ def target_dynamics(wn_rad_s: float, zeta: float, K_N_per_m: float) -> tuple[flo
 
     Table 5.4: (7.0, 1.0, 300) -> (6.122, 85.714); Table 5.5: (10.0, 1.15, 300) -> (3.0, 69.0).
     """
-    if wn_rad_s <= 0 or zeta < 0 or K_N_per_m <= 0:
+    if not (wn_rad_s > 0 and zeta >= 0 and K_N_per_m > 0):
         raise ConfigError(f"need wn > 0, zeta >= 0, K > 0; got {wn_rad_s}, {zeta}, {K_N_per_m}")
-    M = K_N_per_m / wn_rad_s**2
-    return M, 2.0 * zeta * wn_rad_s * M
+    wn2 = wn_rad_s**2
+    M = K_N_per_m / wn2 if wn2 > 0 else math.inf
+    B = 2.0 * zeta * wn_rad_s * M
+    if not (math.isfinite(M) and math.isfinite(B) and M > 0):
+        raise ConfigError(f"wn = {wn_rad_s:g} rad/s with K = {K_N_per_m:g} N/m gives M = {M:g} "
+                          "kg: no finite positive target mass; allowed: wn with 0 < K / wn^2 "
+                          "< inf")
+    return M, B
 
 
 @dataclass(frozen=True)

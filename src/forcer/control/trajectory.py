@@ -160,10 +160,16 @@ def load_set_points_csv(path, thesis_limit: bool = False) -> SetPointTable:
 
     path = Path(path)
     try:
-        with path.open(newline="") as handle:
+        with path.open(newline="", encoding="utf-8") as handle:
             rows = list(csv.reader(handle))
     except OSError as exc:
         raise ConfigError(f"{path}: cannot be read: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start}); "
+                          "allowed: a UTF-8 CSV file") from None
+    except csv.Error as exc:
+        raise ConfigError(f"{path}: not a readable CSV file ({exc}); allowed: lines of "
+                          "comma-separated numbers") from None
     if not rows:
         raise ConfigError(f"{path}: empty; expected a header x_m,z_m[,vx_m_s,vz_m_s]")
     header = [h.strip() for h in rows[0]]

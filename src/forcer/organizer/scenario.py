@@ -217,6 +217,9 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
     band_Nm = c.number("deadband_Nm", low=0.0, high=100.0, default=0.0)
     velocity_filter = c.number("velocity_filter_Hz", low=0.0, high=10_000.0, default=50.0)
     c.finish()
+    if duration < servo * 1e-6:
+        raise t.error("duration_s", f"{duration:g} s is shorter than one servo period "
+                                    f"({servo} us); allowed: at least {servo * 1e-6:g} s")
 
     tr = t.table("trajectory", optional=True)
     kind = _choice(tr, "kind", TRAJECTORIES, d.trajectory)

@@ -166,12 +166,17 @@ def _packet_words(counts: list, flags: int, sequence: int) -> list:
 
 def decode_packet(words) -> JR3Reading:
     """Check and unpack an 11-word packet; SensorFault names what is malformed."""
-    array = np.asarray(words)
+    try:
+        array = np.asarray(words)
+    except (ValueError, TypeError) as exc:          # ragged or otherwise not an array
+        raise SensorFault(f"JR3 packet must be {PACKET_WORDS} 16-bit words, got {words!r} "
+                          f"({exc})") from None
     if array.shape != (PACKET_WORDS,):
         raise SensorFault(f"JR3 packet must have {PACKET_WORDS} words, got shape {array.shape}")
     w = array.tolist()
     if array.dtype.kind not in "iu":            # not an integer array
-        if not np.isfinite(array).all() or (array != np.round(array)).any():
+        if array.dtype.kind not in "fb" or not np.isfinite(array).all() \
+                or (array != np.round(array)).any():
             raise SensorFault(f"JR3 packet words must be integers, got {array}")
         w = [int(v) for v in w]
     if array.dtype != np.uint16 and (min(w) < 0 or max(w) > 0xFFFF):

@@ -146,6 +146,44 @@ SCENES = {
 }
 
 
+# Allowed range of every scene parameter, by name (the same name means the same thing in every
+# scene): (low, high), both included. Integers must be whole numbers, tuples hold numbers.
+PARAMETER_RANGES = {
+    "height_m": (-2.0, 2.0), "centre_x_m": (-2.0, 2.0), "port_x_m": (-2.0, 2.0),
+    "friction": (0.0, 5.0), "size_m": (0.01, 5.0), "thickness_m": (0.001, 0.5),
+    "stiffness_N_per_m": (1.0, 1e7), "damping_N_s_per_m": (0.0, 1e5),
+    "hole_half_widths_m": (0.001, 0.5), "port_segments": (8, 400),
+    "port_depth_m": (0.01, 0.5), "poppet_opening_force_N": (0.1, 500.0),
+    "poppet_stiffness_N_per_m": (1.0, 1e6), "poppet_stroke_m": (0.001, 0.1),
+    "latch_margin_m": (0.0, 0.05), "slipway_length_m": (0.05, 2.0),
+    "slipway_width_m": (0.05, 2.0), "ramp_deg": (0.0, 60.0), "port_axis_deg": (0.0, 90.0),
+}
+
+
+def _checked(scene: str, name: str, value, default):
+    """``value`` for the parameter ``name`` (typed like its default, finite, in range), or a
+    ConfigError naming the scene, the parameter, the value and what is allowed."""
+    low, high = PARAMETER_RANGES[name]
+    whole = isinstance(default, int)
+    kind = "a whole number" if whole else "a number"
+
+    def one(v):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+                or (whole and v != int(v)) or not low <= v <= high:
+            allowed = f"{kind} in [{low:g}, {high:g}]"
+            if isinstance(default, tuple):
+                allowed = f"a list of 1 to 10 numbers, each in [{low:g}, {high:g}]"
+            raise ConfigError(f"scene {scene!r}: {name} = {value!r} is not allowed; "
+                              f"allowed: {allowed}")
+        return int(v) if whole else float(v)
+
+    if isinstance(default, tuple):
+        if not isinstance(value, (list, tuple)) or not 1 <= len(value) <= 10:
+            one(None)
+        return tuple(one(v) for v in value)
+    return one(value)
+
+
 @dataclass(frozen=True)
 class Scene:
     """A named scene and its parameters."""
@@ -164,7 +202,10 @@ class Scene:
         if unknown:
             raise ConfigError(f"scene {name!r}: unknown parameter {unknown[0]!r}; allowed: "
                               f"{', '.join(sorted(allowed)) or 'none'}")
-        return cls(name, kind(**params))
+        defaults = kind()
+        checked = {key: _checked(name, key, value, getattr(defaults, key))
+                   for key, value in params.items()}
+        return cls(name, kind(**checked))
 
 
 def _box(name, pos, half, quat=(1, 0, 0, 0), friction=0.5, rgba="0.75 0.75 0.78 1",
