@@ -68,3 +68,70 @@ def test_free_running_mode_uses_the_newest_answer_and_says_how_old():
         assert age == 5
     finally:
         parallel.close()
+
+
+CHILD = """
+import sys, time
+import numpy as np
+from forcer import Puma560
+from forcer.control.impedance import ImpedanceGains
+from forcer.coordinator.parallel import ProcessParallel
+parallel = ProcessParallel(Puma560.from_preset("thesis"), ImpedanceGains.from_design(7.0, 1.0, 300.0))
+parallel.prime(0, np.deg2rad([-115.0, 0.0]))
+print(parallel._shm.name, parallel.process.pid, flush=True)
+time.sleep(600)
+"""
+
+
+@pytest.mark.slow
+def test_the_worker_exits_and_frees_its_memory_when_the_servo_process_is_killed():
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    child = subprocess.Popen([sys.executable, "-c", CHILD], stdout=subprocess.PIPE, text=True)
+    name, worker = child.stdout.readline().split()
+    worker = int(worker)
+    assert Path("/dev/shm", name).exists()
+    os.kill(child.pid, signal.SIGKILL)
+    child.wait(timeout=10)
+    killed_at = time.monotonic()
+    while time.monotonic() - killed_at < 5:
+        try:                                 # gone, or a zombie nobody reaps (exited)
+            if Path(f"/proc/{worker}/stat").read_text().split(")")[-1].split()[0] == "Z":
+                break
+        except FileNotFoundError:
+            break
+        time.sleep(0.02)
+    gone_after = time.monotonic() - killed_at
+    assert gone_after < 1.0, f"the orphaned worker ran {gone_after:.2f} s after its parent died"
+    assert not Path("/dev/shm", name).exists(), "the shared memory segment leaked"
+
+
+@pytest.mark.slow
+def test_a_stopped_worker_stops_the_arm_without_long_waits(tmp_path):
+    import os
+    import signal
+    import time
+
+    config = load_run_config("plate-press", OVERRIDES + ["controller.parallel_mode='process'"])
+    built = build(config, tmp_path)
+    parallel = built.servo.parallel
+    post, state = parallel.post, {}
+
+    def post_then_freeze(servo_index, q23):
+        post(servo_index, q23)
+        if servo_index == 200:
+            os.kill(parallel.process.pid, signal.SIGSTOP)
+            state["at"] = time.monotonic()
+    parallel.post = post_then_freeze
+    try:
+        result = execute(config, built, tmp_path)
+    finally:
+        if parallel.process.is_alive():
+            os.kill(parallel.process.pid, signal.SIGCONT)
+    assert "stale coefficients" in result.stop_reason
+    assert time.monotonic() - state["at"] < 1.5          # one 0.5 s wait, a 0.5 s close

@@ -76,13 +76,16 @@ class InProcessParallel(ParallelProcessor):
         """Nothing to release in-process."""
 
 
-def _worker(shm_name: str, spec: dict) -> None:
+def _worker(shm_name: str, spec: dict, parent_pid: int) -> None:
     """The coefficient process: wait for q, compute the 14 numbers, hand them back.
 
     The handshake is lock-free, through the shared buffer only (no locks a killed process
     could leave held): slot 0 is the request tick, written after q; slot 3 the answer's tick,
-    written after the coefficients; slot 19 asks the process to quit.
+    written after the coefficients; slot 19 asks the process to quit. If the servo's process
+    dies without asking (SIGKILL), the worker notices within ``_PARENT_CHECK_S``, removes the
+    shared memory the parent can no longer remove, and exits.
     """
+    import os
     import time
     from multiprocessing import shared_memory
 
@@ -94,11 +97,18 @@ def _worker(shm_name: str, spec: dict) -> None:
     shm = shared_memory.SharedMemory(name=shm_name)
     buffer = np.ndarray((_SLOTS,), dtype=np.float64, buffer=shm.buf)
     last = np.nan            # answer whatever is waiting, even a request made before we started
+    orphaned = False
+    next_check = time.monotonic() + _PARENT_CHECK_S
     try:
         while buffer[19] == 0.0:
             tick = buffer[0]
             if tick == last or np.isnan(tick):
                 time.sleep(20e-6)
+                if time.monotonic() > next_check:
+                    next_check = time.monotonic() + _PARENT_CHECK_S
+                    if os.getppid() != parent_pid:          # re-parented: the servo is gone
+                        orphaned = True
+                        break
                 continue
             last = tick
             q23 = buffer[1:3].copy()
@@ -112,9 +122,15 @@ def _worker(shm_name: str, spec: dict) -> None:
     finally:
         del buffer
         shm.close()
+        if orphaned:
+            try:
+                shm.unlink()
+            except FileNotFoundError:
+                pass
 
 
 _SLOTS = 20      # tick in, q2, q3, tick out, 14 coefficients, error flag, quit flag
+_PARENT_CHECK_S = 0.2
 
 
 class ProcessParallel(ParallelProcessor):
@@ -130,8 +146,9 @@ class ProcessParallel(ParallelProcessor):
 
     def __init__(self, arm, gains: ImpedanceGains, force_term: str = "hogan",
                  model: str = "exact", singularity_margin_deg: float = 2.0,
-                 timeout_s: float = 2.0, lockstep: bool = True) -> None:
+                 timeout_s: float = 0.5, lockstep: bool = True) -> None:
         import multiprocessing as mp
+        import os
         from multiprocessing import shared_memory
 
         self.planar = arm.planar(singularity_margin_deg)
@@ -147,7 +164,8 @@ class ProcessParallel(ParallelProcessor):
                 "B": gains.B.tolist(), "M": gains.M.tolist(), "force_term": force_term,
                 "model": model}
         self.process = mp.get_context("spawn").Process(
-            target=_worker, args=(self._shm.name, spec), daemon=True, name="forcer-parallel")
+            target=_worker, args=(self._shm.name, spec, os.getpid()), daemon=True,
+            name="forcer-parallel")
         self.process.start()
         self._ready: tuple[int, ImpedanceCoefficients] | None = None
         self._pending: int | None = None
@@ -204,12 +222,16 @@ class ProcessParallel(ParallelProcessor):
         return coefficients, servo_index - computed_at
 
     def close(self) -> None:
-        """Stop the process and free the shared memory."""
+        """Stop the process (a process that does not quit within 0.5 s, stopped or hung, is
+        killed) and free the shared memory."""
         self._buffer[19] = 1.0
-        self.process.join(timeout=2.0)
+        self.process.join(timeout=0.5)
         if self.process.is_alive():
             self.process.kill()
             self.process.join(timeout=2.0)
         del self._buffer
         self._shm.close()
-        self._shm.unlink()
+        try:
+            self._shm.unlink()
+        except FileNotFoundError:         # the worker removed it (it thought us gone)
+            pass
