@@ -118,3 +118,22 @@ def test_non_finite_current_is_never_sent(tmp_path):
         servo.model.dynamics.gravity = gravity
     result = _run_with(tmp_path, [], corrupt_model)
     assert "non-finite joint torques" in result.stop_reason
+
+
+def test_an_unstable_plant_stops_at_once_and_writes_no_mujoco_log(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    calls = {"n": 0}
+
+    def state_goes_nan(servo):           # the simulation blows up after 0.3 s
+        plant, real = servo.hw.plant, servo.hw.plant.step
+
+        def step(n=1):
+            calls["n"] += 1
+            if calls["n"] == 300:
+                plant.data.qpos[2] = np.nan
+            real(n)
+        plant.step = step
+    result = _run_with(tmp_path / "run", [], state_goes_nan)
+    assert "the simulated plant went unstable" in result.stop_reason
+    assert load_run(tmp_path / "run").history.rows == 300       # stopped in that very cycle
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()

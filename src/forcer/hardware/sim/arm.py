@@ -110,18 +110,22 @@ class SimulatedArm(ArmInterface):
         if a joint leaves its range."""
         plant, sensor = self.plant, self.sensor
         end = self._steps + self._interrupt_steps
-        if sensor is None:
-            plant.step(self._interrupt_steps)
-            self._steps = end
-        else:
-            steps, latch = self._steps, self._latch_step
-            while steps < end:
-                stop = end if end < latch else latch
-                plant.step(stop - steps)
-                self._steps = steps = stop
-                if stop == latch:
-                    sensor.update(stop * plant.timestep_us, plant.ft_wrench_So_S())
-                    self._latch_step = latch = self._latch_after(stop)
+        try:
+            if sensor is None:
+                plant.step(self._interrupt_steps)
+                self._steps = end
+            else:
+                steps, latch = self._steps, self._latch_step
+                while steps < end:
+                    stop = end if end < latch else latch
+                    plant.step(stop - steps)
+                    self._steps = steps = stop
+                    if stop == latch:
+                        sensor.update(stop * plant.timestep_us, plant.ft_wrench_So_S())
+                        self._latch_step = latch = self._latch_after(stop)
+        except SafetyStop as exc:             # the plant went unstable: stop, say why
+            self.stop_arm(str(exc))
+            raise
         self._interrupts += 1
         if self._stopped is None:
             self._check_range()

@@ -6,7 +6,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from forcer.errors import ConfigError
+from forcer.errors import ConfigError, SafetyStop
 from forcer.hardware.sim.mjcf import (FRICTION_MODES, arm_bodies_xml, friction_offset_Nm,
                                       mjcf_head)
 from forcer.hardware.sim.scenes import Scene, scene_xml
@@ -14,7 +14,25 @@ from forcer.model.friction import FrictionModel
 from forcer.model.parameters import Puma560Parameters
 from forcer.model.payload import Payload
 
-__all__ = ["MujocoPlant", "plant_xml"]
+__all__ = ["MUJOCO_WARNINGS", "MujocoPlant", "plant_xml"]
+
+
+class _MujocoWarnings:
+    """MuJoCo's warnings, caught (instead of MuJoCo's default: a line in MUJOCO_LOG.TXT in the
+    working directory): how many so far and the last message. MuJoCo reports an unstable
+    simulation (non-finite or huge state) this way and then resets the state."""
+
+    def __init__(self) -> None:
+        self.count = 0
+        self.last = ""
+
+    def __call__(self, message: str) -> None:
+        self.count += 1
+        self.last = message
+
+
+MUJOCO_WARNINGS = _MujocoWarnings()
+mujoco.set_mju_user_warning(MUJOCO_WARNINGS)
 
 
 def plant_xml(params: Puma560Parameters, payload: Payload | None, scene: Scene,
@@ -133,5 +151,9 @@ class MujocoPlant:
             self.data.eq_active[eq] = 1
 
     def step(self, n: int = 1) -> None:
-        """Advance n physics steps."""
+        """Advance n physics steps. SafetyStop if MuJoCo warned meanwhile (the simulation went
+        unstable; MuJoCo has reset the state, so nothing after it is physics)."""
+        before = MUJOCO_WARNINGS.count
         mujoco.mj_step(self.model, self.data, n)
+        if MUJOCO_WARNINGS.count != before:
+            raise SafetyStop(f"the simulated plant went unstable: MuJoCo: {MUJOCO_WARNINGS.last}")
