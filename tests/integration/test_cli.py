@@ -113,6 +113,7 @@ def test_sample_time_experiment_runs_three_servo_periods(tmp_path):
     (["plant.scene.height_m=nan"], "height_m = nan is not allowed; allowed: a number in [-2, 2]"),
     (["plant.scene.friction=-1"], "friction = -1 is not allowed"),
     (["duration_s=1e-9"], "duration_s: 1e-09 s is shorter than one servo period (1000 us)"),
+    (["plant.scene.height_m=-0.83257"], "at the start pose nozzle is 6.0 mm inside platform"),
 ])
 def test_config_errors_exit_2_and_leave_no_output(tmp_path, capsys, overrides, message):
     out = tmp_path / "refused"

@@ -122,6 +122,8 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
         timestep_us=config.plant_timestep_us, sensor_spec=spec, sensor_defects=defects,
         seed=config.seed, interrupt_period_us=config.interrupt_us,
         encoder_offsets_rad=np.deg2rad(config.encoder_offsets_deg))
+    if isinstance(hardware, SimulatedArm):
+        _check_start_clear(config, hardware)
     if parallel is None and config.parallel_mode == "process":
         parallel = ProcessParallel(model, config.gains, config.force_term, config.model)
     elif parallel is None:
@@ -134,6 +136,20 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
     servo = ServoProcessor(hardware, model, pipeline, parallel, servo_config, history,
                            stop_request, progress)
     return BuiltRun(servo, Interpolator(table, config.interpolations), run_sequence_of(config))
+
+
+START_PENETRATION_LIMIT_M = 0.001
+
+
+def _check_start_clear(config: RunConfig, hardware: SimulatedArm) -> None:
+    """ConfigError if the arm starts more than 1 mm inside a scene body (the contact would
+    kick it with hundreds of newtons in the first millisecond)."""
+    overlaps = hardware.plant.penetrations()
+    if overlaps and overlaps[0][2] > START_PENETRATION_LIMIT_M:
+        a, b, depth = overlaps[0]
+        raise ConfigError(f"{config.source}: at the start pose {a} is {1000 * depth:.1f} mm "
+                          f"inside {b} (allowed: at most {1000 * START_PENETRATION_LIMIT_M:g} "
+                          "mm); move the scene (plant.scene.height_m) or the start pose")
 
 
 def run_sequence_of(config: RunConfig) -> RunSequence:

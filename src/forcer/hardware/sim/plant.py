@@ -139,6 +139,19 @@ class MujocoPlant:
         the parent applies to the child; the JR3 reports the load on the child, its negative."""
         return -self.data.sensordata[self._ft_slice]
 
+    def penetrations(self) -> list[tuple[str, str, float]]:
+        """Bodies overlapping now: (geom, geom, depth in m) for every contact deeper than
+        zero, deepest first (after a forward pass, so it holds before the first step)."""
+        mujoco.mj_forward(self.model, self.data)
+        found = {}
+        for contact in self.data.contact[:self.data.ncon]:
+            if contact.dist < 0:
+                names = tuple(mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, g) or
+                              f"geom {g}" for g in (contact.geom1, contact.geom2))
+                found[names] = max(found.get(names, 0.0), -float(contact.dist))
+        return sorted(((a, b, depth) for (a, b), depth in found.items()),
+                      key=lambda item: -item[2])
+
     # -- inputs ---------------------------------------------------------------------------
     def set_joint_torques(self, tau_Nm: np.ndarray) -> None:
         """Motor torques at the joints (N m), held until changed."""
