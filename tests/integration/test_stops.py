@@ -59,7 +59,7 @@ def test_sensor_timeouts_stop(tmp_path):
     def slow_sensor(servo):
         servo.hw.sensor.spec = JR3Spec(cycle_us=50_000)      # the sensor falls behind
     result = _run_with(tmp_path, [], slow_sensor)
-    assert "reads in a row timed out" in result.stop_reason
+    assert "reads in a row brought no new sample" in result.stop_reason
 
 
 def test_stale_coefficients_stop(tmp_path):
@@ -137,3 +137,48 @@ def test_an_unstable_plant_stops_at_once_and_writes_no_mujoco_log(tmp_path, monk
     assert "the simulated plant went unstable" in result.stop_reason
     assert load_run(tmp_path / "run").history.rows == 300       # stopped in that very cycle
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def test_a_stuck_sensor_repeating_its_packet_stops(tmp_path):
+    def stick(servo):                    # after 0.2 s the same packet, sequence and all
+        real, held = servo.hw.read_force_packet, {}
+
+        def read():
+            if servo.hw.time_us > 200_000:
+                held.setdefault("packet", real())
+                return held["packet"]
+            return real()
+        servo.hw.read_force_packet = read
+    result = _run_with(tmp_path, [], stick)
+    assert "reads in a row brought no new sample" in result.stop_reason
+    assert 0.2 < load_run(tmp_path).summary["simulated_s"] < 0.21
+
+
+def test_intermittent_packet_loss_stops_on_the_loss_rate(tmp_path):
+    from forcer.errors import SensorTimeout
+
+    def lose_two_of_three(servo):        # never more than two lost in a row
+        real, calls = servo.hw.read_force_packet, {"n": 0}
+
+        def read():
+            calls["n"] += 1
+            packet = real()
+            if calls["n"] > 100 and calls["n"] % 3:
+                raise SensorTimeout("injected loss")
+            return packet
+        servo.hw.read_force_packet = read
+    result = _run_with(tmp_path, [], lose_two_of_three)
+    assert "of the last 20 reads brought no new sample (allowed 10)" in result.stop_reason
+
+
+def test_an_encoder_jump_stops_in_that_cycle(tmp_path):
+    def jump(servo):                     # joint 2's encoder jumps 20 deg after 100 reads
+        real, calls = servo.hw.read_encoders, {"n": 0}
+
+        def read():
+            calls["n"] += 1
+            return real() + (np.deg2rad([0, 20, 0, 0, 0, 0]) if calls["n"] > 100 else 0.0)
+        servo.hw.read_encoders = read
+    result = _run_with(tmp_path, [], jump)
+    assert "joint 2's encoder moved 20.00 deg in one servo period" in result.stop_reason
+    assert np.abs(load_run(tmp_path).history.array("current")).max() < 10.0

@@ -15,7 +15,8 @@ import numpy as np
 
 from forcer.errors import Interrupted, SafetyStop
 
-__all__ = ["SafetyLimits", "StopRequest", "check_coefficient_age", "check_finite", "check_joint_range",
+__all__ = ["SafetyLimits", "StopRequest", "check_coefficient_age", "check_finite",
+           "check_joint_range", "check_loss_rate",
            "check_missed_packets", "check_singularity"]
 
 
@@ -24,7 +25,13 @@ class SafetyLimits:
     """Limits of the stop conditions.
 
     Attributes:
-        max_missed_packets: force-sensor reads in a row that may time out.
+        max_missed_packets: force-sensor reads in a row that may bring no new sample (a
+            timeout, or the same sample again: a stuck sensor repeats its sequence number).
+        loss_window: the force-sensor reads over which the loss rate is counted.
+        max_loss_fraction: the share of them that may bring no new sample (intermittent
+            losses that never make a long run).
+        max_joint_rate_rad_s: the largest joint rate an encoder step may show; the PUMA's
+            joints top out near 4 rad/s, so a larger step is an encoder fault (a jump).
         max_coefficient_age: servo periods a coefficient set may be old (default: the
             Parallel period, the age lock-step coefficients always have; a free-running
             Parallel processor needs more).
@@ -32,6 +39,9 @@ class SafetyLimits:
     """
 
     max_missed_packets: int = 3
+    loss_window: int = 20
+    max_loss_fraction: float = 0.5
+    max_joint_rate_rad_s: float = 10.0
     max_coefficient_age: int | None = None
     singularity_margin_deg: float = 2.0
 
@@ -66,23 +76,40 @@ def check_finite(name: str, values) -> None:
         raise SafetyStop(f"non-finite {name}: {values}")
 
 
-def check_joint_range(q, limits_rad) -> None:
-    """Stop when a measured joint angle is not finite or leaves its range (one pass: a NaN
-    fails every comparison, so it is caught here and then named)."""
+def check_joint_range(q, limits_rad, q_prev=None, period_s: float = 0.0,
+                      max_rate_rad_s: float = math.inf) -> None:
+    """Stop when a measured joint angle is not finite or leaves its range, or (given the
+    previous reading) moved further in one servo period than any motion of the arm can: an
+    encoder jump or miscount. One pass: a NaN fails every comparison, so it is caught here and
+    then named."""
     values = np.asarray(q, dtype=float).tolist()
-    for j, x in enumerate(values):
+    previous = values if q_prev is None else q_prev.tolist()
+    step = max_rate_rad_s * period_s
+    for j, (x, p) in enumerate(zip(values, previous)):
         lower, upper = limits_rad[j]
         if not lower <= x <= upper:
             check_finite("joint angles", values)
             raise SafetyStop(f"joint {j + 1} at {math.degrees(x):.2f} deg is outside "
                              f"{math.degrees(lower):.0f}..{math.degrees(upper):.0f} deg")
+        if not -step <= x - p <= step:
+            raise SafetyStop(f"joint {j + 1}'s encoder moved {math.degrees(x - p):.2f} deg in "
+                             f"one servo period ({(x - p) / period_s:.0f} rad/s; no motion of "
+                             f"the arm is faster than {max_rate_rad_s:g} rad/s): encoder fault")
 
 
 def check_missed_packets(missed: int, limits: SafetyLimits) -> None:
-    """Stop after too many force-sensor timeouts in a row."""
+    """Stop after too many force-sensor reads in a row without a new sample."""
     if missed > limits.max_missed_packets:
-        raise SafetyStop(f"force sensor: {missed} reads in a row timed out "
-                         f"(allowed {limits.max_missed_packets})")
+        raise SafetyStop(f"force sensor: {missed} reads in a row brought no new sample (timed "
+                         f"out or repeated; allowed {limits.max_missed_packets})")
+
+
+def check_loss_rate(lost: int, window: int, limits: SafetyLimits) -> None:
+    """Stop when more than the allowed share of the last ``window`` reads were lost."""
+    allowed = int(limits.max_loss_fraction * window)
+    if lost > allowed:
+        raise SafetyStop(f"force sensor: {lost} of the last {window} reads brought no new "
+                         f"sample (allowed {allowed})")
 
 
 def check_coefficient_age(age: int, allowed: int) -> None:
@@ -94,7 +121,8 @@ def check_coefficient_age(age: int, allowed: int) -> None:
 
 def check_singularity(planar, q23, margin_deg: float) -> None:
     """Stop within ``margin_deg`` of the links 2-3 singularity."""
-    distance = math.degrees(planar.singularity_distance_rad(q23))
-    if distance < margin_deg:
+    distance_rad = planar.singularity_distance_rad(q23)
+    if distance_rad < math.radians(margin_deg):
+        distance = math.degrees(distance_rad)
         raise SafetyStop(f"q3 = {math.degrees(q23[1]):.2f} deg is {distance:.2f} deg from the "
                          f"links 2-3 singularity (margin {margin_deg} deg)")

@@ -20,7 +20,8 @@ from forcer.coordinator.clock import Clock
 from forcer.coordinator.history import Channel, History
 from forcer.coordinator.parallel import ParallelProcessor
 from forcer.coordinator.safety import (SafetyLimits, StopRequest, check_coefficient_age,
-                                       check_finite, check_joint_range, check_missed_packets,
+                                       check_finite, check_joint_range, check_loss_rate,
+                                       check_missed_packets,
                                        check_singularity)
 from forcer.errors import ConfigError, SensorTimeout
 from forcer.hardware.interface import ArmInterface
@@ -146,6 +147,7 @@ class ServoProcessor:
                        else 1.0 - float(np.exp(-2 * np.pi * f * clock.servo_period_s)))
         self.missed = 0
         self.readings = 0
+        self.readings_tried = 0
         self.last_counts = None
         # lock-step coefficients are always exactly one Parallel period old
         self.max_age = (config.safety.max_coefficient_age
@@ -158,12 +160,17 @@ class ServoProcessor:
         self._interrupts = clock.interrupts_per_servo
         self._progress_every = clock.servo_cycles(0.1)
         self._limits = model.joint_limits_rad.tolist()
+        self._max_rate = config.safety.max_joint_rate_rad_s
+        self._last_sequence = None
+        self._lost = [False] * config.safety.loss_window     # the last reads: lost or not
+        self._lost_count = 0
         self._to_current = model.motors.torque_to_current
 
     # -- the pieces of a cycle --------------------------------------------------------------
     def _measure(self):
         q = self.hw.read_encoders()
-        check_joint_range(q, self._limits)          # a non-finite angle is caught there too
+        # range, jumps and non-finite angles, in one pass
+        check_joint_range(q, self._limits, self.q_prev, self._dt, self._max_rate)
         qd_raw = (q - self.q_prev) / self._dt
         self.q_prev = q
         self.qd = qd_raw if self._alpha is None else self.qd + self._alpha * (qd_raw - self.qd)
@@ -174,14 +181,29 @@ class ServoProcessor:
             return
         try:
             reading = decode_packet(self.hw.read_force_packet())
+            fresh = reading.sequence != self._last_sequence     # a stuck sensor repeats it
         except SensorTimeout:
+            fresh = False
+        self._count_loss(not fresh)
+        if not fresh:                   # no new sample: F_int is held from the last one
             self.missed += 1
             check_missed_packets(self.missed, self.config.safety)
             return
+        self._last_sequence = reading.sequence
         self.missed = 0
         self.readings += 1
         self.last_counts = reading.counts
         self.F_int = self.pipeline.interface_force(reading.counts, q, reading.saturated)
+
+    def _count_loss(self, lost: bool) -> None:
+        """The windowed loss rate of the force reads (a ring of the last reads)."""
+        ring = self._lost
+        slot = self.readings_tried % len(ring)
+        self._lost_count += lost - ring[slot]
+        ring[slot] = lost
+        self.readings_tried += 1
+        if self.readings_tried >= len(ring):
+            check_loss_rate(self._lost_count, len(ring), self.config.safety)
 
     def _send(self, tau: np.ndarray, q, qd, x_2dof, x0, phase: int, age: int,
               set_point: int = -1) -> None:

@@ -33,7 +33,10 @@ class KinematicArm(ArmInterface):
         self.current_A = np.zeros(6)
         sensor = JR3Sensor(sensor_spec or JR3Spec())
         counts, saturated = sensor.convert(np.zeros(6) if wrench_So_S is None else wrench_So_S)
-        self._packet = encode_packet(counts, saturated, 0)
+        # a new sample on every read: the sequence number advances (mod 256) as a live
+        # sensor's does, so the servo does not take it for a stuck one
+        self._packets = [encode_packet(counts, saturated, k) for k in range(256)]
+        self._reads = 0
 
     @property
     def interrupt_period_us(self) -> int:
@@ -64,7 +67,8 @@ class KinematicArm(ArmInterface):
             self.current_A = current.copy()
 
     def read_force_packet(self) -> np.ndarray:
-        return self._packet
+        self._reads += 1
+        return self._packets[self._reads % 256]
 
     def stop_arm(self, reason: str) -> None:
         if self._stopped is None:
