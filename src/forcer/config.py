@@ -93,6 +93,13 @@ class TomlTable:
             raise self.error(key, f"must be a string, got {value!r}")
         return value
 
+    def boolean(self, key: str, default: bool | None = None) -> bool:
+        """true or false (required unless a default is given)."""
+        value = self._get(key, _REQUIRED if default is None else default)
+        if not isinstance(value, bool):
+            raise self.error(key, f"must be true or false, got {value!r}")
+        return value
+
     def number(self, key: str, *, low: float = -math.inf, high: float = math.inf,
                low_open: bool = False, default: Any = None) -> float:
         """A finite real number in [low, high] ((low, high] when ``low_open``)."""

@@ -114,6 +114,9 @@ def test_sample_time_experiment_runs_three_servo_periods(tmp_path):
     (["plant.scene.friction=-1"], "friction = -1 is not allowed"),
     (["duration_s=1e-9"], "duration_s: 1e-09 s is shorter than one servo period (1000 us)"),
     (["plant.scene.height_m=-0.83257"], "at the start pose nozzle is 6.0 mm inside platform"),
+    (["controller.interrupt_us=7000", "controller.servo_period_us=994000",
+      "sensor.cycle_us=10000"], "left of -0.1/Ts = -0.10 1/s"),
+    (["controller.allow_unstable_design=1"], "must be true or false"),
 ])
 def test_config_errors_exit_2_and_leave_no_output(tmp_path, capsys, overrides, message):
     out = tmp_path / "refused"

@@ -101,6 +101,7 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
     if not model.within_limits(start_q):
         raise ConfigError(f"{config.source}: trajectory.start_q_deg {list(config.start_q_deg)} "
                           "is outside the joint ranges")
+    _check_sampled_design(config)
     table = _table(config, planar, start_q, clock.is_thesis_hardware)
     paths.validate_table(table, planar, model.joint_limits_rad, config.elbow,
                          source=f"{config.source}: trajectory")
@@ -136,6 +137,22 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
     servo = ServoProcessor(hardware, model, pipeline, parallel, servo_config, history,
                            stop_request, progress)
     return BuiltRun(servo, Interpolator(table, config.interpolations), run_sequence_of(config))
+
+
+def _check_sampled_design(config: RunConfig) -> None:
+    """ConfigError if the target dynamics break the sampled-stability rule of section 5.2.2
+    (a pole left of -0.1/Ts: the sampled system will not behave as designed), unless the
+    config allows it (``controller.allow_unstable_design``)."""
+    from forcer.control.design import check_design
+
+    design = check_design(config.gains.M, config.gains.B, config.gains.K,
+                          config.servo_period_us * 1e-6)
+    if design.warnings and not config.allow_unstable_design:
+        raise ConfigError(f"{config.source}: controller: M = {config.gains.M.tolist()} kg, "
+                          f"B = {config.gains.B.tolist()} N s/m, K = {config.gains.K.tolist()} "
+                          f"N/m at a {config.servo_period_us} us servo: "
+                          f"{'; '.join(design.warnings)}; set "
+                          "controller.allow_unstable_design = true to run it anyway")
 
 
 START_PENETRATION_LIMIT_M = 0.001

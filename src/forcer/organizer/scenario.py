@@ -39,6 +39,7 @@ Schema (defaults in brackets)::
     deadband_N = 0.0                  # 0: off
     deadband_Nm = 0.0
     velocity_filter_Hz = 50.0         # low-pass on encoder-difference velocities; 0: raw
+    allow_unstable_design = false     # run a design that breaks the sampled-stability rule
     [trajectory]
     kind = "hold"                     # hold | step | linear | circular | csv
     csv = "path.csv"                  # kind csv: columns x_m,z_m[,vx_m_s,vz_m_s]
@@ -101,6 +102,7 @@ class RunConfig:
     friction_compensation: str = "none"
     deadband: tuple | None = None
     velocity_filter_Hz: float | None = 50.0
+    allow_unstable_design: bool = False
     trajectory: str = "hold"
     start_q_deg: tuple = (0.0, -115.0, 0.0, 0.0, 0.0, 0.0)
     target_xz_m: tuple | None = None
@@ -216,6 +218,7 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
     band_N = c.number("deadband_N", low=0.0, high=1000.0, default=0.0)
     band_Nm = c.number("deadband_Nm", low=0.0, high=100.0, default=0.0)
     velocity_filter = c.number("velocity_filter_Hz", low=0.0, high=10_000.0, default=50.0)
+    allow_unstable = c.boolean("allow_unstable_design", default=False)
     c.finish()
     if duration < servo * 1e-6:
         raise t.error("duration_s", f"{duration:g} s is shorter than one servo period "
@@ -240,7 +243,8 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
                      scene_params, cycle, noise, bias, controller_set, law, force_term, model,
                      gains, interrupt, servo, parallel, parallel_mode, wrist_wn, wrist_zeta, comp,
                      (band_N, band_Nm) if band_N > 0 or band_Nm > 0 else None,
-                     velocity_filter if velocity_filter > 0 else None, kind, start,
+                     velocity_filter if velocity_filter > 0 else None, allow_unstable, kind,
+                     start,
                      target, interpolations, set_points, csv_path, elbow, t.file,
                      tuple(overrides), document)
 
