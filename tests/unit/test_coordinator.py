@@ -154,3 +154,23 @@ def test_runs_refuse_unreachable_trajectories_before_anything_moves():
     with pytest.raises(ConfigError, match="plate-press.toml: trajectory: set point 1 .* outside "
                                           "the workspace"):
         build(config)
+
+
+def test_set_points_the_arm_cannot_follow_are_refused(tmp_path):
+    from forcer.control.trajectory import (MAX_CSV_SET_POINTS, check_set_point_rates,
+                                           load_set_points_csv, validate_table)
+
+    arm = Puma560.from_preset("thesis")
+    planar, limits = arm.planar(), arm.joint_limits_rad
+    fast = SetPointTable([[-0.9339, 0.0185], [-0.9339, 0.01]], [[0, 0], [1e300, 0]])
+    with pytest.raises(ConfigError, match=r"set point 1 commands 1e\+300 m/s; allowed: at most 2"):
+        check_set_point_rates(fast, validate_table(fast, planar, limits), 0.28)
+    jump = SetPointTable([[-0.9339, 0.0185], [-0.9339, -0.30]])
+    angles = validate_table(jump, planar, limits)
+    with pytest.raises(ConfigError, match=r"set point 1 asks a joint for 30.\d rad/s"):
+        check_set_point_rates(jump, angles, 0.014)
+    check_set_point_rates(jump, angles, 20 * 0.014 * 10)           # slow enough: accepted
+    many = tmp_path / "many.csv"
+    many.write_text("x_m,z_m\n" + "-0.9339,0.0185\n" * (MAX_CSV_SET_POINTS + 1))
+    with pytest.raises(ConfigError, match=f"{MAX_CSV_SET_POINTS + 1} set points; allowed: at most"):
+        load_set_points_csv(many)

@@ -152,6 +152,33 @@ def validate_table(table: SetPointTable, planar, joint_limits_rad, elbow: str = 
     return np.array(angles)
 
 
+MAX_SET_POINT_SPEED_M_S = 2.0          # commanded tool speed in the velocity table
+MAX_SET_POINT_JOINT_RATE_RAD_S = 4.0   # about the PUMA 560's fastest joint
+MAX_CSV_SET_POINTS = 200_000
+
+
+def check_set_point_rates(table: SetPointTable, joint_angles, seconds_per_set_point: float,
+                          source: str = "trajectory") -> None:
+    """Refuse a table the arm cannot follow: a commanded velocity above
+    MAX_SET_POINT_SPEED_M_S, or consecutive set points whose joint angles (``joint_angles``
+    from :func:`validate_table`) are further apart than MAX_SET_POINT_JOINT_RATE_RAD_S allows
+    in the time between them (``seconds_per_set_point`` = (N + 1) Ts). ConfigError names the
+    first offending row."""
+    speed = np.hypot(table.velocities_xz[:, 0], table.velocities_xz[:, 1])   # no overflow
+    if len(speed) and speed.max() > MAX_SET_POINT_SPEED_M_S:
+        row = int(np.argmax(speed))
+        raise ConfigError(f"{source}: set point {row} commands {speed[row]:.3g} m/s; allowed: "
+                          f"at most {MAX_SET_POINT_SPEED_M_S:g} m/s")
+    if len(joint_angles) > 1 and seconds_per_set_point > 0:
+        rates = np.abs(np.diff(joint_angles, axis=0)).max(axis=1) / seconds_per_set_point
+        if rates.max() > MAX_SET_POINT_JOINT_RATE_RAD_S:
+            row = int(np.argmax(rates)) + 1
+            raise ConfigError(f"{source}: set point {row} asks a joint for {rates[row - 1]:.3g} "
+                              f"rad/s ({seconds_per_set_point:g} s from the one before); "
+                              f"allowed: at most {MAX_SET_POINT_JOINT_RATE_RAD_S:g} rad/s (more "
+                              "interpolations or set points closer together)")
+
+
 def load_set_points_csv(path, thesis_limit: bool = False) -> SetPointTable:
     """Set points from a CSV file with a header: columns ``x_m, z_m`` and optionally
     ``vx_m_s, vz_m_s``. Errors name the file, the row and the column."""
@@ -176,6 +203,9 @@ def load_set_points_csv(path, thesis_limit: bool = False) -> SetPointTable:
     allowed = (["x_m", "z_m"], ["x_m", "z_m", "vx_m_s", "vz_m_s"])
     if header not in allowed:
         raise ConfigError(f"{path}: header {header}; allowed: x_m,z_m or x_m,z_m,vx_m_s,vz_m_s")
+    if len(rows) - 1 > MAX_CSV_SET_POINTS:
+        raise ConfigError(f"{path}: {len(rows) - 1} set points; allowed: at most "
+                          f"{MAX_CSV_SET_POINTS}")
     values = []
     for number, row in enumerate(rows[1:], start=2):
         if len(row) != len(header):

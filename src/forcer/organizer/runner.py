@@ -103,8 +103,11 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
                           "is outside the joint ranges")
     _check_sampled_design(config)
     table = _table(config, planar, start_q, clock.is_thesis_hardware)
-    paths.validate_table(table, planar, model.joint_limits_rad, config.elbow,
-                         source=f"{config.source}: trajectory")
+    angles = paths.validate_table(table, planar, model.joint_limits_rad, config.elbow,
+                                  source=f"{config.source}: trajectory")
+    paths.check_set_point_rates(table, angles,
+                                (config.interpolations + 1) * clock.servo_period_s,
+                                source=f"{config.source}: trajectory")
     scene = Scene.make(config.scene, **config.scene_params)
     calibrate = config.sequence == "thesis"
     spec = JR3Spec(cycle_us=config.sensor_cycle_us)          # the one sensor description
