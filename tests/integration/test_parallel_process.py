@@ -23,21 +23,32 @@ def test_process_and_in_process_give_identical_torques():
     np.testing.assert_array_equal(tau_a, tau_b)
 
 
-@pytest.mark.slow
-def test_killing_the_coefficient_process_stops_the_arm_within_two_periods(tmp_path):
+def _process_run(tmp_path, at_tick: int, fault):
+    """A plate press with the coefficient process; ``fault(parallel)`` is done right after
+    the servo posts q at ``at_tick``. Returns the result and the wall time of the fault."""
+    import time
+
     config = load_run_config("plate-press", OVERRIDES + ["controller.parallel_mode='process'"])
     built = build(config, tmp_path)
     parallel = built.servo.parallel
-    post, killed_at = parallel.post, {}
+    post, state = parallel.post, {}
 
-    def post_then_die(servo_index, q23):
+    def post_then_fault(servo_index, q23):
         post(servo_index, q23)
-        if servo_index == 200:
-            parallel.process.kill()
-            parallel.process.join()
-            killed_at["tick"] = servo_index
-    parallel.post = post_then_die
-    result = execute(config, built, tmp_path)
+        if servo_index == at_tick:
+            fault(parallel)
+            state["at"] = time.monotonic()
+    parallel.post = post_then_fault
+    return execute(config, built, tmp_path), state, parallel
+
+
+@pytest.mark.slow
+def test_killing_the_coefficient_process_stops_the_arm_within_two_periods(tmp_path):
+    def die(parallel):
+        parallel.process.kill()
+        parallel.process.join()
+    result, _, _ = _process_run(tmp_path, 200, die)
+    killed_at = {"tick": 200}
     assert "stale coefficients" in result.stop_reason
     stopped_tick = len(result.history.array("t"))
     print(f"\nkilled after tick {killed_at['tick']}, stopped before tick {stopped_tick}")
@@ -117,21 +128,9 @@ def test_a_stopped_worker_stops_the_arm_without_long_waits(tmp_path):
     import signal
     import time
 
-    config = load_run_config("plate-press", OVERRIDES + ["controller.parallel_mode='process'"])
-    built = build(config, tmp_path)
-    parallel = built.servo.parallel
-    post, state = parallel.post, {}
-
-    def post_then_freeze(servo_index, q23):
-        post(servo_index, q23)
-        if servo_index == 200:
-            os.kill(parallel.process.pid, signal.SIGSTOP)
-            state["at"] = time.monotonic()
-    parallel.post = post_then_freeze
-    try:
-        result = execute(config, built, tmp_path)
-    finally:
-        if parallel.process.is_alive():
-            os.kill(parallel.process.pid, signal.SIGCONT)
+    result, state, parallel = _process_run(
+        tmp_path, 200, lambda parallel: os.kill(parallel.process.pid, signal.SIGSTOP))
+    if parallel.process.is_alive():
+        os.kill(parallel.process.pid, signal.SIGCONT)
     assert "stale coefficients" in result.stop_reason
     assert time.monotonic() - state["at"] < 1.5          # one 0.5 s wait, a 0.5 s close

@@ -43,15 +43,21 @@ def test_over_force_stops_with_maxfor(tmp_path):
     assert "MAXFOR" in result.stop_reason and "Mx" in result.stop_reason
 
 
-def test_joint_range_stops(tmp_path):
-    def encoder_slips(servo):          # after 50 reads joint 6's encoder jumps by 300 deg
+def _encoders_jump(after_reads: int, jump_deg):
+    """A fault: after ``after_reads`` reads the encoders read ``jump_deg`` more."""
+    def inject(servo):
         real, calls = servo.hw.read_encoders, {"n": 0}
 
         def read():
             calls["n"] += 1
-            return real() + (np.deg2rad([0, 0, 0, 0, 0, 300]) if calls["n"] > 50 else 0.0)
+            return real() + (np.deg2rad(jump_deg) if calls["n"] > after_reads else 0.0)
         servo.hw.read_encoders = read
-    result = _run_with(tmp_path, [], encoder_slips)
+    return inject
+
+
+def test_joint_range_stops(tmp_path):
+    # joint 6's encoder slips by 300 deg, past the joint's range (the range is checked first)
+    result = _run_with(tmp_path, [], _encoders_jump(50, [0, 0, 0, 0, 0, 300]))
     assert "joint 6" in result.stop_reason and "outside" in result.stop_reason
 
 
@@ -172,13 +178,6 @@ def test_intermittent_packet_loss_stops_on_the_loss_rate(tmp_path):
 
 
 def test_an_encoder_jump_stops_in_that_cycle(tmp_path):
-    def jump(servo):                     # joint 2's encoder jumps 20 deg after 100 reads
-        real, calls = servo.hw.read_encoders, {"n": 0}
-
-        def read():
-            calls["n"] += 1
-            return real() + (np.deg2rad([0, 20, 0, 0, 0, 0]) if calls["n"] > 100 else 0.0)
-        servo.hw.read_encoders = read
-    result = _run_with(tmp_path, [], jump)
+    result = _run_with(tmp_path, [], _encoders_jump(100, [0, 20, 0, 0, 0, 0]))
     assert "joint 2's encoder moved 20.00 deg in one servo period" in result.stop_reason
     assert np.abs(load_run(tmp_path).history.array("current")).max() < 10.0
