@@ -151,25 +151,15 @@ def _exit_code(stop) -> int:
 
 
 def _run_experiment(experiment, out, args) -> tuple[str, int]:
-    import shutil
-
-    from forcer.errors import ConfigError
-    from forcer.organizer.outdir import MARKER, prepare_out_dir
+    from forcer.organizer.outdir import prepare_out_dir
     from forcer.organizer.results import load_run
     from forcer.organizer.tables import Table
 
     experiment.check_overrides(args.set)
     print(f"running the {experiment.name} experiment -> {out}", flush=True)
     prepare_out_dir(out, args.overwrite)
-    try:
-        with _progress(experiment.name, 0.0, experiment.progress_unit) as progress:
-            experiment.run(out, list(args.set), progress.update)
-    except ConfigError:
-        # refused before anything ran (e.g. a bad --set for sample-time's scenarios): leave
-        # no folder behind that looks like a result
-        if {p.name for p in out.iterdir()} == {MARKER}:
-            shutil.rmtree(out)
-        raise
+    with _progress(experiment.name, 0.0, experiment.progress_unit) as progress:
+        experiment.run(out, list(args.set), progress.update)
     saved = load_run(out)
     text = "\n\n".join(Table.from_dict(t).to_markdown() for t in saved.tables)
     stop = saved.stop

@@ -136,7 +136,6 @@ class History:
         # a scalar channel is written by index (cheaper than a one-element slice)
         self._logged = [self._slices[c.name].start if c.width == 1 else self._slices[c.name]
                         for c in channels if c.derived_from is None]
-        self.logged_names = [c.name for c in channels if c.derived_from is None]
         self._chunk = np.zeros((self.rows_per_flush, self.width))
         self._fill = 0
         self.rows = 0                          # rows appended so far
@@ -225,11 +224,11 @@ class History:
         write_json_atomic(self.folder / "history.json", header)
 
     def _chunks(self):
-        rows = self.rows
-        with (self.folder / "history.f64").open("rb") as stream:
-            for start in range(0, rows, _READ_ROWS):
-                n = min(_READ_ROWS, rows - start)
-                yield np.fromfile(stream, dtype="<f8", count=n * self.width).reshape(n, self.width)
+        """The stream's rows, a chunk of whole rows at a time."""
+        every = slice(0, self.width)
+        for start in range(0, self.rows, _READ_ROWS):
+            yield read_columns(self.folder / "history.f64", self.width, every,
+                               range(start, min(start + _READ_ROWS, self.rows)))
 
     def _write_csv(self) -> None:
         tmp = self.folder / ".history.csv.tmp"

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from abc import ABC, abstractmethod
+from contextlib import suppress
 
 from forcer.control.impedance import ImpedanceCoefficients, ImpedanceGains, impedance_coefficients
 from forcer.errors import SafetyStop
@@ -123,10 +124,8 @@ def _worker(shm_name: str, spec: dict, parent_pid: int) -> None:
         del buffer
         shm.close()
         if orphaned:
-            try:
+            with suppress(FileNotFoundError):
                 shm.unlink()
-            except FileNotFoundError:
-                pass
 
 
 _SLOTS = 20      # tick in, q2, q3, tick out, 14 coefficients, error flag, quit flag
@@ -231,7 +230,5 @@ class ProcessParallel(ParallelProcessor):
             self.process.join(timeout=2.0)
         del self._buffer
         self._shm.close()
-        try:
+        with suppress(FileNotFoundError):         # the worker removed it (it thought us gone)
             self._shm.unlink()
-        except FileNotFoundError:         # the worker removed it (it thought us gone)
-            pass

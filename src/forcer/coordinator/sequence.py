@@ -65,6 +65,10 @@ class Stop:
     reason: str
     signal: int | None = None
 
+    def as_dict(self) -> dict:
+        """As summary.json holds it."""
+        return {"kind": self.kind, "reason": self.reason, "signal": self.signal}
+
 
 def run_sequence(servo: ServoProcessor, sequence: RunSequence,
                  interpolator: Interpolator) -> Stop | None:

@@ -154,9 +154,8 @@ class ServoProcessor:
                         if config.safety.max_coefficient_age is not None
                         else clock.parallel_servo_periods)
         # the hot path's constants, computed once
+        self._clock = clock
         self._dt = clock.servo_period_s
-        self._force_every = clock.force_servo_periods
-        self._parallel_every = clock.parallel_servo_periods
         self._interrupts = clock.interrupts_per_servo
         self._progress_every = clock.servo_cycles(0.1)
         self._limits = model.joint_limits_rad.tolist()
@@ -177,7 +176,7 @@ class ServoProcessor:
         return q, self.qd
 
     def _read_force(self, q) -> None:
-        if self.tick % self._force_every:
+        if not self._clock.is_force_tick(self.tick):
             return
         try:
             reading = decode_packet(self.hw.read_force_packet())
@@ -211,22 +210,21 @@ class ServoProcessor:
         current = self._to_current(tau)
         check_finite("motor currents", current)
         self.hw.write_currents(current)
-        self.history.append(self.tick * self._dt, phase, q, qd, x_2dof, x0, self.F_int, tau,
-                            current, age, set_point)
+        self.history.append(self._clock.time_s(self.tick), phase, q, qd, x_2dof, x0,
+                            self.F_int, tau, current, age, set_point)
         for _ in range(self._interrupts):
             self.hw.wait_for_interrupt()
         self.tick += 1
-        if self.stop_request.reason is not None:
-            self.stop_request.check()
+        self.stop_request.check()
         if self.progress is not None and self.tick % self._progress_every == 0:
-            self.progress(self.tick * self._dt)
+            self.progress(self._clock.time_s(self.tick))
 
-    def _friction(self, qd, tau) -> np.ndarray:
+    def _add_friction(self, qd, tau) -> None:
+        """Add the friction compensation to ``tau`` (in place), if it is on."""
         mode = self.config.friction_compensation
-        if mode == "none":
-            return np.zeros(6)
-        return friction_compensation(self.model.friction_model, qd,
-                                     stiction=(mode == "stiction"), torque_demand=tau)
+        if mode != "none":
+            tau += friction_compensation(self.model.friction_model, qd,
+                                         stiction=(mode == "stiction"), torque_demand=tau)
 
     # -- modes ----------------------------------------------------------------------------
     def _hold_cycle(self, q_ref) -> None:
@@ -234,7 +232,7 @@ class ServoProcessor:
         q, qd = self._measure()
         self._read_force(q)
         tau = self.model.gravity(q) + self.config.move_pd.torque(q_ref, q, qd)
-        tau += self._friction(qd, tau)
+        self._add_friction(qd, tau)
         self._send(tau, q, qd, self.planar.position(q[1:3]), self.planar.position(q_ref[1:3]),
                    PHASES["move"], 0)
 
@@ -276,7 +274,6 @@ class ServoProcessor:
         # skipped on the hot path: gravity straight from the rigid-body dynamics
         pd, gravity = self.config.joint_pd, self.model.dynamics.gravity
         impedance = PHASES["impedance"]
-        friction = self.config.friction_compensation != "none"
         for _ in range(n_cycles):
             q, qd = self._measure()
             q23, qd23 = q[1:3], qd[1:3]
@@ -295,9 +292,8 @@ class ServoProcessor:
                                         self.config.force_term)
             tau = pd.torque(q_hold, q, qd) + gravity(q)
             tau[1:3] = tau23
-            if friction:
-                tau += self._friction(qd, tau)
-            if simplified and self.tick % self._parallel_every == 0:
+            self._add_friction(qd, tau)
+            if simplified and self._clock.is_parallel_tick(self.tick):
                 self.parallel.post(self.tick, q23)
             self._send(tau, q, qd, x, x0, impedance, age, interpolator.set_point_index)
 
@@ -308,4 +304,4 @@ class ServoProcessor:
     def stop(self, reason: str) -> None:
         """Stop the arm and record why (the history is flushed)."""
         self.hw.stop_arm(reason)
-        self.history.event("stop", self.tick * self._dt, reason)
+        self.history.event("stop", self._clock.time_s(self.tick), reason)

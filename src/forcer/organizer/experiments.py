@@ -15,15 +15,18 @@ from forcer.coordinator.history import write_json_atomic
 from forcer.organizer.registry import NOT, PARTLY, REPRODUCED, Verdict
 from forcer.organizer.tables import Table
 
-__all__ = ["force_accuracy", "force_accuracy_verdict", "sample_time", "sample_time_verdict",
+__all__ = ["force_accuracy", "force_accuracy_verdict", "sample_time", "sample_time_configs",
+           "sample_time_verdict",
            "timing", "timing_verdict", "write_experiment"]
 
 
-def write_experiment(out: Path, summary: dict, tables: list[Table]) -> dict:
-    """Save an experiment's summary and tables (atomically)."""
+def write_experiment(out: Path, summary: dict, tables: list[Table], stop=None) -> dict:
+    """Save an experiment's summary and tables (atomically); ``stop``: the
+    :class:`~forcer.coordinator.sequence.Stop` that cut it short, if one did."""
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / "tables.json", [t.as_dict() for t in tables])
-    write_json_atomic(out / "summary.json", {"kind": "experiment", "stop": None, **summary})
+    write_json_atomic(out / "summary.json", {"kind": "experiment", **summary,
+                                             "stop": None if stop is None else stop.as_dict()})
     return summary
 
 
@@ -124,21 +127,25 @@ SAMPLE_TIME_CASES = {
 }
 
 
+def sample_time_configs(overrides) -> dict:
+    """The three runs' configs (ConfigError for overrides they refuse)."""
+    from forcer.organizer.scenario import load_run_config
+
+    return {label: load_run_config("compliance-active", [*case, *overrides])
+            for label, case in SAMPLE_TIME_CASES.items()}
+
+
 def sample_time(out: Path, overrides, progress=None) -> dict:
     """compliance-active at three servo periods; the force ripple on the plate of each."""
     from forcer.organizer.plots import write_figures
     from forcer.organizer.results import load_run
-    from forcer.organizer.runner import run
-    from forcer.organizer.scenario import load_run_config
+    from forcer.organizer.runner import run, simulated_length_s
 
     summary = {"name": "sample-time", "cases": {}}
     table = Table("Force ripple on the plate against the servo period (compliance-active)",
                   ["servo", "sensor", "F_int Z peak (N)", "F_int Z ripple in contact (N)",
                    "stopped"])
-    from forcer.organizer.runner import simulated_length_s
-
-    configs = {label: load_run_config("compliance-active", [*case, *overrides])
-               for label, case in SAMPLE_TIME_CASES.items()}
+    configs = sample_time_configs(overrides)
     total_s = sum(simulated_length_s(c) for c in configs.values())
     done_s = 0.0
     for label, config in configs.items():
@@ -153,14 +160,8 @@ def sample_time(out: Path, overrides, progress=None) -> dict:
         table.add(label, f"{config.sensor_cycle_us / 1000:g} ms", float(np.abs(F[:, 2]).max()),
                   round(sd, 2), result.stop_reason or "no")
         if result.stop is not None and result.stop.kind == "interrupted":
-            summary["stop"] = {"kind": "interrupted", "reason": result.stop.reason,
-                               "signal": result.stop.signal}
-            break
-    stop = summary.pop("stop", None)
-    write_experiment(out, summary, [table])
-    if stop is not None:
-        write_json_atomic(out / "summary.json", {"kind": "experiment", **summary, "stop": stop})
-    return summary
+            return write_experiment(out, summary, [table], stop=result.stop)
+    return write_experiment(out, summary, [table])
 
 
 def _ripple(force: np.ndarray, window: int) -> float:

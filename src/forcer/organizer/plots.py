@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from forcer.organizer.results import LoadedRun, contact_surface, load_run
+from forcer.organizer.results import LoadedRun, contact_surface, impedance_rows, load_run
 
 __all__ = ["MAX_POINTS", "draw_figures", "draw_press_comparison", "envelope",
            "press_comparison_figure", "status_note", "surface_label", "write_figures"]
@@ -80,15 +80,9 @@ def _deadband(run: LoadedRun):
     return tuple(band) if band and any(b > 0 for b in band) else None
 
 
-def _impedance_rows(run: LoadedRun):
-    """The impedance-control rows: a slice when they are one stretch (as in every run
-    sequence), else their indices; all rows if there are none."""
-    rows = np.nonzero(run.history.array("phase") == 1)[0]
-    if not len(rows):
-        return slice(None)
-    if rows[-1] - rows[0] + 1 == len(rows):
-        return slice(int(rows[0]), int(rows[-1]) + 1)
-    return rows
+def _impedance_rows(run: LoadedRun) -> slice:
+    """The impedance-control rows; all rows if the run never got there."""
+    return impedance_rows(run.history) or slice(None)
 
 
 def draw_figures(run: LoadedRun) -> dict:

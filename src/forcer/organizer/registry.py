@@ -69,6 +69,8 @@ class Experiment:
         progress_unit: what a ``run`` function's ``progress(done, total)`` counts.
         takes_overrides: a ``run`` function applies ``--set`` overrides (to its scenarios);
             if False, overrides are refused before anything is written.
+        validate: ``validate(overrides)`` raises ConfigError for overrides the ``run``
+            function would refuse, so they are refused before anything is written.
     """
 
     name: str
@@ -83,11 +85,15 @@ class Experiment:
     figures: Callable | None = None
     progress_unit: str = "s simulated"
     takes_overrides: bool = True
+    validate: Callable | None = None
 
     def check_overrides(self, overrides) -> None:
-        """ConfigError if ``overrides`` are given to an experiment that takes none."""
+        """ConfigError if ``overrides`` are given to an experiment that takes none, or are
+        ones its ``run`` function would refuse."""
         if overrides and not self.takes_overrides:
             raise ConfigError(f"{self.name} takes no --set overrides (got {list(overrides)})")
+        if self.validate is not None:
+            self.validate(list(overrides))
 
     def __post_init__(self) -> None:
         if (self.scenario is None) == (self.run is None):
@@ -241,23 +247,15 @@ def _passive(run, others) -> Verdict:
                    f"{tangential:.1f} N (thesis: about 10 N and 4 N)")
 
 
-def _experiment_run(module: str, function: str) -> Callable:
-    """A runner imported when called (keeps ``forcer list`` fast)."""
-    def run(out, overrides, progress=None):
+def _lazy(function: str) -> Callable:
+    """``forcer.organizer.experiments.<function>``, imported when called (keeps ``forcer
+    list`` fast)."""
+    def call(*args):
         import importlib
 
-        return getattr(importlib.import_module(module), function)(out, overrides, progress)
-    run.__name__ = function
-    return run
-
-
-def _experiment_verdict(module: str, function: str) -> Callable:
-    def verdict(run, others):
-        import importlib
-
-        return getattr(importlib.import_module(module), function)(run, others)
-    verdict.__name__ = function
-    return verdict
+        return getattr(importlib.import_module("forcer.organizer.experiments"), function)(*args)
+    call.__name__ = function
+    return call
 
 
 def _press_figure(runs, out):
@@ -265,8 +263,6 @@ def _press_figure(runs, out):
 
     return press_comparison_figure(runs, out)
 
-
-_EXPERIMENTS = "forcer.organizer.experiments"
 
 DEFAULT_REGISTRY = Registry([
     Experiment("plate-press", "the sign proof: a static press on the stiff plate under Hogan's "
@@ -310,20 +306,19 @@ DEFAULT_REGISTRY = Registry([
                "multi-pose calibration, and which defect explains it",
                "Table 5.2: errors up to about 4-6 N and 1.5 N m where joints 4 and 6 moved, "
                "blamed on encoder calibration",
-               run=_experiment_run(_EXPERIMENTS, "force_accuracy"),
-               verdict=_experiment_verdict(_EXPERIMENTS, "force_accuracy_verdict"),
+               run=_lazy("force_accuracy"),
+               verdict=_lazy("force_accuracy_verdict"),
                demo=(DemoRun(),), progress_unit="steps", takes_overrides=False),
     Experiment("timing", "thesis Table 5.3 on this machine: the servo cycle piece by piece",
                "Table 5.3: 9.85 ms per servo cycle on the PDP-11/73 (law 7.50, interpolation "
                "0.70, force 1.40, overhead 0.25 ms)",
-               run=_experiment_run(_EXPERIMENTS, "timing"),
-               verdict=_experiment_verdict(_EXPERIMENTS, "timing_verdict"),
+               run=_lazy("timing"),
+               verdict=_lazy("timing_verdict"),
                demo=(DemoRun(),), in_quick_demo=False, progress_unit="steps",
                takes_overrides=False),
     Experiment("sample-time", "compliance-active at a 14 and a 7 ms servo (10 ms JR3) and at "
                "1 ms with a 1 ms sensor",
                "recommendation: a shorter sample time (a separate force processor, chapter 6)",
-               run=_experiment_run(_EXPERIMENTS, "sample_time"),
-               verdict=_experiment_verdict(_EXPERIMENTS, "sample_time_verdict"),
-               demo=(DemoRun(),), in_quick_demo=False),
+               run=_lazy("sample_time"), verdict=_lazy("sample_time_verdict"),
+               validate=_lazy("sample_time_configs"), demo=(DemoRun(),), in_quick_demo=False),
 ])

@@ -30,8 +30,8 @@ import numpy as np
 from forcer.coordinator.history import HISTORY_FORMAT, read_columns, row_range
 from forcer.errors import ChannelError, ForcerError
 
-__all__ = ["LoadedRun", "ResultsError", "RunHistory", "contact_surface", "load_run",
-           "summarize", "STEADY_WINDOW_S"]
+__all__ = ["LoadedRun", "ResultsError", "RunHistory", "contact_surface", "impedance_rows",
+           "load_run", "summarize", "STEADY_WINDOW_S"]
 
 STEADY_WINDOW_S = 1.0       # "steady": the last second of impedance control
 _CONTACT_N = 0.5            # |F| above this counts as contact
@@ -59,10 +59,8 @@ class RunHistory:
             raise ResultsError(f"{header_path}: format {header.get('format')!r}, expected "
                                f"{HISTORY_FORMAT!r}")
         self.folder = folder
-        self.header = header
         self.width = int(header["width"])
         self.complete = bool(header["complete"])
-        self.servo_period_s = header.get("servo_period_s")
         self.channels = {c["name"]: c for c in header["channels"]}
         self._slices = {}
         start = 0
@@ -194,6 +192,16 @@ def load_run(folder) -> LoadedRun:
 
 
 # -- the summary ---------------------------------------------------------------------------------
+def impedance_rows(history) -> slice | None:
+    """The rows of impedance control: the run's last stretch (every run sequence ends with
+    it), from the first such row to the end; None if the run never got there. ``history``:
+    a live History or a RunHistory."""
+    from forcer.coordinator.servo import PHASES
+
+    active = history.array("phase") == PHASES["impedance"]
+    return slice(int(np.argmax(active)), len(active)) if active.any() else None
+
+
 def contact_surface(config) -> tuple[np.ndarray, float] | None:
     """(outward normal in world, height along it) of the scene's contact surface, or None in
     free space. The platform scenes are horizontal: normal +z, at ``height_m``."""
@@ -213,16 +221,12 @@ def summarize(config, history, stop, wall_s: float) -> dict:
     """Named metrics with units over the impedance phase. ``history`` is anything with
     ``array(name)`` (a live History or a RunHistory); ``stop`` a
     :class:`~forcer.coordinator.sequence.Stop` or None."""
-    servo_s = config.servo_period_us * 1e-6
-    phase = history.array("phase")
-    t = history.array("t")
-    active = phase == 1
+    servo_s = config.clock().servo_period_s
     metrics = {
         "name": config.name, "label": config.label, "kind": "scenario",
         "stopped": stop.reason if stop is not None else None,
-        "stop": None if stop is None else {"kind": stop.kind, "reason": stop.reason,
-                                           "signal": stop.signal},
-        "simulated_s": float(t[-1] + servo_s) if len(t) else 0.0,
+        "stop": None if stop is None else stop.as_dict(),
+        "simulated_s": history.rows * servo_s,       # row k is servo tick k
         "timing": {"wall_s": wall_s},      # the only field that differs between equal runs
         "overrides": list(config.overrides),
         "controller": {"parameter_set": config.controller_set, "law": config.law,
@@ -234,11 +238,11 @@ def summarize(config, history, stop, wall_s: float) -> dict:
                   "scene": config.scene},
         "payload": config.payload,
     }
-    if not active.any():
+    impedance = impedance_rows(history)
+    if impedance is None:
         return metrics
-    # the impedance phase is the run's last stretch: rows first..rows-1, read in chunks so
-    # memory stays flat however long the run
-    first, rows = int(np.argmax(active)), len(phase)
+    # read in chunks so memory stays flat however long the run
+    first, rows = impedance.start, impedance.stop
     surface = contact_surface(config)
     sums = _Sums()
     for start in range(first, rows, _SUMMARY_ROWS):

@@ -24,7 +24,7 @@ from forcer.control.trajectory import Interpolator, SetPointTable
 from forcer.coordinator.history import History, write_json_atomic
 from forcer.coordinator.parallel import InProcessParallel, ParallelProcessor, ProcessParallel
 from forcer.coordinator.safety import StopRequest
-from forcer.coordinator.sequence import READY_Q_DEG, RunSequence, Stop, run_sequence
+from forcer.coordinator.sequence import RunSequence, Stop, run_sequence
 from forcer.coordinator.servo import ServoConfig, ServoProcessor, servo_history
 from forcer.errors import ConfigError
 from forcer.hardware.interface import ArmInterface
@@ -96,7 +96,8 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
     """
     model = Puma560.from_preset(config.controller_set, payload=config.payload)
     planar = model.planar()
-    start_q = np.deg2rad(config.start_q_deg)
+    sequence = run_sequence_of(config)
+    start_q = sequence.start_q_rad
     clock = config.clock()
     if not model.within_limits(start_q):
         raise ConfigError(f"{config.source}: trajectory.start_q_deg {list(config.start_q_deg)} "
@@ -108,8 +109,6 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
     paths.check_set_point_rates(table, angles,
                                 (config.interpolations + 1) * clock.servo_period_s,
                                 source=f"{config.source}: trajectory")
-    scene = Scene.make(config.scene, **config.scene_params)
-    calibrate = config.sequence == "thesis"
     spec = JR3Spec(cycle_us=config.sensor_cycle_us)          # the one sensor description
     defects = JR3Defects(bias=config.sensor_bias,
                          noise_std=config.sensor_noise_counts * spec.count_size)
@@ -119,14 +118,15 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
         friction_compensation=config.friction_compensation,
         velocity_filter_Hz=config.velocity_filter_Hz)
     pipeline = ForcePipeline.thesis(model, spec=spec, deadband=config.deadband)
-    hardware = hardware if hardware is not None else SimulatedArm.build(
-        plant_set=config.plant_set, payload=config.payload, scene=scene,
-        friction=config.plant_friction,
-        q0=np.deg2rad(READY_Q_DEG) if calibrate else start_q,
-        timestep_us=config.plant_timestep_us, sensor_spec=spec, sensor_defects=defects,
-        seed=config.seed, interrupt_period_us=config.interrupt_us,
-        encoder_offsets_rad=np.deg2rad(config.encoder_offsets_deg))
-    if isinstance(hardware, SimulatedArm):
+    if hardware is None:
+        hardware = SimulatedArm.build(
+            plant_set=config.plant_set, payload=config.payload,
+            scene=Scene.make(config.scene, **config.scene_params),
+            friction=config.plant_friction,
+            q0=sequence.ready_q_rad if sequence.calibrate else start_q,
+            timestep_us=config.plant_timestep_us, sensor_spec=spec, sensor_defects=defects,
+            seed=config.seed, interrupt_period_us=config.interrupt_us,
+            encoder_offsets_rad=np.deg2rad(config.encoder_offsets_deg))
         _check_start_clear(config, hardware)
     if parallel is None and config.parallel_mode == "process":
         parallel = ProcessParallel(model, config.gains, config.force_term, config.model)
@@ -139,7 +139,7 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
     history = servo_history(model, clock, out, meta={"name": config.name})
     servo = ServoProcessor(hardware, model, pipeline, parallel, servo_config, history,
                            stop_request, progress)
-    return BuiltRun(servo, Interpolator(table, config.interpolations), run_sequence_of(config))
+    return BuiltRun(servo, Interpolator(table, config.interpolations), sequence)
 
 
 def _check_sampled_design(config: RunConfig) -> None:
@@ -149,7 +149,7 @@ def _check_sampled_design(config: RunConfig) -> None:
     from forcer.control.design import check_design
 
     design = check_design(config.gains.M, config.gains.B, config.gains.K,
-                          config.servo_period_us * 1e-6)
+                          config.clock().servo_period_s)
     if design.warnings and not config.allow_unstable_design:
         raise ConfigError(f"{config.source}: controller: M = {config.gains.M.tolist()} kg, "
                           f"B = {config.gains.B.tolist()} N s/m, K = {config.gains.K.tolist()} "

@@ -9,7 +9,7 @@ import numpy as np
 
 from forcer.control.design import quasi_static_force
 from forcer.model.puma560 import Puma560
-from forcer.organizer.results import LoadedRun
+from forcer.organizer.results import LoadedRun, impedance_rows
 
 __all__ = ["statics_check"]
 
@@ -36,9 +36,11 @@ def statics_check(run: LoadedRun, min_force_N: float = 3.0,
     if config.force_term not in STATIC_TERMS:
         return None
     planar = Puma560.from_preset(config.controller_set, payload=config.payload).planar()
-    h = run.history
-    F, x, x0, q, qd, phase = (h.array(k) for k in ("F_int", "x_2dof", "x0", "q", "qd", "phase"))
-    slow = ((phase == 1) & (np.abs(F[:, 2]) > min_force_N)
+    h, impedance = run.history, impedance_rows(run.history)
+    if impedance is None:
+        return None
+    F, x, x0, q, qd = (h.array(k, impedance) for k in ("F_int", "x_2dof", "x0", "q", "qd"))
+    slow = ((np.abs(F[:, 2]) > min_force_N)
             & (np.linalg.norm(qd[:, 1:3], axis=1) < max_joint_speed_rad_s))
     rows = np.nonzero(slow)[0]
     if len(rows) < 10:

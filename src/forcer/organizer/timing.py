@@ -49,7 +49,7 @@ class _AnsweredParallel(ParallelProcessor):
         self._coefficients, _ = self.inner.coefficients(servo_index)
 
     def post(self, servo_index: int, q23) -> None:
-        self._posted = servo_index
+        """Nothing to hand over: the answer is always there."""
 
     def coefficients(self, servo_index: int):
         return self._coefficients, 1

@@ -25,7 +25,7 @@ from forcer.errors import ModelInputError, SafetyStop, SensorFault
 from forcer.model.puma560 import Puma560, as_joint_vector
 from forcer.sensing.calibration import (Calibration, fit_multi_pose, ready_pose_constants,
                                         sensed_mass_from_two_readings)
-from forcer.sensing.jr3 import AXES, JR3Spec
+from forcer.sensing.jr3 import AXES, COUNT_MAX, COUNT_MIN, JR3Spec
 
 __all__ = [
     "Calibration",
@@ -277,12 +277,12 @@ class ForcePipeline:
         # F_int = F_g - F_totext is its own inverse: F_totext = F_g - F_int
         F_totext_Tt_W = remove_tool_weight(F_int, R_WS, c.sensed_mass_kg, c.sensed_cg_Tt_S,
                                            self.gravity_m_s2)
-        F_totext_Tt_S = np.concatenate([R_WS.T @ F_totext_Tt_W[:3], R_WS.T @ F_totext_Tt_W[3:]])
+        F_totext_Tt_S = rotate_to_world(F_totext_Tt_W, R_WS.T)       # world -> sensor axes
         F_totext_So_S = shift_to_tool_tip(F_totext_Tt_S, -self.sensor_to_tip_m)  # tip -> So
         counts = np.round((F_totext_So_S + bias) / self.spec.count_size)
-        if np.any((counts < -2048) | (counts > 2047)):
+        if np.any((counts < COUNT_MIN) | (counts > COUNT_MAX)):
             raise ModelInputError(f"counts_for: the load needs counts {counts}, beyond the "
-                                  f"sensor's 12 bits [-2048, 2047]")
+                                  f"sensor's 12 bits [{COUNT_MIN}, {COUNT_MAX}]")
         return counts.astype(np.int64)
 
     # -- calibration (thesis procedures) ---------------------------------------------------

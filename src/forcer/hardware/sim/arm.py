@@ -154,7 +154,7 @@ class SimulatedArm(ArmInterface):
     def read_force_packet(self) -> np.ndarray:
         if self.sensor is None:
             raise ConfigError("this arm has no force sensor (payload=None)")
-        return self.sensor.read_packet(self._steps * self.plant.timestep_us)
+        return self.sensor.read_packet(self.time_us)
 
     def stop_arm(self, reason: str) -> None:
         if self._stopped is None:
