@@ -108,30 +108,29 @@ def _run(args, registry) -> tuple[str, int]:
     from pathlib import Path
 
     from forcer.organizer.outdir import check_out_dir
-    from forcer.organizer.plots import write_figures
-    from forcer.organizer.results import load_run
-    from forcer.organizer.runner import run, simulated_length_s
-    from forcer.organizer.scenario import load_run_config
+    from forcer.organizer.registry import Experiment
+    from forcer.organizer.runner import run_experiment
+    from forcer.organizer.tables import Table
 
     experiment = registry.find(args.scenario)
-    if experiment is not None and experiment.run is not None:
-        out = check_out_dir(Path(args.out) if args.out else Path("out") / args.scenario,
-                            args.overwrite)
-        return _run_experiment(experiment, out, args)
-    source = experiment.scenario if experiment is not None else args.scenario
-    config = load_run_config(source, args.set)
-    out = check_out_dir(Path(args.out) if args.out else Path("out") / config.name,
+    if experiment is None:        # a scenario file of the user's own (the loader says if not)
+        experiment = Experiment(Path(args.scenario).stem, "", scenario=args.scenario)
+    out = check_out_dir(Path(args.out) if args.out else Path("out") / experiment.name,
                         args.overwrite)
-    print(f"running {config.label}: {config.duration_s:g} s at a {config.servo_period_us} us "
-          f"servo -> {out}", flush=True)
-    with _progress(config.label, simulated_length_s(config)) as progress:
-        result = run(config, out, progress=progress.update, overwrite=args.overwrite)
-    figures = write_figures(load_run(out))
-    s = result.summary
-    if result.stop is not None and result.stop.kind == "interrupted":
-        return (f"{result.stop.reason} after {s['simulated_s']:.2f} s simulated; what ran is "
-                f"saved in {out} (summary.json, history, figures)", _exit_code(result.stop))
-    head = "ran to the end" if result.stop is None else f"stopped: {result.stop.reason}"
+    def announced(label, total, unit="s simulated"):      # once the input has been checked
+        print(f"running {label} -> {out}", flush=True)
+        return _progress(label, total, unit)
+
+    saved = run_experiment(experiment, out, args.set, announced, args.overwrite)
+    s, stop = saved.summary, saved.stop
+    code = _exit_code(stop)
+    if saved.kind == "experiment":
+        text = "\n\n".join(Table.from_dict(t).to_markdown() for t in saved.tables)
+        return text + f"\nwrote {out}/summary.json, tables.json", code
+    if stop is not None and stop["kind"] == "interrupted":
+        return (f"{stop['reason']} after {s['simulated_s']:.2f} s simulated; what ran is "
+                f"saved in {out} (summary.json, history, figures)", code)
+    head = "ran to the end" if stop is None else f"stopped: {stop['reason']}"
     lines = [f"{head} after {s['simulated_s']:.2f} s simulated ({s['timing']['wall_s']:.1f} s wall)"]
     for key in ("F_int_Fx_mean_N", "F_int_Fz_mean_N", "F_int_Fz_peak_N", "tracking_x_rms_m",
                 "tracking_z_rms_m", "contact_fraction"):
@@ -139,32 +138,15 @@ def _run(args, registry) -> tuple[str, int]:
             lines.append(f"  {key} = {s[key]:.4g}")
     lines += _contact_lines(s)
     lines.append(f"wrote {out}/summary.json, config.json, history.csv, history.npz, "
-                 "events.json, " + ", ".join(p.name for p in figures))
-    return "\n".join(lines), _exit_code(result.stop)
+                 "events.json, " + ", ".join(p.name for p in saved.figures))
+    return "\n".join(lines), code
 
 
-def _exit_code(stop) -> int:
+def _exit_code(stop: dict | None) -> int:
     """0, or 130 / 143 when Ctrl-C / SIGTERM interrupted the run (128 + the signal)."""
-    if stop is not None and stop.kind == "interrupted" and stop.signal is not None:
-        return 128 + stop.signal
+    if stop is not None and stop["kind"] == "interrupted" and stop.get("signal"):
+        return 128 + stop["signal"]
     return 0
-
-
-def _run_experiment(experiment, out, args) -> tuple[str, int]:
-    from forcer.organizer.outdir import prepare_out_dir
-    from forcer.organizer.results import load_run
-    from forcer.organizer.tables import Table
-
-    experiment.check_overrides(args.set)
-    print(f"running the {experiment.name} experiment -> {out}", flush=True)
-    prepare_out_dir(out, args.overwrite)
-    with _progress(experiment.name, 0.0, experiment.progress_unit) as progress:
-        experiment.run(out, list(args.set), progress.update)
-    saved = load_run(out)
-    text = "\n\n".join(Table.from_dict(t).to_markdown() for t in saved.tables)
-    stop = saved.stop
-    code = 128 + stop["signal"] if stop and stop.get("signal") else 0
-    return text + f"\nwrote {out}/summary.json, tables.json", code
 
 
 def _accuracy(args) -> str:
@@ -219,7 +201,7 @@ def _demo(args, registry) -> tuple[str, int]:
                       overwrite=args.overwrite, progress=_progress)
     if result.interrupted is not None:
         return (f"{result.interrupted.reason}; the report of what ran: {result.report}",
-                _exit_code(result.interrupted))
+                _exit_code(result.interrupted.as_dict()))
     return f"open {result.report} in a browser (figures are embedded)", 0
 
 

@@ -48,15 +48,6 @@ def demo_plan(registry: Registry, quick: bool) -> list[tuple]:
     return plan
 
 
-def _null_progress(label, total, unit="s simulated"):
-    """A progress reporter that shows nothing."""
-    import io
-
-    from forcer.organizer.progress import Progress
-
-    return Progress(total, label, stream=io.StringIO())
-
-
 def run_demo(out_dir: str | Path = "forcer-demo", quick: bool = False, echo=print,
              registry: Registry = DEFAULT_REGISTRY, overwrite: bool = False,
              progress=None) -> DemoResult:
@@ -72,13 +63,9 @@ def run_demo(out_dir: str | Path = "forcer-demo", quick: bool = False, echo=prin
         progress: ``progress(label, total, unit)`` -> a context manager with
             ``update(done, total=None)`` (the CLI's progress line); default silent.
     """
-    from forcer.organizer.plots import write_figures
     from forcer.organizer.report import write_report
-    from forcer.organizer.results import load_run
-    from forcer.organizer.runner import handle_signals, run, simulated_length_s
-    from forcer.organizer.scenario import load_run_config
+    from forcer.organizer.runner import handle_signals, run_experiment
 
-    progress = progress or _null_progress
     out = prepare_out_dir(out_dir, overwrite)
     start = time.perf_counter()
     plan = demo_plan(registry, quick)
@@ -88,25 +75,16 @@ def run_demo(out_dir: str | Path = "forcer-demo", quick: bool = False, echo=prin
         for i, (experiment, name, overrides) in enumerate(plan, start=1):
             folder = out / name
             echo(f"[{i}/{len(plan)}] {name} ...", flush=True)
-            if experiment.scenario is not None:
-                config = load_run_config(experiment.scenario, overrides)
-                with progress(config.label, simulated_length_s(config)) as line:
-                    result = run(config, folder, progress=line.update)
-                write_figures(load_run(folder))
-                note = f"      {result.summary['simulated_s']:.1f} s simulated"
-                if result.stop is not None:
-                    note += (f", {result.stop.reason}" if result.stop.kind == "interrupted"
-                             else f", stopped: {result.stop.reason}")
+            saved = run_experiment(experiment, folder, overrides, progress)
+            stop = saved.stop
+            if saved.kind == "scenario":
+                note = f"      {saved.summary['simulated_s']:.1f} s simulated"
+                if stop is not None:
+                    note += (f", {stop['reason']}" if stop["kind"] == "interrupted"
+                             else f", stopped: {stop['reason']}")
                 echo(note)
-                if result.stop is not None and result.stop.kind == "interrupted":
-                    interrupted = result.stop
-            else:
-                prepare_out_dir(folder, False)
-                with progress(experiment.name, 0.0, experiment.progress_unit) as line:
-                    experiment.run(folder, list(overrides), line.update)
-                stop = load_run(folder).stop
-                if stop is not None and stop["kind"] == "interrupted":
-                    interrupted = Stop("interrupted", stop["reason"], stop.get("signal"))
+            if stop is not None and stop["kind"] == "interrupted":
+                interrupted = Stop("interrupted", stop["reason"], stop.get("signal"))
             folders.append(folder)
             if interrupted is None and outer.reason is not None:
                 interrupted = Stop("interrupted", f"interrupted by {outer.reason}", outer.signal)

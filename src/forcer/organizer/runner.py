@@ -38,7 +38,7 @@ from forcer.sensing.jr3 import JR3Defects, JR3Spec
 from forcer.sensing.pipeline import ForcePipeline
 
 __all__ = ["BuiltRun", "RunResult", "build", "execute", "handle_signals", "run",
-           "run_sequence_of", "simulated_length_s"]
+           "run_experiment", "run_sequence_of", "simulated_length_s"]
 
 
 @dataclass
@@ -206,6 +206,48 @@ def run(config: RunConfig, out_dir: str | Path | None = None, progress=None,
     built = build(config, out_dir, stop_request, progress, overwrite=overwrite)
     with handle_signals(stop_request):
         return execute(config, built, out_dir)
+
+
+def _silent(label, total, unit="s simulated"):
+    """A progress reporter that shows nothing."""
+    import io
+
+    from forcer.organizer.progress import Progress
+
+    return Progress(total, label, stream=io.StringIO())
+
+
+def run_experiment(experiment, out_dir: str | Path, overrides=(), progress=None,
+                   overwrite: bool = False):
+    """Run a registry entry into ``out_dir`` and return the saved run (a LoadedRun): a
+    scenario experiment as one run with its figures, any other through its ``run`` function.
+    The one way the command line and the demo run an experiment.
+
+    Args:
+        experiment: a :class:`~forcer.organizer.registry.Experiment`.
+        out_dir: its folder (see :func:`forcer.organizer.outdir.prepare_out_dir`).
+        overrides: ``key=value`` items; refused before anything is written if wrong.
+        progress: ``progress(label, total, unit)`` -> a context manager with
+            ``update(done, total=None)``; default silent.
+        overwrite: clear an earlier Forcer output in ``out_dir`` first.
+    """
+    from forcer.organizer.plots import write_figures
+    from forcer.organizer.results import load_run
+    from forcer.organizer.scenario import load_run_config
+
+    progress = progress or _silent
+    out = Path(out_dir)
+    experiment.check_overrides(overrides)
+    if experiment.scenario is not None:
+        config = load_run_config(experiment.scenario, list(overrides))
+        with progress(config.label, simulated_length_s(config)) as line:
+            run(config, out, progress=line.update, overwrite=overwrite)
+        write_figures(load_run(out))
+    else:
+        prepare_out_dir(out, overwrite)
+        with progress(experiment.name, 0.0, experiment.progress_unit) as line:
+            experiment.run(out, list(overrides), line.update)
+    return load_run(out)
 
 
 @contextlib.contextmanager
