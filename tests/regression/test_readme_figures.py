@@ -18,15 +18,17 @@ def _printed(tmp_path, capsys, *overrides) -> str:
 
 def test_the_quoted_plate_press_lines_are_printed(tmp_path, capsys):
     block = re.search(r"## A first run.*?```text\n(.*?)```", README, re.S).group(1)
-    printed = _printed(tmp_path, capsys)
+    printed = _printed(tmp_path, capsys, "plant.scene.friction=0.0")
     for line in filter(None, block.splitlines()):
         assert line in printed.splitlines(), line
 
 
-def test_the_quoted_printed_sign_and_frictionless_figures_are_printed(tmp_path, capsys):
+def test_the_quoted_printed_sign_and_rough_plate_figures_are_printed(tmp_path, capsys):
     thesis = _printed(tmp_path, capsys, "controller.force_term=thesis")
     assert "last 1 s: 6.37 N" in thesis and "(1 + 2 M / Lambda): 6.37 N" in thesis
-    assert "`6.37 N` beside `K (x0 - x) / (1 + 2 M / Lambda):\n6.37 N`" in README
-    smooth = _printed(tmp_path, capsys, "plant.scene.friction=0.0")
-    assert "last 1 s: 14.95 N" in smooth and "K (x0 - x): 14.95 N" in smooth
-    assert "gives `14.95 N`\nbeside `14.95 N`" in README
+    assert "`6.37 N` beside `K (x0 - x) / (1 + 2 M /\nLambda): 6.37 N`" in README
+    rough = re.search(r"last 1 s: ([\d.]+) N \(sd ([\d.]+) N.*?\((-?[\d.]+) %\)",
+                      _printed(tmp_path, capsys), re.S)
+    press, sd, difference = map(float, rough.groups())
+    assert "about 14.7 N, 2 % under its prediction" in README and "about 0.9 N sd" in README
+    assert round(press, 1) == 14.7 and round(-difference) == 2 and 0.7 < sd < 1.1
