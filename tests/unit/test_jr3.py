@@ -74,10 +74,18 @@ def test_malformed_packets_are_rejected_with_the_reason(corrupt, message):
         decode_packet(corrupt(_good_packet()))
 
 
+@pytest.mark.parametrize("a, b", [(2, 3), (3, 4), (1, 2), (2, 7)])
+def test_two_swapped_words_are_caught_by_the_checksum(a, b):
+    words = encode_packet(np.array([100, -200, 300, 5, -6, 7]), np.zeros(6, bool), 9)
+    words[[a, b]] = words[[b, a]]
+    with pytest.raises(SensorFault, match="checksum"):
+        decode_packet(words)
+
+
 def test_counts_outside_12_bits_are_rejected():
     words = _good_packet().astype(np.int64)
     words[2] = 3000
-    words[8] = int(np.sum(words[:8])) & 0xFFFF
+    words[8] = _weighted_sum(words)
     with pytest.raises(SensorFault, match="12-bit range: Fx=3000"):
         decode_packet(words)
 
@@ -123,13 +131,18 @@ def _reference_convert(sensor, wrench):
     return np.clip(raw, -2048, 2047).astype(np.int64), saturated
 
 
+def _weighted_sum(words):
+    """The checksum as the layout states it: words 1-8 weighted 1, 3, ..., 15, mod 65536."""
+    return int(np.dot(np.asarray(words[:8], dtype=np.int64), 2 * np.arange(8) + 1)) & 0xFFFF
+
+
 def _reference_packet(counts, saturated, sequence):
     words = np.empty(11, dtype=np.int64)
     words[0] = 0x4A52
     words[1] = int(np.dot(np.asarray(saturated, dtype=np.int64), 1 << np.arange(6))) | (
         (sequence % 256) << 8)
     words[2:8] = np.asarray(counts).astype(np.int64) & 0xFFFF
-    words[8] = words[:8].sum() & 0xFFFF
+    words[8] = _weighted_sum(words)
     words[9] = words[10] = 0x5AA5
     return words.astype(np.uint16)
 

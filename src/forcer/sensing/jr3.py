@@ -19,7 +19,8 @@ word  content
 2     status: bits 0-5 saturation flags of Fx, Fy, Fz, Mx, My, Mz;
       bits 8-15 sample sequence number mod 256
 3-8   Fx, Fy, Fz, Mx, My, Mz counts, 16-bit two's complement, in [-2048, 2047]
-9     checksum: sum of words 1-8 mod 65536
+9     checksum: sum of (2k - 1) times word k, k = 1..8, mod 65536 (odd weights: any one
+      wrong word, and two words swapped, change it)
 10    trailer, 0x5AA5
 11    trailer again (the JR3 sends it twice; its manual says 10 words)
 ====  ===========================================================================
@@ -160,8 +161,16 @@ def _packet_words(counts: list, flags: int, sequence: int) -> list:
     a, b, c, d, e, f = counts
     words = [HEADER_WORD, status & 0xFFFF, a & 0xFFFF, b & 0xFFFF, c & 0xFFFF, d & 0xFFFF,
              e & 0xFFFF, f & 0xFFFF, 0, TRAILER_WORD, TRAILER_WORD]
-    words[8] = (HEADER_WORD + status + sum(words[2:8])) & 0xFFFF     # checksum of words 1-8
+    words[8] = _checksum(words)
     return words
+
+
+def _checksum(words: list) -> int:
+    """Word 9: words 1-8 weighted 1, 3, 5, ..., 15, summed mod 65536. An odd weight is
+    invertible mod 2^16, so one wrong word always shows; two swapped words show unless they
+    differ by a multiple of 2^15 / |i - j|."""
+    a, b, c, d, e, f, g, h = words[:8]
+    return (a + 3 * b + 5 * c + 7 * d + 9 * e + 11 * f + 13 * g + 15 * h) & 0xFFFF
 
 
 def decode_packet(words) -> JR3Reading:
@@ -186,9 +195,9 @@ def decode_packet(words) -> JR3Reading:
     if w[9] != TRAILER_WORD or w[10] != TRAILER_WORD:
         raise SensorFault(f"JR3 packet trailer words are 0x{w[9]:04X}, 0x{w[10]:04X}; "
                           f"expected 0x{TRAILER_WORD:04X} twice")
-    checksum = sum(w[:8]) & 0xFFFF
+    checksum = _checksum(w)
     if w[8] != checksum:
-        raise SensorFault(f"JR3 packet checksum is 0x{w[8]:04X}, the words sum to "
+        raise SensorFault(f"JR3 packet checksum is 0x{w[8]:04X}, the words give "
                           f"0x{checksum:04X}")
     if w[1] & 0x00C0:
         raise SensorFault(f"JR3 packet status word 0x{w[1]:04X} has reserved bits 6-7 set")
