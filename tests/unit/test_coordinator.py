@@ -170,6 +170,14 @@ def test_set_points_the_arm_cannot_follow_are_refused(tmp_path):
     with pytest.raises(ConfigError, match=r"set point 1 asks a joint for 30.\d rad/s"):
         check_set_point_rates(jump, angles, 0.014)
     check_set_point_rates(jump, angles, 20 * 0.014 * 10)           # slow enough: accepted
+    # out 5 cm and straight back: the joint rates reverse between two stretches of 0.28 s
+    corner = SetPointTable([[-0.9339, 0.0185], [-0.9339, -0.0315], [-0.9339, 0.0185]])
+    angles = validate_table(corner, planar, limits)
+    rate = np.abs(np.diff(angles, axis=0)[0]).max() / 0.028
+    with pytest.raises(ConfigError, match=rf"at set point 1 a joint's rate changes by "
+                                          rf"{2 * rate / 0.028:.3g} rad/s\^2; allowed: at most 20"):
+        check_set_point_rates(corner, angles, 0.028)
+    check_set_point_rates(corner, angles, 0.28)                    # 100 times less: accepted
     many = tmp_path / "many.csv"
     many.write_text("x_m,z_m\n" + "-0.9339,0.0185\n" * (MAX_CSV_SET_POINTS + 1))
     with pytest.raises(ConfigError, match=f"{MAX_CSV_SET_POINTS + 1} set points; allowed: at most"):

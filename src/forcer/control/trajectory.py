@@ -154,16 +154,20 @@ def validate_table(table: SetPointTable, planar, joint_limits_rad, elbow: str = 
 
 MAX_SET_POINT_SPEED_M_S = 2.0          # commanded tool speed in the velocity table
 MAX_SET_POINT_JOINT_RATE_RAD_S = 4.0   # about the PUMA 560's fastest joint
+# the torque limits over the arm's own inertia give joints 1 and 2 23-41 rad/s^2 at the test
+# poses (before gravity takes its share), the others more
+MAX_SET_POINT_JOINT_ACCEL_RAD_S2 = 20.0
 MAX_CSV_SET_POINTS = 200_000
 
 
 def check_set_point_rates(table: SetPointTable, joint_angles, seconds_per_set_point: float,
                           source: str = "trajectory") -> None:
     """Refuse a table the arm cannot follow: a commanded velocity above
-    MAX_SET_POINT_SPEED_M_S, or consecutive set points whose joint angles (``joint_angles``
+    MAX_SET_POINT_SPEED_M_S, consecutive set points whose joint angles (``joint_angles``
     from :func:`validate_table`) are further apart than MAX_SET_POINT_JOINT_RATE_RAD_S allows
-    in the time between them (``seconds_per_set_point`` = (N + 1) Ts). ConfigError names the
-    first offending row."""
+    in the time between them (``seconds_per_set_point`` = (N + 1) Ts), or joint rates that
+    change from one stretch to the next faster than MAX_SET_POINT_JOINT_ACCEL_RAD_S2.
+    ConfigError names the first offending row."""
     speed = np.hypot(table.velocities_xz[:, 0], table.velocities_xz[:, 1])   # no overflow
     if len(speed) and speed.max() > MAX_SET_POINT_SPEED_M_S:
         row = int(np.argmax(speed))
@@ -177,6 +181,15 @@ def check_set_point_rates(table: SetPointTable, joint_angles, seconds_per_set_po
                               f"rad/s ({seconds_per_set_point:g} s from the one before); "
                               f"allowed: at most {MAX_SET_POINT_JOINT_RATE_RAD_S:g} rad/s (more "
                               "interpolations or set points closer together)")
+    if len(joint_angles) > 2 and seconds_per_set_point > 0:
+        rates = np.diff(joint_angles, axis=0) / seconds_per_set_point
+        accelerations = np.abs(np.diff(rates, axis=0)).max(axis=1) / seconds_per_set_point
+        if accelerations.max() > MAX_SET_POINT_JOINT_ACCEL_RAD_S2:
+            row = int(np.argmax(accelerations)) + 1
+            raise ConfigError(f"{source}: at set point {row} a joint's rate changes by "
+                              f"{accelerations[row - 1]:.3g} rad/s^2; allowed: at most "
+                              f"{MAX_SET_POINT_JOINT_ACCEL_RAD_S2:g} rad/s^2 (a smoother path "
+                              "or more interpolations)")
 
 
 def load_set_points_csv(path, thesis_limit: bool = False) -> SetPointTable:
