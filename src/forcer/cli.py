@@ -138,7 +138,9 @@ def _run(args, registry) -> tuple[str, int]:
             lines.append(f"  {key} = {s[key]:.4g}")
     lines += _contact_lines(s)
     lines.append(f"wrote {out}/summary.json, config.json, history.csv, history.npz, "
-                 "events.json, " + ", ".join(p.name for p in saved.figures))
+                 "events.json, " + ", ".join(
+                     (["fault_report.json"] if saved.fault_report is not None else [])
+                     + [p.name for p in saved.figures]))
     return "\n".join(lines), code
 
 

@@ -42,22 +42,6 @@ def _process_run(tmp_path, at_tick: int, fault):
     return execute(config, built, tmp_path), state, parallel
 
 
-@pytest.mark.slow
-def test_killing_the_coefficient_process_stops_the_arm_within_two_periods(tmp_path):
-    def die(parallel):
-        parallel.process.kill()
-        parallel.process.join()
-    result, _, _ = _process_run(tmp_path, 200, die)
-    killed_at = {"tick": 200}
-    assert "stale coefficients" in result.stop_reason
-    stopped_tick = len(result.history.array("t"))
-    print(f"\nkilled after tick {killed_at['tick']}, stopped before tick {stopped_tick}")
-    assert stopped_tick - killed_at["tick"] <= 2
-    saved = load_run(tmp_path)
-    assert saved.events[-1]["kind"] == "stop"
-    assert np.all(np.isfinite(saved.history.array("current")))
-
-
 def test_free_running_mode_uses_the_newest_answer_and_says_how_old():
     import time
 

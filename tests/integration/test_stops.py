@@ -80,11 +80,8 @@ def test_stale_coefficients_stop(tmp_path):
     result = _run_with(tmp_path, [], kill_parallel)
     assert "stale coefficients" in result.stop_reason
     age = load_run(tmp_path).history.array("coefficient_age")
-    assert age.max() <= servo_max_age(result) and len(age) <= 100 + 2 + 1
-
-
-def servo_max_age(result):
-    return result.config.parallel_servo_periods
+    # two late answers are ridden through on older coefficients, the third stops
+    assert age.max() == 3 * result.config.parallel_servo_periods and len(age) == 100 + 3
 
 
 def test_singularity_proximity_stops(tmp_path):
@@ -174,7 +171,7 @@ def test_intermittent_packet_loss_stops_on_the_loss_rate(tmp_path):
             return packet
         servo.hw.read_force_packet = read
     result = _run_with(tmp_path, [], lose_two_of_three)
-    assert "of the last 20 reads brought no new sample (allowed 10)" in result.stop_reason
+    assert "of the last 20 reads brought no new sample (allowed 5)" in result.stop_reason
 
 
 def test_an_encoder_jump_stops_in_that_cycle(tmp_path):

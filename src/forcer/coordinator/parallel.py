@@ -139,7 +139,9 @@ class ProcessParallel(ParallelProcessor):
     In simulated time it runs lock-step: the servo posts q(k); before tick k + 1 uses
     coefficients it waits (up to ``timeout_s`` of wall time) for the answer. A late or dead
     process leaves the old coefficients in place, so their age grows and the servo's
-    stale-coefficient check stops the arm. Results are bit-identical to
+    stale-coefficient check stops the arm; after one answer that did not come in time the
+    servo only looks for the next ones without waiting, so a stopped process costs one
+    ``timeout_s``. Results are bit-identical to
     :class:`InProcessParallel`.
     """
 
@@ -168,6 +170,7 @@ class ProcessParallel(ParallelProcessor):
         self.process.start()
         self._ready: tuple[int, ImpedanceCoefficients] | None = None
         self._pending: int | None = None
+        self._late = False                     # the last answer did not come in time
 
     def _send(self, servo_index: int, q23) -> None:
         self._buffer[1:3] = q23
@@ -211,8 +214,9 @@ class ProcessParallel(ParallelProcessor):
         what a wall-clock runner uses): take it only if it has already arrived, else keep the
         older coefficients; the returned age says how old they are."""
         if self._pending is not None and self._pending < servo_index:
-            if self.lockstep:
-                self._collect(self._pending, self.timeout_s)
+            if self.lockstep:         # after one answer that did not come, only look
+                self._late = not self._collect(self._pending,
+                                               0.0 if self._late else self.timeout_s)
                 self._pending = None
             elif self._buffer[3] == self._pending:
                 self._collect(self._pending, 0.0)

@@ -1,9 +1,12 @@
 """Stop conditions of the Servo processor, each raising SafetyStop with its reason.
 
-Over-force is the force pipeline's MAXFOR check; the rest live here: joint range, workspace
-(the links 2-3 reach), sensor timeouts (too many missed packets in a row), stale
-coefficients (the Parallel processor late or dead), proximity to the 2-DOF singularity and
-any non-finite value. The servo stops the arm on any of them and saves the history.
+Over-force is the force pipeline's MAXFOR check (at ``over_force_fraction`` of full scale);
+the rest live here: joint range and encoder jumps, a frozen encoder, sensor timeouts (too many
+reads in a row without a new sample, or too many in a window), a force step no contact can
+make, stale coefficients (the Parallel processor late or dead), commands held at the
+amplifier limit, proximity to the 2-DOF singularity and any non-finite value. The servo stops
+the arm on any of them and saves the history; docs/reliability.md has the table of faults,
+their detection and the reaction.
 """
 
 from __future__ import annotations
@@ -16,8 +19,9 @@ import numpy as np
 from forcer.errors import Interrupted, SafetyStop
 
 __all__ = ["SafetyLimits", "StopRequest", "check_coefficient_age", "check_finite",
-           "check_joint_range", "check_loss_rate",
-           "check_missed_packets", "check_singularity"]
+           "check_force_step", "check_joint_range", "check_loss_rate",
+           "check_missed_packets", "check_saturated_current", "check_singularity",
+           "frozen_encoder_thresholds"]
 
 
 @dataclass(frozen=True)
@@ -26,23 +30,39 @@ class SafetyLimits:
 
     Attributes:
         max_missed_packets: force-sensor reads in a row that may bring no new sample (a
-            timeout, or the same sample again: a stuck sensor repeats its sequence number).
+            timeout, a corrupted packet, or the same sample again: a stuck sensor repeats its
+            sequence number); the next one stops.
         loss_window: the force-sensor reads over which the loss rate is counted.
         max_loss_fraction: the share of them that may bring no new sample (intermittent
-            losses that never make a long run).
+            losses that never make a long run); more stops.
+        over_force_fraction: MAXFOR's LIMIT (eq. 3.39) for every axis: the share of the
+            JR3's full scale a load may reach (the thesis used 1; below 1 a reading at the
+            rail without its saturation flag stops too).
+        max_force_step: the largest change of the sensor load between two consecutive new
+            samples, as a share of full scale per axis; a bigger step is no contact the arm
+            can make (a spike, a corrupted word).
         max_joint_rate_rad_s: the largest joint rate an encoder step may show; the PUMA's
             joints top out near 4 rad/s, so a larger step is an encoder fault (a jump).
-        max_coefficient_age: servo periods a coefficient set may be old (default: the
-            Parallel period, the age lock-step coefficients always have; a free-running
-            Parallel processor needs more).
+        frozen_encoder_s: how long a joint may show not one encoder count of motion while
+            the torque on it, net of gravity and the measured contact load, exceeds what its
+            friction can hold (see :func:`frozen_encoder_thresholds`).
+        max_coefficient_age: servo periods a coefficient set may be old (default: three
+            Parallel periods; lock-step coefficients are always one period old, so two late
+            answers are ridden through on older coefficients and the third stops).
+        max_saturated_s: how long a current command may stay at the amplifier limit (the
+            arm cannot give what the law asks; the servo clips every command to the limits).
         singularity_margin_deg: minimum distance of q3 from the links 2-3 singularity.
     """
 
-    max_missed_packets: int = 3
+    max_missed_packets: int = 2
     loss_window: int = 20
-    max_loss_fraction: float = 0.5
+    max_loss_fraction: float = 0.25
+    over_force_fraction: float = 0.95
+    max_force_step: float = 0.5
     max_joint_rate_rad_s: float = 10.0
+    frozen_encoder_s: float = 0.3
     max_coefficient_age: int | None = None
+    max_saturated_s: float = 0.5
     singularity_margin_deg: float = 2.0
 
 
@@ -97,19 +117,55 @@ def check_joint_range(q, limits_rad, q_prev=None, period_s: float = 0.0,
                              f"the arm is faster than {max_rate_rad_s:g} rad/s): encoder fault")
 
 
-def check_missed_packets(missed: int, limits: SafetyLimits) -> None:
+def check_missed_packets(missed: int, limits: SafetyLimits, last_reason: str = "") -> None:
     """Stop after too many force-sensor reads in a row without a new sample."""
     if missed > limits.max_missed_packets:
         raise SafetyStop(f"force sensor: {missed} reads in a row brought no new sample (timed "
-                         f"out or repeated; allowed {limits.max_missed_packets})")
+                         f"out, corrupted or repeated; allowed {limits.max_missed_packets})"
+                         + (f"; last: {last_reason}" if last_reason else ""))
 
 
-def check_loss_rate(lost: int, window: int, limits: SafetyLimits) -> None:
+def check_loss_rate(lost: int, window: int, limits: SafetyLimits, last_reason: str = "") -> None:
     """Stop when more than the allowed share of the last ``window`` reads were lost."""
     allowed = int(limits.max_loss_fraction * window)
     if lost > allowed:
         raise SafetyStop(f"force sensor: {lost} of the last {window} reads brought no new "
-                         f"sample (allowed {allowed})")
+                         f"sample (allowed {allowed})"
+                         + (f"; last: {last_reason}" if last_reason else ""))
+
+
+def check_force_step(counts_new: list, counts_old: list, allowed_counts: float,
+                     count_size) -> None:
+    """Stop when a sensor axis changed by more than ``allowed_counts`` between two
+    consecutive new samples."""
+    for i, (a, b) in enumerate(zip(counts_new, counts_old)):
+        if abs(a - b) > allowed_counts:
+            from forcer.sensing.jr3 import AXES
+
+            unit = "N" if i < 3 else "N m"
+            raise SafetyStop(f"force sensor: {AXES[i]} changed by {a - b:+d} counts "
+                             f"({(a - b) * count_size[i]:+.1f} {unit}) between two samples "
+                             f"(allowed {allowed_counts:.0f} counts): faster than any contact "
+                             "the arm should make (a spike, a corrupted sample or violent "
+                             "vibration)")
+
+
+def frozen_encoder_thresholds(friction_model, motors) -> list:
+    """Per joint, the net torque (N m) above which a joint must move: 1.5 times its larger
+    breakaway torque, plus 3 % of its torque limit for the controller model's gravity error
+    (the thesis set's gravity is up to 5 N m off the corke-1994 plant's on joint 2)."""
+    breakaway = np.maximum(np.abs(friction_model.static_positive_Nm),
+                           np.abs(friction_model.static_negative_Nm))
+    return (1.5 * breakaway + 0.03 * motors.torque_limit_Nm).tolist()
+
+
+def check_saturated_current(cycles_saturated, allowed_cycles: int) -> None:
+    """Stop when a joint's current command has been at the amplifier limit too long."""
+    for j, n in enumerate(cycles_saturated):
+        if n > allowed_cycles:
+            raise SafetyStop(f"joint {j + 1}'s current command has been at the amplifier limit "
+                             f"for {n} servo periods (allowed {allowed_cycles}): the arm "
+                             "cannot give what the law asks")
 
 
 def check_coefficient_age(age: int, allowed: int) -> None:

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from forcer.control.trajectory import Interpolator
+from forcer.coordinator.history import write_json_atomic
 from forcer.coordinator.servo import ServoProcessor
 from forcer.errors import ForcerError, Interrupted
 
@@ -98,6 +99,9 @@ def run_sequence(servo: ServoProcessor, sequence: RunSequence,
         raise
     if stop is not None:
         servo.stop(stop.reason)
+        if stop.kind == "safety" and servo.history.folder is not None:
+            write_json_atomic(servo.history.folder / "fault_report.json",
+                              servo.fault_report(stop.reason))
     _close(servo)
     return stop
 

@@ -9,6 +9,7 @@ q(k) are used from k + 1 on; F_int is held between force samples.
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -20,13 +21,14 @@ from forcer.coordinator.clock import Clock
 from forcer.coordinator.history import Channel, History
 from forcer.coordinator.parallel import ParallelProcessor
 from forcer.coordinator.safety import (SafetyLimits, StopRequest, check_coefficient_age,
-                                       check_finite, check_joint_range, check_loss_rate,
-                                       check_missed_packets,
-                                       check_singularity)
-from forcer.errors import ConfigError, SensorTimeout
+                                       check_finite, check_force_step, check_joint_range,
+                                       check_loss_rate, check_missed_packets,
+                                       check_saturated_current, check_singularity,
+                                       frozen_encoder_thresholds)
+from forcer.errors import ConfigError, SafetyStop, SensorFault
 from forcer.hardware.interface import ArmInterface
 from forcer.model.puma560 import Puma560
-from forcer.sensing.jr3 import decode_packet
+from forcer.sensing.jr3 import COUNT_MAX, decode_packet
 from forcer.sensing.pipeline import ForcePipeline
 
 __all__ = ["HISTORY_CHANNELS", "LAWS", "FRICTION_COMPENSATION", "PHASES", "ServoConfig",
@@ -57,7 +59,11 @@ HISTORY_CHANNELS = [
     Channel("current", ("A",) * 6, "motor current commands", _JOINTS),
     Channel("coefficient_age", ("servo periods",), "age of the impedance coefficients used"),
     Channel("set_point", ("-",), "set-point index, -1 while moving between poses"),
+    Channel("sensor_missed", ("reads",), "force reads in a row without a new sample (0: "
+            "F_int is fresh; more: held from the last good sample)"),
 ]
+
+FAULT_REPORT_CYCLES = 50       # servo cycles of every stage in a fault report
 
 
 def servo_history(model: Puma560, clock: Clock, folder, flush_s: float = 0.1,
@@ -149,10 +155,11 @@ class ServoProcessor:
         self.readings = 0
         self.readings_tried = 0
         self.last_counts = None
-        # lock-step coefficients are always exactly one Parallel period old
+        # lock-step coefficients are always exactly one Parallel period old; two late answers
+        # are ridden through on older ones
         self.max_age = (config.safety.max_coefficient_age
                         if config.safety.max_coefficient_age is not None
-                        else clock.parallel_servo_periods)
+                        else 3 * clock.parallel_servo_periods)
         # the hot path's constants, computed once
         self._clock = clock
         self._dt = clock.servo_period_s
@@ -163,7 +170,23 @@ class ServoProcessor:
         self._last_sequence = None
         self._lost = [False] * config.safety.loss_window     # the last reads: lost or not
         self._lost_count = 0
+        self._loss_reason = ""
+        self._last_counts = None
+        self._step_counts = config.safety.max_force_step * (COUNT_MAX + 1)
         self._to_current = model.motors.torque_to_current
+        self._current_limits = model.motors.current_limit_A.tolist()
+        self._saturated = [0] * 6                # cycles in a row at the amplifier limit
+        self._saturated_any = False
+        self._max_saturated = clock.servo_cycles(config.safety.max_saturated_s)
+        # frozen encoders: checked every 50 ms against the readings at the last check
+        self._frozen_every = max(1, clock.servo_cycles(0.05))
+        self._frozen_window_s = config.safety.frozen_encoder_s
+        self._frozen_torque = frozen_encoder_thresholds(model.friction_model, model.motors)
+        self._frozen_q = self.q_prev.tolist()
+        self._frozen_count = [0] * 6
+        # the last force reads: (servo tick, packet words or None, why it was not used or None)
+        self.packets = deque(maxlen=FAULT_REPORT_CYCLES)
+        self.phase = "move"
 
     # -- the pieces of a cycle --------------------------------------------------------------
     def _measure(self):
@@ -178,21 +201,34 @@ class ServoProcessor:
     def _read_force(self, q) -> None:
         if not self._clock.is_force_tick(self.tick):
             return
+        packet = None
         try:
-            reading = decode_packet(self.hw.read_force_packet())
-            fresh = reading.sequence != self._last_sequence     # a stuck sensor repeats it
-        except SensorTimeout:
-            fresh = False
+            packet = self.hw.read_force_packet()
+            reading = decode_packet(packet)
+            # a new sample's sequence number is ahead of the last one (mod 256): a stuck sensor
+            # repeats it, a delayed or replayed packet steps back
+            last = self._last_sequence
+            fresh = last is None or 0 < (reading.sequence - last) % 256 < 128
+            if not fresh:
+                self._loss_reason = f"sequence number {reading.sequence} after {last}"
+        except SensorFault as exc:       # a timeout, or a corrupted packet: no usable sample
+            fresh, self._loss_reason = False, str(exc)
+        self.packets.append((self.tick, packet, None if fresh else self._loss_reason))
         self._count_loss(not fresh)
         if not fresh:                   # no new sample: F_int is held from the last one
             self.missed += 1
-            check_missed_packets(self.missed, self.config.safety)
+            check_missed_packets(self.missed, self.config.safety, self._loss_reason)
             return
         self._last_sequence = reading.sequence
         self.missed = 0
         self.readings += 1
-        self.last_counts = reading.counts
         self.F_int = self.pipeline.interface_force(reading.counts, q, reading.saturated)
+        counts = reading.counts.tolist()
+        if self._last_counts is not None:       # after MAXFOR, so an overload is named so
+            check_force_step(counts, self._last_counts, self._step_counts,
+                             self.pipeline.spec.count_size)
+        self._last_counts = counts
+        self.last_counts = reading.counts
 
     def _count_loss(self, lost: bool) -> None:
         """The windowed loss rate of the force reads (a ring of the last reads)."""
@@ -202,22 +238,85 @@ class ServoProcessor:
         ring[slot] = lost
         self.readings_tried += 1
         if self.readings_tried >= len(ring):
-            check_loss_rate(self._lost_count, len(ring), self.config.safety)
+            check_loss_rate(self._lost_count, len(ring), self.config.safety, self._loss_reason)
 
     def _send(self, tau: np.ndarray, q, qd, x_2dof, x0, phase: int, age: int,
               set_point: int = -1) -> None:
         check_finite("joint torques", tau)
         current = self._to_current(tau)
-        check_finite("motor currents", current)
+        # within the amplifier limits (a NaN fails the comparison too): nothing else is sent
+        if not all(-limit < c < limit for c, limit in zip(current.tolist(),
+                                                           self._current_limits)):
+            current = self._saturate(current)
+        elif self._saturated_any:
+            self._saturated = [0] * 6
+            self._saturated_any = False
         self.hw.write_currents(current)
         self.history.append(self._clock.time_s(self.tick), phase, q, qd, x_2dof, x0,
-                            self.F_int, tau, current, age, set_point)
+                            self.F_int, tau, current, age, set_point, self.missed)
+        if self.tick % self._frozen_every == 0:
+            self._check_frozen(q, tau)
         for _ in range(self._interrupts):
             self.hw.wait_for_interrupt()
         self.tick += 1
         self.stop_request.check()
         if self.progress is not None and self.tick % self._progress_every == 0:
             self.progress(self._clock.time_s(self.tick))
+
+    def _saturate(self, current: np.ndarray) -> np.ndarray:
+        """Clip a command to the amplifier limits and count the cycles each joint is held at
+        its limit; too many in a row stops."""
+        check_finite("motor currents", current)
+        limits = np.array(self._current_limits)
+        clipped = np.clip(current, -limits, limits)
+        at_limit = (np.abs(current) >= limits).tolist()
+        self._saturated = [n + 1 if hit else 0 for n, hit in zip(self._saturated, at_limit)]
+        self._saturated_any = True
+        check_saturated_current(self._saturated, self._max_saturated)
+        return clipped
+
+    def _check_frozen(self, q, tau) -> None:
+        """A joint whose reading has not moved one count over the window while the torque on
+        it, net of gravity and of the measured contact load, is more than its friction can
+        hold: its encoder is frozen. The environment pushes on the tool with -F_int, so the
+        net torque is tau - g(q) - J(q)^T F_int (eq. 3.19 at rest)."""
+        values = q.tolist()
+        if values == self._frozen_q:
+            still = [True] * 6
+        else:
+            still = [a == b for a, b in zip(values, self._frozen_q)]
+            self._frozen_q = values
+        if not any(still):
+            self._frozen_count = [0] * 6
+            return
+        net = tau - self.model.dynamics.gravity(q) - self.model.jacobian(q).T @ self.F_int
+        for j, (is_still, torque, limit) in enumerate(zip(still, net.tolist(),
+                                                          self._frozen_torque)):
+            self._frozen_count[j] = self._frozen_count[j] + 1 if (
+                is_still and abs(torque) > limit) else 0
+            still_s = self._frozen_count[j] * self._frozen_every * self._dt
+            if still_s >= self._frozen_window_s:
+                raise SafetyStop(
+                    f"joint {j + 1}'s encoder shows no motion for {still_s:.2f} s under a "
+                    f"net torque of {torque:+.1f} N m (its friction holds at most "
+                    f"{limit:.1f} N m): encoder frozen")
+
+    def fault_report(self, reason: str) -> dict:
+        """What a stop leaves beside the history (as libfranka's error report): the reason,
+        the phase, and the last FAULT_REPORT_CYCLES servo cycles of every pipeline stage
+        (the raw sensor packets, the wrench, set point, torques and currents)."""
+        rows = slice(-FAULT_REPORT_CYCLES, None)
+        cycles = {name: self.history.array(name, rows).tolist()
+                  for name in self.history.channels}
+        return {
+            "reason": reason, "phase": self.phase, "time_s": self._clock.time_s(self.tick),
+            "servo_tick": self.tick,
+            "faults": [f.as_dict() for f in getattr(self.hw, "faults", ())],
+            "cycles": cycles,
+            "packets": [{"servo_tick": tick,
+                         "words": None if packet is None else np.asarray(packet).tolist(),
+                         "not_used_because": why} for tick, packet, why in self.packets],
+        }
 
     def _add_friction(self, qd, tau) -> None:
         """Add the friction compensation to ``tau`` (in place), if it is on."""
@@ -239,6 +338,7 @@ class ServoProcessor:
     def move_to(self, q_target, duration_s: float, settle_s: float = 0.5) -> None:
         """Joint PD with gravity compensation along a smooth joint-space ramp to q_target
         (the PFMAGE/TESTST moves), then hold for ``settle_s``."""
+        self.phase = "move"
         q_start = self.hw.read_encoders()
         q_target = np.asarray(q_target, dtype=float)
         clock = self.config.clock
@@ -251,6 +351,7 @@ class ServoProcessor:
     def collect_counts(self, n_samples: int) -> np.ndarray:
         """Hold still under joint PD and return the next ``n_samples`` sensor readings (counts)
         (for calibration)."""
+        self.phase = "calibration"
         q_hold = self.hw.read_encoders()
         samples = []
         while len(samples) < n_samples:
@@ -274,6 +375,7 @@ class ServoProcessor:
         # skipped on the hot path: gravity straight from the rigid-body dynamics
         pd, gravity = self.config.joint_pd, self.model.dynamics.gravity
         impedance = PHASES["impedance"]
+        self.phase = "impedance"
         for _ in range(n_cycles):
             q, qd = self._measure()
             q23, qd23 = q[1:3], qd[1:3]

@@ -8,7 +8,8 @@ A run folder holds (see docs/results.md):
   killed without warning leaves it readable up to the last flush, and :class:`RunHistory` says
   it is truncated); ``history.csv`` and ``history.npz``: the same, written at the end;
 - ``events.json``: stops and other events; ``summary.json``: the metrics (written at the end,
-  also after a safety stop or an interruption);
+  also after a safety stop or an interruption); ``fault_report.json`` after a safety stop:
+  the last servo cycles of every stage and the last sensor packets (docs/reliability.md);
 - ``tables.json`` (experiments): tables as data, rendered by the report; ``*.png`` figures.
 
 The summary's headline quantities for contact runs (``summary["contact"]``) are over the last
@@ -110,6 +111,7 @@ class LoadedRun:
         events: events.json.
         tables: tables.json (experiments), a list of table dicts.
         figures: the PNG figures in the folder.
+        fault_report: fault_report.json (after a safety stop), else None.
     """
 
     folder: Path
@@ -121,6 +123,7 @@ class LoadedRun:
     events: list = field(default_factory=list)
     tables: list = field(default_factory=list)
     figures: list = field(default_factory=list)
+    fault_report: dict | None = None
 
     @property
     def overrides(self) -> list[str]:
@@ -188,7 +191,8 @@ def load_run(folder) -> LoadedRun:
     return LoadedRun(folder, name, kind, record, summary, history,
                      _read_json(folder / "events.json", "events") or [],
                      _read_json(folder / "tables.json", "tables") or [],
-                     sorted(folder.glob("*.png")))
+                     sorted(folder.glob("*.png")),
+                     _read_json(folder / "fault_report.json", "fault report"))
 
 
 # -- the summary ---------------------------------------------------------------------------------

@@ -51,11 +51,18 @@ def subtract_calibration(F_m_So_S, constants_So_S) -> np.ndarray:
     return F_m_So_S - constants_So_S
 
 
-def check_limits(F_totext_So_S, limits, saturated=None) -> None:
-    """Eq. 3.39 (MAXFOR): stop if any axis exceeds Fmax = Fscale * LIMIT, or saturated.
+def check_limits(F_totext_So_S, limits, saturated=None, counts=None) -> None:
+    """Eq. 3.39 (MAXFOR): stop if any axis exceeds Fmax = Fscale * LIMIT, or saturated, or
+    (given the raw ``counts``) at the 12-bit rail, +-2047 counts, with or without its flag.
 
     Raises SafetyStop naming the axis, the value and the limit.
     """
+    if counts is not None:
+        rail = np.abs(np.asarray(counts)) >= COUNT_MAX
+        if rail.any() and not (saturated is not None and np.asarray(saturated)[rail].all()):
+            i = int(np.argmax(rail))
+            raise SafetyStop(f"MAXFOR: the JR3's {AXES[i]} reads {int(counts[i])} counts, at "
+                             f"the 12-bit rail, without its saturation flag")
     over = np.abs(F_totext_So_S) > limits
     if over.any():
         i = int(np.argmax(over))
@@ -187,8 +194,9 @@ class ForcePipeline:
         # eq. 3.36-3.38: scale the counts, subtract the calibration constants
         F_m = list(map(operator.mul, n, per_count))
         F = list(map(operator.sub, F_m, constants))
-        # eq. 3.39: anything over a limit, or saturated, stops in the staged form
-        if any(map(operator.gt, map(abs, F), limits)) or (
+        # eq. 3.39: anything over a limit, saturated or at the rail, stops in the staged form
+        if any(map(operator.gt, map(abs, F), limits)) or max(n) >= COUNT_MAX or (
+                min(n) <= -COUNT_MAX) or (
                 saturated is not None and any(np.asarray(saturated).tolist())):
             return self.interface_force_staged(counts, q, saturated, trace)
         # eq. 3.42-3.46: moments about the tool tip
@@ -237,7 +245,7 @@ class ForcePipeline:
         c = self.calibration
         F_m_So_S = scale_counts(counts, self.spec.count_size)
         F_totext_So_S = subtract_calibration(F_m_So_S, c.constants_So_S)
-        check_limits(F_totext_So_S, self.limits, saturated)
+        check_limits(F_totext_So_S, self.limits, saturated, counts)
         F_totext_Tt_S = shift_to_tool_tip(F_totext_So_S, self.sensor_to_tip_m)
         F_totext_Tt_W = rotate_to_world(F_totext_Tt_S, R_WS)
         F_int_Tt_W = remove_tool_weight(F_totext_Tt_W, R_WS, c.sensed_mass_kg, c.sensed_cg_Tt_S,
