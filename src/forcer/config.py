@@ -161,12 +161,15 @@ class TomlTable:
             raise self.error(key, "must be a table")
         return TomlTable(value, self._file, self._key(key))
 
-    def tables(self, key: str, count: int) -> list["TomlTable"]:
-        """A required array of exactly ``count`` tables (``[[key]]`` entries)."""
-        value = self._get(key, _REQUIRED)
+    def tables(self, key: str, count: int | None = None,
+               optional: bool = False) -> list["TomlTable"]:
+        """An array of ``[[key]]`` tables: exactly ``count`` of them, or any number when
+        ``count`` is None; with ``optional`` none when the key is absent."""
+        value = self._get(key, [] if optional else _REQUIRED)
+        wanted = "" if count is None else f"{count} "
         if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
-            raise self.error(key, f"must be {count} [[{key}]] tables")
-        if len(value) != count:
+            raise self.error(key, f"must be {wanted}[[{key}]] tables")
+        if count is not None and len(value) != count:
             raise self.error(key, f"has {len(value)} entries; exactly {count} are needed")
         return [TomlTable(v, self._file, f"{self._key(key)}[{i}]") for i, v in enumerate(value)]
 

@@ -23,12 +23,13 @@ from forcer.control.joint_pd import JointPD
 from forcer.control.trajectory import Interpolator, SetPointTable
 from forcer.coordinator.history import History, write_json_atomic
 from forcer.coordinator.parallel import InProcessParallel, ParallelProcessor, ProcessParallel
-from forcer.coordinator.safety import StopRequest
+from forcer.coordinator.safety import SafetyLimits, StopRequest
 from forcer.coordinator.sequence import RunSequence, Stop, run_sequence
 from forcer.coordinator.servo import ServoConfig, ServoProcessor, servo_history
 from forcer.errors import ConfigError
 from forcer.hardware.interface import ArmInterface
 from forcer.hardware.sim.arm import SimulatedArm
+from forcer.hardware.sim.faults import FaultyArm, FaultyParallel
 from forcer.hardware.sim.scenes import Scene
 from forcer.model.puma560 import Puma560
 from forcer.organizer.outdir import prepare_out_dir
@@ -112,12 +113,14 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
     spec = JR3Spec(cycle_us=config.sensor_cycle_us)          # the one sensor description
     defects = JR3Defects(bias=config.sensor_bias,
                          noise_std=config.sensor_noise_counts * spec.count_size)
+    safety = SafetyLimits()
     servo_config = ServoConfig(
         clock=clock, gains=config.gains, law=config.law, force_term=config.force_term,
         joint_pd=JointPD.from_design(config.wrist_wn_rad_s, config.wrist_zeta),
         friction_compensation=config.friction_compensation,
-        velocity_filter_Hz=config.velocity_filter_Hz)
-    pipeline = ForcePipeline.thesis(model, spec=spec, deadband=config.deadband)
+        velocity_filter_Hz=config.velocity_filter_Hz, safety=safety)
+    pipeline = ForcePipeline.thesis(model, spec=spec, deadband=config.deadband,
+                                    limit_factors=np.full(6, safety.over_force_fraction))
     if hardware is None:
         hardware = SimulatedArm.build(
             plant_set=config.plant_set, payload=config.payload,
@@ -132,6 +135,10 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
         parallel = ProcessParallel(model, config.gains, config.force_term, config.model)
     elif parallel is None:
         parallel = InProcessParallel(planar, config.gains, config.force_term, config.model)
+    if config.faults:             # injected between the coordinator and the healthy devices
+        hardware = FaultyArm(hardware, config.faults, seed=config.seed)
+        parallel = FaultyParallel(parallel, config.faults, lambda: hardware.time_us,
+                                  config.parallel_servo_periods)
     out = Path(out_dir) if out_dir is not None else None
     if out is not None:
         prepare_out_dir(out, overwrite)

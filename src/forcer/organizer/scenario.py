@@ -48,6 +48,8 @@ Schema (defaults in brackets)::
     target_xz_m = [x, z]              # hold / step: where x0 goes (default: the start tip)
     interpolations = 19
     set_points = 200                  # linear / circular: set points along the path
+    [[faults]]                        # any number: injected faults (forcer.hardware.sim.faults)
+    kind = "encoder-jump"             # and start_s, duration_s, size, channel
 """
 
 from __future__ import annotations
@@ -110,6 +112,7 @@ class RunConfig:
     set_points: int = 200
     csv: str | None = None
     elbow: str = "up"
+    faults: tuple = ()
     source: str = "<built in>"
     overrides: tuple = ()
     document: dict = field(default_factory=dict, compare=False)
@@ -121,6 +124,7 @@ class RunConfig:
 
         resolved = asdict(self)
         resolved.pop("document")
+        resolved["faults"] = [f.as_dict() for f in self.faults]
         resolved["gains"] = {"K_N_per_m": self.gains.K.tolist(),
                              "B_N_s_per_m": self.gains.B.tolist(), "M_kg": self.gains.M.tolist()}
         return {"source": self.source, "overrides": list(self.overrides),
@@ -238,6 +242,13 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
             csv_path = str(Path(t.file).parent / csv_path)
     elbow = _choice(tr, "elbow", ("up", "down"), d.elbow)
     tr.finish()
+    from forcer.hardware.sim.faults import parse_faults
+
+    faults = parse_faults(t.tables("faults", optional=True))
+    if any(f.kind.startswith("parallel-") and f.kind != "parallel-late" for f in faults) \
+            and parallel_mode != "process":
+        raise t.error("faults", "parallel-stop and parallel-kill need "
+                                "controller.parallel_mode = 'process'")
     t.finish()
     return RunConfig(name, duration, seed, sequence, payload, plant_set, friction, timestep, offsets, scene,
                      scene_params, cycle, noise, bias, controller_set, law, force_term, model,
@@ -245,7 +256,7 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
                      (band_N, band_Nm) if band_N > 0 or band_Nm > 0 else None,
                      velocity_filter if velocity_filter > 0 else None, allow_unstable, kind,
                      start,
-                     target, interpolations, set_points, csv_path, elbow, t.file,
+                     target, interpolations, set_points, csv_path, elbow, faults, t.file,
                      tuple(overrides), document)
 
 
