@@ -85,3 +85,12 @@ class RigidBodyDynamics:
         """Geometric Jacobian of the tool tip, world-aligned, rows (v, w) (6x6)."""
         return pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame_id,
                                         pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).copy()
+
+    def tool_jacobian_dot_qd(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """J_dot q_d of the tool tip (6; m/s^2, rad/s^2; world axes, rows (a, alpha)): the
+        classical acceleration of the tip point with q_dd = 0, so that d/dt (J q_d) =
+        J q_dd + J_dot q_d."""
+        pin.forwardKinematics(self.model, self.data, q, qd, np.zeros(self.model.nv))
+        return pin.getFrameClassicalAcceleration(
+            self.model, self.data, self.tool_frame_id,
+            pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).vector.copy()

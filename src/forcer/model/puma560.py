@@ -117,6 +117,11 @@ class Puma560:
         column i is (z_{i-1} x (p_tip - o_{i-1}), z_{i-1}) (eq. 3.28 for all six joints)."""
         return self.dynamics.tool_jacobian(as_joint_vector(q))
 
+    def jacobian_dot_qd(self, q, qd) -> np.ndarray:
+        """J_dot q_d (6): the tool tip's acceleration (linear, angular; world axes) at
+        q_dd = 0, for the Coriolis term of the Cartesian laws."""
+        return self.dynamics.tool_jacobian_dot_qd(as_joint_vector(q), as_joint_vector(qd, "qd"))
+
     def within_limits(self, q) -> bool:
         """True if every joint angle lies inside its range (limits included)."""
         q = as_joint_vector(q)
