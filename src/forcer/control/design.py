@@ -36,7 +36,8 @@ def target_dynamics(wn_rad_s: float, zeta: float, K_N_per_m: float) -> tuple[flo
 
 @dataclass(frozen=True)
 class DesignCheck:
-    """What a design does when sampled at ``servo_period_s`` (per Cartesian axis x, z).
+    """What a design does when sampled at ``servo_period_s`` (per Cartesian axis: x, z for
+    the 2-DOF law; x, y, z, rx, ry, rz for the six-DOF law).
 
     Attributes:
         wn_rad_s, zeta: the continuous design, per axis.
@@ -68,13 +69,16 @@ class DesignCheck:
     warnings: list = field(default_factory=list)
 
 
-def check_design(M, B, K, servo_period_s: float, cartesian_inertia=None) -> DesignCheck:
+def check_design(M, B, K, servo_period_s: float, cartesian_inertia=None,
+                 axes=("x", "z")) -> DesignCheck:
     """Check a diagonal (M, B, K) design (scalars or per axis) at a servo period.
 
-    ``cartesian_inertia`` is the arm's 2x2 Cartesian inertia Lambda at the tool (x, z), for the
-    force-loop check.
+    ``cartesian_inertia`` is the arm's Cartesian inertia Lambda at the tool along ``axes``
+    (2x2 in x, z; for the six-DOF law 6x6 in the task frame, rotations in kg m^2 against
+    M in kg m^2), for the force-loop check.
     """
-    M, B, K = (np.broadcast_to(np.asarray(v, dtype=float), (2,)).copy() for v in (M, B, K))
+    n = len(axes)
+    M, B, K = (np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy() for v in (M, B, K))
     if np.any(M <= 0) or np.any(K <= 0) or np.any(B < 0) or servo_period_s <= 0:
         raise ConfigError("M and K must be positive, B non-negative, the servo period positive")
     wn = np.sqrt(K / M)
@@ -86,7 +90,7 @@ def check_design(M, B, K, servo_period_s: float, cartesian_inertia=None) -> Desi
     poles = np.array(poles)
     sigma_limit = -0.1 / servo_period_s
     warnings = []
-    for axis, row in zip("xz", poles):
+    for axis, row in zip(axes, poles):
         worst = min(p.real for p in row)
         if worst < sigma_limit:
             warnings.append(f"{axis}: pole at sigma = {worst:.2f} 1/s is left of -0.1/Ts = "
@@ -97,7 +101,7 @@ def check_design(M, B, K, servo_period_s: float, cartesian_inertia=None) -> Desi
     eigenvalues = safe = None
     if cartesian_inertia is not None:
         Lam = np.asarray(cartesian_inertia, dtype=float)
-        eigenvalues = np.linalg.eigvals(np.eye(2) - Lam @ np.diag(1.0 / M))
+        eigenvalues = np.linalg.eigvals(np.eye(n) - Lam @ np.diag(1.0 / M))
         safe = np.diag(Lam) / 2.0
         if np.any(np.abs(eigenvalues) >= 1.0):
             warnings.append(

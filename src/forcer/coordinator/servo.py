@@ -3,6 +3,13 @@ force pipeline, advances the interpolation, computes the impedance torques for j
 with the newest coefficients and PD for the others, adds friction compensation, sends the
 currents and logs. It also moves the arm between poses under joint PD (PFMAGE/TESTST).
 
+With ``law = "six-dof"`` the cycle runs the six-DOF law of :mod:`forcer.control.impedance6`
+on all six joints instead (every term from the present state, no Parallel processor): the
+set point is a full pose, x and z from the set-point table, y and the orientation held from
+where impedance control starts. Its stops: the orientation error above
+``SixDofConfig.max_orientation_error_deg`` and the manipulability limit
+(``SingularityRobustness.stop_mass_kg``).
+
 Sample and hold: currents computed at tick k act until tick k + 1; coefficients computed from
 q(k) are used from k + 1 on; F_int is held between force samples.
 """
@@ -14,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from forcer.control.impedance import ImpedanceGains, full_law_torque, simplified_law_torque
+from forcer.control.impedance6 import Gains6, SingularityRobustness, SixDofLaw
 from forcer.control.joint_pd import JointPD, friction_compensation
 from forcer.control.trajectory import Interpolator
 from forcer.coordinator.clock import Clock
@@ -23,16 +31,16 @@ from forcer.coordinator.safety import (SafetyLimits, StopRequest, check_coeffici
                                        check_finite, check_joint_range, check_loss_rate,
                                        check_missed_packets,
                                        check_singularity)
-from forcer.errors import ConfigError, SensorTimeout
+from forcer.errors import ConfigError, SafetyStop, SensorTimeout
 from forcer.hardware.interface import ArmInterface
 from forcer.model.puma560 import Puma560
 from forcer.sensing.jr3 import decode_packet
 from forcer.sensing.pipeline import ForcePipeline
 
 __all__ = ["HISTORY_CHANNELS", "LAWS", "FRICTION_COMPENSATION", "PHASES", "ServoConfig",
-           "ServoProcessor", "servo_history"]
+           "ServoProcessor", "SixDofConfig", "check_six_dof", "servo_history"]
 
-LAWS = ("simplified", "full")
+LAWS = ("simplified", "full", "six-dof")
 FRICTION_COMPENSATION = ("none", "coulomb-viscous", "stiction")
 PHASES = {"move": 0, "impedance": 1}
 _JOINTS = tuple(str(j) for j in range(1, 7))
@@ -57,7 +65,12 @@ HISTORY_CHANNELS = [
     Channel("current", ("A",) * 6, "motor current commands", _JOINTS),
     Channel("coefficient_age", ("servo periods",), "age of the impedance coefficients used"),
     Channel("set_point", ("-",), "set-point index, -1 while moving between poses"),
+    Channel("pose_error_W", ("m", "m", "m", "rad", "rad", "rad"),
+            "six-dof law: pose error, x0 - x of the tool tip and the rotation vector "
+            "log(R0 R^T), world axes; zero under the 2-DOF laws and between poses",
+            ("x", "y", "z", "rx", "ry", "rz")),
 ]
+_NO_POSE_ERROR = np.zeros(6)
 
 
 def servo_history(model: Puma560, clock: Clock, folder, flush_s: float = 0.1,
@@ -70,15 +83,51 @@ def servo_history(model: Puma560, clock: Clock, folder, flush_s: float = 0.1,
 
 
 @dataclass(frozen=True)
+class SixDofConfig:
+    """The six-DOF law's settings (``law = "six-dof"``).
+
+    Attributes:
+        gains: target impedance per axis in the task frame.
+        robustness: the damped-least-squares schedule and the manipulability limit.
+        max_orientation_error_deg: stop when |log(R0 R^T)| exceeds it.
+    """
+
+    gains: Gains6
+    robustness: SingularityRobustness = field(default_factory=SingularityRobustness)
+    max_orientation_error_deg: float = 30.0
+
+    def __post_init__(self) -> None:
+        if not 0 < self.max_orientation_error_deg <= 180:
+            raise ConfigError(f"six-dof max_orientation_error_deg must be in (0, 180], got "
+                              f"{self.max_orientation_error_deg!r}")
+
+
+def check_six_dof(output, max_orientation_error_rad: float, stop_mass_kg: float | None) -> None:
+    """Stop on an orientation error over the limit, or past the manipulability limit (the
+    largest effective Cartesian mass over ``stop_mass_kg``: a singularity)."""
+    angle = float(np.linalg.norm(output.error_W[3:]))
+    if not angle <= max_orientation_error_rad:
+        raise SafetyStop(f"orientation error {np.degrees(angle):.2f} deg is over the limit "
+                         f"{np.degrees(max_orientation_error_rad):.2f} deg")
+    if stop_mass_kg is not None and not output.effective_mass_kg <= stop_mass_kg:
+        raise SafetyStop(f"manipulability limit: the largest effective Cartesian mass "
+                         f"{output.effective_mass_kg:.4g} kg is over {stop_mass_kg:g} kg (a "
+                         "singularity: the wrist at q5 = 0, the arm stretched, or the wrist "
+                         "centre on the waist axis)")
+
+
+@dataclass(frozen=True)
 class ServoConfig:
     """How the Servo processor runs.
 
     Attributes:
         clock: the rates.
         gains: target impedance (x, z).
-        law: "simplified" (eq. 3.21, coefficients from the Parallel processor) or "full"
-            (eq. 3.20 with v0, Coriolis and J_dot, computed in the servo).
-        force_term: see forcer.control.impedance.FORCE_TERMS.
+        law: "simplified" (eq. 3.21, coefficients from the Parallel processor), "full"
+            (eq. 3.20 with v0, Coriolis and J_dot, computed in the servo) or "six-dof" (eq.
+            3.20 for all six joints, :mod:`forcer.control.impedance6`; needs ``six_dof``).
+        force_term: see forcer.control.impedance.FORCE_TERMS (six-dof:
+            forcer.control.impedance6.FORCE_TERMS, which adds "stiffness").
         joint_pd: PD gains for joints 1, 4, 5, 6.
         move_pd: PD gains for the moves between poses.
         friction_compensation: "none", "coulomb-viscous" or "stiction".
@@ -86,6 +135,7 @@ class ServoConfig:
             differences (None: raw differences, as the thesis). At 1 ms one encoder count of
             a wrist joint is 0.08 rad/s, which the derivative gains turn into torque chatter.
         safety: stop limits.
+        six_dof: the six-DOF law's gains and limits (law "six-dof" only).
     """
 
     clock: Clock
@@ -97,11 +147,17 @@ class ServoConfig:
     friction_compensation: str = "none"
     velocity_filter_Hz: float | None = 50.0
     safety: SafetyLimits = field(default_factory=SafetyLimits)
+    six_dof: SixDofConfig | None = None
 
     def __post_init__(self) -> None:
-        from forcer.control.impedance import FORCE_TERMS
+        from forcer.control import impedance, impedance6
 
-        for name, allowed in (("law", LAWS), ("force_term", FORCE_TERMS),
+        six = self.law == "six-dof"
+        if six != (self.six_dof is not None):
+            raise ConfigError("servo six_dof settings are needed with law 'six-dof' and allowed "
+                              f"only with it (law {self.law!r})")
+        terms = impedance6.FORCE_TERMS if six else impedance.FORCE_TERMS
+        for name, allowed in (("law", LAWS), ("force_term", terms),
                               ("friction_compensation", FRICTION_COMPENSATION)):
             if getattr(self, name) not in allowed:
                 raise ConfigError(f"servo {name} {getattr(self, name)!r} is not allowed; "
@@ -164,6 +220,9 @@ class ServoProcessor:
         self._lost = [False] * config.safety.loss_window     # the last reads: lost or not
         self._lost_count = 0
         self._to_current = model.motors.torque_to_current
+        self._six_dof = (None if config.six_dof is None else
+                         SixDofLaw(model, config.six_dof.gains, config.force_term,
+                                   config.six_dof.robustness))
 
     # -- the pieces of a cycle --------------------------------------------------------------
     def _measure(self):
@@ -205,13 +264,13 @@ class ServoProcessor:
             check_loss_rate(self._lost_count, len(ring), self.config.safety)
 
     def _send(self, tau: np.ndarray, q, qd, x_2dof, x0, phase: int, age: int,
-              set_point: int = -1) -> None:
+              set_point: int = -1, pose_error_W=_NO_POSE_ERROR) -> None:
         check_finite("joint torques", tau)
         current = self._to_current(tau)
         check_finite("motor currents", current)
         self.hw.write_currents(current)
         self.history.append(self._clock.time_s(self.tick), phase, q, qd, x_2dof, x0,
-                            self.F_int, tau, current, age, set_point)
+                            self.F_int, tau, current, age, set_point, pose_error_W)
         for _ in range(self._interrupts):
             self.hw.wait_for_interrupt()
         self.tick += 1
@@ -263,6 +322,9 @@ class ServoProcessor:
     def run_impedance(self, interpolator: Interpolator, n_cycles: int, q_hold=None) -> None:
         """The impedance law on joints 2-3 and PD on 1, 4, 5, 6 for ``n_cycles`` servo cycles,
         with the set points from ``interpolator``."""
+        if self._six_dof is not None:
+            self._run_six_dof(interpolator, n_cycles)
+            return
         q_now = self.hw.read_encoders()
         q_hold = q_now.copy() if q_hold is None else np.asarray(q_hold, dtype=float)
         gains = self.config.gains
@@ -297,9 +359,36 @@ class ServoProcessor:
                 self.parallel.post(self.tick, q23)
             self._send(tau, q, qd, x, x0, impedance, age, interpolator.set_point_index)
 
+    def _run_six_dof(self, interpolator: Interpolator, n_cycles: int) -> None:
+        """The six-DOF law on all joints for ``n_cycles`` servo cycles: x0 (x, z) and v0 from
+        ``interpolator``, y and the orientation held from the pose at the start."""
+        law, six = self._six_dof, self.config.six_dof
+        X_start = self.model.fkine(self.hw.read_encoders())
+        y0, R0 = float(X_start[1, 3]), X_start[:3, :3].copy()
+        p0, v0_W = np.array([0.0, y0, 0.0]), np.zeros(6)
+        limit = np.radians(six.max_orientation_error_deg)
+        stop_mass = six.robustness.stop_mass_kg
+        planar, impedance = self.planar, PHASES["impedance"]
+        for _ in range(n_cycles):
+            q, qd = self._measure()
+            self._read_force(q)
+            x0, v0 = interpolator.next()
+            p0[0], p0[2] = x0
+            v0_W[0], v0_W[2] = v0
+            out = law.torque(q, qd, p0, R0, v0_W, self.F_int)
+            check_six_dof(out, limit, stop_mass)
+            tau = out.tau
+            self._add_friction(qd, tau)
+            self._send(tau, q, qd, planar.position(q[1:3]), x0, impedance, 0,
+                       interpolator.set_point_index, out.error_W)
+
     def tool_xz(self) -> np.ndarray:
-        """Where the tool is now, (x, z) from the encoders through the 2-DOF kinematics."""
-        return self.planar.position(self.hw.read_encoders()[1:3])
+        """Where the tool is now, (x, z): from the encoders through the 2-DOF kinematics, or,
+        under the six-dof law, the six-joint kinematics."""
+        q = self.hw.read_encoders()
+        if self._six_dof is not None:
+            return self.model.fkine(q)[[0, 2], 3]
+        return self.planar.position(q[1:3])
 
     def stop(self, reason: str) -> None:
         """Stop the arm and record why (the history is flushed)."""

@@ -16,7 +16,10 @@ second of impedance control: the contact-normal force, mean and standard deviati
 when the tool pushes on the surface* (minus F_int along the surface's outward normal), beside
 the closed-form prediction of the law that ran
 (:func:`forcer.control.design.quasi_static_force` from the logged x0 - x and the arm's
-Cartesian inertia there) and their relative difference.
+Cartesian inertia there; under the six-dof law
+:func:`forcer.control.impedance6.quasi_static_wrench` from the logged pose error and the
+six-DOF Cartesian inertia) and their relative difference. Under the six-dof law the tool's
+(x, z) is the six-joint one, x0 minus the logged pose error, not the 2-DOF ``x_2dof``.
 """
 
 from __future__ import annotations
@@ -217,6 +220,14 @@ def contact_surface(config) -> tuple[np.ndarray, float] | None:
     return np.array([0.0, 0.0, 1.0]), float(height)
 
 
+def _tool_xz(config, history, rows: slice) -> np.ndarray:
+    """The tool's (x, z) as the law saw it: the 2-DOF kinematics, or under the six-dof law
+    the six-joint tool tip (x0 minus the logged pose error)."""
+    if config.law == "six-dof":
+        return history.array("x0", rows) - history.array("pose_error_W", rows)[:, [0, 2]]
+    return history.array("x_2dof", rows)
+
+
 def summarize(config, history, stop, wall_s: float) -> dict:
     """Named metrics with units over the impedance phase. ``history`` is anything with
     ``array(name)`` (a live History or a RunHistory); ``stop`` a
@@ -248,16 +259,17 @@ def summarize(config, history, stop, wall_s: float) -> dict:
     for start in range(first, rows, _SUMMARY_ROWS):
         part = slice(start, min(start + _SUMMARY_ROWS, rows))
         sums.add(history.array("F_int", part), history.array("x0", part),
-                 history.array("x_2dof", part), None if surface is None else surface[1])
+                 _tool_xz(config, history, part), None if surface is None else surface[1])
     metrics.update(sums.metrics())
     if surface is None:
         return metrics
     window = min(rows - first, config.clock().servo_cycles(STEADY_WINDOW_S))
     last = slice(rows - window, rows)
-    error = history.array("x0", last) - history.array("x_2dof", last)
-    q23 = history.array("q", last)[:, 1:3].mean(axis=0)
-    metrics["contact"] = steady_contact(config, history.array("F_int", last), error, q23,
-                                        surface[0], window * servo_s)
+    error = history.array("x0", last) - _tool_xz(config, history, last)
+    q = history.array("q", last).mean(axis=0)
+    pose_error = history.array("pose_error_W", last).mean(axis=0)
+    metrics["contact"] = steady_contact(config, history.array("F_int", last), error, q,
+                                        surface[0], window * servo_s, pose_error)
     return metrics
 
 
@@ -314,8 +326,10 @@ class _Sums:
         return out
 
 
-def steady_contact(config, F_window, error_window, q23, normal, window_s: float) -> dict:
-    """The headline contact quantities over a window (see the module docstring)."""
+def steady_contact(config, F_window, error_window, q, normal, window_s: float,
+                   pose_error_W=None) -> dict:
+    """The headline contact quantities over a window (see the module docstring); ``q`` the
+    mean joint angles (6) over it, ``pose_error_W`` the six-dof law's mean pose error."""
     from forcer.control.design import quasi_static_force
     from forcer.model.puma560 import Puma560
 
@@ -330,14 +344,23 @@ def steady_contact(config, F_window, error_window, q23, normal, window_s: float)
         "predicted_normal_force_N": None, "prediction": None, "relative_difference": None,
     }
     formulas = {"hogan": "K (x0 - x)", "thesis": "K (x0 - x) / (1 + 2 M / Lambda)",
-                "passive": "Lambda M^-1 K (x0 - x)"}
+                "passive": "Lambda M^-1 K (x0 - x)", "stiffness": "K (x0 - x)"}
     if config.force_term not in formulas:
         return result
-    planar = Puma560.from_preset(config.controller_set, payload=config.payload).planar()
-    Lam = planar.cartesian_inertia(q23)
-    F_xz = quasi_static_force(config.force_term, Lam, config.gains.M, config.gains.K,
-                              error_window.mean(axis=0))
-    predicted = -float(np.array([F_xz[0], 0.0, F_xz[1]]) @ normal)
+    arm = Puma560.from_preset(config.controller_set, payload=config.payload)
+    if config.law == "six-dof":
+        from forcer.control.impedance6 import SixDofLaw, quasi_static_wrench
+
+        law = SixDofLaw(arm, config.six_dof.gains, config.force_term, config.six_dof.robustness)
+        Lam = law.cartesian_inertia(arm.jacobian(q), arm.inertia(q))[0]
+        K_W, _, Minv_W = config.six_dof.gains.in_world(arm.fkine(q)[:3, :3])
+        F = quasi_static_wrench(config.force_term, Lam, Minv_W, K_W, pose_error_W)
+        predicted = -float(F[:3] @ normal)
+    else:
+        Lam = arm.planar().cartesian_inertia(q[1:3])
+        F_xz = quasi_static_force(config.force_term, Lam, config.gains.M, config.gains.K,
+                                  error_window.mean(axis=0))
+        predicted = -float(np.array([F_xz[0], 0.0, F_xz[1]]) @ normal)
     result.update(predicted_normal_force_N=predicted,
                   prediction=f"{config.force_term}: {formulas[config.force_term]}",
                   relative_difference=(float((press.mean() - predicted) / abs(predicted))

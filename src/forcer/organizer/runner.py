@@ -66,8 +66,10 @@ class BuiltRun:
     sequence: RunSequence
 
 
-def _table(config: RunConfig, planar, start_q, thesis_limit: bool) -> SetPointTable:
-    start = planar.position(start_q[1:3])
+def _table(config: RunConfig, model, planar, start_q, thesis_limit: bool) -> SetPointTable:
+    # the tool tip at the start: the 2-DOF kinematics, or the six joints' for the six-dof law
+    start = (model.fkine(start_q)[[0, 2], 3] if config.law == "six-dof"
+             else planar.position(start_q[1:3]))
     target = np.array(config.target_xz_m) if config.target_xz_m is not None else start
     if config.trajectory == "hold":
         return SetPointTable([start, target])
@@ -103,9 +105,14 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
         raise ConfigError(f"{config.source}: trajectory.start_q_deg {list(config.start_q_deg)} "
                           "is outside the joint ranges")
     _check_sampled_design(config)
-    table = _table(config, planar, start_q, clock.is_thesis_hardware)
-    angles = paths.validate_table(table, planar, model.joint_limits_rad, config.elbow,
-                                  source=f"{config.source}: trajectory")
+    table = _table(config, model, planar, start_q, clock.is_thesis_hardware)
+    if config.law == "six-dof":
+        # the links 2-3 inverse kinematics assume the wrist at zero, which the six-dof law does
+        # not keep: its set points are checked for speed only (reach: its own stops)
+        angles = np.zeros((0, 2))
+    else:
+        angles = paths.validate_table(table, planar, model.joint_limits_rad, config.elbow,
+                                      source=f"{config.source}: trajectory")
     paths.check_set_point_rates(table, angles,
                                 (config.interpolations + 1) * clock.servo_period_s,
                                 source=f"{config.source}: trajectory")
@@ -116,7 +123,7 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
         clock=clock, gains=config.gains, law=config.law, force_term=config.force_term,
         joint_pd=JointPD.from_design(config.wrist_wn_rad_s, config.wrist_zeta),
         friction_compensation=config.friction_compensation,
-        velocity_filter_Hz=config.velocity_filter_Hz)
+        velocity_filter_Hz=config.velocity_filter_Hz, six_dof=config.six_dof)
     pipeline = ForcePipeline.thesis(model, spec=spec, deadband=config.deadband)
     if hardware is None:
         hardware = SimulatedArm.build(
@@ -148,11 +155,15 @@ def _check_sampled_design(config: RunConfig) -> None:
     config allows it (``controller.allow_unstable_design``)."""
     from forcer.control.design import check_design
 
-    design = check_design(config.gains.M, config.gains.B, config.gains.K,
-                          config.clock().servo_period_s)
+    gains, axes = config.gains, ("x", "z")
+    if config.six_dof is not None:             # every axis of the six-DOF law
+        from forcer.control.impedance6 import AXES
+
+        gains, axes = config.six_dof.gains, AXES
+    design = check_design(gains.M, gains.B, gains.K, config.clock().servo_period_s, axes=axes)
     if design.warnings and not config.allow_unstable_design:
-        raise ConfigError(f"{config.source}: controller: M = {config.gains.M.tolist()} kg, "
-                          f"B = {config.gains.B.tolist()} N s/m, K = {config.gains.K.tolist()} "
+        raise ConfigError(f"{config.source}: controller: M = {gains.M.tolist()} kg, "
+                          f"B = {gains.B.tolist()} N s/m, K = {gains.K.tolist()} "
                           f"N/m at a {config.servo_period_us} us servo: "
                           f"{'; '.join(design.warnings)}; set "
                           "controller.allow_unstable_design = true to run it anyway")

@@ -24,8 +24,9 @@ Schema (defaults in brackets)::
     bias = [0, 0, 0, 0, 0, 0]         # N, N m
     [controller]
     parameter_set = "thesis"
-    law = "simplified"                # simplified (eq. 3.21) | full (eq. 3.20)
-    force_term = "hogan"              # hogan | thesis | positive | passive
+    law = "simplified"                # simplified (eq. 3.21) | full (eq. 3.20) | six-dof (eq.
+                                      # 3.20 on all six joints, forcer.control.impedance6)
+    force_term = "hogan"              # hogan | thesis | positive | passive (six-dof: | stiffness)
     model = "exact"                   # exact | thesis (printed eq. 3.32-3.35)
     K_N_per_m = 300.0
     M_kg = ... and B_N_s_per_m = ...  # or wn_rad_s and zeta
@@ -40,6 +41,15 @@ Schema (defaults in brackets)::
     deadband_Nm = 0.0
     velocity_filter_Hz = 50.0         # low-pass on encoder-difference velocities; 0: raw
     allow_unstable_design = false     # run a design that breaks the sampled-stability rule
+    [controller.six_dof]              # law = "six-dof" only; x, y, z take K, M, B from above
+    task_frame = "world"              # world | tool | fixed (then R_WF_rotation_vector_deg)
+    K_rot_Nm_per_rad = 20.0
+    M_rot_kg_m2 = 0.5 and B_rot_N_m_s_per_rad = ...  # or wn_rot_rad_s and zeta_rot
+    K = [6 values] ... M, B           # per axis (x, y, z, rx, ry, rz), instead of the scalars
+    length_scale_m = 0.35             # DLS: one radian counts as this length
+    damping_mass_kg = 500.0           # DLS starts past this effective Cartesian mass
+    stop_mass_kg = 1e5                # manipulability stop; 0: off
+    max_orientation_error_deg = 30.0  # orientation-error stop
     [trajectory]
     kind = "hold"                     # hold | step | linear | circular | csv
     csv = "path.csv"                  # kind csv: columns x_m,z_m[,vx_m_s,vz_m_s]
@@ -58,7 +68,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from forcer.config import TomlTable, load_toml
+from forcer.control.design import target_dynamics
 from forcer.control.impedance import FORCE_TERMS, ImpedanceGains
+from forcer.control.impedance6 import FORCE_TERMS as FORCE_TERMS_6
 from forcer.errors import ConfigError
 from forcer.hardware.sim.mjcf import FRICTION_MODES
 from forcer.hardware.sim.scenes import SCENES
@@ -113,6 +125,7 @@ class RunConfig:
     source: str = "<built in>"
     overrides: tuple = ()
     document: dict = field(default_factory=dict, compare=False)
+    six_dof: object | None = None     # a SixDofConfig with law "six-dof"
 
     def record(self) -> dict:
         """What config.json holds: the scenario document as it ran (file values with the
@@ -123,6 +136,16 @@ class RunConfig:
         resolved.pop("document")
         resolved["gains"] = {"K_N_per_m": self.gains.K.tolist(),
                              "B_N_s_per_m": self.gains.B.tolist(), "M_kg": self.gains.M.tolist()}
+        if self.six_dof is not None:
+            six, g = self.six_dof, self.six_dof.gains
+            resolved["six_dof"] = {
+                "K": g.K.tolist(), "B": g.B.tolist(), "M": g.M.tolist(),
+                "task_frame": g.task_frame,
+                "R_WF": None if g.R_WF is None else g.R_WF.tolist(),
+                "length_scale_m": six.robustness.length_scale_m,
+                "damping_mass_kg": six.robustness.damping_mass_kg,
+                "stop_mass_kg": six.robustness.stop_mass_kg,
+                "max_orientation_error_deg": six.max_orientation_error_deg}
         return {"source": self.source, "overrides": list(self.overrides),
                 "document": self.document, "resolved": resolved}
 
@@ -193,8 +216,9 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
 
     c = t.table("controller", optional=True)
     controller_set = _choice(c, "parameter_set", available_presets(), d.controller_set)
-    law = _choice(c, "law", ("simplified", "full"), d.law)
-    force_term = _choice(c, "force_term", FORCE_TERMS, d.force_term)
+    law = _choice(c, "law", ("simplified", "full", "six-dof"), d.law)
+    force_term = _choice(c, "force_term", FORCE_TERMS_6 if law == "six-dof" else FORCE_TERMS,
+                         d.force_term)
     model = _choice(c, "model", ("exact", "thesis"), d.model)
     K = c.number("K_N_per_m", low=0.0, high=1e6, low_open=True, default=300.0)
     if c.has("wn_rad_s") or c.has("zeta"):
@@ -219,6 +243,14 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
     band_Nm = c.number("deadband_Nm", low=0.0, high=100.0, default=0.0)
     velocity_filter = c.number("velocity_filter_Hz", low=0.0, high=10_000.0, default=50.0)
     allow_unstable = c.boolean("allow_unstable_design", default=False)
+    six_dof = None
+    if c.has("six_dof") and law != "six-dof":
+        raise c.error("six_dof", f"is for law = 'six-dof' only (law is {law!r})")
+    if law == "six-dof":
+        six_dof = _six_dof(c.table("six_dof", optional=True), gains)
+        if parallel_mode != "in-process":
+            raise c.error("parallel_mode", "the six-dof law computes every term in the servo "
+                                           "cycle; allowed with it: 'in-process'")
     c.finish()
     if duration < servo * 1e-6:
         raise t.error("duration_s", f"{duration:g} s is shorter than one servo period "
@@ -246,7 +278,54 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
                      velocity_filter if velocity_filter > 0 else None, allow_unstable, kind,
                      start,
                      target, interpolations, set_points, csv_path, elbow, t.file,
-                     tuple(overrides), document)
+                     tuple(overrides), document, six_dof)
+
+
+def _six_dof(t: TomlTable, gains: ImpedanceGains):
+    """The [controller.six_dof] table: rotational gains (x, y, z take the controller's), the
+    task frame, the DLS schedule and the limits."""
+    import numpy as np
+
+    from forcer.control.impedance6 import Gains6, SingularityRobustness, rotation_matrix
+    from forcer.coordinator.servo import SixDofConfig
+
+    frame = _choice(t, "task_frame", ("world", "tool", "fixed"), "world")
+    R_WF = None
+    if frame == "fixed":
+        R_WF = rotation_matrix(np.radians(t.vector("R_WF_rotation_vector_deg", 3, low=-180,
+                                                   high=180)))
+    K_rot = t.number("K_rot_Nm_per_rad", low=0.0, high=1e4, low_open=True, default=20.0)
+    if t.has("wn_rot_rad_s") or t.has("zeta_rot"):
+        if t.has("M_rot_kg_m2") or t.has("B_rot_N_m_s_per_rad"):
+            raise t.error("wn_rot_rad_s", "give either wn_rot_rad_s and zeta_rot, or "
+                                          "M_rot_kg_m2 and B_rot_N_m_s_per_rad")
+        M_rot, B_rot = target_dynamics(t.number("wn_rot_rad_s", low=0.0, high=1000,
+                                                low_open=True),
+                                       t.number("zeta_rot", low=0.0, high=10.0), K_rot)
+    else:
+        M_rot = t.number("M_rot_kg_m2", low=0.0, high=100.0, low_open=True, default=0.5)
+        B_rot = t.number("B_rot_N_m_s_per_rad", low=0.0, high=1e4,
+                         default=2.0 * math.sqrt(K_rot * M_rot))
+    K = np.concatenate([gains.K[:1].repeat(3), [K_rot] * 3])
+    B = np.concatenate([gains.B[:1].repeat(3), [B_rot] * 3])
+    M = np.concatenate([gains.M[:1].repeat(3), [M_rot] * 3])
+    K = t.vector("K", 6, low=0.0, high=1e6, low_open=True, default=K)
+    B = t.vector("B", 6, low=0.0, high=1e5, default=B)
+    M = t.vector("M", 6, low=0.0, high=1000.0, low_open=True, default=M)
+    stop = t.number("stop_mass_kg", low=0.0, high=1e12, default=1e5)
+    robustness = SingularityRobustness(
+        length_scale_m=t.number("length_scale_m", low=0.0, high=10.0, low_open=True,
+                                default=0.35),
+        damping_mass_kg=t.number("damping_mass_kg", low=0.0, high=1e9, low_open=True,
+                                 default=500.0),
+        stop_mass_kg=stop if stop > 0 else None)
+    limit = t.number("max_orientation_error_deg", low=0.0, high=180.0, low_open=True,
+                     default=30.0)
+    t.finish()
+    try:
+        return SixDofConfig(Gains6(K, B, M, frame, R_WF), robustness, limit)
+    except ConfigError as exc:
+        raise ConfigError(f"{t.file}: controller.six_dof: {exc}") from None
 
 
 def builtin_scenarios() -> list[str]:
