@@ -217,6 +217,15 @@ def _plate_press(run, others) -> Verdict:
     return Verdict(REPRODUCED if abs(diff) < 0.05 else NOT, _steady_press(run))
 
 
+def _six_dof_press(run, others) -> Verdict:
+    """Within 2 % of the closed form (the issue-11 acceptance for the six-DOF sign proof)."""
+    c = run.summary.get("contact") or {}
+    diff = c.get("relative_difference")
+    if diff is None:
+        return Verdict(PARTLY, _steady_press(run) + "; this force term has no closed form")
+    return Verdict(REPRODUCED if abs(diff) < 0.02 else NOT, _steady_press(run))
+
+
 def _compliance(run, others) -> Verdict:
     s = run.summary
     mean = abs(s.get("F_int_Fz_mean_in_contact_N", 0.0))
@@ -274,6 +283,13 @@ DEFAULT_REGISTRY = Registry([
                demo=tuple(DemoRun(term, (f"controller.force_term={term}",))
                           for term in ("hogan", "thesis", "passive")),
                figures=_press_figure),
+    Experiment("six-dof-press", "the six-DOF sign proof along world Z: a frictionless static "
+               "press on the stiff plate under the six-DOF law at a non-singular tool-down pose "
+               "(not a thesis test)",
+               "(not a thesis test; the six-DOF law the thesis recommends, section 6.2) "
+               "Hogan's term gives K d, the printed term and the passive law their "
+               "six-dimensional closed forms",
+               scenario="six-dof-press", verdict=_six_dof_press),
     Experiment("compliance-active", "thesis section 5.4.1: active compliance on the stiff "
                "plate along the circle of Table 5.6",
                "active compliance: mean normal force 2-3 N, peaks 13 N, about 1/3 of the "
