@@ -58,7 +58,7 @@ def test_run_command_writes_summary_and_history(tmp_path, capsys):
     assert summary["name"] == "plate-press" and summary["stopped"] is None
     header, units = (out / "history.csv").read_text().splitlines()[:2]
     assert header.startswith("t,phase,q_1,") and units.startswith("s,-,rad,")
-    assert len(header.split(",")) == len(units.split(",")) == 41
+    assert len(header.split(",")) == len(units.split(",")) == 47   # pose_error_W: 6 of them
     for figure in ("xz_path.png", "xz_time.png", "force_time.png"):
         assert (out / figure).stat().st_size > 10_000
     assert main(["run", "plate-press", "--set", "controller.law='fancy'"]) == 2
