@@ -262,3 +262,27 @@ def test_bad_gains_are_refused_with_what_is_allowed(arm):
         SixDofLaw(arm, _gains(), "negative")
     with pytest.raises(ConfigError, match="stop_mass_kg must be above"):
         SingularityRobustness(damping_mass_kg=500.0, stop_mass_kg=100.0)
+
+
+def test_design_check_covers_six_axes_and_the_six_dof_force_loop(arm):
+    """check_design on the six axes: poles per axis (rotations included) and the sampled force
+    loop I - Lambda M^-1 with the 6x6 Cartesian inertia at the six-dof press pose."""
+    from forcer.control.design import check_design
+    from forcer.control.impedance6 import AXES
+
+    gains = Gains6(K=[300] * 3 + [20] * 3, B=[154.919] * 3 + [6.3246] * 3,
+                   M=[20] * 3 + [0.5] * 3)
+    Lam = SixDofLaw(arm, gains).cartesian_inertia(arm.jacobian(PRESS_Q), arm.inertia(PRESS_Q))[0]
+    check = check_design(gains.M, gains.B, gains.K, 0.001, cartesian_inertia=Lam, axes=AXES)
+    np.testing.assert_allclose(check.wn_rad_s, np.sqrt(gains.K / gains.M))
+    np.testing.assert_allclose(check.zeta, 1.0, rtol=1e-4)
+    np.testing.assert_allclose(check.safe_mass_kg, np.diag(Lam) / 2)
+    assert check.safe_mass_kg[2] == pytest.approx(29.82 / 2, rel=1e-3)
+    np.testing.assert_allclose(np.sort_complex(check.force_loop_eigenvalues),
+                               np.sort_complex(np.linalg.eigvals(np.eye(6) - Lam / gains.M)))
+    assert not any(w.startswith(("x:", "rz:")) for w in check.warnings)   # poles fine at 1 ms
+    # the finding: with every axis stiffly constrained the coupled loop is far outside the unit
+    # circle (|eig| 11.3 and 6.2) with M_rot = 0.5 kg m^2 against Lambda_rot up to 4.6 kg m^2;
+    # the Z press is stable because a point contact constrains z only (|1 - 29.8 / 20| < 1)
+    assert any(w.startswith("force loop") for w in check.warnings)
+    assert abs(1 - Lam[2, 2] / gains.M[2]) < 1
