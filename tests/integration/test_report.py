@@ -157,6 +157,10 @@ def test_a_run_that_ended_on_a_safety_stop_is_not_reproduced_and_shows_why(repor
     body = _run_section(page, stopped.label)
     assert "Forcer: reproduced" not in body and "Forcer: not reproduced" in body
     assert any(stopped.stop["reason"] in s for s in page.stops)
+    # its fault report: the last cycles before the stop, from fault_report.json
+    cycles = stopped.fault_report["cycles"]
+    assert "Fault report: the last 8 servo cycles before the stop (impedance)" in body
+    assert f"{cycles['t'][-1]:.3f}" in body and "no injected fault" in body
 
 
 def test_interrupted_and_killed_runs_are_reported_as_such(report, runs):

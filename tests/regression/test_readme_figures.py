@@ -32,3 +32,14 @@ def test_the_quoted_printed_sign_and_rough_plate_figures_are_printed(tmp_path, c
     press, sd, difference = map(float, rough.groups())
     assert "about 14.7 N, 2 % under its prediction" in README and "about 0.9 N sd" in README
     assert round(press, 1) == 14.7 and round(-difference) == 2 and 0.7 < sd < 1.1
+
+
+def test_the_quoted_fault_stop_is_printed(tmp_path, capsys):
+    section = re.search(r"## Faults, injected(.*?)## Benchmarks", README, re.S).group(1)
+    command = re.search(r"```bash\n(.*?)\n```", section, re.S).group(1)
+    quoted = re.search(r"```text\n(.*?)\n```", section, re.S).group(1)
+    fault = re.search(r"--set '(.*)'", command).group(1)
+    printed = _printed(tmp_path, capsys, fault)
+    stop_line = next(line for line in printed.splitlines() if line.startswith("stopped:"))
+    assert stop_line.startswith(quoted)                  # then the wall time, which varies
+    assert (tmp_path / "run" / "fault_report.json").exists()

@@ -164,6 +164,8 @@ def _run_parts(run: LoadedRun, verdict) -> list[_Part]:
         kind = {"safety": "ended on a safety stop", "interrupted": "interrupted",
                 "killed": "killed (history truncated)"}.get(run.stop["kind"], run.stop["kind"])
         parts.append(_Part("p", f"{kind}: {run.stop['reason']}", css="stop"))
+    if run.fault_report is not None:
+        parts.append(_Part("table", table=_fault_table(run.fault_report)))
     if run.truncated:
         t = run.history.array("t", slice(-1, None)) if run.history.rows else []
         end = f" at t = {t[0]:.2f} s" if len(t) else ""
@@ -192,6 +194,25 @@ def _run_parts(run: LoadedRun, verdict) -> list[_Part]:
     for png in figures:
         parts.append(_Part("figure", _caption(run, png), png=png))
     return parts
+
+
+def _fault_table(report: dict, last: int = 8) -> Table:
+    """The fault report's last servo cycles, one row each (fault_report.json has all 50 of
+    every channel, and the raw packets)."""
+    faults = "; ".join(f"{f['kind']} from {f['start_s']:g} s" + (
+        f" on channel {f['channel']}" if f["channel"] else "") for f in report["faults"])
+    table = Table(f"Fault report: the last {last} servo cycles before the stop ({report['phase']})",
+                  ["t (s)", "sensor reads missed", "|F_int| max (N, N m)", "|tau| max (N m)",
+                   "|current| max (A)"],
+                  notes=[f"injected: {faults}" if faults else "no injected fault",
+                         "fault_report.json holds the last 50 cycles of every channel and the "
+                         "last 50 sensor packets"])
+    c = report["cycles"]
+    for i in range(max(0, len(c["t"]) - last), len(c["t"])):
+        table.add(f"{c['t'][i]:.3f}", int(c["sensor_missed"][i]),
+                  f"{max(map(abs, c['F_int'][i])):.2f}", f"{max(map(abs, c['tau'][i])):.2f}",
+                  f"{max(map(abs, c['current'][i])):.3f}")
+    return table
 
 
 def _summary(run: LoadedRun) -> dict | None:
