@@ -246,6 +246,8 @@ def test_an_unstable_or_reset_plant_stops_within_one_period(tmp_path, kind, mess
     ('{kind = "packet-delay", start_s = 1, size = 1.5}', "whole number"),
     ('{kind = "packet-drop", start_s = 1, size = 0}', "size"),
     ('{kind = "packet-drop", start_s = 1, colour = 2}', "unknown key"),
+    ('{kind = "bias-step", start_s = 0, duration_s = 5e-324, channel = 1}',
+     "shorter than a microsecond"),          # found by tests/unit/test_fault_table_fuzz.py
 ])
 def test_a_bad_fault_entry_is_refused_naming_the_key(entry, message):
     with pytest.raises(ConfigError, match=message) as error:

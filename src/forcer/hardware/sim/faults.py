@@ -142,6 +142,9 @@ def parse_faults(tables) -> tuple[Fault, ...]:
         elif t.has("channel"):
             raise t.error("channel", f"{name} takes no channel")
         t.finish()
+        if 0 < duration < 1e-6:
+            raise t.error("duration_s", f"{duration:g} s is shorter than a microsecond; allowed: "
+                                        "0 (to the end of the run) or at least 1e-06 s")
         start_us = round(start * 1e6)
         faults.append(Fault(name, start_us, None if duration == 0 else
                             start_us + round(duration * 1e6), float(size), channel))
