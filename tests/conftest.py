@@ -1,9 +1,18 @@
-"""Shared fixtures: the arms every model test runs against."""
+"""Shared fixtures: the arms every model test runs against; the Hypothesis profiles."""
+
+import os
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 from forcer import Puma560
+
+# Property tests: "ci" (the default) is the same examples every run, a few seconds per test;
+# HYPOTHESIS_PROFILE=fuzz tries many more, new ones every run (docs/fuzzing.md).
+settings.register_profile("ci", max_examples=200, derandomize=True, deadline=None)
+settings.register_profile("fuzz", max_examples=20_000, deadline=None, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 ARM_CASES = [("thesis", "thesis"), ("thesis", None), ("corke-1994", "thesis"),
              ("corke-1994", None)]

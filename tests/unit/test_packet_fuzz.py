@@ -1,8 +1,9 @@
-"""The packet decoder on any input: a reading or a SensorFault, never another exception."""
+"""The packet decoder on any input: a reading or a SensorFault, never another exception.
+(Example counts: the Hypothesis profile of tests/conftest.py.)"""
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from forcer.errors import SensorFault
@@ -15,7 +16,6 @@ PACKETS = st.one_of(st.lists(WORD, min_size=0, max_size=14), WORD,
                     st.lists(st.integers(0, 0xFFFF), min_size=11, max_size=11))
 
 
-@settings(max_examples=400, derandomize=True, deadline=None)
 @given(PACKETS)
 def test_any_input_gives_a_reading_or_a_sensor_fault(words):
     try:
@@ -26,7 +26,6 @@ def test_any_input_gives_a_reading_or_a_sensor_fault(words):
     assert COUNT_MIN <= reading.counts.min() and reading.counts.max() <= COUNT_MAX
 
 
-@settings(max_examples=200, derandomize=True, deadline=None)
 @given(st.lists(st.integers(COUNT_MIN, COUNT_MAX), min_size=6, max_size=6),
        st.lists(st.booleans(), min_size=6, max_size=6), st.integers(0, 10**6),
        st.integers(0, PACKET_WORDS - 1), st.integers(1, 0xFFFF))
