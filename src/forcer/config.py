@@ -29,6 +29,9 @@ def load_toml(path: str | Path) -> "TomlTable":
         raise ConfigError(f"{path}: no such file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: arrays or tables nested too deeply to read; allowed: a "
+                          "few levels, as the schema has") from None
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start}); TOML "
                           "files are UTF-8") from None
@@ -141,13 +144,17 @@ class TomlTable:
                       low_open: bool) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.error(key, f"must be a number, got {value!r}")
-        value = float(value)
+        allowed = f"allowed {'(' if low_open else '['}{low:g}, {high:g}]"
+        try:
+            value = float(value)
+        except OverflowError:           # an integer beyond any float (TOML's have no limit)
+            raise self.error(key, f"an integer of {len(str(abs(value)))} digits is out of "
+                                  f"range; {allowed}") from None
         if not math.isfinite(value):
-            raise self.error(key, f"must be finite, got {value}")
+            raise self.error(key, f"must be finite, got {value}; {allowed}")
         below = value <= low if low_open else value < low
         if below or value > high:
-            bracket = "(" if low_open else "["
-            raise self.error(key, f"{value:g} is out of range; allowed {bracket}{low:g}, {high:g}]")
+            raise self.error(key, f"{value:g} is out of range; {allowed}")
         return value
 
     # -- nested tables -------------------------------------------------------------------

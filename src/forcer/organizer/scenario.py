@@ -297,6 +297,9 @@ def apply_overrides(data: dict, overrides, file: str) -> None:
             value = tomllib.loads(f"v = {text}")["v"]
         except tomllib.TOMLDecodeError:
             value = text
+        except RecursionError:
+            raise ConfigError(f"--set {key}: the value is nested too deeply; allowed: a "
+                              "number, a string, true/false or a short list") from None
         node = data
         parts = key.strip().split(".")
         for part in parts[:-1]:

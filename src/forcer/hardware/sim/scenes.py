@@ -168,8 +168,9 @@ def _checked(scene: str, name: str, value, default):
     kind = "a whole number" if whole else "a number"
 
     def one(v):
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
-                or (whole and v != int(v)) or not low <= v <= high:
+        # the range first: it refuses nan, inf and integers too large for a float as well
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not low <= v <= high \
+                or (whole and v != int(v)):
             allowed = f"{kind} in [{low:g}, {high:g}]"
             if isinstance(default, tuple):
                 allowed = f"a list of 1 to 10 numbers, each in [{low:g}, {high:g}]"
