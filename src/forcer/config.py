@@ -35,7 +35,7 @@ def load_toml(path: str | Path) -> "TomlTable":
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start}); TOML "
                           "files are UTF-8") from None
-    except OSError as exc:
+    except (OSError, ValueError) as exc:          # ValueError: a NUL in the path
         raise ConfigError(f"{path}: cannot be read: {exc}") from None
     return TomlTable(data, str(path), "")
 

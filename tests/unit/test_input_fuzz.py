@@ -233,3 +233,10 @@ def test_values_nested_too_deeply_are_a_config_error():
         path.write_text(f'name = "x"\nduration_s = {deep}\n')
         with pytest.raises(ConfigError, match="run.toml: arrays or tables nested too deeply"):
             load_run_config(path)
+
+
+def test_a_nul_in_a_path_is_a_config_error():
+    with pytest.raises(ConfigError, match="a\x00b.csv: cannot be read: embedded null byte"):
+        load_set_points_csv("a\x00b.csv")
+    with pytest.raises(ConfigError, match="a\x00b.toml: cannot be read: embedded null byte"):
+        load_run_config("a\x00b.toml")

@@ -197,6 +197,8 @@ def load_set_points_csv(path, thesis_limit: bool = False) -> SetPointTable:
     except csv.Error as exc:
         raise ConfigError(f"{path}: not a readable CSV file ({exc}); allowed: lines of "
                           "comma-separated numbers") from None
+    except ValueError as exc:                     # a NUL in the path
+        raise ConfigError(f"{path}: cannot be read: {exc}") from None
     if not rows:
         raise ConfigError(f"{path}: empty; expected a header x_m,z_m[,vx_m_s,vz_m_s]")
     header = [h.strip() for h in rows[0]]
