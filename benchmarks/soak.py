@@ -6,8 +6,9 @@ interpolation index, history length, lift-off, press force first against last).
 
     python3 benchmarks/soak.py [--minutes 60]
 
-Takes about a quarter of the simulated time in wall time, plus the CSV and npz at the end. The
-run goes to a temporary folder, deleted at the end. Memory as benchmarks/memory.py reads it:
+The hour took 25 minutes wall on two busy cores (5 of them writing the CSV and npz at the
+end) and 4.8 GB of disk (docs/fuzzing.md). The run goes to a temporary folder, deleted at the
+end. Memory as benchmarks/memory.py reads it:
 the peak is ``ru_maxrss`` (here of this process, sampled while it runs); the current
 resident set is VmRSS from /proc/self/status.
 """
