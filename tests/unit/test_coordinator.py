@@ -182,3 +182,12 @@ def test_set_points_the_arm_cannot_follow_are_refused(tmp_path):
     many.write_text("x_m,z_m\n" + "-0.9339,0.0185\n" * (MAX_CSV_SET_POINTS + 1))
     with pytest.raises(ConfigError, match=f"{MAX_CSV_SET_POINTS + 1} set points; allowed: at most"):
         load_set_points_csv(many)
+
+
+def test_a_path_gets_the_velocity_its_set_points_move_at():
+    from forcer.control.trajectory import with_path_velocities
+
+    table = with_path_velocities(SetPointTable([[0.0, 0.0], [0.1, 0.0], [0.3, 0.0]]), 0.5)
+    np.testing.assert_allclose(table.velocities_xz, [[0.2, 0], [0.3, 0], [0, 0]])
+    given = SetPointTable([[0.0, 0.0], [0.1, 0.0]], [[1.0, 0.0], [1.0, 0.0]])
+    assert with_path_velocities(given, 0.5) is given          # a CSV's own velocities stand

@@ -13,6 +13,9 @@ IJMBJ = IJM B J and the force term FT it is
 
     tau = IJM K (x0 - L(q)) + S(q) - IJMBJ q_d + FT F_int (+ V(q_d), added by the servo)
 
+The thesis's first recommendation (section 6.2) puts the commanded-velocity term of eq. 3.20
+back: + IJM B v0, with v0 the set point's velocity (the option ``velocity_term``).
+
 Force terms (``FORCE_TERMS``): "hogan" FT = +(J^T - IJM), the designed behaviour (default);
 "thesis" FT = -(J^T + IJM), as eq. 3.20-3.21 and CIMPG2VAX 2.0 print it (the SIGN WARNING of
 thesis-notes.md: stable, but the steady force is K d / (1 + 2 M / Lambda)); "positive"
@@ -113,10 +116,14 @@ def impedance_coefficients(planar, q23, gains: ImpedanceGains, force_term: str =
 
 
 def simplified_law_torque(c: ImpedanceCoefficients, gains: ImpedanceGains, x0_xz, x_xz, qd23,
-                          F_int_xz) -> np.ndarray:
-    """Eq. 3.21 without V: IJM K (x0 - x) + S - IJMBJ q_d + FT F_int (N m, joints 2-3)."""
-    error = np.asarray(x0_xz) - np.asarray(x_xz)
-    return (c.IJM @ (gains.K * error) + c.S - c.IJMBJ @ np.asarray(qd23)
+                          F_int_xz, v0_xz=None) -> np.ndarray:
+    """Eq. 3.21 without V: IJM K (x0 - x) + S - IJMBJ q_d + FT F_int (N m, joints 2-3); given
+    the set point's velocity ``v0_xz`` (m/s), with eq. 3.20's commanded-velocity term
+    IJM B v0 (the recommendation of section 6.2)."""
+    target = gains.K * (np.asarray(x0_xz) - np.asarray(x_xz))
+    if v0_xz is not None:
+        target = target + gains.B * np.asarray(v0_xz)
+    return (c.IJM @ target + c.S - c.IJMBJ @ np.asarray(qd23)
             + c.force_term @ np.asarray(F_int_xz))
 
 

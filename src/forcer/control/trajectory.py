@@ -24,6 +24,7 @@ __all__ = [
     "STATIONARY_POSE_DEG",
     "circle_path_xz",
     "linear_path_xz",
+    "with_path_velocities",
 ]
 
 STATIONARY_POSE_DEG = (0.0, -135.0, 135.0, 0.0, 0.0, 0.0)   # Table 5.4 (tip X -0.32565, Z 1.1439)
@@ -76,6 +77,23 @@ class SetPointTable:
         if velocities.shape != positions.shape or not np.all(np.isfinite(velocities)):
             raise ConfigError("the velocity table must be finite and match the set points")
         self.positions_xz, self.velocities_xz = positions, velocities
+        self.velocities_given = velocities_xz is not None
+        self.thesis_limit = thesis_limit
+
+
+def with_path_velocities(table: SetPointTable, seconds_per_set_point: float) -> SetPointTable:
+    """The table with the velocities of its own path where none were given: the commanded
+    velocity v0 the set points move at, (p[i+1] - p[i-1]) / (2 dt) inside, (p[1] - p[0]) / dt
+    at the first and 0 at the last (x0 stays there), dt = (N + 1) Ts. A table with given
+    velocities (a CSV with vx_m_s, vz_m_s) is returned as it is."""
+    p = table.positions_xz
+    if table.velocities_given or len(p) < 2:
+        return table
+    dt = float(seconds_per_set_point)
+    v = np.zeros_like(p)
+    v[0] = (p[1] - p[0]) / dt
+    v[1:-1] = (p[2:] - p[:-2]) / (2 * dt)
+    return SetPointTable(p, v, thesis_limit=table.thesis_limit)
 
 
 class Interpolator:

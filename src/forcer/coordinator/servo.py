@@ -142,6 +142,8 @@ class ServoConfig:
             a wrist joint is 0.08 rad/s, which the derivative gains turn into torque chatter.
         safety: stop limits.
         six_dof: the six-DOF law's gains and limits (law "six-dof" only).
+        velocity_term: the simplified law with the commanded-velocity term IJM B v0 (the
+            recommendation of section 6.2; the full and six-DOF laws always have it).
     """
 
     clock: Clock
@@ -154,6 +156,7 @@ class ServoConfig:
     velocity_filter_Hz: float | None = 50.0
     safety: SafetyLimits = field(default_factory=SafetyLimits)
     six_dof: SixDofConfig | None = None
+    velocity_term: bool = False
 
     def __post_init__(self) -> None:
         from forcer.control import impedance, impedance6
@@ -168,6 +171,9 @@ class ServoConfig:
             if getattr(self, name) not in allowed:
                 raise ConfigError(f"servo {name} {getattr(self, name)!r} is not allowed; "
                                   f"allowed: {', '.join(allowed)}")
+        if self.velocity_term and self.law != "simplified":
+            raise ConfigError(f"servo velocity_term is for the simplified law; the {self.law} "
+                              "law has the commanded-velocity term always")
         if self.velocity_filter_Hz is not None and not self.velocity_filter_Hz > 0:
             raise ConfigError(f"servo velocity_filter_Hz must be > 0 or None, got "
                               f"{self.velocity_filter_Hz!r}")
@@ -431,6 +437,7 @@ class ServoProcessor:
         q_hold = q_now.copy() if q_hold is None else np.asarray(q_hold, dtype=float)
         gains = self.config.gains
         simplified = self.config.law == "simplified"
+        velocity_term = self.config.velocity_term
         if simplified:
             self.parallel.prime(self.tick, q_now[1:3])
         planar, margin = self.planar, self.config.safety.singularity_margin_deg
@@ -451,7 +458,8 @@ class ServoProcessor:
             if simplified:
                 coefficients, age = self.parallel.coefficients(self.tick)
                 check_coefficient_age(age, self.max_age)
-                tau23 = simplified_law_torque(coefficients, gains, x0, x, qd23, F_xz)
+                tau23 = simplified_law_torque(coefficients, gains, x0, x, qd23, F_xz,
+                                              v0 if velocity_term else None)
             else:
                 tau23 = full_law_torque(planar, q23, qd23, gains, x0, v0, F_xz,
                                         self.config.force_term)

@@ -318,6 +318,11 @@ DEFAULT_REGISTRY = Registry([
     Experiment("velocity-effects", "thesis Table 5.7: the linear test at 4 interpolations",
                "4 interpolations (faster) against 19: faster motion tracks worse (Table 5.7)",
                scenario="velocity-effects", verdict=_velocity),
+    Experiment("velocity-term", "the linear test at 4 and 19 interpolations with and without "
+               "the commanded-velocity term, on the stiction plant and a frictionless one",
+               "recommendation: add the commanded-velocity term (section 6.2)",
+               run=_lazy("velocity_term"), verdict=_lazy("velocity_term_verdict"),
+               demo=(DemoRun(),), in_quick_demo=False),
     Experiment("force-accuracy", "thesis Table 5.2: force-sensing accuracy, ready-pose and "
                "multi-pose calibration, and which defect explains it",
                "Table 5.2: errors up to about 4-6 N and 1.5 N m where joints 4 and 6 moved, "

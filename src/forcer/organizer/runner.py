@@ -106,7 +106,12 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
         raise ConfigError(f"{config.source}: trajectory.start_q_deg {list(config.start_q_deg)} "
                           "is outside the joint ranges")
     _check_sampled_design(config)
+    seconds_per_set_point = (config.interpolations + 1) * clock.servo_period_s
+    # the commanded velocity v0 of a path (the full and six-DOF laws use it, the simplified
+    # law with velocity_term); a hold or a step commands none
     table = _table(config, model, planar, start_q, clock.is_thesis_hardware)
+    if config.trajectory in ("linear", "circular", "csv"):
+        table = paths.with_path_velocities(table, seconds_per_set_point)
     if config.law == "six-dof":
         # the links 2-3 inverse kinematics assume the wrist at zero, which the six-dof law does
         # not keep: its set points are checked for speed only (reach: its own stops)
@@ -114,8 +119,7 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
     else:
         angles = paths.validate_table(table, planar, model.joint_limits_rad, config.elbow,
                                       source=f"{config.source}: trajectory")
-    paths.check_set_point_rates(table, angles,
-                                (config.interpolations + 1) * clock.servo_period_s,
+    paths.check_set_point_rates(table, angles, seconds_per_set_point,
                                 source=f"{config.source}: trajectory")
     spec = JR3Spec(cycle_us=config.sensor_cycle_us)          # the one sensor description
     defects = JR3Defects(bias=config.sensor_bias,
@@ -125,7 +129,8 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
         clock=clock, gains=config.gains, law=config.law, force_term=config.force_term,
         joint_pd=JointPD.from_design(config.wrist_wn_rad_s, config.wrist_zeta),
         friction_compensation=config.friction_compensation,
-        velocity_filter_Hz=config.velocity_filter_Hz, safety=safety, six_dof=config.six_dof)
+        velocity_filter_Hz=config.velocity_filter_Hz, safety=safety, six_dof=config.six_dof,
+        velocity_term=config.velocity_term)
     pipeline = ForcePipeline.thesis(model, spec=spec, deadband=config.deadband,
                                     limit_factors=np.full(6, safety.over_force_fraction))
     if hardware is None:

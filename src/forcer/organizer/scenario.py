@@ -41,6 +41,7 @@ Schema (defaults in brackets)::
     deadband_Nm = 0.0
     velocity_filter_Hz = 50.0         # low-pass on encoder-difference velocities; 0: raw
     allow_unstable_design = false     # run a design that breaks the sampled-stability rule
+    velocity_term = false             # simplified law: + IJM B v0 (section 6.2's recommendation)
     [controller.six_dof]              # law = "six-dof" only; x, y, z take K, M, B from above
     task_frame = "world"              # world | tool | fixed (then R_WF_rotation_vector_deg)
     K_rot_Nm_per_rad = 20.0
@@ -129,6 +130,7 @@ class RunConfig:
     overrides: tuple = ()
     document: dict = field(default_factory=dict, compare=False)
     six_dof: object | None = None     # a SixDofConfig with law "six-dof"
+    velocity_term: bool = False
 
     def record(self) -> dict:
         """What config.json holds: the scenario document as it ran (file values with the
@@ -247,6 +249,10 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
     band_Nm = c.number("deadband_Nm", low=0.0, high=100.0, default=0.0)
     velocity_filter = c.number("velocity_filter_Hz", low=0.0, high=10_000.0, default=50.0)
     allow_unstable = c.boolean("allow_unstable_design", default=False)
+    velocity_term = c.boolean("velocity_term", default=False)
+    if velocity_term and law != "simplified":
+        raise c.error("velocity_term", f"is for the simplified law; the {law} law has the "
+                                       "commanded-velocity term always")
     six_dof = None
     if c.has("six_dof") and law != "six-dof":
         raise c.error("six_dof", f"is for law = 'six-dof' only (law is {law!r})")
@@ -289,7 +295,7 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
                      velocity_filter if velocity_filter > 0 else None, allow_unstable, kind,
                      start,
                      target, interpolations, set_points, csv_path, elbow, faults, t.file,
-                     tuple(overrides), document, six_dof)
+                     tuple(overrides), document, six_dof, velocity_term)
 
 
 def _six_dof(t: TomlTable, gains: ImpedanceGains):
