@@ -14,7 +14,8 @@ import numpy as np
 
 from forcer.errors import ConfigError
 
-__all__ = ["DesignCheck", "check_design", "quasi_static_force", "target_dynamics"]
+__all__ = ["DesignCheck", "check_design", "free_response", "quasi_static_force",
+           "settling_time_s", "target_dynamics"]
 
 
 def target_dynamics(wn_rad_s: float, zeta: float, K_N_per_m: float) -> tuple[float, float]:
@@ -32,6 +33,42 @@ def target_dynamics(wn_rad_s: float, zeta: float, K_N_per_m: float) -> tuple[flo
                           "kg: no finite positive target mass; allowed: wn with 0 < K / wn^2 "
                           "< inf")
     return M, B
+
+
+def free_response(M: float, B: float, K: float, t_s) -> np.ndarray:
+    """e(t) / e(0) of the designed dynamics after a set-point step: eq. 3.9 with F_int = 0 and
+    v0 = 0 gives M e'' + B e' + K e = 0 for e = x0 - x, from rest (e'(0) = 0). With
+    sigma = B / 2M and w^2 = K / M - sigma^2:
+
+        e / e0 = exp(-sigma t) (cos(w t) + sigma sin(w t) / w)       (w^2 > 0)
+
+    with cosh, sinh for w^2 < 0 and the limit 1 + sigma t at w = 0 (critical damping), each
+    written so it stays exact near zeta = 1.
+    """
+    if not (M > 0 and K > 0 and B >= 0):
+        raise ConfigError(f"need M > 0, K > 0, B >= 0; got {M}, {B}, {K}")
+    t = np.asarray(t_s, dtype=float)
+    sigma = B / (2.0 * M)
+    w2 = K / M - sigma * sigma
+    x = math.sqrt(abs(w2)) * t
+    if w2 >= 0:
+        cos, sin_over_x = np.cos(x), np.sinc(x / math.pi)          # sin(x) / x, 1 at 0
+    else:
+        small = x < 1e-6
+        cos = np.cosh(x)
+        sin_over_x = np.where(small, 1.0 + x * x / 6.0, np.sinh(x) / np.where(small, 1.0, x))
+    return np.exp(-sigma * t) * (cos + sigma * t * sin_over_x)
+
+
+def settling_time_s(M: float, B: float, K: float, band: float = 0.02,
+                    horizon_s: float = 100.0) -> float:
+    """When the designed free response (:func:`free_response`) last leaves +-band of zero
+    (default 2 %), to 0.1 ms, within ``horizon_s`` (inf if it never settles there)."""
+    t = np.arange(0.0, horizon_s, 1e-4)
+    outside = np.nonzero(np.abs(free_response(M, B, K, t)) > band)[0]
+    if len(outside) and outside[-1] == len(t) - 1:
+        return math.inf
+    return float(t[outside[-1] + 1]) if len(outside) else 0.0
 
 
 @dataclass(frozen=True)

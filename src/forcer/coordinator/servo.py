@@ -16,13 +16,15 @@ q(k) are used from k + 1 on; F_int is held between force samples.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from forcer.control.impedance import ImpedanceGains, full_law_torque, simplified_law_torque
-from forcer.control.impedance6 import Gains6, SingularityRobustness, SixDofLaw
+from forcer.control.impedance6 import (Gains6, SingularityRobustness, SixDofLaw,
+                                       rotation_matrix)
 from forcer.control.joint_pd import JointPD, friction_compensation
 from forcer.control.trajectory import Interpolator
 from forcer.coordinator.clock import Clock
@@ -96,16 +98,31 @@ class SixDofConfig:
         gains: target impedance per axis in the task frame.
         robustness: the damped-least-squares schedule and the manipulability limit.
         max_orientation_error_deg: stop when |log(R0 R^T)| exceeds it.
+        y_step_m: the held y set point is the start's plus this (m; a step in y).
+        rotation_step_W_rad: the held orientation set point is exp([r]x) R_start with this
+            rotation vector r (rad, world axes; a step in orientation).
     """
 
     gains: Gains6
     robustness: SingularityRobustness = field(default_factory=SingularityRobustness)
     max_orientation_error_deg: float = 30.0
+    y_step_m: float = 0.0
+    rotation_step_W_rad: tuple = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         if not 0 < self.max_orientation_error_deg <= 180:
             raise ConfigError(f"six-dof max_orientation_error_deg must be in (0, 180], got "
                               f"{self.max_orientation_error_deg!r}")
+        step = np.asarray(self.rotation_step_W_rad, dtype=float)
+        if step.shape != (3,) or not np.all(np.isfinite(step)) \
+                or not np.linalg.norm(step) < np.radians(self.max_orientation_error_deg):
+            raise ConfigError(f"six-dof rotation_step_W_rad must be 3 finite values with a norm "
+                              f"below max_orientation_error_deg "
+                              f"({self.max_orientation_error_deg:g} deg), got "
+                              f"{self.rotation_step_W_rad!r}")
+        if not (math.isfinite(self.y_step_m) and abs(self.y_step_m) <= 0.5):
+            raise ConfigError(f"six-dof y_step_m must be in [-0.5, 0.5] m, got "
+                              f"{self.y_step_m!r}")
 
 
 def check_six_dof(output, max_orientation_error_rad: float, stop_mass_kg: float | None) -> None:
@@ -464,10 +481,12 @@ class ServoProcessor:
 
     def _run_six_dof(self, interpolator: Interpolator, n_cycles: int) -> None:
         """The six-DOF law on all joints for ``n_cycles`` servo cycles: x0 (x, z) and v0 from
-        ``interpolator``, y and the orientation held from the pose at the start."""
+        ``interpolator``, y and the orientation held from the pose at the start (plus the
+        configured steps)."""
         law, six = self._six_dof, self.config.six_dof
         X_start = self.model.fkine(self.hw.read_encoders())
-        y0, R0 = float(X_start[1, 3]), X_start[:3, :3].copy()
+        y0 = float(X_start[1, 3]) + six.y_step_m
+        R0 = rotation_matrix(six.rotation_step_W_rad) @ X_start[:3, :3]
         p0, v0_W = np.array([0.0, y0, 0.0]), np.zeros(6)
         limit = np.radians(six.max_orientation_error_deg)
         stop_mass = six.robustness.stop_mass_kg

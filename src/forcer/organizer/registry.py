@@ -226,6 +226,29 @@ def _six_dof_press(run, others) -> Verdict:
     return Verdict(REPRODUCED if abs(diff) < 0.02 else NOT, _steady_press(run))
 
 
+def _six_dof_step(run, others) -> Verdict:
+    """RMS deviation from the designed response below 2 % of the step, in position and in
+    orientation (the issue-11 acceptance for the free-space steps at a 1 ms servo)."""
+    step = run.summary.get("step")
+    if not step:
+        return Verdict(NOT, "no step response in the summary (not a six-dof step run)")
+    parts, ok = [], True
+    for name, unit, scale, shown in (("position", "m", 100.0, "cm"),
+                                     ("orientation", "rad", 57.29577951308232, "deg")):
+        s = step[name]
+        if "rms_deviation_fraction" in s:
+            deviation = s["rms_deviation_fraction"]
+            ok = ok and deviation < 0.02
+            parts.append(f"{name} step {scale * s[f'step_{unit}']:.2f} {shown}: RMS deviation "
+                         f"{100 * deviation:.2f} % of the step over {s['window_s']:.2f} s")
+        else:
+            parts.append(f"{name} moved at most {scale * s[f'largest_excursion_{unit}']:.3f} "
+                         f"{shown}")
+    stepped = any("rms_deviation_fraction" in step[k] for k in ("position", "orientation"))
+    return Verdict(REPRODUCED if ok and stepped else NOT,
+                   "; ".join(parts) + " (target: below 2 %)")
+
+
 def _compliance(run, others) -> Verdict:
     s = run.summary
     mean = abs(s.get("F_int_Fz_mean_in_contact_N", 0.0))
@@ -290,6 +313,17 @@ DEFAULT_REGISTRY = Registry([
                "Hogan's term gives K d, the printed term and the passive law their "
                "six-dimensional closed forms",
                scenario="six-dof-press", verdict=_six_dof_press),
+    Experiment("six-dof-step", "free-space steps in position and in orientation under the "
+               "six-DOF law at a 1 ms servo, against the designed second-order response (not "
+               "a thesis test)",
+               "(not a thesis test; the six-DOF law and the shorter sample time the thesis "
+               "recommends, section 6.2) each axis follows M e'' + B e' + K e = 0: RMS "
+               "deviation below 2 % of the step", scenario="six-dof-step",
+               verdict=_six_dof_step,
+               demo=(DemoRun("position"),
+                     DemoRun("orientation", ("trajectory.step_W_m=[0, 0, 0]",
+                                             "trajectory.rotation_step_W_deg=[6, -8, 4]"))),
+               in_quick_demo=False),
     Experiment("compliance-active", "thesis section 5.4.1: active compliance on the stiff "
                "plate along the circle of Table 5.6",
                "active compliance: mean normal force 2-3 N, peaks 13 N, about 1/3 of the "

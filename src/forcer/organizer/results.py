@@ -35,7 +35,7 @@ from forcer.coordinator.history import HISTORY_FORMAT, read_columns, row_range
 from forcer.errors import ChannelError, ForcerError
 
 __all__ = ["LoadedRun", "ResultsError", "RunHistory", "contact_surface", "impedance_rows",
-           "load_run", "summarize", "STEADY_WINDOW_S"]
+           "load_run", "step_response", "summarize", "STEADY_WINDOW_S"]
 
 STEADY_WINDOW_S = 1.0       # "steady": the last second of impedance control
 _CONTACT_N = 0.5            # |F| above this counts as contact
@@ -266,6 +266,8 @@ def summarize(config, history, stop, wall_s: float) -> dict:
                  _tool_xz(config, history, part), None if surface is None else surface[1])
     metrics.update(sums.metrics())
     if surface is None:
+        if config.law == "six-dof" and config.trajectory == "step":
+            metrics["step"] = step_response(config, history, impedance)
         return metrics
     window = min(rows - first, config.clock().servo_cycles(STEADY_WINDOW_S))
     last = slice(rows - window, rows)
@@ -278,6 +280,51 @@ def summarize(config, history, stop, wall_s: float) -> dict:
 
 
 _SUMMARY_ROWS = 50_000
+_STEPPED = (1e-4, 1e-4)      # a position step of at least 0.1 mm, an orientation step 0.1 mrad
+
+
+def step_response(config, history, rows: slice) -> dict:
+    """The six-dof step against its design (``summary["step"]``): the pose error e (logged
+    ``pose_error_W``, in the task frame at the start) beside e0 times
+    :func:`forcer.control.design.free_response` of each axis's M, B, K, from the first
+    impedance cycle (e0: the error there). For position and for orientation: the step (|e0|
+    over the three axes), the RMS over the window of |e - e_design| (vector norm) as a
+    fraction of the step, the window being three designed 2 % settling times of the slowest
+    stepped axis (or the run, if shorter); without a step, the largest excursion |e| (what
+    the other kind of step moved it). The orientation comparison is exact for equal
+    rotational gains (the motion then stays about the step's axis) and to first order
+    otherwise."""
+    from forcer.control.design import free_response, settling_time_s
+    from forcer.model.puma560 import Puma560
+
+    t = history.array("t", rows)
+    t = t - t[0]
+    error = history.array("pose_error_W", rows)
+    gains = config.six_dof.gains
+    arm = Puma560.from_preset(config.controller_set, payload=config.payload)
+    R_WF = gains.R_WF_now(arm.fkine(history.array("q", slice(rows.start, rows.start + 1))[0])
+                          [:3, :3])
+    error_F = np.hstack([error[:, :3] @ R_WF, error[:, 3:] @ R_WF])     # R_WF^T e per row
+    e0 = error_F[0]
+    out = {"frame": gains.task_frame, "initial_error_F": e0.tolist()}
+    for name, axes, unit, stepped in (("position", slice(0, 3), "m", _STEPPED[0]),
+                                      ("orientation", slice(3, 6), "rad", _STEPPED[1])):
+        size = float(np.linalg.norm(e0[axes]))
+        if size < stepped:
+            out[name] = {f"step_{unit}": size, f"largest_excursion_{unit}":
+                         float(np.linalg.norm(error_F[:, axes], axis=1).max())}
+            continue
+        moved = [i for i in range(axes.start, axes.stop) if abs(e0[i]) >= stepped / 10]
+        design = np.column_stack([e0[i] * free_response(gains.M[i], gains.B[i], gains.K[i], t)
+                                  for i in range(axes.start, axes.stop)])
+        settle = max(settling_time_s(gains.M[i], gains.B[i], gains.K[i]) for i in moved)
+        window = t <= min(3.0 * settle, t[-1])
+        deviation = np.linalg.norm(error_F[window, axes] - design[window], axis=1)
+        out[name] = {f"step_{unit}": size, "settling_s_designed": settle,
+                     "window_s": float(t[window][-1]),
+                     "rms_deviation_fraction": float(np.sqrt(np.mean(deviation ** 2)) / size),
+                     f"largest_deviation_{unit}": float(deviation.max())}
+    return out
 
 
 class _Sums:

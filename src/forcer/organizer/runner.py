@@ -72,6 +72,8 @@ def _table(config: RunConfig, model, planar, start_q, thesis_limit: bool) -> Set
     start = (model.fkine(start_q)[[0, 2], 3] if config.law == "six-dof"
              else planar.position(start_q[1:3]))
     target = np.array(config.target_xz_m) if config.target_xz_m is not None else start
+    if config.step_W_m is not None:             # the six-dof step: from the start pose
+        target = start + np.array(config.step_W_m)[[0, 2]]
     if config.trajectory == "hold":
         return SetPointTable([start, target])
     if config.trajectory == "step":

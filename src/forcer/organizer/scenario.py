@@ -56,6 +56,10 @@ Schema (defaults in brackets)::
     elbow = "up"                      # the links 2-3 branch the set points are checked on
     start_q_deg = [0, -115, 0, 0, 0, 0]
     target_xz_m = [x, z]              # hold / step: where x0 goes (default: the start tip)
+    step_W_m = [dx, dy, dz]           # six-dof step: the position set point jumps by this from
+                                      # the start pose (m, world axes; instead of target_xz_m)
+    rotation_step_W_deg = [rx, ry, rz]  # six-dof step: the orientation set point is
+                                      # exp([r]x) R_start (rotation vector, deg, world axes)
     interpolations = 19
     set_points = 200                  # linear / circular: set points along the path
     [[faults]]                        # any number: injected faults (forcer.hardware.sim.faults)
@@ -129,6 +133,7 @@ class RunConfig:
     overrides: tuple = ()
     document: dict = field(default_factory=dict, compare=False)
     six_dof: object | None = None     # a SixDofConfig with law "six-dof"
+    step_W_m: tuple | None = None     # six-dof step: the position step (m, world x, y, z)
 
     def record(self) -> dict:
         """What config.json holds: the scenario document as it ran (file values with the
@@ -149,7 +154,9 @@ class RunConfig:
                 "length_scale_m": six.robustness.length_scale_m,
                 "damping_mass_kg": six.robustness.damping_mass_kg,
                 "stop_mass_kg": six.robustness.stop_mass_kg,
-                "max_orientation_error_deg": six.max_orientation_error_deg}
+                "max_orientation_error_deg": six.max_orientation_error_deg,
+                "y_step_m": six.y_step_m,
+                "rotation_step_W_rad": list(six.rotation_step_W_rad)}
         return {"source": self.source, "overrides": list(self.overrides),
                 "document": self.document, "resolved": resolved}
 
@@ -273,6 +280,26 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
         if not Path(csv_path).is_absolute():
             csv_path = str(Path(t.file).parent / csv_path)
     elbow = _choice(tr, "elbow", ("up", "down"), d.elbow)
+    step_W_m = None
+    if tr.has("step_W_m") or tr.has("rotation_step_W_deg"):
+        import dataclasses
+
+        import numpy as np
+
+        key = "step_W_m" if tr.has("step_W_m") else "rotation_step_W_deg"
+        if law != "six-dof" or kind != "step":
+            raise tr.error(key, f"is for kind = 'step' under law = 'six-dof' only (kind is "
+                                f"{kind!r}, law {law!r})")
+        if tr.has("step_W_m") and target is not None:
+            raise tr.error("step_W_m", "give either target_xz_m or step_W_m, not both")
+        step_W_m = tuple(tr.vector("step_W_m", 3, low=-0.5, high=0.5, default=(0.0,) * 3))
+        rotation = np.radians(tr.vector("rotation_step_W_deg", 3, low=-90.0, high=90.0,
+                                        default=(0.0,) * 3))
+        try:
+            six_dof = dataclasses.replace(six_dof, y_step_m=step_W_m[1],
+                                          rotation_step_W_rad=tuple(rotation.tolist()))
+        except ConfigError as exc:
+            raise tr.error("rotation_step_W_deg", str(exc)) from None
     tr.finish()
     from forcer.hardware.sim.faults import parse_faults
 
@@ -289,7 +316,7 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
                      velocity_filter if velocity_filter > 0 else None, allow_unstable, kind,
                      start,
                      target, interpolations, set_points, csv_path, elbow, faults, t.file,
-                     tuple(overrides), document, six_dof)
+                     tuple(overrides), document, six_dof, step_W_m)
 
 
 def _six_dof(t: TomlTable, gains: ImpedanceGains):
