@@ -1,7 +1,8 @@
 """Microseconds per servo cycle and per piece of it, beside the thesis's PDP-11/73 (Table 5.3)
 as speed-up ratios, and the servo cycle's cost in bare ``mj_step`` calls of the same scene
 measured in the same run. Goal on this machine: a total of at most 50 us (the Python path;
-the compiled core is to reach 5 steps' worth).
+the compiled core is to reach 5 steps' worth). Then the six-DOF law's servo cycle (Python
+path, the six-dof-press scenario) as a ratio to that 2-DOF cycle, measured in the same run.
 
     python3 benchmarks/servo.py [--repeats 15]
 """
@@ -10,17 +11,21 @@ from __future__ import annotations
 
 import argparse
 
-from forcer.organizer.timing import measure_servo_timing, timing_table
+from forcer.organizer.timing import measure_servo_timing, measure_six_dof_cycle, timing_table
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=15)
-    result = measure_servo_timing(parser.parse_args().repeats)
+    repeats = parser.parse_args().repeats
+    result = measure_servo_timing(repeats)
     print(timing_table(result))
     total = result["rows_us"]["total"]
     print(f"\ntotal {total:.1f} us against the goal of 50 us: "
           f"{'met' if total <= 50 else 'NOT met'} ({total / 50:.2f} of it)")
+    six = measure_six_dof_cycle(repeats)
+    print(f"six-DOF servo cycle (Python path, six-dof-press): {six:.1f} us, "
+          f"{six / total:.2f} x the 2-DOF cycle of this run")
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ from forcer.hardware.sim.scenes import Scene
 from forcer.model.puma560 import Puma560
 from forcer.sensing import JR3Spec, decode_packet
 
-__all__ = ["TABLE_5_3_MS", "measure_servo_timing"]
+__all__ = ["TABLE_5_3_MS", "measure_servo_timing", "measure_six_dof_cycle"]
 
 TABLE_5_3_MS = {"basic law": 7.50, "interpolation": 0.70, "force calculations": 1.40,
                 "overhead": 0.25, "total": 9.85}
@@ -116,6 +116,26 @@ def measure_servo_timing(repeats: int = 7, cycles: int = 2000, progress=None) ->
         result[name] = median_us(fn, repeats)
         step(5 + i, 7)
     return result
+
+
+def measure_six_dof_cycle(repeats: int = 7, cycles: int = 2000) -> float:
+    """Microseconds per servo cycle of the six-DOF law (the Python path: Pinocchio's I, C, S,
+    J and J_dot q_d, the 6x6 damped Lambda, every term in the cycle, history included) on
+    the six-dof-press scenario, against the same KinematicArm and sensor load as
+    :func:`measure_servo_timing`'s 2-DOF total."""
+    from forcer.organizer.runner import build
+    from forcer.organizer.scenario import load_run_config
+
+    config = load_run_config("six-dof-press")
+    spec = JR3Spec(cycle_us=config.sensor_cycle_us)
+    wrench = np.array([10, -20, -300, 5, 2, 1]) * spec.count_size
+    arm = KinematicArm(np.deg2rad(config.start_q_deg), config.interrupt_us, wrench, spec)
+    built = build(config, hardware=arm)
+    try:
+        return median_us(lambda: built.servo.run_impedance(built.interpolator, cycles),
+                         repeats) / cycles
+    finally:
+        built.servo.history.close()
 
 
 def timing_table(result: dict) -> str:
