@@ -157,3 +157,34 @@ def test_scene_parameters_are_checked():
     assert Scene.make("aluminium-platform", height_m=-0.2).params.height_m == -0.2
     with pytest.raises(ConfigError, match="unknown parameter 'colour'.*allowed: centre_x_m"):
         Scene.make("aluminium-platform", colour="red")
+
+
+@pytest.mark.parametrize("azimuth, elevation", [(180.0, 0.0), (-90.0, 0.0), (0.0, 90.0),
+                                                (30.0, 86.0), (-120.0, -20.0)])
+def test_flat_face_lies_where_its_parameters_say(azimuth, elevation):
+    import mujoco
+
+    from forcer.hardware.sim.scenes import face_frame, scene_xml
+
+    scene = Scene.make("flat-face", centre_x_m=0.7, centre_y_m=0.1, centre_z_m=-0.5,
+                       normal_azimuth_deg=azimuth, normal_elevation_deg=elevation, size_m=0.1)
+    model = mujoco.MjModel.from_xml_string(
+        f"<mujoco><worldbody>{scene_xml(scene)}</worldbody></mujoco>")
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    a, e = math.radians(azimuth), math.radians(elevation)
+    n = np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)])
+    R = face_frame(scene.params)
+    np.testing.assert_allclose(R[:, 2], n, atol=1e-12)
+    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+    centre = np.array([0.7, 0.1, -0.5])       # above the floor (z -0.75)
+    geomid = np.zeros(1, dtype=np.int32)
+    for in_plane, hits in ((0.0, True), (0.045, True), (0.055, False)):
+        for axis in (0, 1):
+            start = centre + 0.05 * n + in_plane * R[:, axis]
+            distance = mujoco.mj_ray(model, data, start, -n, None, 1, -1, geomid)
+            if hits:        # the ray from 5 cm out along the normal meets the face there
+                assert geomid[0] == model.geom("face").id
+                assert distance == pytest.approx(0.05, abs=1e-9)
+            else:           # past the edge: the floor or nothing
+                assert geomid[0] != model.geom("face").id

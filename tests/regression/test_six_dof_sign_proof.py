@@ -57,3 +57,30 @@ def test_six_dof_positive_force_feedback_diverges():
     result = _press(0.05, "positive", duration=2.0)
     assert result.stop_reason is not None and "MAXFOR" in result.stop_reason
     assert np.all(np.isfinite(result.history.array("current")))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("axis", ["x", "y", "z"])
+def test_six_dof_wall_presses_give_K_d_along_each_axis(axis):
+    """The flat-face presses (six-dof-wall-press and its demo runs): a wall facing -x, one
+    facing -y, the face horizontal; the set point 5 cm into it. The press is along the
+    face's normal with K d within 2 % and K (x0 - x) from the logged error within 1 %; the
+    other force components stay below 1 % of it."""
+    from forcer.organizer.registry import WALL_PRESSES
+
+    d_m = 0.05
+    result = run(load_run_config("six-dof-wall-press", list(WALL_PRESSES[axis])))
+    assert result.stop is None
+    contact = result.summary["contact"]
+    print(f"\n{axis} press: {contact['normal_force_mean_N']:.3f} N (sd "
+          f"{contact['normal_force_sd_N']:.3f}), K d = {K * d_m:.3f} N, K (x0 - x) = "
+          f"{contact['predicted_normal_force_N']:.3f} N")
+    i = "xyz".index(axis)
+    normal = np.zeros(3)
+    normal[i] = 1.0 if axis == "z" else -1.0
+    np.testing.assert_allclose(contact["normal_W"], normal, atol=1e-12)
+    assert contact["in_contact_fraction"] == 1.0
+    assert contact["normal_force_mean_N"] == pytest.approx(K * d_m, rel=0.02)
+    assert abs(contact["relative_difference"]) < 0.01
+    F = result.history.array("F_int", slice(-1000, None)).mean(axis=0)
+    assert np.abs(np.delete(F[:3], i)).max() < 0.01 * K * d_m

@@ -17,7 +17,7 @@ from typing import Callable
 
 from forcer.errors import ConfigError
 
-__all__ = ["DEFAULT_REGISTRY", "Experiment", "Registry", "Verdict", "judge"]
+__all__ = ["DEFAULT_REGISTRY", "WALL_PRESSES", "Experiment", "Registry", "Verdict", "judge"]
 
 REPRODUCED, PARTLY, NOT, INTERRUPTED, NO_FINDING = (
     "reproduced", "partly reproduced", "not reproduced", "interrupted", "no thesis figure")
@@ -249,6 +249,17 @@ def _six_dof_step(run, others) -> Verdict:
                    "; ".join(parts) + " (target: below 2 %)")
 
 
+# The wall press's three runs: the scenario's wall facing -x, a wall facing -y touching the
+# nozzle's side (tip y 0.14909 m + nozzle radius 0.032417 m), and the face horizontal at the tip
+WALL_PRESSES = {
+    "x": (),
+    "y": ("plant.scene.centre_x_m=0.665933", "plant.scene.centre_y_m=0.181507",
+          "plant.scene.normal_azimuth_deg=-90", "trajectory.step_W_m=[0, 0.05, 0]"),
+    "z": ("plant.scene.centre_x_m=0.665933", "plant.scene.centre_z_m=-0.77039",
+          "plant.scene.normal_elevation_deg=90", "trajectory.step_W_m=[0, 0, -0.05]"),
+}
+
+
 def _compliance(run, others) -> Verdict:
     s = run.summary
     mean = abs(s.get("F_int_Fz_mean_in_contact_N", 0.0))
@@ -313,6 +324,15 @@ DEFAULT_REGISTRY = Registry([
                "Hogan's term gives K d, the printed term and the passive law their "
                "six-dimensional closed forms",
                scenario="six-dof-press", verdict=_six_dof_press),
+    Experiment("six-dof-wall-press", "the six-DOF sign proof along world X, Y and Z: "
+               "frictionless static presses on a stiff flat face (a wall facing -x, one facing "
+               "-y, a horizontal face) under the six-DOF law at the non-singular tool-down pose "
+               "(not a thesis test)",
+               "(not a thesis test; the six-DOF law the thesis recommends, section 6.2) "
+               "Hogan's term presses K d along each axis (within 2 %)",
+               scenario="six-dof-wall-press", verdict=_six_dof_press,
+               demo=tuple(DemoRun(axis, overrides) for axis, overrides in WALL_PRESSES.items()),
+               in_quick_demo=False),
     Experiment("six-dof-step", "free-space steps in position and in orientation under the "
                "six-DOF law at a 1 ms servo, against the designed second-order response (not "
                "a thesis test)",

@@ -211,9 +211,16 @@ def impedance_rows(history) -> slice | None:
 
 def contact_surface(config) -> tuple[np.ndarray, float] | None:
     """(outward normal in world, height along it) of the scene's contact surface, or None in
-    free space. The platform scenes are horizontal: normal +z, at ``height_m``."""
+    free space. The platform scenes are horizontal: normal +z, at ``height_m``; the flat face
+    has its own normal n, at n . centre."""
     if config.scene == "free-space":
         return None
+    if config.scene == "flat-face":
+        from forcer.hardware.sim.scenes import Scene, face_frame
+
+        p = Scene.make(config.scene, **config.scene_params).params
+        normal = face_frame(p)[:, 2]
+        return normal, float(normal @ [p.centre_x_m, p.centre_y_m, p.centre_z_m])
     height = config.scene_params.get("height_m")
     if height is None:
         from forcer.hardware.sim.scenes import Scene
@@ -259,11 +266,14 @@ def summarize(config, history, stop, wall_s: float) -> dict:
     # read in chunks so memory stays flat however long the run
     first, rows = impedance.start, impedance.stop
     surface = contact_surface(config)
+    # the virtual-penetration fit is along z: for horizontal surfaces only
+    horizontal = (None if surface is None or not np.allclose(surface[0], [0.0, 0.0, 1.0])
+                  else surface[1])
     sums = _Sums()
     for start in range(first, rows, _SUMMARY_ROWS):
         part = slice(start, min(start + _SUMMARY_ROWS, rows))
         sums.add(history.array("F_int", part), history.array("x0", part),
-                 _tool_xz(config, history, part), None if surface is None else surface[1])
+                 _tool_xz(config, history, part), horizontal)
     metrics.update(sums.metrics())
     if surface is None:
         if config.law == "six-dof" and config.trajectory == "step":

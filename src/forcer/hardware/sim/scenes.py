@@ -18,7 +18,7 @@ import numpy as np
 from forcer.errors import ConfigError
 from forcer.hardware.sim.geometry import INCH, PORT_RADIUS_M, quat_of
 
-__all__ = ["SCENES", "Scene", "latch_engaged",
+__all__ = ["SCENES", "Scene", "face_frame", "latch_engaged",
            "port_clearance_range_m", "port_geometry", "scene_xml"]
 
 STIFF = 'solref="0.004 1" solimp="0 0.95 0.0005"'
@@ -125,6 +125,44 @@ class UarrsiMockup:
     port_axis_deg: float = 30.0
 
 
+@dataclass(frozen=True)
+class FlatFace:
+    """A flat, stiff face of any orientation: a square plate whose face is centred on
+    (centre_x_m, centre_y_m, centre_z_m), with its outward normal at ``normal_azimuth_deg``
+    about world z from +x and ``normal_elevation_deg`` above the horizontal: elevation 0 is a
+    vertical wall (azimuth 180: facing -x, the arm's side of a wall ahead of it; -90: facing
+    -y), 90 a horizontal plate facing up, 86-88 a plate tilted 2-4 deg. Not in the thesis (the
+    six-DOF presses along X and Y; a tilted face for the misalignment test).
+
+    Attributes:
+        centre_x_m, centre_y_m, centre_z_m: the face's centre (world).
+        normal_azimuth_deg, normal_elevation_deg: the outward normal's direction.
+        size_m: side of the square face. A wall's top edge is size_m / 2 above its centre:
+            keep it just above the tool tip, so the nozzle touches it near the tip.
+        thickness_m: the plate behind the face.
+        friction: sliding friction coefficient (0: frictionless).
+    """
+
+    centre_x_m: float = 0.70
+    centre_y_m: float = 0.15
+    centre_z_m: float = -0.80
+    normal_azimuth_deg: float = 180.0
+    normal_elevation_deg: float = 0.0
+    size_m: float = 0.1
+    thickness_m: float = 0.25 * INCH
+    friction: float = 0.0
+
+
+def face_frame(p: FlatFace) -> np.ndarray:
+    """R_WF of a flat face: columns u (horizontal, in the face), v = n x u, and the outward
+    normal n (a horizontal face: u = world x)."""
+    az, el = math.radians(p.normal_azimuth_deg), math.radians(p.normal_elevation_deg)
+    n = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+    u = np.cross([0.0, 0.0, 1.0], n)
+    u = np.array([1.0, 0.0, 0.0]) if np.linalg.norm(u) < 1e-9 else u / np.linalg.norm(u)
+    return np.column_stack([u, np.cross(n, u), n])
+
+
 def latch_engaged(params: UarrsiMockup, poppet_position_m: float) -> bool:
     """True when the poppet has been pushed through its stroke and the latch hooks engage."""
     return poppet_position_m >= params.poppet_stroke_m - params.latch_margin_m
@@ -143,6 +181,7 @@ SCENES = {
     "foam-platform": FoamPlatform,
     "hardwood-cutouts": HardwoodCutouts,
     "uarrsi-mockup": UarrsiMockup,
+    "flat-face": FlatFace,
 }
 
 
@@ -157,6 +196,8 @@ PARAMETER_RANGES = {
     "poppet_stiffness_N_per_m": (1.0, 1e6), "poppet_stroke_m": (0.001, 0.1),
     "latch_margin_m": (0.0, 0.05), "slipway_length_m": (0.05, 2.0),
     "slipway_width_m": (0.05, 2.0), "ramp_deg": (0.0, 60.0), "port_axis_deg": (0.0, 90.0),
+    "centre_y_m": (-2.0, 2.0), "centre_z_m": (-2.0, 2.0),
+    "normal_azimuth_deg": (-180.0, 180.0), "normal_elevation_deg": (-90.0, 90.0),
 }
 
 
@@ -247,6 +288,12 @@ def scene_xml(scene: Scene) -> str:
         return "\n".join([floor] + _board_with_holes(p))
     if isinstance(p, UarrsiMockup):
         return "\n".join([floor] + _uarrsi(p))
+    if isinstance(p, FlatFace):
+        R = face_frame(p)
+        centre = np.array([p.centre_x_m, p.centre_y_m, p.centre_z_m]) - R[:, 2] * p.thickness_m / 2
+        return "\n".join([floor, _box("face", centre, (p.size_m / 2, p.size_m / 2,
+                                                         p.thickness_m / 2),
+                                       quat=quat_of(R), friction=p.friction)])
     raise ConfigError(f"scene {scene.name!r} has no builder")
 
 
