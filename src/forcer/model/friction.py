@@ -50,13 +50,13 @@ class FrictionModel:
     def from_parameters(cls, params: Puma560Parameters) -> "FrictionModel":
         """Joint-side friction of a parameter set."""
         coulomb = np.array([d.coulomb_joint_Nm for d in params.drives])
-        ratio = np.array([d.static_over_coulomb for d in params.drives])
+        static = np.array([d.static_joint_Nm for d in params.drives])
         return cls(
             viscous_Nm_s_per_rad=_frozen([d.viscous_joint_Nm_s_per_rad for d in params.drives]),
             coulomb_positive_Nm=_frozen(coulomb[:, 0]),
             coulomb_negative_Nm=_frozen(coulomb[:, 1]),
-            static_positive_Nm=_frozen(ratio * coulomb[:, 0]),
-            static_negative_Nm=_frozen(ratio * coulomb[:, 1]),
+            static_positive_Nm=_frozen(static[:, 0]),
+            static_negative_Nm=_frozen(static[:, 1]),
             stribeck_velocity_rad_s=_frozen([d.stribeck_velocity_rad_s for d in params.drives]),
         )
 

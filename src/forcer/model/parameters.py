@@ -8,6 +8,7 @@ with the world frame equal to DH frame 0 (z up along the waist axis, origin at s
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -23,6 +24,8 @@ __all__ = [
     "Puma560Parameters",
     "available_presets",
     "load_parameters",
+    "parameters_path",
+    "parameters_toml",
     "preset_path",
 ]
 
@@ -66,6 +69,19 @@ class DriveParameters:
     stribeck_velocity_rad_s: float
     torque_constant_Nm_per_A: float
     current_limit_A: float
+    static_Nm: np.ndarray | None = None  # [Ts+, Ts-] motor side; None: static_over_coulomb x Tc
+
+    @property
+    def static_joint_Nm(self) -> np.ndarray:
+        """Joint-side breakaway levels [Ts+, Ts-]: |G| static_Nm if given, else each
+        direction's Coulomb level plus (static_over_coulomb - 1) x the mean Coulomb level
+        (Tc+ - Tc-) / 2: the breakaway peak is the same size both ways, which a symmetric
+        stiction element and one constant torque realise exactly (the plant does so)."""
+        if self.static_Nm is not None:
+            return abs(self.gear_ratio) * self.static_Nm
+        tc = self.coulomb_joint_Nm
+        peak = (self.static_over_coulomb - 1.0) * 0.5 * (tc[0] - tc[1])
+        return tc + np.array([peak, -peak])
 
     @property
     def armature_kg_m2(self) -> float:
@@ -122,6 +138,17 @@ def preset_path(name: str) -> Path:
             f"unknown PUMA 560 parameter set {name!r}; available: {', '.join(available_presets())}"
         )
     return Path(str(resources.files("forcer.data") / "puma560" / f"{name}.toml"))
+
+
+def parameters_path(name_or_path: str | Path) -> Path:
+    """A preset's data file, or a parameter file's path (ConfigError naming both if neither)."""
+    if str(name_or_path) in available_presets():
+        return preset_path(str(name_or_path))
+    path = Path(name_or_path)
+    if path.suffix != ".toml" or not path.is_file():
+        raise ConfigError(f"parameter set {str(name_or_path)!r} is neither a preset "
+                          f"({', '.join(available_presets())}) nor a .toml file")
+    return path
 
 
 def load_parameters(path: str | Path) -> Puma560Parameters:
@@ -182,17 +209,62 @@ def _read_drive(t: TomlTable) -> DriveParameters:
     coulomb = t.vector("coulomb_Nm", 2, low=-100.0, high=100.0)
     if coulomb[0] < 0.0 or coulomb[1] > 0.0:
         raise t.error("coulomb_Nm", f"{list(coulomb)} must be [Tc+ >= 0, Tc- <= 0]")
+    static = None
+    if t.has("static_Nm"):
+        static = t.vector("static_Nm", 2, low=-100.0, high=100.0)
+        if static[0] < coulomb[0] or static[1] > coulomb[1]:
+            raise t.error("static_Nm", f"{list(static)} must be [Ts+ >= Tc+, Ts- <= Tc-] "
+                                       f"(coulomb_Nm {list(coulomb)})")
+        static = _frozen(static)
+        if t.has("static_over_coulomb"):
+            raise t.error("static_Nm", "give either static_Nm or static_over_coulomb, not both")
     drive = DriveParameters(
         motor_inertia_kg_m2=motor_inertia,
         gear_ratio=gear,
         viscous_Nm_s_per_rad=viscous,
         coulomb_Nm=_frozen(coulomb),
-        static_over_coulomb=t.number("static_over_coulomb", low=1.0, high=5.0),
+        static_over_coulomb=1.0 if static is not None else t.number(
+            "static_over_coulomb", low=1.0, high=5.0),
         stribeck_velocity_rad_s=t.number("stribeck_velocity_rad_s", low=0.0, high=10.0,
                                          low_open=True),
         torque_constant_Nm_per_A=t.number("torque_constant_Nm_per_A", low=0.0, high=10.0,
                                           low_open=True),
         current_limit_A=t.number("current_limit_A", low=0.0, high=100.0, low_open=True),
+        static_Nm=static,
     )
     t.finish()
     return drive
+
+
+def _toml_list(values) -> str:
+    return "[" + ", ".join(f"{float(v):.10g}" for v in np.ravel(values)) + "]"
+
+
+def parameters_toml(params: Puma560Parameters, header: str = "") -> str:
+    """A parameter set as the TOML text ``load_parameters`` reads (``header``: comment lines
+    put first)."""
+    lines = [f"# {line}" if line else "#" for line in header.splitlines()]
+    lines += [f"name = {json.dumps(params.name)}",
+              f"description = {json.dumps(params.description)}",
+              f"gravity_m_s2 = {params.gravity_m_s2:.10g}", "", "[kinematics]",
+              f"alpha_deg = {_toml_list(np.rad2deg(params.alpha_rad))}",
+              f"a_m = {_toml_list(params.a_m)}", f"d_m = {_toml_list(params.d_m)}",
+              "joint_limits_deg = [" + ", ".join(_toml_list(row) for row in
+                                                 np.rad2deg(params.joint_limits_rad)) + "]"]
+    for i, link in enumerate(params.links):
+        I = link.inertia_kg_m2
+        lines += ["", f"[[link]]  # {i + 1}", f"mass_kg = {link.mass_kg:.10g}",
+                  f"com_m = {_toml_list(link.com_m)}",
+                  "inertia_kg_m2 = " + _toml_list([I[0, 0], I[1, 1], I[2, 2], I[0, 1],
+                                                   I[0, 2], I[1, 2]])]
+    for i, d in enumerate(params.drives):
+        lines += ["", f"[[drive]]  # {i + 1}", f"motor_inertia_kg_m2 = {d.motor_inertia_kg_m2:.10g}",
+                  f"gear_ratio = {d.gear_ratio:.10g}",
+                  f"viscous_Nm_s_per_rad = {d.viscous_Nm_s_per_rad:.10g}",
+                  f"coulomb_Nm = {_toml_list(d.coulomb_Nm)}"]
+        lines.append(f"static_Nm = {_toml_list(d.static_Nm)}" if d.static_Nm is not None
+                     else f"static_over_coulomb = {d.static_over_coulomb:.10g}")
+        lines += [f"stribeck_velocity_rad_s = {d.stribeck_velocity_rad_s:.10g}",
+                  f"torque_constant_Nm_per_A = {d.torque_constant_Nm_per_A:.10g}",
+                  f"current_limit_A = {d.current_limit_A:.10g}"]
+    return "\n".join(lines) + "\n"

@@ -13,7 +13,7 @@ parts together have the payload's mass, centre of gravity and inertia.
 Friction (per joint, joint side): viscous as joint damping B G^2; Coulomb and stiction as a
 LuGre element on a passive dcmotor actuator with the mean of the direction-dependent levels,
 plus a constant torque (see ``friction_offset_Nm``) that restores the asymmetry: moving + the
-joint feels about Tc+, moving - about Tc- (within 5 % on the PUMA's joints).
+joint feels Tc+, moving - Tc-, and its breakaway levels are Ts+ and Ts-.
 """
 
 from __future__ import annotations
@@ -98,15 +98,14 @@ def _inertial_xml(X_body_link: np.ndarray, mass: float, com: np.ndarray,
 def friction_offset_Nm(friction: FrictionModel) -> np.ndarray:
     """The constant torque per joint that, added to the symmetric LuGre friction of the mean
     levels, makes the plant's friction direction-dependent (it is applied on the joint as its
-    negative).
+    negative): the mean of the Coulomb levels, (Tc+ + Tc-) / 2.
 
-    Kinetic levels would be exact with (Tc+ + Tc-)/2 and static levels with (Ts+ + Ts-)/2; one
-    constant cannot do both when static/Coulomb != 1, so it takes their mean. For the PUMA's
-    joint 2 that leaves every level within 5 % of the parameter set's.
+    The LuGre element has kinetic level (Tc+ - Tc-) / 2 and static level (Ts+ - Ts-) / 2, so
+    moving + the joint feels Tc+, moving - Tc-, and it breaks away at Ts+ and Ts- exactly when
+    the breakaway peak is the same both ways (as the parameter sets define it; see
+    ``DriveParameters.static_joint_Nm``).
     """
-    kinetic = 0.5 * (friction.coulomb_positive_Nm + friction.coulomb_negative_Nm)
-    static = 0.5 * (friction.static_positive_Nm + friction.static_negative_Nm)
-    return 0.5 * (kinetic + static)
+    return 0.5 * (friction.coulomb_positive_Nm + friction.coulomb_negative_Nm)
 
 
 def payload_xml(payload: Payload) -> str:
