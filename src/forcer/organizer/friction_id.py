@@ -1,0 +1,342 @@
+"""Friction and gravity identification on the arm (thesis section 6.2, recommendation 2: "a
+statistical study of the PUMA arm ... the stiction forces acting at the joints should be
+estimated"), through the arm interface only: encoders in, currents out, one interrupt at a
+time, as on a real arm. The fitting maths is :mod:`forcer.model.friction_fit`.
+
+Per joint, the others held by joint PD:
+  1. constant-velocity sweeps over ``sweep_deg`` at each of ``speeds_rad_s``, both ways (joint
+     PD around a ramp of q): per stretch of the sweep the mean angle, the mean velocity (encoder
+     difference over the stretch) and the mean torque (current x torque constant x gear
+     ratio), fitted to gravity + Coulomb per direction + viscous;
+  2. breakaway ramps: from rest at three places in the sweep, the torque rises slowly from the
+     fitted gravity torque until the encoder moves; the torque where motion began, less
+     gravity, is the breakaway level.
+Then a quasi-static pose sweep: at a grid of (q2, q3) poses joints 2 and 3 each crawl a few
+degrees both ways, and the mean torque less the fitted friction is the gravity torque there;
+those fit the first moments of links 2-6 (Pinocchio's joint-torque regressor).
+
+The result is a complete parameter set (the controller's set with identified drives' friction
+and links' centres of mass) in the format of ``forcer/data/puma560``, which a scenario names
+with ``controller.parameter_set = "path/to/identified.toml"``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from forcer.errors import ConfigError
+from forcer.model.friction_fit import (BreakawayFit, SweepFit, fit_breakaway, fit_first_moments,
+                                       fit_sweep)
+from forcer.model.parameters import Puma560Parameters, parameters_toml
+from forcer.model.puma560 import Puma560
+
+__all__ = ["FrictionIdSettings", "IdentifiedFriction", "identify", "identified_parameters"]
+
+_READY_DEG = (0.0, -90.0, 90.0, 0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class FrictionIdSettings:
+    """How the identification runs (angles in deg, FGL joint angles).
+
+    Attributes:
+        speeds_rad_s: sweep speeds.
+        sweep_deg: per joint, the (start, end) of its sweep; the others sit at ``base_q_deg``.
+        base_q_deg: per joint, the pose of the other joints during its sweep.
+        stretches_per_pass: stretches (fit points) each constant-velocity pass is cut into.
+        pd_wn_rad_s: bandwidth of the joint PD that holds and drives the joints.
+        ramps_per_direction: breakaway ramps per direction and joint (at distinct angles).
+        ramp_time_s: a ramp reaches twice the fitted Coulomb level in this time.
+        breakaway_velocity_rad_s, velocity_window_cycles: the joint has broken free when its
+            encoder velocity over the last window of interface cycles exceeds this.
+        gravity_q2_deg, gravity_q3_deg: the quasi-static pose grid (joints 1, 4-6 at 0).
+        crawl_deg, crawl_rad_s: each joint's excursion either way, and its speed, there.
+    """
+
+    speeds_rad_s: tuple = (0.05, 0.1, 0.2, 0.4)
+    sweep_deg: tuple = ((-80, 80), (-170, -10), (10, 170), (-80, 80), (-80, 80), (-80, 80))
+    base_q_deg: tuple = (_READY_DEG,) * 6
+    stretches_per_pass: int = 16
+    pd_wn_rad_s: float = 25.0
+    ramps_per_direction: int = 3
+    ramp_time_s: float = 8.0
+    breakaway_velocity_rad_s: float = 0.005
+    velocity_window_cycles: int = 10
+    gravity_q2_deg: tuple = (-160.0, -135.0, -110.0, -85.0, -60.0)
+    gravity_q3_deg: tuple = (-20.0, 20.0, 60.0, 100.0, 135.0)
+    crawl_deg: float = 2.0
+    crawl_rad_s: float = 0.1
+
+    def __post_init__(self) -> None:
+        if not self.speeds_rad_s or min(self.speeds_rad_s) <= 0 or max(self.speeds_rad_s) > 2:
+            raise ConfigError(f"friction-id speeds_rad_s {self.speeds_rad_s}: allowed values "
+                              "in (0, 2] rad/s, at least one")
+        if len(self.sweep_deg) != 6 or any(b - a < 90 for a, b in self.sweep_deg):
+            raise ConfigError(f"friction-id sweep_deg {self.sweep_deg}: six (start, end) "
+                              "pairs, each at least 90 deg wide (the width separates the "
+                              "Coulomb asymmetry from gravity)")
+        if not 2 <= self.ramps_per_direction <= 10:
+            raise ConfigError(f"friction-id ramps_per_direction {self.ramps_per_direction}: "
+                              "allowed 2..10")
+
+
+@dataclass
+class IdentifiedFriction:
+    """What the identification found (joint side, arrays of 6 where per joint)."""
+
+    sweeps: list            # SweepFit per joint
+    breakaway: list         # BreakawayFit per joint
+    points: list            # per joint: (q, qd, tau) arrays of the sweep stretches
+    ramps: list             # per joint: list of (q_rad, breakaway_Nm)
+    gravity_poses: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    gravity_joint: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    gravity_Nm: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    simulated_s: float = 0.0
+
+
+class _Driver:
+    """Joint PD on the arm, one interrupt per cycle, every command logged."""
+
+    def __init__(self, arm, model: Puma560, wn_rad_s: float) -> None:
+        from forcer.control.joint_pd import JMIN_KG_M2
+
+        self.arm, self.motors = arm, model.motors
+        self.dt = arm.interrupt_period_us * 1e-6
+        self.kp = JMIN_KG_M2 * wn_rad_s**2
+        self.kv = 2.0 * JMIN_KG_M2 * wn_rad_s
+        self.q_prev = arm.read_encoders()
+        self.qd = np.zeros(6)
+        self.cycles = 0
+        self._recent = [self.q_prev]
+
+    def cycle(self, q_ref, qd_ref, torque_override=None):
+        """One cycle: measure, PD towards (q_ref, qd_ref), override joints given as
+        {joint: torque}, send. Returns (q measured, torque sent)."""
+        q = self.arm.read_encoders()
+        self.qd += 0.5 * ((q - self.q_prev) / self.dt - self.qd)
+        self.q_prev = q
+        self._recent = self._recent[-63:] + [q]
+        tau = self.kp * (q_ref - q) + self.kv * (qd_ref - self.qd)
+        for j, torque in (torque_override or {}).items():
+            tau[j] = torque
+        current = np.clip(self.motors.torque_to_current(tau), -self.motors.current_limit_A,
+                          self.motors.current_limit_A)
+        self.arm.write_currents(current)
+        self.arm.wait_for_interrupt()
+        self.cycles += 1
+        return q, self.motors.current_to_torque(current)
+
+    def q_history(self, cycles: int):
+        """How far each joint moved over the last ``cycles`` cycles (None: not that many yet)."""
+        if len(self._recent) <= cycles:
+            return None
+        return self._recent[-1] - self._recent[-1 - cycles]
+
+    def move(self, q_target, speed_rad_s: float = 0.5, settle_s: float = 0.5) -> None:
+        """A smooth joint-space move to q_target, then hold."""
+        start = self.arm.read_encoders()
+        span = float(np.max(np.abs(q_target - start)))
+        n = max(1, int(math.ceil(1.5 * span / speed_rad_s / self.dt)))
+        for i in range(n + int(settle_s / self.dt)):
+            s = min(1.0, (i + 1) / n)
+            self.cycle(start + s * s * (3 - 2 * s) * (q_target - start), np.zeros(6))
+
+    def ramp(self, j: int, q_from: float, q_to: float, speed: float):
+        """Joint j at constant speed from q_from to q_to (already there at rest), others held.
+        Returns the log rows (t, q_j, tau_j) of the pass."""
+        base = self.arm.read_encoders().copy()
+        base[j] = q_from
+        direction = 1.0 if q_to > q_from else -1.0
+        duration = abs(q_to - q_from) / speed
+        rows = []
+        for i in range(int(duration / self.dt) + int(0.3 / self.dt)):
+            t = i * self.dt
+            ref, vel = base.copy(), np.zeros(6)
+            ref[j] = q_from + direction * speed * min(t, duration)
+            vel[j] = direction * speed if t < duration else 0.0
+            q, tau = self.cycle(ref, vel)
+            rows.append((t, q[j], tau[j]))
+        return np.array(rows), duration
+
+
+def _stretches(rows: np.ndarray, duration: float, n: int, speed: float):
+    """(mean q, mean velocity, mean torque) of n equal stretches of a pass's constant-velocity
+    part (the first 0.5 s and ten cycles at the end dropped: the acceleration)."""
+    t = rows[:, 0]
+    dt = t[1] - t[0]
+    settle = min(0.5, 0.2 * duration)
+    keep = (t > settle) & (t < duration - 10 * dt)
+    q, tau, t = rows[keep, 1], rows[keep, 2], t[keep]
+    edges = np.linspace(0, len(q), n + 1).astype(int)
+    out = []
+    for a, b in zip(edges[:-1], edges[1:]):
+        if b - a < 3:
+            continue
+        out.append((q[a:b].mean(), (q[b - 1] - q[a]) / (t[b - 1] - t[a]), tau[a:b].mean()))
+    return out
+
+
+def _sweep_joint(drv: _Driver, j: int, settings: FrictionIdSettings):
+    lo, hi = np.deg2rad(settings.sweep_deg[j])
+    target = np.deg2rad(settings.base_q_deg[j])
+    target[j] = lo
+    drv.move(target)
+    points = []
+    for speed in settings.speeds_rad_s:
+        for a, b in ((lo, hi), (hi, lo)):
+            rows, duration = drv.ramp(j, a, b, speed)
+            points += _stretches(rows, duration, settings.stretches_per_pass, speed)
+    q, qd, tau = np.array(points).T
+    return fit_sweep(q, qd, tau), (q, qd, tau)
+
+
+def _breakaway_ramps(drv: _Driver, j: int, fit: SweepFit, settings: FrictionIdSettings):
+    lo, hi = np.deg2rad(settings.sweep_deg[j])
+    places = np.linspace(lo, hi, settings.ramps_per_direction + 2)[1:-1]
+    found = []
+    for place in places:
+        for direction in (+1, -1):
+            target = drv.arm.read_encoders().copy()
+            target[j] = place
+            drv.move(target)
+            hold = drv.arm.read_encoders().copy()
+            q_start = hold[j]
+            coulomb = fit.coulomb_positive_Nm if direction > 0 else fit.coulomb_negative_Nm
+            rate = 2.0 * abs(coulomb) / settings.ramp_time_s
+            gravity = float(fit.gravity_Nm(q_start))
+            window = settings.velocity_window_cycles
+            # release the joint to the fitted gravity torque first: its bristles spring back
+            # from the friction the PD hold left in them, then the ramp starts from rest
+            for _ in range(int(0.3 / drv.dt)):
+                drv.cycle(hold, np.zeros(6), {j: gravity})
+            log = []
+            for i in range(int(2.5 * settings.ramp_time_s / drv.dt)):
+                torque = gravity + direction * rate * i * drv.dt
+                q, _ = drv.cycle(hold, np.zeros(6), {j: torque})
+                log.append(torque)
+                moved = drv.q_history(window)
+                if i >= window and abs(moved[j]) / (window * drv.dt) > \
+                        settings.breakaway_velocity_rad_s:
+                    break
+            else:
+                found.append((q_start, math.nan))
+                continue
+            # the velocity is the mean over the window: it crossed the threshold mid-window
+            found.append((q_start, log[max(0, len(log) - 1 - window // 2)] - gravity))
+    return found
+
+
+def _gravity_sweep(drv: _Driver, sweeps, settings: FrictionIdSettings):
+    poses, joints, torques = [], [], []
+    amplitude = math.radians(settings.crawl_deg)
+    speed = settings.crawl_rad_s
+    for q2 in settings.gravity_q2_deg:
+        for q3 in settings.gravity_q3_deg:
+            pose = np.deg2rad([0.0, q2, q3, 0.0, 0.0, 0.0])
+            drv.move(pose)
+            for j in (1, 2):
+                values = []
+                for a, b in ((pose[j], pose[j] + amplitude), (pose[j] + amplitude,
+                                                              pose[j] - amplitude),
+                             (pose[j] - amplitude, pose[j])):
+                    rows, duration = drv.ramp(j, a, b, speed)
+                    for q, qd, tau in _stretches(rows, duration, 4, speed):
+                        values.append((q, tau - float(sweeps[j].friction_Nm(qd))))
+                qv, tv = np.array(values).T
+                poses.append(pose)
+                joints.append(j)
+                torques.append(tv.mean())
+    return np.array(poses), np.array(joints), np.array(torques)
+
+
+def identify(arm, model: Puma560, settings: FrictionIdSettings | None = None,
+             gravity: bool = True, joints=range(6), progress=None) -> IdentifiedFriction:
+    """Run the identification on ``arm`` (any ArmInterface) with ``model`` (the controller's:
+    its motor constants turn currents into torques, its gravity is the fit's prior).
+    ``progress(done, total)`` counts the steps (one per joint, one for the gravity sweep)."""
+    settings = settings or FrictionIdSettings()
+    drv = _Driver(arm, model, settings.pd_wn_rad_s)
+    joints = list(joints)
+    total = len(joints) + (1 if gravity else 0)
+    sweeps, breakaway, points, ramps = [None] * 6, [None] * 6, [None] * 6, [None] * 6
+    for k, j in enumerate(joints):
+        sweeps[j], points[j] = _sweep_joint(drv, j, settings)
+        ramps[j] = _breakaway_ramps(drv, j, sweeps[j], settings)
+        breakaway[j] = fit_breakaway([b for _, b in ramps[j]])
+        drv.move(np.deg2rad(_READY_DEG))
+        if progress is not None:
+            progress(k + 1, total)
+    result = IdentifiedFriction(sweeps, breakaway, points, ramps)
+    if gravity:
+        result.gravity_poses, result.gravity_joint, result.gravity_Nm = _gravity_sweep(
+            drv, sweeps, settings)
+        if progress is not None:
+            progress(total, total)
+    result.simulated_s = drv.cycles * drv.dt
+    return result
+
+
+def identified_parameters(prior: Puma560, found: IdentifiedFriction,
+                          name: str = "identified") -> tuple[Puma560Parameters, dict]:
+    """The prior's parameter set with the identified friction on every identified joint and,
+    if a gravity sweep ran, the links' centres of mass refitted (masses and inertias kept).
+    Returns the set and the gravity fit's RMS residuals before and after (N m)."""
+    p = prior.parameters
+    drives = list(p.drives)
+    for j, (sweep, brk) in enumerate(zip(found.sweeps, found.breakaway)):
+        if sweep is None:
+            continue
+        G = abs(drives[j].gear_ratio)
+        drives[j] = dataclasses.replace(
+            drives[j],
+            viscous_Nm_s_per_rad=max(sweep.viscous_Nm_s_per_rad, 0.0) / G**2,
+            coulomb_Nm=np.array([max(sweep.coulomb_positive_Nm, 0.0),
+                                 min(sweep.coulomb_negative_Nm, 0.0)]) / G,
+            static_Nm=np.array([max(brk.static_positive_Nm, sweep.coulomb_positive_Nm),
+                                min(brk.static_negative_Nm, sweep.coulomb_negative_Nm)]) / G)
+    links = list(p.links)
+    residuals = {}
+    if len(found.gravity_Nm):
+        bodies = (2, 3, 4, 5, 6)
+        moments, before, after = fit_first_moments(prior.dynamics.model, found.gravity_poses,
+                                                   found.gravity_joint, found.gravity_Nm,
+                                                   bodies)
+        residuals = {"gravity_rms_before_Nm": before, "gravity_rms_after_Nm": after}
+        for body, mc in zip(bodies, moments):
+            links[body - 1] = _link_with_first_moment(prior, body, mc)
+    params = dataclasses.replace(p, name=name, drives=tuple(drives), links=tuple(links),
+                                 description=f"{p.name} with friction identified on the "
+                                             "simulated arm (forcer run friction-id)",
+                                 source="<identified>")
+    return params, residuals
+
+
+def _link_with_first_moment(prior: Puma560, body: int, mc_joint: np.ndarray):
+    """Link ``body`` (1-based) with its centre of mass moved so that the body's first moment
+    in its Pinocchio joint frame is ``mc_joint`` (the payload, which Pinocchio merges into
+    body 6, stays where it is; the link takes the change)."""
+    from forcer.spatial import dh_fixed_part
+
+    p = prior.parameters
+    i = body - 1
+    link = p.links[i]
+    X = dh_fixed_part(p.d_m[i], p.a_m[i], p.alpha_rad[i])       # joint frame <- link frame
+    model_mc = prior.dynamics.model.inertias[body].mass * prior.dynamics.model.inertias[body].lever
+    link_mc_joint = link.mass_kg * (X[:3, :3] @ link.com_m + X[:3, 3])
+    new_link_mc_joint = link_mc_joint + (np.asarray(mc_joint) - model_mc)
+    com_joint = new_link_mc_joint / link.mass_kg
+    com_link = X[:3, :3].T @ (com_joint - X[:3, 3])
+    com_link.setflags(write=False)
+    return dataclasses.replace(link, com_m=com_link)
+
+
+def write_parameters(params: Puma560Parameters, path: Path, header: str = "") -> Path:
+    """Write a parameter set as TOML (loadable by ``load_parameters``)."""
+    path = Path(path)
+    path.write_text(parameters_toml(params, header))
+    return path
