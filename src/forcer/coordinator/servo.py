@@ -378,12 +378,16 @@ class ServoProcessor:
                          "not_used_because": why} for tick, packet, why in self.packets],
         }
 
-    def _add_friction(self, qd, tau) -> None:
-        """Add the friction compensation to ``tau`` (in place), if it is on."""
+    def _add_friction(self, q, qd, tau) -> None:
+        """Add the friction compensation to ``tau`` (in place), if it is on. With stiction,
+        the direction a joint at rest is pushed is that of the torque beyond the model's
+        gravity, tau - S(q) (gravity alone does not ask a joint to move)."""
         mode = self.config.friction_compensation
-        if mode != "none":
-            tau += friction_compensation(self.model.friction_model, qd,
-                                         stiction=(mode == "stiction"), torque_demand=tau)
+        if mode == "coulomb-viscous":
+            tau += friction_compensation(self.model.friction_model, qd)
+        elif mode == "stiction":
+            tau += friction_compensation(self.model.friction_model, qd, stiction=True,
+                                         torque_demand=tau - self.model.dynamics.gravity(q))
 
     # -- modes ----------------------------------------------------------------------------
     def _hold_cycle(self, q_ref) -> None:
@@ -391,7 +395,7 @@ class ServoProcessor:
         q, qd = self._measure()
         self._read_force(q)
         tau = self.model.gravity(q) + self.config.move_pd.torque(q_ref, q, qd)
-        self._add_friction(qd, tau)
+        self._add_friction(q, qd, tau)
         self._send(tau, q, qd, self.planar.position(q[1:3]), self.planar.position(q_ref[1:3]),
                    PHASES["move"], 0)
 
@@ -457,7 +461,7 @@ class ServoProcessor:
                                         self.config.force_term)
             tau = pd.torque(q_hold, q, qd) + gravity(q)
             tau[1:3] = tau23
-            self._add_friction(qd, tau)
+            self._add_friction(q, qd, tau)
             if simplified and self._clock.is_parallel_tick(self.tick):
                 self.parallel.post(self.tick, q23)
             self._send(tau, q, qd, x, x0, impedance, age, interpolator.set_point_index)
@@ -481,7 +485,7 @@ class ServoProcessor:
             out = law.torque(q, qd, p0, R0, v0_W, self.F_int)
             check_six_dof(out, limit, stop_mass)
             tau = out.tau
-            self._add_friction(qd, tau)
+            self._add_friction(q, qd, tau)
             self._send(tau, q, qd, planar.position(q[1:3]), x0, impedance, 0,
                        interpolator.set_point_index, out.error_W)
 

@@ -18,7 +18,7 @@ A joint at rest is held by any torque between its breakaway levels, so a static 
 says little about gravity on a joint with stiction. The gravity fit therefore uses quasi-static
 readings: at each pose the joint crawls slowly both ways, and the mean torque less the
 identified Coulomb asymmetry is the gravity torque there. Those readings fit the first moments
-(m c) of links 2-6 by Pinocchio's joint-torque regressor, as the smallest change from a prior
+(m c) of links 2 and 3 by Pinocchio's joint-torque regressor, as the smallest change from a prior
 parameter set (the controller's own) that explains them.
 """
 
@@ -123,7 +123,7 @@ def _first_moment_columns(model: pin.Model, bodies) -> np.ndarray:
     return np.array([10 * (b - 1) + k for b in bodies for k in (1, 2, 3)])
 
 
-def fit_first_moments(model: pin.Model, q_rows, joint_index, tau_Nm, bodies=(2, 3, 4, 5, 6)):
+def fit_first_moments(model: pin.Model, q_rows, joint_index, tau_Nm, bodies=(2, 3)):
     """The first moments of ``bodies`` (Pinocchio joint ids, 1-based) that explain measured
     gravity torques with the smallest change from the model's own.
 
@@ -152,7 +152,8 @@ def fit_first_moments(model: pin.Model, q_rows, joint_index, tau_Nm, bodies=(2, 
         rows.append(Y[j])
     Y = np.array(rows)
     before = tau - Y @ prior
-    delta, *_ = np.linalg.lstsq(Y[:, columns], before, rcond=None)
+    # minimum norm: moments the readings cannot see (along a joint axis) keep the prior's
+    delta, *_ = np.linalg.lstsq(Y[:, columns], before, rcond=1e-6)
     after = before - Y[:, columns] @ delta
     moments = (prior[columns] + delta).reshape(len(bodies), 3)
     return moments, float(np.sqrt(np.mean(before**2))), float(np.sqrt(np.mean(after**2)))

@@ -13,7 +13,7 @@ Per joint, the others held by joint PD:
      gravity, is the breakaway level.
 Then a quasi-static pose sweep: at a grid of (q2, q3) poses joints 2 and 3 each crawl a few
 degrees both ways, and the mean torque less the fitted friction is the gravity torque there;
-those fit the first moments of links 2-6 (Pinocchio's joint-torque regressor).
+those fit the first moments of links 2 and 3 (Pinocchio's joint-torque regressor).
 
 The result is a complete parameter set (the controller's set with identified drives' friction
 and links' centres of mass) in the format of ``forcer/data/puma560``, which a scenario names
@@ -55,7 +55,8 @@ class FrictionIdSettings:
         breakaway_velocity_rad_s, velocity_window_cycles: the joint has broken free when its
             encoder velocity over the last window of interface cycles exceeds this.
         gravity_q2_deg, gravity_q3_deg: the quasi-static pose grid (joints 1, 4-6 at 0).
-        crawl_deg, crawl_rad_s: each joint's excursion either way, and its speed, there.
+        crawl_deg, crawl_rad_s: each joint's excursion either side of the pose, and its
+            speed: one pass up through the pose and one down.
     """
 
     speeds_rad_s: tuple = (0.05, 0.1, 0.2, 0.4)
@@ -69,7 +70,7 @@ class FrictionIdSettings:
     velocity_window_cycles: int = 10
     gravity_q2_deg: tuple = (-160.0, -135.0, -110.0, -85.0, -60.0)
     gravity_q3_deg: tuple = (-20.0, 20.0, 60.0, 100.0, 135.0)
-    crawl_deg: float = 2.0
+    crawl_deg: float = 3.0
     crawl_rad_s: float = 0.1
 
     def __post_init__(self) -> None:
@@ -240,17 +241,22 @@ def _gravity_sweep(drv: _Driver, sweeps, settings: FrictionIdSettings):
             pose = np.deg2rad([0.0, q2, q3, 0.0, 0.0, 0.0])
             drv.move(pose)
             for j in (1, 2):
-                values = []
-                for a, b in ((pose[j], pose[j] + amplitude), (pose[j] + amplitude,
-                                                              pose[j] - amplitude),
-                             (pose[j] - amplitude, pose[j])):
+                start = pose.copy()
+                start[j] -= amplitude
+                drv.move(start, settle_s=0.2)
+                # where the arm really is: the PD holds every joint a little off its reference
+                measured = drv.arm.read_encoders().copy()
+                means, angles = [], []
+                for a, b in ((start[j], pose[j] + amplitude), (pose[j] + amplitude, start[j])):
                     rows, duration = drv.ramp(j, a, b, speed)
-                    for q, qd, tau in _stretches(rows, duration, 4, speed):
-                        values.append((q, tau - float(sweeps[j].friction_Nm(qd))))
-                qv, tv = np.array(values).T
-                poses.append(pose)
+                    stretches = _stretches(rows, duration, 4, speed)
+                    means.append(np.mean([tau - float(sweeps[j].friction_Nm(qd))
+                                          for _, qd, tau in stretches]))
+                    angles.append(np.mean([q for q, _, _ in stretches]))
+                measured[j] = np.mean(angles)
+                poses.append(measured)
                 joints.append(j)
-                torques.append(tv.mean())
+                torques.append(0.5 * (means[0] + means[1]))   # each direction weighs the same
     return np.array(poses), np.array(joints), np.array(torques)
 
 
@@ -302,7 +308,7 @@ def identified_parameters(prior: Puma560, found: IdentifiedFriction,
     links = list(p.links)
     residuals = {}
     if len(found.gravity_Nm):
-        bodies = (2, 3, 4, 5, 6)
+        bodies = (2, 3)     # joints 2-3 are measured: links 2 and 3 take the correction
         moments, before, after = fit_first_moments(prior.dynamics.model, found.gravity_poses,
                                                    found.gravity_joint, found.gravity_Nm,
                                                    bodies)
@@ -340,3 +346,215 @@ def write_parameters(params: Puma560Parameters, path: Path, header: str = "") ->
     path = Path(path)
     path.write_text(parameters_toml(params, header))
     return path
+
+
+# -- the experiments ----------------------------------------------------------------------------
+PLANT_SET, CONTROLLER_SET = "corke-1994", "thesis"
+_NAMES = ("Tc+", "Tc-", "B", "Ts+", "Ts-")
+
+
+def _compare(found: IdentifiedFriction, configured) -> list:
+    """Per joint and quantity: (joint, name, identified, uncertainty, configured, relative)."""
+    rows = []
+    for j in range(6):
+        s, b = found.sweeps[j], found.breakaway[j]
+        se = s.standard_errors
+        values = ((s.coulomb_positive_Nm, se["coulomb_positive_Nm"],
+                   configured.coulomb_positive_Nm[j]),
+                  (s.coulomb_negative_Nm, se["coulomb_negative_Nm"],
+                   configured.coulomb_negative_Nm[j]),
+                  (s.viscous_Nm_s_per_rad, se["viscous_Nm_s_per_rad"],
+                   configured.viscous_Nm_s_per_rad[j]),
+                  (b.static_positive_Nm, b.static_positive_sd_Nm, configured.static_positive_Nm[j]),
+                  (b.static_negative_Nm, b.static_negative_sd_Nm, configured.static_negative_Nm[j]))
+        for name, (value, spread, truth) in zip(_NAMES, values):
+            rows.append((j + 1, name, value, spread, truth, value / truth - 1.0))
+    return rows
+
+
+def run_identification(out: Path, progress=None):
+    """Identify on the corke-1994 stiction plant with the thesis controller set; write
+    ``identified.toml`` (friction and gravity) and ``identified-friction.toml`` (friction
+    only) into ``out``. Returns (found, residuals, wall seconds)."""
+    import time
+
+    from forcer.hardware.sim.arm import SimulatedArm
+
+    start = time.perf_counter()
+    prior = Puma560.from_preset(CONTROLLER_SET)
+    arm = SimulatedArm.build(plant_set=PLANT_SET, payload="thesis", friction="stiction",
+                             q0=np.deg2rad(_READY_DEG))
+    found = identify(arm, prior, progress=progress)
+    out.mkdir(parents=True, exist_ok=True)
+    params, residuals = identified_parameters(prior, found)
+    write_parameters(params, out / "identified.toml",
+                     "Written by forcer run friction-id: the thesis set with the friction and the\n"
+                     "links 2-3 centres of mass identified on the corke-1994 stiction plant.")
+    friction_only, _ = identified_parameters(
+        prior, dataclasses.replace(found, gravity_Nm=np.zeros(0)), name="identified-friction")
+    write_parameters(friction_only, out / "identified-friction.toml",
+                     "Written by forcer run friction-id: the thesis set with the friction\n"
+                     "identified on the corke-1994 stiction plant (gravity: the thesis's).")
+    return found, residuals, time.perf_counter() - start
+
+
+def friction_id(out: Path, overrides, progress=None) -> dict:
+    """``forcer run friction-id``: identify, compare with the plant's parameter set, write the
+    parameter files, the tables and the torque-velocity figure."""
+    from forcer.model.friction import FrictionModel
+    from forcer.model.parameters import load_parameters, preset_path
+    from forcer.organizer.experiments import write_experiment
+    from forcer.organizer.tables import Table
+
+    found, residuals, wall = run_identification(out, progress)
+    configured = FrictionModel.from_parameters(load_parameters(preset_path(PLANT_SET)))
+    rows = _compare(found, configured)
+    table = Table("Identified friction (joint side; +- the fit's standard error, breakaway: "
+                  "sd over 3 ramps) against the plant's parameter set (corke-1994)",
+                  ["joint", "quantity", "identified", "+-", "configured", "difference"])
+    for j, name, value, spread, truth, rel in rows:
+        table.add(j, name, round(value, 4), round(spread, 4), round(truth, 4),
+                  f"{100 * rel:+.1f} %")
+    table.notes.append("units: N m (Tc, Ts), N m s/rad (B). Stribeck velocity: not identified "
+                       "(the identified sets keep the prior's 0.01 rad/s)")
+    gravity = Table("Gravity fit (quasi-static pose sweep, joints 2-3)",
+                    ["poses x joints", "RMS before (thesis model)", "RMS after"])
+    gravity.add(len(found.gravity_Nm), round(residuals["gravity_rms_before_Nm"], 3),
+                round(residuals["gravity_rms_after_Nm"], 3))
+    worst = max(abs(r[5]) for r in rows)
+    summary = {"name": "friction-id", "simulated_s": found.simulated_s, "wall_s": wall,
+               "largest_relative_difference": worst,
+               "identified": [dict(zip(("joint", "quantity", "identified", "uncertainty",
+                                        "configured", "relative"), r)) for r in rows],
+               **residuals, "parameter_file": str(out / "identified.toml")}
+    torque_velocity_figure(found, out / "friction_id.png")
+    return write_experiment(out, summary, [table, gravity])
+
+
+def friction_id_verdict(run, others):
+    from forcer.organizer.registry import NOT, REPRODUCED, Verdict
+
+    worst = run.summary["largest_relative_difference"]
+    return Verdict(REPRODUCED if worst < 0.10 else NOT,
+                   f"every identified Coulomb, viscous and breakaway level within "
+                   f"{100 * worst:.1f} % of the plant's configured value (target 10 %)")
+
+
+def torque_velocity_figure(found: IdentifiedFriction, path: Path) -> Path:
+    """Torque less the fitted gravity against velocity, per joint, with the fit."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 3, figsize=(12, 6.5))
+    for j, ax in enumerate(axes.ravel()):
+        q, qd, tau = found.points[j]
+        fit = found.sweeps[j]
+        ax.plot(qd, tau - fit.gravity_Nm(q), ".", ms=3, label="sweep stretches")
+        v = np.linspace(qd.min(), qd.max(), 400)
+        ax.plot(v, fit.friction_Nm(v), "-", lw=1, label="fit: Coulomb + viscous")
+        b = found.breakaway[j]
+        ax.plot([0, 0], [b.static_negative_Nm, b.static_positive_Nm], "rx", label="breakaway")
+        ax.set_title(f"joint {j + 1}")
+        ax.set_xlabel("q_d (rad/s)")
+        ax.set_ylabel("tau - gravity (N m)")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def tracking_and_pauses(config, history, min_pause_s: float = 0.04) -> dict:
+    """Tracking error (x0 - x, controller kinematics) over the impedance phase: largest and
+    final (mean over the last second) per axis; stick-slip pauses: intervals of at least
+    ``min_pause_s`` where the encoders of joints 2 and 3 both stand still while x0 moves."""
+    from forcer.organizer.results import impedance_rows
+
+    rows = impedance_rows(history)
+    dt = config.clock().servo_period_s
+    e = history.array("x0", rows) - history.array("x_2dof", rows)
+    q = history.array("q", rows)[:, 1:3]
+    x0 = history.array("x0", rows)
+    last = max(1, int(round(1.0 / dt)))
+    pause = (np.all(np.diff(q, axis=0) == 0, axis=1) & np.any(np.diff(x0, axis=0) != 0, axis=1))
+    runs, length = [], 0
+    for still in np.append(pause, False):
+        if still:
+            length += 1
+        elif length:
+            runs.append(length)
+            length = 0
+    runs = [n for n in runs if n * dt >= min_pause_s]
+    return {"x_max_mm": 1000 * float(np.abs(e[:, 0]).max()),
+            "z_max_mm": 1000 * float(np.abs(e[:, 1]).max()),
+            "x_final_mm": 1000 * float(np.abs(e[-last:, 0].mean())),
+            "z_final_mm": 1000 * float(np.abs(e[-last:, 1].mean())),
+            "pauses": len(runs), "pause_s": float(sum(runs) * dt)}
+
+
+COMPENSATION_CASES = {
+    "before (no compensation)": (),
+    "plant friction off": ("plant.friction=none",),
+    "identified friction": ("controller.friction_compensation=stiction",
+                            "controller.parameter_set={dir}/identified-friction.toml"),
+    "identified friction + gravity": ("controller.friction_compensation=stiction",
+                                      "controller.parameter_set={dir}/identified.toml"),
+}
+COMPENSATION_SCENARIOS = ("stationary", "linear", "circular")
+
+
+def friction_compensation(out: Path, overrides, progress=None) -> dict:
+    """``forcer run friction-compensation``: identify, then run the stationary, linear and
+    circular tests without compensation, with plant friction off, and with the identified
+    friction (stiction included) and gravity; the before/after table."""
+    from forcer.organizer.experiments import write_experiment
+    from forcer.organizer.runner import run
+    from forcer.organizer.scenario import load_run_config
+    from forcer.organizer.tables import Table
+
+    found, residuals, wall = run_identification(out / "identification")
+    folder = (out / "identification").resolve()
+    table = Table("Tracking error and stick-slip pauses before and after identified friction "
+                  "compensation (corke-1994 stiction plant, thesis controller)",
+                  ["scenario", "case", "X max (mm)", "Z max (mm)", "X final (mm)",
+                   "Z final (mm)", "pauses", "paused (s)", "stopped"])
+    results = {}
+    total = len(COMPENSATION_SCENARIOS) * len(COMPENSATION_CASES)
+    done = 0
+    for scenario in COMPENSATION_SCENARIOS:
+        for case, items in COMPENSATION_CASES.items():
+            config = load_run_config(scenario, [i.format(dir=folder) for i in items])
+            result = run(config, None)
+            m = tracking_and_pauses(config, result.history)
+            m["stopped"] = result.stop_reason
+            results[f"{scenario}: {case}"] = m
+            table.add(scenario, case, round(m["x_max_mm"], 1), round(m["z_max_mm"], 1),
+                      round(m["x_final_mm"], 1), round(m["z_final_mm"], 1), m["pauses"],
+                      round(m["pause_s"], 2), m["stopped"] or "no")
+            done += 1
+            if progress is not None:
+                progress(done, total)
+    table.notes.append("final: |mean x0 - x| over the last second; a pause: joints 2 and 3 "
+                       "both still for at least 40 ms while the set point moves")
+    summary = {"name": "friction-compensation", "cases": results,
+               "identification_wall_s": wall, **residuals}
+    return write_experiment(out, summary, [table])
+
+
+def friction_compensation_verdict(run, others):
+    from forcer.organizer.registry import NOT, PARTLY, REPRODUCED, Verdict
+
+    c = run.summary["cases"]
+    off = c["stationary: plant friction off"]["x_final_mm"]
+    comp = c["stationary: identified friction"]["x_final_mm"]
+    full = c["stationary: identified friction + gravity"]["x_final_mm"]
+    lin = c["linear: identified friction + gravity"]
+    checks = [abs(comp - off) <= 1.0, full < 3.0, lin["x_max_mm"] < 27, lin["z_max_mm"] < 68]
+    status = REPRODUCED if all(checks) else PARTLY if any(checks) else NOT
+    return Verdict(status, f"stationary final X error {comp:.1f} mm with identified friction "
+                           f"(friction off {off:.1f} mm), {full:.1f} mm with identified gravity "
+                           f"too; linear largest {lin['x_max_mm']:.1f} / {lin['z_max_mm']:.1f} "
+                           "mm (X / Z; thesis 27 / 68)")

@@ -256,13 +256,12 @@ def _passive(run, others) -> Verdict:
                    f"{tangential:.1f} N (thesis: about 10 N and 4 N)")
 
 
-def _lazy(function: str) -> Callable:
-    """``forcer.organizer.experiments.<function>``, imported when called (keeps ``forcer
-    list`` fast)."""
+def _lazy(function: str, module: str = "forcer.organizer.experiments") -> Callable:
+    """``<module>.<function>``, imported when called (keeps ``forcer list`` fast)."""
     def call(*args):
         import importlib
 
-        return getattr(importlib.import_module("forcer.organizer.experiments"), function)(*args)
+        return getattr(importlib.import_module(module), function)(*args)
     call.__name__ = function
     return call
 
@@ -337,4 +336,20 @@ DEFAULT_REGISTRY = Registry([
                "recommendation: a shorter sample time (a separate force processor, chapter 6)",
                run=_lazy("sample_time"), verdict=_lazy("sample_time_verdict"),
                validate=_lazy("sample_time_configs"), demo=(DemoRun(),), in_quick_demo=False),
+    Experiment("friction-id", "friction and gravity identified on the corke-1994 stiction "
+               "plant: velocity sweeps, breakaway ramps, a quasi-static pose sweep",
+               "recommendation: 'a statistical study of the PUMA arm' to re-evaluate Coulomb "
+               "and viscous friction and estimate stiction (section 6.2)",
+               run=_lazy("friction_id", "forcer.organizer.friction_id"),
+               verdict=_lazy("friction_id_verdict", "forcer.organizer.friction_id"),
+               demo=(DemoRun(),), in_quick_demo=False, progress_unit="steps",
+               takes_overrides=False),
+    Experiment("friction-compensation", "stationary, linear and circular tests before and "
+               "after compensation with the identified friction (stiction) and gravity",
+               "recommendation: compensate the identified friction, stiction included, to "
+               "remove the stick-slip and the uncorrected errors (sections 5.3.1, 6.2)",
+               run=_lazy("friction_compensation", "forcer.organizer.friction_id"),
+               verdict=_lazy("friction_compensation_verdict", "forcer.organizer.friction_id"),
+               demo=(DemoRun(),), in_quick_demo=False, progress_unit="runs",
+               takes_overrides=False),
 ])

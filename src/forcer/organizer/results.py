@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from forcer.model.parameters import parameters_path
 from forcer.coordinator.history import HISTORY_FORMAT, read_columns, row_range
 from forcer.errors import ChannelError, ForcerError
 
@@ -351,7 +352,7 @@ def steady_contact(config, F_window, error_window, q, normal, window_s: float,
                 "passive": "Lambda M^-1 K (x0 - x)", "stiffness": "K (x0 - x)"}
     if config.force_term not in formulas:
         return result
-    arm = Puma560.from_preset(config.controller_set, payload=config.payload)
+    arm = Puma560.from_file(parameters_path(config.controller_set), payload=config.payload)
     if config.law == "six-dof":
         from forcer.control.impedance6 import SixDofLaw, quasi_static_wrench
 

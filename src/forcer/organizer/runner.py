@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from forcer.model.parameters import parameters_path
 from forcer.control import trajectory as paths
 from forcer.control.joint_pd import JointPD
 from forcer.control.trajectory import Interpolator, SetPointTable
@@ -97,7 +98,7 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
     Everything that can be wrong with the configuration is checked before any output exists
     (ConfigError), so a refused run leaves nothing that looks like a result.
     """
-    model = Puma560.from_preset(config.controller_set, payload=config.payload)
+    model = Puma560.from_file(parameters_path(config.controller_set), payload=config.payload)
     planar = model.planar()
     sequence = run_sequence_of(config)
     start_q = sequence.start_q_rad

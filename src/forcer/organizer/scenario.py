@@ -23,7 +23,8 @@ Schema (defaults in brackets)::
     noise_counts = 0.0
     bias = [0, 0, 0, 0, 0, 0]         # N, N m
     [controller]
-    parameter_set = "thesis"
+    parameter_set = "thesis"         # a preset, or a parameter file (.toml; relative to this
+                                      # file), e.g. the identified set of forcer run friction-id
     law = "simplified"                # simplified (eq. 3.21) | full (eq. 3.20) | six-dof (eq.
                                       # 3.20 on all six joints, forcer.control.impedance6)
     force_term = "hogan"              # hogan | thesis | positive | passive (six-dof: | stiffness)
@@ -219,7 +220,15 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
     sensor.finish()
 
     c = t.table("controller", optional=True)
-    controller_set = _choice(c, "parameter_set", available_presets(), d.controller_set)
+    controller_set = c.string("parameter_set", default=d.controller_set)
+    if controller_set not in available_presets():
+        set_path = (Path(controller_set) if Path(controller_set).is_absolute()
+                    else Path(t.file).parent / controller_set)
+        if set_path.suffix != ".toml" or not set_path.is_file():
+            raise c.error("parameter_set", f"{controller_set!r} is neither a parameter-set "
+                                           f"preset ({', '.join(available_presets())}) nor a "
+                                           ".toml file (e.g. one forcer run friction-id wrote)")
+        controller_set = str(set_path)
     law = _choice(c, "law", ("simplified", "full", "six-dof"), d.law)
     force_term = _choice(c, "force_term", FORCE_TERMS_6 if law == "six-dof" else FORCE_TERMS,
                          d.force_term)

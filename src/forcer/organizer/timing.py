@@ -14,6 +14,7 @@ import timeit
 import mujoco
 import numpy as np
 
+from forcer.model.parameters import parameters_path
 from forcer.control.impedance import full_law_torque, impedance_coefficients, simplified_law_torque
 from forcer.control.trajectory import Interpolator, SetPointTable
 from forcer.coordinator.parallel import InProcessParallel, ParallelProcessor
@@ -70,7 +71,7 @@ def measure_servo_timing(repeats: int = 7, cycles: int = 2000, progress=None) ->
     spec = JR3Spec(cycle_us=config.sensor_cycle_us)
     wrench = np.array([10, -20, -300, 5, 2, 1]) * spec.count_size
     arm = KinematicArm(start_q, config.interrupt_us, wrench, spec)
-    model = Puma560.from_preset(config.controller_set, payload=config.payload)
+    model = Puma560.from_file(parameters_path(config.controller_set), payload=config.payload)
     answered = _AnsweredParallel(InProcessParallel(model.planar(), config.gains,
                                                    config.force_term, config.model))
     built = build(config, hardware=arm, parallel=answered)
