@@ -181,11 +181,11 @@ def test_a_frozen_encoder_stops_once_its_joint_must_have_moved(tmp_path):
 
 def test_encoder_noise_is_ridden_through_or_stops_on_the_vibration_it_makes(tmp_path):
     _, _, latency = _run(tmp_path / "small", dict(kind="encoder-noise", start_s=0.5, channel=5,
-                                                  size=0.01))
+                                                  size=0.05))
     assert latency is None
     result, _, latency = _run(tmp_path / "large", dict(kind="encoder-noise", start_s=0.5,
-                                                       channel=5, size=0.05))
-    assert "changed by" in result.stop_reason and latency < 100
+                                                       channel=5, size=0.1))
+    assert "changed by" in result.stop_reason and latency < 250     # 0.17 s: the vibration grows
 
 
 # -- amplifiers, Parallel processor, plant ----------------------------------------------------

@@ -39,8 +39,10 @@ class SafetyLimits:
             JR3's full scale a load may reach (the thesis used 1; below 1 a reading at the
             rail without its saturation flag stops too).
         max_force_step: the largest change of the sensor load between two consecutive new
-            samples, as a share of full scale per axis; a bigger step is no contact the arm
-            can make (a spike, a corrupted word).
+            samples, as a share of full scale, on the force axes and on the moment axes; a
+            bigger step is no contact the arm should make (a spike, a corrupted word). The
+            shipped scenarios step at most 0.25 (forces) and 0.63 (moments: the stiff plate's
+            impacts under the thesis's law, 10 ms apart) of full scale.
         max_joint_rate_rad_s: the largest joint rate an encoder step may show; the PUMA's
             joints top out near 4 rad/s, so a larger step is an encoder fault (a jump).
         frozen_encoder_s: how long a joint may show not one encoder count of motion while
@@ -58,7 +60,7 @@ class SafetyLimits:
     loss_window: int = 20
     max_loss_fraction: float = 0.25
     over_force_fraction: float = 0.95
-    max_force_step: float = 0.5
+    max_force_step: tuple = (0.5, 1.0)
     max_joint_rate_rad_s: float = 10.0
     frozen_encoder_s: float = 0.3
     max_coefficient_age: int | None = None
@@ -134,18 +136,18 @@ def check_loss_rate(lost: int, window: int, limits: SafetyLimits, last_reason: s
                          + (f"; last: {last_reason}" if last_reason else ""))
 
 
-def check_force_step(counts_new: list, counts_old: list, allowed_counts: float,
+def check_force_step(counts_new: list, counts_old: list, allowed_counts: list,
                      count_size) -> None:
-    """Stop when a sensor axis changed by more than ``allowed_counts`` between two
+    """Stop when a sensor axis changed by more than its ``allowed_counts`` between two
     consecutive new samples."""
-    for i, (a, b) in enumerate(zip(counts_new, counts_old)):
-        if abs(a - b) > allowed_counts:
+    for i, (a, b, allowed) in enumerate(zip(counts_new, counts_old, allowed_counts)):
+        if abs(a - b) > allowed:
             from forcer.sensing.jr3 import AXES
 
             unit = "N" if i < 3 else "N m"
             raise SafetyStop(f"force sensor: {AXES[i]} changed by {a - b:+d} counts "
                              f"({(a - b) * count_size[i]:+.1f} {unit}) between two samples "
-                             f"(allowed {allowed_counts:.0f} counts): faster than any contact "
+                             f"(allowed {allowed:.0f} counts): faster than any contact "
                              "the arm should make (a spike, a corrupted sample or violent "
                              "vibration)")
 

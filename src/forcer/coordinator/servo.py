@@ -251,7 +251,8 @@ class ServoProcessor:
         self._lost_count = 0
         self._loss_reason = ""
         self._last_counts = None
-        self._step_counts = config.safety.max_force_step * (COUNT_MAX + 1)
+        force_step, moment_step = config.safety.max_force_step
+        self._step_counts = [force_step * (COUNT_MAX + 1)] * 3 + [moment_step * (COUNT_MAX + 1)] * 3
         self._to_current = model.motors.torque_to_current
         self._current_limits = model.motors.current_limit_A.tolist()
         self._saturated = [0] * 6                # cycles in a row at the amplifier limit
