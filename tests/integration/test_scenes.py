@@ -188,3 +188,35 @@ def test_flat_face_lies_where_its_parameters_say(azimuth, elevation):
                 assert distance == pytest.approx(0.05, abs=1e-9)
             else:           # past the edge: the floor or nothing
                 assert geomid[0] != model.geom("face").id
+
+
+def test_tool_face_is_a_massless_pad_at_the_tip_touching_at_its_corners():
+    """plant.tool_face_half_width_m: a square pad whose outer face is centred on the tool
+    tip, the only tool geom at the tip; pressed 0.5 mm into a horizontal face at the
+    six-DOF press pose it touches at its four corners; the mass properties do not change."""
+    import mujoco
+
+    from forcer.hardware.sim.mjcf import TOOL_FACE_THICKNESS_M
+
+    q = np.radians([0.0, 0.0, 150.0, 0.0, 30.0, 0.0])
+    scene = Scene.make("flat-face", centre_x_m=0.665933, centre_y_m=0.14909,
+                       centre_z_m=-0.77039 + 0.0005, normal_elevation_deg=90.0, size_m=0.2)
+    arms = [SimulatedArm.build(plant_set="thesis", scene=scene, friction="none", q0=q,
+                               tool_face_half_width_m=a) for a in (0.0, 0.04)]
+    plain, padded = (arm.plant for arm in arms)
+    for plant in (plain, padded):
+        mujoco.mj_forward(plant.model, plant.data)
+    np.testing.assert_array_equal(plain.model.body_mass, padded.model.body_mass)
+    np.testing.assert_array_equal(plain.model.body_inertia, padded.model.body_inertia)
+    m, d = padded.model, padded.data
+    tip = d.site("tool_tip").xpos
+    pad = d.geom("tool_face")
+    np.testing.assert_allclose(pad.xpos + pad.xmat.reshape(3, 3)[:, 2] * TOOL_FACE_THICKNESS_M / 2,
+                               tip, atol=1e-9)
+    touching = [(m.geom(c.geom1).name, m.geom(c.geom2).name, c.pos.copy())
+                for c in d.contact[:d.ncon]]
+    assert len(touching) == 4 and all({a, b} == {"tool_face", "face"} for a, b, _ in touching)
+    corners = np.sort(np.abs(np.array([p for _, _, p in touching])[:, :2] - tip[:2]), axis=0)
+    np.testing.assert_allclose(corners, 0.04, atol=1e-6)
+    with pytest.raises(ConfigError, match="tool_face_half_width_m"):
+        SimulatedArm.build(plant_set="thesis", tool_face_half_width_m=0.001)

@@ -143,6 +143,7 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
             friction=config.plant_friction,
             q0=sequence.ready_q_rad if sequence.calibrate else start_q,
             timestep_us=config.plant_timestep_us, sensor_spec=spec, sensor_defects=defects,
+            tool_face_half_width_m=config.tool_face_half_width_m,
             seed=config.seed, interrupt_period_us=config.interrupt_us,
             encoder_offsets_rad=np.deg2rad(config.encoder_offsets_deg))
         _check_start_clear(config, hardware)

@@ -16,6 +16,8 @@ Schema (defaults in brackets)::
     friction = "stiction"             # none | coulomb-viscous | stiction
     timestep_us = 1000
     encoder_offsets_deg = [0, 0, 0, 0, 0, 0]
+    tool_face_half_width_m = 0.0      # 0, or a flat square pad on the tool's end, 0.005-0.1 m
+                                      # half width (forcer.hardware.sim.mjcf.payload_xml)
     [plant.scene]
     name = "free-space"               # and that scene's parameters (see forcer.hardware.sim.scenes)
     [sensor]
@@ -137,6 +139,7 @@ class RunConfig:
     six_dof: object | None = None     # a SixDofConfig with law "six-dof"
     step_W_m: tuple | None = None     # six-dof step: the position step (m, world x, y, z)
     velocity_term: bool = False
+    tool_face_half_width_m: float = 0.0   # plant: a flat square pad on the tool's end (0: none)
 
     def record(self) -> dict:
         """What config.json holds: the scenario document as it ran (file values with the
@@ -210,6 +213,13 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
     timestep = plant.integer("timestep_us", low=100, high=5000, default=d.plant_timestep_us)
     offsets = tuple(plant.vector("encoder_offsets_deg", 6, low=-10, high=10,
                                  default=d.encoder_offsets_deg))
+    from forcer.hardware.sim.mjcf import TOOL_FACE_HALF_WIDTH_RANGE_M
+
+    low, high = TOOL_FACE_HALF_WIDTH_RANGE_M
+    tool_face = plant.number("tool_face_half_width_m", low=0.0, high=high, default=0.0)
+    if 0.0 < tool_face < low:
+        raise plant.error("tool_face_half_width_m", f"{tool_face!r} is not allowed; allowed: "
+                                                    f"0 (no tool face) or [{low:g}, {high:g}] m")
     scene_table = plant.table("scene", optional=True)
     scene = _choice(scene_table, "name", tuple(SCENES), d.scene)
     scene_params = scene_table.rest()
@@ -331,7 +341,8 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
                      velocity_filter if velocity_filter > 0 else None, allow_unstable, kind,
                      start,
                      target, interpolations, set_points, csv_path, elbow, faults, t.file,
-                     tuple(overrides), document, six_dof, step_W_m, velocity_term)
+                     tuple(overrides), document, six_dof, step_W_m, velocity_term,
+                     tool_face)
 
 
 def _six_dof(t: TomlTable, gains: ImpedanceGains):

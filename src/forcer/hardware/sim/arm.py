@@ -76,14 +76,16 @@ class SimulatedArm(ArmInterface):
               scene: Scene | str = "free-space", friction: str = "stiction",
               q0=None, timestep_us: int = 1000, sensor_spec: JR3Spec | None = None,
               sensor_defects: JR3Defects | None = None, seed: int = 0,
-              **options) -> "SimulatedArm":
+              tool_face_half_width_m: float = 0.0, **options) -> "SimulatedArm":
         """Everything from names: the plant's parameter set and payload presets, a scene, the
         friction mode, the start pose q0 (rad; default the ready pose), the sensor's
-        description (default: the JR3 of Table 4.1, 10 ms cycle) and defects."""
+        description (default: the JR3 of Table 4.1, 10 ms cycle) and defects, and the
+        optional flat pad on the tool's end (``tool_face_half_width_m``, 0: none)."""
         params = load_parameters(preset_path(plant_set))
         payload_obj = load_payload(payload) if payload is not None else None
         scene_obj = scene if isinstance(scene, Scene) else Scene.make(scene)
-        plant = MujocoPlant(params, payload_obj, scene_obj, friction, timestep_us)
+        plant = MujocoPlant(params, payload_obj, scene_obj, friction, timestep_us,
+                            tool_face_half_width_m)
         plant.reset(np.deg2rad([0, -90, 90, 0, 0, 0]) if q0 is None else np.asarray(q0, float))
         sensor = None
         if payload_obj is not None:

@@ -30,12 +30,27 @@ from forcer.model.parameters import Puma560Parameters
 from forcer.model.payload import Payload
 from forcer.spatial import dh_fixed_part
 
-__all__ = ["FRICTION_MODES", "FrictionPlantSettings", "arm_bodies_xml", "friction_offset_Nm",
+__all__ = ["FRICTION_MODES", "TOOL_FACE_HALF_WIDTH_RANGE_M", "TOOL_FACE_THICKNESS_M",
+           "FrictionPlantSettings", "arm_bodies_xml", "check_tool_face", "friction_offset_Nm",
            "mjcf_head", "payload_xml", "physical_inertia"]
 
 FRICTION_MODES = ("none", "coulomb-viscous", "stiction")
 SHAFT_RADIUS_M = 0.0127          # 1 in shaft
 UNSENSED_INERTIA = 1e-7          # the unsensed transducer part as (nearly) a point mass
+TOOL_FACE_THICKNESS_M = 0.004    # the square pad that gives the tool a flat face (option)
+TOOL_FACE_HALF_WIDTH_RANGE_M = (0.005, 0.1)
+
+
+def check_tool_face(half_width_m: float) -> float:
+    """The tool-face half width (m) if allowed: 0 (no pad: the nozzle's own end) or in
+    TOOL_FACE_HALF_WIDTH_RANGE_M; else ConfigError naming the key and the range."""
+    low, high = TOOL_FACE_HALF_WIDTH_RANGE_M
+    ok = (isinstance(half_width_m, (int, float)) and not isinstance(half_width_m, bool)
+          and (half_width_m == 0 or low <= half_width_m <= high))
+    if not ok:
+        raise ConfigError(f"plant.tool_face_half_width_m = {half_width_m!r} is not allowed; "
+                          f"allowed: 0 (no tool face) or a number in [{low:g}, {high:g}] m")
+    return float(half_width_m)
 
 
 @dataclass(frozen=True)
@@ -108,8 +123,19 @@ def friction_offset_Nm(friction: FrictionModel) -> np.ndarray:
     return 0.5 * (friction.coulomb_positive_Nm + friction.coulomb_negative_Nm)
 
 
-def payload_xml(payload: Payload) -> str:
-    """Unsensed transducer part on the flange; the sensed part and tool below the F/T site."""
+def payload_xml(payload: Payload, tool_face_half_width_m: float = 0.0) -> str:
+    """Unsensed transducer part on the flange; the sensed part and tool below the F/T site.
+
+    ``tool_face_half_width_m`` > 0 screws a flat square pad on the nozzle's end (side twice
+    that, TOOL_FACE_THICKNESS_M thick, its outer face centred on the tool tip; the nozzle
+    head is shortened by the pad's thickness so the pad alone touches what the tip touches).
+    MuJoCo's box-box collision gives the pad a contact at each corner, so it bears a moment
+    with a contact pattern that does not move (the nozzle's flat end, a cylinder, gets four
+    rim points that turn with the tilt). The pad is geometry only: no mass (the sensed body's
+    inertial is explicit), so the payload's mass properties, the kinematics and the tool tip,
+    and with them the controller's model, are unchanged.
+    """
+    face = check_tool_face(tool_face_half_width_m)
     m_unsensed = payload.transducer_mass_kg - payload.sensed_transducer_mass_kg
     m_sensed = payload.sensed_mass_kg
     z_sensor = payload.sensor_from_flange_m
@@ -129,6 +155,8 @@ def payload_xml(payload: Payload) -> str:
     head_radius, head_length = NOZZLE_HEAD_RADIUS_M, NOZZLE_HEAD_LENGTH_M
     shaft_from = z_sensor     # the transducer face: the transducer is 2 z_sensor thick
     shaft_to = tip_from_sensor - head_length
+    head_end = tip_from_sensor - (TOOL_FACE_THICKNESS_M if face > 0 else 0.0)
+    head_half = (head_end - shaft_to) / 2
     lines = [
         '<body name="transducer" pos="0 0 0">',
         f'  <inertial pos="0 0 {z_cg_unsensed:.12g}" mass="{m_unsensed:.12g}" '
@@ -142,17 +170,23 @@ def payload_xml(payload: Payload) -> str:
         f'    <geom name="shaft" class="tool" type="capsule" size="{SHAFT_RADIUS_M}" '
         f'fromto="0 0 {shaft_from:.6g} 0 0 {shaft_to:.6g}" rgba="0.7 0.7 0.75 1"/>',
         f'    <geom name="nozzle" class="tool" type="cylinder" size="{head_radius:.6g} '
-        f'{head_length / 2:.6g}" pos="0 0 {tip_from_sensor - head_length / 2:.12g}" rgba="0.85 0.6 0.2 1"/>',
-        '  </body>',
-        '</body>',
+        f'{head_half:.6g}" pos="0 0 {shaft_to + head_half:.12g}" rgba="0.85 0.6 0.2 1"/>',
     ]
+    if face > 0:
+        t = TOOL_FACE_THICKNESS_M
+        lines.append(f'    <geom name="tool_face" class="tool" type="box" size="{face:.6g} '
+                     f'{face:.6g} {t / 2:.6g}" pos="0 0 {tip_from_sensor - t / 2:.12g}" '
+                     'rgba="0.3 0.5 0.8 1"/>')
+    lines += ['  </body>', '</body>']
     return "\n".join(lines)
 
 
 def arm_bodies_xml(params: Puma560Parameters, payload: Payload | None, friction: str,
-                   extended_range_deg: float = 5.0) -> tuple[str, str]:
+                   extended_range_deg: float = 5.0,
+                   tool_face_half_width_m: float = 0.0) -> tuple[str, str]:
     """(worldbody XML of the arm, actuator XML). Joint ranges are the set's limits widened by
-    ``extended_range_deg`` (the mechanical stops lie beyond the software limits)."""
+    ``extended_range_deg`` (the mechanical stops lie beyond the software limits); the tool
+    face as :func:`payload_xml`."""
     if friction not in FRICTION_MODES:
         raise ConfigError(f"plant friction {friction!r} is not one of {', '.join(FRICTION_MODES)}")
     lines = []
@@ -185,7 +219,7 @@ def arm_bodies_xml(params: Puma560Parameters, payload: Payload | None, friction:
                  f'quat="{_fmt(quat_of(X_parent[:3, :3]))}">')
     lines.append(f'{indent}  <site name="flange" size="0.004"/>')
     if payload is not None:
-        lines.extend(f"{indent}  {line}" for line in payload_xml(payload).splitlines())
+        lines.extend(f"{indent}  {line}" for line in payload_xml(payload, tool_face_half_width_m).splitlines())
     lines.append(f"{indent}</body>")
     for d in range(depth - 1, -1, -1):
         lines.append("  " * d + "</body>")

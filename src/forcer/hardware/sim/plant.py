@@ -36,9 +36,11 @@ mujoco.set_mju_user_warning(MUJOCO_WARNINGS)
 
 
 def plant_xml(params: Puma560Parameters, payload: Payload | None, scene: Scene,
-              friction: str, timestep_us: int) -> str:
-    """The whole MJCF document: options, arm, scene, actuators, brakes and the F/T sensor."""
-    arm, actuators = arm_bodies_xml(params, payload, friction)
+              friction: str, timestep_us: int, tool_face_half_width_m: float = 0.0) -> str:
+    """The whole MJCF document: options, arm, scene, actuators, brakes and the F/T sensor
+    (``tool_face_half_width_m``: the optional flat pad on the tool, see ``payload_xml``)."""
+    arm, actuators = arm_bodies_xml(params, payload, friction,
+                                    tool_face_half_width_m=tool_face_half_width_m)
     sensors = ('<force name="ft_force" site="ft"/>\n<torque name="ft_torque" site="ft"/>'
                if payload is not None else "")
     brakes = "\n".join(f'<joint name="brake{i + 1}" joint1="j{i + 1}" polycoef="0 1 0 0 0" '
@@ -71,11 +73,13 @@ class MujocoPlant:
         scene: the environment.
         friction: "none", "coulomb-viscous" or "stiction".
         timestep_us: the physics step, integer microseconds (default 1 ms).
+        tool_face_half_width_m: 0 (the nozzle's own end) or the half width of a flat square
+            pad on the tool's end (``mjcf.payload_xml``).
     """
 
     def __init__(self, params: Puma560Parameters, payload: Payload | None,
                  scene: Scene | None = None, friction: str = "stiction",
-                 timestep_us: int = 1000) -> None:
+                 timestep_us: int = 1000, tool_face_half_width_m: float = 0.0) -> None:
         if friction not in FRICTION_MODES:
             raise ConfigError(f"plant friction {friction!r}: allowed {', '.join(FRICTION_MODES)}")
         if not (isinstance(timestep_us, int) and 100 <= timestep_us <= 5000):
@@ -85,7 +89,8 @@ class MujocoPlant:
         self.scene = scene if scene is not None else Scene.make("free-space")
         self.friction = friction
         self.timestep_us = timestep_us
-        self.xml = plant_xml(params, payload, self.scene, friction, timestep_us)
+        self.xml = plant_xml(params, payload, self.scene, friction, timestep_us,
+                             tool_face_half_width_m)
         try:
             self.model = mujoco.MjModel.from_xml_string(self.xml)
         except ValueError as exc:
