@@ -286,3 +286,48 @@ def test_design_check_covers_six_axes_and_the_six_dof_force_loop(arm):
     # the Z press is stable because a point contact constrains z only (|1 - 29.8 / 20| < 1)
     assert any(w.startswith("force loop") for w in check.warnings)
     assert abs(1 - Lam[2, 2] / gains.M[2]) < 1
+
+
+def test_contact_force_loop_restricts_the_check_to_the_constrained_directions(arm):
+    """contact_force_loop: the one-period loop I - Lambda_c N^T M^-1 N with
+    Lambda_c = (N^T Lambda^-1 N)^-1. Every axis constrained gives the six-axis check; a point
+    contact along z feels 1 / (Lambda^-1)_zz = 11.9 kg, not Lambda_zz = 29.8 kg; a flat tool
+    face held flat on a horizontal face (z, rx, ry) is inside the unit circle at M_rot =
+    0.5 kg m^2 (the six-axis check said |eig| 11.3) and has no alternating mode from
+    M_rot = 1 kg m^2, also on the faces tilted 2 and 4 deg, where 0.5 kg m^2 reaches 1.009."""
+    from forcer.control.design import check_design, contact_directions, contact_force_loop
+    from forcer.control.impedance6 import AXES
+
+    def Minv(M_rot):
+        return np.diag(1.0 / np.array([20.0] * 3 + [M_rot] * 3))
+
+    gains = Gains6(K=[300] * 3 + [20] * 3, B=[154.919] * 3 + [6.3246] * 3,
+                   M=[20] * 3 + [0.5] * 3)
+    Lam = SixDofLaw(arm, gains).cartesian_inertia(arm.jacobian(PRESS_Q), arm.inertia(PRESS_Q))[0]
+    every = contact_force_loop(Lam, Minv(0.5), np.eye(6))
+    np.testing.assert_allclose(np.sort_complex(every.eigenvalues),
+                               np.sort_complex(np.linalg.eigvals(np.eye(6) - Lam @ Minv(0.5))))
+    point = contact_force_loop(Lam, Minv(0.5), contact_directions([0, 0, 1], False))
+    assert point.cartesian_inertia[0, 0] == pytest.approx(1 / np.linalg.inv(Lam)[2, 2])
+    assert point.cartesian_inertia[0, 0] == pytest.approx(11.90, abs=0.01)
+    assert point.eigenvalues[0] == pytest.approx(1 - 11.90 / 20, abs=1e-3)
+    flat = contact_directions([0, 0, 1], True)
+    np.testing.assert_allclose(flat.T @ flat, np.eye(3), atol=1e-12)
+    assert contact_force_loop(Lam, Minv(0.5), flat).spectral_radius == pytest.approx(0.660,
+                                                                                     abs=1e-3)
+    for elevation_deg, rho_05 in ((90, 0.660), (88, 0.787), (86, 1.009)):
+        e = np.radians(elevation_deg)
+        N = contact_directions([-np.cos(e), 0.0, np.sin(e)], True)
+        assert contact_force_loop(Lam, Minv(0.5), N).spectral_radius == pytest.approx(rho_05,
+                                                                                      abs=1e-3)
+        chosen = contact_force_loop(Lam, Minv(1.0), N)
+        assert chosen.spectral_radius == pytest.approx(0.82, abs=0.01)
+        assert chosen.eigenvalues.real.min() > -0.01
+        assert np.abs(chosen.eigenvalues.imag).max() < 1e-9
+    check = check_design(gains.M, gains.B, gains.K, 0.001, cartesian_inertia=Lam, axes=AXES,
+                         constrained=flat)
+    assert not any(w.startswith("force loop") for w in check.warnings)
+    Lam_c = np.linalg.inv(flat.T @ np.linalg.solve(Lam, flat))
+    np.testing.assert_allclose(check.safe_mass_kg, np.diag(Lam_c) / 2)
+    with pytest.raises(ConfigError, match="constrained directions"):
+        contact_force_loop(Lam, Minv(0.5), np.zeros((3, 1)))

@@ -14,8 +14,9 @@ import numpy as np
 
 from forcer.errors import ConfigError
 
-__all__ = ["DesignCheck", "check_design", "free_response", "quasi_static_force",
-           "settling_time_s", "target_dynamics"]
+__all__ = ["ContactForceLoop", "DesignCheck", "check_design", "contact_directions",
+           "contact_force_loop", "free_response", "quasi_static_force", "settling_time_s",
+           "target_dynamics"]
 
 
 def target_dynamics(wn_rad_s: float, zeta: float, K_N_per_m: float) -> tuple[float, float]:
@@ -84,13 +85,15 @@ class DesignCheck:
         settling_time_s: 4 / |sigma| of the slower pole, per axis.
         structural_limit_Hz: the highest controllable structural mode, 1 / (20 Ts).
         force_loop_eigenvalues: of (I - Lambda M^-1), the one-period force loop on a stiff
-            contact (None without a Cartesian inertia). The argument holds when the contact
+            contact (None without a Cartesian inertia); with ``constrained`` directions, of
+            the loop restricted to them (:func:`contact_force_loop`). The argument holds when the contact
             settles within one servo period (a stiff surface, a slow servo): F(k) =
             (I - Lambda M^-1) F(k-1) + ..., since the arm barely moves; a soft contact or a
             fast servo can stay stable beyond it (a 1 ms servo on the simulated aluminium
             plate does, with the thesis's M).
         safe_mass_kg: the smallest target mass per axis that keeps that loop inside the unit
-            circle (Lambda_ii / 2), or None.
+            circle (Lambda_ii / 2; with ``constrained``, per constrained direction,
+            (Lambda_c)_ii / 2), or None.
         warnings: plain-language warnings.
     """
 
@@ -107,12 +110,14 @@ class DesignCheck:
 
 
 def check_design(M, B, K, servo_period_s: float, cartesian_inertia=None,
-                 axes=("x", "z")) -> DesignCheck:
+                 axes=("x", "z"), constrained=None) -> DesignCheck:
     """Check a diagonal (M, B, K) design (scalars or per axis) at a servo period.
 
     ``cartesian_inertia`` is the arm's Cartesian inertia Lambda at the tool along ``axes``
     (2x2 in x, z; for the six-DOF law 6x6 in the task frame, rotations in kg m^2 against
-    M in kg m^2), for the force-loop check.
+    M in kg m^2), for the force-loop check; ``constrained`` (n x c, e.g. from
+    :func:`contact_directions`, in the same axes) restricts that check to the directions the
+    contact constrains (:func:`contact_force_loop`).
     """
     n = len(axes)
     M, B, K = (np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy() for v in (M, B, K))
@@ -138,8 +143,13 @@ def check_design(M, B, K, servo_period_s: float, cartesian_inertia=None,
     eigenvalues = safe = None
     if cartesian_inertia is not None:
         Lam = np.asarray(cartesian_inertia, dtype=float)
-        eigenvalues = np.linalg.eigvals(np.eye(n) - Lam @ np.diag(1.0 / M))
-        safe = np.diag(Lam) / 2.0
+        if constrained is None:
+            eigenvalues = np.linalg.eigvals(np.eye(n) - Lam @ np.diag(1.0 / M))
+            safe = np.diag(Lam) / 2.0
+        else:
+            loop = contact_force_loop(Lam, np.diag(1.0 / M), constrained)
+            eigenvalues, safe, Lam = loop.eigenvalues, loop.safe_mass, loop.cartesian_inertia
+            M = np.diag(np.linalg.inv(loop.target_inverse_mass))
         if np.any(np.abs(eigenvalues) >= 1.0):
             warnings.append(
                 f"force loop: (I - Lambda M^-1) has eigenvalues {np.round(eigenvalues, 3)} outside "
@@ -149,6 +159,72 @@ def check_design(M, B, K, servo_period_s: float, cartesian_inertia=None,
                 f"{np.round(safe, 2)} kg is safe")
     return DesignCheck(wn, zeta, poles, sigma_limit, np.exp(poles * servo_period_s), settling,
                        1.0 / (20.0 * servo_period_s), eigenvalues, safe, warnings)
+
+
+def contact_directions(normal_W, bears_moment: bool) -> np.ndarray:
+    """The directions a frictionless flat contact with outward normal ``normal_W`` (3,
+    world) constrains, as orthonormal columns in the six-DOF axes (x, y, z, rx, ry, rz): a
+    point (or an edge-free tip) only the normal, 6 x 1; a flat tool face held flat on it also
+    the rotations about the two axes in the face, 6 x 3. Sliding along the face and turning
+    about its normal stay free (friction 0.01 here, ignored)."""
+    n = np.asarray(normal_W, dtype=float)
+    n = n / np.linalg.norm(n)
+    N = [np.concatenate([n, np.zeros(3)])]
+    if bears_moment:
+        u = np.cross([0.0, 0.0, 1.0], n)
+        u = np.array([1.0, 0.0, 0.0]) if np.linalg.norm(u) < 1e-9 else u / np.linalg.norm(u)
+        for axis in (u, np.cross(n, u)):
+            N.append(np.concatenate([np.zeros(3), axis]))
+    return np.column_stack(N)
+
+
+@dataclass(frozen=True)
+class ContactForceLoop:
+    """The one-period force loop on a stiff contact, restricted to the directions it
+    constrains (see :func:`contact_force_loop`).
+
+    Attributes:
+        constrained: N, the constrained directions (6 x c, orthonormal columns).
+        cartesian_inertia: Lambda_c = (N^T Lambda^-1 N)^-1, the arm's inertia as the contact
+            feels it (c x c; kg, kg m, kg m^2 blocks).
+        target_inverse_mass: N^T M^-1 N (c x c).
+        eigenvalues: of I - Lambda_c N^T M^-1 N.
+        spectral_radius: the largest |eigenvalue| (below 1: the loop settles).
+        safe_mass: (Lambda_c)_ii / 2 per constrained direction (kg or kg m^2).
+    """
+
+    constrained: np.ndarray
+    cartesian_inertia: np.ndarray
+    target_inverse_mass: np.ndarray
+    eigenvalues: np.ndarray
+    spectral_radius: float
+    safe_mass: np.ndarray
+
+
+def contact_force_loop(cartesian_inertia, Minv, constrained) -> ContactForceLoop:
+    """The sampled force loop of Hogan's term on a stiff contact that constrains only the
+    directions N (6 x c; :func:`contact_directions`), from the arm's Cartesian inertia Lambda
+    (6 x 6) and the target's inverse inertia M^-1 (6 x 6, same axes).
+
+    The arm obeys Lambda a = W - F (W the law's wrench, F the contact's, along N: F = N f);
+    Hogan's term commands W = Lambda M^-1 (K e + B (v0 - v) - N f_m) + N f_m with f_m the
+    force measured one period earlier. A contact stiff enough to stop the arm within a period
+    keeps N^T a = 0, so f = f_m + Lambda_c N^T M^-1 (K e + ... - N f_m) with
+    Lambda_c = (N^T Lambda^-1 N)^-1: f(k) = (I - Lambda_c N^T M^-1 N) f(k - 1) + ... .
+    With N = I (every axis constrained) this is the six-axis check's I - Lambda M^-1; for a
+    point contact along z it is 1 - Lambda_c / M_z with Lambda_c = 1 / (Lambda^-1)_zz, not
+    Lambda_zz: the free directions let the arm give way, so the contact feels less inertia.
+    """
+    Lam = np.asarray(cartesian_inertia, dtype=float)
+    N = np.asarray(constrained, dtype=float)
+    if Lam.shape != (6, 6) or N.ndim != 2 or N.shape[0] != 6 or not 1 <= N.shape[1] <= 6:
+        raise ConfigError(f"contact force loop: need a 6 x 6 Cartesian inertia and 6 x c "
+                          f"constrained directions (1 <= c <= 6), got {Lam.shape} and {N.shape}")
+    Lam_c = np.linalg.inv(N.T @ np.linalg.solve(Lam, N))
+    Mc_inv = N.T @ np.asarray(Minv, dtype=float) @ N
+    eigenvalues = np.linalg.eigvals(np.eye(N.shape[1]) - Lam_c @ Mc_inv)
+    return ContactForceLoop(N, Lam_c, Mc_inv, eigenvalues, float(np.abs(eigenvalues).max()),
+                            np.diag(Lam_c) / 2.0)
 
 
 def quasi_static_force(force_term: str, cartesian_inertia, M, K, error_xz) -> np.ndarray:
