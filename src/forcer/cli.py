@@ -101,6 +101,19 @@ def _contact_lines(summary: dict) -> list[str]:
     if c.get("predicted_normal_force_N") is not None:
         lines.append(f"  predicted by {c['prediction']}: {c['predicted_normal_force_N']:.2f} N "
                      f"({100 * c['relative_difference']:+.1f} %)")
+    m = c.get("moment")
+    if m and m.get("relative_difference") is not None:
+        lines.append(f"  moment on the face {m['along_expected_mean_Nm']:.4f} N m against "
+                     f"K_rot theta = {m['expected_size_Nm']:.4f} N m for the tool held flat "
+                     f"(theta {m['flat_angle_deg']:.3f} deg; "
+                     f"{100 * m['relative_difference']:+.2f} %)")
+        if m.get("statics_relative_difference") is not None:
+            lines.append(f"  against the statics of the logged error, K_rot e: "
+                         f"{100 * m['statics_relative_difference']:+.2f} %")
+        loop = m["face_force_loop"]
+        lines.append(f"  force loop restricted to the face's constrained directions (normal, "
+                     f"two tilts): eigenvalues {', '.join(f'{v:.3f}' for v in loop['eigenvalues'])}"
+                     f", spectral radius {loop['spectral_radius']:.3f}")
     return lines
 
 

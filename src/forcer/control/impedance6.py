@@ -69,8 +69,8 @@ from forcer.control.design import target_dynamics
 from forcer.errors import ConfigError
 
 __all__ = ["FORCE_TERMS", "TASK_FRAMES", "Gains6", "LawOutput",
-           "SingularityRobustness", "SixDofLaw", "orientation_error", "quasi_static_wrench",
-           "rotation_matrix", "rotation_vector"]
+           "SingularityRobustness", "SixDofLaw", "flat_contact_orientation_error",
+           "orientation_error", "quasi_static_wrench", "rotation_matrix", "rotation_vector"]
 
 FORCE_TERMS = ("hogan", "thesis", "positive", "passive", "stiffness")
 TASK_FRAMES = ("world", "tool", "fixed")
@@ -124,6 +124,22 @@ def orientation_error(R_target, R) -> np.ndarray:
     R_target = exp([e_rot]x) R. Changing the world frame by Q maps it to Q e_rot; a common tool
     offset (R_target P, R P) leaves it unchanged."""
     return rotation_vector(np.asarray(R_target) @ np.asarray(R).T)
+
+
+def flat_contact_orientation_error(R_target, R_start, normal_W) -> np.ndarray:
+    """The orientation error log(R_target R_flat^T) (rad, world axes) with the tool's flat
+    end held flat on a face of outward normal ``normal_W``: R_flat is the start orientation
+    R_start turned by the smallest rotation that takes the tool axis (its z column, pointing
+    out of the tool's end) onto -n. Hogan's law then presses the moment K_rot times it (the
+    rotational press: R_start already flat, R_target tilted by theta, error theta; a face
+    tilted by alpha under an untilted target: error alpha about the face's tilt axis, the
+    sign turning the tool back). The error has no part along n (no twist about the normal)."""
+    a = np.asarray(R_start, dtype=float)[:, 2]
+    b = -np.asarray(normal_W, dtype=float) / np.linalg.norm(normal_W)
+    axis = np.cross(a, b)
+    s = float(np.linalg.norm(axis))
+    w = axis / s * math.atan2(s, float(a @ b)) if s > 1e-12 else np.zeros(3)
+    return orientation_error(R_target, rotation_matrix(w) @ np.asarray(R_start, dtype=float))
 
 
 # -- configuration ---------------------------------------------------------------------------

@@ -17,7 +17,8 @@ from typing import Callable
 
 from forcer.errors import ConfigError
 
-__all__ = ["DEFAULT_REGISTRY", "WALL_PRESSES", "Experiment", "Registry", "Verdict", "judge"]
+__all__ = ["DEFAULT_REGISTRY", "MISALIGNMENTS", "ROTATIONAL_PRESSES", "WALL_PRESSES", "Experiment",
+           "Registry", "Verdict", "judge"]
 
 REPRODUCED, PARTLY, NOT, INTERRUPTED, NO_FINDING = (
     "reproduced", "partly reproduced", "not reproduced", "interrupted", "no thesis figure")
@@ -260,6 +261,36 @@ WALL_PRESSES = {
 }
 
 
+# The rotational press's two runs: the orientation set point tilted 2 deg about world y (the
+# scenario's) and about world x
+ROTATIONAL_PRESSES = {"y": (), "x": ("trajectory.rotation_step_W_deg=[2, 0, 0]",)}
+# The misalignment test's two runs: the face tilted 4 deg (the scenario's) and 2 deg, placed
+# 0.2 mm below the pad's lower edge, the set point 10 cm along -n into it
+MISALIGNMENTS = {
+    "4deg": (),
+    "2deg": ("plant.scene.centre_x_m=0.665989", "plant.scene.centre_z_m=-0.771985",
+             "plant.scene.normal_elevation_deg=88", "trajectory.step_W_m=[0.00349, 0, -0.099939]"),
+}
+
+
+def _flat_moment(run, others) -> Verdict:
+    """The moment on the face within 5 % of K_rot theta for the tool's end held flat on it
+    (the issue-11 acceptance for the rotational press; the same target for the misalignment
+    test's restoring moment)."""
+    m = (run.summary.get("contact") or {}).get("moment") or {}
+    diff = m.get("relative_difference")
+    if diff is None:
+        return Verdict(NOT, "no moment to compare (no orientation error with the tool held flat)")
+    sd = max(m["moment_W_sd_Nm"])
+    statics = m.get("statics_relative_difference")
+    text = (f"moment on the face {m['along_expected_mean_Nm']:.4f} N m (sd {sd:.4f}) against "
+            f"K_rot theta = {m['expected_size_Nm']:.4f} N m for the tool held flat (theta "
+            f"{m['flat_angle_deg']:.3f} deg): {100 * diff:+.2f} % (target: within 5 %)")
+    if statics is not None:
+        text += f"; K_rot e from the logged error {100 * statics:+.2f} %"
+    return Verdict(REPRODUCED if abs(diff) < 0.05 else NOT, text)
+
+
 def _compliance(run, others) -> Verdict:
     s = run.summary
     mean = abs(s.get("F_int_Fz_mean_in_contact_N", 0.0))
@@ -331,6 +362,25 @@ DEFAULT_REGISTRY = Registry([
                "Hogan's term presses K d along each axis (within 2 %)",
                scenario="six-dof-wall-press", verdict=_six_dof_press,
                demo=tuple(DemoRun(axis, overrides) for axis, overrides in WALL_PRESSES.items()),
+               in_quick_demo=False),
+    Experiment("six-dof-rotational-press", "the six-DOF rotational sign proof: a flat tool "
+               "face held flat on a stiff horizontal face, the orientation set point tilted "
+               "2 deg about world y and about x, at the non-singular tool-down pose (not a "
+               "thesis test)",
+               "(not a thesis test; the six-DOF law the thesis recommends, section 6.2) "
+               "Hogan's term presses the moment K_rot theta on the face (within 5 %)",
+               scenario="six-dof-rotational-press", verdict=_flat_moment,
+               demo=tuple(DemoRun(axis, overrides)
+                          for axis, overrides in ROTATIONAL_PRESSES.items()),
+               in_quick_demo=False),
+    Experiment("misalignment", "the tool's flat end pressed on a flat face tilted 4 and 2 deg "
+               "under an untilted orientation set point: the restoring moment against K_rot "
+               "times the tilt (not a thesis test)",
+               "(not a thesis test; the refuelling task's orientation compliance, issue 11) "
+               "the tool seats flat on the face and presses the restoring moment K_rot alpha "
+               "(within 5 %)",
+               scenario="misalignment", verdict=_flat_moment,
+               demo=tuple(DemoRun(tilt, overrides) for tilt, overrides in MISALIGNMENTS.items()),
                in_quick_demo=False),
     Experiment("six-dof-step", "free-space steps in position and in orientation under the "
                "six-DOF law at a 1 ms servo, against the designed second-order response (not "

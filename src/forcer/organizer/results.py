@@ -286,7 +286,8 @@ def summarize(config, history, stop, wall_s: float) -> dict:
     q = history.array("q", last).mean(axis=0)
     pose_error = history.array("pose_error_W", last).mean(axis=0)
     metrics["contact"] = steady_contact(config, history.array("F_int", last), error, q,
-                                        surface[0], window * servo_s, pose_error)
+                                        surface[0], window * servo_s, pose_error,
+                                        history.array("q", slice(first, first + 1))[0])
     return metrics
 
 
@@ -389,9 +390,10 @@ class _Sums:
 
 
 def steady_contact(config, F_window, error_window, q, normal, window_s: float,
-                   pose_error_W=None) -> dict:
+                   pose_error_W=None, q_start=None) -> dict:
     """The headline contact quantities over a window (see the module docstring); ``q`` the
-    mean joint angles (6) over it, ``pose_error_W`` the six-dof law's mean pose error."""
+    mean joint angles (6) over it, ``pose_error_W`` the six-dof law's mean pose error,
+    ``q_start`` the joint angles where impedance control began (six-dof: the moment part)."""
     from forcer.control.design import quasi_static_force
     from forcer.model.puma560 import Puma560
 
@@ -418,6 +420,9 @@ def steady_contact(config, F_window, error_window, q, normal, window_s: float,
         K_W, _, Minv_W = config.six_dof.gains.in_world(arm.fkine(q)[:3, :3])
         F = quasi_static_wrench(config.force_term, Lam, Minv_W, K_W, pose_error_W)
         predicted = -float(F[:3] @ normal)
+        if q_start is not None:
+            result["moment"] = _steady_moment(config, arm, F_window, F, Lam, Minv_W, K_W,
+                                              normal, q_start)
     else:
         Lam = arm.planar().cartesian_inertia(q[1:3])
         F_xz = quasi_static_force(config.force_term, Lam, config.gains.M, config.gains.K,
@@ -428,3 +433,46 @@ def steady_contact(config, F_window, error_window, q, normal, window_s: float,
                   relative_difference=(float((press.mean() - predicted) / abs(predicted))
                                        if abs(predicted) > 1e-9 else None))
     return result
+
+
+def _steady_moment(config, arm, F_window, F_statics, Lam, Minv_W, K_W, normal, q_start) -> dict:
+    """The six-dof contact's moment part (``summary["contact"]["moment"]``): the mean moment
+    F_int[3:] (N m, about the tool tip, world axes: the moment the tool applies to the face)
+    beside K_rot times the orientation error the tool would have with its end held flat on
+    the face (:func:`forcer.control.impedance6.flat_contact_orientation_error`; the
+    orientation set point is the start orientation turned by ``rotation_step_W_rad``), and
+    beside the statics of the logged error (``quasi_static_wrench``); the relative
+    difference is along the expected moment. And the one-period force loop restricted to the
+    directions a flat tool face held flat constrains (normal, and the rotations about the
+    face's two axes; :func:`forcer.control.design.contact_force_loop`)."""
+    from forcer.control.design import contact_directions, contact_force_loop
+    from forcer.control.impedance6 import flat_contact_orientation_error, rotation_matrix
+
+    R_start = arm.fkine(q_start)[:3, :3]
+    R_target = rotation_matrix(config.six_dof.rotation_step_W_rad) @ R_start
+    e_flat = flat_contact_orientation_error(R_target, R_start, normal)
+    expected = (K_W @ np.concatenate([np.zeros(3), e_flat]))[3:]
+    measured = F_window[:, 3:]
+    size = float(np.linalg.norm(expected))
+    along = measured @ (expected / size) if size > 1e-9 else None
+    statics = None if along is None else float(np.asarray(F_statics[3:]) @ (expected / size))
+    loop = contact_force_loop(Lam, Minv_W, contact_directions(normal, True))
+    return {
+        "moment_W_mean_Nm": measured.mean(axis=0).tolist(),
+        "moment_W_sd_Nm": measured.std(axis=0).tolist(),
+        "flat_orientation_error_W_rad": e_flat.tolist(),
+        "flat_angle_deg": float(np.degrees(np.linalg.norm(e_flat))),
+        "expected_flat_W_Nm": expected.tolist(),
+        "expected": "K_rot log(R0 R_flat^T): the tool's end held flat on the face",
+        "statics_W_Nm": np.asarray(F_statics[3:]).tolist(),
+        "along_expected_mean_Nm": None if along is None else float(along.mean()),
+        "expected_size_Nm": size,
+        "relative_difference": None if along is None else float((along.mean() - size) / size),
+        "statics_relative_difference": (None if statics is None or abs(statics) < 1e-9
+                                        else float((along.mean() - statics) / abs(statics))),
+        "face_force_loop": {"eigenvalues": [complex(v).real for v in loop.eigenvalues],
+                            "eigenvalues_imag": [complex(v).imag for v in loop.eigenvalues],
+                            "spectral_radius": loop.spectral_radius,
+                            "constrained_inertia": loop.cartesian_inertia.tolist(),
+                            "safe_mass": loop.safe_mass.tolist()},
+    }
