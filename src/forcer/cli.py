@@ -50,6 +50,9 @@ def _parser() -> argparse.ArgumentParser:
                             "(default: thesis)")
     model.add_argument("--list", action="store_true",
                        help="list the shipped parameter sets and payloads")
+    model.add_argument("--face-loop", action="store_true",
+                       help="the force loop of a flat tool face held flat at the six-DOF "
+                            "pose, for several M_rot (the rotational press's design check)")
     accuracy = sub.add_parser("accuracy", help=SUBCOMMANDS["accuracy"])
     accuracy.add_argument("--calibration", choices=["ready-pose", "multi-pose", "both"],
                           default="both", help="calibration before the test poses (default both)")
@@ -274,9 +277,10 @@ def _dispatch(args, registry) -> tuple[str, int]:
 
             return ("parameter sets: " + ", ".join(available_presets()) + "\npayloads: "
                     + ", ".join(available_payloads()) + ", none"), 0
-        from forcer.organizer.model_report import model_summary
+        from forcer.organizer.model_report import face_force_loop_table, model_summary
 
-        return model_summary(_build_arm(args.preset, args.file, args.payload)), 0
+        arm = _build_arm(args.preset, args.file, args.payload)
+        return (face_force_loop_table(arm) if args.face_loop else model_summary(arm)), 0
     if args.command == "accuracy":
         return _accuracy(args), 0
     if args.command == "run":

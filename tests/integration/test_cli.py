@@ -38,6 +38,13 @@ def test_model_command_on_the_bare_corke_arm(capsys):
     assert "parameter set: corke-1994" in out and "payload: none" in out
 
 
+def test_model_face_loop_prints_the_constrained_force_loop(capsys):
+    assert main(["model", "--face-loop"]) == 0
+    out = capsys.readouterr().out
+    assert "M_rot 1 kg m^2: elevation 90: 0.208, 0.368, 0.824 (radius 0.824)" in out
+    assert "elevation 86: -1.009, 0.298, 0.642 (radius 1.009)" in out
+
+
 def test_accuracy_command_prints_table_5_2_and_the_study(capsys):
     assert main(["accuracy", "--calibration", "multi-pose", "--offsets-deg", "1", "0", "-1",
                  "--study"]) == 0

@@ -13,7 +13,7 @@ from forcer.model.payload import load_payload
 from forcer.model.puma560 import Puma560
 
 __all__ = ["GravityExtremes", "chapter5_joint2_gravity", "chapter5_test_poses",
-           "joint2_gravity_over_ranges", "model_summary"]
+           "face_force_loop_table", "joint2_gravity_over_ranges", "model_summary"]
 
 THESIS_JOINT2_GRAVITY_NM = (-0.72, 62.5)
 
@@ -93,6 +93,40 @@ def model_summary(arm: Puma560) -> str:
         f"  largest over the ranges vs thesis: {full.max_Nm:.2f} vs {hi} N m "
         f"({100 * (full.max_Nm / hi - 1):+.1f} %)",
     ]
+    return "\n".join(lines)
+
+
+SIX_DOF_POSE_DEG = (0.0, 0.0, 150.0, 0.0, 30.0, 0.0)
+
+
+def face_force_loop_table(arm: Puma560, q_deg=SIX_DOF_POSE_DEG, M_kg: float = 20.0,
+                          M_rot_kg_m2=(0.4, 0.5, 0.75, 1.0, 2.0),
+                          elevations_deg=(90.0, 88.0, 86.0)) -> str:
+    """The force loop of Hogan's term restricted to what a flat tool face held flat on a face
+    constrains (normal, two tilts; :func:`forcer.control.design.contact_force_loop`) at the
+    six-DOF pose, for target inertias M (translations) and M_rot, on faces whose normal
+    leans towards -x at the given elevations (90: horizontal). Prints the eigenvalues of
+    I - Lambda_c N^T M^-1 N and the spectral radius, and the six-axis check beside it."""
+    from forcer.control.design import contact_directions, contact_force_loop
+    from forcer.control.impedance6 import Gains6, SixDofLaw
+
+    q = np.radians(q_deg)
+    law = SixDofLaw(arm, Gains6(K=1.0, B=0.0, M=1.0))
+    Lam = law.cartesian_inertia(arm.jacobian(q), arm.inertia(q))[0]
+    lines = [f"force loop of a flat tool face held flat, q = {tuple(q_deg)} deg, M = {M_kg:g} kg "
+             "(eigenvalues of I - Lambda_c N^T M^-1 N; inside the unit circle: settles)"]
+    for M_rot in M_rot_kg_m2:
+        Minv = np.diag(1.0 / np.array([M_kg] * 3 + [M_rot] * 3))
+        every = np.abs(np.linalg.eigvals(np.eye(6) - Lam @ Minv)).max()
+        parts = []
+        for elevation in elevations_deg:
+            e = np.radians(elevation)
+            loop = contact_force_loop(Lam, Minv, contact_directions(
+                [-np.cos(e), 0.0, np.sin(e)], True))
+            values = ", ".join(f"{v:.3f}" for v in np.sort(loop.eigenvalues.real))
+            parts.append(f"elevation {elevation:g}: {values} (radius {loop.spectral_radius:.3f})")
+        lines.append(f"  M_rot {M_rot:g} kg m^2: " + "; ".join(parts)
+                     + f"; every axis constrained: radius {every:.2f}")
     return "\n".join(lines)
 
 
