@@ -19,7 +19,9 @@ the closed-form prediction of the law that ran
 (:func:`forcer.control.design.quasi_static_force` from the logged x0 - x and the arm's
 Cartesian inertia there; under the six-dof law
 :func:`forcer.control.impedance6.quasi_static_wrench` from the logged pose error and the
-six-DOF Cartesian inertia) and their relative difference. Under the six-dof law the tool's
+six-DOF Cartesian inertia) and their relative difference; under the six-dof law also the
+moment part (``summary["contact"]["moment"]``: the moment on the surface beside K_rot times
+the orientation error with the tool's end held flat on it). Under the six-dof law the tool's
 (x, z) is the six-joint one, x0 minus the logged pose error, not the 2-DOF ``x_2dof``.
 """
 
