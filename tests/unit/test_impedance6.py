@@ -331,3 +331,27 @@ def test_contact_force_loop_restricts_the_check_to_the_constrained_directions(ar
     np.testing.assert_allclose(check.safe_mass_kg, np.diag(Lam_c) / 2)
     with pytest.raises(ConfigError, match="constrained directions"):
         contact_force_loop(Lam, Minv(0.5), np.zeros((3, 1)))
+
+
+def test_flat_contact_orientation_error_is_the_set_point_tilt_or_the_face_tilt():
+    """With the tool's end held flat on a face: a horizontal face and a set point tilted
+    theta gives theta; an untilted set point on a face tilted alpha (normal leaning towards
+    -x) gives alpha about +y (the tool turned about -y, back towards the set point), with no
+    part along the normal, whatever the start orientation's turn about the tool axis."""
+    from forcer.control.impedance6 import flat_contact_orientation_error, rotation_matrix
+
+    down = np.diag([1.0, -1.0, -1.0])                 # tool z pointing down
+    tilt = np.radians([0.0, 2.0, 0.0])
+    np.testing.assert_allclose(flat_contact_orientation_error(rotation_matrix(tilt) @ down,
+                                                              down, [0, 0, 1]), tilt, atol=1e-12)
+    for turn_deg in (0.0, 37.0):
+        start = down @ rotation_matrix(np.radians([0.0, 0.0, turn_deg]))
+        for alpha_deg in (2.0, 4.0):
+            a = math.radians(alpha_deg)
+            n = np.array([-math.sin(a), 0.0, math.cos(a)])
+            e = flat_contact_orientation_error(start, start, n)
+            np.testing.assert_allclose(e, [0.0, a, 0.0], atol=1e-12)
+            assert abs(e @ n) < 1e-12                     # e lies in the face
+            # the flat orientation really has its tool axis along -n
+            R_flat = rotation_matrix(-e) @ start
+            np.testing.assert_allclose(R_flat[:, 2], -n, atol=1e-12)
