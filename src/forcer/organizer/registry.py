@@ -281,7 +281,7 @@ def _flat_moment(run, others) -> Verdict:
     diff = m.get("relative_difference")
     if diff is None:
         return Verdict(NOT, "no moment to compare (no orientation error with the tool held flat)")
-    sd = max(m["moment_W_sd_Nm"])
+    sd = m["along_expected_sd_Nm"]
     statics = m.get("statics_relative_difference")
     text = (f"moment on the face {m['along_expected_mean_Nm']:.4f} N m (sd {sd:.4f}) against "
             f"K_rot theta = {m['expected_size_Nm']:.4f} N m for the tool held flat (theta "

@@ -468,6 +468,7 @@ def _steady_moment(config, arm, F_window, F_statics, Lam, Minv_W, K_W, normal, q
         "expected": "K_rot log(R0 R_flat^T): the tool's end held flat on the face",
         "statics_W_Nm": np.asarray(F_statics[3:]).tolist(),
         "along_expected_mean_Nm": None if along is None else float(along.mean()),
+        "along_expected_sd_Nm": None if along is None else float(along.std()),
         "expected_size_Nm": size,
         "relative_difference": None if along is None else float((along.mean() - size) / size),
         "statics_relative_difference": (None if statics is None or abs(statics) < 1e-9
