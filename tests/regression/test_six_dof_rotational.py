@@ -65,3 +65,22 @@ def test_misalignment_restoring_moment_is_K_rot_alpha(tilt):
     # seated: the tool's axis lies along -n within 0.1 deg
     e = result.history.array("pose_error_W", slice(-1000, None))[:, 3:].mean(axis=0)
     assert math.degrees(abs(e[1] - alpha)) < 0.1
+
+
+@pytest.mark.slow
+def test_misalignment_beyond_the_pads_moment_stays_on_the_edge():
+    """With K_rot = 20 N m/rad the 4 deg face needs K_rot alpha = 1.40 N m to seat the pad,
+    more than the normal force's moment about the pad's edge: the tool stays on that edge and
+    presses F_n a (a = 0.04 m), not K_rot alpha; Hogan's statics K_rot e still hold."""
+    result = run(load_run_config("misalignment", ["controller.six_dof.K_rot_Nm_per_rad=20",
+                                                  "controller.six_dof.B_rot_N_m_s_per_rad=8.9443"]))
+    assert result.stop is None
+    contact = result.summary["contact"]
+    moment = result.history.array("F_int", slice(-1000, None))[:, 3:].mean(axis=0)
+    edge = contact["normal_force_mean_N"] * 0.04
+    print(f"\nmoment {moment[1]:.4f} N m against F_n a = {edge:.4f} N m and K_rot alpha = "
+          f"{20 * math.radians(4):.4f} N m")
+    assert moment[1] == pytest.approx(edge, rel=0.01)
+    assert moment[1] < 0.9 * 20 * math.radians(4)
+    assert abs(contact["moment"]["statics_relative_difference"]) < 0.01
+    assert DEFAULT_REGISTRY.get("misalignment").verdict(result, {}).status != REPRODUCED
