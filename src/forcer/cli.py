@@ -50,6 +50,9 @@ def _parser() -> argparse.ArgumentParser:
                             "(default: thesis)")
     model.add_argument("--list", action="store_true",
                        help="list the shipped parameter sets and payloads")
+    model.add_argument("--face-loop", action="store_true",
+                       help="the force loop of a flat tool face held flat at the six-DOF "
+                            "pose, for several M_rot (the rotational press's design check)")
     accuracy = sub.add_parser("accuracy", help=SUBCOMMANDS["accuracy"])
     accuracy.add_argument("--calibration", choices=["ready-pose", "multi-pose", "both"],
                           default="both", help="calibration before the test poses (default both)")
@@ -101,6 +104,19 @@ def _contact_lines(summary: dict) -> list[str]:
     if c.get("predicted_normal_force_N") is not None:
         lines.append(f"  predicted by {c['prediction']}: {c['predicted_normal_force_N']:.2f} N "
                      f"({100 * c['relative_difference']:+.1f} %)")
+    m = c.get("moment")
+    if m and m.get("relative_difference") is not None:
+        lines.append(f"  moment on the face {m['along_expected_mean_Nm']:.4f} N m against "
+                     f"K_rot theta = {m['expected_size_Nm']:.4f} N m for the tool held flat "
+                     f"(theta {m['flat_angle_deg']:.3f} deg; "
+                     f"{100 * m['relative_difference']:+.2f} %)")
+        if m.get("statics_relative_difference") is not None:
+            lines.append(f"  against the statics of the logged error, K_rot e: "
+                         f"{100 * m['statics_relative_difference']:+.2f} %")
+        loop = m["face_force_loop"]
+        lines.append(f"  force loop restricted to the face's constrained directions (normal, "
+                     f"two tilts): eigenvalues {', '.join(f'{v:.3f}' for v in loop['eigenvalues'])}"
+                     f", spectral radius {loop['spectral_radius']:.3f}")
     return lines
 
 
@@ -261,9 +277,10 @@ def _dispatch(args, registry) -> tuple[str, int]:
 
             return ("parameter sets: " + ", ".join(available_presets()) + "\npayloads: "
                     + ", ".join(available_payloads()) + ", none"), 0
-        from forcer.organizer.model_report import model_summary
+        from forcer.organizer.model_report import face_force_loop_table, model_summary
 
-        return model_summary(_build_arm(args.preset, args.file, args.payload)), 0
+        arm = _build_arm(args.preset, args.file, args.payload)
+        return (face_force_loop_table(arm) if args.face_loop else model_summary(arm)), 0
     if args.command == "accuracy":
         return _accuracy(args), 0
     if args.command == "run":
