@@ -17,6 +17,7 @@ SUBCOMMANDS = {
     "model": "summarise a PUMA 560 parameter set beside the thesis's figures",
     "accuracy": "the force-sensing accuracy test of thesis Table 5.2, and what explains it",
     "run": "run an experiment (see 'forcer list') or a scenario file and save its results",
+    "sweep": "many runs of an experiment over a grid or random draws of its keys, in parallel",
     "list": "list the experiments",
     "export": "write a saved run as MCAP (opens in Foxglove)",
 }
@@ -83,7 +84,65 @@ def _parser() -> argparse.ArgumentParser:
                      help="clear the output folder first (only one Forcer wrote)")
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                      help="override a key, e.g. --set controller.M_kg=20 (repeatable)")
+    sweep = sub.add_parser("sweep", help=SUBCOMMANDS["sweep"])
+    sweep.add_argument("scenario", help="an experiment name (see 'forcer list') or a scenario "
+                                        "file (TOML)")
+    sweep.add_argument("--trials", type=int, default=1,
+                       help="runs of every grid combination, each with its own seed and "
+                            "draws (default 1)")
+    sweep.add_argument("--seed", type=int, default=0,
+                       help="the sweep's seed; each trial's seed is drawn from it (default 0)")
+    sweep.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2,...",
+                       help="run every value of a key, e.g. --grid controller.K_N_per_m=100,"
+                            "300,1000 (repeatable: every combination)")
+    sweep.add_argument("--uniform", action="append", default=[], metavar="KEY=LO,HI",
+                       help="draw a key uniformly in [LO, HI) for every trial (repeatable)")
+    sweep.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="override a key in every trial (repeatable)")
+    sweep.add_argument("--executor", choices=["local", "serial", "ray"], default="local",
+                       help="local: a process pool (default); serial: one after another in "
+                            "this process; ray: Ray (pip install \"forcer[ray]\")")
+    sweep.add_argument("--workers", type=int, default=None,
+                       help="parallel trials (default: the machine's cores)")
+    sweep.add_argument("--address", default=None,
+                       help="with --executor ray: a running Ray cluster (default: start one "
+                            "here)")
+    sweep.add_argument("--out", default=None, help="output folder (default out/sweep-NAME)")
+    sweep.add_argument("--overwrite", action="store_true",
+                       help="clear the output folder first (only one Forcer wrote)")
     return parser
+
+
+def _sweep(args) -> tuple[str, int]:
+    from pathlib import Path
+
+    from forcer.errors import ConfigError
+    from forcer.organizer import sweep
+    from forcer.organizer.outdir import check_out_dir, prepare_out_dir
+    from forcer.organizer.progress import Progress
+    from forcer.organizer.tables import Table
+
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers {args.workers}: allowed at least 1")
+    planned = sweep.plan_trials(sweep.parse_grid(args.grid), sweep.parse_uniform(args.uniform),
+                                args.trials, args.seed, tuple(args.set))
+    name = Path(args.scenario).stem
+    out = check_out_dir(Path(args.out) if args.out else Path("out") / f"sweep-{name}",
+                        args.overwrite)
+    sweep.check_trials(args.scenario, planned)            # every config before any folder
+    prepare_out_dir(out, args.overwrite)
+    print(f"sweeping {args.scenario}: {len(planned)} trials on the {args.executor} executor "
+          f"-> {out}", flush=True)
+    with Progress(len(planned), f"sweep {name}", unit="trials", what="") as line:
+        record = sweep.run_sweep(args.scenario, out, planned, args.executor, args.workers,
+                                 args.address, progress=lambda done, total: line.update(done))
+    from forcer.organizer.results import load_run
+
+    saved = load_run(out)
+    text = "\n\n".join(Table.from_dict(t).to_markdown() for t in saved.tables)
+    return (text + f"\nwrote {out}/sweep.json, summary.json, tables.json"
+            + "".join(f", {p.name}" for p in saved.figures)
+            + f" and a folder per trial ({record['wall_s']:.1f} s wall)"), 0
 
 
 def _progress(label: str, total: float, unit: str = "s simulated"):
@@ -287,6 +346,8 @@ def _dispatch(args, registry) -> tuple[str, int]:
         return _run(args, registry)
     if args.command == "export":
         return _export(args), 0
+    if args.command == "sweep":
+        return _sweep(args)
     return _list(registry), 0
 
 

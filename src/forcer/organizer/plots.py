@@ -25,7 +25,8 @@ import numpy as np
 from forcer.organizer.results import LoadedRun, contact_surface, impedance_rows, load_run
 
 __all__ = ["MAX_POINTS", "draw_figures", "draw_press_comparison", "envelope",
-           "press_comparison_figure", "status_note", "surface_label", "write_figures"]
+           "press_comparison_figure", "status_note", "surface_label", "write_figures",
+           "write_histogram"]
 
 MAX_POINTS = 20_000
 PRESS_FIGURE = "plate-press-comparison.png"
@@ -266,6 +267,17 @@ def press_comparison_figure(runs: list[LoadedRun], out_dir: Path) -> list[Path]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     return [_save(fig, out / PRESS_FIGURE)]
+
+
+def write_histogram(values, label: str, title: str, path: Path) -> Path:
+    """The distribution of ``values`` (a sweep's trials) as a histogram PNG."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.hist(values, bins=min(20, max(5, len(values) // 3)), color="#4477aa")
+    ax.set_xlabel(label)
+    ax.set_ylabel("trials")
+    ax.set_title(title)
+    return _save(fig, path)
 
 
 def _save(fig, path: Path) -> Path:

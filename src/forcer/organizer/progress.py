@@ -88,7 +88,11 @@ class Progress:
 
     def _status(self) -> str:
         fraction = self._fraction(self.done)
-        text = f"{self.done:.1f} / {self.total:.1f} {self.units}, {100 * fraction:.0f} %"
+        counts = float(self.total).is_integer() and float(self.done).is_integer() \
+            and self.units.split(" ")[0] in ("trials", "steps")      # whole things: no decimals
+        done, total = ((f"{self.done:.0f}", f"{self.total:.0f}") if counts
+                       else (f"{self.done:.1f}", f"{self.total:.1f}"))
+        text = f"{done} / {total} {self.units}, {100 * fraction:.0f} %"
         if not self.tty:
             return f"{self.label}: {text}"
         filled = round(self.BAR_WIDTH * fraction)

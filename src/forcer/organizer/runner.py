@@ -245,7 +245,7 @@ def _silent(label, total, unit="s simulated"):
 
 
 def run_experiment(experiment, out_dir: str | Path, overrides=(), progress=None,
-                   overwrite: bool = False):
+                   overwrite: bool = False, figures: bool = True):
     """Run a registry entry into ``out_dir`` and return the saved run (a LoadedRun): a
     scenario experiment as one run with its figures, any other through its ``run`` function.
     The one way the command line and the demo run an experiment.
@@ -257,6 +257,7 @@ def run_experiment(experiment, out_dir: str | Path, overrides=(), progress=None,
         progress: ``progress(label, total, unit)`` -> a context manager with
             ``update(done, total=None)``; default silent.
         overwrite: clear an earlier Forcer output in ``out_dir`` first.
+        figures: write a scenario run's figures (a sweep's trials leave them out).
     """
     from forcer.organizer.plots import write_figures
     from forcer.organizer.results import load_run
@@ -269,7 +270,8 @@ def run_experiment(experiment, out_dir: str | Path, overrides=(), progress=None,
         config = load_run_config(experiment.scenario, list(overrides))
         with progress(config.label, simulated_length_s(config)) as line:
             run(config, out, progress=line.update, overwrite=overwrite)
-        write_figures(load_run(out))
+        if figures:
+            write_figures(load_run(out))
     else:
         prepare_out_dir(out, overwrite)
         with progress(experiment.name, 0.0, experiment.progress_unit) as line:

@@ -1,0 +1,306 @@
+"""Many runs of one experiment: every combination of a grid of keys, each repeated over
+trials with random draws of other keys, run in parallel (``forcer sweep``).
+
+Plan first, run after: the trials, their overrides and their seeds are drawn in this process
+from the sweep's seed (``numpy.random.SeedSequence(seed).spawn``), and every trial's config is
+checked before any folder exists. A trial's result therefore depends on its index and the
+sweep seed only, not on the executor, the number of workers or the order trials finish in.
+
+Executors: "serial" (in this process), "local" (a process pool, default) and "ray"
+(``pip install "forcer[ray]"``; a local Ray instance, or a cluster at ``address``). Each trial
+is a run folder (``trial-0000`` ...) read back through :mod:`forcer.organizer.results`; the
+sweep folder holds ``sweep.json`` (the plan and each trial's outcome), a table of the trials
+and histograms of their headline numbers, so ``forcer report`` shows it as an experiment.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from forcer.errors import ConfigError, ForcerError
+
+__all__ = ["EXECUTORS", "Trial", "parse_grid", "parse_uniform", "plan_trials", "run_sweep",
+           "run_trial"]
+
+EXECUTORS = ("local", "serial", "ray")
+MAX_TRIALS = 10_000
+_HISTOGRAM_KEYS = ("tracking_x_rms_m", "tracking_z_rms_m", "F_int_Fz_peak_N",
+                   "contact.normal_force_mean_N")
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One run of the sweep: its index, seed, overrides (grid values, draws, the seed) and
+    folder name."""
+
+    index: int
+    seed: int
+    overrides: tuple
+    folder: str
+
+
+def _split_values(text: str) -> list[str]:
+    """``a,b,[1, 2],c`` -> ["a", "b", "[1, 2]", "c"]: commas inside brackets or quotes stay."""
+    values, depth, quote, start = [], 0, None, 0
+    for i, ch in enumerate(text):
+        if quote:
+            quote = None if ch == quote else quote
+        elif ch in "'\"":
+            quote = ch
+        elif ch in "[{":
+            depth += 1
+        elif ch in "]}":
+            depth -= 1
+        elif ch == "," and depth == 0:
+            values.append(text[start:i].strip())
+            start = i + 1
+    values.append(text[start:].strip())
+    return values
+
+
+def _key_value(item: str, option: str) -> tuple[str, str]:
+    key, sep, text = item.partition("=")
+    if not sep or not key.strip() or not text.strip():
+        raise ConfigError(f"{option} {item!r}: expected key.path=values")
+    return key.strip(), text
+
+
+def parse_grid(items) -> dict[str, list[str]]:
+    """``--grid key=v1,v2,...`` items -> {key: [values]} (values in TOML syntax)."""
+    grid = {}
+    for item in items:
+        key, text = _key_value(item, "--grid")
+        values = _split_values(text)
+        if any(not v for v in values):
+            raise ConfigError(f"--grid {item!r}: an empty value; allowed: values separated by "
+                              "commas, e.g. controller.K_N_per_m=100,300,1000")
+        if key in grid:
+            raise ConfigError(f"--grid {key} is given twice")
+        grid[key] = values
+    return grid
+
+
+def parse_uniform(items) -> dict[str, tuple[float, float]]:
+    """``--uniform key=lo,hi`` items -> {key: (lo, hi)}, finite numbers with lo < hi."""
+    uniform = {}
+    for item in items:
+        key, text = _key_value(item, "--uniform")
+        parts = _split_values(text)
+        try:
+            low, high = (float(p) for p in parts)
+        except ValueError:
+            raise ConfigError(f"--uniform {item!r}: expected key=lo,hi with two numbers") from None
+        if not (math.isfinite(low) and math.isfinite(high) and low < high):
+            raise ConfigError(f"--uniform {item!r}: lo and hi must be finite with lo < hi")
+        uniform[key] = (low, high)
+    return uniform
+
+
+def plan_trials(grid: dict, uniform: dict, trials: int, seed: int,
+                base_overrides=()) -> list[Trial]:
+    """Every grid combination ``trials`` times; each trial draws its uniform keys from its own
+    seed and runs with ``seed`` set to it."""
+    if not 1 <= trials <= MAX_TRIALS:
+        raise ConfigError(f"--trials {trials}: allowed 1..{MAX_TRIALS}")
+    if not 0 <= seed < 2**32:
+        raise ConfigError(f"--seed {seed}: allowed 0..{2**32 - 1}")
+    overlap = set(grid) & set(uniform)
+    if overlap:
+        raise ConfigError(f"{sorted(overlap)[0]} is both a --grid and a --uniform key")
+    combos = list(itertools.product(*grid.values()))
+    total = len(combos) * trials
+    if total > MAX_TRIALS:
+        raise ConfigError(f"the sweep has {total} trials; allowed: at most {MAX_TRIALS}")
+    children = np.random.SeedSequence(seed).spawn(total)
+    planned = []
+    for index, (combo, child) in enumerate(zip(
+            (c for c in combos for _ in range(trials)), children)):
+        rng = np.random.default_rng(child)
+        trial_seed = int(child.generate_state(1)[0] % 2**31)
+        draws = [f"{key}={rng.uniform(low, high)!r}" for key, (low, high) in uniform.items()]
+        overrides = (*base_overrides, *(f"{k}={v}" for k, v in zip(grid, combo)), *draws,
+                     f"seed={trial_seed}")
+        planned.append(Trial(index, trial_seed, overrides, f"trial-{index:04d}"))
+    return planned
+
+
+def _experiment(name: str):
+    """The registry entry, or a scenario file of the user's own."""
+    from forcer.organizer.registry import DEFAULT_REGISTRY, Experiment
+
+    found = DEFAULT_REGISTRY.find(name)
+    return found if found is not None else Experiment(Path(name).stem, "", scenario=name)
+
+
+def run_trial(name: str, overrides, folder: str) -> dict:
+    """Run one trial into ``folder`` and return its outcome (what sweep.json keeps): the stop,
+    the verdict and the summary's numbers. The function every executor calls."""
+    from forcer.organizer.registry import judge
+    from forcer.organizer.runner import run_experiment
+
+    experiment = _experiment(name)
+    wall = time.perf_counter()
+    saved = run_experiment(experiment, folder, list(overrides), figures=False)
+    verdict = judge(experiment, saved, {})
+    return {"stop": saved.stop, "verdict": verdict.status, "verdict_text": verdict.text,
+            "numbers": _numbers(saved.summary or {}),
+            "wall_s": time.perf_counter() - wall}
+
+
+def _numbers(summary: dict, prefix: str = "") -> dict:
+    """The summary's finite numbers, nested keys joined by dots (timing left out)."""
+    numbers = {}
+    for key, value in summary.items():
+        if key == "timing":
+            continue
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            numbers.update(_numbers(value, name + "."))
+        elif isinstance(value, (int, float)) and not isinstance(value, bool) \
+                and math.isfinite(value):
+            numbers[name] = float(value)
+    return numbers
+
+
+def check_trials(name: str, planned: list[Trial]) -> None:
+    """Every trial's overrides, checked before any folder exists (ConfigError)."""
+    from forcer.organizer.scenario import load_run_config
+
+    experiment = _experiment(name)
+    for trial in planned:
+        if experiment.scenario is not None:
+            load_run_config(experiment.scenario, list(trial.overrides))
+        else:
+            experiment.check_overrides(trial.overrides)
+
+
+def run_sweep(name: str, out: Path, planned: list[Trial], executor: str = "local",
+              workers: int | None = None, address: str | None = None, progress=None) -> dict:
+    """Run the planned trials of experiment ``name`` into ``out`` (an empty or new folder,
+    see :func:`forcer.organizer.outdir.prepare_out_dir`) and write the sweep's results.
+    ``progress(done, total)`` is called as trials finish. Returns the sweep record."""
+    from forcer.coordinator.history import write_json_atomic
+
+    if executor not in EXECUTORS:
+        raise ConfigError(f"executor {executor!r}; allowed: {', '.join(EXECUTORS)}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    record = {"kind": "experiment", "name": f"sweep {name}", "experiment": name,
+              "executor": executor, "trials": [asdict(t) for t in planned]}
+    write_json_atomic(out / "sweep.json", record)
+    outcomes: dict[int, dict] = {}
+    wall = time.perf_counter()
+    jobs = [(t.index, (name, t.overrides, str(out / t.folder))) for t in planned]
+    try:
+        for index, outcome in _execute(jobs, executor, workers, address):
+            outcomes[index] = outcome
+            if progress is not None:
+                progress(len(outcomes), len(planned))
+    finally:
+        for t in record["trials"]:
+            t["outcome"] = outcomes.get(t["index"])
+        record["wall_s"] = time.perf_counter() - wall
+        record["complete"] = len(outcomes) == len(planned)
+        write_json_atomic(out / "sweep.json", record)
+        _write_results(out, record)
+    return record
+
+
+def _execute(jobs, executor: str, workers: int | None, address: str | None):
+    """Yield (trial index, outcome) as trials finish."""
+    if executor == "serial":
+        for index, args in jobs:
+            yield index, _guarded(*args)
+        return
+    if executor == "local":
+        import multiprocessing as mp
+        import os
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        n = workers or os.cpu_count() or 1
+        with ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn")) as pool:
+            futures = {pool.submit(_guarded, *args): index for index, args in jobs}
+            try:
+                for future in as_completed(futures):
+                    yield futures[future], future.result()
+            except BaseException:
+                pool.shutdown(wait=True, cancel_futures=True)
+                raise
+        return
+    try:
+        import ray
+    except ImportError:
+        raise ConfigError('the ray executor needs Ray: pip install "forcer[ray]"') from None
+    started = not ray.is_initialized()
+    if started:
+        options = {"address": address} if address else {"num_cpus": workers or None}
+        ray.init(include_dashboard=False, log_to_driver=False, **options)
+    try:
+        remote = ray.remote(_guarded)
+        pending = {remote.remote(*args): index for index, args in jobs}
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                yield pending.pop(ref), ray.get(ref)
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def _guarded(name, overrides, folder) -> dict:
+    """run_trial, with Forcer's own errors turned into a failed outcome (not a dead sweep)."""
+    try:
+        return run_trial(name, overrides, folder)
+    except ForcerError as exc:
+        return {"stop": {"kind": "error", "reason": f"{type(exc).__name__}: {exc}",
+                         "signal": None}, "verdict": "error", "verdict_text": str(exc),
+                "numbers": {}, "wall_s": 0.0}
+
+
+def _write_results(out: Path, record: dict) -> None:
+    """summary.json, tables.json and the histograms of the trials that ran."""
+    from forcer.organizer.experiments import write_experiment
+    from forcer.organizer.tables import Table
+
+    done = [t for t in record["trials"] if t["outcome"] is not None]
+    keys = [k for k in _HISTOGRAM_KEYS if any(k in t["outcome"]["numbers"] for t in done)]
+    table = Table(f"Sweep of {record['experiment']}: {len(done)} of {len(record['trials'])} "
+                  "trials", ["trial", "overrides", "stop", "verdict", *keys])
+    for t in done:
+        o = t["outcome"]
+        swept = [v for v in t["overrides"] if not v.startswith("seed=")]
+        table.add(t["folder"], ", ".join(swept) or "-",
+                  o["stop"]["reason"] if o["stop"] else "ran to the end", o["verdict"],
+                  *(_cell(o["numbers"].get(k)) for k in keys))
+    stopped = sum(1 for t in done if t["outcome"]["stop"] is not None)
+    table.notes.append(f"{stopped} of {len(done)} trials ended on a stop; executor "
+                       f"{record['executor']}, {record['wall_s']:.1f} s wall; each trial's "
+                       "run is in its folder")
+    summary = {"name": record["name"], "trials": len(record["trials"]), "done": len(done),
+               "stopped": stopped, "wall_s": record["wall_s"],
+               "verdicts": {v: sum(1 for t in done if t["outcome"]["verdict"] == v)
+                            for v in sorted({t["outcome"]["verdict"] for t in done})}}
+    write_experiment(out, summary, [table])
+    _histograms(out, done, keys)
+
+
+def _cell(value):
+    return "-" if value is None else float(f"{value:.4g}")
+
+
+def _histograms(out: Path, done: list, keys: list) -> None:
+    """One PNG per headline number: its distribution over the trials."""
+    if not done or not keys:
+        return
+    from forcer.organizer.plots import write_histogram
+
+    for key in keys:
+        values = [t["outcome"]["numbers"][key] for t in done if key in t["outcome"]["numbers"]]
+        write_histogram(values, key, f"{key} over {len(values)} trials",
+                        out / f"sweep_{key.replace('.', '_')}.png")

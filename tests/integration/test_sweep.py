@@ -1,0 +1,101 @@
+"""forcer sweep: the plan depends on the sweep seed only, every trial is a run folder, the
+executors agree, and bad input is refused before anything is written."""
+
+import json
+
+import pytest
+
+from forcer.cli import main
+from forcer.errors import ConfigError
+from forcer.organizer.results import load_run
+from forcer.organizer.sweep import parse_grid, parse_uniform, plan_trials, run_sweep
+
+GRID = {"controller.K_N_per_m": ["200", "400"]}
+UNIFORM = {"plant.scene.friction": (0.0, 0.3)}
+BASE = ("duration_s=0.3",)
+
+
+def _outcomes(record):
+    """Each trial's outcome without its wall time."""
+    return {t["index"]: ({k: v for k, v in t["outcome"].items() if k != "wall_s"},
+                         t["overrides"]) for t in record["trials"]}
+
+
+def test_the_plan_is_drawn_from_the_sweep_seed_alone():
+    a = plan_trials(GRID, UNIFORM, 3, seed=7, base_overrides=BASE)
+    assert len(a) == 6 and a == plan_trials(GRID, UNIFORM, 3, seed=7, base_overrides=BASE)
+    assert a != plan_trials(GRID, UNIFORM, 3, seed=8, base_overrides=BASE)
+    assert [t.overrides[1] for t in a] == ["controller.K_N_per_m=200"] * 3 + \
+        ["controller.K_N_per_m=400"] * 3
+    draws = [float(t.overrides[2].split("=")[1]) for t in a]
+    assert all(0.0 <= d < 0.3 for d in draws) and len(set(draws)) == 6
+    assert len({t.seed for t in a}) == 6 and all(t.overrides[-1] == f"seed={t.seed}" for t in a)
+
+
+def test_serial_and_local_pool_give_the_same_trials(tmp_path):
+    planned = plan_trials(GRID, UNIFORM, 1, seed=3, base_overrides=BASE)
+    serial = run_sweep("plate-press", tmp_path / "serial", planned, "serial")
+    pool = run_sweep("plate-press", tmp_path / "pool", planned, "local", workers=2)
+    assert _outcomes(serial) == _outcomes(pool)
+    saved = load_run(tmp_path / "pool")
+    assert saved.kind == "experiment" and saved.summary["done"] == 2
+    assert {p.name for p in saved.figures} >= {"sweep_tracking_z_rms_m.png"}
+    trial = load_run(tmp_path / "pool" / "trial-0001")
+    assert trial.record["overrides"] == list(planned[1].overrides)
+    assert trial.summary["contact"]["normal_force_mean_N"] == pytest.approx(
+        pool["trials"][1]["outcome"]["numbers"]["contact.normal_force_mean_N"])
+
+
+@pytest.mark.slow
+def test_ray_gives_the_same_ten_trials_as_the_local_pool(tmp_path):
+    import ray                  # a test dependency (pyproject's test extra)
+
+    planned = plan_trials({}, UNIFORM, 10, seed=11, base_overrides=BASE)
+    pool = run_sweep("plate-press", tmp_path / "pool", planned, "local", workers=2)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        on_ray = run_sweep("plate-press", tmp_path / "ray", planned, "ray")
+    finally:
+        ray.shutdown()
+    assert _outcomes(pool) == _outcomes(on_ray)
+    assert on_ray["complete"] and len(on_ray["trials"]) == 10
+
+
+def test_the_command_runs_a_sweep_and_the_report_shows_it(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    assert main(["sweep", "plate-press", "--grid", "controller.K_N_per_m=200,400",
+                 "--set", "duration_s=0.3", "--executor", "serial", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "Sweep of plate-press: 2 of 2 trials" in printed and "trial-0001" in printed
+    record = json.loads((out / "sweep.json").read_text())
+    assert record["complete"] and [t["folder"] for t in record["trials"]] == [
+        "trial-0000", "trial-0001"]
+    assert main(["report", str(out), "--out", str(tmp_path / "report")]) == 0
+    html = (tmp_path / "report" / "report.html").read_text()
+    assert "Sweep of plate-press: 2 of 2 trials" in html
+    assert "<figcaption>sweep plate-press: sweep_F_int_Fz_peak_N" in html   # a histogram
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--grid", "controller.K_N_per_m"], "expected key.path=values"),
+    (["--grid", "controller.K_N_per_m=1,,2"], "an empty value"),
+    (["--uniform", "plant.scene.friction=0"], "expected key=lo,hi with two numbers"),
+    (["--uniform", "plant.scene.friction=0.5,0.1"], "lo < hi"),
+    (["--trials", "0"], "--trials 0: allowed 1..10000"),
+    (["--grid", "controller.K_N_per_m=-5,300"], "controller.K_N_per_m: -5 is out of range"),
+    (["--grid", "colour=red"], "unknown key"),
+    (["--executor", "serial", "--workers", "0"], "--workers 0"),
+])
+def test_bad_sweeps_are_refused_before_anything_is_written(tmp_path, capsys, args, message):
+    out = tmp_path / "sweep"
+    assert main(["sweep", "plate-press", "--out", str(out), *args]) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_parsers_keep_bracketed_values_whole():
+    assert parse_grid(["trajectory.target_xz_m=[0.4, -0.9],[0.45, -0.95]"]) == {
+        "trajectory.target_xz_m": ["[0.4, -0.9]", "[0.45, -0.95]"]}
+    assert parse_uniform(["a.b=-1,2.5"]) == {"a.b": (-1.0, 2.5)}
+    with pytest.raises(ConfigError, match="both a --grid and a --uniform key"):
+        plan_trials({"a": ["1"]}, {"a": (0.0, 1.0)}, 1, 0)
