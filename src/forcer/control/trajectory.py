@@ -191,23 +191,23 @@ def check_set_point_rates(table: SetPointTable, joint_angles, seconds_per_set_po
         row = int(np.argmax(speed))
         raise ConfigError(f"{source}: set point {row} commands {speed[row]:.3g} m/s; allowed: "
                           f"at most {MAX_SET_POINT_SPEED_M_S:g} m/s")
-    if len(joint_angles) > 1 and seconds_per_set_point > 0:
-        rates = np.abs(np.diff(joint_angles, axis=0)).max(axis=1) / seconds_per_set_point
-        if rates.max() > MAX_SET_POINT_JOINT_RATE_RAD_S:
-            row = int(np.argmax(rates)) + 1
-            raise ConfigError(f"{source}: set point {row} asks a joint for {rates[row - 1]:.3g} "
-                              f"rad/s ({seconds_per_set_point:g} s from the one before); "
-                              f"allowed: at most {MAX_SET_POINT_JOINT_RATE_RAD_S:g} rad/s (more "
-                              "interpolations or set points closer together)")
-    if len(joint_angles) > 2 and seconds_per_set_point > 0:
-        rates = np.diff(joint_angles, axis=0) / seconds_per_set_point
-        accelerations = np.abs(np.diff(rates, axis=0)).max(axis=1) / seconds_per_set_point
-        if accelerations.max() > MAX_SET_POINT_JOINT_ACCEL_RAD_S2:
-            row = int(np.argmax(accelerations)) + 1
-            raise ConfigError(f"{source}: at set point {row} a joint's rate changes by "
-                              f"{accelerations[row - 1]:.3g} rad/s^2; allowed: at most "
-                              f"{MAX_SET_POINT_JOINT_ACCEL_RAD_S2:g} rad/s^2 (a smoother path "
-                              "or more interpolations)")
+    if len(joint_angles) < 2 or not seconds_per_set_point > 0:
+        return
+    joint_rates = np.diff(joint_angles, axis=0) / seconds_per_set_point     # per stretch
+    rates = np.abs(joint_rates).max(axis=1)
+    if rates.max() > MAX_SET_POINT_JOINT_RATE_RAD_S:
+        row = int(np.argmax(rates)) + 1
+        raise ConfigError(f"{source}: set point {row} asks a joint for {rates[row - 1]:.3g} "
+                          f"rad/s ({seconds_per_set_point:g} s from the one before); "
+                          f"allowed: at most {MAX_SET_POINT_JOINT_RATE_RAD_S:g} rad/s (more "
+                          "interpolations or set points closer together)")
+    accelerations = np.abs(np.diff(joint_rates, axis=0)).max(axis=1) / seconds_per_set_point
+    if len(accelerations) and accelerations.max() > MAX_SET_POINT_JOINT_ACCEL_RAD_S2:
+        row = int(np.argmax(accelerations)) + 1
+        raise ConfigError(f"{source}: at set point {row} a joint's rate changes by "
+                          f"{accelerations[row - 1]:.3g} rad/s^2; allowed: at most "
+                          f"{MAX_SET_POINT_JOINT_ACCEL_RAD_S2:g} rad/s^2 (a smoother path "
+                          "or more interpolations)")
 
 
 def load_set_points_csv(path, thesis_limit: bool = False) -> SetPointTable:

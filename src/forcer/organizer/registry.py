@@ -210,21 +210,18 @@ def _steady_press(run) -> str:
             f"predicted by {c['prediction']} ({100 * c['relative_difference']:+.1f} %)")
 
 
-def _plate_press(run, others) -> Verdict:
-    c = run.summary.get("contact") or {}
-    diff = c.get("relative_difference")
-    if diff is None:
-        return Verdict(PARTLY, _steady_press(run) + "; this force term has no closed form")
-    return Verdict(REPRODUCED if abs(diff) < 0.05 else NOT, _steady_press(run))
+def _press_within(tolerance: float):
+    """A press's verdict: the steady force within ``tolerance`` of its law's closed form."""
+    def verdict(run, others) -> Verdict:
+        diff = (run.summary.get("contact") or {}).get("relative_difference")
+        if diff is None:
+            return Verdict(PARTLY, _steady_press(run) + "; this force term has no closed form")
+        return Verdict(REPRODUCED if abs(diff) < tolerance else NOT, _steady_press(run))
+    return verdict
 
 
-def _six_dof_press(run, others) -> Verdict:
-    """Within 2 % of the closed form (the issue-11 acceptance for the six-DOF sign proof)."""
-    c = run.summary.get("contact") or {}
-    diff = c.get("relative_difference")
-    if diff is None:
-        return Verdict(PARTLY, _steady_press(run) + "; this force term has no closed form")
-    return Verdict(REPRODUCED if abs(diff) < 0.02 else NOT, _steady_press(run))
+_plate_press = _press_within(0.05)
+_six_dof_press = _press_within(0.02)     # the issue-11 acceptance for the six-DOF sign proof
 
 
 def _six_dof_step(run, others) -> Verdict:
