@@ -1,0 +1,336 @@
+"""``forcer run refuel``: the 2-DOF refuelling demonstration on the UARRSI mock-up.
+
+Set-up (the thesis's proposal, section 6.2): Hogan's law on links 2-3, the wrist held stiff at
+zero, the port axis in the arm's plane. The mock-up is placed so that at the design pose
+q = (0, -120, 0, 0, 0, 0) deg the forearm and nozzle lie on the port axis, 30 deg below the
+horizontal, with the tip 50 mm into the bore: with the wrist at zero the links 2-3 kinematics
+are the tool tip's, and along the insertion the nozzle's angle changes by under 0.2 deg.
+
+Elevation error: the task's port estimate is the nominal installation (axis 30 deg below the
+surface); the simulated port's axis is turned by ``task.elevation_error_deg`` (the lip and
+the slipway stay), so the nozzle meets the bore that far off its axis: the thesis's vision
+error, the only one of the 2-DOF case. Full-scale tolerance: +-4 deg with the ball joint; the
+rigid mock-up nozzle enters within about 1.8 deg (docs/hardware.md).
+
+The run folder: config.json and the servo history as for any run, task.json (the task's
+timeline and events), plant_truth.npz (the simulation's poppet position, tool tip and tool axis
+after every chunk: what the task never sees), summary.json and refuel-timeline.png.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from forcer.coordinator.history import write_json_atomic
+from forcer.errors import ConfigError, ForcerError
+from forcer.task.refuel import PHASES, PortEstimate, RefuelConfig, RefuelTask
+
+__all__ = ["DESIGN_Q_DEG", "judge_seated", "refuel", "refuel_setup", "refuel_verdict",
+           "sensor_frame_peaks", "write_timeline_figure"]
+
+DESIGN_Q_DEG = (0.0, -120.0, 0.0, 0.0, 0.0, 0.0)
+DESIGN_DEPTH_M = 0.05
+START_ABOVE_M = 0.10          # the start pose: this far above the approach point
+JR3_LIMITS = (111.2, 111.2, 222.4, 8.473, 8.473, 8.473)      # Table 4.1: N, N m
+SEATED_TOLERANCE_M = 0.001    # the simulation check's allowance on the seated depth
+
+
+def _scenario_path() -> Path:
+    from importlib import resources
+
+    return Path(str(resources.files("forcer.data") / "tasks" / "refuel-2dof.toml"))
+
+
+def _split(overrides) -> tuple[list[str], dict, float]:
+    """(run-config overrides, task settings, elevation error deg) from ``key=value`` items:
+    ``task.<field>`` goes to RefuelConfig, ``task.elevation_error_deg`` to the scene."""
+    import tomllib
+
+    run, task, error = [], {}, 0.0
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        if not sep:
+            raise ConfigError(f"--set {item!r}: expected key.path=value")
+        if not key.startswith("task."):
+            run.append(item)
+            continue
+        try:
+            value = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text
+        name = key[len("task."):]
+        if name == "elevation_error_deg":
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                    not -10.0 <= value <= 10.0:
+                raise ConfigError(f"task.elevation_error_deg = {value!r} is not allowed; "
+                                  "allowed: a number in [-10, 10]")
+            error = float(value)
+        elif name.startswith("timeouts_s."):
+            task.setdefault("timeouts_s", {})[name.split(".", 1)[1]] = value
+        elif name in RefuelConfig.__dataclass_fields__:
+            task[name] = value
+        else:
+            raise ConfigError(f"unknown task key {key!r}; allowed: task.elevation_error_deg, "
+                              "task.timeouts_s.<PHASE>, "
+                              + ", ".join(f"task.{n}" for n in RefuelConfig.__dataclass_fields__
+                                          if n != "timeouts_s"))
+    return run, task, error
+
+
+def refuel_setup(overrides=()):
+    """Everything the run needs, checked before anything is written: (RunConfig, RefuelConfig,
+    PortEstimate, the nominal scene parameters, the start pose (rad), the PD joints' hold
+    pose (rad), the elevation error (deg))."""
+    from forcer.hardware.sim.geometry import NOZZLE_HEAD_RADIUS_M
+    from forcer.hardware.sim.scenes import Scene, port_geometry
+    from forcer.model.puma560 import Puma560
+    from forcer.organizer.scenario import load_run_config
+
+    run_overrides, task_values, error = _split(overrides)
+    task = RefuelConfig(nozzle_radius_m=NOZZLE_HEAD_RADIUS_M, **task_values)
+    base = load_run_config(_scenario_path(), run_overrides)
+    if base.scene != "uarrsi-mockup":
+        raise ConfigError(f"refuel: plant.scene.name must be 'uarrsi-mockup', got {base.scene!r}")
+    model = Puma560.from_preset(base.controller_set, payload=base.payload)
+    design = np.deg2rad(DESIGN_Q_DEG)
+    tip = model.fkine(design)[:3, 3]
+    nominal = Scene.make("uarrsi-mockup", **{k: v for k, v in base.scene_params.items()
+                                             if k not in ("port_x_m", "height_m")}).params
+    alpha, ramp = math.radians(nominal.port_axis_deg), math.radians(nominal.ramp_deg)
+    u = np.array([-math.cos(alpha), 0.0, -math.sin(alpha)])
+    mouth = tip - DESIGN_DEPTH_M * u
+    from forcer.hardware.sim.geometry import PORT_RADIUS_M
+
+    height = mouth[2] - PORT_RADIUS_M * math.cos(alpha) + nominal.slipway_length_m * math.sin(ramp)
+    placed = {**base.scene_params, "port_x_m": float(mouth[0]), "height_m": float(height)}
+    nominal = Scene.make("uarrsi-mockup", **{**placed}).params
+    geo = port_geometry(nominal)
+    port = PortEstimate(mouth_xz_m=tuple(geo["mouth"][[0, 2]]), lip_xz_m=tuple(geo["lip"][[0, 2]]),
+                        axis_elevation_deg=nominal.port_axis_deg, ramp_deg=nominal.ramp_deg,
+                        poppet_depth_m=nominal.port_depth_m,
+                        poppet_stroke_m=nominal.poppet_stroke_m)
+    # the start: above the approach point (joint 1 at zero: the controller's model puts the
+    # tip at y = d2 = 0.14909 m, the plant's corke-1994 set at 0.15005 m, the port at 0.15)
+    planar = model.planar()
+    above = (port.lip + task.contact_up_ramp_m * port.up_ramp
+             + (task.standoff_m + START_ABOVE_M) * port.ramp_normal - task.nozzle_radius_m * port.down)
+    q23 = planar.inverse_position(float(above[0]), float(above[1]), elbow="up")
+    start = np.array([0.0, q23[0], q23[1], 0.0, 0.0, 0.0])
+    true_params = {**placed, "port_axis_deg": nominal.port_axis_deg + error}
+    start_deg = ", ".join(f"{v:.9g}" for v in np.degrees(start))
+    scene_items = [f"plant.scene.{k}={v!r}" for k, v in true_params.items()]
+    config = load_run_config(_scenario_path(), [*run_overrides, *scene_items,
+                                                f"trajectory.start_q_deg=[{start_deg}]"])
+    hold = start.copy()
+    return config, task, port, nominal, start, hold, error
+
+
+def refuel(out: Path, overrides, progress=None) -> dict:
+    """Run the task into ``out``; write task.json, plant_truth.npz, summary.json and the
+    figure; return the summary."""
+    from forcer.coordinator.sequence import Stop
+    from forcer.organizer.runner import build
+
+    config, task_config, port, nominal, start, hold, error = refuel_setup(overrides)
+    out = Path(out)
+    built = build(config, out)
+    servo = built.servo
+    plant = servo.hw.plant
+    poppet = plant.model.joint("poppet_slide")
+    poppet_adr = plant.model.jnt_qposadr[poppet.id]
+    tip_site = plant.model.site("tool_tip").id
+    truth = {"t": [], "poppet_m": [], "tip_W": [], "axis_W": []}
+    total = sum(task_config.timeouts_s.values())
+
+    def observe(t):
+        data = plant.data
+        truth["t"].append(t)
+        truth["poppet_m"].append(float(data.qpos[poppet_adr]))
+        truth["tip_W"].append(data.site_xpos[tip_site].copy())
+        truth["axis_W"].append(data.site_xmat[tip_site].reshape(3, 3)[:, 2].copy())
+        if progress is not None and len(truth["t"]) % 50 == 0:
+            progress(t, total)
+
+    wall = time.perf_counter()
+    task = RefuelTask(servo, port, task_config, q_hold_rad=hold, observer=observe)
+    stop = None
+    try:
+        result = task.run()
+    except ForcerError as exc:
+        result = task.result
+        stop = Stop("safety", f"{type(exc).__name__}: {exc}")
+        servo.stop(stop.reason)
+    wall_s = time.perf_counter() - wall
+    servo.history.close()
+    servo.parallel.close()
+    np.savez(out / "plant_truth.npz", **{k: np.array(v) for k, v in truth.items()})
+    write_json_atomic(out / "task.json", result.as_dict())
+    summary = _summary(config, task_config, port, result, stop, error, out, wall_s)
+    write_json_atomic(out / "summary.json", summary)
+    write_timeline_figure(out)
+    return summary
+
+
+def judge_seated(scene_params, tip_W, axis_W, poppet_m) -> dict:
+    """The simulation's verdict at one instant: the nozzle tip inside the true bore (radially
+    within the clearance, 0.5 mm allowed for contact penetration and the faceted staves), at
+    the seated depth (the poppet face's depth plus the stroke less the latch margin, 1 mm
+    allowed), the nozzle's axis within 2 deg of the bore's, and the latch joint engaged."""
+    from forcer.hardware.sim.geometry import NOZZLE_CLEARANCE_M
+    from forcer.hardware.sim.scenes import latch_engaged, port_geometry
+
+    geo = port_geometry(scene_params)
+    rel = np.asarray(tip_W, float) - geo["mouth"]
+    depth = float(rel @ geo["u"])
+    radial = float(np.linalg.norm(rel - depth * geo["u"]))
+    seated_depth = (scene_params.port_depth_m + scene_params.poppet_stroke_m
+                    - scene_params.latch_margin_m)
+    misalignment = math.degrees(math.acos(min(1.0, abs(float(np.asarray(axis_W) @ geo["u"])))))
+    checks = {
+        "depth_m": depth, "seated_depth_m": seated_depth, "radial_offset_m": radial,
+        "axis_misalignment_deg": misalignment, "poppet_m": float(poppet_m),
+        "inside_bore": radial <= NOZZLE_CLEARANCE_M + 0.0005,
+        "at_seated_depth": depth >= seated_depth - SEATED_TOLERANCE_M,
+        "latch_engaged": bool(latch_engaged(scene_params, poppet_m)),
+    }
+    checks["seated"] = checks["inside_bore"] and checks["at_seated_depth"] and checks["latch_engaged"]
+    return checks
+
+
+def sensor_frame_peaks(model, q, F_int, sensor_to_tip_m: float, stride: int = 1) -> np.ndarray:
+    """Largest |Fx|, |Fy|, |Fz|, |Mx|, |My|, |Mz| at the sensor, in its frame (the frame of the
+    JR3 limits): F_int (world, about the tip) turned into the tool frame, its moment carried
+    from the tip to the sensor centre (LTS back along the tool axis)."""
+    peaks = np.zeros(6)
+    for qi, Fi in zip(q[::stride], F_int[::stride]):
+        R = model.fkine(qi)[:3, :3]
+        F, M_tip = Fi[:3], Fi[3:]
+        M_sensor = M_tip + np.cross(sensor_to_tip_m * R[:, 2], F)
+        wrench = np.concatenate([R.T @ F, R.T @ M_sensor])
+        peaks = np.maximum(peaks, np.abs(wrench))
+    return peaks
+
+
+def _summary(config, task_config, port, result, stop, error, out, wall_s) -> dict:
+    from forcer.hardware.sim.scenes import Scene
+    from forcer.model.puma560 import Puma560
+    from forcer.organizer.results import load_run
+
+    run = load_run(out)
+    history = run.history
+    t, q, F = history.array("t"), history.array("q"), history.array("F_int")
+    model = Puma560.from_preset(config.controller_set, payload=config.payload)
+    peaks = sensor_frame_peaks(model, q, F, task_config.sensor_to_tip_m, stride=2)
+    truth = np.load(out / "plant_truth.npz")
+    scene = Scene.make(config.scene, **config.scene_params).params
+    latched = result.events.get("latched")
+    simulation = None
+    if latched is not None:
+        k = int(np.searchsorted(truth["t"], latched["time_s"]))
+        k = min(k, len(truth["t"]) - 1)
+        simulation = judge_seated(scene, truth["tip_W"][k], truth["axis_W"][k],
+                                  truth["poppet_m"][k])
+    phases = {}
+    for entry in result.timeline:
+        if entry["end_s"] is not None:
+            phases[entry["phase"]] = phases.get(entry["phase"], 0.0) + entry["end_s"] - entry["start_s"]
+    opened = result.events.get("poppet_open")
+    within = bool(np.all(peaks < np.array(JR3_LIMITS)))
+    task_success = result.completed
+    success = bool(task_success and simulation is not None and simulation["seated"] and within)
+    return {
+        "kind": "experiment", "name": "refuel", "law": config.law,
+        "success": success,
+        "task_completed": task_success,
+        "elevation_error_deg": error,
+        "criteria": {
+            "seated_depth_m": None if latched is None else latched["depth_m"],
+            "seated_depth_required_m": port.poppet_depth_m + port.poppet_stroke_m
+            - task_config.latch_tolerance_m,
+            "poppet_open": opened is not None,
+            "poppet_opened_at_axial_force_N": None if opened is None else opened["axial_force_N"],
+            "latch_engaged": latched is not None,
+            "simulation": simulation,
+            "peak_sensor_wrench": dict(zip(("Fx_N", "Fy_N", "Fz_N", "Mx_Nm", "My_Nm", "Mz_Nm"),
+                                           peaks.tolist())),
+            "jr3_limits": dict(zip(("Fx_N", "Fy_N", "Fz_N", "Mx_Nm", "My_Nm", "Mz_Nm"),
+                                   JR3_LIMITS)),
+            "within_jr3_limits": within,
+            "peak_interface_force_N": float(np.linalg.norm(F[:, :3], axis=1).max()),
+        },
+        "phase_time_s": phases,
+        "timeline": result.timeline,
+        "abort": result.abort,
+        "events": result.events,
+        "stop": None if stop is None else stop.as_dict(),
+        "simulated_s": float(t[-1]) if len(t) else 0.0,
+        "timing": {"wall_s": wall_s},
+        "force_scaling": "the mock-up's 40 N poppet stands for 60-100 lbf (267-445 N); "
+                         "taking 40 N for 100 lbf, the 500 lbf disconnect limit is "
+                         f"{task_config.tension_limit_N:g} N",
+    }
+
+
+PHASE_COLOURS = dict(zip(PHASES + ("ABORT",), ("#dde", "#fde", "#efd", "#dfe", "#fed",
+                                                "#edf", "#ffd", "#ddd", "#f99")))
+
+
+def write_timeline_figure(out: Path) -> Path:
+    """refuel-timeline.png: the interface force, the tip position and the depth along the
+    estimated port axis over time, the phases shaded and named."""
+    import json
+
+    from forcer.organizer.plots import _pyplot, _save
+    from forcer.organizer.results import load_run
+
+    run = load_run(out)
+    task = json.loads((Path(out) / "task.json").read_text())
+    h = run.history
+    t, F, x = h.array("t"), h.array("F_int"), h.array("x_2dof")
+    plt = _pyplot()
+    fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+    axes[0].plot(t, F[:, 0], label="F_int x (N)")
+    axes[0].plot(t, F[:, 2], label="F_int z (N)")
+    axes[0].plot(t, F[:, 4], label="My about the tip (N m)")
+    axes[1].plot(t, x[:, 0], label="tip x (m)")
+    axes[1].plot(t, x[:, 1], label="tip z (m)")
+    truth = np.load(Path(out) / "plant_truth.npz")
+    axes[2].plot(truth["t"], 1000 * truth["poppet_m"], label="poppet travel (mm, simulation)")
+    for ax in axes:
+        for entry in task["timeline"]:
+            end = entry["end_s"] if entry["end_s"] is not None else t[-1]
+            ax.axvspan(entry["start_s"], end, color=PHASE_COLOURS.get(entry["phase"], "#eee"),
+                       alpha=0.6, lw=0)
+        ax.legend(loc="upper right", fontsize=8)
+        ax.grid(alpha=0.3)
+    for entry in task["timeline"]:
+        axes[0].text(entry["start_s"], axes[0].get_ylim()[1], entry["phase"], fontsize=7,
+                     rotation=90, va="top")
+    axes[2].set_xlabel("time (s)")
+    summary = json.loads((Path(out) / "summary.json").read_text())
+    verdict = "success" if summary.get("success") else "no success"
+    abort = summary.get("abort")
+    fig.suptitle(f"refuel, 2-DOF law, elevation error {summary.get('elevation_error_deg', 0):g} "
+                 f"deg: {verdict}" + (f" (abort in {abort['phase']}: {abort['reason']})"
+                                      if abort else ""), fontsize=9)
+    return _save(fig, Path(out) / "refuel-timeline.png")
+
+
+def refuel_verdict(run, others):
+    from forcer.organizer.registry import NO_FINDING, Verdict
+
+    s = run.summary
+    c = s["criteria"]
+    times = ", ".join(f"{k} {v:.1f} s" for k, v in s["phase_time_s"].items())
+    if s["success"]:
+        text = (f"seated at {1000 * c['seated_depth_m']:.1f} mm, poppet opened at "
+                f"{c['poppet_opened_at_axial_force_N']:.1f} N, latch engaged; peak "
+                f"|F| {c['peak_interface_force_N']:.1f} N; {times}")
+    else:
+        abort = s.get("abort") or {}
+        text = f"not seated: {abort.get('phase')}: {abort.get('reason')}; {times}"
+    return Verdict(NO_FINDING, text)

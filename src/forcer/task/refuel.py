@@ -1,0 +1,590 @@
+"""The refuelling task on the UARRSI mock-up (thesis sections 1.5, 4.3 and Appendix B) as a
+phase state machine above the coordinator:
+
+    APPROACH -> CONTACT -> SLIDE -> INSERT -> PUSH -> LATCH -> DISCONNECT -> RETRACT
+
+Each phase makes set points for the tool tip (world x, z: the arm's plane), drives the
+coordinator in short chunks of servo cycles (``ServoProcessor.run_impedance`` with a two-point
+interpolator per chunk, the servo's state kept between chunks) and checks its guards after
+every chunk. Guards read only what a real arm knows: the tool tip from the encoders and the
+interface force F_int from the wrist sensor. Every phase has a timeout; a failed guard or a
+timeout aborts safely: relax to zero force where the tool is, pull out along the port axis if
+the nozzle is in the port, lift off the slipway along its normal and retreat along the
+approach. The timeline of phases and the reason of any abort are recorded.
+
+Forces are set through the virtual trajectory: with Hogan's law the steady interface force is
+K (x0 - x), so a force F along a unit vector n is asked for by putting x0 at x + F n / K
+(elementwise over the diagonal K). Directions (port axis u, across the bore ``down``, up the
+ramp, the ramp's normal) come from the port pose estimate, not from the scene.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from forcer.control.trajectory import Interpolator, SetPointTable
+from forcer.errors import ConfigError, ForcerError
+
+__all__ = ["PHASES", "PortEstimate", "RefuelConfig", "RefuelResult", "RefuelTask"]
+
+PHASES = ("APPROACH", "CONTACT", "SLIDE", "INSERT", "PUSH", "LATCH", "DISCONNECT", "RETRACT")
+
+
+def _unit(angle_rad: float) -> np.ndarray:
+    return np.array([math.cos(angle_rad), math.sin(angle_rad)])
+
+
+@dataclass(frozen=True)
+class PortEstimate:
+    """Where the task believes the port is (the stand-in for the thesis's vision step), in the
+    arm's plane, world (x, z) in m.
+
+    Attributes:
+        mouth_xz_m: centre of the port mouth.
+        lip_xz_m: where the slipway ramp meets the mouth (the lower lip).
+        axis_elevation_deg: the port axis's angle below the horizontal platform surface (the
+            axis points into the port towards -x and down).
+        ramp_deg: the slipway ramp's slope (it rises from the lip towards +x).
+        poppet_depth_m: depth of the closed poppet's face from the mouth, along the axis.
+        poppet_stroke_m: the poppet's travel to the latch.
+    """
+
+    mouth_xz_m: tuple
+    lip_xz_m: tuple
+    axis_elevation_deg: float = 30.0
+    ramp_deg: float = 15.0
+    poppet_depth_m: float = 0.0793
+    poppet_stroke_m: float = 0.009
+
+    @property
+    def u(self) -> np.ndarray:
+        """Unit port axis, pointing into the port."""
+        return -_unit(math.radians(self.axis_elevation_deg))
+
+    @property
+    def down(self) -> np.ndarray:
+        """Unit vector across the bore, towards the lower lip (u turned by +90 deg)."""
+        a = math.radians(self.axis_elevation_deg)
+        return np.array([math.sin(a), -math.cos(a)])
+
+    @property
+    def up_ramp(self) -> np.ndarray:
+        return _unit(math.radians(self.ramp_deg))
+
+    @property
+    def ramp_normal(self) -> np.ndarray:
+        """The ramp's normal, out of the surface (up)."""
+        r = math.radians(self.ramp_deg)
+        return np.array([-math.sin(r), math.cos(r)])
+
+    @property
+    def mouth(self) -> np.ndarray:
+        return np.asarray(self.mouth_xz_m, dtype=float)
+
+    @property
+    def lip(self) -> np.ndarray:
+        return np.asarray(self.lip_xz_m, dtype=float)
+
+
+# (low, high) of every RefuelConfig number, both included
+_RANGES = {
+    "nozzle_radius_m": (0.001, 0.2), "sensor_to_tip_m": (0.0, 1.0),
+    "chunk_cycles": (1, 1000), "free_speed_m_s": (0.001, 0.5),
+    "approach_tolerance_m": (0.0005, 0.1), "standoff_m": (0.005, 0.2),
+    "contact_up_ramp_m": (0.02, 0.5), "contact_speed_m_s": (0.001, 0.1),
+    "contact_force_N": (0.5, 50.0), "contact_search_m": (0.005, 0.2),
+    "slide_force_N": (0.5, 50.0), "slide_speed_m_s": (0.001, 0.2),
+    "slide_end_m": (-0.01, 0.05), "search_offsets_m": (-0.01, 0.01),
+    "insert_force_N": (0.5, 100.0), "insert_speed_m_s": (0.001, 0.2),
+    "entry_depth_m": (0.002, 0.1), "push_force_N": (1.0, 200.0),
+    "push_ramp_s": (0.0, 10.0), "latch_tolerance_m": (0.0, 0.01),
+    "latch_hold_s": (0.0, 5.0), "release_s": (0.0, 5.0), "pull_speed_m_s": (0.001, 0.2),
+    "tension_limit_N": (1.0, 2000.0), "force_limit_N": (1.0, 500.0),
+    "moment_limit_Nm": (0.1, 50.0), "jam_window_s": (0.05, 5.0),
+    "jam_progress_m": (0.0, 0.01),
+}
+_TIMEOUT_RANGE = (0.1, 600.0)
+
+
+@dataclass(frozen=True)
+class RefuelConfig:
+    """The task's settings (defaults for the half-scale mock-up and the 2-DOF law).
+
+    Forces are scaled from the full-scale UARRSI: the mock-up's 40 N poppet stands for the
+    real 60-100 lbf (267-445 N), a factor 0.090-0.150; with the cautious end (40 N for
+    100 lbf) the 500 lbf disconnect limit becomes 5 x 40 = 200 N (``tension_limit_N``).
+
+    Attributes:
+        nozzle_radius_m: the nozzle head's radius (its lowest rim point slides on the ramp).
+        sensor_to_tip_m: LTS, the sensor centre to the tool tip (Table 4.2), for the moment
+            guard.
+        chunk_cycles: servo cycles per chunk between guard checks.
+        free_speed_m_s: set-point speed in free space (APPROACH, RETRACT, abort moves).
+        approach_tolerance_m: APPROACH ends when the tip is this close to its target.
+        standoff_m: the approach target is this far above the ramp (along its normal).
+        contact_up_ramp_m: ... and this far up the ramp from the lip.
+        contact_speed_m_s: the guarded move's speed towards the ramp.
+        contact_force_N: CONTACT ends at this normal force.
+        contact_search_m: abort if no contact this far past the expected surface.
+        slide_force_N, slide_speed_m_s: SLIDE's normal force and speed down the ramp.
+        slide_end_m: SLIDE ends when the rim point is this close to the lip.
+        insert_force_N, insert_speed_m_s: INSERT's axial force (at most) and feed speed.
+        entry_depth_m: INSERT ends at this depth in the bore.
+        push_force_N: PUSH's and LATCH's axial force, reached over ``push_ramp_s``.
+        latch_tolerance_m: the latch counts as engaged within this of the full stroke.
+        latch_hold_s: LATCH ends after the depth has stayed there this long.
+        release_s: DISCONNECT first relaxes the push for this long.
+        pull_speed_m_s: DISCONNECT's speed out of the port.
+        tension_limit_N: abort if the pull-out tension exceeds it (scaled 500 lbf).
+        force_limit_N: abort in any phase past this interface force magnitude.
+        moment_limit_Nm: abort past this bound of the moment at the sensor (|My| + LTS times
+            the force across the nozzle), below the JR3's 8.473 N m.
+        jam_window_s, jam_progress_m: a jam is less progress than this over the window while
+            the force is at its cap.
+        search_offsets_m: INSERT's search: the shifts across the axis tried after a jam.
+        timeouts_s: per phase, seconds.
+    """
+
+    nozzle_radius_m: float = 0.0324
+    sensor_to_tip_m: float = 0.33338
+    chunk_cycles: int = 5
+    free_speed_m_s: float = 0.08
+    approach_tolerance_m: float = 0.03
+    standoff_m: float = 0.03
+    contact_up_ramp_m: float = 0.15
+    contact_speed_m_s: float = 0.015
+    contact_force_N: float = 4.0
+    contact_search_m: float = 0.04
+    slide_force_N: float = 5.0
+    slide_speed_m_s: float = 0.03
+    slide_end_m: float = 0.004
+    insert_force_N: float = 12.0
+    insert_speed_m_s: float = 0.03
+    entry_depth_m: float = 0.025
+    push_force_N: float = 70.0
+    push_ramp_s: float = 1.0
+    latch_tolerance_m: float = 0.0015
+    latch_hold_s: float = 0.3
+    release_s: float = 0.5
+    pull_speed_m_s: float = 0.03
+    tension_limit_N: float = 200.0
+    force_limit_N: float = 150.0
+    moment_limit_Nm: float = 7.0
+    jam_window_s: float = 0.6
+    jam_progress_m: float = 0.001
+    search_offsets_m: tuple = (0.001, -0.001, 0.002, -0.002)
+    timeouts_s: dict = field(default_factory=lambda: {
+        "APPROACH": 12.0, "CONTACT": 8.0, "SLIDE": 20.0, "INSERT": 8.0, "PUSH": 8.0,
+        "LATCH": 4.0, "DISCONNECT": 10.0, "RETRACT": 12.0})
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            if f.name == "timeouts_s":
+                continue
+            value, (low, high) = getattr(self, f.name), _RANGES[f.name]
+            if f.name == "search_offsets_m":
+                if not isinstance(value, (list, tuple)) or len(value) > 20 or not all(
+                        isinstance(v, (int, float)) and not isinstance(v, bool)
+                        and low <= v <= high for v in value):
+                    raise ConfigError(f"task.search_offsets_m = {value!r} is not allowed; "
+                                      f"allowed: a list of at most 20 numbers, each in "
+                                      f"[{low:g}, {high:g}]")
+                object.__setattr__(self, f.name, tuple(float(v) for v in value))
+                continue
+            whole = f.type in ("int", int)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                    not math.isfinite(value) or (whole and value != int(value)) or \
+                    not low <= value <= high:
+                raise ConfigError(f"task.{f.name} = {value!r} is not allowed; allowed: "
+                                  f"{'a whole number' if whole else 'a number'} in "
+                                  f"[{low:g}, {high:g}]")
+        unknown = sorted(set(self.timeouts_s) - set(PHASES))
+        if unknown:
+            raise ConfigError(f"task.timeouts_s.{unknown[0]} is not a phase; allowed: "
+                              f"{', '.join(PHASES)}")
+        for phase, value in self.timeouts_s.items():
+            low, high = _TIMEOUT_RANGE
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                    not low <= value <= high:
+                raise ConfigError(f"task.timeouts_s.{phase} = {value!r} is not allowed; "
+                                  f"allowed: a number in [{low:g}, {high:g}]")
+        missing = [p for p in PHASES if p not in self.timeouts_s]
+        if missing:
+            object.__setattr__(self, "timeouts_s", {**RefuelConfig().timeouts_s,
+                                                    **self.timeouts_s})
+
+
+@dataclass
+class RefuelResult:
+    """What the task did: the phase timeline (each phase's start, end and outcome), whether
+    it ran every phase, the abort (phase and reason) if one happened, and what the guards
+    measured at the key moments (depths along the estimated axis, forces)."""
+
+    timeline: list = field(default_factory=list)
+    completed: bool = False
+    abort: dict | None = None
+    events: dict = field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        return {"timeline": self.timeline, "completed": self.completed, "abort": self.abort,
+                "events": self.events}
+
+
+class _Abort(Exception):
+    """A guard failed or a phase timed out (internal to the state machine)."""
+
+
+class RefuelTask:
+    """Runs the refuelling phases on a Servo processor (any object with ``run_impedance``,
+    ``tool_xz``, ``F_int``, ``tick`` and ``config.clock``/``config.gains``).
+
+    Args:
+        servo: the coordinator's Servo processor, at the start pose, impedance law ready.
+        port: the port pose estimate.
+        config: the task's settings.
+        start_xz_m: where RETRACT ends (default: where the tip is at the start).
+        q_hold_rad: joint set points of the PD joints (1, 4, 5, 6) during the task.
+        observer: called with the simulated time after every chunk (the organizer records
+            the simulation's truth there; the task never reads it).
+    """
+
+    def __init__(self, servo, port: PortEstimate, config: RefuelConfig | None = None,
+                 start_xz_m=None, q_hold_rad=None, observer=None) -> None:
+        self.servo, self.port = servo, port
+        self.config = config or RefuelConfig()
+        self.clock = servo.config.clock
+        self.K = np.asarray(servo.config.gains.K, dtype=float)
+        self.q_hold = None if q_hold_rad is None else np.asarray(q_hold_rad, dtype=float)
+        self.observer = observer
+        self._read()
+        self.x0 = self.x_law.copy()
+        self.start = self.x_law.copy() if start_xz_m is None else np.asarray(start_xz_m, float)
+        p, c = port, self.config
+        # the approach target: above the ramp, the nozzle's lowest rim point standing off
+        self.approach = (p.lip + c.contact_up_ramp_m * p.up_ramp + c.standoff_m * p.ramp_normal
+                         - c.nozzle_radius_m * p.down)
+        self.result = RefuelResult()
+        self.phase = None
+        self._phase_start = 0.0
+        self._depths: list = []            # (time, depth) for jam detection
+
+    # -- measurements ---------------------------------------------------------------------
+    def _read(self) -> None:
+        # the guards' tip: all six encoders through the full kinematics; the set points'
+        # reference: the tip as the impedance law sees it (links 2-3, the wrist at zero)
+        q = self.servo.hw.read_encoders()
+        self.x = np.asarray(self.servo.model.fkine(q)[[0, 2], 3], dtype=float)
+        self.x_law = np.asarray(self.servo.tool_xz(), dtype=float)
+        F = np.asarray(self.servo.F_int, dtype=float)
+        self.F = F[[0, 2]]
+        self.My = float(F[4])
+        self.t = self.clock.time_s(self.servo.tick)
+
+    def depth(self) -> float:
+        """Tip depth along the estimated port axis from the mouth (negative: outside)."""
+        return float((self.x - self.port.mouth) @ self.port.u)
+
+    def rim(self) -> np.ndarray:
+        """The nozzle's lowest rim point (the one that slides on the ramp)."""
+        return self.x + self.config.nozzle_radius_m * self.port.down
+
+    def ramp_s(self) -> float:
+        """The rim point's distance up the ramp from the lip."""
+        return float((self.rim() - self.port.lip) @ self.port.up_ramp)
+
+    def ramp_h(self) -> float:
+        """The rim point's height above the ramp plane."""
+        return float((self.rim() - self.port.lip) @ self.port.ramp_normal)
+
+    def normal_force(self) -> float:
+        """The force the nozzle presses into the ramp with (N)."""
+        return float(-self.F @ self.port.ramp_normal)
+
+    def axial_force(self) -> float:
+        """The force the nozzle pushes into the port with, along the axis (N; < 0: tension)."""
+        return float(self.F @ self.port.u)
+
+    def sensor_moment(self) -> float:
+        """Bound of the moment at the sensor centre: |My| + LTS |F across the nozzle|."""
+        return abs(self.My) + self.config.sensor_to_tip_m * abs(float(self.F @ self.port.down))
+
+    def force_offset(self, force_N: float, direction) -> np.ndarray:
+        """x0 - x that asks for ``force_N`` along ``direction`` under K(x0 - x)."""
+        return force_N * np.asarray(direction, float) / self.K
+
+    # -- driving the coordinator ----------------------------------------------------------
+    def _drive(self, x0_end) -> None:
+        """One chunk: x0 ramps from the last set point to ``x0_end``."""
+        n = self.config.chunk_cycles
+        x0_end = np.asarray(x0_end, dtype=float)
+        table = SetPointTable([self.x0, x0_end])
+        self.servo.run_impedance(Interpolator(table, max(0, n - 1)), n, self.q_hold)
+        self.x0 = x0_end
+        self._read()
+        if self.observer is not None:
+            self.observer(self.t)
+
+    def _step_towards(self, target, speed_m_s: float) -> np.ndarray:
+        """The next set point on the straight line from x0 to ``target`` at ``speed_m_s``."""
+        step = speed_m_s * self.config.chunk_cycles * self.clock.servo_period_s
+        gap = np.asarray(target, float) - self.x0
+        dist = float(np.linalg.norm(gap))
+        return np.asarray(target, float).copy() if dist <= step else self.x0 + gap * step / dist
+
+    def _check_limits(self) -> None:
+        c = self.config
+        force = float(np.linalg.norm(self.F))
+        if force > c.force_limit_N:
+            raise _Abort(f"interface force {force:.1f} N over the task limit {c.force_limit_N:g} N")
+        moment = self.sensor_moment()
+        if moment > c.moment_limit_Nm:
+            raise _Abort(f"moment at the sensor about {moment:.2f} N m over the task limit "
+                         f"{c.moment_limit_Nm:g} N m")
+
+    def _enter(self, phase: str) -> None:
+        self.phase = phase
+        self._phase_start = self.t
+        self._depths = []
+        self.result.timeline.append({"phase": phase, "start_s": self.t, "end_s": None,
+                                     "outcome": None})
+
+    def _leave(self, outcome: str) -> None:
+        entry = self.result.timeline[-1]
+        entry["end_s"], entry["outcome"] = self.t, outcome
+
+    def _elapsed(self) -> float:
+        return self.t - self._phase_start
+
+    def _timed_out(self) -> None:
+        limit = self.config.timeouts_s[self.phase]
+        if self._elapsed() > limit:
+            raise _Abort(f"{self.phase} timed out after {limit:g} s")
+
+    def _jammed(self) -> bool:
+        """Less than ``jam_progress_m`` of depth gained over the last ``jam_window_s``."""
+        c = self.config
+        self._depths.append((self.t, self.depth()))
+        old = [d for t, d in self._depths if t <= self.t - c.jam_window_s]
+        if not old:
+            return False
+        self._depths = [(t, d) for t, d in self._depths if t > self.t - 2 * c.jam_window_s]
+        return self.depth() - old[-1] < c.jam_progress_m
+
+    # -- the phases ---------------------------------------------------------------------
+    def run(self) -> RefuelResult:
+        """Run every phase; a failed guard or timeout aborts safely. A safety stop of the
+        coordinator (a ForcerError) is recorded as the abort and re-raised."""
+        try:
+            for phase in PHASES:
+                self._enter(phase)
+                getattr(self, "_" + phase.lower())()
+                self._leave("done")
+            self.result.completed = True
+        except _Abort as exc:
+            self._abort(str(exc))
+        except ForcerError as exc:
+            self._leave("stopped")
+            self.result.abort = {"phase": self.phase, "reason": f"{type(exc).__name__}: {exc}",
+                                 "time_s": self.t, "safe_retreat": False}
+            raise
+        return self.result
+
+    def _approach(self) -> None:
+        c = self.config
+        while True:
+            self._timed_out()
+            self._drive(self._step_towards(self.approach, c.free_speed_m_s))
+            if np.linalg.norm(self.F) > 2 * c.contact_force_N + 5.0:
+                raise _Abort(f"unexpected contact in free space ({np.linalg.norm(self.F):.1f} N)")
+            if np.allclose(self.x0, self.approach) and \
+                    np.linalg.norm(self.x - self.approach) < c.approach_tolerance_m:
+                return
+
+    def _contact(self) -> None:
+        c, p = self.config, self.port
+        start = self.x0.copy()
+        limit = c.standoff_m + c.contact_search_m
+        peak = 0.0
+        while True:
+            self._timed_out()
+            travelled = float((start - self.x0) @ p.ramp_normal)
+            if travelled > limit:
+                raise _Abort(f"no slipway within {1000 * limit:.0f} mm of the approach point")
+            self._drive(self.x0 - c.contact_speed_m_s * c.chunk_cycles
+                        * self.clock.servo_period_s * p.ramp_normal)
+            self._check_limits()
+            peak = max(peak, self.normal_force())
+            if self.normal_force() >= c.contact_force_N:
+                self.result.events["contact"] = {"time_s": self.t, "ramp_s_m": self.ramp_s(),
+                                                 "ramp_h_m": self.ramp_h(),
+                                                 "normal_force_N": self.normal_force()}
+                return
+
+    def _slide(self) -> None:
+        c, p = self.config, self.port
+        surface_h = self.ramp_h()          # where the ramp was found, under the rim point
+        s_set = self.ramp_s()
+        step = c.slide_speed_m_s * c.chunk_cycles * self.clock.servo_period_s
+        last_s, last_t = self.ramp_s(), self.t
+        press = float(self.force_offset(c.slide_force_N, p.ramp_normal) @ p.ramp_normal)
+        dt = c.chunk_cycles * self.clock.servo_period_s
+        while True:
+            self._timed_out()
+            s_set = max(s_set - step, -0.005)
+            # the normal force is held by the task too: x0's depth below the surface grows
+            # while the measured force is short of the set value (integral action, bounded),
+            # which takes out the law's steady errors (gravity model, friction)
+            press += dt * (c.slide_force_N - self.normal_force()) * float(
+                self.force_offset(1.0, p.ramp_normal) @ p.ramp_normal)
+            press = min(max(press, 0.0), 0.1)
+            rim0 = p.lip + s_set * p.up_ramp + (surface_h - press) * p.ramp_normal
+            self._drive(rim0 - c.nozzle_radius_m * p.down)
+            self._check_limits()
+            if self.ramp_s() <= c.slide_end_m:
+                self.result.events["slide_end"] = {"time_s": self.t, "depth_m": self.depth()}
+                return
+            if self.ramp_s() < last_s - 0.002:
+                last_s, last_t = self.ramp_s(), self.t
+            elif self.t - last_t > 2.0:
+                raise _Abort(f"stalled on the slipway {1000 * self.ramp_s():.0f} mm from the lip")
+
+    def _feed(self, force_N: float, speed_m_s: float, across_m: float = 0.0) -> None:
+        """One chunk along the estimated axis: x0 advances at ``speed_m_s`` but never leads
+        the tip by more than asks for ``force_N``; across the axis x0 is on the estimated
+        axis shifted by ``across_m`` (towards ``down``), held there by the law's compliance."""
+        p = self.port
+        step = speed_m_s * self.config.chunk_cycles * self.clock.servo_period_s
+        along_x0 = float((self.x0 - p.mouth) @ p.u)
+        cap = float((self.x_law - p.mouth) @ p.u) + float(self.force_offset(force_N, p.u) @ p.u)
+        along = min(along_x0 + step, cap)
+        self._drive(p.mouth + along * p.u + across_m * p.down)
+
+    def _insert(self) -> None:
+        """Enter the bore under a light axial force. The squared-off port has no lead-in: a
+        jam at the mouth (no depth gained over the jam window) starts a search, backing off
+        and trying again with the nozzle shifted across the axis, in the order of
+        ``search_offsets_m``; when they are used up, the task aborts."""
+        c, p = self.config, self.port
+        offsets = list(c.search_offsets_m)
+        offset, tries = 0.0, 0
+        while True:
+            self._timed_out()
+            self._feed(c.insert_force_N, c.insert_speed_m_s, offset)
+            self._check_limits()
+            if self.depth() >= c.entry_depth_m:
+                self.result.events["entered"] = {"time_s": self.t, "depth_m": self.depth(),
+                                                 "search_steps": tries,
+                                                 "across_offset_m": offset}
+                return
+            if self._jammed():
+                if not offsets:
+                    raise _Abort(f"jammed at the mouth after {tries} search steps: depth "
+                                 f"{1000 * self.depth():.1f} mm, axial force "
+                                 f"{self.axial_force():.1f} N")
+                offset, tries = offsets.pop(0), tries + 1
+                back = p.mouth + (self.depth() - 0.004) * p.u + offset * p.down
+                for _ in range(max(1, round(0.3 / (c.chunk_cycles * self.clock.servo_period_s)))):
+                    self._drive(self._step_towards(back, c.insert_speed_m_s))
+                self._depths = []
+
+    def _push(self) -> None:
+        c, p = self.config, self.port
+        open_depth = p.poppet_depth_m + 0.002
+        while True:
+            self._timed_out()
+            ramp = min(1.0, self._elapsed() / c.push_ramp_s) if c.push_ramp_s > 0 else 1.0
+            force = c.insert_force_N + ramp * (c.push_force_N - c.insert_force_N)
+            self._feed(force, c.insert_speed_m_s)
+            self._check_limits()
+            if self.depth() >= open_depth:
+                self.result.events["poppet_open"] = {"time_s": self.t, "depth_m": self.depth(),
+                                                     "axial_force_N": self.axial_force()}
+                return
+            if ramp >= 1.0 and self._jammed() and self.depth() < p.poppet_depth_m - 0.002:
+                raise _Abort(f"jammed in the bore at depth {1000 * self.depth():.1f} mm "
+                             f"(axial force {self.axial_force():.1f} N)")
+
+    def _latch(self) -> None:
+        c, p = self.config, self.port
+        latched = p.poppet_depth_m + p.poppet_stroke_m - c.latch_tolerance_m
+        since = None
+        while True:
+            self._timed_out()
+            self._feed(c.push_force_N, c.insert_speed_m_s)
+            self._check_limits()
+            if self.depth() >= latched:
+                since = self.t if since is None else since
+                if self.t - since >= c.latch_hold_s:
+                    self.result.events["latched"] = {"time_s": self.t, "depth_m": self.depth(),
+                                                     "axial_force_N": self.axial_force()}
+                    return
+            else:
+                since = None
+
+    def _disconnect(self) -> None:
+        c, p = self.config, self.port
+        peak = 0.0
+        while self._elapsed() < c.release_s:       # release: no force asked for
+            self._drive(self.x_law.copy())
+            self._check_limits()
+        while True:
+            self._timed_out()
+            target = p.mouth - 0.02 * p.u + float((self.x_law - p.mouth) @ p.down) * p.down
+            self._drive(self._step_towards(target, c.pull_speed_m_s))
+            tension = -self.axial_force()
+            peak = max(peak, tension)
+            if tension > c.tension_limit_N:
+                raise _Abort(f"disconnect tension {tension:.1f} N over the limit "
+                             f"{c.tension_limit_N:g} N")
+            self._check_limits()
+            if self.depth() <= -0.01:
+                self.result.events["disconnected"] = {"time_s": self.t,
+                                                      "peak_tension_N": peak}
+                return
+
+    def _retract(self) -> None:
+        self._retreat(check_time=True)
+
+    def _retreat(self, check_time: bool) -> None:
+        """Back along the approach: lift off the ramp, to the approach point, to the start."""
+        c, p = self.config, self.port
+        lift = self.x_law + 0.03 * p.ramp_normal
+        for target in (lift, self.approach, self.start):
+            while True:
+                if check_time:
+                    self._timed_out()
+                self._drive(self._step_towards(target, c.free_speed_m_s))
+                if np.allclose(self.x0, target) and \
+                        np.linalg.norm(self.x - target) < 2 * c.approach_tolerance_m:
+                    break
+                if not check_time and self._elapsed() > 30.0:
+                    raise _Abort("the retreat did not reach its target in 30 s")
+
+    # -- the safe abort -----------------------------------------------------------------
+    def _abort(self, reason: str) -> None:
+        """Leave contact compliantly and retreat along the approach; record why."""
+        c, p = self.config, self.port
+        self._leave("aborted")
+        abort = {"phase": self.phase, "reason": reason, "time_s": self.t,
+                 "depth_m": self.depth(), "safe_retreat": False}
+        self.result.abort = abort
+        self._enter("ABORT")
+        try:
+            while self._elapsed() < c.release_s:        # relax where the tool is
+                self._drive(self.x_law.copy())
+            if self.depth() > -0.01:                    # in the port: out along its axis
+                while self.depth() > -0.01:
+                    target = p.mouth - 0.02 * p.u + float((self.x_law - p.mouth) @ p.down) * p.down
+                    self._drive(self._step_towards(target, c.pull_speed_m_s))
+                    if self._elapsed() > 20.0:
+                        raise _Abort("could not pull out of the port in 20 s")
+            self._phase_start = self.t
+            self._retreat(check_time=False)
+            abort["safe_retreat"] = True
+            self._leave("done")
+        except _Abort as exc:
+            abort["retreat_failure"] = str(exc)
+            self._leave("failed")
