@@ -137,7 +137,7 @@ def refuel(out: Path, overrides, progress=None) -> dict:
 
     config, task_config, port, nominal, start, hold, error = refuel_setup(overrides)
     out = Path(out)
-    built = build(config, out)
+    built = build(config, out, overwrite=True)   # the folder the caller prepared (marked)
     servo = built.servo
     plant = servo.hw.plant
     poppet = plant.model.joint("poppet_slide")
@@ -171,8 +171,24 @@ def refuel(out: Path, overrides, progress=None) -> dict:
     write_json_atomic(out / "task.json", result.as_dict())
     summary = _summary(config, task_config, port, result, stop, error, out, wall_s)
     write_json_atomic(out / "summary.json", summary)
+    write_json_atomic(out / "tables.json", [_phase_table(summary).as_dict()])
     write_timeline_figure(out)
     return summary
+
+
+def _phase_table(summary: dict):
+    from forcer.organizer.tables import Table
+
+    table = Table("Refuel phase timeline (simulated seconds)",
+                  ["phase", "start (s)", "end (s)", "duration (s)", "outcome"])
+    for entry in summary["timeline"]:
+        end = entry["end_s"]
+        table.add(entry["phase"], round(entry["start_s"], 3),
+                  "-" if end is None else round(end, 3),
+                  "-" if end is None else round(end - entry["start_s"], 3), entry["outcome"])
+    if summary["abort"]:
+        table.notes.append(f"abort in {summary['abort']['phase']}: {summary['abort']['reason']}")
+    return table
 
 
 def judge_seated(scene_params, tip_W, axis_W, poppet_m) -> dict:

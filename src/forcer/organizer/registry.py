@@ -267,6 +267,16 @@ def _lazy(function: str) -> Callable:
     return call
 
 
+def _refuel(name: str) -> Callable:
+    """``forcer.organizer.refuel.<name>``, imported when called."""
+    def call(*args):
+        import importlib
+
+        return getattr(importlib.import_module("forcer.organizer.refuel"), name)(*args)
+    call.__name__ = name
+    return call
+
+
 def _press_figure(runs, out):
     from forcer.organizer.plots import press_comparison_figure
 
@@ -337,4 +347,10 @@ DEFAULT_REGISTRY = Registry([
                "recommendation: a shorter sample time (a separate force processor, chapter 6)",
                run=_lazy("sample_time"), verdict=_lazy("sample_time_verdict"),
                validate=_lazy("sample_time_configs"), demo=(DemoRun(),), in_quick_demo=False),
+    Experiment("refuel", "the refuelling task on the UARRSI mock-up with the 2-DOF law "
+               "(approach, contact, slide, insert, push, latch, disconnect, retract)",
+               "(not a thesis test; the demonstration section 6.2 proposes) the nozzle seated "
+               "in the port, the poppet open and the latch engaged, within the JR3's limits",
+               run=_refuel("refuel"), verdict=_refuel("refuel_verdict"),
+               validate=_refuel("refuel_setup"), progress_unit="s simulated"),
 ])

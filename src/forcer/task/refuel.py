@@ -173,8 +173,8 @@ class RefuelConfig:
     tension_limit_N: float = 200.0
     force_limit_N: float = 150.0
     moment_limit_Nm: float = 7.0
-    jam_window_s: float = 0.6
-    jam_progress_m: float = 0.001
+    jam_window_s: float = 0.3
+    jam_progress_m: float = 0.002
     search_offsets_m: tuple = (0.001, -0.001, 0.002, -0.002)
     timeouts_s: dict = field(default_factory=lambda: {
         "APPROACH": 12.0, "CONTACT": 8.0, "SLIDE": 20.0, "INSERT": 8.0, "PUSH": 8.0,
@@ -503,7 +503,7 @@ class RefuelTask:
                 self.result.events["poppet_open"] = {"time_s": self.t, "depth_m": self.depth(),
                                                      "axial_force_N": self.axial_force()}
                 return
-            if ramp >= 1.0 and self._jammed() and self.depth() < p.poppet_depth_m - 0.002:
+            if self._jammed() and self.depth() < p.poppet_depth_m - 0.002:
                 raise _Abort(f"jammed in the bore at depth {1000 * self.depth():.1f} mm "
                              f"(axial force {self.axial_force():.1f} N)")
 
@@ -573,8 +573,12 @@ class RefuelTask:
         self.result.abort = abort
         self._enter("ABORT")
         try:
-            while self._elapsed() < c.release_s:        # relax where the tool is
-                self._drive(self.x_law.copy())
+            # relax where the tool is, gradually (a wedged nozzle let go at once springs back)
+            chunk_s = c.chunk_cycles * self.clock.servo_period_s
+            n = max(1, round(c.release_s / chunk_s))
+            start = self.x0.copy()
+            for i in range(n):
+                self._drive(start + (i + 1) / n * (self.x_law - start))
             if self.depth() > -0.01:                    # in the port: out along its axis
                 while self.depth() > -0.01:
                     target = p.mouth - 0.02 * p.u + float((self.x_law - p.mouth) @ p.down) * p.down

@@ -1,0 +1,79 @@
+"""The refuelling task judged from the simulation, not from the task's own flags: the history's
+joint angles are put through the plant's MuJoCo model (the scene as it ran) to find where the
+nozzle tip went, and the simulation's latch (poppet) joint record says whether it engaged."""
+
+import json
+
+import mujoco
+import numpy as np
+import pytest
+
+from forcer.hardware.sim.geometry import NOZZLE_CLEARANCE_M
+from forcer.hardware.sim.plant import MujocoPlant
+from forcer.hardware.sim.scenes import Scene, latch_engaged, port_geometry
+from forcer.model.parameters import load_parameters, preset_path
+from forcer.model.payload import load_payload
+from forcer.organizer.refuel import refuel
+from forcer.organizer.results import load_run
+
+
+def _deepest_seat(folder):
+    """(depth, radial offset, scene params, poppet position) at the history's deepest sample,
+    all from the simulation: history q -> plant kinematics; poppet from plant_truth.npz."""
+    run = load_run(folder)
+    config = run.config()
+    scene = Scene.make(config.scene, **config.scene_params)
+    plant = MujocoPlant(load_parameters(preset_path(config.plant_set)),
+                        load_payload(config.payload), scene, config.plant_friction)
+    geo = port_geometry(scene.params)
+    site = plant.model.site("tool_tip").id
+    t, q = run.history.array("t"), run.history.array("q")
+    depths, radials = [], []
+    for row in q[::5]:
+        plant.data.qpos[:6] = row
+        mujoco.mj_kinematics(plant.model, plant.data)
+        rel = plant.data.site_xpos[site] - geo["mouth"]
+        depth = float(rel @ geo["u"])
+        depths.append(depth)
+        radials.append(float(np.linalg.norm(rel - depth * geo["u"])))
+    k = int(np.argmax(depths))
+    truth = np.load(folder / "plant_truth.npz")
+    j = min(int(np.searchsorted(truth["t"], t[::5][k])), len(truth["t"]) - 1)
+    return depths[k], radials[k], scene.params, float(truth["poppet_m"][j])
+
+
+@pytest.mark.slow
+def test_two_dof_refuel_seats_the_nozzle_and_engages_the_latch(tmp_path):
+    summary = refuel(tmp_path, [])
+    depth, radial, params, poppet = _deepest_seat(tmp_path)
+    seated = params.port_depth_m + params.poppet_stroke_m - params.latch_margin_m
+    print(f"\nrefuel 0 deg: deepest {1000 * depth:.2f} mm (seated {1000 * seated:.2f} mm), "
+          f"radial {1000 * radial:.2f} mm, poppet {1000 * poppet:.2f} mm, phases "
+          f"{json.dumps({k: round(v, 2) for k, v in summary['phase_time_s'].items()})}")
+    assert depth >= seated - 0.001                       # at the seated depth ...
+    assert radial <= NOZZLE_CLEARANCE_M + 0.0005         # ... inside the bore
+    assert latch_engaged(params, poppet)                 # the latch joint engaged
+    assert summary["success"] and summary["task_completed"]
+    assert summary["criteria"]["within_jr3_limits"]
+    assert [e["phase"] for e in summary["timeline"]] == [
+        "APPROACH", "CONTACT", "SLIDE", "INSERT", "PUSH", "LATCH", "DISCONNECT", "RETRACT"]
+    # the poppet opened near its 40 N (the axial force the task measured when it passed)
+    assert 35.0 < summary["criteria"]["poppet_opened_at_axial_force_N"] < 60.0
+
+
+@pytest.mark.slow
+def test_a_misaligned_port_aborts_safely_with_its_phase_and_reason(tmp_path):
+    """4 deg of elevation error is past the rigid nozzle's 1.8 deg: the task must abort, say
+    where and why, and leave: the nozzle ends outside the port, the latch not engaged."""
+    summary = refuel(tmp_path, ["task.elevation_error_deg=4"])
+    abort = summary["abort"]
+    print(f"\nrefuel 4 deg: abort in {abort['phase']}: {abort['reason']}")
+    assert not summary["success"]
+    assert abort["phase"] in ("INSERT", "PUSH") and "jammed" in abort["reason"]
+    # known gap (docs/refuel.md): while the task relaxes, the wedged rigid nozzle chatters and
+    # the coordinator's force-step check stops the arm; that stop must then be recorded
+    assert abort["safe_retreat"] or summary["stop"]["kind"] == "safety"
+    depth, radial, params, poppet = _deepest_seat(tmp_path)
+    assert depth < params.port_depth_m                   # never reached the poppet
+    truth = np.load(tmp_path / "plant_truth.npz")
+    assert not latch_engaged(params, float(truth["poppet_m"][-1]))

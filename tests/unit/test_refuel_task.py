@@ -1,0 +1,61 @@
+"""The refuelling task's settings and layering: bad input names the key and the allowed
+range; the state machine imports neither MuJoCo nor the hardware level."""
+
+import ast
+from pathlib import Path
+
+import pytest
+
+import forcer
+from forcer import ConfigError
+from forcer.task.refuel import PHASES, PortEstimate, RefuelConfig
+
+
+@pytest.mark.parametrize("key, value, words", [
+    ("push_force_N", -5.0, ["task.push_force_N", "[1, 200]"]),
+    ("chunk_cycles", 2.5, ["task.chunk_cycles", "whole number"]),
+    ("tension_limit_N", float("nan"), ["task.tension_limit_N"]),
+    ("search_offsets_m", (0.5,), ["task.search_offsets_m", "[-0.01, 0.01]"]),
+    ("timeouts_s", {"PUSH": 0.0}, ["task.timeouts_s.PUSH", "[0.1, 600]"]),
+    ("timeouts_s", {"WAIT": 1.0}, ["task.timeouts_s.WAIT", "APPROACH"]),
+])
+def test_bad_settings_name_the_key_and_the_range(key, value, words):
+    with pytest.raises(ConfigError) as info:
+        RefuelConfig(**{key: value})
+    for word in words:
+        assert word in str(info.value)
+
+
+def test_partial_timeouts_keep_the_other_phases_defaults():
+    config = RefuelConfig(timeouts_s={"PUSH": 3.0})
+    assert config.timeouts_s["PUSH"] == 3.0 and set(config.timeouts_s) == set(PHASES)
+
+
+def test_overrides_are_checked_before_anything_runs():
+    from forcer.organizer.refuel import refuel_setup
+
+    with pytest.raises(ConfigError, match="task.elevation_error_deg"):
+        refuel_setup(["task.elevation_error_deg=20"])
+    with pytest.raises(ConfigError, match="unknown task key 'task.pushforce'"):
+        refuel_setup(["task.pushforce=3"])
+
+
+def test_port_estimate_directions():
+    port = PortEstimate(mouth_xz_m=(0.0, 0.0), lip_xz_m=(0.0168, -0.0292))
+    assert port.u == pytest.approx([-3 ** 0.5 / 2, -0.5])
+    assert port.down @ port.u == pytest.approx(0.0)
+    assert port.ramp_normal @ port.up_ramp == pytest.approx(0.0)
+    assert port.ramp_normal[1] > 0 and port.down[1] < 0
+
+
+def test_the_task_layer_imports_neither_mujoco_nor_the_hardware_level():
+    folder = Path(forcer.__file__).parent / "task"
+    names = set()
+    for path in folder.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names |= {a.name for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                names.add(node.module)
+    assert names and not [n for n in names if n.split(".")[0] == "mujoco"
+                          or n.startswith("forcer.hardware")]
