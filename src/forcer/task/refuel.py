@@ -527,9 +527,7 @@ class RefuelTask:
     def _disconnect(self) -> None:
         c, p = self.config, self.port
         peak = 0.0
-        while self._elapsed() < c.release_s:       # release: no force asked for
-            self._drive(self.x_law.copy())
-            self._check_limits()
+        self._relax(c.release_s)                   # release: no force asked for
         while True:
             self._timed_out()
             target = p.mouth - 0.02 * p.u + float((self.x_law - p.mouth) @ p.down) * p.down
@@ -563,6 +561,16 @@ class RefuelTask:
                 if not check_time and self._elapsed() > 30.0:
                     raise _Abort("the retreat did not reach its target in 30 s")
 
+    def _relax(self, duration_s: float) -> None:
+        """Let the force go gradually: x0 slides from where it is onto the tip over
+        ``duration_s`` (a nozzle let go at once springs back and chatters on the staves)."""
+        chunk_s = self.config.chunk_cycles * self.clock.servo_period_s
+        n = max(1, round(duration_s / chunk_s))
+        start = self.x0.copy()
+        for i in range(n):
+            s = (i + 1) / n
+            self._drive(start + s * s * (3 - 2 * s) * (self.x_law - start))
+
     # -- the safe abort -----------------------------------------------------------------
     def _abort(self, reason: str) -> None:
         """Leave contact compliantly and retreat along the approach; record why."""
@@ -573,12 +581,7 @@ class RefuelTask:
         self.result.abort = abort
         self._enter("ABORT")
         try:
-            # relax where the tool is, gradually (a wedged nozzle let go at once springs back)
-            chunk_s = c.chunk_cycles * self.clock.servo_period_s
-            n = max(1, round(c.release_s / chunk_s))
-            start = self.x0.copy()
-            for i in range(n):
-                self._drive(start + (i + 1) / n * (self.x_law - start))
+            self._relax(c.release_s)
             if self.depth() > -0.01:                    # in the port: out along its axis
                 while self.depth() > -0.01:
                     target = p.mouth - 0.02 * p.u + float((self.x_law - p.mouth) @ p.down) * p.down
