@@ -4,17 +4,18 @@ nozzle tip went, and the simulation's latch (poppet) joint record says whether i
 
 import json
 
-import mujoco
 import numpy as np
 import pytest
 
-from forcer.hardware.sim.geometry import NOZZLE_CLEARANCE_M
+from forcer.hardware.sim.geometry import NOZZLE_CLEARANCE_M   # first: it picks OSMesa
 from forcer.hardware.sim.plant import MujocoPlant
 from forcer.hardware.sim.scenes import Scene, latch_engaged, port_geometry
 from forcer.model.parameters import load_parameters, preset_path
 from forcer.model.payload import load_payload
 from forcer.organizer.refuel import refuel
 from forcer.organizer.results import load_run
+
+import mujoco  # noqa: E402  (after forcer.hardware.sim, which chose the GL backend)
 
 
 def _deepest_seat(folder):
@@ -44,7 +45,7 @@ def _deepest_seat(folder):
 
 @pytest.mark.slow
 def test_two_dof_refuel_seats_the_nozzle_and_engages_the_latch(tmp_path):
-    summary = refuel(tmp_path, [])
+    summary = refuel(tmp_path, [], video_frames=0)
     depth, radial, params, poppet = _deepest_seat(tmp_path)
     seated = params.port_depth_m + params.poppet_stroke_m - params.latch_margin_m
     print(f"\nrefuel 0 deg: deepest {1000 * depth:.2f} mm (seated {1000 * seated:.2f} mm), "
@@ -59,13 +60,20 @@ def test_two_dof_refuel_seats_the_nozzle_and_engages_the_latch(tmp_path):
         "APPROACH", "CONTACT", "SLIDE", "INSERT", "PUSH", "LATCH", "DISCONNECT", "RETRACT"]
     # the poppet opened near its 40 N (the axial force the task measured when it passed)
     assert 35.0 < summary["criteria"]["poppet_opened_at_axial_force_N"] < 60.0
+    # the video of the run renders offscreen (shortened: 4 frames)
+    from PIL import Image
+
+    from forcer.organizer.refuel import write_video
+
+    with Image.open(write_video(tmp_path, max_frames=4)) as gif:
+        assert gif.n_frames == 4 and gif.size == (480, 360)
 
 
 @pytest.mark.slow
 def test_a_misaligned_port_aborts_safely_with_its_phase_and_reason(tmp_path):
     """4 deg of elevation error is past the rigid nozzle's 1.8 deg: the task must abort, say
     where and why, and leave: the nozzle ends outside the port, the latch not engaged."""
-    summary = refuel(tmp_path, ["task.elevation_error_deg=4"])
+    summary = refuel(tmp_path, ["task.elevation_error_deg=4"], video_frames=0)
     abort = summary["abort"]
     print(f"\nrefuel 4 deg: abort in {abort['phase']}: {abort['reason']}")
     assert not summary["success"]

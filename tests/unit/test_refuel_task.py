@@ -59,3 +59,22 @@ def test_the_task_layer_imports_neither_mujoco_nor_the_hardware_level():
                 names.add(node.module)
     assert names and not [n for n in names if n.split(".")[0] == "mujoco"
                           or n.startswith("forcer.hardware")]
+
+
+def test_elevation_table_draws_depend_on_the_seed_and_trial_only():
+    from forcer.organizer.refuel import ELEVATION_ERRORS_DEG, elevation_trials
+
+    a, b = elevation_trials(1, 3), elevation_trials(1, 3)
+    assert a == b and len(a) == 3 * len(ELEVATION_ERRORS_DEG)
+    # every angle of one trial sees the same estimate error and seed
+    trial0 = [items[1:] for angle, k, items in a if k == 0]
+    assert all(t == trial0[0] for t in trial0)
+    assert elevation_trials(2, 3) != a
+    with pytest.raises(ConfigError, match="trials"):
+        from forcer.organizer.refuel import validate_elevation
+
+        validate_elevation(["trials=0"])
+    with pytest.raises(ConfigError, match="task.estimate_error_m"):
+        from forcer.organizer.refuel import refuel_setup
+
+        refuel_setup(["task.estimate_error_m=[0.5, 0]"])

@@ -14,7 +14,11 @@ rigid mock-up nozzle enters within about 1.8 deg (docs/hardware.md).
 
 The run folder: config.json and the servo history as for any run, task.json (the task's
 timeline and events), plant_truth.npz (the simulation's poppet position, tool tip and tool axis
-after every chunk: what the task never sees), summary.json and refuel-timeline.png.
+after every chunk: what the task never sees), summary.json, refuel-timeline.png and
+refuel.gif (the run replayed in MuJoCo's offscreen renderer).
+
+``forcer run refuel-elevation`` runs the task over elevation errors 0-4 deg, ``trials`` times
+each, and tabulates the success rate.
 """
 
 from __future__ import annotations
@@ -29,7 +33,8 @@ from forcer.coordinator.history import write_json_atomic
 from forcer.errors import ConfigError, ForcerError
 from forcer.task.refuel import PHASES, PortEstimate, RefuelConfig, RefuelTask
 
-__all__ = ["DESIGN_Q_DEG", "judge_seated", "refuel", "refuel_setup", "refuel_verdict",
+__all__ = ["DESIGN_Q_DEG", "elevation_trials", "judge_seated", "refuel", "refuel_elevation",
+           "refuel_elevation_verdict", "refuel_setup", "refuel_verdict", "validate_elevation",
            "sensor_frame_peaks", "write_timeline_figure"]
 
 DESIGN_Q_DEG = (0.0, -120.0, 0.0, 0.0, 0.0, 0.0)
@@ -45,12 +50,13 @@ def _scenario_path() -> Path:
     return Path(str(resources.files("forcer.data") / "tasks" / "refuel-2dof.toml"))
 
 
-def _split(overrides) -> tuple[list[str], dict, float]:
-    """(run-config overrides, task settings, elevation error deg) from ``key=value`` items:
-    ``task.<field>`` goes to RefuelConfig, ``task.elevation_error_deg`` to the scene."""
+def _split(overrides) -> tuple[list[str], dict, float, tuple]:
+    """(run-config overrides, task settings, elevation error deg, estimate error (x, z) m)
+    from ``key=value`` items: ``task.<field>`` goes to RefuelConfig,
+    ``task.elevation_error_deg`` to the scene, ``task.estimate_error_m`` to the estimate."""
     import tomllib
 
-    run, task, error = [], {}, 0.0
+    run, task, error, offset = [], {}, 0.0, (0.0, 0.0)
     for item in overrides:
         key, sep, text = item.partition("=")
         if not sep:
@@ -69,16 +75,24 @@ def _split(overrides) -> tuple[list[str], dict, float]:
                 raise ConfigError(f"task.elevation_error_deg = {value!r} is not allowed; "
                                   "allowed: a number in [-10, 10]")
             error = float(value)
+        elif name == "estimate_error_m":
+            if not isinstance(value, list) or len(value) != 2 or not all(
+                    isinstance(v, (int, float)) and not isinstance(v, bool)
+                    and -0.02 <= v <= 0.02 for v in value):
+                raise ConfigError(f"task.estimate_error_m = {value!r} is not allowed; allowed: "
+                                  "[dx, dz], each a number in [-0.02, 0.02] m")
+            offset = (float(value[0]), float(value[1]))
         elif name.startswith("timeouts_s."):
             task.setdefault("timeouts_s", {})[name.split(".", 1)[1]] = value
         elif name in RefuelConfig.__dataclass_fields__:
             task[name] = value
         else:
             raise ConfigError(f"unknown task key {key!r}; allowed: task.elevation_error_deg, "
+                              "task.estimate_error_m, "
                               "task.timeouts_s.<PHASE>, "
                               + ", ".join(f"task.{n}" for n in RefuelConfig.__dataclass_fields__
                                           if n != "timeouts_s"))
-    return run, task, error
+    return run, task, error, offset
 
 
 def refuel_setup(overrides=()):
@@ -90,7 +104,7 @@ def refuel_setup(overrides=()):
     from forcer.model.puma560 import Puma560
     from forcer.organizer.scenario import load_run_config
 
-    run_overrides, task_values, error = _split(overrides)
+    run_overrides, task_values, error, offset = _split(overrides)
     task = RefuelConfig(nozzle_radius_m=NOZZLE_HEAD_RADIUS_M, **task_values)
     base = load_run_config(_scenario_path(), run_overrides)
     if base.scene != "uarrsi-mockup":
@@ -109,7 +123,9 @@ def refuel_setup(overrides=()):
     placed = {**base.scene_params, "port_x_m": float(mouth[0]), "height_m": float(height)}
     nominal = Scene.make("uarrsi-mockup", **{**placed}).params
     geo = port_geometry(nominal)
-    port = PortEstimate(mouth_xz_m=tuple(geo["mouth"][[0, 2]]), lip_xz_m=tuple(geo["lip"][[0, 2]]),
+    shift = np.asarray(offset)           # the estimate's position error, if any
+    port = PortEstimate(mouth_xz_m=tuple(geo["mouth"][[0, 2]] + shift),
+                        lip_xz_m=tuple(geo["lip"][[0, 2]] + shift),
                         axis_elevation_deg=nominal.port_axis_deg, ramp_deg=nominal.ramp_deg,
                         poppet_depth_m=nominal.port_depth_m,
                         poppet_stroke_m=nominal.poppet_stroke_m)
@@ -129,9 +145,9 @@ def refuel_setup(overrides=()):
     return config, task, port, nominal, start, hold, error
 
 
-def refuel(out: Path, overrides, progress=None) -> dict:
-    """Run the task into ``out``; write task.json, plant_truth.npz, summary.json and the
-    figure; return the summary."""
+def refuel(out: Path, overrides, progress=None, video_frames: int = 80) -> dict:
+    """Run the task into ``out``; write task.json, plant_truth.npz, summary.json, the
+    figure and (``video_frames`` > 0) the video; return the summary."""
     from forcer.coordinator.sequence import Stop
     from forcer.organizer.runner import build
 
@@ -173,6 +189,8 @@ def refuel(out: Path, overrides, progress=None) -> dict:
     write_json_atomic(out / "summary.json", summary)
     write_json_atomic(out / "tables.json", [_phase_table(summary).as_dict()])
     write_timeline_figure(out)
+    if video_frames > 0:
+        write_video(out, max_frames=video_frames)
     return summary
 
 
@@ -350,3 +368,160 @@ def refuel_verdict(run, others):
         abort = s.get("abort") or {}
         text = f"not seated: {abort.get('phase')}: {abort.get('reason')}; {times}"
     return Verdict(NO_FINDING, text)
+
+
+# -- success against elevation error -------------------------------------------------------
+ELEVATION_ERRORS_DEG = (0.0, 1.0, 2.0, 3.0, 4.0)
+POSITION_ERROR_M = 0.002      # each trial's estimate is off by up to this in x and in z
+
+
+def elevation_trials(seed: int, trials: int) -> list[tuple[float, int, list[str]]]:
+    """(elevation error, trial, overrides) of every run of the table. Trial k of every angle
+    draws its estimate's position error (uniform, +-POSITION_ERROR_M in x and z) and its
+    sensor-noise seed from (seed, k) alone, so the angles see the same draws."""
+    runs = []
+    for k in range(trials):
+        rng = np.random.default_rng([seed, k])
+        dx, dz = rng.uniform(-POSITION_ERROR_M, POSITION_ERROR_M, 2)
+        for angle in ELEVATION_ERRORS_DEG:
+            runs.append((angle, k, [f"task.elevation_error_deg={angle:g}",
+                                    f"task.estimate_error_m=[{dx:.6f}, {dz:.6f}]",
+                                    f"seed={seed * 1000 + k}", "sensor.noise_counts=1.0"]))
+    return runs
+
+
+def _table_settings(overrides) -> tuple[int, int, list[str]]:
+    trials, seed, rest = 10, 1, []
+    for item in overrides:
+        key, _, text = item.partition("=")
+        if key in ("trials", "seed"):
+            if not text.isdigit() or not (1 <= int(text) <= (1000 if key == "trials" else 10**6)):
+                raise ConfigError(f"refuel-elevation: {key} = {text!r} is not allowed; allowed: "
+                                  f"a whole number in [1, {1000 if key == 'trials' else 10**6}]")
+            trials, seed = (int(text), seed) if key == "trials" else (trials, int(text))
+        else:
+            rest.append(item)
+    return trials, seed, rest
+
+
+def validate_elevation(overrides) -> None:
+    trials, seed, rest = _table_settings(overrides)
+    refuel_setup(rest)
+
+
+def refuel_elevation(out: Path, overrides, progress=None) -> dict:
+    """The 2-DOF law's success rate against elevation error (0-4 deg), ``trials`` runs per
+    angle (``--set trials=N seed=S``), each in its own folder."""
+    from forcer.organizer.experiments import write_experiment
+    from forcer.organizer.outdir import prepare_out_dir
+    from forcer.organizer.tables import Table
+
+    trials, seed, rest = _table_settings(overrides)
+    runs = elevation_trials(seed, trials)
+    rows = {angle: [] for angle in ELEVATION_ERRORS_DEG}
+    wall = time.perf_counter()
+    for done, (angle, k, items) in enumerate(runs):
+        folder = prepare_out_dir(Path(out) / f"{angle:g}deg-{k:03d}", False)
+        s = refuel(folder, [*rest, *items], video_frames=0)
+        rows[angle].append({"trial": k, "success": s["success"], "abort": s["abort"],
+                            "stop": s["stop"], "peak_force_N":
+                            s["criteria"]["peak_interface_force_N"],
+                            "seated_depth_m": s["criteria"]["seated_depth_m"]})
+        if progress is not None:
+            progress(done + 1, len(runs))
+    table = Table(f"2-DOF law: refuelling success against elevation error ({trials} trials "
+                  f"per angle, seed {seed})", ["elevation error (deg)", "success", "rate",
+                                               "failures (phase: count)"])
+    summary = {"name": "refuel-elevation", "trials": trials, "seed": seed, "rates": {},
+               "cases": {}, "wall_s": None}
+    for angle, results in rows.items():
+        ok = sum(r["success"] for r in results)
+        phases = {}
+        for r in results:
+            if not r["success"]:
+                where = (r["abort"] or {}).get("phase", "no abort (criteria)")
+                phases[where] = phases.get(where, 0) + 1
+        table.add(f"{angle:g}", f"{ok}/{len(results)}", f"{100 * ok / len(results):.0f} %",
+                  ", ".join(f"{p}: {n}" for p, n in phases.items()) or "-")
+        summary["rates"][f"{angle:g}"] = ok / len(results)
+        summary["cases"][f"{angle:g}"] = results
+    summary["wall_s"] = time.perf_counter() - wall
+    table.notes.append(f"each trial: the port estimate off by up to +-{1000 * POSITION_ERROR_M:g} "
+                       "mm in x and z, sensor noise 1 count; the same draws at every angle; "
+                       f"wall time {summary['wall_s']:.0f} s")
+    return write_experiment(Path(out), summary, [table])
+
+
+def refuel_elevation_verdict(run, others):
+    from forcer.organizer.registry import NOT, REPRODUCED, Verdict
+
+    rates = run.summary["rates"]
+    ok = rates.get("0", 0) >= 0.9 and rates.get("1", 0) >= 0.9
+    return Verdict(REPRODUCED if ok else NOT, "success " + ", ".join(
+        f"{100 * v:.0f} % at {k} deg" for k, v in rates.items())
+        + " (issue 12: at least 90 % at 0 and 1 deg)")
+
+
+# -- the video -----------------------------------------------------------------------------
+VIDEO_NAME = "refuel.gif"
+VIDEO_LOOKAT = (-0.86, 0.15, -0.01)
+VIDEO_CAMERA = (0.9, 120.0, -40.0)      # distance (m), azimuth, elevation (deg)
+
+
+def write_video(out: Path, max_frames: int = 120, fps: int = 10, width: int = 480,
+                height: int = 360) -> Path:
+    """refuel.gif: the run replayed in MuJoCo's offscreen renderer (OSMesa) from the saved
+    history (joint angles) and the simulation's poppet record, up to ``max_frames`` frames
+    evenly spaced in time, each labelled with its time and phase. GIF through Pillow (no
+    video library needed); ForcerError if no offscreen OpenGL is available."""
+    import json
+
+    import forcer.hardware.sim  # noqa: F401  (chooses OSMesa before MuJoCo starts)
+    import mujoco
+    from PIL import Image, ImageDraw
+
+    from forcer.errors import ForcerError
+    from forcer.hardware.sim.plant import MujocoPlant
+    from forcer.hardware.sim.scenes import Scene
+    from forcer.model.parameters import load_parameters, preset_path
+    from forcer.model.payload import load_payload
+    from forcer.organizer.results import load_run
+
+    out = Path(out)
+    run = load_run(out)
+    config = run.config()
+    plant = MujocoPlant(load_parameters(preset_path(config.plant_set)),
+                        load_payload(config.payload),
+                        Scene.make(config.scene, **config.scene_params), config.plant_friction)
+    model, data = plant.model, plant.data
+    poppet_adr = model.jnt_qposadr[model.joint("poppet_slide").id]
+    t, q = run.history.array("t"), run.history.array("q")
+    truth = np.load(out / "plant_truth.npz")
+    timeline = json.loads((out / "task.json").read_text())["timeline"]
+    rows = np.unique(np.linspace(0, len(t) - 1, max(1, max_frames)).astype(int))
+    try:
+        renderer = mujoco.Renderer(model, height, width)
+    except Exception as exc:       # the GL backend failed to start
+        raise ForcerError(f"offscreen rendering is not available ({exc}); install libosmesa6 "
+                          "and set MUJOCO_GL=osmesa before MuJoCo is imported") from None
+    camera = mujoco.MjvCamera()
+    camera.lookat[:] = VIDEO_LOOKAT
+    camera.distance, camera.azimuth, camera.elevation = VIDEO_CAMERA
+    frames = []
+    try:
+        for i in rows:
+            data.qpos[:6] = q[i]
+            k = min(int(np.searchsorted(truth["t"], t[i])), len(truth["t"]) - 1)
+            data.qpos[poppet_adr] = truth["poppet_m"][k]
+            mujoco.mj_kinematics(model, data)
+            renderer.update_scene(data, camera)
+            image = Image.fromarray(renderer.render())
+            phase = next((e["phase"] for e in reversed(timeline) if e["start_s"] <= t[i]), "")
+            ImageDraw.Draw(image).text((8, 8), f"t = {t[i]:5.2f} s  {phase}", fill=(255, 255, 0))
+            frames.append(image)
+    finally:
+        renderer.close()
+    path = out / VIDEO_NAME
+    frames[0].save(path, save_all=True, append_images=frames[1:], duration=int(1000 / fps),
+                   loop=0)
+    return path

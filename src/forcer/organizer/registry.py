@@ -353,4 +353,10 @@ DEFAULT_REGISTRY = Registry([
                "in the port, the poppet open and the latch engaged, within the JR3's limits",
                run=_refuel("refuel"), verdict=_refuel("refuel_verdict"),
                validate=_refuel("refuel_setup"), progress_unit="s simulated"),
+    Experiment("refuel-elevation", "the 2-DOF refuelling success rate against elevation "
+               "error 0-4 deg (--set trials=N seed=S)",
+               "(not a thesis test) the rigid mock-up nozzle enters within about 1.8 deg; "
+               "issue 12 asks at least 90 % at 0 and 1 deg for the 2-DOF law",
+               run=_refuel("refuel_elevation"), verdict=_refuel("refuel_elevation_verdict"),
+               validate=_refuel("validate_elevation"), progress_unit="runs"),
 ])
