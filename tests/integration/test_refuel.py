@@ -85,3 +85,16 @@ def test_a_misaligned_port_aborts_safely_with_its_phase_and_reason(tmp_path):
     assert depth < params.port_depth_m                   # never reached the poppet
     truth = np.load(tmp_path / "plant_truth.npz")
     assert not latch_engaged(params, float(truth["poppet_m"][-1]))
+
+
+@pytest.mark.parametrize("item, said", [
+    ("task.push_force_N=-1", "task.push_force_N = -1 is not allowed"),
+    ("task.elevation_error_deg=12", "task.elevation_error_deg = 12 is not allowed"),
+    ("controller.K_N_per_m=-1", "controller.K_N_per_m")])
+def test_forcer_run_refuel_refuses_bad_settings_and_leaves_no_folder(tmp_path, capsys, item, said):
+    from forcer.cli import main
+
+    out = tmp_path / "refused"
+    assert main(["run", "refuel", "--out", str(out), "--set", item]) == 2
+    assert said in capsys.readouterr().err
+    assert not out.exists()

@@ -23,6 +23,7 @@ each, and tabulates the success rate.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from pathlib import Path
@@ -141,6 +142,8 @@ def refuel_setup(overrides=()):
     scene_items = [f"plant.scene.{k}={v!r}" for k, v in true_params.items()]
     config = load_run_config(_scenario_path(), [*run_overrides, *scene_items,
                                                 f"trajectory.start_q_deg=[{start_deg}]"])
+    # the placement is in the recorded document; the label shows the user's settings only
+    config = dataclasses.replace(config, overrides=tuple(overrides))
     hold = start.copy()
     return config, task, port, nominal, start, hold, error
 
