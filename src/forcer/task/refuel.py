@@ -135,7 +135,8 @@ class RefuelConfig:
         entry_depth_m: INSERT ends at this depth in the bore.
         push_force_N: PUSH's and LATCH's axial force, reached over ``push_ramp_s``.
         latch_tolerance_m: the latch counts as engaged within this of the full stroke.
-        latch_hold_s: LATCH ends after the depth has stayed there this long.
+        latch_hold_s: LATCH ends after the depth has stayed there, with the axial force at
+            85 % of ``push_force_N`` or more, this long.
         release_s: DISCONNECT first relaxes the push for this long.
         pull_speed_m_s: DISCONNECT's speed out of the port.
         tension_limit_N: abort if the pull-out tension exceeds it (scaled 500 lbf).
@@ -515,7 +516,9 @@ class RefuelTask:
             self._timed_out()
             self._feed(c.push_force_N, c.insert_speed_m_s)
             self._check_limits()
-            if self.depth() >= latched:
+            # seated: deep enough by the estimate, and pressing with nearly the full push
+            # (more than the poppet's spring at full stroke), so the poppet is on its stop
+            if self.depth() >= latched and self.axial_force() >= 0.85 * c.push_force_N:
                 since = self.t if since is None else since
                 if self.t - since >= c.latch_hold_s:
                     self.result.events["latched"] = {"time_s": self.t, "depth_m": self.depth(),
