@@ -165,7 +165,7 @@ class RefuelConfig:
     insert_force_N: float = 12.0
     insert_speed_m_s: float = 0.03
     entry_depth_m: float = 0.025
-    push_force_N: float = 70.0
+    push_force_N: float = 60.0
     push_ramp_s: float = 1.0
     latch_tolerance_m: float = 0.0015
     latch_hold_s: float = 0.3
