@@ -584,9 +584,10 @@ class RefuelTask:
         self.result.abort = abort
         self._enter("ABORT")
         try:
-            self._relax(c.release_s)
-            if self.depth() > -0.01:                    # in the port: out along its axis
-                while self.depth() > -0.01:
+            if self.depth() <= -0.01:                   # outside the port: relax in place
+                self._relax(c.release_s)
+            else:                                       # in it: x0 walks back out along the
+                while self.depth() > -0.01:             # axis, which unloads a wedged nozzle
                     target = p.mouth - 0.02 * p.u + float((self.x_law - p.mouth) @ p.down) * p.down
                     self._drive(self._step_towards(target, c.pull_speed_m_s))
                     if self._elapsed() > 20.0:
