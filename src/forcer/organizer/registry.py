@@ -458,4 +458,16 @@ DEFAULT_REGISTRY = Registry([
                verdict=_lazy("friction_compensation_verdict", "forcer.organizer.friction_id"),
                demo=(DemoRun(),), in_quick_demo=False, progress_unit="runs",
                takes_overrides=False),
+    Experiment("refuel", "the refuelling task on the UARRSI mock-up with the 2-DOF law "
+               "(approach, contact, slide, insert, push, latch, disconnect, retract)",
+               "(not a thesis test; the demonstration section 6.2 proposes) the nozzle seated "
+               "in the port, the poppet open and the latch engaged, within the JR3's limits",
+               run=_lazy("refuel", "forcer.organizer.refuel"), verdict=_lazy("refuel_verdict", "forcer.organizer.refuel"),
+               validate=_lazy("refuel_setup", "forcer.organizer.refuel"), progress_unit="s simulated"),
+    Experiment("refuel-elevation", "the 2-DOF refuelling success rate against elevation "
+               "error 0-4 deg (--set trials=N seed=S)",
+               "(not a thesis test) the rigid mock-up nozzle enters within about 1.8 deg; "
+               "issue 12 asks at least 90 % at 0 and 1 deg for the 2-DOF law",
+               run=_lazy("refuel_elevation", "forcer.organizer.refuel"), verdict=_lazy("refuel_elevation_verdict", "forcer.organizer.refuel"),
+               validate=_lazy("validate_elevation", "forcer.organizer.refuel"), progress_unit="runs"),
 ])
