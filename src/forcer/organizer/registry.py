@@ -318,6 +318,9 @@ def _passive(run, others) -> Verdict:
                    f"{tangential:.1f} N (thesis: about 10 N and 4 N)")
 
 
+REFUEL = "forcer.organizer.refuel"
+
+
 def _lazy(function: str, module: str = "forcer.organizer.experiments") -> Callable:
     """``<module>.<function>``, imported when called (keeps ``forcer list`` fast)."""
     def call(*args):
@@ -462,12 +465,13 @@ DEFAULT_REGISTRY = Registry([
                "(approach, contact, slide, insert, push, latch, disconnect, retract)",
                "(not a thesis test; the demonstration section 6.2 proposes) the nozzle seated "
                "in the port, the poppet open and the latch engaged, within the JR3's limits",
-               run=_lazy("refuel", "forcer.organizer.refuel"), verdict=_lazy("refuel_verdict", "forcer.organizer.refuel"),
-               validate=_lazy("refuel_setup", "forcer.organizer.refuel"), progress_unit="s simulated"),
+               run=_lazy("refuel", REFUEL), verdict=_lazy("refuel_verdict", REFUEL),
+               validate=_lazy("refuel_setup", REFUEL), progress_unit="s simulated"),
     Experiment("refuel-elevation", "the 2-DOF refuelling success rate against elevation "
                "error 0-4 deg (--set trials=N seed=S)",
                "(not a thesis test) the rigid mock-up nozzle enters within about 1.8 deg; "
                "issue 12 asks at least 90 % at 0 and 1 deg for the 2-DOF law",
-               run=_lazy("refuel_elevation", "forcer.organizer.refuel"), verdict=_lazy("refuel_elevation_verdict", "forcer.organizer.refuel"),
-               validate=_lazy("validate_elevation", "forcer.organizer.refuel"), progress_unit="runs"),
+               run=_lazy("refuel_elevation", REFUEL),
+               verdict=_lazy("refuel_elevation_verdict", REFUEL),
+               validate=_lazy("validate_elevation", REFUEL), progress_unit="runs"),
 ])
