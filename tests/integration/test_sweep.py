@@ -99,3 +99,19 @@ def test_parsers_keep_bracketed_values_whole():
     assert parse_uniform(["a.b=-1,2.5"]) == {"a.b": (-1.0, 2.5)}
     with pytest.raises(ConfigError, match="both a --grid and a --uniform key"):
         plan_trials({"a": ["1"]}, {"a": (0.0, 1.0)}, 1, 0)
+
+
+@pytest.mark.slow
+def test_a_refuelling_sweep_counts_its_successes(tmp_path):
+    planned = plan_trials({}, {"task.elevation_error_deg": (0.0, 1.0)}, 2, seed=5)
+    record = run_sweep("refuel", tmp_path, planned, "local", workers=2)
+    saved = load_run(tmp_path)
+    flags = [t["outcome"]["numbers"]["success"] for t in record["trials"]]
+    assert saved.summary["success_rate"] == sum(flags) / 2
+    table = saved.tables[0]
+    assert "success" in table["columns"] and "criteria.peak_interface_force_N" in table["columns"]
+    for t in record["trials"]:                  # each trial is an ordinary refuel run folder
+        trial = load_run(tmp_path / t["folder"])
+        assert trial.summary["success"] == bool(t["outcome"]["numbers"]["success"])
+        assert trial.summary["elevation_error_deg"] == pytest.approx(
+            float(t["overrides"][0].split("=")[1]))

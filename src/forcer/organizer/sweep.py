@@ -30,8 +30,12 @@ __all__ = ["EXECUTORS", "Trial", "parse_grid", "parse_uniform", "plan_trials", "
 
 EXECUTORS = ("local", "serial", "ray")
 MAX_TRIALS = 10_000
+# the headline numbers a sweep tabulates and draws, where the trials' summaries have them
+# (closed-loop runs; the refuelling task)
 _HISTOGRAM_KEYS = ("tracking_x_rms_m", "tracking_z_rms_m", "F_int_Fz_peak_N",
-                   "contact.normal_force_mean_N")
+                   "contact.normal_force_mean_N", "criteria.peak_interface_force_N",
+                   "criteria.peak_sensor_wrench.Mx_Nm", "criteria.peak_sensor_wrench.My_Nm",
+                   "phase_time_s.INSERT", "phase_time_s.PUSH")
 
 
 @dataclass(frozen=True)
@@ -154,7 +158,8 @@ def run_trial(name: str, overrides, folder: str) -> dict:
 
 
 def _numbers(summary: dict, prefix: str = "") -> dict:
-    """The summary's finite numbers, nested keys joined by dots (timing left out)."""
+    """The summary's finite numbers and flags (1 or 0), nested keys joined by dots (timing
+    left out)."""
     numbers = {}
     for key, value in summary.items():
         if key == "timing":
@@ -162,8 +167,7 @@ def _numbers(summary: dict, prefix: str = "") -> dict:
         name = f"{prefix}{key}"
         if isinstance(value, dict):
             numbers.update(_numbers(value, name + "."))
-        elif isinstance(value, (int, float)) and not isinstance(value, bool) \
-                and math.isfinite(value):
+        elif isinstance(value, (int, float)) and math.isfinite(value):
             numbers[name] = float(value)
     return numbers
 
@@ -270,13 +274,17 @@ def _write_results(out: Path, record: dict) -> None:
 
     done = [t for t in record["trials"] if t["outcome"] is not None]
     keys = [k for k in _HISTOGRAM_KEYS if any(k in t["outcome"]["numbers"] for t in done)]
+    successes = [t["outcome"]["numbers"]["success"] for t in done
+                 if "success" in t["outcome"]["numbers"]]
+    flag = ["success"] if successes else []
     table = Table(f"Sweep of {record['experiment']}: {len(done)} of {len(record['trials'])} "
-                  "trials", ["trial", "overrides", "stop", "verdict", *keys])
+                  "trials", ["trial", "overrides", "stop", "verdict", *flag, *keys])
     for t in done:
         o = t["outcome"]
         swept = [v for v in t["overrides"] if not v.startswith("seed=")]
         table.add(t["folder"], ", ".join(swept) or "-",
                   o["stop"]["reason"] if o["stop"] else "ran to the end", o["verdict"],
+                  *(["yes" if o["numbers"].get("success") else "no"] if flag else []),
                   *(_cell(o["numbers"].get(k)) for k in keys))
     stopped = sum(1 for t in done if t["outcome"]["stop"] is not None)
     table.notes.append(f"{stopped} of {len(done)} trials ended on a stop; executor "
@@ -286,6 +294,10 @@ def _write_results(out: Path, record: dict) -> None:
                "stopped": stopped, "wall_s": record["wall_s"],
                "verdicts": {v: sum(1 for t in done if t["outcome"]["verdict"] == v)
                             for v in sorted({t["outcome"]["verdict"] for t in done})}}
+    if successes:
+        summary["success_rate"] = sum(successes) / len(successes)
+        table.notes.append(f"success in {sum(successes):.0f} of {len(successes)} trials "
+                           f"({100 * summary['success_rate']:.0f} %)")
     write_experiment(out, summary, [table])
     _histograms(out, done, keys)
 
