@@ -273,7 +273,11 @@ def write_histogram(values, label: str, title: str, path: Path) -> Path:
     """The distribution of ``values`` (a sweep's trials) as a histogram PNG."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6, 3.5))
-    ax.hist(values, bins=min(20, max(5, len(values) // 3)), color="#4477aa")
+    values = np.asarray(values, dtype=float)
+    spread = values.max() - values.min() if len(values) else 0.0
+    # values (nearly) all alike get one bar: finer bins than the floats can tell apart fail
+    bins = min(20, max(5, len(values) // 3)) if spread > 1e-9 * max(1.0, abs(values).max()) else 1
+    ax.hist(values, bins=bins, color="#4477aa")
     ax.set_xlabel(label)
     ax.set_ylabel("trials")
     ax.set_title(title)
