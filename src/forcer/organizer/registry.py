@@ -466,7 +466,8 @@ DEFAULT_REGISTRY = Registry([
                "(not a thesis test; the demonstration section 6.2 proposes) the nozzle seated "
                "in the port, the poppet open and the latch engaged, within the JR3's limits",
                run=_lazy("refuel", REFUEL), verdict=_lazy("refuel_verdict", REFUEL),
-               validate=_lazy("refuel_setup", REFUEL), progress_unit="s simulated"),
+               validate=_lazy("refuel_setup", REFUEL), progress_unit="s simulated",
+               demo=(DemoRun(),), in_quick_demo=False),
     Experiment("refuel-elevation", "the 2-DOF refuelling success rate against elevation "
                "error 0-4 deg (--set trials=N seed=S)",
                "(not a thesis test) the rigid mock-up nozzle enters within about 1.8 deg; "
