@@ -319,6 +319,7 @@ def _passive(run, others) -> Verdict:
 
 
 REFUEL = "forcer.organizer.refuel"
+FRICTION_ID = "forcer.organizer.friction_id"
 
 
 def _lazy(function: str, module: str = "forcer.organizer.experiments") -> Callable:
@@ -449,16 +450,16 @@ DEFAULT_REGISTRY = Registry([
                "plant: velocity sweeps, breakaway ramps, a quasi-static pose sweep",
                "recommendation: 'a statistical study of the PUMA arm' to re-evaluate Coulomb "
                "and viscous friction and estimate stiction (section 6.2)",
-               run=_lazy("friction_id", "forcer.organizer.friction_id"),
-               verdict=_lazy("friction_id_verdict", "forcer.organizer.friction_id"),
+               run=_lazy("friction_id", FRICTION_ID),
+               verdict=_lazy("friction_id_verdict", FRICTION_ID),
                demo=(DemoRun(),), in_quick_demo=False, progress_unit="steps",
                takes_overrides=False),
     Experiment("friction-compensation", "stationary, linear and circular tests before and "
                "after compensation with the identified friction (stiction) and gravity",
                "recommendation: compensate the identified friction, stiction included, to "
                "remove the stick-slip and the uncorrected errors (sections 5.3.1, 6.2)",
-               run=_lazy("friction_compensation", "forcer.organizer.friction_id"),
-               verdict=_lazy("friction_compensation_verdict", "forcer.organizer.friction_id"),
+               run=_lazy("friction_compensation", FRICTION_ID),
+               verdict=_lazy("friction_compensation_verdict", FRICTION_ID),
                demo=(DemoRun(),), in_quick_demo=False, progress_unit="runs",
                takes_overrides=False),
     Experiment("refuel", "the refuelling task on the UARRSI mock-up with the 2-DOF law "
