@@ -18,7 +18,6 @@ from pathlib import Path
 
 import numpy as np
 
-from forcer.model.parameters import parameters_path
 from forcer.control import trajectory as paths
 from forcer.control.joint_pd import JointPD
 from forcer.control.trajectory import Interpolator, SetPointTable
@@ -32,6 +31,7 @@ from forcer.hardware.interface import ArmInterface
 from forcer.hardware.sim.arm import SimulatedArm
 from forcer.hardware.sim.faults import FaultyArm, FaultyParallel
 from forcer.hardware.sim.scenes import Scene
+from forcer.model.parameters import parameters_path
 from forcer.model.puma560 import Puma560
 from forcer.organizer.outdir import prepare_out_dir
 from forcer.organizer.results import summarize
