@@ -87,3 +87,25 @@ def test_six_dof_keys_are_checked(overrides, message):
 def test_the_stiffness_law_is_six_dof_only():
     with pytest.raises(ConfigError, match="'stiffness' is not allowed"):
         load_run_config("plate-press", ["controller.force_term='stiffness'"])
+
+
+def test_the_six_dof_law_run_in_chunks_holds_one_target():
+    """A task runs the law in chunks (the refuelling task does, 10 ms at a time): given the
+    start pose as q_hold, every chunk keeps the same held y and orientation, so the chunks
+    are the one long run cycle for cycle."""
+    from forcer.organizer.runner import build
+
+    overrides = ["trajectory.rotation_step_W_deg=[6, -8, 4]", "trajectory.step_W_m=[0, 0, 0]",
+                 "duration_s=0.3"]
+    errors = []
+    for chunks in (1, 6):
+        config = load_run_config("six-dof-step", overrides)
+        built = build(config)
+        servo = built.servo
+        q_start = servo.hw.read_encoders()
+        for _ in range(chunks):
+            servo.run_impedance(built.interpolator, 300 // chunks, q_hold=q_start)
+        errors.append(servo.history.array("pose_error_W"))
+        servo.parallel.close()
+    np.testing.assert_array_equal(errors[0], errors[1])
+    assert np.linalg.norm(errors[0][-1, 3:]) < 0.5 * np.radians(np.linalg.norm([6, -8, 4]))
