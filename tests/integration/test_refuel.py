@@ -87,7 +87,29 @@ def test_a_misaligned_port_aborts_safely_with_its_phase_and_reason(tmp_path):
     assert not latch_engaged(params, float(truth["poppet_m"][-1]))
 
 
+@pytest.mark.slow
+def test_six_dof_refuel_seats_the_nozzle_with_the_wrist_off_the_singularity(tmp_path):
+    """The same task under the six-DOF law (task.law=six-dof, refuel-6dof.toml): judged from
+    the simulation as the 2-DOF run, and the wrist stays far from q5 = 0 all the way."""
+    summary = refuel(tmp_path, ["task.law=six-dof"], video_frames=0)
+    depth, radial, params, poppet = _deepest_seat(tmp_path)
+    seated = params.port_depth_m + params.poppet_stroke_m - params.latch_margin_m
+    q5 = np.degrees(load_run(tmp_path).history.array("q")[:, 4])
+    print(f"\nrefuel six-dof 0 deg: deepest {1000 * depth:.2f} mm, radial {1000 * radial:.2f} "
+          f"mm, poppet {1000 * poppet:.2f} mm, q5 {q5.min():.1f}..{q5.max():.1f} deg, axis "
+          f"{summary['criteria']['simulation']['axis_misalignment_deg']:.2f} deg off the bore")
+    assert summary["law"] == "six-dof"
+    assert depth >= seated - 0.001 and radial <= NOZZLE_CLEARANCE_M + 0.0005
+    assert latch_engaged(params, poppet)
+    assert summary["success"] and summary["criteria"]["simulation"]["seated"]
+    assert summary["criteria"]["within_jr3_limits"]
+    assert [e["phase"] for e in summary["timeline"]] == [
+        "APPROACH", "CONTACT", "SLIDE", "INSERT", "PUSH", "LATCH", "DISCONNECT", "RETRACT"]
+    assert q5.max() < -15.0                              # 15 deg or more from the singularity
+
+
 @pytest.mark.parametrize("item, said", [
+    ("task.law=rigid", "task.law = 'rigid' is not allowed; allowed: two-dof, six-dof"),
     ("task.push_force_N=-1", "task.push_force_N = -1 is not allowed"),
     ("task.elevation_error_deg=12", "task.elevation_error_deg = 12 is not allowed"),
     ("controller.K_N_per_m=-1", "controller.K_N_per_m")])

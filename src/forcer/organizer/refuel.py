@@ -39,25 +39,35 @@ __all__ = ["DESIGN_Q_DEG", "elevation_trials", "judge_seated", "refuel", "refuel
            "sensor_frame_peaks", "write_timeline_figure"]
 
 DESIGN_Q_DEG = (0.0, -120.0, 0.0, 0.0, 0.0, 0.0)
+# the six-DOF law's design pose: the same tool orientation (q3 + 20 deg, q5 - 20 deg), the wrist
+# tilted off the singularity q5 = 0 of the 2-DOF pose. With the orientation held along the port
+# axis q5 falls as the tip rises (-20 deg seated, -25 at the approach point, -38 at the start
+# 10 cm above it), so the whole task stays 20 deg or more from q5 = 0: largest effective mass
+# about 3.1 kg / sin^2 q5 = 27 kg or less, far below the DLS's 500 kg. (A tilt the other way,
+# q5 > 0, crosses q5 = 0 on the way up and takes q3 below its -45 deg limit at the start.)
+DESIGN_Q6_DEG = (0.0, -120.0, 20.0, 0.0, -20.0, 0.0)
+START_ABOVE6_M = 0.10
+LAWS = {"two-dof": "refuel-2dof.toml", "six-dof": "refuel-6dof.toml"}
 DESIGN_DEPTH_M = 0.05
 START_ABOVE_M = 0.10          # the start pose: this far above the approach point
 JR3_LIMITS = (111.2, 111.2, 222.4, 8.473, 8.473, 8.473)      # Table 4.1: N, N m
 SEATED_TOLERANCE_M = 0.001    # the simulation check's allowance on the seated depth
 
 
-def _scenario_path() -> Path:
+def _scenario_path(law: str = "two-dof") -> Path:
     from importlib import resources
 
-    return Path(str(resources.files("forcer.data") / "tasks" / "refuel-2dof.toml"))
+    return Path(str(resources.files("forcer.data") / "tasks" / LAWS[law]))
 
 
-def _split(overrides) -> tuple[list[str], dict, float, tuple]:
-    """(run-config overrides, task settings, elevation error deg, estimate error (x, z) m)
-    from ``key=value`` items: ``task.<field>`` goes to RefuelConfig,
-    ``task.elevation_error_deg`` to the scene, ``task.estimate_error_m`` to the estimate."""
+def _split(overrides) -> tuple[list[str], dict, float, tuple, str]:
+    """(run-config overrides, task settings, elevation error deg, estimate error (x, z) m,
+    law) from ``key=value`` items: ``task.<field>`` goes to RefuelConfig,
+    ``task.elevation_error_deg`` to the scene, ``task.estimate_error_m`` to the estimate,
+    ``task.law`` picks the task file (two-dof: refuel-2dof.toml, six-dof: refuel-6dof.toml)."""
     import tomllib
 
-    run, task, error, offset = [], {}, 0.0, (0.0, 0.0)
+    run, task, error, offset, law = [], {}, 0.0, (0.0, 0.0), "two-dof"
     for item in overrides:
         key, sep, text = item.partition("=")
         if not sep:
@@ -70,7 +80,12 @@ def _split(overrides) -> tuple[list[str], dict, float, tuple]:
         except tomllib.TOMLDecodeError:
             value = text
         name = key[len("task."):]
-        if name == "elevation_error_deg":
+        if name == "law":
+            if value not in LAWS:
+                raise ConfigError(f"task.law = {value!r} is not allowed; allowed: "
+                                  + ", ".join(LAWS))
+            law = value
+        elif name == "elevation_error_deg":
             if isinstance(value, bool) or not isinstance(value, (int, float)) or \
                     not -10.0 <= value <= 10.0:
                 raise ConfigError(f"task.elevation_error_deg = {value!r} is not allowed; "
@@ -88,12 +103,46 @@ def _split(overrides) -> tuple[list[str], dict, float, tuple]:
         elif name in RefuelConfig.__dataclass_fields__:
             task[name] = value
         else:
-            raise ConfigError(f"unknown task key {key!r}; allowed: task.elevation_error_deg, "
+            raise ConfigError(f"unknown task key {key!r}; allowed: task.law, "
+                              "task.elevation_error_deg, "
                               "task.estimate_error_m, "
                               "task.timeouts_s.<PHASE>, "
                               + ", ".join(f"task.{n}" for n in RefuelConfig.__dataclass_fields__
                                           if n != "timeouts_s"))
-    return run, task, error, offset
+    return run, task, error, offset, law
+
+
+def _pose_for(model, q_guess, tip_xz, axis_xz) -> np.ndarray:
+    """Joints (0, q2, q3, 0, q5, 0) near ``q_guess`` that put the tool tip at ``tip_xz``
+    with the tool axis along ``axis_xz`` (world x, z; the arm's plane): Newton on q2, q3, q5
+    with a finite-difference Jacobian. ConfigError if it does not converge (out of reach)."""
+    q = np.asarray(q_guess, dtype=float).copy()
+    idx = [1, 2, 4]
+    X = model.fkine(q)
+    first = np.array([X[0, 3], X[2, 3], X[0, 2]])
+    goal = np.array([tip_xz[0], tip_xz[1], axis_xz[0]])
+
+    def residual(q, target):
+        X = model.fkine(q)
+        return np.array([X[0, 3], X[2, 3], X[0, 2]]) - target
+
+    # continuation from the guess's own tip to the goal, so Newton stays on its branch
+    for s in np.linspace(0.1, 1.0, 10):
+        target = first + s * (goal - first)
+        for _ in range(30):
+            r = residual(q, target)
+            if np.linalg.norm(r) < 1e-10:
+                break
+            J = np.empty((3, 3))
+            for j, i in enumerate(idx):
+                dq = q.copy()
+                dq[i] += 1e-7
+                J[:, j] = (residual(dq, target) - r) / 1e-7
+            q[idx] -= np.linalg.solve(J, r)
+    if np.linalg.norm(residual(q, goal)) < 1e-9:
+        return q
+    raise ConfigError(f"refuel: no six-dof pose puts the tip at {tuple(tip_xz)} along the port "
+                      "axis (out of reach)")
 
 
 def refuel_setup(overrides=()):
@@ -105,13 +154,13 @@ def refuel_setup(overrides=()):
     from forcer.model.puma560 import Puma560
     from forcer.organizer.scenario import load_run_config
 
-    run_overrides, task_values, error, offset = _split(overrides)
+    run_overrides, task_values, error, offset, law = _split(overrides)
     task = RefuelConfig(nozzle_radius_m=NOZZLE_HEAD_RADIUS_M, **task_values)
-    base = load_run_config(_scenario_path(), run_overrides)
+    base = load_run_config(_scenario_path(law), run_overrides)
     if base.scene != "uarrsi-mockup":
         raise ConfigError(f"refuel: plant.scene.name must be 'uarrsi-mockup', got {base.scene!r}")
     model = Puma560.from_preset(base.controller_set, payload=base.payload)
-    design = np.deg2rad(DESIGN_Q_DEG)
+    design = np.deg2rad(DESIGN_Q_DEG if law == "two-dof" else DESIGN_Q6_DEG)
     tip = model.fkine(design)[:3, 3]
     nominal = Scene.make("uarrsi-mockup", **{k: v for k, v in base.scene_params.items()
                                              if k not in ("port_x_m", "height_m")}).params
@@ -134,13 +183,18 @@ def refuel_setup(overrides=()):
     # tip at y = d2 = 0.14909 m, the plant's corke-1994 set at 0.15005 m, the port at 0.15)
     planar = model.planar()
     above = (port.lip + task.contact_up_ramp_m * port.up_ramp
-             + (task.standoff_m + START_ABOVE_M) * port.ramp_normal - task.nozzle_radius_m * port.down)
-    q23 = planar.inverse_position(float(above[0]), float(above[1]), elbow="up")
-    start = np.array([0.0, q23[0], q23[1], 0.0, 0.0, 0.0])
+             + (task.standoff_m + (START_ABOVE_M if law == "two-dof" else START_ABOVE6_M))
+             * port.ramp_normal - task.nozzle_radius_m * port.down)
+    if law == "two-dof":
+        q23 = planar.inverse_position(float(above[0]), float(above[1]), elbow="up")
+        start = np.array([0.0, q23[0], q23[1], 0.0, 0.0, 0.0])
+    else:
+        # the six-DOF law holds the start's orientation: the nozzle along the estimated axis
+        start = _pose_for(model, design, above, port.u)
     true_params = {**placed, "port_axis_deg": nominal.port_axis_deg + error}
     start_deg = ", ".join(f"{v:.9g}" for v in np.degrees(start))
     scene_items = [f"plant.scene.{k}={v!r}" for k, v in true_params.items()]
-    config = load_run_config(_scenario_path(), [*run_overrides, *scene_items,
+    config = load_run_config(_scenario_path(law), [*run_overrides, *scene_items,
                                                 f"trajectory.start_q_deg=[{start_deg}]"])
     # the placement is in the recorded document; the label shows the user's settings only
     config = dataclasses.replace(config, overrides=tuple(overrides))
@@ -351,7 +405,8 @@ def write_timeline_figure(out: Path) -> Path:
     summary = json.loads((Path(out) / "summary.json").read_text())
     verdict = "success" if summary.get("success") else "no success"
     abort = summary.get("abort")
-    fig.suptitle(f"refuel, 2-DOF law, elevation error {summary.get('elevation_error_deg', 0):g} "
+    law = "six-DOF" if summary.get("law") == "six-dof" else "2-DOF"
+    fig.suptitle(f"refuel, {law} law, elevation error {summary.get('elevation_error_deg', 0):g} "
                  f"deg: {verdict}" + (f" (abort in {abort['phase']}: {abort['reason']})"
                                       if abort else ""), fontsize=9)
     return _save(fig, Path(out) / "refuel-timeline.png")
