@@ -468,8 +468,9 @@ def validate_elevation(overrides) -> None:
 
 
 def refuel_elevation(out: Path, overrides, progress=None) -> dict:
-    """The 2-DOF law's success rate against elevation error (0-4 deg), ``trials`` runs per
-    angle (``--set trials=N seed=S``), each in its own folder."""
+    """The success rate against elevation error (0-4 deg), ``trials`` runs per angle
+    (``--set trials=N seed=S``), each in its own folder; the 2-DOF law, or the six-DOF law
+    with ``--set task.law=six-dof``."""
     from forcer.organizer.experiments import write_experiment
     from forcer.organizer.outdir import prepare_out_dir
     from forcer.organizer.tables import Table
@@ -487,10 +488,13 @@ def refuel_elevation(out: Path, overrides, progress=None) -> dict:
                             "seated_depth_m": s["criteria"]["seated_depth_m"]})
         if progress is not None:
             progress(done + 1, len(runs))
-    table = Table(f"2-DOF law: refuelling success against elevation error ({trials} trials "
+    law = "six-DOF" if any(item.replace(" ", "") == "task.law=six-dof" for item in rest) \
+        else "2-DOF"
+    table = Table(f"{law} law: refuelling success against elevation error ({trials} trials "
                   f"per angle, seed {seed})", ["elevation error (deg)", "success", "rate",
                                                "failures (phase: count)"])
-    summary = {"name": "refuel-elevation", "trials": trials, "seed": seed, "rates": {},
+    summary = {"name": "refuel-elevation", "law": "six-dof" if law == "six-DOF" else "two-dof",
+               "trials": trials, "seed": seed, "rates": {},
                "cases": {}, "wall_s": None}
     for angle, results in rows.items():
         ok = sum(r["success"] for r in results)
