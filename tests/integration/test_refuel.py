@@ -105,7 +105,13 @@ def test_six_dof_refuel_seats_the_nozzle_with_the_wrist_off_the_singularity(tmp_
     assert summary["criteria"]["within_jr3_limits"]
     assert [e["phase"] for e in summary["timeline"]] == [
         "APPROACH", "CONTACT", "SLIDE", "INSERT", "PUSH", "LATCH", "DISCONNECT", "RETRACT"]
-    assert q5.max() < -15.0                              # 15 deg or more from the singularity
+    assert q5.max() < -10.0       # 10 deg or more from q5 = 0: effective mass 103 kg at most
+    # the held orientation was trimmed in free space: the soft rotation drooped 1.7 deg at
+    # the approach point (the model's gravity error through the tool's lever), and seated
+    # the nozzle lies along the bore (1.4 deg off it without the trim)
+    trim = summary["events"]["orientation_trim"]
+    assert abs(trim["error_before_deg"]) > 1.0 and abs(trim["error_at_last_trim_deg"]) < 0.5
+    assert summary["criteria"]["simulation"]["axis_misalignment_deg"] < 0.5
 
 
 @pytest.mark.parametrize("item, said", [

@@ -107,6 +107,8 @@ _RANGES = {
     "jam_progress_m": (0.0, 0.01),
 }
 _TIMEOUT_RANGE = (0.1, 600.0)
+TRIM_ROUNDS = 3               # six-DOF law: orientation trims at the approach point ...
+TRIM_SETTLE_S = 0.4           # ... and the settling time before each
 
 
 @dataclass(frozen=True)
@@ -402,7 +404,43 @@ class RefuelTask:
                 raise _Abort(f"unexpected contact in free space ({np.linalg.norm(self.F):.1f} N)")
             if np.allclose(self.x0, self.approach) and \
                     np.linalg.norm(self.x - self.approach) < c.approach_tolerance_m:
+                self._trim_orientation()
                 return
+
+    def _six_dof(self) -> bool:
+        return getattr(self.servo.config, "law", None) == "six-dof" and self.q_hold is not None
+
+    def _tool_elevation(self, q) -> float:
+        """The tool axis's angle below the horizontal in the arm's plane (rad), by the
+        controller's kinematics."""
+        a = self.servo.model.fkine(q)[:3, 2]
+        return math.atan2(-a[2], -a[0])
+
+    def _trim_orientation(self) -> None:
+        """Six-DOF law only: in free space at the approach point, bring the measured tool axis
+        onto the estimated port axis. The law's orientation is soft (K_rot), so the model's
+        errors (gravity, through the tool's lever) leave it drooping by degrees; the task
+        turns the held orientation (q_hold's q5: a rotation about the y axis, in the arm's
+        plane) by the measured error, TRIM_ROUNDS times, the arm settling TRIM_SETTLE_S
+        between. Recorded in the events."""
+        if not self._six_dof():
+            return
+        chunk_s = self.config.chunk_cycles * self.clock.servo_period_s
+        target = math.radians(self.port.axis_elevation_deg)
+        first = None
+        for _ in range(TRIM_ROUNDS):
+            for _ in range(max(1, round(TRIM_SETTLE_S / chunk_s))):
+                self._drive(self.x0)
+            error = target - self._tool_elevation(self.servo.hw.read_encoders())
+            first = error if first is None else first
+            bumped = self.q_hold.copy()
+            bumped[4] += 1e-4
+            slope = (self._tool_elevation(bumped) - self._tool_elevation(self.q_hold)) / 1e-4
+            self.q_hold[4] += error / slope
+        self.result.events["orientation_trim"] = {
+            "time_s": self.t, "error_before_deg": math.degrees(first),
+            "error_at_last_trim_deg": math.degrees(error),
+            "q5_hold_deg": math.degrees(self.q_hold[4])}
 
     def _contact(self) -> None:
         c, p = self.config, self.port
