@@ -568,6 +568,10 @@ class RefuelTask:
     def _disconnect(self) -> None:
         c, p = self.config, self.port
         peak = 0.0
+        if self._six_dof():
+            # the nozzle has turned towards the true bore: hold that orientation (and y) on
+            # the way out rather than turning back to the estimate's against the bore
+            self.q_hold = np.asarray(self.servo.hw.read_encoders(), dtype=float).copy()
         self._relax(c.release_s)                   # release: no force asked for
         while True:
             self._timed_out()
