@@ -42,8 +42,9 @@ DESIGN_Q_DEG = (0.0, -120.0, 0.0, 0.0, 0.0, 0.0)
 # the six-DOF law's design pose: the same tool orientation (q3 + 20 deg, q5 - 20 deg), the wrist
 # tilted off the singularity q5 = 0 of the 2-DOF pose. With the orientation held along the port
 # axis q5 falls as the tip rises (-20 deg seated, -25 at the approach point, -38 at the start
-# 10 cm above it), so the whole task stays 20 deg or more from q5 = 0: largest effective mass
-# about 3.1 kg / sin^2 q5 = 27 kg or less, far below the DLS's 500 kg. (A tilt the other way,
+# 10 cm above it; the task's orientation trim moves it by about 1.6 deg), so a run stays
+# between -38 and -14 deg: largest effective mass about 3.1 kg / sin^2 q5 = 51 kg or less, far
+# below the DLS's 500 kg. (A tilt the other way,
 # q5 > 0, crosses q5 = 0 on the way up and takes q3 below its -45 deg limit at the start.)
 DESIGN_Q6_DEG = (0.0, -120.0, 20.0, 0.0, -20.0, 0.0)
 START_ABOVE6_M = 0.10
