@@ -44,10 +44,9 @@ DESIGN_Q_DEG = (0.0, -120.0, 0.0, 0.0, 0.0, 0.0)
 # axis q5 falls as the tip rises (-20 deg seated, -25 at the approach point, -38 at the start
 # 10 cm above it; the task's orientation trim moves it by about 1.6 deg), so a run stays
 # between -38 and -14 deg: largest effective mass about 3.1 kg / sin^2 q5 = 51 kg or less, far
-# below the DLS's 500 kg. (A tilt the other way,
-# q5 > 0, crosses q5 = 0 on the way up and takes q3 below its -45 deg limit at the start.)
+# below the DLS's 500 kg. (A tilt the other way, q5 > 0, crosses q5 = 0 on the way up and
+# takes q3 below its -45 deg limit at the start.)
 DESIGN_Q6_DEG = (0.0, -120.0, 20.0, 0.0, -20.0, 0.0)
-START_ABOVE6_M = 0.10
 LAWS = {"two-dof": "refuel-2dof.toml", "six-dof": "refuel-6dof.toml"}
 DESIGN_DEPTH_M = 0.05
 START_ABOVE_M = 0.10          # the start pose: this far above the approach point
@@ -184,8 +183,7 @@ def refuel_setup(overrides=()):
     # tip at y = d2 = 0.14909 m, the plant's corke-1994 set at 0.15005 m, the port at 0.15)
     planar = model.planar()
     above = (port.lip + task.contact_up_ramp_m * port.up_ramp
-             + (task.standoff_m + (START_ABOVE_M if law == "two-dof" else START_ABOVE6_M))
-             * port.ramp_normal - task.nozzle_radius_m * port.down)
+             + (task.standoff_m + START_ABOVE_M) * port.ramp_normal - task.nozzle_radius_m * port.down)
     if law == "two-dof":
         q23 = planar.inverse_position(float(above[0]), float(above[1]), elbow="up")
         start = np.array([0.0, q23[0], q23[1], 0.0, 0.0, 0.0])
