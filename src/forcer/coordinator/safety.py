@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from forcer.errors import Interrupted, SafetyStop
+from forcer.sensing.jr3 import AXES
 
 __all__ = ["SafetyLimits", "StopRequest", "check_coefficient_age", "check_finite",
            "check_force_step", "check_joint_range", "check_loss_rate",
@@ -142,8 +143,6 @@ def check_force_step(counts_new: list, counts_old: list, allowed_counts: list,
     consecutive new samples."""
     for i, (a, b, allowed) in enumerate(zip(counts_new, counts_old, allowed_counts)):
         if abs(a - b) > allowed:
-            from forcer.sensing.jr3 import AXES
-
             unit = "N" if i < 3 else "N m"
             raise SafetyStop(f"force sensor: {AXES[i]} changed by {a - b:+d} counts "
                              f"({(a - b) * count_size[i]:+.1f} {unit}) between two samples "

@@ -233,7 +233,7 @@ class ServoProcessor:
         self.missed = 0
         self.readings = 0
         self.readings_tried = 0
-        self.last_counts = None
+        self.last_counts = None          # the newest sample's counts (a list of 6 ints)
         # lock-step coefficients are always exactly one Parallel period old; two late answers
         # are ridden through on older ones
         self.max_age = (config.safety.max_coefficient_age
@@ -250,13 +250,12 @@ class ServoProcessor:
         self._lost = [False] * config.safety.loss_window     # the last reads: lost or not
         self._lost_count = 0
         self._loss_reason = ""
-        self._last_counts = None
         force_step, moment_step = config.safety.max_force_step
-        self._step_counts = [force_step * (COUNT_MAX + 1)] * 3 + [moment_step * (COUNT_MAX + 1)] * 3
+        self._step_counts = ([force_step * (COUNT_MAX + 1)] * 3
+                             + [moment_step * (COUNT_MAX + 1)] * 3)
         self._to_current = model.motors.torque_to_current
         self._current_limits = model.motors.current_limit_A.tolist()
         self._saturated = [0] * 6                # cycles in a row at the amplifier limit
-        self._saturated_any = False
         self._max_saturated = clock.servo_cycles(config.safety.max_saturated_s)
         # frozen encoders: checked every 50 ms against the readings at the last check
         self._frozen_every = max(1, clock.servo_cycles(0.05))
@@ -307,11 +306,10 @@ class ServoProcessor:
         self.readings += 1
         self.F_int = self.pipeline.interface_force(reading.counts, q, reading.saturated)
         counts = reading.counts.tolist()
-        if self._last_counts is not None:       # after MAXFOR, so an overload is named so
-            check_force_step(counts, self._last_counts, self._step_counts,
+        if self.last_counts is not None:        # after MAXFOR, so an overload is named so
+            check_force_step(counts, self.last_counts, self._step_counts,
                              self.pipeline.spec.count_size)
-        self._last_counts = counts
-        self.last_counts = reading.counts
+        self.last_counts = counts
 
     def _count_loss(self, lost: bool) -> None:
         """The windowed loss rate of the force reads (a ring of the last reads)."""
@@ -331,9 +329,8 @@ class ServoProcessor:
         if not all(-limit < c < limit for c, limit in zip(current.tolist(),
                                                            self._current_limits)):
             current = self._saturate(current)
-        elif self._saturated_any:
+        elif any(self._saturated):
             self._saturated = [0] * 6
-            self._saturated_any = False
         self.hw.write_currents(current)
         self.history.append(self._clock.time_s(self.tick), phase, q, qd, x_2dof, x0,
                             self.F_int, tau, current, age, set_point, self.missed,
@@ -355,7 +352,6 @@ class ServoProcessor:
         clipped = np.clip(current, -limits, limits)
         at_limit = (np.abs(current) >= limits).tolist()
         self._saturated = [n + 1 if hit else 0 for n, hit in zip(self._saturated, at_limit)]
-        self._saturated_any = True
         check_saturated_current(self._saturated, self._max_saturated)
         return clipped
 
@@ -402,24 +398,28 @@ class ServoProcessor:
                          "not_used_because": why} for tick, packet, why in self.packets],
         }
 
-    def _add_friction(self, q, qd, tau) -> None:
+    def _add_friction(self, q, qd, tau, gravity_Nm=None) -> None:
         """Add the friction compensation to ``tau`` (in place), if it is on. With stiction,
         the direction a joint at rest is pushed is that of the torque beyond the model's
-        gravity, tau - S(q) (gravity alone does not ask a joint to move)."""
+        gravity, tau - S(q) (gravity alone does not ask a joint to move); ``gravity_Nm``:
+        S(q) if the caller has it already."""
         mode = self.config.friction_compensation
         if mode == "coulomb-viscous":
             tau += friction_compensation(self.model.friction_model, qd)
         elif mode == "stiction":
+            if gravity_Nm is None:
+                gravity_Nm = self.model.dynamics.gravity(q)
             tau += friction_compensation(self.model.friction_model, qd, stiction=True,
-                                         torque_demand=tau - self.model.dynamics.gravity(q))
+                                         torque_demand=tau - gravity_Nm)
 
     # -- modes ----------------------------------------------------------------------------
     def _hold_cycle(self, q_ref) -> None:
         """One cycle of joint PD with gravity compensation towards q_ref (pose moves)."""
         q, qd = self._measure()
         self._read_force(q)
-        tau = self.model.gravity(q) + self.config.move_pd.torque(q_ref, q, qd)
-        self._add_friction(q, qd, tau)
+        g = self.model.gravity(q)
+        tau = g + self.config.move_pd.torque(q_ref, q, qd)
+        self._add_friction(q, qd, tau, g)
         self._send(tau, q, qd, self.planar.position(q[1:3]), self.planar.position(q_ref[1:3]),
                    PHASES["move"], 0)
 
@@ -487,9 +487,10 @@ class ServoProcessor:
             else:
                 tau23 = full_law_torque(planar, q23, qd23, gains, x0, v0, F_xz,
                                         self.config.force_term)
-            tau = pd.torque(q_hold, q, qd) + gravity(q)
+            g = gravity(q)
+            tau = pd.torque(q_hold, q, qd) + g
             tau[1:3] = tau23
-            self._add_friction(q, qd, tau)
+            self._add_friction(q, qd, tau, g)
             if simplified and self._clock.is_parallel_tick(self.tick):
                 self.parallel.post(self.tick, q23)
             self._send(tau, q, qd, x, x0, impedance, age, interpolator.set_point_index)

@@ -23,12 +23,13 @@ import math
 import os
 import signal
 from collections import deque
+from contextlib import suppress
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
-from forcer.errors import ConfigError, SensorTimeout
+from forcer.errors import ConfigError, SensorFault, SensorTimeout
 from forcer.hardware.interface import ArmInterface
 from forcer.sensing.jr3 import COUNT_MAX, COUNT_MIN, decode_packet, encode_packet
 
@@ -176,6 +177,7 @@ class FaultyArm(ArmInterface):
         self._rng = np.random.default_rng(seed)
         self._reads: dict[Fault, int] = {}           # reads since the fault began
         self._held: dict[Fault, object] = {}         # a stuck packet or reading
+        self._happened: set[Fault] = set()           # plant faults (each happens once)
         self._recent = deque(maxlen=51)              # the last packets read (for delays)
 
     def __getattr__(self, name):                     # plant, sensor, current_A, ...
@@ -202,8 +204,8 @@ class FaultyArm(ArmInterface):
 
     def wait_for_interrupt(self) -> int:
         for fault in self._plant:
-            if fault not in self._held and fault.active(self.arm.time_us):
-                self._held[fault] = True                  # a plant fault happens once
+            if fault not in self._happened and fault.active(self.arm.time_us):
+                self._happened.add(fault)
                 plant = self.arm.plant
                 if fault.kind == "plant-nan":
                     plant.data.qpos[fault.channel] = math.nan
@@ -239,10 +241,6 @@ class FaultyArm(ArmInterface):
     def read_force_packet(self) -> np.ndarray:
         now = self.arm.time_us
         active = [f for f in self._sensor if f.active(now)]
-        if not active:
-            packet = self.arm.read_force_packet()
-            self._recent.append(packet)
-            return packet
         for fault in active:                              # losses first: no packet at all
             if fault.kind == "packet-drop":
                 i = self._reads[fault] = self._reads.get(fault, -1) + 1
@@ -282,7 +280,7 @@ class FaultyArm(ArmInterface):
             return words
         try:
             reading = decode_packet(packet)
-        except Exception:           # already corrupted by an earlier fault: leave it so
+        except SensorFault:         # already corrupted by an earlier fault: leave it so
             return packet
         counts, saturated = reading.counts.copy(), reading.saturated.copy()
         axis = fault.channel
@@ -362,8 +360,6 @@ class FaultyParallel:
 
 
 def _kill(pid: int, signum: int) -> None:
-    try:
+    with suppress(ProcessLookupError):       # already gone
         os.kill(pid, signum)
-    except ProcessLookupError:       # already gone
-        pass
 
