@@ -541,8 +541,8 @@ def write_video(out: Path, max_frames: int = 120, fps: int = 10, width: int = 48
     import mujoco
     from PIL import Image, ImageDraw
 
-    from forcer.errors import ForcerError
     from forcer.hardware.sim.plant import MujocoPlant
+    from forcer.hardware.sim.render import offscreen_renderer
     from forcer.hardware.sim.scenes import Scene
     from forcer.model.parameters import load_parameters, preset_path
     from forcer.model.payload import load_payload
@@ -560,28 +560,17 @@ def write_video(out: Path, max_frames: int = 120, fps: int = 10, width: int = 48
     truth = np.load(out / "plant_truth.npz")
     timeline = json.loads((out / "task.json").read_text())["timeline"]
     rows = np.unique(np.linspace(0, len(t) - 1, max(1, max_frames)).astype(int))
-    try:
-        renderer = mujoco.Renderer(model, height, width)
-    except Exception as exc:       # the GL backend failed to start
-        raise ForcerError(f"offscreen rendering is not available ({exc}); install libosmesa6 "
-                          "and set MUJOCO_GL=osmesa before MuJoCo is imported") from None
-    camera = mujoco.MjvCamera()
-    camera.lookat[:] = VIDEO_LOOKAT
-    camera.distance, camera.azimuth, camera.elevation = VIDEO_CAMERA
     frames = []
-    try:
+    with offscreen_renderer(model, width, height, VIDEO_LOOKAT, *VIDEO_CAMERA) as render:
         for i in rows:
             data.qpos[:6] = q[i]
             k = min(int(np.searchsorted(truth["t"], t[i])), len(truth["t"]) - 1)
             data.qpos[poppet_adr] = truth["poppet_m"][k]
             mujoco.mj_kinematics(model, data)
-            renderer.update_scene(data, camera)
-            image = Image.fromarray(renderer.render())
+            image = Image.fromarray(render(data))
             phase = next((e["phase"] for e in reversed(timeline) if e["start_s"] <= t[i]), "")
             ImageDraw.Draw(image).text((8, 8), f"t = {t[i]:5.2f} s  {phase}", fill=(255, 255, 0))
             frames.append(image)
-    finally:
-        renderer.close()
     path = out / VIDEO_NAME
     frames[0].save(path, save_all=True, append_images=frames[1:], duration=int(1000 / fps),
                    loop=0)

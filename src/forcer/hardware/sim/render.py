@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import mujoco
@@ -9,7 +10,32 @@ import numpy as np
 
 from forcer.errors import ForcerError
 
-__all__ = ["render_png"]
+__all__ = ["offscreen_renderer", "render_png"]
+
+
+@contextlib.contextmanager
+def offscreen_renderer(model: mujoco.MjModel, width: int, height: int, lookat,
+                       distance: float, azimuth: float, elevation: float):
+    """Yield ``render(data) -> image`` (an RGB array) from a fixed camera, closing the
+    renderer after. Raises ForcerError with the remedy if no offscreen OpenGL is available."""
+    try:
+        renderer = mujoco.Renderer(model, height, width)
+    except Exception as exc:   # the GL backend failed to start
+        raise ForcerError(
+            f"offscreen rendering is not available ({exc}); install Debian's libosmesa6 "
+            "(scripts/install-system-packages) and set MUJOCO_GL=osmesa before MuJoCo is "
+            "imported") from None
+    camera = mujoco.MjvCamera()
+    camera.lookat[:] = lookat
+    camera.distance, camera.azimuth, camera.elevation = distance, azimuth, elevation
+
+    def render(data: mujoco.MjData) -> np.ndarray:
+        renderer.update_scene(data, camera)
+        return renderer.render()
+    try:
+        yield render
+    finally:
+        renderer.close()
 
 
 def render_png(model: mujoco.MjModel, data: mujoco.MjData, path: str | Path,
@@ -21,21 +47,9 @@ def render_png(model: mujoco.MjModel, data: mujoco.MjData, path: str | Path,
     """
     import matplotlib.image
 
-    try:
-        renderer = mujoco.Renderer(model, height, width)
-    except Exception as exc:   # the GL backend failed to start
-        raise ForcerError(
-            f"offscreen rendering is not available ({exc}); install Debian's libosmesa6 "
-            "(scripts/install-system-packages) and set MUJOCO_GL=osmesa before MuJoCo is "
-            "imported") from None
-    try:
-        camera = mujoco.MjvCamera()
-        camera.lookat[:] = lookat
-        camera.distance, camera.azimuth, camera.elevation = distance, azimuth, elevation
-        renderer.update_scene(data, camera)
-        image = renderer.render()
-    finally:
-        renderer.close()
+    with offscreen_renderer(model, width, height, lookat, distance, azimuth,
+                            elevation) as render:
+        image = render(data)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     matplotlib.image.imsave(path, np.ascontiguousarray(image))
