@@ -151,7 +151,6 @@ def refuel_setup(overrides=()):
     pose (rad), the elevation error (deg))."""
     from forcer.hardware.sim.geometry import NOZZLE_HEAD_RADIUS_M
     from forcer.hardware.sim.scenes import Scene, port_geometry
-    from forcer.model.puma560 import Puma560
     from forcer.organizer.scenario import load_run_config
 
     run_overrides, task_values, error, offset, law = _split(overrides)
@@ -159,7 +158,7 @@ def refuel_setup(overrides=()):
     base = load_run_config(_scenario_path(law), run_overrides)
     if base.scene != "uarrsi-mockup":
         raise ConfigError(f"refuel: plant.scene.name must be 'uarrsi-mockup', got {base.scene!r}")
-    model = Puma560.from_preset(base.controller_set, payload=base.payload)
+    model = base.controller_model()
     design = np.deg2rad(DESIGN_Q_DEG if law == "two-dof" else DESIGN_Q6_DEG)
     tip = model.fkine(design)[:3, 3]
     nominal = Scene.make("uarrsi-mockup", **{k: v for k, v in base.scene_params.items()
@@ -307,13 +306,12 @@ def sensor_frame_peaks(model, q, F_int, sensor_to_tip_m: float, stride: int = 1)
 
 def _summary(config, task_config, port, result, stop, error, out, wall_s) -> dict:
     from forcer.hardware.sim.scenes import Scene
-    from forcer.model.puma560 import Puma560
     from forcer.organizer.results import load_run
 
     run = load_run(out)
     history = run.history
     t, q, F = history.array("t"), history.array("q"), history.array("F_int")
-    model = Puma560.from_preset(config.controller_set, payload=config.payload)
+    model = config.controller_model()
     peaks = sensor_frame_peaks(model, q, F, task_config.sensor_to_tip_m, stride=2)
     truth = np.load(out / "plant_truth.npz")
     scene = Scene.make(config.scene, **config.scene_params).params

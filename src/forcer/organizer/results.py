@@ -33,7 +33,6 @@ from pathlib import Path
 
 import numpy as np
 
-from forcer.model.parameters import parameters_path
 from forcer.coordinator.history import HISTORY_FORMAT, read_columns, row_range
 from forcer.errors import ChannelError, ForcerError
 
@@ -309,13 +308,12 @@ def step_response(config, history, rows: slice) -> dict:
     rotational gains (the motion then stays about the step's axis) and to first order
     otherwise."""
     from forcer.control.design import free_response, settling_time_s
-    from forcer.model.puma560 import Puma560
 
     t = history.array("t", rows)
     t = t - t[0]
     error = history.array("pose_error_W", rows)
     gains = config.six_dof.gains
-    arm = Puma560.from_preset(config.controller_set, payload=config.payload)
+    arm = config.controller_model()
     R_WF = gains.R_WF_now(arm.fkine(history.array("q", slice(rows.start, rows.start + 1))[0])
                           [:3, :3])
     error_F = np.hstack([error[:, :3] @ R_WF, error[:, 3:] @ R_WF])     # R_WF^T e per row
@@ -397,7 +395,6 @@ def steady_contact(config, F_window, error_window, q, normal, window_s: float,
     mean joint angles (6) over it, ``pose_error_W`` the six-dof law's mean pose error,
     ``q_start`` the joint angles where impedance control began (six-dof: the moment part)."""
     from forcer.control.design import quasi_static_force
-    from forcer.model.puma560 import Puma560
 
     press = -(F_window[:, :3] @ normal)
     result = {
@@ -413,7 +410,7 @@ def steady_contact(config, F_window, error_window, q, normal, window_s: float,
                 "passive": "Lambda M^-1 K (x0 - x)", "stiffness": "K (x0 - x)"}
     if config.force_term not in formulas:
         return result
-    arm = Puma560.from_file(parameters_path(config.controller_set), payload=config.payload)
+    arm = config.controller_model()
     if config.law == "six-dof":
         from forcer.control.impedance6 import SixDofLaw, quasi_static_wrench
 

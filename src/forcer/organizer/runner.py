@@ -31,8 +31,6 @@ from forcer.hardware.interface import ArmInterface
 from forcer.hardware.sim.arm import SimulatedArm
 from forcer.hardware.sim.faults import FaultyArm, FaultyParallel
 from forcer.hardware.sim.scenes import Scene
-from forcer.model.parameters import parameters_path
-from forcer.model.puma560 import Puma560
 from forcer.organizer.outdir import prepare_out_dir
 from forcer.organizer.results import summarize
 from forcer.organizer.scenario import RunConfig
@@ -100,7 +98,7 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
     Everything that can be wrong with the configuration is checked before any output exists
     (ConfigError), so a refused run leaves nothing that looks like a result.
     """
-    model = Puma560.from_file(parameters_path(config.controller_set), payload=config.payload)
+    model = config.controller_model()
     planar = model.planar()
     sequence = run_sequence_of(config)
     start_q = sequence.start_q_rad

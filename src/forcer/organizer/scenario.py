@@ -173,6 +173,14 @@ class RunConfig:
         return Clock(self.plant_timestep_us, self.interrupt_us, self.servo_period_us,
                      self.parallel_servo_periods, self.sensor_cycle_us)
 
+    def controller_model(self):
+        """The controller's model of the arm: its parameter set (a preset name or a .toml
+        file, such as an identified set) with the payload."""
+        from forcer.model.parameters import parameters_path
+        from forcer.model.puma560 import Puma560
+
+        return Puma560.from_file(parameters_path(self.controller_set), payload=self.payload)
+
     @property
     def label(self) -> str:
         """The name and what was overridden, e.g. ``plate-press [controller.force_term=thesis]``."""

@@ -7,9 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from forcer.model.parameters import parameters_path
 from forcer.control.design import quasi_static_force
-from forcer.model.puma560 import Puma560
 from forcer.organizer.results import LoadedRun, impedance_rows
 
 __all__ = ["statics_check"]
@@ -36,8 +34,7 @@ def statics_check(run: LoadedRun, min_force_N: float = 3.0,
     config = run.config()
     if config.force_term not in STATIC_TERMS:
         return None
-    planar = Puma560.from_file(parameters_path(config.controller_set),
-                               payload=config.payload).planar()
+    planar = config.controller_model().planar()
     h, impedance = run.history, impedance_rows(run.history)
     if impedance is None:
         return None

@@ -14,14 +14,12 @@ import timeit
 import mujoco
 import numpy as np
 
-from forcer.model.parameters import parameters_path
 from forcer.control.impedance import full_law_torque, impedance_coefficients, simplified_law_torque
 from forcer.control.trajectory import Interpolator, SetPointTable
 from forcer.coordinator.parallel import InProcessParallel, ParallelProcessor
 from forcer.hardware.fake import KinematicArm
 from forcer.hardware.sim.arm import SimulatedArm
 from forcer.hardware.sim.scenes import Scene
-from forcer.model.puma560 import Puma560
 from forcer.sensing import JR3Spec, decode_packet
 
 __all__ = ["TABLE_5_3_MS", "measure_servo_timing", "measure_six_dof_cycle"]
@@ -71,7 +69,7 @@ def measure_servo_timing(repeats: int = 7, cycles: int = 2000, progress=None) ->
     spec = JR3Spec(cycle_us=config.sensor_cycle_us)
     wrench = np.array([10, -20, -300, 5, 2, 1]) * spec.count_size
     arm = KinematicArm(start_q, config.interrupt_us, wrench, spec)
-    model = Puma560.from_file(parameters_path(config.controller_set), payload=config.payload)
+    model = config.controller_model()
     answered = _AnsweredParallel(InProcessParallel(model.planar(), config.gains,
                                                    config.force_term, config.model))
     built = build(config, hardware=arm, parallel=answered)
