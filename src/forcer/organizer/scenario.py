@@ -194,6 +194,19 @@ def _choice(t: TomlTable, key: str, allowed, default: str) -> str:
     return value
 
 
+def _preset_or_file(t: TomlTable, key: str, presets, default: str, what: str,
+                    hint: str = "") -> str:
+    """A preset's name, or a .toml file (relative to the scenario file) as an absolute path."""
+    value = t.string(key, default=default)
+    if value in presets:
+        return value
+    path = Path(value) if Path(value).is_absolute() else Path(t.file).parent / value
+    if path.suffix != ".toml" or not path.is_file():
+        raise t.error(key, f"{value!r} is neither a {what} ({', '.join(presets)}) nor a .toml "
+                           f"file{hint}")
+    return str(path)
+
+
 def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
     """Validate a parsed TOML table into a RunConfig (``overrides``: the ``key=value`` items
     already applied to it, kept for the record)."""
@@ -205,15 +218,9 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
     duration = t.number("duration_s", low=0.0, high=3600.0, low_open=True, default=d.duration_s)
     seed = t.integer("seed", low=0, high=2**31, default=d.seed)
     sequence = _choice(t, "sequence", ("direct", "thesis"), d.sequence)
-    payload = t.string("payload", default=d.payload)
     from forcer.model.payload import available_payloads
 
-    if payload not in available_payloads():
-        payload_path = Path(payload) if Path(payload).is_absolute() else Path(t.file).parent / payload
-        if payload_path.suffix != ".toml" or not payload_path.exists():
-            raise t.error("payload", f"{payload!r} is neither a payload preset "
-                                     f"({', '.join(available_payloads())}) nor a .toml file")
-        payload = str(payload_path)
+    payload = _preset_or_file(t, "payload", available_payloads(), d.payload, "payload preset")
 
     plant = t.table("plant", optional=True)
     plant_set = _choice(plant, "parameter_set", available_presets(), d.plant_set)
@@ -247,15 +254,9 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
     sensor.finish()
 
     c = t.table("controller", optional=True)
-    controller_set = c.string("parameter_set", default=d.controller_set)
-    if controller_set not in available_presets():
-        set_path = (Path(controller_set) if Path(controller_set).is_absolute()
-                    else Path(t.file).parent / controller_set)
-        if set_path.suffix != ".toml" or not set_path.is_file():
-            raise c.error("parameter_set", f"{controller_set!r} is neither a parameter-set "
-                                           f"preset ({', '.join(available_presets())}) nor a "
-                                           ".toml file (e.g. one forcer run friction-id wrote)")
-        controller_set = str(set_path)
+    controller_set = _preset_or_file(c, "parameter_set", available_presets(), d.controller_set,
+                                     "parameter-set preset",
+                                     " (e.g. one forcer run friction-id wrote)")
     law = _choice(c, "law", ("simplified", "full", "six-dof"), d.law)
     force_term = _choice(c, "force_term", FORCE_TERMS_6 if law == "six-dof" else FORCE_TERMS,
                          d.force_term)
