@@ -183,13 +183,10 @@ def _run(args, registry) -> tuple[str, int]:
     from pathlib import Path
 
     from forcer.organizer.outdir import check_out_dir
-    from forcer.organizer.registry import Experiment
     from forcer.organizer.runner import run_experiment
     from forcer.organizer.tables import Table
 
-    experiment = registry.find(args.scenario)
-    if experiment is None:        # a scenario file of the user's own (the loader says if not)
-        experiment = Experiment(Path(args.scenario).stem, "", scenario=args.scenario)
+    experiment = registry.resolve(args.scenario)
     out = check_out_dir(Path(args.out) if args.out else Path("out") / experiment.name,
                         args.overwrite)
     def announced(label, total, unit="s simulated"):      # once the input has been checked

@@ -142,6 +142,14 @@ class Registry:
     def find(self, name: str) -> Experiment | None:
         return self._entries.get(name)
 
+    def resolve(self, name: str) -> Experiment:
+        """The entry called ``name``, or else a scenario file of the user's own (its loader
+        says if it is not one)."""
+        from pathlib import Path
+
+        found = self.find(name)
+        return found if found is not None else Experiment(Path(name).stem, "", scenario=name)
+
     def names(self) -> list[str]:
         return list(self._entries)
 

@@ -136,10 +136,9 @@ def plan_trials(grid: dict, uniform: dict, trials: int, seed: int,
 
 def _experiment(name: str):
     """The registry entry, or a scenario file of the user's own."""
-    from forcer.organizer.registry import DEFAULT_REGISTRY, Experiment
+    from forcer.organizer.registry import DEFAULT_REGISTRY
 
-    found = DEFAULT_REGISTRY.find(name)
-    return found if found is not None else Experiment(Path(name).stem, "", scenario=name)
+    return DEFAULT_REGISTRY.resolve(name)
 
 
 def run_trial(name: str, overrides, folder: str) -> dict:
