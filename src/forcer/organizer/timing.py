@@ -57,6 +57,13 @@ class _AnsweredParallel(ParallelProcessor):
         self.inner.close()
 
 
+def _kinematic_arm(config) -> KinematicArm:
+    """The timed arm: still at the scenario's start pose, its sensor under a fixed load."""
+    spec = JR3Spec(cycle_us=config.sensor_cycle_us)
+    wrench = np.array([10, -20, -300, 5, 2, 1]) * spec.count_size
+    return KinematicArm(np.deg2rad(config.start_q_deg), config.interrupt_us, wrench, spec)
+
+
 def measure_servo_timing(repeats: int = 7, cycles: int = 2000, progress=None) -> dict:
     """Microseconds per Table 5.3 row, per coefficient update, per full-law evaluation, and one
     bare mj_step of the plate-press scene, all measured in this call. The total is a whole
@@ -66,9 +73,7 @@ def measure_servo_timing(repeats: int = 7, cycles: int = 2000, progress=None) ->
 
     config = load_run_config("plate-press")
     start_q = np.deg2rad(config.start_q_deg)
-    spec = JR3Spec(cycle_us=config.sensor_cycle_us)
-    wrench = np.array([10, -20, -300, 5, 2, 1]) * spec.count_size
-    arm = KinematicArm(start_q, config.interrupt_us, wrench, spec)
+    arm = _kinematic_arm(config)
     model = config.controller_model()
     answered = _AnsweredParallel(InProcessParallel(model.planar(), config.gains,
                                                    config.force_term, config.model))
@@ -126,10 +131,7 @@ def measure_six_dof_cycle(repeats: int = 7, cycles: int = 2000) -> float:
     from forcer.organizer.scenario import load_run_config
 
     config = load_run_config("six-dof-press")
-    spec = JR3Spec(cycle_us=config.sensor_cycle_us)
-    wrench = np.array([10, -20, -300, 5, 2, 1]) * spec.count_size
-    arm = KinematicArm(np.deg2rad(config.start_q_deg), config.interrupt_us, wrench, spec)
-    built = build(config, hardware=arm)
+    built = build(config, hardware=_kinematic_arm(config))
     try:
         return median_us(lambda: built.servo.run_impedance(built.interpolator, cycles),
                          repeats) / cycles
