@@ -108,10 +108,16 @@ class UarrsiMockup:
         poppet_stroke_m: travel to the latch.
         latch_margin_m: the latch engages within this distance of full stroke.
         friction: sand-blasted aluminium.
+        port_y_m: y of the centre of the port mouth (0.15: in the plane of the arm's links
+            2-3 at joint 1 = 0).
+        azimuth_deg: the whole mock-up turned by this about the vertical through the port
+            mouth (0: the slipway runs along -x, the port axis in the plane y = port_y_m).
     """
 
     height_m: float = -0.30
     port_x_m: float = -1.00
+    port_y_m: float = 0.15
+    azimuth_deg: float = 0.0
     port_segments: int = 40
     port_depth_m: float = 0.5 * 6.245 * INCH
     poppet_opening_force_N: float = 40.0
@@ -198,6 +204,7 @@ PARAMETER_RANGES = {
     "slipway_width_m": (0.05, 2.0), "ramp_deg": (0.0, 60.0), "port_axis_deg": (0.0, 90.0),
     "centre_y_m": (-2.0, 2.0), "centre_z_m": (-2.0, 2.0),
     "normal_azimuth_deg": (-180.0, 180.0), "normal_elevation_deg": (-90.0, 90.0),
+    "port_y_m": (-2.0, 2.0), "azimuth_deg": (-45.0, 45.0),
 }
 
 
@@ -327,28 +334,48 @@ def _board_with_holes(p: HardwoodCutouts) -> list[str]:
     return geoms
 
 
-def port_geometry(p: UarrsiMockup) -> dict:
-    """Where the mock-up's parts are (world): the bore axis u (pointing into the port), the
-    mouth centre, the lower lip (where the ramp meets the mouth), the ramp's direction (up the
-    slipway) and the poppet face."""
+def _yaw(angle_deg: float) -> np.ndarray:
+    """Rotation about world z."""
+    a = math.radians(angle_deg)
+    return np.array([[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0],
+                     [0.0, 0.0, 1.0]])
+
+
+def _unturned_port_geometry(p: UarrsiMockup) -> dict:
+    """:func:`port_geometry` before the azimuth turn (the slipway along -x)."""
     alpha = math.radians(p.port_axis_deg)
     ramp = math.radians(p.ramp_deg)
     u = np.array([-math.cos(alpha), 0.0, -math.sin(alpha)])
     down = np.array([math.sin(alpha), 0.0, -math.cos(alpha)])     # across the bore, downward
     up_ramp = np.array([math.cos(ramp), 0.0, math.sin(ramp)])
     lip_z = p.height_m - p.slipway_length_m * math.sin(ramp)
-    mouth_x = p.port_x_m
-    mouth = np.array([mouth_x, 0.15, lip_z - PORT_RADIUS_M * down[2]])
+    mouth = np.array([p.port_x_m, p.port_y_m, lip_z - PORT_RADIUS_M * down[2]])
     lip = mouth + PORT_RADIUS_M * down
-    return {"u": u, "down": down, "up_ramp": up_ramp, "mouth": mouth, "lip": lip,
-            "ramp_top": lip + p.slipway_length_m * up_ramp,
+    return {"u": u, "down": down, "up_ramp": up_ramp, "side": np.array([0.0, 1.0, 0.0]),
+            "mouth": mouth, "lip": lip, "ramp_top": lip + p.slipway_length_m * up_ramp,
             "poppet": mouth + p.port_depth_m * u}
 
 
+def port_geometry(p: UarrsiMockup) -> dict:
+    """Where the mock-up's parts are (world): the bore axis u (pointing into the port), the
+    direction across the bore towards the lower lip (down), the horizontal direction across
+    the slipway (side), the mouth centre, the lower lip (where the ramp meets the mouth), the
+    ramp's direction (up the slipway), the ramp's top and the poppet face. The azimuth turns
+    them all about the vertical through the mouth."""
+    geo = _unturned_port_geometry(p)
+    R, pivot = _yaw(p.azimuth_deg), geo["mouth"]
+    points = ("mouth", "lip", "ramp_top", "poppet")
+    return {k: (pivot + R @ (v - pivot)) if k in points else R @ v for k, v in geo.items()}
+
+
 def _uarrsi(p: UarrsiMockup) -> list[str]:
-    """Platform round a slipway along -x; the ramp descends to the lower lip of the port."""
-    geo = port_geometry(p)
-    y0 = 0.15
+    """Platform round a slipway along -x; the ramp descends to the lower lip of the port. The
+    parts are built unturned, in a fixed body at the mouth turned by the azimuth."""
+    geo = _unturned_port_geometry(p)
+    pivot = geo["mouth"]
+    geo = {k: v - pivot if k in ("mouth", "lip", "ramp_top", "poppet") else v
+           for k, v in geo.items()}
+    y0, height = 0.0, p.height_m - pivot[2]
     t = 0.25 * INCH / 2
     half_w = p.slipway_width_m / 2
     ramp = math.radians(p.ramp_deg)
@@ -358,9 +385,9 @@ def _uarrsi(p: UarrsiMockup) -> list[str]:
     x_mid = (top[0] + geo["mouth"][0]) / 2
     x_half = (top[0] - geo["mouth"][0]) / 2 + 0.05
     for side, sign in (("a", 1), ("b", -1)):
-        lines.append(_box(f"platform_{side}", (x_mid, y0 + sign * (half_w + 0.1), p.height_m - t),
+        lines.append(_box(f"platform_{side}", (x_mid, y0 + sign * (half_w + 0.1), height - t),
                           (x_half, 0.1, t), friction=p.friction))
-    lines.append(_box("platform_beyond", (top[0] + 0.1, y0, p.height_m - t), (0.1, half_w, t),
+    lines.append(_box("platform_beyond", (top[0] + 0.1, y0, height - t), (0.1, half_w, t),
                       friction=p.friction))
     # the ramp plate, its top face on the line lip -> ramp_top
     normal = np.array([-math.sin(ramp), 0.0, math.cos(ramp)])
@@ -398,4 +425,6 @@ def _uarrsi(p: UarrsiMockup) -> list[str]:
         f'pos="0 0 0.002" rgba="0.8 0.2 0.2 1" friction="{p.friction:g} 0.005 0.0001" {STIFF}/>',
         '</body>',
     ]
-    return lines
+    turn = quat_of(_yaw(p.azimuth_deg))
+    return ([f'<body name="mockup" pos="{_f(pivot)}" quat="{_f(turn)}">']
+            + ["  " + line for line in lines] + ["</body>"])
