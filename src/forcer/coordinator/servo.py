@@ -449,14 +449,19 @@ class ServoProcessor:
                 samples.append(self.last_counts)
         return np.array(samples)
 
-    def run_impedance(self, interpolator: Interpolator, n_cycles: int, q_hold=None) -> None:
+    def run_impedance(self, interpolator: Interpolator, n_cycles: int, q_hold=None,
+                      hold_pose_W=None) -> None:
         """The impedance law on joints 2-3 and PD on 1, 4, 5, 6 for ``n_cycles`` servo cycles,
         with the set points from ``interpolator``. ``q_hold``: the pose the joints outside the
         law hold (default: where they are now); under the six-DOF law, the pose whose y and
-        orientation are held, so a task that runs the law in chunks keeps one target."""
+        orientation are held, so a task that runs the law in chunks keeps one target.
+        ``hold_pose_W`` (six-DOF law only): that target given directly, a 4 x 4 tool pose
+        in world whose y and orientation are held (it overrides ``q_hold``)."""
         if self._six_dof is not None:
-            self._run_six_dof(interpolator, n_cycles, q_hold)
+            self._run_six_dof(interpolator, n_cycles, q_hold, hold_pose_W)
             return
+        if hold_pose_W is not None:
+            raise ConfigError("hold_pose_W is for the six-dof law only")
         q_now = self.hw.read_encoders()
         q_hold = q_now.copy() if q_hold is None else np.asarray(q_hold, dtype=float)
         gains = self.config.gains
@@ -495,13 +500,21 @@ class ServoProcessor:
                 self.parallel.post(self.tick, q23)
             self._send(tau, q, qd, x, x0, impedance, age, interpolator.set_point_index)
 
-    def _run_six_dof(self, interpolator: Interpolator, n_cycles: int, q_hold=None) -> None:
+    def _run_six_dof(self, interpolator: Interpolator, n_cycles: int, q_hold=None,
+                     hold_pose_W=None) -> None:
         """The six-DOF law on all joints for ``n_cycles`` servo cycles: x0 (x, z) and v0 from
-        ``interpolator``, y and the orientation held from ``q_hold`` (default: the pose at
-        the start of this call), plus the configured steps."""
+        ``interpolator``, y and the orientation held from ``hold_pose_W``, or else the tool
+        pose at ``q_hold`` (default: the pose at the start of this call), plus the configured
+        steps."""
         law, six = self._six_dof, self.config.six_dof
-        X_start = self.model.fkine(self.hw.read_encoders() if q_hold is None
-                                   else np.asarray(q_hold, dtype=float))
+        if hold_pose_W is not None:
+            X_start = np.asarray(hold_pose_W, dtype=float)
+            if X_start.shape != (4, 4) or not np.all(np.isfinite(X_start)):
+                raise ConfigError(f"hold_pose_W must be a finite 4 x 4 pose, got shape "
+                                  f"{X_start.shape}")
+        else:
+            X_start = self.model.fkine(self.hw.read_encoders() if q_hold is None
+                                       else np.asarray(q_hold, dtype=float))
         y0 = float(X_start[1, 3]) + six.y_step_m
         R0 = rotation_matrix(six.rotation_step_W_rad) @ X_start[:3, :3]
         p0, v0_W = np.array([0.0, y0, 0.0]), np.zeros(6)
