@@ -114,6 +114,28 @@ def test_six_dof_refuel_seats_the_nozzle_with_the_wrist_off_the_singularity(tmp_
     assert summary["criteria"]["simulation"]["axis_misalignment_deg"] < 1.0
 
 
+@pytest.mark.slow
+def test_six_dof_refuel_turns_the_nozzle_onto_a_port_4_deg_off(tmp_path):
+    """What the six-DOF law buys (issue 12, item 3): at 4 deg of elevation error, past the
+    rigid nozzle's 1.8 deg, the task turns the held orientation the way the contact turns
+    the nozzle and seats it; judged from the simulation as above."""
+    summary = refuel(tmp_path, ["task.law=six-dof", "task.elevation_error_deg=4"],
+                     video_frames=0)
+    depth, radial, params, poppet = _deepest_seat(tmp_path)
+    seated = params.port_depth_m + params.poppet_stroke_m - params.latch_margin_m
+    simulation = summary["criteria"]["simulation"]
+    print(f"\nrefuel six-dof 4 deg: deepest {1000 * depth:.2f} mm, radial {1000 * radial:.2f} "
+          f"mm, turned {summary['events']['alignment_deg']:.1f} deg, seated "
+          f"{simulation['axis_misalignment_deg']:.2f} deg off the bore")
+    assert summary["success"] and simulation["seated"]
+    assert depth >= seated - 0.001 and radial <= NOZZLE_CLEARANCE_M + 0.0005
+    assert latch_engaged(params, poppet)
+    # the held orientation turned by degrees, and the nozzle sits closer to the bore's axis
+    # than the 4 deg it came in at
+    assert summary["events"]["alignment_deg"] > 2.0
+    assert simulation["axis_misalignment_deg"] < 2.5
+
+
 @pytest.mark.parametrize("item, said", [
     ("task.law=rigid", "task.law = 'rigid' is not allowed; allowed: two-dof, six-dof"),
     ("task.push_force_N=-1", "task.push_force_N = -1 is not allowed"),

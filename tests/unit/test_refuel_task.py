@@ -4,6 +4,7 @@ range; the state machine imports neither MuJoCo nor the hardware level."""
 import ast
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import forcer
@@ -41,11 +42,33 @@ def test_overrides_are_checked_before_anything_runs():
 
 
 def test_port_estimate_directions():
-    port = PortEstimate(mouth_xz_m=(0.0, 0.0), lip_xz_m=(0.0168, -0.0292))
-    assert port.u == pytest.approx([-3 ** 0.5 / 2, -0.5])
+    port = PortEstimate(mouth_W_m=(0.0, 0.15, 0.0), lip_W_m=(0.0168, 0.15, -0.0292))
+    assert port.u == pytest.approx([-3 ** 0.5 / 2, 0.0, -0.5])
     assert port.down @ port.u == pytest.approx(0.0)
     assert port.ramp_normal @ port.up_ramp == pytest.approx(0.0)
-    assert port.ramp_normal[1] > 0 and port.down[1] < 0
+    assert port.ramp_normal[2] > 0 and port.down[2] < 0
+    assert np.cross(port.down, port.u) == pytest.approx(port.side)
+    # the azimuth turns every direction about the vertical, elevations unchanged
+    turned = PortEstimate(mouth_W_m=(0.0, 0.15, 0.0), lip_W_m=(0.0168, 0.15, -0.0292),
+                          azimuth_deg=90.0)
+    assert turned.u == pytest.approx([0.0, -3 ** 0.5 / 2, -0.5], abs=1e-12)
+    assert turned.side == pytest.approx([-1.0, 0.0, 0.0], abs=1e-12)
+    assert turned.up_ramp[2] == pytest.approx(port.up_ramp[2])
+
+
+def test_the_true_port_takes_the_pose_errors_and_the_estimate_stays_nominal():
+    from forcer.hardware.sim.scenes import Scene, port_geometry
+    from forcer.organizer.refuel import refuel_setup
+
+    config, _, port, nominal, *_ = refuel_setup(
+        ["task.law=six-dof", "task.azimuth_error_deg=3", "task.port_dy_m=0.01",
+         "task.elevation_error_deg=-2"])
+    true = port_geometry(Scene.make(config.scene, **config.scene_params).params)
+    # the mock-up turned about the vertical through its mouth, and moved 10 mm across
+    assert true["mouth"][1] == pytest.approx(port.mouth[1] + 0.01)
+    assert np.degrees(np.arctan2(-true["u"][1], -true["u"][0])) == pytest.approx(3.0)
+    assert np.degrees(np.arcsin(-true["u"][2])) == pytest.approx(28.0)
+    assert port.azimuth_deg == 0.0 and port.axis_elevation_deg == nominal.port_axis_deg
 
 
 def test_the_task_layer_imports_neither_mujoco_nor_the_hardware_level():
@@ -74,7 +97,8 @@ def test_elevation_table_draws_depend_on_the_seed_and_trial_only():
         from forcer.organizer.refuel import validate_elevation
 
         validate_elevation(["trials=0"])
-    with pytest.raises(ConfigError, match="task.estimate_error_m"):
+    with pytest.raises(ConfigError, match=r"task.port_dy_m = 0.5 is not allowed; allowed: "
+                                          r"a number in \[-0.02, 0.02\]"):
         from forcer.organizer.refuel import refuel_setup
 
-        refuel_setup(["task.estimate_error_m=[0.5, 0]"])
+        refuel_setup(["task.port_dy_m=0.5"])

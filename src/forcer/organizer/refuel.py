@@ -60,14 +60,20 @@ def _scenario_path(law: str = "two-dof") -> Path:
     return Path(str(resources.files("forcer.data") / "tasks" / LAWS[law]))
 
 
-def _split(overrides) -> tuple[list[str], dict, float, tuple, str]:
-    """(run-config overrides, task settings, elevation error deg, estimate error (x, z) m,
-    law) from ``key=value`` items: ``task.<field>`` goes to RefuelConfig,
-    ``task.elevation_error_deg`` to the scene, ``task.estimate_error_m`` to the estimate,
-    ``task.law`` picks the task file (two-dof: refuel-2dof.toml, six-dof: refuel-6dof.toml)."""
+# the true port's pose error against the estimate: task key -> (low, high) allowed
+PORT_ERRORS = {"elevation_error_deg": (-10.0, 10.0), "azimuth_error_deg": (-10.0, 10.0),
+               "port_dx_m": (-0.02, 0.02), "port_dy_m": (-0.02, 0.02),
+               "port_dz_m": (-0.02, 0.02)}
+
+
+def _split(overrides) -> tuple[list[str], dict, dict, str]:
+    """(run-config overrides, task settings, port errors, law) from ``key=value`` items:
+    ``task.<field>`` goes to RefuelConfig, the ``task.<PORT_ERRORS key>`` to the true
+    scene (the estimate stays the nominal installation), ``task.law`` picks the task file
+    (two-dof: refuel-2dof.toml, six-dof: refuel-6dof.toml)."""
     import tomllib
 
-    run, task, error, offset, law = [], {}, 0.0, (0.0, 0.0), "two-dof"
+    run, task, errors, law = [], {}, dict.fromkeys(PORT_ERRORS, 0.0), "two-dof"
     for item in overrides:
         key, sep, text = item.partition("=")
         if not sep:
@@ -85,31 +91,24 @@ def _split(overrides) -> tuple[list[str], dict, float, tuple, str]:
                 raise ConfigError(f"task.law = {value!r} is not allowed; allowed: "
                                   + ", ".join(LAWS))
             law = value
-        elif name == "elevation_error_deg":
+        elif name in PORT_ERRORS:
+            low, high = PORT_ERRORS[name]
             if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-                    not -10.0 <= value <= 10.0:
-                raise ConfigError(f"task.elevation_error_deg = {value!r} is not allowed; "
-                                  "allowed: a number in [-10, 10]")
-            error = float(value)
-        elif name == "estimate_error_m":
-            if not isinstance(value, list) or len(value) != 2 or not all(
-                    isinstance(v, (int, float)) and not isinstance(v, bool)
-                    and -0.02 <= v <= 0.02 for v in value):
-                raise ConfigError(f"task.estimate_error_m = {value!r} is not allowed; allowed: "
-                                  "[dx, dz], each a number in [-0.02, 0.02] m")
-            offset = (float(value[0]), float(value[1]))
+                    not low <= value <= high:
+                raise ConfigError(f"task.{name} = {value!r} is not allowed; "
+                                  f"allowed: a number in [{low:g}, {high:g}]")
+            errors[name] = float(value)
         elif name.startswith("timeouts_s."):
             task.setdefault("timeouts_s", {})[name.split(".", 1)[1]] = value
         elif name in RefuelConfig.__dataclass_fields__:
             task[name] = value
         else:
             raise ConfigError(f"unknown task key {key!r}; allowed: task.law, "
-                              "task.elevation_error_deg, "
-                              "task.estimate_error_m, "
+                              + ", ".join(f"task.{n}" for n in PORT_ERRORS) + ", "
                               "task.timeouts_s.<PHASE>, "
                               + ", ".join(f"task.{n}" for n in RefuelConfig.__dataclass_fields__
                                           if n != "timeouts_s"))
-    return run, task, error, offset, law
+    return run, task, errors, law
 
 
 def _pose_for(model, q_guess, tip_xz, axis_xz) -> np.ndarray:
@@ -148,12 +147,12 @@ def _pose_for(model, q_guess, tip_xz, axis_xz) -> np.ndarray:
 def refuel_setup(overrides=()):
     """Everything the run needs, checked before anything is written: (RunConfig, RefuelConfig,
     PortEstimate, the nominal scene parameters, the start pose (rad), the PD joints' hold
-    pose (rad), the elevation error (deg))."""
+    pose (rad), the true port's errors against the estimate ({PORT_ERRORS key: value}))."""
     from forcer.hardware.sim.geometry import NOZZLE_HEAD_RADIUS_M
     from forcer.hardware.sim.scenes import Scene, port_geometry
     from forcer.organizer.scenario import load_run_config
 
-    run_overrides, task_values, error, offset, law = _split(overrides)
+    run_overrides, task_values, errors, law = _split(overrides)
     task = RefuelConfig(nozzle_radius_m=NOZZLE_HEAD_RADIUS_M, **task_values)
     base = load_run_config(_scenario_path(law), run_overrides)
     if base.scene != "uarrsi-mockup":
@@ -172,9 +171,7 @@ def refuel_setup(overrides=()):
     placed = {**base.scene_params, "port_x_m": float(mouth[0]), "height_m": float(height)}
     nominal = Scene.make("uarrsi-mockup", **{**placed}).params
     geo = port_geometry(nominal)
-    shift = np.asarray(offset)           # the estimate's position error, if any
-    port = PortEstimate(mouth_xz_m=tuple(geo["mouth"][[0, 2]] + shift),
-                        lip_xz_m=tuple(geo["lip"][[0, 2]] + shift),
+    port = PortEstimate(mouth_W_m=tuple(geo["mouth"]), lip_W_m=tuple(geo["lip"]),
                         axis_elevation_deg=nominal.port_axis_deg, ramp_deg=nominal.ramp_deg,
                         poppet_depth_m=nominal.port_depth_m,
                         poppet_stroke_m=nominal.poppet_stroke_m)
@@ -184,12 +181,16 @@ def refuel_setup(overrides=()):
     above = (port.lip + task.contact_up_ramp_m * port.up_ramp
              + (task.standoff_m + START_ABOVE_M) * port.ramp_normal - task.nozzle_radius_m * port.down)
     if law == "two-dof":
-        q23 = planar.inverse_position(float(above[0]), float(above[1]), elbow="up")
+        q23 = planar.inverse_position(float(above[0]), float(above[2]), elbow="up")
         start = np.array([0.0, q23[0], q23[1], 0.0, 0.0, 0.0])
     else:
         # the six-DOF law holds the start's orientation: the nozzle along the estimated axis
-        start = _pose_for(model, design, above, port.u)
-    true_params = {**placed, "port_axis_deg": nominal.port_axis_deg + error}
+        start = _pose_for(model, design, above[[0, 2]], port.u[[0, 2]])
+    true_params = {**placed, "port_axis_deg": nominal.port_axis_deg + errors["elevation_error_deg"],
+                   "azimuth_deg": errors["azimuth_error_deg"],
+                   "port_x_m": placed["port_x_m"] + errors["port_dx_m"],
+                   "port_y_m": nominal.port_y_m + errors["port_dy_m"],
+                   "height_m": placed["height_m"] + errors["port_dz_m"]}
     start_deg = ", ".join(f"{v:.9g}" for v in np.degrees(start))
     scene_items = [f"plant.scene.{k}={v!r}" for k, v in true_params.items()]
     config = load_run_config(_scenario_path(law), [*run_overrides, *scene_items,
@@ -197,16 +198,18 @@ def refuel_setup(overrides=()):
     # the placement is in the recorded document; the label shows the user's settings only
     config = dataclasses.replace(config, overrides=tuple(overrides))
     hold = start.copy()
-    return config, task, port, nominal, start, hold, error
+    return config, task, port, nominal, start, hold, errors
 
 
-def refuel(out: Path, overrides, progress=None, video_frames: int = 80) -> dict:
-    """Run the task into ``out``; write task.json, plant_truth.npz, summary.json, the
-    figure and (``video_frames`` > 0) the video; return the summary."""
+def refuel(out: Path, overrides, progress=None, video_frames: int = 80,
+           figures: bool = True) -> dict:
+    """Run the task into ``out``; write task.json, plant_truth.npz, summary.json and, with
+    ``figures``, the timeline figure and (``video_frames`` > 0) the video; return the
+    summary."""
     from forcer.coordinator.sequence import Stop
     from forcer.organizer.runner import build
 
-    config, task_config, port, nominal, start, hold, error = refuel_setup(overrides)
+    config, task_config, port, nominal, start, hold, errors = refuel_setup(overrides)
     out = Path(out)
     built = build(config, out, overwrite=True)   # the folder the caller prepared (marked)
     servo = built.servo
@@ -240,12 +243,13 @@ def refuel(out: Path, overrides, progress=None, video_frames: int = 80) -> dict:
     servo.parallel.close()
     np.savez(out / "plant_truth.npz", **{k: np.array(v) for k, v in truth.items()})
     write_json_atomic(out / "task.json", result.as_dict())
-    summary = _summary(config, task_config, port, result, stop, error, out, wall_s)
+    summary = _summary(config, task_config, port, result, stop, errors, out, wall_s)
     write_json_atomic(out / "summary.json", summary)
     write_json_atomic(out / "tables.json", [_phase_table(summary).as_dict()])
-    write_timeline_figure(out)
-    if video_frames > 0:
-        write_video(out, max_frames=video_frames)
+    if figures:
+        write_timeline_figure(out)
+        if video_frames > 0:
+            write_video(out, max_frames=video_frames)
     return summary
 
 
@@ -304,7 +308,7 @@ def sensor_frame_peaks(model, q, F_int, sensor_to_tip_m: float, stride: int = 1)
     return peaks
 
 
-def _summary(config, task_config, port, result, stop, error, out, wall_s) -> dict:
+def _summary(config, task_config, port, result, stop, errors, out, wall_s) -> dict:
     from forcer.hardware.sim.scenes import Scene
     from forcer.organizer.results import load_run
 
@@ -334,7 +338,8 @@ def _summary(config, task_config, port, result, stop, error, out, wall_s) -> dic
         "kind": "experiment", "name": "refuel", "law": config.law,
         "success": success,
         "task_completed": task_success,
-        "elevation_error_deg": error,
+        "elevation_error_deg": errors["elevation_error_deg"],
+        "port_error": errors,
         "criteria": {
             "seated_depth_m": None if latched is None else latched["depth_m"],
             "seated_depth_required_m": port.poppet_depth_m + port.poppet_stroke_m
@@ -403,10 +408,20 @@ def write_timeline_figure(out: Path) -> Path:
     verdict = "success" if summary.get("success") else "no success"
     abort = summary.get("abort")
     law = "six-DOF" if summary.get("law") == "six-dof" else "2-DOF"
-    fig.suptitle(f"refuel, {law} law, elevation error {summary.get('elevation_error_deg', 0):g} "
-                 f"deg: {verdict}" + (f" (abort in {abort['phase']}: {abort['reason']})"
-                                      if abort else ""), fontsize=9)
+    fig.suptitle(f"refuel, {law} law, {_errors_text(summary.get('port_error') or {})}: "
+                 f"{verdict}" + (f" (abort in {abort['phase']}: {abort['reason']})"
+                                 if abort else ""), fontsize=9)
     return _save(fig, Path(out) / "refuel-timeline.png")
+
+
+def _errors_text(errors: dict) -> str:
+    """The port's errors in words, e.g. 'elevation error 2 deg, port off by dy 5.0 mm'."""
+    angles = [f"{name} error {errors[f'{name}_error_deg']:.3g} deg"
+              for name in ("elevation", "azimuth") if errors.get(f"{name}_error_deg")]
+    shifts = [f"d{axis} {1000 * errors[f'port_d{axis}_m']:.1f} mm" for axis in "xyz"
+              if errors.get(f"port_d{axis}_m")]
+    words = angles + ([f"port off by {', '.join(shifts)}"] if shifts else [])
+    return ", ".join(words) or "no port error"
 
 
 def refuel_verdict(run, others):
@@ -427,12 +442,12 @@ def refuel_verdict(run, others):
 
 # -- success against elevation error -------------------------------------------------------
 ELEVATION_ERRORS_DEG = (0.0, 1.0, 2.0, 3.0, 4.0)
-POSITION_ERROR_M = 0.002      # each trial's estimate is off by up to this in x and in z
+POSITION_ERROR_M = 0.002      # each trial's port is off the estimate by up to this in x and in z
 
 
 def elevation_trials(seed: int, trials: int) -> list[tuple[float, int, list[str]]]:
     """(elevation error, trial, overrides) of every run of the table. Trial k of every angle
-    draws its estimate's position error (uniform, +-POSITION_ERROR_M in x and z) and its
+    draws the port's position error (uniform, +-POSITION_ERROR_M in x and z) and its
     sensor-noise seed from (seed, k) alone, so the angles see the same draws."""
     runs = []
     for k in range(trials):
@@ -440,13 +455,17 @@ def elevation_trials(seed: int, trials: int) -> list[tuple[float, int, list[str]
         dx, dz = rng.uniform(-POSITION_ERROR_M, POSITION_ERROR_M, 2)
         for angle in ELEVATION_ERRORS_DEG:
             runs.append((angle, k, [f"task.elevation_error_deg={angle:g}",
-                                    f"task.estimate_error_m=[{dx:.6f}, {dz:.6f}]",
+                                    # the port off by -(dx, dz): the draws of the earlier
+                                    # table, which moved the estimate by +(dx, dz)
+                                    f"task.port_dx_m={-dx:.6f}", f"task.port_dz_m={-dz:.6f}",
                                     f"seed={seed * 1000 + k}", "sensor.noise_counts=1.0"]))
     return runs
 
 
-def _table_settings(overrides) -> tuple[int, int, list[str]]:
-    trials, seed, rest = 10, 1, []
+def _table_settings(overrides) -> tuple[int, int, tuple, list[str]]:
+    """(trials, seed, laws, the other overrides): ``trials=N`` and ``seed=S`` (defaults 10
+    and 1), ``task.law=L`` for one law only (default: both, side by side)."""
+    trials, seed, laws, rest = 10, 1, tuple(LAWS), []
     for item in overrides:
         key, _, text = item.partition("=")
         if key in ("trials", "seed"):
@@ -454,60 +473,83 @@ def _table_settings(overrides) -> tuple[int, int, list[str]]:
                 raise ConfigError(f"refuel-elevation: {key} = {text!r} is not allowed; allowed: "
                                   f"a whole number in [1, {1000 if key == 'trials' else 10**6}]")
             trials, seed = (int(text), seed) if key == "trials" else (trials, int(text))
+        elif key.strip() == "task.law":
+            law = _split([item])[3]
+            laws = (law,)
         else:
             rest.append(item)
-    return trials, seed, rest
+    return trials, seed, laws, rest
 
 
 def validate_elevation(overrides) -> None:
-    trials, seed, rest = _table_settings(overrides)
-    refuel_setup(rest)
+    trials, seed, laws, rest = _table_settings(overrides)
+    for law in laws:
+        refuel_setup([*rest, f"task.law={law}"])
+
+
+LAW_NAMES = {"two-dof": "2-DOF", "six-dof": "six-DOF"}
 
 
 def refuel_elevation(out: Path, overrides, progress=None) -> dict:
-    """The success rate against elevation error (0-4 deg), ``trials`` runs per angle
-    (``--set trials=N seed=S``), each in its own folder; the 2-DOF law, or the six-DOF law
-    with ``--set task.law=six-dof``."""
+    """The success rate against elevation error (0-4 deg) of the 2-DOF and the six-DOF law
+    side by side, ``trials`` runs per angle and law (``--set trials=N seed=S``; ``--set
+    task.law=L`` for one law), each in its own folder, run in parallel on the sweep's
+    local process pool."""
     from forcer.organizer.experiments import write_experiment
-    from forcer.organizer.outdir import prepare_out_dir
+    from forcer.organizer.sweep import Trial, execute_trials
     from forcer.organizer.tables import Table
 
-    trials, seed, rest = _table_settings(overrides)
-    runs = elevation_trials(seed, trials)
-    rows = {angle: [] for angle in ELEVATION_ERRORS_DEG}
+    trials, seed, laws, rest = _table_settings(overrides)
+    planned, where = [], {}
+    for law in laws:
+        for angle, k, items in elevation_trials(seed, trials):
+            where[len(planned)] = (law, angle, k)
+            planned.append(Trial(len(planned), seed * 1000 + k,
+                                 (*rest, f"task.law={law}", *items),
+                                 f"{law}-{angle:g}deg-{k:03d}"))
     wall = time.perf_counter()
-    for done, (angle, k, items) in enumerate(runs):
-        folder = prepare_out_dir(Path(out) / f"{angle:g}deg-{k:03d}", False)
-        s = refuel(folder, [*rest, *items], video_frames=0)
-        rows[angle].append({"trial": k, "success": s["success"], "abort": s["abort"],
-                            "stop": s["stop"], "peak_force_N":
-                            s["criteria"]["peak_interface_force_N"],
-                            "seated_depth_m": s["criteria"]["seated_depth_m"]})
-        if progress is not None:
-            progress(done + 1, len(runs))
-    law = "six-DOF" if any(item.replace(" ", "") == "task.law=six-dof" for item in rest) \
-        else "2-DOF"
-    table = Table(f"{law} law: refuelling success against elevation error ({trials} trials "
-                  f"per angle, seed {seed})", ["elevation error (deg)", "success", "rate",
-                                               "failures (phase: count)"])
-    summary = {"name": "refuel-elevation", "law": "six-dof" if law == "six-DOF" else "two-dof",
-               "trials": trials, "seed": seed, "rates": {},
-               "cases": {}, "wall_s": None}
-    for angle, results in rows.items():
-        ok = sum(r["success"] for r in results)
-        phases = {}
-        for r in results:
-            if not r["success"]:
-                where = (r["abort"] or {}).get("phase", "no abort (criteria)")
-                phases[where] = phases.get(where, 0) + 1
-        table.add(f"{angle:g}", f"{ok}/{len(results)}", f"{100 * ok / len(results):.0f} %",
-                  ", ".join(f"{p}: {n}" for p, n in phases.items()) or "-")
-        summary["rates"][f"{angle:g}"] = ok / len(results)
-        summary["cases"][f"{angle:g}"] = results
+    outcomes = execute_trials("refuel", Path(out), planned, progress=progress)
+    rows = {law: {angle: [] for angle in ELEVATION_ERRORS_DEG} for law in laws}
+    for index, outcome in sorted(outcomes.items()):
+        law, angle, k = where[index]
+        numbers = outcome["numbers"]
+        rows[law][angle].append({
+            "trial": k, "success": bool(numbers.get("success")), "abort": outcome.get("abort"),
+            "stop": outcome["stop"], "error": outcome["verdict_text"]
+            if outcome["verdict"] == "error" else None,
+            "peak_force_N": numbers.get("criteria.peak_interface_force_N"),
+            "seated_depth_m": numbers.get("criteria.seated_depth_m")})
+    header = ["elevation error (deg)"]
+    for law in laws:
+        header += [f"{LAW_NAMES[law]} success", f"{LAW_NAMES[law]} failures (phase: count)"]
+    table = Table("Refuelling success against elevation error, "
+                  + " against ".join(f"{LAW_NAMES[law]} law" for law in laws)
+                  + f" ({trials} trials per angle, seed {seed})", header)
+    summary = {"name": "refuel-elevation", "laws": list(laws), "trials": trials, "seed": seed,
+               "rates": {law: {} for law in laws}, "cases": {law: {} for law in laws},
+               "wall_s": None}
+    for angle in ELEVATION_ERRORS_DEG:
+        cells = [f"{angle:g}"]
+        for law in laws:
+            results = rows[law][angle]
+            ok = sum(r["success"] for r in results)
+            phases = {}
+            for r in results:
+                if not r["success"]:
+                    phase = (r["abort"] or {}).get("phase", "error" if r["error"]
+                                                   else "no abort (criteria)")
+                    phases[phase] = phases.get(phase, 0) + 1
+            cells += [f"{ok}/{len(results)} ({100 * ok / max(1, len(results)):.0f} %)",
+                      ", ".join(f"{p}: {n}" for p, n in phases.items()) or "-"]
+            summary["rates"][law][f"{angle:g}"] = ok / max(1, len(results))
+            summary["cases"][law][f"{angle:g}"] = results
+        table.add(*cells)
     summary["wall_s"] = time.perf_counter() - wall
-    table.notes.append(f"each trial: the port estimate off by up to +-{1000 * POSITION_ERROR_M:g} "
-                       "mm in x and z, sensor noise 1 count; the same draws at every angle; "
-                       f"wall time {summary['wall_s']:.0f} s")
+    table.notes.append(f"each trial: the port off the estimate by up to +-{1000 * POSITION_ERROR_M:g} "
+                       "mm in x and z, sensor noise 1 count; the same draws at every angle and "
+                       f"for both laws; {len(planned)} runs, wall time {summary['wall_s']:.0f} s")
+    table.notes.append("the rigid mock-up nozzle enters within about 1.8 deg (docs/hardware.md); "
+                       "the six-DOF law turns the nozzle onto the bore (task/refuel.py, _align)")
     return write_experiment(Path(out), summary, [table])
 
 
@@ -515,10 +557,16 @@ def refuel_elevation_verdict(run, others):
     from forcer.organizer.registry import NOT, REPRODUCED, Verdict
 
     rates = run.summary["rates"]
-    ok = rates.get("0", 0) >= 0.9 and rates.get("1", 0) >= 0.9
-    return Verdict(REPRODUCED if ok else NOT, "success " + ", ".join(
-        f"{100 * v:.0f} % at {k} deg" for k, v in rates.items())
-        + " (issue 12: at least 90 % at 0 and 1 deg)")
+    parts = [f"{LAW_NAMES[law]}: " + ", ".join(f"{100 * v:.0f} % at {k} deg"
+                                               for k, v in by_angle.items())
+             for law, by_angle in rates.items()]
+    two = rates.get("two-dof")
+    if two is None:
+        return Verdict(NOT, "; ".join(parts) + " (issue 12 asks the 2-DOF law for at least "
+                       "90 % at 0 and 1 deg; it was not run)")
+    ok = two.get("0", 0) >= 0.9 and two.get("1", 0) >= 0.9
+    return Verdict(REPRODUCED if ok else NOT, "; ".join(parts)
+                   + " (issue 12: the 2-DOF law at least 90 % at 0 and 1 deg)")
 
 
 # -- the video -----------------------------------------------------------------------------

@@ -3,19 +3,22 @@ phase state machine above the coordinator:
 
     APPROACH -> CONTACT -> SLIDE -> INSERT -> PUSH -> LATCH -> DISCONNECT -> RETRACT
 
-Each phase makes set points for the tool tip (world x, z: the arm's plane), drives the
-coordinator in short chunks of servo cycles (``ServoProcessor.run_impedance`` with a two-point
-interpolator per chunk, the servo's state kept between chunks) and checks its guards after
-every chunk. Guards read only what a real arm knows: the tool tip from the encoders and the
+Each phase makes set points for the tool tip (world x, y, z), drives the coordinator in short
+chunks of servo cycles (``ServoProcessor.run_impedance`` with a two-point interpolator of
+(x, z) per chunk, the servo's state kept between chunks) and checks its guards after every
+chunk. Under the 2-DOF law the set point's y is not commanded (joint 1 is held stiff: the
+arm's plane); under the six-DOF law y and the tool's orientation are the held pose
+(``hold_pose_W``), which the task moves: y with the set point, the orientation by the trim at
+the approach point and by the alignment in the bore. Guards read only what a real arm knows: the tool tip from the encoders and the
 interface force F_int from the wrist sensor. Every phase has a timeout; a failed guard or a
 timeout aborts safely: relax to zero force where the tool is, pull out along the port axis if
 the nozzle is in the port, lift off the slipway along its normal and retreat along the
 approach. The timeline of phases and the reason of any abort are recorded.
 
 Forces are set through the virtual trajectory: with Hogan's law the steady interface force is
-K (x0 - x), so a force F along a unit vector n is asked for by putting x0 at x + F n / K
-(elementwise over the diagonal K). Directions (port axis u, across the bore ``down``, up the
-ramp, the ramp's normal) come from the port pose estimate, not from the scene.
+K (x0 - x), so a force F along a unit vector n is asked for by putting x0 at x + K^-1 F n.
+Directions (port axis u, across the bore ``down``, across the slipway ``side``, up the ramp,
+the ramp's normal) come from the port pose estimate, not from the scene.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from forcer.control.impedance6 import rotation_matrix
 from forcer.control.trajectory import Interpolator, SetPointTable
 from forcer.errors import ConfigError, ForcerError
 
@@ -33,28 +37,32 @@ __all__ = ["PHASES", "PortEstimate", "RefuelConfig", "RefuelResult", "RefuelTask
 PHASES = ("APPROACH", "CONTACT", "SLIDE", "INSERT", "PUSH", "LATCH", "DISCONNECT", "RETRACT")
 
 
-def _unit(angle_rad: float) -> np.ndarray:
-    return np.array([math.cos(angle_rad), math.sin(angle_rad)])
+def _turned(azimuth_deg: float, x: float, y: float, z: float) -> np.ndarray:
+    """(x, y, z) turned about world z by the azimuth."""
+    a = math.radians(azimuth_deg)
+    return np.array([math.cos(a) * x - math.sin(a) * y, math.sin(a) * x + math.cos(a) * y, z])
 
 
 @dataclass(frozen=True)
 class PortEstimate:
-    """Where the task believes the port is (the stand-in for the thesis's vision step), in the
-    arm's plane, world (x, z) in m.
+    """Where the task believes the port is (the stand-in for the thesis's vision step), world
+    (x, y, z) in m.
 
     Attributes:
-        mouth_xz_m: centre of the port mouth.
-        lip_xz_m: where the slipway ramp meets the mouth (the lower lip).
-        axis_elevation_deg: the port axis's angle below the horizontal platform surface (the
-            axis points into the port towards -x and down).
-        ramp_deg: the slipway ramp's slope (it rises from the lip towards +x).
+        mouth_W_m: centre of the port mouth.
+        lip_W_m: where the slipway ramp meets the mouth (the lower lip).
+        axis_elevation_deg: the port axis's angle below the horizontal platform surface.
+        azimuth_deg: the mock-up's turn about the vertical (0: the axis points into the port
+            towards -x and down, the slipway rises towards +x).
+        ramp_deg: the slipway ramp's slope (it rises from the lip, away from the port).
         poppet_depth_m: depth of the closed poppet's face from the mouth, along the axis.
         poppet_stroke_m: the poppet's travel to the latch.
     """
 
-    mouth_xz_m: tuple
-    lip_xz_m: tuple
+    mouth_W_m: tuple
+    lip_W_m: tuple
     axis_elevation_deg: float = 30.0
+    azimuth_deg: float = 0.0
     ramp_deg: float = 15.0
     poppet_depth_m: float = 0.0793
     poppet_stroke_m: float = 0.009
@@ -62,31 +70,39 @@ class PortEstimate:
     @property
     def u(self) -> np.ndarray:
         """Unit port axis, pointing into the port."""
-        return -_unit(math.radians(self.axis_elevation_deg))
+        a = math.radians(self.axis_elevation_deg)
+        return _turned(self.azimuth_deg, -math.cos(a), 0.0, -math.sin(a))
 
     @property
     def down(self) -> np.ndarray:
-        """Unit vector across the bore, towards the lower lip (u turned by +90 deg)."""
+        """Unit vector across the bore, towards the lower lip (u turned by 90 deg in its
+        vertical plane)."""
         a = math.radians(self.axis_elevation_deg)
-        return np.array([math.sin(a), -math.cos(a)])
+        return _turned(self.azimuth_deg, math.sin(a), 0.0, -math.cos(a))
+
+    @property
+    def side(self) -> np.ndarray:
+        """Unit horizontal vector across the slipway (and the bore): down x u."""
+        return _turned(self.azimuth_deg, 0.0, 1.0, 0.0)
 
     @property
     def up_ramp(self) -> np.ndarray:
-        return _unit(math.radians(self.ramp_deg))
+        r = math.radians(self.ramp_deg)
+        return _turned(self.azimuth_deg, math.cos(r), 0.0, math.sin(r))
 
     @property
     def ramp_normal(self) -> np.ndarray:
         """The ramp's normal, out of the surface (up)."""
         r = math.radians(self.ramp_deg)
-        return np.array([-math.sin(r), math.cos(r)])
+        return _turned(self.azimuth_deg, -math.sin(r), 0.0, math.cos(r))
 
     @property
     def mouth(self) -> np.ndarray:
-        return np.asarray(self.mouth_xz_m, dtype=float)
+        return np.asarray(self.mouth_W_m, dtype=float)
 
     @property
     def lip(self) -> np.ndarray:
-        return np.asarray(self.lip_xz_m, dtype=float)
+        return np.asarray(self.lip_W_m, dtype=float)
 
 
 # (low, high) of every RefuelConfig number, both included
@@ -104,11 +120,13 @@ _RANGES = {
     "latch_hold_s": (0.0, 5.0), "release_s": (0.0, 5.0), "pull_speed_m_s": (0.001, 0.2),
     "tension_limit_N": (1.0, 2000.0), "force_limit_N": (1.0, 500.0),
     "moment_limit_Nm": (0.1, 50.0), "jam_window_s": (0.05, 5.0),
-    "jam_progress_m": (0.0, 0.01),
+    "jam_progress_m": (0.0, 0.01), "align_gain_rad_per_Nm_s": (0.0, 10.0),
+    "align_rate_deg_s": (0.1, 90.0), "align_limit_deg": (0.0, 20.0),
 }
 _TIMEOUT_RANGE = (0.1, 600.0)
 TRIM_ROUNDS = 3               # six-DOF law: orientation trims at the approach point ...
 TRIM_SETTLE_S = 0.4           # ... and the settling time before each
+CONTACT_BAND_M = 0.012        # CONTACT counts only within this of the expected ramp surface
 
 
 @dataclass(frozen=True)
@@ -143,11 +161,15 @@ class RefuelConfig:
         pull_speed_m_s: DISCONNECT's speed out of the port.
         tension_limit_N: abort if the pull-out tension exceeds it (scaled 500 lbf).
         force_limit_N: abort in any phase past this interface force magnitude.
-        moment_limit_Nm: abort past this bound of the moment at the sensor (|My| + LTS times
-            the force across the nozzle), below the JR3's 8.473 N m.
-        jam_window_s, jam_progress_m: a jam is less progress than this over the window while
-            the force is at its cap.
+        moment_limit_Nm: abort past this moment at the sensor (its largest component in the
+            sensor's axes, :meth:`RefuelTask.sensor_moment`), below the JR3's 8.473 N m.
+        jam_window_s, jam_progress_m: a jam is less progress than this over the window
+            (under the six-DOF law, while x0 is at its force cap: see ``_pressing``).
         search_offsets_m: INSERT's search: the shifts across the axis tried after a jam.
+        align_gain_rad_per_Nm_s, align_rate_deg_s, align_limit_deg: six-DOF law only: in the
+            bore (INSERT past 5 mm deep, PUSH) the held orientation turns the way the contact
+            moment turns the nozzle, at this gain times the moment across the nozzle (capped
+            at the rate), at most the limit from where it was when it first turned; 0: off.
         timeouts_s: per phase, seconds.
     """
 
@@ -179,6 +201,9 @@ class RefuelConfig:
     jam_window_s: float = 0.3
     jam_progress_m: float = 0.002
     search_offsets_m: tuple = (0.001, -0.001, 0.002, -0.002)
+    align_gain_rad_per_Nm_s: float = 0.25
+    align_rate_deg_s: float = 20.0
+    align_limit_deg: float = 8.0
     timeouts_s: dict = field(default_factory=lambda: {
         "APPROACH": 12.0, "CONTACT": 8.0, "SLIDE": 20.0, "INSERT": 8.0, "PUSH": 8.0,
         "LATCH": 4.0, "DISCONNECT": 10.0, "RETRACT": 12.0})
@@ -242,29 +267,41 @@ class _Abort(Exception):
 
 class RefuelTask:
     """Runs the refuelling phases on a Servo processor (any object with ``run_impedance``,
-    ``tool_xz``, ``F_int``, ``tick`` and ``config.clock``/``config.gains``).
+    ``tool_xz``, ``F_int``, ``tick``, ``model``, ``hw.read_encoders`` and
+    ``config.clock``/``config.gains``, plus ``config.six_dof`` under the six-DOF law).
 
     Args:
         servo: the coordinator's Servo processor, at the start pose, impedance law ready.
         port: the port pose estimate.
         config: the task's settings.
-        start_xz_m: where RETRACT ends (default: where the tip is at the start).
-        q_hold_rad: joint set points of the PD joints (1, 4, 5, 6) during the task.
+        start_W_m: where RETRACT ends (default: where the tip is at the start).
+        q_hold_rad: the start pose: the set points of the PD joints (1, 4, 5, 6) under the
+            2-DOF law; under the six-DOF law the pose whose y and orientation are held first.
         observer: called with the simulated time after every chunk (the organizer records
             the simulation's truth there; the task never reads it).
     """
 
     def __init__(self, servo, port: PortEstimate, config: RefuelConfig | None = None,
-                 start_xz_m=None, q_hold_rad=None, observer=None) -> None:
+                 start_W_m=None, q_hold_rad=None, observer=None) -> None:
         self.servo, self.port = servo, port
         self.config = config or RefuelConfig()
         self.clock = servo.config.clock
-        self.K = np.asarray(servo.config.gains.K, dtype=float)
-        self.q_hold = None if q_hold_rad is None else np.asarray(q_hold_rad, dtype=float)
+        self.six_dof = getattr(servo.config, "law", None) == "six-dof"
+        q_start = servo.hw.read_encoders() if q_hold_rad is None else q_hold_rad
+        self.q_hold = np.asarray(q_start, dtype=float).copy()
+        # the six-DOF law's held target: y and orientation (x, z come with the set points)
+        self.hold_W = servo.model.fkine(self.q_hold) if self.six_dof else None
+        if self.six_dof:
+            R = servo.model.fkine(self.q_hold)[:3, :3]
+            K = servo.config.six_dof.gains.in_world(R)[0][:3, :3]
+        else:
+            Kx, Kz = np.asarray(servo.config.gains.K, dtype=float)
+            K = np.diag([Kx, Kx, Kz])         # y is not commanded under the 2-DOF law
+        self.K_inv = np.linalg.inv(K)
         self.observer = observer
         self._read()
         self.x0 = self.x_law.copy()
-        self.start = self.x_law.copy() if start_xz_m is None else np.asarray(start_xz_m, float)
+        self.start = self.x_law.copy() if start_W_m is None else np.asarray(start_W_m, float)
         p, c = port, self.config
         # the approach target: above the ramp, the nozzle's lowest rim point standing off
         self.approach = (p.lip + c.contact_up_ramp_m * p.up_ramp + c.standoff_m * p.ramp_normal
@@ -273,17 +310,22 @@ class RefuelTask:
         self.phase = None
         self._phase_start = 0.0
         self._depths: list = []            # (time, depth) for jam detection
+        self._aligned_from = None          # the held orientation before the first alignment
+        self._swing = np.zeros(3)          # x0's shift across the axis from the alignment
 
     # -- measurements ---------------------------------------------------------------------
     def _read(self) -> None:
-        # the guards' tip: all six encoders through the full kinematics; the set points'
-        # reference: the tip as the impedance law sees it (links 2-3, the wrist at zero)
+        # the guards' tip and tool frame: all six encoders through the full kinematics; the
+        # set points' reference: the tip as the law sees it (the 2-DOF law: links 2-3 with
+        # the wrist at zero, in the arm's plane; the six-DOF law: the full kinematics)
         q = self.servo.hw.read_encoders()
-        self.x = np.asarray(self.servo.model.fkine(q)[[0, 2], 3], dtype=float)
-        self.x_law = np.asarray(self.servo.tool_xz(), dtype=float)
+        X = self.servo.model.fkine(q)
+        self.x = np.asarray(X[:3, 3], dtype=float)
+        self.R_tool = np.asarray(X[:3, :3], dtype=float)
+        x_law = np.asarray(self.servo.tool_xz(), dtype=float)
+        self.x_law = np.array([x_law[0], self.x[1], x_law[1]])
         F = np.asarray(self.servo.F_int, dtype=float)
-        self.F = F[[0, 2]]
-        self.My = float(F[4])
+        self.F, self.M = F[:3], F[3:]
         self.t = self.clock.time_s(self.servo.tick)
 
     def depth(self) -> float:
@@ -311,20 +353,30 @@ class RefuelTask:
         return float(self.F @ self.port.u)
 
     def sensor_moment(self) -> float:
-        """Bound of the moment at the sensor centre: |My| + LTS |F across the nozzle|."""
-        return abs(self.My) + self.config.sensor_to_tip_m * abs(float(self.F @ self.port.down))
+        """The largest moment component at the sensor centre, in the sensor's axes (the
+        frame of the JR3's limits): F_int's moment carried from the tip back to the sensor
+        (LTS along the tool axis), M_tip + LTS a x F."""
+        a = self.R_tool[:, 2]
+        moment = self.M + self.config.sensor_to_tip_m * np.cross(a, self.F)
+        return float(np.abs(self.R_tool.T @ moment).max())
 
     def force_offset(self, force_N: float, direction) -> np.ndarray:
         """x0 - x that asks for ``force_N`` along ``direction`` under K(x0 - x)."""
-        return force_N * np.asarray(direction, float) / self.K
+        return self.K_inv @ (force_N * np.asarray(direction, float))
 
     # -- driving the coordinator ----------------------------------------------------------
     def _drive(self, x0_end) -> None:
-        """One chunk: x0 ramps from the last set point to ``x0_end``."""
+        """One chunk: x0 (x, z) ramps from the last set point to ``x0_end``; under the
+        six-DOF law the held pose takes ``x0_end``'s y."""
         n = self.config.chunk_cycles
         x0_end = np.asarray(x0_end, dtype=float)
-        table = SetPointTable([self.x0, x0_end])
-        self.servo.run_impedance(Interpolator(table, max(0, n - 1)), n, self.q_hold)
+        table = SetPointTable([self.x0[[0, 2]], x0_end[[0, 2]]])
+        if self.six_dof:
+            self.hold_W[1, 3] = x0_end[1]
+            self.servo.run_impedance(Interpolator(table, max(0, n - 1)), n,
+                                     hold_pose_W=self.hold_W)
+        else:
+            self.servo.run_impedance(Interpolator(table, max(0, n - 1)), n, self.q_hold)
         self.x0 = x0_end
         self._read()
         if self.observer is not None:
@@ -337,6 +389,14 @@ class RefuelTask:
         dist = float(np.linalg.norm(gap))
         return np.asarray(target, float).copy() if dist <= step else self.x0 + gap * step / dist
 
+    def _arrived(self, target, tolerance_m: float) -> bool:
+        """x0 is at ``target`` and the tip within ``tolerance_m`` of it (under the 2-DOF law,
+        in the arm's plane: y is not commanded)."""
+        gap = self.x - np.asarray(target, float)
+        if not self.six_dof:
+            gap = gap[[0, 2]]
+        return bool(np.allclose(self.x0, target) and np.linalg.norm(gap) < tolerance_m)
+
     def _check_limits(self) -> None:
         c = self.config
         force = float(np.linalg.norm(self.F))
@@ -344,7 +404,7 @@ class RefuelTask:
             raise _Abort(f"interface force {force:.1f} N over the task limit {c.force_limit_N:g} N")
         moment = self.sensor_moment()
         if moment > c.moment_limit_Nm:
-            raise _Abort(f"moment at the sensor about {moment:.2f} N m over the task limit "
+            raise _Abort(f"moment at the sensor {moment:.2f} N m over the task limit "
                          f"{c.moment_limit_Nm:g} N m")
 
     def _enter(self, phase: str) -> None:
@@ -366,9 +426,21 @@ class RefuelTask:
         if self._elapsed() > limit:
             raise _Abort(f"{self.phase} timed out after {limit:g} s")
 
-    def _jammed(self) -> bool:
-        """Less than ``jam_progress_m`` of depth gained over the last ``jam_window_s``."""
+    def _pressing(self, at_cap: bool) -> bool:
+        """Whether a lack of progress now counts towards a jam. Under the six-DOF law only
+        with x0 at its force cap: the law meets a wedge by turning the nozzle
+        (:meth:`_align`), which needs the force. Under the 2-DOF law (which cannot turn it)
+        always: pushing harder into a wedge only makes it chatter."""
+        return at_cap if self.six_dof else True
+
+    def _jammed(self, pressing: bool) -> bool:
+        """Less than ``jam_progress_m`` of depth gained over the last ``jam_window_s`` while
+        ``pressing`` (x0 at its force cap: the force asked for is being applied); the window
+        starts again whenever the set point is still building the force."""
         c = self.config
+        if not pressing:
+            self._depths = []
+            return False
         self._depths.append((self.t, self.depth()))
         old = [d for t, d in self._depths if t <= self.t - c.jam_window_s]
         if not old:
@@ -402,51 +474,80 @@ class RefuelTask:
             self._drive(self._step_towards(self.approach, c.free_speed_m_s))
             if np.linalg.norm(self.F) > 2 * c.contact_force_N + 5.0:
                 raise _Abort(f"unexpected contact in free space ({np.linalg.norm(self.F):.1f} N)")
-            if np.allclose(self.x0, self.approach) and \
-                    np.linalg.norm(self.x - self.approach) < c.approach_tolerance_m:
+            if self._arrived(self.approach, c.approach_tolerance_m):
                 self._trim_orientation()
                 return
 
-    def _six_dof(self) -> bool:
-        return getattr(self.servo.config, "law", None) == "six-dof" and self.q_hold is not None
-
-    def _tool_elevation(self, q) -> float:
-        """The tool axis's angle below the horizontal in the arm's plane (rad), by the
-        controller's kinematics."""
-        a = self.servo.model.fkine(q)[:3, 2]
-        return math.atan2(-a[2], -a[0])
+    def _turn_hold(self, w_W) -> None:
+        """Turn the six-DOF law's held orientation by the rotation vector ``w_W`` (world)."""
+        self.hold_W[:3, :3] = rotation_matrix(w_W) @ self.hold_W[:3, :3]
 
     def _trim_orientation(self) -> None:
         """Six-DOF law only: in free space at the approach point, bring the measured tool axis
         onto the estimated port axis. The law's orientation is soft (K_rot), so the model's
         errors (gravity, through the tool's lever) leave it drooping by degrees; the task
-        turns the held orientation (q_hold's q5: a rotation about the y axis, in the arm's
-        plane) by the measured error, TRIM_ROUNDS times, the arm settling TRIM_SETTLE_S
-        between. Recorded in the events."""
-        if not self._six_dof():
+        turns the held orientation by the rotation that takes the measured axis onto the
+        estimate's, TRIM_ROUNDS times, the arm settling TRIM_SETTLE_S between. Recorded in
+        the events."""
+        if not self.six_dof:
             return
         chunk_s = self.config.chunk_cycles * self.clock.servo_period_s
-        target = math.radians(self.port.axis_elevation_deg)
-        first = None
+        first = error = None
         for _ in range(TRIM_ROUNDS):
             for _ in range(max(1, round(TRIM_SETTLE_S / chunk_s))):
                 self._drive(self.x0)
-            error = target - self._tool_elevation(self.servo.hw.read_encoders())
+            axis = self.R_tool[:, 2]
+            cross = np.cross(axis, self.port.u)
+            error = math.atan2(float(np.linalg.norm(cross)), float(axis @ self.port.u))
             first = error if first is None else first
-            bumped = self.q_hold.copy()
-            bumped[4] += 1e-4
-            slope = (self._tool_elevation(bumped) - self._tool_elevation(self.q_hold)) / 1e-4
-            self.q_hold[4] += error / slope
+            if error > 0:
+                self._turn_hold(cross / np.linalg.norm(cross) * error)
         self.result.events["orientation_trim"] = {
             "time_s": self.t, "error_before_deg": math.degrees(first),
-            "error_at_last_trim_deg": math.degrees(error),
-            "q5_hold_deg": math.degrees(self.q_hold[4])}
+            "error_at_last_trim_deg": math.degrees(error)}
+
+    def _align(self) -> None:
+        """Six-DOF law, nozzle in the bore: turn the held orientation the way the contact
+        turns the nozzle about the pivot where it enters the bore (the mouth, ``depth`` back
+        along the tool axis a): about -M_perp, M_perp being the moment across the nozzle of
+        F_int (the wrench on the environment) about the pivot, M + depth a x F; by gain
+        |M_perp| dt per chunk (capped at the rate), never more than ``align_limit_deg`` from
+        the orientation held when it first turned. The tip's set point swings with it about
+        the pivot (``_swing``, across the axis). A bore off the estimate's axis pushes the
+        nozzle onto its axis; the law's soft orientation alone leaves it wedged (the joints'
+        friction holds it against K_rot). About the tip alone a contact at the tip's rim
+        would not count (its normal force passes through the axis) and its friction would
+        turn the nozzle the wrong way."""
+        c = self.config
+        if not self.six_dof or c.align_gain_rad_per_Nm_s <= 0:
+            return
+        axis = self.R_tool[:, 2]
+        depth = max(0.0, self.depth())
+        M = self.M + depth * np.cross(axis, self.F)       # about the pivot at the mouth
+        M_perp = M - (M @ axis) * axis
+        dt = c.chunk_cycles * self.clock.servo_period_s
+        w = -c.align_gain_rad_per_Nm_s * M_perp * dt
+        cap = math.radians(c.align_rate_deg_s) * dt
+        if np.linalg.norm(w) > cap:
+            w *= cap / np.linalg.norm(w)
+        if self._aligned_from is None:
+            self._aligned_from = self.hold_W[:3, :3].copy()
+        R_new = rotation_matrix(w) @ self.hold_W[:3, :3]
+        cos = (np.trace(self._aligned_from.T @ R_new) - 1) / 2
+        turned = math.degrees(math.acos(min(1.0, max(-1.0, cos))))
+        if turned <= c.align_limit_deg:
+            self.hold_W[:3, :3] = R_new
+            swing = np.cross(w, depth * axis)             # the tip swings about the pivot
+            self._swing += swing - (swing @ self.port.u) * self.port.u
+            self.result.events["alignment_deg"] = turned
 
     def _contact(self) -> None:
+        """A guarded move along the ramp's inward normal until the normal force reaches its
+        set value; a contact more than CONTACT_BAND_M from the expected surface is not the
+        ramp (a wall's top edge, the platform) and aborts."""
         c, p = self.config, self.port
         start = self.x0.copy()
         limit = c.standoff_m + c.contact_search_m
-        peak = 0.0
         while True:
             self._timed_out()
             travelled = float((start - self.x0) @ p.ramp_normal)
@@ -455,8 +556,10 @@ class RefuelTask:
             self._drive(self.x0 - c.contact_speed_m_s * c.chunk_cycles
                         * self.clock.servo_period_s * p.ramp_normal)
             self._check_limits()
-            peak = max(peak, self.normal_force())
             if self.normal_force() >= c.contact_force_N:
+                if abs(self.ramp_h()) > CONTACT_BAND_M:
+                    raise _Abort(f"contact {1000 * self.ramp_h():.0f} mm off the expected "
+                                 "slipway surface (a wall's edge or the platform?)")
                 self.result.events["contact"] = {"time_s": self.t, "ramp_s_m": self.ramp_s(),
                                                  "ramp_h_m": self.ramp_h(),
                                                  "normal_force_N": self.normal_force()}
@@ -490,16 +593,18 @@ class RefuelTask:
             elif self.t - last_t > 2.0:
                 raise _Abort(f"stalled on the slipway {1000 * self.ramp_s():.0f} mm from the lip")
 
-    def _feed(self, force_N: float, speed_m_s: float, across_m: float = 0.0) -> None:
+    def _feed(self, force_N: float, speed_m_s: float, across_m: float = 0.0) -> bool:
         """One chunk along the estimated axis: x0 advances at ``speed_m_s`` but never leads
         the tip by more than asks for ``force_N``; across the axis x0 is on the estimated
-        axis shifted by ``across_m`` (towards ``down``), held there by the law's compliance."""
+        axis shifted by ``across_m`` (towards ``down``), held there by the law's compliance.
+        True when x0 is at that cap (the whole force is asked for)."""
         p = self.port
         step = speed_m_s * self.config.chunk_cycles * self.clock.servo_period_s
         along_x0 = float((self.x0 - p.mouth) @ p.u)
         cap = float((self.x_law - p.mouth) @ p.u) + float(self.force_offset(force_N, p.u) @ p.u)
         along = min(along_x0 + step, cap)
-        self._drive(p.mouth + along * p.u + across_m * p.down)
+        self._drive(p.mouth + along * p.u + across_m * p.down + self._swing)
+        return along >= cap
 
     def _insert(self) -> None:
         """Enter the bore under a light axial force. The squared-off port has no lead-in: a
@@ -511,14 +616,16 @@ class RefuelTask:
         offset, tries = 0.0, 0
         while True:
             self._timed_out()
-            self._feed(c.insert_force_N, c.insert_speed_m_s, offset)
+            pressing = self._pressing(self._feed(c.insert_force_N, c.insert_speed_m_s, offset))
             self._check_limits()
+            if self.depth() > 0.005:
+                self._align()
             if self.depth() >= c.entry_depth_m:
                 self.result.events["entered"] = {"time_s": self.t, "depth_m": self.depth(),
                                                  "search_steps": tries,
                                                  "across_offset_m": offset}
                 return
-            if self._jammed():
+            if self._jammed(pressing):
                 if not offsets:
                     raise _Abort(f"jammed at the mouth after {tries} search steps: depth "
                                  f"{1000 * self.depth():.1f} mm, axial force "
@@ -536,13 +643,14 @@ class RefuelTask:
             self._timed_out()
             ramp = min(1.0, self._elapsed() / c.push_ramp_s) if c.push_ramp_s > 0 else 1.0
             force = c.insert_force_N + ramp * (c.push_force_N - c.insert_force_N)
-            self._feed(force, c.insert_speed_m_s)
+            pressing = self._pressing(self._feed(force, c.insert_speed_m_s) and ramp >= 1.0)
             self._check_limits()
+            self._align()
             if self.depth() >= open_depth:
                 self.result.events["poppet_open"] = {"time_s": self.t, "depth_m": self.depth(),
                                                      "axial_force_N": self.axial_force()}
                 return
-            if self._jammed() and self.depth() < p.poppet_depth_m - 0.002:
+            if self._jammed(pressing) and self.depth() < p.poppet_depth_m - 0.002:
                 raise _Abort(f"jammed in the bore at depth {1000 * self.depth():.1f} mm "
                              f"(axial force {self.axial_force():.1f} N)")
 
@@ -568,15 +676,14 @@ class RefuelTask:
     def _disconnect(self) -> None:
         c, p = self.config, self.port
         peak = 0.0
-        if self._six_dof():
+        if self.six_dof:
             # the nozzle has turned towards the true bore: hold that orientation (and y) on
             # the way out rather than turning back to the estimate's against the bore
-            self.q_hold = np.asarray(self.servo.hw.read_encoders(), dtype=float).copy()
+            self.hold_W = self.servo.model.fkine(self.servo.hw.read_encoders())
         self._relax(c.release_s)                   # release: no force asked for
         while True:
             self._timed_out()
-            target = p.mouth - 0.02 * p.u + float((self.x_law - p.mouth) @ p.down) * p.down
-            self._drive(self._step_towards(target, c.pull_speed_m_s))
+            self._drive(self._step_towards(self._outside_mouth(), c.pull_speed_m_s))
             tension = -self.axial_force()
             peak = max(peak, tension)
             if tension > c.tension_limit_N:
@@ -587,6 +694,13 @@ class RefuelTask:
                 self.result.events["disconnected"] = {"time_s": self.t,
                                                       "peak_tension_N": peak}
                 return
+
+    def _outside_mouth(self) -> np.ndarray:
+        """20 mm outside the mouth on the line of the tip along the estimated axis (the way
+        out of the port, not across it)."""
+        p = self.port
+        rel = self.x_law - p.mouth
+        return p.mouth - 0.02 * p.u + float(rel @ p.down) * p.down + float(rel @ p.side) * p.side
 
     def _retract(self) -> None:
         self._retreat(check_time=True)
@@ -600,8 +714,7 @@ class RefuelTask:
                 if check_time:
                     self._timed_out()
                 self._drive(self._step_towards(target, c.free_speed_m_s))
-                if np.allclose(self.x0, target) and \
-                        np.linalg.norm(self.x - target) < 2 * c.approach_tolerance_m:
+                if self._arrived(target, 2 * c.approach_tolerance_m):
                     break
                 if not check_time and self._elapsed() > 30.0:
                     raise _Abort("the retreat did not reach its target in 30 s")
@@ -630,8 +743,7 @@ class RefuelTask:
                 self._relax(c.release_s)
             else:                                       # in it: x0 walks back out along the
                 while self.depth() > -0.01:             # axis, which unloads a wedged nozzle
-                    target = p.mouth - 0.02 * p.u + float((self.x_law - p.mouth) @ p.down) * p.down
-                    self._drive(self._step_towards(target, c.pull_speed_m_s))
+                    self._drive(self._step_towards(self._outside_mouth(), c.pull_speed_m_s))
                     if self._elapsed() > 20.0:
                         raise _Abort("could not pull out of the port in 20 s")
             self._phase_start = self.t
