@@ -124,8 +124,11 @@ def _sweep(args) -> tuple[str, int]:
 
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers {args.workers}: allowed at least 1")
-    planned = sweep.plan_trials(sweep.parse_grid(args.grid), sweep.parse_uniform(args.uniform),
-                                args.trials, args.seed, tuple(args.set))
+    grid, uniform = sweep.parse_grid(args.grid), sweep.parse_uniform(args.uniform)
+    draws = "" if grid or uniform else sweep.default_draws(args.scenario)
+    if draws:
+        uniform = sweep.parse_uniform(draws)
+    planned = sweep.plan_trials(grid, uniform, args.trials, args.seed, tuple(args.set))
     name = Path(args.scenario).stem
     out = check_out_dir(Path(args.out) if args.out else Path("out") / f"sweep-{name}",
                         args.overwrite)
@@ -133,6 +136,9 @@ def _sweep(args) -> tuple[str, int]:
     prepare_out_dir(out, args.overwrite)
     print(f"sweeping {args.scenario}: {len(planned)} trials on the {args.executor} executor "
           f"-> {out}", flush=True)
+    if draws:
+        print(f"no --grid or --uniform given: {args.scenario}'s own draws, "
+              + " ".join(f"--uniform {d}" for d in draws), flush=True)
     with Progress(len(planned), f"sweep {name}", unit="trials", what="") as line:
         record = sweep.run_sweep(args.scenario, out, planned, args.executor, args.workers,
                                  args.address, progress=lambda done, total: line.update(done))

@@ -8,7 +8,8 @@ import pytest
 from forcer.cli import main
 from forcer.errors import ConfigError
 from forcer.organizer.results import load_run
-from forcer.organizer.sweep import parse_grid, parse_uniform, plan_trials, run_sweep
+from forcer.organizer.sweep import (default_draws, parse_grid, parse_uniform, plan_trials,
+                                    run_sweep)
 
 GRID = {"controller.K_N_per_m": ["200", "400"]}
 UNIFORM = {"plant.scene.friction": (0.0, 0.3)}
@@ -47,18 +48,27 @@ def test_serial_and_local_pool_give_the_same_trials(tmp_path):
 
 
 @pytest.mark.slow
-def test_ray_gives_the_same_ten_trials_as_the_local_pool(tmp_path):
+def test_ray_gives_the_same_ten_refuelling_trials_as_the_local_pool(tmp_path):
+    """Issue 12: the same 10 trials of `forcer sweep refuel` (its own draws of the port's
+    pose errors) give identical outcomes, timing apart, on the local pool and on Ray."""
     import ray                  # a test dependency (pyproject's test extra)
 
-    planned = plan_trials({}, UNIFORM, 10, seed=11, base_overrides=BASE)
-    pool = run_sweep("plate-press", tmp_path / "pool", planned, "local", workers=2)
+    planned = plan_trials({}, parse_uniform(default_draws("refuel")), 10, seed=1)
+    pool = run_sweep("refuel", tmp_path / "pool", planned, "local", workers=2)
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
-        on_ray = run_sweep("plate-press", tmp_path / "ray", planned, "ray")
+        on_ray = run_sweep("refuel", tmp_path / "ray", planned, "ray")
     finally:
         ray.shutdown()
     assert _outcomes(pool) == _outcomes(on_ray)
     assert on_ray["complete"] and len(on_ray["trials"]) == 10
+    # the trials drew their own port errors, each inside issue 12's bounds
+    for t in planned:
+        draws = dict(item.split("=") for item in t.overrides[:-1])
+        assert set(draws) == {"task.port_dx_m", "task.port_dy_m", "task.elevation_error_deg",
+                              "task.azimuth_error_deg"}
+        assert abs(float(draws["task.port_dx_m"])) <= 0.01
+        assert abs(float(draws["task.azimuth_error_deg"])) <= 4.0
 
 
 def test_the_command_runs_a_sweep_and_the_report_shows_it(tmp_path, capsys):
@@ -101,6 +111,14 @@ def test_parsers_keep_bracketed_values_whole():
         plan_trials({"a": ["1"]}, {"a": (0.0, 1.0)}, 1, 0)
 
 
+def test_an_experiment_can_bring_its_own_draws():
+    # forcer sweep refuel without --grid or --uniform: issue 12's port pose errors
+    assert parse_uniform(default_draws("refuel")) == {
+        "task.port_dx_m": (-0.01, 0.01), "task.port_dy_m": (-0.01, 0.01),
+        "task.elevation_error_deg": (-4.0, 4.0), "task.azimuth_error_deg": (-4.0, 4.0)}
+    assert default_draws("plate-press") == []
+
+
 @pytest.mark.slow
 def test_a_refuelling_sweep_counts_its_successes(tmp_path):
     planned = plan_trials({}, {"task.elevation_error_deg": (0.0, 1.0)}, 2, seed=5)
@@ -110,8 +128,12 @@ def test_a_refuelling_sweep_counts_its_successes(tmp_path):
     assert saved.summary["success_rate"] == sum(flags) / 2
     table = saved.tables[0]
     assert "success" in table["columns"] and "criteria.peak_interface_force_N" in table["columns"]
+    assert "failure (phase: reason)" in table["columns"]
+    failed = [t for t in record["trials"] if not t["outcome"]["numbers"]["success"]]
+    assert sum(saved.summary["failures_by_phase"].values()) == len(failed)
     for t in record["trials"]:                  # each trial is an ordinary refuel run folder
         trial = load_run(tmp_path / t["folder"])
+        assert trial.figures == []              # a sweep's trials: no figures, no video
         assert trial.summary["success"] == bool(t["outcome"]["numbers"]["success"])
         assert trial.summary["elevation_error_deg"] == pytest.approx(
             float(t["overrides"][0].split("=")[1]))

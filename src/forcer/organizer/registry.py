@@ -11,7 +11,7 @@ draws beyond the standard three of a closed-loop run.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
@@ -72,6 +72,10 @@ class Experiment:
             if False, overrides are refused before anything is written.
         validate: ``validate(overrides)`` raises ConfigError for overrides the ``run``
             function would refuse, so they are refused before anything is written.
+        lean_run: the ``run`` function also takes ``figures=False`` (a sweep's trials: no
+            figures, no video).
+        sweep_draws: {key: (low, high)}, the uniform draws ``forcer sweep NAME`` makes when
+            it is given no --grid and no --uniform (the experiment's own randomisation).
     """
 
     name: str
@@ -87,6 +91,8 @@ class Experiment:
     progress_unit: str = "s simulated"
     takes_overrides: bool = True
     validate: Callable | None = None
+    lean_run: bool = False
+    sweep_draws: dict = field(default_factory=dict)
 
     def check_overrides(self, overrides) -> None:
         """ConfigError if ``overrides`` are given to an experiment that takes none, or are
@@ -330,12 +336,19 @@ REFUEL = "forcer.organizer.refuel"
 FRICTION_ID = "forcer.organizer.friction_id"
 
 
+# forcer sweep refuel: the port pose errors issue 12 names (the boom's +-1 cm in each
+# horizontal axis and +-4 deg in elevation and azimuth), drawn uniformly per trial
+REFUEL_SWEEP_DRAWS = {"task.port_dx_m": (-0.01, 0.01), "task.port_dy_m": (-0.01, 0.01),
+                      "task.elevation_error_deg": (-4.0, 4.0),
+                      "task.azimuth_error_deg": (-4.0, 4.0)}
+
+
 def _lazy(function: str, module: str = "forcer.organizer.experiments") -> Callable:
     """``<module>.<function>``, imported when called (keeps ``forcer list`` fast)."""
-    def call(*args):
+    def call(*args, **kwargs):
         import importlib
 
-        return getattr(importlib.import_module(module), function)(*args)
+        return getattr(importlib.import_module(module), function)(*args, **kwargs)
     call.__name__ = function
     return call
 
@@ -470,18 +483,23 @@ DEFAULT_REGISTRY = Registry([
                verdict=_lazy("friction_compensation_verdict", FRICTION_ID),
                demo=(DemoRun(),), in_quick_demo=False, progress_unit="runs",
                takes_overrides=False),
-    Experiment("refuel", "the refuelling task on the UARRSI mock-up with the 2-DOF law "
-               "(approach, contact, slide, insert, push, latch, disconnect, retract)",
+    Experiment("refuel", "the refuelling task on the UARRSI mock-up, 2-DOF law (--set "
+               "task.law=six-dof: the six-DOF law): approach, contact, slide, insert, push, "
+               "latch, disconnect, retract",
                "(not a thesis test; the demonstration section 6.2 proposes) the nozzle seated "
                "in the port, the poppet open and the latch engaged, within the JR3's limits",
                run=_lazy("refuel", REFUEL), verdict=_lazy("refuel_verdict", REFUEL),
                validate=_lazy("refuel_setup", REFUEL), progress_unit="s simulated",
-               demo=(DemoRun(),), in_quick_demo=False),
-    Experiment("refuel-elevation", "the 2-DOF refuelling success rate against elevation "
-               "error 0-4 deg (--set trials=N seed=S)",
+               demo=(DemoRun(),), in_quick_demo=False, lean_run=True,
+               sweep_draws=REFUEL_SWEEP_DRAWS),
+    Experiment("refuel-elevation", "refuelling success against elevation error 0-4 deg, "
+               "the 2-DOF and the six-DOF law side by side (--set trials=N seed=S)",
                "(not a thesis test) the rigid mock-up nozzle enters within about 1.8 deg; "
                "issue 12 asks at least 90 % at 0 and 1 deg for the 2-DOF law",
                run=_lazy("refuel_elevation", REFUEL),
                verdict=_lazy("refuel_elevation_verdict", REFUEL),
-               validate=_lazy("validate_elevation", REFUEL), progress_unit="runs"),
+               validate=_lazy("validate_elevation", REFUEL), progress_unit="runs",
+               # the demo's table: one trial per angle and law (10 runs, about a minute);
+               # the full table is --set trials=10
+               demo=(DemoRun(overrides=("trials=1",)),), in_quick_demo=False),
 ])

@@ -31,6 +31,13 @@ STANDARD_FIGURES = {
     "xz_time.png": "X and Z against time, with the errors x0 - x",
     "force_time.png": "F_int X and Z against time",
 }
+# captions of the other figures a run folder can hold (their file names otherwise)
+OTHER_FIGURES = {
+    "refuel-timeline.png": "the refuelling run: forces, tip position and poppet travel over "
+                           "time, the phases shaded",
+    "refuel.gif": "the refuelling run replayed in MuJoCo's offscreen renderer (from the "
+                  "history's joint angles and the simulated poppet)",
+}
 
 STYLE = """
 body{font-family:system-ui,sans-serif;max-width:1150px;margin:2em auto;padding:0 1em;
@@ -238,7 +245,7 @@ def _metrics(run: LoadedRun) -> Table:
 
 def _caption(run: LoadedRun, png: Path) -> str:
     """The run's label, then what the figure shows and what sets the run apart."""
-    what = STANDARD_FIGURES.get(png.name, png.stem)
+    what = STANDARD_FIGURES.get(png.name) or OTHER_FIGURES.get(png.name, png.stem)
     if run.record is not None and png.name in ("xz_path.png", "xz_time.png"):
         surface = contact_surface(run.config())
         if surface is not None:
@@ -257,8 +264,9 @@ def _html(parts: list[_Part]) -> str:
             body.append(part.table.to_html())
         elif part.kind == "figure":
             data = base64.b64encode(part.png.read_bytes()).decode("ascii")
+            mime = "image/gif" if part.png.suffix == ".gif" else "image/png"
             body.append(f"<figure><img alt=\"{html.escape(part.text)}\" "
-                        f"src=\"data:image/png;base64,{data}\">"
+                        f"src=\"data:{mime};base64,{data}\">"
                         f"<figcaption>{html.escape(part.text)}</figcaption></figure>")
         elif part.kind == "p":
             css = f" class=\"{part.css}\"" if part.css else ""

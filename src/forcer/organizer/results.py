@@ -115,7 +115,7 @@ class LoadedRun:
         history: the history (None for experiments without one).
         events: events.json.
         tables: tables.json (experiments), a list of table dicts.
-        figures: the PNG figures in the folder.
+        figures: the PNG figures in the folder, and GIF animations (a refuel run's video).
         fault_report: fault_report.json (after a safety stop), else None.
     """
 
@@ -196,7 +196,7 @@ def load_run(folder) -> LoadedRun:
     return LoadedRun(folder, name, kind, record, summary, history,
                      _read_json(folder / "events.json", "events") or [],
                      _read_json(folder / "tables.json", "tables") or [],
-                     sorted(folder.glob("*.png")),
+                     sorted([*folder.glob("*.png"), *folder.glob("*.gif")]),
                      _read_json(folder / "fault_report.json", "fault report"))
 
 

@@ -255,7 +255,8 @@ def run_experiment(experiment, out_dir: str | Path, overrides=(), progress=None,
         progress: ``progress(label, total, unit)`` -> a context manager with
             ``update(done, total=None)``; default silent.
         overwrite: clear an earlier Forcer output in ``out_dir`` first.
-        figures: write a scenario run's figures (a sweep's trials leave them out).
+        figures: write the run's figures (a sweep's trials leave them out: a scenario run's,
+            and those of a ``lean_run`` experiment).
     """
     from forcer.organizer.plots import write_figures
     from forcer.organizer.results import load_run
@@ -273,7 +274,8 @@ def run_experiment(experiment, out_dir: str | Path, overrides=(), progress=None,
     else:
         prepare_out_dir(out, overwrite)
         with progress(experiment.name, 0.0, experiment.progress_unit) as line:
-            experiment.run(out, list(overrides), line.update)
+            lean = {"figures": False} if experiment.lean_run and not figures else {}
+            experiment.run(out, list(overrides), line.update, **lean)
     return load_run(out)
 
 

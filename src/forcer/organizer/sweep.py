@@ -25,8 +25,8 @@ import numpy as np
 
 from forcer.errors import ConfigError, ForcerError
 
-__all__ = ["EXECUTORS", "Trial", "parse_grid", "parse_uniform", "plan_trials", "run_sweep",
-           "run_trial"]
+__all__ = ["EXECUTORS", "Trial", "default_draws", "execute_trials", "parse_grid",
+           "parse_uniform", "plan_trials", "run_sweep", "run_trial"]
 
 EXECUTORS = ("local", "serial", "ray")
 MAX_TRIALS = 10_000
@@ -151,8 +151,9 @@ def run_trial(name: str, overrides, folder: str) -> dict:
     wall = time.perf_counter()
     saved = run_experiment(experiment, folder, list(overrides), figures=False)
     verdict = judge(experiment, saved, {})
+    summary = saved.summary or {}
     return {"stop": saved.stop, "verdict": verdict.status, "verdict_text": verdict.text,
-            "numbers": _numbers(saved.summary or {}),
+            "numbers": _numbers(summary), "abort": summary.get("abort"),
             "wall_s": time.perf_counter() - wall}
 
 
@@ -169,6 +170,12 @@ def _numbers(summary: dict, prefix: str = "") -> dict:
         elif isinstance(value, (int, float)) and math.isfinite(value):
             numbers[name] = float(value)
     return numbers
+
+
+def default_draws(name: str) -> list[str]:
+    """The experiment's own ``--uniform`` items (its ``sweep_draws``; none for most)."""
+    draws = getattr(_experiment(name), "sweep_draws", None) or {}
+    return [f"{key}={low!r},{high!r}" for key, (low, high) in draws.items()]
 
 
 def check_trials(name: str, planned: list[Trial]) -> None:
@@ -199,12 +206,8 @@ def run_sweep(name: str, out: Path, planned: list[Trial], executor: str = "local
     write_json_atomic(out / "sweep.json", record)
     outcomes: dict[int, dict] = {}
     wall = time.perf_counter()
-    jobs = [(t.index, (name, t.overrides, str(out / t.folder))) for t in planned]
     try:
-        for index, outcome in _execute(jobs, executor, workers, address):
-            outcomes[index] = outcome
-            if progress is not None:
-                progress(len(outcomes), len(planned))
+        execute_trials(name, out, planned, executor, workers, address, progress, outcomes)
     finally:
         for t in record["trials"]:
             t["outcome"] = outcomes.get(t["index"])
@@ -213,6 +216,21 @@ def run_sweep(name: str, out: Path, planned: list[Trial], executor: str = "local
         write_json_atomic(out / "sweep.json", record)
         _write_results(out, record)
     return record
+
+
+def execute_trials(name: str, out: Path, planned: list[Trial], executor: str = "local",
+                   workers: int | None = None, address: str | None = None, progress=None,
+                   outcomes: dict | None = None) -> dict:
+    """Run the planned trials of experiment ``name`` into their folders under ``out`` on the
+    executor and return {trial index: outcome} (``outcomes``, filled as trials finish, so a
+    caller keeps what finished if the run is interrupted). ``progress(done, total)``."""
+    outcomes = {} if outcomes is None else outcomes
+    jobs = [(t.index, (name, t.overrides, str(Path(out) / t.folder))) for t in planned]
+    for index, outcome in _execute(jobs, executor, workers, address):
+        outcomes[index] = outcome
+        if progress is not None:
+            progress(len(outcomes), len(planned))
+    return outcomes
 
 
 def _execute(jobs, executor: str, workers: int | None, address: str | None):
@@ -275,15 +293,18 @@ def _write_results(out: Path, record: dict) -> None:
     keys = [k for k in _HISTOGRAM_KEYS if any(k in t["outcome"]["numbers"] for t in done)]
     successes = [t["outcome"]["numbers"]["success"] for t in done
                  if "success" in t["outcome"]["numbers"]]
-    flag = ["success"] if successes else []
+    flag = ["success", "failure (phase: reason)"] if successes else []
     table = Table(f"Sweep of {record['experiment']}: {len(done)} of {len(record['trials'])} "
                   "trials", ["trial", "overrides", "stop", "verdict", *flag, *keys])
     for t in done:
         o = t["outcome"]
         swept = [v for v in t["overrides"] if not v.startswith("seed=")]
+        abort = o.get("abort") or {}
+        failure = "-" if o["numbers"].get("success") else (
+            f"{abort['phase']}: {abort['reason']}" if abort else o["verdict_text"])
         table.add(t["folder"], ", ".join(swept) or "-",
                   o["stop"]["reason"] if o["stop"] else "ran to the end", o["verdict"],
-                  *(["yes" if o["numbers"].get("success") else "no"] if flag else []),
+                  *(["yes" if o["numbers"].get("success") else "no", failure] if flag else []),
                   *(_cell(o["numbers"].get(k)) for k in keys))
     stopped = sum(1 for t in done if t["outcome"]["stop"] is not None)
     table.notes.append(f"{stopped} of {len(done)} trials ended on a stop; executor "
@@ -297,6 +318,15 @@ def _write_results(out: Path, record: dict) -> None:
         summary["success_rate"] = sum(successes) / len(successes)
         table.notes.append(f"success in {sum(successes):.0f} of {len(successes)} trials "
                            f"({100 * summary['success_rate']:.0f} %)")
+        phases = {}
+        for t in done:
+            if not t["outcome"]["numbers"].get("success"):
+                phase = (t["outcome"].get("abort") or {}).get("phase", "no abort")
+                phases[phase] = phases.get(phase, 0) + 1
+        summary["failures_by_phase"] = phases
+        if phases:
+            table.notes.append("failures by phase: " + ", ".join(
+                f"{p} {n}" for p, n in sorted(phases.items())))
     write_experiment(out, summary, [table])
     _histograms(out, done, keys)
 
