@@ -131,6 +131,25 @@ def test_friction_compensation_deadband_and_stiction():
     assert with_stiction[5] == f.static_negative_Nm[5]
 
 
+def test_stiction_push_waits_for_a_demand_beyond_the_gravity_error_band():
+    # at rest the push goes with the demand only where |demand| > band: inside the band the
+    # demand may be the model's own gravity error, not a wish to move
+    f = Puma560.from_preset("corke-1994").friction_model
+    rest = np.zeros(6)
+    band = np.array([0.0, 3.0, 1.0, 0.0, 0.0, 0.0])
+    demand = np.array([0.5, 2.9, -1.1, 0.0, -0.2, 0.0])
+    comp = friction_compensation(f, rest, stiction=True, torque_demand=demand,
+                                 demand_band_Nm=band)
+    assert comp[0] == f.static_positive_Nm[0]     # no band: any demand
+    assert comp[1] == 0.0                         # 2.9 N m inside a 3 N m band
+    assert comp[2] == f.static_negative_Nm[2]     # -1.1 beyond a 1 N m band
+    assert comp[4] == f.static_negative_Nm[4] and comp[3] == comp[5] == 0.0
+    moving = np.full(6, 0.1)                      # moving: the band plays no part
+    np.testing.assert_allclose(friction_compensation(f, moving, stiction=True,
+                                                     torque_demand=demand, demand_band_Nm=band),
+                               f.torque(moving))
+
+
 def test_a_target_mass_that_is_not_finite_is_refused():
     from forcer.control.design import target_dynamics
     from forcer.errors import ConfigError

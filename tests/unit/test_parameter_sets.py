@@ -82,6 +82,20 @@ def test_a_users_copy_of_a_preset_loads_the_same(tmp_path):
     np.testing.assert_array_equal(mine.fkine(q), shipped.fkine(q))
 
 
+def test_a_measured_gravity_error_is_written_and_read_back(tmp_path):
+    import dataclasses
+
+    from forcer.model.parameters import load_parameters, parameters_toml
+
+    p = load_parameters(preset_path("thesis"))
+    assert Puma560.from_preset("thesis").gravity_error_Nm.tolist() == [0.0] * 6   # not measured
+    drives = list(p.drives)
+    drives[1] = dataclasses.replace(drives[1], gravity_error_Nm=2.5)
+    path = tmp_path / "measured.toml"
+    path.write_text(parameters_toml(dataclasses.replace(p, drives=tuple(drives))))
+    assert Puma560.from_file(path).gravity_error_Nm.tolist() == [0, 2.5, 0, 0, 0, 0]
+
+
 def _edited(tmp_path, old, new, count=1):
     text = preset_path("thesis").read_text()
     assert old in text, old
@@ -105,6 +119,8 @@ def _edited(tmp_path, old, new, count=1):
     ("coulomb_Nm = [0.126, -0.071]", "coulomb_Nm = [-0.126, 0.071]",
      r"drive\[1\]\.coulomb_Nm: .* must be \[Tc\+ >= 0, Tc- <= 0\]"),
     ("[[drive]]  # 6", "[[nodrive]]  # 6", r"drive: has 5 entries; exactly 6"),
+    ("coulomb_Nm = [0.126, -0.071]", "coulomb_Nm = [0.126, -0.071]\ngravity_error_Nm = -1",
+     r"drive\[1\]\.gravity_error_Nm: -1 is out of range"),
 ])
 def test_bad_parameter_files_say_what_is_wrong_and_where(tmp_path, old, new, message):
     path = _edited(tmp_path, old, new)

@@ -43,19 +43,28 @@ class JointPD:
 
 
 def friction_compensation(friction: FrictionModel, qd, velocity_deadband_rad_s: float = 0.002,
-                          stiction: bool = False, torque_demand=None) -> np.ndarray:
+                          stiction: bool = False, torque_demand=None,
+                          demand_band_Nm=0.0) -> np.ndarray:
     """Torque that cancels the controller model's friction (N m, to add to the command).
 
     Moving (|q_d| above the deadband): Coulomb + viscous, V(q_d) of eq. 3.19. At rest, with
     ``stiction``, the breakaway level in the direction of ``torque_demand`` (the thesis's
-    recommendation); otherwise nothing, so encoder noise does not chatter the Coulomb term.
+    recommendation, section 6.2) where |torque_demand| exceeds ``demand_band_Nm`` (per joint);
+    otherwise nothing, so encoder noise does not chatter the Coulomb term.
+
+    The band is the model's measured gravity error (``Puma560.gravity_error_Nm``): the demand
+    is the torque beyond the model's gravity, so at the arm's true equilibrium it equals that
+    error, not zero. A push at rest within the band would point towards the set point however
+    the joint sits, and ratchet it off its equilibrium (measured on the stationary test with the
+    thesis gravity: 1.2 mm towards the set point, more the longer joints count as at rest).
     """
     qd = np.asarray(qd, dtype=float)
     moving = np.abs(qd) > velocity_deadband_rad_s
     comp = np.where(moving, friction.torque(qd), 0.0)
     if stiction and torque_demand is not None:
         demand = np.asarray(torque_demand, dtype=float)
-        static = np.where(demand > 0, friction.static_positive_Nm,
-                          np.where(demand < 0, friction.static_negative_Nm, 0.0))
+        band = np.asarray(demand_band_Nm, dtype=float)
+        static = np.where(demand > band, friction.static_positive_Nm,
+                          np.where(demand < -band, friction.static_negative_Nm, 0.0))
         comp = np.where(moving, comp, static)
     return comp

@@ -401,7 +401,8 @@ class ServoProcessor:
     def _add_friction(self, q, qd, tau, gravity_Nm=None) -> None:
         """Add the friction compensation to ``tau`` (in place), if it is on. With stiction,
         the direction a joint at rest is pushed is that of the torque beyond the model's
-        gravity, tau - S(q) (gravity alone does not ask a joint to move); ``gravity_Nm``:
+        gravity, tau - S(q) (gravity alone does not ask a joint to move), and only beyond the
+        model's measured gravity error (``friction_compensation``); ``gravity_Nm``:
         S(q) if the caller has it already."""
         mode = self.config.friction_compensation
         if mode == "coulomb-viscous":
@@ -410,7 +411,8 @@ class ServoProcessor:
             if gravity_Nm is None:
                 gravity_Nm = self.model.dynamics.gravity(q)
             tau += friction_compensation(self.model.friction_model, qd, stiction=True,
-                                         torque_demand=tau - gravity_Nm)
+                                         torque_demand=tau - gravity_Nm,
+                                         demand_band_Nm=self.model.gravity_error_Nm)
 
     # -- modes ----------------------------------------------------------------------------
     def _hold_cycle(self, q_ref) -> None:

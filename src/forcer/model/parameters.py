@@ -70,6 +70,8 @@ class DriveParameters:
     torque_constant_Nm_per_A: float
     current_limit_A: float
     static_Nm: np.ndarray | None = None  # [Ts+, Ts-] motor side; None: static_over_coulomb x Tc
+    gravity_error_Nm: float = 0.0  # joint side: how far this set's gravity torque on the joint
+    #   was measured to be from the arm's (0: not measured); see ``friction_compensation``
 
     @property
     def static_joint_Nm(self) -> np.ndarray:
@@ -231,6 +233,7 @@ def _read_drive(t: TomlTable) -> DriveParameters:
                                           low_open=True),
         current_limit_A=t.number("current_limit_A", low=0.0, high=100.0, low_open=True),
         static_Nm=static,
+        gravity_error_Nm=t.number("gravity_error_Nm", low=0.0, high=1000.0, default=0.0),
     )
     t.finish()
     return drive
@@ -267,4 +270,6 @@ def parameters_toml(params: Puma560Parameters, header: str = "") -> str:
         lines += [f"stribeck_velocity_rad_s = {d.stribeck_velocity_rad_s:.10g}",
                   f"torque_constant_Nm_per_A = {d.torque_constant_Nm_per_A:.10g}",
                   f"current_limit_A = {d.current_limit_A:.10g}"]
+        if d.gravity_error_Nm:
+            lines.append(f"gravity_error_Nm = {d.gravity_error_Nm:.10g}")
     return "\n".join(lines) + "\n"

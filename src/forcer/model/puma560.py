@@ -48,6 +48,9 @@ class Puma560:
         self.gravity_m_s2 = parameters.gravity_m_s2
         self.joint_limits_rad = parameters.joint_limits_rad
         self.friction_model = FrictionModel.from_parameters(parameters)
+        # per joint: the measured bound on this set's gravity error (N m, 0: not measured)
+        self.gravity_error_Nm = np.array([d.gravity_error_Nm for d in parameters.drives])
+        self.gravity_error_Nm.setflags(write=False)
         self.motors = MotorModel.from_parameters(parameters)
         self.dynamics = RigidBodyDynamics(parameters, payload)
 

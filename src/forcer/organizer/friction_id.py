@@ -287,11 +287,13 @@ def identify(arm, model: Puma560, settings: FrictionIdSettings | None = None,
     return result
 
 
-def identified_parameters(prior: Puma560, found: IdentifiedFriction,
-                          name: str = "identified") -> tuple[Puma560Parameters, dict]:
+def identified_parameters(prior: Puma560, found: IdentifiedFriction, name: str = "identified",
+                          fit_gravity: bool = True) -> tuple[Puma560Parameters, dict]:
     """The prior's parameter set with the identified friction on every identified joint and,
-    if a gravity sweep ran, the links' centres of mass refitted (masses and inertias kept).
-    Returns the set and the gravity fit's RMS residuals before and after (N m)."""
+    if a gravity sweep ran and ``fit_gravity``, the links' centres of mass refitted (masses and
+    inertias kept). Each measured joint's ``gravity_error_Nm`` is the largest gap between the
+    set's gravity and the sweep's gravity readings (the stiction compensation's band). Returns
+    the set and the gravity fit's RMS residuals before and after (N m)."""
     p = prior.parameters
     drives = list(p.drives)
     for j, (sweep, brk) in enumerate(zip(found.sweeps, found.breakaway)):
@@ -307,7 +309,7 @@ def identified_parameters(prior: Puma560, found: IdentifiedFriction,
                                 min(brk.static_negative_Nm, sweep.coulomb_negative_Nm)]) / G)
     links = list(p.links)
     residuals = {}
-    if len(found.gravity_Nm):
+    if len(found.gravity_Nm) and fit_gravity:
         bodies = (2, 3)     # joints 2-3 are measured: links 2 and 3 take the correction
         moments, before, after = fit_first_moments(prior.dynamics.model, found.gravity_poses,
                                                    found.gravity_joint, found.gravity_Nm,
@@ -319,6 +321,14 @@ def identified_parameters(prior: Puma560, found: IdentifiedFriction,
                                  description=f"{p.name} with friction identified on the "
                                              "simulated arm (forcer run friction-id)",
                                  source="<identified>")
+    if len(found.gravity_Nm):
+        model = Puma560(params, prior.payload)
+        gap = np.abs([tau - model.gravity(q)[j] for q, j, tau in
+                      zip(found.gravity_poses, found.gravity_joint, found.gravity_Nm)])
+        for j in np.unique(found.gravity_joint):
+            drives[j] = dataclasses.replace(drives[j], gravity_error_Nm=float(
+                gap[found.gravity_joint == j].max()))
+        params = dataclasses.replace(params, drives=tuple(drives))
     return params, residuals
 
 
@@ -390,8 +400,8 @@ def run_identification(out: Path, progress=None):
     write_parameters(params, out / "identified.toml",
                      "Written by forcer run friction-id: the thesis set with the friction and the\n"
                      "links 2-3 centres of mass identified on the corke-1994 stiction plant.")
-    friction_only, _ = identified_parameters(
-        prior, dataclasses.replace(found, gravity_Nm=np.zeros(0)), name="identified-friction")
+    friction_only, _ = identified_parameters(prior, found, name="identified-friction",
+                                             fit_gravity=False)
     write_parameters(friction_only, out / "identified-friction.toml",
                      "Written by forcer run friction-id: the thesis set with the friction\n"
                      "identified on the corke-1994 stiction plant (gravity: the thesis's).")
@@ -418,9 +428,15 @@ def friction_id(out: Path, overrides, progress=None) -> dict:
     table.notes.append("units: N m (Tc, Ts), N m s/rad (B). Stribeck velocity: not identified "
                        "(the identified sets keep the prior's 0.01 rad/s)")
     gravity = Table("Gravity fit (quasi-static pose sweep, joints 2-3)",
-                    ["poses x joints", "RMS before (thesis model)", "RMS after"])
+                    ["poses x joints", "RMS before (thesis model)", "RMS after",
+                     "largest gap j2 / j3, thesis model", "largest gap j2 / j3, fitted"])
+    gaps = [Puma560.from_file(out / name).gravity_error_Nm[1:3]
+            for name in ("identified-friction.toml", "identified.toml")]
     gravity.add(len(found.gravity_Nm), round(residuals["gravity_rms_before_Nm"], 3),
-                round(residuals["gravity_rms_after_Nm"], 3))
+                round(residuals["gravity_rms_after_Nm"], 3),
+                *(f"{a:.2f} / {b:.2f}" for a, b in gaps))
+    gravity.notes.append("units: N m. The largest gap is each file's gravity_error_Nm: the "
+                         "stiction compensation pushes a joint at rest only on a demand beyond it")
     worst = max(abs(r[5]) for r in rows)
     summary = {"name": "friction-id", "simulated_s": found.simulated_s, "wall_s": wall,
                "largest_relative_difference": worst,
@@ -467,32 +483,45 @@ def torque_velocity_figure(found: IdentifiedFriction, path: Path) -> Path:
     return path
 
 
-def tracking_and_pauses(config, history, min_pause_s: float = 0.04) -> dict:
-    """Tracking error (x0 - x, controller kinematics) over the impedance phase: largest and
-    final (mean over the last second) per axis; stick-slip pauses: intervals of at least
-    ``min_pause_s`` where the encoders of joints 2 and 3 both stand still while x0 moves."""
+def tracking_series(config, history, min_pause_s: float = 0.04):
+    """Over the impedance phase: time (s from its start), tracking error x0 - x (m, (x, z),
+    controller kinematics) and the stick-slip pauses as a boolean per row: intervals of at
+    least ``min_pause_s`` where the encoders of joints 2 and 3 both stand still while x0
+    moves."""
     from forcer.organizer.results import impedance_rows
 
     rows = impedance_rows(history)
     dt = config.clock().servo_period_s
-    e = history.array("x0", rows) - history.array("x_2dof", rows)
-    q = history.array("q", rows)[:, 1:3]
     x0 = history.array("x0", rows)
+    e = x0 - history.array("x_2dof", rows)
+    q = history.array("q", rows)[:, 1:3]
+    still = np.append(np.all(np.diff(q, axis=0) == 0, axis=1)
+                      & np.any(np.diff(x0, axis=0) != 0, axis=1), False)
+    paused = np.zeros(len(still), bool)
+    start = None
+    for i, s in enumerate(still):
+        if s and start is None:
+            start = i
+        elif not s and start is not None:
+            if (i - start) * dt >= min_pause_s:
+                paused[start:i] = True
+            start = None
+    return np.arange(len(e)) * dt, e, paused
+
+
+def tracking_and_pauses(config, history, min_pause_s: float = 0.04) -> dict:
+    """Tracking error (x0 - x, controller kinematics) over the impedance phase: largest and
+    final (mean over the last second) per axis; the count and total time of the stick-slip
+    pauses (:func:`tracking_series`)."""
+    t, e, paused = tracking_series(config, history, min_pause_s)
+    dt = config.clock().servo_period_s
     last = max(1, int(round(1.0 / dt)))
-    pause = (np.all(np.diff(q, axis=0) == 0, axis=1) & np.any(np.diff(x0, axis=0) != 0, axis=1))
-    runs, length = [], 0
-    for still in np.append(pause, False):
-        if still:
-            length += 1
-        elif length:
-            runs.append(length)
-            length = 0
-    runs = [n for n in runs if n * dt >= min_pause_s]
+    starts = int(np.sum(paused[1:] & ~paused[:-1]) + (paused[0] if len(paused) else 0))
     return {"x_max_mm": 1000 * float(np.abs(e[:, 0]).max()),
             "z_max_mm": 1000 * float(np.abs(e[:, 1]).max()),
             "x_final_mm": 1000 * float(np.abs(e[-last:, 0].mean())),
             "z_final_mm": 1000 * float(np.abs(e[-last:, 1].mean())),
-            "pauses": len(runs), "pause_s": float(sum(runs) * dt)}
+            "pauses": starts, "pause_s": float(paused.sum() * dt)}
 
 
 COMPENSATION_CASES = {
@@ -506,31 +535,39 @@ COMPENSATION_CASES = {
 COMPENSATION_SCENARIOS = ("stationary", "linear", "circular")
 
 
+def compensation_case(scenario: str, case: str, folder: Path):
+    """The run config of one case of the friction-compensation experiment (``folder``: where
+    the identification wrote its parameter files)."""
+    from forcer.organizer.scenario import load_run_config
+
+    folder = Path(folder).resolve()
+    return load_run_config(scenario, [i.format(dir=folder) for i in COMPENSATION_CASES[case]])
+
+
 def friction_compensation(out: Path, overrides, progress=None) -> dict:
     """``forcer run friction-compensation``: identify, then run the stationary, linear and
     circular tests without compensation, with plant friction off, and with the identified
-    friction (stiction included) and gravity; the before/after table."""
+    friction (stiction included) and gravity; the before/after table and figure."""
     from forcer.organizer.experiments import write_experiment
     from forcer.organizer.runner import run
-    from forcer.organizer.scenario import load_run_config
     from forcer.organizer.tables import Table
 
     found, residuals, wall = run_identification(out / "identification")
-    folder = (out / "identification").resolve()
     table = Table("Tracking error and stick-slip pauses before and after identified friction "
                   "compensation (corke-1994 stiction plant, thesis controller)",
                   ["scenario", "case", "X max (mm)", "Z max (mm)", "X final (mm)",
                    "Z final (mm)", "pauses", "paused (s)", "stopped"])
-    results = {}
+    results, series = {}, {}
     total = len(COMPENSATION_SCENARIOS) * len(COMPENSATION_CASES)
     done = 0
     for scenario in COMPENSATION_SCENARIOS:
-        for case, items in COMPENSATION_CASES.items():
-            config = load_run_config(scenario, [i.format(dir=folder) for i in items])
+        for case in COMPENSATION_CASES:
+            config = compensation_case(scenario, case, out / "identification")
             result = run(config, None)
             m = tracking_and_pauses(config, result.history)
             m["stopped"] = result.stop_reason
             results[f"{scenario}: {case}"] = m
+            series[scenario, case] = tracking_series(config, result.history)
             table.add(scenario, case, round(m["x_max_mm"], 1), round(m["z_max_mm"], 1),
                       round(m["x_final_mm"], 1), round(m["z_final_mm"], 1), m["pauses"],
                       round(m["pause_s"], 2), m["stopped"] or "no")
@@ -539,9 +576,45 @@ def friction_compensation(out: Path, overrides, progress=None) -> dict:
                 progress(done, total)
     table.notes.append("final: |mean x0 - x| over the last second; a pause: joints 2 and 3 "
                        "both still for at least 40 ms while the set point moves")
+    off = results["stationary: plant friction off"]["x_final_mm"]
+    comp = results["stationary: identified friction"]["x_final_mm"]
+    table.notes.append(f"stationary final X: {comp:.2f} mm with identified friction against "
+                       f"{off:.2f} mm with plant friction off ({comp - off:+.2f} mm; target "
+                       "within 1 mm)")
     summary = {"name": "friction-compensation", "cases": results,
                "identification_wall_s": wall, **residuals}
+    compensation_figure(series, results, out / "friction_compensation.png")
     return write_experiment(out, summary, [table])
+
+
+def compensation_figure(series: dict, results: dict, path: Path) -> Path:
+    """Per scenario, the tracking error |x0 - x| against time for every case, the stick-slip
+    pauses of each case marked on its curve, their count and total time in the legend."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(COMPENSATION_SCENARIOS), 1, figsize=(11, 9))
+    for ax, scenario in zip(axes, COMPENSATION_SCENARIOS):
+        for case in COMPENSATION_CASES:
+            t, e, paused = series[scenario, case]
+            error_mm = 1000 * np.hypot(e[:, 0], e[:, 1])
+            m = results[f"{scenario}: {case}"]
+            line, = ax.plot(t, error_mm, lw=1,
+                            label=f"{case}: {m['pauses']} pauses, {m['pause_s']:.2f} s")
+            ax.plot(t[paused], error_mm[paused], ".", ms=2, color=line.get_color())
+        ax.set_title(f"{scenario}: tracking error (dots: stick-slip pauses)", fontsize=10)
+        ax.set_ylabel("|x0 - x| (mm)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper right")
+    axes[-1].set_xlabel("time in impedance control (s)")
+    fig.suptitle("friction-compensation: before and after identified friction compensation "
+                 "(corke-1994 stiction plant)", fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
 
 
 def friction_compensation_verdict(run, others):
@@ -551,10 +624,13 @@ def friction_compensation_verdict(run, others):
     off = c["stationary: plant friction off"]["x_final_mm"]
     comp = c["stationary: identified friction"]["x_final_mm"]
     full = c["stationary: identified friction + gravity"]["x_final_mm"]
-    lin = c["linear: identified friction + gravity"]
-    checks = [abs(comp - off) <= 1.0, full < 3.0, lin["x_max_mm"] < 27, lin["z_max_mm"] < 68]
+    linear = [c[f"linear: identified friction{g}"] for g in ("", " + gravity")]
+    checks = [abs(comp - off) <= 1.0, full < 3.0,
+              all(m["x_max_mm"] < 27 and m["z_max_mm"] < 68 for m in linear)]
     status = REPRODUCED if all(checks) else PARTLY if any(checks) else NOT
     return Verdict(status, f"stationary final X error {comp:.1f} mm with identified friction "
-                           f"(friction off {off:.1f} mm), {full:.1f} mm with identified gravity "
-                           f"too; linear largest {lin['x_max_mm']:.1f} / {lin['z_max_mm']:.1f} "
-                           "mm (X / Z; thesis 27 / 68)")
+                           f"(friction off {off:.1f} mm; target within 1 mm), {full:.1f} mm "
+                           "with identified gravity too (target 3 mm); linear largest "
+                           + ", ".join(f"{m['x_max_mm']:.1f} / {m['z_max_mm']:.1f}"
+                                       for m in linear)
+                           + " mm (X / Z; without / with identified gravity; thesis 27 / 68)")
