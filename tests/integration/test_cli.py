@@ -98,13 +98,17 @@ def test_experiments_write_their_tables(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_sample_time_experiment_runs_three_servo_periods(tmp_path):
+def test_sample_time_experiment_runs_three_servo_periods_and_the_six_dof_law(tmp_path):
     assert main(["run", "sample-time", "--out", str(tmp_path / "st"),
                  "--set", "duration_s=3", "--set", "sequence=direct"]) == 0
     summary = json.loads((tmp_path / "st" / "summary.json").read_text())
-    assert set(summary["cases"]) == {"14ms", "7ms", "1ms"}
+    assert set(summary["cases"]) == {"14ms", "7ms", "1ms", "1ms six-dof"}
     assert load_run(tmp_path / "st" / "1ms").history.rows == 3000
     assert "Fz_ripple_in_contact_N" in summary["cases"]["1ms"]
+    # the six-DOF case runs its law at its documented pose, well off the wrist singularity
+    six = load_run(tmp_path / "st" / "1ms six-dof")
+    assert six.config().law == "six-dof"
+    assert summary["cases"]["1ms six-dof"]["q5_abs_min_deg"] > 15.0
 
 
 @pytest.mark.parametrize("overrides, message", [

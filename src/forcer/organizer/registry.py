@@ -450,7 +450,7 @@ DEFAULT_REGISTRY = Registry([
                demo=(DemoRun(),), in_quick_demo=False, progress_unit="steps",
                takes_overrides=False),
     Experiment("sample-time", "compliance-active at a 14 and a 7 ms servo (10 ms JR3) and at "
-               "1 ms with a 1 ms sensor",
+               "1 ms with a 1 ms sensor, and the six-DOF law at 1 ms",
                "recommendation: a shorter sample time (a separate force processor, chapter 6)",
                run=_lazy("sample_time"), verdict=_lazy("sample_time_verdict"),
                validate=_lazy("sample_time_configs"), demo=(DemoRun(),), in_quick_demo=False),
