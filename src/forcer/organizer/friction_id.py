@@ -425,8 +425,11 @@ def friction_id(out: Path, overrides, progress=None) -> dict:
     for j, name, value, spread, truth, rel in rows:
         table.add(j, name, round(value, 4), round(spread, 4), round(truth, 4),
                   f"{100 * rel:+.1f} %")
-    table.notes.append("units: N m (Tc, Ts), N m s/rad (B). Stribeck velocity: not identified "
-                       "(the identified sets keep the prior's 0.01 rad/s)")
+    table.notes.append("units: N m (Tc, Ts), N m s/rad (B). Stribeck velocity: not identified. "
+                       "The plant has a Stribeck curve (MuJoCo's LuGre element, vs = 0.01 rad/s "
+                       "at every joint), but the slowest sweep, 0.05 rad/s, is 5 vs, where the "
+                       "curve is down to exp(-25) of its height; the identified sets keep the "
+                       "prior's 0.01 rad/s")
     gravity = Table("Gravity fit (quasi-static pose sweep, joints 2-3)",
                     ["poses x joints", "RMS before (thesis model)", "RMS after",
                      "largest gap j2 / j3, thesis model", "largest gap j2 / j3, fitted"])
