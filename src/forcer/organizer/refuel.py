@@ -495,6 +495,7 @@ def refuel_elevation(out: Path, overrides, progress=None) -> dict:
     side by side, ``trials`` runs per angle and law (``--set trials=N seed=S``; ``--set
     task.law=L`` for one law), each in its own folder, run in parallel on the sweep's
     local process pool."""
+    from forcer.coordinator.sequence import Stop
     from forcer.organizer.experiments import write_experiment
     from forcer.organizer.sweep import Trial, execute_trials
     from forcer.organizer.tables import Table
@@ -508,7 +509,14 @@ def refuel_elevation(out: Path, overrides, progress=None) -> dict:
                                  (*rest, f"task.law={law}", *items),
                                  f"{law}-{angle:g}deg-{k:03d}"))
     wall = time.perf_counter()
-    outcomes = execute_trials("refuel", Path(out), planned, progress=progress)
+    outcomes, interrupted = {}, None
+    try:
+        execute_trials("refuel", Path(out), planned, progress=progress, outcomes=outcomes)
+    except KeyboardInterrupt:
+        # Ctrl-C: the table of the runs that finished is still written (then the interrupt
+        # goes on to the command line)
+        interrupted = Stop("interrupted", f"interrupted (Ctrl-C) after {len(outcomes)} of "
+                           f"{len(planned)} runs", 2)
     rows = {law: {angle: [] for angle in ELEVATION_ERRORS_DEG} for law in laws}
     for index, outcome in sorted(outcomes.items()):
         law, angle, k = where[index]
@@ -524,7 +532,8 @@ def refuel_elevation(out: Path, overrides, progress=None) -> dict:
         header += [f"{LAW_NAMES[law]} success", f"{LAW_NAMES[law]} failures (phase: count)"]
     table = Table("Refuelling success against elevation error, "
                   + " against ".join(f"{LAW_NAMES[law]} law" for law in laws)
-                  + f" ({trials} trials per angle, seed {seed})", header)
+                  + f" ({trials} trial{'' if trials == 1 else 's'} per angle, seed {seed})",
+                  header)
     summary = {"name": "refuel-elevation", "laws": list(laws), "trials": trials, "seed": seed,
                "rates": {law: {} for law in laws}, "cases": {law: {} for law in laws},
                "wall_s": None}
@@ -550,7 +559,12 @@ def refuel_elevation(out: Path, overrides, progress=None) -> dict:
                        f"for both laws; {len(planned)} runs, wall time {summary['wall_s']:.0f} s")
     table.notes.append("the rigid mock-up nozzle enters within about 1.8 deg (docs/hardware.md); "
                        "the six-DOF law turns the nozzle onto the bore (task/refuel.py, _align)")
-    return write_experiment(Path(out), summary, [table])
+    if interrupted:
+        table.notes.append(interrupted.reason)
+    written = write_experiment(Path(out), summary, [table], stop=interrupted)
+    if interrupted:
+        raise KeyboardInterrupt
+    return written
 
 
 def refuel_elevation_verdict(run, others):

@@ -631,7 +631,7 @@ class RefuelTask:
                                  f"{1000 * self.depth():.1f} mm, axial force "
                                  f"{self.axial_force():.1f} N")
                 offset, tries = offsets.pop(0), tries + 1
-                back = p.mouth + (self.depth() - 0.004) * p.u + offset * p.down
+                back = p.mouth + (self.depth() - 0.004) * p.u + offset * p.down + self._swing
                 for _ in range(max(1, round(0.3 / (c.chunk_cycles * self.clock.servo_period_s)))):
                     self._drive(self._step_towards(back, c.insert_speed_m_s))
                 self._depths = []
