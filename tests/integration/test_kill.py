@@ -55,3 +55,33 @@ def test_sigkill_at_random_moments_leaves_the_history_up_to_the_last_flush(tmp_p
         # the stream kept growing until the kill: what was lost is at most the one flush
         # interval being filled (0.1 s of servo time, about 15-30 ms of wall time here)
         assert frozen_at - grew_at < 0.5, (trial, frozen_at - grew_at)
+
+
+@pytest.mark.slow
+def test_ctrl_c_in_a_parallel_table_keeps_what_finished(tmp_path):
+    """A terminal's Ctrl-C reaches the whole process group, pool workers included: each
+    trial in flight stops its arm at the next servo cycle and saves its run with the
+    interruption as its stop; the parent hands out no more trials, writes the table of what
+    finished with the interruption as its stop, and exits 130 (no traceback)."""
+    out = tmp_path / "elevation"
+    child = subprocess.Popen([sys.executable, "-m", "forcer", "run", "refuel-elevation",
+                              "--set", "trials=1", "--out", str(out)],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                             start_new_session=True,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.monotonic() + 120
+    while len(list(out.glob("*/summary.json"))) < 2:       # two trials done: mid-table
+        assert time.monotonic() < deadline and child.poll() is None
+        time.sleep(0.1)
+    os.killpg(child.pid, signal.SIGINT)
+    _, err = child.communicate(timeout=120)
+    assert child.returncode == 130
+    assert "Traceback" not in err and "interrupted (Ctrl-C)" in err
+    saved = load_run(out)
+    done = len(list(out.glob("*/summary.json")))
+    assert 2 <= done < 10
+    assert saved.stop == {"kind": "interrupted", "signal": 2,
+                          "reason": f"interrupted (Ctrl-C) after {done} of 10 runs"}
+    assert any(saved.stop["reason"] in note for note in saved.tables[0]["notes"])
+    stops = [load_run(folder.parent).stop for folder in out.glob("*/summary.json")]
+    assert any(s is not None and s["kind"] == "interrupted" for s in stops)  # in flight

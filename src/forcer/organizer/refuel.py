@@ -206,12 +206,15 @@ def refuel(out: Path, overrides, progress=None, video_frames: int = 80,
     """Run the task into ``out``; write task.json, plant_truth.npz, summary.json and, with
     ``figures``, the timeline figure and (``video_frames`` > 0) the video; return the
     summary."""
+    from forcer.coordinator.safety import StopRequest
     from forcer.coordinator.sequence import Stop
-    from forcer.organizer.runner import build
+    from forcer.errors import Interrupted
+    from forcer.organizer.runner import build, handle_signals
 
     config, task_config, port, nominal, start, hold, errors = refuel_setup(overrides)
     out = Path(out)
-    built = build(config, out, overwrite=True)   # the folder the caller prepared (marked)
+    stop_request = StopRequest()                 # Ctrl-C / SIGTERM stop the arm at a cycle
+    built = build(config, out, stop_request, overwrite=True)   # the folder the caller prepared
     servo = built.servo
     plant = servo.hw.plant
     poppet = plant.model.joint("poppet_slide")
@@ -233,7 +236,12 @@ def refuel(out: Path, overrides, progress=None, video_frames: int = 80,
     task = RefuelTask(servo, port, task_config, q_hold_rad=hold, observer=observe)
     stop = None
     try:
-        result = task.run()
+        with handle_signals(stop_request):
+            result = task.run()
+    except Interrupted as exc:
+        result = task.result
+        stop = Stop("interrupted", str(exc), exc.signal)
+        servo.stop(stop.reason)
     except ForcerError as exc:
         result = task.result
         stop = Stop("safety", f"{type(exc).__name__}: {exc}")

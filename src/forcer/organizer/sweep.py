@@ -247,11 +247,19 @@ def _execute(jobs, executor: str, workers: int | None, address: str | None):
         n = workers or os.cpu_count() or 1
         with ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn")) as pool:
             futures = {pool.submit(_guarded, *args): index for index, args in jobs}
+            seen = set()
             try:
                 for future in as_completed(futures):
+                    seen.add(future)
                     yield futures[future], future.result()
-            except BaseException:
+            except BaseException as exc:
+                # Ctrl-C (or an error): no new trials; the running ones finish and are kept
                 pool.shutdown(wait=True, cancel_futures=True)
+                if not isinstance(exc, GeneratorExit):
+                    for future, index in futures.items():
+                        if future not in seen and future.done() and not future.cancelled() \
+                                and future.exception() is None:
+                            yield index, future.result()
                 raise
         return
     try:
