@@ -12,6 +12,7 @@ The sweep goes to a temporary folder, deleted at the end (``--keep DIR`` keeps i
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import tempfile
 import time
@@ -44,16 +45,12 @@ def main() -> None:
                                f"  {done}/{total} trials, {time.perf_counter() - wall:.0f} s",
                                flush=True))
         wall = time.perf_counter() - wall
+        phases = json.loads((out / "summary.json").read_text())["failures_by_phase"]
     outcomes = [t["outcome"] for t in record["trials"]]
     successes = sum(bool(o["numbers"].get("success")) for o in outcomes)
     trial_s = sum(o["wall_s"] for o in outcomes)
     print(f"wall time {wall:.0f} s for {len(outcomes)} trials ({wall / len(outcomes):.1f} s a "
           f"trial); success {successes}/{len(outcomes)} ({100 * successes / len(outcomes):.0f} %)")
-    phases = {}
-    for o in outcomes:
-        if not o["numbers"].get("success"):
-            phase = (o.get("abort") or {}).get("phase", "no abort")
-            phases[phase] = phases.get(phase, 0) + 1
     print("failures by phase: " + (", ".join(f"{p} {n}" for p, n in sorted(phases.items()))
                                    or "none"))
     print(f"pool speed-up: trials' own wall times {trial_s:.0f} s / sweep wall {wall:.0f} s = "

@@ -125,7 +125,7 @@ def _sweep(args) -> tuple[str, int]:
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers {args.workers}: allowed at least 1")
     grid, uniform = sweep.parse_grid(args.grid), sweep.parse_uniform(args.uniform)
-    draws = "" if grid or uniform else sweep.default_draws(args.scenario)
+    draws = [] if grid or uniform else sweep.default_draws(args.scenario)
     if draws:
         uniform = sweep.parse_uniform(draws)
     planned = sweep.plan_trials(grid, uniform, args.trials, args.seed, tuple(args.set))

@@ -174,8 +174,8 @@ def _numbers(summary: dict, prefix: str = "") -> dict:
 
 def default_draws(name: str) -> list[str]:
     """The experiment's own ``--uniform`` items (its ``sweep_draws``; none for most)."""
-    draws = getattr(_experiment(name), "sweep_draws", None) or {}
-    return [f"{key}={low!r},{high!r}" for key, (low, high) in draws.items()]
+    return [f"{key}={low!r},{high!r}" for key, (low, high) in
+            _experiment(name).sweep_draws.items()]
 
 
 def check_trials(name: str, planned: list[Trial]) -> None:
