@@ -8,12 +8,10 @@ import numpy as np
 import pytest
 
 from forcer.hardware.sim.geometry import NOZZLE_CLEARANCE_M   # first: it picks OSMesa
-from forcer.hardware.sim.plant import MujocoPlant
-from forcer.hardware.sim.scenes import Scene, latch_engaged, port_geometry
-from forcer.model.parameters import load_parameters, preset_path
-from forcer.model.payload import load_payload
+from forcer.hardware.sim.scenes import latch_engaged, port_geometry
 from forcer.organizer.refuel import refuel
 from forcer.organizer.results import load_run
+from forcer.organizer.runner import plant_of
 
 import mujoco  # noqa: E402  (after forcer.hardware.sim, which chose the GL backend)
 
@@ -23,10 +21,8 @@ def _deepest_seat(folder):
     all from the simulation: history q -> plant kinematics; poppet from plant_truth.npz."""
     run = load_run(folder)
     config = run.config()
-    scene = Scene.make(config.scene, **config.scene_params)
-    plant = MujocoPlant(load_parameters(preset_path(config.plant_set)),
-                        load_payload(config.payload), scene, config.plant_friction)
-    geo = port_geometry(scene.params)
+    plant = plant_of(config)
+    geo = port_geometry(plant.scene.params)
     site = plant.model.site("tool_tip").id
     t, q = run.history.array("t"), run.history.array("q")
     depths, radials = [], []
@@ -40,7 +36,7 @@ def _deepest_seat(folder):
     k = int(np.argmax(depths))
     truth = np.load(folder / "plant_truth.npz")
     j = min(int(np.searchsorted(truth["t"], t[::5][k])), len(truth["t"]) - 1)
-    return depths[k], radials[k], scene.params, float(truth["poppet_m"][j])
+    return depths[k], radials[k], plant.scene.params, float(truth["poppet_m"][j])
 
 
 @pytest.mark.slow

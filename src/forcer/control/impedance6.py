@@ -256,12 +256,15 @@ class LawOutput:
         effective_mass_kg: 1 / mu_min, the largest effective (scaled) Cartesian mass of the
             undamped Lambda (the manipulability measure the limits use).
         damping: lambda of the DLS schedule (1/kg; 0 away from singularities).
+        gravity_Nm: S(q), the model's gravity torques in ``tau`` (for a friction
+            compensation that needs the torque beyond gravity).
     """
 
     tau: np.ndarray
     error_W: np.ndarray
     effective_mass_kg: float
     damping: float
+    gravity_Nm: np.ndarray
 
 
 @dataclass
@@ -323,7 +326,7 @@ class SixDofLaw:
         Lam, mass, damping = self.cartesian_inertia(J, I)
         term = self.force_term
         if term == "stiffness":
-            return LawOutput(J.T @ spring + g, error, mass, damping)
+            return LawOutput(J.T @ spring + g, error, mass, damping, g)
         F = np.asarray(F_int_W, dtype=float)
         LMinv = Lam @ Minv_W
         wrench = LMinv @ spring - Lam @ m.jacobian_dot_qd(q, qd)
@@ -333,7 +336,7 @@ class SixDofLaw:
             wrench -= F + LMinv @ F
         elif term == "positive":
             wrench += F + LMinv @ F
-        return LawOutput(J.T @ wrench + m.coriolis(q, qd) + g, error, mass, damping)
+        return LawOutput(J.T @ wrench + m.coriolis(q, qd) + g, error, mass, damping, g)
 
 
 def quasi_static_wrench(force_term: str, cartesian_inertia, Minv_W, K_W, error_W) -> np.ndarray:

@@ -398,18 +398,16 @@ class ServoProcessor:
                          "not_used_because": why} for tick, packet, why in self.packets],
         }
 
-    def _add_friction(self, q, qd, tau, gravity_Nm=None) -> None:
+    def _add_friction(self, qd, tau, gravity_Nm) -> None:
         """Add the friction compensation to ``tau`` (in place), if it is on. With stiction,
         the direction a joint at rest is pushed is that of the torque beyond the model's
-        gravity, tau - S(q) (gravity alone does not ask a joint to move), and only beyond the
-        model's measured gravity error (``friction_compensation``); ``gravity_Nm``:
-        S(q) if the caller has it already."""
+        gravity ``gravity_Nm`` = S(q) (which every caller has computed for ``tau``), tau - S(q)
+        (gravity alone does not ask a joint to move), and only beyond the model's measured
+        gravity error (``friction_compensation``)."""
         mode = self.config.friction_compensation
         if mode == "coulomb-viscous":
             tau += friction_compensation(self.model.friction_model, qd)
         elif mode == "stiction":
-            if gravity_Nm is None:
-                gravity_Nm = self.model.dynamics.gravity(q)
             tau += friction_compensation(self.model.friction_model, qd, stiction=True,
                                          torque_demand=tau - gravity_Nm,
                                          demand_band_Nm=self.model.gravity_error_Nm)
@@ -421,7 +419,7 @@ class ServoProcessor:
         self._read_force(q)
         g = self.model.gravity(q)
         tau = g + self.config.move_pd.torque(q_ref, q, qd)
-        self._add_friction(q, qd, tau, g)
+        self._add_friction(qd, tau, g)
         self._send(tau, q, qd, self.planar.position(q[1:3]), self.planar.position(q_ref[1:3]),
                    PHASES["move"], 0)
 
@@ -497,7 +495,7 @@ class ServoProcessor:
             g = gravity(q)
             tau = pd.torque(q_hold, q, qd) + g
             tau[1:3] = tau23
-            self._add_friction(q, qd, tau, g)
+            self._add_friction(qd, tau, g)
             if simplified and self._clock.is_parallel_tick(self.tick):
                 self.parallel.post(self.tick, q23)
             self._send(tau, q, qd, x, x0, impedance, age, interpolator.set_point_index)
@@ -532,7 +530,7 @@ class ServoProcessor:
             out = law.torque(q, qd, p0, R0, v0_W, self.F_int)
             check_six_dof(out, limit, stop_mass)
             tau = out.tau
-            self._add_friction(q, qd, tau)
+            self._add_friction(qd, tau, out.gravity_Nm)
             self._send(tau, q, qd, planar.position(q[1:3]), x0, impedance, 0,
                        interpolator.set_point_index, out.error_W)
 

@@ -146,8 +146,8 @@ def _pose_for(model, q_guess, tip_xz, axis_xz) -> np.ndarray:
 
 def refuel_setup(overrides=()):
     """Everything the run needs, checked before anything is written: (RunConfig, RefuelConfig,
-    PortEstimate, the nominal scene parameters, the start pose (rad), the PD joints' hold
-    pose (rad), the true port's errors against the estimate ({PORT_ERRORS key: value}))."""
+    PortEstimate, the nominal scene parameters, the start pose (rad; also the PD joints' and
+    the six-DOF law's first held pose), the true port's errors against the estimate ({PORT_ERRORS key: value}))."""
     from forcer.hardware.sim.geometry import NOZZLE_HEAD_RADIUS_M
     from forcer.hardware.sim.scenes import Scene, port_geometry
     from forcer.organizer.scenario import load_run_config
@@ -197,8 +197,7 @@ def refuel_setup(overrides=()):
                                                 f"trajectory.start_q_deg=[{start_deg}]"])
     # the placement is in the recorded document; the label shows the user's settings only
     config = dataclasses.replace(config, overrides=tuple(overrides))
-    hold = start.copy()
-    return config, task, port, nominal, start, hold, errors
+    return config, task, port, nominal, start, errors
 
 
 def refuel(out: Path, overrides, progress=None, video_frames: int = 80,
@@ -211,7 +210,7 @@ def refuel(out: Path, overrides, progress=None, video_frames: int = 80,
     from forcer.errors import Interrupted
     from forcer.organizer.runner import build, handle_signals
 
-    config, task_config, port, nominal, start, hold, errors = refuel_setup(overrides)
+    config, task_config, port, nominal, start, errors = refuel_setup(overrides)
     out = Path(out)
     stop_request = StopRequest()                 # Ctrl-C / SIGTERM stop the arm at a cycle
     built = build(config, out, stop_request, overwrite=True)   # the folder the caller prepared
@@ -233,7 +232,7 @@ def refuel(out: Path, overrides, progress=None, video_frames: int = 80,
             progress(t, total)
 
     wall = time.perf_counter()
-    task = RefuelTask(servo, port, task_config, q_hold_rad=hold, observer=observe)
+    task = RefuelTask(servo, port, task_config, q_hold_rad=start, observer=observe)
     stop = None
     try:
         with handle_signals(stop_request):
@@ -305,13 +304,14 @@ def judge_seated(scene_params, tip_W, axis_W, poppet_m) -> dict:
 def sensor_frame_peaks(model, q, F_int, sensor_to_tip_m: float, stride: int = 1) -> np.ndarray:
     """Largest |Fx|, |Fy|, |Fz|, |Mx|, |My|, |Mz| at the sensor, in its frame (the frame of the
     JR3 limits): F_int (world, about the tip) turned into the tool frame, its moment carried
-    from the tip to the sensor centre (LTS back along the tool axis)."""
+    from the tip to the sensor centre (the force pipeline's eq. 3.51 and 3.42-3.46 run
+    backwards)."""
+    from forcer.sensing.pipeline import rotate_to_world, shift_to_tool_tip
+
     peaks = np.zeros(6)
     for qi, Fi in zip(q[::stride], F_int[::stride]):
         R = model.fkine(qi)[:3, :3]
-        F, M_tip = Fi[:3], Fi[3:]
-        M_sensor = M_tip + np.cross(sensor_to_tip_m * R[:, 2], F)
-        wrench = np.concatenate([R.T @ F, R.T @ M_sensor])
+        wrench = shift_to_tool_tip(rotate_to_world(Fi, R.T), -sensor_to_tip_m)
         peaks = np.maximum(peaks, np.abs(wrench))
     return peaks
 
@@ -609,19 +609,13 @@ def write_video(out: Path, max_frames: int = 120, fps: int = 10, width: int = 48
     import mujoco
     from PIL import Image, ImageDraw
 
-    from forcer.hardware.sim.plant import MujocoPlant
     from forcer.hardware.sim.render import offscreen_renderer
-    from forcer.hardware.sim.scenes import Scene
-    from forcer.model.parameters import load_parameters, preset_path
-    from forcer.model.payload import load_payload
     from forcer.organizer.results import load_run
+    from forcer.organizer.runner import plant_of
 
     out = Path(out)
     run = load_run(out)
-    config = run.config()
-    plant = MujocoPlant(load_parameters(preset_path(config.plant_set)),
-                        load_payload(config.payload),
-                        Scene.make(config.scene, **config.scene_params), config.plant_friction)
+    plant = plant_of(run.config())
     model, data = plant.model, plant.data
     poppet_adr = model.jnt_qposadr[model.joint("poppet_slide").id]
     t, q = run.history.array("t"), run.history.array("q")

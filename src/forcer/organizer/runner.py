@@ -30,6 +30,7 @@ from forcer.errors import ConfigError
 from forcer.hardware.interface import ArmInterface
 from forcer.hardware.sim.arm import SimulatedArm
 from forcer.hardware.sim.faults import FaultyArm, FaultyParallel
+from forcer.hardware.sim.plant import MujocoPlant
 from forcer.hardware.sim.scenes import Scene
 from forcer.organizer.outdir import prepare_out_dir
 from forcer.organizer.results import summarize
@@ -37,7 +38,7 @@ from forcer.organizer.scenario import RunConfig
 from forcer.sensing.jr3 import JR3Defects, JR3Spec
 from forcer.sensing.pipeline import ForcePipeline
 
-__all__ = ["BuiltRun", "RunResult", "build", "execute", "handle_signals", "run",
+__all__ = ["BuiltRun", "RunResult", "build", "execute", "handle_signals", "plant_of", "run",
            "run_experiment", "run_sequence_of", "simulated_length_s"]
 
 
@@ -82,6 +83,16 @@ def _table(config: RunConfig, model, planar, start_q, thesis_limit: bool) -> Set
     if config.trajectory == "csv":
         return paths.load_set_points_csv(config.csv, thesis_limit=thesis_limit)
     return SetPointTable(paths.circle_path_xz(config.set_points), thesis_limit=thesis_limit)
+
+
+def plant_of(config: RunConfig):
+    """The MuJoCo plant a run of ``config`` simulates (parameter set, payload, scene as it
+    ran, friction, physics step, tool face), without the rest of the hardware: to replay or
+    re-check a saved run (``load_run(folder).config()``)."""
+    return MujocoPlant.from_names(config.plant_set, config.payload,
+                                  Scene.make(config.scene, **config.scene_params),
+                                  config.plant_friction, config.plant_timestep_us,
+                                  config.tool_face_half_width_m)
 
 
 def build(config: RunConfig, out_dir: str | Path | None = None,

@@ -31,6 +31,7 @@ import numpy as np
 from forcer.control.impedance6 import rotation_matrix
 from forcer.control.trajectory import Interpolator, SetPointTable
 from forcer.errors import ConfigError, ForcerError
+from forcer.sensing.pipeline import rotate_to_world, shift_to_tool_tip
 
 __all__ = ["PHASES", "PortEstimate", "RefuelConfig", "RefuelResult", "RefuelTask"]
 
@@ -354,11 +355,11 @@ class RefuelTask:
 
     def sensor_moment(self) -> float:
         """The largest moment component at the sensor centre, in the sensor's axes (the
-        frame of the JR3's limits): F_int's moment carried from the tip back to the sensor
-        (LTS along the tool axis), M_tip + LTS a x F."""
-        a = self.R_tool[:, 2]
-        moment = self.M + self.config.sensor_to_tip_m * np.cross(a, self.F)
-        return float(np.abs(self.R_tool.T @ moment).max())
+        frame of the JR3's limits): F_int in the tool's axes, carried from the tip back to
+        the sensor (the force pipeline's eq. 3.51 and 3.42-3.46 run backwards)."""
+        F_Tt_S = rotate_to_world(np.concatenate([self.F, self.M]), self.R_tool.T)
+        F_So_S = shift_to_tool_tip(F_Tt_S, -self.config.sensor_to_tip_m)
+        return float(np.abs(F_So_S[3:]).max())
 
     def force_offset(self, force_N: float, direction) -> np.ndarray:
         """x0 - x that asks for ``force_N`` along ``direction`` under K(x0 - x)."""

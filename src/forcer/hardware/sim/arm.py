@@ -12,8 +12,6 @@ from forcer.hardware.interface import ArmInterface
 from forcer.hardware.sim.plant import MujocoPlant
 from forcer.hardware.sim.scenes import Scene
 from forcer.model.friction import MotorModel
-from forcer.model.parameters import load_parameters, preset_path
-from forcer.model.payload import load_payload
 from forcer.sensing.jr3 import JR3Defects, JR3Sensor, JR3Spec
 
 __all__ = ["SimulatedArm", "default_encoder_resolution_rad"]
@@ -81,14 +79,11 @@ class SimulatedArm(ArmInterface):
         friction mode, the start pose q0 (rad; default the ready pose), the sensor's
         description (default: the JR3 of Table 4.1, 10 ms cycle) and defects, and the
         optional flat pad on the tool's end (``tool_face_half_width_m``, 0: none)."""
-        params = load_parameters(preset_path(plant_set))
-        payload_obj = load_payload(payload) if payload is not None else None
-        scene_obj = scene if isinstance(scene, Scene) else Scene.make(scene)
-        plant = MujocoPlant(params, payload_obj, scene_obj, friction, timestep_us,
-                            tool_face_half_width_m)
+        plant = MujocoPlant.from_names(plant_set, payload, scene, friction, timestep_us,
+                                       tool_face_half_width_m)
         plant.reset(np.deg2rad([0, -90, 90, 0, 0, 0]) if q0 is None else np.asarray(q0, float))
         sensor = None
-        if payload_obj is not None:
+        if plant.payload is not None:
             sensor = JR3Sensor(sensor_spec or JR3Spec(), sensor_defects,
                                rng=np.random.default_rng(seed))
         return cls(plant, sensor, **options)

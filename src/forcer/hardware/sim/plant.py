@@ -11,8 +11,8 @@ from forcer.hardware.sim.mjcf import (FRICTION_MODES, arm_bodies_xml, friction_o
                                       mjcf_head)
 from forcer.hardware.sim.scenes import Scene, scene_xml
 from forcer.model.friction import FrictionModel
-from forcer.model.parameters import Puma560Parameters
-from forcer.model.payload import Payload
+from forcer.model.parameters import Puma560Parameters, load_parameters, preset_path
+from forcer.model.payload import Payload, load_payload
 
 __all__ = ["MUJOCO_WARNINGS", "MujocoPlant", "plant_xml"]
 
@@ -119,6 +119,17 @@ class MujocoPlant:
                               else np.r_[force:force + 3, torque:torque + 3])
         self.reset(np.zeros(6))
 
+
+    @classmethod
+    def from_names(cls, plant_set: str = "corke-1994", payload: str | None = "thesis",
+                   scene: Scene | str = "free-space", friction: str = "stiction",
+                   timestep_us: int = 1000, tool_face_half_width_m: float = 0.0) -> "MujocoPlant":
+        """The plant from names: a parameter-set preset, a payload preset (None: no tool),
+        a scene (or its name), the friction mode, the physics step and the tool face."""
+        return cls(load_parameters(preset_path(plant_set)),
+                   load_payload(payload) if payload is not None else None,
+                   scene if isinstance(scene, Scene) else Scene.make(scene), friction,
+                   timestep_us, tool_face_half_width_m)
     def reset(self, q: np.ndarray) -> None:
         """Put the arm at rest at joint angles q (rad), brakes off."""
         mujoco.mj_resetData(self.model, self.data)
