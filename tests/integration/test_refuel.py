@@ -84,6 +84,26 @@ def test_a_misaligned_port_aborts_safely_with_its_phase_and_reason(tmp_path):
 
 
 @pytest.mark.slow
+def test_the_slide_finds_the_lip_of_a_port_off_along_the_slipway(tmp_path):
+    """The port 8 mm off the estimate in x (7 mm along its axis): SLIDE finds the lip by touch
+    (the rim dropping off the ramp) and the task measures its depths from there, so PUSH and
+    LATCH judge the poppet and the latch where they are; judged from the simulation."""
+    summary = refuel(tmp_path, ["task.port_dx_m=0.008"], video_frames=0)
+    depth, radial, params, poppet = _deepest_seat(tmp_path)
+    seated = params.port_depth_m + params.poppet_stroke_m - params.latch_margin_m
+    lip = summary["events"]["lip_found"]
+    print(f"\nrefuel dx 8 mm: lip found by {lip['how']}, shifted "
+          f"{np.round(1000 * np.array(lip['shift_W_m']), 2)} mm")
+    assert lip["how"] == "drop"
+    # the shift is the port's 8 mm, less the controller model's tip error against the plant's
+    # (about 1.3 mm in x at the lip: the thesis kinematics against corke-1994)
+    assert abs(lip["shift_W_m"][0] - 0.008) < 0.002 and abs(lip["shift_W_m"][1]) < 1e-9
+    assert summary["success"] and summary["criteria"]["simulation"]["seated"]
+    assert depth >= seated - 0.001 and radial <= NOZZLE_CLEARANCE_M + 0.0005
+    assert latch_engaged(params, poppet)
+
+
+@pytest.mark.slow
 def test_six_dof_refuel_seats_the_nozzle_with_the_wrist_off_the_singularity(tmp_path):
     """The same task under the six-DOF law (task.law=six-dof, refuel-6dof.toml): judged from
     the simulation as the 2-DOF run, and the wrist stays far from q5 = 0 all the way."""

@@ -24,7 +24,7 @@ the ramp's normal) come from the port pose estimate, not from the scene.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
@@ -114,7 +114,8 @@ _RANGES = {
     "contact_up_ramp_m": (0.02, 0.5), "contact_speed_m_s": (0.001, 0.1),
     "contact_force_N": (0.5, 50.0), "contact_search_m": (0.005, 0.2),
     "slide_force_N": (0.5, 50.0), "slide_speed_m_s": (0.001, 0.2),
-    "slide_end_m": (-0.01, 0.05), "search_offsets_m": (-0.01, 0.01),
+    "lip_zone_m": (0.0, 0.1), "lip_speed_m_s": (0.001, 0.2), "lip_drop_m": (0.0005, 0.01),
+    "lip_search_m": (0.0, 0.05), "search_offsets_m": (-0.01, 0.01),
     "insert_force_N": (0.5, 100.0), "insert_speed_m_s": (0.001, 0.2),
     "entry_depth_m": (0.002, 0.1), "push_force_N": (1.0, 200.0),
     "push_ramp_s": (0.0, 10.0), "latch_tolerance_m": (0.0, 0.01),
@@ -151,7 +152,11 @@ class RefuelConfig:
         contact_force_N: CONTACT ends at this normal force.
         contact_search_m: abort if no contact this far past the expected surface.
         slide_force_N, slide_speed_m_s: SLIDE's normal force and speed down the ramp.
-        slide_end_m: SLIDE ends when the rim point is this close to the lip.
+        lip_zone_m, lip_speed_m_s: within this of the estimated lip, SLIDE slows to this speed
+            (the nozzle may meet the port's rim there).
+        lip_drop_m: SLIDE finds the lip by touch: the rim point this far below the ramp surface
+            it slid on has passed the lip and is dropping into the mouth.
+        lip_search_m: SLIDE goes on this far past the estimated lip looking for it.
         insert_force_N, insert_speed_m_s: INSERT's axial force (at most) and feed speed.
         entry_depth_m: INSERT ends at this depth in the bore.
         push_force_N: PUSH's and LATCH's axial force, reached over ``push_ramp_s``.
@@ -186,7 +191,10 @@ class RefuelConfig:
     contact_search_m: float = 0.04
     slide_force_N: float = 5.0
     slide_speed_m_s: float = 0.03
-    slide_end_m: float = 0.004
+    lip_zone_m: float = 0.025
+    lip_speed_m_s: float = 0.008
+    lip_drop_m: float = 0.0015
+    lip_search_m: float = 0.015
     insert_force_N: float = 12.0
     insert_speed_m_s: float = 0.03
     entry_depth_m: float = 0.025
@@ -567,16 +575,25 @@ class RefuelTask:
                 return
 
     def _slide(self) -> None:
+        """Down the ramp under a set normal force to the port's lower lip, found by touch:
+        the rim point dropping below the surface it slid on (it has passed the lip and slides
+        down the bore's lower wall, which falls away from the ramp by the axis's elevation
+        less the ramp's slope), or the nozzle stopping near the estimated lip (its face on
+        the port's rim beside a bore off the estimate across the slipway). Where the lip was
+        found corrects the port estimate along the slipway and across the ramp
+        (:meth:`_locate_lip`): the depths of INSERT, PUSH and LATCH are measured from it."""
         c, p = self.config, self.port
-        surface_h = self.ramp_h()          # where the ramp was found, under the rim point
+        surface_h = self.ramp_h()          # the surface under the rim point, while on the ramp
         s_set = self.ramp_s()
-        step = c.slide_speed_m_s * c.chunk_cycles * self.clock.servo_period_s
         last_s, last_t = self.ramp_s(), self.t
         press = float(self.force_offset(c.slide_force_N, p.ramp_normal) @ p.ramp_normal)
         dt = c.chunk_cycles * self.clock.servo_period_s
+        wall = math.tan(math.radians(p.axis_elevation_deg - p.ramp_deg))
         while True:
             self._timed_out()
-            s_set = max(s_set - step, -0.005)
+            near_lip = self.ramp_s() <= c.lip_zone_m
+            speed = c.lip_speed_m_s if near_lip else c.slide_speed_m_s
+            s_set = max(s_set - speed * dt, -c.lip_search_m)
             # the normal force is held by the task too: x0's depth below the surface grows
             # while the measured force is short of the set value (integral action, bounded),
             # which takes out the law's steady errors (gravity model, friction)
@@ -586,13 +603,32 @@ class RefuelTask:
             rim0 = p.lip + s_set * p.up_ramp + (surface_h - press) * p.ramp_normal
             self._drive(rim0 - c.nozzle_radius_m * p.down)
             self._check_limits()
-            if self.ramp_s() <= c.slide_end_m:
-                self.result.events["slide_end"] = {"time_s": self.t, "depth_m": self.depth()}
+            if not near_lip:
+                surface_h = self.ramp_h()
+            drop = surface_h - self.ramp_h()
+            if near_lip and drop > c.lip_drop_m:
+                self._locate_lip(self.ramp_s() + drop / wall, surface_h, "drop")
                 return
             if self.ramp_s() < last_s - 0.002:
                 last_s, last_t = self.ramp_s(), self.t
+            elif near_lip and self.t - last_t > 0.5:
+                self._locate_lip(self.ramp_s(), surface_h, "stop")
+                return
             elif self.t - last_t > 2.0:
                 raise _Abort(f"stalled on the slipway {1000 * self.ramp_s():.0f} mm from the lip")
+            if self.ramp_s() < -c.lip_search_m:
+                raise _Abort(f"no lip found within {1000 * c.lip_search_m:.0f} mm past the "
+                             "estimated one")
+
+    def _locate_lip(self, lip_s_m: float, surface_h_m: float, how: str) -> None:
+        """Move the port estimate to the lip found: ``lip_s_m`` up the ramp from the estimated
+        lip, the ramp's surface ``surface_h_m`` above the estimated one."""
+        p = self.port
+        shift = lip_s_m * p.up_ramp + surface_h_m * p.ramp_normal
+        self.port = replace(p, mouth_W_m=tuple(p.mouth + shift), lip_W_m=tuple(p.lip + shift))
+        self.result.events["lip_found"] = {"time_s": self.t, "how": how,
+                                           "shift_W_m": [float(v) for v in shift],
+                                           "depth_m": self.depth()}
 
     def _feed(self, force_N: float, speed_m_s: float, across_m: float = 0.0) -> bool:
         """One chunk along the estimated axis: x0 advances at ``speed_m_s`` but never leads
