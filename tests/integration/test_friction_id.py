@@ -86,3 +86,20 @@ def test_identified_compensation_tracks_the_linear_test_inside_the_thesis_errors
         m = _measured("linear", case, folder)
         assert m["x_max_mm"] < 27.0 and m["z_max_mm"] < 68.0, (case, m)   # thesis: 27, 68
         assert m["pauses"] == 0
+
+
+@pytest.mark.slow
+def test_the_friction_observer_holds_and_tracks_without_an_identification(tmp_path):
+    """The observer (friction_compensation = "observer") on the thesis model: it cancels the
+    friction and the model's gravity error together, so the stationary test ends closer to
+    its set point than the frictionless plant with the thesis gravity (6.6 mm) and the linear
+    test tracks inside the identified compensation's errors."""
+    folder = tmp_path                      # the case needs no identified parameter file
+    case = "friction observer (thesis model)"
+    stationary, linear = _measured("stationary", case, folder), _measured("linear", case, folder)
+    off = _measured("stationary", "plant friction off", folder)
+    print(f"\nobserver: stationary final {stationary['x_final_mm']:.2f} mm (friction off "
+          f"{off['x_final_mm']:.2f}), linear max {linear['x_max_mm']:.2f} / "
+          f"{linear['z_max_mm']:.2f} mm, pauses {stationary['pauses']} / {linear['pauses']}")
+    assert stationary["x_final_mm"] < 1.0 < off["x_final_mm"]
+    assert linear["x_max_mm"] < 1.4 and linear["z_max_mm"] < 2.7     # identified + gravity

@@ -69,6 +69,18 @@ def test_coriolis_satisfies_the_energy_identity(arm, rng):
         np.testing.assert_allclose(arm.coriolis(q, np.zeros(6)), 0.0, atol=1e-12)
 
 
+def test_coriolis_matrix_gives_the_inertia_rate(arm, rng):
+    """I_dot = C + C^T (central differences of I along qd), and C qd is the Coriolis torque:
+    the property the friction observer's momentum equation rests on."""
+    h = 1e-6
+    for q in random_q(rng, arm, 10):
+        qd = rng.normal(size=6)
+        C = arm.coriolis_matrix(q, qd)
+        M_dot = (arm.inertia(q + h * qd) - arm.inertia(q - h * qd)) / (2 * h)
+        np.testing.assert_allclose(C + C.T, M_dot, atol=1e-6)
+        np.testing.assert_allclose(C @ qd, arm.coriolis(q, qd), atol=1e-10)
+
+
 def test_exact_planar_inertia_and_gravity_equal_the_6dof_model(arm, rng):
     planar = arm.planar()
     for q in random_q(rng, arm, 100):

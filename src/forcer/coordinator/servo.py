@@ -26,6 +26,7 @@ from forcer.control.impedance import ImpedanceGains, full_law_torque, simplified
 from forcer.control.impedance6 import (Gains6, SingularityRobustness, SixDofLaw,
                                        rotation_matrix)
 from forcer.control.joint_pd import JointPD, friction_compensation
+from forcer.control.observer import MomentumObserver
 from forcer.control.trajectory import Interpolator
 from forcer.coordinator.clock import Clock
 from forcer.coordinator.history import Channel, History
@@ -45,7 +46,7 @@ __all__ = ["HISTORY_CHANNELS", "LAWS", "FRICTION_COMPENSATION", "PHASES", "Servo
            "ServoProcessor", "SixDofConfig", "check_six_dof", "servo_history"]
 
 LAWS = ("simplified", "full", "six-dof")
-FRICTION_COMPENSATION = ("none", "coulomb-viscous", "stiction")
+FRICTION_COMPENSATION = ("none", "coulomb-viscous", "stiction", "observer")
 PHASES = {"move": 0, "impedance": 1}
 _JOINTS = tuple(str(j) for j in range(1, 7))
 _WRENCH = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
@@ -153,7 +154,10 @@ class ServoConfig:
             forcer.control.impedance6.FORCE_TERMS, which adds "stiffness").
         joint_pd: PD gains for joints 1, 4, 5, 6.
         move_pd: PD gains for the moves between poses.
-        friction_compensation: "none", "coulomb-viscous" or "stiction".
+        friction_compensation: "none", "coulomb-viscous", "stiction" (the friction model's
+            torque) or "observer" (the torque the arm model does not explain, estimated by
+            :class:`~forcer.control.observer.MomentumObserver`, cancelled).
+        observer_gain_per_s: the observer's bandwidth (friction_compensation "observer").
         velocity_filter_Hz: first-order low-pass on the joint velocities estimated from encoder
             differences (None: raw differences, as the thesis). At 1 ms one encoder count of
             a wrist joint is 0.08 rad/s, which the derivative gains turn into torque chatter.
@@ -170,6 +174,7 @@ class ServoConfig:
     joint_pd: JointPD = field(default_factory=lambda: JointPD.from_design(15.0, 1.0))
     move_pd: JointPD = field(default_factory=lambda: JointPD.from_design(8.0, 1.0))
     friction_compensation: str = "none"
+    observer_gain_per_s: float = 50.0
     velocity_filter_Hz: float | None = 50.0
     safety: SafetyLimits = field(default_factory=SafetyLimits)
     six_dof: SixDofConfig | None = None
@@ -254,6 +259,15 @@ class ServoProcessor:
         self._step_counts = ([force_step * (COUNT_MAX + 1)] * 3
                              + [moment_step * (COUNT_MAX + 1)] * 3)
         self._to_current = model.motors.torque_to_current
+        self._to_torque = model.motors.current_to_torque
+        self._observer = None
+        if config.friction_compensation == "observer":
+            f = model.friction_model
+            limit = 2.0 * np.maximum(np.abs(f.static_positive_Nm), np.abs(f.static_negative_Nm))
+            self._observer = MomentumObserver(model, config.observer_gain_per_s,
+                                              clock.servo_period_s,
+                                              limit + model.gravity_error_Nm)
+        self._tau_sent = np.zeros(6)
         self._current_limits = model.motors.current_limit_A.tolist()
         self._saturated = [0] * 6                # cycles in a row at the amplifier limit
         self._max_saturated = clock.servo_cycles(config.safety.max_saturated_s)
@@ -332,6 +346,7 @@ class ServoProcessor:
         elif any(self._saturated):
             self._saturated = [0] * 6
         self.hw.write_currents(current)
+        self._tau_sent = tau if self._observer is None else self._to_torque(current)
         self.history.append(self._clock.time_s(self.tick), phase, q, qd, x_2dof, x0,
                             self.F_int, tau, current, age, set_point, self.missed,
                             pose_error_W)
@@ -398,14 +413,16 @@ class ServoProcessor:
                          "not_used_because": why} for tick, packet, why in self.packets],
         }
 
-    def _add_friction(self, qd, tau, gravity_Nm) -> None:
+    def _add_friction(self, q, qd, tau, gravity_Nm) -> None:
         """Add the friction compensation to ``tau`` (in place), if it is on. With stiction,
         the direction a joint at rest is pushed is that of the torque beyond the model's
         gravity ``gravity_Nm`` = S(q) (which every caller has computed for ``tau``), tau - S(q)
         (gravity alone does not ask a joint to move), and only beyond the model's measured
         gravity error (``friction_compensation``)."""
         mode = self.config.friction_compensation
-        if mode == "coulomb-viscous":
+        if mode == "observer":
+            tau += self._observer.compensation(q, qd, self._tau_sent, self.F_int)
+        elif mode == "coulomb-viscous":
             tau += friction_compensation(self.model.friction_model, qd)
         elif mode == "stiction":
             tau += friction_compensation(self.model.friction_model, qd, stiction=True,
@@ -419,7 +436,7 @@ class ServoProcessor:
         self._read_force(q)
         g = self.model.gravity(q)
         tau = g + self.config.move_pd.torque(q_ref, q, qd)
-        self._add_friction(qd, tau, g)
+        self._add_friction(q, qd, tau, g)
         self._send(tau, q, qd, self.planar.position(q[1:3]), self.planar.position(q_ref[1:3]),
                    PHASES["move"], 0)
 
@@ -495,7 +512,7 @@ class ServoProcessor:
             g = gravity(q)
             tau = pd.torque(q_hold, q, qd) + g
             tau[1:3] = tau23
-            self._add_friction(qd, tau, g)
+            self._add_friction(q, qd, tau, g)
             if simplified and self._clock.is_parallel_tick(self.tick):
                 self.parallel.post(self.tick, q23)
             self._send(tau, q, qd, x, x0, impedance, age, interpolator.set_point_index)
@@ -530,7 +547,7 @@ class ServoProcessor:
             out = law.torque(q, qd, p0, R0, v0_W, self.F_int)
             check_six_dof(out, limit, stop_mass)
             tau = out.tau
-            self._add_friction(qd, tau, out.gravity_Nm)
+            self._add_friction(q, qd, tau, out.gravity_Nm)
             self._send(tau, q, qd, planar.position(q[1:3]), x0, impedance, 0,
                        interpolator.set_point_index, out.error_W)
 

@@ -76,6 +76,10 @@ class RigidBodyDynamics:
         """C(q, q_d) of eq. 3.19: Coriolis and centrifugal joint torques (N m)."""
         return pin.computeCoriolisMatrix(self.model, self.data, q, qd) @ qd
 
+    def coriolis_matrix(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """C(q, q_d) as a matrix (C q_d is :meth:`coriolis`), the one with I_dot = C + C^T."""
+        return pin.computeCoriolisMatrix(self.model, self.data, q, qd).copy()
+
     def tool_pose(self, q: np.ndarray) -> np.ndarray:
         """Pose of the tool tip in world, X_WT (4x4), from Pinocchio (a cross-check of fkine)."""
         pin.framesForwardKinematics(self.model, self.data, q)

@@ -145,6 +145,10 @@ class Puma560:
         """C(q, q_d) of eq. 3.19: Coriolis and centrifugal torques (N m)."""
         return self.dynamics.coriolis(as_joint_vector(q), as_joint_vector(qd, "qd"))
 
+    def coriolis_matrix(self, q, qd) -> np.ndarray:
+        """C(q, q_d) as a 6x6 matrix, with I_dot = C + C^T (for the friction observer)."""
+        return self.dynamics.coriolis_matrix(as_joint_vector(q), as_joint_vector(qd, "qd"))
+
     def friction(self, qd) -> np.ndarray:
         """V(q_d) of eq. 3.19: Coulomb + viscous friction torque while moving, as a torque the
         actuators must supply (same sign as q_d; N m). See ``friction_model`` for stiction."""

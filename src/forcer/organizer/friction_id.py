@@ -534,6 +534,8 @@ COMPENSATION_CASES = {
                             "controller.parameter_set={dir}/identified-friction.toml"),
     "identified friction + gravity": ("controller.friction_compensation=stiction",
                                       "controller.parameter_set={dir}/identified.toml"),
+    # the thesis model as it is: the observer estimates what it leaves out, friction and all
+    "friction observer (thesis model)": ("controller.friction_compensation=observer",),
 }
 COMPENSATION_SCENARIOS = ("stationary", "linear", "circular")
 
@@ -556,8 +558,9 @@ def friction_compensation(out: Path, overrides, progress=None) -> dict:
     from forcer.organizer.tables import Table
 
     found, residuals, wall = run_identification(out / "identification")
-    table = Table("Tracking error and stick-slip pauses before and after identified friction "
-                  "compensation (corke-1994 stiction plant, thesis controller)",
+    table = Table("Tracking error and stick-slip pauses before and after friction compensation: "
+                  "the identified friction model, the friction observer (corke-1994 stiction "
+                  "plant, thesis controller)",
                   ["scenario", "case", "X max (mm)", "Z max (mm)", "X final (mm)",
                    "Z final (mm)", "pauses", "paused (s)", "stopped"])
     results, series = {}, {}
@@ -612,7 +615,7 @@ def compensation_figure(series: dict, results: dict, path: Path) -> Path:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="upper right")
     axes[-1].set_xlabel("time in impedance control (s)")
-    fig.suptitle("friction-compensation: before and after identified friction compensation "
+    fig.suptitle("friction-compensation: before and after friction compensation "
                  "(corke-1994 stiction plant)", fontsize=11)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
@@ -636,4 +639,9 @@ def friction_compensation_verdict(run, others):
                            "with identified gravity too (target 3 mm); linear largest "
                            + ", ".join(f"{m['x_max_mm']:.1f} / {m['z_max_mm']:.1f}"
                                        for m in linear)
-                           + " mm (X / Z; without / with identified gravity; thesis 27 / 68)")
+                           + " mm (X / Z; without / with identified gravity; thesis 27 / 68)"
+                           + "; the friction observer on the thesis model: stationary final "
+                           f"{c['stationary: friction observer (thesis model)']['x_final_mm']:.1f}"
+                           " mm, linear largest "
+                           f"{c['linear: friction observer (thesis model)']['x_max_mm']:.1f} / "
+                           f"{c['linear: friction observer (thesis model)']['z_max_mm']:.1f} mm")

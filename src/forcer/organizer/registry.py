@@ -476,7 +476,8 @@ DEFAULT_REGISTRY = Registry([
                demo=(DemoRun(),), in_quick_demo=False, progress_unit="steps",
                takes_overrides=False),
     Experiment("friction-compensation", "stationary, linear and circular tests before and "
-               "after compensation with the identified friction (stiction) and gravity",
+               "after compensation with the identified friction (stiction) and gravity, and "
+               "with the friction observer",
                "recommendation: compensate the identified friction, stiction included, to "
                "remove the stick-slip and the uncorrected errors (sections 5.3.1, 6.2)",
                run=_lazy("friction_compensation", FRICTION_ID),

@@ -141,6 +141,7 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
         clock=clock, gains=config.gains, law=config.law, force_term=config.force_term,
         joint_pd=JointPD.from_design(config.wrist_wn_rad_s, config.wrist_zeta),
         friction_compensation=config.friction_compensation,
+        observer_gain_per_s=config.observer_gain_per_s,
         velocity_filter_Hz=config.velocity_filter_Hz, safety=safety, six_dof=config.six_dof,
         velocity_term=config.velocity_term)
     pipeline = ForcePipeline.thesis(model, spec=spec, deadband=config.deadband,

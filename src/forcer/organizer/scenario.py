@@ -39,7 +39,8 @@ Schema (defaults in brackets)::
     parallel_mode = "in-process"      # in-process | process (an OS process, shared memory)
     wrist_wn_rad_s = 15.0             # PD of joints 1, 4, 5, 6 (GAININP.DAT is not in the thesis)
     wrist_zeta = 1.0
-    friction_compensation = "none"    # none | coulomb-viscous | stiction
+    friction_compensation = "none"    # none | coulomb-viscous | stiction | observer
+    observer_gain_per_s = 50.0        # the friction observer's bandwidth (observer only)
     deadband_N = 0.0                  # 0: off
     deadband_Nm = 0.0
     velocity_filter_Hz = 50.0         # low-pass on encoder-difference velocities; 0: raw
@@ -140,6 +141,7 @@ class RunConfig:
     step_W_m: tuple | None = None     # six-dof step: the position step (m, world x, y, z)
     velocity_term: bool = False
     tool_face_half_width_m: float = 0.0   # plant: a flat square pad on the tool's end (0: none)
+    observer_gain_per_s: float = 50.0     # the friction observer's bandwidth (1/s)
 
     def record(self) -> dict:
         """What config.json holds: the scenario document as it ran (file values with the
@@ -278,8 +280,9 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
     wrist_wn = c.number("wrist_wn_rad_s", low=0.0, high=1000.0, low_open=True,
                         default=d.wrist_wn_rad_s)
     wrist_zeta = c.number("wrist_zeta", low=0.0, high=10.0, default=d.wrist_zeta)
-    comp = _choice(c, "friction_compensation", ("none", "coulomb-viscous", "stiction"),
-                   d.friction_compensation)
+    comp = _choice(c, "friction_compensation", ("none", "coulomb-viscous", "stiction",
+                                                "observer"), d.friction_compensation)
+    observer_gain = c.number("observer_gain_per_s", low=1.0, high=400.0, default=50.0)
     band_N = c.number("deadband_N", low=0.0, high=1000.0, default=0.0)
     band_Nm = c.number("deadband_Nm", low=0.0, high=100.0, default=0.0)
     velocity_filter = c.number("velocity_filter_Hz", low=0.0, high=10_000.0, default=50.0)
@@ -351,7 +354,7 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
                      start,
                      target, interpolations, set_points, csv_path, elbow, faults, t.file,
                      tuple(overrides), document, six_dof, step_W_m, velocity_term,
-                     tool_face)
+                     tool_face, observer_gain)
 
 
 def _six_dof(t: TomlTable, gains: ImpedanceGains):
