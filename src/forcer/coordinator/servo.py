@@ -418,7 +418,9 @@ class ServoProcessor:
         the direction a joint at rest is pushed is that of the torque beyond the model's
         gravity ``gravity_Nm`` = S(q) (which every caller has computed for ``tau``), tau - S(q)
         (gravity alone does not ask a joint to move), and only beyond the model's measured
-        gravity error (``friction_compensation``)."""
+        gravity error (``friction_compensation``). With the observer, minus its estimate of
+        what the model leaves out, from the torque sent last cycle and the contact measured
+        (:class:`~forcer.control.observer.MomentumObserver`)."""
         mode = self.config.friction_compensation
         if mode == "observer":
             tau += self._observer.compensation(q, qd, self._tau_sent, self.F_int)
