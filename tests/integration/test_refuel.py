@@ -152,6 +152,26 @@ def test_six_dof_refuel_turns_the_nozzle_onto_a_port_4_deg_off(tmp_path):
     assert simulation["axis_misalignment_deg"] < 2.5
 
 
+@pytest.mark.slow
+def test_a_six_dof_abort_in_the_bore_backs_out_under_joint_pd_and_retreats_safely(tmp_path):
+    """2 deg of azimuth error wedges the nozzle in PUSH under the six-DOF law (joint 1's
+    friction holds the yaw): the task's moment limit aborts, and the arm leaves the port
+    under joint PD along the tool's own axis (the law's force feedback would turn the wrist
+    into the wedge until the coordinator's MAXFOR stop, as it did before), then retreats."""
+    summary = refuel(tmp_path, ["task.law=six-dof", "task.azimuth_error_deg=-2"],
+                     video_frames=0)
+    abort = summary["abort"]
+    print(f"\nrefuel six-dof azimuth -2 deg: abort in {abort['phase']}: {abort['reason']}")
+    assert not summary["success"]
+    assert "over the task limit" in abort["reason"]
+    assert abort["safe_retreat"] and summary["stop"] is None
+    assert summary["criteria"]["within_jr3_limits"]
+    truth = np.load(tmp_path / "plant_truth.npz")
+    params = plant_of(load_run(tmp_path).config()).scene.params
+    geo = port_geometry(params)
+    assert float((truth["tip_W"][-1] - geo["mouth"]) @ geo["u"]) < -0.02   # out of the port
+
+
 @pytest.mark.parametrize("item, said", [
     ("task.law=rigid", "task.law = 'rigid' is not allowed; allowed: two-dof, six-dof"),
     ("task.push_force_N=-1", "task.push_force_N = -1 is not allowed"),

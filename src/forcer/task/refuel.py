@@ -28,7 +28,7 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-from forcer.control.impedance6 import rotation_matrix
+from forcer.control.impedance6 import rotation_matrix, rotation_vector
 from forcer.control.trajectory import Interpolator, SetPointTable
 from forcer.errors import ConfigError, ForcerError
 from forcer.sensing.pipeline import rotate_to_world, shift_to_tool_tip
@@ -756,6 +756,32 @@ class RefuelTask:
                 if not check_time and self._elapsed() > 30.0:
                     raise _Abort("the retreat did not reach its target in 30 s")
 
+    def _back_out_in_joint_space(self) -> None:
+        """Six-DOF law, abort in the port: with a wedged nozzle and joint 1 held by its
+        friction, Hogan's force feedback turns the wrist into the wedge (docs/refuel.md), so the
+        arm leaves the law: joint PD (the coordinator's move) takes the tool straight back along
+        its own axis, orientation kept, to 20 mm outside the mouth; the impedance law then
+        takes over there for the retreat."""
+        servo, c = self.servo, self.config
+        model = servo.model
+        q = np.asarray(servo.hw.read_encoders(), dtype=float)
+        X = model.fkine(q)
+        distance = max(0.0, self.depth()) + 0.02
+        target_p = X[:3, 3] - distance * X[:3, 2]
+        q_out = q.copy()
+        for _ in range(30):                      # Newton on the pose (same orientation)
+            Xq = model.fkine(q_out)
+            error = np.concatenate([target_p - Xq[:3, 3],
+                                    rotation_vector(X[:3, :3] @ Xq[:3, :3].T)])
+            if np.abs(error).max() < 1e-9:
+                break
+            q_out = q_out + np.linalg.lstsq(model.jacobian(q_out), error, rcond=None)[0]
+        servo.move_to(q_out, distance / c.pull_speed_m_s, settle_s=0.2)
+        self._read()
+        self.x0 = self.x_law.copy()
+        self.hold_W = model.fkine(servo.hw.read_encoders())
+        self._swing[:] = 0.0
+
     def _relax(self, duration_s: float) -> None:
         """Let the force go gradually: x0 slides from where it is onto the tip over
         ``duration_s`` (a nozzle let go at once springs back and chatters on the staves)."""
@@ -779,7 +805,9 @@ class RefuelTask:
             if self.depth() <= -0.01:                   # outside the port: relax in place
                 self._relax(c.release_s)
             else:                                       # in it: x0 walks back out along the
-                while self.depth() > -0.01:             # axis, which unloads a wedged nozzle
+                if self.six_dof:                        # axis, which unloads a wedged nozzle
+                    self._back_out_in_joint_space()     # (six-DOF law: see there)
+                while self.depth() > -0.01:
                     self._drive(self._step_towards(self._outside_mouth(), c.pull_speed_m_s))
                     if self._elapsed() > 20.0:
                         raise _Abort("could not pull out of the port in 20 s")
