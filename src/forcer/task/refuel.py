@@ -277,7 +277,8 @@ class _Abort(Exception):
 class RefuelTask:
     """Runs the refuelling phases on a Servo processor (any object with ``run_impedance``,
     ``tool_xz``, ``F_int``, ``tick``, ``model``, ``hw.read_encoders`` and
-    ``config.clock``/``config.gains``, plus ``config.six_dof`` under the six-DOF law).
+    ``config.clock``/``config.gains``, plus ``config.six_dof`` and ``move_to`` (the abort's
+    joint-PD back-out) under the six-DOF law).
 
     Args:
         servo: the coordinator's Servo processor, at the start pose, impedance law ready.
