@@ -74,9 +74,9 @@ def test_a_misaligned_port_aborts_safely_with_its_phase_and_reason(tmp_path):
     print(f"\nrefuel 4 deg: abort in {abort['phase']}: {abort['reason']}")
     assert not summary["success"]
     assert abort["phase"] in ("INSERT", "PUSH") and "jammed" in abort["reason"]
-    # known gap (docs/refuel.md): while the task relaxes, the wedged rigid nozzle chatters and
-    # the coordinator's force-step check stops the arm; that stop must then be recorded
-    assert abort["safe_retreat"] or summary["stop"]["kind"] == "safety"
+    # the joint-PD back-out: before it, the wedged rigid nozzle chattered on the staves as
+    # x0 walked back and the coordinator's force-step check stopped the arm
+    assert abort["safe_retreat"] and summary["stop"] is None
     depth, radial, params, poppet = _deepest_seat(tmp_path)
     assert depth < params.port_depth_m                   # never reached the poppet
     truth = np.load(tmp_path / "plant_truth.npz")

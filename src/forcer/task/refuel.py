@@ -277,8 +277,8 @@ class _Abort(Exception):
 class RefuelTask:
     """Runs the refuelling phases on a Servo processor (any object with ``run_impedance``,
     ``tool_xz``, ``F_int``, ``tick``, ``model``, ``hw.read_encoders`` and
-    ``config.clock``/``config.gains``, plus ``config.six_dof`` and ``move_to`` (the abort's
-    joint-PD back-out) under the six-DOF law).
+    ``config.clock``/``config.gains`` and ``move_to`` (the abort's joint-PD back-out), plus
+    ``config.six_dof`` under the six-DOF law).
 
     Args:
         servo: the coordinator's Servo processor, at the start pose, impedance law ready.
@@ -758,11 +758,13 @@ class RefuelTask:
                     raise _Abort("the retreat did not reach its target in 30 s")
 
     def _back_out_in_joint_space(self) -> None:
-        """Six-DOF law, abort in the port: with a wedged nozzle and joint 1 held by its
-        friction, Hogan's force feedback turns the wrist into the wedge (docs/refuel.md), so the
-        arm leaves the law: joint PD (the coordinator's move) takes the tool straight back along
-        its own axis, orientation kept, to 20 mm outside the mouth; the impedance law then
-        takes over there for the retreat."""
+        """Abort in the port: the arm leaves the impedance law and joint PD (the coordinator's
+        move) takes the tool straight back along its own axis, orientation kept, to 20 mm
+        outside the mouth; the law then takes over there for the retreat. Under the six-DOF
+        law, with a wedged nozzle and joint 1 held by its friction, Hogan's force feedback
+        turned the wrist into the wedge until the coordinator's MAXFOR stop; under the 2-DOF
+        law the wedged rigid nozzle chattered on the staves as x0 walked back, into the
+        force-step stop (docs/refuel.md)."""
         servo, c = self.servo, self.config
         model = servo.model
         q = np.asarray(servo.hw.read_encoders(), dtype=float)
@@ -780,7 +782,8 @@ class RefuelTask:
         servo.move_to(q_out, distance / c.pull_speed_m_s, settle_s=0.2)
         self._read()
         self.x0 = self.x_law.copy()
-        self.hold_W = model.fkine(servo.hw.read_encoders())
+        if self.six_dof:
+            self.hold_W = model.fkine(servo.hw.read_encoders())
         self._swing[:] = 0.0
 
     def _relax(self, duration_s: float) -> None:
@@ -805,9 +808,8 @@ class RefuelTask:
         try:
             if self.depth() <= -0.01:                   # outside the port: relax in place
                 self._relax(c.release_s)
-            else:                                       # in it: x0 walks back out along the
-                if self.six_dof:                        # axis, which unloads a wedged nozzle
-                    self._back_out_in_joint_space()     # (six-DOF law: see there)
+            else:                                       # in it: back out under joint PD,
+                self._back_out_in_joint_space()         # then x0 walks on out along the axis
                 while self.depth() > -0.01:
                     self._drive(self._step_towards(self._outside_mouth(), c.pull_speed_m_s))
                     if self._elapsed() > 20.0:
