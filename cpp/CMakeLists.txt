@@ -1,0 +1,36 @@
+# The compiled servo core, forcer._core (C++17, nanobind). Built by scikit-build-core from
+# pyproject.toml: `pip install -e .` compiles it. Pinocchio (header use only: no Pinocchio
+# library is linked, so the module does not depend on the pin wheel's shared objects) and
+# Eigen come from the cmeel wheels in the build environment.
+cmake_minimum_required(VERSION 3.18)
+project(forcer_core LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+find_package(Python 3.11 COMPONENTS Interpreter Development.Module REQUIRED)
+execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
+                OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE nanobind_ROOT)
+find_package(nanobind CONFIG REQUIRED)
+
+# the cmeel prefix (Pinocchio, Boost and Eigen headers) of the build environment
+execute_process(
+  COMMAND "${Python_EXECUTABLE}" -c
+    "import pathlib, sys; print(next(str(p / 'cmeel.prefix') for p in map(pathlib.Path, sys.path) if (p / 'cmeel.prefix' / 'include' / 'pinocchio').is_dir()))"
+  OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE CMEEL_PREFIX RESULT_VARIABLE found)
+if(NOT found EQUAL 0)
+  message(FATAL_ERROR "no cmeel.prefix with Pinocchio headers on the build Python's path "
+                      "(the build requirements install libpinocchio and cmeel-eigen)")
+endif()
+message(STATUS "cmeel prefix: ${CMEEL_PREFIX}")
+
+nanobind_add_module(_core NB_STATIC servo_core.cpp bindings.cpp)
+target_include_directories(_core SYSTEM PRIVATE "${CMEEL_PREFIX}/include"
+                                               "${CMEEL_PREFIX}/include/eigen3")
+# the Boost.MPL limits Pinocchio's joint variant needs (as its CMake package sets them)
+target_compile_definitions(_core PRIVATE BOOST_MPL_LIMIT_LIST_SIZE=30
+                           BOOST_MPL_LIMIT_VECTOR_SIZE=30 BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS)
+install(TARGETS _core LIBRARY DESTINATION forcer)

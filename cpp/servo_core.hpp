@@ -1,0 +1,194 @@
+// The 2-DOF servo cycle of forcer.coordinator.servo (IMPSER2) in C++17: encoder checks and
+// velocity estimate, JR3 packet decode and the force pipeline, set-point interpolation, the
+// simplified (eq. 3.21) and full (eq. 3.20) impedance laws on joints 2-3, joint PD on the
+// others (eq. 3.73-3.79), friction compensation, torque to current and the safety checks.
+//
+// The Python servo is the reference: every expression here is written in the order of its
+// Python counterpart, so the numbers agree to rounding. A check that fails returns a Status;
+// the Python side names the stop with its own check function (one wording of every message).
+// Fixed-size Eigen types only; set_table and set_loss_window allocate, cycle() does not.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <vector>
+
+#include <pinocchio/multibody.hpp>
+
+namespace forcer {
+
+using Vec2 = Eigen::Vector2d;
+using Mat2 = Eigen::Matrix2d;
+using Vec3 = Eigen::Vector3d;
+using Mat3 = Eigen::Matrix3d;
+using Vec6 = Eigen::Matrix<double, 6, 1>;
+using Mat4 = Eigen::Matrix4d;
+using Vec14 = Eigen::Matrix<double, 14, 1>;
+using Packet = Eigen::Matrix<std::uint16_t, 11, 1>;
+
+// What cycle() found. OK: tau and current are ready to send. Any other value is a stop,
+// found at the same point of the cycle as the Python servo finds it.
+enum Status : int {
+  OK = 0,
+  JOINT_RANGE = 1,        // check_joint_range
+  SINGULARITY = 2,        // check_singularity
+  LOSS_RATE = 3,          // check_loss_rate
+  MISSED_PACKETS = 4,     // check_missed_packets
+  MAXFOR = 5,             // the force pipeline's eq. 3.39 (ForcePipeline.interface_force_staged)
+  FORCE_STEP = 6,         // check_force_step
+  COEFFICIENT_AGE = 7,    // check_coefficient_age
+  NONFINITE_TORQUE = 8,   // check_finite("joint torques")
+  NONFINITE_CURRENT = 9,  // check_finite("motor currents")
+  SATURATED_CURRENT = 10  // check_saturated_current
+};
+
+// How a force read went (ServoProcessor._read_force).
+enum Read : int {
+  NO_READ = 0,        // not a force tick
+  FRESH = 1,          // a new sample
+  FAULT = 2,          // no usable packet: the hardware raised SensorFault (the caller says so)
+  DECODE_FAULT = 3,   // the packet is malformed (decode_packet names what)
+  STALE = 4           // the sequence number did not move on
+};
+
+// The caller's side of a force read.
+enum PacketIn : int { NOT_FORCE_TICK = 0, PACKET = 1, HARDWARE_FAULT = 2 };
+
+enum Law : int { SIMPLIFIED = 0, FULL = 1 };
+enum ForceTerm : int { HOGAN = 0, THESIS = 1, POSITIVE = 2, PASSIVE = 3 };
+enum FrictionMode : int { FRICTION_NONE = 0, COULOMB_VISCOUS = 1, STICTION = 2 };
+
+// forcer.model.planar.PlanarArm: links 2-3 in closed form (thesis 3.1.6).
+struct Planar {
+  double a2 = 0, a3 = 0, d64 = 0, g = 0, psi = 0;
+  double m2 = 0, x2c = 0, y2c = 0, I2_axis = 0, armature2 = 0;
+  double m3 = 0, x3c = 0, z3c = 0, I3_axis = 0, armature3 = 0;
+
+  Vec2 position(const Vec2& q23) const;                        // eq. 3.23
+  Mat2 jacobian(const Vec2& q23) const;                        // eq. 3.30
+  Mat2 inverse_jacobian(const Vec2& q23) const;                // eq. 3.31 (adjugate / det)
+  double singularity_distance_rad(const Vec2& q23) const;
+  Mat2 inertia(const Vec2& q23) const;                         // I(q), exact
+  Vec2 gravity(const Vec2& q23) const;                         // S(q), exact
+  Vec2 coriolis(const Vec2& q23, const Vec2& qd23) const;      // C(q, q_d), exact
+  Mat2 jacobian_dot(const Vec2& q23, const Vec2& qd23) const;  // dJ/dt along q_d
+};
+
+// Everything the cycle needs that does not change while the servo runs.
+struct Constants {
+  Planar planar;
+  // the law (ServoConfig)
+  int law = SIMPLIFIED;
+  int force_term = HOGAN;
+  bool velocity_term = false;
+  Vec2 K_N_per_m = Vec2::Zero(), B_N_s_per_m = Vec2::Zero(), M_kg = Vec2::Ones();
+  Vec6 kp_Nm_per_rad = Vec6::Zero(), kv_Nm_s_per_rad = Vec6::Zero();
+  // joint velocity estimate: first-order filter gain alpha, or raw differences (alpha < 0)
+  double servo_period_s = 0.001;
+  double velocity_alpha = -1.0;
+  // friction compensation (forcer.control.joint_pd.friction_compensation)
+  int friction = FRICTION_NONE;
+  double velocity_deadband_rad_s = 0.002;
+  Vec6 viscous_Nm_s_per_rad = Vec6::Zero(), coulomb_positive_Nm = Vec6::Zero(),
+       coulomb_negative_Nm = Vec6::Zero(), static_positive_Nm = Vec6::Zero(),
+       static_negative_Nm = Vec6::Zero(), gravity_error_Nm = Vec6::Zero();
+  // motors: joint torque = G Km current
+  Vec6 gear_times_Km_Nm_per_A = Vec6::Ones(), current_limit_A = Vec6::Zero();
+  // safety (forcer.coordinator.safety.SafetyLimits, in the servo's units)
+  Eigen::Matrix<double, 6, 2> joint_limits_rad = Eigen::Matrix<double, 6, 2>::Zero();
+  double max_joint_rate_rad_s = 10.0;
+  double singularity_margin_rad = 0.0;
+  int max_missed_packets = 2;
+  int loss_allowed = 5;                  // int(max_loss_fraction * loss_window)
+  Vec6 force_step_counts = Vec6::Zero();
+  int max_coefficient_age = 3;
+  int max_saturated_cycles = 500;
+  // the force pipeline (forcer.sensing.pipeline.ForcePipeline with its calibration)
+  Vec6 count_size = Vec6::Ones(), calibration_So_S = Vec6::Zero(), force_limits = Vec6::Zero();
+  Vec6 joint_offsets_rad = Vec6::Zero();
+  double sensor_to_tip_m = 0.0, sensed_weight_N = 0.0;
+  Vec3 sensed_cg_Tt_S = Vec3::Zero();
+  bool deadband = false;
+  double deadband_N = 0.0, deadband_Nm = 0.0;
+};
+
+// The servo's state between cycles (the ServoProcessor attributes of the same names).
+struct State {
+  Vec6 q_prev = Vec6::Zero(), qd = Vec6::Zero(), F_int = Vec6::Zero();
+  int missed = 0;
+  long readings = 0, readings_tried = 0;
+  bool has_last_counts = false;
+  Vec6 last_counts = Vec6::Zero();
+  int last_sequence = -1;                 // -1: none yet
+  int lost_count = 0;
+  Eigen::Matrix<int, 6, 1> saturated = Eigen::Matrix<int, 6, 1>::Zero();
+  // the interpolator (forcer.control.trajectory.Interpolator)
+  long cycle = 0;
+  long lead_cycles = 0, lead_done = 0;
+  Vec2 lead_from = Vec2::Zero();
+};
+
+// One cycle's results besides the state.
+struct Output {
+  Vec6 tau_Nm = Vec6::Zero(), current_A = Vec6::Zero();
+  Vec2 x_xz = Vec2::Zero(), x0_xz = Vec2::Zero(), v0_xz = Vec2::Zero();
+  int read = NO_READ;
+  int sequence = -1;                      // the packet's sequence number (a decoded packet)
+  Vec6 counts = Vec6::Zero();             // the packet's counts (a decoded packet)
+  int saturation_bits = 0;
+  int set_point = -1;
+};
+
+class Servo2 {
+ public:
+  // the rigid-body model: joints 1..6 about z (in order), their placements in the parent
+  // joint's frame and the inertia each carries; the tool tip's placement in joint 6's frame
+  void add_joint(const Mat4& X_parent_joint, double mass_kg, const Vec3& com_m,
+                 const Mat3& inertia_kg_m2);
+  void set_tool(const Mat4& X_joint6_tip, const Vec3& gravity_m_s2);
+  void set_table(const Eigen::Ref<const Eigen::Matrix<double, Eigen::Dynamic, 2, Eigen::RowMajor>>&
+                     positions_xz,
+                 const Eigen::Ref<const Eigen::Matrix<double, Eigen::Dynamic, 2, Eigen::RowMajor>>&
+                     velocities_xz,
+                 int interpolations);
+  void set_loss_window(int window);
+  void set_lost(const std::vector<bool>& lost);
+  const std::vector<bool>& lost() const { return lost_; }
+
+  // One servo cycle (ServoProcessor.run_impedance's loop body up to the command): q the
+  // encoder reading, packet_in/packet the force read of this tick, coefficients (the 14
+  // numbers in CIMPG2VAX order) and their age for the simplified law, q_hold_rad the pose
+  // of the PD joints. Fills out; returns a Status.
+  int cycle(const Vec6& q, int packet_in, const Packet& packet, const Vec14& coefficients,
+            int coefficient_age, const Vec6& q_hold_rad);
+
+  Vec6 gravity(const Vec6& q);          // S(q), Pinocchio's generalized gravity
+  Mat3 sensor_rotation(const Vec6& q);  // R_WS = 0R6 (joint offsets not added)
+
+  Constants constants;
+  State state;
+  Output out;
+
+ private:
+  int measure(const Vec6& q);
+  int read_force(const Vec6& q, int packet_in, const Packet& packet);
+  void count_loss(bool lost);
+  int interface_force(const Vec6& counts, int saturation_bits, const Vec6& q, Vec6& F_int);
+  void next_set_point();
+  Vec2 law_simplified(const Vec14& c, const Vec2& x0, const Vec2& v0, const Vec2& x,
+                      const Vec2& qd23, const Vec2& F_xz) const;
+  Vec2 law_full(const Vec2& q23, const Vec2& qd23, const Vec2& x0, const Vec2& v0,
+                const Vec2& F_xz) const;
+  Mat2 force_term(const Mat2& J, const Mat2& IJM) const;
+  void add_friction(const Vec6& qd, const Vec6& gravity_Nm, Vec6& tau) const;
+  int to_current(const Vec6& tau, Vec6& current);
+
+  pinocchio::Model model_;
+  pinocchio::Data data_;
+  pinocchio::SE3 X_joint6_tip_ = pinocchio::SE3::Identity();
+  std::vector<Vec2> positions_, velocities_;
+  int interpolations_ = 0;
+  std::vector<bool> lost_;
+};
+
+}  // namespace forcer
