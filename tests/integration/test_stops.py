@@ -1,7 +1,11 @@
 """Every stop condition, injected: the arm stops, the reason is said, the history is on disk,
 and no non-finite current is ever sent."""
 
+import os
+from dataclasses import replace
+
 import numpy as np
+import pytest
 
 from forcer.coordinator.parallel import InProcessParallel
 from forcer.organizer.results import load_run
@@ -110,14 +114,22 @@ def test_non_finite_joint_angles_stop(tmp_path):
     assert "non-finite joint angles" in result.stop_reason
 
 
-def test_non_finite_current_is_never_sent(tmp_path):
-    def corrupt_model(servo):
-        real = servo.model.dynamics.gravity
+@pytest.mark.parametrize("backend", ["python", "compiled"])
+def test_non_finite_current_is_never_sent(tmp_path, backend):
+    """An infinite gravity term from the 31st coefficient set on (the Parallel processor
+    feeds both backends)."""
+    def corrupt_coefficients(servo):
+        servo.backend = backend
+        real = servo.parallel.coefficients
         calls = {"n": 0}
 
-        def gravity(q):
+        def coefficients(servo_index):
             calls["n"] += 1
-            return real(q) + (np.inf if calls["n"] > 30 else 0.0)
-        servo.model.dynamics.gravity = gravity
-    result = _run_with(tmp_path, [], corrupt_model)
+            c, age = real(servo_index)
+            return (replace(c, S=c.S + np.inf) if calls["n"] > 30 else c), age
+        servo.parallel.coefficients = coefficients
+    if backend == "compiled" and os.environ.get("FORCER_BACKEND") == "python":
+        pytest.skip("FORCER_BACKEND=python: the compiled core is not under test")
+    result = _run_with(tmp_path, [], corrupt_coefficients)
     assert "non-finite joint torques" in result.stop_reason
+    assert load_run(tmp_path).history.rows == 30

@@ -22,11 +22,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from forcer.backend import backend as choose_backend, compiled_core
 from forcer.control.impedance import ImpedanceGains, full_law_torque, simplified_law_torque
 from forcer.control.impedance6 import (Gains6, SingularityRobustness, SixDofLaw,
                                        rotation_matrix)
 from forcer.control.joint_pd import JointPD, friction_compensation
 from forcer.control.trajectory import Interpolator
+from forcer.coordinator import compiled
 from forcer.coordinator.clock import Clock
 from forcer.coordinator.history import Channel, History
 from forcer.coordinator.parallel import ParallelProcessor
@@ -77,6 +79,20 @@ HISTORY_CHANNELS = [
             ("x", "y", "z", "rx", "ry", "rz")),
 ]
 _NO_POSE_ERROR = np.zeros(6)
+_NO_PACKET = np.zeros(11, dtype=np.uint16)
+_NO_COEFFICIENTS = np.zeros(14)
+# cpp/servo_core.hpp's PacketIn and Read codes
+_NOT_FORCE_TICK, _PACKET, _HARDWARE_FAULT = 0, 1, 2
+_READ_FRESH, _READ_DECODE_FAULT, _READ_STALE = 1, 3, 4
+
+
+def _packet_words(packet) -> np.ndarray:
+    """A packet as the compiled cycle takes it, 11 uint16 words; anything else is decoded
+    here first, so a malformed one raises the SensorFault the Python path raises."""
+    if type(packet) is np.ndarray and packet.dtype == np.uint16 and packet.shape == (11,):
+        return packet
+    decode_packet(packet)
+    return np.asarray(packet).astype(np.uint16)
 
 FAULT_REPORT_CYCLES = 50       # servo cycles of every stage in a fault report
 
@@ -209,11 +225,14 @@ class ServoProcessor:
         stop_request: checked every cycle; a stop asked for from outside (a signal) stops the
             arm at the next cycle boundary with an :class:`~forcer.errors.Interrupted`.
         progress: called with the simulated time (s) about every 0.1 s of it.
+        backend: "compiled" or "python" for the 2-DOF laws' impedance cycles (default: as
+            :func:`forcer.backend.backend` decides, from ``FORCER_BACKEND``).
     """
 
     def __init__(self, hardware: ArmInterface, model: Puma560, pipeline: ForcePipeline,
                  parallel: ParallelProcessor, config: ServoConfig, history: History,
-                 stop_request: StopRequest | None = None, progress=None) -> None:
+                 stop_request: StopRequest | None = None, progress=None,
+                 backend: str | None = None) -> None:
         if hardware.interrupt_period_us != config.clock.interrupt_us:
             raise ConfigError(f"the hardware interrupts every {hardware.interrupt_period_us} us, "
                               f"the clock expects {config.clock.interrupt_us} us")
@@ -269,6 +288,10 @@ class ServoProcessor:
         self._six_dof = (None if config.six_dof is None else
                          SixDofLaw(model, config.six_dof.gains, config.force_term,
                                    config.six_dof.robustness))
+        self.backend = choose_backend(backend)
+        self._core = None                # the compiled 2-DOF cycle, built on first use
+        self._core_calibration = None    # the calibration and table it holds
+        self._core_table = None
 
     # -- the pieces of a cycle --------------------------------------------------------------
     def _measure(self):
@@ -331,6 +354,12 @@ class ServoProcessor:
             current = self._saturate(current)
         elif any(self._saturated):
             self._saturated = [0] * 6
+        self._write(current, tau, q, qd, x_2dof, x0, phase, age, set_point, pose_error_W)
+
+    def _write(self, current, tau, q, qd, x_2dof, x0, phase: int, age: int, set_point: int,
+               pose_error_W=_NO_POSE_ERROR) -> None:
+        """Send a checked command, log the cycle, check for a frozen encoder, wait for the
+        next servo tick."""
         self.hw.write_currents(current)
         self.history.append(self._clock.time_s(self.tick), phase, q, qd, x_2dof, x0,
                             self.F_int, tau, current, age, set_point, self.missed,
@@ -462,6 +491,9 @@ class ServoProcessor:
             return
         if hold_pose_W is not None:
             raise ConfigError("hold_pose_W is for the six-dof law only")
+        if self.backend == "compiled":
+            self._run_compiled(interpolator, n_cycles, q_hold)
+            return
         q_now = self.hw.read_encoders()
         q_hold = q_now.copy() if q_hold is None else np.asarray(q_hold, dtype=float)
         gains = self.config.gains
@@ -499,6 +531,78 @@ class ServoProcessor:
             if simplified and self._clock.is_parallel_tick(self.tick):
                 self.parallel.post(self.tick, q23)
             self._send(tau, q, qd, x, x0, impedance, age, interpolator.set_point_index)
+
+    def _compiled(self, interpolator: Interpolator):
+        """The compiled cycle, with this pipeline's calibration and this interpolator's
+        table (rebuilt only when they were replaced)."""
+        if self._core is None:
+            self._core = compiled.build_core(compiled_core(), self)
+        if self._core_calibration is not self.pipeline.calibration:
+            compiled.set_pipeline(self._core, self.pipeline)
+            self._core_calibration = self.pipeline.calibration
+        held = self._core_table
+        if held is None or held[0] is not interpolator.table or held[1] != interpolator.n:
+            compiled.set_table(self._core, interpolator)
+            self._core_table = (interpolator.table, interpolator.n)
+        return self._core
+
+    def _run_compiled(self, interpolator: Interpolator, n_cycles: int, q_hold=None) -> None:
+        """:meth:`run_impedance` with the 2-DOF cycle in C++ (forcer._core): the same reads,
+        the same Parallel processor and the same logging; the cycle's arithmetic and checks
+        compiled. The state goes back to this object when the call ends, however it ends."""
+        core = self._compiled(interpolator)
+        q_now = self.hw.read_encoders()
+        q_hold = q_now.copy() if q_hold is None else np.asarray(q_hold, dtype=float)
+        simplified = self.config.law == "simplified"
+        if simplified:
+            self.parallel.prime(self.tick, q_now[1:3])
+        clock, out, impedance = self._clock, core.out, PHASES["impedance"]
+        coefficients, vector, age = None, _NO_COEFFICIENTS, 0
+        self.phase = "impedance"
+        compiled.load_state(core, self, interpolator)
+        try:
+            for _ in range(n_cycles):
+                q = self.hw.read_encoders()
+                packet, words, packet_in = None, _NO_PACKET, _NOT_FORCE_TICK
+                if clock.is_force_tick(self.tick):
+                    try:
+                        packet = self.hw.read_force_packet()
+                        words, packet_in = _packet_words(packet), _PACKET
+                    except SensorFault as exc:       # a timeout or a malformed packet
+                        packet_in, self._loss_reason = _HARDWARE_FAULT, str(exc)
+                if simplified:
+                    given, age = self.parallel.coefficients(self.tick)
+                    if given is not coefficients:
+                        coefficients, vector = given, given.as_vector()
+                status = core.cycle(q, packet_in, words, vector, age, q_hold)
+                if packet_in != _NOT_FORCE_TICK:
+                    self._note_read(core, packet)
+                if status:
+                    compiled.raise_stop(status, core, self, q, age)
+                state = core.state
+                self.F_int, self.missed = state.F_int.copy(), state.missed
+                if simplified and clock.is_parallel_tick(self.tick):
+                    self.parallel.post(self.tick, q[1:3])
+                self._write(out.current_A.copy(), out.tau_Nm.copy(), q, state.qd.copy(),
+                            out.x_xz.copy(), out.x0_xz.copy(), impedance, age, out.set_point)
+        finally:
+            compiled.store_state(core, self, interpolator)
+
+    def _note_read(self, core, packet) -> None:
+        """Keep a compiled cycle's force read for the fault report, with why it was not
+        used (the Python path's words)."""
+        read, why = core.out.read, None
+        if read == _READ_DECODE_FAULT:
+            try:
+                decode_packet(packet)
+            except SensorFault as exc:
+                self._loss_reason = str(exc)
+        elif read == _READ_STALE:
+            self._loss_reason = (f"sequence number {core.out.sequence} after "
+                                 f"{core.state.last_sequence}")
+        if read != _READ_FRESH:
+            why = self._loss_reason
+        self.packets.append((self.tick, packet, why))
 
     def _run_six_dof(self, interpolator: Interpolator, n_cycles: int, q_hold=None,
                      hold_pose_W=None) -> None:
