@@ -16,7 +16,8 @@ template <typename T, long... Shape>
 using Array = nb::ndarray<T, nb::numpy, nb::shape<Shape...>, nb::c_contig, nb::device::cpu>;
 
 // The cycle over recorded inputs, n cycles, writing tau and current per cycle into the given
-// arrays; returns (cycles done, status of the last): it ends early at the first stop.
+// arrays; returns (cycles done, status of the last, heap allocations the cycles made): it
+// ends early at the first stop.
 nb::tuple run_recorded(Servo2& servo, Array<const double, -1, 6> q,
                        Array<const std::int32_t, -1> packet_in,
                        Array<const std::uint16_t, -1, 11> packets,
@@ -29,8 +30,10 @@ nb::tuple run_recorded(Servo2& servo, Array<const double, -1, 6> q,
     if (rows != n) throw std::invalid_argument("run_recorded: every array needs one row a cycle");
   std::size_t done = 0;
   int status = OK;
+  long allocations = 0;
   {
     nb::gil_scoped_release release;
+    const long before = heap_allocations();
     for (; done < n; ++done) {
       status = servo.cycle(Eigen::Map<const Vec6>(q.data() + 6 * done), packet_in(done),
                            Eigen::Map<const Packet>(packets.data() + 11 * done),
@@ -40,8 +43,9 @@ nb::tuple run_recorded(Servo2& servo, Array<const double, -1, 6> q,
       Eigen::Map<Vec6>(tau.data() + 6 * done) = servo.out.tau_Nm;
       Eigen::Map<Vec6>(current.data() + 6 * done) = servo.out.current_A;
     }
+    allocations = heap_allocations() - before;
   }
-  return nb::make_tuple(done, status);
+  return nb::make_tuple(done, status, allocations);
 }
 
 }  // namespace
@@ -78,6 +82,7 @@ NB_MODULE(_core, m) {
 #define FIELD(name) def_rw(#name, &State::name)
   nb::class_<State>(m, "State")
       .def(nb::init<>())
+      .def(nb::init<const State&>(), "other"_a, "A copy of another state.")
       .FIELD(q_prev).FIELD(qd).FIELD(F_int).FIELD(missed).FIELD(readings)
       .FIELD(readings_tried).FIELD(has_last_counts).FIELD(last_counts).FIELD(last_sequence)
       .FIELD(lost_count).FIELD(saturated).FIELD(cycle).FIELD(lead_cycles).FIELD(lead_done)
@@ -108,6 +113,10 @@ NB_MODULE(_core, m) {
       .def_ro("out", &Servo2::out);
   m.def("run_recorded", &run_recorded, "servo"_a, "q"_a, "packet_in"_a, "packets"_a,
         "coefficients"_a, "ages"_a, "q_hold_rad"_a, "tau"_a, "current"_a);
+
+  m.def("heap_allocations", &heap_allocations,
+        "operator new calls made by this module's code so far (Eigen, Pinocchio and the "
+        "standard containers as instantiated here)");
 
   m.attr("NOT_FORCE_TICK") = static_cast<int>(NOT_FORCE_TICK);
   m.attr("PACKET") = static_cast<int>(PACKET);

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/multibody/joint.hpp>
@@ -111,23 +112,34 @@ Mat2 Planar::jacobian_dot(const Vec2& q, const Vec2& qd) const {
 }
 
 // -- set-up (allocates; never called inside the cycle) --------------------------------------
+struct RigidBody {
+  pinocchio::Model model;
+  pinocchio::Data data;
+  pinocchio::SE3 X_joint6_tip = pinocchio::SE3::Identity();
+};
+
+Servo2::Servo2() : rigid_(std::make_unique<RigidBody>()) {}
+Servo2::~Servo2() = default;
+
 void Servo2::add_joint(const Mat4& X_parent_joint, double mass_kg, const Vec3& com_m,
                        const Mat3& inertia_kg_m2) {
-  if (model_.njoints > 6) throw std::invalid_argument("the arm has six joints");
+  pinocchio::Model& model = rigid_->model;
+  if (model.njoints > 6) throw std::invalid_argument("the arm has six joints");
   const pinocchio::SE3 placement(X_parent_joint.topLeftCorner<3, 3>(),
                                  X_parent_joint.topRightCorner<3, 1>());
-  const auto parent = static_cast<pinocchio::JointIndex>(model_.njoints - 1);
-  const auto joint = model_.addJoint(parent, pinocchio::JointModelRZ(), placement,
-                                     "joint" + std::to_string(model_.njoints));
-  model_.inertias[joint] = pinocchio::Inertia(mass_kg, com_m, inertia_kg_m2);
+  const auto parent = static_cast<pinocchio::JointIndex>(model.njoints - 1);
+  const auto joint = model.addJoint(parent, pinocchio::JointModelRZ(), placement,
+                                    "joint" + std::to_string(model.njoints));
+  model.inertias[joint] = pinocchio::Inertia(mass_kg, com_m, inertia_kg_m2);
 }
 
 void Servo2::set_tool(const Mat4& X_joint6_tip, const Vec3& gravity_m_s2) {
-  if (model_.njoints != 7) throw std::invalid_argument("add the six joints before the tool");
-  X_joint6_tip_ = pinocchio::SE3(X_joint6_tip.topLeftCorner<3, 3>(),
-                                 X_joint6_tip.topRightCorner<3, 1>());
-  model_.gravity = pinocchio::Motion(gravity_m_s2, Vec3::Zero());
-  data_ = pinocchio::Data(model_);
+  RigidBody& rigid = *rigid_;
+  if (rigid.model.njoints != 7) throw std::invalid_argument("add the six joints before the tool");
+  rigid.X_joint6_tip = pinocchio::SE3(X_joint6_tip.topLeftCorner<3, 3>(),
+                                      X_joint6_tip.topRightCorner<3, 1>());
+  rigid.model.gravity = pinocchio::Motion(gravity_m_s2, Vec3::Zero());
+  rigid.data = pinocchio::Data(rigid.model);
 }
 
 void Servo2::set_table(
@@ -157,12 +169,12 @@ void Servo2::set_lost(const std::vector<bool>& lost) {
 }
 
 Vec6 Servo2::gravity(const Vec6& q) {
-  return pinocchio::computeGeneralizedGravity(model_, data_, q);
+  return pinocchio::computeGeneralizedGravity(rigid_->model, rigid_->data, q);
 }
 
 Mat3 Servo2::sensor_rotation(const Vec6& q) {
-  pinocchio::forwardKinematics(model_, data_, q);
-  return (data_.oMi[6] * X_joint6_tip_).rotation();
+  pinocchio::forwardKinematics(rigid_->model, rigid_->data, q);
+  return (rigid_->data.oMi[6] * rigid_->X_joint6_tip).rotation();
 }
 
 // -- the cycle's pieces ---------------------------------------------------------------------

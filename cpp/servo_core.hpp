@@ -6,14 +6,14 @@
 // The Python servo is the reference: every expression here is written in the order of its
 // Python counterpart, so the numbers agree to rounding. A check that fails returns a Status;
 // the Python side names the stop with its own check function (one wording of every message).
-// Fixed-size Eigen types only; set_table and set_loss_window allocate, cycle() does not.
+// Fixed-size Eigen types only; set_table and set_loss_window allocate, cycle() does not
+// (heap_allocations() counts every allocation made by this module's code, to prove it).
 #pragma once
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <memory>
 #include <vector>
-
-#include <pinocchio/multibody.hpp>
 
 namespace forcer {
 
@@ -139,8 +139,13 @@ struct Output {
   int set_point = -1;
 };
 
+struct RigidBody;  // the Pinocchio model and data (servo_core.cpp only includes Pinocchio)
+
 class Servo2 {
  public:
+  Servo2();
+  ~Servo2();
+
   // the rigid-body model: joints 1..6 about z (in order), their placements in the parent
   // joint's frame and the inertia each carries; the tool tip's placement in joint 6's frame
   void add_joint(const Mat4& X_parent_joint, double mass_kg, const Vec3& com_m,
@@ -183,12 +188,13 @@ class Servo2 {
   void add_friction(const Vec6& qd, const Vec6& gravity_Nm, Vec6& tau) const;
   int to_current(const Vec6& tau, Vec6& current);
 
-  pinocchio::Model model_;
-  pinocchio::Data data_;
-  pinocchio::SE3 X_joint6_tip_ = pinocchio::SE3::Identity();
+  std::unique_ptr<RigidBody> rigid_;
   std::vector<Vec2> positions_, velocities_;
   int interpolations_ = 0;
   std::vector<bool> lost_;
 };
+
+// operator new calls made by the code of this module so far (allocation_count.cpp)
+long heap_allocations();
 
 }  // namespace forcer

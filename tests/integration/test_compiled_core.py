@@ -55,8 +55,7 @@ def _record(stream):
     """A closed-loop run on the Python path, its inputs recorded."""
     (scenario, overrides), faults = STREAMS[stream]
     config = load_run_config(scenario, overrides + faults)
-    built = build(config)
-    built.servo.backend = "python"
+    built = build(config, backend="python")
     arm = RecordingArm(built.servo.hw, built.servo.q_prev)
     built.servo.hw = arm
     execute(config, built)
@@ -73,8 +72,7 @@ def _replay(recordings, stream, overrides, backend, record_parallel=False):
     scenario and ``overrides`` (the faults, if any, are in the stream, not injected again)."""
     (scenario, base), _ = STREAMS[stream]
     config = load_run_config(scenario, base + overrides)
-    built = build(config, hardware=ReplayArm(recordings[stream]))
-    built.servo.backend = backend
+    built = build(config, hardware=ReplayArm(recordings[stream]), backend=backend)
     if record_parallel:
         built.servo.parallel = RecordingParallel(built.servo.parallel)
     result = execute(config, built)
@@ -158,8 +156,7 @@ def test_deadband_and_a_calibrated_pipeline(core, recordings):
     runs = []
     for backend in ("python", "compiled"):
         config = load_run_config(PRESS[0], PRESS[1] + overrides)
-        built = build(config, hardware=ReplayArm(recordings["press"]))
-        built.servo.backend = backend
+        built = build(config, hardware=ReplayArm(recordings["press"]), backend=backend)
         pipeline = built.servo.pipeline
         pipeline.calibration = replace(
             pipeline.calibration, constants_So_S=np.array([0.3, -0.2, 1.5, 0.01, -0.02, 0.0]),
@@ -172,30 +169,28 @@ def test_deadband_and_a_calibrated_pipeline(core, recordings):
 def test_run_recorded_matches_the_python_cycle(core, recordings):
     """The compiled chunk call over the per-cycle arrays of a recorded stream (encoder
     readings, packets, the Parallel processor's coefficients and ages) gives the Python
-    servo's torques and currents."""
+    servo's torques and currents, and allocates nothing on the heap."""
     recording = recordings["press"]
     built, result = _replay(recordings, "press", [], "python", record_parallel=True)
     servo, history = built.servo, result.history
     n = history.rows
-    q = np.array(recording.encoders[1:n + 1])      # [0]: the read before the first cycle
-    reads = recording.force_reads[:n]                # every tick is a force tick here
-    is_packet = [isinstance(r, np.ndarray) for r in reads]
-    packet_in = np.where(is_packet, core.PACKET, core.HARDWARE_FAULT).astype(np.int32)
-    packets = np.array([r if p else np.zeros(11) for r, p in zip(reads, is_packet)],
-                       dtype=np.uint16)
     answers = servo.parallel.answers
-    assert len(answers) == n and [a[0] for a in answers] == list(range(n))
-    coefficients = np.array([a[1] for a in answers])
-    ages = np.array([a[2] for a in answers], dtype=np.int32)
+    assert [tick for tick, _, _ in answers] == list(range(n))
+    inputs = compiled.chunk_inputs(core, recording, answers, servo.config.clock, n)
     fresh = build(load_run_config(*PRESS), hardware=ReplayArm(recording))
     chunk = compiled.build_core(core, fresh.servo)
     compiled.set_pipeline(chunk, fresh.servo.pipeline)
     compiled.set_table(chunk, fresh.interpolator)
     compiled.load_state(chunk, fresh.servo, fresh.interpolator)
     tau, current = np.zeros((n, 6)), np.zeros((n, 6))
-    done, status = core.run_recorded(chunk, q, packet_in, packets,
-                                     coefficients, ages, recording.encoders[0], tau, current)
+    done, status, allocations = core.run_recorded(chunk, **inputs, tau=tau, current=current)
     assert (done, status) == (n, 0)
+    # no heap allocation in any of the n cycles; the counter does count this module's
+    # allocations (building a core's rigid-body model allocates)
+    assert allocations == 0
+    before = core.heap_allocations()
+    compiled.build_core(core, fresh.servo)
+    assert core.heap_allocations() > before
     for got, want in ((tau, history.array("tau")), (current, history.array("current"))):
         scale = np.abs(want).max(axis=1, keepdims=True)
         assert (np.abs(got - want) / scale).max() <= RTOL

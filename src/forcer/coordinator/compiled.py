@@ -25,8 +25,8 @@ from forcer.coordinator.safety import (check_coefficient_age, check_finite, chec
                                        check_singularity)
 from forcer.errors import ConfigError, SafetyStop
 
-__all__ = ["STATUS", "build_core", "load_state", "raise_stop", "set_pipeline", "set_table",
-           "store_state"]
+__all__ = ["STATUS", "build_core", "chunk_inputs", "load_state", "raise_stop", "set_pipeline",
+           "set_table", "store_state"]
 
 # cpp/servo_core.hpp's Status, by value
 STATUS = ("ok", "joint range", "singularity", "loss rate", "missed packets", "MAXFOR",
@@ -181,3 +181,32 @@ def raise_stop(status: int, core, servo, q, age: int) -> None:
                      f"it does not (law {config.law}, servo tick {servo.tick}): the backends "
                      "disagree")
 
+
+
+def chunk_inputs(core_module, recording, answers, clock, n_cycles: int,
+                 first_tick: int = 0) -> dict:
+    """The per-cycle input arrays of ``core_module.run_recorded`` from a recording of one
+    ``run_impedance`` call from its start (:class:`~forcer.hardware.replay.RecordingArm`:
+    the call's first encoder reading, then one a cycle; a force read on each force tick)
+    and the Parallel processor's answers (:class:`~forcer.hardware.replay.
+    RecordingParallel`, one a cycle; none under the full law): q (n, 6), packet_in (n,),
+    packets (n, 11), coefficients (n, 14), ages (n,), and q_hold_rad, the pose the PD joints
+    hold (the first reading)."""
+    reads = iter(recording.force_reads)
+    packet_in = np.zeros(n_cycles, dtype=np.int32)
+    packets = np.zeros((n_cycles, 11), dtype=np.uint16)
+    for k in range(n_cycles):
+        if clock.is_force_tick(first_tick + k):
+            read = next(reads)
+            if isinstance(read, np.ndarray):
+                packet_in[k], packets[k] = core_module.PACKET, read
+            else:
+                packet_in[k] = core_module.HARDWARE_FAULT
+    coefficients = np.zeros((n_cycles, 14))
+    ages = np.zeros(n_cycles, dtype=np.int32)
+    if answers:
+        coefficients[:] = [vector for _, vector, _ in answers[:n_cycles]]
+        ages[:] = [age for _, _, age in answers[:n_cycles]]
+    return {"q": np.array(recording.encoders[1:n_cycles + 1]), "packet_in": packet_in,
+            "packets": packets, "coefficients": coefficients, "ages": ages,
+            "q_hold_rad": np.array(recording.encoders[0])}

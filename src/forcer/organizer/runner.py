@@ -98,11 +98,12 @@ def plant_of(config: RunConfig):
 def build(config: RunConfig, out_dir: str | Path | None = None,
           stop_request: StopRequest | None = None, progress=None,
           hardware: ArmInterface | None = None, parallel: ParallelProcessor | None = None,
-          overwrite: bool = False) -> BuiltRun:
+          overwrite: bool = False, backend: str | None = None) -> BuiltRun:
     """Wire the hardware, the force pipeline, the Parallel and Servo processors and the
     history for ``config``. ``hardware``: another arm to run on (default: the simulated arm
     the config describes; e.g. a :class:`~forcer.hardware.fake.KinematicArm`); ``parallel``:
-    another coefficient processor (default: the one the config names). The output
+    another coefficient processor (default: the one the config names); ``backend``: the
+    servo backend, "compiled" or "python" (default: :func:`forcer.backend.backend`). The output
     folder is made (and, with ``overwrite``, cleared) only after every check has passed: see
     :func:`forcer.organizer.outdir.prepare_out_dir`.
 
@@ -170,7 +171,7 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
         write_json_atomic(out / "config.json", config.record())
     history = servo_history(model, clock, out, meta={"name": config.name})
     servo = ServoProcessor(hardware, model, pipeline, parallel, servo_config, history,
-                           stop_request, progress)
+                           stop_request, progress, backend)
     return BuiltRun(servo, Interpolator(table, config.interpolations), sequence)
 
 
