@@ -1,8 +1,10 @@
 """Microseconds per servo cycle and per piece of it, beside the thesis's PDP-11/73 (Table 5.3)
 as speed-up ratios, and the servo cycle's cost in bare ``mj_step`` calls of the same scene
 measured in the same run. Goal on this machine: a total of at most 50 us (the Python path;
-the compiled core is to reach 5 steps' worth). Then the six-DOF law's servo cycle (Python
-path, the six-dof-press scenario) as a ratio to that 2-DOF cycle, measured in the same run.
+the compiled core is to reach 5 steps' worth). Then the compiled core's 2-DOF cycle (the
+cycle alone, and a whole servo cycle on the compiled backend) as ratios to that Python
+total, and the six-DOF law's servo cycle (Python path, the six-dof-press scenario) as a
+ratio to it, all measured in the same run.
 
     python3 benchmarks/servo.py [--repeats 15]
 """
@@ -11,7 +13,8 @@ from __future__ import annotations
 
 import argparse
 
-from forcer.organizer.timing import measure_servo_timing, measure_six_dof_cycle, timing_table
+from forcer.organizer.timing import (measure_compiled_cycle, measure_servo_timing,
+                                     measure_six_dof_cycle, timing_table)
 
 
 def main() -> None:
@@ -23,6 +26,13 @@ def main() -> None:
     total = result["rows_us"]["total"]
     print(f"\ntotal {total:.1f} us against the goal of 50 us: "
           f"{'met' if total <= 50 else 'NOT met'} ({total / 50:.2f} of it)")
+    core = measure_compiled_cycle(repeats)
+    cycle, servo = core["cycle_us"], core["servo_us"]
+    print(f"compiled 2-DOF cycle (forcer._core, the cycle alone over recorded inputs): "
+          f"{cycle:.2f} us, {total / cycle:.1f}x the Python total of this run, "
+          f"{9850 / cycle:.0f}x the thesis's 9.85 ms (goal: at most 2 us, at least 20x)")
+    print(f"whole servo cycle on the compiled backend (reads, Parallel handshake and history "
+          f"in Python): {servo:.1f} us, {total / servo:.2f}x the Python total")
     six = measure_six_dof_cycle(repeats)
     print(f"six-DOF servo cycle (Python path, six-dof-press): {six:.1f} us, "
           f"{six / total:.2f} x the 2-DOF cycle of this run")

@@ -22,7 +22,8 @@ from forcer.hardware.sim.arm import SimulatedArm
 from forcer.hardware.sim.scenes import Scene
 from forcer.sensing import JR3Spec, decode_packet
 
-__all__ = ["TABLE_5_3_MS", "measure_servo_timing", "measure_six_dof_cycle"]
+__all__ = ["TABLE_5_3_MS", "measure_compiled_cycle", "measure_servo_timing",
+           "measure_six_dof_cycle"]
 
 TABLE_5_3_MS = {"basic law": 7.50, "interpolation": 0.70, "force calculations": 1.40,
                 "overhead": 0.25, "total": 9.85}
@@ -67,7 +68,8 @@ def _kinematic_arm(config) -> KinematicArm:
 def measure_servo_timing(repeats: int = 7, cycles: int = 2000, progress=None) -> dict:
     """Microseconds per Table 5.3 row, per coefficient update, per full-law evaluation, and one
     bare mj_step of the plate-press scene, all measured in this call. The total is a whole
-    servo cycle of the impedance loop (history included), averaged over ``cycles``."""
+    servo cycle of the impedance loop (history included) on the Python path, averaged over
+    ``cycles``."""
     from forcer.organizer.runner import build
     from forcer.organizer.scenario import load_run_config
 
@@ -77,7 +79,7 @@ def measure_servo_timing(repeats: int = 7, cycles: int = 2000, progress=None) ->
     model = config.controller_model()
     answered = _AnsweredParallel(InProcessParallel(model.planar(), config.gains,
                                                    config.force_term, config.model))
-    built = build(config, hardware=arm, parallel=answered)
+    built = build(config, hardware=arm, parallel=answered, backend="python")
     servo, interpolator = built.servo, built.interpolator
     packet = arm.read_force_packet()
     servo.parallel.prime(0, start_q[1:3])
@@ -120,6 +122,64 @@ def measure_servo_timing(repeats: int = 7, cycles: int = 2000, progress=None) ->
         result[name] = median_us(fn, repeats)
         step(5 + i, 7)
     return result
+
+
+def measure_compiled_cycle(repeats: int = 7, cycles: int = 2000) -> dict:
+    """Microseconds per 2-DOF servo cycle of the compiled core (forcer._core; the plate
+    press's simplified law) on the same KinematicArm, sensor load and answered Parallel
+    processor as :func:`measure_servo_timing`'s total: ``cycle_us`` the compiled cycle alone
+    (``run_recorded`` over the per-cycle inputs a Python call of ``cycles`` cycles read, the
+    core's state set back before each chunk), ``servo_us`` a whole servo cycle through
+    ServoProcessor on the compiled backend (the hardware reads, the Parallel handshake and
+    the history in Python around the compiled cycle). ConfigError if the core is not built."""
+    from forcer.backend import backend, compiled_core
+    from forcer.coordinator import compiled
+    from forcer.errors import SafetyStop
+    from forcer.hardware.replay import RecordingArm, RecordingParallel
+    from forcer.organizer.runner import build
+    from forcer.organizer.scenario import load_run_config
+
+    backend("compiled")                       # the clear error when the core is not built
+    module = compiled_core()
+    config = load_run_config("plate-press")
+    model = config.controller_model()
+
+    def built_on(backend_name):
+        answered = _AnsweredParallel(InProcessParallel(model.planar(), config.gains,
+                                                       config.force_term, config.model))
+        return build(config, hardware=_kinematic_arm(config), parallel=answered,
+                     backend=backend_name)
+
+    recorded = built_on("python")
+    servo = recorded.servo
+    servo.hw = RecordingArm(servo.hw, servo.q_prev)
+    servo.parallel = RecordingParallel(servo.parallel)
+    servo.run_impedance(recorded.interpolator, cycles)
+    inputs = compiled.chunk_inputs(module, servo.hw.recording, servo.parallel.answers,
+                                   servo.config.clock, cycles)
+    fresh = built_on("python")
+    core = compiled.build_core(module, fresh.servo)
+    compiled.set_pipeline(core, fresh.servo.pipeline)
+    compiled.set_table(core, fresh.interpolator)
+    compiled.load_state(core, fresh.servo, fresh.interpolator)
+    start, start_lost = module.State(core.state), core.lost
+    tau, current = np.zeros((cycles, 6)), np.zeros((cycles, 6))
+
+    def chunk():
+        core.state, core.lost = start, start_lost
+        done, status, _ = module.run_recorded(core, **inputs, tau=tau, current=current)
+        if done != cycles:
+            raise SafetyStop(f"the timed chunk stopped after {done} cycles ({status})")
+
+    seam = built_on("compiled")
+    try:
+        return {"cycle_us": median_us(chunk, repeats) / cycles,
+                "servo_us": median_us(lambda: seam.servo.run_impedance(seam.interpolator,
+                                                                       cycles),
+                                      repeats) / cycles}
+    finally:
+        for built in (recorded, fresh, seam):
+            built.servo.history.close()
 
 
 def measure_six_dof_cycle(repeats: int = 7, cycles: int = 2000) -> float:
