@@ -38,8 +38,8 @@ from forcer.organizer.scenario import RunConfig
 from forcer.sensing.jr3 import JR3Defects, JR3Spec
 from forcer.sensing.pipeline import ForcePipeline
 
-__all__ = ["BuiltRun", "RunResult", "build", "execute", "handle_signals", "plant_of", "run",
-           "run_experiment", "run_sequence_of", "simulated_length_s"]
+__all__ = ["BuiltRun", "RunResult", "build", "execute", "handle_signals", "note_interrupts",
+           "plant_of", "run", "run_experiment", "run_sequence_of", "simulated_length_s"]
 
 
 @dataclass
@@ -291,15 +291,31 @@ def run_experiment(experiment, out_dir: str | Path, overrides=(), progress=None,
     return load_run(out)
 
 
+_SIGINT_NOTED = [False]     # a pool worker got a Ctrl-C outside a run (note_interrupts)
+
+
+def note_interrupts() -> None:
+    """A pool worker's initializer: a Ctrl-C that reaches the worker outside a run (setting
+    one up, or saving one) is kept instead of raised, so every trial a worker has begun
+    returns an outcome; the next :func:`handle_signals` block stops its run at the first
+    servo cycle for it."""
+    def handler(signum, frame):
+        _SIGINT_NOTED[0] = True
+    signal.signal(signal.SIGINT, handler)
+
+
 @contextlib.contextmanager
 def handle_signals(stop_request: StopRequest):
     """While the block runs, SIGINT and SIGTERM ask ``stop_request`` for a stop instead of
-    killing the process (a second SIGINT raises KeyboardInterrupt at once). Outside the main
-    thread nothing is installed."""
+    killing the process (a second SIGINT raises KeyboardInterrupt at once); a Ctrl-C a pool
+    worker noted before the block (:func:`note_interrupts`) asks for it at once. Outside the
+    main thread nothing is installed."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     names = {signal.SIGINT: "Ctrl-C (SIGINT)", signal.SIGTERM: "SIGTERM"}
+    if _SIGINT_NOTED[0]:
+        stop_request.request(names[signal.SIGINT], signal.SIGINT)
 
     def handler(signum, frame):
         if signum == signal.SIGINT and stop_request.reason is not None:

@@ -244,8 +244,11 @@ def _execute(jobs, executor: str, workers: int | None, address: str | None):
         import os
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
+        from forcer.organizer.runner import note_interrupts
+
         n = workers or os.cpu_count() or 1
-        with ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn")) as pool:
+        with ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"),
+                                 initializer=note_interrupts) as pool:
             futures = {pool.submit(_guarded, *args): index for index, args in jobs}
             seen = set()
             try:
