@@ -30,9 +30,10 @@ message(STATUS "cmeel prefix: ${CMEEL_PREFIX}")
 nanobind_add_module(_core NB_STATIC NOMINSIZE servo_core.cpp bindings.cpp allocation_count.cpp)
 target_include_directories(_core SYSTEM PRIVATE "${CMEEL_PREFIX}/include"
                                                "${CMEEL_PREFIX}/include/eigen3")
-# the Boost.MPL limits Pinocchio's joint variant needs (as its CMake package sets them)
+# the Boost limits Pinocchio's joint visitors need (as its CMake package sets them)
 target_compile_definitions(_core PRIVATE BOOST_MPL_LIMIT_LIST_SIZE=30
-                           BOOST_MPL_LIMIT_VECTOR_SIZE=30 BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS)
+                           BOOST_MPL_LIMIT_VECTOR_SIZE=30 BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS
+                           BOOST_FUSION_INVOKE_MAX_ARITY=12)
 target_link_options(_core PRIVATE "-Wl,--version-script=${CMAKE_CURRENT_SOURCE_DIR}/exports.map")
 set_target_properties(_core PROPERTIES LINK_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/exports.map")
 install(TARGETS _core LIBRARY DESTINATION forcer)

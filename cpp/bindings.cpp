@@ -95,22 +95,38 @@ NB_MODULE(_core, m) {
       .FIELD(sequence).FIELD(counts).FIELD(saturation_bits).FIELD(set_point);
 #undef FIELD
 
+#define FIELD(name) def_rw(#name, &SixDof::name)
+  nb::class_<SixDof>(m, "SixDof")
+      .def(nb::init<>())
+      .FIELD(K).FIELD(B).FIELD(M).FIELD(task_frame).FIELD(R_WF).FIELD(length_scale_m)
+      .FIELD(damping_mass_kg).FIELD(force_term);
+#undef FIELD
+
+#define FIELD(name) def_ro(#name, &SixDofOutput::name)
+  nb::class_<SixDofOutput>(m, "SixDofOutput")
+      .FIELD(tau).FIELD(error_W).FIELD(gravity_Nm).FIELD(effective_mass_kg).FIELD(damping);
+#undef FIELD
+
   nb::class_<Servo2>(m, "Servo2")
       .def(nb::init<>())
       .def("add_joint", &Servo2::add_joint, "X_parent_joint"_a, "mass_kg"_a, "com_m"_a,
            "inertia_kg_m2"_a)
-      .def("set_tool", &Servo2::set_tool, "X_joint6_tip"_a, "gravity_m_s2"_a)
+      .def("set_tool", &Servo2::set_tool, "X_joint6_tip"_a, "gravity_m_s2"_a,
+           "armature_kg_m2"_a)
       .def("set_table", &Servo2::set_table, "positions_xz"_a, "velocities_xz"_a,
            "interpolations"_a)
       .def("set_loss_window", &Servo2::set_loss_window, "window"_a)
       .def_prop_rw("lost", &Servo2::lost, &Servo2::set_lost)
       .def("cycle", &Servo2::cycle, "q"_a, "packet_in"_a, "packet"_a, "coefficients"_a,
            "coefficient_age"_a, "q_hold_rad"_a)
+      .def("six_dof_torque", &Servo2::six_dof_torque, "q"_a, "qd"_a, "p0_W"_a, "R0_W"_a,
+           "v0_W"_a, "F_int_W"_a, nb::rv_policy::reference_internal)
       .def("gravity", &Servo2::gravity, "q"_a)
       .def("sensor_rotation", &Servo2::sensor_rotation, "q"_a)
       .def_rw("constants", &Servo2::constants)
       .def_rw("state", &Servo2::state)
-      .def_ro("out", &Servo2::out);
+      .def_ro("out", &Servo2::out)
+      .def_rw("six_dof", &Servo2::six_dof);
   m.def("run_recorded", &run_recorded, "servo"_a, "q"_a, "packet_in"_a, "packets"_a,
         "coefficients"_a, "ages"_a, "q_hold_rad"_a, "tau"_a, "current"_a);
 

@@ -24,6 +24,7 @@ using Mat3 = Eigen::Matrix3d;
 using Vec6 = Eigen::Matrix<double, 6, 1>;
 using Mat4 = Eigen::Matrix4d;
 using Vec14 = Eigen::Matrix<double, 14, 1>;
+using Mat6 = Eigen::Matrix<double, 6, 6>;
 using Packet = Eigen::Matrix<std::uint16_t, 11, 1>;
 
 // What cycle() found. OK: tau and current are ready to send. Any other value is a stop,
@@ -139,6 +140,25 @@ struct Output {
   int set_point = -1;
 };
 
+// The six-DOF law's settings (forcer.control.impedance6: Gains6, SingularityRobustness and
+// the force term; STIFFNESS is the peers' Cartesian PD + gravity).
+enum TaskFrame : int { WORLD = 0, TOOL = 1, FIXED = 2 };
+constexpr int STIFFNESS = 4;
+
+struct SixDof {
+  Vec6 K = Vec6::Zero(), B = Vec6::Zero(), M = Vec6::Ones();
+  int task_frame = WORLD;
+  Mat3 R_WF = Mat3::Identity();
+  double length_scale_m = 0.35, damping_mass_kg = 500.0;
+  int force_term = HOGAN;
+};
+
+// SixDofLaw.torque's LawOutput
+struct SixDofOutput {
+  Vec6 tau = Vec6::Zero(), error_W = Vec6::Zero(), gravity_Nm = Vec6::Zero();
+  double effective_mass_kg = 0.0, damping = 0.0;
+};
+
 struct RigidBody;  // the Pinocchio model and data (servo_core.cpp only includes Pinocchio)
 
 class Servo2 {
@@ -150,7 +170,7 @@ class Servo2 {
   // joint's frame and the inertia each carries; the tool tip's placement in joint 6's frame
   void add_joint(const Mat4& X_parent_joint, double mass_kg, const Vec3& com_m,
                  const Mat3& inertia_kg_m2);
-  void set_tool(const Mat4& X_joint6_tip, const Vec3& gravity_m_s2);
+  void set_tool(const Mat4& X_joint6_tip, const Vec3& gravity_m_s2, const Vec6& armature_kg_m2);
   void set_table(const Eigen::Ref<const Eigen::Matrix<double, Eigen::Dynamic, 2, Eigen::RowMajor>>&
                      positions_xz,
                  const Eigen::Ref<const Eigen::Matrix<double, Eigen::Dynamic, 2, Eigen::RowMajor>>&
@@ -167,12 +187,19 @@ class Servo2 {
   int cycle(const Vec6& q, int packet_in, const Packet& packet, const Vec14& coefficients,
             int coefficient_age, const Vec6& q_hold_rad);
 
+  // SixDofLaw.torque (eq. 3.20 for six joints, operational-space form): the torques for the
+  // state (q, q_d), the target pose (p0_W, R0_W), the target twist v0_W and F_int_W
+  const SixDofOutput& six_dof_torque(const Vec6& q, const Vec6& qd, const Vec3& p0_W,
+                                     const Mat3& R0_W, const Vec6& v0_W, const Vec6& F_int_W);
+
   Vec6 gravity(const Vec6& q);          // S(q), Pinocchio's generalized gravity
   Mat3 sensor_rotation(const Vec6& q);  // R_WS = 0R6 (joint offsets not added)
 
   Constants constants;
   State state;
   Output out;
+  SixDof six_dof;
+  SixDofOutput six_dof_out;
 
  private:
   int measure(const Vec6& q);

@@ -4,7 +4,8 @@
 ``FORCER_BACKEND`` unset or empty: the compiled core when it is built, else the Python path;
 ``FORCER_BACKEND=python``: the Python reference; ``FORCER_BACKEND=compiled``: the compiled
 core, and a ConfigError if it is not built. The compiled core runs the 2-DOF laws' servo
-cycle; the six-DOF law and the moves between poses run in Python under either backend.
+cycle and computes the six-DOF law's torques (the rest of that cycle, and the moves between
+poses, run in Python under either backend).
 """
 
 from __future__ import annotations

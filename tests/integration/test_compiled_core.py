@@ -35,9 +35,14 @@ PRESS = ("plate-press", ["duration_s=0.8"])
 # the ready pose, the move, the lead-in and the circle's moving set points, under the full law
 CIRCLE = ("compliance-active", ["duration_s=3.0", "controller.law='full'",
                                 "controller.friction_compensation='stiction'"])
+# the six-DOF law: the press on the plate, and the rotational press on a face (an orientation
+# error held against the contact)
+SIX_PRESS = ("six-dof-press", ["duration_s=0.6"])
+SIX_ROTATIONAL = ("six-dof-rotational-press", ["duration_s=0.6"])
 # name: (scenario and its overrides, the faults injected while recording only)
 STREAMS = {"press": (PRESS, []), "press-faults": (PRESS, [FAULTS]),
-           "press-spike": (PRESS, [SPIKE]), "circle": (CIRCLE, [])}
+           "press-spike": (PRESS, [SPIKE]), "circle": (CIRCLE, []),
+           "six-press": (SIX_PRESS, []), "six-rotational": (SIX_ROTATIONAL, [])}
 
 
 @pytest.fixture(scope="module")
@@ -86,11 +91,11 @@ def _assert_same_cycles(python, compiled_run):
     h_p, h_c = result_p.history, result_c.history
     assert h_c.rows == h_p.rows > 100
     worst = 0.0
-    for channel in ("tau", "current"):
+    for channel in ("tau", "current", "pose_error_W"):
         a, b = h_p.array(channel), h_c.array(channel)
         scale = np.abs(a).max(axis=1, keepdims=True)
-        assert np.all(scale > 0)
-        error = np.abs(b - a) / scale
+        assert np.all(scale > 0) or channel == "pose_error_W"    # zero under the 2-DOF laws
+        error = np.abs(b - a) / np.where(scale > 0, scale, 1.0)
         worst = max(worst, float(error.max()))
         assert error.max() <= RTOL, (channel, int(np.argmax(error.max(axis=1))))
     for channel in ("F_int", "x0", "set_point", "sensor_missed", "coefficient_age", "phase"):
@@ -122,6 +127,31 @@ def test_every_law_and_force_term_gives_the_same_torques(core, recordings, strea
     overrides = [f"controller.law='{law}'", f"controller.force_term='{force_term}'",
                  f"controller.friction_compensation='{friction}'",
                  f"controller.velocity_term={str(velocity_term).lower()}"]
+    python = _replay(recordings, stream, overrides, "python")
+    assert python[1].stop is None
+    _assert_same_cycles(python, _replay(recordings, stream, overrides, "compiled"))
+
+
+SIX_DOF = [
+    ("hogan", "world", []),
+    ("thesis", "world", []),
+    ("positive", "world", []),
+    ("passive", "tool", []),
+    ("stiffness", "fixed", ["controller.six_dof.R_WF_rotation_vector_deg=[10.0, -5.0, 20.0]"]),
+    # the damped least-squares branch: damping from 5 kg of effective mass on
+    ("hogan", "tool", ["controller.six_dof.damping_mass_kg=5.0"]),
+]
+
+
+@pytest.mark.parametrize("stream", ["six-press", "six-rotational"])
+@pytest.mark.parametrize("force_term, frame, extra", SIX_DOF,
+                         ids=[f"{t}-{f}{'-damped' if e and 'damping' in e[0] else ''}"
+                              for t, f, e in SIX_DOF])
+def test_the_six_dof_law_gives_the_same_torques(core, recordings, stream, force_term, frame,
+                                                extra):
+    """The six-DOF law's torques from the core, every force term and task frame."""
+    overrides = [f"controller.force_term='{force_term}'",
+                 f"controller.six_dof.task_frame='{frame}'", *extra]
     python = _replay(recordings, stream, overrides, "python")
     assert python[1].stop is None
     _assert_same_cycles(python, _replay(recordings, stream, overrides, "compiled"))

@@ -19,13 +19,14 @@ import math
 import numpy as np
 
 from forcer.control.impedance import FORCE_TERMS
+from forcer.control.impedance6 import FORCE_TERMS as FORCE_TERMS_6, TASK_FRAMES, LawOutput
 from forcer.coordinator.safety import (check_coefficient_age, check_finite, check_force_step,
                                        check_joint_range, check_loss_rate,
                                        check_missed_packets, check_saturated_current,
                                        check_singularity)
 from forcer.errors import ConfigError, SafetyStop
 
-__all__ = ["STATUS", "build_core", "chunk_inputs", "load_state", "raise_stop", "set_pipeline",
+__all__ = ["STATUS", "SixDofCore", "build_core", "chunk_inputs", "load_state", "raise_stop", "set_pipeline",
            "set_table", "store_state"]
 
 # cpp/servo_core.hpp's Status, by value
@@ -37,9 +38,9 @@ FRICTION_CODES = {"none": 0, "coulomb-viscous": 1, "stiction": 2}
 
 
 def build_core(core_module, servo):
-    """A ``Servo2`` for ``servo`` (a :class:`~forcer.coordinator.servo.ServoProcessor` with a
-    2-DOF law): its model, planar closed forms, gains, PD, friction, motors and safety
-    limits. The force pipeline's constants and the set-point table are set separately
+    """A ``Servo2`` for ``servo`` (a :class:`~forcer.coordinator.servo.ServoProcessor`): its
+    model, planar closed forms, gains, PD, friction, motors and safety limits, and the
+    six-DOF law's settings under that law. The force pipeline's constants and the set-point table are set separately
     (:func:`set_pipeline`, :func:`set_table`): they change between runs."""
     model, config, planar = servo.model, servo.config, servo.planar
     core = core_module.Servo2()
@@ -53,7 +54,8 @@ def build_core(core_module, servo):
         inertia = pin_model.inertias[i]
         core.add_joint(pin_model.jointPlacements[i].homogeneous, inertia.mass, inertia.lever,
                        inertia.inertia)
-    core.set_tool(frame.placement.homogeneous, pin_model.gravity.linear)
+    core.set_tool(frame.placement.homogeneous, pin_model.gravity.linear,
+                  np.asarray(pin_model.armature, dtype=float))
     p = core_module.Planar()
     for name in ("a2", "a3", "d64", "g", "m2", "x2c", "y2c", "I2_axis", "armature2", "m3",
                  "x3c", "z3c", "I3_axis", "armature3"):
@@ -61,6 +63,9 @@ def build_core(core_module, servo):
     p.psi = planar._psi
     c = core.constants
     c.planar = p
+    if config.six_dof is not None:
+        _set_six_dof(core.six_dof, config)
+        return core
     c.law = LAW_CODES[config.law]
     c.force_term = FORCE_TERMS.index(config.force_term)
     c.velocity_term = config.velocity_term
@@ -91,6 +96,32 @@ def build_core(core_module, servo):
     c.max_saturated_cycles = servo._max_saturated
     core.set_loss_window(safety.loss_window)
     return core
+
+
+def _set_six_dof(six, config) -> None:
+    """SixDofLaw's gains, task frame, force term and DLS schedule."""
+    gains, robustness = config.six_dof.gains, config.six_dof.robustness
+    six.K, six.B, six.M = gains.K, gains.B, gains.M
+    six.task_frame = TASK_FRAMES.index(gains.task_frame)
+    if gains.R_WF is not None:
+        six.R_WF = gains.R_WF
+    six.length_scale_m = robustness.length_scale_m
+    six.damping_mass_kg = robustness.damping_mass_kg
+    six.force_term = FORCE_TERMS_6.index(config.force_term)
+
+
+class SixDofCore:
+    """The six-DOF law evaluated by the compiled core, as :class:`~forcer.control.impedance6.
+    SixDofLaw` is called: ``torque(q, qd, p0_W, R0_W, v0_W, F_int_W)`` gives its
+    LawOutput (the arrays copied out of the core)."""
+
+    def __init__(self, core) -> None:
+        self.core = core
+
+    def torque(self, q, qd, p0_W, R0_W, v0_W, F_int_W) -> LawOutput:
+        out = self.core.six_dof_torque(q, qd, p0_W, R0_W, v0_W, F_int_W)
+        return LawOutput(out.tau.copy(), out.error_W.copy(), out.effective_mass_kg,
+                         out.damping, out.gravity_Nm.copy())
 
 
 def set_pipeline(core, pipeline) -> None:

@@ -225,8 +225,9 @@ class ServoProcessor:
         stop_request: checked every cycle; a stop asked for from outside (a signal) stops the
             arm at the next cycle boundary with an :class:`~forcer.errors.Interrupted`.
         progress: called with the simulated time (s) about every 0.1 s of it.
-        backend: "compiled" or "python" for the 2-DOF laws' impedance cycles (default: as
-            :func:`forcer.backend.backend` decides, from ``FORCER_BACKEND``).
+        backend: "compiled" or "python" (default: as :func:`forcer.backend.backend` decides,
+            from ``FORCER_BACKEND``): compiled, the 2-DOF laws' impedance cycles run in
+            forcer._core, and the six-DOF law's torques are computed there.
     """
 
     def __init__(self, hardware: ArmInterface, model: Puma560, pipeline: ForcePipeline,
@@ -611,6 +612,10 @@ class ServoProcessor:
         pose at ``q_hold`` (default: the pose at the start of this call), plus the configured
         steps."""
         law, six = self._six_dof, self.config.six_dof
+        if self.backend == "compiled":          # the law itself compiled; the rest as here
+            if self._core is None:
+                self._core = compiled.build_core(compiled_core(), self)
+            law = compiled.SixDofCore(self._core)
         if hold_pose_W is not None:
             X_start = np.asarray(hold_pose_W, dtype=float)
             if X_start.shape != (4, 4) or not np.all(np.isfinite(X_start)):
