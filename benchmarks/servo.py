@@ -3,8 +3,8 @@ as speed-up ratios, and the servo cycle's cost in bare ``mj_step`` calls of the 
 measured in the same run. Goal on this machine: a total of at most 50 us (the Python path;
 the compiled core is to reach 5 steps' worth). Then the compiled core's 2-DOF cycle (the
 cycle alone, and a whole servo cycle on the compiled backend) as ratios to that Python
-total, and the six-DOF law's servo cycle (Python path, the six-dof-press scenario) as a
-ratio to it, all measured in the same run.
+total, and the six-DOF law's servo cycle (the six-dof-press scenario; Python path, and
+with the law compiled) and the law alone on both backends, all measured in the same run.
 
     python3 benchmarks/servo.py [--repeats 15]
 """
@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 
 from forcer.organizer.timing import (measure_compiled_cycle, measure_servo_timing,
-                                     measure_six_dof_cycle, timing_table)
+                                     measure_six_dof_cycle, measure_six_dof_law, timing_table)
 
 
 def main() -> None:
@@ -36,6 +36,12 @@ def main() -> None:
     six = measure_six_dof_cycle(repeats)
     print(f"six-DOF servo cycle (Python path, six-dof-press): {six:.1f} us, "
           f"{six / total:.2f} x the 2-DOF cycle of this run")
+    six_compiled = measure_six_dof_cycle(repeats, backend="compiled")
+    law = measure_six_dof_law(repeats)
+    print(f"six-DOF servo cycle on the compiled backend (the law compiled, the rest of the "
+          f"cycle in Python): {six_compiled:.1f} us, {six / six_compiled:.2f}x the Python path; "
+          f"the law alone {law['compiled']:.2f} us compiled (a call from Python) against "
+          f"{law['python']:.1f} us, {law['python'] / law['compiled']:.1f}x")
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ from forcer.hardware.sim.scenes import Scene
 from forcer.sensing import JR3Spec, decode_packet
 
 __all__ = ["TABLE_5_3_MS", "measure_compiled_cycle", "measure_servo_timing",
-           "measure_six_dof_cycle"]
+           "measure_six_dof_cycle", "measure_six_dof_law"]
 
 TABLE_5_3_MS = {"basic law": 7.50, "interpolation": 0.70, "force calculations": 1.40,
                 "overhead": 0.25, "total": 9.85}
@@ -124,6 +124,32 @@ def measure_servo_timing(repeats: int = 7, cycles: int = 2000, progress=None) ->
     return result
 
 
+def measure_six_dof_law(repeats: int = 7) -> dict:
+    """Microseconds per evaluation of the six-DOF law alone at the six-dof-press start pose
+    (moving, with a contact wrench): ``python`` SixDofLaw.torque, ``compiled`` the core's
+    six_dof_torque called from Python (the call's own cost included)."""
+    from forcer.backend import backend, compiled_core
+    from forcer.coordinator import compiled
+    from forcer.organizer.runner import build
+    from forcer.organizer.scenario import load_run_config
+
+    backend("compiled")
+    config = load_run_config("six-dof-press")
+    built = build(config, hardware=_kinematic_arm(config), backend="python")
+    try:
+        q = np.deg2rad(config.start_q_deg)
+        qd = np.array([0.01, -0.02, 0.03, 0.01, -0.01, 0.02])
+        p0, R0 = np.array([0.67, 0.0, -0.82]), np.eye(3)
+        v0, F = np.zeros(6), np.array([1.0, -2.0, 15.0, 0.1, 0.2, 0.0])
+        law = built.servo._six_dof
+        core = compiled.build_core(compiled_core(), built.servo)
+        return {"python": median_us(lambda: law.torque(q, qd, p0, R0, v0, F), repeats),
+                "compiled": median_us(lambda: core.six_dof_torque(q, qd, p0, R0, v0, F),
+                                      repeats)}
+    finally:
+        built.servo.history.close()
+
+
 def measure_compiled_cycle(repeats: int = 7, cycles: int = 2000) -> dict:
     """Microseconds per 2-DOF servo cycle of the compiled core (forcer._core; the plate
     press's simplified law) on the same KinematicArm, sensor load and answered Parallel
@@ -182,16 +208,18 @@ def measure_compiled_cycle(repeats: int = 7, cycles: int = 2000) -> dict:
             built.servo.history.close()
 
 
-def measure_six_dof_cycle(repeats: int = 7, cycles: int = 2000) -> float:
-    """Microseconds per servo cycle of the six-DOF law (the Python path: Pinocchio's I, C, S,
-    J and J_dot q_d, the 6x6 damped Lambda, every term in the cycle, history included) on
-    the six-dof-press scenario, against the same KinematicArm and sensor load as
-    :func:`measure_servo_timing`'s 2-DOF total."""
+def measure_six_dof_cycle(repeats: int = 7, cycles: int = 2000,
+                          backend: str = "python") -> float:
+    """Microseconds per servo cycle of the six-DOF law (Pinocchio's I, C, S, J and J_dot q_d,
+    the 6x6 damped Lambda, every term in the cycle, history included) on the six-dof-press
+    scenario, against the same KinematicArm and sensor load as :func:`measure_servo_timing`'s
+    2-DOF total; ``backend`` "compiled": the law's torques from forcer._core, the rest of
+    the cycle in Python."""
     from forcer.organizer.runner import build
     from forcer.organizer.scenario import load_run_config
 
     config = load_run_config("six-dof-press")
-    built = build(config, hardware=_kinematic_arm(config))
+    built = build(config, hardware=_kinematic_arm(config), backend=backend)
     try:
         return median_us(lambda: built.servo.run_impedance(built.interpolator, cycles),
                          repeats) / cycles
