@@ -27,7 +27,8 @@ if(NOT found EQUAL 0)
 endif()
 message(STATUS "cmeel prefix: ${CMEEL_PREFIX}")
 
-nanobind_add_module(_core NB_STATIC NOMINSIZE servo_core.cpp bindings.cpp allocation_count.cpp)
+nanobind_add_module(_core NB_STATIC NOMINSIZE servo_core.cpp six_dof.cpp bindings.cpp
+                    allocation_count.cpp)
 target_include_directories(_core SYSTEM PRIVATE "${CMEEL_PREFIX}/include"
                                                "${CMEEL_PREFIX}/include/eigen3")
 # the Boost limits Pinocchio's joint visitors need (as its CMake package sets them)

@@ -159,7 +159,7 @@ struct SixDofOutput {
   double effective_mass_kg = 0.0, damping = 0.0;
 };
 
-struct RigidBody;  // the Pinocchio model and data (servo_core.cpp only includes Pinocchio)
+struct RigidBody;  // the Pinocchio model and data (rigid_body.hpp; the bindings never see it)
 
 class Servo2 {
  public:
