@@ -3,6 +3,7 @@
 import re
 from pathlib import Path
 
+from forcer.backend import backend
 from forcer.cli import main
 
 README = (Path(__file__).parents[2] / "README.md").read_text()
@@ -17,8 +18,14 @@ def _printed(tmp_path, capsys, *overrides) -> str:
 
 
 def test_the_quoted_plate_press_lines_are_printed(tmp_path, capsys):
+    """The quoted lines are the default (compiled) backend's; the Python reference's figures
+    are quoted beside them."""
     block = re.search(r"## A first run.*?```text\n(.*?)```", README, re.S).group(1)
     printed = _printed(tmp_path, capsys, "plant.scene.friction=0.0")
+    if backend() == "python":
+        assert "(`FORCER_BACKEND=python`) prints 14.95 N (sd 0.06 N, +0.0 %)" in README
+        assert "last 1 s: 14.95 N (sd 0.06 N;" in printed and "14.95 N (+0.0 %)" in printed
+        return
     for line in filter(None, block.splitlines()):
         assert line in printed.splitlines(), line
 
