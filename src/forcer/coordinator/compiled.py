@@ -74,7 +74,10 @@ def build_core(core_module, servo):
     c.kp_Nm_per_rad, c.kv_Nm_s_per_rad = config.joint_pd.kp, config.joint_pd.kv
     c.servo_period_s = servo._dt
     c.velocity_alpha = -1.0 if servo._alpha is None else servo._alpha
-    c.friction = FRICTION_CODES[config.friction_compensation]
+    # the friction observer is Python only: with it the 2-DOF cycle runs on the Python path,
+    # and the six-DOF law's torques from here get the observer's compensation in Python
+    mode = config.friction_compensation
+    c.friction = FRICTION_CODES["none" if mode == "observer" else mode]
     friction = model.friction_model
     c.viscous_Nm_s_per_rad = friction.viscous_Nm_s_per_rad
     c.coulomb_positive_Nm = friction.coulomb_positive_Nm

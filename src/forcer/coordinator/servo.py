@@ -511,7 +511,7 @@ class ServoProcessor:
             return
         if hold_pose_W is not None:
             raise ConfigError("hold_pose_W is for the six-dof law only")
-        if self.backend == "compiled":
+        if self.backend == "compiled" and self._observer is None:   # the observer: Python only
             self._run_compiled(interpolator, n_cycles, q_hold)
             return
         q_now = self.hw.read_encoders()
