@@ -12,7 +12,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-__all__ = ["ArmInterface"]
+__all__ = ["ArmInterface", "ArmWrapper"]
 
 
 class ArmInterface(ABC):
@@ -65,3 +65,41 @@ class ArmInterface(ABC):
     @abstractmethod
     def stopped(self) -> str | None:
         """Why the arm stopped, or None while it runs."""
+
+
+class ArmWrapper(ArmInterface):
+    """An arm in front of another (``self.arm``): every call passes through; a subclass
+    overrides the ones it records or alters (the fault injector, the recorder)."""
+
+    def __init__(self, arm: ArmInterface) -> None:
+        self.arm = arm
+
+    @property
+    def interrupt_period_us(self) -> int:
+        return self.arm.interrupt_period_us
+
+    @property
+    def time_us(self) -> int:
+        return self.arm.time_us
+
+    def wait_for_interrupt(self) -> int:
+        return self.arm.wait_for_interrupt()
+
+    def read_encoders(self) -> np.ndarray:
+        return self.arm.read_encoders()
+
+    def write_currents(self, current_A: np.ndarray) -> None:
+        self.arm.write_currents(current_A)
+
+    def read_force_packet(self) -> np.ndarray:
+        return self.arm.read_force_packet()
+
+    def stop_arm(self, reason: str) -> None:
+        self.arm.stop_arm(reason)
+
+    def power_off(self) -> None:
+        self.arm.power_off()
+
+    @property
+    def stopped(self) -> str | None:
+        return self.arm.stopped

@@ -17,7 +17,7 @@ import numpy as np
 
 from forcer.coordinator.parallel import ParallelProcessor
 from forcer.errors import SafetyStop, SensorFault
-from forcer.hardware.interface import ArmInterface
+from forcer.hardware.interface import ArmInterface, ArmWrapper
 
 __all__ = ["Recording", "RecordingArm", "RecordingParallel", "ReplayArm"]
 
@@ -36,32 +36,18 @@ class Recording:
     force_reads: list = field(default_factory=list)
 
 
-class RecordingArm(ArmInterface):
+class RecordingArm(ArmWrapper):
     """``arm`` with every encoder reading and force read recorded into ``self.recording``."""
 
     def __init__(self, arm: ArmInterface, q_start) -> None:
-        self.arm = arm
+        super().__init__(arm)
         self.recording = Recording(arm.interrupt_period_us,
                                    np.array(q_start, dtype=float))
-
-    @property
-    def interrupt_period_us(self) -> int:
-        return self.arm.interrupt_period_us
-
-    @property
-    def time_us(self) -> int:
-        return self.arm.time_us
-
-    def wait_for_interrupt(self) -> int:
-        return self.arm.wait_for_interrupt()
 
     def read_encoders(self) -> np.ndarray:
         q = self.arm.read_encoders()
         self.recording.encoders.append(np.array(q, dtype=float))
         return q
-
-    def write_currents(self, current_A) -> None:
-        self.arm.write_currents(current_A)
 
     def read_force_packet(self) -> np.ndarray:
         try:
@@ -71,16 +57,6 @@ class RecordingArm(ArmInterface):
             raise
         self.recording.force_reads.append(np.array(packet))
         return packet
-
-    def stop_arm(self, reason: str) -> None:
-        self.arm.stop_arm(reason)
-
-    def power_off(self) -> None:
-        self.arm.power_off()
-
-    @property
-    def stopped(self) -> str | None:
-        return self.arm.stopped
 
 
 class ReplayArm(ArmInterface):

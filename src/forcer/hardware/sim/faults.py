@@ -30,7 +30,7 @@ import mujoco
 import numpy as np
 
 from forcer.errors import ConfigError, SensorFault, SensorTimeout
-from forcer.hardware.interface import ArmInterface
+from forcer.hardware.interface import ArmInterface, ArmWrapper
 from forcer.sensing.jr3 import COUNT_MAX, COUNT_MIN, decode_packet, encode_packet
 
 __all__ = ["FAULT_KINDS", "Fault", "FaultKind", "FaultyArm", "FaultyParallel", "parse_faults"]
@@ -156,7 +156,7 @@ def _of(faults, device: str) -> list[Fault]:
     return [f for f in faults if FAULT_KINDS[f.kind].device == device]
 
 
-class FaultyArm(ArmInterface):
+class FaultyArm(ArmWrapper):
     """An arm with faults injected between it and the coordinator.
 
     Args:
@@ -168,7 +168,7 @@ class FaultyArm(ArmInterface):
     """
 
     def __init__(self, arm: ArmInterface, faults, seed: int = 0) -> None:
-        self.arm = arm
+        super().__init__(arm)
         self.faults = tuple(faults)
         self._sensor = _of(self.faults, "sensor")
         self._encoder = _of(self.faults, "encoder")
@@ -184,24 +184,6 @@ class FaultyArm(ArmInterface):
         return getattr(self.arm, name)
 
     # -- ArmInterface -----------------------------------------------------------------------
-    @property
-    def interrupt_period_us(self) -> int:
-        return self.arm.interrupt_period_us
-
-    @property
-    def time_us(self) -> int:
-        return self.arm.time_us
-
-    @property
-    def stopped(self) -> str | None:
-        return self.arm.stopped
-
-    def stop_arm(self, reason: str) -> None:
-        self.arm.stop_arm(reason)
-
-    def power_off(self) -> None:
-        self.arm.power_off()
-
     def wait_for_interrupt(self) -> int:
         for fault in self._plant:
             if fault not in self._happened and fault.active(self.arm.time_us):
