@@ -16,7 +16,7 @@ import os
 
 from forcer.errors import ConfigError
 
-__all__ = ["BACKENDS", "ENV_VAR", "backend", "compiled_core"]
+__all__ = ["BACKENDS", "ENV_VAR", "backend", "compiled_core", "python_forced"]
 
 BACKENDS = ("compiled", "python")
 ENV_VAR = "FORCER_BACKEND"
@@ -28,6 +28,12 @@ def compiled_core():
     if importlib.util.find_spec("forcer._core") is None:
         return None
     return importlib.import_module("forcer._core")
+
+
+def python_forced() -> bool:
+    """Whether ``FORCER_BACKEND=python`` asks for the Python reference (then the compiled
+    core is not under test: its own tests skip, and only then)."""
+    return os.environ.get(ENV_VAR) == "python"
 
 
 def backend(asked: str | None = None) -> str:

@@ -6,12 +6,16 @@ the position of B's origin in A.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = [
     "combine_mass_properties",
     "dh_fixed_part",
     "dh_transform",
+    "rotation_matrix",
+    "rotation_vector",
     "translation_z",
     "transform_mass_properties",
 ]
@@ -64,3 +68,44 @@ def combine_mass_properties(
         r = c - com
         inertia += i + m * (np.dot(r, r) * np.eye(3) - np.outer(r, r))
     return mass, com, inertia
+
+
+def _skew(w) -> np.ndarray:
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def rotation_matrix(w) -> np.ndarray:
+    """exp([w]x): the rotation by |w| rad about w / |w| (Rodrigues)."""
+    w = np.asarray(w, dtype=float)
+    angle = float(np.linalg.norm(w))
+    W = _skew(w)
+    if angle < 1e-8:
+        return np.eye(3) + W + 0.5 * W @ W
+    return (np.eye(3) + math.sin(angle) / angle * W
+            + (1.0 - math.cos(angle)) / angle**2 * W @ W)
+
+
+def rotation_vector(R) -> np.ndarray:
+    """log(R): the rotation vector (axis times angle, angle in [0, pi]) of a rotation matrix,
+    through its unit quaternion with w >= 0 (Shepperd's branch choice for accuracy)."""
+    R = np.asarray(R, dtype=float)
+    trace = R[0, 0] + R[1, 1] + R[2, 2]
+    # quaternion (w, x, y, z), from the largest of 1 + trace and the diagonal's branches
+    if trace >= max(R[0, 0], R[1, 1], R[2, 2]):
+        w = 0.5 * math.sqrt(max(0.0, 1.0 + trace))
+        v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / (4.0 * w)
+    else:
+        i = int(np.argmax([R[0, 0], R[1, 1], R[2, 2]]))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 0.5 * math.sqrt(max(0.0, 1.0 + R[i, i] - R[j, j] - R[k, k]))
+        v = np.zeros(3)
+        v[i] = s
+        v[j] = (R[j, i] + R[i, j]) / (4.0 * s)
+        v[k] = (R[k, i] + R[i, k]) / (4.0 * s)
+        w = (R[k, j] - R[j, k]) / (4.0 * s)
+    if w < 0.0:                       # the sign rule: q and -q are the same rotation
+        w, v = -w, -v
+    s = float(np.linalg.norm(v))
+    if s < 1e-12:
+        return 2.0 * v                # angle -> 0: 2 atan2(s, w) / s -> 2
+    return 2.0 * math.atan2(s, w) / s * v

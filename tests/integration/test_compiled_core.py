@@ -9,12 +9,11 @@ These tests are skipped only with FORCER_BACKEND=python; anywhere else a missing
 module fails them.
 """
 
-import os
 
 import numpy as np
 import pytest
 
-from forcer.backend import compiled_core
+from forcer.backend import compiled_core, python_forced
 from forcer.coordinator import compiled
 from forcer.hardware.replay import RecordingArm, RecordingParallel, ReplayArm
 from forcer.organizer.runner import build, execute
@@ -48,7 +47,7 @@ STREAMS = {"press": (PRESS, []), "press-faults": (PRESS, [FAULTS]),
 @pytest.fixture(scope="module")
 def core():
     """The compiled module; skipped only when the Python backend is asked for."""
-    if os.environ.get("FORCER_BACKEND") == "python":
+    if python_forced():
         pytest.skip("FORCER_BACKEND=python: the compiled core is not under test")
     module = compiled_core()
     assert module is not None, ("forcer._core is not built: `python3 -m pip install -e .` "

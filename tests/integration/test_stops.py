@@ -1,12 +1,12 @@
 """Every stop condition, injected: the arm stops, the reason is said, the history is on disk,
 and no non-finite current is ever sent."""
 
-import os
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
+from forcer.backend import python_forced
 from forcer.coordinator.parallel import InProcessParallel
 from forcer.organizer.results import load_run
 from forcer.organizer.runner import build, execute
@@ -128,7 +128,7 @@ def test_non_finite_current_is_never_sent(tmp_path, backend):
             c, age = real(servo_index)
             return (replace(c, S=c.S + np.inf) if calls["n"] > 30 else c), age
         servo.parallel.coefficients = coefficients
-    if backend == "compiled" and os.environ.get("FORCER_BACKEND") == "python":
+    if backend == "compiled" and python_forced():
         pytest.skip("FORCER_BACKEND=python: the compiled core is not under test")
     result = _run_with(tmp_path, [], corrupt_coefficients)
     assert "non-finite joint torques" in result.stop_reason

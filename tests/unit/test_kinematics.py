@@ -186,3 +186,16 @@ def test_bare_arm_tool_point_is_the_flange():
     X_bare, X_tool = bare.fkine(q), tooled.fkine(q)
     np.testing.assert_allclose(X_bare[:3, :3], X_tool[:3, :3])
     np.testing.assert_allclose(X_tool[:3, 3] - X_bare[:3, 3], 0.34925 * X_bare[:3, 2], atol=1e-12)
+
+
+def test_inverse_pose_returns_joints_that_give_the_pose(thesis_arm, rng):
+    """Newton from a start 3 deg off finds joints whose forward kinematics give the asked
+    pose (position and orientation); a pose 3 m away, out of reach, is refused."""
+    for q in random_q(rng, thesis_arm, 10):
+        X = thesis_arm.fkine(q)
+        q_found = thesis_arm.inverse_pose(X, q + np.radians(rng.uniform(-3, 3, 6)))
+        np.testing.assert_allclose(thesis_arm.fkine(q_found), X, atol=1e-8)
+    far = thesis_arm.fkine(np.zeros(6))
+    far[:3, 3] += 3.0
+    with pytest.raises(ModelInputError, match="inverse_pose"):
+        thesis_arm.inverse_pose(far, np.zeros(6))

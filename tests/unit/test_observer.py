@@ -15,13 +15,13 @@ def _simulate(arm, observer, q, qd, tau, d, F_int, dt, steps):
     and F_int, never d. Returns the residual after every step."""
     residuals = []
     for _ in range(steps):
-        observer.compensation(q, qd, tau, F_int)
+        observer.compensation(q, qd, tau, F_int, arm.gravity(q))
         residuals.append(observer.residual_Nm.copy())
         qdd = np.linalg.solve(arm.inertia(q), tau + d - arm.jacobian(q).T @ F_int
                               - arm.coriolis(q, qd) - arm.gravity(q))
         qd = qd + dt * qdd
         q = q + dt * qd
-    observer.compensation(q, qd, tau, F_int)
+    observer.compensation(q, qd, tau, F_int, arm.gravity(q))
     residuals.append(observer.residual_Nm.copy())
     return np.array(residuals)
 
@@ -45,7 +45,7 @@ def test_the_residual_converges_on_the_disturbance_and_not_on_the_contact(moving
     np.testing.assert_allclose(residuals[-1], d, atol=0.01)
     assert np.abs(arm.jacobian(q).T @ F_int).max() > 10.0
     # the compensation cancels it, within the bound
-    comp = observer.compensation(q, qd, tau, F_int)
+    comp = observer.compensation(q, qd, tau, F_int, arm.gravity(q))
     assert np.all(np.abs(comp) <= 100.0)
 
 
@@ -56,7 +56,7 @@ def test_the_compensation_is_bounded_per_joint_and_bad_gains_are_refused():
     q = np.radians([0.0, -110.0, 15.0, 0.0, -30.0, 0.0])
     _simulate(arm, observer, q, np.zeros(6), arm.gravity(q), np.full(6, 30.0), np.zeros(6),
               1e-4, 2000)
-    comp = observer.compensation(q, np.zeros(6), arm.gravity(q), np.zeros(6))
+    comp = observer.compensation(q, np.zeros(6), arm.gravity(q), np.zeros(6), arm.gravity(q))
     np.testing.assert_array_equal(np.abs(comp), limit)
     for gain, period in ((0.0, 1e-3), (50.0, 0.0), (600.0, 0.002)):
         with pytest.raises(ConfigError, match="friction observer"):

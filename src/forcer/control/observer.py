@@ -64,16 +64,17 @@ class MomentumObserver:
         """Start again at the next update (its momentum becomes p(0))."""
         self._p0 = None
 
-    def compensation(self, q, qd, tau_sent_Nm, F_int_W) -> np.ndarray:
+    def compensation(self, q, qd, tau_sent_Nm, F_int_W, gravity_Nm) -> np.ndarray:
         """One cycle: update r with the torque sent and the contact measured over the last
-        period, return -r bounded (N m, to add to the next command)."""
+        period, return -r bounded (N m, to add to the next command). ``gravity_Nm``: the
+        model's S(q), which the servo cycle has already computed."""
         m = self.model
         p = m.inertia(q) @ qd
         if self._p0 is None:
             self._p0, self._integral[:] = p, 0.0
             self.residual_Nm[:] = 0.0
             return np.zeros(6)
-        beta = m.gravity(q) - m.coriolis_matrix(q, qd).T @ qd
+        beta = gravity_Nm - m.coriolis_matrix(q, qd).T @ qd
         contact = m.jacobian(q).T @ np.asarray(F_int_W, dtype=float)
         self._integral += (np.asarray(tau_sent_Nm, dtype=float) - contact + self.residual_Nm
                            - beta) * self.dt

@@ -453,7 +453,7 @@ class ServoProcessor:
         (:class:`~forcer.control.observer.MomentumObserver`)."""
         mode = self.config.friction_compensation
         if mode == "observer":
-            tau += self._observer.compensation(q, qd, self._tau_sent, self.F_int)
+            tau += self._observer.compensation(q, qd, self._tau_sent, self.F_int, gravity_Nm)
         elif mode == "coulomb-viscous":
             tau += friction_compensation(self.model.friction_model, qd)
         elif mode == "stiction":

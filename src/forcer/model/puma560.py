@@ -16,7 +16,7 @@ from forcer.model.dynamics import RigidBodyDynamics
 from forcer.model.friction import FrictionModel, MotorModel
 from forcer.model.parameters import Puma560Parameters, load_parameters, preset_path
 from forcer.model.payload import Payload, load_payload
-from forcer.spatial import dh_transform
+from forcer.spatial import dh_transform, rotation_vector
 
 __all__ = ["Puma560", "as_joint_vector"]
 
@@ -119,6 +119,22 @@ class Puma560:
         """Geometric Jacobian of the tool tip in world (6x6), rows (vx, vy, vz, wx, wy, wz):
         column i is (z_{i-1} x (p_tip - o_{i-1}), z_{i-1}) (eq. 3.28 for all six joints)."""
         return self.dynamics.tool_jacobian(as_joint_vector(q))
+
+    def inverse_pose(self, X_target, q_start, iterations: int = 30) -> np.ndarray:
+        """Joints near ``q_start`` that put the tool tip at ``X_target`` (4x4, world): Newton on
+        all six joints with the geometric Jacobian (eq. 3.28) and the pose error (position;
+        log(R_target R^T)), to 1e-9. ModelInputError if it does not get there."""
+        X_target = np.asarray(X_target, dtype=float)
+        q = as_joint_vector(q_start).copy()
+        for _ in range(iterations):
+            X = self.fkine(q)
+            error = np.concatenate([X_target[:3, 3] - X[:3, 3],
+                                    rotation_vector(X_target[:3, :3] @ X[:3, :3].T)])
+            if np.abs(error).max() < 1e-9:
+                return q
+            q = q + np.linalg.lstsq(self.jacobian(q), error, rcond=None)[0]
+        raise ModelInputError(f"inverse_pose: no joints within 1e-9 of the pose after "
+                              f"{iterations} Newton steps from q = {np.degrees(q_start)} deg")
 
     def jacobian_dot_qd(self, q, qd) -> np.ndarray:
         """J_dot q_d (6): the tool tip's acceleration (linear, angular; world axes) at

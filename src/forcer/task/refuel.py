@@ -28,9 +28,9 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-from forcer.control.impedance6 import rotation_matrix, rotation_vector
+from forcer.control.impedance6 import rotation_matrix
 from forcer.control.trajectory import Interpolator, SetPointTable
-from forcer.errors import ConfigError, ForcerError
+from forcer.errors import ConfigError, ForcerError, ModelInputError
 from forcer.sensing.pipeline import rotate_to_world, shift_to_tool_tip
 
 __all__ = ["PHASES", "PortEstimate", "RefuelConfig", "RefuelResult", "RefuelTask"]
@@ -767,18 +767,14 @@ class RefuelTask:
         force-step stop (docs/refuel.md)."""
         servo, c = self.servo, self.config
         model = servo.model
-        q = np.asarray(servo.hw.read_encoders(), dtype=float)
-        X = model.fkine(q)
+        q = servo.hw.read_encoders()
+        X_out = model.fkine(q)
         distance = max(0.0, self.depth()) + 0.02
-        target_p = X[:3, 3] - distance * X[:3, 2]
-        q_out = q.copy()
-        for _ in range(30):                      # Newton on the pose (same orientation)
-            Xq = model.fkine(q_out)
-            error = np.concatenate([target_p - Xq[:3, 3],
-                                    rotation_vector(X[:3, :3] @ Xq[:3, :3].T)])
-            if np.abs(error).max() < 1e-9:
-                break
-            q_out = q_out + np.linalg.lstsq(model.jacobian(q_out), error, rcond=None)[0]
+        X_out[:3, 3] -= distance * X_out[:3, 2]            # back along the tool's axis
+        try:
+            q_out = model.inverse_pose(X_out, q)
+        except ModelInputError as exc:
+            raise _Abort(f"no joints for the back-out pose: {exc}") from None
         servo.move_to(q_out, distance / c.pull_speed_m_s, settle_s=0.2)
         self._read()
         self.x0 = self.x_law.copy()
