@@ -153,6 +153,22 @@ def test_six_dof_refuel_turns_the_nozzle_onto_a_port_4_deg_off(tmp_path):
 
 
 @pytest.mark.slow
+def test_a_face_chattering_on_the_rim_is_a_safe_abort_not_a_coordinator_stop(tmp_path):
+    """The port 4 mm off across the slipway (no search reaches it: the face lands on the
+    stave ring) on the frictionless plant, six-DOF law: the face chatters on the rigid ring
+    (Hogan's force feedback along the port axis); before the task's chatter guard the
+    coordinator's force-step check stopped the arm (Fz +153 N between two samples); now the
+    task aborts on it, backs out and retreats, and nothing ever reached the JR3's limits."""
+    summary = refuel(tmp_path, ["task.law=six-dof", "plant.friction=none",
+                                "task.port_dy_m=0.004"], video_frames=0)
+    abort = summary["abort"]
+    print(f"\nrefuel six-dof dy 4 mm frictionless: abort in {abort['phase']}: {abort['reason']}")
+    assert abort["phase"] == "INSERT" and "chatters" in abort["reason"]
+    assert abort["safe_retreat"] and summary["stop"] is None
+    assert summary["criteria"]["within_jr3_limits"]
+
+
+@pytest.mark.slow
 def test_a_six_dof_abort_in_the_bore_backs_out_under_joint_pd_and_retreats_safely(tmp_path):
     """2 deg of azimuth error wedges the nozzle in PUSH under the six-DOF law (joint 1's
     friction holds the yaw): the task's moment limit aborts, and the arm leaves the port

@@ -17,6 +17,7 @@ from forcer.task.refuel import PHASES, PortEstimate, RefuelConfig
     ("chunk_cycles", 2.5, ["task.chunk_cycles", "whole number"]),
     ("tension_limit_N", float("nan"), ["task.tension_limit_N"]),
     ("search_offsets_m", (0.5,), ["task.search_offsets_m", "[-0.01, 0.01]"]),
+    ("chatter_steps", 0, ["task.chatter_steps", "[1, 50]"]),
     ("timeouts_s", {"PUSH": 0.0}, ["task.timeouts_s.PUSH", "[0.1, 600]"]),
     ("timeouts_s", {"WAIT": 1.0}, ["task.timeouts_s.WAIT", "APPROACH"]),
 ])

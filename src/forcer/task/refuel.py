@@ -124,6 +124,7 @@ _RANGES = {
     "moment_limit_Nm": (0.1, 50.0), "jam_window_s": (0.05, 5.0),
     "jam_progress_m": (0.0, 0.01), "align_gain_rad_per_Nm_s": (0.0, 10.0),
     "align_rate_deg_s": (0.1, 90.0), "align_limit_deg": (0.0, 20.0),
+    "chatter_step_N": (1.0, 200.0), "chatter_steps": (1, 50),
 }
 _TIMEOUT_RANGE = (0.1, 600.0)
 TRIM_ROUNDS = 3               # six-DOF law: orientation trims at the approach point ...
@@ -176,6 +177,10 @@ class RefuelConfig:
             bore (INSERT past 5 mm deep, PUSH) the held orientation turns the way the contact
             moment turns the nozzle, at this gain times the moment across the nozzle (capped
             at the rate), at most the limit from where it was when it first turned; 0: off.
+        chatter_step_N, chatter_steps: INSERT, PUSH and LATCH abort when the axial force
+            jumps by more than ``chatter_step_N`` between two chunks ``chatter_steps`` times
+            within 10 chunks: the face chattering on the port's rim (:meth:`RefuelTask.
+            _check_chatter`).
         timeouts_s: per phase, seconds.
     """
 
@@ -213,6 +218,8 @@ class RefuelConfig:
     align_gain_rad_per_Nm_s: float = 0.25
     align_rate_deg_s: float = 20.0
     align_limit_deg: float = 8.0
+    chatter_step_N: float = 12.0
+    chatter_steps: int = 3
     timeouts_s: dict = field(default_factory=lambda: {
         "APPROACH": 12.0, "CONTACT": 8.0, "SLIDE": 20.0, "INSERT": 8.0, "PUSH": 8.0,
         "LATCH": 4.0, "DISCONNECT": 10.0, "RETRACT": 12.0})
@@ -320,6 +327,7 @@ class RefuelTask:
         self.phase = None
         self._phase_start = 0.0
         self._depths: list = []            # (time, depth) for jam detection
+        self._axial: list = []             # the axial force of the last chunks (chatter)
         self._aligned_from = None          # the held orientation before the first alignment
         self._swing = np.zeros(3)          # x0's shift across the axis from the alignment
 
@@ -421,6 +429,7 @@ class RefuelTask:
         self.phase = phase
         self._phase_start = self.t
         self._depths = []
+        self._axial = []
         self.result.timeline.append({"phase": phase, "start_s": self.t, "end_s": None,
                                      "outcome": None})
 
@@ -642,7 +651,25 @@ class RefuelTask:
         cap = float((self.x_law - p.mouth) @ p.u) + float(self.force_offset(force_N, p.u) @ p.u)
         along = min(along_x0 + step, cap)
         self._drive(p.mouth + along * p.u + across_m * p.down + self._swing)
+        self._check_chatter()
         return along >= cap
+
+    def _check_chatter(self) -> None:
+        """Abort when the axial force has jumped by more than ``chatter_step_N`` between
+        chunks ``chatter_steps`` times in the last 10 chunks. Measured: a face pressed on
+        the port's rigid rim can chatter (the axial force between 0 and 30-80 N at about
+        30 Hz): under the six-DOF law Hogan's force feedback (Lambda M^-1 - 1) F_int is
+        about 13 along the port axis (Lambda about 35 kg there against M = 2.5 kg), and the
+        chatter ended on the coordinator's force-step or frozen-encoder stop in 4 of the 8
+        stops of the 50-trial sweep; the abort backs out in joint space, which is stable."""
+        c = self.config
+        self._axial.append(self.axial_force())
+        del self._axial[:-11]
+        steps = np.abs(np.diff(self._axial))
+        if int(np.sum(steps > c.chatter_step_N)) >= c.chatter_steps:
+            raise _Abort(f"the nozzle chatters on the port: the axial force jumped by more than "
+                         f"{c.chatter_step_N:g} N between 10 ms checks {int(np.sum(steps > c.chatter_step_N))} "
+                         f"times in 0.1 s (last {self._axial[-1]:.1f} N)")
 
     def _insert(self) -> None:
         """Enter the bore under a light axial force. The squared-off port has no lead-in: a
@@ -673,6 +700,7 @@ class RefuelTask:
                 for _ in range(max(1, round(0.3 / (c.chunk_cycles * self.clock.servo_period_s)))):
                     self._drive(self._step_towards(back, c.insert_speed_m_s))
                 self._depths = []
+                self._axial = []
 
     def _push(self) -> None:
         c, p = self.config, self.port
