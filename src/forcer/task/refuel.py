@@ -177,9 +177,9 @@ class RefuelConfig:
             bore (INSERT past 5 mm deep, PUSH) the held orientation turns the way the contact
             moment turns the nozzle, at this gain times the moment across the nozzle (capped
             at the rate), at most the limit from where it was when it first turned; 0: off.
-        chatter_step_N, chatter_steps: INSERT, PUSH and LATCH abort when the axial force
-            jumps by more than ``chatter_step_N`` between two chunks ``chatter_steps`` times
-            within 10 chunks: the face chattering on the port's rim (:meth:`RefuelTask.
+        chatter_step_N, chatter_steps: INSERT aborts at the mouth when the axial force jumps
+            by more than ``chatter_step_N`` between two chunks ``chatter_steps`` times within
+            10 chunks: the face chattering on the port's rim (:meth:`RefuelTask.
             _check_chatter`).
         timeouts_s: per phase, seconds.
     """
@@ -651,17 +651,19 @@ class RefuelTask:
         cap = float((self.x_law - p.mouth) @ p.u) + float(self.force_offset(force_N, p.u) @ p.u)
         along = min(along_x0 + step, cap)
         self._drive(p.mouth + along * p.u + across_m * p.down + self._swing)
-        self._check_chatter()
         return along >= cap
 
     def _check_chatter(self) -> None:
-        """Abort when the axial force has jumped by more than ``chatter_step_N`` between
-        chunks ``chatter_steps`` times in the last 10 chunks. Measured: a face pressed on
-        the port's rigid rim can chatter (the axial force between 0 and 30-80 N at about
-        30 Hz): under the six-DOF law Hogan's force feedback (Lambda M^-1 - 1) F_int is
-        about 13 along the port axis (Lambda about 35 kg there against M = 2.5 kg), and the
-        chatter ended on the coordinator's force-step or frozen-encoder stop in 4 of the 8
-        stops of the 50-trial sweep; the abort backs out in joint space, which is stable."""
+        """INSERT, at the mouth (less than 5 mm deep): abort when the axial force has jumped
+        by more than ``chatter_step_N`` between chunks ``chatter_steps`` times in the last
+        10 chunks. Measured: a face pressed on the port's rigid rim can chatter (the axial
+        force between 0 and 30-80 N at about 30 Hz): under the six-DOF law Hogan's force
+        feedback (Lambda M^-1 - 1) F_int is about 13 along the port axis (Lambda about 35 kg
+        there against M = 2.5 kg), and the chatter ended on the coordinator's force-step or
+        frozen-encoder stop in 4 of the 8 stops of the 50-trial sweep; the abort backs out
+        in joint space, which is stable. Not deeper: a wedged nozzle worked free at the
+        poppet jumps so too, and goes in (the elevation table: 3 and 4 deg fell from 10/10
+        to 3/10 and 2/10 under the six-DOF law with the guard in PUSH and LATCH)."""
         c = self.config
         self._axial.append(self.axial_force())
         del self._axial[:-11]
@@ -683,6 +685,8 @@ class RefuelTask:
             self._timed_out()
             pressing = self._pressing(self._feed(c.insert_force_N, c.insert_speed_m_s, offset))
             self._check_limits()
+            if self.depth() < 0.005:
+                self._check_chatter()
             if self.depth() > 0.005:
                 self._align()
             if self.depth() >= c.entry_depth_m:
