@@ -27,10 +27,24 @@ if(NOT found EQUAL 0)
 endif()
 message(STATUS "cmeel prefix: ${CMEEL_PREFIX}")
 
-nanobind_add_module(_core NB_STATIC NOMINSIZE servo_core.cpp six_dof.cpp bindings.cpp
-                    allocation_count.cpp)
+# MuJoCo's headers from the mujoco wheel of the build environment (its version pinned to the
+# runtime's in pyproject.toml); mj_step is looked up at run time in the library the mujoco
+# module has loaded (forcer.coordinator.chunk binds it), so nothing of MuJoCo is linked
+execute_process(
+  COMMAND "${Python_EXECUTABLE}" -c
+    "import importlib.util, pathlib; print(pathlib.Path(next(iter(importlib.util.find_spec('mujoco').submodule_search_locations))) / 'include')"
+  OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE MUJOCO_INCLUDE RESULT_VARIABLE found)
+if(NOT found EQUAL 0 OR NOT EXISTS "${MUJOCO_INCLUDE}/mujoco/mujoco.h")
+  message(FATAL_ERROR "no MuJoCo headers in the build environment's mujoco wheel")
+endif()
+message(STATUS "MuJoCo headers: ${MUJOCO_INCLUDE}")
+
+nanobind_add_module(_core NB_STATIC NOMINSIZE servo_core.cpp six_dof.cpp chunk.cpp
+                    bindings.cpp allocation_count.cpp)
+target_link_libraries(_core PRIVATE ${CMAKE_DL_LIBS})
 target_include_directories(_core SYSTEM PRIVATE "${CMEEL_PREFIX}/include"
-                                               "${CMEEL_PREFIX}/include/eigen3")
+                                               "${CMEEL_PREFIX}/include/eigen3"
+                                               "${MUJOCO_INCLUDE}")
 # the Boost limits Pinocchio's joint visitors need (as its CMake package sets them)
 target_compile_definitions(_core PRIVATE BOOST_MPL_LIMIT_LIST_SIZE=30
                            BOOST_MPL_LIMIT_VECTOR_SIZE=30 BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS

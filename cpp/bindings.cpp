@@ -48,6 +48,33 @@ nb::tuple run_recorded(Servo2& servo, Array<const double, -1, 6> q,
   return nb::make_tuple(done, status, allocations);
 }
 
+// Servo2::run_chunk on the history's chunk ``rows`` from row ``start_row``, with the JR3's
+// pre-drawn ``normals`` and a ring of the last force reads; returns (cycles done, rows
+// written, ChunkEnd, normals used, force reads, heap allocations the chunk made)
+nb::tuple run_chunk(Servo2& servo, Chunk& chunk, long n, Array<double, -1, -1> rows,
+                    long start_row, Array<const double, -1, 6> normals,
+                    Array<std::int64_t, -1> ring_ticks, Array<std::uint16_t, -1, 11> ring_words) {
+  if (static_cast<long>(rows.shape(1)) != chunk.columns.width)
+    throw std::invalid_argument("run_chunk: the history rows have the wrong width");
+  if (start_row < 0 || start_row > static_cast<long>(rows.shape(0)))
+    throw std::invalid_argument("run_chunk: start_row outside the history chunk");
+  if (ring_ticks.shape(0) != ring_words.shape(0) || ring_ticks.shape(0) == 0)
+    throw std::invalid_argument("run_chunk: ring_ticks and ring_words need the same rows");
+  ChunkBuffers buffers;
+  buffers.rows = rows.data() + start_row * chunk.columns.width;
+  buffers.rows_free = static_cast<long>(rows.shape(0)) - start_row;
+  buffers.normals = normals.data();
+  buffers.normals_left = static_cast<long>(normals.shape(0));
+  static_assert(sizeof(long) == sizeof(std::int64_t), "ring ticks are int64");
+  buffers.ring_ticks = reinterpret_cast<long*>(ring_ticks.data());
+  buffers.ring_words = ring_words.data();
+  buffers.ring_size = static_cast<int>(ring_ticks.shape(0));
+  const long before = heap_allocations();
+  const ChunkResult r = servo.run_chunk(chunk, n, buffers);
+  const long allocations = heap_allocations() - before;
+  return nb::make_tuple(r.cycles, r.rows, r.end, r.normals_used, r.reads, allocations);
+}
+
 }  // namespace
 
 NB_MODULE(_core, m) {
@@ -129,6 +156,51 @@ NB_MODULE(_core, m) {
       .def_rw("six_dof", &Servo2::six_dof);
   m.def("run_recorded", &run_recorded, "servo"_a, "q"_a, "packet_in"_a, "packets"_a,
         "coefficients"_a, "ages"_a, "q_hold_rad"_a, "tau"_a, "current"_a);
+
+#define FIELD(name) def_rw(#name, &Devices::name)
+  nb::class_<Devices>(m, "Devices")
+      .def(nb::init<>())
+      .FIELD(interrupt_steps).FIELD(timestep_us).FIELD(encoder_offsets_rad).FIELD(counts_per_rad)
+      .FIELD(encoder_resolution_rad).FIELD(current_limit_A).FIELD(torque_per_A)
+      .FIELD(plant_limits_rad).FIELD(steps).FIELD(latch_step).FIELD(interrupts).FIELD(current_A)
+      .FIELD(has_sensor).FIELD(ft_address).FIELD(cycle_us).FIELD(counts_per_unit).FIELD(gain)
+      .FIELD(bias).FIELD(noise_std).FIELD(noisy).FIELD(ideal).FIELD(converting).FIELD(finished)
+      .FIELD(converting_words).FIELD(finished_words).FIELD(converting_index)
+      .FIELD(finished_index).FIELD(read_index);
+#undef FIELD
+#define FIELD(name) def_rw(#name, &Coefficients::name)
+  nb::class_<Coefficients>(m, "Coefficients")
+      .def(nb::init<>())
+      .FIELD(M_kg).FIELD(B_N_s_per_m).FIELD(force_term).FIELD(singularity_margin_rad)
+      .FIELD(ready).FIELD(pending).FIELD(ready_tick).FIELD(pending_tick).FIELD(ready_c)
+      .FIELD(pending_c).FIELD(ready_q23).FIELD(pending_q23);
+#undef FIELD
+#define FIELD(name) def_rw(#name, &Frozen::name)
+  nb::class_<Frozen>(m, "Frozen")
+      .def(nb::init<>())
+      .FIELD(every).FIELD(window_s).FIELD(torque_limit_Nm).FIELD(q).FIELD(count);
+#undef FIELD
+#define FIELD(name) def_rw(#name, &Columns::name)
+  nb::class_<Columns>(m, "Columns")
+      .def(nb::init<>())
+      .FIELD(t).FIELD(phase).FIELD(q).FIELD(qd).FIELD(x_2dof).FIELD(x0).FIELD(F_int).FIELD(tau)
+      .FIELD(current).FIELD(age).FIELD(set_point).FIELD(missed).FIELD(pose_error).FIELD(width);
+#undef FIELD
+#define FIELD(name) def_rw(#name, &Chunk::name)
+  nb::class_<Chunk>(m, "Chunk")
+      .def(nb::init<>())
+      .FIELD(devices).FIELD(parallel).FIELD(frozen).FIELD(columns).FIELD(tick).FIELD(servo_us)
+      .FIELD(interrupts_per_servo).FIELD(parallel_every).FIELD(force_every)
+      .FIELD(progress_every).FIELD(q_hold_rad).FIELD(model).FIELD(data);
+#undef FIELD
+  m.def("run_chunk", &run_chunk, "servo"_a, "chunk"_a, "n"_a, "rows"_a, "start_row"_a,
+        "normals"_a, "ring_ticks"_a, "ring_words"_a);
+  m.def("bind_mujoco", &bind_mujoco, "library_path"_a);
+  m.def("coefficients", [](const Servo2& s, const Coefficients& p, const Vec2& q23) {
+          return s.coefficients(p, q23);
+        }, "servo"_a, "parallel"_a, "q23"_a);
+  m.attr("CHUNK_ENDS") = nb::make_tuple("done", "rows full", "progress", "yield", "range",
+                                        "unstable", "bad wrench");
 
   m.def("heap_allocations", &heap_allocations,
         "operator new calls made by this module's code so far (Eigen, Pinocchio and the "

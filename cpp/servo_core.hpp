@@ -12,6 +12,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <cstddef>
 #include <memory>
 #include <vector>
 
@@ -161,6 +162,94 @@ struct SixDofOutput {
 
 struct RigidBody;  // the Pinocchio model and data (rigid_body.hpp; the bindings never see it)
 
+// -- the closed loop in C++ (chunk.cpp) -----------------------------------------------------
+// The simulated arm's per-interrupt devices (forcer.hardware.sim.arm.SimulatedArm and its
+// JR3Sensor): encoders, amplifiers, the JR3's conversion and packet; their constants and
+// state, carried to and from the Python objects between chunks (forcer.coordinator.chunk).
+struct Devices {
+  int interrupt_steps = 1, timestep_us = 1000;
+  Vec6 encoder_offsets_rad = Vec6::Zero(), counts_per_rad = Vec6::Ones(),
+       encoder_resolution_rad = Vec6::Ones();
+  Vec6 current_limit_A = Vec6::Zero(), torque_per_A = Vec6::Ones();
+  Eigen::Matrix<double, 6, 2> plant_limits_rad = Eigen::Matrix<double, 6, 2>::Zero();
+  long steps = 0, latch_step = -1, interrupts = 0;
+  Vec6 current_A = Vec6::Zero();
+  // the JR3 (has_sensor false: a bare arm)
+  bool has_sensor = false;
+  Eigen::Matrix<int, 6, 1> ft_address = Eigen::Matrix<int, 6, 1>::Zero();  // in sensordata
+  long cycle_us = 10000;
+  Vec6 counts_per_unit = Vec6::Ones(), gain = Vec6::Ones(), bias = Vec6::Zero(),
+       noise_std = Vec6::Zero();
+  bool noisy = false, ideal = true;
+  bool converting = false, finished = false;
+  Packet converting_words = Packet::Zero(), finished_words = Packet::Zero();
+  long converting_index = -1, finished_index = -1, read_index = -1;
+};
+
+// forcer.coordinator.parallel.InProcessParallel with the exact model
+struct Coefficients {
+  Vec2 M_kg = Vec2::Ones(), B_N_s_per_m = Vec2::Zero();
+  int force_term = HOGAN;
+  double singularity_margin_rad = 0.0;
+  bool ready = false, pending = false;
+  long ready_tick = 0, pending_tick = 0;
+  Vec14 ready_c = Vec14::Zero(), pending_c = Vec14::Zero();
+  Vec2 ready_q23 = Vec2::Zero(), pending_q23 = Vec2::Zero();
+};
+
+// ServoProcessor._check_frozen's settings and state
+struct Frozen {
+  int every = 50;
+  double window_s = 1.0;
+  Vec6 torque_limit_Nm = Vec6::Zero(), q = Vec6::Zero();
+  Eigen::Matrix<int, 6, 1> count = Eigen::Matrix<int, 6, 1>::Zero();
+};
+
+// where each logged channel starts in a history row (forcer.coordinator.history.History)
+struct Columns {
+  int t = 0, phase = 0, q = 0, qd = 0, x_2dof = 0, x0 = 0, F_int = 0, tau = 0, current = 0,
+      age = 0, set_point = 0, missed = 0, pose_error = 0, width = 0;
+};
+
+// Why run_chunk returned. DONE, ROWS_FULL and PROGRESS end a chunk at a cycle boundary;
+// YIELD: the next cycle needs the Python path (a stop, a sensor timeout, ...) and nothing of
+// it has happened; RANGE, UNSTABLE and BAD_WRENCH: the plant stopped inside an interrupt,
+// where the Python arm raises (the Python side repeats that last call to raise it).
+enum ChunkEnd : int { DONE = 0, ROWS_FULL = 1, PROGRESS = 2, YIELD = 3, RANGE = 4,
+                      UNSTABLE = 5, BAD_WRENCH = 6 };
+
+struct Chunk {
+  Devices devices;
+  Coefficients parallel;
+  Frozen frozen;
+  Columns columns;
+  long tick = 0;
+  long servo_us = 1000;
+  int interrupts_per_servo = 1, parallel_every = 1, force_every = 1, progress_every = 100;
+  Vec6 q_hold_rad = Vec6::Zero();
+  std::uintptr_t model = 0, data = 0;  // the plant's mjModel* and mjData*
+};
+
+// the chunk's buffers, owned by the caller
+struct ChunkBuffers {
+  double* rows = nullptr;            // the history's chunk, rows x columns.width
+  long rows_free = 0;                // rows left in it from `rows`
+  const double* normals = nullptr;   // pre-drawn standard normals for the JR3 noise, 6 a latch
+  long normals_left = 0;
+  long* ring_ticks = nullptr;        // the last force reads: tick and packet, a ring
+  std::uint16_t* ring_words = nullptr;
+  int ring_size = 0;
+};
+
+struct ChunkResult {
+  long cycles = 0, rows = 0, normals_used = 0, reads = 0;
+  int end = DONE;
+};
+
+// bind MuJoCo's mj_step in the library the mujoco module has loaded (path to libmujoco);
+// throws if it is not loaded or its version is not the headers' version
+void bind_mujoco(const char* library_path);
+
 class Servo2 {
  public:
   Servo2();
@@ -192,6 +281,14 @@ class Servo2 {
   const SixDofOutput& six_dof_torque(const Vec6& q, const Vec6& qd, const Vec3& p0_W,
                                      const Mat3& R0_W, const Vec6& v0_W, const Vec6& F_int_W);
 
+  // The closed loop for up to n servo cycles on the simulated arm (see Chunk, ChunkEnd):
+  // each cycle reads the encoders and the JR3, runs cycle() with the Parallel processor's
+  // coefficients, posts q, checks for a frozen encoder, sends the currents, logs the row and
+  // steps the plant through its interrupts.
+  ChunkResult run_chunk(Chunk& chunk, long n, ChunkBuffers& buffers);
+  // InProcessParallel.compute with the exact model: the 14 numbers at q23
+  Vec14 coefficients(const Coefficients& p, const Vec2& q23) const;
+
   Vec6 gravity(const Vec6& q);          // S(q), Pinocchio's generalized gravity
   Mat3 sensor_rotation(const Vec6& q);  // R_WS = 0R6 (joint offsets not added)
 
@@ -214,6 +311,7 @@ class Servo2 {
   Mat2 force_term(const Mat2& J, const Mat2& IJM) const;
   void add_friction(const Vec6& qd, const Vec6& gravity_Nm, Vec6& tau) const;
   int to_current(const Vec6& tau, Vec6& current);
+  bool frozen_ok(Frozen& f, const Vec6& q, const Vec6& tau, Frozen& next);
 
   std::unique_ptr<RigidBody> rigid_;
   std::vector<Vec2> positions_, velocities_;

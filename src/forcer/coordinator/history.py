@@ -160,6 +160,21 @@ class History:
         if self._fill == self.rows_per_flush:
             self.flush()
 
+    def rows_buffer(self) -> tuple[np.ndarray, int]:
+        """The chunk being filled and its first free row: a compiled loop writes whole rows
+        there in place (every logged column), then says how many with :meth:`wrote`."""
+        return self._chunk, self._fill
+
+    def wrote(self, n: int) -> None:
+        """``n`` rows were written into :meth:`rows_buffer` from its free row on."""
+        if not 0 <= n <= self.rows_per_flush - self._fill:
+            raise ForcerError(f"{n} rows do not fit the {self.rows_per_flush - self._fill} "
+                              "free rows of the history chunk")
+        self._fill += n
+        self.rows += n
+        if self._fill == self.rows_per_flush:
+            self.flush()
+
     def event(self, kind: str, time_s: float, detail: str) -> None:
         """A stop or other event, kept beside the channels (events.json, rewritten
         atomically)."""

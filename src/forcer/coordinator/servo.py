@@ -29,7 +29,7 @@ from forcer.control.impedance6 import (Gains6, SingularityRobustness, SixDofLaw,
 from forcer.control.joint_pd import JointPD, friction_compensation
 from forcer.control.observer import MomentumObserver
 from forcer.control.trajectory import Interpolator
-from forcer.coordinator import compiled
+from forcer.coordinator import chunk, compiled
 from forcer.coordinator.clock import Clock
 from forcer.coordinator.history import Channel, History
 from forcer.coordinator.parallel import ParallelProcessor
@@ -569,44 +569,59 @@ class ServoProcessor:
     def _run_compiled(self, interpolator: Interpolator, n_cycles: int, q_hold=None) -> None:
         """:meth:`run_impedance` with the 2-DOF cycle in C++ (forcer._core): the same reads,
         the same Parallel processor and the same logging; the cycle's arithmetic and checks
-        compiled. The state goes back to this object when the call ends, however it ends."""
+        compiled. On the plain simulated arm the loop itself runs in C++ too, chunks of cycles
+        at a time (:mod:`forcer.coordinator.chunk`); a cycle it cannot close (a stop, a sensor
+        timeout) runs here. The state goes back to this object when the call ends, however it
+        ends."""
         core = self._compiled(interpolator)
         q_now = self.hw.read_encoders()
         q_hold = q_now.copy() if q_hold is None else np.asarray(q_hold, dtype=float)
-        simplified = self.config.law == "simplified"
-        if simplified:
+        if self.config.law == "simplified":
             self.parallel.prime(self.tick, q_now[1:3])
-        clock, out, impedance = self._clock, core.out, PHASES["impedance"]
-        coefficients, vector, age = None, _NO_COEFFICIENTS, 0
         self.phase = "impedance"
+        loop = chunk.ChunkLoop.for_servo(self, core) if self._observer is None else None
+        self._given = None, _NO_COEFFICIENTS
         compiled.load_state(core, self, interpolator)
         try:
-            for _ in range(n_cycles):
-                q = self.hw.read_encoders()
-                packet, words, packet_in = None, _NO_PACKET, _NOT_FORCE_TICK
-                if clock.is_force_tick(self.tick):
-                    try:
-                        packet = self.hw.read_force_packet()
-                        words, packet_in = _packet_words(packet), _PACKET
-                    except SensorFault as exc:       # a timeout or a malformed packet
-                        packet_in, self._loss_reason = _HARDWARE_FAULT, str(exc)
-                if simplified:
-                    given, age = self.parallel.coefficients(self.tick)
-                    if given is not coefficients:
-                        coefficients, vector = given, given.as_vector()
-                status = core.cycle(q, packet_in, words, vector, age, q_hold)
-                if packet_in != _NOT_FORCE_TICK:
-                    self._note_read(core, packet)
-                if status:
-                    compiled.raise_stop(status, core, self, q, age)
-                state = core.state
-                self.F_int, self.missed = state.F_int.copy(), state.missed
-                if simplified and clock.is_parallel_tick(self.tick):
-                    self.parallel.post(self.tick, q[1:3])
-                self._write(out.current_A.copy(), out.tau_Nm.copy(), q, state.qd.copy(),
-                            out.x_xz.copy(), out.x0_xz.copy(), impedance, age, out.set_point)
+            done = 0
+            while done < n_cycles:
+                if loop is not None:
+                    done += loop.run(self, n_cycles - done, q_hold)
+                    if done == n_cycles:
+                        break
+                self._compiled_cycle(core, q_hold)
+                done += 1
         finally:
             compiled.store_state(core, self, interpolator)
+
+    def _compiled_cycle(self, core, q_hold) -> None:
+        """One cycle of :meth:`_run_compiled` from Python."""
+        clock, out = self._clock, core.out
+        simplified = self.config.law == "simplified"
+        q = self.hw.read_encoders()
+        packet, words, packet_in = None, _NO_PACKET, _NOT_FORCE_TICK
+        if clock.is_force_tick(self.tick):
+            try:
+                packet = self.hw.read_force_packet()
+                words, packet_in = _packet_words(packet), _PACKET
+            except SensorFault as exc:       # a timeout or a malformed packet
+                packet_in, self._loss_reason = _HARDWARE_FAULT, str(exc)
+        age = 0
+        if simplified:
+            given, age = self.parallel.coefficients(self.tick)
+            if given is not self._given[0]:
+                self._given = given, given.as_vector()
+        status = core.cycle(q, packet_in, words, self._given[1], age, q_hold)
+        if packet_in != _NOT_FORCE_TICK:
+            self._note_read(core, packet)
+        if status:
+            compiled.raise_stop(status, core, self, q, age)
+        state = core.state
+        self.F_int, self.missed = state.F_int.copy(), state.missed
+        if simplified and clock.is_parallel_tick(self.tick):
+            self.parallel.post(self.tick, q[1:3])
+        self._write(out.current_A.copy(), out.tau_Nm.copy(), q, state.qd.copy(),
+                    out.x_xz.copy(), out.x0_xz.copy(), PHASES["impedance"], age, out.set_point)
 
     def _note_read(self, core, packet) -> None:
         """Keep a compiled cycle's force read for the fault report, with why it was not

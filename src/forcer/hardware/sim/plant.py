@@ -185,4 +185,9 @@ class MujocoPlant:
         before = MUJOCO_WARNINGS.count
         mujoco.mj_step(self.model, self.data, n)
         if MUJOCO_WARNINGS.count != before:
-            raise SafetyStop(f"the simulated plant went unstable: MuJoCo: {MUJOCO_WARNINGS.last}")
+            raise self.unstable()
+
+    @staticmethod
+    def unstable() -> SafetyStop:
+        """The stop of a plant MuJoCo warned about, with its last warning."""
+        return SafetyStop(f"the simulated plant went unstable: MuJoCo: {MUJOCO_WARNINGS.last}")

@@ -1,0 +1,92 @@
+"""Closed-loop throughput: plant steps per second of wall time of the whole servo loop (the
+impedance stretch of the plate press, tool on the plate) against bare ``mj_step`` on the same
+scene in the same run. Goals (issue 13): at least 0.5x bare mj_step at a 1 ms servo, 0.8x at
+the thesis's 14 ms.
+
+    python3 benchmarks/loop.py [--seconds 4]
+
+Three loops, each timed at both servo periods: the compiled backend on the plain simulated
+arm (the loop in C++, chunks of cycles per call), the compiled backend cycle by cycle from
+Python (the same arm behind a pass-through wrapper, as a fault injector or recorder would
+be), and the Python reference (FORCER_BACKEND=python's path). "bare" steps a copy of the
+loop's own MjData, settled on the plate with the loop's last motor torques held, one
+mj_step per Python call as benchmarks/plant.py does; bare and loop blocks alternate and the
+median ratio is printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import mujoco
+import numpy as np
+
+from forcer.hardware.interface import ArmWrapper
+from forcer.organizer.runner import build
+from forcer.organizer.scenario import load_run_config
+
+CASES = {"1 ms": [], "14 ms": ["controller.interrupt_us=7000",
+                               "controller.servo_period_us=14000", "sensor.cycle_us=10000"]}
+LOOPS = ("compiled, loop in C++", "compiled, cycle by cycle", "python")
+BLOCKS = 8
+
+
+def _built(overrides, loop: str):
+    config = load_run_config("plate-press", overrides + ["duration_s=3600"])
+    built = build(config, backend="python" if loop == "python" else "compiled")
+    if loop == "compiled, cycle by cycle":
+        built.servo.hw = ArmWrapper(built.servo.hw)
+    return built
+
+
+def _loop_steps_per_s(built, seconds: float) -> float:
+    servo = built.servo
+    clock = servo.config.clock
+    steps_per_cycle = clock.servo_us // clock.base_tick_us
+    cycles = max(1, clock.servo_cycles(0.5))
+    done, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        servo.run_impedance(built.interpolator, cycles)
+        done += cycles
+    return done * steps_per_cycle / (time.perf_counter() - start)
+
+
+def _bare_steps_per_s(model, data, seconds: float) -> float:
+    steps, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        for _ in range(1000):
+            mujoco.mj_step(model, data)
+        steps += 1000
+    return steps / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=4.0,
+                        help="time per case and side, split into alternating blocks")
+    args = parser.parse_args()
+    print(f"{'servo':6s} {'loop':26s} {'bare steps/s':>13s} {'loop steps/s':>13s} "
+          f"{'ratio':>7s}")
+    for case, overrides in CASES.items():
+        for loop in LOOPS:
+            built = _built(overrides, loop)
+            _loop_steps_per_s(built, 0.3)                     # onto the plate, warm
+            plant = built.servo.hw.plant if loop != "compiled, cycle by cycle" \
+                else built.servo.hw.arm.plant
+            bare = mujoco.MjData(plant.model)
+            seconds = args.seconds / BLOCKS / (4 if loop == "python" else 1)
+            pairs = []
+            for _ in range(BLOCKS):
+                mujoco.mj_copyData(bare, plant.model, plant.data)   # the loop's state now
+                pairs.append((_bare_steps_per_s(plant.model, bare, seconds),
+                              _loop_steps_per_s(built, seconds)))
+            b, t = (float(np.median(v)) for v in zip(*pairs))
+            ratio = float(np.median([t / b for b, t in pairs]))
+            print(f"{case:6s} {loop:26s} {b:13.0f} {t:13.0f} {ratio:6.3f}x   "
+                  f"(contacts: {plant.data.ncon})")
+            built.servo.parallel.close()
+
+
+if __name__ == "__main__":
+    main()

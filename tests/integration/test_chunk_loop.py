@@ -1,0 +1,102 @@
+"""The closed loop in C++ (forcer.coordinator.chunk, cpp/chunk.cpp) against the per-cycle
+compiled path it replaces on the plain simulated arm: the same scenario run both ways must
+give the same history, cycle by cycle and channel by channel, the same stop in the same
+words, the same fault report and the arm, sensor and noise generator left in the same state.
+
+The C++ loop computes the Parallel processor's coefficients itself (the per-cycle path takes
+numpy's), so under the simplified law the two agree to rounding (1e-9 of each channel's
+range); everything else is the same arithmetic in the same order: under the full law the
+histories are equal bit for bit.
+
+Skipped only with FORCER_BACKEND=python.
+"""
+
+import numpy as np
+import pytest
+
+from forcer.backend import compiled_core, python_forced
+from forcer.coordinator import chunk
+from forcer.organizer.runner import build, execute
+from forcer.organizer.scenario import load_run_config
+
+# name: scenario, overrides, bit for bit
+RUNS = {
+    # the sign proof at a 1 ms servo and a 1 ms JR3, simplified law
+    "press": ("plate-press", ["duration_s=1.0"], False),
+    # the full law, every force term and the stiction compensation, the thesis's 14 ms servo,
+    # 7 ms interrupts, the 10 ms JR3, calibration, lead-in and the circle on a rough surface
+    "circle-full": ("compliance-active", ["duration_s=2.5", "controller.law='full'",
+                                          "controller.friction_compensation='stiction'"], True),
+    # the thesis's law at 14 ms
+    "circle": ("compliance-active", ["duration_s=2.5"], False),
+    # a noisy, biased sensor (the noise drawn ahead in C++ and given back unused)
+    "press-noise": ("plate-press", ["duration_s=0.6", "sensor.noise_counts=1.5",
+                                    "controller.law='full'"], True),
+    # positive force feedback: diverges on the plate until a stop
+    "press-positive": ("plate-press", ["duration_s=2.0", "controller.force_term='positive'",
+                                       "controller.law='full'"], True),
+}
+
+
+@pytest.fixture(scope="module")
+def core():
+    if python_forced():
+        pytest.skip("FORCER_BACKEND=python: the compiled core is not under test")
+    assert compiled_core() is not None, "forcer._core is not built"
+
+
+def _run(name, chunked, monkeypatch):
+    scenario, overrides, _ = RUNS[name]
+    config = load_run_config(scenario, overrides)
+    with monkeypatch.context() as patch:
+        loops = []
+        made = chunk.ChunkLoop.for_servo
+
+        def for_servo(servo, core):
+            loop = made(servo, core) if chunked else None
+            loops.append(loop)
+            return loop
+
+        patch.setattr(chunk.ChunkLoop, "for_servo", staticmethod(for_servo))
+        built = build(config, backend="compiled")
+        result = execute(config, built)
+    servo = built.servo
+    assert all(loop is not None for loop in loops) == chunked and loops
+    return result, servo, loops
+
+
+@pytest.mark.parametrize("name", list(RUNS))
+def test_the_chunk_loop_closes_the_loop_as_the_per_cycle_path(core, name, monkeypatch):
+    exact = RUNS[name][2]
+    (chunked, servo_c, loops), (reference, servo_r, _) = (
+        _run(name, True, monkeypatch), _run(name, False, monkeypatch))
+    assert chunked.history.rows == reference.history.rows > 50
+    for channel in chunked.history.channels:
+        a, b = chunked.history.array(channel), reference.history.array(channel)
+        if exact:
+            np.testing.assert_array_equal(a, b, err_msg=channel)
+        else:
+            scale = max(1e-9, float(np.ptp(b)) if b.size else 1.0)
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-9 * scale, err_msg=channel)
+    assert (chunked.stop and chunked.stop.reason) == (reference.stop and reference.stop.reason)
+    if name == "press-positive":
+        assert chunked.stop is not None
+        assert [(t, None if w is None else list(w), why) for t, w, why in servo_c.packets] \
+            == [(t, None if w is None else list(w), why) for t, w, why in servo_r.packets]
+    hw_c, hw_r = servo_c.hw, servo_r.hw
+    assert (hw_c.time_us, hw_c._interrupts, hw_c.stopped) == (hw_r.time_us, hw_r._interrupts,
+                                                              hw_r.stopped)
+    np.testing.assert_array_equal(hw_c.current_A, hw_r.current_A)
+    for field in ("_converting", "_finished", "_converting_index", "_finished_index",
+                  "_read_index"):
+        assert getattr(hw_c.sensor, field) == getattr(hw_r.sensor, field), field
+    assert hw_c.sensor.rng.bit_generator.state == hw_r.sensor.rng.bit_generator.state
+    assert (servo_c.tick, servo_c.readings, servo_c._frozen_count) == (
+        servo_r.tick, servo_r.readings, servo_r._frozen_count)
+    # the C++ loop ran the impedance cycles (each one it handed back ran on the per-cycle
+    # path: a first read before the JR3's first sample, a stop), without one heap
+    # allocation
+    impedance = int(np.sum(chunked.history.array("phase") == 1))
+    assert impedance - 2 <= sum(loop.cycles for loop in loops) <= impedance
+    assert sum(loop.yields for loop in loops) <= 2
+    assert sum(loop.allocations for loop in loops) == 0
