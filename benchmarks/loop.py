@@ -10,8 +10,9 @@ arm (the loop in C++, chunks of cycles per call), the compiled backend cycle by 
 Python (the same arm behind a pass-through wrapper, as a fault injector or recorder would
 be), and the Python reference (FORCER_BACKEND=python's path). "bare" steps a copy of the
 loop's own MjData, settled on the plate with the loop's last motor torques held, one
-mj_step per Python call as benchmarks/plant.py does; bare and loop blocks alternate and the
-median ratio is printed.
+mj_step per Python call as benchmarks/plant.py does. Each loop block is timed between two bare
+blocks and set against their mean (the machine's speed drifts, other processes share it);
+the median ratio over the blocks is printed.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from forcer.organizer.scenario import load_run_config
 CASES = {"1 ms": [], "14 ms": ["controller.interrupt_us=7000",
                                "controller.servo_period_us=14000", "sensor.cycle_us=10000"]}
 LOOPS = ("compiled, loop in C++", "compiled, cycle by cycle", "python")
-BLOCKS = 8
+BLOCKS = 12
 
 
 def _built(overrides, loop: str):
@@ -44,7 +45,7 @@ def _loop_steps_per_s(built, seconds: float) -> float:
     servo = built.servo
     clock = servo.config.clock
     steps_per_cycle = clock.servo_us // clock.base_tick_us
-    cycles = max(1, clock.servo_cycles(0.5))
+    cycles = max(1, clock.servo_cycles(1.0))
     done, start = 0, time.perf_counter()
     while time.perf_counter() - start < seconds:
         servo.run_impedance(built.interpolator, cycles)
@@ -79,8 +80,11 @@ def main() -> None:
             pairs = []
             for _ in range(BLOCKS):
                 mujoco.mj_copyData(bare, plant.model, plant.data)   # the loop's state now
-                pairs.append((_bare_steps_per_s(plant.model, bare, seconds),
-                              _loop_steps_per_s(built, seconds)))
+                before = _bare_steps_per_s(plant.model, bare, seconds / 2)
+                through = _loop_steps_per_s(built, seconds)
+                mujoco.mj_copyData(bare, plant.model, plant.data)
+                after = _bare_steps_per_s(plant.model, bare, seconds / 2)
+                pairs.append((0.5 * (before + after), through))
             b, t = (float(np.median(v)) for v in zip(*pairs))
             ratio = float(np.median([t / b for b, t in pairs]))
             print(f"{case:6s} {loop:26s} {b:13.0f} {t:13.0f} {ratio:6.3f}x   "

@@ -238,9 +238,13 @@ class ChunkLoop:
 
     def _note_reads(self, servo, reads: int) -> None:
         """The chunk's last force reads into the servo's fault-report ring (all fresh)."""
-        for i in range(max(0, reads - min(_RING, servo.packets.maxlen)), reads):
+        first = max(0, reads - min(_RING, servo.packets.maxlen))
+        if first == reads:
+            return
+        ticks, words = self.ring_ticks.tolist(), self.ring_words.copy()
+        for i in range(first, reads):
             k = i % _RING
-            servo.packets.append((int(self.ring_ticks[k]), self.ring_words[k].copy(), None))
+            servo.packets.append((ticks[k], words[k], None))
 
     def _raise_plant_stop(self, servo, end: str) -> None:
         """Raise what the Python arm raises where the chunk stopped inside an interrupt:

@@ -102,17 +102,16 @@ class Puma560:
         if q_rows.ndim != 2 or q_rows.shape[1] != 6:
             raise ModelInputError(f"q_rows must have shape (n, 6), got {q_rows.shape}")
         p = self.parameters
-        n = len(q_rows)
-        X = np.broadcast_to(np.eye(4), (n, 4, 4))
-        for i in range(6):
-            ct, st = np.cos(q_rows[:, i]), np.sin(q_rows[:, i])
-            ca, sa = np.cos(p.alpha_rad[i]), np.sin(p.alpha_rad[i])
-            A = np.zeros((n, 4, 4))
-            A[:, 0, 0], A[:, 0, 1], A[:, 0, 2], A[:, 0, 3] = ct, -st * ca, st * sa, p.a_m[i] * ct
-            A[:, 1, 0], A[:, 1, 1], A[:, 1, 2], A[:, 1, 3] = st, ct * ca, -ct * sa, p.a_m[i] * st
-            A[:, 2, 1], A[:, 2, 2], A[:, 2, 3] = sa, ca, p.d_m[i]
-            A[:, 3, 3] = 1.0
-            X = X @ A
+        ct, st = np.cos(q_rows), np.sin(q_rows)                 # (n, 6): every joint at once
+        ca, sa = np.cos(p.alpha_rad), np.sin(p.alpha_rad)
+        A = np.zeros((len(q_rows), 6, 4, 4))
+        A[..., 0, 0], A[..., 0, 1], A[..., 0, 2], A[..., 0, 3] = ct, -st * ca, st * sa, p.a_m * ct
+        A[..., 1, 0], A[..., 1, 1], A[..., 1, 2], A[..., 1, 3] = st, ct * ca, -ct * sa, p.a_m * st
+        A[..., 2, 1], A[..., 2, 2], A[..., 2, 3] = sa, ca, p.d_m
+        A[..., 3, 3] = 1.0
+        X = A[:, 0]
+        for i in range(1, 6):
+            X = X @ A[:, i]
         return X[:, :3, 3] + self.tool_length_m * X[:, :3, 2]
 
     def jacobian(self, q) -> np.ndarray:
