@@ -96,6 +96,7 @@ def test_the_chunk_loop_closes_the_loop_as_the_per_cycle_path(core, name, monkey
     # the C++ loop ran the impedance cycles (each one it handed back ran on the per-cycle
     # path: a first read before the JR3's first sample, a stop), without one heap
     # allocation
+    loops = list({id(loop): loop for loop in loops}.values())      # one a servo, kept
     impedance = int(np.sum(chunked.history.array("phase") == 1))
     assert impedance - 2 <= sum(loop.cycles for loop in loops) <= impedance
     assert sum(loop.yields for loop in loops) <= 2

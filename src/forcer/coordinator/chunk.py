@@ -67,10 +67,15 @@ class ChunkLoop:
     @classmethod
     def for_servo(cls, servo, core):
         """A ChunkLoop for ``servo`` (a ServoProcessor on the compiled backend), or None if its
-        arm or Parallel processor needs the per-cycle path."""
+        arm or Parallel processor needs the per-cycle path. Made once and kept on the servo
+        while its arm, Parallel processor, history and core stay the same (a task drives
+        the servo in short chunks)."""
         from forcer.backend import compiled_core
 
         hw = servo.hw
+        kept = getattr(servo, "_chunk_loop", None)
+        if kept is not None and kept.parts == (hw, servo.parallel, servo.history, core):
+            return kept
         if type(hw) is not SimulatedArm or type(hw.plant) is not MujocoPlant \
                 or hw.stopped is not None or type(hw.sensor) not in (JR3Sensor, type(None)):
             return None
@@ -79,11 +84,13 @@ class ChunkLoop:
             if type(parallel) is not InProcessParallel or parallel.model != "exact" \
                     or _planar_numbers(parallel.planar) != _planar_numbers(servo.planar):
                 return None
-        return cls(compiled_core(), core, servo)
+        servo._chunk_loop = cls(compiled_core(), core, servo)
+        return servo._chunk_loop
 
     def __init__(self, core_module, core, servo) -> None:
         _bind(core_module)
         self.module, self.core = core_module, core
+        self.parts = (servo.hw, servo.parallel, servo.history, core)
         hw, clock, history = servo.hw, servo._clock, servo.history
         ch = core_module.Chunk()
         ch.servo_us = clock.servo_us
