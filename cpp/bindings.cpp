@@ -126,7 +126,8 @@ NB_MODULE(_core, m) {
   nb::class_<SixDof>(m, "SixDof")
       .def(nb::init<>())
       .FIELD(K).FIELD(B).FIELD(M).FIELD(task_frame).FIELD(R_WF).FIELD(length_scale_m)
-      .FIELD(damping_mass_kg).FIELD(force_term);
+      .FIELD(damping_mass_kg).FIELD(force_term).FIELD(y0_m).FIELD(R0_W)
+      .FIELD(max_orientation_error_rad).FIELD(stop_mass_kg);
 #undef FIELD
 
 #define FIELD(name) def_ro(#name, &SixDofOutput::name)
@@ -146,6 +147,7 @@ NB_MODULE(_core, m) {
       .def_prop_rw("lost", &Servo2::lost, &Servo2::set_lost)
       .def("cycle", &Servo2::cycle, "q"_a, "packet_in"_a, "packet"_a, "coefficients"_a,
            "coefficient_age"_a, "q_hold_rad"_a)
+      .def("cycle6", &Servo2::cycle6, "q"_a, "packet_in"_a, "packet"_a)
       .def("six_dof_torque", &Servo2::six_dof_torque, "q"_a, "qd"_a, "p0_W"_a, "R0_W"_a,
            "v0_W"_a, "F_int_W"_a, nb::rv_policy::reference_internal)
       .def("gravity", &Servo2::gravity, "q"_a)
@@ -153,7 +155,8 @@ NB_MODULE(_core, m) {
       .def_rw("constants", &Servo2::constants)
       .def_rw("state", &Servo2::state)
       .def_ro("out", &Servo2::out)
-      .def_rw("six_dof", &Servo2::six_dof);
+      .def_rw("six_dof", &Servo2::six_dof)
+      .def_ro("six_dof_out", &Servo2::six_dof_out);
   m.def("run_recorded", &run_recorded, "servo"_a, "q"_a, "packet_in"_a, "packets"_a,
         "coefficients"_a, "ages"_a, "q_hold_rad"_a, "tau"_a, "current"_a);
 

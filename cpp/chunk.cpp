@@ -196,7 +196,7 @@ ChunkResult Servo2::run_chunk(Chunk& ch, long n, ChunkBuffers& b) {
   Devices& a = ch.devices;
   Coefficients& par = ch.parallel;
   const Columns& col = ch.columns;
-  const bool simplified = constants.law == SIMPLIFIED;
+  const bool simplified = constants.law == SIMPLIFIED, six = constants.law == SIX_DOF;
   ChunkResult result;
   long used = 0;
   while (result.cycles < n) {
@@ -246,7 +246,9 @@ ChunkResult Servo2::run_chunk(Chunk& ch, long n, ChunkBuffers& b) {
       lost_[slot] = lost_before;
       result.end = YIELD;
     };
-    if (cycle(q, packet_in, a.finished_words, c, age, ch.q_hold_rad) != OK) {
+    const int status = six ? cycle6(q, packet_in, a.finished_words)
+                           : cycle(q, packet_in, a.finished_words, c, age, ch.q_hold_rad);
+    if (status != OK) {
       undo();
       break;
     }
@@ -293,7 +295,7 @@ ChunkResult Servo2::run_chunk(Chunk& ch, long n, ChunkBuffers& b) {
       row[col.F_int + j] = state.F_int[j];
       row[col.tau + j] = out.tau_Nm[j];
       row[col.current + j] = out.current_A[j];
-      row[col.pose_error + j] = 0.0;
+      row[col.pose_error + j] = six ? six_dof_out.error_W[j] : 0.0;
     }
     for (int i = 0; i < 2; ++i) {
       row[col.x_2dof + i] = out.x_xz[i];

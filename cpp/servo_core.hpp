@@ -13,6 +13,7 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <cstddef>
+#include <limits>
 #include <memory>
 #include <vector>
 
@@ -41,7 +42,9 @@ enum Status : int {
   COEFFICIENT_AGE = 7,    // check_coefficient_age
   NONFINITE_TORQUE = 8,   // check_finite("joint torques")
   NONFINITE_CURRENT = 9,  // check_finite("motor currents")
-  SATURATED_CURRENT = 10  // check_saturated_current
+  SATURATED_CURRENT = 10, // check_saturated_current
+  ORIENTATION = 11,       // check_six_dof: the orientation error over its limit
+  MANIPULABILITY = 12     // check_six_dof: the largest effective mass over stop_mass_kg
 };
 
 // How a force read went (ServoProcessor._read_force).
@@ -56,7 +59,7 @@ enum Read : int {
 // The caller's side of a force read.
 enum PacketIn : int { NOT_FORCE_TICK = 0, PACKET = 1, HARDWARE_FAULT = 2 };
 
-enum Law : int { SIMPLIFIED = 0, FULL = 1 };
+enum Law : int { SIMPLIFIED = 0, FULL = 1, SIX_DOF = 2 };
 enum ForceTerm : int { HOGAN = 0, THESIS = 1, POSITIVE = 2, PASSIVE = 3 };
 enum FrictionMode : int { FRICTION_NONE = 0, COULOMB_VISCOUS = 1, STICTION = 2 };
 
@@ -152,6 +155,11 @@ struct SixDof {
   Mat3 R_WF = Mat3::Identity();
   double length_scale_m = 0.35, damping_mass_kg = 500.0;
   int force_term = HOGAN;
+  // the held target of ServoProcessor._run_six_dof (y and the orientation) and its stops
+  double y0_m = 0.0;
+  Mat3 R0_W = Mat3::Identity();
+  double max_orientation_error_rad = 0.0;
+  double stop_mass_kg = std::numeric_limits<double>::infinity();  // infinity: no limit
 };
 
 // SixDofLaw.torque's LawOutput
@@ -280,6 +288,12 @@ class Servo2 {
   // state (q, q_d), the target pose (p0_W, R0_W), the target twist v0_W and F_int_W
   const SixDofOutput& six_dof_torque(const Vec6& q, const Vec6& qd, const Vec3& p0_W,
                                      const Mat3& R0_W, const Vec6& v0_W, const Vec6& F_int_W);
+
+  // One six-DOF servo cycle (ServoProcessor._run_six_dof's loop body up to the command):
+  // q the encoder reading, packet_in/packet this tick's force read; the target is
+  // six_dof.y0_m and R0_W with x0 (x, z) from the set-point table. Fills out (x_xz: the
+  // 2-DOF kinematics' tool position, as logged) and six_dof_out; returns a Status.
+  int cycle6(const Vec6& q, int packet_in, const Packet& packet);
 
   // The closed loop for up to n servo cycles on the simulated arm (see Chunk, ChunkEnd):
   // each cycle reads the encoders and the JR3, runs cycle() with the Parallel processor's

@@ -122,4 +122,25 @@ const SixDofOutput& Servo2::six_dof_torque(const Vec6& q, const Vec6& qd, const 
   return o;
 }
 
+// ServoProcessor._run_six_dof's loop body with check_six_dof, _add_friction and the command
+int Servo2::cycle6(const Vec6& q, int packet_in, const Packet& packet) {
+  if (const int status = measure(q)) return status;
+  const Vec6 qd = state.qd;
+  if (const int status = read_force(q, packet_in, packet)) return status;
+  next_set_point();
+  const SixDof& six = six_dof;
+  const Vec3 p0(out.x0_xz[0], six.y0_m, out.x0_xz[1]);
+  Vec6 v0_W = Vec6::Zero();
+  v0_W[0] = out.v0_xz[0];
+  v0_W[2] = out.v0_xz[1];
+  const SixDofOutput& o = six_dof_torque(q, qd, p0, six.R0_W, v0_W, state.F_int);
+  if (!(o.error_W.tail<3>().norm() <= six.max_orientation_error_rad)) return ORIENTATION;
+  if (!(o.effective_mass_kg <= six.stop_mass_kg)) return MANIPULABILITY;
+  Vec6 tau = o.tau;
+  add_friction(qd, o.gravity_Nm, tau);
+  out.tau_Nm = tau;
+  out.x_xz = constants.planar.position(q.segment<2>(1));
+  return to_current(tau, out.current_A);
+}
+
 }  // namespace forcer

@@ -3,9 +3,10 @@
 
 ``FORCER_BACKEND`` unset or empty: the compiled core when it is built, else the Python path;
 ``FORCER_BACKEND=python``: the Python reference; ``FORCER_BACKEND=compiled``: the compiled
-core, and a ConfigError if it is not built. The compiled core runs the 2-DOF laws' servo
-cycle and computes the six-DOF law's torques (the rest of that cycle, and the moves between
-poses, run in Python under either backend).
+core, and a ConfigError if it is not built. The compiled core runs the impedance servo cycle
+of every law, and on the plain simulated arm the whole closed loop (plant, devices, Parallel
+processor, history rows) in chunks of cycles; the moves between poses run in Python under
+either backend.
 """
 
 from __future__ import annotations

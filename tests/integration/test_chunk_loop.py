@@ -35,6 +35,13 @@ RUNS = {
     # positive force feedback: diverges on the plate until a stop
     "press-positive": ("plate-press", ["duration_s=2.0", "controller.force_term='positive'",
                                        "controller.law='full'"], True),
+    # the six-DOF law (Servo2.cycle6): the press on the plate, the rotational press on a face
+    # with stiction compensation, and with positive force feedback to a stop
+    "six-press": ("six-dof-press", ["duration_s=1.0"], True),
+    "six-rotational": ("six-dof-rotational-press",
+                       ["duration_s=1.0", "controller.friction_compensation='stiction'"], True),
+    "six-positive": ("six-dof-press", ["duration_s=2.0", "controller.force_term='positive'"],
+                     True),
 }
 
 
@@ -79,7 +86,7 @@ def test_the_chunk_loop_closes_the_loop_as_the_per_cycle_path(core, name, monkey
             scale = max(1e-9, float(np.ptp(b)) if b.size else 1.0)
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-9 * scale, err_msg=channel)
     assert (chunked.stop and chunked.stop.reason) == (reference.stop and reference.stop.reason)
-    if name == "press-positive":
+    if name.endswith("positive"):
         assert chunked.stop is not None
         assert [(t, None if w is None else list(w), why) for t, w, why in servo_c.packets] \
             == [(t, None if w is None else list(w), why) for t, w, why in servo_r.packets]

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import mujoco
 import numpy as np
 
 from forcer.control.impedance import FORCE_TERMS, ImpedanceCoefficients
@@ -46,6 +45,8 @@ def _bind(core_module) -> None:
     """Point the core at mj_step of the MuJoCo library the mujoco module has loaded."""
     global _bound
     if not _bound:
+        import mujoco        # after forcer.hardware.sim, which picks MuJoCo's GL backend
+
         folder = Path(mujoco.__file__).parent
         library = sorted(folder.glob("libmujoco.so*")) or sorted(
             folder.parent.glob("mujoco*/libmujoco.so*"))

@@ -32,15 +32,15 @@ __all__ = ["STATUS", "SixDofCore", "build_core", "chunk_inputs", "load_state", "
 # cpp/servo_core.hpp's Status, by value
 STATUS = ("ok", "joint range", "singularity", "loss rate", "missed packets", "MAXFOR",
           "force step", "coefficient age", "non-finite torque", "non-finite current",
-          "saturated current")
-LAW_CODES = {"simplified": 0, "full": 1}
+          "saturated current", "orientation error", "manipulability")
+LAW_CODES = {"simplified": 0, "full": 1, "six-dof": 2}
 FRICTION_CODES = {"none": 0, "coulomb-viscous": 1, "stiction": 2}
 
 
 def build_core(core_module, servo):
     """A ``Servo2`` for ``servo`` (a :class:`~forcer.coordinator.servo.ServoProcessor`): its
-    model, planar closed forms, gains, PD, friction, motors and safety limits, and the
-    six-DOF law's settings under that law. The force pipeline's constants and the set-point table are set separately
+    model, planar closed forms, gains, PD, friction, motors and safety limits, or under the
+    six-DOF law that law's settings in place of the 2-DOF gains and PD. The force pipeline's constants and the set-point table are set separately
     (:func:`set_pipeline`, :func:`set_table`): they change between runs."""
     model, config, planar = servo.model, servo.config, servo.planar
     core = core_module.Servo2()
@@ -63,15 +63,15 @@ def build_core(core_module, servo):
     p.psi = planar._psi
     c = core.constants
     c.planar = p
+    c.law = LAW_CODES[config.law]
     if config.six_dof is not None:
         _set_six_dof(core.six_dof, config)
-        return core
-    c.law = LAW_CODES[config.law]
-    c.force_term = FORCE_TERMS.index(config.force_term)
-    c.velocity_term = config.velocity_term
-    gains = config.gains
-    c.K_N_per_m, c.B_N_s_per_m, c.M_kg = gains.K, gains.B, gains.M
-    c.kp_Nm_per_rad, c.kv_Nm_s_per_rad = config.joint_pd.kp, config.joint_pd.kv
+    else:
+        c.force_term = FORCE_TERMS.index(config.force_term)
+        c.velocity_term = config.velocity_term
+        gains = config.gains
+        c.K_N_per_m, c.B_N_s_per_m, c.M_kg = gains.K, gains.B, gains.M
+        c.kp_Nm_per_rad, c.kv_Nm_s_per_rad = config.joint_pd.kp, config.joint_pd.kv
     c.servo_period_s = servo._dt
     c.velocity_alpha = -1.0 if servo._alpha is None else servo._alpha
     # the friction observer is Python only: with it the 2-DOF cycle runs on the Python path,
@@ -111,6 +111,9 @@ def _set_six_dof(six, config) -> None:
     six.length_scale_m = robustness.length_scale_m
     six.damping_mass_kg = robustness.damping_mass_kg
     six.force_term = FORCE_TERMS_6.index(config.force_term)
+    six.max_orientation_error_rad = math.radians(config.six_dof.max_orientation_error_deg)
+    if robustness.stop_mass_kg is not None:
+        six.stop_mass_kg = robustness.stop_mass_kg
 
 
 class SixDofCore:
@@ -211,6 +214,12 @@ def raise_stop(status: int, core, servo, q, age: int) -> None:
         check_finite("motor currents", out.current_A)
     elif name == "saturated current":
         check_saturated_current([int(v) for v in s.saturated], servo._max_saturated)
+    elif name in ("orientation error", "manipulability"):
+        from forcer.coordinator.servo import check_six_dof
+
+        six = servo.config.six_dof
+        check_six_dof(core.six_dof_out, np.radians(six.max_orientation_error_deg),
+                      six.robustness.stop_mass_kg)
     raise SafetyStop(f"the compiled servo core stopped on '{name}' where the Python check of "
                      f"it does not (law {config.law}, servo tick {servo.tick}): the backends "
                      "disagree")

@@ -231,8 +231,11 @@ class ServoProcessor:
             arm at the next cycle boundary with an :class:`~forcer.errors.Interrupted`.
         progress: called with the simulated time (s) about every 0.1 s of it.
         backend: "compiled" or "python" (default: as :func:`forcer.backend.backend` decides,
-            from ``FORCER_BACKEND``): compiled, the 2-DOF laws' impedance cycles run in
-            forcer._core, and the six-DOF law's torques are computed there.
+            from ``FORCER_BACKEND``): compiled, the impedance cycles of every law run in
+            forcer._core, and on the plain simulated arm the whole closed loop, chunks of
+            cycles at a time (:mod:`forcer.coordinator.chunk`); with the friction observer
+            the 2-DOF cycles run on the Python path and the six-DOF law's torques alone
+            come from the core.
     """
 
     def __init__(self, hardware: ArmInterface, model: Puma560, pipeline: ForcePipeline,
@@ -567,17 +570,21 @@ class ServoProcessor:
         return self._core
 
     def _run_compiled(self, interpolator: Interpolator, n_cycles: int, q_hold=None) -> None:
-        """:meth:`run_impedance` with the 2-DOF cycle in C++ (forcer._core): the same reads,
+        """:meth:`run_impedance` with the 2-DOF or six-DOF cycle in C++ (forcer._core,
+        ``Servo2.cycle`` or ``cycle6``, the six-DOF target set by :meth:`_run_six_dof`): the same reads,
         the same Parallel processor and the same logging; the cycle's arithmetic and checks
         compiled. On the plain simulated arm the loop itself runs in C++ too, chunks of cycles
         at a time (:mod:`forcer.coordinator.chunk`); a cycle it cannot close (a stop, a sensor
         timeout) runs here. The state goes back to this object when the call ends, however it
         ends."""
         core = self._compiled(interpolator)
-        q_now = self.hw.read_encoders()
-        q_hold = q_now.copy() if q_hold is None else np.asarray(q_hold, dtype=float)
-        if self.config.law == "simplified":
-            self.parallel.prime(self.tick, q_now[1:3])
+        if self._six_dof is None:           # (the six-DOF target is set already)
+            q_now = self.hw.read_encoders()
+            q_hold = q_now.copy() if q_hold is None else np.asarray(q_hold, dtype=float)
+            if self.config.law == "simplified":
+                self.parallel.prime(self.tick, q_now[1:3])
+        else:
+            q_hold = np.zeros(6)                 # no PD joints under the six-DOF law
         self.phase = "impedance"
         loop = chunk.ChunkLoop.for_servo(self, core) if self._observer is None else None
         self._given = None, _NO_COEFFICIENTS
@@ -611,7 +618,9 @@ class ServoProcessor:
             given, age = self.parallel.coefficients(self.tick)
             if given is not self._given[0]:
                 self._given = given, given.as_vector()
-        status = core.cycle(q, packet_in, words, self._given[1], age, q_hold)
+        six = self._six_dof is not None
+        status = (core.cycle6(q, packet_in, words) if six
+                  else core.cycle(q, packet_in, words, self._given[1], age, q_hold))
         if packet_in != _NOT_FORCE_TICK:
             self._note_read(core, packet)
         if status:
@@ -621,7 +630,8 @@ class ServoProcessor:
         if simplified and clock.is_parallel_tick(self.tick):
             self.parallel.post(self.tick, q[1:3])
         self._write(out.current_A.copy(), out.tau_Nm.copy(), q, state.qd.copy(),
-                    out.x_xz.copy(), out.x0_xz.copy(), PHASES["impedance"], age, out.set_point)
+                    out.x_xz.copy(), out.x0_xz.copy(), PHASES["impedance"], age, out.set_point,
+                    core.six_dof_out.error_W.copy() if six else _NO_POSE_ERROR)
 
     def _note_read(self, core, packet) -> None:
         """Keep a compiled cycle's force read for the fault report, with why it was not
@@ -646,10 +656,6 @@ class ServoProcessor:
         pose at ``q_hold`` (default: the pose at the start of this call), plus the configured
         steps."""
         law, six = self._six_dof, self.config.six_dof
-        if self.backend == "compiled":          # the law itself compiled; the rest as here
-            if self._core is None:
-                self._core = compiled.build_core(compiled_core(), self)
-            law = compiled.SixDofCore(self._core)
         if hold_pose_W is not None:
             X_start = np.asarray(hold_pose_W, dtype=float)
             if X_start.shape != (4, 4) or not np.all(np.isfinite(X_start)):
@@ -660,6 +666,13 @@ class ServoProcessor:
                                        else np.asarray(q_hold, dtype=float))
         y0 = float(X_start[1, 3]) + six.y_step_m
         R0 = rotation_matrix(six.rotation_step_W_rad) @ X_start[:3, :3]
+        if self.backend == "compiled":
+            core = self._compiled(interpolator)
+            if self._observer is None:          # the whole cycle compiled (Servo2.cycle6)
+                core.six_dof.y0_m, core.six_dof.R0_W = y0, R0
+                self._run_compiled(interpolator, n_cycles)
+                return
+            law = compiled.SixDofCore(core)     # the law compiled, the observer's part here
         p0, v0_W = np.array([0.0, y0, 0.0]), np.zeros(6)
         limit = np.radians(six.max_orientation_error_deg)
         stop_mass = six.robustness.stop_mass_kg
