@@ -4,6 +4,7 @@ killed process stops the arm."""
 import numpy as np
 import pytest
 
+from forcer.hardware.interface import ArmWrapper
 from forcer.organizer.results import load_run
 from forcer.organizer.runner import build, execute, run
 from forcer.organizer.scenario import load_run_config
@@ -15,7 +16,13 @@ OVERRIDES = ["duration_s=10.0", "controller.interrupt_us=7000", "controller.serv
 
 @pytest.mark.slow
 def test_process_and_in_process_give_identical_torques():
-    a = run(load_run_config("plate-press", OVERRIDES))
+    # the in-process processor called cycle by cycle (the arm behind a pass-through wrapper):
+    # in the compiled backend's C++ loop its coefficients are C++'s, equal to rounding only
+    # (tests/integration/test_chunk_loop.py)
+    config = load_run_config("plate-press", OVERRIDES)
+    built = build(config)
+    built.servo.hw = ArmWrapper(built.servo.hw)
+    a = execute(config, built)
     b = run(load_run_config("plate-press", OVERRIDES + ["controller.parallel_mode='process'"]))
     assert a.stop_reason is None and b.stop_reason is None
     tau_a, tau_b = a.history.array("tau"), b.history.array("tau")

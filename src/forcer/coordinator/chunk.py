@@ -15,7 +15,8 @@ repeating the Python call that raises it.
 
 Used by :meth:`ServoProcessor._run_compiled <forcer.coordinator.servo.ServoProcessor>` when
 the hardware is a :class:`~forcer.hardware.sim.arm.SimulatedArm` itself (not wrapped: a
-fault injector or a recorder sees every call) and the Parallel processor is an
+fault injector or a recorder sees every call; none of its, its plant's or its sensor's
+methods replaced on the instance) and the Parallel processor is an
 :class:`~forcer.coordinator.parallel.InProcessParallel` on the exact model (or none is used,
 under the full law); the friction observer keeps the per-cycle path.
 """
@@ -56,6 +57,20 @@ def _bind(core_module) -> None:
         _bound = True
 
 
+# what the C++ loop does in place of these objects' methods: one replaced on an instance
+# (a test's fault, a probe) keeps the per-cycle path, which calls it
+_ARM_CALLS = ("read_encoders", "write_currents", "read_force_packet", "wait_for_interrupt",
+              "stop_arm", "_check_range", "_latch_after")
+_PLANT_CALLS = ("step", "set_joint_torques", "ft_wrench_So_S")
+_SENSOR_CALLS = ("update", "read_packet", "_convert", "_promote")
+_PARALLEL_CALLS = ("coefficients", "post", "compute")
+
+
+def _plain(thing, kind, calls) -> bool:
+    """``thing`` is a ``kind`` itself (no subclass) with none of ``calls`` replaced."""
+    return type(thing) is kind and not any(name in vars(thing) for name in calls)
+
+
 def _planar_numbers(planar) -> tuple:
     return tuple(getattr(planar, name) for name in (
         "a2", "a3", "d64", "g", "m2", "x2c", "y2c", "I2_axis", "armature2", "m3", "x3c", "z3c",
@@ -73,18 +88,20 @@ class ChunkLoop:
         the servo in short chunks)."""
         from forcer.backend import compiled_core
 
-        hw = servo.hw
-        kept = getattr(servo, "_chunk_loop", None)
-        if kept is not None and kept.parts == (hw, servo.parallel, servo.history, core):
-            return kept
-        if type(hw) is not SimulatedArm or type(hw.plant) is not MujocoPlant \
-                or hw.stopped is not None or type(hw.sensor) not in (JR3Sensor, type(None)):
+        hw, parallel = servo.hw, servo.parallel
+        if not (_plain(hw, SimulatedArm, _ARM_CALLS) and _plain(hw.plant, MujocoPlant, _PLANT_CALLS)
+                and (hw.sensor is None or (_plain(hw.sensor, JR3Sensor, _SENSOR_CALLS)
+                                           # the arm latches on its spec's cycle
+                                           and hw.sensor.spec.cycle_us == hw.sensor._cycle_us))
+                and hw.stopped is None):
             return None
-        if servo.config.law == "simplified":
-            parallel = servo.parallel
-            if type(parallel) is not InProcessParallel or parallel.model != "exact" \
-                    or _planar_numbers(parallel.planar) != _planar_numbers(servo.planar):
-                return None
+        if servo.config.law == "simplified" and not (
+                _plain(parallel, InProcessParallel, _PARALLEL_CALLS) and parallel.model == "exact"
+                and _planar_numbers(parallel.planar) == _planar_numbers(servo.planar)):
+            return None
+        kept = getattr(servo, "_chunk_loop", None)
+        if kept is not None and kept.parts == (hw, parallel, servo.history, core):
+            return kept
         servo._chunk_loop = cls(compiled_core(), core, servo)
         return servo._chunk_loop
 
