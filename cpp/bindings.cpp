@@ -187,12 +187,19 @@ NB_MODULE(_core, m) {
   nb::class_<Columns>(m, "Columns")
       .def(nb::init<>())
       .FIELD(t).FIELD(phase).FIELD(q).FIELD(qd).FIELD(x_2dof).FIELD(x0).FIELD(F_int).FIELD(tau)
-      .FIELD(current).FIELD(age).FIELD(set_point).FIELD(missed).FIELD(pose_error).FIELD(width);
+      .FIELD(current).FIELD(age).FIELD(set_point).FIELD(missed).FIELD(pose_error).FIELD(tip)
+      .FIELD(width);
+#undef FIELD
+#define FIELD(name) def_rw(#name, &DhChain::name)
+  nb::class_<DhChain>(m, "DhChain")
+      .def(nb::init<>())
+      .FIELD(a_m).FIELD(d_m).FIELD(alpha_rad).FIELD(tool_length_m);
 #undef FIELD
 #define FIELD(name) def_rw(#name, &Chunk::name)
   nb::class_<Chunk>(m, "Chunk")
       .def(nb::init<>())
-      .FIELD(devices).FIELD(parallel).FIELD(frozen).FIELD(columns).FIELD(tick).FIELD(servo_us)
+      .FIELD(devices).FIELD(parallel).FIELD(frozen).FIELD(columns).FIELD(dh).FIELD(tick)
+      .FIELD(servo_us)
       .FIELD(interrupts_per_servo).FIELD(parallel_every).FIELD(force_every)
       .FIELD(progress_every).FIELD(q_hold_rad).FIELD(model).FIELD(data);
 #undef FIELD

@@ -135,6 +135,20 @@ void bind_mujoco(const char* library_path) {
   mj_step_fn = step;
 }
 
+// Puma560.tool_tip_positions for one row: A_1 ... A_6, then the tool length along a
+Vec3 DhChain::tip(const Vec6& q) const {
+  Mat4 X = Mat4::Identity();
+  for (int i = 0; i < 6; ++i) {
+    const double ct = std::cos(q[i]), st = std::sin(q[i]);
+    const double ca = std::cos(alpha_rad[i]), sa = std::sin(alpha_rad[i]);
+    Mat4 A;
+    A << ct, -st * ca, st * sa, a_m[i] * ct, st, ct * ca, -ct * sa, a_m[i] * st, 0.0, sa, ca,
+        d_m[i], 0.0, 0.0, 0.0, 1.0;
+    X = X * A;
+  }
+  return X.block<3, 1>(0, 3) + tool_length_m * X.block<3, 1>(0, 2);
+}
+
 // impedance_coefficients(planar, q23, gains, force_term, "exact")
 Vec14 Servo2::coefficients(const Coefficients& p, const Vec2& q23) const {
   const Planar& pl = constants.planar;
@@ -304,6 +318,10 @@ ChunkResult Servo2::run_chunk(Chunk& ch, long n, ChunkBuffers& b) {
     row[col.age] = age;
     row[col.set_point] = out.set_point;
     row[col.missed] = state.missed;
+    if (col.tip >= 0) {
+      const Vec3 tip = ch.dh.tip(q);
+      for (int i = 0; i < 3; ++i) row[col.tip + i] = tip[i];
+    }
     result.rows += 1;
     // the interrupts up to the next servo tick
     for (int k = 0; k < ch.interrupts_per_servo; ++k) {

@@ -214,9 +214,17 @@ struct Frozen {
 };
 
 // where each logged channel starts in a history row (forcer.coordinator.history.History)
+// (tip < 0: the derived tool tip is left to the history's flush)
 struct Columns {
   int t = 0, phase = 0, q = 0, qd = 0, x_2dof = 0, x0 = 0, F_int = 0, tau = 0, current = 0,
-      age = 0, set_point = 0, missed = 0, pose_error = 0, width = 0;
+      age = 0, set_point = 0, missed = 0, pose_error = 0, tip = -1, width = 0;
+};
+
+// the plain DH chain of Puma560.tool_tip_positions (the history's derived tool tip)
+struct DhChain {
+  Vec6 a_m = Vec6::Zero(), d_m = Vec6::Zero(), alpha_rad = Vec6::Zero();
+  double tool_length_m = 0.0;
+  Vec3 tip(const Vec6& q) const;
 };
 
 // Why run_chunk returned. DONE, ROWS_FULL and PROGRESS end a chunk at a cycle boundary;
@@ -231,6 +239,7 @@ struct Chunk {
   Coefficients parallel;
   Frozen frozen;
   Columns columns;
+  DhChain dh;
   long tick = 0;
   long servo_us = 1000;
   int interrupts_per_servo = 1, parallel_every = 1, force_every = 1, progress_every = 100;

@@ -6,7 +6,8 @@ words, the same fault report and the arm, sensor and noise generator left in the
 The C++ loop computes the Parallel processor's coefficients itself (the per-cycle path takes
 numpy's), so under the simplified law the two agree to rounding (1e-9 of each channel's
 range); everything else is the same arithmetic in the same order: under the full law the
-histories are equal bit for bit.
+histories are equal bit for bit (the tool tip, which the C++ loop derives itself, to
+rounding).
 
 Skipped only with FORCER_BACKEND=python.
 """
@@ -80,7 +81,9 @@ def test_the_chunk_loop_closes_the_loop_as_the_per_cycle_path(core, name, monkey
     assert chunked.history.rows == reference.history.rows > 50
     for channel in chunked.history.channels:
         a, b = chunked.history.array(channel), reference.history.array(channel)
-        if exact:
+        if channel == "tip":         # filled in C++, the same DH product to rounding
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12, err_msg=channel)
+        elif exact:
             np.testing.assert_array_equal(a, b, err_msg=channel)
         else:
             scale = max(1e-9, float(np.ptp(b)) if b.size else 1.0)

@@ -147,6 +147,15 @@ class ChunkLoop:
                             ("sensor_missed", "missed"), ("pose_error_W", "pose_error")):
             setattr(c, field, slices[name].start)
         c.width = history.width
+        # the tool tip, derived from q, filled here as the history's flush would fill it
+        derived = [name for name, channel in history.channels.items() if channel.derived_from]
+        self.derives = derived == ["tip"] and \
+            history.derive_function("tip") == servo.model.tool_tip_positions
+        if self.derives:
+            c.tip = slices["tip"].start
+            p = servo.model.parameters
+            ch.dh.a_m, ch.dh.d_m, ch.dh.alpha_rad = p.a_m, p.d_m, p.alpha_rad
+            ch.dh.tool_length_m = servo.model.tool_length_m
         self.chunk = ch
         self.ring_ticks = np.zeros(_RING, dtype=np.int64)
         self.ring_words = np.zeros((_RING, 11), dtype=np.uint16)
@@ -245,7 +254,7 @@ class ChunkLoop:
                 done += cycles
                 servo.tick = ch.tick
                 self._note_reads(servo, reads)
-                history.wrote(written)
+                history.wrote(written, self.derives)
                 end = ENDS[code]
                 if end in ("range", "unstable", "bad wrench"):
                     break

@@ -8,8 +8,9 @@ columns and says whether the history was closed; a run killed without warning le
 flushed row readable (:mod:`forcer.organizer.results` reads it and says it is truncated).
 
 Channels computed only for the log (the six-joint tool tip) are ``derived``: filled at flush
-time, vectorised over the chunk, from the columns of another channel, never in the servo
-cycle.
+time, vectorised over the chunk, from the columns of another channel, never in the Python
+servo cycle (the compiled loop, which writes whole rows in place, may fill them itself:
+``wrote(n, derived=True)``).
 
 ``close`` flushes, then writes ``history.csv`` (csv module; a header row of column names and
 one of units) and ``history.npz`` (one array per channel), both streamed from
@@ -138,6 +139,7 @@ class History:
                         for c in channels if c.derived_from is None]
         self._chunk = np.zeros((self.rows_per_flush, self.width))
         self._fill = 0
+        self._derived_to = 0                   # chunk rows whose derived channels are filled
         self.rows = 0                          # rows appended so far
         self.events: list[dict] = []
         self.closed = False
@@ -165,11 +167,20 @@ class History:
         there in place (every logged column), then says how many with :meth:`wrote`."""
         return self._chunk, self._fill
 
-    def wrote(self, n: int) -> None:
-        """``n`` rows were written into :meth:`rows_buffer` from its free row on."""
+    def derive_function(self, name: str):
+        """The function that fills the derived channel ``name`` at flush time, or None."""
+        return next((fn for target, _, fn in self._derive if target == self._slices[name]),
+                    None)
+
+    def wrote(self, n: int, derived: bool = False) -> None:
+        """``n`` rows were written into :meth:`rows_buffer` from its free row on;
+        ``derived``: with every derived channel filled too (as its function would)."""
         if not 0 <= n <= self.rows_per_flush - self._fill:
             raise ForcerError(f"{n} rows do not fit the {self.rows_per_flush - self._fill} "
                               "free rows of the history chunk")
+        if derived:
+            self._fill_derived()                 # the rows appended before these
+            self._derived_to = self._fill + n
         self._fill += n
         self.rows += n
         if self._fill == self.rows_per_flush:
@@ -187,14 +198,21 @@ class History:
         """Fill the derived channels of the pending rows and append them to the stream."""
         if self._fill == 0:
             return
+        self._fill_derived()
         block = self._chunk[:self._fill]
-        for target, source, fn in self._derive:
-            block[:, target] = np.reshape(fn(block[:, source]), (len(block), -1))
         if self.folder is None:
             self._memory.append(block.copy())
         else:
             self._stream.write(np.ascontiguousarray(block, dtype="<f8").tobytes())
-        self._fill = 0
+        self._fill = self._derived_to = 0
+
+    def _fill_derived(self) -> None:
+        """The derived channels of the pending rows not filled yet, vectorised."""
+        block = self._chunk[self._derived_to:self._fill]
+        if len(block):
+            for target, source, fn in self._derive:
+                block[:, target] = np.reshape(fn(block[:, source]), (len(block), -1))
+        self._derived_to = self._fill
 
     # -- reading back -------------------------------------------------------------------------
     def array(self, name: str, rows: slice = slice(None)) -> np.ndarray:
