@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import argparse
 
-from forcer.organizer.timing import (measure_compiled_cycle, measure_servo_timing,
-                                     measure_six_dof_cycle, measure_six_dof_law, timing_table)
+from forcer.organizer.timing import (measure_compiled_cycle, measure_compiled_six_dof_cycle,
+                                     measure_servo_timing, measure_six_dof_cycle,
+                                     measure_six_dof_law, timing_table)
 
 
 def main() -> None:
@@ -38,8 +39,13 @@ def main() -> None:
           f"{six / total:.2f} x the 2-DOF cycle of this run")
     six_compiled = measure_six_dof_cycle(repeats, backend="compiled")
     law = measure_six_dof_law(repeats)
-    print(f"six-DOF servo cycle on the compiled backend (the law compiled, the rest of the "
-          f"cycle in Python): {six_compiled:.1f} us, {six / six_compiled:.2f}x the Python path; "
+    six_alone = measure_compiled_six_dof_cycle(repeats)
+    print(f"compiled six-DOF cycle (Servo2.cycle6 alone over recorded inputs): "
+          f"{six_alone:.2f} us, {six / six_alone:.1f}x the Python path's six-DOF cycle "
+          f"(goal: at most 5 us, at least 20x)")
+    print(f"six-DOF servo cycle on the compiled backend (the cycle compiled, called cycle by "
+          f"cycle: reads and history in Python): {six_compiled:.1f} us, "
+          f"{six / six_compiled:.2f}x the Python path; "
           f"the law alone {law['compiled']:.2f} us compiled (a call from Python) against "
           f"{law['python']:.1f} us, {law['python'] / law['compiled']:.1f}x")
 

@@ -15,8 +15,8 @@ namespace {
 template <typename T, long... Shape>
 using Array = nb::ndarray<T, nb::numpy, nb::shape<Shape...>, nb::c_contig, nb::device::cpu>;
 
-// The cycle over recorded inputs, n cycles, writing tau and current per cycle into the given
-// arrays; returns (cycles done, status of the last, heap allocations the cycles made): it
+// The cycle (cycle6 under the six-DOF law) over recorded inputs, n cycles, writing tau and
+// current per cycle into the given arrays; returns (cycles done, status of the last, heap allocations the cycles made): it
 // ends early at the first stop.
 nb::tuple run_recorded(Servo2& servo, Array<const double, -1, 6> q,
                        Array<const std::int32_t, -1> packet_in,
@@ -35,10 +35,13 @@ nb::tuple run_recorded(Servo2& servo, Array<const double, -1, 6> q,
     nb::gil_scoped_release release;
     const long before = heap_allocations();
     for (; done < n; ++done) {
-      status = servo.cycle(Eigen::Map<const Vec6>(q.data() + 6 * done), packet_in(done),
-                           Eigen::Map<const Packet>(packets.data() + 11 * done),
-                           Eigen::Map<const Vec14>(coefficients.data() + 14 * done), ages(done),
-                           q_hold);
+      const Eigen::Map<const Vec6> q_now(q.data() + 6 * done);
+      const Eigen::Map<const Packet> packet(packets.data() + 11 * done);
+      status = servo.constants.law == SIX_DOF
+                   ? servo.cycle6(q_now, packet_in(done), packet)
+                   : servo.cycle(q_now, packet_in(done), packet,
+                                 Eigen::Map<const Vec14>(coefficients.data() + 14 * done),
+                                 ages(done), q_hold);
       if (status != OK) break;
       Eigen::Map<Vec6>(tau.data() + 6 * done) = servo.out.tau_Nm;
       Eigen::Map<Vec6>(current.data() + 6 * done) = servo.out.current_A;

@@ -656,16 +656,7 @@ class ServoProcessor:
         pose at ``q_hold`` (default: the pose at the start of this call), plus the configured
         steps."""
         law, six = self._six_dof, self.config.six_dof
-        if hold_pose_W is not None:
-            X_start = np.asarray(hold_pose_W, dtype=float)
-            if X_start.shape != (4, 4) or not np.all(np.isfinite(X_start)):
-                raise ConfigError(f"hold_pose_W must be a finite 4 x 4 pose, got shape "
-                                  f"{X_start.shape}")
-        else:
-            X_start = self.model.fkine(self.hw.read_encoders() if q_hold is None
-                                       else np.asarray(q_hold, dtype=float))
-        y0 = float(X_start[1, 3]) + six.y_step_m
-        R0 = rotation_matrix(six.rotation_step_W_rad) @ X_start[:3, :3]
+        y0, R0 = self.six_dof_target(q_hold, hold_pose_W)
         if self.backend == "compiled":
             core = self._compiled(interpolator)
             if self._observer is None:          # the whole cycle compiled (Servo2.cycle6)
@@ -689,6 +680,21 @@ class ServoProcessor:
             self._add_friction(q, qd, tau, out.gravity_Nm)
             self._send(tau, q, qd, planar.position(q[1:3]), x0, impedance, 0,
                        interpolator.set_point_index, out.error_W)
+
+    def six_dof_target(self, q_hold=None, hold_pose_W=None) -> tuple[float, np.ndarray]:
+        """The six-DOF law's held y (m) and orientation R0 (3 x 3, world) for
+        :meth:`run_impedance`'s ``q_hold`` and ``hold_pose_W``, the configured steps added."""
+        six = self.config.six_dof
+        if hold_pose_W is not None:
+            X_start = np.asarray(hold_pose_W, dtype=float)
+            if X_start.shape != (4, 4) or not np.all(np.isfinite(X_start)):
+                raise ConfigError(f"hold_pose_W must be a finite 4 x 4 pose, got shape "
+                                  f"{X_start.shape}")
+        else:
+            X_start = self.model.fkine(self.hw.read_encoders() if q_hold is None
+                                       else np.asarray(q_hold, dtype=float))
+        y0 = float(X_start[1, 3]) + six.y_step_m
+        return y0, rotation_matrix(six.rotation_step_W_rad) @ X_start[:3, :3]
 
     def tool_xz(self) -> np.ndarray:
         """Where the tool is now, (x, z): from the encoders through the 2-DOF kinematics, or,

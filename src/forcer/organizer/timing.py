@@ -208,13 +208,55 @@ def measure_compiled_cycle(repeats: int = 7, cycles: int = 2000) -> dict:
             built.servo.history.close()
 
 
+def measure_compiled_six_dof_cycle(repeats: int = 7, cycles: int = 2000) -> float:
+    """Microseconds per six-DOF servo cycle of the compiled core alone (``Servo2.cycle6``
+    through ``run_recorded`` over the per-cycle inputs a Python call of ``cycles`` cycles of
+    the six-dof-press read on the same KinematicArm as :func:`measure_six_dof_cycle`; the
+    core's state set back before each chunk). ConfigError if the core is not built."""
+    from forcer.backend import backend, compiled_core
+    from forcer.coordinator import compiled
+    from forcer.errors import SafetyStop
+    from forcer.hardware.replay import RecordingArm
+    from forcer.organizer.runner import build
+    from forcer.organizer.scenario import load_run_config
+
+    backend("compiled")
+    module = compiled_core()
+    config = load_run_config("six-dof-press")
+    recorded = build(config, hardware=_kinematic_arm(config), backend="python")
+    servo = recorded.servo
+    servo.hw = RecordingArm(servo.hw, servo.q_prev)
+    servo.run_impedance(recorded.interpolator, cycles)
+    inputs = compiled.chunk_inputs(module, servo.hw.recording, [], servo.config.clock, cycles)
+    fresh = build(config, hardware=_kinematic_arm(config), backend="python")
+    core = compiled.build_core(module, fresh.servo)
+    compiled.set_pipeline(core, fresh.servo.pipeline)
+    compiled.set_table(core, fresh.interpolator)
+    compiled.load_state(core, fresh.servo, fresh.interpolator)
+    core.six_dof.y0_m, core.six_dof.R0_W = fresh.servo.six_dof_target(inputs["q_hold_rad"])
+    start, start_lost = module.State(core.state), core.lost
+    tau, current = np.zeros((cycles, 6)), np.zeros((cycles, 6))
+
+    def chunk():
+        core.state, core.lost = start, start_lost
+        done, status, _ = module.run_recorded(core, **inputs, tau=tau, current=current)
+        if done != cycles:
+            raise SafetyStop(f"the timed chunk stopped after {done} cycles ({status})")
+
+    try:
+        return median_us(chunk, repeats) / cycles
+    finally:
+        for built in (recorded, fresh):
+            built.servo.history.close()
+
+
 def measure_six_dof_cycle(repeats: int = 7, cycles: int = 2000,
                           backend: str = "python") -> float:
     """Microseconds per servo cycle of the six-DOF law (Pinocchio's I, C, S, J and J_dot q_d,
     the 6x6 damped Lambda, every term in the cycle, history included) on the six-dof-press
     scenario, against the same KinematicArm and sensor load as :func:`measure_servo_timing`'s
-    2-DOF total; ``backend`` "compiled": the law's torques from forcer._core, the rest of
-    the cycle in Python."""
+    2-DOF total; ``backend`` "compiled": the cycle from forcer._core (``Servo2.cycle6``),
+    called cycle by cycle, the reads and the history in Python."""
     from forcer.organizer.runner import build
     from forcer.organizer.scenario import load_run_config
 
