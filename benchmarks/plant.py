@@ -11,6 +11,10 @@ tenth at 1 ms). It is timed at a 1 ms interrupt (one plant step per call, the wo
 at the thesis's 7 ms. "bare" is one mj_step per Python call on a second arm settled the same way
 (held at the pose, on the plate in the contact case), so both time the same physics. The two alternate in ten short blocks per case and the median
 ratio is printed.
+
+This is the Python arm interface (the per-cycle path: the Python backend, and any wrapped
+arm). On the compiled backend the plain simulated arm's devices run in C++ inside the closed
+loop (cpp/chunk.cpp); benchmarks/loop.py times that whole loop against bare mj_step.
 """
 
 from __future__ import annotations

@@ -17,6 +17,7 @@ import pytest
 
 from forcer.backend import compiled_core, python_forced
 from forcer.coordinator import chunk
+from forcer.hardware.interface import ArmWrapper
 from forcer.organizer.runner import build, execute
 from forcer.organizer.scenario import load_run_config
 
@@ -111,3 +112,27 @@ def test_the_chunk_loop_closes_the_loop_as_the_per_cycle_path(core, name, monkey
     assert impedance - 2 <= sum(loop.cycles for loop in loops) <= impedance
     assert sum(loop.yields for loop in loops) <= 2
     assert sum(loop.allocations for loop in loops) == 0
+
+
+def test_the_arms_own_range_stop_inside_a_chunk(core):
+    """The plant's joint 3 leaves a narrowed range (the arm's own check, on the true angle,
+    inside an interrupt; the press moves it by 0.7 mrad): the C++ loop stops where the Python
+    arm does, in its words."""
+    results = []
+    for wrapped in (False, True):
+        config = load_run_config("plate-press", ["duration_s=1.0"])
+        built = build(config, backend="compiled")
+        hw = built.servo.hw
+        q3 = float(hw.plant.arm_qpos[2])
+        hw._lower[2], hw._upper[2] = q3 - 0.0003, q3 + 0.0003
+        hw._limits[2] = (hw._lower[2], hw._upper[2])
+        if wrapped:
+            built.servo.hw = ArmWrapper(hw)
+        results.append((execute(config, built), hw, getattr(built.servo, "_chunk_loop", None)))
+    (a, hw_a, loop), (b, hw_b, _) = results
+    assert loop is not None and loop.cycles > 10           # the stop came inside a chunk
+    assert a.stop is not None and "joint 3" in a.stop.reason and "left its range" in a.stop.reason
+    assert a.stop.reason == b.stop.reason and hw_a.stopped == hw_b.stopped
+    assert a.history.rows == b.history.rows
+    np.testing.assert_array_equal(a.history.array("q"), b.history.array("q"))
+    assert (hw_a.time_us, hw_a._interrupts) == (hw_b.time_us, hw_b._interrupts)
