@@ -6,8 +6,11 @@
 // The Python servo is the reference: every expression here is written in the order of its
 // Python counterpart, so the numbers agree to rounding. A check that fails returns a Status;
 // the Python side names the stop with its own check function (one wording of every message).
-// Fixed-size Eigen types only; set_table and set_loss_window allocate, cycle() does not
-// (heap_allocations() counts every allocation made by this module's code, to prove it).
+// cycle6() is the six-DOF law's cycle; run_chunk() (chunk.cpp) closes the whole loop on the
+// simulated arm for a chunk of cycles, stepping MuJoCo through its C API.
+// Fixed-size Eigen types only; set_table and set_loss_window allocate, cycle(), cycle6() and
+// run_chunk() do not (heap_allocations() counts every allocation made by this module's code,
+// to prove it).
 #pragma once
 
 #include <Eigen/Core>
