@@ -34,9 +34,8 @@ from forcer.hardware.sim.arm import SimulatedArm
 from forcer.hardware.sim.plant import MUJOCO_WARNINGS, MujocoPlant
 from forcer.sensing.jr3 import JR3Sensor
 
-__all__ = ["ChunkLoop", "ENDS"]
+__all__ = ["ChunkLoop"]
 
-ENDS = ("done", "rows full", "progress", "yield", "range", "unstable", "bad wrench")
 _RING = 64                       # force reads kept per chunk (the fault report keeps 50)
 _NO_NORMALS = np.zeros((0, 6))
 _bound = False
@@ -255,7 +254,7 @@ class ChunkLoop:
                 servo.tick = ch.tick
                 self._note_reads(servo, reads)
                 history.wrote(written, self.derives)
-                end = ENDS[code]
+                end = self.module.CHUNK_ENDS[code]      # cpp/servo_core.hpp's ChunkEnd
                 if end in ("range", "unstable", "bad wrench"):
                     break
                 if end == "yield":
