@@ -23,6 +23,8 @@ import time
 import mujoco
 import numpy as np
 
+from timing import bare_steps_per_s
+
 from forcer.hardware.interface import ArmWrapper
 from forcer.organizer.runner import build
 from forcer.organizer.scenario import load_run_config
@@ -53,15 +55,6 @@ def _loop_steps_per_s(built, seconds: float) -> float:
     return done * steps_per_cycle / (time.perf_counter() - start)
 
 
-def _bare_steps_per_s(model, data, seconds: float) -> float:
-    steps, start = 0, time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        for _ in range(1000):
-            mujoco.mj_step(model, data)
-        steps += 1000
-    return steps / (time.perf_counter() - start)
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=4.0,
@@ -80,10 +73,10 @@ def main() -> None:
             pairs = []
             for _ in range(BLOCKS):
                 mujoco.mj_copyData(bare, plant.model, plant.data)   # the loop's state now
-                before = _bare_steps_per_s(plant.model, bare, seconds / 2)
+                before = bare_steps_per_s(plant.model, bare, seconds / 2)
                 through = _loop_steps_per_s(built, seconds)
                 mujoco.mj_copyData(bare, plant.model, plant.data)
-                after = _bare_steps_per_s(plant.model, bare, seconds / 2)
+                after = bare_steps_per_s(plant.model, bare, seconds / 2)
                 pairs.append((0.5 * (before + after), through))
             b, t = (float(np.median(v)) for v in zip(*pairs))
             ratio = float(np.median([t / b for b, t in pairs]))

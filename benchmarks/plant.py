@@ -22,8 +22,9 @@ from __future__ import annotations
 import argparse
 import time
 
-import mujoco
 import numpy as np
+
+from timing import bare_steps_per_s
 
 from forcer import Puma560
 from forcer.coordinator.clock import Clock
@@ -36,16 +37,6 @@ POSE = np.deg2rad([0.0, -115.0, 0.0, 0.0, 0.0, 0.0])
 def _arm(scene: Scene, interrupt_us: int) -> SimulatedArm:
     return SimulatedArm.build(plant_set="corke-1994", scene=scene, friction="stiction", q0=POSE,
                               interrupt_period_us=interrupt_us)
-
-
-def _bare_steps_per_s(arm: SimulatedArm, seconds: float) -> float:
-    model, data = arm.plant.model, arm.plant.data
-    steps, start = 0, time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        for _ in range(1000):
-            mujoco.mj_step(model, data)
-        steps += 1000
-    return steps / (time.perf_counter() - start)
 
 
 BLOCKS = 10           # alternating bare / interface blocks per case (the median ratio is shown)
@@ -97,7 +88,7 @@ def main() -> None:
             _interface_steps_per_s(settled, hold, 0.2)
             # alternate short blocks of each, so a change in the machine's speed during the
             # measurement (other processes, clock scaling) reaches both alike
-            pairs = [(_bare_steps_per_s(settled, block), _interface_steps_per_s(arm, hold, block))
+            pairs = [(bare_steps_per_s(settled.plant.model, settled.plant.data, block), _interface_steps_per_s(arm, hold, block))
                      for block in [args.seconds / BLOCKS] * BLOCKS]
             bare, through = (float(np.median(v)) for v in zip(*pairs))
             ratio = float(np.median([b / t for b, t in pairs]))

@@ -150,6 +150,34 @@ def measure_six_dof_law(repeats: int = 7) -> dict:
         built.servo.history.close()
 
 
+def _recorded_chunk(module, fresh, inputs: dict, cycles: int):
+    """The compiled core of ``fresh`` (a build of the run that was recorded), loaded with its
+    servo's state, and a callable that runs the recorded ``inputs`` through it (the state set
+    back before each call): (core, chunk). SafetyStop from chunk if it stops early."""
+    from forcer.coordinator import compiled
+    from forcer.errors import SafetyStop
+
+    core = compiled.build_core(module, fresh.servo)
+    compiled.set_pipeline(core, fresh.servo.pipeline)
+    compiled.set_table(core, fresh.interpolator)
+    compiled.load_state(core, fresh.servo, fresh.interpolator)
+    tau, current = np.zeros((cycles, 6)), np.zeros((cycles, 6))
+    start = {}
+
+    def chunk():
+        core.state, core.lost = start["state"], start["lost"]
+        done, status, _ = module.run_recorded(core, **inputs, tau=tau, current=current)
+        if done != cycles:
+            raise SafetyStop(f"the timed chunk stopped after {done} cycles ({status})")
+
+    def mark():
+        """Take the core's present state as the one each chunk starts from."""
+        start["state"], start["lost"] = module.State(core.state), core.lost
+
+    chunk.mark = mark
+    return core, chunk
+
+
 def measure_compiled_cycle(repeats: int = 7, cycles: int = 2000) -> dict:
     """Microseconds per 2-DOF servo cycle of the compiled core (forcer._core; the plate
     press's simplified law) on the same KinematicArm, sensor load and answered Parallel
@@ -160,7 +188,6 @@ def measure_compiled_cycle(repeats: int = 7, cycles: int = 2000) -> dict:
     the history in Python around the compiled cycle). ConfigError if the core is not built."""
     from forcer.backend import backend, compiled_core
     from forcer.coordinator import compiled
-    from forcer.errors import SafetyStop
     from forcer.hardware.replay import RecordingArm, RecordingParallel
     from forcer.organizer.runner import build
     from forcer.organizer.scenario import load_run_config
@@ -184,19 +211,8 @@ def measure_compiled_cycle(repeats: int = 7, cycles: int = 2000) -> dict:
     inputs = compiled.chunk_inputs(module, servo.hw.recording, servo.parallel.answers,
                                    servo.config.clock, cycles)
     fresh = built_on("python")
-    core = compiled.build_core(module, fresh.servo)
-    compiled.set_pipeline(core, fresh.servo.pipeline)
-    compiled.set_table(core, fresh.interpolator)
-    compiled.load_state(core, fresh.servo, fresh.interpolator)
-    start, start_lost = module.State(core.state), core.lost
-    tau, current = np.zeros((cycles, 6)), np.zeros((cycles, 6))
-
-    def chunk():
-        core.state, core.lost = start, start_lost
-        done, status, _ = module.run_recorded(core, **inputs, tau=tau, current=current)
-        if done != cycles:
-            raise SafetyStop(f"the timed chunk stopped after {done} cycles ({status})")
-
+    core, chunk = _recorded_chunk(module, fresh, inputs, cycles)
+    chunk.mark()
     seam = built_on("compiled")
     try:
         return {"cycle_us": median_us(chunk, repeats) / cycles,
@@ -215,7 +231,6 @@ def measure_compiled_six_dof_cycle(repeats: int = 7, cycles: int = 2000) -> floa
     core's state set back before each chunk). ConfigError if the core is not built."""
     from forcer.backend import backend, compiled_core
     from forcer.coordinator import compiled
-    from forcer.errors import SafetyStop
     from forcer.hardware.replay import RecordingArm
     from forcer.organizer.runner import build
     from forcer.organizer.scenario import load_run_config
@@ -229,20 +244,9 @@ def measure_compiled_six_dof_cycle(repeats: int = 7, cycles: int = 2000) -> floa
     servo.run_impedance(recorded.interpolator, cycles)
     inputs = compiled.chunk_inputs(module, servo.hw.recording, [], servo.config.clock, cycles)
     fresh = build(config, hardware=_kinematic_arm(config), backend="python")
-    core = compiled.build_core(module, fresh.servo)
-    compiled.set_pipeline(core, fresh.servo.pipeline)
-    compiled.set_table(core, fresh.interpolator)
-    compiled.load_state(core, fresh.servo, fresh.interpolator)
+    core, chunk = _recorded_chunk(module, fresh, inputs, cycles)
     core.six_dof.y0_m, core.six_dof.R0_W = fresh.servo.six_dof_target(inputs["q_hold_rad"])
-    start, start_lost = module.State(core.state), core.lost
-    tau, current = np.zeros((cycles, 6)), np.zeros((cycles, 6))
-
-    def chunk():
-        core.state, core.lost = start, start_lost
-        done, status, _ = module.run_recorded(core, **inputs, tau=tau, current=current)
-        if done != cycles:
-            raise SafetyStop(f"the timed chunk stopped after {done} cycles ({status})")
-
+    chunk.mark()
     try:
         return median_us(chunk, repeats) / cycles
     finally:
