@@ -55,6 +55,28 @@ def _loop_steps_per_s(built, seconds: float) -> float:
     return done * steps_per_cycle / (time.perf_counter() - start)
 
 
+def loop_ratio(overrides, loop: str, seconds: float) -> tuple:
+    """(bare steps/s, loop steps/s, median ratio loop/bare, contacts) of one loop on the
+    plate press with ``overrides``, in BLOCKS blocks, each between two bare blocks."""
+    built = _built(overrides, loop)
+    _loop_steps_per_s(built, 0.3)                     # onto the plate, warm
+    plant = built.servo.hw.plant if loop != "compiled, cycle by cycle" \
+        else built.servo.hw.arm.plant
+    bare = mujoco.MjData(plant.model)
+    seconds = seconds / BLOCKS / (4 if loop == "python" else 1)
+    pairs = []
+    for _ in range(BLOCKS):
+        mujoco.mj_copyData(bare, plant.model, plant.data)   # the loop's state now
+        before = bare_steps_per_s(plant.model, bare, seconds / 2)
+        through = _loop_steps_per_s(built, seconds)
+        mujoco.mj_copyData(bare, plant.model, plant.data)
+        after = bare_steps_per_s(plant.model, bare, seconds / 2)
+        pairs.append((0.5 * (before + after), through))
+    built.servo.parallel.close()
+    b, t = (float(np.median(v)) for v in zip(*pairs))
+    return b, t, float(np.median([t / b for b, t in pairs])), plant.data.ncon
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=4.0,
@@ -64,25 +86,9 @@ def main() -> None:
           f"{'ratio':>7s}")
     for case, overrides in CASES.items():
         for loop in LOOPS:
-            built = _built(overrides, loop)
-            _loop_steps_per_s(built, 0.3)                     # onto the plate, warm
-            plant = built.servo.hw.plant if loop != "compiled, cycle by cycle" \
-                else built.servo.hw.arm.plant
-            bare = mujoco.MjData(plant.model)
-            seconds = args.seconds / BLOCKS / (4 if loop == "python" else 1)
-            pairs = []
-            for _ in range(BLOCKS):
-                mujoco.mj_copyData(bare, plant.model, plant.data)   # the loop's state now
-                before = bare_steps_per_s(plant.model, bare, seconds / 2)
-                through = _loop_steps_per_s(built, seconds)
-                mujoco.mj_copyData(bare, plant.model, plant.data)
-                after = bare_steps_per_s(plant.model, bare, seconds / 2)
-                pairs.append((0.5 * (before + after), through))
-            b, t = (float(np.median(v)) for v in zip(*pairs))
-            ratio = float(np.median([t / b for b, t in pairs]))
+            b, t, ratio, contacts = loop_ratio(overrides, loop, args.seconds)
             print(f"{case:6s} {loop:26s} {b:13.0f} {t:13.0f} {ratio:6.3f}x   "
-                  f"(contacts: {plant.data.ncon})")
-            built.servo.parallel.close()
+                  f"(contacts: {contacts})")
 
 
 if __name__ == "__main__":

@@ -14,7 +14,9 @@ ratio is printed.
 
 This is the Python arm interface (the per-cycle path: the Python backend, and any wrapped
 arm). On the compiled backend the plain simulated arm's devices run in C++ inside the closed
-loop (cpp/chunk.cpp); benchmarks/loop.py times that whole loop against bare mj_step.
+loop (cpp/chunk.cpp): the last row is that whole loop at 7 ms interrupts (the 14 ms servo of
+benchmarks/loop.py, devices, servo cycle and history together) against bare mj_step, as an
+overhead (bare over loop).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import time
 
 import numpy as np
 
+from loop import CASES, loop_ratio
 from timing import bare_steps_per_s
 
 from forcer import Puma560
@@ -88,12 +91,20 @@ def main() -> None:
             _interface_steps_per_s(settled, hold, 0.2)
             # alternate short blocks of each, so a change in the machine's speed during the
             # measurement (other processes, clock scaling) reaches both alike
-            pairs = [(bare_steps_per_s(settled.plant.model, settled.plant.data, block), _interface_steps_per_s(arm, hold, block))
+            pairs = [(bare_steps_per_s(settled.plant.model, settled.plant.data, block),
+                      _interface_steps_per_s(arm, hold, block))
                      for block in [args.seconds / BLOCKS] * BLOCKS]
             bare, through = (float(np.median(v)) for v in zip(*pairs))
             ratio = float(np.median([b / t for b, t in pairs]))
             print(f"{label:30s} {interrupt_us / 1000:7.0f}ms {bare:13.0f} {through:11.0f} "
                   f"{ratio:8.2f}x   (contacts: {contacts})")
+    # the default (compiled) backend does not call this interface every interrupt: its loop
+    # in C++ does the devices' work there, with the servo cycle and the history as well
+    bare, through, ratio, contacts = loop_ratio(CASES["14 ms"], "compiled, loop in C++",
+                                                args.seconds)
+    print(f"{'the compiled backend (loop.py)':30s} {7:7.0f}ms {bare:13.0f} {through:11.0f} "
+          f"{1 / ratio:8.2f}x   (contacts: {contacts}; the devices, the 14 ms servo cycle and "
+          "the history in C++)")
 
 
 if __name__ == "__main__":
