@@ -667,11 +667,12 @@ class RefuelTask:
         c = self.config
         self._axial.append(self.axial_force())
         del self._axial[:-11]
-        steps = np.abs(np.diff(self._axial))
-        if int(np.sum(steps > c.chatter_step_N)) >= c.chatter_steps:
-            raise _Abort(f"the nozzle chatters on the port: the axial force jumped by more than "
-                         f"{c.chatter_step_N:g} N between 10 ms checks {int(np.sum(steps > c.chatter_step_N))} "
-                         f"times in 0.1 s (last {self._axial[-1]:.1f} N)")
+        jumps = int(np.sum(np.abs(np.diff(self._axial)) > c.chatter_step_N))
+        if jumps >= c.chatter_steps:
+            chunk_ms = 1000 * c.chunk_cycles * self.clock.servo_period_s
+            raise _Abort(f"the nozzle chatters on the port: the axial force jumped by more "
+                         f"than {c.chatter_step_N:g} N between {chunk_ms:g} ms checks {jumps} "
+                         f"times in {10 * chunk_ms:g} ms (last {self._axial[-1]:.1f} N)")
 
     def _insert(self) -> None:
         """Enter the bore under a light axial force. The squared-off port has no lead-in: a
