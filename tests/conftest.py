@@ -1,4 +1,5 @@
-"""Shared fixtures: the arms every model test runs against; the Hypothesis profiles."""
+"""Shared fixtures: the arms every model test runs against; the compiled core; the Hypothesis
+profiles."""
 
 import os
 
@@ -7,6 +8,7 @@ import pytest
 from hypothesis import settings
 
 from forcer import Puma560
+from forcer.backend import compiled_core, python_forced
 
 # Property tests: "ci" (the default) is the same examples every run, a few seconds per test;
 # HYPOTHESIS_PROFILE=fuzz tries many more, new ones every run (docs/fuzzing.md).
@@ -43,3 +45,15 @@ def random_q(rng, arm, n):
 def full_q(q23):
     """The six joint angles with joints 1, 4, 5, 6 at zero."""
     return np.array([0.0, q23[0], q23[1], 0.0, 0.0, 0.0])
+
+
+@pytest.fixture(scope="module")
+def core():
+    """The compiled module forcer._core; its tests skip only when FORCER_BACKEND=python asks
+    for the Python reference alone (CI runs them)."""
+    if python_forced():
+        pytest.skip("FORCER_BACKEND=python: the compiled core is not under test")
+    module = compiled_core()
+    assert module is not None, ("forcer._core is not built: `python3 -m pip install -e .` "
+                                "compiles it")
+    return module

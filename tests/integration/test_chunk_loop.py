@@ -15,7 +15,6 @@ Skipped only with FORCER_BACKEND=python.
 import numpy as np
 import pytest
 
-from forcer.backend import compiled_core, python_forced
 from forcer.coordinator import chunk
 from forcer.hardware.interface import ArmWrapper
 from forcer.organizer.runner import build, execute
@@ -45,13 +44,6 @@ RUNS = {
     "six-positive": ("six-dof-press", ["duration_s=2.0", "controller.force_term='positive'"],
                      True),
 }
-
-
-@pytest.fixture(scope="module")
-def core():
-    if python_forced():
-        pytest.skip("FORCER_BACKEND=python: the compiled core is not under test")
-    assert compiled_core() is not None, "forcer._core is not built"
 
 
 def _run(name, chunked, monkeypatch):

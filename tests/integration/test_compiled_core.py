@@ -13,7 +13,6 @@ module fails them.
 import numpy as np
 import pytest
 
-from forcer.backend import compiled_core, python_forced
 from forcer.coordinator import compiled
 from forcer.hardware.replay import RecordingArm, RecordingParallel, ReplayArm
 from forcer.organizer.runner import build, execute
@@ -42,17 +41,6 @@ SIX_ROTATIONAL = ("six-dof-rotational-press", ["duration_s=0.6"])
 STREAMS = {"press": (PRESS, []), "press-faults": (PRESS, [FAULTS]),
            "press-spike": (PRESS, [SPIKE]), "circle": (CIRCLE, []),
            "six-press": (SIX_PRESS, []), "six-rotational": (SIX_ROTATIONAL, [])}
-
-
-@pytest.fixture(scope="module")
-def core():
-    """The compiled module; skipped only when the Python backend is asked for."""
-    if python_forced():
-        pytest.skip("FORCER_BACKEND=python: the compiled core is not under test")
-    module = compiled_core()
-    assert module is not None, ("forcer._core is not built: `python3 -m pip install -e .` "
-                                "compiles it")
-    return module
 
 
 def _record(stream):
