@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from forcer.backend import backend as choose_backend, compiled_core
+from forcer.control.admittance6 import AdmittanceLaw
 from forcer.control.impedance import ImpedanceGains, full_law_torque, simplified_law_torque
 from forcer.control.impedance6 import (Gains6, SingularityRobustness, SixDofLaw,
                                        rotation_matrix)
@@ -48,6 +49,7 @@ __all__ = ["HISTORY_CHANNELS", "LAWS", "FRICTION_COMPENSATION", "PHASES", "Servo
            "ServoProcessor", "SixDofConfig", "check_six_dof", "servo_history"]
 
 LAWS = ("simplified", "full", "six-dof")
+REALISATIONS = ("torque", "admittance")     # of the six-DOF law (SixDofConfig.realisation)
 FRICTION_COMPENSATION = ("none", "coulomb-viscous", "stiction", "observer")
 PHASES = {"move": 0, "impedance": 1}
 _JOINTS = tuple(str(j) for j in range(1, 7))
@@ -118,6 +120,11 @@ class SixDofConfig:
         y_step_m: the held y set point is the start's plus this (m; a step in y).
         rotation_step_W_rad: the held orientation set point is exp([r]x) R_start with this
             rotation vector r (rad, world axes; a step in orientation).
+        realisation: "torque" (Hogan's law, eq. 3.20 in the operational-space form,
+            :mod:`forcer.control.impedance6`) or "admittance" (the same target impedance
+            integrated into a commanded pose held by a stiff joint loop with an integral,
+            :mod:`forcer.control.admittance6`; the joint loop's gains are ``joint_pd``).
+        integral_time_s: the admittance's joint integral time constant (admittance only).
     """
 
     gains: Gains6
@@ -125,8 +132,16 @@ class SixDofConfig:
     max_orientation_error_deg: float = 30.0
     y_step_m: float = 0.0
     rotation_step_W_rad: tuple = (0.0, 0.0, 0.0)
+    realisation: str = "torque"
+    integral_time_s: float = 0.1
 
     def __post_init__(self) -> None:
+        if self.realisation not in REALISATIONS:
+            raise ConfigError(f"six-dof realisation {self.realisation!r} is not allowed; "
+                              f"allowed: {', '.join(REALISATIONS)}")
+        if not (math.isfinite(self.integral_time_s) and self.integral_time_s > 0):
+            raise ConfigError(f"six-dof integral_time_s must be > 0 and finite, got "
+                              f"{self.integral_time_s!r}")
         if not 0 < self.max_orientation_error_deg <= 180:
             raise ConfigError(f"six-dof max_orientation_error_deg must be in (0, 180], got "
                               f"{self.max_orientation_error_deg!r}")
@@ -306,6 +321,13 @@ class ServoProcessor:
         self._six_dof = (None if config.six_dof is None else
                          SixDofLaw(model, config.six_dof.gains, config.force_term,
                                    config.six_dof.robustness))
+        self._admittance = None          # the six-DOF law's admittance realisation, if chosen
+        if config.six_dof is not None and config.six_dof.realisation == "admittance":
+            friction = model.friction_model
+            self._admittance = AdmittanceLaw(
+                self._six_dof, config.joint_pd, config.six_dof.integral_time_s,
+                np.maximum(friction.static_positive_Nm, -np.asarray(friction.static_negative_Nm)))
+        self._admittance_live = False    # its commanded pose carries on from the last cycle
         self.backend = choose_backend(backend)
         self._core = None                # the compiled 2-DOF cycle, built on first use
         self._core_calibration = None    # the calibration and table it holds
@@ -467,6 +489,7 @@ class ServoProcessor:
     # -- modes ----------------------------------------------------------------------------
     def _hold_cycle(self, q_ref) -> None:
         """One cycle of joint PD with gravity compensation towards q_ref (pose moves)."""
+        self._admittance_live = False
         q, qd = self._measure()
         self._read_force(q)
         g = self.model.gravity(q)
@@ -657,6 +680,9 @@ class ServoProcessor:
         steps."""
         law, six = self._six_dof, self.config.six_dof
         y0, R0 = self.six_dof_target(q_hold, hold_pose_W)
+        if self._admittance is not None:
+            self._run_admittance(interpolator, n_cycles, y0, R0)
+            return
         if self.backend == "compiled":
             core = self._compiled(interpolator)
             if self._observer is None:          # the whole cycle compiled (Servo2.cycle6)
@@ -675,6 +701,33 @@ class ServoProcessor:
             p0[0], p0[2] = x0
             v0_W[0], v0_W[2] = v0
             out = law.torque(q, qd, p0, R0, v0_W, self.F_int)
+            check_six_dof(out, limit, stop_mass)
+            tau = out.tau
+            self._add_friction(q, qd, tau, out.gravity_Nm)
+            self._send(tau, q, qd, planar.position(q[1:3]), x0, impedance, 0,
+                       interpolator.set_point_index, out.error_W)
+
+    def _run_admittance(self, interpolator: Interpolator, n_cycles: int, y0: float,
+                        R0: np.ndarray) -> None:
+        """:meth:`_run_six_dof` under the admittance realisation (Python on either backend):
+        the commanded pose carries on from the last cycle if that was one of its own, else it
+        starts at the arm's pose."""
+        law, six = self._admittance, self.config.six_dof
+        if not self._admittance_live:
+            law.reset(self.hw.read_encoders())
+            self._admittance_live = True
+        p0, v0_W = np.array([0.0, y0, 0.0]), np.zeros(6)
+        limit = np.radians(six.max_orientation_error_deg)
+        stop_mass = six.robustness.stop_mass_kg
+        planar, impedance, dt = self.planar, PHASES["impedance"], self._dt
+        self.phase = "impedance"
+        for _ in range(n_cycles):
+            q, qd = self._measure()
+            self._read_force(q)
+            x0, v0 = interpolator.next()
+            p0[0], p0[2] = x0
+            v0_W[0], v0_W[2] = v0
+            out = law.torque(q, qd, p0, R0, v0_W, self.F_int, dt)
             check_six_dof(out, limit, stop_mass)
             tau = out.tau
             self._add_friction(q, qd, tau, out.gravity_Nm)

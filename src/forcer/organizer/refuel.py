@@ -47,7 +47,9 @@ DESIGN_Q_DEG = (0.0, -120.0, 0.0, 0.0, 0.0, 0.0)
 # below the DLS's 500 kg. (A tilt the other way, q5 > 0, crosses q5 = 0 on the way up and
 # takes q3 below its -45 deg limit at the start.)
 DESIGN_Q6_DEG = (0.0, -120.0, 20.0, 0.0, -20.0, 0.0)
-LAWS = {"two-dof": "refuel-2dof.toml", "six-dof": "refuel-6dof.toml"}
+LAWS = {"two-dof": "refuel-2dof.toml", "six-dof": "refuel-6dof.toml",
+        "six-dof-torque": "refuel-6dof-torque.toml"}
+TABLE_LAWS = ("two-dof", "six-dof")      # refuel-elevation's columns (issue 12, item 3)
 DESIGN_DEPTH_M = 0.05
 START_ABOVE_M = 0.10          # the start pose: this far above the approach point
 JR3_LIMITS = (111.2, 111.2, 222.4, 8.473, 8.473, 8.473)      # Table 4.1: N, N m
@@ -70,7 +72,8 @@ def _split(overrides) -> tuple[list[str], dict, dict, str]:
     """(run-config overrides, task settings, port errors, law) from ``key=value`` items:
     ``task.<field>`` goes to RefuelConfig, the ``task.<PORT_ERRORS key>`` to the true
     scene (the estimate stays the nominal installation), ``task.law`` picks the task file
-    (two-dof: refuel-2dof.toml, six-dof: refuel-6dof.toml)."""
+    (two-dof: refuel-2dof.toml, six-dof: refuel-6dof.toml, the six-DOF law realised by
+    admittance; six-dof-torque: refuel-6dof-torque.toml, by torque)."""
     import tomllib
 
     run, task, errors, law = [], {}, dict.fromkeys(PORT_ERRORS, 0.0), "two-dof"
@@ -344,6 +347,7 @@ def _summary(config, task_config, port, result, stop, errors, out, wall_s) -> di
     success = bool(task_success and simulation is not None and simulation["seated"] and within)
     return {
         "kind": "experiment", "name": "refuel", "law": config.law,
+        "six_dof_realisation": None if config.six_dof is None else config.six_dof.realisation,
         "success": success,
         "task_completed": task_success,
         "elevation_error_deg": errors["elevation_error_deg"],
@@ -415,7 +419,8 @@ def write_timeline_figure(out: Path) -> Path:
     summary = json.loads((Path(out) / "summary.json").read_text())
     verdict = "success" if summary.get("success") else "no success"
     abort = summary.get("abort")
-    law = "six-DOF" if summary.get("law") == "six-dof" else "2-DOF"
+    law = (f"six-DOF ({summary.get('six_dof_realisation')})" if summary.get("law") == "six-dof"
+           else "2-DOF")
     fig.suptitle(f"refuel, {law} law, {_errors_text(summary.get('port_error') or {})}: "
                  f"{verdict}" + (f" (abort in {abort['phase']}: {abort['reason']})"
                                  if abort else ""), fontsize=9)
@@ -473,7 +478,7 @@ def elevation_trials(seed: int, trials: int) -> list[tuple[float, int, list[str]
 def _table_settings(overrides) -> tuple[int, int, tuple, list[str]]:
     """(trials, seed, laws, the other overrides): ``trials=N`` and ``seed=S`` (defaults 10
     and 1), ``task.law=L`` for one law only (default: both, side by side)."""
-    trials, seed, laws, rest = 10, 1, tuple(LAWS), []
+    trials, seed, laws, rest = 10, 1, TABLE_LAWS, []
     for item in overrides:
         key, _, text = item.partition("=")
         if key in ("trials", "seed"):
@@ -495,7 +500,7 @@ def validate_elevation(overrides) -> None:
         refuel_setup([*rest, f"task.law={law}"])
 
 
-LAW_NAMES = {"two-dof": "2-DOF", "six-dof": "six-DOF"}
+LAW_NAMES = {"two-dof": "2-DOF", "six-dof": "six-DOF", "six-dof-torque": "six-DOF (torque)"}
 
 
 def refuel_elevation(out: Path, overrides, progress=None) -> dict:

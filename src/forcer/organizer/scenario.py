@@ -55,6 +55,9 @@ Schema (defaults in brackets)::
     damping_mass_kg = 500.0           # DLS starts past this effective Cartesian mass
     stop_mass_kg = 1e5                # manipulability stop; 0: off
     max_orientation_error_deg = 30.0  # orientation-error stop
+    realisation = "torque"            # torque (eq. 3.20) | admittance (forcer.control.admittance6:
+                                      # the same impedance as a commanded pose, joint PD + integral)
+    integral_time_s = 0.1             # admittance: the joint integral's time constant
     [trajectory]
     kind = "hold"                     # hold | step | linear | circular | csv
     csv = "path.csv"                  # kind csv: columns x_m,z_m[,vx_m_s,vz_m_s]
@@ -164,7 +167,8 @@ class RunConfig:
                 "stop_mass_kg": six.robustness.stop_mass_kg,
                 "max_orientation_error_deg": six.max_orientation_error_deg,
                 "y_step_m": six.y_step_m,
-                "rotation_step_W_rad": list(six.rotation_step_W_rad)}
+                "rotation_step_W_rad": list(six.rotation_step_W_rad),
+                "realisation": six.realisation, "integral_time_s": six.integral_time_s}
         return {"source": self.source, "overrides": list(self.overrides),
                 "document": self.document, "resolved": resolved}
 
@@ -363,7 +367,7 @@ def _six_dof(t: TomlTable, gains: ImpedanceGains):
     import numpy as np
 
     from forcer.control.impedance6 import Gains6, SingularityRobustness, rotation_matrix
-    from forcer.coordinator.servo import SixDofConfig
+    from forcer.coordinator.servo import REALISATIONS, SixDofConfig
 
     frame = _choice(t, "task_frame", ("world", "tool", "fixed"), "world")
     R_WF = None
@@ -397,9 +401,12 @@ def _six_dof(t: TomlTable, gains: ImpedanceGains):
         stop_mass_kg=stop if stop > 0 else None)
     limit = t.number("max_orientation_error_deg", low=0.0, high=180.0, low_open=True,
                      default=30.0)
+    realisation = _choice(t, "realisation", REALISATIONS, "torque")
+    integral_time = t.number("integral_time_s", low=0.0, high=100.0, low_open=True, default=0.1)
     t.finish()
     try:
-        return SixDofConfig(Gains6(K, B, M, frame, R_WF), robustness, limit)
+        return SixDofConfig(Gains6(K, B, M, frame, R_WF), robustness, limit,
+                            realisation=realisation, integral_time_s=integral_time)
     except ConfigError as exc:
         raise ConfigError(f"{t.file}: controller.six_dof: {exc}") from None
 

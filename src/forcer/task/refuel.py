@@ -125,11 +125,13 @@ _RANGES = {
     "jam_progress_m": (0.0, 0.01), "align_gain_rad_per_Nm_s": (0.0, 10.0),
     "align_rate_deg_s": (0.1, 90.0), "align_limit_deg": (0.0, 20.0),
     "chatter_step_N": (1.0, 200.0), "chatter_steps": (1, 50),
+    "search_step_m": (0.0001, 0.01), "search_steps": (0, 50), "search_range_m": (0.0, 0.05),
 }
 _TIMEOUT_RANGE = (0.1, 600.0)
 TRIM_ROUNDS = 3               # six-DOF law: orientation trims at the approach point ...
 TRIM_SETTLE_S = 0.4           # ... and the settling time before each
 CONTACT_BAND_M = 0.012        # CONTACT counts only within this of the expected ramp surface
+ENTERED_M = 0.003             # INSERT: past this depth the nozzle is in the bore (six-DOF law)
 
 
 @dataclass(frozen=True)
@@ -172,7 +174,12 @@ class RefuelConfig:
             sensor's axes, :meth:`RefuelTask.sensor_moment`), below the JR3's 8.473 N m.
         jam_window_s, jam_progress_m: a jam is less progress than this over the window
             (under the six-DOF law, while x0 is at its force cap: see ``_pressing``).
-        search_offsets_m: INSERT's search: the shifts across the axis tried after a jam.
+        search_offsets_m: INSERT's search under the 2-DOF law: the shifts across the axis
+            (along ``down``, in the arm's plane) tried after a jam.
+        search_step_m, search_steps, search_range_m: INSERT's search under the six-DOF law
+            (:meth:`RefuelTask._search_across`): the first step away from where the face
+            touches the rim, halved when the touch changes side; at most this many steps and
+            this far across from where the search started.
         align_gain_rad_per_Nm_s, align_rate_deg_s, align_limit_deg: six-DOF law only: in the
             bore (INSERT past 5 mm deep, PUSH) the held orientation turns the way the contact
             moment turns the nozzle, at this gain times the moment across the nozzle (capped
@@ -215,13 +222,16 @@ class RefuelConfig:
     jam_window_s: float = 0.3
     jam_progress_m: float = 0.002
     search_offsets_m: tuple = (0.001, -0.001, 0.002, -0.002)
+    search_step_m: float = 0.002
+    search_steps: int = 16
+    search_range_m: float = 0.016
     align_gain_rad_per_Nm_s: float = 0.25
     align_rate_deg_s: float = 20.0
     align_limit_deg: float = 8.0
     chatter_step_N: float = 12.0
     chatter_steps: int = 3
     timeouts_s: dict = field(default_factory=lambda: {
-        "APPROACH": 12.0, "CONTACT": 8.0, "SLIDE": 20.0, "INSERT": 8.0, "PUSH": 8.0,
+        "APPROACH": 12.0, "CONTACT": 8.0, "SLIDE": 20.0, "INSERT": 16.0, "PUSH": 8.0,
         "LATCH": 4.0, "DISCONNECT": 10.0, "RETRACT": 12.0})
 
     def __post_init__(self) -> None:
@@ -279,6 +289,43 @@ class RefuelResult:
 
 class _Abort(Exception):
     """A guard failed or a phase timed out (internal to the state machine)."""
+
+
+class _AcrossSearch:
+    """The six-DOF law's search across the port axis at the mouth: the touch points of the
+    present try (across the axis, from the tip), and per search direction (the estimate's
+    ``side``, across the slipway, then its ``down``) the step, halved when the touch changes
+    side along it."""
+
+    def __init__(self, step_m: float) -> None:
+        self.shift = np.zeros(3)           # the estimate's move so far (m, world)
+        self.centred = False               # the estimate moved onto the tip past the mouth
+        self._touches: list = []
+        self._step = [step_m, step_m]      # side, down
+        self._last = [0.0, 0.0]            # the last move's sign along each
+
+    def touched(self, point_W_m) -> None:
+        if point_W_m is not None:
+            self._touches.append(point_W_m)
+
+    def next_move(self, side, down) -> np.ndarray | None:
+        """The estimate's next move, away from the mean touch point of this try: along
+        ``side`` where the touch is 2 mm or more off the axis that way (the port off across
+        the slipway: the face rests on the rim beside the bore), else along ``down`` (a face
+        low or high on the bore, or tilted to it by the elevation error: its edge on the
+        rim); None when the touches average to within 2 mm of the axis both ways."""
+        mean = np.mean(self._touches, axis=0) if self._touches else np.zeros(3)
+        self._touches = []
+        for k, axis in enumerate((side, down)):
+            along = float(mean @ axis)
+            if abs(along) < 0.002:
+                continue
+            away = -math.copysign(1.0, along)
+            if self._last[k] and away != self._last[k]:
+                self._step[k] /= 2
+            self._last[k] = away
+            return self._step[k] * away * np.asarray(axis, dtype=float)
+        return None
 
 
 class RefuelTask:
@@ -677,35 +724,93 @@ class RefuelTask:
     def _insert(self) -> None:
         """Enter the bore under a light axial force. The squared-off port has no lead-in: a
         jam at the mouth (no depth gained over the jam window) starts a search, backing off
-        and trying again with the nozzle shifted across the axis, in the order of
-        ``search_offsets_m``; when they are used up, the task aborts."""
-        c, p = self.config, self.port
+        4 mm and trying again with the nozzle shifted across the axis: under the 2-DOF law
+        in the order of ``search_offsets_m`` (along ``down``: y is not commanded), under the
+        six-DOF law away from where the face touches the rim (:meth:`_search_across`). When
+        the search is used up, the task aborts."""
+        c = self.config
         offsets = list(c.search_offsets_m)
         offset, tries = 0.0, 0
+        search = _AcrossSearch(c.search_step_m)
         while True:
             self._timed_out()
             pressing = self._pressing(self._feed(c.insert_force_N, c.insert_speed_m_s, offset))
             self._check_limits()
             if self.depth() < 0.005:
                 self._check_chatter()
+            if self.six_dof and self.depth() > ENTERED_M and not search.centred:
+                self._centre_on_tip(search)
             if self.depth() > 0.005:
                 self._align()
             if self.depth() >= c.entry_depth_m:
                 self.result.events["entered"] = {"time_s": self.t, "depth_m": self.depth(),
                                                  "search_steps": tries,
-                                                 "across_offset_m": offset}
+                                                 "across_offset_m": offset,
+                                                 "search_shift_W_m": search.shift.tolist()}
                 return
+            if self.six_dof and pressing:
+                search.touched(self.contact_point())
             if self._jammed(pressing):
-                if not offsets:
-                    raise _Abort(f"jammed at the mouth after {tries} search steps: depth "
-                                 f"{1000 * self.depth():.1f} mm, axial force "
-                                 f"{self.axial_force():.1f} N")
-                offset, tries = offsets.pop(0), tries + 1
+                where = (f"depth {1000 * self.depth():.1f} mm, axial force "
+                         f"{self.axial_force():.1f} N")
+                if self.six_dof:
+                    self._search_across(search, tries, where)
+                elif offsets:
+                    offset = offsets.pop(0)
+                else:
+                    raise _Abort(f"jammed at the mouth after {tries} search steps: {where}")
+                tries += 1
+                p = self.port
                 back = p.mouth + (self.depth() - 0.004) * p.u + offset * p.down + self._swing
                 for _ in range(max(1, round(0.3 / (c.chunk_cycles * self.clock.servo_period_s)))):
                     self._drive(self._step_towards(back, c.insert_speed_m_s))
                 self._depths = []
                 self._axial = []
+
+    def contact_point(self):
+        """Where the nozzle's face touches, across the estimated axis u from the tip (m,
+        world), or None without a clear touch. An axial push F_a at a point c of the face
+        has the moment M = F_a c x u about the tip (F_int's moment), so c = u x M / F_a
+        across the axis; a push under 1 N says nothing."""
+        u, F_a = self.port.u, self.axial_force()
+        if F_a < 1.0:
+            return None
+        c = np.cross(u, self.M) / F_a
+        return c - (c @ u) * u
+
+    def _centre_on_tip(self, search: "_AcrossSearch") -> None:
+        """Six-DOF law, the nozzle past the mouth: the bore is where the tip is, so the
+        estimate's axis moves across onto the tip (x0 then asks for no side force from a
+        search step that went past the bore's axis, or from the estimate's own error across
+        it; the bore's walls guide the nozzle from here, the alignment turns it)."""
+        p = self.port
+        rel = self.x_law - p.mouth
+        move = rel - (rel @ p.u) * p.u
+        search.shift += move
+        search.centred = True
+        self.port = replace(p, mouth_W_m=tuple(p.mouth + move), lip_W_m=tuple(p.lip + move))
+
+    def _search_across(self, search: "_AcrossSearch", tries: int, where: str) -> None:
+        """The six-DOF law's search after a jam at the mouth: the face rests on the port's
+        rim on the side away from the bore, so the port estimate moves away from the mean
+        touch point of the jam by the search step, across the slipway or else in height
+        (:meth:`_AcrossSearch.next_move`), the step halved whenever the touch changes side
+        (a bisection onto the bore); the law carries the nozzle across (the admittance
+        realisation puts it there through the joints' friction; the torque realisation
+        moves joint 1 only past its breakaway). Aborts past ``search_steps`` steps or
+        ``search_range_m`` across, or without a touch off the axis."""
+        c, p = self.config, self.port
+        if tries >= c.search_steps:
+            raise _Abort(f"jammed at the mouth after {tries} search steps: {where}")
+        move = search.next_move(p.side, p.down)
+        if move is None:
+            raise _Abort(f"jammed at the mouth with no touch off the axis to search away "
+                         f"from after {tries} search steps: {where}")
+        if np.linalg.norm(search.shift + move) > c.search_range_m:
+            raise _Abort(f"jammed at the mouth: the search across used up its "
+                         f"{1000 * c.search_range_m:g} mm after {tries} steps: {where}")
+        search.shift += move
+        self.port = replace(p, mouth_W_m=tuple(p.mouth + move), lip_W_m=tuple(p.lip + move))
 
     def _push(self) -> None:
         c, p = self.config, self.port
