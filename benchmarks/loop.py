@@ -56,8 +56,9 @@ def _loop_steps_per_s(built, seconds: float) -> float:
 
 
 def loop_ratio(overrides, loop: str, seconds: float) -> tuple:
-    """(bare steps/s, loop steps/s, median ratio loop/bare, contacts) of one loop on the
-    plate press with ``overrides``, in BLOCKS blocks, each between two bare blocks."""
+    """(bare steps/s, loop steps/s, median ratio loop/bare, contacts, plant steps per servo
+    cycle) of one loop on the plate press with ``overrides``, in BLOCKS blocks, each between
+    two bare blocks."""
     built = _built(overrides, loop)
     _loop_steps_per_s(built, 0.3)                     # onto the plate, warm
     plant = built.servo.hw.plant if loop != "compiled, cycle by cycle" \
@@ -73,8 +74,10 @@ def loop_ratio(overrides, loop: str, seconds: float) -> tuple:
         after = bare_steps_per_s(plant.model, bare, seconds / 2)
         pairs.append((0.5 * (before + after), through))
     built.servo.parallel.close()
+    clock = built.servo.config.clock
     b, t = (float(np.median(v)) for v in zip(*pairs))
-    return b, t, float(np.median([t / b for b, t in pairs])), plant.data.ncon
+    return (b, t, float(np.median([t / b for b, t in pairs])), plant.data.ncon,
+            clock.servo_us // clock.base_tick_us)
 
 
 def main() -> None:
@@ -86,7 +89,7 @@ def main() -> None:
           f"{'ratio':>7s}")
     for case, overrides in CASES.items():
         for loop in LOOPS:
-            b, t, ratio, contacts = loop_ratio(overrides, loop, args.seconds)
+            b, t, ratio, contacts, _ = loop_ratio(overrides, loop, args.seconds)
             print(f"{case:6s} {loop:26s} {b:13.0f} {t:13.0f} {ratio:6.3f}x   "
                   f"(contacts: {contacts})")
 

@@ -1,10 +1,14 @@
 """Microseconds per servo cycle and per piece of it, beside the thesis's PDP-11/73 (Table 5.3)
 as speed-up ratios, and the servo cycle's cost in bare ``mj_step`` calls of the same scene
-measured in the same run. Goal on this machine: a total of at most 50 us (the Python path;
-the compiled core is to reach 5 steps' worth). Then the compiled core's 2-DOF cycle (the
-cycle alone, and a whole servo cycle on the compiled backend) as ratios to that Python
-total, and the six-DOF law's servo cycle (the six-dof-press scenario; Python path, and
-with the law compiled) and the law alone on both backends, all measured in the same run.
+measured in the same run: the rows are the Python reference path's (FORCER_BACKEND=python).
+Goal on this machine (issue 9): a total of at most 50 us for the servo cycle a run uses, the
+default backend's: the compiled core's closed loop (benchmarks/loop.py's plate press at a
+1 ms servo, the loop in C++), its wall time per servo cycle less its plant steps' bare
+mj_step time measured beside it (the simulated devices' interrupt work included, which the
+thesis's hardware did). Then the compiled core's 2-DOF cycle (the cycle alone, and a whole
+servo cycle on the compiled backend called from Python) as ratios to the Python total, and
+the six-DOF law's servo cycle (the six-dof-press scenario; Python path, and with the law
+compiled) and the law alone on both backends, all measured in the same run.
 
     python3 benchmarks/servo.py [--repeats 15]
 """
@@ -12,6 +16,8 @@ with the law compiled) and the law alone on both backends, all measured in the s
 from __future__ import annotations
 
 import argparse
+
+from loop import CASES, LOOPS, loop_ratio
 
 from forcer.organizer.timing import (measure_compiled_cycle, measure_compiled_six_dof_cycle,
                                      measure_servo_timing, measure_six_dof_cycle,
@@ -25,8 +31,13 @@ def main() -> None:
     result = measure_servo_timing(repeats)
     print(timing_table(result))
     total = result["rows_us"]["total"]
-    print(f"\ntotal {total:.1f} us against the goal of 50 us: "
-          f"{'met' if total <= 50 else 'NOT met'} ({total / 50:.2f} of it)")
+    bare, through, _, _, steps = loop_ratio(CASES["1 ms"], LOOPS[0], 4.0)
+    default = steps * (1.0 / through - 1.0 / bare) * 1e6
+    print(f"\ntotal on the default backend (the plate press's closed loop in C++ at a 1 ms "
+          f"servo, per servo cycle beyond its {steps} bare mj_step(s) of "
+          f"{1e6 / bare:.1f} us): {default:.1f} us against the goal of 50 us: "
+          f"{'met' if default <= 50 else 'NOT met'} ({default / 50:.2f} of it); "
+          f"the Python reference's total {total:.1f} us ({total / default:.1f}x it)")
     core = measure_compiled_cycle(repeats)
     cycle, servo = core["cycle_us"], core["servo_us"]
     print(f"compiled 2-DOF cycle (forcer._core, the cycle alone over recorded inputs): "

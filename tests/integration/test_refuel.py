@@ -105,8 +105,9 @@ def test_the_slide_finds_the_lip_of_a_port_off_along_the_slipway(tmp_path):
 
 @pytest.mark.slow
 def test_six_dof_refuel_seats_the_nozzle_with_the_wrist_off_the_singularity(tmp_path):
-    """The same task under the six-DOF law (task.law=six-dof, refuel-6dof.toml): judged from
-    the simulation as the 2-DOF run, and the wrist stays far from q5 = 0 all the way."""
+    """The same task under the six-DOF law (task.law=six-dof, refuel-6dof.toml: realised by
+    admittance): judged from the simulation as the 2-DOF run, and the wrist stays far from
+    q5 = 0 all the way."""
     summary = refuel(tmp_path, ["task.law=six-dof"], video_frames=0)
     depth, radial, params, poppet = _deepest_seat(tmp_path)
     seated = params.port_depth_m + params.poppet_stroke_m - params.latch_margin_m
@@ -122,11 +123,11 @@ def test_six_dof_refuel_seats_the_nozzle_with_the_wrist_off_the_singularity(tmp_
     assert [e["phase"] for e in summary["timeline"]] == [
         "APPROACH", "CONTACT", "SLIDE", "INSERT", "PUSH", "LATCH", "DISCONNECT", "RETRACT"]
     assert q5.max() < -10.0       # 10 deg or more from q5 = 0: effective mass 103 kg at most
-    # the held orientation was trimmed in free space: the soft rotation drooped 1.7 deg at
-    # the approach point (the model's gravity error through the tool's lever), and seated
-    # the nozzle lies within 1 deg of the bore (0.55 deg measured)
+    # at the approach point the tool holds its orientation (the joint integral takes out the
+    # model's gravity error, which made the torque form droop 1.7 deg there), and seated the
+    # nozzle lies within 1 deg of the bore
     trim = summary["events"]["orientation_trim"]
-    assert abs(trim["error_before_deg"]) > 1.0 and abs(trim["error_at_last_trim_deg"]) < 0.5
+    assert abs(trim["error_before_deg"]) < 0.2
     assert summary["criteria"]["simulation"]["axis_misalignment_deg"] < 1.0
 
 
@@ -153,13 +154,38 @@ def test_six_dof_refuel_turns_the_nozzle_onto_a_port_4_deg_off(tmp_path):
 
 
 @pytest.mark.slow
+def test_six_dof_refuel_finds_a_port_9_mm_off_across_the_slipway_by_touch(tmp_path):
+    """The port 9 mm off across the slipway, 5 mm along it, 1.7 deg in azimuth and -0.6 deg
+    in elevation (one of the sweep's draws): the face lands on the stave ring; the search
+    moves the estimate away from where the face touches, halving its step at each change
+    of side, the admittance carries the nozzle across through joint 1's friction, and the
+    nozzle seats, judged from the simulation."""
+    summary = refuel(tmp_path, ["task.law=six-dof", "task.port_dx_m=-0.005",
+                                "task.port_dy_m=-0.009", "task.azimuth_error_deg=1.7",
+                                "task.elevation_error_deg=-0.6"], video_frames=0)
+    depth, radial, params, poppet = _deepest_seat(tmp_path)
+    seated = params.port_depth_m + params.poppet_stroke_m - params.latch_margin_m
+    entered = summary["events"]["entered"]
+    print(f"\nrefuel six-dof dy -9 mm: {entered['search_steps']} search steps, estimate moved "
+          f"{1000 * np.array(entered['search_shift_W_m'])} mm; deepest {1000 * depth:.2f} mm, "
+          f"radial {1000 * radial:.2f} mm")
+    assert entered["search_steps"] >= 3
+    assert abs(entered["search_shift_W_m"][1] + 0.009) < 0.002     # onto the true port
+    assert summary["success"] and summary["criteria"]["simulation"]["seated"]
+    assert depth >= seated - 0.001 and radial <= NOZZLE_CLEARANCE_M + 0.0005
+    assert latch_engaged(params, poppet)
+    assert summary["criteria"]["within_jr3_limits"]
+
+
+@pytest.mark.slow
 def test_a_face_chattering_on_the_rim_is_a_safe_abort_not_a_coordinator_stop(tmp_path):
-    """The port 4 mm off across the slipway (no search reaches it: the face lands on the
-    stave ring) on the frictionless plant, six-DOF law: the face chatters on the rigid ring
-    (Hogan's force feedback along the port axis); before the task's chatter guard the
-    coordinator's force-step check stopped the arm (Fz +153 N between two samples); now the
-    task aborts on it, backs out and retreats, and nothing ever reached the JR3's limits."""
-    summary = refuel(tmp_path, ["task.law=six-dof", "plant.friction=none",
+    """The port 4 mm off across the slipway (the face lands on the stave ring) on the
+    frictionless plant, the six-DOF law's torque realisation (task.law=six-dof-torque): the
+    face chatters on the rigid ring (Hogan's force feedback along the port axis) before any
+    search; before the task's chatter guard the coordinator's force-step check stopped the
+    arm (Fz +153 N between two samples); now the task aborts on it, backs out and retreats,
+    and nothing ever reached the JR3's limits."""
+    summary = refuel(tmp_path, ["task.law=six-dof-torque", "plant.friction=none",
                                 "task.port_dy_m=0.004"], video_frames=0)
     abort = summary["abort"]
     print(f"\nrefuel six-dof dy 4 mm frictionless: abort in {abort['phase']}: {abort['reason']}")
@@ -170,11 +196,11 @@ def test_a_face_chattering_on_the_rim_is_a_safe_abort_not_a_coordinator_stop(tmp
 
 @pytest.mark.slow
 def test_a_six_dof_abort_in_the_bore_backs_out_under_joint_pd_and_retreats_safely(tmp_path):
-    """2 deg of azimuth error wedges the nozzle in PUSH under the six-DOF law (joint 1's
-    friction holds the yaw): the task's moment limit aborts, and the arm leaves the port
+    """2 deg of azimuth error wedges the nozzle in PUSH under the six-DOF law's torque
+    realisation (task.law=six-dof-torque: joint 1's friction holds the yaw): the task's moment limit aborts, and the arm leaves the port
     under joint PD along the tool's own axis (the law's force feedback would turn the wrist
     into the wedge until the coordinator's MAXFOR stop, as it did before), then retreats."""
-    summary = refuel(tmp_path, ["task.law=six-dof", "task.azimuth_error_deg=-2"],
+    summary = refuel(tmp_path, ["task.law=six-dof-torque", "task.azimuth_error_deg=-2"],
                      video_frames=0)
     abort = summary["abort"]
     print(f"\nrefuel six-dof azimuth -2 deg: abort in {abort['phase']}: {abort['reason']}")
@@ -189,7 +215,8 @@ def test_a_six_dof_abort_in_the_bore_backs_out_under_joint_pd_and_retreats_safel
 
 
 @pytest.mark.parametrize("item, said", [
-    ("task.law=rigid", "task.law = 'rigid' is not allowed; allowed: two-dof, six-dof"),
+    ("task.law=rigid", "task.law = 'rigid' is not allowed; allowed: two-dof, six-dof, "
+                       "six-dof-torque"),
     ("task.push_force_N=-1", "task.push_force_N = -1 is not allowed"),
     ("task.elevation_error_deg=12", "task.elevation_error_deg = 12 is not allowed"),
     ("controller.K_N_per_m=-1", "controller.K_N_per_m")])

@@ -132,6 +132,8 @@ TRIM_ROUNDS = 3               # six-DOF law: orientation trims at the approach p
 TRIM_SETTLE_S = 0.4           # ... and the settling time before each
 CONTACT_BAND_M = 0.012        # CONTACT counts only within this of the expected ramp surface
 ENTERED_M = 0.003             # INSERT: past this depth the nozzle is in the bore (six-DOF law)
+LATCH_SLACK_M = 0.003         # LATCH, six-DOF law: the estimate's depth may read this short ...
+LATCH_STILL_M = 0.0002        # ... of a nozzle that gains less than this over the hold
 
 
 @dataclass(frozen=True)
@@ -644,6 +646,11 @@ class RefuelTask:
         s_set = self.ramp_s()
         last_s, last_t = self.ramp_s(), self.t
         press = float(self.force_offset(c.slide_force_N, p.ramp_normal) @ p.ramp_normal)
+        # six-DOF law: x0 never leads the rim point down the ramp by more than asks for the
+        # insert force (a face that met the port's rim beside the bore pressed on it with
+        # 20-25 N while the stop was being timed, and the wrist wound up until the sensor
+        # saturated); the torque laws need the lead to push the joints through friction
+        lead = float(self.force_offset(c.insert_force_N, p.up_ramp) @ p.up_ramp)
         dt = c.chunk_cycles * self.clock.servo_period_s
         wall = math.tan(math.radians(p.axis_elevation_deg - p.ramp_deg))
         while True:
@@ -651,6 +658,8 @@ class RefuelTask:
             near_lip = self.ramp_s() <= c.lip_zone_m
             speed = c.lip_speed_m_s if near_lip else c.slide_speed_m_s
             s_set = max(s_set - speed * dt, -c.lip_search_m)
+            if self.six_dof:
+                s_set = max(s_set, self.ramp_s() - lead)
             # the normal force is held by the task too: x0's depth below the surface grows
             # while the measured force is short of the set value (integral action, bounded),
             # which takes out the law's steady errors (gravity model, friction)
@@ -738,8 +747,11 @@ class RefuelTask:
             self._check_limits()
             if self.depth() < 0.005:
                 self._check_chatter()
-            if self.six_dof and self.depth() > ENTERED_M and not search.centred:
-                self._centre_on_tip(search)
+            if self.six_dof and self.depth() > ENTERED_M:
+                move = self._centre_on_tip()
+                if not search.centred:
+                    search.shift += move
+                    search.centred = True
             if self.depth() > 0.005:
                 self._align()
             if self.depth() >= c.entry_depth_m:
@@ -753,6 +765,12 @@ class RefuelTask:
             if self._jammed(pressing):
                 where = (f"depth {1000 * self.depth():.1f} mm, axial force "
                          f"{self.axial_force():.1f} N")
+                # back off 4 mm along the axis, then across onto the next try (under the
+                # six-DOF law a nozzle moved across while still near the rim struck it
+                # with its side: the sensor saturated in one sample)
+                p, chunk_s = self.port, c.chunk_cycles * self.clock.servo_period_s
+                back = p.mouth + (self.depth() - 0.004) * p.u + offset * p.down + self._swing
+                last_offset = offset
                 if self.six_dof:
                     self._search_across(search, tries, where)
                 elif offsets:
@@ -760,10 +778,10 @@ class RefuelTask:
                 else:
                     raise _Abort(f"jammed at the mouth after {tries} search steps: {where}")
                 tries += 1
-                p = self.port
-                back = p.mouth + (self.depth() - 0.004) * p.u + offset * p.down + self._swing
-                for _ in range(max(1, round(0.3 / (c.chunk_cycles * self.clock.servo_period_s)))):
-                    self._drive(self._step_towards(back, c.insert_speed_m_s))
+                across = (self.port.mouth - p.mouth) + (offset - last_offset) * p.down
+                for target in (back, back + across):
+                    for _ in range(max(1, round(0.3 / chunk_s))):
+                        self._drive(self._step_towards(target, c.insert_speed_m_s))
                 self._depths = []
                 self._axial = []
 
@@ -778,17 +796,18 @@ class RefuelTask:
         c = np.cross(u, self.M) / F_a
         return c - (c @ u) * u
 
-    def _centre_on_tip(self, search: "_AcrossSearch") -> None:
-        """Six-DOF law, the nozzle past the mouth: the bore is where the tip is, so the
-        estimate's axis moves across onto the tip (x0 then asks for no side force from a
-        search step that went past the bore's axis, or from the estimate's own error across
-        it; the bore's walls guide the nozzle from here, the alignment turns it)."""
+    def _centre_on_tip(self) -> np.ndarray:
+        """Six-DOF law, the nozzle in the bore (INSERT past ENTERED_M, PUSH, LATCH), every
+        chunk: the bore is where the tip is, so the estimate's axis moves across onto the tip
+        and x0 asks for no side force, neither from a search step that went past the bore's
+        axis nor from the estimate's error in azimuth or elevation as the nozzle goes deeper
+        along the true axis (the bore's walls guide it, the alignment turns it). Returns the
+        estimate's move."""
         p = self.port
         rel = self.x_law - p.mouth
         move = rel - (rel @ p.u) * p.u
-        search.shift += move
-        search.centred = True
         self.port = replace(p, mouth_W_m=tuple(p.mouth + move), lip_W_m=tuple(p.lip + move))
+        return move
 
     def _search_across(self, search: "_AcrossSearch", tries: int, where: str) -> None:
         """The six-DOF law's search after a jam at the mouth: the face rests on the port's
@@ -819,6 +838,8 @@ class RefuelTask:
             self._timed_out()
             ramp = min(1.0, self._elapsed() / c.push_ramp_s) if c.push_ramp_s > 0 else 1.0
             force = c.insert_force_N + ramp * (c.push_force_N - c.insert_force_N)
+            if self.six_dof:
+                self._centre_on_tip()
             pressing = self._pressing(self._feed(force, c.insert_speed_m_s) and ramp >= 1.0)
             self._check_limits()
             self._align()
@@ -833,14 +854,30 @@ class RefuelTask:
     def _latch(self) -> None:
         c, p = self.config, self.port
         latched = p.poppet_depth_m + p.poppet_stroke_m - c.latch_tolerance_m
-        since = None
+        since, depths = None, []
         while True:
-            self._timed_out()
+            if self._elapsed() > c.timeouts_s["LATCH"]:
+                raise _Abort(f"LATCH timed out after {c.timeouts_s['LATCH']:g} s: depth "
+                             f"{1000 * self.depth():.2f} mm (latched from "
+                             f"{1000 * latched:.2f} mm), axial force {self.axial_force():.1f} N "
+                             f"(at least {0.85 * c.push_force_N:.1f} N)")
+            if self.six_dof:
+                self._centre_on_tip()
             self._feed(c.push_force_N, c.insert_speed_m_s)
             self._check_limits()
             # seated: deep enough by the estimate, and pressing with nearly the full push
-            # (more than the poppet's spring at full stroke), so the poppet is on its stop
-            if self.depth() >= latched and self.axial_force() >= 0.85 * c.push_force_N:
+            # (more than the poppet's spring at full stroke), so the poppet is on its stop.
+            # Under the six-DOF law the estimate's depth carries the port's errors in azimuth
+            # and elevation (the lip found on a slope that is not the estimate's): there the
+            # nozzle stopped for the hold with the full push, within LATCH_SLACK_M of it, is
+            # on the stop too (measured: 2.5 mm short by the estimate with the poppet at full
+            # stroke, at -2.4 deg elevation and -4 deg azimuth)
+            depths.append((self.t, self.depth()))
+            held = [d for t, d in depths if t <= self.t - c.latch_hold_s]
+            stopped = (self.six_dof and bool(held) and self.depth() >= latched - LATCH_SLACK_M
+                       and self.depth() - held[-1] < LATCH_STILL_M)
+            if (self.depth() >= latched or stopped) and \
+                    self.axial_force() >= 0.85 * c.push_force_N:
                 since = self.t if since is None else since
                 if self.t - since >= c.latch_hold_s:
                     self.result.events["latched"] = {"time_s": self.t, "depth_m": self.depth(),
