@@ -1,6 +1,7 @@
 """The refuelling sweep of issue 12: ``forcer sweep refuel --trials 50 --seed 1`` (the port's
 pose errors drawn within +-1 cm in x and y and +-4 deg in elevation and azimuth), six-DOF law
-by default, on the local process pool. Prints the wall time of the whole sweep, the success
+by default (its admittance realisation; ``--law six-dof-torque`` the torque form), on the
+local process pool. Prints the wall time of the whole sweep, the success
 rate, and the pool's speed-up as a ratio in the same run: the sum of the trials' own wall
 times over the sweep's wall time (at most the number of workers).
 
@@ -26,7 +27,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=50)
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--law", default="six-dof", choices=["six-dof", "two-dof"])
+    parser.add_argument("--law", default="six-dof", choices=["six-dof", "six-dof-torque",
+                                                             "two-dof"])
     parser.add_argument("--workers", type=int, default=None,
                         help="pool size (default: the machine's CPU count)")
     parser.add_argument("--keep", default=None, help="write the sweep here and keep it")

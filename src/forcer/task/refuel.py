@@ -117,6 +117,7 @@ _RANGES = {
     "lip_zone_m": (0.0, 0.1), "lip_speed_m_s": (0.001, 0.2), "lip_drop_m": (0.0005, 0.01),
     "lip_search_m": (0.0, 0.05), "search_offsets_m": (-0.01, 0.01),
     "insert_force_N": (0.5, 100.0), "insert_speed_m_s": (0.001, 0.2),
+    "mouth_speed_m_s": (0.001, 0.2),
     "entry_depth_m": (0.002, 0.1), "push_force_N": (1.0, 200.0),
     "push_ramp_s": (0.0, 10.0), "latch_tolerance_m": (0.0, 0.01),
     "latch_hold_s": (0.0, 5.0), "release_s": (0.0, 5.0), "pull_speed_m_s": (0.001, 0.2),
@@ -163,6 +164,9 @@ class RefuelConfig:
             it slid on has passed the lip and is dropping into the mouth.
         lip_search_m: SLIDE goes on this far past the estimated lip looking for it.
         insert_force_N, insert_speed_m_s: INSERT's axial force (at most) and feed speed.
+        mouth_speed_m_s: six-DOF law: INSERT's feed speed until the nozzle is past the mouth
+            (ENTERED_M deep): the admittance's stiff joint loop passes a face's strike on the
+            rim to the sensor (at 30 mm/s its Mx saturated in one sample).
         entry_depth_m: INSERT ends at this depth in the bore.
         push_force_N: PUSH's and LATCH's axial force, reached over ``push_ramp_s``.
         latch_tolerance_m: the latch counts as engaged within this of the full stroke.
@@ -211,6 +215,7 @@ class RefuelConfig:
     lip_search_m: float = 0.015
     insert_force_N: float = 12.0
     insert_speed_m_s: float = 0.03
+    mouth_speed_m_s: float = 0.01
     entry_depth_m: float = 0.025
     push_force_N: float = 60.0
     push_ramp_s: float = 1.0
@@ -743,7 +748,9 @@ class RefuelTask:
         search = _AcrossSearch(c.search_step_m)
         while True:
             self._timed_out()
-            pressing = self._pressing(self._feed(c.insert_force_N, c.insert_speed_m_s, offset))
+            speed = (min(c.insert_speed_m_s, c.mouth_speed_m_s)
+                     if self.six_dof and self.depth() < ENTERED_M else c.insert_speed_m_s)
+            pressing = self._pressing(self._feed(c.insert_force_N, speed, offset))
             self._check_limits()
             if self.depth() < 0.005:
                 self._check_chatter()
