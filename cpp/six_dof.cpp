@@ -5,11 +5,8 @@
 #include <limits>
 
 #include <Eigen/Eigenvalues>
-#include <Eigen/LU>
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/frames.hpp>
-#include <pinocchio/algorithm/kinematics.hpp>
-#include <pinocchio/algorithm/rnea.hpp>
 
 #include "rigid_body.hpp"
 
@@ -45,59 +42,185 @@ Vec3 rotation_vector(const Mat3& R) {
   return 2.0 * std::atan2(s, w) / s * v;
 }
 
+
+using Vec5 = Eigen::Matrix<double, 5, 1>;
+
+// A = L L^T for the symmetric positive definite A (Cholesky), in plain loops: Eigen's LLT and
+// triangular solves work on dynamic-size blocks, several times slower at 6x6
+Mat6 cholesky(const Mat6& A) {
+  Mat6 L = Mat6::Zero();
+  for (int j = 0; j < 6; ++j) {
+    double s = A(j, j);
+    for (int k = 0; k < j; ++k) s -= L(j, k) * L(j, k);
+    L(j, j) = std::sqrt(s);
+    const double inverse = 1.0 / L(j, j);
+    for (int i = j + 1; i < 6; ++i) {
+      double t = A(i, j);
+      for (int k = 0; k < j; ++k) t -= L(i, k) * L(j, k);
+      L(i, j) = t * inverse;
+    }
+  }
+  return L;
+}
+
+// L^-1 B for the lower-triangular L (forward substitution)
+Mat6 lower_solve(const Mat6& L, const Mat6& B) {
+  Vec6 inverse;
+  for (int i = 0; i < 6; ++i) inverse[i] = 1.0 / L(i, i);
+  Mat6 X;
+  for (int c = 0; c < 6; ++c)
+    for (int i = 0; i < 6; ++i) {
+      double t = B(i, c);
+      for (int k = 0; k < i; ++k) t -= L(i, k) * X(k, c);
+      X(i, c) = t * inverse[i];
+    }
+  return X;
+}
+
+// A^-1 b for A = L L^T (forward, then backward substitution)
+Vec6 cholesky_solve(const Mat6& L, const Vec6& b) {
+  Vec6 y;
+  for (int i = 0; i < 6; ++i) {
+    double t = b[i];
+    for (int k = 0; k < i; ++k) t -= L(i, k) * y[k];
+    y[i] = t / L(i, i);
+  }
+  for (int i = 5; i >= 0; --i) {
+    double t = y[i];
+    for (int k = i + 1; k < 6; ++k) t -= L(k, i) * y[k];
+    y[i] = t / L(i, i);
+  }
+  return y;
+}
+
+// The smallest eigenvalue of the symmetric A (numpy's eigh()[0][0]), no eigenvectors:
+// Householder reduction to tridiagonal form, then implicit symmetric QR steps with Wilkinson
+// shifts on its unreduced blocks, 2x2 blocks in closed form (Golub & Van Loan 8.3.1, 8.3.2).
+// NaN if the QR does not converge.
+double smallest_eigenvalue(const Mat6& A) {
+  Mat6 T = A;
+  for (int k = 0; k < 4; ++k) {
+    // the reflection H = 1 - beta v v^T taking T(k+1:, k) onto alpha e_(k+1)
+    double tail2 = 0.0;
+    for (int i = k + 2; i < 6; ++i) tail2 += T(i, k) * T(i, k);
+    if (tail2 == 0.0) continue;
+    const double x0 = T(k + 1, k);
+    const double alpha = x0 > 0.0 ? -std::sqrt(x0 * x0 + tail2) : std::sqrt(x0 * x0 + tail2);
+    double v[6] = {0, 0, 0, 0, 0, 0}, p[6] = {0, 0, 0, 0, 0, 0};
+    for (int i = k + 2; i < 6; ++i) v[i] = T(i, k);
+    v[k + 1] = x0 - alpha;
+    const double beta = 2.0 / (tail2 + v[k + 1] * v[k + 1]);
+    // T <- H T H on the trailing block: p = beta T v, w = p - (beta/2)(p.v) v, T -= v w^T + w v^T
+    double pv = 0.0;
+    for (int i = k + 1; i < 6; ++i) {
+      double t = 0.0;
+      for (int j = k + 1; j < 6; ++j) t += T(i, j) * v[j];
+      p[i] = beta * t;
+      pv += p[i] * v[i];
+    }
+    for (int i = k + 1; i < 6; ++i) p[i] -= 0.5 * beta * pv * v[i];
+    for (int i = k + 1; i < 6; ++i)
+      for (int j = k + 1; j < 6; ++j) T(i, j) -= v[i] * p[j] + p[i] * v[j];
+    T(k + 1, k) = alpha;
+  }
+  Vec6 a = T.diagonal();  // the tridiagonal: a on the diagonal, b below it
+  Vec5 b;
+  for (int i = 0; i < 5; ++i) b[i] = T(i + 1, i);
+  const double eps = std::numeric_limits<double>::epsilon();
+  double smallest = std::numeric_limits<double>::infinity();
+  int m = 5;
+  for (int steps = 0; m >= 0;) {
+    // the unreduced block l..m at the bottom
+    int l = m;
+    while (l > 0 && std::abs(b[l - 1]) > eps * (std::abs(a[l - 1]) + std::abs(a[l]))) --l;
+    if (l == m) {
+      smallest = std::min(smallest, a[m]);
+      m -= 1;
+      continue;
+    }
+    if (l == m - 1) {
+      const double half = 0.5 * (a[m - 1] - a[m]);
+      smallest = std::min(smallest,
+                          0.5 * (a[m - 1] + a[m]) - std::sqrt(half * half + b[l] * b[l]));
+      m -= 2;
+      continue;
+    }
+    if (++steps > 30 * 6) return std::numeric_limits<double>::quiet_NaN();
+    // the Wilkinson shift (the eigenvalue of the trailing 2x2 nearer a[m]), then the bulge
+    // chased down the block by Givens rotations G = [c s; -s c] on rows and columns k, k+1
+    const double half = 0.5 * (a[m - 1] - a[m]), b2 = b[m - 1] * b[m - 1];
+    const double shift = a[m] - b2 / (half + std::copysign(std::sqrt(half * half + b2), half));
+    double x = a[l] - shift, z = b[l];
+    for (int k = l; k < m; ++k) {
+      const double r = std::sqrt(x * x + z * z);
+      const double c = r > 0.0 ? x / r : 1.0, s = r > 0.0 ? z / r : 0.0;
+      if (k > l) b[k - 1] = r;
+      const double ak = a[k], ak1 = a[k + 1], bk = b[k];
+      a[k] = c * c * ak + 2.0 * c * s * bk + s * s * ak1;
+      a[k + 1] = s * s * ak - 2.0 * c * s * bk + c * c * ak1;
+      b[k] = c * s * (ak1 - ak) + (c * c - s * s) * bk;
+      if (k + 1 < m) {
+        x = b[k];
+        z = s * b[k + 1];  // the bulge at (k+2, k)
+        b[k + 1] *= c;
+      }
+    }
+  }
+  return smallest;
+}
+
+// R6 diag(d) R6^T x with R6 = diag(R, R) (Gains6.in_world's K_W, B_W, M^-1_W applied to x)
+Vec6 in_world(const Mat3& R, const Vec6& d, const Vec6& x) {
+  Vec6 y;
+  y.head<3>() = R * (d.head<3>().cwiseProduct(R.transpose() * x.head<3>()));
+  y.tail<3>() = R * (d.tail<3>().cwiseProduct(R.transpose() * x.tail<3>()));
+  return y;
+}
+
 }  // namespace
 
 const SixDofOutput& Servo2::six_dof_torque(const Vec6& q, const Vec6& qd, const Vec3& p0_W,
                                            const Mat3& R0_W, const Vec6& v0_W,
                                            const Vec6& F_int_W) {
-  RigidBody& r = *rigid_;
+  const pinocchio::Model& model = rigid_->model;
+  pinocchio::Data& data = rigid_->data;
   const SixDof& c = six_dof;
   SixDofOutput& o = six_dof_out;
+  // the one kinematics pass: the CRBA in world axes also leaves the joint placements oMi, the
+  // joint Jacobians J (world axes, about the world origin) and each subtree's composite
+  // inertia oYcrb
+  pinocchio::crba(model, data, q, pinocchio::Convention::WORLD);
   // the pose error e = (p0 - p, log(R0 R^T)), world axes
-  pinocchio::forwardKinematics(r.model, r.data, q);
-  const pinocchio::SE3 X_WT = r.data.oMi[6] * r.X_joint6_tip;
+  const pinocchio::SE3 X_WT = data.oMi[6] * rigid_->X_joint6_tip;
   const Mat3 R_WT = X_WT.rotation();
-  o.error_W.head<3>() = p0_W - X_WT.translation();
+  const Vec3 p = X_WT.translation();
+  o.error_W.head<3>() = p0_W - p;
   o.error_W.tail<3>() = rotation_vector(R0_W * R_WT.transpose());
   Mat6 J = Mat6::Zero();
-  pinocchio::computeFrameJacobian(r.model, r.data, q, r.tool_frame,
-                                  pinocchio::LOCAL_WORLD_ALIGNED, J);
+  pinocchio::getFrameJacobian(model, data, 6, rigid_->X_joint6_tip,
+                              pinocchio::LOCAL_WORLD_ALIGNED, J);
   const Vec6 v = J * qd;
   // Gains6.in_world: R6 diag(.) R6^T with R6 = diag(R_WF, R_WF)
   const Mat3 R_WF = c.task_frame == WORLD ? Mat3::Identity() : c.task_frame == TOOL ? R_WT : c.R_WF;
-  Mat6 R6 = Mat6::Zero();
-  R6.topLeftCorner<3, 3>() = R_WF;
-  R6.bottomRightCorner<3, 3>() = R_WF;
-  Mat6 RK, RB, RM;
-  for (int j = 0; j < 6; ++j) {
-    RK.col(j) = R6.col(j) * c.K[j];
-    RB.col(j) = R6.col(j) * c.B[j];
-    RM.col(j) = R6.col(j) / c.M[j];
-  }
-  const Mat6 K_W = RK * R6.transpose(), B_W = RB * R6.transpose(), Minv_W = RM * R6.transpose();
-  const Vec6 spring = K_W * o.error_W + B_W * (v0_W - v);
-  o.gravity_Nm = pinocchio::computeGeneralizedGravity(r.model, r.data, q);
-  pinocchio::crba(r.model, r.data, q);
-  const Mat6 upper = r.data.M;
+  const Vec6 spring = in_world(R_WF, c.K, o.error_W) + in_world(R_WF, c.B, v0_W - v);
+  // S(q): each joint holds up its subtree, J_j . (Y_subtree (-g))
+  const pinocchio::Motion up = -model.gravity;
+  for (int j = 0; j < 6; ++j)
+    o.gravity_Nm[j] = pinocchio::Motion(data.J.col(j)).dot(data.oYcrb[j + 1] * up);
+  const Mat6 upper = data.M;
   const Mat6 I = Mat6(upper.triangularView<Eigen::Upper>()) +
                  Mat6(upper.triangularView<Eigen::StrictlyUpper>()).transpose();
-  // SixDofLaw.cartesian_inertia: the damped least-squares Lambda
+  // SixDofLaw.cartesian_inertia: the damped least-squares Lambda; here Lambda_s^-1 = S J I^-1
+  // J^T S = X^T X with X = L^-1 (S J)^T, I = L L^T
   const double L = c.length_scale_m;
   Vec6 S;
   S << 1.0, 1.0, 1.0, L, L, L;
-  const Mat6 Js = S.asDiagonal() * J;
-  Mat6 inverse = Js * I.partialPivLu().solve(Mat6(Js.transpose()));
+  const Mat6 X = lower_solve(cholesky(I), (S.asDiagonal() * J).transpose());
+  Mat6 inverse = X.transpose() * X;
   inverse = 0.5 * (inverse + Mat6(inverse.transpose()));
-  const Eigen::SelfAdjointEigenSolver<Mat6> eigen(inverse);
-  Vec6 mu = eigen.eigenvalues();
-  const Mat6& U = eigen.eigenvectors();
-  const double mu_min = std::max(mu[0], 0.0);
+  const double mu_min = std::max(smallest_eigenvalue(inverse), 0.0);
   const double mu_0 = 1.0 / c.damping_mass_kg;
   const double damping2 = std::max(0.0, mu_0 * mu_0 - mu_min * mu_min);
-  mu = mu.cwiseMax(0.0);
-  Vec6 f;
-  for (int i = 0; i < 6; ++i) f[i] = damping2 > 0 ? mu[i] / (mu[i] * mu[i] + damping2) : 1.0 / mu[i];
-  const Mat6 Lam = ((U * f.asDiagonal()) * U.transpose()).cwiseProduct(S * S.transpose());
   o.effective_mass_kg =
       mu_min <= 0.0 ? std::numeric_limits<double>::infinity() : 1.0 / mu_min;
   o.damping = std::sqrt(damping2);
@@ -105,19 +228,60 @@ const SixDofOutput& Servo2::six_dof_torque(const Vec6& q, const Vec6& qd, const 
     o.tau = J.transpose() * spring + o.gravity_Nm;
     return o;
   }
-  const Mat6 LMinv = Lam * Minv_W;
-  // J_dot q_d: the tip's classical acceleration at q_dd = 0
-  const Vec6 no_acceleration = Vec6::Zero();
-  pinocchio::forwardKinematics(r.model, r.data, q, qd, no_acceleration);
-  const Vec6 Jdot_qd = pinocchio::getFrameClassicalAcceleration(
-                           r.model, r.data, 6, r.X_joint6_tip, pinocchio::LOCAL_WORLD_ALIGNED)
-                           .toVector();
-  Vec6 wrench = LMinv * spring - Lam * Jdot_qd;
+  // Newton-Euler in world axes at q_dd = 0 on the CRBA's joint Jacobians J_j (each joint axis
+  // turns with its body, d/dt J_j = v_j x J_j): the body twists v_j and accelerations a_j
+  pinocchio::Motion twist[6], acceleration[6];
+  pinocchio::Motion vj = pinocchio::Motion::Zero(), aj = pinocchio::Motion::Zero();
+  for (int j = 0; j < 6; ++j) {
+    const pinocchio::Motion joint(Vec6(data.J.col(j) * qd[j]));
+    vj += joint;
+    aj += vj.cross(joint);
+    twist[j] = vj;
+    acceleration[j] = aj;
+  }
+  // J_dot q_d: the tool tip's classical acceleration at q_dd = 0
+  const Vec3 w6 = twist[5].angular();
+  Vec6 Jdot_qd;
+  Jdot_qd << acceleration[5].linear() + acceleration[5].angular().cross(p) +
+                 w6.cross(twist[5].linear() + w6.cross(p)),
+      acceleration[5].angular();
+  // C(q, q_d): the bodies' Newton-Euler forces summed from the tip inwards, on each joint axis
+  Vec6 coriolis;
+  pinocchio::Force f = pinocchio::Force::Zero();
+  for (int j = 5; j >= 0; --j) {
+    const pinocchio::Inertia Y = data.oMi[j + 1].act(model.inertias[j + 1]);
+    f += Y * acceleration[j] + twist[j].cross(Y * twist[j]);
+    coriolis[j] = pinocchio::Motion(data.J.col(j)).dot(f);
+  }
+  // the wrench LMinv spring - Lam J_dot q_d + the force term (hogan + F - LMinv F, thesis
+  // - F - LMinv F, positive + F + LMinv F), gathered as Lam (M^-1_W (spring -+ F) - J_dot q_d) +- F
   const Vec6& F = F_int_W;
-  if (c.force_term == HOGAN) wrench += F - LMinv * F;
-  else if (c.force_term == THESIS) wrench -= F + LMinv * F;
-  else if (c.force_term == POSITIVE) wrench += F + LMinv * F;
-  const Vec6 coriolis = pinocchio::computeCoriolisMatrix(r.model, r.data, q, qd) * qd;
+  Vec6 inner = spring, outer = Vec6::Zero();
+  if (c.force_term == HOGAN) {
+    inner -= F;
+    outer = F;
+  } else if (c.force_term == THESIS) {
+    inner -= F;
+    outer = -F;
+  } else if (c.force_term == POSITIVE) {
+    inner += F;
+    outer = F;
+  }
+  const Vec6 Sw = S.cwiseProduct(in_world(R_WF, c.M.cwiseInverse(), inner) - Jdot_qd);
+  // Lam w = S Lambda_s S w; Lambda_s = U diag(mu_i / (mu_i^2 + lambda^2)) U^T when damped, else
+  // (Lambda_s^-1)^-1 (by its Cholesky factor; the same as U diag(1 / mu_i) U^T)
+  Vec6 Lam_w;
+  if (damping2 > 0) {
+    const Eigen::SelfAdjointEigenSolver<Mat6> eigen(inverse);
+    const Vec6 mu = eigen.eigenvalues().cwiseMax(0.0);
+    const Mat6& U = eigen.eigenvectors();
+    Vec6 scale;
+    for (int i = 0; i < 6; ++i) scale[i] = mu[i] / (mu[i] * mu[i] + damping2);
+    Lam_w = S.cwiseProduct(U * scale.cwiseProduct(U.transpose() * Sw));
+  } else {
+    Lam_w = S.cwiseProduct(cholesky_solve(cholesky(inverse), Sw));
+  }
+  const Vec6 wrench = Lam_w + outer;
   o.tau = (J.transpose() * wrench + coriolis) + o.gravity_Nm;
   return o;
 }
