@@ -43,8 +43,6 @@ Vec3 rotation_vector(const Mat3& R) {
 }
 
 
-using Vec5 = Eigen::Matrix<double, 5, 1>;
-
 // A = L L^T for the symmetric positive definite A (Cholesky), in plain loops: Eigen's LLT and
 // triangular solves work on dynamic-size blocks, several times slower at 6x6
 Mat6 cholesky(const Mat6& A) {
@@ -63,40 +61,44 @@ Mat6 cholesky(const Mat6& A) {
   return L;
 }
 
-// L^-1 B for the lower-triangular L (forward substitution)
+// L^-1 B for the lower-triangular L (forward substitution, row by row: the six columns'
+// sums are independent of each other)
 Mat6 lower_solve(const Mat6& L, const Mat6& B) {
-  Vec6 inverse;
-  for (int i = 0; i < 6; ++i) inverse[i] = 1.0 / L(i, i);
   Mat6 X;
-  for (int c = 0; c < 6; ++c)
-    for (int i = 0; i < 6; ++i) {
+  for (int i = 0; i < 6; ++i) {
+    const double inverse = 1.0 / L(i, i);
+    for (int c = 0; c < 6; ++c) {
       double t = B(i, c);
       for (int k = 0; k < i; ++k) t -= L(i, k) * X(k, c);
-      X(i, c) = t * inverse[i];
+      X(i, c) = t * inverse;
     }
+  }
   return X;
 }
 
 // A^-1 b for A = L L^T (forward, then backward substitution)
 Vec6 cholesky_solve(const Mat6& L, const Vec6& b) {
+  const Vec6 inverse = L.diagonal().cwiseInverse();
   Vec6 y;
   for (int i = 0; i < 6; ++i) {
     double t = b[i];
     for (int k = 0; k < i; ++k) t -= L(i, k) * y[k];
-    y[i] = t / L(i, i);
+    y[i] = t * inverse[i];
   }
   for (int i = 5; i >= 0; --i) {
     double t = y[i];
     for (int k = i + 1; k < 6; ++k) t -= L(k, i) * y[k];
-    y[i] = t / L(i, i);
+    y[i] = t * inverse[i];
   }
   return y;
 }
 
-// The smallest eigenvalue of the symmetric A (numpy's eigh()[0][0]), no eigenvectors:
-// Householder reduction to tridiagonal form, then implicit symmetric QR steps with Wilkinson
-// shifts on its unreduced blocks, 2x2 blocks in closed form (Golub & Van Loan 8.3.1, 8.3.2).
-// NaN if the QR does not converge.
+// The smallest eigenvalue of the symmetric positive semi-definite A (numpy's eigh()[0][0];
+// 0 if A is not positive definite), no eigenvectors: Householder reduction to a tridiagonal T
+// (Golub & Van Loan 8.3.1), then Laguerre's iteration on det(T - x) from x = 0, below every
+// eigenvalue, from where it rises monotonically to the smallest (all the roots are real),
+// cubically for a simple one. Its sums s1 = sum 1/(mu_i - x) and s2 = sum 1/(mu_i - x)^2 come
+// from the pivots d_k of T - x = L D L^T (a Sturm sequence) and their derivatives.
 double smallest_eigenvalue(const Mat6& A) {
   Mat6 T = A;
   for (int k = 0; k < 4; ++k) {
@@ -123,50 +125,40 @@ double smallest_eigenvalue(const Mat6& A) {
       for (int j = k + 1; j < 6; ++j) T(i, j) -= v[i] * p[j] + p[i] * v[j];
     T(k + 1, k) = alpha;
   }
-  Vec6 a = T.diagonal();  // the tridiagonal: a on the diagonal, b below it
-  Vec5 b;
-  for (int i = 0; i < 5; ++i) b[i] = T(i + 1, i);
-  const double eps = std::numeric_limits<double>::epsilon();
-  double smallest = std::numeric_limits<double>::infinity();
-  int m = 5;
-  for (int steps = 0; m >= 0;) {
-    // the unreduced block l..m at the bottom
-    int l = m;
-    while (l > 0 && std::abs(b[l - 1]) > eps * (std::abs(a[l - 1]) + std::abs(a[l]))) --l;
-    if (l == m) {
-      smallest = std::min(smallest, a[m]);
-      m -= 1;
-      continue;
+  // T: a on the diagonal, b below it; the iteration stops where its step is within rounding
+  // of T's norm (the accuracy of any backward-stable method)
+  double a[6], b2[5], norm = 0.0;
+  for (int i = 0; i < 6; ++i) a[i] = T(i, i);
+  for (int i = 0; i < 5; ++i) b2[i] = T(i + 1, i) * T(i + 1, i);
+  for (int i = 0; i < 6; ++i)
+    norm = std::max(norm, std::abs(a[i]) + (i > 0 ? std::abs(T(i, i - 1)) : 0.0) +
+                              (i < 5 ? std::abs(T(i + 1, i)) : 0.0));
+  const double tolerance = 4.0 * std::numeric_limits<double>::epsilon() * norm;
+  double x = 0.0;
+  for (int iteration = 0; iteration < 60; ++iteration) {
+    // d_0 = a_0 - x, d_k = a_k - x - b_(k-1)^2 / d_(k-1); g_k = -d_k', h_k = g_k';
+    // s1 = sum g_k / d_k, s2 = sum h_k / d_k + (g_k / d_k)^2. A pivot <= 0: x is at the
+    // smallest eigenvalue (to rounding), or A is not positive definite (x = 0)
+    double d = a[0] - x, g = 1.0, h = 0.0;
+    if (!(d > 0.0)) return x;
+    double r = 1.0 / d, s1 = r, s2 = r * r;
+    for (int k = 1; k < 6; ++k) {
+      const double t = b2[k - 1] * r * r;
+      h = t * (h + 2.0 * g * g * r);
+      g = 1.0 + t * g;
+      d = a[k] - x - b2[k - 1] * r;
+      if (!(d > 0.0)) return x;
+      r = 1.0 / d;
+      s1 += g * r;
+      s2 += h * r + g * g * r * r;
     }
-    if (l == m - 1) {
-      const double half = 0.5 * (a[m - 1] - a[m]);
-      smallest = std::min(smallest,
-                          0.5 * (a[m - 1] + a[m]) - std::sqrt(half * half + b[l] * b[l]));
-      m -= 2;
-      continue;
-    }
-    if (++steps > 30 * 6) return std::numeric_limits<double>::quiet_NaN();
-    // the Wilkinson shift (the eigenvalue of the trailing 2x2 nearer a[m]), then the bulge
-    // chased down the block by Givens rotations G = [c s; -s c] on rows and columns k, k+1
-    const double half = 0.5 * (a[m - 1] - a[m]), b2 = b[m - 1] * b[m - 1];
-    const double shift = a[m] - b2 / (half + std::copysign(std::sqrt(half * half + b2), half));
-    double x = a[l] - shift, z = b[l];
-    for (int k = l; k < m; ++k) {
-      const double r = std::sqrt(x * x + z * z);
-      const double c = r > 0.0 ? x / r : 1.0, s = r > 0.0 ? z / r : 0.0;
-      if (k > l) b[k - 1] = r;
-      const double ak = a[k], ak1 = a[k + 1], bk = b[k];
-      a[k] = c * c * ak + 2.0 * c * s * bk + s * s * ak1;
-      a[k + 1] = s * s * ak - 2.0 * c * s * bk + c * c * ak1;
-      b[k] = c * s * (ak1 - ak) + (c * c - s * s) * bk;
-      if (k + 1 < m) {
-        x = b[k];
-        z = s * b[k + 1];  // the bulge at (k+2, k)
-        b[k + 1] *= c;
-      }
-    }
+    // Laguerre's step for degree n = 6 (at most 60: a cluster of equal eigenvalues converges
+    // linearly, by a factor of 0.42 or less a step)
+    const double step = 6.0 / (s1 + std::sqrt(std::max(0.0, 5.0 * (6.0 * s2 - s1 * s1))));
+    x += step;
+    if (!(step > tolerance)) return x;
   }
-  return smallest;
+  return x;
 }
 
 // R6 diag(d) R6^T x with R6 = diag(R, R) (Gains6.in_world's K_W, B_W, M^-1_W applied to x)
