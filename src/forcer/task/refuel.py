@@ -238,7 +238,7 @@ class RefuelConfig:
     chatter_step_N: float = 12.0
     chatter_steps: int = 3
     timeouts_s: dict = field(default_factory=lambda: {
-        "APPROACH": 12.0, "CONTACT": 8.0, "SLIDE": 20.0, "INSERT": 16.0, "PUSH": 8.0,
+        "APPROACH": 12.0, "CONTACT": 8.0, "SLIDE": 20.0, "INSERT": 30.0, "PUSH": 8.0,
         "LATCH": 4.0, "DISCONNECT": 10.0, "RETRACT": 12.0})
 
     def __post_init__(self) -> None:
