@@ -26,7 +26,7 @@ M = [25.0, 25.0, 25.0, 1.0, 1.0, 1.0]
 def _law(bound_Nm=1.0):
     model = Puma560.from_preset("thesis")
     law = AdmittanceLaw(SixDofLaw(model, Gains6(K=K, B=B, M=M)), JointPD.from_design(60.0, 1.0),
-                        0.3, np.full(6, bound_Nm))
+                        0.3, np.full(6, bound_Nm), DT_S)
     law.reset(Q_START)
     return law, model
 
@@ -36,7 +36,7 @@ def _run_ideal(law, p0, R0, F, seconds):
     positions per cycle."""
     q, qd, positions = Q_START.copy(), np.zeros(6), []
     for _ in range(round(seconds / DT_S)):
-        law.torque(q, qd, p0, R0, np.zeros(6), F, DT_S)
+        law.torque(q, qd, p0, R0, np.zeros(6), F)
         q, qd = law.q_c.copy(), law.qd_c.copy()
         positions.append(law.p_c.copy())
     return np.array(positions), q
@@ -81,7 +81,7 @@ def test_the_joint_integral_stops_at_its_bound_when_the_arm_is_held():
     X0 = model.fkine(Q_START)
     p0 = X0[:3, 3] + np.array([0.0, 0.005, 0.0])
     for _ in range(2000):
-        out = law.torque(Q_START, np.zeros(6), p0, X0[:3, :3], np.zeros(6), np.zeros(6), DT_S)
+        out = law.torque(Q_START, np.zeros(6), p0, X0[:3, :3], np.zeros(6), np.zeros(6))
     assert np.all(np.abs(law.integral) <= 0.7 + 1e-15)
     assert abs(law.integral[0]) == pytest.approx(0.7)        # joint 1 carries the y move
     assert np.all(np.isfinite(out.tau))
@@ -90,8 +90,7 @@ def test_the_joint_integral_stops_at_its_bound_when_the_arm_is_held():
 def test_at_the_commanded_joints_at_rest_the_torque_is_gravity():
     law, model = _law()
     X0 = model.fkine(Q_START)
-    out = law.torque(Q_START, np.zeros(6), X0[:3, 3], X0[:3, :3], np.zeros(6), np.zeros(6),
-                     DT_S)
+    out = law.torque(Q_START, np.zeros(6), X0[:3, 3], X0[:3, :3], np.zeros(6), np.zeros(6))
     np.testing.assert_allclose(out.tau, model.gravity(Q_START), atol=1e-9)
 
 
@@ -99,9 +98,9 @@ def test_bad_settings_and_use_before_reset_are_refused():
     model = Puma560.from_preset("thesis")
     impedance = SixDofLaw(model, Gains6(K=K, B=B, M=M))
     with pytest.raises(ConfigError, match="integral_time_s must be > 0"):
-        AdmittanceLaw(impedance, JointPD.from_design(60.0, 1.0), 0.0, np.ones(6))
+        AdmittanceLaw(impedance, JointPD.from_design(60.0, 1.0), 0.0, np.ones(6), DT_S)
     with pytest.raises(ConfigError, match="integral_bound_Nm must be 6 finite values"):
-        AdmittanceLaw(impedance, JointPD.from_design(60.0, 1.0), 0.3, np.ones(5))
-    law = AdmittanceLaw(impedance, JointPD.from_design(60.0, 1.0), 0.3, np.ones(6))
+        AdmittanceLaw(impedance, JointPD.from_design(60.0, 1.0), 0.3, np.ones(5), DT_S)
+    law = AdmittanceLaw(impedance, JointPD.from_design(60.0, 1.0), 0.3, np.ones(6), DT_S)
     with pytest.raises(ConfigError, match="before reset"):
-        law.torque(Q_START, np.zeros(6), np.zeros(3), np.eye(3), np.zeros(6), np.zeros(6), DT_S)
+        law.torque(Q_START, np.zeros(6), np.zeros(3), np.eye(3), np.zeros(6), np.zeros(6))

@@ -63,14 +63,18 @@ class AdmittanceLaw:
         joint_pd: the joint-space loop's PD gains.
         integral_time_s: T_i of the joints' integral.
         integral_bound_Nm: each joint's integral bound (6, > 0).
+        dt_s: the servo period the admittance is integrated by (s).
     """
 
     impedance: SixDofLaw
     joint_pd: JointPD
     integral_time_s: float
     integral_bound_Nm: np.ndarray
+    dt_s: float
 
     def __post_init__(self) -> None:
+        if not self.dt_s > 0:
+            raise ConfigError(f"admittance dt_s must be > 0, got {self.dt_s!r}")
         if not self.integral_time_s > 0:
             raise ConfigError(f"admittance integral_time_s must be > 0, got "
                               f"{self.integral_time_s!r}")
@@ -94,11 +98,12 @@ class AdmittanceLaw:
         self.q_c, self.qd_c = q.copy(), np.zeros(6)
         self.integral = np.zeros(6)
 
-    def torque(self, q, qd, p0_W, R0_W, v0_W, F_int_W, dt_s: float) -> LawOutput:
-        """One servo cycle: the admittance integrated by ``dt_s`` from the interface wrench
-        F_int_W, the commanded joints moved onto the commanded pose, the joint loop's
-        torques. ``error_W`` is the measured pose's error from the target (p0, R0), as the
-        impedance law's. Call :meth:`reset` first."""
+    def torque(self, q, qd, p0_W, R0_W, v0_W, F_int_W) -> LawOutput:
+        """One servo cycle (the impedance law's arguments): the admittance integrated by
+        ``dt_s`` from the interface wrench F_int_W, the commanded joints moved onto the
+        commanded pose, the joint loop's torques. ``error_W`` is the measured pose's error
+        from the target (p0, R0), as the impedance law's. Call :meth:`reset` first."""
+        dt_s = self.dt_s
         if self.q_c is None:
             raise ConfigError("AdmittanceLaw.torque before reset(q)")
         m, law = self.impedance.model, self.impedance

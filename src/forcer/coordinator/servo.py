@@ -326,7 +326,8 @@ class ServoProcessor:
             friction = model.friction_model
             self._admittance = AdmittanceLaw(
                 self._six_dof, config.joint_pd, config.six_dof.integral_time_s,
-                np.maximum(friction.static_positive_Nm, -np.asarray(friction.static_negative_Nm)))
+                np.maximum(friction.static_positive_Nm, -np.asarray(friction.static_negative_Nm)),
+                clock.servo_period_s)
         self._admittance_live = False    # its commanded pose carries on from the last cycle
         self.backend = choose_backend(backend)
         self._core = None                # the compiled 2-DOF cycle, built on first use
@@ -680,10 +681,12 @@ class ServoProcessor:
         steps."""
         law, six = self._six_dof, self.config.six_dof
         y0, R0 = self.six_dof_target(q_hold, hold_pose_W)
-        if self._admittance is not None:
-            self._run_admittance(interpolator, n_cycles, y0, R0)
-            return
-        if self.backend == "compiled":
+        if self._admittance is not None:    # Python on either backend
+            law = self._admittance
+            if not self._admittance_live:   # its commanded pose starts at the arm's
+                law.reset(self.hw.read_encoders())
+                self._admittance_live = True
+        elif self.backend == "compiled":
             core = self._compiled(interpolator)
             if self._observer is None:          # the whole cycle compiled (Servo2.cycle6)
                 core.six_dof.y0_m, core.six_dof.R0_W = y0, R0
@@ -694,32 +697,6 @@ class ServoProcessor:
         limit = np.radians(six.max_orientation_error_deg)
         stop_mass = six.robustness.stop_mass_kg
         planar, impedance = self.planar, PHASES["impedance"]
-        for _ in range(n_cycles):
-            q, qd = self._measure()
-            self._read_force(q)
-            x0, v0 = interpolator.next()
-            p0[0], p0[2] = x0
-            v0_W[0], v0_W[2] = v0
-            out = law.torque(q, qd, p0, R0, v0_W, self.F_int)
-            check_six_dof(out, limit, stop_mass)
-            tau = out.tau
-            self._add_friction(q, qd, tau, out.gravity_Nm)
-            self._send(tau, q, qd, planar.position(q[1:3]), x0, impedance, 0,
-                       interpolator.set_point_index, out.error_W)
-
-    def _run_admittance(self, interpolator: Interpolator, n_cycles: int, y0: float,
-                        R0: np.ndarray) -> None:
-        """:meth:`_run_six_dof` under the admittance realisation (Python on either backend):
-        the commanded pose carries on from the last cycle if that was one of its own, else it
-        starts at the arm's pose."""
-        law, six = self._admittance, self.config.six_dof
-        if not self._admittance_live:
-            law.reset(self.hw.read_encoders())
-            self._admittance_live = True
-        p0, v0_W = np.array([0.0, y0, 0.0]), np.zeros(6)
-        limit = np.radians(six.max_orientation_error_deg)
-        stop_mass = six.robustness.stop_mass_kg
-        planar, impedance, dt = self.planar, PHASES["impedance"], self._dt
         self.phase = "impedance"
         for _ in range(n_cycles):
             q, qd = self._measure()
@@ -727,7 +704,7 @@ class ServoProcessor:
             x0, v0 = interpolator.next()
             p0[0], p0[2] = x0
             v0_W[0], v0_W[2] = v0
-            out = law.torque(q, qd, p0, R0, v0_W, self.F_int, dt)
+            out = law.torque(q, qd, p0, R0, v0_W, self.F_int)
             check_six_dof(out, limit, stop_mass)
             tau = out.tau
             self._add_friction(q, qd, tau, out.gravity_Nm)

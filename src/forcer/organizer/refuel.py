@@ -322,6 +322,7 @@ def sensor_frame_peaks(model, q, F_int, sensor_to_tip_m: float, stride: int = 1)
 def _summary(config, task_config, port, result, stop, errors, out, wall_s) -> dict:
     from forcer.hardware.sim.scenes import Scene
     from forcer.organizer.results import load_run
+    from forcer.sensing.pipeline import OVER_FORCE
 
     run = load_run(out)
     history = run.history
@@ -342,7 +343,11 @@ def _summary(config, task_config, port, result, stop, errors, out, wall_s) -> di
         if entry["end_s"] is not None:
             phases[entry["phase"]] = phases.get(entry["phase"], 0.0) + entry["end_s"] - entry["start_s"]
     opened = result.events.get("poppet_open")
-    within = bool(np.all(peaks < np.array(JR3_LIMITS)))
+    # the history's peaks, and not a run the coordinator stopped on its over-force check
+    # (MAXFOR: a reading at 95 % of the JR3's full scale or at its rail, the load perhaps
+    # beyond it; the reading that stopped the run is not in the history)
+    over_force = stop is not None and OVER_FORCE in stop.reason
+    within = bool(np.all(peaks < np.array(JR3_LIMITS))) and not over_force
     task_success = result.completed
     success = bool(task_success and simulation is not None and simulation["seated"] and within)
     return {

@@ -29,6 +29,7 @@ from forcer.sensing.jr3 import AXES, COUNT_MAX, COUNT_MIN, JR3Spec
 
 __all__ = [
     "Calibration",
+    "OVER_FORCE",
     "ForcePipeline",
     "apply_deadband",
     "check_limits",
@@ -51,6 +52,9 @@ def subtract_calibration(F_m_So_S, constants_So_S) -> np.ndarray:
     return F_m_So_S - constants_So_S
 
 
+OVER_FORCE = "MAXFOR"        # the over-force stop's name, the first word of its message
+
+
 def check_limits(F_totext_So_S, limits, saturated=None, counts=None) -> None:
     """Eq. 3.39 (MAXFOR): stop if any axis exceeds Fmax = Fscale * LIMIT, or saturated, or
     (given the raw ``counts``) at the 12-bit rail, +-2047 counts, with or without its flag.
@@ -61,17 +65,17 @@ def check_limits(F_totext_So_S, limits, saturated=None, counts=None) -> None:
         rail = np.abs(np.asarray(counts)) >= COUNT_MAX
         if rail.any() and not (saturated is not None and np.asarray(saturated)[rail].all()):
             i = int(np.argmax(rail))
-            raise SafetyStop(f"MAXFOR: the JR3's {AXES[i]} reads {int(counts[i])} counts, at "
+            raise SafetyStop(f"{OVER_FORCE}: the JR3's {AXES[i]} reads {int(counts[i])} counts, at "
                              f"the 12-bit rail, without its saturation flag")
     over = np.abs(F_totext_So_S) > limits
     if over.any():
         i = int(np.argmax(over))
         unit = "N" if i < 3 else "N m"
-        raise SafetyStop(f"MAXFOR: sensor load {AXES[i]} = {F_totext_So_S[i]:+.3f} {unit} "
+        raise SafetyStop(f"{OVER_FORCE}: sensor load {AXES[i]} = {F_totext_So_S[i]:+.3f} {unit} "
                          f"exceeds the limit +-{limits[i]:.3f} {unit}")
     if saturated is not None and saturated.any():
         i = int(np.argmax(saturated))
-        raise SafetyStop(f"MAXFOR: the JR3 saturated on {AXES[i]} (beyond its full scale)")
+        raise SafetyStop(f"{OVER_FORCE}: the JR3 saturated on {AXES[i]} (beyond its full scale)")
 
 
 def shift_to_tool_tip(F_So_S, sensor_to_tip_m: float) -> np.ndarray:
