@@ -494,10 +494,11 @@ class RefuelTask:
     def _elapsed(self) -> float:
         return self.t - self._phase_start
 
-    def _timed_out(self) -> None:
+    def _timed_out(self, detail: str = "") -> None:
         limit = self.config.timeouts_s[self.phase]
         if self._elapsed() > limit:
-            raise _Abort(f"{self.phase} timed out after {limit:g} s")
+            raise _Abort(f"{self.phase} timed out after {limit:g} s"
+                         + (f": {detail}" if detail else ""))
 
     def _pressing(self, at_cap: bool) -> bool:
         """Whether a lack of progress now counts towards a jam. Under the six-DOF law only
@@ -654,7 +655,7 @@ class RefuelTask:
         # six-DOF law: x0 never leads the rim point down the ramp by more than asks for the
         # insert force (a face that met the port's rim beside the bore pressed on it with
         # 20-25 N while the stop was being timed, and the wrist wound up until the sensor
-        # saturated); the torque laws need the lead to push the joints through friction
+        # saturated); the 2-DOF law needs the lead to push joints 2-3 through friction
         lead = float(self.force_offset(c.insert_force_N, p.up_ramp) @ p.up_ramp)
         dt = c.chunk_cycles * self.clock.servo_period_s
         wall = math.tan(math.radians(p.axis_elevation_deg - p.ramp_deg))
@@ -863,11 +864,9 @@ class RefuelTask:
         latched = p.poppet_depth_m + p.poppet_stroke_m - c.latch_tolerance_m
         since, depths = None, []
         while True:
-            if self._elapsed() > c.timeouts_s["LATCH"]:
-                raise _Abort(f"LATCH timed out after {c.timeouts_s['LATCH']:g} s: depth "
-                             f"{1000 * self.depth():.2f} mm (latched from "
-                             f"{1000 * latched:.2f} mm), axial force {self.axial_force():.1f} N "
-                             f"(at least {0.85 * c.push_force_N:.1f} N)")
+            self._timed_out(f"depth {1000 * self.depth():.2f} mm (latched from "
+                            f"{1000 * latched:.2f} mm), axial force {self.axial_force():.1f} N "
+                            f"(at least {0.85 * c.push_force_N:.1f} N)")
             if self.six_dof:
                 self._centre_on_tip()
             self._feed(c.push_force_N, c.insert_speed_m_s)
