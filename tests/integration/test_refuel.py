@@ -39,6 +39,15 @@ def _deepest_seat(folder):
     return depths[k], radials[k], plant.scene.params, float(truth["poppet_m"][j])
 
 
+
+def _assert_seated(depth, radial, params, poppet) -> None:
+    """The simulation's seat: the deepest sample at the seated depth (1 mm allowed), inside
+    the bore's clearance (0.5 mm for contact penetration and the faceted staves), the latch
+    joint engaged."""
+    seated = params.port_depth_m + params.poppet_stroke_m - params.latch_margin_m
+    assert depth >= seated - 0.001 and radial <= NOZZLE_CLEARANCE_M + 0.0005
+    assert latch_engaged(params, poppet)
+
 @pytest.mark.slow
 def test_two_dof_refuel_seats_the_nozzle_and_engages_the_latch(tmp_path):
     summary = refuel(tmp_path, [], video_frames=0)
@@ -90,7 +99,6 @@ def test_the_slide_finds_the_lip_of_a_port_off_along_the_slipway(tmp_path):
     LATCH judge the poppet and the latch where they are; judged from the simulation."""
     summary = refuel(tmp_path, ["task.port_dx_m=0.008"], video_frames=0)
     depth, radial, params, poppet = _deepest_seat(tmp_path)
-    seated = params.port_depth_m + params.poppet_stroke_m - params.latch_margin_m
     lip = summary["events"]["lip_found"]
     print(f"\nrefuel dx 8 mm: lip found by {lip['how']}, shifted "
           f"{np.round(1000 * np.array(lip['shift_W_m']), 2)} mm")
@@ -99,8 +107,7 @@ def test_the_slide_finds_the_lip_of_a_port_off_along_the_slipway(tmp_path):
     # (about 1.3 mm in x at the lip: the thesis kinematics against corke-1994)
     assert abs(lip["shift_W_m"][0] - 0.008) < 0.002 and abs(lip["shift_W_m"][1]) < 1e-9
     assert summary["success"] and summary["criteria"]["simulation"]["seated"]
-    assert depth >= seated - 0.001 and radial <= NOZZLE_CLEARANCE_M + 0.0005
-    assert latch_engaged(params, poppet)
+    _assert_seated(depth, radial, params, poppet)
 
 
 @pytest.mark.slow
@@ -110,14 +117,12 @@ def test_six_dof_refuel_seats_the_nozzle_with_the_wrist_off_the_singularity(tmp_
     q5 = 0 all the way."""
     summary = refuel(tmp_path, ["task.law=six-dof"], video_frames=0)
     depth, radial, params, poppet = _deepest_seat(tmp_path)
-    seated = params.port_depth_m + params.poppet_stroke_m - params.latch_margin_m
     q5 = np.degrees(load_run(tmp_path).history.array("q")[:, 4])
     print(f"\nrefuel six-dof 0 deg: deepest {1000 * depth:.2f} mm, radial {1000 * radial:.2f} "
           f"mm, poppet {1000 * poppet:.2f} mm, q5 {q5.min():.1f}..{q5.max():.1f} deg, axis "
           f"{summary['criteria']['simulation']['axis_misalignment_deg']:.2f} deg off the bore")
     assert summary["law"] == "six-dof"
-    assert depth >= seated - 0.001 and radial <= NOZZLE_CLEARANCE_M + 0.0005
-    assert latch_engaged(params, poppet)
+    _assert_seated(depth, radial, params, poppet)
     assert summary["success"] and summary["criteria"]["simulation"]["seated"]
     assert summary["criteria"]["within_jr3_limits"]
     assert [e["phase"] for e in summary["timeline"]] == [
@@ -139,14 +144,12 @@ def test_six_dof_refuel_turns_the_nozzle_onto_a_port_4_deg_off(tmp_path):
     summary = refuel(tmp_path, ["task.law=six-dof", "task.elevation_error_deg=4"],
                      video_frames=0)
     depth, radial, params, poppet = _deepest_seat(tmp_path)
-    seated = params.port_depth_m + params.poppet_stroke_m - params.latch_margin_m
     simulation = summary["criteria"]["simulation"]
     print(f"\nrefuel six-dof 4 deg: deepest {1000 * depth:.2f} mm, radial {1000 * radial:.2f} "
           f"mm, turned {summary['events']['alignment_deg']:.1f} deg, seated "
           f"{simulation['axis_misalignment_deg']:.2f} deg off the bore")
     assert summary["success"] and simulation["seated"]
-    assert depth >= seated - 0.001 and radial <= NOZZLE_CLEARANCE_M + 0.0005
-    assert latch_engaged(params, poppet)
+    _assert_seated(depth, radial, params, poppet)
     # the held orientation turned by degrees, and the nozzle sits closer to the bore's axis
     # than the 4 deg it came in at
     assert summary["events"]["alignment_deg"] > 2.0
@@ -164,7 +167,6 @@ def test_six_dof_refuel_finds_a_port_9_mm_off_across_the_slipway_by_touch(tmp_pa
                                 "task.port_dy_m=-0.009", "task.azimuth_error_deg=1.7",
                                 "task.elevation_error_deg=-0.6"], video_frames=0)
     depth, radial, params, poppet = _deepest_seat(tmp_path)
-    seated = params.port_depth_m + params.poppet_stroke_m - params.latch_margin_m
     entered = summary["events"]["entered"]
     print(f"\nrefuel six-dof dy -9 mm: {entered['search_steps']} search steps, estimate moved "
           f"{1000 * np.array(entered['search_shift_W_m'])} mm; deepest {1000 * depth:.2f} mm, "
@@ -172,8 +174,7 @@ def test_six_dof_refuel_finds_a_port_9_mm_off_across_the_slipway_by_touch(tmp_pa
     assert entered["search_steps"] >= 3
     assert abs(entered["search_shift_W_m"][1] + 0.009) < 0.002     # onto the true port
     assert summary["success"] and summary["criteria"]["simulation"]["seated"]
-    assert depth >= seated - 0.001 and radial <= NOZZLE_CLEARANCE_M + 0.0005
-    assert latch_engaged(params, poppet)
+    _assert_seated(depth, radial, params, poppet)
     assert summary["criteria"]["within_jr3_limits"]
 
 

@@ -124,7 +124,8 @@ class AdmittanceLaw:
         _, mass, damping = law.cartesian_inertia(J_c, m.inertia(self.q_c))
         if mass > (law.robustness.stop_mass_kg or np.inf):
             # the manipulability stop follows from the output; no step through J^-1 here
-            return LawOutput(m.gravity(q), np.zeros(6), mass, damping, m.gravity(q))
+            g = m.gravity(q)
+            return LawOutput(g, np.zeros(6), mass, damping, g)
         solved = np.linalg.solve(J_c, np.stack([gap, self.v_c], axis=1))
         self.q_c = self.q_c + solved[:, 0]
         self.qd_c = solved[:, 1]

@@ -880,6 +880,7 @@ class RefuelTask:
             # stroke, at -2.4 deg elevation and -4 deg azimuth)
             depths.append((self.t, self.depth()))
             held = [d for t, d in depths if t <= self.t - c.latch_hold_s]
+            depths = [(t, d) for t, d in depths if t > self.t - 2 * c.latch_hold_s]
             stopped = (self.six_dof and bool(held) and self.depth() >= latched - LATCH_SLACK_M
                        and self.depth() - held[-1] < LATCH_STILL_M)
             if (self.depth() >= latched or stopped) and \
