@@ -170,7 +170,8 @@ NB_MODULE(_core, m) {
       .FIELD(encoder_resolution_rad).FIELD(current_limit_A).FIELD(torque_per_A)
       .FIELD(plant_limits_rad).FIELD(steps).FIELD(latch_step).FIELD(interrupts).FIELD(current_A)
       .FIELD(has_sensor).FIELD(ft_address).FIELD(cycle_us).FIELD(counts_per_unit).FIELD(gain)
-      .FIELD(bias).FIELD(noise_std).FIELD(noisy).FIELD(ideal).FIELD(converting).FIELD(finished)
+      .FIELD(bias).FIELD(noise_std).FIELD(noisy).FIELD(ideal).FIELD(lowpass_weight)
+      .FIELD(lowpassed).FIELD(converting).FIELD(finished)
       .FIELD(converting_words).FIELD(finished_words).FIELD(converting_index)
       .FIELD(finished_index).FIELD(read_index);
 #undef FIELD

@@ -41,15 +41,16 @@ void promote(Devices& a, long index_now) {
   }
 }
 
-// JR3Sensor.update with _convert and jr3._packet_words; false: the wrench is not finite
-// (JR3Sensor raises SensorFault)
+// JR3Sensor.update with _convert and jr3._packet_words, of the load now (with the low-pass:
+// its output); false: the wrench is not finite (JR3Sensor raises SensorFault)
 bool sensor_update(Devices& a, const mjData* d, long time_us, ChunkBuffers& b, long& used) {
   const long index = time_us / a.cycle_us;
   promote(a, index);
   if (index <= a.converting_index) return true;
   double w[6];
   for (int i = 0; i < 6; ++i) {
-    w[i] = -d->sensordata[a.ft_address[i]];  // MujocoPlant.ft_wrench_So_S
+    w[i] = a.lowpass_weight > 0 ? a.lowpassed[i]
+                                : -d->sensordata[a.ft_address[i]];  // MujocoPlant.ft_wrench_So_S
     if (!std::isfinite(w[i])) return false;
   }
   double noise[6] = {0, 0, 0, 0, 0, 0};
@@ -99,6 +100,17 @@ int wait_for_interrupt(Devices& a, const mjModel* m, mjData* d, ChunkBuffers& b,
   if (!a.has_sensor) {
     if (plant_step(m, d, a.interrupt_steps)) return UNSTABLE;
     a.steps = end;
+  } else if (a.lowpass_weight > 0) {  // the JR3's low-pass sees every step's load
+    while (a.steps < end) {
+      if (plant_step(m, d, 1)) return UNSTABLE;
+      a.steps += 1;
+      for (int i = 0; i < 6; ++i)  // JR3Sensor.low_pass
+        a.lowpassed[i] += a.lowpass_weight * (-d->sensordata[a.ft_address[i]] - a.lowpassed[i]);
+      if (a.steps == a.latch_step) {
+        if (!sensor_update(a, d, a.steps * a.timestep_us, b, used)) return BAD_WRENCH;
+        a.latch_step = latch_after(a, a.steps);
+      }
+    }
   } else {
     while (a.steps < end) {
       const long stop = end < a.latch_step ? end : a.latch_step;

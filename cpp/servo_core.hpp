@@ -192,6 +192,9 @@ struct Devices {
   Vec6 counts_per_unit = Vec6::Ones(), gain = Vec6::Ones(), bias = Vec6::Zero(),
        noise_std = Vec6::Zero();
   bool noisy = false, ideal = true;
+  // its low-pass (JR3Spec.lowpass_weight of the plant step; 0: none) and the filter's output
+  double lowpass_weight = 0.0;
+  Vec6 lowpassed = Vec6::Zero();
   bool converting = false, finished = false;
   Packet converting_words = Packet::Zero(), finished_words = Packet::Zero();
   long converting_index = -1, finished_index = -1, read_index = -1;

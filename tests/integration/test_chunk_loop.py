@@ -33,6 +33,11 @@ RUNS = {
     # a noisy, biased sensor (the noise drawn ahead in C++ and given back unused)
     "press-noise": ("plate-press", ["duration_s=0.6", "sensor.noise_counts=1.5",
                                     "controller.law='full'"], True),
+    # the JR3's low-pass, fed every plant step: 7 steps an interrupt at 14 ms, 1 at 1 ms
+    "circle-lowpass": ("compliance-active", ["duration_s=1.5", "controller.law='full'",
+                                             "sensor.lowpass_Hz=50"], True),
+    "press-lowpass": ("plate-press", ["duration_s=0.6", "controller.law='full'",
+                                      "sensor.lowpass_Hz=100"], True),
     # positive force feedback: diverges on the plate until a stop
     "press-positive": ("plate-press", ["duration_s=2.0", "controller.force_term='positive'",
                                        "controller.law='full'"], True),
@@ -94,6 +99,8 @@ def test_the_chunk_loop_closes_the_loop_as_the_per_cycle_path(core, name, monkey
                   "_read_index"):
         assert getattr(hw_c.sensor, field) == getattr(hw_r.sensor, field), field
     assert hw_c.sensor.rng.bit_generator.state == hw_r.sensor.rng.bit_generator.state
+    if "lowpass" in name:
+        np.testing.assert_array_equal(hw_c.sensor.lowpassed_So_S, hw_r.sensor.lowpassed_So_S)
     assert (servo_c.tick, servo_c.readings, servo_c._frozen_count) == (
         servo_r.tick, servo_r.readings, servo_r._frozen_count)
     # the C++ loop ran the impedance cycles (each one it handed back ran on the per-cycle

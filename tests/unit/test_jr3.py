@@ -214,3 +214,47 @@ def test_negative_words_are_not_16_bit():
     words[3] = -1
     with pytest.raises(SensorFault, match="16-bit"):
         decode_packet(words)
+
+
+def test_the_low_pass_steps_exactly_along_the_first_order_response():
+    """A 10 N step through the 100 Hz low-pass, fed every 1 ms: y_k = 10 (1 - exp(-k dt /
+    tau)), tau = 1 / (2 pi 100 Hz), to rounding; without the filter the weight is 1."""
+    spec = JR3Spec(lowpass_Hz=100.0)
+    weight = spec.lowpass_weight(1000)
+    sensor = JR3Sensor(spec)
+    sensor.low_pass(np.zeros(6), weight)
+    tau_s = 1 / (2 * np.pi * 100.0)
+    for k in range(1, 20):
+        y = sensor.low_pass(np.full(6, 10.0), weight)
+        assert y == pytest.approx(np.full(6, 10 * (1 - np.exp(-k * 1e-3 / tau_s))), rel=1e-12)
+    assert JR3Spec().lowpass_weight(1000) == 1.0
+    sensor.reset()
+    assert sensor.low_pass(np.full(6, 3.0), weight) == pytest.approx(np.full(6, 3.0))
+
+
+def test_the_low_pass_cuts_a_one_step_spike_below_the_overload():
+    """The moment spike of the refuelling sweep's trial 23 (seed 1), 1 ms steps: a MuJoCo
+    contact changing its points in one step took Mx from 1.0 to 9.14 N m, then 4.84, 2.26 and
+    back. Sampled every 2 ms at the spike, the JR3 saturates (full scale 8.473 N m); through a
+    100 Hz low-pass the sample peaks at 4.80 N m, under 60 % of it."""
+    spike = [1.0, 1.0, 1.0, 9.14, 4.84, 2.26, 1.0, 1.0]
+    for lowpass_Hz, saturates in ((0.0, True), (100.0, False)):
+        spec = JR3Spec(cycle_us=2000, lowpass_Hz=lowpass_Hz)
+        sensor, weight = JR3Sensor(spec), spec.lowpass_weight(1000)
+        loads = [np.array([0, 0, 0, m, 0, 0]) for m in spike]
+        flags, samples = [], []
+        for step, load in enumerate(loads):
+            y = sensor.low_pass(load, weight)
+            if step % 2 == 1:
+                counts, saturated = sensor.convert(y)
+                flags.append(saturated[3])
+                samples.append(counts[3] * spec.count_size[3])
+        assert any(flags) == saturates
+        if not saturates:
+            assert max(samples) < 0.6 * spec.full_scale[3]
+
+
+def test_a_negative_or_non_finite_low_pass_is_refused():
+    for bad in (-1.0, float("nan"), float("inf")):
+        with pytest.raises(Exception, match="lowpass_Hz"):
+            JR3Spec(lowpass_Hz=bad)

@@ -130,6 +130,7 @@ class ChunkLoop:
                 np.int32)
             d.cycle_us = sensor._cycle_us
             d.counts_per_unit = np.array(sensor._counts_per_unit)
+            d.lowpass_weight = hw._lowpass_weight or 0.0
         if servo.config.law == "simplified":
             p, parallel = ch.parallel, servo.parallel
             p.M_kg, p.B_N_s_per_m = parallel.gains.M, parallel.gains.B
@@ -183,6 +184,8 @@ class ChunkLoop:
             d.converting_index, d.finished_index = (sensor._converting_index,
                                                     sensor._finished_index)
             d.read_index = sensor._read_index
+            if d.lowpass_weight:
+                d.lowpassed = sensor.lowpassed_So_S
         if servo.config.law == "simplified":
             p, parallel = ch.parallel, servo.parallel
             p.ready = parallel._ready is not None
@@ -209,6 +212,8 @@ class ChunkLoop:
             sensor._converting_index, sensor._finished_index = (d.converting_index,
                                                                 d.finished_index)
             sensor._read_index = d.read_index
+            if d.lowpass_weight:
+                sensor.lowpassed_So_S = d.lowpassed.copy()
         if servo.config.law == "simplified":
             p, parallel = ch.parallel, servo.parallel
             parallel._ready = (p.ready_tick, _coefficients(p.ready_c, p.ready_q23)) \

@@ -35,7 +35,7 @@ from forcer.hardware.sim.scenes import Scene
 from forcer.organizer.outdir import prepare_out_dir
 from forcer.organizer.results import summarize
 from forcer.organizer.scenario import RunConfig
-from forcer.sensing.jr3 import JR3Defects, JR3Spec
+from forcer.sensing.jr3 import JR3Defects
 from forcer.sensing.pipeline import ForcePipeline
 
 __all__ = ["BuiltRun", "RunResult", "build", "execute", "handle_signals", "note_interrupts",
@@ -134,7 +134,7 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
                                       source=f"{config.source}: trajectory")
     paths.check_set_point_rates(table, angles, seconds_per_set_point,
                                 source=f"{config.source}: trajectory")
-    spec = JR3Spec(cycle_us=config.sensor_cycle_us)          # the one sensor description
+    spec = config.sensor_spec()                               # the one sensor description
     defects = JR3Defects(bias=config.sensor_bias,
                          noise_std=config.sensor_noise_counts * spec.count_size)
     safety = SafetyLimits()

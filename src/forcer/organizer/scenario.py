@@ -24,6 +24,7 @@ Schema (defaults in brackets)::
     cycle_us = 10000                  # the JR3's conversion cycle
     noise_counts = 0.0
     bias = [0, 0, 0, 0, 0, 0]         # N, N m
+    lowpass_Hz = 0.0                  # first-order low-pass ahead of the JR3's A/D; 0: none
     [controller]
     parameter_set = "thesis"         # a preset, or a parameter file (.toml; relative to this
                                       # file), e.g. the identified set of forcer run friction-id
@@ -114,6 +115,7 @@ class RunConfig:
     sensor_cycle_us: int = 10_000
     sensor_noise_counts: float = 0.0
     sensor_bias: tuple = (0.0,) * 6
+    sensor_lowpass_Hz: float = 0.0
     controller_set: str = "thesis"
     law: str = "simplified"
     force_term: str = "hogan"
@@ -171,6 +173,13 @@ class RunConfig:
                 "realisation": six.realisation, "integral_time_s": six.integral_time_s}
         return {"source": self.source, "overrides": list(self.overrides),
                 "document": self.document, "resolved": resolved}
+
+    def sensor_spec(self):
+        """The JR3's description for this run (Table 4.1's full scales, the scenario's cycle
+        and low-pass)."""
+        from forcer.sensing.jr3 import JR3Spec
+
+        return JR3Spec(cycle_us=self.sensor_cycle_us, lowpass_Hz=self.sensor_lowpass_Hz)
 
     def clock(self):
         """The run's rates as a validated :class:`~forcer.coordinator.clock.Clock`."""
@@ -257,6 +266,7 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
     cycle = sensor.integer("cycle_us", low=100, high=100_000, default=d.sensor_cycle_us)
     noise = sensor.number("noise_counts", low=0.0, high=100.0, default=d.sensor_noise_counts)
     bias = tuple(sensor.vector("bias", 6, low=-100, high=100, default=d.sensor_bias))
+    lowpass = sensor.number("lowpass_Hz", low=0.0, high=10_000.0, default=d.sensor_lowpass_Hz)
     sensor.finish()
 
     c = t.table("controller", optional=True)
@@ -351,7 +361,7 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
                                 "controller.parallel_mode = 'process'")
     t.finish()
     return RunConfig(name, duration, seed, sequence, payload, plant_set, friction, timestep, offsets, scene,
-                     scene_params, cycle, noise, bias, controller_set, law, force_term, model,
+                     scene_params, cycle, noise, bias, lowpass, controller_set, law, force_term, model,
                      gains, interrupt, servo, parallel, parallel_mode, wrist_wn, wrist_zeta, comp,
                      (band_N, band_Nm) if band_N > 0 or band_Nm > 0 else None,
                      velocity_filter if velocity_filter > 0 else None, allow_unstable, kind,

@@ -20,7 +20,7 @@ from forcer.coordinator.parallel import InProcessParallel, ParallelProcessor
 from forcer.hardware.fake import KinematicArm
 from forcer.hardware.sim.arm import SimulatedArm
 from forcer.hardware.sim.scenes import Scene
-from forcer.sensing import JR3Spec, decode_packet
+from forcer.sensing import decode_packet
 
 __all__ = ["TABLE_5_3_MS", "measure_compiled_cycle", "measure_servo_timing",
            "measure_six_dof_cycle", "measure_six_dof_law"]
@@ -60,7 +60,7 @@ class _AnsweredParallel(ParallelProcessor):
 
 def _kinematic_arm(config) -> KinematicArm:
     """The timed arm: still at the scenario's start pose, its sensor under a fixed load."""
-    spec = JR3Spec(cycle_us=config.sensor_cycle_us)
+    spec = config.sensor_spec()
     wrench = np.array([10, -20, -300, 5, 2, 1]) * spec.count_size
     return KinematicArm(np.deg2rad(config.start_q_deg), config.interrupt_us, wrench, spec)
 

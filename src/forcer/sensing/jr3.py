@@ -4,7 +4,9 @@ The device turns the true wrench on the transducer (sensor frame S, about the se
 the external load on the tool side in the JR3's sign convention, eq. 3.71) into signed 12-bit
 counts per axis: count = round(F / (full scale / 2048)), clipped to [-2048, 2047] and flagged at
 saturation, after a constant bias (the "bolting" error), an optional gain error and seeded
-Gaussian noise. One conversion takes a cycle (about 10 ms); the counts travel in an 11-word DMA
+Gaussian noise, and optionally through a first-order low-pass ahead of the conversion (the
+strain-gauge signals' anti-alias filter; off by default, so a sample is the load at the cycle
+boundary). One conversion takes a cycle (about 10 ms); the counts travel in an 11-word DMA
 packet. A read with no new sample since the last read fails with SensorTimeout, as GFORCE did.
 
 Time is an integer number of microseconds (``time_us``), never accumulated in floating point.
@@ -73,11 +75,15 @@ class JR3Spec:
         full_scale: per axis, N for Fx Fy Fz and N m for Mx My Mz; 2048 counts each.
         cycle_us: time from one sample to the next (10 ms); a sample latched at k cycles is
             readable from k + 1 cycles on.
+        lowpass_Hz: cutoff of the first-order low-pass the load passes before it is sampled
+            (the analog filter ahead of the A/D; the thesis's section 4.2 names the JR3's
+            filters but gives no figure); 0: none, a sample is the load at the cycle boundary.
     """
 
     full_scale: np.ndarray = field(
         default_factory=lambda: _frozen([111.2, 111.2, 222.4, 8.473, 8.473, 8.473]))
     cycle_us: int = 10_000
+    lowpass_Hz: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "full_scale", _frozen(self.full_scale))
@@ -85,6 +91,17 @@ class JR3Spec:
             raise ModelInputError(f"full_scale must be positive, got {self.full_scale}")
         if not (isinstance(self.cycle_us, int) and self.cycle_us > 0):
             raise ModelInputError(f"cycle_us must be a positive integer, got {self.cycle_us!r}")
+        if not (math.isfinite(self.lowpass_Hz) and self.lowpass_Hz >= 0):
+            raise ModelInputError(f"lowpass_Hz must be finite and >= 0 (0: no filter), got "
+                                  f"{self.lowpass_Hz!r}")
+
+    def lowpass_weight(self, step_us: int) -> float:
+        """The low-pass's update weight for a load held over ``step_us``: the exact step of
+        dy/dt = (F - y) / tau with tau = 1 / (2 pi lowpass_Hz), y <- y + (1 - exp(-step /
+        tau)) (F - y); 1 (the load itself) without the filter."""
+        if self.lowpass_Hz == 0:
+            return 1.0
+        return -math.expm1(-2 * math.pi * self.lowpass_Hz * step_us * 1e-6)
 
     @property
     def count_size(self) -> np.ndarray:
@@ -223,7 +240,8 @@ class JR3Sensor:
     Use :meth:`convert` for one conversion with no timing. For the timed device, call
     :meth:`update` with the current time and the true wrench as often as the plant steps (it
     latches the wrench at each cycle boundary), and :meth:`read_packet` when the controller
-    reads.
+    reads. With the spec's low-pass, pass every plant step's load through :meth:`low_pass`
+    and give :meth:`update` what it returns.
     """
 
     def __init__(self, spec: JR3Spec | None = None, defects: JR3Defects | None = None,
@@ -244,6 +262,17 @@ class JR3Sensor:
         self._finished: list | None = None     # packet words of the newest finished sample
         self._finished_index = -1
         self._read_index = -1                  # cycle index of the newest sample read
+        self.lowpassed_So_S: np.ndarray | None = None   # the low-pass's output (N, N m)
+
+    def low_pass(self, wrench_So_S, weight: float) -> np.ndarray:
+        """The low-pass's output after one plant step with the true load ``wrench_So_S``
+        (weight: :meth:`JR3Spec.lowpass_weight` of the step); the first load starts it."""
+        y = self.lowpassed_So_S
+        if y is None:
+            self.lowpassed_So_S = y = np.array(wrench_So_S, dtype=float)
+        else:
+            y += weight * (wrench_So_S - y)
+        return y
 
     def convert(self, wrench_So_S) -> tuple[np.ndarray, np.ndarray]:
         """Counts (int, 6) and saturation flags (bool, 6) for the true wrench F_So_S:

@@ -66,8 +66,15 @@ class SimulatedArm(ArmInterface):
         self._interrupts = 0
         self._stopped: str | None = None
         self.current_A = np.zeros(6)
+        # the JR3's low-pass runs at every plant step (None: no filter)
+        self._lowpass_weight = (sensor.spec.lowpass_weight(plant.timestep_us)
+                                if sensor is not None and sensor.spec.lowpass_Hz else None)
         if sensor is not None:
-            sensor.update(0, plant.ft_wrench_So_S())
+            load = plant.ft_wrench_So_S()
+            if self._lowpass_weight is not None:
+                sensor.lowpassed_So_S = None
+                load = sensor.low_pass(load, self._lowpass_weight)
+            sensor.update(0, load)
 
     @classmethod
     def build(cls, plant_set: str = "corke-1994", payload: str | None = "thesis",
@@ -103,14 +110,24 @@ class SimulatedArm(ArmInterface):
 
     def wait_for_interrupt(self) -> int:
         """Run the plant to the next interrupt, latching the JR3 at each of its cycle
-        boundaries on the way (at the first plant step at or after the boundary); stop the arm
-        if a joint leaves its range."""
+        boundaries on the way (at the first plant step at or after the boundary; with the
+        JR3's low-pass, its output then, fed every step); stop the arm if a joint leaves its
+        range."""
         plant, sensor = self.plant, self.sensor
         end = self._steps + self._interrupt_steps
         try:
             if sensor is None:
                 plant.step(self._interrupt_steps)
                 self._steps = end
+            elif self._lowpass_weight is not None:     # the low-pass sees every step's load
+                weight, dt_us = self._lowpass_weight, plant.timestep_us
+                while self._steps < end:
+                    plant.step(1)
+                    self._steps += 1
+                    load = sensor.low_pass(plant.ft_wrench_So_S(), weight)
+                    if self._steps == self._latch_step:
+                        sensor.update(self._steps * dt_us, load)
+                        self._latch_step = self._latch_after(self._steps)
             else:
                 steps, latch = self._steps, self._latch_step
                 while steps < end:
