@@ -1,5 +1,6 @@
 """The refuelling task's settings and layering: bad input names the key and the allowed
-range; the state machine imports neither MuJoCo nor the hardware level."""
+range; the state machine imports neither MuJoCo nor the hardware level; the six-DOF search
+across the port axis against a model of where the face touches the rim."""
 
 import ast
 from pathlib import Path
@@ -9,7 +10,7 @@ import pytest
 
 import forcer
 from forcer import ConfigError
-from forcer.task.refuel import PHASES, PortEstimate, RefuelConfig
+from forcer.task.refuel import PHASES, PortEstimate, RefuelConfig, _AcrossSearch
 
 
 @pytest.mark.parametrize("key, value, words", [
@@ -103,3 +104,54 @@ def test_elevation_table_draws_depend_on_the_seed_and_trial_only():
         from forcer.organizer.refuel import refuel_setup
 
         refuel_setup(["task.port_dy_m=0.5"])
+
+
+SIDE, DOWN = np.array([0.0, 1.0, 0.0]), np.array([0.5, 0.0, -0.866])
+FACE_RADIUS_M, CLEARANCE_M = 0.0324, 0.00127
+
+
+def _search_until_in(offset_m, first_touches=(), height_range_m=0.002, tries=16):
+    """Search from a nozzle ``offset_m`` (side, down; m) off the bore's axis, the face
+    touching the rim where it overhangs it (at its edge, in the direction of the offset),
+    after ``first_touches`` misleading ones (a tilted face's low edge); the number of moves
+    until the nozzle is within the clearance, and the moves along down in all."""
+    search = _AcrossSearch(0.002, height_range_m)
+    at = np.asarray(offset_m, dtype=float)
+    down_m = 0.0
+    for n in range(tries):
+        if np.hypot(*at) < CLEARANCE_M:
+            return n, down_m
+        if n < len(first_touches):
+            touch = np.asarray(first_touches[n], dtype=float)
+        else:
+            touch = FACE_RADIUS_M * at / np.hypot(*at)
+        search.touched(touch[0] * SIDE + touch[1] * DOWN)
+        move = search.next_move(SIDE, DOWN)
+        at = at + np.array([move @ SIDE, move @ DOWN])
+        down_m += float(move @ DOWN)
+    return None, down_m
+
+
+@pytest.mark.parametrize("offset_m, most", [((0.0097, 0.0008), 5), ((-0.006, 0.0), 3),
+                                            ((0.003, -0.0015), 4), ((0.0, 0.002), 1)])
+def test_the_search_moves_away_from_the_touch_onto_the_bore(offset_m, most):
+    moves, _ = _search_until_in(offset_m)
+    assert moves is not None and moves <= most
+
+
+def test_after_a_misleading_first_touch_the_step_grows_back():
+    """The sweep's trial 28 (seed 1): a tilted face touched first at its low edge, a little
+    to the wrong side, and the search stepped 2 mm away from the bore; halved on turning
+    back, the step doubles again while the touch stays on one side, so the 11.7 mm back
+    take 6 moves after the first (at a halved 1 mm step: 11)."""
+    moves, _ = _search_until_in((0.0097, 0.0008), first_touches=[(-0.0031, 0.032)])
+    assert moves is not None and moves <= 8
+
+
+def test_the_search_along_down_keeps_to_its_height_range():
+    """Touches at the face's low edge again and again (a tilt, not an offset) move the
+    estimate along down at most the height range, then across by the touch's side."""
+    low_edge = [(0.0005, 0.032)] * 6
+    moves, down_m = _search_until_in((0.0097, 0.0008), first_touches=low_edge)
+    assert abs(down_m) <= 0.002 + 1e-12
+    assert moves is not None

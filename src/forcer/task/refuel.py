@@ -127,13 +127,17 @@ _RANGES = {
     "align_rate_deg_s": (0.1, 90.0), "align_limit_deg": (0.0, 20.0),
     "chatter_step_N": (1.0, 200.0), "chatter_steps": (1, 50),
     "search_step_m": (0.0001, 0.01), "search_steps": (0, 50), "search_range_m": (0.0, 0.05),
+    "search_height_m": (0.0, 0.02),
 }
 _TIMEOUT_RANGE = (0.1, 600.0)
 TRIM_ROUNDS = 3               # six-DOF law: orientation trims at the approach point ...
 TRIM_SETTLE_S = 0.4           # ... and the settling time before each
 CONTACT_BAND_M = 0.012        # CONTACT counts only within this of the expected ramp surface
 ENTERED_M = 0.003             # INSERT: past this depth the nozzle is in the bore (six-DOF law)
-LATCH_SLACK_M = 0.003         # LATCH, six-DOF law: the estimate's depth may read this short ...
+LATCH_SLACK_M = 0.006         # LATCH, six-DOF law: the estimate's depth may read this short ...
+                              # (measured at the latch: -2.4 to +2.0 mm off the true depth
+                              # in 47 sweep trials, 5.3 mm short at -2.4 deg elevation and
+                              # -4.0 deg azimuth with the poppet at full stroke)
 LATCH_STILL_M = 0.0002        # ... of a nozzle that gains less than this over the hold
 
 
@@ -184,8 +188,11 @@ class RefuelConfig:
             (along ``down``, in the arm's plane) tried after a jam.
         search_step_m, search_steps, search_range_m: INSERT's search under the six-DOF law
             (:meth:`RefuelTask._search_across`): the first step away from where the face
-            touches the rim, halved when the touch changes side; at most this many steps and
-            this far across from where the search started.
+            touches the rim, halved when the touch changes side, doubled back when it stays;
+            at most this many steps and this far across from where the search started.
+        search_height_m: the six-DOF search's reach along ``down`` (the slide fixed the
+            height: in the 48 entries of the 50-trial sweep the estimate's whole move along
+            down stayed within 1.5 mm).
         align_gain_rad_per_Nm_s, align_rate_deg_s, align_limit_deg: six-DOF law only: in the
             bore (INSERT past 5 mm deep, PUSH) the held orientation turns the way the contact
             moment turns the nozzle, at this gain times the moment across the nozzle (capped
@@ -232,6 +239,7 @@ class RefuelConfig:
     search_step_m: float = 0.002
     search_steps: int = 16
     search_range_m: float = 0.016
+    search_height_m: float = 0.002
     align_gain_rad_per_Nm_s: float = 0.25
     align_rate_deg_s: float = 20.0
     align_limit_deg: float = 8.0
@@ -301,15 +309,21 @@ class _Abort(Exception):
 class _AcrossSearch:
     """The six-DOF law's search across the port axis at the mouth: the touch points of the
     present try (across the axis, from the tip), and per search direction (the estimate's
-    ``side``, across the slipway, then its ``down``) the step, halved when the touch changes
-    side along it."""
+    ``side``, across the slipway, then its ``down``) the step, halved when the move turns
+    back along it and doubled, up to the first step, when it goes on the same way (a wrong
+    first move or an early halving costs a try, not the search). Along ``down`` the estimate
+    moves at most ``height_range_m`` in all: the slide has put the nozzle on the ramp, which
+    fixes its height at the mouth."""
 
-    def __init__(self, step_m: float) -> None:
+    def __init__(self, step_m: float, height_range_m: float) -> None:
         self.shift = np.zeros(3)           # the estimate's move so far (m, world)
         self.centred = False               # the estimate moved onto the tip past the mouth
         self._touches: list = []
+        self._first = step_m
         self._step = [step_m, step_m]      # side, down
         self._last = [0.0, 0.0]            # the last move's sign along each
+        self._down_m = 0.0                 # the search's moves along down so far
+        self._height_range_m = height_range_m
 
     def touched(self, point_W_m) -> None:
         if point_W_m is not None:
@@ -320,19 +334,32 @@ class _AcrossSearch:
         ``side`` where the touch is 2 mm or more off the axis that way (the port off across
         the slipway: the face rests on the rim beside the bore), else along ``down`` (a face
         low or high on the bore, or tilted to it by the elevation error: its edge on the
-        rim); None when the touches average to within 2 mm of the axis both ways."""
+        rim) while the height range allows, else along ``side`` by the touch's side however
+        small; None when the touches average to the axis."""
         mean = np.mean(self._touches, axis=0) if self._touches else np.zeros(3)
         self._touches = []
-        for k, axis in enumerate((side, down)):
-            along = float(mean @ axis)
-            if abs(along) < 0.002:
-                continue
-            away = -math.copysign(1.0, along)
-            if self._last[k] and away != self._last[k]:
-                self._step[k] /= 2
-            self._last[k] = away
-            return self._step[k] * away * np.asarray(axis, dtype=float)
-        return None
+        along = [float(mean @ side), float(mean @ down)]
+        moves = [self._move(k, along[k]) for k in (0, 1)]
+        if abs(along[0]) >= 0.002:
+            k = 0
+        elif abs(along[1]) >= 0.002 and \
+                abs(self._down_m + moves[1]) <= self._height_range_m + 1e-12:
+            k = 1
+        elif along[0] != 0.0:
+            k = 0
+        else:
+            return None
+        self._step[k], self._last[k] = abs(moves[k]), math.copysign(1.0, moves[k])
+        if k == 1:
+            self._down_m += moves[1]
+        return moves[k] * np.asarray((side, down)[k], dtype=float)
+
+    def _move(self, k: int, touch_m: float) -> float:
+        """The signed move along direction ``k`` away from a touch ``touch_m`` along it."""
+        away, step = -math.copysign(1.0, touch_m), self._step[k]
+        if self._last[k]:
+            step = step / 2 if away != self._last[k] else min(2 * step, self._first)
+        return away * step
 
 
 class RefuelTask:
@@ -746,7 +773,7 @@ class RefuelTask:
         c = self.config
         offsets = list(c.search_offsets_m)
         offset, tries = 0.0, 0
-        search = _AcrossSearch(c.search_step_m)
+        search = _AcrossSearch(c.search_step_m, c.search_height_m)
         while True:
             self._timed_out()
             speed = (min(c.insert_speed_m_s, c.mouth_speed_m_s)
@@ -876,8 +903,8 @@ class RefuelTask:
             # Under the six-DOF law the estimate's depth carries the port's errors in azimuth
             # and elevation (the lip found on a slope that is not the estimate's): there the
             # nozzle stopped for the hold with the full push, within LATCH_SLACK_M of it, is
-            # on the stop too (measured: 2.5 mm short by the estimate with the poppet at full
-            # stroke, at -2.4 deg elevation and -4 deg azimuth)
+            # on the stop too (measured: 2.5 and 5.3 mm short by the estimate with the poppet
+            # at full stroke, at -2.4 deg elevation and -4 deg azimuth)
             depths.append((self.t, self.depth()))
             held = [d for t, d in depths if t <= self.t - c.latch_hold_s]
             depths = [(t, d) for t, d in depths if t > self.t - 2 * c.latch_hold_s]
