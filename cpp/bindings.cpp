@@ -15,7 +15,7 @@ namespace {
 template <typename T, long... Shape>
 using Array = nb::ndarray<T, nb::numpy, nb::shape<Shape...>, nb::c_contig, nb::device::cpu>;
 
-// The cycle (cycle6 under the six-DOF law) over recorded inputs, n cycles, writing tau and
+// The cycle (cycle6 under the six-DOF law, either realisation) over recorded inputs, n cycles, writing tau and
 // current per cycle into the given arrays; returns (cycles done, status of the last, heap allocations the cycles made): it
 // ends early at the first stop.
 nb::tuple run_recorded(Servo2& servo, Array<const double, -1, 6> q,
@@ -116,7 +116,8 @@ NB_MODULE(_core, m) {
       .FIELD(q_prev).FIELD(qd).FIELD(F_int).FIELD(missed).FIELD(readings)
       .FIELD(readings_tried).FIELD(has_last_counts).FIELD(last_counts).FIELD(last_sequence)
       .FIELD(lost_count).FIELD(saturated).FIELD(cycle).FIELD(lead_cycles).FIELD(lead_done)
-      .FIELD(lead_from);
+      .FIELD(lead_from).FIELD(p_c_W).FIELD(R_c_W).FIELD(v_c_W).FIELD(q_c_rad).FIELD(qd_c_rad_s)
+      .FIELD(integral_Nm);
 #undef FIELD
 
 #define FIELD(name) def_ro(#name, &Output::name)
@@ -130,7 +131,8 @@ NB_MODULE(_core, m) {
       .def(nb::init<>())
       .FIELD(K).FIELD(B).FIELD(M).FIELD(task_frame).FIELD(R_WF).FIELD(length_scale_m)
       .FIELD(damping_mass_kg).FIELD(force_term).FIELD(y0_m).FIELD(R0_W)
-      .FIELD(max_orientation_error_rad).FIELD(stop_mass_kg);
+      .FIELD(max_orientation_error_rad).FIELD(stop_mass_kg).FIELD(realisation)
+      .FIELD(integral_time_s).FIELD(integral_bound_Nm);
 #undef FIELD
 
 #define FIELD(name) def_ro(#name, &SixDofOutput::name)
@@ -152,6 +154,8 @@ NB_MODULE(_core, m) {
            "coefficient_age"_a, "q_hold_rad"_a)
       .def("cycle6", &Servo2::cycle6, "q"_a, "packet_in"_a, "packet"_a)
       .def("six_dof_torque", &Servo2::six_dof_torque, "q"_a, "qd"_a, "p0_W"_a, "R0_W"_a,
+           "v0_W"_a, "F_int_W"_a, nb::rv_policy::reference_internal)
+      .def("admittance_torque", &Servo2::admittance_torque, "q"_a, "qd"_a, "p0_W"_a, "R0_W"_a,
            "v0_W"_a, "F_int_W"_a, nb::rv_policy::reference_internal)
       .def("gravity", &Servo2::gravity, "q"_a)
       .def("sensor_rotation", &Servo2::sensor_rotation, "q"_a)

@@ -170,10 +170,7 @@ Vec6 Servo2::gravity(const Vec6& q) {
   return pinocchio::computeGeneralizedGravity(rigid_->model, rigid_->data, q);
 }
 
-Mat3 Servo2::sensor_rotation(const Vec6& q) {
-  pinocchio::forwardKinematics(rigid_->model, rigid_->data, q);
-  return (rigid_->data.oMi[6] * rigid_->X_joint6_tip).rotation();
-}
+Mat3 Servo2::sensor_rotation(const Vec6& q) { return tool_pose(*rigid_, q).rotation(); }
 
 // -- the cycle's pieces ---------------------------------------------------------------------
 // ServoProcessor._measure with check_joint_range

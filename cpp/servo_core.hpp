@@ -6,8 +6,9 @@
 // The Python servo is the reference: every expression here is written in the order of its
 // Python counterpart, so the numbers agree to rounding. A check that fails returns a Status;
 // the Python side names the stop with its own check function (one wording of every message).
-// cycle6() is the six-DOF law's cycle; run_chunk() (chunk.cpp) closes the whole loop on the
-// simulated arm for a chunk of cycles, stepping MuJoCo through its C API.
+// cycle6() is the six-DOF law's cycle, in either realisation (Hogan's torque form or the
+// admittance); run_chunk() (chunk.cpp) closes the whole loop on the simulated arm for a chunk
+// of cycles, stepping MuJoCo through its C API.
 // Fixed-size Eigen types only; set_table and set_loss_window allocate, cycle(), cycle6() and
 // run_chunk() do not (heap_allocations() counts every allocation made by this module's code,
 // to prove it).
@@ -134,6 +135,13 @@ struct State {
   long cycle = 0;
   long lead_cycles = 0, lead_done = 0;
   Vec2 lead_from = Vec2::Zero();
+  // the six-DOF law's admittance realisation (forcer.control.admittance6.AdmittanceLaw: p_c,
+  // R_c, v_c, q_c, qd_c, integral): the commanded tool pose and twist (world axes), the
+  // commanded joints and their rates, each joint's bounded integral
+  Vec3 p_c_W = Vec3::Zero();
+  Mat3 R_c_W = Mat3::Identity();
+  Vec6 v_c_W = Vec6::Zero(), q_c_rad = Vec6::Zero(), qd_c_rad_s = Vec6::Zero(),
+       integral_Nm = Vec6::Zero();
 };
 
 // One cycle's results besides the state.
@@ -148,8 +156,10 @@ struct Output {
 };
 
 // The six-DOF law's settings (forcer.control.impedance6: Gains6, SingularityRobustness and
-// the force term; STIFFNESS is the peers' Cartesian PD + gravity).
+// the force term; STIFFNESS is the peers' Cartesian PD + gravity; the realisation of
+// forcer.coordinator.servo.SixDofConfig with the admittance's integral).
 enum TaskFrame : int { WORLD = 0, TOOL = 1, FIXED = 2 };
+enum Realisation : int { TORQUE_FORM = 0, ADMITTANCE = 1 };
 constexpr int STIFFNESS = 4;
 
 struct SixDof {
@@ -163,6 +173,12 @@ struct SixDof {
   Mat3 R0_W = Mat3::Identity();
   double max_orientation_error_rad = 0.0;
   double stop_mass_kg = std::numeric_limits<double>::infinity();  // infinity: no limit
+  // the admittance (AdmittanceLaw): T_i of the joints' integral and each joint's bound; its
+  // joint loop's gains are Constants::kp_Nm_per_rad and kv_Nm_s_per_rad (the servo's
+  // joint_pd), its integration step Constants::servo_period_s
+  int realisation = TORQUE_FORM;
+  double integral_time_s = 0.1;
+  Vec6 integral_bound_Nm = Vec6::Zero();
 };
 
 // SixDofLaw.torque's LawOutput
@@ -301,8 +317,16 @@ class Servo2 {
   const SixDofOutput& six_dof_torque(const Vec6& q, const Vec6& qd, const Vec3& p0_W,
                                      const Mat3& R0_W, const Vec6& v0_W, const Vec6& F_int_W);
 
-  // One six-DOF servo cycle (ServoProcessor._run_six_dof's loop body up to the command):
-  // q the encoder reading, packet_in/packet this tick's force read; the target is
+  // AdmittanceLaw.torque (the same target impedance, eq. 3.9 in six dimensions, integrated
+  // into the commanded pose state.p_c_W, R_c_W, v_c_W; one Newton step of state.q_c_rad onto
+  // it; the joint loop with its bounded integral): the same arguments and output as
+  // six_dof_torque, the admittance state in `state` advanced by one servo period
+  const SixDofOutput& admittance_torque(const Vec6& q, const Vec6& qd, const Vec3& p0_W,
+                                        const Mat3& R0_W, const Vec6& v0_W,
+                                        const Vec6& F_int_W);
+
+  // One six-DOF servo cycle (ServoProcessor._run_six_dof's loop body up to the command), by
+  // six_dof.realisation: q the encoder reading, packet_in/packet this tick's force read; the target is
   // six_dof.y0_m and R0_W with x0 (x, z) from the set-point table. Fills out (x_xz: the
   // 2-DOF kinematics' tool position, as logged) and six_dof_out; returns a Status.
   int cycle6(const Vec6& q, int packet_in, const Packet& packet);

@@ -1,10 +1,12 @@
 // The six-DOF law of forcer.control.impedance6 (SixDofLaw.torque), eq. 3.20 for six joints in
-// the operational-space form; its own file so it compiles beside servo_core.cpp.
+// the operational-space form, and its admittance realisation (forcer.control.admittance6,
+// AdmittanceLaw.torque); its own file so it compiles beside servo_core.cpp.
 #include <algorithm>
 #include <cmath>
 #include <limits>
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/LU>
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 
@@ -40,6 +42,17 @@ Vec3 rotation_vector(const Mat3& R) {
   const double s = v.norm();
   if (s < 1e-12) return 2.0 * v;
   return 2.0 * std::atan2(s, w) / s * v;
+}
+
+// rotation_matrix: exp([w]x), the rotation by |w| rad about w / |w| (Rodrigues; the series to
+// second order below 1e-8 rad, as forcer.spatial.rotation_matrix)
+Mat3 rotation_matrix(const Vec3& w) {
+  const double angle = w.norm();
+  Mat3 W;
+  W << 0.0, -w[2], w[1], w[2], 0.0, -w[0], -w[1], w[0], 0.0;
+  if (angle < 1e-8) return (Mat3::Identity() + W) + 0.5 * W * W;
+  return (Mat3::Identity() + std::sin(angle) / angle * W) +
+         (1.0 - std::cos(angle)) / (angle * angle) * W * W;
 }
 
 
@@ -169,53 +182,97 @@ Vec6 in_world(const Mat3& R, const Vec6& d, const Vec6& x) {
   return y;
 }
 
+// Gains6.R_WF_now: the task frame's orientation in world at the tool orientation R_WT
+Mat3 task_frame(const SixDof& c, const Mat3& R_WT) {
+  return c.task_frame == WORLD ? Mat3::Identity() : c.task_frame == TOOL ? R_WT : c.R_WF;
+}
+
+// the pose error (p0 - p, log(R0 R^T)), world axes
+Vec6 pose_error(const Vec3& p0_W, const Mat3& R0_W, const Vec3& p_W, const Mat3& R_WT) {
+  Vec6 e;
+  e.head<3>() = p0_W - p_W;
+  e.tail<3>() = rotation_vector(R0_W * R_WT.transpose());
+  return e;
+}
+
+// The one kinematics pass at q (Puma560.fkine, jacobian and inertia): the CRBA in world axes
+// leaves the joint placements oMi, the joint Jacobians J (world axes, about the world origin)
+// and each subtree's composite inertia oYcrb in the data; from them the tool pose, its
+// geometric Jacobian (rows v, w; world axes) and I(q), symmetric
+struct ToolKinematics {
+  Mat3 R_WT;
+  Vec3 p_W;
+  Mat6 J, I;
+};
+
+ToolKinematics tool_kinematics(RigidBody& r, const Vec6& q) {
+  pinocchio::crba(r.model, r.data, q, pinocchio::Convention::WORLD);
+  const pinocchio::SE3 X_WT = r.data.oMi[6] * r.X_joint6_tip;
+  ToolKinematics k;
+  k.R_WT = X_WT.rotation();
+  k.p_W = X_WT.translation();
+  k.J.setZero();
+  pinocchio::getFrameJacobian(r.model, r.data, 6, r.X_joint6_tip,
+                              pinocchio::LOCAL_WORLD_ALIGNED, k.J);
+  const Mat6 upper = r.data.M;
+  k.I = Mat6(upper.triangularView<Eigen::Upper>()) +
+        Mat6(upper.triangularView<Eigen::StrictlyUpper>()).transpose();
+  return k;
+}
+
+// SixDofLaw.cartesian_inertia's measure and schedule: Lambda_s^-1 = S J I^-1 J^T S = X^T X
+// with X = L^-1 (S J)^T, I = L L^T (S = diag(1, 1, 1, L, L, L)); its smallest eigenvalue
+// mu_min, the damping lambda^2 = max(0, mu_0^2 - mu_min^2), and the largest effective mass
+// 1 / mu_min (infinity at mu_min = 0) and lambda set in `o`
+struct Manipulability {
+  Vec6 S;
+  Mat6 inverse;
+  double damping2 = 0.0;
+};
+
+Manipulability manipulability(const SixDof& c, const Mat6& J, const Mat6& I, SixDofOutput& o) {
+  Manipulability m;
+  const double L = c.length_scale_m;
+  m.S << 1.0, 1.0, 1.0, L, L, L;
+  const Mat6 X = lower_solve(cholesky(I), (m.S.asDiagonal() * J).transpose());
+  m.inverse = X.transpose() * X;
+  m.inverse = 0.5 * (m.inverse + Mat6(m.inverse.transpose()));
+  const double mu_min = std::max(smallest_eigenvalue(m.inverse), 0.0);
+  const double mu_0 = 1.0 / c.damping_mass_kg;
+  m.damping2 = std::max(0.0, mu_0 * mu_0 - mu_min * mu_min);
+  o.effective_mass_kg =
+      mu_min <= 0.0 ? std::numeric_limits<double>::infinity() : 1.0 / mu_min;
+  o.damping = std::sqrt(m.damping2);
+  return m;
+}
+
 }  // namespace
 
 const SixDofOutput& Servo2::six_dof_torque(const Vec6& q, const Vec6& qd, const Vec3& p0_W,
                                            const Mat3& R0_W, const Vec6& v0_W,
                                            const Vec6& F_int_W) {
   const pinocchio::Model& model = rigid_->model;
-  pinocchio::Data& data = rigid_->data;
+  const pinocchio::Data& data = rigid_->data;
   const SixDof& c = six_dof;
   SixDofOutput& o = six_dof_out;
-  // the one kinematics pass: the CRBA in world axes also leaves the joint placements oMi, the
-  // joint Jacobians J (world axes, about the world origin) and each subtree's composite
-  // inertia oYcrb
-  pinocchio::crba(model, data, q, pinocchio::Convention::WORLD);
-  // the pose error e = (p0 - p, log(R0 R^T)), world axes
-  const pinocchio::SE3 X_WT = data.oMi[6] * rigid_->X_joint6_tip;
-  const Mat3 R_WT = X_WT.rotation();
-  const Vec3 p = X_WT.translation();
-  o.error_W.head<3>() = p0_W - p;
-  o.error_W.tail<3>() = rotation_vector(R0_W * R_WT.transpose());
-  Mat6 J = Mat6::Zero();
-  pinocchio::getFrameJacobian(model, data, 6, rigid_->X_joint6_tip,
-                              pinocchio::LOCAL_WORLD_ALIGNED, J);
+  const ToolKinematics k = tool_kinematics(*rigid_, q);
+  const Mat3& R_WT = k.R_WT;
+  const Vec3& p = k.p_W;
+  const Mat6& J = k.J;
+  o.error_W = pose_error(p0_W, R0_W, p, R_WT);
   const Vec6 v = J * qd;
   // Gains6.in_world: R6 diag(.) R6^T with R6 = diag(R_WF, R_WF)
-  const Mat3 R_WF = c.task_frame == WORLD ? Mat3::Identity() : c.task_frame == TOOL ? R_WT : c.R_WF;
+  const Mat3 R_WF = task_frame(c, R_WT);
   const Vec6 spring = in_world(R_WF, c.K, o.error_W) + in_world(R_WF, c.B, v0_W - v);
   // S(q): each joint holds up its subtree, J_j . (Y_subtree (-g))
   const pinocchio::Motion up = -model.gravity;
   for (int j = 0; j < 6; ++j)
     o.gravity_Nm[j] = pinocchio::Motion(data.J.col(j)).dot(data.oYcrb[j + 1] * up);
-  const Mat6 upper = data.M;
-  const Mat6 I = Mat6(upper.triangularView<Eigen::Upper>()) +
-                 Mat6(upper.triangularView<Eigen::StrictlyUpper>()).transpose();
-  // SixDofLaw.cartesian_inertia: the damped least-squares Lambda; here Lambda_s^-1 = S J I^-1
-  // J^T S = X^T X with X = L^-1 (S J)^T, I = L L^T
-  const double L = c.length_scale_m;
-  Vec6 S;
-  S << 1.0, 1.0, 1.0, L, L, L;
-  const Mat6 X = lower_solve(cholesky(I), (S.asDiagonal() * J).transpose());
-  Mat6 inverse = X.transpose() * X;
-  inverse = 0.5 * (inverse + Mat6(inverse.transpose()));
-  const double mu_min = std::max(smallest_eigenvalue(inverse), 0.0);
-  const double mu_0 = 1.0 / c.damping_mass_kg;
-  const double damping2 = std::max(0.0, mu_0 * mu_0 - mu_min * mu_min);
-  o.effective_mass_kg =
-      mu_min <= 0.0 ? std::numeric_limits<double>::infinity() : 1.0 / mu_min;
-  o.damping = std::sqrt(damping2);
+  // SixDofLaw.cartesian_inertia: the damped least-squares Lambda
+  const Manipulability m = manipulability(c, J, k.I, o);
+  const Vec6& S = m.S;
+  const Mat6& inverse = m.inverse;
+  const double damping2 = m.damping2;
   if (c.force_term == STIFFNESS) {
     o.tau = J.transpose() * spring + o.gravity_Nm;
     return o;
@@ -278,6 +335,68 @@ const SixDofOutput& Servo2::six_dof_torque(const Vec6& q, const Vec6& qd, const 
   return o;
 }
 
+// AdmittanceLaw.torque, in its order of operations. The admittance (eq. 3.9 in six
+// dimensions, the commanded pose's own error e_c = (p0 - p_c, log(R0 R_c^T)))
+//     M (dv_c/dt) = K e_c + B (v0 - v_c) - F_int
+// integrated semi-implicitly by the servo period dt: v_c first, then p_c and R_c <-
+// exp([w_c dt]x) R_c with the new v_c. Then one Newton step of the commanded joints onto the
+// commanded pose with J(q_c), q_c += J(q_c)^-1 (the pose error at q_c), q_c_dot =
+// J(q_c)^-1 v_c, unless the manipulability stop (the largest effective mass at q_c over
+// stop_mass_kg) holds, where the output is gravity alone with no pose error (cycle6 stops on
+// it; q_c is not moved). The joint loop:
+//     tau = S(q) + Kp (q_c - q) + Kv (q_c_dot - q_d) + i,   i <- clip(i + Kp (q_c - q) dt / T_i)
+// error_W is the measured pose's error from the target, as six_dof_torque's.
+const SixDofOutput& Servo2::admittance_torque(const Vec6& q, const Vec6& qd, const Vec3& p0_W,
+                                              const Mat3& R0_W, const Vec6& v0_W,
+                                              const Vec6& F_int_W) {
+  const SixDof& c = six_dof;
+  const double dt_s = constants.servo_period_s;
+  SixDofOutput& o = six_dof_out;
+  State& s = state;
+  // the admittance: the gains in world axes at the commanded orientation
+  const Mat3 R_WF = task_frame(c, s.R_c_W);
+  const Vec6 e_c = pose_error(p0_W, R0_W, s.p_c_W, s.R_c_W);
+  const Vec6 accel =
+      in_world(R_WF, c.M.cwiseInverse(),
+               (in_world(R_WF, c.K, e_c) + in_world(R_WF, c.B, v0_W - s.v_c_W)) - F_int_W);
+  s.v_c_W = s.v_c_W + accel * dt_s;
+  s.p_c_W = s.p_c_W + s.v_c_W.head<3>() * dt_s;
+  s.R_c_W = rotation_matrix(s.v_c_W.tail<3>() * dt_s) * s.R_c_W;
+  // the commanded joints onto the commanded pose: one Newton step from the last
+  const ToolKinematics k = tool_kinematics(*rigid_, s.q_c_rad);
+  Vec6 gap;
+  gap.head<3>() = s.p_c_W - k.p_W;
+  gap.tail<3>() = rotation_vector(s.R_c_W * k.R_WT.transpose());
+  manipulability(c, k.J, k.I, o);
+  if (o.effective_mass_kg > c.stop_mass_kg) {
+    o.gravity_Nm = gravity(q);
+    o.tau = o.gravity_Nm;
+    o.error_W.setZero();
+    return o;
+  }
+  Eigen::Matrix<double, 6, 2> rhs;
+  rhs.col(0) = gap;
+  rhs.col(1) = s.v_c_W;
+  const Eigen::Matrix<double, 6, 2> solved = Eigen::PartialPivLU<Mat6>(k.J).solve(rhs);
+  s.q_c_rad = s.q_c_rad + solved.col(0);
+  s.qd_c_rad_s = solved.col(1);
+  // the stiff joint loop with its bounded integral (a NaN stays a NaN, as numpy's clip)
+  const Vec6& kp = constants.kp_Nm_per_rad;
+  const Vec6 error_q = s.q_c_rad - q;
+  for (int j = 0; j < 6; ++j) {
+    const double bound = c.integral_bound_Nm[j];
+    const double i = s.integral_Nm[j] + kp[j] * error_q[j] * dt_s / c.integral_time_s;
+    s.integral_Nm[j] = std::min(std::max(i, -bound), bound);
+  }
+  o.gravity_Nm = gravity(q);
+  o.tau = ((o.gravity_Nm + kp.cwiseProduct(error_q)) +
+           constants.kv_Nm_s_per_rad.cwiseProduct(s.qd_c_rad_s - qd)) +
+          s.integral_Nm;
+  const pinocchio::SE3 X = tool_pose(*rigid_, q);
+  o.error_W = pose_error(p0_W, R0_W, X.translation(), X.rotation());
+  return o;
+}
+
 // ServoProcessor._run_six_dof's loop body with check_six_dof, _add_friction and the command
 int Servo2::cycle6(const Vec6& q, int packet_in, const Packet& packet) {
   if (const int status = measure(q)) return status;
@@ -289,7 +408,9 @@ int Servo2::cycle6(const Vec6& q, int packet_in, const Packet& packet) {
   Vec6 v0_W = Vec6::Zero();
   v0_W[0] = out.v0_xz[0];
   v0_W[2] = out.v0_xz[1];
-  const SixDofOutput& o = six_dof_torque(q, qd, p0, six.R0_W, v0_W, state.F_int);
+  const SixDofOutput& o =
+      six.realisation == ADMITTANCE ? admittance_torque(q, qd, p0, six.R0_W, v0_W, state.F_int)
+                                    : six_dof_torque(q, qd, p0, six.R0_W, v0_W, state.F_int);
   if (!(o.error_W.tail<3>().norm() <= six.max_orientation_error_rad)) return ORIENTATION;
   if (!(o.effective_mass_kg <= six.stop_mass_kg)) return MANIPULABILITY;
   Vec6 tau = o.tau;

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from forcer.coordinator import compiled
-from forcer.hardware.replay import RecordingArm, RecordingParallel, ReplayArm
+from forcer.hardware.replay import Recording, RecordingArm, RecordingParallel, ReplayArm
 from forcer.organizer.runner import build, execute
 from forcer.organizer.scenario import load_run_config
 
@@ -37,10 +37,24 @@ CIRCLE = ("compliance-active", ["duration_s=3.0", "controller.law='full'",
 # error held against the contact)
 SIX_PRESS = ("six-dof-press", ["duration_s=0.6"])
 SIX_ROTATIONAL = ("six-dof-rotational-press", ["duration_s=0.6"])
+# the six-DOF law's admittance realisation (forcer.control.admittance6) with the refuelling
+# task's admittance gains (heavily damped: M 25 kg, B 1000 N s/m; 1 kg m^2, 30 N m s/rad) and
+# joint loop (60 rad/s on every joint): the press, the rotational press (joint 2's integral
+# winds up to its bound against the contact) and a free-space step in y with a turn (the
+# commanded orientation integrated through the exponential map)
+ADMITTANCE = ["controller.six_dof.realisation='admittance'", "controller.wrist_wn_rad_s=60",
+              "controller.six_dof.M=[25.0, 25.0, 25.0, 1.0, 1.0, 1.0]",
+              "controller.six_dof.B=[1000.0, 1000.0, 1000.0, 30.0, 30.0, 30.0]"]
+ADM_PRESS = ("six-dof-press", ["duration_s=0.6", *ADMITTANCE])
+ADM_ROTATIONAL = ("six-dof-rotational-press", ["duration_s=0.6", *ADMITTANCE])
+ADM_STEP = ("six-dof-step", ["duration_s=0.6", "trajectory.step_W_m=[0.0, 0.03, 0.0]",
+                             "trajectory.rotation_step_W_deg=[6.0, -8.0, 4.0]", *ADMITTANCE])
 # name: (scenario and its overrides, the faults injected while recording only)
 STREAMS = {"press": (PRESS, []), "press-faults": (PRESS, [FAULTS]),
            "press-spike": (PRESS, [SPIKE]), "circle": (CIRCLE, []),
-           "six-press": (SIX_PRESS, []), "six-rotational": (SIX_ROTATIONAL, [])}
+           "six-press": (SIX_PRESS, []), "six-rotational": (SIX_ROTATIONAL, []),
+           "adm-press": (ADM_PRESS, []), "adm-rotational": (ADM_ROTATIONAL, []),
+           "adm-step": (ADM_STEP, [])}
 
 
 def _record(stream):
@@ -144,6 +158,129 @@ def test_the_six_dof_law_gives_the_same_torques(core, recordings, stream, force_
     _assert_same_cycles(python, _replay(recordings, stream, overrides, "compiled"))
 
 
+ADMITTANCE_STATE = ("p_c", "R_c", "v_c", "q_c", "qd_c", "integral")
+
+
+def _assert_same_admittance_state(python_law, compiled_law):
+    """The admittance's state the compiled run stored back into its law is the Python
+    law's, to rounding (of each quantity's scale: the integral's, its bound)."""
+    for name in ADMITTANCE_STATE:
+        want, got = getattr(python_law, name), getattr(compiled_law, name)
+        assert got is not want
+        scale = max(1.0, float(np.abs(want).max()))
+        if name == "integral":
+            scale = float(python_law.integral_bound_Nm.max())
+        np.testing.assert_allclose(got, want, rtol=0, atol=RTOL * scale, err_msg=name)
+
+
+ADMITTANCE_CASES = [
+    ("adm-press", "world", []),
+    ("adm-press", "tool", []),
+    ("adm-press", "fixed", ["controller.six_dof.R_WF_rotation_vector_deg=[10.0, -5.0, 20.0]"]),
+    ("adm-step", "world", []),
+    ("adm-step", "tool", []),
+    # the damped least-squares schedule on (it changes only the reported damping here)
+    ("adm-rotational", "world", ["controller.six_dof.damping_mass_kg=5.0"]),
+]
+
+
+@pytest.mark.parametrize("stream, frame, extra", ADMITTANCE_CASES,
+                         ids=[f"{s}-{f}{'-damped' if e and 'damping' in e[0] else ''}"
+                              for s, f, e in ADMITTANCE_CASES])
+def test_the_admittance_gives_the_same_torques(core, recordings, stream, frame, extra):
+    """The admittance realisation's cycle from the core (Servo2.cycle6 with
+    admittance_torque), every task frame: the same torques per cycle as AdmittanceLaw, and
+    the same admittance state left in the servo's law."""
+    overrides = [f"controller.six_dof.task_frame='{frame}'", *extra]
+    python = _replay(recordings, stream, overrides, "python")
+    assert python[1].stop is None
+    compiled_run = _replay(recordings, stream, overrides, "compiled")
+    _assert_same_cycles(python, compiled_run)
+    law = python[0].servo._admittance
+    assert np.abs(law.v_c).max() > 0 and np.abs(law.integral).max() > 0   # it moved
+    _assert_same_admittance_state(law, compiled_run[0].servo._admittance)
+
+
+def test_the_admittance_integral_at_its_bound_alike(core, recordings):
+    """The rotational press holds joint 2 against the contact: its integral winds up to its
+    bound (the controller model's breakaway torque) on both backends, and is held there."""
+    python = _replay(recordings, "adm-rotational", [], "python")
+    compiled_run = _replay(recordings, "adm-rotational", [], "compiled")
+    _assert_same_cycles(python, compiled_run)
+    law_p, law_c = python[0].servo._admittance, compiled_run[0].servo._admittance
+    at_bound = np.abs(law_p.integral) == law_p.integral_bound_Nm
+    assert at_bound[1] and not at_bound.all()
+    np.testing.assert_array_equal(np.abs(law_c.integral) == law_c.integral_bound_Nm, at_bound)
+    _assert_same_admittance_state(law_p, law_c)
+
+
+def test_the_admittance_manipulability_stop_at_the_commanded_joints(core, recordings):
+    """The manipulability stop of the admittance is evaluated at the commanded joints q_c
+    (as AdmittanceLaw does), not at the measured q: with a limit the rotational press's
+    largest effective mass crosses on its way up (86.1 kg at the start, 87.2 kg at most after
+    0.2 s), both backends stop on the same cycle in the same words, and that cycle is not
+    the one where the mass at q would first cross it (about 25 cycles earlier)."""
+    limit_kg = 87.1
+    overrides = ["controller.six_dof.damping_mass_kg=5.0",
+                 f"controller.six_dof.stop_mass_kg={limit_kg}"]
+    python = _replay(recordings, "adm-rotational", overrides, "python")
+    assert "manipulability limit" in python[1].stop_reason
+    _assert_same_cycles(python, _replay(recordings, "adm-rotational", overrides, "compiled"))
+    stopped = python[1].history.rows               # the cycle that stopped logged nothing
+    assert 100 < stopped < 550
+    servo = python[0].servo
+    model, law = servo.model, servo._six_dof
+    mass_at_q = [law.cartesian_inertia(model.jacobian(q), model.inertia(q))[1]
+                 for q in python[1].history.array("q")]
+    crossed_at_q = next((k for k, mass in enumerate(mass_at_q) if mass > limit_kg), None)
+    assert crossed_at_q != stopped
+
+
+def test_the_admittance_state_between_calls_is_the_python_paths(core, recordings):
+    """What a task does between calls, on a recorded stream: the admittance carries on from
+    one run_impedance call to the next, starts afresh at the arm's pose after joint-PD hold
+    cycles (``_hold_cycle``), and a commanded pose and integral set on the law between calls
+    are the ones the next call integrates from; both backends the same cycles and state."""
+    scenario, base = ADM_PRESS
+
+    config = load_run_config(scenario, base)
+    moved_q = np.radians(config.start_q_deg) + np.radians([0.0, 0.1, -0.1, 0.0, 0.0, 0.0])
+
+    def calls(built):
+        servo, interpolator = built.servo, built.interpolator
+        servo.run_impedance(interpolator, 120)
+        servo.run_impedance(interpolator, 120)
+        servo.move_to(moved_q, 0.03, settle_s=0.03)
+        law = servo._admittance
+        q_c_before = law.q_c
+        servo.run_impedance(interpolator, 0)       # started afresh at the arm's pose
+        assert not law.v_c.any() and not law.qd_c.any() and not law.integral.any()
+        np.testing.assert_array_equal(law.p_c, servo.model.fkine(law.q_c)[:3, 3])
+        assert np.abs(law.q_c - servo.q_prev).max() < 1e-3
+        assert np.abs(law.q_c - q_c_before).max() > 1e-4
+        servo.run_impedance(interpolator, 120)
+        law.p_c = law.p_c + np.array([0.0, 0.001, -0.002])
+        law.integral = 0.5 * law.integral
+        servo.run_impedance(interpolator, 120)
+        servo.history.close()
+        return servo
+
+    recorded = build(config, backend="python")
+    recorded.servo.hw = arm = RecordingArm(recorded.servo.hw, recorded.servo.q_prev)
+    calls(recorded)
+    runs = []
+    for backend in ("python", "compiled"):
+        runs.append(calls(build(config, hardware=ReplayArm(arm.recording), backend=backend)))
+    python, compiled_servo = runs
+    assert compiled_servo._core is not None and python._core is None
+    h_p, h_c = python.history, compiled_servo.history
+    assert h_c.rows == h_p.rows == 4 * 120 + 60
+    assert np.count_nonzero(h_p.array("phase") == 0) == 60
+    a, b = h_p.array("tau"), h_c.array("tau")
+    assert (np.abs(b - a) / np.abs(a).max(axis=1, keepdims=True)).max() <= RTOL
+    _assert_same_admittance_state(python._admittance, compiled_servo._admittance)
+
+
 @pytest.mark.parametrize("law", ["simplified", "full"])
 def test_sensor_faults_ridden_through_alike(core, recordings, law):
     """Lost, corrupted, stuck packets: the same held F_int, loss counts and reasons."""
@@ -211,6 +348,42 @@ def test_run_recorded_matches_the_python_cycle(core, recordings):
     for got, want in ((tau, history.array("tau")), (current, history.array("current"))):
         scale = np.abs(want).max(axis=1, keepdims=True)
         assert (np.abs(got - want) / scale).max() <= RTOL
+
+
+def test_run_recorded_admittance_matches_the_python_cycle(core, recordings):
+    """The admittance realisation through the compiled chunk call over a recorded stream's
+    per-cycle arrays gives the Python servo's torques and currents, and allocates nothing
+    on the heap."""
+    recording = recordings["adm-press"]
+    built, result = _replay(recordings, "adm-press", [], "python")
+    history = result.history
+    n = history.rows
+    # the call read the encoders for its target, then for the admittance's reset, then once
+    # a cycle
+    target_q, reset_q = recording.encoders[0], recording.encoders[1]
+    cycles = Recording(recording.interrupt_period_us, recording.q_start,
+                       recording.encoders[1:], recording.force_reads)
+    inputs = compiled.chunk_inputs(core, cycles, [], built.servo.config.clock, n)
+    fresh = build(load_run_config(*ADM_PRESS), hardware=ReplayArm(recording))
+    chunk = compiled.build_core(core, fresh.servo)
+    compiled.set_pipeline(chunk, fresh.servo.pipeline)
+    compiled.set_table(chunk, fresh.interpolator)
+    chunk.six_dof.y0_m, chunk.six_dof.R0_W = fresh.servo.six_dof_target(target_q)
+    fresh.servo._admittance.reset(reset_q)
+    compiled.load_state(chunk, fresh.servo, fresh.interpolator)
+    tau, current = np.zeros((n, 6)), np.zeros((n, 6))
+    done, status, allocations = core.run_recorded(chunk, **inputs, tau=tau, current=current)
+    assert (done, status) == (n, 0)
+    assert allocations == 0
+    print(f"\nadmittance over {n} recorded cycles: {allocations} heap allocations")
+    worst = 0.0
+    for got, want in ((tau, history.array("tau")), (current, history.array("current"))):
+        scale = np.abs(want).max(axis=1, keepdims=True)
+        worst = max(worst, float((np.abs(got - want) / scale).max()))
+    print(f"largest difference from the Python cycle: {worst:.3g} of the cycle's largest value")
+    assert worst <= RTOL
+    compiled.store_state(chunk, fresh.servo, fresh.interpolator)
+    _assert_same_admittance_state(built.servo._admittance, fresh.servo._admittance)
 
 
 def test_the_backend_switch(monkeypatch, core):

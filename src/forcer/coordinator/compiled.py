@@ -7,8 +7,10 @@ and the pose the PD joints hold, and returns the torques and currents to send wi
 state updates (velocity filter, held F_int, sensor loss counts, interpolator, saturation
 counts). :func:`build_core` fills it from the servo's own objects (no second copy of a
 number: the rigid-body model is read from the Pinocchio model the Python path uses);
-:func:`load_state` and :func:`store_state` carry the servo's state across, so a run can mix
-chunks of either backend. A stop found in C++ is named by the Python check of the same
+:func:`load_state` and :func:`store_state` carry the servo's state across (with the six-DOF
+law's admittance realisation, the admittance's state too: the Python
+:class:`~forcer.control.admittance6.AdmittanceLaw` holds it between calls, the core while a
+call runs), so a run can mix chunks of either backend. A stop found in C++ is named by the Python check of the same
 condition (:func:`raise_stop`), so both backends stop with the same words.
 """
 
@@ -26,21 +28,25 @@ from forcer.coordinator.safety import (check_coefficient_age, check_finite, chec
                                        check_singularity)
 from forcer.errors import ConfigError, SafetyStop
 
-__all__ = ["STATUS", "SixDofCore", "build_core", "chunk_inputs", "load_state", "raise_stop", "set_pipeline",
-           "set_table", "store_state"]
+__all__ = ["STATUS", "AdmittanceCore", "SixDofCore", "build_core", "chunk_inputs",
+           "load_admittance", "load_state", "raise_stop", "set_pipeline", "set_table",
+           "store_admittance", "store_state"]
 
 # cpp/servo_core.hpp's Status, by value
 STATUS = ("ok", "joint range", "singularity", "loss rate", "missed packets", "MAXFOR",
           "force step", "coefficient age", "non-finite torque", "non-finite current",
           "saturated current", "orientation error", "manipulability")
 LAW_CODES = {"simplified": 0, "full": 1, "six-dof": 2}
+REALISATION_CODES = {"torque": 0, "admittance": 1}      # of the six-DOF law
 FRICTION_CODES = {"none": 0, "coulomb-viscous": 1, "stiction": 2}
 
 
 def build_core(core_module, servo):
     """A ``Servo2`` for ``servo`` (a :class:`~forcer.coordinator.servo.ServoProcessor`): its
     model, planar closed forms, gains, PD, friction, motors and safety limits, or under the
-    six-DOF law that law's settings in place of the 2-DOF gains and PD. The force pipeline's constants and the set-point table are set separately
+    six-DOF law that law's settings in place of the 2-DOF gains and PD (with the admittance
+    realisation, its integral and joint-loop gains). The force pipeline's constants and the
+    set-point table are set separately
     (:func:`set_pipeline`, :func:`set_table`): they change between runs."""
     model, config, planar = servo.model, servo.config, servo.planar
     core = core_module.Servo2()
@@ -66,6 +72,8 @@ def build_core(core_module, servo):
     c.law = LAW_CODES[config.law]
     if config.six_dof is not None:
         _set_six_dof(core.six_dof, config)
+        if servo._admittance is not None:
+            _set_admittance(core, servo._admittance, servo._dt)
     else:
         c.force_term = FORCE_TERMS.index(config.force_term)
         c.velocity_term = config.velocity_term
@@ -116,6 +124,40 @@ def _set_six_dof(six, config) -> None:
         six.stop_mass_kg = robustness.stop_mass_kg
 
 
+def _set_admittance(core, law, servo_period_s: float) -> None:
+    """The admittance realisation (AdmittanceLaw): its integral, and its joint loop's PD
+    gains as the core's joint gains; it integrates by the core's servo period, which must be
+    the law's."""
+    if law.dt_s != servo_period_s:
+        raise ConfigError(f"the admittance integrates by {law.dt_s!r} s, the servo runs every "
+                          f"{servo_period_s!r} s: the compiled core needs them equal")
+    six = core.six_dof
+    six.realisation = REALISATION_CODES["admittance"]
+    six.integral_time_s = law.integral_time_s
+    six.integral_bound_Nm = np.asarray(law.integral_bound_Nm, dtype=float)
+    c = core.constants
+    c.kp_Nm_per_rad, c.kv_Nm_s_per_rad = law.joint_pd.kp, law.joint_pd.kv
+
+
+def load_admittance(core, law) -> None:
+    """The admittance's state (commanded pose, twist, joints, joint rates, integral) into
+    the core; nothing before the law's first reset."""
+    if law.q_c is None:
+        return
+    s = core.state
+    s.p_c_W, s.R_c_W, s.v_c_W = law.p_c, law.R_c, law.v_c
+    s.q_c_rad, s.qd_c_rad_s, s.integral_Nm = law.q_c, law.qd_c, law.integral
+
+
+def store_admittance(core, law) -> None:
+    """The core's admittance state back into the law (new arrays)."""
+    if law.q_c is None:
+        return
+    s = core.state
+    law.p_c, law.R_c, law.v_c = s.p_c_W.copy(), s.R_c_W.copy(), s.v_c_W.copy()
+    law.q_c, law.qd_c, law.integral = s.q_c_rad.copy(), s.qd_c_rad_s.copy(), s.integral_Nm.copy()
+
+
 class SixDofCore:
     """The six-DOF law evaluated by the compiled core, as :class:`~forcer.control.impedance6.
     SixDofLaw` is called: ``torque(q, qd, p0_W, R0_W, v0_W, F_int_W)`` gives its
@@ -126,6 +168,23 @@ class SixDofCore:
 
     def torque(self, q, qd, p0_W, R0_W, v0_W, F_int_W) -> LawOutput:
         out = self.core.six_dof_torque(q, qd, p0_W, R0_W, v0_W, F_int_W)
+        return LawOutput(out.tau.copy(), out.error_W.copy(), out.effective_mass_kg,
+                         out.damping, out.gravity_Nm.copy())
+
+
+class AdmittanceCore:
+    """The admittance realisation evaluated by the compiled core, as :class:`~forcer.control.
+    admittance6.AdmittanceLaw` is called (``torque(...)`` gives its LawOutput): ``law``'s
+    state is loaded into the core here and stored back into ``law`` after every call, so
+    the law holds it between calls as on the Python path."""
+
+    def __init__(self, core, law) -> None:
+        self.core, self.law = core, law
+        load_admittance(core, law)
+
+    def torque(self, q, qd, p0_W, R0_W, v0_W, F_int_W) -> LawOutput:
+        out = self.core.admittance_torque(q, qd, p0_W, R0_W, v0_W, F_int_W)
+        store_admittance(self.core, self.law)
         return LawOutput(out.tau.copy(), out.error_W.copy(), out.effective_mass_kg,
                          out.damping, out.gravity_Nm.copy())
 
@@ -169,6 +228,8 @@ def load_state(core, servo, interpolator) -> None:
     s.lead_cycles, s.lead_done = interpolator._lead_cycles, interpolator._lead_done
     if interpolator._lead_from is not None:
         s.lead_from = interpolator._lead_from
+    if servo._admittance is not None:
+        load_admittance(core, servo._admittance)
 
 
 def store_state(core, servo, interpolator) -> None:
@@ -183,6 +244,8 @@ def store_state(core, servo, interpolator) -> None:
     servo._saturated = [int(v) for v in s.saturated]
     interpolator.cycle = s.cycle
     interpolator._lead_done = s.lead_done
+    if servo._admittance is not None:
+        store_admittance(core, servo._admittance)
 
 
 def raise_stop(status: int, core, servo, q, age: int) -> None:

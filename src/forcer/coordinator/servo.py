@@ -681,18 +681,20 @@ class ServoProcessor:
         steps."""
         law, six = self._six_dof, self.config.six_dof
         y0, R0 = self.six_dof_target(q_hold, hold_pose_W)
-        if self._admittance is not None:    # Python on either backend
+        if self._admittance is not None:
             law = self._admittance
             if not self._admittance_live:   # its commanded pose starts at the arm's
                 law.reset(self.hw.read_encoders())
                 self._admittance_live = True
-        elif self.backend == "compiled":
+        if self.backend == "compiled":
             core = self._compiled(interpolator)
             if self._observer is None:          # the whole cycle compiled (Servo2.cycle6)
                 core.six_dof.y0_m, core.six_dof.R0_W = y0, R0
                 self._run_compiled(interpolator, n_cycles)
                 return
-            law = compiled.SixDofCore(core)     # the law compiled, the observer's part here
+            # the law compiled, the observer's part here
+            law = (compiled.SixDofCore(core) if self._admittance is None
+                   else compiled.AdmittanceCore(core, self._admittance))
         p0, v0_W = np.array([0.0, y0, 0.0]), np.zeros(6)
         limit = np.radians(six.max_orientation_error_deg)
         stop_mass = six.robustness.stop_mass_kg
