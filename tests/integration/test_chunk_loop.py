@@ -20,6 +20,9 @@ from forcer.hardware.interface import ArmWrapper
 from forcer.organizer.runner import build, execute
 from forcer.organizer.scenario import load_run_config
 
+ADMITTANCE = ["controller.six_dof.realisation='admittance'", "controller.wrist_wn_rad_s=60",
+              "controller.six_dof.M=[25.0, 25.0, 25.0, 1.0, 1.0, 1.0]",
+              "controller.six_dof.B=[1000.0, 1000.0, 1000.0, 30.0, 30.0, 30.0]"]
 # name: scenario, overrides, bit for bit
 RUNS = {
     # the sign proof at a 1 ms servo and a 1 ms JR3, simplified law
@@ -43,7 +46,19 @@ RUNS = {
                        ["duration_s=1.0", "controller.friction_compensation='stiction'"], True),
     "six-positive": ("six-dof-press", ["duration_s=2.0", "controller.force_term='positive'"],
                      True),
+    # the six-DOF law's admittance realisation (Servo2::admittance_torque, the refuelling
+    # task's admittance gains): the press, the rotational press with stiction compensation in
+    # the tool frame (joint 2's integral at its bound), and a manipulability stop at the
+    # commanded joints inside a chunk (the cycle handed back, its admittance state undone)
+    "adm-press": ("six-dof-press", ["duration_s=1.0", *ADMITTANCE], True),
+    "adm-rotational": ("six-dof-rotational-press",
+                       ["duration_s=1.0", "controller.friction_compensation='stiction'",
+                        "controller.six_dof.task_frame='tool'", *ADMITTANCE], True),
+    "adm-stop": ("six-dof-rotational-press",
+                 ["duration_s=1.0", "controller.six_dof.damping_mass_kg=5.0",
+                  "controller.six_dof.stop_mass_kg=87.1", *ADMITTANCE], True),
 }
+ADMITTANCE_STATE = ("p_c", "R_c", "v_c", "q_c", "qd_c", "integral")
 
 
 def _run(name, chunked, monkeypatch):
@@ -82,7 +97,13 @@ def test_the_chunk_loop_closes_the_loop_as_the_per_cycle_path(core, name, monkey
             scale = max(1e-9, float(np.ptp(b)) if b.size else 1.0)
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-9 * scale, err_msg=channel)
     assert (chunked.stop and chunked.stop.reason) == (reference.stop and reference.stop.reason)
-    if name.endswith("positive"):
+    if name.startswith("adm"):       # the admittance state stored back into the law
+        law_c, law_r = servo_c._admittance, servo_r._admittance
+        for field in ADMITTANCE_STATE:
+            np.testing.assert_array_equal(getattr(law_c, field), getattr(law_r, field), field)
+    if name == "adm-stop":
+        assert "manipulability limit" in chunked.stop.reason
+    if name.endswith(("positive", "stop")):
         assert chunked.stop is not None
         assert [(t, None if w is None else list(w), why) for t, w, why in servo_c.packets] \
             == [(t, None if w is None else list(w), why) for t, w, why in servo_r.packets]
@@ -128,3 +149,41 @@ def test_the_arms_own_range_stop_inside_a_chunk(core):
     assert a.history.rows == b.history.rows
     np.testing.assert_array_equal(a.history.array("q"), b.history.array("q"))
     assert (hw_a.time_us, hw_a._interrupts) == (hw_b.time_us, hw_b._interrupts)
+
+
+def test_the_admittance_state_between_chunks_as_the_per_cycle_path(core, monkeypatch):
+    """A task's calls on the admittance (run_impedance after run_impedance, joint-PD hold
+    cycles in between, the commanded pose and integral set on the law between calls): the
+    C++ loop loads the law's state at each call and stores it back, so the histories and
+    the state are the per-cycle compiled path's bit for bit."""
+    config = load_run_config("six-dof-press", ["duration_s=1.0", *ADMITTANCE])
+    moved_q = np.radians(config.start_q_deg) + np.radians([0.0, 0.1, -0.1, 0.0, 0.0, 0.0])
+    runs = []
+    for chunked in (True, False):
+        with monkeypatch.context() as patch:
+            if not chunked:
+                patch.setattr(chunk.ChunkLoop, "for_servo", staticmethod(lambda servo, core: None))
+            built = build(config, backend="compiled")
+            servo, interpolator = built.servo, built.interpolator
+            servo.run_impedance(interpolator, 200)
+            servo.run_impedance(interpolator, 200)
+            servo.move_to(moved_q, 0.03, settle_s=0.03)
+            servo.run_impedance(interpolator, 200)
+            law = servo._admittance
+            law.p_c = law.p_c + np.array([0.0, 0.001, -0.002])
+            law.integral = 0.5 * law.integral
+            servo.run_impedance(interpolator, 200)
+            servo.history.close()
+        runs.append(servo)
+    chunked_servo, reference = runs
+    assert chunked_servo._chunk_loop.cycles >= 4 * 200 - 8
+    assert chunked_servo.history.rows == reference.history.rows == 4 * 200 + 60
+    for channel in chunked_servo.history.channels:
+        a, b = chunked_servo.history.array(channel), reference.history.array(channel)
+        if channel == "tip":
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12, err_msg=channel)
+        else:
+            np.testing.assert_array_equal(a, b, err_msg=channel)
+    for field in ADMITTANCE_STATE:
+        np.testing.assert_array_equal(getattr(chunked_servo._admittance, field),
+                                      getattr(reference._admittance, field), field)
