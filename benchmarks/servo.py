@@ -8,7 +8,9 @@ mj_step time measured beside it (the simulated devices' interrupt work included,
 thesis's hardware did). Then the compiled core's 2-DOF cycle (the cycle alone, and a whole
 servo cycle on the compiled backend called from Python) as ratios to the Python total, and
 the six-DOF law's servo cycle (the six-dof-press scenario; Python path, and with the law
-compiled) and the law alone on both backends, all measured in the same run.
+compiled) and the law alone on both backends, and the same rows for the six-DOF law's
+admittance realisation (its Python path, its compiled cycle alone over recorded inputs, and
+its servo cycle on the compiled backend), all measured in the same run.
 
     python3 benchmarks/servo.py [--repeats 15]
 """
@@ -19,9 +21,80 @@ import argparse
 
 from loop import CASES, LOOPS, loop_ratio
 
-from forcer.organizer.timing import (measure_compiled_cycle, measure_compiled_six_dof_cycle,
-                                     measure_servo_timing, measure_six_dof_cycle,
-                                     measure_six_dof_law, timing_table)
+import numpy as np
+
+from forcer.organizer.timing import (_recorded_chunk, measure_compiled_cycle,
+                                     measure_compiled_six_dof_cycle, measure_servo_timing,
+                                     measure_six_dof_cycle, measure_six_dof_law, median_us,
+                                     timing_table)
+
+# the six-DOF law's admittance realisation with the refuelling task's admittance gains and
+# joint loop (data/tasks/refuel-6dof.toml) on the six-dof-press
+ADMITTANCE = ["controller.six_dof.realisation='admittance'", "controller.wrist_wn_rad_s=60",
+              "controller.six_dof.M=[25.0, 25.0, 25.0, 1.0, 1.0, 1.0]",
+              "controller.six_dof.B=[1000.0, 1000.0, 1000.0, 30.0, 30.0, 30.0]"]
+
+
+def measure_admittance(repeats: int, cycles: int = 2000) -> dict:
+    """Microseconds per six-DOF servo cycle of the admittance realisation on the six-dof-press
+    (a KinematicArm still at the start pose, the target held there, its sensor reading the
+    tool's weight alone, the residual half count taken out by a deadband: the admittance at
+    rest; under a load or a moving target an arm that does not move lets the commanded pose
+    run away until the frozen-encoder stop): ``python``
+    the Python path (AdmittanceLaw), ``alone`` the compiled cycle alone (``Servo2.cycle6``
+    with ``admittance_torque`` through ``run_recorded`` over the per-cycle inputs a Python
+    call of ``cycles`` cycles read, the core's state, the admittance's included, set back
+    before each chunk), ``compiled`` a servo cycle on the compiled backend called cycle by
+    cycle (the reads and the history in Python)."""
+    from forcer.backend import backend, compiled_core
+    from forcer.coordinator import compiled
+    from forcer.hardware.fake import KinematicArm
+    from forcer.hardware.replay import Recording, RecordingArm
+    from forcer.organizer.runner import build
+    from forcer.organizer.scenario import load_run_config
+    from forcer.sensing import JR3Spec
+
+    backend("compiled")
+    module = compiled_core()
+    start = load_run_config("six-dof-press", ADMITTANCE)
+    q_start = np.deg2rad(start.start_q_deg)
+    x, _, z = start.controller_model().fkine(q_start)[:3, 3].tolist()
+    config = load_run_config("six-dof-press", [
+        *ADMITTANCE, f"trajectory.target_xz_m=[{x!r}, {z!r}]", "controller.deadband_N=0.5",
+        "controller.deadband_Nm=0.05"])
+    spec = JR3Spec(cycle_us=config.sensor_cycle_us)
+    weight = build(config, hardware=KinematicArm(q_start, config.interrupt_us, None, spec))
+    counts = weight.servo.pipeline.counts_for(q_start)
+    weight.servo.history.close()
+
+    def built_on(backend_name):
+        arm = KinematicArm(q_start, config.interrupt_us, counts * spec.count_size, spec)
+        return build(config, hardware=arm, backend=backend_name)
+
+    recorded = built_on("python")
+    servo = recorded.servo
+    servo.hw = RecordingArm(servo.hw, servo.q_prev)
+    servo.run_impedance(recorded.interpolator, cycles)
+    # the call read the encoders for its target, for the admittance's reset, then a cycle
+    rec = servo.hw.recording
+    target_q, reset_q = rec.encoders[0], rec.encoders[1]
+    inputs = compiled.chunk_inputs(module, Recording(rec.interrupt_period_us, rec.q_start,
+                                                     rec.encoders[1:], rec.force_reads),
+                                   [], servo.config.clock, cycles)
+    fresh = built_on("python")
+    fresh.servo._admittance.reset(reset_q)
+    core, chunk = _recorded_chunk(module, fresh, inputs, cycles)
+    core.six_dof.y0_m, core.six_dof.R0_W = fresh.servo.six_dof_target(target_q)
+    chunk.mark()
+    python, seam = built_on("python"), built_on("compiled")
+    try:
+        return {"alone": median_us(chunk, repeats) / cycles,
+                **{name: median_us(lambda: b.servo.run_impedance(b.interpolator, cycles),
+                                   repeats) / cycles
+                   for name, b in (("python", python), ("compiled", seam))}}
+    finally:
+        for built in (recorded, fresh, python, seam):
+            built.servo.history.close()
 
 
 def main() -> None:
@@ -59,6 +132,16 @@ def main() -> None:
           f"{six / six_compiled:.2f}x the Python path; "
           f"the law alone {law['compiled']:.2f} us compiled (a call from Python) against "
           f"{law['python']:.1f} us, {law['python'] / law['compiled']:.1f}x")
+    adm = measure_admittance(repeats)
+    print(f"six-DOF admittance servo cycle (Python path, AdmittanceLaw, six-dof-press at rest): "
+          f"{adm['python']:.1f} us, {adm['python'] / six:.2f} x the torque form's Python cycle")
+    print(f"compiled admittance cycle (Servo2.cycle6 with admittance_torque alone over "
+          f"recorded inputs): {adm['alone']:.2f} us, {adm['python'] / adm['alone']:.1f}x the "
+          f"Python path's admittance cycle, {adm['alone'] / six_alone:.2f} x the compiled "
+          f"torque-form cycle")
+    print(f"admittance servo cycle on the compiled backend (called cycle by cycle: reads and "
+          f"history in Python): {adm['compiled']:.1f} us, "
+          f"{adm['python'] / adm['compiled']:.2f}x the Python path")
 
 
 if __name__ == "__main__":

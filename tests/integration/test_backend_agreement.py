@@ -25,7 +25,18 @@ NUDGE_DEG = 1e-9
 # the registry's runs of a shipped scenario with another law or force term
 VARIANTS = sorted({(e.scenario, d.overrides) for e in DEFAULT_REGISTRY if e.scenario
                    for d in e.demo if any(o.startswith("controller.") for o in d.overrides)})
-RUNS = [(name, ()) for name in builtin_scenarios()] + VARIANTS
+# the six-DOF law's admittance realisation (no shipped scenario uses it; the refuelling task
+# does): the free-space step of test_admittance.py, and the press with the refuelling task's
+# admittance gains
+ADMITTANCE = [
+    ("six-dof-step", ("controller.six_dof.realisation='admittance'",
+                      "controller.wrist_wn_rad_s=60")),
+    ("six-dof-press", ("controller.six_dof.realisation='admittance'",
+                       "controller.wrist_wn_rad_s=60",
+                       "controller.six_dof.M=[25.0, 25.0, 25.0, 1.0, 1.0, 1.0]",
+                       "controller.six_dof.B=[1000.0, 1000.0, 1000.0, 30.0, 30.0, 30.0]")),
+]
+RUNS = [(name, ()) for name in builtin_scenarios()] + VARIANTS + ADMITTANCE
 
 
 def _summary(scenario, overrides, backend):

@@ -181,12 +181,19 @@ ADMITTANCE_CASES = [
     ("adm-step", "tool", []),
     # the damped least-squares schedule on (it changes only the reported damping here)
     ("adm-rotational", "world", ["controller.six_dof.damping_mass_kg=5.0"]),
+    # the friction observer: the admittance's torques alone from the core (AdmittanceCore)
+    ("adm-rotational", "world", ["controller.friction_compensation='observer'"]),
 ]
 
 
+def _case_id(stream, frame, extra) -> str:
+    label = "".join("-damped" if "damping" in e else "-observer" if "observer" in e else ""
+                    for e in extra)
+    return f"{stream}-{frame}{label}"
+
+
 @pytest.mark.parametrize("stream, frame, extra", ADMITTANCE_CASES,
-                         ids=[f"{s}-{f}{'-damped' if e and 'damping' in e[0] else ''}"
-                              for s, f, e in ADMITTANCE_CASES])
+                         ids=[_case_id(*case) for case in ADMITTANCE_CASES])
 def test_the_admittance_gives_the_same_torques(core, recordings, stream, frame, extra):
     """The admittance realisation's cycle from the core (Servo2.cycle6 with
     admittance_torque), every task frame: the same torques per cycle as AdmittanceLaw, and
