@@ -243,6 +243,26 @@ def test_the_admittance_manipulability_stop_at_the_commanded_joints(core, record
     assert crossed_at_q != stopped
 
 
+def test_a_non_finite_admittance_is_the_same_stop(core, recordings):
+    """A commanded twist gone non-finite (set on the law between calls): no torque is sent,
+    the compiled cycle stops where the Python path does, in its words (check_finite)."""
+    runs = []
+    for backend in ("python", "compiled"):
+        config = load_run_config(*ADM_PRESS)
+        built = build(config, hardware=ReplayArm(recordings["adm-press"]), backend=backend)
+        law = built.servo._admittance
+        law.reset(built.servo.q_prev)
+        law.v_c = np.array([0.0, np.nan, 0.0, 0.0, 0.0, 0.0])
+        built.servo._admittance_live = True
+        runs.append((built, execute(config, built)))
+    (built_p, result_p), (built_c, result_c) = runs
+    assert built_c.servo._core is not None
+    assert "non-finite joint torques" in result_p.stop_reason
+    assert result_c.stop_reason == result_p.stop_reason
+    assert result_c.history.rows == result_p.history.rows == 0
+    assert built_c.servo.hw.currents == built_p.servo.hw.currents == []
+
+
 def test_the_admittance_state_between_calls_is_the_python_paths(core, recordings):
     """What a task does between calls, on a recorded stream: the admittance carries on from
     one run_impedance call to the next, starts afresh at the arm's pose after joint-PD hold
