@@ -73,3 +73,22 @@ def test_six_dof_step_keys_reach_the_servo_settings():
     assert config.step_W_m == (0.05, 0.03, -0.04)
     assert config.six_dof.y_step_m == 0.03
     np.testing.assert_allclose(config.six_dof.rotation_step_W_rad, np.radians([6, -8, 4]))
+
+
+def test_an_overdamped_response_stays_finite_at_long_times():
+    """The refuelling admittance's 25 kg, 1000 N s/m against 1000 N/m (zeta 3.2) over 200 s:
+    cosh and sinh of |w| t overflow past about 30 s; the response is written so that it
+    does not, and it equals the closed form where that is finite (to 1e-15)."""
+    import warnings
+
+    t = np.linspace(0.0, 200.0, 2001)
+    M, B, K = 25.0, 1000.0, 1000.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        response = free_response(M, B, K, t)
+    assert np.all(np.isfinite(response)) and np.all(np.diff(response) <= 0)
+    sigma = B / (2 * M)
+    a = np.sqrt(sigma**2 - K / M)
+    early = t[t < 20]
+    closed = np.exp(-sigma * early) * (np.cosh(a * early) + sigma * np.sinh(a * early) / a)
+    np.testing.assert_allclose(response[:early.size], closed, rtol=0, atol=1e-15)

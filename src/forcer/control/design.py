@@ -44,7 +44,8 @@ def free_response(M: float, B: float, K: float, t_s) -> np.ndarray:
         e / e0 = exp(-sigma t) (cos(w t) + sigma sin(w t) / w)       (w^2 > 0)
 
     with cosh, sinh for w^2 < 0 and the limit 1 + sigma t at w = 0 (critical damping), each
-    written so it stays exact near zeta = 1.
+    written so it stays exact near zeta = 1; the overdamped form as exp((|w| - sigma) t)
+    times bounded factors, so it does not overflow at long times (|w| < sigma).
     """
     if not (M > 0 and K > 0 and B >= 0):
         raise ConfigError(f"need M > 0, K > 0, B >= 0; got {M}, {B}, {K}")
@@ -55,9 +56,13 @@ def free_response(M: float, B: float, K: float, t_s) -> np.ndarray:
     if w2 >= 0:
         cos, sin_over_x = np.cos(x), np.sinc(x / math.pi)          # sin(x) / x, 1 at 0
     else:
+        # exp(-sigma t) cosh x = exp(x - sigma t) (1 + exp(-2x)) / 2, and
+        # exp(-sigma t) sinh(x) / x = exp(x - sigma t) (1 - exp(-2x)) / (2x)
         small = x < 1e-6
-        cos = np.cosh(x)
-        sin_over_x = np.where(small, 1.0 + x * x / 6.0, np.sinh(x) / np.where(small, 1.0, x))
+        decay = np.exp(x - sigma * t)
+        one_minus_over_x = np.where(small, 2.0 - 2.0 * x,
+                                    -np.expm1(-2.0 * x) / np.where(small, 1.0, x))
+        return 0.5 * decay * ((1.0 + np.exp(-2.0 * x)) + sigma * t * one_minus_over_x)
     return np.exp(-sigma * t) * (cos + sigma * t * sin_over_x)
 
 

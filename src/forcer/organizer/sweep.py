@@ -309,7 +309,7 @@ def _write_results(out: Path, record: dict) -> None:
                   "trials", ["trial", "overrides", "stop", "verdict", *flag, *keys])
     for t in done:
         o = t["outcome"]
-        swept = [v for v in t["overrides"] if not v.startswith("seed=")]
+        swept = [_short(v) for v in t["overrides"] if not v.startswith("seed=")]
         abort = o.get("abort") or {}
         failure = "-" if o["numbers"].get("success") else (
             f"{abort['phase']}: {abort['reason']}" if abort else o["verdict_text"])
@@ -340,6 +340,16 @@ def _write_results(out: Path, record: dict) -> None:
                 f"{p} {n}" for p, n in sorted(phases.items())))
     write_experiment(out, summary, [table])
     _histograms(out, done, keys)
+
+
+def _short(override: str) -> str:
+    """``key=value`` for the table: a number to 4 significant digits (the trial's folder and
+    sweep.json keep it whole)."""
+    key, _, text = override.partition("=")
+    try:
+        return f"{key}={float(text):.4g}"
+    except ValueError:
+        return override
 
 
 def _cell(value):
