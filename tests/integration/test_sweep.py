@@ -10,6 +10,7 @@ from forcer.errors import ConfigError
 from forcer.organizer.results import load_run
 from forcer.organizer.sweep import (default_draws, parse_grid, parse_uniform, plan_trials,
                                     run_sweep)
+from tests.integration.test_refuel import _assert_seated, _deepest_seat
 
 GRID = {"controller.K_N_per_m": ["200", "400"]}
 UNIFORM = {"plant.scene.friction": (0.0, 0.3)}
@@ -49,11 +50,13 @@ def test_serial_and_local_pool_give_the_same_trials(tmp_path):
 
 @pytest.mark.slow
 def test_ray_gives_the_same_ten_refuelling_trials_as_the_local_pool(tmp_path):
-    """Issue 12: the same 10 trials of `forcer sweep refuel` (its own draws of the port's
-    pose errors) give identical outcomes, timing apart, on the local pool and on Ray."""
+    """Issue 12: the same 10 trials of `forcer sweep refuel --set task.law=six-dof` (its own
+    draws of the port's pose errors) give identical outcomes, timing apart, on the local pool
+    and on Ray, and each success is a seat by the simulation's own reading."""
     import ray                  # a test dependency (pyproject's test extra)
 
-    planned = plan_trials({}, parse_uniform(default_draws("refuel")), 10, seed=1)
+    planned = plan_trials({}, parse_uniform(default_draws("refuel")), 10, seed=1,
+                          base_overrides=("task.law=six-dof",))
     pool = run_sweep("refuel", tmp_path / "pool", planned, "local", workers=2)
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
@@ -62,9 +65,15 @@ def test_ray_gives_the_same_ten_refuelling_trials_as_the_local_pool(tmp_path):
         ray.shutdown()
     assert _outcomes(pool) == _outcomes(on_ray)
     assert on_ray["complete"] and len(on_ray["trials"]) == 10
+    # each success the task claims is a seat in the simulation: the history's deepest
+    # sample through the plant's kinematics, inside the bore, the latch joint engaged
+    seated = [t for t in pool["trials"] if t["outcome"]["numbers"]["success"]]
+    assert seated
+    for t in seated:
+        _assert_seated(*_deepest_seat(tmp_path / "pool" / t["folder"]))
     # the trials drew their own port errors, each inside issue 12's bounds
     for t in planned:
-        draws = dict(item.split("=") for item in t.overrides[:-1])
+        draws = dict(item.split("=") for item in t.overrides[1:-1])
         assert set(draws) == {"task.port_dx_m", "task.port_dy_m", "task.elevation_error_deg",
                               "task.azimuth_error_deg"}
         assert abs(float(draws["task.port_dx_m"])) <= 0.01
@@ -137,3 +146,6 @@ def test_a_refuelling_sweep_counts_its_successes(tmp_path):
         assert trial.summary["success"] == bool(t["outcome"]["numbers"]["success"])
         assert trial.summary["elevation_error_deg"] == pytest.approx(
             float(t["overrides"][0].split("=")[1]))
+        if trial.summary["success"]:            # judged again from the simulation itself
+            _assert_seated(*_deepest_seat(tmp_path / t["folder"]))
+    assert any(flags)
