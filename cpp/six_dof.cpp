@@ -364,9 +364,7 @@ const SixDofOutput& Servo2::admittance_torque(const Vec6& q, const Vec6& qd, con
   s.R_c_W = rotation_matrix(s.v_c_W.tail<3>() * dt_s) * s.R_c_W;
   // the commanded joints onto the commanded pose: one Newton step from the last
   const ToolKinematics k = tool_kinematics(*rigid_, s.q_c_rad);
-  Vec6 gap;
-  gap.head<3>() = s.p_c_W - k.p_W;
-  gap.tail<3>() = rotation_vector(s.R_c_W * k.R_WT.transpose());
+  const Vec6 gap = pose_error(s.p_c_W, s.R_c_W, k.p_W, k.R_WT);
   manipulability(c, k.J, k.I, o);
   if (o.effective_mass_kg > c.stop_mass_kg) {
     o.gravity_Nm = gravity(q);

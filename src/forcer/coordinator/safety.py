@@ -155,9 +155,7 @@ def frozen_encoder_thresholds(friction_model, motors) -> list:
     """Per joint, the net torque (N m) above which a joint must move: 1.5 times its larger
     breakaway torque, plus 3 % of its torque limit for the controller model's gravity error
     (the thesis set's gravity is up to 5 N m off the corke-1994 plant's on joint 2)."""
-    breakaway = np.maximum(np.abs(friction_model.static_positive_Nm),
-                           np.abs(friction_model.static_negative_Nm))
-    return (1.5 * breakaway + 0.03 * motors.torque_limit_Nm).tolist()
+    return (1.5 * friction_model.breakaway_Nm + 0.03 * motors.torque_limit_Nm).tolist()
 
 
 def check_saturated_current(cycles_saturated, allowed_cycles: int) -> None:

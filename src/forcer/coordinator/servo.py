@@ -300,8 +300,7 @@ class ServoProcessor:
         self._to_torque = model.motors.current_to_torque
         self._observer = None
         if config.friction_compensation == "observer":
-            f = model.friction_model
-            limit = 2.0 * np.maximum(np.abs(f.static_positive_Nm), np.abs(f.static_negative_Nm))
+            limit = 2.0 * model.friction_model.breakaway_Nm
             self._observer = MomentumObserver(model, config.observer_gain_per_s,
                                               clock.servo_period_s,
                                               limit + model.gravity_error_Nm)
@@ -323,11 +322,9 @@ class ServoProcessor:
                                    config.six_dof.robustness))
         self._admittance = None          # the six-DOF law's admittance realisation, if chosen
         if config.six_dof is not None and config.six_dof.realisation == "admittance":
-            friction = model.friction_model
             self._admittance = AdmittanceLaw(
                 self._six_dof, config.joint_pd, config.six_dof.integral_time_s,
-                np.maximum(friction.static_positive_Nm, -np.asarray(friction.static_negative_Nm)),
-                clock.servo_period_s)
+                model.friction_model.breakaway_Nm, clock.servo_period_s)
         self._admittance_live = False    # its commanded pose carries on from the last cycle
         self.backend = choose_backend(backend)
         self._core = None                # the compiled 2-DOF cycle, built on first use

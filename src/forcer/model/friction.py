@@ -46,6 +46,11 @@ class FrictionModel:
     static_negative_Nm: np.ndarray
     stribeck_velocity_rad_s: np.ndarray
 
+    @property
+    def breakaway_Nm(self) -> np.ndarray:
+        """Per joint, the larger of the two breakaway levels' magnitudes (N m)."""
+        return np.maximum(np.abs(self.static_positive_Nm), np.abs(self.static_negative_Nm))
+
     @classmethod
     def from_parameters(cls, params: Puma560Parameters) -> "FrictionModel":
         """Joint-side friction of a parameter set."""

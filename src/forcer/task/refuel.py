@@ -105,6 +105,11 @@ class PortEstimate:
     def lip(self) -> np.ndarray:
         return np.asarray(self.lip_W_m, dtype=float)
 
+    def shifted(self, move_W_m) -> "PortEstimate":
+        """The estimate moved by ``move_W_m`` (m, world): mouth and lip together."""
+        return replace(self, mouth_W_m=tuple(self.mouth + move_W_m),
+                       lip_W_m=tuple(self.lip + move_W_m))
+
 
 # (low, high) of every RefuelConfig number, both included
 _RANGES = {
@@ -300,6 +305,18 @@ class RefuelResult:
     def as_dict(self) -> dict:
         return {"timeline": self.timeline, "completed": self.completed, "abort": self.abort,
                 "events": self.events}
+
+
+def _depth_gained(samples: list, t: float, depth: float, window_s: float) -> float | None:
+    """Append (t, depth) to ``samples`` (kept to the last two windows, in place) and return
+    the depth gained since the newest sample at least ``window_s`` old; None until there is
+    one."""
+    samples.append((t, depth))
+    old = [d for s, d in samples if s <= t - window_s]
+    if not old:
+        return None
+    samples[:] = [(s, d) for s, d in samples if s > t - 2 * window_s]
+    return depth - old[-1]
 
 
 class _Abort(Exception):
@@ -542,12 +559,8 @@ class RefuelTask:
         if not pressing:
             self._depths = []
             return False
-        self._depths.append((self.t, self.depth()))
-        old = [d for t, d in self._depths if t <= self.t - c.jam_window_s]
-        if not old:
-            return False
-        self._depths = [(t, d) for t, d in self._depths if t > self.t - 2 * c.jam_window_s]
-        return self.depth() - old[-1] < c.jam_progress_m
+        gained = _depth_gained(self._depths, self.t, self.depth(), c.jam_window_s)
+        return gained is not None and gained < c.jam_progress_m
 
     # -- the phases ---------------------------------------------------------------------
     def run(self) -> RefuelResult:
@@ -724,7 +737,7 @@ class RefuelTask:
         lip, the ramp's surface ``surface_h_m`` above the estimated one."""
         p = self.port
         shift = lip_s_m * p.up_ramp + surface_h_m * p.ramp_normal
-        self.port = replace(p, mouth_W_m=tuple(p.mouth + shift), lip_W_m=tuple(p.lip + shift))
+        self.port = p.shifted(shift)
         self.result.events["lip_found"] = {"time_s": self.t, "how": how,
                                            "shift_W_m": [float(v) for v in shift],
                                            "depth_m": self.depth()}
@@ -841,15 +854,15 @@ class RefuelTask:
         p = self.port
         rel = self.x_law - p.mouth
         move = rel - (rel @ p.u) * p.u
-        self.port = replace(p, mouth_W_m=tuple(p.mouth + move), lip_W_m=tuple(p.lip + move))
+        self.port = p.shifted(move)
         return move
 
     def _search_across(self, search: "_AcrossSearch", tries: int, where: str) -> None:
         """The six-DOF law's search after a jam at the mouth: the face rests on the port's
         rim on the side away from the bore, so the port estimate moves away from the mean
         touch point of the jam by the search step, across the slipway or else in height
-        (:meth:`_AcrossSearch.next_move`), the step halved whenever the touch changes side
-        (a bisection onto the bore); the law carries the nozzle across (the admittance
+        (:meth:`_AcrossSearch.next_move`), the step halved whenever the move turns back (a
+        bisection onto the bore) and doubled back while it goes on; the law carries the nozzle across (the admittance
         realisation puts it there through the joints' friction; the torque realisation
         moves joint 1 only past its breakaway). Aborts past ``search_steps`` steps or
         ``search_range_m`` across, or without a touch off the axis."""
@@ -864,7 +877,7 @@ class RefuelTask:
             raise _Abort(f"jammed at the mouth: the search across used up its "
                          f"{1000 * c.search_range_m:g} mm after {tries} steps: {where}")
         search.shift += move
-        self.port = replace(p, mouth_W_m=tuple(p.mouth + move), lip_W_m=tuple(p.lip + move))
+        self.port = p.shifted(move)
 
     def _push(self) -> None:
         c, p = self.config, self.port
@@ -905,11 +918,9 @@ class RefuelTask:
             # nozzle stopped for the hold with the full push, within LATCH_SLACK_M of it, is
             # on the stop too (measured: 2.5 and 5.3 mm short by the estimate with the poppet
             # at full stroke, at -2.4 deg elevation and -4 deg azimuth)
-            depths.append((self.t, self.depth()))
-            held = [d for t, d in depths if t <= self.t - c.latch_hold_s]
-            depths = [(t, d) for t, d in depths if t > self.t - 2 * c.latch_hold_s]
-            stopped = (self.six_dof and bool(held) and self.depth() >= latched - LATCH_SLACK_M
-                       and self.depth() - held[-1] < LATCH_STILL_M)
+            gained = _depth_gained(depths, self.t, self.depth(), c.latch_hold_s)
+            stopped = (self.six_dof and gained is not None
+                       and self.depth() >= latched - LATCH_SLACK_M and gained < LATCH_STILL_M)
             if (self.depth() >= latched or stopped) and \
                     self.axial_force() >= 0.85 * c.push_force_N:
                 since = self.t if since is None else since
