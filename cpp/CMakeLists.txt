@@ -1,7 +1,8 @@
 # The compiled servo core, forcer._core (C++17, nanobind). Built by scikit-build-core from
-# pyproject.toml: `pip install -e .` compiles it. Pinocchio (header use only: no Pinocchio
-# library is linked, so the module does not depend on the pin wheel's shared objects) and
-# Eigen come from the cmeel wheels in the build environment.
+# pyproject.toml: `pip install -e .` compiles it. Eigen and Pinocchio come from the cmeel
+# wheels in the build environment. Only rigid_body.cpp includes Pinocchio, and it links
+# libpinocchio_default (the double-precision algorithms, instantiated once in the library),
+# which the runtime's pin wheel ships at the same version under site-packages/cmeel.prefix.
 cmake_minimum_required(VERSION 3.18)
 project(forcer_core LANGUAGES CXX)
 
@@ -40,15 +41,21 @@ endif()
 message(STATUS "MuJoCo headers: ${MUJOCO_INCLUDE}")
 
 nanobind_add_module(_core NB_STATIC NOMINSIZE servo_core.cpp six_dof.cpp chunk.cpp
-                    bindings.cpp allocation_count.cpp)
-target_link_libraries(_core PRIVATE ${CMAKE_DL_LIBS})
-target_include_directories(_core SYSTEM PRIVATE "${CMEEL_PREFIX}/include"
-                                               "${CMEEL_PREFIX}/include/eigen3"
-                                               "${MUJOCO_INCLUDE}")
-# the Boost limits Pinocchio's joint visitors need (as its CMake package sets them)
-target_compile_definitions(_core PRIVATE BOOST_MPL_LIMIT_LIST_SIZE=30
-                           BOOST_MPL_LIMIT_VECTOR_SIZE=30 BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS
-                           BOOST_FUSION_INVOKE_MAX_ARITY=12)
+                    rigid_body.cpp bindings.cpp allocation_count.cpp)
+set(PINOCCHIO_LIBRARY "${CMEEL_PREFIX}/lib/libpinocchio_default.so")
+if(NOT EXISTS "${PINOCCHIO_LIBRARY}")
+  message(FATAL_ERROR "no ${PINOCCHIO_LIBRARY} (the libpinocchio build requirement)")
+endif()
+target_link_libraries(_core PRIVATE ${CMAKE_DL_LIBS} "${PINOCCHIO_LIBRARY}")
+target_include_directories(_core SYSTEM PRIVATE "${CMEEL_PREFIX}/include/eigen3")
+# the Pinocchio and Boost headers and the defines its CMake package sets on
+# pinocchio::pinocchio_default, for the one file that includes them
+set_source_files_properties(rigid_body.cpp PROPERTIES
+  INCLUDE_DIRECTORIES "${CMEEL_PREFIX}/include"
+  COMPILE_DEFINITIONS "BOOST_MPL_LIMIT_LIST_SIZE=30;BOOST_MPL_LIMIT_VECTOR_SIZE=30;BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS;BOOST_FUSION_INVOKE_MAX_ARITY=12;PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION")
+set_source_files_properties(chunk.cpp PROPERTIES INCLUDE_DIRECTORIES "${MUJOCO_INCLUDE}")
+# installed as site-packages/forcer/_core*.so beside site-packages/cmeel.prefix
+set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/../cmeel.prefix/lib")
 target_link_options(_core PRIVATE "-Wl,--version-script=${CMAKE_CURRENT_SOURCE_DIR}/exports.map")
 set_target_properties(_core PROPERTIES LINK_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/exports.map")
 install(TARGETS _core LIBRARY DESTINATION forcer)

@@ -9,8 +9,6 @@
 #include <string>
 
 #include <mujoco/mujoco.h>
-#include <pinocchio/algorithm/frames.hpp>
-#include <pinocchio/algorithm/rnea.hpp>
 
 #include "rigid_body.hpp"
 
@@ -199,11 +197,8 @@ bool Servo2::frozen_ok(Frozen& f, const Vec6& q, const Vec6& tau, Frozen& next) 
     next.count.setZero();
     return true;
   }
-  RigidBody& r = *rigid_;
-  Mat6 J = Mat6::Zero();
-  pinocchio::computeFrameJacobian(r.model, r.data, q, r.tool_frame,
-                                  pinocchio::LOCAL_WORLD_ALIGNED, J);
-  const Vec6 g = pinocchio::computeGeneralizedGravity(r.model, r.data, q);
+  const Mat6 J = rigid_->tool_jacobian(q);
+  const Vec6 g = rigid_->gravity(q);
   const Vec6 net = (tau - g) - J.transpose() * state.F_int;
   for (int j = 0; j < 6; ++j) {
     next.count[j] = still[j] && std::abs(net[j]) > f.torque_limit_Nm[j] ? f.count[j] + 1 : 0;

@@ -4,9 +4,6 @@
 #include <cmath>
 #include <stdexcept>
 
-#include <pinocchio/algorithm/kinematics.hpp>
-#include <pinocchio/algorithm/rnea.hpp>
-
 #include "rigid_body.hpp"
 
 namespace forcer {
@@ -117,27 +114,12 @@ Servo2::~Servo2() = default;
 
 void Servo2::add_joint(const Mat4& X_parent_joint, double mass_kg, const Vec3& com_m,
                        const Mat3& inertia_kg_m2) {
-  pinocchio::Model& model = rigid_->model;
-  if (model.njoints > 6) throw std::invalid_argument("the arm has six joints");
-  const pinocchio::SE3 placement(X_parent_joint.topLeftCorner<3, 3>(),
-                                 X_parent_joint.topRightCorner<3, 1>());
-  const auto parent = static_cast<pinocchio::JointIndex>(model.njoints - 1);
-  const auto joint = model.addJoint(parent, pinocchio::JointModelRZ(), placement,
-                                    "joint" + std::to_string(model.njoints));
-  model.inertias[joint] = pinocchio::Inertia(mass_kg, com_m, inertia_kg_m2);
+  rigid_->add_joint(X_parent_joint, mass_kg, com_m, inertia_kg_m2);
 }
 
 void Servo2::set_tool(const Mat4& X_joint6_tip, const Vec3& gravity_m_s2,
                       const Vec6& armature_kg_m2) {
-  RigidBody& rigid = *rigid_;
-  if (rigid.model.njoints != 7) throw std::invalid_argument("add the six joints before the tool");
-  rigid.X_joint6_tip = pinocchio::SE3(X_joint6_tip.topLeftCorner<3, 3>(),
-                                      X_joint6_tip.topRightCorner<3, 1>());
-  rigid.tool_frame = rigid.model.addFrame(
-      pinocchio::Frame("tool_tip", 6, rigid.X_joint6_tip, pinocchio::OP_FRAME));
-  rigid.model.gravity = pinocchio::Motion(gravity_m_s2, Vec3::Zero());
-  rigid.model.armature = armature_kg_m2;
-  rigid.data = pinocchio::Data(rigid.model);
+  rigid_->set_tool(X_joint6_tip, gravity_m_s2, armature_kg_m2);
 }
 
 void Servo2::set_table(
@@ -166,11 +148,9 @@ void Servo2::set_lost(const std::vector<bool>& lost) {
   lost_ = lost;
 }
 
-Vec6 Servo2::gravity(const Vec6& q) {
-  return pinocchio::computeGeneralizedGravity(rigid_->model, rigid_->data, q);
-}
+Vec6 Servo2::gravity(const Vec6& q) { return rigid_->gravity(q); }
 
-Mat3 Servo2::sensor_rotation(const Vec6& q) { return tool_pose(*rigid_, q).rotation(); }
+Mat3 Servo2::sensor_rotation(const Vec6& q) { return rigid_->tool_pose(q).R_WT; }
 
 // -- the cycle's pieces ---------------------------------------------------------------------
 // ServoProcessor._measure with check_joint_range

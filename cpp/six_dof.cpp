@@ -7,8 +7,6 @@
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
-#include <pinocchio/algorithm/crba.hpp>
-#include <pinocchio/algorithm/frames.hpp>
 
 #include "rigid_body.hpp"
 
@@ -195,31 +193,6 @@ Vec6 pose_error(const Vec3& p0_W, const Mat3& R0_W, const Vec3& p_W, const Mat3&
   return e;
 }
 
-// The one kinematics pass at q (Puma560.fkine, jacobian and inertia): the CRBA in world axes
-// leaves the joint placements oMi, the joint Jacobians J (world axes, about the world origin)
-// and each subtree's composite inertia oYcrb in the data; from them the tool pose, its
-// geometric Jacobian (rows v, w; world axes) and I(q), symmetric
-struct ToolKinematics {
-  Mat3 R_WT;
-  Vec3 p_W;
-  Mat6 J, I;
-};
-
-ToolKinematics tool_kinematics(RigidBody& r, const Vec6& q) {
-  pinocchio::crba(r.model, r.data, q, pinocchio::Convention::WORLD);
-  const pinocchio::SE3 X_WT = r.data.oMi[6] * r.X_joint6_tip;
-  ToolKinematics k;
-  k.R_WT = X_WT.rotation();
-  k.p_W = X_WT.translation();
-  k.J.setZero();
-  pinocchio::getFrameJacobian(r.model, r.data, 6, r.X_joint6_tip,
-                              pinocchio::LOCAL_WORLD_ALIGNED, k.J);
-  const Mat6 upper = r.data.M;
-  k.I = Mat6(upper.triangularView<Eigen::Upper>()) +
-        Mat6(upper.triangularView<Eigen::StrictlyUpper>()).transpose();
-  return k;
-}
-
 // SixDofLaw.cartesian_inertia's measure and schedule: Lambda_s^-1 = S J I^-1 J^T S = X^T X
 // with X = L^-1 (S J)^T, I = L L^T (S = diag(1, 1, 1, L, L, L)); its smallest eigenvalue
 // mu_min, the damping lambda^2 = max(0, mu_0^2 - mu_min^2), and the largest effective mass
@@ -251,11 +224,9 @@ Manipulability manipulability(const SixDof& c, const Mat6& J, const Mat6& I, Six
 const SixDofOutput& Servo2::six_dof_torque(const Vec6& q, const Vec6& qd, const Vec3& p0_W,
                                            const Mat3& R0_W, const Vec6& v0_W,
                                            const Vec6& F_int_W) {
-  const pinocchio::Model& model = rigid_->model;
-  const pinocchio::Data& data = rigid_->data;
   const SixDof& c = six_dof;
   SixDofOutput& o = six_dof_out;
-  const ToolKinematics k = tool_kinematics(*rigid_, q);
+  const ToolKinematics k = rigid_->kinematics(q);
   const Mat3& R_WT = k.R_WT;
   const Vec3& p = k.p_W;
   const Mat6& J = k.J;
@@ -264,10 +235,8 @@ const SixDofOutput& Servo2::six_dof_torque(const Vec6& q, const Vec6& qd, const 
   // Gains6.in_world: R6 diag(.) R6^T with R6 = diag(R_WF, R_WF)
   const Mat3 R_WF = task_frame(c, R_WT);
   const Vec6 spring = in_world(R_WF, c.K, o.error_W) + in_world(R_WF, c.B, v0_W - v);
-  // S(q): each joint holds up its subtree, J_j . (Y_subtree (-g))
-  const pinocchio::Motion up = -model.gravity;
-  for (int j = 0; j < 6; ++j)
-    o.gravity_Nm[j] = pinocchio::Motion(data.J.col(j)).dot(data.oYcrb[j + 1] * up);
+  // S(q): each joint holds up its subtree
+  o.gravity_Nm = rigid_->subtree_gravity();
   // SixDofLaw.cartesian_inertia: the damped least-squares Lambda
   const Manipulability m = manipulability(c, J, k.I, o);
   const Vec6& S = m.S;
@@ -277,31 +246,9 @@ const SixDofOutput& Servo2::six_dof_torque(const Vec6& q, const Vec6& qd, const 
     o.tau = J.transpose() * spring + o.gravity_Nm;
     return o;
   }
-  // Newton-Euler in world axes at q_dd = 0 on the CRBA's joint Jacobians J_j (each joint axis
-  // turns with its body, d/dt J_j = v_j x J_j): the body twists v_j and accelerations a_j
-  pinocchio::Motion twist[6], acceleration[6];
-  pinocchio::Motion vj = pinocchio::Motion::Zero(), aj = pinocchio::Motion::Zero();
-  for (int j = 0; j < 6; ++j) {
-    const pinocchio::Motion joint(Vec6(data.J.col(j) * qd[j]));
-    vj += joint;
-    aj += vj.cross(joint);
-    twist[j] = vj;
-    acceleration[j] = aj;
-  }
-  // J_dot q_d: the tool tip's classical acceleration at q_dd = 0
-  const Vec3 w6 = twist[5].angular();
-  Vec6 Jdot_qd;
-  Jdot_qd << acceleration[5].linear() + acceleration[5].angular().cross(p) +
-                 w6.cross(twist[5].linear() + w6.cross(p)),
-      acceleration[5].angular();
-  // C(q, q_d): the bodies' Newton-Euler forces summed from the tip inwards, on each joint axis
-  Vec6 coriolis;
-  pinocchio::Force f = pinocchio::Force::Zero();
-  for (int j = 5; j >= 0; --j) {
-    const pinocchio::Inertia Y = data.oMi[j + 1].act(model.inertias[j + 1]);
-    f += Y * acceleration[j] + twist[j].cross(Y * twist[j]);
-    coriolis[j] = pinocchio::Motion(data.J.col(j)).dot(f);
-  }
+  // J_dot q_d and C(q, q_d) by Newton-Euler at q_dd = 0
+  Vec6 Jdot_qd, coriolis;
+  rigid_->velocity_terms(qd, p, Jdot_qd, coriolis);
   // the wrench LMinv spring - Lam J_dot q_d + the force term (hogan + F - LMinv F, thesis
   // - F - LMinv F, positive + F + LMinv F), gathered as Lam (M^-1_W (spring -+ F) - J_dot q_d) +- F
   const Vec6& F = F_int_W;
@@ -363,7 +310,7 @@ const SixDofOutput& Servo2::admittance_torque(const Vec6& q, const Vec6& qd, con
   s.p_c_W = s.p_c_W + s.v_c_W.head<3>() * dt_s;
   s.R_c_W = rotation_matrix(s.v_c_W.tail<3>() * dt_s) * s.R_c_W;
   // the commanded joints onto the commanded pose: one Newton step from the last
-  const ToolKinematics k = tool_kinematics(*rigid_, s.q_c_rad);
+  const ToolKinematics k = rigid_->kinematics(s.q_c_rad);
   const Vec6 gap = pose_error(s.p_c_W, s.R_c_W, k.p_W, k.R_WT);
   manipulability(c, k.J, k.I, o);
   if (o.effective_mass_kg > c.stop_mass_kg) {
@@ -390,8 +337,8 @@ const SixDofOutput& Servo2::admittance_torque(const Vec6& q, const Vec6& qd, con
   o.tau = ((o.gravity_Nm + kp.cwiseProduct(error_q)) +
            constants.kv_Nm_s_per_rad.cwiseProduct(s.qd_c_rad_s - qd)) +
           s.integral_Nm;
-  const pinocchio::SE3 X = tool_pose(*rigid_, q);
-  o.error_W = pose_error(p0_W, R0_W, X.translation(), X.rotation());
+  const ToolPose X = rigid_->tool_pose(q);
+  o.error_W = pose_error(p0_W, R0_W, X.p_W, X.R_WT);
   return o;
 }
 
