@@ -19,6 +19,7 @@ __all__ = [
     "SensorTimeout",
     "CalibrationError",
     "OutputDirError",
+    "RenderingUnavailable",
 ]
 
 
@@ -80,3 +81,8 @@ class OutputDirError(ForcerError):
 
     The message names the folder, what is wrong and what to do.
     """
+
+
+class RenderingUnavailable(ForcerError):
+    """No offscreen OpenGL on this machine (MuJoCo's renderer did not start). A figure that
+    needs it is left out with this message as its note; nothing else depends on it."""

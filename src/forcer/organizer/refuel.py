@@ -25,13 +25,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 from forcer.coordinator.history import write_json_atomic
-from forcer.errors import ConfigError, ForcerError
+from forcer.errors import ConfigError, ForcerError, RenderingUnavailable
 from forcer.task.refuel import PHASES, PortEstimate, RefuelConfig, RefuelTask
 
 __all__ = ["DESIGN_Q_DEG", "elevation_trials", "judge_seated", "refuel", "refuel_elevation",
@@ -259,7 +260,12 @@ def refuel(out: Path, overrides, progress=None, video_frames: int = 80,
     if figures:
         write_timeline_figure(out)
         if video_frames > 0:
-            write_video(out, max_frames=video_frames)
+            try:
+                write_video(out, max_frames=video_frames)
+            except RenderingUnavailable as exc:        # the run stands without its video
+                summary["figure_notes"] = [f"{VIDEO_NAME} left out: {exc}"]
+                write_json_atomic(out / "summary.json", summary)
+                print(f"refuel: {summary['figure_notes'][0]}", file=sys.stderr, flush=True)
     return summary
 
 
@@ -612,7 +618,7 @@ def write_video(out: Path, max_frames: int = 120, fps: int = 10, width: int = 48
     """refuel.gif: the run replayed in MuJoCo's offscreen renderer (OSMesa) from the saved
     history (joint angles) and the simulation's poppet record, up to ``max_frames`` frames
     evenly spaced in time, each labelled with its time and phase. GIF through Pillow (no
-    video library needed); ForcerError if no offscreen OpenGL is available."""
+    video library needed); RenderingUnavailable if no offscreen OpenGL is available."""
     import json
 
     import forcer.hardware.sim  # noqa: F401  (chooses OSMesa before MuJoCo starts)

@@ -8,23 +8,32 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from forcer.errors import ForcerError
+from forcer.errors import RenderingUnavailable
 
 __all__ = ["offscreen_renderer", "render_png"]
+
+REMEDY = ("install Debian's libosmesa6 (bash scripts/install-system-packages) to render it; "
+          "Forcer selects OSMesa unless MUJOCO_GL is set")
 
 
 @contextlib.contextmanager
 def offscreen_renderer(model: mujoco.MjModel, width: int, height: int, lookat,
                        distance: float, azimuth: float, elevation: float):
     """Yield ``render(data) -> image`` (an RGB array) from a fixed camera, closing the
-    renderer after. Raises ForcerError with the remedy if no offscreen OpenGL is available."""
+    renderer after. Raises RenderingUnavailable with the remedy if no offscreen OpenGL is
+    available."""
+    import ctypes.util
+    import os
+
+    backend = os.environ.get("MUJOCO_GL", "")
+    if backend == "osmesa" and ctypes.util.find_library("OSMesa") is None:
+        raise RenderingUnavailable(f"offscreen rendering is not available (no OSMesa library "
+                                   f"on this machine); {REMEDY}")
     try:
         renderer = mujoco.Renderer(model, height, width)
     except Exception as exc:   # the GL backend failed to start
-        raise ForcerError(
-            f"offscreen rendering is not available ({exc}); install Debian's libosmesa6 "
-            "(scripts/install-system-packages) and set MUJOCO_GL=osmesa before MuJoCo is "
-            "imported") from None
+        raise RenderingUnavailable(f"offscreen rendering is not available (MUJOCO_GL="
+                                   f"{backend or 'unset'}: {exc}); {REMEDY}") from None
     camera = mujoco.MjvCamera()
     camera.lookat[:] = lookat
     camera.distance, camera.azimuth, camera.elevation = distance, azimuth, elevation
@@ -43,7 +52,7 @@ def render_png(model: mujoco.MjModel, data: mujoco.MjData, path: str | Path,
                distance: float = 2.4, azimuth: float = 75.0, elevation: float = -18.0) -> Path:
     """Render the current state to a PNG file and return its path.
 
-    Raises ForcerError with the remedy if no offscreen OpenGL is available.
+    Raises RenderingUnavailable with the remedy if no offscreen OpenGL is available.
     """
     import matplotlib.image
 
