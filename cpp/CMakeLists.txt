@@ -40,22 +40,58 @@ if(NOT found EQUAL 0 OR NOT EXISTS "${MUJOCO_INCLUDE}/mujoco/mujoco.h")
 endif()
 message(STATUS "MuJoCo headers: ${MUJOCO_INCLUDE}")
 
-nanobind_add_module(_core NB_STATIC NOMINSIZE servo_core.cpp six_dof.cpp chunk.cpp
-                    rigid_body.cpp bindings.cpp allocation_count.cpp)
-set(PINOCCHIO_LIBRARY "${CMEEL_PREFIX}/lib/libpinocchio_default.so")
-if(NOT EXISTS "${PINOCCHIO_LIBRARY}")
-  message(FATAL_ERROR "no ${PINOCCHIO_LIBRARY} (the libpinocchio build requirement)")
+# The module cache: a module built from the same sources, compiler, build type and build
+# requirements is reused instead of compiled again. pip builds each install in a fresh
+# environment, so without it `pip install -e ".[test]"` after `pip install -e .` would compile
+# everything a second time (every header path changes). The cache sits in the build folder.
+file(GLOB module_inputs "${CMAKE_CURRENT_SOURCE_DIR}/*.cpp" "${CMAKE_CURRENT_SOURCE_DIR}/*.hpp"
+     "${CMAKE_CURRENT_SOURCE_DIR}/*.map" "${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt")
+list(SORT module_inputs)
+execute_process(
+  COMMAND "${Python_EXECUTABLE}" -c
+    "import importlib.metadata as m; print(' '.join(f'{d}={m.version(d)}' for d in ('nanobind', 'libpinocchio', 'cmeel-eigen', 'cmeel-boost', 'mujoco-core')))"
+  OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE build_requirements)
+set(module_key "${build_requirements} ${CMAKE_CXX_COMPILER_ID} ${CMAKE_CXX_COMPILER_VERSION} "
+               "${CMAKE_BUILD_TYPE} ${CMAKE_CXX_FLAGS} ${Python_SOABI}")
+foreach(input IN LISTS module_inputs)
+  file(SHA256 "${input}" digest)
+  string(APPEND module_key " ${digest}")
+endforeach()
+string(SHA256 module_key "${module_key}")
+set(MODULE_CACHE "${CMAKE_BINARY_DIR}/module-cache/${module_key}")
+file(GLOB cached_module "${MODULE_CACHE}/_core*.so")
+
+if(cached_module)
+  message(STATUS "forcer._core: reusing ${cached_module} (the same sources and build "
+                 "requirements; delete ${CMAKE_BINARY_DIR}/module-cache to compile again)")
+  install(FILES ${cached_module} DESTINATION forcer
+          PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE
+                      WORLD_READ WORLD_EXECUTE)
+else()
+  nanobind_add_module(_core NB_STATIC NOMINSIZE servo_core.cpp six_dof.cpp chunk.cpp
+                      rigid_body.cpp bindings.cpp allocation_count.cpp)
+  set(PINOCCHIO_LIBRARY "${CMEEL_PREFIX}/lib/libpinocchio_default.so")
+  if(NOT EXISTS "${PINOCCHIO_LIBRARY}")
+    message(FATAL_ERROR "no ${PINOCCHIO_LIBRARY} (the libpinocchio build requirement)")
+  endif()
+  target_link_libraries(_core PRIVATE ${CMAKE_DL_LIBS} "${PINOCCHIO_LIBRARY}")
+  target_include_directories(_core SYSTEM PRIVATE "${CMEEL_PREFIX}/include/eigen3")
+  # the Pinocchio and Boost headers and the defines its CMake package sets on
+  # pinocchio::pinocchio_default, for the one file that includes them
+  set_source_files_properties(rigid_body.cpp PROPERTIES
+    INCLUDE_DIRECTORIES "${CMEEL_PREFIX}/include"
+    COMPILE_DEFINITIONS "BOOST_MPL_LIMIT_LIST_SIZE=30;BOOST_MPL_LIMIT_VECTOR_SIZE=30;BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS;BOOST_FUSION_INVOKE_MAX_ARITY=12;PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION")
+  set_source_files_properties(chunk.cpp PROPERTIES INCLUDE_DIRECTORIES "${MUJOCO_INCLUDE}")
+  # installed as site-packages/forcer/_core*.so beside site-packages/cmeel.prefix
+  set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/../cmeel.prefix/lib"
+                                         BUILD_WITH_INSTALL_RPATH ON)
+  target_link_options(_core PRIVATE "-Wl,--version-script=${CMAKE_CURRENT_SOURCE_DIR}/exports.map")
+  set_target_properties(_core PROPERTIES LINK_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/exports.map")
+  # into the cache once built (copied, then renamed: never a half-written module there)
+  add_custom_command(TARGET _core POST_BUILD
+    COMMAND "${CMAKE_COMMAND}" -E make_directory "${MODULE_CACHE}"
+    COMMAND "${CMAKE_COMMAND}" -E copy "$<TARGET_FILE:_core>" "${MODULE_CACHE}/partial"
+    COMMAND "${CMAKE_COMMAND}" -E rename "${MODULE_CACHE}/partial"
+            "${MODULE_CACHE}/$<TARGET_FILE_NAME:_core>")
+  install(TARGETS _core LIBRARY DESTINATION forcer)
 endif()
-target_link_libraries(_core PRIVATE ${CMAKE_DL_LIBS} "${PINOCCHIO_LIBRARY}")
-target_include_directories(_core SYSTEM PRIVATE "${CMEEL_PREFIX}/include/eigen3")
-# the Pinocchio and Boost headers and the defines its CMake package sets on
-# pinocchio::pinocchio_default, for the one file that includes them
-set_source_files_properties(rigid_body.cpp PROPERTIES
-  INCLUDE_DIRECTORIES "${CMEEL_PREFIX}/include"
-  COMPILE_DEFINITIONS "BOOST_MPL_LIMIT_LIST_SIZE=30;BOOST_MPL_LIMIT_VECTOR_SIZE=30;BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS;BOOST_FUSION_INVOKE_MAX_ARITY=12;PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION")
-set_source_files_properties(chunk.cpp PROPERTIES INCLUDE_DIRECTORIES "${MUJOCO_INCLUDE}")
-# installed as site-packages/forcer/_core*.so beside site-packages/cmeel.prefix
-set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/../cmeel.prefix/lib")
-target_link_options(_core PRIVATE "-Wl,--version-script=${CMAKE_CURRENT_SOURCE_DIR}/exports.map")
-set_target_properties(_core PROPERTIES LINK_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/exports.map")
-install(TARGETS _core LIBRARY DESTINATION forcer)
