@@ -19,7 +19,7 @@ SUBCOMMANDS = {
     "run": "run an experiment (see 'forcer list') or a scenario file and save its results",
     "sweep": "many runs of an experiment over a grid or random draws of its keys, in parallel",
     "list": "list the experiments",
-    "export": "write a saved run as MCAP (opens in Foxglove)",
+    "export": "a saved run's history as MCAP (opens in Foxglove), CSV or npz",
 }
 
 
@@ -70,11 +70,17 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_parser("list", help=SUBCOMMANDS["list"])
     export = sub.add_parser("export", help=SUBCOMMANDS["export"])
     export.add_argument("folder", help="a run folder written by 'forcer run'")
-    export.add_argument("--mcap", action="store_true", required=True,
-                        help="as MCAP: one topic per channel group, JSON messages with schemas")
-    export.add_argument("--out", default=None, help="the file (default FOLDER/run.mcap)")
+    export.add_argument("--mcap", action="store_true",
+                        help="as MCAP (FOLDER/run.mcap): one topic per channel group, JSON "
+                             "messages with schemas; opens in Foxglove")
+    export.add_argument("--csv", action="store_true",
+                        help="as CSV (FOLDER/history.csv): column names, units, a row a cycle")
+    export.add_argument("--npz", action="store_true",
+                        help="as npz (FOLDER/history.npz): one array per channel")
+    export.add_argument("--out", default=None,
+                        help="the file to write (one format only; default in FOLDER)")
     export.add_argument("--every", type=int, default=1,
-                        help="keep every n-th servo tick (default 1: all)")
+                        help="MCAP: keep every n-th servo tick (default 1: all)")
     run = sub.add_parser("run", help=SUBCOMMANDS["run"])
     run.add_argument("scenario", help="an experiment name (see 'forcer list') or a scenario "
                                       "file (TOML)")
@@ -215,8 +221,8 @@ def _run(args, registry) -> tuple[str, int]:
         if key in s:
             lines.append(f"  {key} = {s[key]:.4g}")
     lines += _contact_lines(s)
-    lines.append(f"wrote {out}/summary.json, config.json, history.csv, history.npz, "
-                 "events.json, " + ", ".join(
+    lines.append(f"wrote {out}/summary.json, config.json, history.f64 (forcer export "
+                 f"{out} --csv for CSV), events.json, " + ", ".join(
                      (["fault_report.json"] if saved.fault_report is not None else [])
                      + [p.name for p in saved.figures]))
     return "\n".join(lines), code
@@ -302,15 +308,30 @@ def _report(args, registry) -> tuple[str, int]:
 def _export(args) -> str:
     from pathlib import Path
 
-    from forcer.organizer.export import TOPICS, export_mcap
+    from forcer.errors import ConfigError
+    from forcer.organizer.export import FORMATS, TOPICS, export_csv, export_mcap, export_npz
     from forcer.organizer.results import load_run
 
+    formats = [f for f in FORMATS if getattr(args, f)]
+    if not formats:
+        raise ConfigError("forcer export: give at least one of --mcap, --csv, --npz")
+    if args.out is not None and len(formats) > 1:
+        raise ConfigError(f"--out names one file; {len(formats)} formats asked "
+                          f"({', '.join('--' + f for f in formats)}): export one at a time")
     run = load_run(args.folder)
-    path = export_mcap(run, Path(args.out) if args.out else Path(args.folder) / "run.mcap",
-                       args.every)
+    writers = {"mcap": lambda path: export_mcap(run, path, args.every),
+               "csv": lambda path: export_csv(run, path),
+               "npz": lambda path: export_npz(run, path)}
     note = " (the history is truncated: the run was killed)" if run.truncated else ""
-    return (f"wrote {path}: {run.history.rows // args.every} ticks on "
-            f"{', '.join(TOPICS)} and /events{note}")
+    lines = []
+    for f in formats:
+        path = writers[f](Path(args.out) if args.out else Path(args.folder) / FORMATS[f])
+        if f == "mcap":
+            lines.append(f"wrote {path}: {len(range(0, run.history.rows, args.every))} ticks "
+                         f"on {', '.join(TOPICS)} and /events{note}")
+        else:
+            lines.append(f"wrote {path}: {run.history.rows} servo cycles{note}")
+    return "\n".join(lines)
 
 
 def _list(registry) -> str:

@@ -63,6 +63,9 @@ def test_run_command_writes_summary_and_history(tmp_path, capsys):
     assert "ran to the end" in text and "F_int_Fz_mean_N" in text
     summary = json.loads((out / "summary.json").read_text())
     assert summary["name"] == "plate-press" and summary["stopped"] is None
+    assert not (out / "history.csv").exists()             # the stream is the history
+    assert main(["export", str(out), "--csv"]) == 0
+    assert f"wrote {out / 'history.csv'}: 500 servo cycles" in capsys.readouterr().out
     header, units = (out / "history.csv").read_text().splitlines()[:2]
     assert header.startswith("t,phase,q_1,") and units.startswith("s,-,rad,")
     assert len(header.split(",")) == len(units.split(",")) == 48   # pose_error_W: 6 of them

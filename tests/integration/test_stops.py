@@ -1,6 +1,7 @@
 """Every stop condition, injected: the arm stops, the reason is said, the history is on disk,
 and no non-finite current is ever sent."""
 
+import json
 from dataclasses import replace
 
 import numpy as np
@@ -30,7 +31,7 @@ def _run_with(tmp_path, overrides, inject=None):
     assert saved.stop["reason"] == result.stop_reason and not saved.truncated
     assert saved.history.rows >= 1
     assert np.all(np.isfinite(saved.history.array("current")))
-    assert len((tmp_path / "history.csv").read_text().splitlines()) == 2 + saved.history.rows
+    assert json.loads((tmp_path / "history.json").read_text())["rows"] == saved.history.rows
     return result
 
 

@@ -2,6 +2,7 @@
 
 import csv
 import json
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from forcer.control.impedance import ImpedanceGains
 from forcer.control.trajectory import Interpolator, SetPointTable
 from forcer.coordinator.clock import Clock
 from forcer.coordinator.history import Channel, History
+from forcer.organizer.export import export_csv, export_npz
 from forcer.organizer.results import RunHistory
 from forcer.coordinator.parallel import InProcessParallel
 
@@ -85,6 +87,9 @@ def test_history_streams_in_chunks_and_survives_an_abort(tmp_path):
     history.close()
     saved = RunHistory(tmp_path)
     assert saved.rows == 12 and not saved.truncated
+    run = SimpleNamespace(history=saved, folder=tmp_path, name="toy")
+    export_csv(run, tmp_path / "history.csv")
+    export_npz(run, tmp_path / "history.npz")
     with (tmp_path / "history.csv").open(newline="") as handle:
         rows = list(csv.reader(handle))
     assert rows[0] == ["t", "q_a", "q_b", "sum"] and rows[1] == ["s", "rad", "rad", "rad"]
@@ -98,6 +103,8 @@ def test_history_units_with_commas_stay_in_their_column(tmp_path):
     history = History([Channel("F", ("N", "N m"), components=("x", "m"))], tmp_path, 10)
     history.append([1.5, 2.5])
     history.close()
+    export_csv(SimpleNamespace(history=RunHistory(tmp_path), folder=tmp_path, name="F"),
+               tmp_path / "history.csv")
     with (tmp_path / "history.csv").open(newline="") as handle:
         reader = csv.DictReader(handle)
         units, values = next(reader), next(reader)

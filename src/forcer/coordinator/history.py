@@ -12,18 +12,16 @@ time, vectorised over the chunk, from the columns of another channel, never in t
 servo cycle (the compiled loop, which writes whole rows in place, may fill them itself:
 ``wrote(n, derived=True)``).
 
-``close`` flushes, then writes ``history.csv`` (csv module; a header row of column names and
-one of units) and ``history.npz`` (one array per channel), both streamed from
-``history.f64`` in chunks, and marks ``history.json`` complete. Every JSON file is written
-atomically (a temporary file, then a rename), so a kill never leaves a half-written one.
+``close`` flushes and marks ``history.json`` complete (with the row count): the stream is the
+history, and ``forcer export DIR --csv`` / ``--npz`` convert it (:mod:`forcer.organizer.export`).
+Every JSON file is written atomically (a temporary file, then a rename), so a kill never leaves
+a half-written one.
 """
 
 from __future__ import annotations
 
-import csv
 import json
 import os
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -35,7 +33,7 @@ from forcer.errors import ChannelError, ForcerError
 __all__ = ["Channel", "History", "HISTORY_FORMAT", "read_columns", "write_json_atomic"]
 
 HISTORY_FORMAT = "forcer-history-1"
-_READ_ROWS = 20_000          # rows per chunk when converting the stream at close
+_READ_ROWS = 20_000          # rows per chunk when reading the stream
 
 
 @dataclass(frozen=True)
@@ -233,8 +231,7 @@ class History:
 
     # -- the end --------------------------------------------------------------------------------
     def close(self) -> None:
-        """Flush, write history.csv and history.npz from the stream, mark the history complete.
-        Closing twice does nothing."""
+        """Flush and mark the history complete. Closing twice does nothing."""
         if self.closed:
             return
         self.flush()
@@ -242,8 +239,6 @@ class History:
         if self.folder is None:
             return
         self._stream.close()
-        self._write_csv()
-        self._write_npz()
         self._write_header(complete=True)
 
     def _write_header(self, complete: bool) -> None:
@@ -255,37 +250,3 @@ class History:
             **self.meta,
         }
         write_json_atomic(self.folder / "history.json", header)
-
-    def _chunks(self):
-        """The stream's rows, a chunk of whole rows at a time."""
-        every = slice(0, self.width)
-        for start in range(0, self.rows, _READ_ROWS):
-            yield read_columns(self.folder / "history.f64", self.width, every,
-                               range(start, min(start + _READ_ROWS, self.rows)))
-
-    def _write_csv(self) -> None:
-        tmp = self.folder / ".history.csv.tmp"
-        with tmp.open("w", newline="") as handle:
-            writer = csv.writer(handle)
-            writer.writerow(self.columns)
-            writer.writerow(self.units)
-            for chunk in self._chunks():
-                writer.writerows(chunk.tolist())
-        os.replace(tmp, self.folder / "history.csv")
-
-    def _write_npz(self) -> None:
-        """One .npy entry per channel, each streamed from the file: no whole-history copy."""
-        tmp = self.folder / ".history.npz.tmp"
-        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_STORED, allowZip64=True) as zf:
-            for name, channel in self.channels.items():
-                s = self._slices[name]
-                shape = (self.rows,) if channel.width == 1 else (self.rows, channel.width)
-                with zf.open(f"{name}.npy", "w", force_zip64=True) as entry:
-                    np.lib.format.write_array_header_1_0(
-                        entry, {"descr": "<f8", "fortran_order": False, "shape": shape})
-                    for chunk in self._chunks():
-                        entry.write(np.ascontiguousarray(chunk[:, s]).tobytes())
-            with zf.open("units.npy", "w") as entry:
-                np.lib.format.write_array(entry, np.array(
-                    [f"{n}:{', '.join(c.units)}" for n, c in self.channels.items()]))
-        os.replace(tmp, self.folder / "history.npz")
