@@ -34,6 +34,11 @@ def _parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help=SUBCOMMANDS["demo"])
     demo.add_argument("--out", default="forcer-demo", help="output folder (default forcer-demo)")
     demo.add_argument("--quick", action="store_true", help="short runs (a smoke test)")
+    demo.add_argument("--full", action="store_true",
+                      help="the longer versions: the refuelling sweep's 50 trials, the whole "
+                           "elevation table (the report says which ran)")
+    demo.add_argument("--workers", type=int, default=None,
+                      help="parallel runs (default: the machine's cores)")
     demo.add_argument("--overwrite", action="store_true",
                       help="replace an earlier demo in that folder")
     report = sub.add_parser("report", help=SUBCOMMANDS["report"])
@@ -280,11 +285,18 @@ def _demo(args, registry) -> tuple[str, int]:
     from forcer.organizer.demo import run_demo
     from forcer.organizer.outdir import check_out_dir
 
+    from forcer.errors import ConfigError
+
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers {args.workers}: allowed at least 1")
+    if args.quick and args.full:
+        raise ConfigError("--quick and --full: give one of them")
     out = check_out_dir(args.out, args.overwrite)
     print(f"forcer {__version__} demo: the thesis's experiments in simulation -> {out}/",
           flush=True)
     result = run_demo(out, quick=args.quick, echo=print, registry=registry,
-                      overwrite=args.overwrite, progress=_progress)
+                      overwrite=args.overwrite, progress=_progress, full=args.full,
+                      workers=args.workers)
     if result.interrupted is not None:
         return (f"{result.interrupted.reason}; the report of what ran: {result.report}",
                 _exit_code(result.interrupted.as_dict()))

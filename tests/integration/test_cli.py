@@ -152,11 +152,12 @@ def test_quick_demo_writes_the_report_with_every_figure(tmp_path):
     assert main(["demo", "--out", str(out), "--quick"]) == 0
     page = (out / "report.html").read_text()
     plan = demo_plan(DEFAULT_REGISTRY, quick=True)
-    scenario_runs = [name for e, name, _ in plan if e.scenario is not None]
+    scenario_runs = [item.folder for item in plan
+                     if DEFAULT_REGISTRY.get(item.experiment).scenario is not None]
     # three figures per closed-loop run, and the plate press's comparison figure
     assert page.count("data:image/png;base64,") == 3 * len(scenario_runs) + 1
     md = (out / "report.md").read_text()
-    for experiment in {e.name for e, _, _ in plan}:
+    for experiment in {item.experiment for item in plan}:
         assert f"## {experiment}" in md
     assert "compliance-active [controller.force_term=thesis" in md
     summary = load_run(out / "linear").summary

@@ -90,11 +90,14 @@ def force_accuracy_verdict(run, others) -> Verdict:
 
 
 # -- timing -------------------------------------------------------------------------------------
+TIMING_REPEATS = 3      # medians of 3 timings of >= 0.2 s each (benchmarks/servo.py takes 7)
+
+
 def timing(out: Path, overrides, progress=None) -> dict:
     """Table 5.3 on this machine."""
     from forcer.organizer.timing import TABLE_5_3_MS, measure_servo_timing
 
-    result = measure_servo_timing(progress=progress)
+    result = measure_servo_timing(repeats=TIMING_REPEATS, progress=progress)
     table = Table("The servo cycle beside Table 5.3 (PDP-11/73)",
                   ["Table 5.3 row", "thesis ms", "Forcer us", "speed-up"])
     for row in ("basic law", "interpolation", "force calculations", "overhead", "total"):
@@ -149,9 +152,10 @@ def sample_time_configs(overrides) -> dict:
 
 def sample_time(out: Path, overrides, progress=None) -> dict:
     """compliance-active at three servo periods under the 2-DOF law and at 1 ms under the
-    six-DOF law; the force ripple on the plate of each."""
+    six-DOF law; the force ripple on the plate of each. Each case's folder keeps its config,
+    summary and figures, not its history (66 s at 1 ms is 25 MB; config.json reruns it)."""
     from forcer.organizer.plots import write_figures
-    from forcer.organizer.results import impedance_rows, load_run
+    from forcer.organizer.results import drop_history, impedance_rows, load_run
     from forcer.organizer.runner import run, simulated_length_s
 
     summary = {"name": "sample-time", "cases": {}}
@@ -173,6 +177,7 @@ def sample_time(out: Path, overrides, progress=None) -> dict:
         q5 = np.degrees(np.abs(result.history.array("q", impedance_rows(result.history))[:, 4]))
         summary["cases"][label].update(q5_abs_min_deg=float(q5.min()),
                                        stopped=result.stop_reason)
+        drop_history(out / label)
         table.add(label, config.law, f"{config.servo_period_us / 1000:g} ms",
                   f"{config.sensor_cycle_us / 1000:g} ms", float(np.abs(F[:, 2]).max()),
                   round(sd, 2), f"{q5.min():.1f} / {q5.max():.1f}", result.stop_reason or "no")

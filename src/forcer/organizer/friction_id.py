@@ -393,7 +393,7 @@ def run_identification(out: Path, progress=None):
     start = time.perf_counter()
     prior = Puma560.from_preset(CONTROLLER_SET)
     arm = SimulatedArm.build(plant_set=PLANT_SET, payload="thesis", friction="stiction",
-                             q0=np.deg2rad(_READY_DEG))
+                             q0=np.deg2rad(_READY_DEG), with_sensor=False)   # encoders only
     found = identify(arm, prior, progress=progress)
     out.mkdir(parents=True, exist_ok=True)
     params, residuals = identified_parameters(prior, found)
@@ -549,15 +549,50 @@ def compensation_case(scenario: str, case: str, folder: Path):
     return load_run_config(scenario, [i.format(dir=folder) for i in COMPENSATION_CASES[case]])
 
 
+IDENTIFICATION_KEY = "identification"
+
+
+def identification_folder(overrides) -> Path | None:
+    """The ``identification=DIR`` override of friction-compensation: a friction-id run folder
+    whose identified parameter files it uses instead of identifying again (None: not given).
+    ConfigError for any other override, or a folder without those files."""
+    folder = None
+    for item in overrides:
+        key, sep, value = item.partition("=")
+        if key.strip() != IDENTIFICATION_KEY or not sep or not value.strip():
+            raise ConfigError(f"--set {item!r}: friction-compensation takes only "
+                              f"{IDENTIFICATION_KEY}=DIR (a 'forcer run friction-id' folder)")
+        folder = Path(value.strip().strip("'\""))
+    if folder is not None:
+        missing = [n for n in ("identified.toml", "identified-friction.toml", "summary.json")
+                   if not (folder / n).is_file()]
+        if missing:
+            raise ConfigError(f"--set {IDENTIFICATION_KEY}={folder}: not a friction-id run "
+                              f"folder (no {', '.join(missing)}); run 'forcer run friction-id "
+                              f"--out {folder}' first")
+    return folder
+
+
 def friction_compensation(out: Path, overrides, progress=None) -> dict:
-    """``forcer run friction-compensation``: identify, then run the stationary, linear and
+    """``forcer run friction-compensation``: identify (or take the identification of a
+    friction-id run, ``--set identification=DIR``), then run the stationary, linear and
     circular tests without compensation, with plant friction off, and with the identified
     friction (stiction included) and gravity; the before/after table and figure."""
+    import json
+
     from forcer.organizer.experiments import write_experiment
     from forcer.organizer.runner import run
     from forcer.organizer.tables import Table
 
-    found, residuals, wall = run_identification(out / "identification")
+    source = identification_folder(overrides)
+    if source is None:
+        found, residuals, wall = run_identification(out / "identification")
+        identified = out / "identification"
+    else:
+        found_summary = json.loads((source / "summary.json").read_text())
+        residuals = {k: found_summary[k] for k in ("gravity_rms_before_Nm",
+                                                    "gravity_rms_after_Nm")}
+        wall, identified = 0.0, source
     table = Table("Tracking error and stick-slip pauses before and after friction compensation: "
                   "the identified friction model, the friction observer (corke-1994 stiction "
                   "plant, thesis controller)",
@@ -568,7 +603,7 @@ def friction_compensation(out: Path, overrides, progress=None) -> dict:
     done = 0
     for scenario in COMPENSATION_SCENARIOS:
         for case in COMPENSATION_CASES:
-            config = compensation_case(scenario, case, out / "identification")
+            config = compensation_case(scenario, case, identified)
             result = run(config, None)
             m = tracking_and_pauses(config, result.history)
             m["stopped"] = result.stop_reason
@@ -588,7 +623,7 @@ def friction_compensation(out: Path, overrides, progress=None) -> dict:
                        f"{off:.2f} mm with plant friction off ({comp - off:+.2f} mm; target "
                        "within 1 mm)")
     summary = {"name": "friction-compensation", "cases": results,
-               "identification_wall_s": wall, **residuals}
+               "identification_wall_s": wall, "identification": str(identified), **residuals}
     compensation_figure(series, results, out / "friction_compensation.png")
     return write_experiment(out, summary, [table])
 

@@ -535,7 +535,8 @@ def refuel_elevation(out: Path, overrides, progress=None) -> dict:
     wall = time.perf_counter()
     outcomes, interrupted = {}, None
     try:
-        execute_trials("refuel", Path(out), planned, progress=progress, outcomes=outcomes)
+        execute_trials("refuel", Path(out), planned, progress=progress, outcomes=outcomes,
+                       keep_histories=False)
     except KeyboardInterrupt:
         # Ctrl-C: the table of the runs that finished is still written (then the interrupt
         # goes on to the command line)

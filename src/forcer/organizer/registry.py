@@ -17,8 +17,8 @@ from typing import Callable
 
 from forcer.errors import ConfigError
 
-__all__ = ["DEFAULT_REGISTRY", "MISALIGNMENTS", "ROTATIONAL_PRESSES", "WALL_PRESSES", "Experiment",
-           "Registry", "Verdict", "judge"]
+__all__ = ["DEFAULT_REGISTRY", "MISALIGNMENTS", "ROTATIONAL_PRESSES", "WALL_PRESSES", "DemoRun",
+           "DemoSweep", "Experiment", "Registry", "Verdict", "judge"]
 
 REPRODUCED, PARTLY, NOT, INTERRUPTED, NO_FINDING = (
     "reproduced", "partly reproduced", "not reproduced", "interrupted", "no thesis figure")
@@ -39,11 +39,29 @@ class Verdict:
 
 @dataclass(frozen=True)
 class DemoRun:
-    """One run the demo makes of an experiment: a folder-name suffix ("" for none) and the
-    overrides that set it apart."""
+    """One run the demo makes of an experiment: a folder-name suffix ("" for none), the
+    overrides that set it apart ("{demo}" stands for the demo's folder), those ``forcer demo
+    --full`` adds (its longer version), its rough wall time on one core (the demo's pool
+    starts the longest first), and the demo runs (their folders) it needs finished first."""
 
     suffix: str = ""
     overrides: tuple[str, ...] = ()
+    full_overrides: tuple[str, ...] = ()
+    cost_s: float = 1.0
+    needs: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class DemoSweep:
+    """The sweep the demo makes of an experiment (its own draws, ``sweep_draws``): the trials
+    (``full_trials`` with ``forcer demo --full``), the sweep's seed, the overrides of every
+    trial, and a trial's rough wall time on one core."""
+
+    trials: int
+    full_trials: int
+    seed: int
+    overrides: tuple[str, ...] = ()
+    cost_s: float = 4.5
 
 
 @dataclass(frozen=True)
@@ -64,6 +82,7 @@ class Experiment:
         stop_is_finding: a safety stop is what the thesis found (else a run that ended on a
             safety stop is never called "reproduced").
         demo: the runs ``forcer demo`` makes of it (empty: not in the demo).
+        demo_sweep: the sweep ``forcer demo`` makes of it (None: none).
         in_quick_demo: also in ``forcer demo --quick``.
         figures: ``figures(runs, out_dir)`` -> list of PNG paths: figures over all runs of the
             experiment in a report (the standard per-run figures are drawn anyway).
@@ -86,6 +105,7 @@ class Experiment:
     verdict: Callable | None = None
     stop_is_finding: bool = False
     demo: tuple[DemoRun, ...] = ()
+    demo_sweep: DemoSweep | None = None
     in_quick_demo: bool = True
     figures: Callable | None = None
     progress_unit: str = "s simulated"
@@ -442,38 +462,39 @@ DEFAULT_REGISTRY = Registry([
                verdict=_stationary, demo=(DemoRun(),)),
     Experiment("velocity-effects", "thesis Table 5.7: the linear test at 4 interpolations",
                "4 interpolations (faster) against 19: faster motion tracks worse (Table 5.7)",
-               scenario="velocity-effects", verdict=_velocity),
+               scenario="velocity-effects", verdict=_velocity, demo=(DemoRun(),)),
     Experiment("velocity-term", "the linear test at 4 and 19 interpolations with and without "
                "the commanded-velocity term, on the stiction plant and a frictionless one",
                "recommendation: add the commanded-velocity term (section 6.2)",
                run=_lazy("velocity_term"), verdict=_lazy("velocity_term_verdict"),
-               demo=(DemoRun(),), in_quick_demo=False),
+               demo=(DemoRun(cost_s=4.0),), in_quick_demo=False),
     Experiment("force-accuracy", "thesis Table 5.2: force-sensing accuracy, ready-pose and "
                "multi-pose calibration, and which defect explains it",
                "Table 5.2: errors up to about 4-6 N and 1.5 N m where joints 4 and 6 moved, "
                "blamed on encoder calibration",
                run=_lazy("force_accuracy"),
                verdict=_lazy("force_accuracy_verdict"),
-               demo=(DemoRun(),), progress_unit="steps", takes_overrides=False),
+               demo=(DemoRun(cost_s=0.5),), progress_unit="steps", takes_overrides=False),
     Experiment("timing", "thesis Table 5.3 on this machine: the servo cycle piece by piece",
                "Table 5.3: 9.85 ms per servo cycle on the PDP-11/73 (law 7.50, interpolation "
                "0.70, force 1.40, overhead 0.25 ms)",
                run=_lazy("timing"),
                verdict=_lazy("timing_verdict"),
-               demo=(DemoRun(),), in_quick_demo=False, progress_unit="steps",
+               demo=(DemoRun(cost_s=12.0),), in_quick_demo=False, progress_unit="steps",
                takes_overrides=False),
     Experiment("sample-time", "compliance-active at a 14 and a 7 ms servo (10 ms JR3) and at "
                "1 ms with a 1 ms sensor, and the six-DOF law at 1 ms",
                "recommendation: a shorter sample time (a separate force processor, chapter 6)",
                run=_lazy("sample_time"), verdict=_lazy("sample_time_verdict"),
-               validate=_lazy("sample_time_configs"), demo=(DemoRun(),), in_quick_demo=False),
+               validate=_lazy("sample_time_configs"), demo=(DemoRun(cost_s=7.0),),
+               in_quick_demo=False),
     Experiment("friction-id", "friction and gravity identified on the corke-1994 stiction "
                "plant: velocity sweeps, breakaway ramps, a quasi-static pose sweep",
                "recommendation: 'a statistical study of the PUMA arm' to re-evaluate Coulomb "
                "and viscous friction and estimate stiction (section 6.2)",
                run=_lazy("friction_id", FRICTION_ID),
                verdict=_lazy("friction_id_verdict", FRICTION_ID),
-               demo=(DemoRun(),), in_quick_demo=False, progress_unit="steps",
+               demo=(DemoRun(cost_s=20.0),), in_quick_demo=False, progress_unit="steps",
                takes_overrides=False),
     Experiment("friction-compensation", "stationary, linear and circular tests before and "
                "after compensation with the identified friction (stiction) and gravity, and "
@@ -482,8 +503,11 @@ DEFAULT_REGISTRY = Registry([
                "remove the stick-slip and the uncorrected errors (sections 5.3.1, 6.2)",
                run=_lazy("friction_compensation", FRICTION_ID),
                verdict=_lazy("friction_compensation_verdict", FRICTION_ID),
-               demo=(DemoRun(),), in_quick_demo=False, progress_unit="runs",
-               takes_overrides=False),
+               validate=_lazy("identification_folder", FRICTION_ID),
+               # the demo's friction-id run has identified already: its files are used
+               demo=(DemoRun(overrides=("identification={demo}/friction-id",), cost_s=10.0,
+                             needs=("friction-id",)),),
+               in_quick_demo=False, progress_unit="runs"),
     Experiment("refuel", "the refuelling task on the UARRSI mock-up, 2-DOF law (--set "
                "task.law=six-dof: the six-DOF law): approach, contact, slide, insert, push, "
                "latch, disconnect, retract",
@@ -491,8 +515,12 @@ DEFAULT_REGISTRY = Registry([
                "in the port, the poppet open and the latch engaged, within the JR3's limits",
                run=_lazy("refuel", REFUEL), verdict=_lazy("refuel_verdict", REFUEL),
                validate=_lazy("refuel_setup", REFUEL), progress_unit="s simulated",
-               demo=(DemoRun(),), in_quick_demo=False, lean_run=True,
-               sweep_draws=REFUEL_SWEEP_DRAWS),
+               demo=(DemoRun(cost_s=2.5),), in_quick_demo=False, lean_run=True,
+               sweep_draws=REFUEL_SWEEP_DRAWS,
+               # the six-DOF law over drawn port errors, on a seed its settings were not
+               # tuned on (docs/refuel.md)
+               demo_sweep=DemoSweep(trials=6, full_trials=50, seed=7,
+                                    overrides=("task.law=six-dof",))),
     Experiment("refuel-elevation", "refuelling success against elevation error 0-4 deg, "
                "the 2-DOF and the six-DOF law side by side (--set trials=N seed=S)",
                "(not a thesis test) the rigid mock-up nozzle enters within about 1.8 deg; "
@@ -500,7 +528,8 @@ DEFAULT_REGISTRY = Registry([
                run=_lazy("refuel_elevation", REFUEL),
                verdict=_lazy("refuel_elevation_verdict", REFUEL),
                validate=_lazy("validate_elevation", REFUEL), progress_unit="runs",
-               # the demo's table: one trial per angle and law (10 runs, about a minute);
-               # the full table is --set trials=10
-               demo=(DemoRun(overrides=("trials=1",)),), in_quick_demo=False),
+               # the demo's table: one trial per angle and law (10 runs); forcer demo --full
+               # makes the whole table (ten trials each)
+               demo=(DemoRun(overrides=("trials=1",), full_overrides=("trials=10",),
+                             cost_s=24.0),), in_quick_demo=False),
 ])

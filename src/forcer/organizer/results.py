@@ -36,8 +36,8 @@ import numpy as np
 from forcer.coordinator.history import HISTORY_FORMAT, read_columns, row_range
 from forcer.errors import ChannelError, ForcerError
 
-__all__ = ["LoadedRun", "ResultsError", "RunHistory", "contact_surface", "impedance_rows",
-           "load_run", "step_response", "summarize", "STEADY_WINDOW_S"]
+__all__ = ["LoadedRun", "ResultsError", "RunHistory", "contact_surface", "drop_history",
+           "impedance_rows", "load_run", "step_response", "summarize", "STEADY_WINDOW_S"]
 
 STEADY_WINDOW_S = 1.0       # "steady": the last second of impedance control
 _CONTACT_N = 0.5            # |F| above this counts as contact
@@ -198,6 +198,26 @@ def load_run(folder) -> LoadedRun:
                      _read_json(folder / "tables.json", "tables") or [],
                      sorted([*folder.glob("*.png"), *folder.glob("*.gif")]),
                      _read_json(folder / "fault_report.json", "fault report"))
+
+
+def drop_history(folder) -> None:
+    """Remove a finished run's history (history.f64 and history.json) and say so in its
+    summary (``summary["history"]``): what a sweep's trials do once judged, when the sweep is
+    not asked to keep them. The folder keeps config.json, from which ``forcer run`` makes the
+    same run again, bit for bit."""
+    from forcer.coordinator.history import write_json_atomic
+
+    folder = Path(folder)
+    summary = _read_json(folder / "summary.json", "summary")
+    if summary is None:
+        raise ResultsError(f"{folder}: no summary.json; a history is dropped only after the "
+                           "run is summarised")
+    header = _read_json(folder / "history.json", "history") or {}
+    summary["history"] = {"kept": False, "rows": header.get("rows"),
+                          "note": "not kept (a sweep's trial); config.json reruns it"}
+    write_json_atomic(folder / "summary.json", summary)
+    for name in ("history.f64", "history.json"):
+        (folder / name).unlink(missing_ok=True)
 
 
 # -- the summary ---------------------------------------------------------------------------------

@@ -292,31 +292,33 @@ def run_experiment(experiment, out_dir: str | Path, overrides=(), progress=None,
     return load_run(out)
 
 
-_SIGINT_NOTED = [False]     # a pool worker got a Ctrl-C outside a run (note_interrupts)
+_NOTED_SIGNAL: list[int | None] = [None]   # a pool worker's signal outside a run (note_interrupts)
+_SIGNAL_NAMES = {signal.SIGINT: "Ctrl-C (SIGINT)", signal.SIGTERM: "SIGTERM"}
 
 
 def note_interrupts() -> None:
-    """A pool worker's initializer: a Ctrl-C that reaches the worker outside a run (setting
-    one up, or saving one) is kept instead of raised, so every trial a worker has begun
-    returns an outcome; the next :func:`handle_signals` block stops its run at the first
-    servo cycle for it."""
+    """A pool worker's initializer: a Ctrl-C or SIGTERM that reaches the worker outside a run
+    (setting one up, or saving one) is kept instead of raised or ending the worker, so every
+    trial a worker has begun returns an outcome; the next :func:`handle_signals` block stops
+    its run at the first servo cycle for it."""
     def handler(signum, frame):
-        _SIGINT_NOTED[0] = True
-    signal.signal(signal.SIGINT, handler)
+        _NOTED_SIGNAL[0] = signum
+    for s in _SIGNAL_NAMES:
+        signal.signal(s, handler)
 
 
 @contextlib.contextmanager
 def handle_signals(stop_request: StopRequest):
     """While the block runs, SIGINT and SIGTERM ask ``stop_request`` for a stop instead of
-    killing the process (a second SIGINT raises KeyboardInterrupt at once); a Ctrl-C a pool
+    killing the process (a second SIGINT raises KeyboardInterrupt at once); a signal a pool
     worker noted before the block (:func:`note_interrupts`) asks for it at once. Outside the
     main thread nothing is installed."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    names = {signal.SIGINT: "Ctrl-C (SIGINT)", signal.SIGTERM: "SIGTERM"}
-    if _SIGINT_NOTED[0]:
-        stop_request.request(names[signal.SIGINT], signal.SIGINT)
+    names = _SIGNAL_NAMES
+    if _NOTED_SIGNAL[0] is not None:
+        stop_request.request(names[_NOTED_SIGNAL[0]], _NOTED_SIGNAL[0])
 
     def handler(signum, frame):
         if signum == signal.SIGINT and stop_request.reason is not None:

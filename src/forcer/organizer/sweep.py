@@ -25,8 +25,9 @@ import numpy as np
 
 from forcer.errors import ConfigError, ForcerError
 
-__all__ = ["EXECUTORS", "Trial", "default_draws", "execute_trials", "parse_grid",
-           "parse_uniform", "plan_trials", "run_sweep", "run_trial"]
+__all__ = ["EXECUTORS", "Trial", "default_draws", "execute_trials", "finish_sweep",
+           "parse_grid", "parse_uniform", "plan_trials", "run_guarded", "run_sweep",
+           "run_trial", "start_sweep"]
 
 EXECUTORS = ("local", "serial", "ray")
 MAX_TRIALS = 10_000
@@ -141,16 +142,21 @@ def _experiment(name: str):
     return DEFAULT_REGISTRY.resolve(name)
 
 
-def run_trial(name: str, overrides, folder: str) -> dict:
+def run_trial(name: str, overrides, folder: str, keep_history: bool = True) -> dict:
     """Run one trial into ``folder`` and return its outcome (what sweep.json keeps): the stop,
-    the verdict and the summary's numbers. The function every executor calls."""
+    the verdict and the summary's numbers. The function every executor calls. Without
+    ``keep_history`` the trial's history is removed once it is judged (the folder keeps its
+    config, summary and the rest; see :func:`forcer.organizer.results.drop_history`)."""
     from forcer.organizer.registry import judge
+    from forcer.organizer.results import drop_history
     from forcer.organizer.runner import run_experiment
 
     experiment = _experiment(name)
     wall = time.perf_counter()
     saved = run_experiment(experiment, folder, list(overrides), figures=False)
     verdict = judge(experiment, saved, {})
+    if not keep_history:
+        drop_history(folder)
     summary = saved.summary or {}
     return {"stop": saved.stop, "verdict": verdict.status, "verdict_text": verdict.text,
             "numbers": _numbers(summary), "abort": summary.get("abort"),
@@ -190,42 +196,63 @@ def check_trials(name: str, planned: list[Trial]) -> None:
             experiment.check_overrides(trial.overrides)
 
 
-def run_sweep(name: str, out: Path, planned: list[Trial], executor: str = "local",
-              workers: int | None = None, address: str | None = None, progress=None) -> dict:
-    """Run the planned trials of experiment ``name`` into ``out`` (an empty or new folder,
-    see :func:`forcer.organizer.outdir.prepare_out_dir`) and write the sweep's results.
-    ``progress(done, total)`` is called as trials finish. Returns the sweep record."""
+def start_sweep(name: str, out: Path, planned: list[Trial], executor: str) -> dict:
+    """Make the sweep folder ``out`` and write its plan (``sweep.json``); return the record
+    that :func:`finish_sweep` completes. ``executor``: what runs the trials, in words."""
     from forcer.coordinator.history import write_json_atomic
 
-    if executor not in EXECUTORS:
-        raise ConfigError(f"executor {executor!r}; allowed: {', '.join(EXECUTORS)}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     record = {"kind": "experiment", "name": f"sweep {name}", "experiment": name,
               "executor": executor, "trials": [asdict(t) for t in planned]}
     write_json_atomic(out / "sweep.json", record)
+    return record
+
+
+def finish_sweep(out: Path, record: dict, outcomes: dict, wall_s: float) -> None:
+    """Write each trial's outcome ({trial index: outcome}; a trial without one did not
+    finish) into ``sweep.json``, and the sweep's summary, table and histograms."""
+    from forcer.coordinator.history import write_json_atomic
+
+    for t in record["trials"]:
+        t["outcome"] = outcomes.get(t["index"])
+    record["wall_s"] = wall_s
+    record["complete"] = len(outcomes) == len(record["trials"])
+    write_json_atomic(Path(out) / "sweep.json", record)
+    _write_results(Path(out), record)
+
+
+def run_sweep(name: str, out: Path, planned: list[Trial], executor: str = "local",
+              workers: int | None = None, address: str | None = None, progress=None,
+              keep_histories: bool = True) -> dict:
+    """Run the planned trials of experiment ``name`` into ``out`` (an empty or new folder,
+    see :func:`forcer.organizer.outdir.prepare_out_dir`) and write the sweep's results.
+    ``progress(done, total)`` is called as trials finish; ``keep_histories``: each trial
+    keeps its history (else only its outcome, config and summary). Returns the sweep
+    record."""
+    if executor not in EXECUTORS:
+        raise ConfigError(f"executor {executor!r}; allowed: {', '.join(EXECUTORS)}")
+    record = start_sweep(name, out, planned, executor)
     outcomes: dict[int, dict] = {}
     wall = time.perf_counter()
     try:
-        execute_trials(name, out, planned, executor, workers, address, progress, outcomes)
+        execute_trials(name, out, planned, executor, workers, address, progress, outcomes,
+                       keep_histories)
     finally:
-        for t in record["trials"]:
-            t["outcome"] = outcomes.get(t["index"])
-        record["wall_s"] = time.perf_counter() - wall
-        record["complete"] = len(outcomes) == len(planned)
-        write_json_atomic(out / "sweep.json", record)
-        _write_results(out, record)
+        finish_sweep(out, record, outcomes, time.perf_counter() - wall)
     return record
 
 
 def execute_trials(name: str, out: Path, planned: list[Trial], executor: str = "local",
                    workers: int | None = None, address: str | None = None, progress=None,
-                   outcomes: dict | None = None) -> dict:
+                   outcomes: dict | None = None, keep_histories: bool = True) -> dict:
     """Run the planned trials of experiment ``name`` into their folders under ``out`` on the
     executor and return {trial index: outcome} (``outcomes``, filled as trials finish, so a
-    caller keeps what finished if the run is interrupted). ``progress(done, total)``."""
+    caller keeps what finished if the run is interrupted). ``progress(done, total)``;
+    ``keep_histories``: see :func:`run_trial`."""
     outcomes = {} if outcomes is None else outcomes
-    jobs = [(t.index, (name, t.overrides, str(Path(out) / t.folder))) for t in planned]
+    jobs = [(t.index, (name, t.overrides, str(Path(out) / t.folder), keep_histories))
+            for t in planned]
     for index, outcome in _execute(jobs, executor, workers, address):
         outcomes[index] = outcome
         if progress is not None:
@@ -237,7 +264,7 @@ def _execute(jobs, executor: str, workers: int | None, address: str | None):
     """Yield (trial index, outcome) as trials finish."""
     if executor == "serial":
         for index, args in jobs:
-            yield index, _guarded(*args)
+            yield index, run_guarded(*args)
         return
     if executor == "local":
         import multiprocessing as mp
@@ -249,7 +276,7 @@ def _execute(jobs, executor: str, workers: int | None, address: str | None):
         n = workers or os.cpu_count() or 1
         with ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"),
                                  initializer=note_interrupts) as pool:
-            futures = {pool.submit(_guarded, *args): index for index, args in jobs}
+            futures = {pool.submit(run_guarded, *args): index for index, args in jobs}
             seen = set()
             try:
                 for future in as_completed(futures):
@@ -274,7 +301,7 @@ def _execute(jobs, executor: str, workers: int | None, address: str | None):
         options = {"address": address} if address else {"num_cpus": workers or None}
         ray.init(include_dashboard=False, log_to_driver=False, **options)
     try:
-        remote = ray.remote(_guarded)
+        remote = ray.remote(run_guarded)
         pending = {remote.remote(*args): index for index, args in jobs}
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1)
@@ -285,10 +312,10 @@ def _execute(jobs, executor: str, workers: int | None, address: str | None):
             ray.shutdown()
 
 
-def _guarded(name, overrides, folder) -> dict:
+def run_guarded(name, overrides, folder, keep_history: bool = True) -> dict:
     """run_trial, with Forcer's own errors turned into a failed outcome (not a dead sweep)."""
     try:
-        return run_trial(name, overrides, folder)
+        return run_trial(name, overrides, folder, keep_history)
     except ForcerError as exc:
         return {"stop": {"kind": "error", "reason": f"{type(exc).__name__}: {exc}",
                          "signal": None}, "verdict": "error", "verdict_text": str(exc),

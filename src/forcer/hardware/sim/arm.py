@@ -81,16 +81,19 @@ class SimulatedArm(ArmInterface):
               scene: Scene | str = "free-space", friction: str = "stiction",
               q0=None, timestep_us: int = 1000, sensor_spec: JR3Spec | None = None,
               sensor_defects: JR3Defects | None = None, seed: int = 0,
-              tool_face_half_width_m: float = 0.0, **options) -> "SimulatedArm":
+              tool_face_half_width_m: float = 0.0, with_sensor: bool = True,
+              **options) -> "SimulatedArm":
         """Everything from names: the plant's parameter set and payload presets, a scene, the
         friction mode, the start pose q0 (rad; default the ready pose), the sensor's
         description (default: the JR3 of Table 4.1, 10 ms cycle) and defects, and the
-        optional flat pad on the tool's end (``tool_face_half_width_m``, 0: none)."""
+        optional flat pad on the tool's end (``tool_face_half_width_m``, 0: none).
+        ``with_sensor`` False: the payload without its JR3 (a driver that reads the encoders
+        only; the plant moves the same)."""
         plant = MujocoPlant.from_names(plant_set, payload, scene, friction, timestep_us,
                                        tool_face_half_width_m)
         plant.reset(np.deg2rad([0, -90, 90, 0, 0, 0]) if q0 is None else np.asarray(q0, float))
         sensor = None
-        if plant.payload is not None:
+        if plant.payload is not None and with_sensor:
             sensor = JR3Sensor(sensor_spec or JR3Spec(), sensor_defects,
                                rng=np.random.default_rng(seed))
         return cls(plant, sensor, **options)
