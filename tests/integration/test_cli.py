@@ -106,7 +106,10 @@ def test_sample_time_experiment_runs_three_servo_periods_and_the_six_dof_law(tmp
                  "--set", "duration_s=3", "--set", "sequence=direct"]) == 0
     summary = json.loads((tmp_path / "st" / "summary.json").read_text())
     assert set(summary["cases"]) == {"14ms", "7ms", "1ms", "1ms six-dof"}
-    assert load_run(tmp_path / "st" / "1ms").history.rows == 3000
+    one_ms = load_run(tmp_path / "st" / "1ms")        # its folder keeps all but the history
+    assert one_ms.history is None and one_ms.summary["history"]["rows"] == 3000
+    assert one_ms.summary["simulated_s"] == pytest.approx(3.0)
+    assert {p.name for p in one_ms.figures} == {"xz_path.png", "xz_time.png", "force_time.png"}
     assert "Fz_ripple_in_contact_N" in summary["cases"]["1ms"]
     # the six-DOF case runs its law at its documented pose, well off the wrist singularity
     six = load_run(tmp_path / "st" / "1ms six-dof")
