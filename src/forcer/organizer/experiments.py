@@ -92,15 +92,14 @@ def force_accuracy_verdict(run, others) -> Verdict:
 # -- timing -------------------------------------------------------------------------------------
 def timing(out: Path, overrides, progress=None) -> dict:
     """Table 5.3 on this machine."""
-    from forcer.organizer.timing import TABLE_5_3_MS, measure_servo_timing
+    from forcer.organizer.timing import TABLE_5_3_MS, measure_servo_timing, speed_up_text
 
     result = measure_servo_timing(progress=progress)
     table = Table("The servo cycle beside Table 5.3 (PDP-11/73)",
                   ["Table 5.3 row", "thesis ms", "Forcer us", "speed-up"])
     for row in ("basic law", "interpolation", "force calculations", "overhead", "total"):
-        up = result["speed_up"][row]
-        table.add(row, TABLE_5_3_MS[row], round(result["rows_us"][row], 1),
-                  "n/a" if up is None else f"{up:.0f}x")
+        table.add(row, TABLE_5_3_MS[row], result["rows_us"][row],
+                  speed_up_text(result["speed_up"][row]))
     table.notes.append(
         f"coefficient update (Parallel processor) {result['coefficient_update_us']:.1f} us; "
         f"full law (eq. 3.20) {result['full_law_us']:.1f} us; one bare mj_step of the "
@@ -110,9 +109,11 @@ def timing(out: Path, overrides, progress=None) -> dict:
 
 
 def timing_verdict(run, others) -> Verdict:
+    from forcer.organizer.timing import speed_up_text
+
     total = run.summary["rows_us"]["total"]
-    return Verdict(REPRODUCED, f"a servo cycle takes {total:.0f} us here, "
-                               f"{9850 / total:.0f}x faster than the PDP-11/73's 9.85 ms")
+    return Verdict(REPRODUCED, f"a servo cycle takes {total:.0f} us here, a speed-up of "
+                               f"{speed_up_text(9850 / total)} over the PDP-11/73's 9.85 ms")
 
 
 # -- sample-time --------------------------------------------------------------------------------

@@ -1,5 +1,6 @@
 """One table structure, rendered to both Markdown and HTML (the report writes both from the
-same data; experiments save their tables as data in tables.json)."""
+same data; experiments save their tables as data in tables.json). In HTML a table sits in a
+wrapper that scrolls sideways when the table is wider than the page."""
 
 from __future__ import annotations
 
@@ -8,17 +9,31 @@ from dataclasses import dataclass, field
 
 from forcer.errors import ForcerError
 
-__all__ = ["Table", "format_cell"]
+__all__ = ["Cell", "Table", "format_cell"]
+
+
+@dataclass(frozen=True)
+class Cell:
+    """A cell with more than its text: ``link``, the anchor of a section of the page it links
+    to ("" for none); ``css``, a class for its HTML cell (a verdict's colour)."""
+
+    text: str
+    link: str = ""
+    css: str = ""
 
 
 def format_cell(value) -> str:
-    """Numbers to 4 significant figures, None as a dash, everything else as text."""
+    """Numbers to 4 significant figures (without an exponent from 10^4 to 10^6), None as a
+    dash, everything else as text."""
     if value is None:
         return "-"
     if isinstance(value, bool):
         return "yes" if value else "no"
     if isinstance(value, float):
-        return f"{value:.4g}"
+        text = f"{value:.4g}"
+        return f"{float(text):.0f}" if "e+" in text and abs(value) < 1e6 else text
+    if isinstance(value, Cell):
+        return value.text
     return str(value)
 
 
@@ -54,7 +69,8 @@ class Table:
 
     def to_markdown(self) -> str:
         def cell(value) -> str:
-            return format_cell(value).replace("|", "\\|")
+            text = format_cell(value).replace("|", "\\|")
+            return f"[{text}](#{value.link})" if isinstance(value, Cell) and value.link else text
 
         lines = [f"**{self.title}**", "", "| " + " | ".join(map(cell, self.columns)) + " |",
                  "|" + "---|" * len(self.columns)]
@@ -63,10 +79,20 @@ class Table:
             lines += [""] + self.notes
         return "\n".join(lines)
 
-    def to_html(self) -> str:
+    def to_html(self, css: str = "") -> str:
+        """The table in its scrolling wrapper (``css``: a class for the table), notes under it."""
+        def cell(value) -> str:
+            text = html.escape(format_cell(value))
+            if not isinstance(value, Cell):
+                return f"<td>{text}</td>"
+            if value.link:
+                text = f"<a href=\"#{html.escape(value.link)}\">{text}</a>"
+            return f"<td class=\"{value.css}\">{text}</td>" if value.css else f"<td>{text}</td>"
+
         head = "".join(f"<th>{html.escape(format_cell(c))}</th>" for c in self.columns)
-        body = "".join("<tr>" + "".join(f"<td>{html.escape(format_cell(v))}</td>" for v in row)
-                       + "</tr>" for row in self.rows)
+        body = "".join("<tr>" + "".join(map(cell, row)) + "</tr>" for row in self.rows)
         notes = "".join(f"<p class='note'>{html.escape(n)}</p>" for n in self.notes)
-        return (f"<table><caption>{html.escape(self.title)}</caption><thead><tr>{head}</tr>"
-                f"</thead><tbody>{body}</tbody></table>{notes}")
+        css = f" class=\"{css}\"" if css else ""
+        return (f"<div class=\"table-wrap\"><table{css}><caption>{html.escape(self.title)}"
+                f"</caption><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>"
+                f"{notes}")

@@ -23,10 +23,20 @@ from forcer.hardware.sim.scenes import Scene
 from forcer.sensing import decode_packet
 
 __all__ = ["TABLE_5_3_MS", "measure_compiled_cycle", "measure_servo_timing",
-           "measure_six_dof_cycle", "measure_six_dof_law"]
+           "measure_six_dof_cycle", "measure_six_dof_law", "speed_up_text"]
 
 TABLE_5_3_MS = {"basic law": 7.50, "interpolation": 0.70, "force calculations": 1.40,
                 "overhead": 0.25, "total": 9.85}
+
+
+def speed_up_text(speed_up: float | None) -> str:
+    """A speed-up over the PDP-11/73 as the tables print it: "130x", "2.5x", and below 1
+    "0.79x (slower)"; "n/a" for none."""
+    if speed_up is None:
+        return "n/a"
+    if speed_up < 1:
+        return f"{speed_up:.2f}x (slower)"
+    return f"{speed_up:.1f}x" if speed_up < 10 else f"{speed_up:.0f}x"
 
 
 def median_us(fn, repeats: int) -> float:
@@ -278,9 +288,8 @@ def timing_table(result: dict) -> str:
     lines = ["| Table 5.3 row | thesis (PDP-11/73) ms | Forcer us | speed-up |", "|---|---|---|---|"]
     for row in ("basic law", "interpolation", "force calculations", "overhead", "total"):
         us = result["rows_us"][row]
-        up = result["speed_up"][row]
         lines.append(f"| {row} | {TABLE_5_3_MS[row]:.2f} | {us:.1f} | "
-                     f"{'n/a' if up is None else f'{up:.0f}x'} |")
+                     f"{speed_up_text(result['speed_up'][row])} |")
     lines += ["", f"coefficient update (Parallel processor): {result['coefficient_update_us']:.1f} us; "
               f"full law (eq. 3.20): {result['full_law_us']:.1f} us; one bare mj_step of the "
               f"plate-press scene: {result['mj_step_us']:.1f} us, so a servo cycle costs "
