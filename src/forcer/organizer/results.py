@@ -23,6 +23,10 @@ six-DOF Cartesian inertia) and their relative difference; under the six-dof law 
 moment part (``summary["contact"]["moment"]``: the moment on the surface beside K_rot times
 the orientation error with the tool's end held flat on it). Under the six-dof law the tool's
 (x, z) is the six-joint one, x0 minus the logged pose error, not the 2-DOF ``x_2dof``.
+
+The summary computes both comparisons for every contact run; :func:`comparison_applies` says
+where each means something (a static press; a flat tool face held on the surface), and the
+report shows them only there.
 """
 
 from __future__ import annotations
@@ -36,8 +40,9 @@ import numpy as np
 from forcer.coordinator.history import HISTORY_FORMAT, read_columns, row_range
 from forcer.errors import ChannelError, ForcerError
 
-__all__ = ["LoadedRun", "ResultsError", "RunHistory", "contact_surface", "impedance_rows",
-           "load_run", "step_response", "summarize", "STEADY_WINDOW_S"]
+__all__ = ["COMPARISONS", "LoadedRun", "ResultsError", "RunHistory", "comparison_applies",
+           "contact_surface", "impedance_rows", "load_run", "step_response", "summarize",
+           "STEADY_WINDOW_S"]
 
 STEADY_WINDOW_S = 1.0       # "steady": the last second of impedance control
 _CONTACT_N = 0.5            # |F| above this counts as contact
@@ -140,6 +145,13 @@ class LoadedRun:
         return self.name + (f" [{', '.join(self.overrides)}]" if self.overrides else "")
 
     @property
+    def sweep_of(self) -> str | None:
+        """The experiment a sweep folder (``forcer sweep``: sweep.json) swept; None for a run."""
+        if not (self.folder / "sweep.json").exists():
+            return None
+        return (self.summary or {}).get("experiment") or self.name.removeprefix("sweep ")
+
+    @property
     def stop(self) -> dict | None:
         """Why the run ended early ({"kind", "reason", ...}), None if it ran to the end.
         A run killed before writing its summary is reported as "killed"."""
@@ -231,6 +243,33 @@ def contact_surface(config) -> tuple[np.ndarray, float] | None:
     if height is None:
         return None
     return np.array([0.0, 0.0, 1.0]), float(height)
+
+
+COMPARISONS = ("steady press", "flat moment")
+# the steady press each force term's closed form predicts
+CLOSED_FORMS = {"hogan": "K (x0 - x)", "thesis": "K (x0 - x) / (1 + 2 M / Lambda)",
+                "passive": "Lambda M^-1 K (x0 - x)", "stiffness": "K (x0 - x)"}
+
+
+def comparison_applies(comparison: str, config) -> bool:
+    """Whether one of the summary's closed-form comparisons means something for a run (its
+    RunConfig):
+
+    - "steady press": the steady contact force beside its law's closed form
+      (``contact.predicted_normal_force_N``): a static press, a contact scene with a set point
+      that holds still ("hold" or "step"), under a force term that has a closed form; not a
+      contact along a moving path (compliance-active's circle).
+    - "flat moment": the moment on the face beside K_rot theta for the tool's end held flat
+      (``contact.moment``): a steady press under the six-dof law with a flat tool face
+      (``plant.tool_face_half_width_m`` > 0).
+    """
+    if comparison not in COMPARISONS:
+        raise ResultsError(f"no comparison {comparison!r}; comparisons: {', '.join(COMPARISONS)}")
+    press = (config.scene != "free-space" and config.trajectory in ("hold", "step")
+             and config.force_term in CLOSED_FORMS)
+    if comparison == "steady press":
+        return press
+    return press and config.law == "six-dof" and config.tool_face_half_width_m > 0
 
 
 def _tool_xz(config, history, rows: slice) -> np.ndarray:
@@ -406,9 +445,7 @@ def steady_contact(config, F_window, error_window, q, normal, window_s: float,
         "normal_force_sd_N": float(press.std()),
         "predicted_normal_force_N": None, "prediction": None, "relative_difference": None,
     }
-    formulas = {"hogan": "K (x0 - x)", "thesis": "K (x0 - x) / (1 + 2 M / Lambda)",
-                "passive": "Lambda M^-1 K (x0 - x)", "stiffness": "K (x0 - x)"}
-    if config.force_term not in formulas:
+    if config.force_term not in CLOSED_FORMS:
         return result
     arm = config.controller_model()
     if config.law == "six-dof":
@@ -428,7 +465,7 @@ def steady_contact(config, F_window, error_window, q, normal, window_s: float,
                                   error_window.mean(axis=0))
         predicted = -float(np.array([F_xz[0], 0.0, F_xz[1]]) @ normal)
     result.update(predicted_normal_force_N=predicted,
-                  prediction=f"{config.force_term}: {formulas[config.force_term]}",
+                  prediction=f"{config.force_term}: {CLOSED_FORMS[config.force_term]}",
                   relative_difference=(float((press.mean() - predicted) / abs(predicted))
                                        if abs(predicted) > 1e-9 else None))
     return result
