@@ -15,9 +15,9 @@ from forcer.coordinator.history import write_json_atomic
 from forcer.organizer.registry import NOT, PARTLY, REPRODUCED, Verdict
 from forcer.organizer.tables import Table
 
-__all__ = ["force_accuracy", "force_accuracy_verdict", "sample_time", "sample_time_configs",
-           "sample_time_verdict",
-           "timing", "timing_verdict", "write_experiment"]
+__all__ = ["force_accuracy", "force_accuracy_headline", "force_accuracy_verdict", "sample_time",
+           "sample_time_configs", "sample_time_headline", "sample_time_verdict", "timing",
+           "timing_headline", "timing_verdict", "velocity_term_headline", "write_experiment"]
 
 
 def write_experiment(out: Path, summary: dict, tables: list[Table], stop=None) -> dict:
@@ -89,6 +89,12 @@ def force_accuracy_verdict(run, others) -> Verdict:
                            f"{s['multi_pose_max_force_error_N']:.3f} N")
 
 
+def force_accuracy_headline(run, others) -> str:
+    s = run.summary
+    return (f"{s['ready_pose_max_force_error_N']:.2f} N from encoder offsets; "
+            f"{s['multi_pose_max_force_error_N']:.3f} N after multi-pose calibration")
+
+
 # -- timing -------------------------------------------------------------------------------------
 def timing(out: Path, overrides, progress=None) -> dict:
     """Table 5.3 on this machine."""
@@ -114,6 +120,13 @@ def timing_verdict(run, others) -> Verdict:
     total = run.summary["rows_us"]["total"]
     return Verdict(REPRODUCED, f"a servo cycle takes {total:.0f} us here, a speed-up of "
                                f"{speed_up_text(9850 / total)} over the PDP-11/73's 9.85 ms")
+
+
+def timing_headline(run, others) -> str:
+    from forcer.organizer.timing import speed_up_text
+
+    total = run.summary["rows_us"]["total"]
+    return f"{total:.0f} us per cycle ({speed_up_text(9850 / total)})"
 
 
 # -- sample-time --------------------------------------------------------------------------------
@@ -207,6 +220,12 @@ def sample_time_verdict(run, others) -> Verdict:
     return Verdict(REPRODUCED if falls else NOT, text)
 
 
+def sample_time_headline(run, others) -> str:
+    ripple = {k: v["Fz_ripple_in_contact_N"] for k, v in run.summary["cases"].items()}
+    return "force ripple " + ", ".join(f"{ripple[k]:.2f} N at {k[:-2]} ms" for k in ("14ms", "1ms")
+                                       if k in ripple)
+
+
 # -- velocity-term ------------------------------------------------------------------------------
 # the linear test at 4 interpolations (Table 5.7's gains) and at 19 (Table 5.5's), with and
 # without the commanded-velocity term, on the stiction plant and on a frictionless one whose
@@ -286,3 +305,12 @@ def velocity_term_verdict(run, others) -> Verdict:
                    "on the frictionless plant the term removes " + " and ".join(
                        f"{100 * r:.0f} % of the Z RMS error at {s}" for s, r in removed.items())
                    + "; on the stiction plant friction sets the error")
+
+
+def velocity_term_headline(run, others) -> str:
+    free = {(c["speed"], c["velocity_term"]): c for c in run.summary["cases"]
+            if c["plant"].startswith("friction")}
+    removed = [f"{100 * (1 - free[s, True]['tracking_z_rms_m'] / free[s, False]['tracking_z_rms_m']):.0f} %"
+               for s in VELOCITY_TERM_CASES if (s, True) in free and (s, False) in free]
+    return ("removes " + " / ".join(removed) + " of the Z RMS error (4 / 19 interpolations, "
+            "frictionless)") if removed else "not every case ran"

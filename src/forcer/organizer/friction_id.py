@@ -459,6 +459,10 @@ def friction_id_verdict(run, others):
                    f"{100 * worst:.1f} % of the plant's configured value (target 10 %)")
 
 
+def friction_id_headline(run, others) -> str:
+    return f"within {100 * run.summary['largest_relative_difference']:.1f} % of the plant's values"
+
+
 def torque_velocity_figure(found: IdentifiedFriction, path: Path) -> Path:
     """Torque less the fitted gravity against velocity, per joint, with the fit."""
     import matplotlib
@@ -621,6 +625,12 @@ def compensation_figure(series: dict, results: dict, path: Path) -> Path:
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
+
+
+def friction_compensation_headline(run, others) -> str:
+    c = run.summary["cases"]
+    return (f"stationary final X error {c['stationary: identified friction']['x_final_mm']:.1f} "
+            f"mm, {c['stationary: plant friction off']['x_final_mm']:.1f} mm without friction")
 
 
 def friction_compensation_verdict(run, others):

@@ -136,7 +136,7 @@ CATALOGUE = [
     (r"step\.frame", "task frame of the step", "", 1.0),
     (r"step\.initial_error_F", "initial pose error, task frame (m, rad)", "", 1.0),
     # the refuelling task
-    (r"success", "seated: poppet open, latch engaged, within the JR3's limits", "", 1.0),
+    (r"success", "seated (poppet open, latch engaged, within the JR3's limits)", "", 1.0),
     (r"task_completed", "task completed (the task's own account)", "", 1.0),
     (r"six_dof_realisation", "six-DOF law's realisation", "", 1.0),
     (r"(?:" + _PORT + r")?elevation_error_deg", "port elevation error", "deg", 1.0),

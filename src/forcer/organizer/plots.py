@@ -9,8 +9,10 @@ three figure types of a closed-loop run, and the plate-press group figure.
 - ``plate-press-comparison.png`` (:func:`press_comparison_figure`): the press on the plate
   against time for several runs, each beside its predicted steady force.
 
-Every title names the run (its label: name and overrides) and says when it was interrupted,
-stopped or its history is truncated. Long histories are thinned before plotting, at most
+Every title names the run (:func:`~forcer.organizer.registry.run_heading`: its experiment and
+what sets it apart, in words) and says when it was interrupted, stopped or its history is
+truncated. Lines against time start at the start of impedance control (the test; a run of the
+thesis's sequence calibrates and moves first) and say where that was in the run. Long histories are thinned before plotting, at most
 :data:`MAX_POINTS` points per line: lines against time keep each bucket's minimum and maximum
 (an envelope, so spikes survive), the XZ path takes every n-th sample (a path has no envelope).
 """
@@ -69,7 +71,17 @@ def status_note(run: LoadedRun) -> str:
 
 
 def _title(run: LoadedRun, what: str) -> str:
-    return textwrap.fill(f"{run.label}: {what}{status_note(run)}", 80)
+    from forcer.organizer.registry import run_heading
+
+    return textwrap.fill(f"{run_heading(run)}: {what}{status_note(run)}", 80)
+
+
+def _test_time(t: np.ndarray) -> tuple[np.ndarray, str]:
+    """Times from the start of impedance control, and the axis label that says so (with where
+    that was in the run, when it was not its start)."""
+    start = float(t[0]) if len(t) else 0.0
+    label = "time in impedance control (s)"
+    return t - start, label + (f", from t = {start:.2f} s of the run" if start > 0 else "")
 
 
 def _deadband(run: LoadedRun):
@@ -100,7 +112,7 @@ def draw_figures(run: LoadedRun) -> dict:
         return {}
     rows = _impedance_rows(run)
     h = run.history
-    t = h.array("t", rows)
+    t, time_label = _test_time(h.array("t", rows))
     x0 = h.array("x0", rows)
     x2 = h.array("x_2dof", rows)
     tip = h.array("tip", rows)[:, [0, 2]]
@@ -137,7 +149,7 @@ def draw_figures(run: LoadedRun) -> dict:
         axes[0, col].legend(fontsize=8)
         axes[1, col].plot(*envelope(t, 1000 * (x0[:, i] - x2[:, i])))
         axes[1, col].set_ylabel(f"{name} error x0 - x (mm)")
-        axes[1, col].set_xlabel("time (s)")
+        axes[1, col].set_xlabel(time_label)
         for ax in axes[:, col]:
             ax.grid(alpha=0.3)
     fig.suptitle(_title(run, "position against time"), fontsize=10)
@@ -159,7 +171,7 @@ def draw_figures(run: LoadedRun) -> dict:
             ax.text(0.5, 0.75, _zero_text(band), transform=ax.transAxes, ha="center",
                     va="center", fontsize=10, color="tab:red",
                     bbox={"facecolor": "white", "edgecolor": "tab:red"})
-    axes[-1].set_xlabel("time (s)")
+    axes[-1].set_xlabel(time_label)
     what = "interface force (the force the tool applies), world axes"
     if band is not None:
         what += f"; deadband ±{band[0]:g} N" + (f", ±{band[1]:g} N m" if band[1] else "")
@@ -210,12 +222,10 @@ def write_figures(run: LoadedRun | str | Path) -> list[Path]:
 
 
 def _run_label(run: LoadedRun) -> str:
-    """A press line's label: the force term, then the overrides other than it."""
-    term = (run.summary or {}).get("controller", {}).get("force_term")
-    if term is None and run.record is not None:
-        term = run.config().force_term
-    rest = [o for o in run.overrides if not o.startswith("controller.force_term=")]
-    return f"{term}" + (f" [{', '.join(rest)}]" if rest else "") + status_note(run)
+    """A press line's label: what sets the run apart in words (its force term)."""
+    from forcer.organizer.registry import run_words
+
+    return (run_words(run) or run.name) + status_note(run)
 
 
 def draw_press_comparison(runs: list[LoadedRun]):
@@ -233,7 +243,7 @@ def draw_press_comparison(runs: list[LoadedRun]):
     for index, run in enumerate(runs):
         color = f"C{index % 10}"
         rows = _impedance_rows(run)
-        t = run.history.array("t", rows)
+        t, _ = _test_time(run.history.array("t", rows))
         surface = contact_surface(run.config()) if run.record is not None else None
         normal = surface[0] if surface is not None else np.array([0.0, 0.0, 1.0])
         press = -(run.history.array("F_int", rows)[:, :3] @ normal)
@@ -242,7 +252,7 @@ def draw_press_comparison(runs: list[LoadedRun]):
         ax.plot(*envelope(t, press), color=color, label=label)
         if predicted is not None:
             ax.axhline(predicted, color=color, linestyle="--", linewidth=1)
-    ax.set_xlabel("time (s)")
+    ax.set_xlabel("time in impedance control (s)")
     ax.set_ylabel("press on the plate, -F_int z (N)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
@@ -277,9 +287,12 @@ def write_histogram(values, label: str, title: str, path: Path) -> Path:
     spread = values.max() - values.min() if len(values) else 0.0
     # values (nearly) all alike get one bar: finer bins than the floats can tell apart fail
     bins = min(20, max(5, len(values) // 3)) if spread > 1e-9 * max(1.0, abs(values).max()) else 1
+    from matplotlib.ticker import MaxNLocator
+
     ax.hist(values, bins=bins, color="#4477aa")
     ax.set_xlabel(label)
     ax.set_ylabel("trials")
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_title(title)
     return _save(fig, path)
 

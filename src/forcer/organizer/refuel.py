@@ -36,7 +36,8 @@ from forcer.errors import ConfigError, ForcerError, RenderingUnavailable
 from forcer.task.refuel import PHASES, PortEstimate, RefuelConfig, RefuelTask
 
 __all__ = ["DESIGN_Q_DEG", "elevation_trials", "judge_seated", "refuel", "refuel_elevation",
-           "refuel_elevation_verdict", "refuel_setup", "refuel_verdict", "validate_elevation",
+           "refuel_elevation_headline", "refuel_elevation_verdict", "refuel_headline",
+           "refuel_setup", "refuel_sweep_headline", "refuel_verdict", "validate_elevation",
            "sensor_frame_peaks", "write_timeline_figure"]
 
 DESIGN_Q_DEG = (0.0, -120.0, 0.0, 0.0, 0.0, 0.0)
@@ -408,20 +409,23 @@ def write_timeline_figure(out: Path) -> Path:
     h = run.history
     t, F, x = h.array("t"), h.array("F_int"), h.array("x_2dof")
     plt = _pyplot()
-    fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(11, 8), sharex=True)
     axes[0].plot(t, F[:, 0], label="F_int x (N)")
     axes[0].plot(t, F[:, 2], label="F_int z (N)")
     axes[0].plot(t, F[:, 4], label="My about the tip (N m)")
-    axes[1].plot(t, x[:, 0], label="tip x (m)")
-    axes[1].plot(t, x[:, 1], label="tip z (m)")
+    axes[1].plot(t, x[:, 0], label="tip x")
+    axes[1].plot(t, x[:, 1], label="tip z")
     truth = np.load(Path(out) / "plant_truth.npz")
-    axes[2].plot(truth["t"], 1000 * truth["poppet_m"], label="poppet travel (mm, simulation)")
-    for ax in axes:
+    axes[2].plot(truth["t"], 1000 * truth["poppet_m"], label="poppet travel (simulation)")
+    for ax, unit in zip(axes, ("force (N), moment (N m)", "tip position (m)",
+                               "poppet travel (mm)")):
         for entry in task["timeline"]:
             end = entry["end_s"] if entry["end_s"] is not None else t[-1]
             ax.axvspan(entry["start_s"], end, color=PHASE_COLOURS.get(entry["phase"], "#eee"),
                        alpha=0.6, lw=0)
-        ax.legend(loc="upper right", fontsize=8)
+        ax.set_ylabel(unit)
+        # beside the panel, clear of the phase names inside it
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0)
         ax.grid(alpha=0.3)
     for entry in task["timeline"]:
         axes[0].text(entry["start_s"], axes[0].get_ylim()[1], entry["phase"], fontsize=7,
@@ -449,7 +453,10 @@ def _errors_text(errors: dict) -> str:
 
 
 def refuel_verdict(run, others):
-    from forcer.organizer.registry import NO_FINDING, Verdict
+    """Against the task's acceptance: "reproduced" when the nozzle is seated (poppet open,
+    latch engaged, within the JR3's limits, judged from the simulation), else "not
+    reproduced"."""
+    from forcer.organizer.registry import NOT, REPRODUCED, Verdict
 
     s = run.summary
     c = s["criteria"]
@@ -461,7 +468,32 @@ def refuel_verdict(run, others):
     else:
         abort = s.get("abort") or {}
         text = f"not seated: {abort.get('phase')}: {abort.get('reason')}; {times}"
-    return Verdict(NO_FINDING, text)
+    return Verdict(REPRODUCED if s["success"] else NOT, text)
+
+
+def refuel_headline(run, others) -> str:
+    s = run.summary
+    law = "six-DOF" if s.get("law") == "six-dof" else "2-DOF"
+    if s["success"]:
+        return (f"seated at {1000 * s['criteria']['seated_depth_m']:.1f} mm, {law} law, peak "
+                f"|F| {s['criteria']['peak_interface_force_N']:.0f} N")
+    return f"not seated ({(s.get('abort') or {}).get('phase')}), {law} law"
+
+
+def refuel_sweep_headline(run) -> str:
+    """A refuelling sweep: the trials seated, the law and the largest port errors drawn."""
+    s = run.summary
+    law = next((o.split("=", 1)[1] for o in s.get("common_overrides", [])
+                if o.startswith("task.law=")), "two-dof")
+    swept = s.get("swept", {})
+    offset = [max(map(abs, swept[k])) for k in ("task.port_dx_m", "task.port_dy_m") if k in swept]
+    angle = [max(map(abs, swept[k])) for k in ("task.elevation_error_deg",
+                                               "task.azimuth_error_deg") if k in swept]
+    errors = ([f"{100 * max(offset):.1f} cm"] if offset else []) + (
+        [f"{max(angle):.1f} deg"] if angle else [])
+    return (f"seated {round(s['success_rate'] * s['done'])} of {s['done']} trials, "
+            f"{LAW_NAMES.get(law, law)} law"
+            + (f", port errors up to {' / '.join(errors)}" if errors else ""))
 
 
 # -- success against elevation error -------------------------------------------------------
@@ -600,11 +632,18 @@ def refuel_elevation_verdict(run, others):
              for law, by_angle in rates.items()]
     two = rates.get("two-dof")
     if two is None:
-        return Verdict(NOT, "; ".join(parts) + " (issue 12 asks the 2-DOF law for at least "
-                       "90 % at 0 and 1 deg; it was not run)")
+        return Verdict(NOT, "; ".join(parts) + " (the acceptance asks the 2-DOF law for at "
+                       "least 90 % at 0 and 1 deg; it was not run)")
     ok = two.get("0", 0) >= 0.9 and two.get("1", 0) >= 0.9
     return Verdict(REPRODUCED if ok else NOT, "; ".join(parts)
-                   + " (issue 12: the 2-DOF law at least 90 % at 0 and 1 deg)")
+                   + " (the acceptance: the 2-DOF law at least 90 % at 0 and 1 deg)")
+
+
+def refuel_elevation_headline(run, others) -> str:
+    rates = run.summary["rates"]
+    return "; ".join(f"{LAW_NAMES[law]} " + ", ".join(f"{100 * by_angle[k]:.0f} % at {k} deg"
+                                                       for k in ("0", "1") if k in by_angle)
+                     for law, by_angle in rates.items())
 
 
 # -- the video -----------------------------------------------------------------------------

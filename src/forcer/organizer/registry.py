@@ -5,8 +5,9 @@ it. Adding an experiment is one :class:`Experiment` entry (here, or in your own
 
 An entry says what to run (a scenario file, or a function for experiments made of more than
 one run), which thesis finding it reproduces (with table or section), how to judge a loaded
-run against that finding (a verdict), which demo runs it contributes, and which figures it
-draws beyond the standard three of a closed-loop run.
+run against that finding (a verdict), its row of the report's headline table (what it is,
+the thesis's figure and Forcer's, short), which demo runs it contributes (each named in
+words), and which figures it draws beyond the standard three of a closed-loop run.
 """
 
 from __future__ import annotations
@@ -17,8 +18,9 @@ from typing import Callable
 
 from forcer.errors import ConfigError
 
-__all__ = ["DEFAULT_REGISTRY", "MISALIGNMENTS", "ROTATIONAL_PRESSES", "WALL_PRESSES", "Experiment",
-           "Registry", "Verdict", "judge"]
+__all__ = ["DEFAULT_REGISTRY", "MISALIGNMENTS", "ROTATIONAL_PRESSES", "WALL_PRESSES", "DemoRun",
+           "Experiment", "Registry", "Verdict", "combined_status", "judge", "run_heading",
+           "run_words", "sweep_headline"]
 
 REPRODUCED, PARTLY, NOT, INTERRUPTED, NO_FINDING = (
     "reproduced", "partly reproduced", "not reproduced", "interrupted", "no thesis figure")
@@ -39,11 +41,13 @@ class Verdict:
 
 @dataclass(frozen=True)
 class DemoRun:
-    """One run the demo makes of an experiment: a folder-name suffix ("" for none) and the
-    overrides that set it apart."""
+    """One run the demo makes of an experiment: a folder-name suffix ("" for none), the
+    overrides that set it apart, and what sets it apart in words (its title in the report,
+    e.g. "wall facing -y"; "" for an experiment's only run)."""
 
     suffix: str = ""
     overrides: tuple[str, ...] = ()
+    title: str = ""
 
 
 @dataclass(frozen=True)
@@ -76,6 +80,14 @@ class Experiment:
             figures, no video).
         sweep_draws: {key: (low, high)}, the uniform draws ``forcer sweep NAME`` makes when
             it is given no --grid and no --uniform (the experiment's own randomisation).
+        what: its row of the report's headline table, in words: the thesis table or section
+            it reproduces, or the check it is ("Table 5.5: linear test"); "" for no row.
+        thesis_figure: the thesis's figure (or the project's target), short ("errors up to
+            4-6 N").
+        headline: ``headline(run, others)`` -> Forcer's figure, short, with its numbers
+            ("5.1 N"), from a loaded run (``others`` as for ``verdict``).
+        sweep_headline: ``sweep_headline(run)`` -> Forcer's figure from a sweep of it (a
+            loaded sweep folder); None: :func:`sweep_headline`, the trials' success count.
     """
 
     name: str
@@ -93,6 +105,10 @@ class Experiment:
     validate: Callable | None = None
     lean_run: bool = False
     sweep_draws: dict = field(default_factory=dict)
+    what: str = ""
+    thesis_figure: str = ""
+    headline: Callable | None = None
+    sweep_headline: Callable | None = None
 
     def check_overrides(self, overrides) -> None:
         """ConfigError if ``overrides`` are given to an experiment that takes none, or are
@@ -110,12 +126,15 @@ class Experiment:
 def judge(experiment: Experiment | None, run, others: dict) -> Verdict:
     """The verdict on a loaded run, with the rules every experiment shares: an interrupted or
     killed run is "interrupted"; a run that ended on a safety stop is not "reproduced" unless
-    that stop is the finding (it says so)."""
+    that stop is the finding (it says so); a sweep is judged by its trials' verdicts
+    (:func:`_sweep_verdict`)."""
     stop = run.stop
     if stop is not None and stop["kind"] in ("interrupted", "killed"):
         simulated = (run.summary or {}).get("simulated_s")
         after = f" after {simulated:.2f} s simulated" if simulated is not None else ""
         return Verdict(INTERRUPTED, f"{stop['reason']}{after}; the numbers cover what ran")
+    if run.sweep_of is not None:
+        return _sweep_verdict(run.summary)
     if experiment is None or experiment.verdict is None:
         text = "" if stop is None else f"stopped: {stop['reason']}"
         return Verdict(NO_FINDING, text)
@@ -124,6 +143,65 @@ def judge(experiment: Experiment | None, run, others: dict) -> Verdict:
         status = NOT if verdict.status == REPRODUCED else verdict.status
         return Verdict(status, f"ended on a safety stop ({stop['reason']}); {verdict.text}")
     return verdict
+
+
+def _sweep_verdict(summary: dict) -> Verdict:
+    """A sweep: "reproduced" if every trial succeeded (or was reproduced), "not reproduced" if
+    none did, "partly reproduced" between; "interrupted" if not every planned trial ran."""
+    done, trials = summary["done"], summary["trials"]
+    if done < trials:
+        return Verdict(INTERRUPTED, f"{done} of {trials} trials ran")
+    if "success_rate" in summary:
+        good, text = round(summary["success_rate"] * done), "success in {} of {} trials"
+    else:
+        verdicts = summary.get("verdicts", {})
+        if set(verdicts) <= {NO_FINDING}:
+            return Verdict(NO_FINDING, f"{done} trials, no thesis figure")
+        good, text = verdicts.get(REPRODUCED, 0), "{} of {} trials reproduced"
+    status = REPRODUCED if good == done else NOT if good == 0 else PARTLY
+    return Verdict(status, text.format(good, done))
+
+
+def sweep_headline(run) -> str:
+    """Forcer's figure from a sweep folder: its verdict's count ("success in 4 of 4
+    trials")."""
+    return _sweep_verdict(run.summary).text
+
+
+def combined_status(statuses) -> str:
+    """The verdict of several runs of one experiment: theirs when they agree; "interrupted"
+    when one was; "partly reproduced" when some were reproduced (or partly) and some not."""
+    statuses = set(statuses)
+    if len(statuses) == 1:
+        return statuses.pop()
+    if INTERRUPTED in statuses:
+        return INTERRUPTED
+    if statuses & {REPRODUCED, PARTLY}:
+        return PARTLY
+    return NOT if NOT in statuses else NO_FINDING
+
+
+def run_words(run, registry: "Registry | None" = None) -> str:
+    """What sets a run apart from the other runs of its experiment, in words: the title of the
+    experiment's demo run whose overrides it has (of those, the one with the most), then its
+    other overrides as "key = value"; "" for none."""
+    experiment = (registry or DEFAULT_REGISTRY).find(run.name)
+    overrides = run.overrides
+    matched = None
+    for demo_run in experiment.demo if experiment is not None else ():
+        if set(demo_run.overrides) <= set(overrides) and (
+                matched is None or len(demo_run.overrides) > len(matched.overrides)):
+            matched = demo_run
+    matched = matched or DemoRun()
+    rest = [" = ".join(o.split("=", 1)) for o in overrides if o not in matched.overrides]
+    return ", ".join(([matched.title] if matched.title else []) + rest)
+
+
+def run_heading(run, registry: "Registry | None" = None) -> str:
+    """A run's name in the report and its figures: the experiment's name, then
+    :func:`run_words` ("six-dof-wall-press: wall facing -y")."""
+    words = run_words(run, registry)
+    return f"{run.name}: {words}" if words else run.name
 
 
 class Registry:
@@ -227,6 +305,11 @@ def _steady_press(run) -> str:
 def _press_within(tolerance: float):
     """A press's verdict: the steady force within ``tolerance`` of its law's closed form."""
     def verdict(run, others) -> Verdict:
+        from forcer.organizer.results import comparison_applies
+
+        if not comparison_applies("steady press", run.config()):
+            return Verdict(NO_FINDING, "not a static press (the set point moves): no closed "
+                                       "form to compare with")
         diff = (run.summary.get("contact") or {}).get("relative_difference")
         if diff is None:
             return Verdict(PARTLY, _steady_press(run) + "; this force term has no closed form")
@@ -235,12 +318,12 @@ def _press_within(tolerance: float):
 
 
 _plate_press = _press_within(0.05)
-_six_dof_press = _press_within(0.02)     # the issue-11 acceptance for the six-DOF sign proof
+_six_dof_press = _press_within(0.02)     # the acceptance for the six-DOF sign proof
 
 
 def _six_dof_step(run, others) -> Verdict:
     """RMS deviation from the designed response below 2 % of the step, in position and in
-    orientation (the issue-11 acceptance for the free-space steps at a 1 ms servo)."""
+    orientation (the acceptance for the free-space steps at a 1 ms servo)."""
     step = run.summary.get("step")
     if not step:
         return Verdict(NOT, "no step response in the summary (not a six-dof step run)")
@@ -272,6 +355,11 @@ WALL_PRESSES = {
 }
 
 
+WALL_TITLES = {"x": "wall facing -x", "y": "wall facing -y", "z": "horizontal face"}
+FORCE_TERM_TITLES = {"hogan": "Hogan's law", "thesis": "the thesis's printed force term",
+                     "passive": "the passive law"}
+
+
 # The rotational press's two runs: the orientation set point tilted 2 deg about world y (the
 # scenario's) and about world x
 ROTATIONAL_PRESSES = {"y": (), "x": ("trajectory.rotation_step_W_deg=[2, 0, 0]",)}
@@ -286,8 +374,13 @@ MISALIGNMENTS = {
 
 def _flat_moment(run, others) -> Verdict:
     """The moment on the face within 5 % of K_rot theta for the tool's end held flat on it
-    (the issue-11 acceptance for the rotational press; the same target for the misalignment
+    (the acceptance for the rotational press; the same target for the misalignment
     test's restoring moment)."""
+    from forcer.organizer.results import comparison_applies
+
+    if not comparison_applies("flat moment", run.config()):
+        return Verdict(NO_FINDING, "not a flat tool face pressed on a face under the six-DOF "
+                                   "law: no K_rot theta to compare with")
     m = (run.summary.get("contact") or {}).get("moment") or {}
     diff = m.get("relative_difference")
     if diff is None:
@@ -332,11 +425,73 @@ def _passive(run, others) -> Verdict:
                    f"{tangential:.1f} N (thesis: about 10 N and 4 N)")
 
 
+# -- the shipped experiments' headline figures (short; the verdicts above say more) --------
+def _press_headline(run, others) -> str:
+    c = run.summary.get("contact") or {}
+    if c.get("predicted_normal_force_N") is None:
+        return f"{c.get('normal_force_mean_N', 0.0):.2f} N"
+    return (f"{c['normal_force_mean_N']:.2f} N against {c['predicted_normal_force_N']:.2f} N "
+            f"({100 * c['relative_difference']:+.1f} %)")
+
+
+def _moment_headline(run, others) -> str:
+    m = (run.summary.get("contact") or {}).get("moment") or {}
+    if m.get("relative_difference") is None:
+        return "no moment to compare"
+    return (f"{m['along_expected_mean_Nm']:.3f} N m against {m['expected_size_Nm']:.3f} N m "
+            f"({100 * m['relative_difference']:+.1f} %)")
+
+
+def _step_headline(run, others) -> str:
+    step = run.summary.get("step") or {}
+    parts = [f"{name} {100 * s['rms_deviation_fraction']:.2f} %" for name, s in step.items()
+             if isinstance(s, dict) and "rms_deviation_fraction" in s]
+    return "RMS deviation " + ", ".join(parts) if parts else "no step"
+
+
+def _compliance_headline(run, others) -> str:
+    s = run.summary
+    mean = abs(s.get("F_int_Fz_mean_in_contact_N", 0.0))
+    passive = others.get("compliance-passive")
+    if s.get("controller", {}).get("force_term") == "passive" or passive is None \
+            or passive.summary is None:
+        return f"{mean:.1f} N in contact, peak {s.get('F_int_Fz_peak_N', 0.0):.0f} N"
+    ratio = mean / max(abs(passive.summary.get("F_int_Fz_mean_in_contact_N", 0.0)), 1e-9)
+    return f"{mean:.1f} N in contact, {ratio:.2f} x the passive"
+
+
+def _passive_headline(run, others) -> str:
+    s = run.summary
+    return (f"{abs(s.get('F_int_Fz_mean_in_contact_N', 0.0)):.1f} N normal, "
+            f"{abs(s.get('F_int_Fx_mean_N', 0.0)):.1f} N tangential")
+
+
+def _largest_errors_headline(run, others) -> str:
+    return (f"errors up to {_cm(run, 'tracking_x_max_m'):.1f} cm (X), "
+            f"{_cm(run, 'tracking_z_max_m'):.1f} cm (Z)")
+
+
+def _circular_headline(run, others) -> str:
+    ex, ez = run.summary.get("tracking_x_mean_m", 0.0), run.summary.get("tracking_z_mean_m", 0.0)
+    return (f"{100 * abs(ex):.1f} cm {'left of' if ex > 0 else 'right of'} and "
+            f"{100 * abs(ez):.1f} cm {'above' if ez < 0 else 'below'} the path")
+
+
+def _velocity_headline(run, others) -> str:
+    text = (f"RMS {_cm(run, 'tracking_x_rms_m'):.1f} / {_cm(run, 'tracking_z_rms_m'):.1f} cm "
+            "(X / Z) at 4 interpolations")
+    slow = others.get("linear")
+    if slow is None or slow.summary is None:
+        return text
+    return (text + f", {_cm(slow, 'tracking_x_rms_m'):.1f} / "
+            f"{_cm(slow, 'tracking_z_rms_m'):.1f} cm at 19")
+
+
 REFUEL = "forcer.organizer.refuel"
 FRICTION_ID = "forcer.organizer.friction_id"
 
 
-# forcer sweep refuel: the port pose errors issue 12 names (the boom's +-1 cm in each
+# forcer sweep refuel: the port pose errors of the task's acceptance (the boom's +-1 cm in each
 # horizontal axis and +-4 deg in elevation and azimuth), drawn uniformly per trial
 REFUEL_SWEEP_DRAWS = {"task.port_dx_m": (-0.01, 0.01), "task.port_dy_m": (-0.01, 0.01),
                       "task.elevation_error_deg": (-4.0, 4.0),
@@ -366,16 +521,20 @@ DEFAULT_REGISTRY = Registry([
                "K d / (1 + 2 M / Lambda), the passive law Lambda M^-1 K d (section 4.4.2 and "
                "eq. 3.20 against Appendix A)",
                scenario="plate-press", verdict=_plate_press,
-               demo=tuple(DemoRun(term, (f"controller.force_term={term}",))
-                          for term in ("hogan", "thesis", "passive")),
-               figures=_press_figure),
+               demo=tuple(DemoRun(term, (f"controller.force_term={term}",), title)
+                          for term, title in FORCE_TERM_TITLES.items()),
+               figures=_press_figure, what="Sign proof: a static press on the plate",
+               thesis_figure="(not a thesis test) each law's closed form, within 5 %",
+               headline=_press_headline),
     Experiment("six-dof-press", "the six-DOF sign proof along world Z: a frictionless static "
                "press on the stiff plate under the six-DOF law at a non-singular tool-down pose "
                "(not a thesis test)",
                "(not a thesis test; the six-DOF law the thesis recommends, section 6.2) "
                "Hogan's term gives K d, the printed term and the passive law their "
                "six-dimensional closed forms",
-               scenario="six-dof-press", verdict=_six_dof_press),
+               scenario="six-dof-press", verdict=_six_dof_press,
+               what="Six-DOF sign proof: a press along Z",
+               thesis_figure="(not a thesis test) K d, within 2 %", headline=_press_headline),
     Experiment("six-dof-wall-press", "the six-DOF sign proof along world X, Y and Z: "
                "frictionless static presses on a stiff flat face (a wall facing -x, one facing "
                "-y, a horizontal face) under the six-DOF law at the non-singular tool-down pose "
@@ -383,8 +542,11 @@ DEFAULT_REGISTRY = Registry([
                "(not a thesis test; the six-DOF law the thesis recommends, section 6.2) "
                "Hogan's term presses K d along each axis (within 2 %)",
                scenario="six-dof-wall-press", verdict=_six_dof_press,
-               demo=tuple(DemoRun(axis, overrides) for axis, overrides in WALL_PRESSES.items()),
-               in_quick_demo=False),
+               demo=tuple(DemoRun(axis, overrides, WALL_TITLES[axis])
+                          for axis, overrides in WALL_PRESSES.items()),
+               in_quick_demo=False, what="Six-DOF sign proof: presses along X, Y and Z",
+               thesis_figure="(not a thesis test) K d along each axis, within 2 %",
+               headline=_press_headline),
     Experiment("six-dof-rotational-press", "the six-DOF rotational sign proof: a flat tool "
                "face held flat on a stiff horizontal face, the orientation set point tilted "
                "2 deg about world y and about x, at the non-singular tool-down pose (not a "
@@ -392,18 +554,23 @@ DEFAULT_REGISTRY = Registry([
                "(not a thesis test; the six-DOF law the thesis recommends, section 6.2) "
                "Hogan's term presses the moment K_rot theta on the face (within 5 %)",
                scenario="six-dof-rotational-press", verdict=_flat_moment,
-               demo=tuple(DemoRun(axis, overrides)
+               demo=tuple(DemoRun(axis, overrides, f"set point tilted 2 deg about world {axis}")
                           for axis, overrides in ROTATIONAL_PRESSES.items()),
-               in_quick_demo=False),
+               in_quick_demo=False, what="Six-DOF rotational sign proof",
+               thesis_figure="(not a thesis test) the moment K_rot theta, within 5 %",
+               headline=_moment_headline),
     Experiment("misalignment", "the tool's flat end pressed on a flat face tilted 4 and 2 deg "
                "under an untilted orientation set point: the restoring moment against K_rot "
                "times the tilt (not a thesis test)",
-               "(not a thesis test; the refuelling task's orientation compliance, issue 11) "
+               "(not a thesis test; the refuelling task's orientation compliance) "
                "the tool seats flat on the face and presses the restoring moment K_rot alpha "
                "(within 5 %)",
                scenario="misalignment", verdict=_flat_moment,
-               demo=tuple(DemoRun(tilt, overrides) for tilt, overrides in MISALIGNMENTS.items()),
-               in_quick_demo=False),
+               demo=tuple(DemoRun(tilt, overrides, f"face tilted {tilt[:-3]} deg")
+                          for tilt, overrides in MISALIGNMENTS.items()),
+               in_quick_demo=False, what="Six-DOF: the tool seats on a tilted face",
+               thesis_figure="(not a thesis test) the moment K_rot alpha, within 5 %",
+               headline=_moment_headline),
     Experiment("six-dof-step", "free-space steps in position and in orientation under the "
                "six-DOF law at a 1 ms servo, against the designed second-order response (not "
                "a thesis test)",
@@ -411,62 +578,92 @@ DEFAULT_REGISTRY = Registry([
                "recommends, section 6.2) each axis follows M e'' + B e' + K e = 0: RMS "
                "deviation below 2 % of the step", scenario="six-dof-step",
                verdict=_six_dof_step,
-               demo=(DemoRun("position"),
+               demo=(DemoRun("position", title="position step"),
                      DemoRun("orientation", ("trajectory.step_W_m=[0, 0, 0]",
-                                             "trajectory.rotation_step_W_deg=[6, -8, 4]"))),
-               in_quick_demo=False),
+                                             "trajectory.rotation_step_W_deg=[6, -8, 4]"),
+                             "orientation step")),
+               in_quick_demo=False, what="Six-DOF steps at a 1 ms servo",
+               thesis_figure="(not a thesis test) RMS deviation below 2 % of the step",
+               headline=_step_headline),
     Experiment("compliance-active", "thesis section 5.4.1: active compliance on the stiff "
                "plate along the circle of Table 5.6",
                "active compliance: mean normal force 2-3 N, peaks 13 N, about 1/3 of the "
                "passive (section 5.4)", scenario="compliance-active", verdict=_compliance,
-               demo=(DemoRun(), DemoRun("thesis-law", ("controller.force_term=thesis",)))),
+               demo=(DemoRun(title=FORCE_TERM_TITLES["hogan"]),
+                     DemoRun("thesis-law", ("controller.force_term=thesis",),
+                             FORCE_TERM_TITLES["thesis"])),
+               what="Section 5.4.1: active compliance",
+               thesis_figure="2-3 N in contact, about 1/3 of the passive",
+               headline=_compliance_headline),
     Experiment("compliance-passive", "thesis section 5.4.2: passive compliance (force terms "
                "removed) on the same plate",
                "passive compliance (joint-5 PD only): about 10 N normal, 4 N tangential "
                "(section 5.4.2)", scenario="compliance-passive", verdict=_passive,
-               demo=(DemoRun(),)),
+               demo=(DemoRun(),), what="Section 5.4.2: passive compliance",
+               thesis_figure="about 10 N normal, 4 N tangential", headline=_passive_headline),
     Experiment("compliance-active-within-limits", "section 5.4.1 with the plate 6 cm lower, so "
                "the JR3 stays within its limits", "active compliance within the sensor's "
                "limits (section 5.4.1)", scenario="compliance-active-within-limits",
-               verdict=_compliance),
+               verdict=_compliance, what="Section 5.4.1 within the JR3's limits",
+               thesis_figure="2-3 N in contact, about 1/3 of the passive",
+               headline=_compliance_headline),
     Experiment("linear", "thesis Table 5.5: the linear test in free space",
                "tracking errors up to 2.7 cm in X and 6.8 cm in Z mid-way; stick-slip pauses "
-               "(section 5.3.1.2)", scenario="linear", verdict=_linear, demo=(DemoRun(),)),
+               "(section 5.3.1.2)", scenario="linear", verdict=_linear, demo=(DemoRun(),),
+               what="Table 5.5: linear test", thesis_figure="errors up to 2.7 cm (X), 6.8 cm (Z)",
+               headline=_largest_errors_headline),
     Experiment("circular", "thesis Table 5.6: the circle in free space",
                "oscillates about the path, lags it, and runs displaced slightly left of (-X) "
                "and above (+Z) it; stick-slip stops (section 5.3.1.3)", scenario="circular",
-               verdict=_circular, demo=(DemoRun(),)),
+               verdict=_circular, demo=(DemoRun(),), what="Table 5.6: circular test",
+               thesis_figure="displaced left of and above the path",
+               headline=_circular_headline),
     Experiment("stationary", "thesis Table 5.4: the stationary test",
                "tracked well but for a 1.5 cm jump in X (stiction) and a 0.5 cm start-up jump, "
                "left uncorrected (section 5.3.1.1)", scenario="stationary",
-               verdict=_stationary, demo=(DemoRun(),)),
+               verdict=_stationary, demo=(DemoRun(),), what="Table 5.4: stationary test",
+               thesis_figure="a 1.5 cm jump in X, left uncorrected",
+               headline=_largest_errors_headline),
     Experiment("velocity-effects", "thesis Table 5.7: the linear test at 4 interpolations",
                "4 interpolations (faster) against 19: faster motion tracks worse (Table 5.7)",
-               scenario="velocity-effects", verdict=_velocity),
+               scenario="velocity-effects", verdict=_velocity, demo=(DemoRun(),),
+               what="Table 5.7: velocity effects",
+               thesis_figure="4 interpolations (faster) track worse than 19",
+               headline=_velocity_headline),
     Experiment("velocity-term", "the linear test at 4 and 19 interpolations with and without "
                "the commanded-velocity term, on the stiction plant and a frictionless one",
                "recommendation: add the commanded-velocity term (section 6.2)",
                run=_lazy("velocity_term"), verdict=_lazy("velocity_term_verdict"),
-               demo=(DemoRun(),), in_quick_demo=False),
+               demo=(DemoRun(),), in_quick_demo=False,
+               what="Recommendation: the commanded-velocity term",
+               thesis_figure="recommended (section 6.2); target: the lag removed",
+               headline=_lazy("velocity_term_headline")),
     Experiment("force-accuracy", "thesis Table 5.2: force-sensing accuracy, ready-pose and "
                "multi-pose calibration, and which defect explains it",
                "Table 5.2: errors up to about 4-6 N and 1.5 N m where joints 4 and 6 moved, "
                "blamed on encoder calibration",
                run=_lazy("force_accuracy"),
                verdict=_lazy("force_accuracy_verdict"),
-               demo=(DemoRun(),), progress_unit="steps", takes_overrides=False),
+               demo=(DemoRun(),), progress_unit="steps", takes_overrides=False,
+               what="Table 5.2: force-sensing accuracy",
+               thesis_figure="errors up to 4-6 N and 1.5 N m",
+               headline=_lazy("force_accuracy_headline")),
     Experiment("timing", "thesis Table 5.3 on this machine: the servo cycle piece by piece",
                "Table 5.3: 9.85 ms per servo cycle on the PDP-11/73 (law 7.50, interpolation "
                "0.70, force 1.40, overhead 0.25 ms)",
                run=_lazy("timing"),
                verdict=_lazy("timing_verdict"),
                demo=(DemoRun(),), in_quick_demo=False, progress_unit="steps",
-               takes_overrides=False),
+               takes_overrides=False, what="Table 5.3: the servo cycle's time",
+               thesis_figure="9.85 ms per cycle (PDP-11/73)", headline=_lazy("timing_headline")),
     Experiment("sample-time", "compliance-active at a 14 and a 7 ms servo (10 ms JR3) and at "
                "1 ms with a 1 ms sensor, and the six-DOF law at 1 ms",
                "recommendation: a shorter sample time (a separate force processor, chapter 6)",
                run=_lazy("sample_time"), verdict=_lazy("sample_time_verdict"),
-               validate=_lazy("sample_time_configs"), demo=(DemoRun(),), in_quick_demo=False),
+               validate=_lazy("sample_time_configs"), demo=(DemoRun(),), in_quick_demo=False,
+               what="Recommendation: a shorter sample time",
+               thesis_figure="recommended (chapter 6); target: less force ripple",
+               headline=_lazy("sample_time_headline")),
     Experiment("friction-id", "friction and gravity identified on the corke-1994 stiction "
                "plant: velocity sweeps, breakaway ramps, a quasi-static pose sweep",
                "recommendation: 'a statistical study of the PUMA arm' to re-evaluate Coulomb "
@@ -474,7 +671,9 @@ DEFAULT_REGISTRY = Registry([
                run=_lazy("friction_id", FRICTION_ID),
                verdict=_lazy("friction_id_verdict", FRICTION_ID),
                demo=(DemoRun(),), in_quick_demo=False, progress_unit="steps",
-               takes_overrides=False),
+               takes_overrides=False, what="Recommendation: friction identification",
+               thesis_figure="recommended (section 6.2); target: within 10 %",
+               headline=_lazy("friction_id_headline", FRICTION_ID)),
     Experiment("friction-compensation", "stationary, linear and circular tests before and "
                "after compensation with the identified friction (stiction) and gravity, and "
                "with the friction observer",
@@ -483,7 +682,10 @@ DEFAULT_REGISTRY = Registry([
                run=_lazy("friction_compensation", FRICTION_ID),
                verdict=_lazy("friction_compensation_verdict", FRICTION_ID),
                demo=(DemoRun(),), in_quick_demo=False, progress_unit="runs",
-               takes_overrides=False),
+               takes_overrides=False, what="Recommendation: friction compensation",
+               thesis_figure="recommended (sections 5.3.1, 6.2); target: the stationary "
+                             "error within 1 mm of the frictionless plant's",
+               headline=_lazy("friction_compensation_headline", FRICTION_ID)),
     Experiment("refuel", "the refuelling task on the UARRSI mock-up, 2-DOF law (--set "
                "task.law=six-dof: the six-DOF law): approach, contact, slide, insert, push, "
                "latch, disconnect, retract",
@@ -492,15 +694,22 @@ DEFAULT_REGISTRY = Registry([
                run=_lazy("refuel", REFUEL), verdict=_lazy("refuel_verdict", REFUEL),
                validate=_lazy("refuel_setup", REFUEL), progress_unit="s simulated",
                demo=(DemoRun(),), in_quick_demo=False, lean_run=True,
-               sweep_draws=REFUEL_SWEEP_DRAWS),
+               sweep_draws=REFUEL_SWEEP_DRAWS, what="The refuelling task",
+               thesis_figure="(the project's demonstration) seated, poppet open, latch "
+                             "engaged, within the JR3's limits",
+               headline=_lazy("refuel_headline", REFUEL),
+               sweep_headline=_lazy("refuel_sweep_headline", REFUEL)),
     Experiment("refuel-elevation", "refuelling success against elevation error 0-4 deg, "
                "the 2-DOF and the six-DOF law side by side (--set trials=N seed=S)",
                "(not a thesis test) the rigid mock-up nozzle enters within about 1.8 deg; "
-               "issue 12 asks at least 90 % at 0 and 1 deg for the 2-DOF law",
+               "the acceptance asks at least 90 % at 0 and 1 deg for the 2-DOF law",
                run=_lazy("refuel_elevation", REFUEL),
                verdict=_lazy("refuel_elevation_verdict", REFUEL),
                validate=_lazy("validate_elevation", REFUEL), progress_unit="runs",
                # the demo's table: one trial per angle and law (10 runs, about a minute);
                # the full table is --set trials=10
-               demo=(DemoRun(overrides=("trials=1",)),), in_quick_demo=False),
+               demo=(DemoRun(overrides=("trials=1",), title="one trial per angle and law"),),
+               in_quick_demo=False, what="Refuelling against elevation error",
+               thesis_figure="(the project's target) the 2-DOF law 90 % at 0 and 1 deg",
+               headline=_lazy("refuel_elevation_headline", REFUEL)),
 ])

@@ -1,12 +1,20 @@
 """``forcer report DIR...``: one self-contained HTML page (figures embedded) and a Markdown
 file beside it, Forcer's numbers beside the thesis's for every run folder given.
 
-Runs are read through :mod:`forcer.organizer.results` only and grouped by experiment (several
-runs of one experiment, told apart by their overrides, share a section with a comparison
-table and the experiment's group figures). The thesis's findings and the verdicts come from
-the experiment registry; a run that is not in it gets "no thesis figure" and still its
-numbers and figures. Both files are rendered from one list of parts (headings, paragraphs,
-:class:`~forcer.organizer.tables.Table` s, figures), so they say the same.
+The page opens with the headline table: a row per experiment with a thesis finding or a
+project target (the registry's ``what``, ``thesis_figure`` and ``headline``; a sweep of an
+experiment gives its row the trials' success count), the verdict coloured, each row linked to
+its section; then a table of contents, then one section per experiment. Runs are read
+through :mod:`forcer.organizer.results` only and grouped by experiment (several runs of one
+experiment share a section with a comparison table and the experiment's group figures); a
+run is named in words (:func:`~forcer.organizer.registry.run_heading`). A run's metric table
+holds its headline numbers only, named and in units by the catalogue
+(:mod:`forcer.organizer.metrics`), closed-form comparisons only where they apply
+(:func:`~forcer.organizer.results.comparison_applies`); the whole summary is folded away
+beneath it. A run that is not in the registry gets "no thesis figure" and still its numbers
+and figures. Both files are rendered from one list of parts (headings, paragraphs,
+:class:`~forcer.organizer.tables.Table` s, figures, the contents, folded tables), so they say
+the same.
 """
 
 from __future__ import annotations
@@ -14,17 +22,21 @@ from __future__ import annotations
 import base64
 import html
 import os
-from dataclasses import dataclass
+import re
+from dataclasses import dataclass, field
 from pathlib import Path
 
+from forcer.organizer.metrics import describe, flatten, headline_keys
 from forcer.organizer.plots import status_note, surface_label, write_figures
-from forcer.organizer.registry import DEFAULT_REGISTRY, Registry, judge
+from forcer.organizer.registry import (DEFAULT_REGISTRY, INTERRUPTED, Registry, combined_status,
+                                       judge, run_heading, run_words, sweep_headline)
 from forcer.organizer.results import (LoadedRun, ResultsError, contact_surface, load_run,
                                       summarize)
 from forcer.organizer.statics import statics_check
-from forcer.organizer.tables import Table
+from forcer.organizer.sweep import histogram_key
+from forcer.organizer.tables import Cell, Table, format_cell
 
-__all__ = ["write_report"]
+__all__ = ["anchor", "write_report"]
 
 STANDARD_FIGURES = {
     "xz_path.png": "XZ path: desired path x0, 2-DOF position and the six-joint tip",
@@ -40,43 +52,61 @@ OTHER_FIGURES = {
 }
 
 STYLE = """
-body{font-family:system-ui,sans-serif;max-width:1150px;margin:2em auto;padding:0 1em;
-line-height:1.45;color:#222}
-h1{border-bottom:2px solid #444}h2{margin-top:2.2em;border-bottom:1px solid #bbb}
+body{font-family:system-ui,sans-serif;max-width:1150px;margin:1.2em auto;padding:0 1em;
+line-height:1.45;color:#222;overflow-wrap:anywhere}
+h1{border-bottom:2px solid #444;margin:0.2em 0 0.3em}h2{margin-top:2.2em;border-bottom:1px solid #bbb}
 h3{margin-top:1.6em}
-table{border-collapse:collapse;margin:1em 0;font-size:0.9em}
+.table-wrap{overflow-x:auto;max-width:100%;margin:1em 0}
+table{border-collapse:collapse;font-size:0.9em;overflow-wrap:normal}
 caption{caption-side:top;text-align:left;font-weight:bold;padding:4px 0}
 th,td{border:1px solid #ccc;padding:3px 8px;vertical-align:top;text-align:left}
 th{background:#f0f0f0}tbody tr:nth-child(even){background:#fafafa}
+table.headline{font-size:0.8em;line-height:1.2;width:100%}table.headline td{padding:2px 5px}
+table.headline td:nth-child(1){width:19%}table.headline td:nth-child(2){width:24%}
+table.headline td:last-child{white-space:nowrap}
 figure{margin:1.2em 0}img{max-width:100%;border:1px solid #ddd}
 figcaption{font-size:0.9em;color:#444;margin-top:4px}
-.verdict{padding:4px 8px;border-left:4px solid #888;background:#f6f6f6}
-.reproduced{border-color:#2a2}.partly-reproduced{border-color:#d90}
-.not-reproduced{border-color:#c22}.interrupted{border-color:#c60}
+.verdict{padding:4px 8px;border-left:6px solid #888;background:#eee}
+.reproduced{background:#d9f2d9;border-color:#2a2}
+.partly-reproduced{background:#fbe9c6;border-color:#d90}
+.not-reproduced{background:#f7d4d4;border-color:#c22}
+.interrupted,.no-thesis-figure{background:#e6e6e6;border-color:#888}
 .stop{padding:4px 8px;background:#fde8e8;border:1px solid #c22}
 .note{font-size:0.9em;color:#555}
+nav.toc{font-size:0.9em}nav.toc ul{columns:3;margin:0.3em 0;padding-left:1.2em}
+details{margin:0.6em 0}summary{cursor:pointer;color:#444}
 """
 
 
 @dataclass
 class _Part:
-    """One piece of the report: kind "h1" "h2" "h3", "p" (with a CSS class), "table" or
-    "figure" (a PNG and its caption)."""
+    """One piece of the report: kind "h1" "h2" (with its ``anchor``) "h3", "p" (with a CSS
+    class), "table" (with a CSS class), "figure" (a PNG and its caption), "toc" (``items``:
+    (text, anchor) of each section) or "details" (a table folded away under ``text``)."""
 
     kind: str
     text: str = ""
     css: str = ""
     table: Table | None = None
     png: Path | None = None
+    anchor: str = ""
+    items: list = field(default_factory=list)
+
+
+def anchor(name: str) -> str:
+    """A section's anchor: its heading lower-cased, spaces as hyphens, other punctuation
+    dropped (as Markdown renderers make heading anchors, so one link serves both files)."""
+    return re.sub(r"[^a-z0-9 _-]", "", name.lower()).replace(" ", "-")
 
 
 def write_report(folders, out_dir, registry: Registry = DEFAULT_REGISTRY) -> tuple[Path, Path]:
     """Write report.html and report.md into ``out_dir`` from the given run folders.
 
     Args:
-        folders: run folders (closed-loop runs or experiments), in the order to report them.
+        folders: run folders (closed-loop runs, experiments, sweeps), in the order to report
+            them.
         out_dir: where the report goes; group figures go to ``out_dir/figures/``.
-        registry: the experiments (findings, verdicts, group figures).
+        registry: the experiments (findings, verdicts, headline figures, group figures).
 
     Returns:
         (html path, markdown path).
@@ -97,74 +127,119 @@ def write_report(folders, out_dir, registry: Registry = DEFAULT_REGISTRY) -> tup
     verdicts = {id(run): judge(registry.find(run.name), run, others) for run in runs}
     parts = [_Part("h1", "Forcer report"),
              _Part("p", f"Forcer's numbers beside the thesis's: {len(runs)} run(s) of "
-                        f"{len(groups)} experiment(s), one section per experiment.")]
-    overview = Table("Overview", ["experiment / run", "thesis", "Forcer", "verdict"])
+                        f"{len(groups)} experiment(s). The headline first, then one section "
+                        "per experiment.", css="note")]
+    headline = _headline(runs, registry, verdicts, others)
+    if headline.rows:
+        parts.append(_Part("table", table=headline, css="headline"))
+    parts.append(_Part("toc", items=[(_toc_text(name, group, registry), anchor(name))
+                                     for name, group in groups.items()]))
     for name, group in groups.items():
-        experiment = registry.find(name)
-        finding = (experiment.finding if experiment else "") or "no thesis figure"
-        for i, run in enumerate(group):
-            overview.add(run.label, finding if i == 0 else "(as above)",
-                         verdicts[id(run)].status, verdicts[id(run)].text)
-    parts.append(_Part("table", table=overview))
-    for name, group in groups.items():
-        parts += _section(name, group, registry.find(name), verdicts, out)
+        parts += _section(name, group, registry, verdicts, out)
     html_path, md_path = out / "report.html", out / "report.md"
     html_path.write_text(_html(parts), encoding="utf-8")
     md_path.write_text(_markdown(parts, out), encoding="utf-8")
     return html_path, md_path
 
 
-def _section(name, group, experiment, verdicts, out: Path) -> list[_Part]:
+def _experiment_of(run: LoadedRun) -> str:
+    """The experiment a run is of: its own name, or for a sweep the experiment swept."""
+    return run.sweep_of or run.name
+
+
+def _headline(runs, registry: Registry, verdicts, others) -> Table:
+    """The headline table: a row per experiment in the report that has a headline row (in the
+    order of its first run), its runs' and sweeps' figures side by side."""
+    table = Table("What Forcer reproduces (each row links to its section)",
+                  ["what", "thesis", "Forcer", "verdict"])
+    for name in dict.fromkeys(_experiment_of(r) for r in runs):
+        experiment = registry.find(name)
+        if experiment is None or not experiment.what:
+            continue
+        mine = [r for r in runs if _experiment_of(r) == name]
+        figures = []
+        for run in mine:
+            figures.append(_headline_figure(experiment, run, verdicts[id(run)], others))
+        sweep = next((r for r in mine if r.sweep_of is not None), None)
+        status = combined_status(verdicts[id(r)].status for r in mine)
+        table.add(Cell(experiment.what, link=anchor(mine[0].name)), experiment.thesis_figure,
+                  Cell("; ".join(figures), link=anchor(sweep.name) if sweep else ""),
+                  Cell(status, css=status.replace(" ", "-")))
+    return table
+
+
+def _headline_figure(experiment, run: LoadedRun, verdict, others) -> str:
+    """One run's short figure for the headline table, prefixed with what sets it apart when
+    that is something (a sweep: "sweep")."""
+    if run.sweep_of is not None:
+        text = (experiment.sweep_headline or sweep_headline)(run)
+        return f"sweep: {text}"
+    if verdict.status == INTERRUPTED or run.summary is None:
+        text = "interrupted"
+    elif experiment.headline is not None:
+        text = experiment.headline(run, others) + status_note(run)
+    else:
+        text = verdict.status
+    words = run_words(run)
+    return f"{words}: {text}" if words else text
+
+
+def _toc_text(name: str, group, registry: Registry) -> str:
+    experiment = registry.find(_experiment_of(group[0]))
+    what = experiment.what if experiment is not None else ""
+    return f"{name}: {what}" if what else name
+
+
+def _section(name, group, registry: Registry, verdicts, out: Path) -> list[_Part]:
     """An experiment's section: the finding, a comparison of its runs, the group figures, then
     one subsection per run."""
-    parts = [_Part("h2", name)]
-    if experiment is None:
+    experiment = registry.find(name)
+    parts = [_Part("h2", name, anchor=anchor(name))]
+    swept = registry.find(group[0].sweep_of) if group[0].sweep_of else None
+    if swept is not None:
+        parts.append(_Part("p", f"A sweep of {swept.name}: its trials, a row each, and the "
+                                "distributions of their headline numbers. "
+                                f"{swept.name}: {swept.summary}"))
+        parts.append(_Part("p", f"Thesis: {swept.finding or 'no thesis figure'}"))
+    elif experiment is None:
         parts.append(_Part("p", "Not in the experiment registry: no thesis figure."))
     else:
         parts.append(_Part("p", experiment.summary))
         parts.append(_Part("p", f"Thesis: {experiment.finding or 'no thesis figure'}"))
     if len(group) > 1:
-        parts.append(_Part("table", table=_comparison(name, group, verdicts)))
+        parts.append(_Part("table", table=_comparison(name, group, registry, verdicts)))
     if experiment is not None and experiment.figures is not None:
         for png in experiment.figures(group, out / "figures"):
-            labels = "; ".join(r.label + status_note(r) for r in group)
+            labels = "; ".join((run_words(r, registry) or r.name) + status_note(r)
+                               for r in group)
             parts.append(_Part("figure", f"{name}, all runs in this report ({labels}): "
                                          f"{Path(png).stem}", png=Path(png)))
     for run in group:
-        parts += _run_parts(run, verdicts[id(run)])
+        parts += _run_parts(run, registry, verdicts[id(run)])
     return parts
 
 
-def _comparison(name, group, verdicts) -> Table:
-    """The headline numbers of several runs of one experiment, side by side."""
-    contact = any((r.summary or {}).get("contact") for r in group)
-    if contact:
-        columns = ["run", "force term", "steady normal force mean (N)", "sd (N)",
-                   "predicted (N)", "relative difference (%)", "stop", "verdict"]
-    else:
-        columns = ["run", "tracking_x_rms_m", "tracking_z_rms_m", "F_int_Fz_peak_N", "stop",
-                   "verdict"]
-    table = Table(f"{name}: the runs side by side", columns)
-    for run in group:
-        s = _summary(run) or {}
-        stop = run.stop["reason"] if run.stop else "ran to the end"
-        verdict = verdicts[id(run)].status
-        if contact:
-            c = s.get("contact") or {}
-            diff = c.get("relative_difference")
-            table.add(run.label, s.get("controller", {}).get("force_term"),
-                      c.get("normal_force_mean_N"), c.get("normal_force_sd_N"),
-                      c.get("predicted_normal_force_N"), None if diff is None else 100 * diff,
-                      stop, verdict)
-        else:
-            table.add(run.label, s.get("tracking_x_rms_m"), s.get("tracking_z_rms_m"),
-                      s.get("F_int_Fz_peak_N"), stop, verdict)
+def _comparison(name, group, registry: Registry, verdicts) -> Table:
+    """The headline numbers of several runs of one experiment, side by side (the union of
+    their headline keys, in order)."""
+    flats = [flatten(_summary(r) or {}) for r in group]
+    keys = list(dict.fromkeys(k for r, flat in zip(group, flats) for k in headline_keys(r, flat)))
+    table = Table(f"{name}: the runs side by side",
+                  ["run", *(describe(k).label for k in keys), "stop", "verdict"])
+    for run, flat in zip(group, flats):
+        status = verdicts[id(run)].status
+        table.add(run_words(run, registry) or run.name,
+                  *(describe(k).shown(flat.get(k)) if k in flat else None for k in keys),
+                  run.stop["reason"] if run.stop else "ran to the end",
+                  Cell(status, css=status.replace(" ", "-")))
     return table
 
 
-def _run_parts(run: LoadedRun, verdict) -> list[_Part]:
-    """One run's subsection: verdict, stop, statics, tables, metrics, figures."""
-    parts = [_Part("h3", run.label),
+def _run_parts(run: LoadedRun, registry: Registry, verdict) -> list[_Part]:
+    """One run's subsection: verdict, stop, statics, tables, metrics (the whole summary
+    folded beneath), figures."""
+    heading = run_heading(run, registry)
+    parts = [_Part("h3", heading),
              _Part("p", f"Forcer: {verdict.line()}", css="verdict " + verdict.status.replace(" ", "-")),
              _Part("p", f"folder: {run.folder}", css="note")]
     if run.stop is not None:
@@ -187,9 +262,13 @@ def _run_parts(run: LoadedRun, verdict) -> list[_Part]:
                                     f"{check['samples']} samples)"))
     for data in run.tables:
         parts.append(_Part("table", table=Table.from_dict(data)))
-    metrics = _metrics(run)
+    flat = flatten(_summary(run) or {})
+    metrics = _metrics(run, heading, flat)
     if metrics.rows:
         parts.append(_Part("table", table=metrics))
+    if flat:
+        parts.append(_Part("details", f"the whole summary: {len(flat)} values, by key",
+                           table=_raw_summary(heading, flat)))
     figures = run.figures
     if run.kind == "scenario" and run.history is not None and not any(
             f.name in STANDARD_FIGURES for f in figures):
@@ -199,7 +278,7 @@ def _run_parts(run: LoadedRun, verdict) -> list[_Part]:
     figures = sorted(figures, key=lambda f: (order.index(f.name) if f.name in order
                                              else len(order), f.name))
     for png in figures:
-        parts.append(_Part("figure", _caption(run, png), png=png))
+        parts.append(_Part("figure", _caption(run, heading, png), png=png))
     return parts
 
 
@@ -229,23 +308,34 @@ def _summary(run: LoadedRun) -> dict | None:
     return summarize(run.config(), run.history, None, 0.0)
 
 
-def _metrics(run: LoadedRun) -> Table:
-    """The summary's scalar numbers (nested ones as "group.key"), names as saved."""
-    title = f"{run.label}: metrics"
+def _metrics(run: LoadedRun, heading: str, flat: dict) -> Table:
+    """The run's headline numbers (:func:`~forcer.organizer.metrics.headline_keys`), each
+    named, in its unit."""
+    title = f"{heading}: metrics"
     if run.summary is None:
         title += " (computed from the truncated history)"
     table = Table(title, ["metric", "value"])
-    for key, value in (_summary(run) or {}).items():
-        items = value.items() if isinstance(value, dict) else [(None, value)]
-        for sub, v in items:
-            if isinstance(v, (int, float)) and not isinstance(v, bool):
-                table.add(key if sub is None else f"{key}.{sub}", v)
+    for key in headline_keys(run, flat):
+        table.add(describe(key).label, describe(key).shown(flat[key]))
     return table
 
 
-def _caption(run: LoadedRun, png: Path) -> str:
-    """The run's label, then what the figure shows and what sets the run apart."""
-    what = STANDARD_FIGURES.get(png.name) or OTHER_FIGURES.get(png.name, png.stem)
+def _raw_summary(heading: str, flat: dict) -> Table:
+    """Every value of the summary: its key, its name and unit, the value in that unit."""
+    table = Table(f"{heading}: summary.json", ["key", "metric", "value"])
+    for key, value in flat.items():
+        shown = describe(key).shown(value)
+        table.add(key, describe(key).label,
+                  "[" + ", ".join(map(format_cell, shown)) + "]" if isinstance(shown, list)
+                  else shown)
+    return table
+
+
+def _caption(run: LoadedRun, heading: str, png: Path) -> str:
+    """The run's heading, then what the figure shows and what sets the run apart."""
+    key = histogram_key(png.name) if run.sweep_of is not None else None
+    what = (STANDARD_FIGURES.get(png.name) or OTHER_FIGURES.get(png.name)
+            or (f"{describe(key).name}, its distribution over the trials" if key else png.stem))
     if run.record is not None and png.name in ("xz_path.png", "xz_time.png"):
         surface = contact_surface(run.config())
         if surface is not None:
@@ -253,7 +343,7 @@ def _caption(run: LoadedRun, png: Path) -> str:
     band = (run.summary or {}).get("controller", {}).get("deadband")
     if png.name == "force_time.png" and band and any(band):
         what += f"; deadband ±{band[0]:g} N, ±{band[1]:g} N m"
-    return f"{run.label}{status_note(run)}: {what}"
+    return f"{heading}{status_note(run)}: {what}"
 
 
 # -- rendering ------------------------------------------------------------------------------------
@@ -261,7 +351,14 @@ def _html(parts: list[_Part]) -> str:
     body = []
     for part in parts:
         if part.kind == "table":
-            body.append(part.table.to_html())
+            body.append(part.table.to_html(part.css))
+        elif part.kind == "details":
+            body.append(f"<details><summary>{html.escape(part.text)}</summary>"
+                        f"{part.table.to_html()}</details>")
+        elif part.kind == "toc":
+            items = "".join(f"<li><a href=\"#{html.escape(target)}\">{html.escape(text)}</a></li>"
+                            for text, target in part.items)
+            body.append(f"<nav class=\"toc\"><strong>Contents</strong><ul>{items}</ul></nav>")
         elif part.kind == "figure":
             data = base64.b64encode(part.png.read_bytes()).decode("ascii")
             mime = "image/gif" if part.png.suffix == ".gif" else "image/png"
@@ -272,8 +369,10 @@ def _html(parts: list[_Part]) -> str:
             css = f" class=\"{part.css}\"" if part.css else ""
             body.append(f"<p{css}>{html.escape(part.text)}</p>")
         else:
-            body.append(f"<{part.kind}>{html.escape(part.text)}</{part.kind}>")
+            target = f" id=\"{html.escape(part.anchor)}\"" if part.anchor else ""
+            body.append(f"<{part.kind}{target}>{html.escape(part.text)}</{part.kind}>")
     return ("<!doctype html><html lang=\"en\"><head><meta charset=\"utf-8\">"
+            "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
             f"<title>Forcer report</title><style>{STYLE}</style></head><body>\n"
             + "\n".join(body) + "\n</body></html>\n")
 
@@ -283,6 +382,12 @@ def _markdown(parts: list[_Part], out: Path) -> str:
     for part in parts:
         if part.kind == "table":
             lines.append(part.table.to_markdown())
+        elif part.kind == "details":
+            lines.append(f"<details><summary>{html.escape(part.text)}</summary>\n\n"
+                         f"{part.table.to_markdown()}\n\n</details>")
+        elif part.kind == "toc":
+            lines.append("**Contents**\n\n" + "\n".join(f"- [{text}](#{target})"
+                                                         for text, target in part.items))
         elif part.kind == "figure":
             link = Path(os.path.relpath(part.png.resolve(), out.resolve())).as_posix()
             alt = part.text.replace("[", "\\[").replace("]", "\\]")

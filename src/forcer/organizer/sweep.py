@@ -25,8 +25,8 @@ import numpy as np
 
 from forcer.errors import ConfigError, ForcerError
 
-__all__ = ["EXECUTORS", "Trial", "default_draws", "execute_trials", "parse_grid",
-           "parse_uniform", "plan_trials", "run_sweep", "run_trial"]
+__all__ = ["EXECUTORS", "Trial", "default_draws", "execute_trials", "histogram_key",
+           "parse_grid", "parse_uniform", "plan_trials", "run_sweep", "run_trial"]
 
 EXECUTORS = ("local", "serial", "ray")
 MAX_TRIALS = 10_000
@@ -296,33 +296,52 @@ def _guarded(name, overrides, folder) -> dict:
 
 
 def _write_results(out: Path, record: dict) -> None:
-    """summary.json, tables.json and the histograms of the trials that ran."""
+    """summary.json, tables.json and the histograms of the trials that ran. The table has a
+    column per swept key (the overrides that differ between trials; those every trial has
+    are in a note and the summary's ``common_overrides``) and per headline number, each
+    named by :func:`forcer.organizer.metrics.describe`."""
     from forcer.organizer.experiments import write_experiment
+    from forcer.organizer.metrics import describe
     from forcer.organizer.tables import Table
 
     done = [t for t in record["trials"] if t["outcome"] is not None]
     keys = [k for k in _HISTOGRAM_KEYS if any(k in t["outcome"]["numbers"] for t in done)]
     successes = [t["outcome"]["numbers"]["success"] for t in done
                  if "success" in t["outcome"]["numbers"]]
-    flag = ["success", "failure (phase: reason)"] if successes else []
+    settings = [dict(o.split("=", 1) for o in t["overrides"] if not o.startswith("seed="))
+                for t in record["trials"]]
+    common = [f"{k}={v}" for k, v in settings[0].items()
+              if all(s.get(k) == v for s in settings)] if settings else []
+    swept = [k for k in dict.fromkeys(k for s in settings for k in s)
+             if f"{k}={settings[0].get(k)}" not in common]
+    flag = [describe("success").name, "failure (phase: reason)"] if successes else []
     table = Table(f"Sweep of {record['experiment']}: {len(done)} of {len(record['trials'])} "
-                  "trials", ["trial", "overrides", "stop", "verdict", *flag, *keys])
-    for t in done:
+                  "trials", ["trial", *(describe(k).label for k in swept), "stop",
+                             *([] if flag else ["verdict"]), *flag,
+                             *(describe(k).label for k in keys)])
+    for t, setting in zip(record["trials"], settings):
         o = t["outcome"]
-        swept = [_short(v) for v in t["overrides"] if not v.startswith("seed=")]
+        if o is None:
+            continue
         abort = o.get("abort") or {}
         failure = "-" if o["numbers"].get("success") else (
             f"{abort['phase']}: {abort['reason']}" if abort else o["verdict_text"])
-        table.add(t["folder"], ", ".join(swept) or "-",
-                  o["stop"]["reason"] if o["stop"] else "ran to the end", o["verdict"],
+        table.add(t["folder"], *(_shown(k, setting.get(k)) for k in swept),
+                  o["stop"]["reason"] if o["stop"] else "-",
+                  *([] if flag else [o["verdict"]]),
                   *(["yes" if o["numbers"].get("success") else "no", failure] if flag else []),
-                  *(_cell(o["numbers"].get(k)) for k in keys))
+                  *(_shown(k, o["numbers"].get(k)) for k in keys))
     stopped = sum(1 for t in done if t["outcome"]["stop"] is not None)
+    if common:
+        table.notes.append("every trial: " + ", ".join(
+            f"{describe(c.split('=', 1)[0]).label} = {c.split('=', 1)[1]}" for c in common))
     table.notes.append(f"{stopped} of {len(done)} trials ended on a stop; executor "
                        f"{record['executor']}, {record['wall_s']:.1f} s wall; each trial's "
                        "run is in its folder")
-    summary = {"name": record["name"], "trials": len(record["trials"]), "done": len(done),
-               "stopped": stopped, "wall_s": record["wall_s"],
+    summary = {"name": record["name"], "experiment": record["experiment"],
+               "trials": len(record["trials"]), "done": len(done),
+               "stopped": stopped, "wall_s": record["wall_s"], "common_overrides": common,
+               "swept": {k: _range(s.get(k) for s in settings) for k in swept},
                "verdicts": {v: sum(1 for t in done if t["outcome"]["verdict"] == v)
                             for v in sorted({t["outcome"]["verdict"] for t in done})}}
     if successes:
@@ -342,27 +361,53 @@ def _write_results(out: Path, record: dict) -> None:
     _histograms(out, done, keys)
 
 
-def _short(override: str) -> str:
-    """``key=value`` for the table: a number to 4 significant digits (the trial's folder and
-    sweep.json keep it whole)."""
-    key, _, text = override.partition("=")
+def _number(text):
+    """An override's value as a number, or None."""
     try:
-        return f"{key}={float(text):.4g}"
-    except ValueError:
-        return override
+        return float(text)
+    except (TypeError, ValueError):
+        return None
 
 
-def _cell(value):
-    return "-" if value is None else float(f"{value:.4g}")
+def _range(values) -> list | None:
+    """[least, largest] of the values that are numbers (a swept key's span), or None."""
+    numbers = [n for n in map(_number, values) if n is not None]
+    return [min(numbers), max(numbers)] if numbers else None
+
+
+def _shown(key: str, value):
+    """A table cell: a number (or an override's numeric value) in the key's shown unit, to 4
+    significant digits; text as it is; "-" for none."""
+    if value is None:
+        return "-"
+    number = value if isinstance(value, (int, float)) else _number(value)
+    if number is None:
+        return value
+    from forcer.organizer.metrics import describe
+
+    return float(f"{describe(key).shown(number):.4g}")
+
+
+def _histogram_name(key: str) -> str:
+    return f"sweep_{key.replace('.', '_')}.png"
+
+
+def histogram_key(file_name: str) -> str | None:
+    """The summary key a sweep's histogram file draws (None for another file)."""
+    return next((k for k in _HISTOGRAM_KEYS if _histogram_name(k) == file_name), None)
 
 
 def _histograms(out: Path, done: list, keys: list) -> None:
-    """One PNG per headline number: its distribution over the trials."""
+    """One PNG per headline number: its distribution over the trials, named and in the unit
+    of the catalogue."""
     if not done or not keys:
         return
+    from forcer.organizer.metrics import describe
     from forcer.organizer.plots import write_histogram
 
     for key in keys:
-        values = [t["outcome"]["numbers"][key] for t in done if key in t["outcome"]["numbers"]]
-        write_histogram(values, key, f"{key} over {len(values)} trials",
-                        out / f"sweep_{key.replace('.', '_')}.png")
+        metric = describe(key)
+        values = [metric.shown(t["outcome"]["numbers"][key]) for t in done
+                  if key in t["outcome"]["numbers"]]
+        write_histogram(values, metric.label, f"{metric.name} over {len(values)} trials",
+                        out / _histogram_name(key))
