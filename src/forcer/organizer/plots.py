@@ -26,7 +26,7 @@ import numpy as np
 
 from forcer.organizer.results import LoadedRun, contact_surface, impedance_rows, load_run
 
-__all__ = ["MAX_POINTS", "draw_figures", "draw_press_comparison", "envelope",
+__all__ = ["MAX_POINTS", "draw_figures", "draw_histogram", "draw_press_comparison", "envelope",
            "press_comparison_figure", "status_note", "surface_label", "write_figures",
            "write_histogram"]
 
@@ -279,22 +279,28 @@ def press_comparison_figure(runs: list[LoadedRun], out_dir: Path) -> list[Path]:
     return [_save(fig, out / PRESS_FIGURE)]
 
 
-def write_histogram(values, label: str, title: str, path: Path) -> Path:
-    """The distribution of ``values`` (a sweep's trials) as a histogram PNG."""
+def draw_histogram(values, label: str, title: str):
+    """The distribution of ``values`` (a sweep's trials) as a histogram, its y axis counting
+    whole trials; drawn, not saved."""
+    from matplotlib.ticker import MaxNLocator
+
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6, 3.5))
     values = np.asarray(values, dtype=float)
     spread = values.max() - values.min() if len(values) else 0.0
     # values (nearly) all alike get one bar: finer bins than the floats can tell apart fail
     bins = min(20, max(5, len(values) // 3)) if spread > 1e-9 * max(1.0, abs(values).max()) else 1
-    from matplotlib.ticker import MaxNLocator
-
     ax.hist(values, bins=bins, color="#4477aa")
     ax.set_xlabel(label)
     ax.set_ylabel("trials")
     ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_title(title)
-    return _save(fig, path)
+    return fig
+
+
+def write_histogram(values, label: str, title: str, path: Path) -> Path:
+    """:func:`draw_histogram`, saved as a PNG."""
+    return _save(draw_histogram(values, label, title), path)
 
 
 def _save(fig, path: Path) -> Path:
