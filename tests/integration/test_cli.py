@@ -155,7 +155,7 @@ def test_quick_demo_writes_the_report_with_every_figure(tmp_path):
     md = (out / "report.md").read_text()
     for experiment in {e.name for e, _, _ in plan}:
         assert f"## {experiment}" in md
-    assert "compliance-active [controller.force_term=thesis" in md
+    assert "### compliance-active: the thesis's printed force term, duration_s = 1.0" in md
     summary = load_run(out / "linear").summary
     for key in ("stopped", "simulated_s", "timing", "tracking_x_rms_m", "F_int_Fz_peak_N",
                 "contact_fraction"):

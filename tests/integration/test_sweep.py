@@ -7,6 +7,7 @@ import pytest
 
 from forcer.cli import main
 from forcer.errors import ConfigError
+from forcer.organizer.metrics import describe
 from forcer.organizer.results import load_run
 from forcer.organizer.sweep import (default_draws, parse_grid, parse_uniform, plan_trials,
                                     run_sweep)
@@ -89,10 +90,22 @@ def test_the_command_runs_a_sweep_and_the_report_shows_it(tmp_path, capsys):
     record = json.loads((out / "sweep.json").read_text())
     assert record["complete"] and [t["folder"] for t in record["trials"]] == [
         "trial-0000", "trial-0001"]
+    # a column per swept key and per headline number, each named in words
+    saved = load_run(out)
+    table = saved.tables[0]
+    assert table["columns"][:2] == ["trial", "stiffness K (N/m)"]
+    assert [row[1] for row in table["rows"]] == [200, 400]
+    assert describe("F_int_Fz_peak_N").label in table["columns"]
+    assert "every trial: duration (s) = 0.3" in table["notes"]
+    assert saved.summary["common_overrides"] == ["duration_s=0.3"]
+    assert saved.summary["swept"] == {"controller.K_N_per_m": [200.0, 400.0]}
     assert main(["report", str(out), "--out", str(tmp_path / "report")]) == 0
     html = (tmp_path / "report" / "report.html").read_text()
     assert "Sweep of plate-press: 2 of 2 trials" in html
-    assert "<figcaption>sweep plate-press: sweep_F_int_Fz_peak_N" in html   # a histogram
+    assert ("<figcaption>sweep plate-press: interface force Fz, largest |Fz|, its distribution "
+            "over the trials</figcaption>") in html                        # a histogram
+    # the experiment's headline row, from the sweep
+    assert '<a href="#sweep-plate-press">sweep: 2 of 2 trials reproduced</a>' in html
 
 
 @pytest.mark.parametrize("args, message", [
@@ -136,7 +149,9 @@ def test_a_refuelling_sweep_counts_its_successes(tmp_path):
     flags = [t["outcome"]["numbers"]["success"] for t in record["trials"]]
     assert saved.summary["success_rate"] == sum(flags) / 2
     table = saved.tables[0]
-    assert "success" in table["columns"] and "criteria.peak_interface_force_N" in table["columns"]
+    assert describe("success").name in table["columns"]
+    assert describe("criteria.peak_interface_force_N").label in table["columns"]
+    assert describe("task.elevation_error_deg").label in table["columns"]
     assert "failure (phase: reason)" in table["columns"]
     failed = [t for t in record["trials"] if not t["outcome"]["numbers"]["success"]]
     assert sum(saved.summary["failures_by_phase"].values()) == len(failed)
