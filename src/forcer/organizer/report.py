@@ -66,11 +66,10 @@ table.headline td:nth-child(1){width:19%}table.headline td:nth-child(2){width:24
 table.headline td:last-child{white-space:nowrap}
 figure{margin:1.2em 0}img{max-width:100%;border:1px solid #ddd}
 figcaption{font-size:0.9em;color:#444;margin-top:4px}
-.verdict{padding:4px 8px;border-left:6px solid #888;background:#eee}
-.reproduced{background:#d9f2d9;border-color:#2a2}
-.partly-reproduced{background:#fbe9c6;border-color:#d90}
-.not-reproduced{background:#f7d4d4;border-color:#c22}
-.interrupted,.no-thesis-figure{background:#e6e6e6;border-color:#888}
+.reproduced{background:#d9f2d9}.partly-reproduced{background:#fbe9c6}
+.not-reproduced{background:#f7d4d4}.interrupted,.no-thesis-figure{background:#e6e6e6}
+p.verdict{padding:4px 8px;border-left:6px solid #888}p.reproduced{border-color:#2a2}
+p.partly-reproduced{border-color:#d90}p.not-reproduced{border-color:#c22}
 .stop{padding:4px 8px;background:#fde8e8;border:1px solid #c22}
 .note{font-size:0.9em;color:#555}
 nav.toc{font-size:0.9em}nav.toc ul{columns:3;margin:0.3em 0;padding-left:1.2em}
