@@ -240,7 +240,8 @@ def test_comparisons_are_shown_only_where_they_apply(report, runs):
     page = _page(report[1])
     label = describe("contact.predicted_normal_force_N").label
     assert label not in _run_section(page, run_heading(circle))
-    assert "interface force Fz, mean while in contact (N)" in _run_section(page, run_heading(circle))
+    assert "interface force Fz, mean while in contact (N)" in _run_section(page,
+                                                                          run_heading(circle))
     assert label in _run_section(page, run_heading(hogan))
     flat = {"six-dof-rotational-press": True, "misalignment": True,
             "six-dof-wall-press": False, "six-dof-press": False, "plate-press": False}
@@ -259,7 +260,8 @@ def test_the_time_axis_starts_with_the_test_and_says_where_that_was(runs):
     figures = draw_figures(stationary)
     for name in ("xz_time.png", "force_time.png"):
         ax = figures[name].axes[-1]
-        assert ax.get_xlabel() == f"time in impedance control (s), from t = {start:.2f} s of the run"
+        assert ax.get_xlabel() == (f"time in impedance control (s), from t = {start:.2f} s "
+                                   "of the run")
         assert ax.lines[0].get_xdata()[0] == pytest.approx(0.0)
     linear = draw_figures(load_run(runs["linear"]))["xz_time.png"].axes[-1]
     assert linear.get_xlabel() == "time in impedance control (s)"      # the run's start

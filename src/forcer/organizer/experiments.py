@@ -308,9 +308,9 @@ def velocity_term_verdict(run, others) -> Verdict:
 
 
 def velocity_term_headline(run, others) -> str:
-    free = {(c["speed"], c["velocity_term"]): c for c in run.summary["cases"]
+    free = {(c["speed"], c["velocity_term"]): c["tracking_z_rms_m"] for c in run.summary["cases"]
             if c["plant"].startswith("friction")}
-    removed = [f"{100 * (1 - free[s, True]['tracking_z_rms_m'] / free[s, False]['tracking_z_rms_m']):.0f} %"
-               for s in VELOCITY_TERM_CASES if (s, True) in free and (s, False) in free]
+    removed = [f"{100 * (1 - free[s, True] / free[s, False]):.0f} %" for s in VELOCITY_TERM_CASES
+               if (s, True) in free and (s, False) in free]
     return ("removes " + " / ".join(removed) + " of the Z RMS error (4 / 19 interpolations, "
             "frictionless)") if removed else "not every case ran"

@@ -12,8 +12,8 @@ three figure types of a closed-loop run, and the plate-press group figure.
 Every title names the run (:func:`~forcer.organizer.registry.run_heading`: its experiment and
 what sets it apart, in words) and says when it was interrupted, stopped or its history is
 truncated. Lines against time start at the start of impedance control (the test; a run of the
-thesis's sequence calibrates and moves first) and say where that was in the run. Long histories are thinned before plotting, at most
-:data:`MAX_POINTS` points per line: lines against time keep each bucket's minimum and maximum
+thesis's sequence calibrates and moves first) and say where that was in the run. Long
+histories are thinned before plotting, at most :data:`MAX_POINTS` points per line: lines against time keep each bucket's minimum and maximum
 (an envelope, so spikes survive), the XZ path takes every n-th sample (a path has no envelope).
 """
 

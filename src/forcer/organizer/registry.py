@@ -305,11 +305,6 @@ def _steady_press(run) -> str:
 def _press_within(tolerance: float):
     """A press's verdict: the steady force within ``tolerance`` of its law's closed form."""
     def verdict(run, others) -> Verdict:
-        from forcer.organizer.results import comparison_applies
-
-        if not comparison_applies("steady press", run.config()):
-            return Verdict(NO_FINDING, "not a static press (the set point moves): no closed "
-                                       "form to compare with")
         diff = (run.summary.get("contact") or {}).get("relative_difference")
         if diff is None:
             return Verdict(PARTLY, _steady_press(run) + "; this force term has no closed form")
@@ -376,11 +371,6 @@ def _flat_moment(run, others) -> Verdict:
     """The moment on the face within 5 % of K_rot theta for the tool's end held flat on it
     (the acceptance for the rotational press; the same target for the misalignment
     test's restoring moment)."""
-    from forcer.organizer.results import comparison_applies
-
-    if not comparison_applies("flat moment", run.config()):
-        return Verdict(NO_FINDING, "not a flat tool face pressed on a face under the six-DOF "
-                                   "law: no K_rot theta to compare with")
     m = (run.summary.get("contact") or {}).get("moment") or {}
     diff = m.get("relative_difference")
     if diff is None:

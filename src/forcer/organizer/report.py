@@ -54,7 +54,8 @@ OTHER_FIGURES = {
 STYLE = """
 body{font-family:system-ui,sans-serif;max-width:1150px;margin:1.2em auto;padding:0 1em;
 line-height:1.45;color:#222;overflow-wrap:anywhere}
-h1{border-bottom:2px solid #444;margin:0.2em 0 0.3em}h2{margin-top:2.2em;border-bottom:1px solid #bbb}
+h1{border-bottom:2px solid #444;margin:0.2em 0 0.3em}
+h2{margin-top:2.2em;border-bottom:1px solid #bbb}
 h3{margin-top:1.6em}
 .table-wrap{overflow-x:auto;max-width:100%;margin:1em 0}
 table{border-collapse:collapse;font-size:0.9em;overflow-wrap:normal}
@@ -239,7 +240,8 @@ def _run_parts(run: LoadedRun, registry: Registry, verdict) -> list[_Part]:
     folded beneath), figures."""
     heading = run_heading(run, registry)
     parts = [_Part("h3", heading),
-             _Part("p", f"Forcer: {verdict.line()}", css="verdict " + verdict.status.replace(" ", "-")),
+             _Part("p", f"Forcer: {verdict.line()}",
+                   css="verdict " + verdict.status.replace(" ", "-")),
              _Part("p", f"folder: {run.folder}", css="note")]
     if run.stop is not None:
         kind = {"safety": "ended on a safety stop", "interrupted": "interrupted",
