@@ -204,7 +204,8 @@ def test_the_headline_table_comes_first_with_a_row_per_experiment_and_its_verdic
     # the contents: a link to every section, and every section has its anchor
     assert page.ids == [anchor(h) for tag, h, _ in page.sections if tag == "h2"]
     assert all(f"#{i}" in page.links for i in page.ids)
-    assert "**Contents**" in md and "- [plate-press: " in md
+    assert "**Contents**" in md
+    assert f"- [{DEFAULT_REGISTRY.get('plate-press').what} (plate-press)](#plate-press)" in md
     assert f"[{DEFAULT_REGISTRY.get('linear').what}](#linear)" in md
 
 

@@ -187,7 +187,7 @@ def _headline_figure(experiment, run: LoadedRun, verdict, others) -> str:
 def _toc_text(name: str, group, registry: Registry) -> str:
     experiment = registry.find(_experiment_of(group[0]))
     what = experiment.what if experiment is not None else ""
-    return f"{name}: {what}" if what else name
+    return f"{what} ({name})" if what else name
 
 
 def _section(name, group, registry: Registry, verdicts, out: Path) -> list[_Part]:
