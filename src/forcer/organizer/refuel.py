@@ -483,16 +483,18 @@ def refuel_headline(run, others) -> str:
 def refuel_sweep_headline(run) -> str:
     """A refuelling sweep: the trials seated, the law and the largest port errors drawn."""
     s = run.summary
-    law = next((o.split("=", 1)[1] for o in s.get("common_overrides", [])
-                if o.startswith("task.law=")), "two-dof")
+    # a sweep written before its summary kept the common overrides says nothing of the law
+    law = None if "common_overrides" not in s else next(
+        (o.split("=", 1)[1] for o in s["common_overrides"] if o.startswith("task.law=")),
+        "two-dof")
     swept = s.get("swept", {})
     offset = [max(map(abs, swept[k])) for k in ("task.port_dx_m", "task.port_dy_m") if k in swept]
     angle = [max(map(abs, swept[k])) for k in ("task.elevation_error_deg",
                                                "task.azimuth_error_deg") if k in swept]
     errors = ([f"{100 * max(offset):.1f} cm"] if offset else []) + (
         [f"{max(angle):.1f} deg"] if angle else [])
-    return (f"seated {round(s['success_rate'] * s['done'])} of {s['done']} trials, "
-            f"{LAW_NAMES.get(law, law)} law"
+    return (f"seated {round(s['success_rate'] * s['done'])} of {s['done']} trials"
+            + (f", {LAW_NAMES.get(law, law)} law" if law else "")
             + (f", port errors up to {' / '.join(errors)}" if errors else ""))
 
 
