@@ -483,7 +483,7 @@ def refuel_headline(run, others) -> str:
 def refuel_sweep_headline(run) -> str:
     """A refuelling sweep: the trials seated, the law and the largest port errors drawn."""
     s = run.summary
-    # a sweep written before its summary kept the common overrides says nothing of the law
+    # without common_overrides in the summary the law is not known
     law = None if "common_overrides" not in s else next(
         (o.split("=", 1)[1] for o in s["common_overrides"] if o.startswith("task.law=")),
         "two-dof")
