@@ -44,12 +44,17 @@ class TomlTable:
     """A TOML table that hands out checked values and remembers which keys were read.
 
     Call :meth:`finish` after reading to reject keys the schema does not know.
+
+    ``set_by`` maps key paths to the ``--set`` items that gave their values (the overrides
+    applied to the file's values): an error about such a key names the item, not the file.
     """
 
-    def __init__(self, data: dict[str, Any], file: str, path: str) -> None:
+    def __init__(self, data: dict[str, Any], file: str, path: str,
+                 set_by: dict[str, str] | None = None) -> None:
         self._data = data
         self._file = file
         self._path = path
+        self._set_by = {} if set_by is None else set_by
         self._used: set[str] = set()
 
     # -- helpers -------------------------------------------------------------------------
@@ -74,11 +79,27 @@ class TomlTable:
         return items
 
     def _key(self, key: str) -> str:
+        if not key:
+            return self._path
         return f"{self._path}.{key}" if self._path else key
 
-    def error(self, key: str, message: str) -> ConfigError:
-        """A ConfigError naming this file and the key path."""
-        return ConfigError(f"{self._file}: {self._key(key)}: {message}")
+    def _set_item(self, path: str) -> str | None:
+        """The ``--set`` item that gave the value at ``path``, one under it (``path`` a table)
+        or one above it (``path`` inside a list or table the item gave); None: the file's."""
+        for key, item in self._set_by.items():
+            if key == path or path.startswith((f"{key}.", f"{key}[")) \
+                    or key.startswith(f"{path}."):
+                return item
+        return None
+
+    def error(self, key: str, message: str, also: tuple[str, ...] = ()) -> ConfigError:
+        """A ConfigError naming the key path (``key`` "" : this table) and where its value
+        came from: the ``--set`` item that gave it, else the file. ``also``: other keys of
+        this table that share the blame (a conflict between keys): a ``--set`` of one of them
+        is named if the key's own value is the file's."""
+        path = self._key(key)
+        item = next(filter(None, (self._set_item(self._key(k)) for k in (key, *also))), None)
+        return ConfigError(f"{f'--set {item}' if item else self._file}: {path}: {message}")
 
     def _get(self, key: str, default: Any) -> Any:
         self._used.add(key)
@@ -137,7 +158,8 @@ class TomlTable:
         value = self._get(key, _REQUIRED)
         if not isinstance(value, list) or len(value) != rows:
             raise self.error(key, f"must be a list of {rows} lists of {cols} numbers")
-        sub = TomlTable({str(i): row for i, row in enumerate(value)}, self._file, self._path)
+        sub = TomlTable({str(i): row for i, row in enumerate(value)}, self._file, self._path,
+                        self._set_by)
         return np.array([sub.vector(str(i), cols, **limits) for i in range(rows)])
 
     def _check_number(self, key: str, value: Any, low: float, high: float,
@@ -162,11 +184,11 @@ class TomlTable:
         """A sub-table; with ``optional`` an empty one when the key is absent."""
         if optional and key not in self._data:
             self._used.add(key)
-            return TomlTable({}, self._file, self._key(key))
+            return TomlTable({}, self._file, self._key(key), self._set_by)
         value = self._get(key, _REQUIRED)
         if not isinstance(value, dict):
             raise self.error(key, "must be a table")
-        return TomlTable(value, self._file, self._key(key))
+        return TomlTable(value, self._file, self._key(key), self._set_by)
 
     def tables(self, key: str, count: int | None = None,
                optional: bool = False) -> list["TomlTable"]:
@@ -178,7 +200,8 @@ class TomlTable:
             raise self.error(key, f"must be {wanted}[[{key}]] tables")
         if count is not None and len(value) != count:
             raise self.error(key, f"has {len(value)} entries; exactly {count} are needed")
-        return [TomlTable(v, self._file, f"{self._key(key)}[{i}]") for i, v in enumerate(value)]
+        return [TomlTable(v, self._file, f"{self._key(key)}[{i}]", self._set_by)
+                for i, v in enumerate(value)]
 
     def finish(self) -> None:
         """Reject every key that was not read."""

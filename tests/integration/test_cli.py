@@ -112,15 +112,19 @@ def test_sample_time_experiment_runs_three_servo_periods_and_the_six_dof_law(tmp
 
 
 @pytest.mark.parametrize("overrides, message", [
-    (["colour=3"], "colour: unknown key"),
-    (["controller.M_kg='heavy'"], "controller.M_kg: must be a number"),
-    (["controller.K_N_per_m=-5"], "controller.K_N_per_m: -5 is out of range"),
+    (["colour=3"], "--set colour=3: colour: unknown key"),
+    (["controller.M_kg='heavy'"], "--set controller.M_kg='heavy': controller.M_kg: must be a "
+                                  "number"),
+    (["controller.K_N_per_m=-5"], "--set controller.K_N_per_m=-5: controller.K_N_per_m: -5 is "
+                                  "out of range"),
     (["controller.interrupt_us=7000", "controller.servo_period_us=10000"],
      "servo period 10000 us is not a multiple of the arm interrupt 7000 us"),
     (["trajectory.target_xz_m=[1.9, 0.0]"], "outside the workspace"),
-    (["trajectory.start_q_deg=[0, 60, 0, 0, 0, 0]"], "outside the joint ranges"),
-    (["plant.scene.colour='red'"], "plant.scene: scene 'aluminium-platform': unknown parameter "
-                                   "'colour'"),
+    (["trajectory.start_q_deg=[0, 60, 0, 0, 0, 0]"], "with --set trajectory.start_q_deg=[0, 60, "
+     "0, 0, 0, 0]: trajectory.start_q_deg: joint 2 at 60 deg is outside the joint ranges; "
+     "allowed for it: -225 to 45 deg"),
+    (["plant.scene.colour='red'"], "--set plant.scene.colour='red': plant.scene.colour: scene "
+                                   "'aluminium-platform': unknown parameter 'colour'"),
     (["plant.scene.height_m=nan"], "height_m = nan is not allowed; allowed: a number in [-2, 2]"),
     (["plant.scene.friction=-1"], "friction = -1 is not allowed"),
     (["duration_s=1e-9"], "duration_s: 1e-09 s is shorter than one servo period (1000 us)"),
@@ -128,6 +132,10 @@ def test_sample_time_experiment_runs_three_servo_periods_and_the_six_dof_law(tmp
     (["controller.interrupt_us=7000", "controller.servo_period_us=994000",
       "sensor.cycle_us=10000"], "left of -0.1/Ts = -0.10 1/s"),
     (["controller.allow_unstable_design=1"], "must be true or false"),
+    (["=5"], "--set =5: the key is empty"),
+    (["nosuch.key=1"], "--set nosuch.key=1: nosuch: unknown key; allowed keys here: controller, "),
+    (["controller.wn_rad_s=5"], "--set controller.wn_rad_s=5: controller.wn_rad_s: give either "
+                                "wn_rad_s and zeta, or M_kg and B_N_s_per_m, not both"),
 ])
 def test_config_errors_exit_2_and_leave_no_output(tmp_path, capsys, overrides, message):
     out = tmp_path / "refused"
@@ -137,6 +145,9 @@ def test_config_errors_exit_2_and_leave_no_output(tmp_path, capsys, overrides, m
     assert main(args) == 2
     err = capsys.readouterr().err
     assert message in err
+    assert "np.float64" not in err
+    if message.startswith("--set"):            # the item is to blame, not the shipped file
+        assert "scenarios/plate-press.toml" not in err
     assert not out.exists()
 
 

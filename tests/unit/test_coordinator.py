@@ -151,7 +151,8 @@ def test_runs_refuse_unreachable_trajectories_before_anything_moves():
     from forcer.organizer.scenario import load_run_config
 
     config = load_run_config("plate-press", ["trajectory.target_xz_m=[1.9, 0.0]"])
-    with pytest.raises(ConfigError, match="plate-press.toml: trajectory: set point 1 .* outside "
+    with pytest.raises(ConfigError, match=r"plate-press.toml with --set trajectory.target_xz_m="
+                                          r"\[1.9, 0.0\]: trajectory: set point 1 .* outside "
                                           "the workspace"):
         build(config)
 

@@ -74,40 +74,42 @@ def _split(overrides) -> tuple[list[str], dict, dict, str]:
     ``task.<field>`` goes to RefuelConfig, the ``task.<PORT_ERRORS key>`` to the true
     scene (the estimate stays the nominal installation), ``task.law`` picks the task file
     (two-dof: refuel-2dof.toml, six-dof: refuel-6dof.toml, the six-DOF law realised by
-    admittance; six-dof-torque: refuel-6dof-torque.toml, by torque)."""
-    import tomllib
+    admittance; six-dof-torque: refuel-6dof-torque.toml, by torque). Each ``task.`` item is
+    checked here (ConfigError naming the item)."""
+    from forcer.organizer.scenario import parse_override
 
     run, task, errors, law = [], {}, dict.fromkeys(PORT_ERRORS, 0.0), "two-dof"
     for item in overrides:
-        key, sep, text = item.partition("=")
-        if not sep:
-            raise ConfigError(f"--set {item!r}: expected key.path=value")
+        key, value = parse_override(item)
         if not key.startswith("task."):
             run.append(item)
             continue
-        try:
-            value = tomllib.loads(f"v = {text}")["v"]
-        except tomllib.TOMLDecodeError:
-            value = text
         name = key[len("task."):]
         if name == "law":
             if value not in LAWS:
-                raise ConfigError(f"task.law = {value!r} is not allowed; allowed: "
-                                  + ", ".join(LAWS))
+                raise ConfigError(f"--set {item}: task.law = {value!r} is not allowed; "
+                                  "allowed: " + ", ".join(LAWS))
             law = value
         elif name in PORT_ERRORS:
             low, high = PORT_ERRORS[name]
             if isinstance(value, bool) or not isinstance(value, (int, float)) or \
                     not low <= value <= high:
-                raise ConfigError(f"task.{name} = {value!r} is not allowed; "
+                raise ConfigError(f"--set {item}: task.{name} = {value!r} is not allowed; "
                                   f"allowed: a number in [{low:g}, {high:g}]")
             errors[name] = float(value)
-        elif name.startswith("timeouts_s."):
-            task.setdefault("timeouts_s", {})[name.split(".", 1)[1]] = value
-        elif name in RefuelConfig.__dataclass_fields__:
-            task[name] = value
+        elif name.startswith("timeouts_s.") or name in RefuelConfig.__dataclass_fields__:
+            field = ({"timeouts_s": {name.split(".", 1)[1]: value}}
+                     if name.startswith("timeouts_s.") else {name: value})
+            try:
+                RefuelConfig(**field)                # the item on its own
+            except (ConfigError, TypeError) as exc:
+                raise ConfigError(f"--set {item}: {exc}") from None
+            if "timeouts_s" in field:
+                task.setdefault("timeouts_s", {}).update(field["timeouts_s"])
+            else:
+                task.update(field)
         else:
-            raise ConfigError(f"unknown task key {key!r}; allowed: task.law, "
+            raise ConfigError(f"--set {item}: unknown task key {key!r}; allowed: task.law, "
                               + ", ".join(f"task.{n}" for n in PORT_ERRORS) + ", "
                               "task.timeouts_s.<PHASE>, "
                               + ", ".join(f"task.{n}" for n in RefuelConfig.__dataclass_fields__
@@ -195,6 +197,11 @@ def refuel_setup(overrides=()):
                    "port_x_m": placed["port_x_m"] + errors["port_dx_m"],
                    "port_y_m": nominal.port_y_m + errors["port_dy_m"],
                    "height_m": placed["height_m"] + errors["port_dz_m"]}
+    try:                     # the port errors may take the true port out of the scene's ranges
+        Scene.make("uarrsi-mockup", **true_params)
+    except ConfigError as exc:
+        raise ConfigError(f"refuel: the true port, the estimate with {_errors_text(errors)}: "
+                          f"{exc}") from None
     start_deg = ", ".join(f"{v:.9g}" for v in np.degrees(start))
     scene_items = [f"plant.scene.{k}={v!r}" for k, v in true_params.items()]
     config = load_run_config(_scenario_path(law), [*run_overrides, *scene_items,
@@ -494,8 +501,9 @@ def _table_settings(overrides) -> tuple[int, int, tuple, list[str]]:
         key, _, text = item.partition("=")
         if key in ("trials", "seed"):
             if not text.isdigit() or not (1 <= int(text) <= (1000 if key == "trials" else 10**6)):
-                raise ConfigError(f"refuel-elevation: {key} = {text!r} is not allowed; allowed: "
-                                  f"a whole number in [1, {1000 if key == 'trials' else 10**6}]")
+                raise ConfigError(f"--set {item}: refuel-elevation's {key} = {text!r} is not "
+                                  "allowed; allowed: a whole number in "
+                                  f"[1, {1000 if key == 'trials' else 10**6}]")
             trials, seed = (int(text), seed) if key == "trials" else (trials, int(text))
         elif key.strip() == "task.law":
             law = _split([item])[3]

@@ -116,8 +116,12 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
     start_q = sequence.start_q_rad
     clock = config.clock()
     if not model.within_limits(start_q):
-        raise ConfigError(f"{config.source}: trajectory.start_q_deg {list(config.start_q_deg)} "
-                          "is outside the joint ranges")
+        low, high = np.degrees(model.joint_limits_rad).T
+        j = int(np.argmax((start_q < model.joint_limits_rad[:, 0])
+                          | (start_q > model.joint_limits_rad[:, 1])))
+        raise ConfigError(f"{config.origin}: trajectory.start_q_deg: joint {j + 1} at "
+                          f"{config.start_q_deg[j]:g} deg is outside the joint ranges; allowed "
+                          f"for it: {low[j]:g} to {high[j]:g} deg")
     _check_sampled_design(config)
     seconds_per_set_point = (config.interpolations + 1) * clock.servo_period_s
     # the commanded velocity v0 of a path (the full and six-DOF laws use it, the simplified
@@ -131,9 +135,9 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
         angles = np.zeros((0, 2))
     else:
         angles = paths.validate_table(table, planar, model.joint_limits_rad, config.elbow,
-                                      source=f"{config.source}: trajectory")
+                                      source=f"{config.origin}: trajectory")
     paths.check_set_point_rates(table, angles, seconds_per_set_point,
-                                source=f"{config.source}: trajectory")
+                                source=f"{config.origin}: trajectory")
     spec = config.sensor_spec()                               # the one sensor description
     defects = JR3Defects(bias=config.sensor_bias,
                          noise_std=config.sensor_noise_counts * spec.count_size)
@@ -189,7 +193,7 @@ def _check_sampled_design(config: RunConfig) -> None:
         gains, axes = config.six_dof.gains, AXES
     design = check_design(gains.M, gains.B, gains.K, config.clock().servo_period_s, axes=axes)
     if design.warnings and not config.allow_unstable_design:
-        raise ConfigError(f"{config.source}: controller: M = {gains.M.tolist()} kg, "
+        raise ConfigError(f"{config.origin}: controller: M = {gains.M.tolist()} kg, "
                           f"B = {gains.B.tolist()} N s/m, K = {gains.K.tolist()} "
                           f"N/m at a {config.servo_period_us} us servo: "
                           f"{'; '.join(design.warnings)}; set "
@@ -205,7 +209,7 @@ def _check_start_clear(config: RunConfig, hardware: SimulatedArm) -> None:
     overlaps = hardware.plant.penetrations()
     if overlaps and overlaps[0][2] > START_PENETRATION_LIMIT_M:
         a, b, depth = overlaps[0]
-        raise ConfigError(f"{config.source}: at the start pose {a} is {1000 * depth:.1f} mm "
+        raise ConfigError(f"{config.origin}: at the start pose {a} is {1000 * depth:.1f} mm "
                           f"inside {b} (allowed: at most {1000 * START_PENETRATION_LIMIT_M:g} "
                           "mm); move the scene (plant.scene.height_m) or the start pose")
 

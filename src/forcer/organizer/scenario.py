@@ -92,7 +92,7 @@ from forcer.hardware.sim.scenes import SCENES
 from forcer.model.parameters import available_presets
 
 __all__ = ["RunConfig", "apply_overrides", "builtin_scenarios", "load_run_config",
-           "parse_run_config"]
+           "parse_override", "parse_run_config"]
 
 TRAJECTORIES = ("hold", "step", "linear", "circular", "csv")
 
@@ -197,6 +197,13 @@ class RunConfig:
         return Puma560.from_file(parameters_path(self.controller_set), payload=self.payload)
 
     @property
+    def origin(self) -> str:
+        """Where the values came from, for messages about them together: the file, and the
+        ``--set`` items applied to it."""
+        return self.source + (" with " + ", ".join(f"--set {item}" for item in self.overrides)
+                              if self.overrides else "")
+
+    @property
     def label(self) -> str:
         """The name and what was overridden, e.g. ``plate-press [controller.force_term=thesis]``."""
         return self.name + (f" [{', '.join(self.overrides)}]" if self.overrides else "")
@@ -253,12 +260,13 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
     scene_table = plant.table("scene", optional=True)
     scene = _choice(scene_table, "name", tuple(SCENES), d.scene)
     scene_params = scene_table.rest()
-    try:
-        from forcer.hardware.sim.scenes import Scene
+    from forcer.hardware.sim.scenes import Scene
 
-        Scene.make(scene, **scene_params)
-    except (ConfigError, TypeError) as exc:
-        raise ConfigError(f"{t.file}: plant.scene: {exc}") from None
+    for key, value in scene_params.items():          # each parameter is checked on its own
+        try:
+            Scene.make(scene, **{key: value})
+        except ConfigError as exc:
+            raise scene_table.error(key, str(exc)) from None
     scene_table.finish()
     plant.finish()
 
@@ -280,7 +288,9 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
     K = c.number("K_N_per_m", low=0.0, high=1e6, low_open=True, default=300.0)
     if c.has("wn_rad_s") or c.has("zeta"):
         if c.has("M_kg") or c.has("B_N_s_per_m"):
-            raise c.error("wn_rad_s", "give either wn_rad_s and zeta, or M_kg and B_N_s_per_m")
+            given = [k for k in ("wn_rad_s", "zeta", "M_kg", "B_N_s_per_m") if c.has(k)]
+            raise c.error("wn_rad_s", "give either wn_rad_s and zeta, or M_kg and B_N_s_per_m, "
+                                      f"not both (given: {', '.join(given)})", also=tuple(given))
         gains = ImpedanceGains.from_design(c.number("wn_rad_s", low=0.0, high=1000, low_open=True),
                                            c.number("zeta", low=0.0, high=10.0), K)
     else:
@@ -304,15 +314,17 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
     velocity_term = c.boolean("velocity_term", default=False)
     if velocity_term and law != "simplified":
         raise c.error("velocity_term", f"is for the simplified law; the {law} law has the "
-                                       "commanded-velocity term always")
+                                       "commanded-velocity term always", also=("law",))
     six_dof = None
     if c.has("six_dof") and law != "six-dof":
-        raise c.error("six_dof", f"is for law = 'six-dof' only (law is {law!r})")
+        raise c.error("six_dof", f"is for law = 'six-dof' only (law is {law!r})",
+                      also=("law",))
     if law == "six-dof":
         six_dof = _six_dof(c.table("six_dof", optional=True), gains)
         if parallel_mode != "in-process":
             raise c.error("parallel_mode", "the six-dof law computes every term in the servo "
-                                           "cycle; allowed with it: 'in-process'")
+                                           "cycle; allowed with it: 'in-process'",
+                          also=("law",))
     c.finish()
     if duration < servo * 1e-6:
         raise t.error("duration_s", f"{duration:g} s is shorter than one servo period "
@@ -403,12 +415,15 @@ def _six_dof(t: TomlTable, gains: ImpedanceGains):
     B = t.vector("B", 6, low=0.0, high=1e5, default=B)
     M = t.vector("M", 6, low=0.0, high=1000.0, low_open=True, default=M)
     stop = t.number("stop_mass_kg", low=0.0, high=1e12, default=1e5)
-    robustness = SingularityRobustness(
-        length_scale_m=t.number("length_scale_m", low=0.0, high=10.0, low_open=True,
-                                default=0.35),
-        damping_mass_kg=t.number("damping_mass_kg", low=0.0, high=1e9, low_open=True,
-                                 default=500.0),
-        stop_mass_kg=stop if stop > 0 else None)
+    try:
+        robustness = SingularityRobustness(
+            length_scale_m=t.number("length_scale_m", low=0.0, high=10.0, low_open=True,
+                                    default=0.35),
+            damping_mass_kg=t.number("damping_mass_kg", low=0.0, high=1e9, low_open=True,
+                                     default=500.0),
+            stop_mass_kg=stop if stop > 0 else None)
+    except ConfigError as exc:           # stop_mass_kg against damping_mass_kg
+        raise t.error("stop_mass_kg", str(exc), also=("damping_mass_kg",)) from None
     limit = t.number("max_orientation_error_deg", low=0.0, high=180.0, low_open=True,
                      default=30.0)
     realisation = _choice(t, "realisation", REALISATIONS, "torque")
@@ -418,7 +433,7 @@ def _six_dof(t: TomlTable, gains: ImpedanceGains):
         return SixDofConfig(Gains6(K, B, M, frame, R_WF), robustness, limit,
                             realisation=realisation, integral_time_s=integral_time)
     except ConfigError as exc:
-        raise ConfigError(f"{t.file}: controller.six_dof: {exc}") from None
+        raise t.error("", str(exc)) from None
 
 
 def builtin_scenarios() -> list[str]:
@@ -455,27 +470,47 @@ def load_run_config(path: str | Path, overrides: list[str] = ()) -> RunConfig:
         raise ConfigError(f"no run file or scenario {str(path)!r}; scenarios: "
                           f"{', '.join(builtin_scenarios())}")
     table = load_toml(path)
-    apply_overrides(table.raw, overrides, str(path))
-    return parse_run_config(table, overrides)
+    set_by = apply_overrides(table.raw, overrides)
+    return parse_run_config(TomlTable(table.raw, table.file, "", set_by), overrides)
 
 
-def apply_overrides(data: dict, overrides, file: str) -> None:
-    """Set ``a.b.c=value`` (value in TOML syntax; bare words are strings) into nested dicts."""
+def parse_override(item: str) -> tuple[str, object]:
+    """A ``--set`` item ``key.path=value`` -> (key path, value): the value in TOML syntax, a
+    bare word a string. ConfigError naming the item if it has no "=", or an empty key or an
+    empty name in the key path."""
+    key, sep, text = item.partition("=")
+    key = key.strip()
+    if not sep:
+        raise ConfigError(f"--set {item}: expected key.path=value, e.g. duration_s=5")
+    if not key:
+        raise ConfigError(f"--set {item}: the key is empty; expected key.path=value, e.g. "
+                          "duration_s=5")
+    if not all(part.strip() for part in key.split(".")):
+        raise ConfigError(f"--set {item}: the key {key} has an empty name between its dots; "
+                          "expected key.path=value, e.g. controller.K_N_per_m=500")
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text
+    except RecursionError:
+        raise ConfigError(f"--set {key}: the value is nested too deeply; allowed: a number, "
+                          "a string, true/false or a short list") from None
+    return key, value
+
+
+def apply_overrides(data: dict, overrides) -> dict[str, str]:
+    """Set ``a.b.c=value`` items (:func:`parse_override`) into nested dicts; return {key path:
+    the item that set it} (the last item of a key wins)."""
+    set_by = {}
     for item in overrides:
-        if "=" not in item:
-            raise ConfigError(f"--set {item!r}: expected key.path=value")
-        key, text = item.split("=", 1)
-        try:
-            value = tomllib.loads(f"v = {text}")["v"]
-        except tomllib.TOMLDecodeError:
-            value = text
-        except RecursionError:
-            raise ConfigError(f"--set {key}: the value is nested too deeply; allowed: a "
-                              "number, a string, true/false or a short list") from None
+        key, value = parse_override(item)
         node = data
-        parts = key.strip().split(".")
-        for part in parts[:-1]:
+        parts = [part.strip() for part in key.split(".")]
+        for i, part in enumerate(parts[:-1]):
             node = node.setdefault(part, {})
             if not isinstance(node, dict):
-                raise ConfigError(f"{file}: --set {key}: {part} is not a table")
+                raise ConfigError(f"--set {item}: {'.'.join(parts[:i + 1])} is not a table "
+                                  f"(it holds {node!r})")
         node[parts[-1]] = value
+        set_by[".".join(parts)] = item
+    return set_by
