@@ -190,3 +190,23 @@ def test_experiments_refuse_bad_overrides_and_leave_no_folder(tmp_path, capsys, 
     assert main(["run", experiment, "--out", str(out), "--set", item]) == 2
     assert said in _one_line_error(capsys)
     assert not out.exists()
+
+
+@pytest.mark.parametrize("command", ["run", "sweep"])
+def test_an_unknown_name_lists_every_experiment_and_the_closest(tmp_path, capsys, command):
+    from forcer.organizer.registry import DEFAULT_REGISTRY
+
+    assert main([command, "stationry", "--out", str(tmp_path / "out")]) == 2
+    line = _one_line_error(capsys)
+    assert line.startswith("forcer: error: no experiment or scenario file 'stationry'; "
+                           "experiments: ")
+    for name in DEFAULT_REGISTRY.names():                 # refuel, timing, ... included
+        assert name in line
+    assert line.endswith("did you mean 'stationary'?")
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("path", ["missing.toml", "some/where"])
+def test_a_path_that_is_not_there_is_said_to_be_missing(tmp_path, capsys, path):
+    assert main(["run", str(tmp_path / path)]) == 2
+    assert _one_line_error(capsys).endswith(f"{tmp_path / path}: no such file")

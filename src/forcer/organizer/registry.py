@@ -149,12 +149,28 @@ class Registry:
         return self._entries.get(name)
 
     def resolve(self, name: str) -> Experiment:
-        """The entry called ``name``, or else a scenario file of the user's own (its loader
-        says if it is not one)."""
-        from pathlib import Path
+        """The entry called ``name``, or else a scenario file: a shipped one by its name, or a
+        file of the user's own (its loader says if it is not one). ConfigError when ``name``
+        is neither: a path (it ends in .toml or has a /) that is not there, or a name, with
+        every experiment and shipped scenario file and the closest of them."""
+        import difflib
+
+        from forcer.organizer.scenario import builtin_scenarios
 
         found = self.find(name)
-        return found if found is not None else Experiment(Path(name).stem, "", scenario=name)
+        if found is not None:
+            return found
+        shipped = builtin_scenarios()
+        if name in shipped or Path(name).exists():
+            return Experiment(Path(name).stem, "", scenario=name)
+        if name.endswith(".toml") or "/" in name:
+            raise ConfigError(f"{name}: no such file")
+        others = [n for n in shipped if n not in self]
+        closest = difflib.get_close_matches(name, self.names() + others, n=1)
+        raise ConfigError(f"no experiment or scenario file {name!r}; experiments: "
+                          + ", ".join(self.names())
+                          + (f"; other scenario files: {', '.join(others)}" if others else "")
+                          + (f"; did you mean {closest[0]!r}?" if closest else ""))
 
     def names(self) -> list[str]:
         return list(self._entries)
