@@ -110,17 +110,15 @@ def test_a_slow_run_in_a_log_still_writes_once_a_minute():
 
 
 @pytest.mark.parametrize("stream", [Terminal(), io.StringIO()], ids=["tty", "log"])
-def test_a_run_under_two_seconds_writes_nothing_or_just_its_note(stream):
+def test_a_run_under_two_seconds_writes_nothing_not_even_its_note(stream):
     clock = Clock()
     progress = Progress(2, "short", stream=stream, clock=clock)
     _drive(progress, clock, wall_s=1.9, total=2, steps=100)
     progress.close()
-    assert stream.getvalue() == ""
     other = Progress(2, "short", stream=stream, clock=clock)
     other.update(1.0)
-    other.close("stopped: over-force")
-    other.close("twice")
-    assert stream.getvalue() == "short: stopped: over-force\n"
+    other.close("stopped: over-force")           # the run's own result lines say it
+    assert stream.getvalue() == ""
 
 
 def test_the_note_ends_the_line_of_a_stopped_run():
@@ -166,3 +164,33 @@ def test_a_closed_stream_is_not_a_terminal_and_never_raises():
     progress.update(5.0)
     progress.close("done")
     assert not progress.tty
+
+
+def test_work_done_early_says_so_and_work_done_in_full_reaches_100_percent():
+    stream, clock = io.StringIO(), Clock()
+    with Progress(104, "refuel", stream=stream, clock=clock) as progress:
+        clock.now += 5.0
+        progress.update(20.0)
+        clock.now += 3.0
+        progress.update(38.4)
+    assert stream.getvalue().splitlines()[-1] == \
+        "refuel: done at 38.4 s simulated of 104.0 allowed, 8 s wall time"
+    stream = io.StringIO()
+    with Progress(4, "sweep", unit="trials", what="", stream=stream, clock=clock) as progress:
+        clock.now += 10.0
+        progress.update(4)
+        progress.finish(wall_s=9.6)                      # the wall time the results give
+    assert stream.getvalue().splitlines()[-1] == "sweep: 4 / 4 trials, 100 %, 10 s wall time"
+
+
+@pytest.mark.parametrize("error, note", [(KeyboardInterrupt, "interrupted"),
+                                         (RuntimeError, "ended by an error")])
+def test_leaving_the_block_on_an_interruption_or_an_error_says_so(error, note):
+    stream, clock = io.StringIO(), Clock()
+    with pytest.raises(error):
+        with Progress(600, "run", stream=stream, clock=clock) as progress:
+            clock.now += 5.0
+            progress.update(60.0)
+            raise error
+    assert stream.getvalue().splitlines()[-1] == \
+        f"run: 60.0 / 600.0 s simulated, 10 %, 5 s wall time; {note}"

@@ -3,6 +3,11 @@ lines in a log.
 
 Nothing is shown for the first :attr:`Progress.QUIET_S` seconds of wall time, so short runs
 stay silent. Writing never raises: on a closed or broken stream the reporter falls silent.
+
+The last line ends at 100 % or says why the work ended before its total:
+:meth:`Progress.close` with a note for a stop, :meth:`Progress.finish` for work done (at
+100 %, or "done at 38.4 s simulated of 104.0 allowed" when it needed less than the total);
+leaving the ``with`` block finishes it, or notes the interruption or error that left it.
 """
 
 from __future__ import annotations
@@ -74,8 +79,12 @@ class Progress:
     def __enter__(self) -> "Progress":
         return self
 
-    def __exit__(self, *exc) -> bool:
-        self.close()
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        if exc_type is None:
+            self.finish()
+        else:                        # Ctrl-C, SIGTERM (not an Exception), or an error
+            self.close("interrupted" if not issubclass(exc_type, Exception) else
+                       "ended by an error" if self.shown else None)
         return False
 
     def _fraction(self, done: float) -> float:
@@ -86,12 +95,16 @@ class Progress:
             return "ETA ?"
         return "ETA " + format_duration(elapsed * max(self.total - self.done, 0.0) / self.done)
 
+    def _numbers(self) -> tuple[str, str]:
+        """``done`` and ``total`` as shown: whole things without decimals."""
+        counts = float(self.total).is_integer() and float(self.done).is_integer() \
+            and self.units.split(" ")[0] in ("trials", "steps", "runs")
+        return ((f"{self.done:.0f}", f"{self.total:.0f}") if counts
+                else (f"{self.done:.1f}", f"{self.total:.1f}"))
+
     def _status(self) -> str:
         fraction = self._fraction(self.done)
-        counts = float(self.total).is_integer() and float(self.done).is_integer() \
-            and self.units.split(" ")[0] in ("trials", "steps")      # whole things: no decimals
-        done, total = ((f"{self.done:.0f}", f"{self.total:.0f}") if counts
-                       else (f"{self.done:.1f}", f"{self.total:.1f}"))
+        done, total = self._numbers()
         text = f"{done} / {total} {self.units}, {100 * fraction:.0f} %"
         if not self.tty:
             return f"{self.label}: {text}"
@@ -142,24 +155,38 @@ class Progress:
         else:
             self._write(line + "\n")
 
-    def close(self, final_note: str | None = None) -> None:
-        """Ends the report: completes the line if progress was shown, adds ``final_note``.
-
-        A run that showed nothing writes only ``final_note`` (one line), if given.
+    def close(self, final_note: str | None = None, wall_s: float | None = None) -> None:
+        """Ends the report: completes the line, if progress was shown, with ``final_note``
+        (a run that showed nothing stays silent: its results say how it ended).
 
         Args:
-            final_note: A last word, e.g. ``"stopped: over-force"``.
+            final_note: A last word, e.g. ``"stopped: over-force"``: why the work ended.
+            wall_s: The wall time the work took as the caller measured it (the one the
+                results give); default: since the reporter was made.
         """
+        self._end(self._status(), final_note, wall_s)
+
+    def finish(self, wall_s: float | None = None) -> None:
+        """Ends the report of work that is done: at 100 % if ``done`` reached the total,
+        else "done at DONE of TOTAL allowed" (it needed less than the total said). ``wall_s``
+        as in :meth:`close`."""
+        if self.done >= self.total:
+            self._end(self._status(), None, wall_s)
+        else:
+            done, total = self._numbers()
+            self._end(f"{self.label}: done at {done} {self.units} of {total} allowed", None,
+                      wall_s)
+
+    def _end(self, status: str, final_note: str | None, wall_s: float | None) -> None:
         if self.closed:
             return
         self.closed = True
         note = f"; {final_note}" if final_note else ""
-        if self.shown:
-            wall = format_duration(self.clock() - self.start)
-            line = f"{self._status()}, {wall} wall time{note}"
-            if self.tty:
-                self._tty_line(line, end="\n")
-            else:
-                self._write(line + "\n")
-        elif final_note:
-            self._write(f"{self.label}: {final_note}\n")
+        if not self.shown:
+            return
+        wall = format_duration(self.clock() - self.start if wall_s is None else wall_s)
+        line = f"{status}, {wall} wall time{note}"
+        if self.tty:
+            self._tty_line(line, end="\n")
+        else:
+            self._write(line + "\n")

@@ -257,6 +257,8 @@ def refuel(out: Path, overrides, progress=None, video_frames: int = 80,
         stop = Stop("safety", f"{type(exc).__name__}: {exc}")
         servo.stop(stop.reason)
     wall_s = time.perf_counter() - wall
+    if progress is not None and truth["t"]:
+        progress(truth["t"][-1], total)          # where the task ended
     servo.history.close()
     servo.parallel.close()
     np.savez(out / "plant_truth.npz", **{k: np.array(v) for k, v in truth.items()})

@@ -285,7 +285,12 @@ def run_experiment(experiment, out_dir: str | Path, overrides=(), progress=None,
     if experiment.scenario is not None:
         config = load_run_config(experiment.scenario, list(overrides))
         with progress(config.label, simulated_length_s(config)) as line:
-            run(config, out, progress=line.update, overwrite=overwrite)
+            summary = run(config, out, progress=line.update, overwrite=overwrite).summary
+            if summary["stop"] is None:      # the whole sequence: 100 %, whatever the rounding
+                line.update(summary["simulated_s"], total=summary["simulated_s"])
+            else:
+                line.update(summary["simulated_s"])
+            _end_progress(line, summary)
         if figures:
             write_figures(load_run(out))
     else:
@@ -293,7 +298,20 @@ def run_experiment(experiment, out_dir: str | Path, overrides=(), progress=None,
         with progress(experiment.name, 0.0, experiment.progress_unit) as line:
             lean = {"figures": False} if experiment.lean_run and not figures else {}
             experiment.run(out, list(overrides), line.update, **lean)
+            _end_progress(line, load_run(out).summary)
     return load_run(out)
+
+
+def _end_progress(line, summary: dict) -> None:
+    """The progress line's end: the stop that ended the run, or done (100 %, or done before
+    the total), with the wall time the summary gives (if it gives one)."""
+    stop = summary.get("stop")
+    wall_s = (summary.get("timing") or {}).get("wall_s")
+    if stop is None:
+        line.finish(wall_s)
+    else:
+        line.close(stop["reason"] if stop["kind"] == "interrupted"
+                   else f"stopped: {stop['reason']}", wall_s)
 
 
 _SIGINT_NOTED = [False]     # a pool worker got a Ctrl-C outside a run (note_interrupts)
