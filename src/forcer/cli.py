@@ -128,7 +128,12 @@ def _sweep(args) -> tuple[str, int]:
     draws = [] if grid or uniform else sweep.default_draws(args.scenario)
     if draws:
         uniform = sweep.parse_uniform(draws)
-    planned = sweep.plan_trials(grid, uniform, args.trials, args.seed, tuple(args.set))
+    given = {key: f"--{option} {key}" for option, keys in (("grid", grid), ("uniform", uniform))
+             for key in keys}
+    given.update({item.partition("=")[0].strip(): f"--set {item}" for item in args.set})
+    defaults, notes = sweep.default_overrides(args.scenario, given)
+    planned = sweep.plan_trials(grid, uniform, args.trials, args.seed,
+                                (*defaults, *args.set))
     name = Path(args.scenario).stem
     out = check_out_dir(Path(args.out) if args.out else Path("out") / f"sweep-{name}",
                         args.overwrite)
@@ -139,9 +144,13 @@ def _sweep(args) -> tuple[str, int]:
     if draws:
         print(f"no --grid or --uniform given: {args.scenario}'s own draws, "
               + " ".join(f"--uniform {d}" for d in draws), flush=True)
+    for note in notes:
+        print(note, flush=True)
     with Progress(len(planned), f"sweep {name}", unit="trials", what="") as line:
         record = sweep.run_sweep(args.scenario, out, planned, args.executor, args.workers,
-                                 args.address, progress=lambda done, total: line.update(done))
+                                 args.address, progress=lambda done, total: line.update(done),
+                                 notes=notes)
+        line.finish(record["wall_s"])
     from forcer.organizer.results import load_run
 
     saved = load_run(out)

@@ -173,3 +173,40 @@ def test_quick_demo_writes_the_report_with_every_figure(tmp_path):
         assert key in summary
     assert main(["demo", "--out", str(out), "--quick"]) == 2          # a second demo ...
     assert main(["demo", "--out", str(out), "--quick", "--overwrite"]) == 0   # ... replaces it
+
+
+def _wall_times(text: str) -> set[str]:
+    import re
+
+    return set(re.findall(r"([\d.]+) s wall", text))
+
+
+def test_a_sweep_prints_one_wall_time(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    assert main(["sweep", "plate-press", "--grid", "controller.K_N_per_m=200,400", "--set",
+                 "duration_s=0.3", "--executor", "serial", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    wall = json.loads((out / "sweep.json").read_text())["wall_s"]
+    assert _wall_times(printed) == {f"{wall:.1f}"}      # the table's note and the last line
+    assert printed.splitlines()[-1].endswith(f"and a folder per trial ({wall:.1f} s wall)")
+
+
+def test_the_refuel_sweep_runs_the_six_dof_law_and_says_so(tmp_path, capsys):
+    from forcer.organizer.sweep import default_overrides
+
+    assert default_overrides("refuel", {}) == (
+        ["task.law=six-dof"], ["every trial: task.law=six-dof (refuel's sweep default): the "
+                               "six-DOF law, realised by admittance; --set task.law=two-dof "
+                               "for the 2-DOF law"])
+    assert default_overrides("refuel", {"task.law": "--set task.law=two-dof"}) == (
+        [], ["--set task.law=two-dof, in place of refuel's sweep default task.law=six-dof"])
+    assert default_overrides("plate-press", {}) == ([], [])
+    out = tmp_path / "sweep"
+    assert main(["sweep", "refuel", "--trials", "1", "--seed", "3", "--executor", "serial",
+                 "--out", str(out)]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    note = "every trial: task.law=six-dof (refuel's sweep default): the six-DOF law"
+    assert printed[2].startswith(note)                  # at the start ...
+    assert load_run(out).tables[0]["notes"][0].startswith(note)    # ... and in the table
+    trial = load_run(out / "trial-0000")
+    assert trial.summary["law"] == "six-dof" and trial.record["overrides"][0] == "task.law=six-dof"

@@ -50,7 +50,7 @@ DESIGN_Q_DEG = (0.0, -120.0, 0.0, 0.0, 0.0, 0.0)
 DESIGN_Q6_DEG = (0.0, -120.0, 20.0, 0.0, -20.0, 0.0)
 LAWS = {"two-dof": "refuel-2dof.toml", "six-dof": "refuel-6dof.toml",
         "six-dof-torque": "refuel-6dof-torque.toml"}
-TABLE_LAWS = ("two-dof", "six-dof")      # refuel-elevation's columns (issue 12, item 3)
+TABLE_LAWS = ("two-dof", "six-dof")      # refuel-elevation's columns, side by side
 DESIGN_DEPTH_M = 0.05
 START_ABOVE_M = 0.10          # the start pose: this far above the approach point
 JR3_LIMITS = (111.2, 111.2, 222.4, 8.473, 8.473, 8.473)      # Table 4.1: N, N m
@@ -610,11 +610,11 @@ def refuel_elevation_verdict(run, others):
              for law, by_angle in rates.items()]
     two = rates.get("two-dof")
     if two is None:
-        return Verdict(NOT, "; ".join(parts) + " (issue 12 asks the 2-DOF law for at least "
-                       "90 % at 0 and 1 deg; it was not run)")
+        return Verdict(NOT, "; ".join(parts) + " (the target: the 2-DOF law at least 90 % at "
+                       "0 and 1 deg; it was not run)")
     ok = two.get("0", 0) >= 0.9 and two.get("1", 0) >= 0.9
     return Verdict(REPRODUCED if ok else NOT, "; ".join(parts)
-                   + " (issue 12: the 2-DOF law at least 90 % at 0 and 1 deg)")
+                   + " (the target: the 2-DOF law at least 90 % at 0 and 1 deg)")
 
 
 # -- the video -----------------------------------------------------------------------------

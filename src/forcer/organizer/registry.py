@@ -76,6 +76,9 @@ class Experiment:
             figures, no video).
         sweep_draws: {key: (low, high)}, the uniform draws ``forcer sweep NAME`` makes when
             it is given no --grid and no --uniform (the experiment's own randomisation).
+        sweep_defaults: {override: what it sets, in words}: the overrides every trial of
+            ``forcer sweep NAME`` runs with unless its --set, --grid or --uniform give the
+            key (a sweep's defaults that differ from a single run's).
     """
 
     name: str
@@ -93,6 +96,7 @@ class Experiment:
     validate: Callable | None = None
     lean_run: bool = False
     sweep_draws: dict = field(default_factory=dict)
+    sweep_defaults: dict = field(default_factory=dict)
 
     def check_overrides(self, overrides) -> None:
         """ConfigError if ``overrides`` are given to an experiment that takes none, or are
@@ -251,12 +255,12 @@ def _press_within(tolerance: float):
 
 
 _plate_press = _press_within(0.05)
-_six_dof_press = _press_within(0.02)     # the issue-11 acceptance for the six-DOF sign proof
+_six_dof_press = _press_within(0.02)     # the six-DOF sign proof's target: within 2 %
 
 
 def _six_dof_step(run, others) -> Verdict:
     """RMS deviation from the designed response below 2 % of the step, in position and in
-    orientation (the issue-11 acceptance for the free-space steps at a 1 ms servo)."""
+    orientation (the target for the free-space steps at a 1 ms servo)."""
     step = run.summary.get("step")
     if not step:
         return Verdict(NOT, "no step response in the summary (not a six-dof step run)")
@@ -302,8 +306,8 @@ MISALIGNMENTS = {
 
 def _flat_moment(run, others) -> Verdict:
     """The moment on the face within 5 % of K_rot theta for the tool's end held flat on it
-    (the issue-11 acceptance for the rotational press; the same target for the misalignment
-    test's restoring moment)."""
+    (the rotational press's target; the same for the misalignment test's restoring
+    moment)."""
     m = (run.summary.get("contact") or {}).get("moment") or {}
     diff = m.get("relative_difference")
     if diff is None:
@@ -352,11 +356,14 @@ REFUEL = "forcer.organizer.refuel"
 FRICTION_ID = "forcer.organizer.friction_id"
 
 
-# forcer sweep refuel: the port pose errors issue 12 names (the boom's +-1 cm in each
-# horizontal axis and +-4 deg in elevation and azimuth), drawn uniformly per trial
+# forcer sweep refuel: the boom's port pose errors (+-1 cm in each horizontal axis, +-4 deg
+# in elevation and azimuth), drawn uniformly per trial, under the six-DOF law (the 2-DOF law
+# holds the nozzle in the arm's plane and seats few of these ports)
 REFUEL_SWEEP_DRAWS = {"task.port_dx_m": (-0.01, 0.01), "task.port_dy_m": (-0.01, 0.01),
                       "task.elevation_error_deg": (-4.0, 4.0),
                       "task.azimuth_error_deg": (-4.0, 4.0)}
+REFUEL_SWEEP_DEFAULTS = {"task.law=six-dof": "the six-DOF law, realised by admittance; "
+                                             "--set task.law=two-dof for the 2-DOF law"}
 
 
 def _lazy(function: str, module: str = "forcer.organizer.experiments") -> Callable:
@@ -414,7 +421,7 @@ DEFAULT_REGISTRY = Registry([
     Experiment("misalignment", "the tool's flat end pressed on a flat face tilted 4 and 2 deg "
                "under an untilted orientation set point: the restoring moment against K_rot "
                "times the tilt (not a thesis test)",
-               "(not a thesis test; the refuelling task's orientation compliance, issue 11) "
+               "(not a thesis test; the orientation compliance the refuelling task needs) "
                "the tool seats flat on the face and presses the restoring moment K_rot alpha "
                "(within 5 %)",
                scenario="misalignment", verdict=_flat_moment,
@@ -508,11 +515,11 @@ DEFAULT_REGISTRY = Registry([
                run=_lazy("refuel", REFUEL), verdict=_lazy("refuel_verdict", REFUEL),
                validate=_lazy("refuel_setup", REFUEL), progress_unit="s simulated",
                demo=(DemoRun(),), in_quick_demo=False, lean_run=True,
-               sweep_draws=REFUEL_SWEEP_DRAWS),
+               sweep_draws=REFUEL_SWEEP_DRAWS, sweep_defaults=REFUEL_SWEEP_DEFAULTS),
     Experiment("refuel-elevation", "refuelling success against elevation error 0-4 deg, "
                "the 2-DOF and the six-DOF law side by side (--set trials=N seed=S)",
                "(not a thesis test) the rigid mock-up nozzle enters within about 1.8 deg; "
-               "issue 12 asks at least 90 % at 0 and 1 deg for the 2-DOF law",
+               "the target: at least 90 % at 0 and 1 deg for the 2-DOF law",
                run=_lazy("refuel_elevation", REFUEL),
                verdict=_lazy("refuel_elevation_verdict", REFUEL),
                validate=_lazy("validate_elevation", REFUEL), progress_unit="runs",

@@ -25,8 +25,8 @@ import numpy as np
 
 from forcer.errors import ConfigError, ForcerError
 
-__all__ = ["EXECUTORS", "Trial", "default_draws", "execute_trials", "parse_grid",
-           "parse_uniform", "plan_trials", "run_sweep", "run_trial"]
+__all__ = ["EXECUTORS", "Trial", "default_draws", "default_overrides", "execute_trials",
+           "parse_grid", "parse_uniform", "plan_trials", "run_sweep", "run_trial"]
 
 EXECUTORS = ("local", "serial", "ray")
 MAX_TRIALS = 10_000
@@ -178,6 +178,21 @@ def default_draws(name: str) -> list[str]:
             _experiment(name).sweep_draws.items()]
 
 
+def default_overrides(name: str, given: dict) -> tuple[list[str], list[str]]:
+    """The experiment's sweep defaults (its ``sweep_defaults``) whose keys are not in
+    ``given`` ({key: the --set, --grid or --uniform that gives it}), and a line on each
+    default: the one every trial runs with, or what replaces it."""
+    defaults, notes = [], []
+    for item, meaning in _experiment(name).sweep_defaults.items():
+        key = item.partition("=")[0]
+        if key in given:
+            notes.append(f"{given[key]}, in place of {name}'s sweep default {item}")
+        else:
+            defaults.append(item)
+            notes.append(f"every trial: {item} ({name}'s sweep default): {meaning}")
+    return defaults, notes
+
+
 def check_trials(name: str, planned: list[Trial]) -> None:
     """Every trial's overrides, checked before any folder exists (ConfigError)."""
     from forcer.organizer.scenario import load_run_config
@@ -191,10 +206,13 @@ def check_trials(name: str, planned: list[Trial]) -> None:
 
 
 def run_sweep(name: str, out: Path, planned: list[Trial], executor: str = "local",
-              workers: int | None = None, address: str | None = None, progress=None) -> dict:
+              workers: int | None = None, address: str | None = None, progress=None,
+              notes=()) -> dict:
     """Run the planned trials of experiment ``name`` into ``out`` (an empty or new folder,
     see :func:`forcer.organizer.outdir.prepare_out_dir`) and write the sweep's results.
-    ``progress(done, total)`` is called as trials finish. Returns the sweep record."""
+    ``progress(done, total)`` is called as trials finish; ``notes``: lines for the table's
+    notes (what every trial runs with, e.g. :func:`default_overrides`'). Returns the sweep
+    record, its ``wall_s`` the sweep's wall time (the table's note gives it too)."""
     from forcer.coordinator.history import write_json_atomic
 
     if executor not in EXECUTORS:
@@ -202,7 +220,8 @@ def run_sweep(name: str, out: Path, planned: list[Trial], executor: str = "local
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     record = {"kind": "experiment", "name": f"sweep {name}", "experiment": name,
-              "executor": executor, "trials": [asdict(t) for t in planned]}
+              "executor": executor, "notes": list(notes),
+              "trials": [asdict(t) for t in planned]}
     write_json_atomic(out / "sweep.json", record)
     outcomes: dict[int, dict] = {}
     wall = time.perf_counter()
@@ -318,6 +337,7 @@ def _write_results(out: Path, record: dict) -> None:
                   *(["yes" if o["numbers"].get("success") else "no", failure] if flag else []),
                   *(_cell(o["numbers"].get(k)) for k in keys))
     stopped = sum(1 for t in done if t["outcome"]["stop"] is not None)
+    table.notes += record.get("notes", [])
     table.notes.append(f"{stopped} of {len(done)} trials ended on a stop; executor "
                        f"{record['executor']}, {record['wall_s']:.1f} s wall; each trial's "
                        "run is in its folder")
