@@ -169,9 +169,14 @@ def _progress(label: str, total: float, unit: str = "s simulated"):
 
 
 def _contact_lines(summary: dict) -> list[str]:
+    from forcer.organizer.results import steady_comparison_applies
+
     c = summary.get("contact")
     if not c:
         return []
+    if not steady_comparison_applies(summary):
+        return ["  no steady press to compare with the statics: the run stopped before its "
+                "end"]
     lines = [f"  steady press on the surface, last {c['window_s']:.3g} s: "
              f"{c['normal_force_mean_N']:.2f} N (sd {c['normal_force_sd_N']:.2f} N; positive: "
              "the tool pushes on it)"]
@@ -198,6 +203,7 @@ def _run(args, registry) -> tuple[str, int]:
     from pathlib import Path
 
     from forcer.organizer.outdir import check_out_dir
+    from forcer.organizer.registry import judge
     from forcer.organizer.runner import run_experiment
     from forcer.organizer.tables import Table
 
@@ -211,14 +217,21 @@ def _run(args, registry) -> tuple[str, int]:
     saved = run_experiment(experiment, out, args.set, announced, args.overwrite)
     s, stop = saved.summary, saved.stop
     code = _exit_code(stop)
+    # the experiment's verdict, in the report's words, ends the output
+    verdict = ([f"verdict: {judge(experiment, saved, {}).line()}"]
+               if experiment.verdict is not None else [])
     if saved.kind == "experiment":
         text = "\n\n".join(Table.from_dict(t).to_markdown() for t in saved.tables)
-        return text + f"\nwrote {out}/summary.json, tables.json", code
+        return "\n".join([text, f"wrote {out}/summary.json, tables.json", *verdict]), code
     if stop is not None and stop["kind"] == "interrupted":
         return (f"{stop['reason']} after {s['simulated_s']:.2f} s simulated; what ran is "
                 f"saved in {out} (summary.json, history, figures)", code)
     head = "ran to the end" if stop is None else f"stopped: {stop['reason']}"
-    lines = [f"{head} after {s['simulated_s']:.2f} s simulated ({s['timing']['wall_s']:.1f} s wall)"]
+    parts = s.get("sequence_s") or {}
+    split = (": " + ", ".join(f"{name.replace('_', ' ')} {v:.2f} s" for name, v in parts.items())
+             if len(parts) > 1 else "")
+    lines = [f"{head} after {s['simulated_s']:.2f} s simulated{split} "
+             f"({s['timing']['wall_s']:.1f} s wall)"]
     for key in ("F_int_Fx_mean_N", "F_int_Fz_mean_N", "F_int_Fz_peak_N", "tracking_x_rms_m",
                 "tracking_z_rms_m", "contact_fraction"):
         if key in s:
@@ -228,7 +241,7 @@ def _run(args, registry) -> tuple[str, int]:
                  "events.json, " + ", ".join(
                      (["fault_report.json"] if saved.fault_report is not None else [])
                      + [p.name for p in saved.figures]))
-    return "\n".join(lines), code
+    return "\n".join(lines + verdict), code
 
 
 def _exit_code(stop: dict | None) -> int:

@@ -210,3 +210,57 @@ def test_the_refuel_sweep_runs_the_six_dof_law_and_says_so(tmp_path, capsys):
     assert load_run(out).tables[0]["notes"][0].startswith(note)    # ... and in the table
     trial = load_run(out / "trial-0000")
     assert trial.summary["law"] == "six-dof" and trial.record["overrides"][0] == "task.law=six-dof"
+
+
+def _quick_progress(monkeypatch):
+    """Progress lines from the first update on (a test's runs are short)."""
+    from forcer.organizer.progress import Progress
+
+    monkeypatch.setattr(Progress, "QUIET_S", 0.0)
+
+
+@pytest.mark.parametrize("law, name", [("two-dof", "2-DOF"), ("six-dof", "six-DOF")])
+def test_run_refuel_ends_with_its_verdict_and_the_seat_figures(tmp_path, capsys, monkeypatch,
+                                                                law, name):
+    from forcer.organizer.registry import DEFAULT_REGISTRY, judge
+
+    _quick_progress(monkeypatch)
+    out = tmp_path / "refuel"
+    assert main(["run", "refuel", "--out", str(out), "--set", f"task.law={law}"]) == 0
+    captured = capsys.readouterr()
+    saved = load_run(out)
+    c = saved.summary["criteria"]
+    last = captured.out.strip().splitlines()[-1]
+    # the registry's verdict, the report's words, and no other judgement
+    assert last == "verdict: " + judge(DEFAULT_REGISTRY.get("refuel"), saved, {}).line()
+    assert last.startswith(f"verdict: reproduced: seated under the {name} law: "
+                           f"{1000 * c['seated_depth_m']:.1f} mm deep against the "
+                           f"{1000 * c['seated_depth_required_m']:.1f} mm the latch needs, the "
+                           f"nozzle's axis {c['simulation']['axis_misalignment_deg']:.2f} deg "
+                           "off the bore's")
+    assert f"; peak |F_int| {c['peak_interface_force_N']:.1f} N, the JR3 at " in last
+    # the progress ends where the task did, inside the phases' allowance
+    ends = [line for line in captured.err.splitlines() if "simulated" in line]
+    assert ends[-1].startswith("refuel: done at ") and " s simulated of 104.0 allowed, " in ends[-1]
+
+
+def test_a_scenario_run_progress_ends_at_100_percent(tmp_path, capsys, monkeypatch):
+    _quick_progress(monkeypatch)
+    assert main(["run", "plate-press", "--out", str(tmp_path / "p"), "--set",
+                 "duration_s=0.3"]) == 0
+    captured = capsys.readouterr()
+    assert captured.err.splitlines()[-1].startswith(
+        "plate-press [duration_s=0.3]: 0.3 / 0.3 s simulated, 100 %, ")
+    assert captured.out.splitlines()[-1].startswith("verdict: ")
+
+
+def test_a_calibrated_run_says_how_its_simulated_time_splits(tmp_path, capsys):
+    assert main(["run", "stationary", "--out", str(tmp_path / "s"), "--set",
+                 "duration_s=0.5"]) == 0
+    line = capsys.readouterr().out.splitlines()[1]
+    summary = load_run(tmp_path / "s").summary
+    parts = summary["sequence_s"]
+    assert line.startswith(f"ran to the end after {summary['simulated_s']:.2f} s simulated: "
+                           f"calibration {parts['calibration']:.2f} s, move to start 4.51 s, "
+                           "test 0.50 s (")
+    assert sum(parts.values()) == pytest.approx(summary["simulated_s"])

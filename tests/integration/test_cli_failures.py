@@ -210,3 +210,65 @@ def test_an_unknown_name_lists_every_experiment_and_the_closest(tmp_path, capsys
 def test_a_path_that_is_not_there_is_said_to_be_missing(tmp_path, capsys, path):
     assert main(["run", str(tmp_path / path)]) == 2
     assert _one_line_error(capsys).endswith(f"{tmp_path / path}: no such file")
+
+
+def test_a_refuel_that_fails_says_where_it_ended(tmp_path, capsys):
+    assert main(["run", "refuel", "--out", str(tmp_path / "r"), "--set",
+                 "task.timeouts_s.SLIDE=0.1"]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last.startswith("verdict: not reproduced: not seated under the 2-DOF law: ended in "
+                           "SLIDE: SLIDE timed out after 0.1 s; ")
+    assert "mm outside the port's mouth against the 86.8 mm the latch needs" in last
+
+
+def test_a_stopped_run_gives_its_numbers_and_no_steady_press(tmp_path, capsys, monkeypatch):
+    from forcer.organizer.progress import Progress
+    from forcer.organizer.results import steady_comparison_applies
+
+    monkeypatch.setattr(Progress, "QUIET_S", 0.0)
+    out = tmp_path / "jump"
+    fault = 'faults=[{kind="encoder-jump", start_s=0.5, size=20, channel=2}]'
+    assert main(["run", "plate-press", "--out", str(out), "--set", fault]) == 0
+    captured = capsys.readouterr()
+    printed = captured.out
+    assert "stopped: SafetyStop: joint 2's encoder moved 20.00 deg" in printed
+    assert "F_int_Fz_mean_N = " in printed                   # the numbers up to the stop
+    assert "steady press on the surface" not in printed and "predicted by" not in printed
+    assert "no steady press to compare with the statics: the run stopped" in printed
+    assert printed.strip().splitlines()[-1].startswith(
+        "verdict: not reproduced: ended on a safety stop (SafetyStop: joint 2's encoder")
+    assert "no steady state to compare" in printed.strip().splitlines()[-1]
+    summary = load_run(out).summary
+    assert summary["contact"] and not steady_comparison_applies(summary)
+    assert captured.err.splitlines()[-1].endswith("; stopped: SafetyStop: joint 2's encoder "
+                                                  "moved 20.00 deg in one servo period (349 "
+                                                  "rad/s; no motion of the arm is faster than "
+                                                  "10 rad/s): encoder fault")
+
+
+@pytest.mark.parametrize("item, said", [
+    ("controller.K_N_per_m=-1", "--set controller.K_N_per_m=-1: controller.K_N_per_m: -1 is out "
+                                "of range; allowed (0, 1e+06]"),
+    ("nosuch.key=1", "--set nosuch.key=1: nosuch: unknown key; allowed keys here: "),
+    ("=5", "--set =5: the key is empty"),
+    ("controller.M_kg=abc", "--set controller.M_kg=abc: controller.M_kg: must be a number, got "
+                            "'abc'"),
+])
+@pytest.mark.parametrize("experiment", ["plate-press", "refuel"])
+def test_a_set_error_names_the_set_not_the_shipped_file(tmp_path, capsys, experiment, item, said):
+    if experiment == "refuel" and item.startswith("controller.M_kg"):
+        said = ("--set controller.M_kg=abc: controller.wn_rad_s: give either wn_rad_s and zeta, "
+                "or M_kg and B_N_s_per_m, not both")        # the task file sets wn_rad_s
+    assert main(["run", experiment, "--out", str(tmp_path / "r"), "--set", item]) == 2
+    line = _one_line_error(capsys)
+    assert line == f"forcer: error: {said}" or line.startswith(f"forcer: error: {said}")
+    assert ".toml" not in line and "np.float64" not in line
+    assert not (tmp_path / "r").exists()
+
+
+def test_a_refuel_task_item_is_named_when_it_is_refused(tmp_path, capsys):
+    assert main(["run", "refuel", "--out", str(tmp_path / "r"), "--set",
+                 "task.chunk_cycles=abc"]) == 2
+    assert _one_line_error(capsys) == ("forcer: error: --set task.chunk_cycles=abc: "
+                                       "task.chunk_cycles = 'abc' is not allowed; allowed: a "
+                                       "whole number in [1, 1000]")

@@ -82,6 +82,11 @@ class Clock:
             raise ConfigError(f"clock: a duration must be >= 0 s, got {duration_s!r}")
         return round(duration_s * 1e6 / self.servo_us)
 
+    def move_cycles(self, move_s: float, settle_s: float) -> int:
+        """The servo cycles of a joint move over ``move_s`` (at least one cycle) and the hold
+        of ``settle_s`` after it."""
+        return max(1, self.servo_cycles(move_s)) + self.servo_cycles(settle_s)
+
     def is_parallel_tick(self, servo_index: int) -> bool:
         return servo_index % self.parallel_servo_periods == 0
 

@@ -56,6 +56,18 @@ class RunSequence:
         return (self.ready_move_s + settle_s + calibration_s + self.start_move_s + settle_s
                 + self.impedance_s)
 
+    def parts_s(self, clock, impedance_start_s: float, end_s: float,
+                settle_s: float = 0.5) -> dict:
+        """How a run of this sequence spent its simulated time, from where impedance control
+        began and where the run ended (s): under the thesis's sequence the calibration (the
+        move to the ready pose and the readings there), the move to the start pose and the
+        test (impedance control); a direct run is all test."""
+        if not self.calibrate:
+            return {"test": end_s}
+        move = clock.move_cycles(self.start_move_s, settle_s) * clock.servo_period_s
+        return {"calibration": impedance_start_s - move, "move_to_start": move,
+                "test": end_s - impedance_start_s}
+
 
 @dataclass(frozen=True)
 class Stop:

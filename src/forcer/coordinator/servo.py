@@ -504,7 +504,7 @@ class ServoProcessor:
         q_target = np.asarray(q_target, dtype=float)
         clock = self.config.clock
         n_move = max(1, clock.servo_cycles(duration_s))
-        n_total = n_move + clock.servo_cycles(settle_s)
+        n_total = clock.move_cycles(duration_s, settle_s)
         for i in range(n_total):
             s = min(1.0, (i + 1) / n_move)
             self._hold_cycle(q_start + s * s * (3 - 2 * s) * (q_target - q_start))

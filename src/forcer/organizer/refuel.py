@@ -458,19 +458,51 @@ def _errors_text(errors: dict) -> str:
 
 
 def refuel_verdict(run, others):
-    from forcer.organizer.registry import NO_FINDING, Verdict
+    """Seated or not, and the seat's figures: the depth along the port's axis against the
+    depth the latch needs, the nozzle's axis against the bore's (the simulation's reading at
+    the latch), the peak interface force and the JR3's most loaded axis against its limit;
+    for a failure, the phase it ended in and why."""
+    from forcer.organizer.registry import NOT, REPRODUCED, Verdict
 
     s = run.summary
     c = s["criteria"]
-    times = ", ".join(f"{k} {v:.1f} s" for k, v in s["phase_time_s"].items())
+    law = ("two-dof" if s["law"] != "six-dof" else
+           "six-dof-torque" if s["six_dof_realisation"] == "torque" else "six-dof")
+    abort, sim = s.get("abort"), c["simulation"]
+    depth = c["seated_depth_m"] if c["seated_depth_m"] is not None else (abort or {}).get(
+        "depth_m")
+    need = f" against the {1000 * c['seated_depth_required_m']:.1f} mm the latch needs"
+    seat = ["no depth in the port read" if depth is None else
+            f"{1000 * depth:.1f} mm deep{need}" if depth >= 0 else
+            f"{-1000 * depth:.1f} mm outside the port's mouth{need}"]
+    if sim is not None:
+        seat.append(f"the nozzle's axis {sim['axis_misalignment_deg']:.2f} deg off the bore's, "
+                    f"its tip {1000 * sim['radial_offset_m']:.1f} mm off the bore's axis")
+    if c["poppet_open"]:
+        seat.append(f"poppet opened at {c['poppet_opened_at_axial_force_N']:.1f} N")
+    if c["latch_engaged"]:
+        seat.append("latch engaged")
+    peaks, limits = c["peak_sensor_wrench"], c["jr3_limits"]
+    axis = max(peaks, key=lambda k: peaks[k] / limits[k])
+    name, unit = axis.split("_")
+    loads = (f"peak |F_int| {c['peak_interface_force_N']:.1f} N, the JR3 at "
+             f"{100 * peaks[axis] / limits[axis]:.0f} % of its {name} limit ({peaks[axis]:.3g} of "
+             f"{limits[axis]:g} {'N m' if unit == 'Nm' else 'N'})")
     if s["success"]:
-        text = (f"seated at {1000 * c['seated_depth_m']:.1f} mm, poppet opened at "
-                f"{c['poppet_opened_at_axial_force_N']:.1f} N, latch engaged; peak "
-                f"|F| {c['peak_interface_force_N']:.1f} N; {times}")
+        return Verdict(REPRODUCED, f"seated under the {LAW_NAMES[law]} law: {', '.join(seat)}; "
+                                   f"{loads}")
+    if abort:
+        why = f"ended in {abort['phase']}: {abort['reason']}"
+    elif not c["within_jr3_limits"]:
+        why = "over the JR3's limits"
     else:
-        abort = s.get("abort") or {}
-        text = f"not seated: {abort.get('phase')}: {abort.get('reason')}; {times}"
-    return Verdict(NO_FINDING, text)
+        flags = (("inside_bore", "outside the bore"), ("at_seated_depth", "short of the seated "
+                 "depth"), ("latch_engaged", "the latch joint not engaged"))
+        why = (f"ended in {s['timeline'][-1]['phase']}" if sim is None else
+               "the task finished, but the simulation has the nozzle "
+               + ", ".join(text for flag, text in flags if not sim[flag]))
+    return Verdict(NOT, f"not seated under the {LAW_NAMES[law]} law: {why}; {', '.join(seat)}; "
+                        f"{loads}")
 
 
 # -- success against elevation error -------------------------------------------------------

@@ -244,9 +244,20 @@ def _steady_press(run) -> str:
             f"predicted by {c['prediction']} ({100 * c['relative_difference']:+.1f} %)")
 
 
+def _steady(run) -> bool:
+    from forcer.organizer.results import steady_comparison_applies
+
+    return steady_comparison_applies(run.summary)
+
+
+_NOT_STEADY = "no steady state to compare: the run did not reach its end"
+
+
 def _press_within(tolerance: float):
     """A press's verdict: the steady force within ``tolerance`` of its law's closed form."""
     def verdict(run, others) -> Verdict:
+        if not _steady(run):
+            return Verdict(NOT, _NOT_STEADY)
         diff = (run.summary.get("contact") or {}).get("relative_difference")
         if diff is None:
             return Verdict(PARTLY, _steady_press(run) + "; this force term has no closed form")
@@ -308,6 +319,8 @@ def _flat_moment(run, others) -> Verdict:
     """The moment on the face within 5 % of K_rot theta for the tool's end held flat on it
     (the rotational press's target; the same for the misalignment test's restoring
     moment)."""
+    if not _steady(run):
+        return Verdict(NOT, _NOT_STEADY)
     m = (run.summary.get("contact") or {}).get("moment") or {}
     diff = m.get("relative_difference")
     if diff is None:

@@ -37,7 +37,8 @@ from forcer.coordinator.history import HISTORY_FORMAT, read_columns, row_range
 from forcer.errors import ChannelError, ForcerError
 
 __all__ = ["LoadedRun", "ResultsError", "RunHistory", "contact_surface", "impedance_rows",
-           "load_run", "step_response", "summarize", "STEADY_WINDOW_S"]
+           "load_run", "steady_comparison_applies", "step_response", "summarize",
+           "STEADY_WINDOW_S"]
 
 STEADY_WINDOW_S = 1.0       # "steady": the last second of impedance control
 _CONTACT_N = 0.5            # |F| above this counts as contact
@@ -231,6 +232,17 @@ def contact_surface(config) -> tuple[np.ndarray, float] | None:
     if height is None:
         return None
     return np.array([0.0, 0.0, 1.0]), float(height)
+
+
+def steady_comparison_applies(summary: dict) -> bool:
+    """Whether a run's steady-press and moment comparisons apply: ``summary["contact"]``'s
+    press over the last :data:`STEADY_WINDOW_S` of impedance control beside the closed form
+    of the law that ran, and its ``moment`` part beside K_rot theta. They apply to a run with
+    a contact section that ran to its end. A run that stopped (a safety stop, an
+    interruption) keeps the section, the numbers over the window before the stop, but the
+    press had not reached a steady state there: its numbers are not compared with the
+    statics (the command line, the verdicts and the report leave the comparison out)."""
+    return bool(summary.get("contact")) and summary.get("stop") is None
 
 
 def _tool_xz(config, history, rows: slice) -> np.ndarray:

@@ -33,7 +33,7 @@ from forcer.hardware.sim.faults import FaultyArm, FaultyParallel
 from forcer.hardware.sim.plant import MujocoPlant
 from forcer.hardware.sim.scenes import Scene
 from forcer.organizer.outdir import prepare_out_dir
-from forcer.organizer.results import summarize
+from forcer.organizer.results import impedance_rows, summarize
 from forcer.organizer.scenario import RunConfig
 from forcer.sensing.jr3 import JR3Defects
 from forcer.sensing.pipeline import ForcePipeline
@@ -232,6 +232,11 @@ def execute(config: RunConfig, built: BuiltRun, out_dir: str | Path | None = Non
     stop = run_sequence(built.servo, built.sequence, built.interpolator)
     history = built.servo.history
     summary = summarize(config, history, stop, time.perf_counter() - wall)
+    impedance = impedance_rows(history)
+    if impedance is not None:          # where the simulated time went
+        clock = config.clock()
+        summary["sequence_s"] = built.sequence.parts_s(
+            clock, impedance.start * clock.servo_period_s, summary["simulated_s"])
     out = Path(out_dir) if out_dir is not None else None
     if out is not None:
         write_json_atomic(out / "summary.json", summary)
