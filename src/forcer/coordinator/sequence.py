@@ -48,13 +48,14 @@ class RunSequence:
         return np.deg2rad(READY_Q_DEG)
 
     def simulated_s(self, clock, settle_s: float = 0.5) -> float:
-        """The length of the whole sequence in simulated seconds (for progress)."""
-        if not self.calibrate:
-            return self.impedance_s
-        calibration_s = (self.calibration_samples * clock.force_servo_periods
-                         * clock.servo_period_s)
-        return (self.ready_move_s + settle_s + calibration_s + self.start_move_s + settle_s
-                + self.impedance_s)
+        """The length of the whole sequence in simulated seconds (for progress), in the whole
+        servo cycles the run counts (the calibration's: one reading per force period)."""
+        cycles = clock.servo_cycles(self.impedance_s)
+        if self.calibrate:
+            cycles += (clock.move_cycles(self.ready_move_s, settle_s)
+                       + self.calibration_samples * clock.force_servo_periods
+                       + clock.move_cycles(self.start_move_s, settle_s))
+        return cycles * clock.servo_period_s
 
     def parts_s(self, clock, impedance_start_s: float, end_s: float,
                 settle_s: float = 0.5) -> dict:

@@ -178,6 +178,8 @@ def sample_time(out: Path, overrides, progress=None) -> dict:
                   round(sd, 2), f"{q5.min():.1f} / {q5.max():.1f}", result.stop_reason or "no")
         if result.stop is not None and result.stop.kind == "interrupted":
             return write_experiment(out, summary, [table], stop=result.stop)
+    if progress is not None:
+        progress(done_s, done_s)        # all of it (the plan counted the calibration's cycles)
     return write_experiment(out, summary, [table])
 
 
@@ -260,6 +262,8 @@ def velocity_term(out: Path, overrides, progress=None) -> dict:
                   result.stop_reason or "no")
         if result.stop is not None and result.stop.kind == "interrupted":
             return write_experiment(out, summary, [table], stop=result.stop)
+    if progress is not None:
+        progress(done_s, done_s)        # all of it (the plan counted the calibration's cycles)
     table.notes.append("lag B v / K: the steady error of the law without the term at the path's "
                        "speed v (eq. 3.9 at constant velocity); the runs are in run-0 .. run-7")
     return write_experiment(out, summary, [table])
