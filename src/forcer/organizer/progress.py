@@ -83,8 +83,8 @@ class Progress:
         if exc_type is None:
             self.finish()
         else:                        # Ctrl-C, SIGTERM (not an Exception), or an error
-            self.close("interrupted" if not issubclass(exc_type, Exception) else
-                       "ended by an error" if self.shown else None)
+            self.close("ended by an error" if issubclass(exc_type, Exception)
+                       else "interrupted")
         return False
 
     def _fraction(self, done: float) -> float:

@@ -291,10 +291,8 @@ def run_experiment(experiment, out_dir: str | Path, overrides=(), progress=None,
         config = load_run_config(experiment.scenario, list(overrides))
         with progress(config.label, simulated_length_s(config)) as line:
             summary = run(config, out, progress=line.update, overwrite=overwrite).summary
-            if summary["stop"] is None:      # the whole sequence: 100 %, whatever the rounding
-                line.update(summary["simulated_s"], total=summary["simulated_s"])
-            else:
-                line.update(summary["simulated_s"])
+            done = summary["simulated_s"]           # a run to the end: all of it, 100 %
+            line.update(done, total=done if summary["stop"] is None else None)
             _end_progress(line, summary)
         if figures:
             write_figures(load_run(out))

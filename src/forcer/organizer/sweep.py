@@ -211,7 +211,7 @@ def run_sweep(name: str, out: Path, planned: list[Trial], executor: str = "local
     """Run the planned trials of experiment ``name`` into ``out`` (an empty or new folder,
     see :func:`forcer.organizer.outdir.prepare_out_dir`) and write the sweep's results.
     ``progress(done, total)`` is called as trials finish; ``notes``: lines for the table's
-    notes (what every trial runs with, e.g. :func:`default_overrides`'). Returns the sweep
+    notes (what every trial runs with, e.g. :func:`default_overrides`'s). Returns the sweep
     record, its ``wall_s`` the sweep's wall time (the table's note gives it too)."""
     from forcer.coordinator.history import write_json_atomic
 
