@@ -128,16 +128,16 @@ def _sweep(args) -> tuple[str, int]:
     draws = [] if grid or uniform else sweep.default_draws(args.scenario)
     if draws:
         uniform = sweep.parse_uniform(draws)
-    given = {key: f"--{option} {key}" for option, keys in (("grid", grid), ("uniform", uniform))
-             for key in keys}
-    given.update({item.partition("=")[0].strip(): f"--set {item}" for item in args.set})
+    given = {**{key: f"--grid {key}={','.join(values)}" for key, values in grid.items()},
+             **{key: f"--uniform {key}={low:g},{high:g}" for key, (low, high) in uniform.items()},
+             **{item.partition("=")[0].strip(): f"--set {item}" for item in args.set}}
     defaults, notes = sweep.default_overrides(args.scenario, given)
     planned = sweep.plan_trials(grid, uniform, args.trials, args.seed,
                                 (*defaults, *args.set))
     name = Path(args.scenario).stem
     out = check_out_dir(Path(args.out) if args.out else Path("out") / f"sweep-{name}",
                         args.overwrite)
-    sweep.check_trials(args.scenario, planned)            # every config before any folder
+    sweep.check_trials(args.scenario, planned, given)     # every config before any folder
     prepare_out_dir(out, args.overwrite)
     print(f"sweeping {args.scenario}: {len(planned)} trials on the {args.executor} executor "
           f"-> {out}", flush=True)

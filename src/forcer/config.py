@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from forcer.errors import ConfigError
+from forcer.errors import ConfigError, SetError
 
 __all__ = ["TomlTable", "load_toml"]
 
@@ -99,7 +99,9 @@ class TomlTable:
         is named if the key's own value is the file's."""
         path = self._key(key)
         item = next(filter(None, (self._set_item(self._key(k)) for k in (key, *also))), None)
-        return ConfigError(f"{f'--set {item}' if item else self._file}: {path}: {message}")
+        if item is not None:
+            return SetError(item, f"{path}: {message}")
+        return ConfigError(f"{self._file}: {path}: {message}")
 
     def _get(self, key: str, default: Any) -> Any:
         self._used.add(key)

@@ -9,6 +9,7 @@ from __future__ import annotations
 __all__ = [
     "ForcerError",
     "ConfigError",
+    "SetError",
     "ModelInputError",
     "ReachError",
     "SingularityError",
@@ -32,6 +33,15 @@ class ConfigError(ForcerError, ValueError):
 
     The message names the file, the key path and what is allowed.
     """
+
+
+class SetError(ConfigError):
+    """A ``--set key.path=value`` item refused: ``item`` the item, ``reason`` what is wrong
+    with it and what is allowed; the message is "--set ITEM: REASON"."""
+
+    def __init__(self, item: str, reason: str) -> None:
+        super().__init__(f"--set {item}: {reason}")
+        self.item, self.reason = item, reason
 
 
 class ModelInputError(ForcerError, ValueError):

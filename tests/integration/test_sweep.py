@@ -101,7 +101,10 @@ def test_the_command_runs_a_sweep_and_the_report_shows_it(tmp_path, capsys):
     (["--uniform", "plant.scene.friction=0"], "expected key=lo,hi with two numbers"),
     (["--uniform", "plant.scene.friction=0.5,0.1"], "lo < hi"),
     (["--trials", "0"], "--trials 0: allowed 1..10000"),
-    (["--grid", "controller.K_N_per_m=-5,300"], "controller.K_N_per_m: -5 is out of range"),
+    (["--grid", "controller.K_N_per_m=-5,300"], "forcer: error: --grid controller.K_N_per_m="
+                                                "-5,300: controller.K_N_per_m: -5 is out of "
+                                                "range"),
+    (["--set", "controller.K_N_per_m=-5"], "forcer: error: --set controller.K_N_per_m=-5: "),
     (["--grid", "colour=red"], "unknown key"),
     (["--executor", "serial", "--workers", "0"], "--workers 0"),
 ])

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from forcer.coordinator.history import write_json_atomic
-from forcer.errors import ConfigError, ForcerError, RenderingUnavailable
+from forcer.errors import ConfigError, ForcerError, RenderingUnavailable, SetError
 from forcer.task.refuel import PHASES, PortEstimate, RefuelConfig, RefuelTask
 
 __all__ = ["DESIGN_Q_DEG", "elevation_trials", "judge_seated", "refuel", "refuel_elevation",
@@ -87,15 +87,15 @@ def _split(overrides) -> tuple[list[str], dict, dict, str]:
         name = key[len("task."):]
         if name == "law":
             if value not in LAWS:
-                raise ConfigError(f"--set {item}: task.law = {value!r} is not allowed; "
-                                  "allowed: " + ", ".join(LAWS))
+                raise SetError(item, f"task.law = {value!r} is not allowed; "
+                               "allowed: " + ", ".join(LAWS))
             law = value
         elif name in PORT_ERRORS:
             low, high = PORT_ERRORS[name]
             if isinstance(value, bool) or not isinstance(value, (int, float)) or \
                     not low <= value <= high:
-                raise ConfigError(f"--set {item}: task.{name} = {value!r} is not allowed; "
-                                  f"allowed: a number in [{low:g}, {high:g}]")
+                raise SetError(item, f"task.{name} = {value!r} is not allowed; "
+                               f"allowed: a number in [{low:g}, {high:g}]")
             errors[name] = float(value)
         elif name.startswith("timeouts_s.") or name in RefuelConfig.__dataclass_fields__:
             field = ({"timeouts_s": {name.split(".", 1)[1]: value}}
@@ -103,17 +103,17 @@ def _split(overrides) -> tuple[list[str], dict, dict, str]:
             try:
                 RefuelConfig(**field)                # the item on its own
             except (ConfigError, TypeError) as exc:
-                raise ConfigError(f"--set {item}: {exc}") from None
+                raise SetError(item, str(exc)) from None
             if "timeouts_s" in field:
                 task.setdefault("timeouts_s", {}).update(field["timeouts_s"])
             else:
                 task.update(field)
         else:
-            raise ConfigError(f"--set {item}: unknown task key {key!r}; allowed: task.law, "
-                              + ", ".join(f"task.{n}" for n in PORT_ERRORS) + ", "
-                              "task.timeouts_s.<PHASE>, "
-                              + ", ".join(f"task.{n}" for n in RefuelConfig.__dataclass_fields__
-                                          if n != "timeouts_s"))
+            raise SetError(item, f"unknown task key {key!r}; allowed: task.law, "
+                           + ", ".join(f"task.{n}" for n in PORT_ERRORS) + ", "
+                           "task.timeouts_s.<PHASE>, "
+                           + ", ".join(f"task.{n}" for n in RefuelConfig.__dataclass_fields__
+                                       if n != "timeouts_s"))
     return run, task, errors, law
 
 
@@ -535,9 +535,9 @@ def _table_settings(overrides) -> tuple[int, int, tuple, list[str]]:
         key, _, text = item.partition("=")
         if key in ("trials", "seed"):
             if not text.isdigit() or not (1 <= int(text) <= (1000 if key == "trials" else 10**6)):
-                raise ConfigError(f"--set {item}: refuel-elevation's {key} = {text!r} is not "
-                                  "allowed; allowed: a whole number in "
-                                  f"[1, {1000 if key == 'trials' else 10**6}]")
+                raise SetError(item, f"refuel-elevation's {key} = {text!r} is not "
+                               "allowed; allowed: a whole number in "
+                               f"[1, {1000 if key == 'trials' else 10**6}]")
             trials, seed = (int(text), seed) if key == "trials" else (trials, int(text))
         elif key.strip() == "task.law":
             law = _split([item])[3]

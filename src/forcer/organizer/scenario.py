@@ -86,7 +86,7 @@ from forcer.config import TomlTable, load_toml
 from forcer.control.design import target_dynamics
 from forcer.control.impedance import FORCE_TERMS, ImpedanceGains
 from forcer.control.impedance6 import FORCE_TERMS as FORCE_TERMS_6
-from forcer.errors import ConfigError
+from forcer.errors import ConfigError, SetError
 from forcer.hardware.sim.mjcf import FRICTION_MODES
 from forcer.hardware.sim.scenes import SCENES
 from forcer.model.parameters import available_presets
@@ -476,25 +476,25 @@ def load_run_config(path: str | Path, overrides: list[str] = ()) -> RunConfig:
 
 def parse_override(item: str) -> tuple[str, object]:
     """A ``--set`` item ``key.path=value`` -> (key path, value): the value in TOML syntax, a
-    bare word a string. ConfigError naming the item if it has no "=", or an empty key or an
-    empty name in the key path."""
+    bare word a string. SetError if it has no "=", or an empty key or an empty name in the
+    key path."""
     key, sep, text = item.partition("=")
     key = key.strip()
     if not sep:
-        raise ConfigError(f"--set {item}: expected key.path=value, e.g. duration_s=5")
+        raise SetError(item, "expected key.path=value, e.g. duration_s=5")
     if not key:
-        raise ConfigError(f"--set {item}: the key is empty; expected key.path=value, e.g. "
-                          "duration_s=5")
+        raise SetError(item, "the key is empty; expected key.path=value, e.g. "
+                       "duration_s=5")
     if not all(part.strip() for part in key.split(".")):
-        raise ConfigError(f"--set {item}: the key {key} has an empty name between its dots; "
-                          "expected key.path=value, e.g. controller.K_N_per_m=500")
+        raise SetError(item, f"the key {key} has an empty name between its dots; "
+                       "expected key.path=value, e.g. controller.K_N_per_m=500")
     try:
         value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         value = text
     except RecursionError:
-        raise ConfigError(f"--set {key}: the value is nested too deeply; allowed: a number, "
-                          "a string, true/false or a short list") from None
+        raise SetError(key, "the value is nested too deeply; allowed: a number, "
+                       "a string, true/false or a short list") from None
     return key, value
 
 
@@ -509,8 +509,8 @@ def apply_overrides(data: dict, overrides) -> dict[str, str]:
         for i, part in enumerate(parts[:-1]):
             node = node.setdefault(part, {})
             if not isinstance(node, dict):
-                raise ConfigError(f"--set {item}: {'.'.join(parts[:i + 1])} is not a table "
-                                  f"(it holds {node!r})")
+                raise SetError(item, f"{'.'.join(parts[:i + 1])} is not a table "
+                               f"(it holds {node!r})")
         node[parts[-1]] = value
         set_by[".".join(parts)] = item
     return set_by

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from forcer.errors import ConfigError, ForcerError
+from forcer.errors import ConfigError, ForcerError, SetError
 
 __all__ = ["EXECUTORS", "Trial", "default_draws", "default_overrides", "execute_trials",
            "parse_grid", "parse_uniform", "plan_trials", "run_sweep", "run_trial"]
@@ -193,16 +193,24 @@ def default_overrides(name: str, given: dict) -> tuple[list[str], list[str]]:
     return defaults, notes
 
 
-def check_trials(name: str, planned: list[Trial]) -> None:
-    """Every trial's overrides, checked before any folder exists (ConfigError)."""
+def check_trials(name: str, planned: list[Trial], given: dict | None = None) -> None:
+    """Every trial's overrides, checked before any folder exists (ConfigError). ``given``
+    ({key: the --grid or --uniform that gives it}): a value refused is said to be that
+    option's, not a --set's."""
     from forcer.organizer.scenario import load_run_config
 
     experiment = _experiment(name)
     for trial in planned:
-        if experiment.scenario is not None:
-            load_run_config(experiment.scenario, list(trial.overrides))
-        else:
-            experiment.check_overrides(trial.overrides)
+        try:
+            if experiment.scenario is not None:
+                load_run_config(experiment.scenario, list(trial.overrides))
+            else:
+                experiment.check_overrides(trial.overrides)
+        except SetError as exc:
+            option = (given or {}).get(exc.item.partition("=")[0].strip(), "")
+            if not option.startswith(("--grid", "--uniform")):
+                raise
+            raise ConfigError(f"{option}: {exc.reason}") from None
 
 
 def run_sweep(name: str, out: Path, planned: list[Trial], executor: str = "local",
