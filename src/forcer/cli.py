@@ -139,20 +139,29 @@ def _sweep(args) -> tuple[str, int]:
     draws = [] if grid or uniform else sweep.default_draws(args.scenario)
     if draws:
         uniform = sweep.parse_uniform(draws)
-    planned = sweep.plan_trials(grid, uniform, args.trials, args.seed, tuple(args.set))
+    given = {**{key: f"--grid {key}={','.join(values)}" for key, values in grid.items()},
+             **{key: f"--uniform {key}={low:g},{high:g}" for key, (low, high) in uniform.items()},
+             **{item.partition("=")[0].strip(): f"--set {item}" for item in args.set}}
+    defaults, notes = sweep.default_overrides(args.scenario, given)
+    planned = sweep.plan_trials(grid, uniform, args.trials, args.seed,
+                                (*defaults, *args.set))
     name = Path(args.scenario).stem
     out = check_out_dir(Path(args.out) if args.out else Path("out") / f"sweep-{name}",
                         args.overwrite)
-    sweep.check_trials(args.scenario, planned)            # every config before any folder
+    sweep.check_trials(args.scenario, planned, given)     # every config before any folder
     prepare_out_dir(out, args.overwrite)
     print(f"sweeping {args.scenario}: {len(planned)} trials on the {args.executor} executor "
           f"-> {out}", flush=True)
     if draws:
         print(f"no --grid or --uniform given: {args.scenario}'s own draws, "
               + " ".join(f"--uniform {d}" for d in draws), flush=True)
+    for note in notes:
+        print(note, flush=True)
     with Progress(len(planned), f"sweep {name}", unit="trials", what="") as line:
         record = sweep.run_sweep(args.scenario, out, planned, args.executor, args.workers,
-                                 args.address, progress=lambda done, total: line.update(done))
+                                 args.address, progress=lambda done, total: line.update(done),
+                                 notes=notes)
+        line.finish(record["wall_s"])
     from forcer.organizer.results import load_run
 
     saved = load_run(out)
@@ -170,9 +179,18 @@ def _progress(label: str, total: float, unit: str = "s simulated"):
     return Progress(total, label, unit=unit, what=what)
 
 
-def _contact_lines(summary: dict) -> list[str]:
+def _contact_lines(summary: dict, config) -> list[str]:
+    """The steady press beside its closed form, and the flat moment beside K_rot theta, where
+    each applies (:func:`forcer.organizer.results.comparison_applies`)."""
+    from forcer.organizer.results import comparison_applies
+
     c = summary.get("contact")
     if not c:
+        return []
+    if summary.get("stop") is not None:
+        return ["  no steady press to compare with the statics: the run stopped before its "
+                "end"]
+    if not comparison_applies("steady press", config, summary):
         return []
     lines = [f"  steady press on the surface, last {c['window_s']:.3g} s: "
              f"{c['normal_force_mean_N']:.2f} N (sd {c['normal_force_sd_N']:.2f} N; positive: "
@@ -181,7 +199,8 @@ def _contact_lines(summary: dict) -> list[str]:
         lines.append(f"  predicted by {c['prediction']}: {c['predicted_normal_force_N']:.2f} N "
                      f"({100 * c['relative_difference']:+.1f} %)")
     m = c.get("moment")
-    if m and m.get("relative_difference") is not None:
+    if m and m.get("relative_difference") is not None and \
+            comparison_applies("flat moment", config, summary):
         lines.append(f"  moment on the face {m['along_expected_mean_Nm']:.4f} N m against "
                      f"K_rot theta = {m['expected_size_Nm']:.4f} N m for the tool held flat "
                      f"(theta {m['flat_angle_deg']:.3f} deg; "
@@ -200,6 +219,7 @@ def _run(args, registry) -> tuple[str, int]:
     from pathlib import Path
 
     from forcer.organizer.outdir import check_out_dir
+    from forcer.organizer.registry import judge
     from forcer.organizer.runner import run_experiment
     from forcer.organizer.tables import Table
 
@@ -213,24 +233,31 @@ def _run(args, registry) -> tuple[str, int]:
     saved = run_experiment(experiment, out, args.set, announced, args.overwrite)
     s, stop = saved.summary, saved.stop
     code = _exit_code(stop)
+    # the experiment's verdict, in the report's words, ends the output
+    verdict = ([f"verdict: {judge(experiment, saved, {}).line()}"]
+               if experiment.verdict is not None else [])
     if saved.kind == "experiment":
         text = "\n\n".join(Table.from_dict(t).to_markdown() for t in saved.tables)
-        return text + f"\nwrote {out}/summary.json, tables.json", code
+        return "\n".join([text, f"wrote {out}/summary.json, tables.json", *verdict]), code
     if stop is not None and stop["kind"] == "interrupted":
         return (f"{stop['reason']} after {s['simulated_s']:.2f} s simulated; what ran is "
                 f"saved in {out} (summary.json, history, figures)", code)
     head = "ran to the end" if stop is None else f"stopped: {stop['reason']}"
-    lines = [f"{head} after {s['simulated_s']:.2f} s simulated ({s['timing']['wall_s']:.1f} s wall)"]
+    parts = s.get("sequence_s") or {}
+    split = (": " + ", ".join(f"{name.replace('_', ' ')} {v:.2f} s" for name, v in parts.items())
+             if len(parts) > 1 else "")
+    lines = [f"{head} after {s['simulated_s']:.2f} s simulated{split} "
+             f"({s['timing']['wall_s']:.1f} s wall)"]
     for key in ("F_int_Fx_mean_N", "F_int_Fz_mean_N", "F_int_Fz_peak_N", "tracking_x_rms_m",
                 "tracking_z_rms_m", "contact_fraction"):
         if key in s:
             lines.append(f"  {key} = {s[key]:.4g}")
-    lines += _contact_lines(s)
+    lines += _contact_lines(s, saved.config())
     lines.append(f"wrote {out}/summary.json, config.json, history.f64 (forcer export "
                  f"{out} --csv for CSV), events.json, " + ", ".join(
                      (["fault_report.json"] if saved.fault_report is not None else [])
                      + [p.name for p in saved.figures]))
-    return "\n".join(lines), code
+    return "\n".join(lines + verdict), code
 
 
 def _exit_code(stop: dict | None) -> int:

@@ -118,15 +118,19 @@ def test_sample_time_experiment_runs_three_servo_periods_and_the_six_dof_law(tmp
 
 
 @pytest.mark.parametrize("overrides, message", [
-    (["colour=3"], "colour: unknown key"),
-    (["controller.M_kg='heavy'"], "controller.M_kg: must be a number"),
-    (["controller.K_N_per_m=-5"], "controller.K_N_per_m: -5 is out of range"),
+    (["colour=3"], "--set colour=3: colour: unknown key"),
+    (["controller.M_kg='heavy'"], "--set controller.M_kg='heavy': controller.M_kg: must be a "
+                                  "number"),
+    (["controller.K_N_per_m=-5"], "--set controller.K_N_per_m=-5: controller.K_N_per_m: -5 is "
+                                  "out of range"),
     (["controller.interrupt_us=7000", "controller.servo_period_us=10000"],
      "servo period 10000 us is not a multiple of the arm interrupt 7000 us"),
     (["trajectory.target_xz_m=[1.9, 0.0]"], "outside the workspace"),
-    (["trajectory.start_q_deg=[0, 60, 0, 0, 0, 0]"], "outside the joint ranges"),
-    (["plant.scene.colour='red'"], "plant.scene: scene 'aluminium-platform': unknown parameter "
-                                   "'colour'"),
+    (["trajectory.start_q_deg=[0, 60, 0, 0, 0, 0]"], "with --set trajectory.start_q_deg=[0, 60, "
+     "0, 0, 0, 0]: trajectory.start_q_deg: joint 2 at 60 deg is outside the joint ranges; "
+     "allowed for it: -225 to 45 deg"),
+    (["plant.scene.colour='red'"], "--set plant.scene.colour='red': plant.scene.colour: scene "
+                                   "'aluminium-platform': unknown parameter 'colour'"),
     (["plant.scene.height_m=nan"], "height_m = nan is not allowed; allowed: a number in [-2, 2]"),
     (["plant.scene.friction=-1"], "friction = -1 is not allowed"),
     (["duration_s=1e-9"], "duration_s: 1e-09 s is shorter than one servo period (1000 us)"),
@@ -134,6 +138,10 @@ def test_sample_time_experiment_runs_three_servo_periods_and_the_six_dof_law(tmp
     (["controller.interrupt_us=7000", "controller.servo_period_us=994000",
       "sensor.cycle_us=10000"], "left of -0.1/Ts = -0.10 1/s"),
     (["controller.allow_unstable_design=1"], "must be true or false"),
+    (["=5"], "--set =5: the key is empty"),
+    (["nosuch.key=1"], "--set nosuch.key=1: nosuch: unknown key; allowed keys here: controller, "),
+    (["controller.wn_rad_s=5"], "--set controller.wn_rad_s=5: controller.wn_rad_s: give either "
+                                "wn_rad_s and zeta, or M_kg and B_N_s_per_m, not both"),
 ])
 def test_config_errors_exit_2_and_leave_no_output(tmp_path, capsys, overrides, message):
     out = tmp_path / "refused"
@@ -143,6 +151,9 @@ def test_config_errors_exit_2_and_leave_no_output(tmp_path, capsys, overrides, m
     assert main(args) == 2
     err = capsys.readouterr().err
     assert message in err
+    assert "np.float64" not in err
+    if message.startswith("--set"):            # the item is to blame, not the shipped file
+        assert "scenarios/plate-press.toml" not in err
     assert not out.exists()
 
 
@@ -169,3 +180,94 @@ def test_quick_demo_writes_the_report_with_every_figure(tmp_path):
         assert key in summary
     assert main(["demo", "--out", str(out), "--quick"]) == 2          # a second demo ...
     assert main(["demo", "--out", str(out), "--quick", "--overwrite"]) == 0   # ... replaces it
+
+
+def _wall_times(text: str) -> set[str]:
+    import re
+
+    return set(re.findall(r"([\d.]+) s wall", text))
+
+
+def test_a_sweep_prints_one_wall_time(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    assert main(["sweep", "plate-press", "--grid", "controller.K_N_per_m=200,400", "--set",
+                 "duration_s=0.3", "--executor", "serial", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    wall = json.loads((out / "sweep.json").read_text())["wall_s"]
+    assert _wall_times(printed) == {f"{wall:.1f}"}      # the table's note and the last line
+    assert printed.splitlines()[-1].endswith(f"and a folder per trial ({wall:.1f} s wall)")
+
+
+def test_the_refuel_sweep_runs_the_six_dof_law_and_says_so(tmp_path, capsys):
+    from forcer.organizer.sweep import default_overrides
+
+    assert default_overrides("refuel", {}) == (
+        ["task.law=six-dof"], ["every trial: task.law=six-dof (refuel's sweep default): the "
+                               "six-DOF law, realised by admittance; --set task.law=two-dof "
+                               "for the 2-DOF law"])
+    assert default_overrides("refuel", {"task.law": "--set task.law=two-dof"}) == (
+        [], ["--set task.law=two-dof, in place of refuel's sweep default task.law=six-dof"])
+    assert default_overrides("plate-press", {}) == ([], [])
+    out = tmp_path / "sweep"
+    assert main(["sweep", "refuel", "--trials", "1", "--seed", "3", "--executor", "serial",
+                 "--out", str(out)]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    note = "every trial: task.law=six-dof (refuel's sweep default): the six-DOF law"
+    assert printed[2].startswith(note)                  # at the start ...
+    assert load_run(out).tables[0]["notes"][0].startswith(note)    # ... and in the table
+    trial = load_run(out / "trial-0000")
+    assert trial.summary["law"] == "six-dof" and trial.record["overrides"][0] == "task.law=six-dof"
+
+
+def _quick_progress(monkeypatch):
+    """Progress lines from the first update on (a test's runs are short)."""
+    from forcer.organizer.progress import Progress
+
+    monkeypatch.setattr(Progress, "QUIET_S", 0.0)
+
+
+@pytest.mark.parametrize("law, name", [("two-dof", "2-DOF"), ("six-dof", "six-DOF")])
+def test_run_refuel_ends_with_its_verdict_and_the_seat_figures(tmp_path, capsys, monkeypatch,
+                                                                law, name):
+    from forcer.organizer.registry import DEFAULT_REGISTRY, judge
+
+    _quick_progress(monkeypatch)
+    out = tmp_path / "refuel"
+    assert main(["run", "refuel", "--out", str(out), "--set", f"task.law={law}"]) == 0
+    captured = capsys.readouterr()
+    saved = load_run(out)
+    c = saved.summary["criteria"]
+    last = captured.out.strip().splitlines()[-1]
+    # the registry's verdict, the report's words, and no other judgement
+    assert last == "verdict: " + judge(DEFAULT_REGISTRY.get("refuel"), saved, {}).line()
+    assert last.startswith(f"verdict: reproduced: seated under the {name} law: "
+                           f"{1000 * c['seated_depth_m']:.1f} mm deep against the "
+                           f"{1000 * c['seated_depth_required_m']:.1f} mm the latch needs, the "
+                           f"nozzle's axis {c['simulation']['axis_misalignment_deg']:.2f} deg "
+                           "off the bore's")
+    assert f"; peak |F_int| {c['peak_interface_force_N']:.1f} N, the JR3 at " in last
+    # the progress ends where the task did, inside the phases' allowance
+    ends = [line for line in captured.err.splitlines() if "simulated" in line]
+    assert ends[-1].startswith("refuel: done at ") and " s simulated of 104.0 allowed, " in ends[-1]
+
+
+def test_a_scenario_run_progress_ends_at_100_percent(tmp_path, capsys, monkeypatch):
+    _quick_progress(monkeypatch)
+    assert main(["run", "plate-press", "--out", str(tmp_path / "p"), "--set",
+                 "duration_s=0.3"]) == 0
+    captured = capsys.readouterr()
+    assert captured.err.splitlines()[-1].startswith(
+        "plate-press [duration_s=0.3]: 0.3 / 0.3 s simulated, 100 %, ")
+    assert captured.out.splitlines()[-1].startswith("verdict: ")
+
+
+def test_a_calibrated_run_says_how_its_simulated_time_splits(tmp_path, capsys):
+    assert main(["run", "stationary", "--out", str(tmp_path / "s"), "--set",
+                 "duration_s=0.5"]) == 0
+    line = capsys.readouterr().out.splitlines()[1]
+    summary = load_run(tmp_path / "s").summary
+    parts = summary["sequence_s"]
+    assert line.startswith(f"ran to the end after {summary['simulated_s']:.2f} s simulated: "
+                           f"calibration {parts['calibration']:.2f} s, move to start 4.51 s, "
+                           "test 0.50 s (")
+    assert sum(parts.values()) == pytest.approx(summary["simulated_s"])

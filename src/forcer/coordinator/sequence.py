@@ -48,13 +48,26 @@ class RunSequence:
         return np.deg2rad(READY_Q_DEG)
 
     def simulated_s(self, clock, settle_s: float = 0.5) -> float:
-        """The length of the whole sequence in simulated seconds (for progress)."""
+        """The length of the whole sequence in simulated seconds (for progress), in the whole
+        servo cycles the run counts (the calibration's: one reading per force period)."""
+        cycles = clock.servo_cycles(self.impedance_s)
+        if self.calibrate:
+            cycles += (clock.move_cycles(self.ready_move_s, settle_s)
+                       + self.calibration_samples * clock.force_servo_periods
+                       + clock.move_cycles(self.start_move_s, settle_s))
+        return cycles * clock.servo_period_s
+
+    def parts_s(self, clock, impedance_start_s: float, end_s: float,
+                settle_s: float = 0.5) -> dict:
+        """How a run of this sequence spent its simulated time, from where impedance control
+        began and where the run ended (s): under the thesis's sequence the calibration (the
+        move to the ready pose and the readings there), the move to the start pose and the
+        test (impedance control); a direct run is all test."""
         if not self.calibrate:
-            return self.impedance_s
-        calibration_s = (self.calibration_samples * clock.force_servo_periods
-                         * clock.servo_period_s)
-        return (self.ready_move_s + settle_s + calibration_s + self.start_move_s + settle_s
-                + self.impedance_s)
+            return {"test": end_s}
+        move = clock.move_cycles(self.start_move_s, settle_s) * clock.servo_period_s
+        return {"calibration": impedance_start_s - move, "move_to_start": move,
+                "test": end_s - impedance_start_s}
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from forcer.coordinator.history import write_json_atomic
-from forcer.errors import ConfigError, ForcerError, RenderingUnavailable
+from forcer.errors import ConfigError, ForcerError, RenderingUnavailable, SetError
 from forcer.task.refuel import PHASES, PortEstimate, RefuelConfig, RefuelTask
 
 __all__ = ["DESIGN_Q_DEG", "elevation_trials", "judge_seated", "refuel", "refuel_elevation",
@@ -51,7 +51,7 @@ DESIGN_Q_DEG = (0.0, -120.0, 0.0, 0.0, 0.0, 0.0)
 DESIGN_Q6_DEG = (0.0, -120.0, 20.0, 0.0, -20.0, 0.0)
 LAWS = {"two-dof": "refuel-2dof.toml", "six-dof": "refuel-6dof.toml",
         "six-dof-torque": "refuel-6dof-torque.toml"}
-TABLE_LAWS = ("two-dof", "six-dof")      # refuel-elevation's columns (issue 12, item 3)
+TABLE_LAWS = ("two-dof", "six-dof")      # refuel-elevation's columns, side by side
 DESIGN_DEPTH_M = 0.05
 START_ABOVE_M = 0.10          # the start pose: this far above the approach point
 JR3_LIMITS = (111.2, 111.2, 222.4, 8.473, 8.473, 8.473)      # Table 4.1: N, N m
@@ -75,44 +75,46 @@ def _split(overrides) -> tuple[list[str], dict, dict, str]:
     ``task.<field>`` goes to RefuelConfig, the ``task.<PORT_ERRORS key>`` to the true
     scene (the estimate stays the nominal installation), ``task.law`` picks the task file
     (two-dof: refuel-2dof.toml, six-dof: refuel-6dof.toml, the six-DOF law realised by
-    admittance; six-dof-torque: refuel-6dof-torque.toml, by torque)."""
-    import tomllib
+    admittance; six-dof-torque: refuel-6dof-torque.toml, by torque). Each ``task.`` item is
+    checked here (ConfigError naming the item)."""
+    from forcer.organizer.scenario import parse_override
 
     run, task, errors, law = [], {}, dict.fromkeys(PORT_ERRORS, 0.0), "two-dof"
     for item in overrides:
-        key, sep, text = item.partition("=")
-        if not sep:
-            raise ConfigError(f"--set {item!r}: expected key.path=value")
+        key, value = parse_override(item)
         if not key.startswith("task."):
             run.append(item)
             continue
-        try:
-            value = tomllib.loads(f"v = {text}")["v"]
-        except tomllib.TOMLDecodeError:
-            value = text
         name = key[len("task."):]
         if name == "law":
             if value not in LAWS:
-                raise ConfigError(f"task.law = {value!r} is not allowed; allowed: "
-                                  + ", ".join(LAWS))
+                raise SetError(item, f"task.law = {value!r} is not allowed; "
+                               "allowed: " + ", ".join(LAWS))
             law = value
         elif name in PORT_ERRORS:
             low, high = PORT_ERRORS[name]
             if isinstance(value, bool) or not isinstance(value, (int, float)) or \
                     not low <= value <= high:
-                raise ConfigError(f"task.{name} = {value!r} is not allowed; "
-                                  f"allowed: a number in [{low:g}, {high:g}]")
+                raise SetError(item, f"task.{name} = {value!r} is not allowed; "
+                               f"allowed: a number in [{low:g}, {high:g}]")
             errors[name] = float(value)
-        elif name.startswith("timeouts_s."):
-            task.setdefault("timeouts_s", {})[name.split(".", 1)[1]] = value
-        elif name in RefuelConfig.__dataclass_fields__:
-            task[name] = value
+        elif name.startswith("timeouts_s.") or name in RefuelConfig.__dataclass_fields__:
+            field = ({"timeouts_s": {name.split(".", 1)[1]: value}}
+                     if name.startswith("timeouts_s.") else {name: value})
+            try:
+                RefuelConfig(**field)                # the item on its own
+            except (ConfigError, TypeError) as exc:
+                raise SetError(item, str(exc)) from None
+            if "timeouts_s" in field:
+                task.setdefault("timeouts_s", {}).update(field["timeouts_s"])
+            else:
+                task.update(field)
         else:
-            raise ConfigError(f"unknown task key {key!r}; allowed: task.law, "
-                              + ", ".join(f"task.{n}" for n in PORT_ERRORS) + ", "
-                              "task.timeouts_s.<PHASE>, "
-                              + ", ".join(f"task.{n}" for n in RefuelConfig.__dataclass_fields__
-                                          if n != "timeouts_s"))
+            raise SetError(item, f"unknown task key {key!r}; allowed: task.law, "
+                           + ", ".join(f"task.{n}" for n in PORT_ERRORS) + ", "
+                           "task.timeouts_s.<PHASE>, "
+                           + ", ".join(f"task.{n}" for n in RefuelConfig.__dataclass_fields__
+                                       if n != "timeouts_s"))
     return run, task, errors, law
 
 
@@ -196,6 +198,11 @@ def refuel_setup(overrides=()):
                    "port_x_m": placed["port_x_m"] + errors["port_dx_m"],
                    "port_y_m": nominal.port_y_m + errors["port_dy_m"],
                    "height_m": placed["height_m"] + errors["port_dz_m"]}
+    try:                     # the port errors may take the true port out of the scene's ranges
+        Scene.make("uarrsi-mockup", **true_params)
+    except ConfigError as exc:
+        raise ConfigError(f"refuel: the true port, the estimate with {_errors_text(errors)}: "
+                          f"{exc}") from None
     start_deg = ", ".join(f"{v:.9g}" for v in np.degrees(start))
     scene_items = [f"plant.scene.{k}={v!r}" for k, v in true_params.items()]
     config = load_run_config(_scenario_path(law), [*run_overrides, *scene_items,
@@ -251,6 +258,8 @@ def refuel(out: Path, overrides, progress=None, video_frames: int = 80,
         stop = Stop("safety", f"{type(exc).__name__}: {exc}")
         servo.stop(stop.reason)
     wall_s = time.perf_counter() - wall
+    if progress is not None and truth["t"]:
+        progress(truth["t"][-1], total)          # where the task ended
     servo.history.close()
     servo.parallel.close()
     np.savez(out / "plant_truth.npz", **{k: np.array(v) for k, v in truth.items()})
@@ -453,22 +462,51 @@ def _errors_text(errors: dict) -> str:
 
 
 def refuel_verdict(run, others):
-    """Against the task's acceptance: "reproduced" when the nozzle is seated (poppet open,
-    latch engaged, within the JR3's limits, judged from the simulation), else "not
-    reproduced"."""
+    """Seated or not, and the seat's figures: the depth along the port's axis against the
+    depth the latch needs, the nozzle's axis against the bore's (the simulation's reading at
+    the latch), the peak interface force and the JR3's most loaded axis against its limit;
+    for a failure, the phase it ended in and why."""
     from forcer.organizer.registry import NOT, REPRODUCED, Verdict
 
     s = run.summary
     c = s["criteria"]
-    times = ", ".join(f"{k} {v:.1f} s" for k, v in s["phase_time_s"].items())
+    law = ("two-dof" if s["law"] != "six-dof" else
+           "six-dof-torque" if s["six_dof_realisation"] == "torque" else "six-dof")
+    abort, sim = s.get("abort"), c["simulation"]
+    depth = c["seated_depth_m"] if c["seated_depth_m"] is not None else (abort or {}).get(
+        "depth_m")
+    need = f" against the {1000 * c['seated_depth_required_m']:.1f} mm the latch needs"
+    seat = ["no depth in the port read" if depth is None else
+            f"{1000 * depth:.1f} mm deep{need}" if depth >= 0 else
+            f"{-1000 * depth:.1f} mm outside the port's mouth{need}"]
+    if sim is not None:
+        seat.append(f"the nozzle's axis {sim['axis_misalignment_deg']:.2f} deg off the bore's, "
+                    f"its tip {1000 * sim['radial_offset_m']:.1f} mm off the bore's axis")
+    if c["poppet_open"]:
+        seat.append(f"poppet opened at {c['poppet_opened_at_axial_force_N']:.1f} N")
+    if c["latch_engaged"]:
+        seat.append("latch engaged")
+    peaks, limits = c["peak_sensor_wrench"], c["jr3_limits"]
+    axis = max(peaks, key=lambda k: peaks[k] / limits[k])
+    name, unit = axis.split("_")
+    loads = (f"peak |F_int| {c['peak_interface_force_N']:.1f} N, the JR3 at "
+             f"{100 * peaks[axis] / limits[axis]:.0f} % of its {name} limit ({peaks[axis]:.3g} of "
+             f"{limits[axis]:g} {'N m' if unit == 'Nm' else 'N'})")
     if s["success"]:
-        text = (f"seated at {1000 * c['seated_depth_m']:.1f} mm, poppet opened at "
-                f"{c['poppet_opened_at_axial_force_N']:.1f} N, latch engaged; peak "
-                f"|F| {c['peak_interface_force_N']:.1f} N; {times}")
+        return Verdict(REPRODUCED, f"seated under the {LAW_NAMES[law]} law: {', '.join(seat)}; "
+                                   f"{loads}")
+    if abort:
+        why = f"ended in {abort['phase']}: {abort['reason']}"
+    elif not c["within_jr3_limits"]:
+        why = "over the JR3's limits"
     else:
-        abort = s.get("abort") or {}
-        text = f"not seated: {abort.get('phase')}: {abort.get('reason')}; {times}"
-    return Verdict(REPRODUCED if s["success"] else NOT, text)
+        flags = (("inside_bore", "outside the bore"), ("at_seated_depth", "short of the seated "
+                 "depth"), ("latch_engaged", "the latch joint not engaged"))
+        why = (f"ended in {s['timeline'][-1]['phase']}" if sim is None else
+               "the task finished, but the simulation has the nozzle "
+               + ", ".join(text for flag, text in flags if not sim[flag]))
+    return Verdict(NOT, f"not seated under the {LAW_NAMES[law]} law: {why}; {', '.join(seat)}; "
+                        f"{loads}")
 
 
 def refuel_headline(run, others) -> str:
@@ -528,8 +566,9 @@ def _table_settings(overrides) -> tuple[int, int, tuple, list[str]]:
         key, _, text = item.partition("=")
         if key in ("trials", "seed"):
             if not text.isdigit() or not (1 <= int(text) <= (1000 if key == "trials" else 10**6)):
-                raise ConfigError(f"refuel-elevation: {key} = {text!r} is not allowed; allowed: "
-                                  f"a whole number in [1, {1000 if key == 'trials' else 10**6}]")
+                raise SetError(item, f"refuel-elevation's {key} = {text!r} is not "
+                               "allowed; allowed: a whole number in "
+                               f"[1, {1000 if key == 'trials' else 10**6}]")
             trials, seed = (int(text), seed) if key == "trials" else (trials, int(text))
         elif key.strip() == "task.law":
             law = _split([item])[3]
@@ -635,11 +674,11 @@ def refuel_elevation_verdict(run, others):
              for law, by_angle in rates.items()]
     two = rates.get("two-dof")
     if two is None:
-        return Verdict(NOT, "; ".join(parts) + " (the acceptance asks the 2-DOF law for at "
-                       "least 90 % at 0 and 1 deg; it was not run)")
+        return Verdict(NOT, "; ".join(parts) + " (the target: the 2-DOF law at least 90 % at "
+                       "0 and 1 deg; it was not run)")
     ok = two.get("0", 0) >= 0.9 and two.get("1", 0) >= 0.9
     return Verdict(REPRODUCED if ok else NOT, "; ".join(parts)
-                   + " (the acceptance: the 2-DOF law at least 90 % at 0 and 1 deg)")
+                   + " (the target: the 2-DOF law at least 90 % at 0 and 1 deg)")
 
 
 def refuel_elevation_headline(run, others) -> str:

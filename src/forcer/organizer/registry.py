@@ -108,6 +108,9 @@ class Experiment:
             ("5.1 N"), from a loaded run (``others`` as for ``verdict``).
         sweep_headline: ``sweep_headline(run)`` -> Forcer's figure from a sweep of it (a
             loaded sweep folder); None: :func:`sweep_headline`, the trials' success count.
+        sweep_defaults: {override: what it sets, in words}: the overrides every trial of
+            ``forcer sweep NAME`` runs with unless its --set, --grid or --uniform give the
+            key (a sweep's defaults that differ from a single run's).
     """
 
     name: str
@@ -130,6 +133,7 @@ class Experiment:
     thesis_figure: str = ""
     headline: Callable | None = None
     sweep_headline: Callable | None = None
+    sweep_defaults: dict = field(default_factory=dict)
 
     def check_overrides(self, overrides) -> None:
         """ConfigError if ``overrides`` are given to an experiment that takes none, or are
@@ -248,12 +252,28 @@ class Registry:
         return self._entries.get(name)
 
     def resolve(self, name: str) -> Experiment:
-        """The entry called ``name``, or else a scenario file of the user's own (its loader
-        says if it is not one)."""
-        from pathlib import Path
+        """The entry called ``name``, or else a scenario file: a shipped one by its name, or a
+        file of the user's own (its loader says if it is not one). ConfigError when ``name``
+        is neither: a path (it ends in .toml or has a /) that is not there, or a name, with
+        every experiment and shipped scenario file and the closest of them."""
+        import difflib
+
+        from forcer.organizer.scenario import builtin_scenarios
 
         found = self.find(name)
-        return found if found is not None else Experiment(Path(name).stem, "", scenario=name)
+        if found is not None:
+            return found
+        shipped = builtin_scenarios()
+        if name in shipped or Path(name).exists():
+            return Experiment(Path(name).stem, "", scenario=name)
+        if name.endswith(".toml") or "/" in name:
+            raise ConfigError(f"{name}: no such file")
+        others = [n for n in shipped if n not in self]
+        closest = difflib.get_close_matches(name, self.names() + others, n=1)
+        raise ConfigError(f"no experiment or scenario file {name!r}; experiments: "
+                          + ", ".join(self.names())
+                          + (f"; other scenario files: {', '.join(others)}" if others else "")
+                          + (f"; did you mean {closest[0]!r}?" if closest else ""))
 
     def names(self) -> list[str]:
         return list(self._entries)
@@ -323,9 +343,26 @@ def _steady_press(run) -> str:
             f"predicted by {c['prediction']} ({100 * c['relative_difference']:+.1f} %)")
 
 
+def _steady(run, comparison: str = "steady press") -> bool:
+    """Whether ``comparison`` applies to ``run`` (a loaded run, or a RunResult):
+    :func:`forcer.organizer.results.comparison_applies`."""
+    from forcer.organizer.results import comparison_applies
+
+    config = run.config() if callable(run.config) else run.config
+    return comparison_applies(comparison, config, run.summary)
+
+
+def _not_steady(run) -> str:
+    if (run.summary or {}).get("stop") is not None:
+        return "no steady state to compare: the run did not reach its end"
+    return "no closed form to compare: the run is not a static press"
+
+
 def _press_within(tolerance: float):
     """A press's verdict: the steady force within ``tolerance`` of its law's closed form."""
     def verdict(run, others) -> Verdict:
+        if not _steady(run):
+            return Verdict(NOT, _not_steady(run))
         diff = (run.summary.get("contact") or {}).get("relative_difference")
         if diff is None:
             return Verdict(PARTLY, _steady_press(run) + "; this force term has no closed form")
@@ -334,12 +371,12 @@ def _press_within(tolerance: float):
 
 
 _plate_press = _press_within(0.05)
-_six_dof_press = _press_within(0.02)     # the acceptance for the six-DOF sign proof
+_six_dof_press = _press_within(0.02)     # the six-DOF sign proof's target: within 2 %
 
 
 def _six_dof_step(run, others) -> Verdict:
     """RMS deviation from the designed response below 2 % of the step, in position and in
-    orientation (the acceptance for the free-space steps at a 1 ms servo)."""
+    orientation (the target for the free-space steps at a 1 ms servo)."""
     step = run.summary.get("step")
     if not step:
         return Verdict(NOT, "no step response in the summary (not a six-dof step run)")
@@ -390,8 +427,10 @@ MISALIGNMENTS = {
 
 def _flat_moment(run, others) -> Verdict:
     """The moment on the face within 5 % of K_rot theta for the tool's end held flat on it
-    (the acceptance for the rotational press; the same target for the misalignment
-    test's restoring moment)."""
+    (the rotational press's target; the same for the misalignment test's restoring
+    moment)."""
+    if not _steady(run, "flat moment"):
+        return Verdict(NOT, _not_steady(run))
     m = (run.summary.get("contact") or {}).get("moment") or {}
     diff = m.get("relative_difference")
     if diff is None:
@@ -502,11 +541,14 @@ REFUEL = "forcer.organizer.refuel"
 FRICTION_ID = "forcer.organizer.friction_id"
 
 
-# forcer sweep refuel: the port pose errors of the task's acceptance (the boom's +-1 cm in each
-# horizontal axis and +-4 deg in elevation and azimuth), drawn uniformly per trial
+# forcer sweep refuel: the boom's port pose errors (+-1 cm in each horizontal axis, +-4 deg
+# in elevation and azimuth), drawn uniformly per trial, under the six-DOF law (the 2-DOF law
+# holds the nozzle in the arm's plane and seats few of these ports)
 REFUEL_SWEEP_DRAWS = {"task.port_dx_m": (-0.01, 0.01), "task.port_dy_m": (-0.01, 0.01),
                       "task.elevation_error_deg": (-4.0, 4.0),
                       "task.azimuth_error_deg": (-4.0, 4.0)}
+REFUEL_SWEEP_DEFAULTS = {"task.law=six-dof": "the six-DOF law, realised by admittance; "
+                                             "--set task.law=two-dof for the 2-DOF law"}
 
 
 def _lazy(function: str, module: str = "forcer.organizer.experiments") -> Callable:
@@ -573,7 +615,7 @@ DEFAULT_REGISTRY = Registry([
     Experiment("misalignment", "the tool's flat end pressed on a flat face tilted 4 and 2 deg "
                "under an untilted orientation set point: the restoring moment against K_rot "
                "times the tilt (not a thesis test)",
-               "(not a thesis test; the refuelling task's orientation compliance) "
+               "(not a thesis test; the orientation compliance the refuelling task needs) "
                "the tool seats flat on the face and presses the restoring moment K_rot alpha "
                "(within 5 %)",
                scenario="misalignment", verdict=_flat_moment,
@@ -709,7 +751,7 @@ DEFAULT_REGISTRY = Registry([
                run=_lazy("refuel", REFUEL), verdict=_lazy("refuel_verdict", REFUEL),
                validate=_lazy("refuel_setup", REFUEL), progress_unit="s simulated",
                demo=(DemoRun(cost_s=2.5),), in_quick_demo=False, lean_run=True,
-               sweep_draws=REFUEL_SWEEP_DRAWS,
+               sweep_draws=REFUEL_SWEEP_DRAWS, sweep_defaults=REFUEL_SWEEP_DEFAULTS,
                # the six-DOF law over drawn port errors, on a seed its settings were not
                # tuned on (docs/refuel.md)
                demo_sweep=DemoSweep(trials=6, full_trials=50, seed=7,
@@ -722,7 +764,7 @@ DEFAULT_REGISTRY = Registry([
     Experiment("refuel-elevation", "refuelling success against elevation error 0-4 deg, "
                "the 2-DOF and the six-DOF law side by side (--set trials=N seed=S)",
                "(not a thesis test) the rigid mock-up nozzle enters within about 1.8 deg; "
-               "the acceptance asks at least 90 % at 0 and 1 deg for the 2-DOF law",
+               "the target: at least 90 % at 0 and 1 deg for the 2-DOF law",
                run=_lazy("refuel_elevation", REFUEL),
                verdict=_lazy("refuel_elevation_verdict", REFUEL),
                validate=_lazy("validate_elevation", REFUEL), progress_unit="runs",

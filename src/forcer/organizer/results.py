@@ -271,9 +271,10 @@ CLOSED_FORMS = {"hogan": "K (x0 - x)", "thesis": "K (x0 - x) / (1 + 2 M / Lambda
                 "passive": "Lambda M^-1 K (x0 - x)", "stiffness": "K (x0 - x)"}
 
 
-def comparison_applies(comparison: str, config) -> bool:
+def comparison_applies(comparison: str, config, summary: dict | None = None) -> bool:
     """Whether one of the summary's closed-form comparisons means something for a run (its
-    RunConfig):
+    RunConfig, and its summary once it has run): the one definition the command line, the
+    verdicts and the report use.
 
     - "steady press": the steady contact force beside its law's closed form
       (``contact.predicted_normal_force_N``): a static press, a contact scene with a set point
@@ -282,9 +283,15 @@ def comparison_applies(comparison: str, config) -> bool:
     - "flat moment": the moment on the face beside K_rot theta for the tool's end held flat
       (``contact.moment``): a steady press under the six-dof law with a flat tool face
       (``plant.tool_face_half_width_m`` > 0).
+
+    With ``summary``, both also need the run to have a contact section and to have run to its
+    end: a run that stopped (a safety stop, an interruption) keeps its numbers over the window
+    before the stop, but its press had not reached a steady state there.
     """
     if comparison not in COMPARISONS:
         raise ResultsError(f"no comparison {comparison!r}; comparisons: {', '.join(COMPARISONS)}")
+    if summary is not None and (not summary.get("contact") or summary.get("stop") is not None):
+        return False
     press = (config.scene != "free-space" and config.trajectory in ("hold", "step")
              and config.force_term in CLOSED_FORMS)
     if comparison == "steady press":

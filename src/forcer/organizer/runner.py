@@ -33,7 +33,7 @@ from forcer.hardware.sim.faults import FaultyArm, FaultyParallel
 from forcer.hardware.sim.plant import MujocoPlant
 from forcer.hardware.sim.scenes import Scene
 from forcer.organizer.outdir import prepare_out_dir
-from forcer.organizer.results import summarize
+from forcer.organizer.results import impedance_rows, summarize
 from forcer.organizer.scenario import RunConfig
 from forcer.sensing.jr3 import JR3Defects
 from forcer.sensing.pipeline import ForcePipeline
@@ -116,8 +116,12 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
     start_q = sequence.start_q_rad
     clock = config.clock()
     if not model.within_limits(start_q):
-        raise ConfigError(f"{config.source}: trajectory.start_q_deg {list(config.start_q_deg)} "
-                          "is outside the joint ranges")
+        low, high = np.degrees(model.joint_limits_rad).T
+        j = int(np.argmax((start_q < model.joint_limits_rad[:, 0])
+                          | (start_q > model.joint_limits_rad[:, 1])))
+        raise ConfigError(f"{config.origin}: trajectory.start_q_deg: joint {j + 1} at "
+                          f"{config.start_q_deg[j]:g} deg is outside the joint ranges; allowed "
+                          f"for it: {low[j]:g} to {high[j]:g} deg")
     _check_sampled_design(config)
     seconds_per_set_point = (config.interpolations + 1) * clock.servo_period_s
     # the commanded velocity v0 of a path (the full and six-DOF laws use it, the simplified
@@ -131,9 +135,9 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
         angles = np.zeros((0, 2))
     else:
         angles = paths.validate_table(table, planar, model.joint_limits_rad, config.elbow,
-                                      source=f"{config.source}: trajectory")
+                                      source=f"{config.origin}: trajectory")
     paths.check_set_point_rates(table, angles, seconds_per_set_point,
-                                source=f"{config.source}: trajectory")
+                                source=f"{config.origin}: trajectory")
     spec = config.sensor_spec()                               # the one sensor description
     defects = JR3Defects(bias=config.sensor_bias,
                          noise_std=config.sensor_noise_counts * spec.count_size)
@@ -189,7 +193,7 @@ def _check_sampled_design(config: RunConfig) -> None:
         gains, axes = config.six_dof.gains, AXES
     design = check_design(gains.M, gains.B, gains.K, config.clock().servo_period_s, axes=axes)
     if design.warnings and not config.allow_unstable_design:
-        raise ConfigError(f"{config.source}: controller: M = {gains.M.tolist()} kg, "
+        raise ConfigError(f"{config.origin}: controller: M = {gains.M.tolist()} kg, "
                           f"B = {gains.B.tolist()} N s/m, K = {gains.K.tolist()} "
                           f"N/m at a {config.servo_period_us} us servo: "
                           f"{'; '.join(design.warnings)}; set "
@@ -205,7 +209,7 @@ def _check_start_clear(config: RunConfig, hardware: SimulatedArm) -> None:
     overlaps = hardware.plant.penetrations()
     if overlaps and overlaps[0][2] > START_PENETRATION_LIMIT_M:
         a, b, depth = overlaps[0]
-        raise ConfigError(f"{config.source}: at the start pose {a} is {1000 * depth:.1f} mm "
+        raise ConfigError(f"{config.origin}: at the start pose {a} is {1000 * depth:.1f} mm "
                           f"inside {b} (allowed: at most {1000 * START_PENETRATION_LIMIT_M:g} "
                           "mm); move the scene (plant.scene.height_m) or the start pose")
 
@@ -228,6 +232,11 @@ def execute(config: RunConfig, built: BuiltRun, out_dir: str | Path | None = Non
     stop = run_sequence(built.servo, built.sequence, built.interpolator)
     history = built.servo.history
     summary = summarize(config, history, stop, time.perf_counter() - wall)
+    impedance = impedance_rows(history)
+    if impedance is not None:          # where the simulated time went
+        clock = config.clock()
+        summary["sequence_s"] = built.sequence.parts_s(
+            clock, impedance.start * clock.servo_period_s, summary["simulated_s"])
     out = Path(out_dir) if out_dir is not None else None
     if out is not None:
         write_json_atomic(out / "summary.json", summary)
@@ -281,7 +290,10 @@ def run_experiment(experiment, out_dir: str | Path, overrides=(), progress=None,
     if experiment.scenario is not None:
         config = load_run_config(experiment.scenario, list(overrides))
         with progress(config.label, simulated_length_s(config)) as line:
-            run(config, out, progress=line.update, overwrite=overwrite)
+            summary = run(config, out, progress=line.update, overwrite=overwrite).summary
+            done = summary["simulated_s"]           # a run to the end: all of it, 100 %
+            line.update(done, total=done if summary["stop"] is None else None)
+            _end_progress(line, summary)
         if figures:
             write_figures(load_run(out))
     else:
@@ -289,7 +301,20 @@ def run_experiment(experiment, out_dir: str | Path, overrides=(), progress=None,
         with progress(experiment.name, 0.0, experiment.progress_unit) as line:
             lean = {"figures": False} if experiment.lean_run and not figures else {}
             experiment.run(out, list(overrides), line.update, **lean)
+            _end_progress(line, load_run(out).summary)
     return load_run(out)
+
+
+def _end_progress(line, summary: dict) -> None:
+    """The progress line's end: the stop that ended the run, or done (100 %, or done before
+    the total), with the wall time the summary gives (if it gives one)."""
+    stop = summary.get("stop")
+    wall_s = (summary.get("timing") or {}).get("wall_s")
+    if stop is None:
+        line.finish(wall_s)
+    else:
+        line.close(stop["reason"] if stop["kind"] == "interrupted"
+                   else f"stopped: {stop['reason']}", wall_s)
 
 
 _NOTED_SIGNAL: list[int | None] = [None]   # a pool worker's signal outside a run (note_interrupts)

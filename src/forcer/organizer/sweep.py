@@ -23,11 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
-from forcer.errors import ConfigError, ForcerError
+from forcer.errors import ConfigError, ForcerError, SetError
 
-__all__ = ["EXECUTORS", "Trial", "default_draws", "execute_trials", "finish_sweep",
-           "histogram_key", "parse_grid", "parse_uniform", "plan_trials", "run_guarded",
-           "run_sweep", "run_trial", "start_sweep"]
+__all__ = ["EXECUTORS", "Trial", "default_draws", "default_overrides", "execute_trials",
+           "finish_sweep", "histogram_key", "parse_grid", "parse_uniform", "plan_trials",
+           "run_guarded", "run_sweep", "run_trial", "start_sweep"]
 
 EXECUTORS = ("local", "serial", "ray")
 MAX_TRIALS = 10_000
@@ -184,27 +184,54 @@ def default_draws(name: str) -> list[str]:
             _experiment(name).sweep_draws.items()]
 
 
-def check_trials(name: str, planned: list[Trial]) -> None:
-    """Every trial's overrides, checked before any folder exists (ConfigError)."""
+def default_overrides(name: str, given: dict) -> tuple[list[str], list[str]]:
+    """The experiment's sweep defaults (its ``sweep_defaults``) whose keys are not in
+    ``given`` ({key: the --set, --grid or --uniform that gives it}), and a line on each
+    default: the one every trial runs with, or what replaces it."""
+    defaults, notes = [], []
+    for item, meaning in _experiment(name).sweep_defaults.items():
+        key = item.partition("=")[0]
+        if key in given:
+            notes.append(f"{given[key]}, in place of {name}'s sweep default {item}")
+        else:
+            defaults.append(item)
+            notes.append(f"every trial: {item} ({name}'s sweep default): {meaning}")
+    return defaults, notes
+
+
+def check_trials(name: str, planned: list[Trial], given: dict | None = None) -> None:
+    """Every trial's overrides, checked before any folder exists (ConfigError). ``given``
+    ({key: the --grid or --uniform that gives it}): a value refused is said to be that
+    option's, not a --set's."""
     from forcer.organizer.scenario import load_run_config
 
     experiment = _experiment(name)
     for trial in planned:
-        if experiment.scenario is not None:
-            load_run_config(experiment.scenario, list(trial.overrides))
-        else:
-            experiment.check_overrides(trial.overrides)
+        try:
+            if experiment.scenario is not None:
+                load_run_config(experiment.scenario, list(trial.overrides))
+            else:
+                experiment.check_overrides(trial.overrides)
+        except SetError as exc:
+            option = (given or {}).get(exc.item.partition("=")[0].strip(), "")
+            if not option.startswith(("--grid", "--uniform")):
+                raise
+            raise ConfigError(f"{option}: {exc.reason}") from None
 
 
-def start_sweep(name: str, out: Path, planned: list[Trial], executor: str) -> dict:
+def start_sweep(name: str, out: Path, planned: list[Trial], executor: str,
+                notes=()) -> dict:
     """Make the sweep folder ``out`` and write its plan (``sweep.json``); return the record
-    that :func:`finish_sweep` completes. ``executor``: what runs the trials, in words."""
+    that :func:`finish_sweep` completes. ``executor``: what runs the trials, in words;
+    ``notes``: lines for the table's notes (what every trial runs with, e.g.
+    :func:`default_overrides`'s)."""
     from forcer.coordinator.history import write_json_atomic
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     record = {"kind": "experiment", "name": f"sweep {name}", "experiment": name,
-              "executor": executor, "trials": [asdict(t) for t in planned]}
+              "executor": executor, "notes": list(notes),
+              "trials": [asdict(t) for t in planned]}
     write_json_atomic(out / "sweep.json", record)
     return record
 
@@ -224,15 +251,16 @@ def finish_sweep(out: Path, record: dict, outcomes: dict, wall_s: float) -> None
 
 def run_sweep(name: str, out: Path, planned: list[Trial], executor: str = "local",
               workers: int | None = None, address: str | None = None, progress=None,
-              keep_histories: bool = True) -> dict:
+              notes=(), keep_histories: bool = True) -> dict:
     """Run the planned trials of experiment ``name`` into ``out`` (an empty or new folder,
     see :func:`forcer.organizer.outdir.prepare_out_dir`) and write the sweep's results.
-    ``progress(done, total)`` is called as trials finish; ``keep_histories``: each trial
-    keeps its history (else only its outcome, config and summary). Returns the sweep
-    record."""
+    ``progress(done, total)`` is called as trials finish; ``notes``: see
+    :func:`start_sweep`; ``keep_histories``: each trial keeps its history (else only its
+    outcome, config and summary). Returns the sweep record, its ``wall_s`` the sweep's wall
+    time (the table's note gives it too)."""
     if executor not in EXECUTORS:
         raise ConfigError(f"executor {executor!r}; allowed: {', '.join(EXECUTORS)}")
-    record = start_sweep(name, out, planned, executor)
+    record = start_sweep(name, out, planned, executor, notes)
     outcomes: dict[int, dict] = {}
     wall = time.perf_counter()
     try:
@@ -362,6 +390,7 @@ def _write_results(out: Path, record: dict) -> None:
     if common:
         table.notes.append("every trial: " + ", ".join(
             f"{describe(c.split('=', 1)[0]).label} = {c.split('=', 1)[1]}" for c in common))
+    table.notes += record.get("notes", [])
     table.notes.append(f"{stopped} of {len(done)} trials ended on a stop; executor "
                        f"{record['executor']}, {record['wall_s']:.1f} s wall; each trial's "
                        "run is in its folder")
