@@ -24,6 +24,15 @@ STOP_OVERRIDES = ["duration_s=0.6", "controller.K_N_per_m=3000",
                   "trajectory.target_xz_m=[0.45212, -0.95]"]
 
 
+@pytest.fixture(autouse=True)
+def close_figures():
+    """The figures a test draws and inspects, closed after it (pyplot keeps them otherwise)."""
+    yield
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+
+
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     """Short runs of every kind the report must handle, by role."""

@@ -357,7 +357,7 @@ def _write_results(out: Path, record: dict) -> None:
     named by :func:`forcer.organizer.metrics.describe`."""
     from forcer.organizer.experiments import write_experiment
     from forcer.organizer.metrics import describe
-    from forcer.organizer.tables import Table
+    from forcer.organizer.tables import Table, format_cell
 
     done = [t for t in record["trials"] if t["outcome"] is not None]
     keys = [k for k in _HISTOGRAM_KEYS if any(k in t["outcome"]["numbers"] for t in done)]
@@ -387,10 +387,12 @@ def _write_results(out: Path, record: dict) -> None:
                   *(["yes" if o["numbers"].get("success") else "no", failure] if flag else []),
                   *(_shown(k, o["numbers"].get(k)) for k in keys))
     stopped = sum(1 for t in done if t["outcome"]["stop"] is not None)
-    if common:
-        table.notes.append("every trial: " + ", ".join(
-            f"{describe(c.split('=', 1)[0]).label} = {c.split('=', 1)[1]}" for c in common))
     table.notes += record.get("notes", [])
+    defaults = {d.partition("=")[0] for d in _experiment(record["experiment"]).sweep_defaults}
+    shared = [c.split("=", 1) for c in common if c.split("=", 1)[0] not in defaults]
+    if shared:
+        table.notes.append("every trial: " + ", ".join(
+            f"{describe(k).label} = {format_cell(_shown(k, v))}" for k, v in shared))
     table.notes.append(f"{stopped} of {len(done)} trials ended on a stop; executor "
                        f"{record['executor']}, {record['wall_s']:.1f} s wall; each trial's "
                        "run is in its folder")
