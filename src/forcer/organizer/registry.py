@@ -568,6 +568,143 @@ def _press_figure(runs, out):
 
 
 DEFAULT_REGISTRY = Registry([
+    Experiment("force-accuracy", "thesis Table 5.2: force-sensing accuracy, ready-pose and "
+               "multi-pose calibration, and which defect explains it",
+               "Table 5.2: errors up to about 4-6 N and 1.5 N m where joints 4 and 6 moved, "
+               "blamed on encoder calibration",
+               run=_lazy("force_accuracy"),
+               verdict=_lazy("force_accuracy_verdict"),
+               demo=(DemoRun(cost_s=0.5),), progress_unit="steps", takes_overrides=False,
+               what="Table 5.2: force-sensing accuracy",
+               thesis_figure="errors up to 4-6 N and 1.5 N m",
+               headline=_lazy("force_accuracy_headline")),
+    Experiment("timing", "thesis Table 5.3 on this machine: the servo cycle piece by piece",
+               "Table 5.3: 9.85 ms per servo cycle on the PDP-11/73 (law 7.50, interpolation "
+               "0.70, force 1.40, overhead 0.25 ms)",
+               run=_lazy("timing"),
+               verdict=_lazy("timing_verdict"),
+               demo=(DemoRun(cost_s=12.0),), in_quick_demo=False, progress_unit="steps",
+               takes_overrides=False, what="Table 5.3: the servo cycle's time",
+               thesis_figure="9.85 ms per cycle (PDP-11/73)", headline=_lazy("timing_headline")),
+    Experiment("stationary", "thesis Table 5.4: the stationary test",
+               "tracked well but for a 1.5 cm jump in X (stiction) and a 0.5 cm start-up jump, "
+               "left uncorrected (section 5.3.1.1)", scenario="stationary",
+               verdict=_stationary, demo=(DemoRun(),), what="Table 5.4: stationary test",
+               thesis_figure="a 1.5 cm jump in X, left uncorrected",
+               headline=_largest_errors_headline),
+    Experiment("linear", "thesis Table 5.5: the linear test in free space",
+               "tracking errors up to 2.7 cm in X and 6.8 cm in Z mid-way; stick-slip pauses "
+               "(section 5.3.1.2)", scenario="linear", verdict=_linear, demo=(DemoRun(),),
+               what="Table 5.5: linear test", thesis_figure="errors up to 2.7 cm (X), 6.8 cm (Z)",
+               headline=_largest_errors_headline),
+    Experiment("circular", "thesis Table 5.6: the circle in free space",
+               "oscillates about the path, lags it, and runs displaced slightly left of (-X) "
+               "and above (+Z) it; stick-slip stops (section 5.3.1.3)", scenario="circular",
+               verdict=_circular, demo=(DemoRun(),), what="Table 5.6: circular test",
+               thesis_figure="displaced left of and above the path",
+               headline=_circular_headline),
+    Experiment("velocity-effects", "thesis Table 5.7: the linear test at 4 interpolations",
+               "4 interpolations (faster) against 19: faster motion tracks worse (Table 5.7)",
+               scenario="velocity-effects", verdict=_velocity, demo=(DemoRun(),),
+               what="Table 5.7: velocity effects",
+               thesis_figure="4 interpolations (faster) track worse than 19",
+               headline=_velocity_headline),
+    Experiment("compliance-active", "thesis section 5.4.1: active compliance on the stiff "
+               "plate along the circle of Table 5.6",
+               "active compliance: mean normal force 2-3 N, peaks 13 N, about 1/3 of the "
+               "passive (section 5.4)", scenario="compliance-active", verdict=_compliance,
+               demo=(DemoRun(title=FORCE_TERM_TITLES["hogan"]),
+                     DemoRun("thesis-law", ("controller.force_term=thesis",),
+                             FORCE_TERM_TITLES["thesis"])),
+               what="Section 5.4.1: active compliance",
+               thesis_figure="2-3 N in contact, about 1/3 of the passive",
+               headline=_compliance_headline),
+    Experiment("compliance-passive", "thesis section 5.4.2: passive compliance (force terms "
+               "removed) on the same plate",
+               "passive compliance (joint-5 PD only): about 10 N normal, 4 N tangential "
+               "(section 5.4.2)", scenario="compliance-passive", verdict=_passive,
+               demo=(DemoRun(),), what="Section 5.4.2: passive compliance",
+               thesis_figure="about 10 N normal, 4 N tangential", headline=_passive_headline),
+    Experiment("compliance-active-within-limits", "section 5.4.1 with the plate 6 cm lower, so "
+               "the JR3 stays within its limits", "active compliance within the sensor's "
+               "limits (section 5.4.1)", scenario="compliance-active-within-limits",
+               verdict=_compliance, what="Section 5.4.1 within the JR3's limits",
+               thesis_figure="2-3 N in contact, about 1/3 of the passive",
+               headline=_compliance_headline),
+    Experiment("velocity-term", "the linear test at 4 and 19 interpolations with and without "
+               "the commanded-velocity term, on the stiction plant and a frictionless one",
+               "recommendation: add the commanded-velocity term (section 6.2)",
+               run=_lazy("velocity_term"), verdict=_lazy("velocity_term_verdict"),
+               demo=(DemoRun(cost_s=4.0),), in_quick_demo=False,
+               what="Recommendation: the commanded-velocity term",
+               thesis_figure="recommended (section 6.2); target: the lag removed",
+               headline=_lazy("velocity_term_headline")),
+    Experiment("sample-time", "compliance-active at a 14 and a 7 ms servo (10 ms JR3) and at "
+               "1 ms with a 1 ms sensor, and the six-DOF law at 1 ms",
+               "recommendation: a shorter sample time (a separate force processor, chapter 6)",
+               run=_lazy("sample_time"), verdict=_lazy("sample_time_verdict"),
+               validate=_lazy("sample_time_configs"), demo=(DemoRun(cost_s=7.0),),
+               in_quick_demo=False, what="Recommendation: a shorter sample time",
+               thesis_figure="recommended (chapter 6); target: less force ripple",
+               headline=_lazy("sample_time_headline")),
+    Experiment("friction-id", "friction and gravity identified on the corke-1994 stiction "
+               "plant: velocity sweeps, breakaway ramps, a quasi-static pose sweep",
+               "recommendation: 'a statistical study of the PUMA arm' to re-evaluate Coulomb "
+               "and viscous friction and estimate stiction (section 6.2)",
+               run=_lazy("friction_id", FRICTION_ID),
+               verdict=_lazy("friction_id_verdict", FRICTION_ID),
+               demo=(DemoRun(cost_s=20.0),), in_quick_demo=False, progress_unit="steps",
+               takes_overrides=False, what="Recommendation: friction identification",
+               thesis_figure="recommended (section 6.2); target: within 10 %",
+               headline=_lazy("friction_id_headline", FRICTION_ID)),
+    Experiment("friction-compensation", "stationary, linear and circular tests before and "
+               "after compensation with the identified friction (stiction) and gravity, and "
+               "with the friction observer",
+               "recommendation: compensate the identified friction, stiction included, to "
+               "remove the stick-slip and the uncorrected errors (sections 5.3.1, 6.2)",
+               run=_lazy("friction_compensation", FRICTION_ID),
+               verdict=_lazy("friction_compensation_verdict", FRICTION_ID),
+               validate=_lazy("identification_folder", FRICTION_ID),
+               # the demo's friction-id run has identified already: its files are used
+               demo=(DemoRun(overrides=("identification={demo}/friction-id",), cost_s=10.0,
+                             needs=("friction-id",)),),
+               in_quick_demo=False, progress_unit="runs",
+               what="Recommendation: friction compensation",
+               thesis_figure="recommended (sections 5.3.1, 6.2); target: the stationary "
+                             "error within 1 mm of the frictionless plant's",
+               headline=_lazy("friction_compensation_headline", FRICTION_ID)),
+    Experiment("refuel", "the refuelling task on the UARRSI mock-up, 2-DOF law (--set "
+               "task.law=six-dof: the six-DOF law): approach, contact, slide, insert, push, "
+               "latch, disconnect, retract",
+               "(not a thesis test; the demonstration section 6.2 proposes) the nozzle seated "
+               "in the port, the poppet open and the latch engaged, within the JR3's limits",
+               run=_lazy("refuel", REFUEL), verdict=_lazy("refuel_verdict", REFUEL),
+               validate=_lazy("refuel_setup", REFUEL), progress_unit="s simulated",
+               demo=(DemoRun(cost_s=2.5),), in_quick_demo=False, lean_run=True,
+               sweep_draws=REFUEL_SWEEP_DRAWS, sweep_defaults=REFUEL_SWEEP_DEFAULTS,
+               # the six-DOF law over drawn port errors, on a seed its settings were not
+               # tuned on (docs/refuel.md)
+               demo_sweep=DemoSweep(trials=6, full_trials=50, seed=7,
+                                    overrides=("task.law=six-dof",)),
+               what="The refuelling task",
+               thesis_figure="(the project's demonstration) seated, poppet open, latch "
+                             "engaged, within the JR3's limits",
+               headline=_lazy("refuel_headline", REFUEL),
+               sweep_headline=_lazy("refuel_sweep_headline", REFUEL)),
+    Experiment("refuel-elevation", "refuelling success against elevation error 0-4 deg, "
+               "the 2-DOF and the six-DOF law side by side (--set trials=N seed=S)",
+               "(not a thesis test) the rigid mock-up nozzle enters within about 1.8 deg; "
+               "the target: at least 90 % at 0 and 1 deg for the 2-DOF law",
+               run=_lazy("refuel_elevation", REFUEL),
+               verdict=_lazy("refuel_elevation_verdict", REFUEL),
+               validate=_lazy("validate_elevation", REFUEL), progress_unit="runs",
+               # the demo's table: one trial per angle and law (10 runs); forcer demo --full
+               # makes the whole table (ten trials each)
+               demo=(DemoRun(overrides=("trials=1",), title="one trial per angle and law",
+                             full_overrides=("trials=10",), cost_s=24.0),),
+               in_quick_demo=False, what="Refuelling against elevation error",
+               thesis_figure="(the project's target) the 2-DOF law 90 % at 0 and 1 deg",
+               headline=_lazy("refuel_elevation_headline", REFUEL)),
     Experiment("plate-press", "the sign proof: a static press on the stiff plate under Hogan's "
                "law, the thesis's printed term and the passive law (not a thesis test)",
                "(not a thesis test) Hogan's law gives K d, the printed term "
@@ -638,141 +775,4 @@ DEFAULT_REGISTRY = Registry([
                in_quick_demo=False, what="Six-DOF steps at a 1 ms servo",
                thesis_figure="(not a thesis test) RMS deviation below 2 % of the step",
                headline=_step_headline),
-    Experiment("compliance-active", "thesis section 5.4.1: active compliance on the stiff "
-               "plate along the circle of Table 5.6",
-               "active compliance: mean normal force 2-3 N, peaks 13 N, about 1/3 of the "
-               "passive (section 5.4)", scenario="compliance-active", verdict=_compliance,
-               demo=(DemoRun(title=FORCE_TERM_TITLES["hogan"]),
-                     DemoRun("thesis-law", ("controller.force_term=thesis",),
-                             FORCE_TERM_TITLES["thesis"])),
-               what="Section 5.4.1: active compliance",
-               thesis_figure="2-3 N in contact, about 1/3 of the passive",
-               headline=_compliance_headline),
-    Experiment("compliance-passive", "thesis section 5.4.2: passive compliance (force terms "
-               "removed) on the same plate",
-               "passive compliance (joint-5 PD only): about 10 N normal, 4 N tangential "
-               "(section 5.4.2)", scenario="compliance-passive", verdict=_passive,
-               demo=(DemoRun(),), what="Section 5.4.2: passive compliance",
-               thesis_figure="about 10 N normal, 4 N tangential", headline=_passive_headline),
-    Experiment("compliance-active-within-limits", "section 5.4.1 with the plate 6 cm lower, so "
-               "the JR3 stays within its limits", "active compliance within the sensor's "
-               "limits (section 5.4.1)", scenario="compliance-active-within-limits",
-               verdict=_compliance, what="Section 5.4.1 within the JR3's limits",
-               thesis_figure="2-3 N in contact, about 1/3 of the passive",
-               headline=_compliance_headline),
-    Experiment("linear", "thesis Table 5.5: the linear test in free space",
-               "tracking errors up to 2.7 cm in X and 6.8 cm in Z mid-way; stick-slip pauses "
-               "(section 5.3.1.2)", scenario="linear", verdict=_linear, demo=(DemoRun(),),
-               what="Table 5.5: linear test", thesis_figure="errors up to 2.7 cm (X), 6.8 cm (Z)",
-               headline=_largest_errors_headline),
-    Experiment("circular", "thesis Table 5.6: the circle in free space",
-               "oscillates about the path, lags it, and runs displaced slightly left of (-X) "
-               "and above (+Z) it; stick-slip stops (section 5.3.1.3)", scenario="circular",
-               verdict=_circular, demo=(DemoRun(),), what="Table 5.6: circular test",
-               thesis_figure="displaced left of and above the path",
-               headline=_circular_headline),
-    Experiment("stationary", "thesis Table 5.4: the stationary test",
-               "tracked well but for a 1.5 cm jump in X (stiction) and a 0.5 cm start-up jump, "
-               "left uncorrected (section 5.3.1.1)", scenario="stationary",
-               verdict=_stationary, demo=(DemoRun(),), what="Table 5.4: stationary test",
-               thesis_figure="a 1.5 cm jump in X, left uncorrected",
-               headline=_largest_errors_headline),
-    Experiment("velocity-effects", "thesis Table 5.7: the linear test at 4 interpolations",
-               "4 interpolations (faster) against 19: faster motion tracks worse (Table 5.7)",
-               scenario="velocity-effects", verdict=_velocity, demo=(DemoRun(),),
-               what="Table 5.7: velocity effects",
-               thesis_figure="4 interpolations (faster) track worse than 19",
-               headline=_velocity_headline),
-    Experiment("velocity-term", "the linear test at 4 and 19 interpolations with and without "
-               "the commanded-velocity term, on the stiction plant and a frictionless one",
-               "recommendation: add the commanded-velocity term (section 6.2)",
-               run=_lazy("velocity_term"), verdict=_lazy("velocity_term_verdict"),
-               demo=(DemoRun(cost_s=4.0),), in_quick_demo=False,
-               what="Recommendation: the commanded-velocity term",
-               thesis_figure="recommended (section 6.2); target: the lag removed",
-               headline=_lazy("velocity_term_headline")),
-    Experiment("force-accuracy", "thesis Table 5.2: force-sensing accuracy, ready-pose and "
-               "multi-pose calibration, and which defect explains it",
-               "Table 5.2: errors up to about 4-6 N and 1.5 N m where joints 4 and 6 moved, "
-               "blamed on encoder calibration",
-               run=_lazy("force_accuracy"),
-               verdict=_lazy("force_accuracy_verdict"),
-               demo=(DemoRun(cost_s=0.5),), progress_unit="steps", takes_overrides=False,
-               what="Table 5.2: force-sensing accuracy",
-               thesis_figure="errors up to 4-6 N and 1.5 N m",
-               headline=_lazy("force_accuracy_headline")),
-    Experiment("timing", "thesis Table 5.3 on this machine: the servo cycle piece by piece",
-               "Table 5.3: 9.85 ms per servo cycle on the PDP-11/73 (law 7.50, interpolation "
-               "0.70, force 1.40, overhead 0.25 ms)",
-               run=_lazy("timing"),
-               verdict=_lazy("timing_verdict"),
-               demo=(DemoRun(cost_s=12.0),), in_quick_demo=False, progress_unit="steps",
-               takes_overrides=False, what="Table 5.3: the servo cycle's time",
-               thesis_figure="9.85 ms per cycle (PDP-11/73)", headline=_lazy("timing_headline")),
-    Experiment("sample-time", "compliance-active at a 14 and a 7 ms servo (10 ms JR3) and at "
-               "1 ms with a 1 ms sensor, and the six-DOF law at 1 ms",
-               "recommendation: a shorter sample time (a separate force processor, chapter 6)",
-               run=_lazy("sample_time"), verdict=_lazy("sample_time_verdict"),
-               validate=_lazy("sample_time_configs"), demo=(DemoRun(cost_s=7.0),),
-               in_quick_demo=False, what="Recommendation: a shorter sample time",
-               thesis_figure="recommended (chapter 6); target: less force ripple",
-               headline=_lazy("sample_time_headline")),
-    Experiment("friction-id", "friction and gravity identified on the corke-1994 stiction "
-               "plant: velocity sweeps, breakaway ramps, a quasi-static pose sweep",
-               "recommendation: 'a statistical study of the PUMA arm' to re-evaluate Coulomb "
-               "and viscous friction and estimate stiction (section 6.2)",
-               run=_lazy("friction_id", FRICTION_ID),
-               verdict=_lazy("friction_id_verdict", FRICTION_ID),
-               demo=(DemoRun(cost_s=20.0),), in_quick_demo=False, progress_unit="steps",
-               takes_overrides=False, what="Recommendation: friction identification",
-               thesis_figure="recommended (section 6.2); target: within 10 %",
-               headline=_lazy("friction_id_headline", FRICTION_ID)),
-    Experiment("friction-compensation", "stationary, linear and circular tests before and "
-               "after compensation with the identified friction (stiction) and gravity, and "
-               "with the friction observer",
-               "recommendation: compensate the identified friction, stiction included, to "
-               "remove the stick-slip and the uncorrected errors (sections 5.3.1, 6.2)",
-               run=_lazy("friction_compensation", FRICTION_ID),
-               verdict=_lazy("friction_compensation_verdict", FRICTION_ID),
-               validate=_lazy("identification_folder", FRICTION_ID),
-               # the demo's friction-id run has identified already: its files are used
-               demo=(DemoRun(overrides=("identification={demo}/friction-id",), cost_s=10.0,
-                             needs=("friction-id",)),),
-               in_quick_demo=False, progress_unit="runs",
-               what="Recommendation: friction compensation",
-               thesis_figure="recommended (sections 5.3.1, 6.2); target: the stationary "
-                             "error within 1 mm of the frictionless plant's",
-               headline=_lazy("friction_compensation_headline", FRICTION_ID)),
-    Experiment("refuel", "the refuelling task on the UARRSI mock-up, 2-DOF law (--set "
-               "task.law=six-dof: the six-DOF law): approach, contact, slide, insert, push, "
-               "latch, disconnect, retract",
-               "(not a thesis test; the demonstration section 6.2 proposes) the nozzle seated "
-               "in the port, the poppet open and the latch engaged, within the JR3's limits",
-               run=_lazy("refuel", REFUEL), verdict=_lazy("refuel_verdict", REFUEL),
-               validate=_lazy("refuel_setup", REFUEL), progress_unit="s simulated",
-               demo=(DemoRun(cost_s=2.5),), in_quick_demo=False, lean_run=True,
-               sweep_draws=REFUEL_SWEEP_DRAWS, sweep_defaults=REFUEL_SWEEP_DEFAULTS,
-               # the six-DOF law over drawn port errors, on a seed its settings were not
-               # tuned on (docs/refuel.md)
-               demo_sweep=DemoSweep(trials=6, full_trials=50, seed=7,
-                                    overrides=("task.law=six-dof",)),
-               what="The refuelling task",
-               thesis_figure="(the project's demonstration) seated, poppet open, latch "
-                             "engaged, within the JR3's limits",
-               headline=_lazy("refuel_headline", REFUEL),
-               sweep_headline=_lazy("refuel_sweep_headline", REFUEL)),
-    Experiment("refuel-elevation", "refuelling success against elevation error 0-4 deg, "
-               "the 2-DOF and the six-DOF law side by side (--set trials=N seed=S)",
-               "(not a thesis test) the rigid mock-up nozzle enters within about 1.8 deg; "
-               "the target: at least 90 % at 0 and 1 deg for the 2-DOF law",
-               run=_lazy("refuel_elevation", REFUEL),
-               verdict=_lazy("refuel_elevation_verdict", REFUEL),
-               validate=_lazy("validate_elevation", REFUEL), progress_unit="runs",
-               # the demo's table: one trial per angle and law (10 runs); forcer demo --full
-               # makes the whole table (ten trials each)
-               demo=(DemoRun(overrides=("trials=1",), title="one trial per angle and law",
-                             full_overrides=("trials=10",), cost_s=24.0),),
-               in_quick_demo=False, what="Refuelling against elevation error",
-               thesis_figure="(the project's target) the 2-DOF law 90 % at 0 and 1 deg",
-               headline=_lazy("refuel_elevation_headline", REFUEL)),
 ])
