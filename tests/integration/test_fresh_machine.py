@@ -79,8 +79,10 @@ def test_the_first_command_works_on_a_fresh_machine_without_offscreen_rendering(
     assert "refuel.gif left out: offscreen rendering is not available" in done.stderr
     assert folder_mb(out) <= DEMO_MB
     page = (out / "report.html").read_text()
-    assert "refuel.gif left out: offscreen rendering is not available" in page
-    assert "install Debian&#x27;s libosmesa6" in page or "install Debian's libosmesa6" in page
+    # said where the video would be, not only in the folded summary
+    note = re.search(r'<p class="missing">(refuel\.gif left out: offscreen rendering is not '
+                     r'available[^<]*)</p>', page)
+    assert note and "libosmesa6" in note.group(1)
     assert (out / "sweep-refuel" / "sweep.json").is_file()
     assert not (out / "refuel" / "refuel.gif").exists()
     assert "open " in done.stdout and "report.html" in done.stdout.splitlines()[-1]

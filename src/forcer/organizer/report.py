@@ -73,6 +73,7 @@ p.verdict{padding:4px 8px;border-left:6px solid #888}p.reproduced{border-color:#
 p.partly-reproduced{border-color:#d90}p.not-reproduced{border-color:#c22}
 .stop{padding:4px 8px;background:#fde8e8;border:1px solid #c22}
 .note{font-size:0.9em;color:#555}
+.missing{padding:4px 8px;border:1px dashed #999;color:#444}
 nav.toc{font-size:0.9em}nav.toc ul{columns:3;margin:0.3em 0;padding-left:1.2em}
 details{margin:0.6em 0}summary{cursor:pointer;color:#444}
 """
@@ -280,6 +281,8 @@ def _run_parts(run: LoadedRun, registry: Registry, verdict) -> list[_Part]:
                                              else len(order), f.name))
     for png in figures:
         parts.append(_Part("figure", _caption(run, heading, png), png=png))
+    for note in (run.summary or {}).get("figure_notes", []):     # a figure that is not there
+        parts.append(_Part("p", note, css="missing"))
     return parts
 
 
