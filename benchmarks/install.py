@@ -2,8 +2,8 @@
 virtual environment (it compiles the servo core, cpp/), then ``pip install -e ".[test]"``
 after it (the test extras: it must reuse the module built by the first install). Prints each
 install's wall time, the peak memory of its whole process tree (pip, CMake, every compiler
-at once: the sum of their resident sets, sampled every 50 ms) and the number of C++ files it
-compiled. Goals: the first install at most 120 s and 1.5 GB on a quiet 2-core machine; the
+at once: the sum of their proportional set sizes, sampled every 50 ms) and the number of C++
+files it compiled. Goals: the first install at most 120 s and 1.5 GB on a quiet 2-core machine; the
 second compiles nothing.
 
     python3 benchmarks/install.py [--source DIR] [--no-cache] [--keep DIR]
@@ -42,15 +42,17 @@ def _children() -> dict[int, list[int]]:
     return tree
 
 
-def _tree_rss_mb(root: int) -> float:
-    """The resident memory of ``root`` and all its descendants, MB."""
+def _tree_memory_mb(root: int) -> float:
+    """The memory of ``root`` and all its descendants, MB: the sum of their proportional set
+    sizes (Pss: a page shared by n processes counts 1/n in each, so the sum is the memory the
+    tree holds)."""
     tree, total, todo = _children(), 0, [root]
     while todo:
         pid = todo.pop()
         todo += tree.get(pid, [])
         try:
-            for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-                if line.startswith("VmRSS:"):
+            for line in Path(f"/proc/{pid}/smaps_rollup").read_text().splitlines():
+                if line.startswith("Pss:"):
                     total += int(line.split()[1])
         except OSError:
             pass
@@ -67,7 +69,7 @@ def timed_install(python: str, target: str, env: dict, log: Path) -> tuple[float
 
         def sample() -> None:
             while not done.wait(0.05):
-                peak[0] = max(peak[0], _tree_rss_mb(child.pid))
+                peak[0] = max(peak[0], _tree_memory_mb(child.pid))
         sampler = threading.Thread(target=sample, daemon=True)
         sampler.start()
         code = child.wait()

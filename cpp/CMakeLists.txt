@@ -85,6 +85,11 @@ else()
   # installed as site-packages/forcer/_core*.so beside site-packages/cmeel.prefix
   set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/../cmeel.prefix/lib"
                                          BUILD_WITH_INSTALL_RPATH ON)
+  # the module's own files compile one at a time (Ninja): rigid_body.cpp parses Pinocchio
+  # (1.0 GB) and six_dof.cpp Eigen's eigensolver (0.75 GB), too much memory side by side;
+  # nanobind's files compile beside them on the other core
+  set_property(GLOBAL APPEND PROPERTY JOB_POOLS forcer_core=1)
+  set_target_properties(_core PROPERTIES JOB_POOL_COMPILE forcer_core)
   target_link_options(_core PRIVATE "-Wl,--version-script=${CMAKE_CURRENT_SOURCE_DIR}/exports.map")
   set_target_properties(_core PROPERTIES LINK_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/exports.map")
   # into the cache once built (copied, then renamed: never a half-written module there)
