@@ -85,3 +85,36 @@ def test_ctrl_c_in_a_parallel_table_keeps_what_finished(tmp_path):
     assert any(saved.stop["reason"] in note for note in saved.tables[0]["notes"])
     stops = [load_run(folder.parent).stop for folder in out.glob("*/summary.json")]
     assert any(s is not None and s["kind"] == "interrupted" for s in stops)  # in flight
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_stopped_demo_stops_its_workers_and_reports_what_ran(tmp_path, signum, code):
+    """Ctrl-C reaches the demo and its pool workers (a terminal signals the whole group);
+    SIGTERM reaches the demo alone, which passes it on to its workers. Either way the runs in
+    flight stop at their next servo cycle or step, nothing more starts, and the report of
+    what ran is written: exit 128 + the signal, no traceback, within seconds."""
+    out = tmp_path / "demo"
+    child = subprocess.Popen([sys.executable, "-m", "forcer", "demo", "--out", str(out)],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             start_new_session=True,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.monotonic() + 120
+    while not (out / "friction-id" / "identified.toml").exists() and \
+            not list(out.glob("refuel-elevation/*/summary.json")):
+        assert time.monotonic() < deadline and child.poll() is None
+        time.sleep(0.1)
+    if signum == signal.SIGINT:
+        os.killpg(child.pid, signum)
+    else:
+        child.send_signal(signum)
+    sent = time.monotonic()
+    stdout, stderr = child.communicate(timeout=120)
+    assert child.returncode == code, stderr[-2000:]
+    assert time.monotonic() - sent < 30
+    assert "Traceback" not in stderr
+    assert "jobs did not run; the report shows what ran" in stdout
+    page = (out / "report.html").read_text()
+    assert "interrupted" in page
+    ran = [line for line in stdout.splitlines() if line.startswith("[")]
+    assert 1 <= len(ran) < 33

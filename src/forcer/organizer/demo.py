@@ -108,6 +108,7 @@ def _run_job(item: DemoItem, out: str) -> dict:
     return what the demo's lines need: stop, simulated seconds, wall time; a trial returns its
     sweep outcome. Forcer's own errors become a stop, never a dead demo."""
     from forcer.errors import ForcerError
+    from forcer.organizer.results import load_run
     from forcer.organizer.runner import run_experiment
     from forcer.organizer.sweep import run_guarded
 
@@ -122,6 +123,10 @@ def _run_job(item: DemoItem, out: str) -> dict:
     except ForcerError as exc:
         return {"stop": {"kind": "error", "reason": f"{type(exc).__name__}: {exc}",
                          "signal": None}, "wall_s": time.perf_counter() - wall}
+    except KeyboardInterrupt:            # an experiment that saved what ran, then passed it on
+        stop = (load_run(folder).stop if Path(folder, "summary.json").is_file() else None) or {
+            "kind": "interrupted", "reason": "interrupted", "signal": None}
+        return {"stop": stop, "wall_s": time.perf_counter() - wall}
     simulated = (saved.summary or {}).get("simulated_s") if saved.kind == "scenario" else None
     return {"stop": saved.stop, "simulated_s": simulated, "wall_s": time.perf_counter() - wall}
 
@@ -257,8 +262,11 @@ def run_demo(out_dir: str | Path = "forcer-demo", quick: bool = False, echo=prin
                 outcomes[item.sweep][item.trial.index] = result["outcome"]
             if stop is not None and stop["kind"] == "interrupted" and interrupted is None:
                 interrupted = Stop("interrupted", stop["reason"], stop.get("signal"))
-    if outer.reason is not None:         # the demo's own signal names the interruption
-        interrupted = Stop("interrupted", f"interrupted by {outer.reason}", outer.signal)
+        if outer.reason is not None:     # the demo's own signal names the interruption
+            interrupted = Stop("interrupted", f"interrupted by {outer.reason}", outer.signal)
+        if interrupted is not None:
+            line.close(f"{interrupted.reason}: {len(plan) - finished} of {len(plan)} jobs "
+                       "did not run")
     for name, record in sweeps.items():
         finish_sweep(out / name, record, outcomes[name], time.perf_counter() - start)
     ran = {item.folder.split("/")[0] for item in plan if (out / item.folder).is_dir()}
@@ -280,4 +288,7 @@ class _Silent:
         return False
 
     def update(self, done, total=None):
+        pass
+
+    def close(self, final_note=None, wall_s=None):
         pass

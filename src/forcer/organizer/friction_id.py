@@ -101,12 +101,15 @@ class IdentifiedFriction:
 
 
 class _Driver:
-    """Joint PD on the arm, one interrupt per cycle, every command logged."""
+    """Joint PD on the arm, one interrupt per cycle, every command logged; a stop asked for
+    (``stop_request``, a :class:`~forcer.coordinator.safety.StopRequest`) raises Interrupted at
+    the next cycle."""
 
-    def __init__(self, arm, model: Puma560, wn_rad_s: float) -> None:
+    def __init__(self, arm, model: Puma560, wn_rad_s: float, stop_request=None) -> None:
         from forcer.control.joint_pd import JMIN_KG_M2
 
         self.arm, self.motors = arm, model.motors
+        self.stop_request = stop_request
         self.dt = arm.interrupt_period_us * 1e-6
         self.kp = JMIN_KG_M2 * wn_rad_s**2
         self.kv = 2.0 * JMIN_KG_M2 * wn_rad_s
@@ -118,6 +121,8 @@ class _Driver:
     def cycle(self, q_ref, qd_ref, torque_override=None):
         """One cycle: measure, PD towards (q_ref, qd_ref), override joints given as
         {joint: torque}, send. Returns (q measured, torque sent)."""
+        if self.stop_request is not None:
+            self.stop_request.check()
         q = self.arm.read_encoders()
         self.qd += 0.5 * ((q - self.q_prev) / self.dt - self.qd)
         self.q_prev = q
@@ -261,12 +266,14 @@ def _gravity_sweep(drv: _Driver, sweeps, settings: FrictionIdSettings):
 
 
 def identify(arm, model: Puma560, settings: FrictionIdSettings | None = None,
-             gravity: bool = True, joints=range(6), progress=None) -> IdentifiedFriction:
+             gravity: bool = True, joints=range(6), progress=None,
+             stop_request=None) -> IdentifiedFriction:
     """Run the identification on ``arm`` (any ArmInterface) with ``model`` (the controller's:
     its motor constants turn currents into torques, its gravity is the fit's prior).
-    ``progress(done, total)`` counts the steps (one per joint, one for the gravity sweep)."""
+    ``progress(done, total)`` counts the steps (one per joint, one for the gravity sweep);
+    ``stop_request``: Interrupted at the next cycle once a stop is asked for."""
     settings = settings or FrictionIdSettings()
-    drv = _Driver(arm, model, settings.pd_wn_rad_s)
+    drv = _Driver(arm, model, settings.pd_wn_rad_s, stop_request)
     joints = list(joints)
     total = len(joints) + (1 if gravity else 0)
     sweeps, breakaway, points, ramps = [None] * 6, [None] * 6, [None] * 6, [None] * 6
@@ -382,10 +389,11 @@ def _compare(found: IdentifiedFriction, configured) -> list:
     return rows
 
 
-def run_identification(out: Path, progress=None):
+def run_identification(out: Path, progress=None, stop_request=None):
     """Identify on the corke-1994 stiction plant with the thesis controller set; write
     ``identified.toml`` (friction and gravity) and ``identified-friction.toml`` (friction
-    only) into ``out``. Returns (found, residuals, wall seconds)."""
+    only) into ``out``. Returns (found, residuals, wall seconds); Interrupted once
+    ``stop_request`` asks for a stop."""
     import time
 
     from forcer.hardware.sim.arm import SimulatedArm
@@ -394,7 +402,7 @@ def run_identification(out: Path, progress=None):
     prior = Puma560.from_preset(CONTROLLER_SET)
     arm = SimulatedArm.build(plant_set=PLANT_SET, payload="thesis", friction="stiction",
                              q0=np.deg2rad(_READY_DEG), with_sensor=False)   # encoders only
-    found = identify(arm, prior, progress=progress)
+    found = identify(arm, prior, progress=progress, stop_request=stop_request)
     out.mkdir(parents=True, exist_ok=True)
     params, residuals = identified_parameters(prior, found)
     write_parameters(params, out / "identified.toml",
@@ -411,12 +419,22 @@ def run_identification(out: Path, progress=None):
 def friction_id(out: Path, overrides, progress=None) -> dict:
     """``forcer run friction-id``: identify, compare with the plant's parameter set, write the
     parameter files, the tables and the torque-velocity figure."""
+    from forcer.coordinator.safety import StopRequest
+    from forcer.coordinator.sequence import Stop
+    from forcer.errors import Interrupted
     from forcer.model.friction import FrictionModel
     from forcer.model.parameters import load_parameters, preset_path
     from forcer.organizer.experiments import write_experiment
+    from forcer.organizer.runner import handle_signals
     from forcer.organizer.tables import Table
 
-    found, residuals, wall = run_identification(out, progress)
+    stop_request = StopRequest()                 # Ctrl-C / SIGTERM: stop at the next cycle
+    try:
+        with handle_signals(stop_request):
+            found, residuals, wall = run_identification(out, progress, stop_request)
+    except Interrupted as exc:
+        return write_experiment(out, {"name": "friction-id"}, [],
+                                stop=Stop("interrupted", str(exc), exc.signal))
     configured = FrictionModel.from_parameters(load_parameters(preset_path(PLANT_SET)))
     rows = _compare(found, configured)
     table = Table("Identified friction (joint side; +- the fit's standard error, breakaway: "
@@ -584,13 +602,23 @@ def friction_compensation(out: Path, overrides, progress=None) -> dict:
     friction (stiction included) and gravity; the before/after table and figure."""
     import json
 
+    from forcer.coordinator.safety import StopRequest
+    from forcer.coordinator.sequence import Stop
+    from forcer.errors import Interrupted
     from forcer.organizer.experiments import write_experiment
-    from forcer.organizer.runner import run
+    from forcer.organizer.runner import handle_signals, run
     from forcer.organizer.tables import Table
 
     source = identification_folder(overrides)
     if source is None:
-        found, residuals, wall = run_identification(out / "identification")
+        stop_request = StopRequest()             # Ctrl-C / SIGTERM: stop at the next cycle
+        try:
+            with handle_signals(stop_request):
+                found, residuals, wall = run_identification(out / "identification", None,
+                                                            stop_request)
+        except Interrupted as exc:
+            return write_experiment(out, {"name": "friction-compensation"}, [],
+                                    stop=Stop("interrupted", str(exc), exc.signal))
         identified = out / "identification"
     else:
         found_summary = json.loads((source / "summary.json").read_text())
@@ -609,6 +637,9 @@ def friction_compensation(out: Path, overrides, progress=None) -> dict:
         for case in COMPENSATION_CASES:
             config = compensation_case(scenario, case, identified)
             result = run(config, None)
+            if result.stop is not None and result.stop.kind == "interrupted":
+                return write_experiment(out, {"name": "friction-compensation",
+                                              "cases": results}, [table], stop=result.stop)
             m = tracking_and_pauses(config, result.history)
             m["stopped"] = result.stop_reason
             results[f"{scenario}: {case}"] = m

@@ -317,7 +317,8 @@ def _end_progress(line, summary: dict) -> None:
                    else f"stopped: {stop['reason']}", wall_s)
 
 
-_NOTED_SIGNAL: list[int | None] = [None]   # a pool worker's signal outside a run (note_interrupts)
+_NOTED_SIGNAL: list[int | None] = [None]   # a signal a pool worker got (note_interrupts)
+_POOL_WORKER = [False]                     # this process is a pool worker
 _SIGNAL_NAMES = {signal.SIGINT: "Ctrl-C (SIGINT)", signal.SIGTERM: "SIGTERM"}
 
 
@@ -325,11 +326,18 @@ def note_interrupts() -> None:
     """A pool worker's initializer: a Ctrl-C or SIGTERM that reaches the worker outside a run
     (setting one up, or saving one) is kept instead of raised or ending the worker, so every
     trial a worker has begun returns an outcome; the next :func:`handle_signals` block stops
-    its run at the first servo cycle for it."""
-    def handler(signum, frame):
+    its run at the first servo cycle for it. One that reaches it during a run stops that run
+    and is kept the same way: a worker told to stop stays stopped."""
+    def note(signum, frame):
         _NOTED_SIGNAL[0] = signum
+    _POOL_WORKER[0] = True
     for s in _SIGNAL_NAMES:
-        signal.signal(s, handler)
+        signal.signal(s, note)
+
+
+def noted_signal() -> int | None:
+    """The signal a pool worker noted (:func:`note_interrupts`), or None."""
+    return _NOTED_SIGNAL[0]
 
 
 @contextlib.contextmanager
@@ -349,6 +357,8 @@ def handle_signals(stop_request: StopRequest):
         if signum == signal.SIGINT and stop_request.reason is not None:
             raise KeyboardInterrupt
         stop_request.request(names[signum], signum)
+        if _POOL_WORKER[0]:          # a pool worker: its later runs stop at once too
+            _NOTED_SIGNAL[0] = signum
 
     previous = {s: signal.signal(s, handler) for s in names}
     try:

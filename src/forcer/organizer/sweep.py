@@ -299,7 +299,7 @@ def _execute(jobs, executor: str, workers: int | None, address: str | None):
         import os
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        from forcer.organizer.runner import note_interrupts
+        from forcer.organizer.runner import note_interrupts, noted_signal
 
         n = workers or os.cpu_count() or 1
         with ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"),
@@ -310,6 +310,8 @@ def _execute(jobs, executor: str, workers: int | None, address: str | None):
                 for future in as_completed(futures):
                     seen.add(future)
                     yield futures[future], future.result()
+                    if noted_signal() is not None:      # this process is a pool worker
+                        raise KeyboardInterrupt         # told to stop: no more trials
             except BaseException as exc:
                 # Ctrl-C (or an error): no new trials; the running ones finish and are kept
                 pool.shutdown(wait=True, cancel_futures=True)
