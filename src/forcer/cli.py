@@ -12,7 +12,7 @@ from forcer import __version__
 
 SUBCOMMANDS = {
     "demo": "the main job: the thesis's experiments in simulation and the report "
-            "(./forcer-demo/report.html, about 5 minutes)",
+            "(./forcer-demo/report.html, about a minute on 2 cores)",
     "report": "an HTML and Markdown report from saved run folders",
     "model": "summarise a PUMA 560 parameter set beside the thesis's figures",
     "accuracy": "the force-sensing accuracy test of thesis Table 5.2, and what explains it",

@@ -276,7 +276,9 @@ def run_demo(out_dir: str | Path = "forcer-demo", quick: bool = False, echo=prin
         echo(f"{interrupted.reason}: {len(plan) - finished} of {len(plan)} jobs did not run; "
              "the report shows what ran", flush=True)
     html_path, md_path = write_report(folders, out, registry)
-    echo(f"done in {time.perf_counter() - start:.0f} s: {html_path} and {md_path}")
+    size_mb = sum(p.stat().st_size for p in out.rglob("*") if p.is_file()) / 1e6
+    echo(f"done in {time.perf_counter() - start:.0f} s, {size_mb:.0f} MB in {out}: {html_path} "
+         f"and {md_path}")
     return DemoResult(html_path, folders, interrupted)
 
 
