@@ -116,7 +116,7 @@ def _run_job(item: DemoItem, out: str) -> dict:
     overrides = [o.replace("{demo}", str(Path(out).resolve())) for o in item.overrides]
     wall = time.perf_counter()
     if item.sweep:
-        outcome = run_guarded(item.experiment, item.overrides, folder, keep_history=False)
+        outcome = run_guarded(item.experiment, overrides, folder, keep_history=False)
         return {"stop": outcome["stop"], "outcome": outcome, "wall_s": time.perf_counter() - wall}
     try:
         saved = run_experiment(DEFAULT_REGISTRY.get(item.experiment), folder, overrides)
@@ -159,8 +159,8 @@ def _worker_start(pids) -> None:
 
 def _execute(plan: list[DemoItem], out: Path, workers: int, outer: StopRequest):
     """Yield (item, result) as jobs finish. At most ``workers`` jobs run at once; a free
-    worker takes the longest job whose needs have finished (a job whose need did not run is
-    skipped). Once ``outer`` asks for a stop, no job starts and the running ones are asked
+    worker takes the longest job whose needs have finished (whatever their outcome: a job
+    whose need failed says why itself). Once ``outer`` asks for a stop, no job starts and the running ones are asked
     to stop (SIGTERM to each worker: its run stops at the next servo cycle and is saved; a
     terminal's Ctrl-C has reached the workers already, and a second stop request changes
     nothing)."""
@@ -275,14 +275,31 @@ def run_demo(out_dir: str | Path = "forcer-demo", quick: bool = False, echo=prin
     if interrupted is not None:
         echo(f"{interrupted.reason}: {len(plan) - finished} of {len(plan)} jobs did not run; "
              "the report shows what ran", flush=True)
-    html_path, md_path = write_report(folders, out, registry)
+    html_path, md_path = write_report(folders, out, registry, _about(plan, quick, full))
     size_mb = sum(p.stat().st_size for p in out.rglob("*") if p.is_file()) / 1e6
     echo(f"done in {time.perf_counter() - start:.0f} s, {size_mb:.0f} MB in {out}: {html_path} "
          f"and {md_path}")
     return DemoResult(html_path, folders, interrupted)
 
 
+def _about(plan: list[DemoItem], quick: bool, full: bool) -> str:
+    """The report's line on which version of the demo ran."""
+    if quick:
+        return "Made by forcer demo --quick: short runs, a smoke test, not the results."
+    trials: dict[str, int] = {}
+    for item in plan:
+        if item.sweep:
+            trials[item.sweep] = trials.get(item.sweep, 0) + 1
+    sweeps = "".join(f"; {name}: {n} trials" for name, n in trials.items())
+    if full:
+        return f"Made by forcer demo --full, the longer versions{sweeps}."
+    return (f"Made by forcer demo{sweeps}; forcer demo --full runs the longer versions (more "
+            "sweep trials, the whole elevation table).")
+
+
 class _Silent:
+    """The progress line when no one asked for one."""
+
     def __enter__(self):
         return self
 

@@ -100,7 +100,8 @@ def anchor(name: str) -> str:
     return re.sub(r"[^a-z0-9 _-]", "", name.lower()).replace(" ", "-")
 
 
-def write_report(folders, out_dir, registry: Registry = DEFAULT_REGISTRY) -> tuple[Path, Path]:
+def write_report(folders, out_dir, registry: Registry = DEFAULT_REGISTRY,
+                 about: str = "") -> tuple[Path, Path]:
     """Write report.html and report.md into ``out_dir`` from the given run folders.
 
     Args:
@@ -108,6 +109,7 @@ def write_report(folders, out_dir, registry: Registry = DEFAULT_REGISTRY) -> tup
             them.
         out_dir: where the report goes; group figures go to ``out_dir/figures/``.
         registry: the experiments (findings, verdicts, headline figures, group figures).
+        about: a line on what made these runs, under the title (the demo: which version).
 
     Returns:
         (html path, markdown path).
@@ -129,7 +131,7 @@ def write_report(folders, out_dir, registry: Registry = DEFAULT_REGISTRY) -> tup
     parts = [_Part("h1", "Forcer report"),
              _Part("p", f"Forcer's numbers beside the thesis's: {len(runs)} run(s) of "
                         f"{len(groups)} experiment(s). The headline first, then one section "
-                        "per experiment.", css="note")]
+                        "per experiment." + (f" {about}" if about else ""), css="note")]
     headline = _headline(runs, registry, verdicts, others)
     if headline.rows:
         parts.append(_Part("table", table=headline, css="headline"))
