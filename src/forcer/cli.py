@@ -308,20 +308,36 @@ def _build_arm(preset: str, file: str | None, payload: str):
     return Puma560.from_preset(preset, payload=payload_arg)
 
 
+def _quiet_when_closed(*args, **kwargs) -> None:
+    """print, falling silent once the reader has gone (``forcer demo | head``): the demo
+    goes on and writes its report; its lines are only progress."""
+    if _STDOUT_CLOSED[0]:
+        return
+    try:
+        print(*args, **kwargs)
+    except BrokenPipeError:
+        import os
+
+        _STDOUT_CLOSED[0] = True
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+
+
+_STDOUT_CLOSED = [False]
+
+
 def _demo(args, registry) -> tuple[str, int]:
+    from forcer.errors import ConfigError
     from forcer.organizer.demo import run_demo
     from forcer.organizer.outdir import check_out_dir
-
-    from forcer.errors import ConfigError
 
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers {args.workers}: allowed at least 1")
     if args.quick and args.full:
         raise ConfigError("--quick and --full: give one of them")
     out = check_out_dir(args.out, args.overwrite)
-    print(f"forcer {__version__} demo: the thesis's experiments in simulation -> {out}/",
-          flush=True)
-    result = run_demo(out, quick=args.quick, echo=print, registry=registry,
+    _quiet_when_closed(f"forcer {__version__} demo: the thesis's experiments in simulation -> "
+                       f"{out}/", flush=True)
+    result = run_demo(out, quick=args.quick, echo=_quiet_when_closed, registry=registry,
                       overwrite=args.overwrite, progress=_progress, full=args.full,
                       workers=args.workers)
     if result.interrupted is not None:

@@ -271,3 +271,16 @@ def test_a_calibrated_run_says_how_its_simulated_time_splits(tmp_path, capsys):
                            f"calibration {parts['calibration']:.2f} s, move to start 4.51 s, "
                            "test 0.50 s (")
     assert sum(parts.values()) == pytest.approx(summary["simulated_s"])
+
+
+@pytest.mark.slow
+def test_a_demo_piped_into_head_goes_on_and_writes_its_report(tmp_path):
+    """The reader goes away after one line (forcer demo | head -1): the demo falls silent,
+    finishes its runs and writes the report."""
+    out = tmp_path / "demo"
+    child = subprocess.Popen([sys.executable, "-m", "forcer", "demo", "--quick", "--out",
+                              str(out)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+    assert child.stdout.readline().startswith(b"forcer ")
+    child.stdout.close()
+    assert child.wait(timeout=300) == 0
+    assert (out / "report.html").is_file() and (out / "stationary" / "summary.json").is_file()
