@@ -23,7 +23,7 @@ from loop import CASES, LOOPS, loop_ratio
 
 import numpy as np
 
-from forcer.organizer.timing import (_recorded_chunk, measure_compiled_cycle,
+from forcer.experiments.timing import (_recorded_chunk, measure_compiled_cycle,
                                      measure_compiled_six_dof_cycle, measure_servo_timing,
                                      measure_six_dof_cycle, measure_six_dof_law, median_us,
                                      timing_table)

@@ -1,5 +1,5 @@
 """Soak: an hour of simulated time at a 1 ms servo on the plate, pressing and lifting off every
-8 s (forcer.organizer.soak), through the normal runner, so the history streams to disk
+8 s (forcer.experiments.soak), through the normal runner, so the history streams to disk
 (3.6 million rows). Reports the resident memory at 1, 10 and 60 simulated minutes (goal: flat
 within 10 % from 10 to 60 min), the disk the run folder took, and the drift checks (time base,
 interpolation index, history length, lift-off, press force first against last).
@@ -22,7 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from forcer.organizer.soak import drift_checks, run_soak
+from forcer.experiments.soak import drift_checks, run_soak
 
 MARKS_MIN = (1, 10, 60)
 FLAT = 0.10                   # peak at 60 min at most 10 % above the peak at 10 min

@@ -6,7 +6,7 @@ import time
 
 import mujoco
 
-from forcer.organizer.timing import median_us
+from forcer.experiments.timing import median_us
 
 __all__ = ["bare_steps_per_s", "median_us", "print_table"]
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from forcer.model.puma560 import Puma560
-from forcer.organizer.friction_id import (compensation_case, identified_parameters,
+from forcer.experiments.friction import (compensation_case, identified_parameters,
                                           run_identification, tracking_and_pauses)
 
 

@@ -9,7 +9,7 @@ import pytest
 
 from forcer.hardware.sim.geometry import NOZZLE_CLEARANCE_M   # first: it picks OSMesa
 from forcer.hardware.sim.scenes import latch_engaged, port_geometry
-from forcer.organizer.refuel import refuel
+from forcer.experiments.refuel import refuel
 from forcer.organizer.results import load_run
 from forcer.organizer.runner import plant_of
 
@@ -68,7 +68,7 @@ def test_two_dof_refuel_seats_the_nozzle_and_engages_the_latch(tmp_path):
     # the video of the run renders offscreen (shortened: 4 frames)
     from PIL import Image
 
-    from forcer.organizer.refuel import write_video
+    from forcer.experiments.refuel import write_video
 
     with Image.open(write_video(tmp_path, max_frames=4)) as gif:
         assert gif.n_frames == 4 and gif.size == (480, 360)

@@ -286,7 +286,7 @@ def test_histograms_count_whole_trials(tmp_path):
 
 
 def test_speed_ups_below_one_are_written_as_slower():
-    from forcer.organizer.timing import speed_up_text
+    from forcer.experiments.timing import speed_up_text
 
     assert [speed_up_text(v) for v in (0.79, 1.0, 2.54, 103.2, None)] == [
         "0.79x (slower)", "1.0x", "2.5x", "103x", "n/a"]

@@ -3,7 +3,7 @@ memory): pressing on the plate and lifting off 15 times at a 1 ms servo, nothing
 
 import pytest
 
-from forcer.organizer.soak import drift_checks, run_soak
+from forcer.experiments.soak import drift_checks, run_soak
 
 
 @pytest.mark.slow

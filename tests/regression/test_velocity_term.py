@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from forcer.errors import ConfigError
-from forcer.organizer.experiments import _path_speed_m_s
+from forcer.experiments.velocity_term import _path_speed_m_s
 from forcer.organizer.runner import run
 from forcer.organizer.scenario import load_run_config
 

@@ -35,7 +35,7 @@ def test_partial_timeouts_keep_the_other_phases_defaults():
 
 
 def test_overrides_are_checked_before_anything_runs():
-    from forcer.organizer.refuel import refuel_setup
+    from forcer.experiments.refuel import refuel_setup
 
     with pytest.raises(ConfigError, match="task.elevation_error_deg"):
         refuel_setup(["task.elevation_error_deg=20"])
@@ -60,7 +60,7 @@ def test_port_estimate_directions():
 
 def test_the_true_port_takes_the_pose_errors_and_the_estimate_stays_nominal():
     from forcer.hardware.sim.scenes import Scene, port_geometry
-    from forcer.organizer.refuel import refuel_setup
+    from forcer.experiments.refuel import refuel_setup
 
     config, _, port, nominal, *_ = refuel_setup(
         ["task.law=six-dof", "task.azimuth_error_deg=3", "task.port_dy_m=0.01",
@@ -87,7 +87,7 @@ def test_the_task_layer_imports_neither_mujoco_nor_the_hardware_level():
 
 
 def test_elevation_table_draws_depend_on_the_seed_and_trial_only():
-    from forcer.organizer.refuel import ELEVATION_ERRORS_DEG, elevation_trials
+    from forcer.experiments.refuel import ELEVATION_ERRORS_DEG, elevation_trials
 
     a, b = elevation_trials(1, 3), elevation_trials(1, 3)
     assert a == b and len(a) == 3 * len(ELEVATION_ERRORS_DEG)
@@ -96,12 +96,12 @@ def test_elevation_table_draws_depend_on_the_seed_and_trial_only():
     assert all(t == trial0[0] for t in trial0)
     assert elevation_trials(2, 3) != a
     with pytest.raises(ConfigError, match="trials"):
-        from forcer.organizer.refuel import validate_elevation
+        from forcer.experiments.refuel import validate_elevation
 
         validate_elevation(["trials=0"])
     with pytest.raises(ConfigError, match=r"task.port_dy_m = 0.5 is not allowed; allowed: "
                                           r"a number in \[-0.02, 0.02\]"):
-        from forcer.organizer.refuel import refuel_setup
+        from forcer.experiments.refuel import refuel_setup
 
         refuel_setup(["task.port_dy_m=0.5"])
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from forcer.control.trajectory import load_set_points_csv
-from forcer.organizer.soak import PRESS_M, drift_checks, soak_config
+from forcer.experiments.soak import PRESS_M, drift_checks, soak_config
 from forcer.errors import ConfigError
 
 

@@ -244,7 +244,7 @@ def run_demo(out_dir: str | Path = "forcer-demo", quick: bool = False, echo=prin
         if item.sweep and item.sweep not in sweeps:
             sweeps[item.sweep] = start_sweep(
                 item.experiment, out / item.sweep,
-                [i.trial for i in plan if i.sweep == item.sweep], f"the demo's pool")
+                [i.trial for i in plan if i.sweep == item.sweep], "the demo's pool")
     outcomes: dict[str, dict] = {name: {} for name in sweeps}
     interrupted, finished = None, 0
     outer = StopRequest()                # Ctrl-C or SIGTERM: stop the runs, skip the rest

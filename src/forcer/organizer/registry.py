@@ -537,8 +537,11 @@ def _velocity_headline(run, others) -> str:
             f"{_cm(slow, 'tracking_z_rms_m'):.1f} cm at 19")
 
 
-REFUEL = "forcer.organizer.refuel"
-FRICTION_ID = "forcer.organizer.friction_id"
+# the modules of the experiments that are more than one closed-loop run (forcer.experiments)
+ACCURACY, TIMING = "forcer.experiments.accuracy", "forcer.experiments.timing"
+SAMPLE_TIME, VELOCITY_TERM = "forcer.experiments.sample_time", "forcer.experiments.velocity_term"
+REFUEL = "forcer.experiments.refuel"
+FRICTION_ID = "forcer.experiments.friction"
 
 
 # forcer sweep refuel: the boom's port pose errors (+-1 cm in each horizontal axis, +-4 deg
@@ -551,7 +554,7 @@ REFUEL_SWEEP_DEFAULTS = {"task.law=six-dof": "the six-DOF law, realised by admit
                                              "--set task.law=two-dof for the 2-DOF law"}
 
 
-def _lazy(function: str, module: str = "forcer.organizer.experiments") -> Callable:
+def _lazy(function: str, module: str) -> Callable:
     """``<module>.<function>``, imported when called (keeps ``forcer list`` fast)."""
     def call(*args, **kwargs):
         import importlib
@@ -572,20 +575,20 @@ DEFAULT_REGISTRY = Registry([
                "multi-pose calibration, and which defect explains it",
                "Table 5.2: errors up to about 4-6 N and 1.5 N m where joints 4 and 6 moved, "
                "blamed on encoder calibration",
-               run=_lazy("force_accuracy"),
-               verdict=_lazy("force_accuracy_verdict"),
+               run=_lazy("force_accuracy", ACCURACY),
+               verdict=_lazy("force_accuracy_verdict", ACCURACY),
                demo=(DemoRun(cost_s=0.5),), progress_unit="steps", takes_overrides=False,
                what="Table 5.2: force-sensing accuracy",
                thesis_figure="errors up to 4-6 N and 1.5 N m",
-               headline=_lazy("force_accuracy_headline")),
+               headline=_lazy("force_accuracy_headline", ACCURACY)),
     Experiment("timing", "thesis Table 5.3 on this machine: the servo cycle piece by piece",
                "Table 5.3: 9.85 ms per servo cycle on the PDP-11/73 (law 7.50, interpolation "
                "0.70, force 1.40, overhead 0.25 ms)",
-               run=_lazy("timing"),
-               verdict=_lazy("timing_verdict"),
+               run=_lazy("timing", TIMING),
+               verdict=_lazy("timing_verdict", TIMING),
                demo=(DemoRun(cost_s=12.0),), in_quick_demo=False, progress_unit="steps",
                takes_overrides=False, what="Table 5.3: the servo cycle's time",
-               thesis_figure="9.85 ms per cycle (PDP-11/73)", headline=_lazy("timing_headline")),
+               thesis_figure="9.85 ms per cycle (PDP-11/73)", headline=_lazy("timing_headline", TIMING)),
     Experiment("stationary", "thesis Table 5.4: the stationary test",
                "tracked well but for a 1.5 cm jump in X (stiction) and a 0.5 cm start-up jump, "
                "left uncorrected (section 5.3.1.1)", scenario="stationary",
@@ -634,19 +637,19 @@ DEFAULT_REGISTRY = Registry([
     Experiment("velocity-term", "the linear test at 4 and 19 interpolations with and without "
                "the commanded-velocity term, on the stiction plant and a frictionless one",
                "recommendation: add the commanded-velocity term (section 6.2)",
-               run=_lazy("velocity_term"), verdict=_lazy("velocity_term_verdict"),
+               run=_lazy("velocity_term", VELOCITY_TERM), verdict=_lazy("velocity_term_verdict", VELOCITY_TERM),
                demo=(DemoRun(cost_s=4.0),), in_quick_demo=False,
                what="Recommendation: the commanded-velocity term",
                thesis_figure="recommended (section 6.2); target: the lag removed",
-               headline=_lazy("velocity_term_headline")),
+               headline=_lazy("velocity_term_headline", VELOCITY_TERM)),
     Experiment("sample-time", "compliance-active at a 14 and a 7 ms servo (10 ms JR3) and at "
                "1 ms with a 1 ms sensor, and the six-DOF law at 1 ms",
                "recommendation: a shorter sample time (a separate force processor, chapter 6)",
-               run=_lazy("sample_time"), verdict=_lazy("sample_time_verdict"),
-               validate=_lazy("sample_time_configs"), demo=(DemoRun(cost_s=7.0),),
+               run=_lazy("sample_time", SAMPLE_TIME), verdict=_lazy("sample_time_verdict", SAMPLE_TIME),
+               validate=_lazy("sample_time_configs", SAMPLE_TIME), demo=(DemoRun(cost_s=7.0),),
                in_quick_demo=False, what="Recommendation: a shorter sample time",
                thesis_figure="recommended (chapter 6); target: less force ripple",
-               headline=_lazy("sample_time_headline")),
+               headline=_lazy("sample_time_headline", SAMPLE_TIME)),
     Experiment("friction-id", "friction and gravity identified on the corke-1994 stiction "
                "plant: velocity sweeps, breakaway ramps, a quasi-static pose sweep",
                "recommendation: 'a statistical study of the PUMA arm' to re-evaluate Coulomb "

@@ -39,7 +39,8 @@ from forcer.sensing.jr3 import JR3Defects
 from forcer.sensing.pipeline import ForcePipeline
 
 __all__ = ["BuiltRun", "RunResult", "build", "execute", "handle_signals", "note_interrupts",
-           "plant_of", "run", "run_experiment", "run_sequence_of", "simulated_length_s"]
+           "plant_of", "run", "run_experiment", "run_sequence_of", "simulated_length_s",
+           "write_experiment"]
 
 
 @dataclass
@@ -315,6 +316,18 @@ def _end_progress(line, summary: dict) -> None:
     else:
         line.close(stop["reason"] if stop["kind"] == "interrupted"
                    else f"stopped: {stop['reason']}", wall_s)
+
+
+def write_experiment(out: Path, summary: dict, tables, stop=None) -> dict:
+    """Save an experiment's summary and tables (atomically): summary.json with ``"kind":
+    "experiment"`` and tables.json (:class:`~forcer.organizer.tables.Table` s as data);
+    ``stop``: the :class:`~forcer.coordinator.sequence.Stop` that cut it short, if one did."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out / "tables.json", [t.as_dict() for t in tables])
+    write_json_atomic(out / "summary.json", {"kind": "experiment", **summary,
+                                             "stop": None if stop is None else stop.as_dict()})
+    return summary
 
 
 _NOTED_SIGNAL: list[int | None] = [None]   # a signal a pool worker got (note_interrupts)

@@ -30,12 +30,15 @@ from pathlib import Path
 import numpy as np
 
 from forcer.errors import ConfigError
-from forcer.model.friction_fit import (BreakawayFit, SweepFit, fit_breakaway, fit_first_moments,
+from forcer.model.friction_fit import (SweepFit, fit_breakaway, fit_first_moments,
                                        fit_sweep)
 from forcer.model.parameters import Puma560Parameters, parameters_toml
 from forcer.model.puma560 import Puma560
 
-__all__ = ["FrictionIdSettings", "IdentifiedFriction", "identify", "identified_parameters"]
+__all__ = ["FrictionIdSettings", "IdentifiedFriction", "friction_compensation",
+           "friction_compensation_headline", "friction_compensation_verdict", "friction_id",
+           "friction_id_headline", "friction_id_verdict", "identification_folder", "identify",
+           "identified_parameters"]
 
 _READY_DEG = (0.0, -90.0, 90.0, 0.0, 0.0, 0.0)
 
@@ -424,7 +427,7 @@ def friction_id(out: Path, overrides, progress=None) -> dict:
     from forcer.errors import Interrupted
     from forcer.model.friction import FrictionModel
     from forcer.model.parameters import load_parameters, preset_path
-    from forcer.organizer.experiments import write_experiment
+    from forcer.organizer.runner import write_experiment
     from forcer.organizer.runner import handle_signals
     from forcer.organizer.tables import Table
 
@@ -605,7 +608,7 @@ def friction_compensation(out: Path, overrides, progress=None) -> dict:
     from forcer.coordinator.safety import StopRequest
     from forcer.coordinator.sequence import Stop
     from forcer.errors import Interrupted
-    from forcer.organizer.experiments import write_experiment
+    from forcer.organizer.runner import write_experiment
     from forcer.organizer.runner import handle_signals, run
     from forcer.organizer.tables import Table
 

@@ -1,4 +1,5 @@
-"""The servo cycle's cost, piece by piece, beside the thesis's PDP-11/73 (Table 5.3).
+"""``timing``: the servo cycle's cost, piece by piece, beside the thesis's PDP-11/73 (Table
+5.3).
 
 The servo runs against :class:`~forcer.hardware.fake.KinematicArm`, which answers at once
 (fixed encoders and force packet), so the figures are the coordinator's own work, without the
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import statistics
 import timeit
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -20,10 +22,14 @@ from forcer.coordinator.parallel import InProcessParallel, ParallelProcessor
 from forcer.hardware.fake import KinematicArm
 from forcer.hardware.sim.arm import SimulatedArm
 from forcer.hardware.sim.scenes import Scene
+from forcer.organizer.registry import REPRODUCED, Verdict
+from forcer.organizer.runner import write_experiment
+from forcer.organizer.tables import Table
 from forcer.sensing import decode_packet
 
 __all__ = ["TABLE_5_3_MS", "measure_compiled_cycle", "measure_servo_timing",
-           "measure_six_dof_cycle", "measure_six_dof_law", "speed_up_text"]
+           "measure_six_dof_cycle", "measure_six_dof_law", "speed_up_text", "timing",
+           "timing_headline", "timing_verdict"]
 
 TABLE_5_3_MS = {"basic law": 7.50, "interpolation": 0.70, "force calculations": 1.40,
                 "overhead": 0.25, "total": 9.85}
@@ -295,3 +301,40 @@ def timing_table(result: dict) -> str:
               f"plate-press scene: {result['mj_step_us']:.1f} us, so a servo cycle costs "
               f"{result['rows_us']['total'] / result['mj_step_us']:.1f} steps"]
     return "\n".join(lines)
+
+
+# -- the timing experiment -----------------------------------------------------------------
+TIMING_REPEATS = 3      # medians of 3 timings of >= 0.2 s each (benchmarks/servo.py takes 7)
+
+
+def timing(out: Path, overrides, progress=None) -> dict:
+    """Table 5.3 on this machine."""
+    from forcer.experiments.timing import TABLE_5_3_MS, measure_servo_timing, speed_up_text
+
+    result = measure_servo_timing(repeats=TIMING_REPEATS, progress=progress)
+    table = Table("The servo cycle beside Table 5.3 (PDP-11/73)",
+                  ["Table 5.3 row", "thesis ms", "Forcer us", "speed-up"])
+    for row in ("basic law", "interpolation", "force calculations", "overhead", "total"):
+        table.add(row, TABLE_5_3_MS[row], result["rows_us"][row],
+                  speed_up_text(result["speed_up"][row]))
+    table.notes.append(
+        f"coefficient update (Parallel processor) {result['coefficient_update_us']:.1f} us; "
+        f"full law (eq. 3.20) {result['full_law_us']:.1f} us; one bare mj_step of the "
+        f"plate-press scene {result['mj_step_us']:.1f} us, so a servo cycle costs "
+        f"{result['rows_us']['total'] / result['mj_step_us']:.1f} steps")
+    return write_experiment(out, {"name": "timing", **result}, [table])
+
+
+def timing_verdict(run, others) -> Verdict:
+    from forcer.experiments.timing import speed_up_text
+
+    total = run.summary["rows_us"]["total"]
+    return Verdict(REPRODUCED, f"a servo cycle takes {total:.0f} us here, a speed-up of "
+                               f"{speed_up_text(9850 / total)} over the PDP-11/73's 9.85 ms")
+
+
+def timing_headline(run, others) -> str:
+    from forcer.experiments.timing import speed_up_text
+
+    total = run.summary["rows_us"]["total"]
+    return f"{total:.0f} us per cycle ({speed_up_text(9850 / total)})"

@@ -593,7 +593,7 @@ def refuel_elevation(out: Path, overrides, progress=None) -> dict:
     task.law=L`` for one law), each in its own folder, run in parallel on the sweep's
     local process pool."""
     from forcer.coordinator.sequence import Stop
-    from forcer.organizer.experiments import write_experiment
+    from forcer.organizer.runner import write_experiment
     from forcer.organizer.sweep import Trial, execute_trials
     from forcer.organizer.tables import Table
 
