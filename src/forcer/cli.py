@@ -236,12 +236,13 @@ def _run(args, registry) -> tuple[str, int]:
     # the experiment's verdict, in the report's words, ends the output
     verdict = ([f"verdict: {judge(experiment, saved, {}).line()}"]
                if experiment.verdict is not None else [])
+    if stop is not None and stop["kind"] == "interrupted":
+        after = (f" after {s['simulated_s']:.2f} s simulated" if saved.kind == "scenario"
+                 else "")
+        return f"{stop['reason']}{after}; what ran is saved in {out}: {_listing(out)}", code
     if saved.kind == "experiment":
         text = "\n\n".join(Table.from_dict(t).to_markdown() for t in saved.tables)
         return "\n".join([text, f"wrote {out}/summary.json, tables.json", *verdict]), code
-    if stop is not None and stop["kind"] == "interrupted":
-        return (f"{stop['reason']} after {s['simulated_s']:.2f} s simulated; what ran is "
-                f"saved in {out} (summary.json, history, figures)", code)
     head = "ran to the end" if stop is None else f"stopped: {stop['reason']}"
     parts = s.get("sequence_s") or {}
     split = (": " + ", ".join(f"{name.replace('_', ' ')} {v:.2f} s" for name, v in parts.items())
@@ -258,6 +259,15 @@ def _run(args, registry) -> tuple[str, int]:
                      (["fault_report.json"] if saved.fault_report is not None else [])
                      + [p.name for p in saved.figures]))
     return "\n".join(lines + verdict), code
+
+
+def _listing(out) -> str:
+    """A folder's files and subfolders, in one line (what an interrupted run left)."""
+    from pathlib import Path
+
+    names = sorted(p.name + ("/" if p.is_dir() else "") for p in Path(out).iterdir()
+                   if not p.name.startswith("."))
+    return ", ".join(names) or "nothing"
 
 
 def _exit_code(stop: dict | None) -> int:

@@ -66,7 +66,7 @@ def test_ctrl_c_in_a_parallel_table_keeps_what_finished(tmp_path):
     out = tmp_path / "elevation"
     child = subprocess.Popen([sys.executable, "-m", "forcer", "run", "refuel-elevation",
                               "--set", "trials=1", "--out", str(out)],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                              start_new_session=True,
                              preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 120
@@ -74,9 +74,10 @@ def test_ctrl_c_in_a_parallel_table_keeps_what_finished(tmp_path):
         assert time.monotonic() < deadline and child.poll() is None
         time.sleep(0.1)
     os.killpg(child.pid, signal.SIGINT)
-    _, err = child.communicate(timeout=120)
+    printed, err = child.communicate(timeout=120)
     assert child.returncode == 130
-    assert "Traceback" not in err and "interrupted (Ctrl-C)" in err
+    assert "Traceback" not in err and "interrupted (Ctrl-C) after" in err
+    assert f"what ran is saved in {out}: " in printed.strip().splitlines()[-1]
     saved = load_run(out)
     done = len(list(out.glob("*/summary.json")))
     assert 2 <= done < 10

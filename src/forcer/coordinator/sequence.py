@@ -14,7 +14,7 @@ from forcer.coordinator.history import write_json_atomic
 from forcer.coordinator.servo import ServoProcessor
 from forcer.errors import ForcerError, Interrupted
 
-__all__ = ["READY_Q_DEG", "RunSequence", "Stop", "run_sequence"]
+__all__ = ["READY_Q_DEG", "RunSequence", "Stop", "run_sequence", "run_stopping_safely"]
 
 READY_Q_DEG = (0.0, -90.0, 90.0, 0.0, 0.0, 0.0)     # the sensor calibration pose (eq. 3.61)
 
@@ -86,22 +86,32 @@ class Stop:
 
 def run_sequence(servo: ServoProcessor, sequence: RunSequence,
                  interpolator: Interpolator) -> Stop | None:
-    """Run the sequence; return None if it ran to the end, else the :class:`Stop`.
-
-    Every stop stops the arm and records the event in the history. Forcer's own errors
-    (safety stops, sensor faults, interruptions) end the run and are returned; anything else
-    stops the arm, is recorded and re-raised. The history and the Parallel processor are
-    closed in every case.
-    """
+    """Run the sequence; return None if it ran to the end, else the :class:`Stop`
+    (:func:`run_stopping_safely`)."""
     clock = servo.config.clock
-    stop = None
-    try:
+
+    def body() -> None:
         if sequence.calibrate:
             servo.move_to(sequence.ready_q_rad, sequence.ready_move_s)
             servo.pipeline.calibrate_ready_pose(servo.collect_counts(sequence.calibration_samples))
             servo.move_to(sequence.start_q_rad, sequence.start_move_s)
             interpolator.lead_in(servo.tool_xz(), clock.servo_cycles(sequence.lead_in_s))
         servo.run_impedance(interpolator, clock.servo_cycles(sequence.impedance_s))
+    return run_stopping_safely(servo, body)
+
+
+def run_stopping_safely(servo: ServoProcessor, body) -> Stop | None:
+    """The one stop path of everything the coordinator runs (a run sequence, a task above
+    it): call ``body()``; return None if it ended, else the :class:`Stop`.
+
+    Every stop stops the arm and records the event in the history; a safety stop writes
+    ``fault_report.json`` beside the history. Forcer's own errors (safety stops, sensor
+    faults, interruptions) end the run and are returned; anything else stops the arm, is
+    recorded and re-raised. The history and the Parallel processor are closed in every case.
+    """
+    stop = None
+    try:
+        body()
     except Interrupted as exc:
         stop = Stop("interrupted", f"interrupted by {exc}", exc.signal)
     except ForcerError as exc:

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from forcer.coordinator.history import write_json_atomic
-from forcer.errors import ConfigError, ForcerError, RenderingUnavailable, SetError
+from forcer.errors import ConfigError, Interrupted, RenderingUnavailable, SetError
 from forcer.task.refuel import PHASES, PortEstimate, RefuelConfig, RefuelTask
 
 __all__ = ["DESIGN_Q_DEG", "elevation_trials", "judge_seated", "refuel", "refuel_elevation",
@@ -218,8 +218,7 @@ def refuel(out: Path, overrides, progress=None, video_frames: int = 80,
     ``figures``, the timeline figure and (``video_frames`` > 0) the video; return the
     summary."""
     from forcer.coordinator.safety import StopRequest
-    from forcer.coordinator.sequence import Stop
-    from forcer.errors import Interrupted
+    from forcer.coordinator.sequence import run_stopping_safely
     from forcer.organizer.runner import build, handle_signals
 
     config, task_config, port, nominal, start, errors = refuel_setup(overrides)
@@ -245,23 +244,12 @@ def refuel(out: Path, overrides, progress=None, video_frames: int = 80,
 
     wall = time.perf_counter()
     task = RefuelTask(servo, port, task_config, q_hold_rad=start, observer=observe)
-    stop = None
-    try:
-        with handle_signals(stop_request):
-            result = task.run()
-    except Interrupted as exc:
-        result = task.result
-        stop = Stop("interrupted", str(exc), exc.signal)
-        servo.stop(stop.reason)
-    except ForcerError as exc:
-        result = task.result
-        stop = Stop("safety", f"{type(exc).__name__}: {exc}")
-        servo.stop(stop.reason)
+    with handle_signals(stop_request):
+        stop = run_stopping_safely(servo, task.run)   # the coordinator's one stop path
+    result = task.result
     wall_s = time.perf_counter() - wall
     if progress is not None and truth["t"]:
         progress(truth["t"][-1], total)          # where the task ended
-    servo.history.close()
-    servo.parallel.close()
     np.savez(out / "plant_truth.npz", **{k: np.array(v) for k, v in truth.items()})
     write_json_atomic(out / "task.json", result.as_dict())
     summary = _summary(config, task_config, port, result, stop, errors, out, wall_s)
@@ -610,11 +598,13 @@ def refuel_elevation(out: Path, overrides, progress=None) -> dict:
     try:
         execute_trials("refuel", Path(out), planned, progress=progress, outcomes=outcomes,
                        keep_histories=False)
-    except KeyboardInterrupt:
-        # Ctrl-C: the table of the runs that finished is still written (then the interrupt
-        # goes on to the command line)
-        interrupted = Stop("interrupted", f"interrupted (Ctrl-C) after {len(outcomes)} of "
-                           f"{len(planned)} runs", 2)
+    except (KeyboardInterrupt, Interrupted) as exc:
+        # Ctrl-C or SIGTERM: the table of the runs that finished is still written (then the
+        # interrupt goes on to the runner)
+        signum = getattr(exc, "signal", None) or 2
+        name = "SIGTERM" if signum == 15 else "Ctrl-C"
+        interrupted = Stop("interrupted", f"interrupted ({name}) after {len(outcomes)} of "
+                           f"{len(planned)} runs", signum)
     rows = {law: {angle: [] for angle in ELEVATION_ERRORS_DEG} for law in laws}
     for index, outcome in sorted(outcomes.items()):
         law, angle, k = where[index]

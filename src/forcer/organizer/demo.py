@@ -16,7 +16,6 @@ the rest, and still writes the report of what ran.
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import os
 import signal
 import time
@@ -182,7 +181,9 @@ def _execute(plan: list[DemoItem], out: Path, workers: int, outer: StopRequest):
         return
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-    context = mp.get_context("spawn")
+    from forcer.organizer.runner import pool_context
+
+    context = pool_context()
     pids = context.SimpleQueue()
     with ProcessPoolExecutor(max_workers=workers, mp_context=context,
                              initializer=_worker_start, initargs=(pids,)) as pool:

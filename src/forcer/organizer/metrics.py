@@ -67,6 +67,8 @@ CATALOGUE = [
      "N/m", 1.0),
     (r"max_virtual_penetration_m", "largest virtual penetration of the set point", *_MM),
     (r"simulated_s", "simulated time", "s", 1.0),
+    (r"impedance_control_s", "time under impedance control", "s", 1.0),
+    (r"note", "note", "", 1.0),
     (r"(?:timing\.)?wall_s", "wall-clock time", "s", 1.0),
     (r"stopped", "ended on a stop", "", 1.0),
     (r"stop\.(?P<k>kind|reason|signal)", "stop: {k}", "", 1.0),

@@ -250,6 +250,8 @@ def _run_parts(run: LoadedRun, registry: Registry, verdict) -> list[_Part]:
         kind = {"safety": "ended on a safety stop", "interrupted": "interrupted",
                 "killed": "killed (history truncated)"}.get(run.stop["kind"], run.stop["kind"])
         parts.append(_Part("p", f"{kind}: {run.stop['reason']}", css="stop"))
+    if (run.summary or {}).get("note"):
+        parts.append(_Part("p", run.summary["note"], css="stop"))
     if run.fault_report is not None:
         parts.append(_Part("table", table=_fault_table(run.fault_report)))
     if run.truncated:

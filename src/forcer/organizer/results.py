@@ -329,8 +329,12 @@ def summarize(config, history, stop, wall_s: float) -> dict:
         "payload": config.payload,
     }
     impedance = impedance_rows(history)
-    if impedance is None:
+    if impedance is None:               # stopped while moving or calibrating
+        metrics["impedance_control_s"] = 0.0
+        metrics["note"] = ("the run ended before impedance control began: it has no metrics "
+                           "of impedance control, and its figures show the moves before it")
         return metrics
+    metrics["impedance_control_s"] = (impedance.stop - impedance.start) * servo_s
     # read in chunks so memory stays flat however long the run
     first, rows = impedance.start, impedance.stop
     surface = contact_surface(config)

@@ -10,6 +10,7 @@ interruption as the stop. A second Ctrl-C raises KeyboardInterrupt at once.
 from __future__ import annotations
 
 import contextlib
+import multiprocessing.context
 import signal
 import threading
 import time
@@ -26,7 +27,7 @@ from forcer.coordinator.parallel import InProcessParallel, ParallelProcessor, Pr
 from forcer.coordinator.safety import SafetyLimits, StopRequest
 from forcer.coordinator.sequence import RunSequence, Stop, run_sequence
 from forcer.coordinator.servo import ServoConfig, ServoProcessor, servo_history
-from forcer.errors import ConfigError
+from forcer.errors import ConfigError, Interrupted
 from forcer.hardware.interface import ArmInterface
 from forcer.hardware.sim.arm import SimulatedArm
 from forcer.hardware.sim.faults import FaultyArm, FaultyParallel
@@ -39,7 +40,7 @@ from forcer.sensing.jr3 import JR3Defects
 from forcer.sensing.pipeline import ForcePipeline
 
 __all__ = ["BuiltRun", "RunResult", "build", "execute", "handle_signals", "note_interrupts",
-           "plant_of", "run", "run_experiment", "run_sequence_of", "simulated_length_s",
+           "noted_signal", "plant_of", "pool_context", "run", "run_experiment", "run_sequence_of", "simulated_length_s",
            "write_experiment"]
 
 
@@ -301,9 +302,57 @@ def run_experiment(experiment, out_dir: str | Path, overrides=(), progress=None,
         prepare_out_dir(out, overwrite)
         with progress(experiment.name, 0.0, experiment.progress_unit) as line:
             lean = {"figures": False} if experiment.lean_run and not figures else {}
-            experiment.run(out, list(overrides), line.update, **lean)
+            try:
+                with _signals_interrupt():
+                    experiment.run(out, list(overrides), line.update, **lean)
+            except (Interrupted, KeyboardInterrupt) as exc:
+                _save_interrupted(out, experiment.name, exc)
             _end_progress(line, load_run(out).summary)
     return load_run(out)
+
+
+@contextlib.contextmanager
+def _signals_interrupt():
+    """While an experiment's own function runs, SIGINT and SIGTERM raise Interrupted at once
+    (the runs inside it install :func:`handle_signals` for their own length, so a signal
+    there stops the arm at the next servo cycle and the function ends early itself); a
+    signal a pool worker noted before raises at the start. Main thread of a process that is
+    not a pool worker only."""
+    if _NOTED_SIGNAL[0] is not None:
+        raise Interrupted(_SIGNAL_NAMES[_NOTED_SIGNAL[0]], _NOTED_SIGNAL[0])
+    if _POOL_WORKER[0] or threading.current_thread() is not threading.main_thread():
+        # a pool worker keeps noting signals (no exception raised inside a pool of its
+        # own): its runs stop at their first cycle and its pools start nothing more
+        yield
+        return
+
+    def handler(signum, frame):
+        raise Interrupted(_SIGNAL_NAMES[signum], signum)
+
+    previous = {s: signal.signal(s, handler) for s in _SIGNAL_NAMES}
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+def _save_interrupted(out: Path, name: str, exc: BaseException) -> None:
+    """An experiment stopped from outside: its summary names the interruption (one it wrote
+    itself with its stop is kept); what it wrote before is in its folder."""
+    from forcer.organizer.results import ResultsError, load_run
+
+    try:
+        summary = load_run(out).summary
+    except ResultsError:
+        summary = None
+    if summary is not None and summary.get("stop") is not None:
+        return
+    signum = getattr(exc, "signal", None) or signal.SIGINT
+    stop = Stop("interrupted", f"interrupted by {_SIGNAL_NAMES[signum]}", signum)
+    write_json_atomic(out / "summary.json", {
+        **(summary or {"name": name}), "kind": "experiment", "stop": stop.as_dict(),
+        "note": "interrupted before it finished: what it had written is in its folder"})
 
 
 def _end_progress(line, summary: dict) -> None:
@@ -333,6 +382,33 @@ def write_experiment(out: Path, summary: dict, tables, stop=None) -> dict:
 _NOTED_SIGNAL: list[int | None] = [None]   # a signal a pool worker got (note_interrupts)
 _POOL_WORKER = [False]                     # this process is a pool worker
 _SIGNAL_NAMES = {signal.SIGINT: "Ctrl-C (SIGINT)", signal.SIGTERM: "SIGTERM"}
+
+
+class _QuietStartProcess(multiprocessing.context.SpawnProcess):
+    """A spawned process started with SIGINT and SIGTERM ignored (the child inherits the
+    dispositions across exec) until its initializer takes them over."""
+
+    def start(self) -> None:
+        if threading.current_thread() is not threading.main_thread():
+            return super().start()
+        previous = {s: signal.signal(s, signal.SIG_IGN) for s in _SIGNAL_NAMES}
+        try:
+            super().start()
+        finally:
+            for s, h in previous.items():
+                signal.signal(s, h)
+
+
+class _QuietStartContext(multiprocessing.context.SpawnContext):
+    Process = _QuietStartProcess
+
+
+def pool_context():
+    """The multiprocessing context of Forcer's process pools: spawn, each worker started with
+    SIGINT and SIGTERM ignored until its initializer (:func:`note_interrupts`) takes them
+    over, so a Ctrl-C that reaches a worker while it is still importing does not end it with
+    a traceback (the parent has the signal too and starts nothing more)."""
+    return _QuietStartContext()
 
 
 def note_interrupts() -> None:

@@ -295,14 +295,13 @@ def _execute(jobs, executor: str, workers: int | None, address: str | None):
             yield index, run_guarded(*args)
         return
     if executor == "local":
-        import multiprocessing as mp
         import os
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        from forcer.organizer.runner import note_interrupts, noted_signal
+        from forcer.organizer.runner import note_interrupts, noted_signal, pool_context
 
         n = workers or os.cpu_count() or 1
-        with ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"),
+        with ProcessPoolExecutor(max_workers=n, mp_context=pool_context(),
                                  initializer=note_interrupts) as pool:
             futures = {pool.submit(run_guarded, *args): index for index, args in jobs}
             seen = set()
