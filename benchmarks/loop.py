@@ -1,6 +1,6 @@
 """Closed-loop throughput: plant steps per second of wall time of the whole servo loop (the
 impedance stretch of the plate press, tool on the plate) against bare ``mj_step`` on the same
-scene in the same run. Goals (issue 13): at least 0.5x bare mj_step at a 1 ms servo, 0.8x at
+scene in the same run. Goals: at least 0.5x bare mj_step at a 1 ms servo, 0.8x at
 the thesis's 14 ms.
 
     python3 benchmarks/loop.py [--seconds 4]

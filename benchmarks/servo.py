@@ -1,7 +1,7 @@
 """Microseconds per servo cycle and per piece of it, beside the thesis's PDP-11/73 (Table 5.3)
 as speed-up ratios, and the servo cycle's cost in bare ``mj_step`` calls of the same scene
 measured in the same run: the rows are the Python reference path's (FORCER_BACKEND=python).
-Goal on this machine (issue 9): a total of at most 50 us for the servo cycle a run uses, the
+Goal on this machine: a total of at most 50 us for the servo cycle a run uses, the
 default backend's: the compiled core's closed loop (benchmarks/loop.py's plate press at a
 1 ms servo, the loop in C++), its wall time per servo cycle less its plant steps' bare
 mj_step time measured beside it (the simulated devices' interrupt work included, which the

@@ -1,4 +1,4 @@
-"""Closed-loop agreement of the two backends (issue 13's acceptance): every shipped scenario,
+"""Closed-loop agreement of the two backends (the compiled core's target): every shipped scenario,
 and the registry's runs of them with another force term, gives the same summary on the
 compiled backend (the loop in C++ where it applies) as on the Python reference, within 0.1 %
 on the headline quantities, with the same stop.

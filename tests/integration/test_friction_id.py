@@ -1,4 +1,4 @@
-"""The friction identification on the simulated arm (issue 11: identified friction within
+"""The friction identification on the simulated arm (the target: identified friction within
 10 % of the plant's configured Coulomb, viscous and breakaway values for every joint)."""
 
 import numpy as np
@@ -65,7 +65,7 @@ def _measured(scenario, case, folder):
 @pytest.mark.slow
 def test_identified_compensation_brings_the_stationary_error_to_the_frictionless_one(
         identification):
-    # issue 11: within 1 mm of the run with plant friction off (the thesis gravity's error
+    # the target: within 1 mm of the run with plant friction off (the thesis gravity's error
     # stays: 6.6 mm), below 3 mm with the identified gravity too; before compensation 35 mm
     folder, _ = identification
     off = _measured("stationary", "plant friction off", folder)

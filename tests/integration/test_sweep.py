@@ -51,7 +51,7 @@ def test_serial_and_local_pool_give_the_same_trials(tmp_path):
 
 @pytest.mark.slow
 def test_ray_gives_the_same_ten_refuelling_trials_as_the_local_pool(tmp_path):
-    """Issue 12: the same 10 trials of `forcer sweep refuel --set task.law=six-dof` (its own
+    """The same 10 trials of `forcer sweep refuel --set task.law=six-dof` (its own
     draws of the port's pose errors) give identical outcomes, timing apart, on the local pool
     and on Ray, and each success is a seat by the simulation's own reading."""
     import ray                  # a test dependency (pyproject's test extra)
@@ -72,7 +72,7 @@ def test_ray_gives_the_same_ten_refuelling_trials_as_the_local_pool(tmp_path):
     assert seated
     for t in seated:
         _assert_seated(*_deepest_seat(tmp_path / "pool" / t["folder"]))
-    # the trials drew their own port errors, each inside issue 12's bounds
+    # the trials drew their own port errors, each inside the sweep's bounds
     for t in planned:
         draws = dict(item.split("=") for item in t.overrides[1:-1])
         assert set(draws) == {"task.port_dx_m", "task.port_dy_m", "task.elevation_error_deg",
@@ -137,7 +137,7 @@ def test_parsers_keep_bracketed_values_whole():
 
 
 def test_an_experiment_can_bring_its_own_draws():
-    # forcer sweep refuel without --grid or --uniform: issue 12's port pose errors
+    # forcer sweep refuel without --grid or --uniform: the port's pose errors
     assert parse_uniform(default_draws("refuel")) == {
         "task.port_dx_m": (-0.01, 0.01), "task.port_dy_m": (-0.01, 0.01),
         "task.elevation_error_deg": (-4.0, 4.0), "task.azimuth_error_deg": (-4.0, 4.0)}

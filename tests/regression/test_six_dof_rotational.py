@@ -1,4 +1,4 @@
-"""The rotational half of the six-DOF sign proof and the misalignment test (issue 11): a flat
+"""The rotational half of the six-DOF sign proof and the misalignment test: a flat
 tool face (the 8 cm square pad, plant.tool_face_half_width_m = 0.04) pressed on a stiff
 frictionless face at the non-singular tool-down pose (0, 0, 150, 0, 30, 0) deg.
 

@@ -1,4 +1,4 @@
-"""The six-DOF sign proof (issue 11 acceptance, Z press): a frictionless static press on the
+"""The six-DOF sign proof (the Z press; its target: within 2 %): a frictionless static press on the
 stiff plate under the six-DOF law on all six joints, at the non-singular tool-down pose of
 the six-dof-press scenario (q5 = 30 deg), the virtual trajectory held d below the surface.
 Hogan's term and the stiffness law must press K d within 2 %; the printed and passive terms

@@ -1,4 +1,4 @@
-"""Free-space steps under the six-DOF law at a 1 ms servo (issue 11 acceptance): with the
+"""Free-space steps under the six-DOF law at a 1 ms servo (the target): with the
 frictionless thesis plant under the thesis controller model, each axis follows e0 times the
 designed free response of M e'' + B e' + K e = 0; the RMS deviation must be below 2 % of the
 step, in position and in orientation (the six-dof-step scenario and its orientation run)."""

@@ -233,7 +233,7 @@ def test_the_low_pass_steps_exactly_along_the_first_order_response():
 
 
 def test_the_low_pass_cuts_a_one_step_spike_below_the_overload():
-    """The moment spike of the refuelling sweep's trial 23 (seed 1), 1 ms steps: a MuJoCo
+    """A moment spike logged in a six-DOF refuelling run (seed 1's draws), 1 ms steps: a MuJoCo
     contact changing its points in one step took Mx from 1.0 to 9.14 N m, then 4.84, 2.26 and
     back. Sampled every 2 ms at the spike, the JR3 saturates (full scale 8.473 N m); through a
     100 Hz low-pass the sample peaks at 4.80 N m, under 60 % of it."""
