@@ -6,8 +6,8 @@ interpolation index, history length, lift-off, press force first against last).
 
     python3 benchmarks/soak.py [--minutes 60]
 
-The hour took 25 minutes wall on two busy cores (5 of them writing the CSV and npz at the
-end) and 4.8 GB of disk (docs/fuzzing.md). The run goes to a temporary folder, deleted at the
+The hour takes about 40 s wall on the compiled core and 1.4 GB of disk (docs/fuzzing.md). The
+run goes to a temporary folder, deleted at the
 end. Memory as benchmarks/memory.py reads it:
 the peak is ``ru_maxrss`` (here of this process, sampled while it runs); the current
 resident set is VmRSS from /proc/self/status.
@@ -80,13 +80,13 @@ def main() -> None:
             print(f"the run stopped: {result.stop.reason}")
 
     print(f"\nran {result.history.rows} servo cycles in {end_wall:.0f} s wall "
-          f"(the CSV, npz and summary at the end included); run folder {disk / 1e3:.2f} GB "
+          f"(the summary at the end included); run folder {disk / 1e3:.2f} GB "
           f"({sizes}), deleted")
     print(f"\n{'simulated min':>14s} {'RSS MB':>8s} {'peak RSS MB':>12s}")
     for minutes in sorted(samples):
         now, peak = samples[minutes]
         print(f"{minutes:14g} {now:8.1f} {peak:12.1f}")
-    print(f"{'after closing':>14s} {'':8s} {end_peak:12.1f}  (CSV, npz and summary written)")
+    print(f"{'after closing':>14s} {'':8s} {end_peak:12.1f}  (history closed, summary written)")
     if 10 in samples and args.minutes > 10:
         last = max(samples)
         ratio = samples[last][1] / samples[10][1]
