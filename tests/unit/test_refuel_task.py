@@ -10,7 +10,8 @@ import pytest
 
 import forcer
 from forcer import ConfigError
-from forcer.task.refuel import PHASES, PortEstimate, RefuelConfig, _AcrossSearch
+from forcer.task.port import PortEstimate
+from forcer.task.refuel import PHASES, RefuelConfig, _AcrossSearch
 
 
 @pytest.mark.parametrize("key, value, words", [

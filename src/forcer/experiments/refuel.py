@@ -33,7 +33,8 @@ import numpy as np
 
 from forcer.coordinator.history import write_json_atomic
 from forcer.errors import ConfigError, ForcerError, RenderingUnavailable, SetError
-from forcer.task.refuel import PHASES, PortEstimate, RefuelConfig, RefuelTask
+from forcer.task.port import PortEstimate
+from forcer.task.refuel import PHASES, RefuelConfig, RefuelTask
 
 __all__ = ["DESIGN_Q_DEG", "elevation_trials", "judge_seated", "refuel", "refuel_elevation",
            "refuel_elevation_headline", "refuel_elevation_verdict", "refuel_headline",
