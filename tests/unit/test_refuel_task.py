@@ -11,7 +11,8 @@ import pytest
 import forcer
 from forcer import ConfigError
 from forcer.task.port import PortEstimate
-from forcer.task.refuel import PHASES, RefuelConfig, _AcrossSearch
+from forcer.task.refuel import PHASES, _AcrossSearch
+from forcer.task.settings import load_settings
 
 
 @pytest.mark.parametrize("key, value, words", [
@@ -20,19 +21,20 @@ from forcer.task.refuel import PHASES, RefuelConfig, _AcrossSearch
     ("tension_limit_N", float("nan"), ["task.tension_limit_N"]),
     ("search_offsets_m", (0.5,), ["task.search_offsets_m", "[-0.01, 0.01]"]),
     ("chatter_steps", 0, ["task.chatter_steps", "[1, 50]"]),
-    ("timeouts_s", {"PUSH": 0.0}, ["task.timeouts_s.PUSH", "[0.1, 600]"]),
-    ("timeouts_s", {"WAIT": 1.0}, ["task.timeouts_s.WAIT", "APPROACH"]),
+    ("timeouts_s.PUSH", 0.0, ["task.timeouts_s.PUSH", "[0.1, 600]"]),
+    ("timeouts_s.WAIT", 1.0, ["task.timeouts_s.WAIT", "APPROACH"]),
 ])
 def test_bad_settings_name_the_key_and_the_range(key, value, words):
     with pytest.raises(ConfigError) as info:
-        RefuelConfig(**{key: value})
+        load_settings({key: value})
     for word in words:
         assert word in str(info.value)
 
 
 def test_partial_timeouts_keep_the_other_phases_defaults():
-    config = RefuelConfig(timeouts_s={"PUSH": 3.0})
-    assert config.timeouts_s["PUSH"] == 3.0 and set(config.timeouts_s) == set(PHASES)
+    config = load_settings({"timeouts_s.PUSH": 3.0})
+    assert config.timeouts_s["PUSH"] == 3.0 and set(config.timeouts_s) == {*PHASES, "ABORT"}
+    assert config.timeouts_s["SLIDE"] == load_settings().timeouts_s["SLIDE"]
 
 
 def test_overrides_are_checked_before_anything_runs():
@@ -116,7 +118,7 @@ def _search_until_in(offset_m, first_touches=(), height_range_m=0.002, tries=16)
     touching the rim where it overhangs it (at its edge, in the direction of the offset),
     after ``first_touches`` misleading ones (a tilted face's low edge); the number of moves
     until the nozzle is within the clearance, and the moves along down in all."""
-    search = _AcrossSearch(0.002, height_range_m)
+    search = _AcrossSearch(0.002, height_range_m, 0.002)
     at = np.asarray(offset_m, dtype=float)
     down_m = 0.0
     for n in range(tries):

@@ -34,7 +34,8 @@ import numpy as np
 from forcer.coordinator.history import write_json_atomic
 from forcer.errors import ConfigError, ForcerError, RenderingUnavailable, SetError
 from forcer.task.port import PortEstimate
-from forcer.task.refuel import PHASES, RefuelConfig, RefuelTask
+from forcer.task.refuel import PHASES, RefuelTask
+from forcer.task.settings import load_settings, setting_ranges
 
 __all__ = ["DESIGN_Q_DEG", "elevation_trials", "judge_seated", "refuel", "refuel_elevation",
            "refuel_elevation_headline", "refuel_elevation_verdict", "refuel_headline",
@@ -73,7 +74,7 @@ PORT_ERRORS = {"elevation_error_deg": (-10.0, 10.0), "azimuth_error_deg": (-10.0
 
 def _split(overrides) -> tuple[list[str], dict, dict, str]:
     """(run-config overrides, task settings, port errors, law) from ``key=value`` items:
-    ``task.<field>`` goes to RefuelConfig, the ``task.<PORT_ERRORS key>`` to the true
+    ``task.<setting>`` to the task's settings, the ``task.<PORT_ERRORS key>`` to the true
     scene (the estimate stays the nominal installation), ``task.law`` picks the task file
     (two-dof: refuel-2dof.toml, six-dof: refuel-6dof.toml, the six-DOF law realised by
     admittance; six-dof-torque: refuel-6dof-torque.toml, by torque). Each ``task.`` item is
@@ -99,23 +100,18 @@ def _split(overrides) -> tuple[list[str], dict, dict, str]:
                 raise SetError(item, f"task.{name} = {value!r} is not allowed; "
                                f"allowed: a number in [{low:g}, {high:g}]")
             errors[name] = float(value)
-        elif name.startswith("timeouts_s.") or name in RefuelConfig.__dataclass_fields__:
-            field = ({"timeouts_s": {name.split(".", 1)[1]: value}}
-                     if name.startswith("timeouts_s.") else {name: value})
+        elif name.startswith("timeouts_s.") or name in setting_ranges():
             try:
-                RefuelConfig(**field)                # the item on its own
-            except (ConfigError, TypeError) as exc:
+                load_settings({name: value})         # the item on its own
+            except ConfigError as exc:
                 raise SetError(item, str(exc)) from None
-            if "timeouts_s" in field:
-                task.setdefault("timeouts_s", {}).update(field["timeouts_s"])
-            else:
-                task.update(field)
+            task[name] = value
         else:
             raise SetError(item, f"unknown task key {key!r}; allowed: task.law, "
                            + ", ".join(f"task.{n}" for n in PORT_ERRORS) + ", "
                            "task.timeouts_s.<PHASE>, "
-                           + ", ".join(f"task.{n}" for n in RefuelConfig.__dataclass_fields__
-                                       if n != "timeouts_s"))
+                           + ", ".join(f"task.{n}" for n in setting_ranges()
+                                       if not n.startswith("timeouts_s.")))
     return run, task, errors, law
 
 
@@ -153,7 +149,7 @@ def _pose_for(model, q_guess, tip_xz, axis_xz) -> np.ndarray:
 
 
 def refuel_setup(overrides=()):
-    """Everything the run needs, checked before anything is written: (RunConfig, RefuelConfig,
+    """Everything the run needs, checked before anything is written: (RunConfig, RefuelSettings,
     PortEstimate, the nominal scene parameters, the start pose (rad; also the PD joints' and
     the six-DOF law's first held pose), the true port's errors against the estimate ({PORT_ERRORS key: value}))."""
     from forcer.hardware.sim.geometry import NOZZLE_HEAD_RADIUS_M
@@ -161,7 +157,7 @@ def refuel_setup(overrides=()):
     from forcer.organizer.scenario import load_run_config
 
     run_overrides, task_values, errors, law = _split(overrides)
-    task = RefuelConfig(nozzle_radius_m=NOZZLE_HEAD_RADIUS_M, **task_values)
+    task = load_settings(task_values)
     base = load_run_config(_scenario_path(law), run_overrides)
     if base.scene != "uarrsi-mockup":
         raise ConfigError(f"refuel: plant.scene.name must be 'uarrsi-mockup', got {base.scene!r}")
@@ -187,7 +183,7 @@ def refuel_setup(overrides=()):
     # tip at y = d2 = 0.14909 m, the plant's corke-1994 set at 0.15005 m, the port at 0.15)
     planar = model.planar()
     above = (port.lip + task.contact_up_ramp_m * port.up_ramp
-             + (task.standoff_m + START_ABOVE_M) * port.ramp_normal - task.nozzle_radius_m * port.down)
+             + (task.standoff_m + START_ABOVE_M) * port.ramp_normal - NOZZLE_HEAD_RADIUS_M * port.down)
     if law == "two-dof":
         q23 = planar.inverse_position(float(above[0]), float(above[2]), elbow="up")
         start = np.array([0.0, q23[0], q23[1], 0.0, 0.0, 0.0])
@@ -233,7 +229,7 @@ def refuel(out: Path, overrides, progress=None, video_frames: int = 80,
     poppet_adr = plant.model.jnt_qposadr[poppet.id]
     tip_site = plant.model.site("tool_tip").id
     truth = {"t": [], "poppet_m": [], "tip_W": [], "axis_W": []}
-    total = sum(task_config.timeouts_s.values())
+    total = sum(task_config.timeouts_s[phase] for phase in PHASES)
 
     def observe(t):
         data = plant.data
@@ -245,7 +241,10 @@ def refuel(out: Path, overrides, progress=None, video_frames: int = 80,
             progress(t, total)
 
     wall = time.perf_counter()
-    task = RefuelTask(servo, port, task_config, q_hold_rad=start, observer=observe)
+    from forcer.hardware.sim.geometry import NOZZLE_HEAD_RADIUS_M
+
+    task = RefuelTask(servo, port, task_config, nozzle_radius_m=NOZZLE_HEAD_RADIUS_M,
+                      q_hold_rad=start, observer=observe)
     stop = None
     try:
         with handle_signals(stop_request):
@@ -345,7 +344,7 @@ def _summary(config, task_config, port, result, stop, errors, out, wall_s) -> di
     history = run.history
     t, q, F = history.array("t"), history.array("q"), history.array("F_int")
     model = config.controller_model()
-    peaks = sensor_frame_peaks(model, q, F, task_config.sensor_to_tip_m, stride=2)
+    peaks = sensor_frame_peaks(model, q, F, model.payload.sensor_to_tip_m, stride=2)
     truth = np.load(out / "plant_truth.npz")
     scene = Scene.make(config.scene, **config.scene_params).params
     latched = result.events.get("latched")

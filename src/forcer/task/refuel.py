@@ -24,199 +24,20 @@ the ramp's normal) come from the port pose estimate, not from the scene.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from forcer.control.impedance6 import rotation_matrix
 from forcer.control.trajectory import Interpolator, SetPointTable
-from forcer.errors import ConfigError, ForcerError, ModelInputError
+from forcer.errors import ForcerError, ModelInputError
 from forcer.sensing.pipeline import rotate_to_world, shift_to_tool_tip
 from forcer.task.port import PortEstimate
+from forcer.task.settings import RefuelSettings, load_settings
 
-__all__ = ["PHASES", "RefuelConfig", "RefuelResult", "RefuelTask"]
+__all__ = ["PHASES", "RefuelResult", "RefuelTask"]
 
 PHASES = ("APPROACH", "CONTACT", "SLIDE", "INSERT", "PUSH", "LATCH", "DISCONNECT", "RETRACT")
-
-
-# (low, high) of every RefuelConfig number, both included
-_RANGES = {
-    "nozzle_radius_m": (0.001, 0.2), "sensor_to_tip_m": (0.0, 1.0),
-    "chunk_cycles": (1, 1000), "free_speed_m_s": (0.001, 0.5),
-    "approach_tolerance_m": (0.0005, 0.1), "standoff_m": (0.005, 0.2),
-    "contact_up_ramp_m": (0.02, 0.5), "contact_speed_m_s": (0.001, 0.1),
-    "contact_force_N": (0.5, 50.0), "contact_search_m": (0.005, 0.2),
-    "slide_force_N": (0.5, 50.0), "slide_speed_m_s": (0.001, 0.2),
-    "lip_zone_m": (0.0, 0.1), "lip_speed_m_s": (0.001, 0.2), "lip_drop_m": (0.0005, 0.01),
-    "lip_search_m": (0.0, 0.05), "search_offsets_m": (-0.01, 0.01),
-    "insert_force_N": (0.5, 100.0), "insert_speed_m_s": (0.001, 0.2),
-    "mouth_speed_m_s": (0.001, 0.2),
-    "entry_depth_m": (0.002, 0.1), "push_force_N": (1.0, 200.0),
-    "push_ramp_s": (0.0, 10.0), "latch_tolerance_m": (0.0, 0.01),
-    "latch_hold_s": (0.0, 5.0), "release_s": (0.0, 5.0), "pull_speed_m_s": (0.001, 0.2),
-    "tension_limit_N": (1.0, 2000.0), "force_limit_N": (1.0, 500.0),
-    "moment_limit_Nm": (0.1, 50.0), "jam_window_s": (0.05, 5.0),
-    "jam_progress_m": (0.0, 0.01), "align_gain_rad_per_Nm_s": (0.0, 10.0),
-    "align_rate_deg_s": (0.1, 90.0), "align_limit_deg": (0.0, 20.0),
-    "chatter_step_N": (1.0, 200.0), "chatter_steps": (1, 50),
-    "search_step_m": (0.0001, 0.01), "search_steps": (0, 50), "search_range_m": (0.0, 0.05),
-    "search_height_m": (0.0, 0.02),
-}
-_TIMEOUT_RANGE = (0.1, 600.0)
-TRIM_ROUNDS = 3               # six-DOF law: orientation trims at the approach point ...
-TRIM_SETTLE_S = 0.4           # ... and the settling time before each
-CONTACT_BAND_M = 0.012        # CONTACT counts only within this of the expected ramp surface
-ENTERED_M = 0.003             # INSERT: past this depth the nozzle is in the bore (six-DOF law)
-LATCH_SLACK_M = 0.006         # LATCH, six-DOF law: the estimate's depth may read this short ...
-                              # (measured at the latch: -2.4 to +2.0 mm off the true depth
-                              # in 47 sweep trials, 5.3 mm short at -2.4 deg elevation and
-                              # -4.0 deg azimuth with the poppet at full stroke)
-LATCH_STILL_M = 0.0002        # ... of a nozzle that gains less than this over the hold
-
-
-@dataclass(frozen=True)
-class RefuelConfig:
-    """The task's settings (defaults for the half-scale mock-up and the 2-DOF law).
-
-    Forces are scaled from the full-scale UARRSI: the mock-up's 40 N poppet stands for the
-    real 60-100 lbf (267-445 N), a factor 0.090-0.150; with the cautious end (40 N for
-    100 lbf) the 500 lbf disconnect limit becomes 5 x 40 = 200 N (``tension_limit_N``).
-
-    Attributes:
-        nozzle_radius_m: the nozzle head's radius (its lowest rim point slides on the ramp).
-        sensor_to_tip_m: LTS, the sensor centre to the tool tip (Table 4.2), for the moment
-            guard.
-        chunk_cycles: servo cycles per chunk between guard checks.
-        free_speed_m_s: set-point speed in free space (APPROACH, RETRACT, abort moves).
-        approach_tolerance_m: APPROACH ends when the tip is this close to its target.
-        standoff_m: the approach target is this far above the ramp (along its normal).
-        contact_up_ramp_m: ... and this far up the ramp from the lip.
-        contact_speed_m_s: the guarded move's speed towards the ramp.
-        contact_force_N: CONTACT ends at this normal force.
-        contact_search_m: abort if no contact this far past the expected surface.
-        slide_force_N, slide_speed_m_s: SLIDE's normal force and speed down the ramp.
-        lip_zone_m, lip_speed_m_s: within this of the estimated lip, SLIDE slows to this speed
-            (the nozzle may meet the port's rim there).
-        lip_drop_m: SLIDE finds the lip by touch: the rim point this far below the ramp surface
-            it slid on has passed the lip and is dropping into the mouth.
-        lip_search_m: SLIDE goes on this far past the estimated lip looking for it.
-        insert_force_N, insert_speed_m_s: INSERT's axial force (at most) and feed speed.
-        mouth_speed_m_s: six-DOF law: INSERT's feed speed until the nozzle is past the mouth
-            (ENTERED_M deep): the admittance's stiff joint loop passes a face's strike on the
-            rim to the sensor (at 30 mm/s its Mx saturated in one sample).
-        entry_depth_m: INSERT ends at this depth in the bore.
-        push_force_N: PUSH's and LATCH's axial force, reached over ``push_ramp_s``.
-        latch_tolerance_m: the latch counts as engaged within this of the full stroke.
-        latch_hold_s: LATCH ends after the depth has stayed there, with the axial force at
-            85 % of ``push_force_N`` or more, this long.
-        release_s: DISCONNECT first relaxes the push for this long.
-        pull_speed_m_s: DISCONNECT's speed out of the port.
-        tension_limit_N: abort if the pull-out tension exceeds it (scaled 500 lbf).
-        force_limit_N: abort in any phase past this interface force magnitude.
-        moment_limit_Nm: abort past this moment at the sensor (its largest component in the
-            sensor's axes, :meth:`RefuelTask.sensor_moment`), below the JR3's 8.473 N m.
-        jam_window_s, jam_progress_m: a jam is less progress than this over the window
-            (under the six-DOF law, while x0 is at its force cap: see ``_pressing``).
-        search_offsets_m: INSERT's search under the 2-DOF law: the shifts across the axis
-            (along ``down``, in the arm's plane) tried after a jam.
-        search_step_m, search_steps, search_range_m: INSERT's search under the six-DOF law
-            (:meth:`RefuelTask._search_across`): the first step away from where the face
-            touches the rim, halved when the touch changes side, doubled back when it stays;
-            at most this many steps and this far across from where the search started.
-        search_height_m: the six-DOF search's reach along ``down`` (the slide fixed the
-            height: in the 48 entries of the 50-trial sweep the estimate's whole move along
-            down stayed within 1.5 mm).
-        align_gain_rad_per_Nm_s, align_rate_deg_s, align_limit_deg: six-DOF law only: in the
-            bore (INSERT past 5 mm deep, PUSH) the held orientation turns the way the contact
-            moment turns the nozzle, at this gain times the moment across the nozzle (capped
-            at the rate), at most the limit from where it was when it first turned; 0: off.
-        chatter_step_N, chatter_steps: INSERT aborts at the mouth when the axial force jumps
-            by more than ``chatter_step_N`` between two chunks ``chatter_steps`` times within
-            10 chunks: the face chattering on the port's rim (:meth:`RefuelTask.
-            _check_chatter`).
-        timeouts_s: per phase, seconds.
-    """
-
-    nozzle_radius_m: float = 0.0324
-    sensor_to_tip_m: float = 0.33338
-    chunk_cycles: int = 5
-    free_speed_m_s: float = 0.08
-    approach_tolerance_m: float = 0.03
-    standoff_m: float = 0.03
-    contact_up_ramp_m: float = 0.15
-    contact_speed_m_s: float = 0.015
-    contact_force_N: float = 4.0
-    contact_search_m: float = 0.04
-    slide_force_N: float = 5.0
-    slide_speed_m_s: float = 0.03
-    lip_zone_m: float = 0.025
-    lip_speed_m_s: float = 0.008
-    lip_drop_m: float = 0.0015
-    lip_search_m: float = 0.015
-    insert_force_N: float = 12.0
-    insert_speed_m_s: float = 0.03
-    mouth_speed_m_s: float = 0.01
-    entry_depth_m: float = 0.025
-    push_force_N: float = 60.0
-    push_ramp_s: float = 1.0
-    latch_tolerance_m: float = 0.0015
-    latch_hold_s: float = 0.3
-    release_s: float = 0.5
-    pull_speed_m_s: float = 0.03
-    tension_limit_N: float = 200.0
-    force_limit_N: float = 150.0
-    moment_limit_Nm: float = 7.0
-    jam_window_s: float = 0.3
-    jam_progress_m: float = 0.002
-    search_offsets_m: tuple = (0.001, -0.001, 0.002, -0.002)
-    search_step_m: float = 0.002
-    search_steps: int = 16
-    search_range_m: float = 0.016
-    search_height_m: float = 0.002
-    align_gain_rad_per_Nm_s: float = 0.25
-    align_rate_deg_s: float = 20.0
-    align_limit_deg: float = 8.0
-    chatter_step_N: float = 12.0
-    chatter_steps: int = 3
-    timeouts_s: dict = field(default_factory=lambda: {
-        "APPROACH": 12.0, "CONTACT": 8.0, "SLIDE": 20.0, "INSERT": 30.0, "PUSH": 8.0,
-        "LATCH": 4.0, "DISCONNECT": 10.0, "RETRACT": 12.0})
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            if f.name == "timeouts_s":
-                continue
-            value, (low, high) = getattr(self, f.name), _RANGES[f.name]
-            if f.name == "search_offsets_m":
-                if not isinstance(value, (list, tuple)) or len(value) > 20 or not all(
-                        isinstance(v, (int, float)) and not isinstance(v, bool)
-                        and low <= v <= high for v in value):
-                    raise ConfigError(f"task.search_offsets_m = {value!r} is not allowed; "
-                                      f"allowed: a list of at most 20 numbers, each in "
-                                      f"[{low:g}, {high:g}]")
-                object.__setattr__(self, f.name, tuple(float(v) for v in value))
-                continue
-            whole = f.type in ("int", int)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-                    not math.isfinite(value) or (whole and value != int(value)) or \
-                    not low <= value <= high:
-                raise ConfigError(f"task.{f.name} = {value!r} is not allowed; allowed: "
-                                  f"{'a whole number' if whole else 'a number'} in "
-                                  f"[{low:g}, {high:g}]")
-        unknown = sorted(set(self.timeouts_s) - set(PHASES))
-        if unknown:
-            raise ConfigError(f"task.timeouts_s.{unknown[0]} is not a phase; allowed: "
-                              f"{', '.join(PHASES)}")
-        for phase, value in self.timeouts_s.items():
-            low, high = _TIMEOUT_RANGE
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-                    not low <= value <= high:
-                raise ConfigError(f"task.timeouts_s.{phase} = {value!r} is not allowed; "
-                                  f"allowed: a number in [{low:g}, {high:g}]")
-        missing = [p for p in PHASES if p not in self.timeouts_s]
-        if missing:
-            object.__setattr__(self, "timeouts_s", {**RefuelConfig().timeouts_s,
-                                                    **self.timeouts_s})
 
 
 @dataclass
@@ -260,7 +81,7 @@ class _AcrossSearch:
     moves at most ``height_range_m`` in all: the slide has put the nozzle on the ramp, which
     fixes its height at the mouth."""
 
-    def __init__(self, step_m: float, height_range_m: float) -> None:
+    def __init__(self, step_m: float, height_range_m: float, off_axis_m: float) -> None:
         self.shift = np.zeros(3)           # the estimate's move so far (m, world)
         self.centred = False               # the estimate moved onto the tip past the mouth
         self._touches: list = []
@@ -269,6 +90,7 @@ class _AcrossSearch:
         self._last = [0.0, 0.0]            # the last move's sign along each
         self._down_m = 0.0                 # the search's moves along down so far
         self._height_range_m = height_range_m
+        self._off_axis_m = off_axis_m
 
     def touched(self, point_W_m) -> None:
         if point_W_m is not None:
@@ -285,9 +107,9 @@ class _AcrossSearch:
         self._touches = []
         along = [float(mean @ side), float(mean @ down)]
         moves = [self._move(k, along[k]) for k in (0, 1)]
-        if abs(along[0]) >= 0.002:
+        if abs(along[0]) >= self._off_axis_m:
             k = 0
-        elif abs(along[1]) >= 0.002 and \
+        elif abs(along[1]) >= self._off_axis_m and \
                 abs(self._down_m + moves[1]) <= self._height_range_m + 1e-12:
             k = 1
         elif along[0] != 0.0:
@@ -316,7 +138,8 @@ class RefuelTask:
     Args:
         servo: the coordinator's Servo processor, at the start pose, impedance law ready.
         port: the port pose estimate.
-        config: the task's settings.
+        settings: the task's settings (default: the settings file's).
+        nozzle_radius_m: the nozzle head's radius (its lowest rim point slides on the ramp).
         start_W_m: where RETRACT ends (default: where the tip is at the start).
         q_hold_rad: the start pose: the set points of the PD joints (1, 4, 5, 6) under the
             2-DOF law; under the six-DOF law the pose whose y and orientation are held first.
@@ -324,10 +147,12 @@ class RefuelTask:
             the simulation's truth there; the task never reads it).
     """
 
-    def __init__(self, servo, port: PortEstimate, config: RefuelConfig | None = None,
-                 start_W_m=None, q_hold_rad=None, observer=None) -> None:
+    def __init__(self, servo, port: PortEstimate, settings: RefuelSettings | None = None, *,
+                 nozzle_radius_m: float, start_W_m=None, q_hold_rad=None,
+                 observer=None) -> None:
         self.servo, self.port = servo, port
-        self.config = config or RefuelConfig()
+        self.config = settings or load_settings()
+        self.nozzle_radius_m = nozzle_radius_m
         self.clock = servo.config.clock
         self.six_dof = getattr(servo.config, "law", None) == "six-dof"
         q_start = servo.hw.read_encoders() if q_hold_rad is None else q_hold_rad
@@ -348,7 +173,7 @@ class RefuelTask:
         p, c = port, self.config
         # the approach target: above the ramp, the nozzle's lowest rim point standing off
         self.approach = (p.lip + c.contact_up_ramp_m * p.up_ramp + c.standoff_m * p.ramp_normal
-                         - c.nozzle_radius_m * p.down)
+                         - nozzle_radius_m * p.down)
         self.result = RefuelResult()
         self.phase = None
         self._phase_start = 0.0
@@ -378,7 +203,7 @@ class RefuelTask:
 
     def rim(self) -> np.ndarray:
         """The nozzle's lowest rim point (the one that slides on the ramp)."""
-        return self.x + self.config.nozzle_radius_m * self.port.down
+        return self.x + self.nozzle_radius_m * self.port.down
 
     def ramp_s(self) -> float:
         """The rim point's distance up the ramp from the lip."""
@@ -401,7 +226,7 @@ class RefuelTask:
         frame of the JR3's limits): F_int in the tool's axes, carried from the tip back to
         the sensor (the force pipeline's eq. 3.51 and 3.42-3.46 run backwards)."""
         F_Tt_S = rotate_to_world(np.concatenate([self.F, self.M]), self.R_tool.T)
-        F_So_S = shift_to_tool_tip(F_Tt_S, -self.config.sensor_to_tip_m)
+        F_So_S = shift_to_tool_tip(F_Tt_S, -self.servo.model.payload.sensor_to_tip_m)
         return float(np.abs(F_So_S[3:]).max())
 
     def force_offset(self, force_N: float, direction) -> np.ndarray:
@@ -514,7 +339,7 @@ class RefuelTask:
         while True:
             self._timed_out()
             self._drive(self._step_towards(self.approach, c.free_speed_m_s))
-            if np.linalg.norm(self.F) > 2 * c.contact_force_N + 5.0:
+            if np.linalg.norm(self.F) > c.approach_force_limit_N:
                 raise _Abort(f"unexpected contact in free space ({np.linalg.norm(self.F):.1f} N)")
             if self._arrived(self.approach, c.approach_tolerance_m):
                 self._trim_orientation()
@@ -529,14 +354,14 @@ class RefuelTask:
         onto the estimated port axis. The law's orientation is soft (K_rot), so the model's
         errors (gravity, through the tool's lever) leave it drooping by degrees; the task
         turns the held orientation by the rotation that takes the measured axis onto the
-        estimate's, TRIM_ROUNDS times, the arm settling TRIM_SETTLE_S between. Recorded in
+        estimate's, ``trim_rounds`` times, the arm settling ``trim_settle_s`` between. Recorded in
         the events."""
         if not self.six_dof:
             return
         chunk_s = self.config.chunk_cycles * self.clock.servo_period_s
         first = error = None
-        for _ in range(TRIM_ROUNDS):
-            for _ in range(max(1, round(TRIM_SETTLE_S / chunk_s))):
+        for _ in range(self.config.trim_rounds):
+            for _ in range(max(1, round(self.config.trim_settle_s / chunk_s))):
                 self._drive(self.x0)
             axis = self.R_tool[:, 2]
             cross = np.cross(axis, self.port.u)
@@ -585,7 +410,7 @@ class RefuelTask:
 
     def _contact(self) -> None:
         """A guarded move along the ramp's inward normal until the normal force reaches its
-        set value; a contact more than CONTACT_BAND_M from the expected surface is not the
+        set value; a contact more than ``contact_band_m`` from the expected surface is not the
         ramp (a wall's top edge, the platform) and aborts."""
         c, p = self.config, self.port
         start = self.x0.copy()
@@ -599,7 +424,7 @@ class RefuelTask:
                         * self.clock.servo_period_s * p.ramp_normal)
             self._check_limits()
             if self.normal_force() >= c.contact_force_N:
-                if abs(self.ramp_h()) > CONTACT_BAND_M:
+                if abs(self.ramp_h()) > c.contact_band_m:
                     raise _Abort(f"contact {1000 * self.ramp_h():.0f} mm off the expected "
                                  "slipway surface (a wall's edge or the platform?)")
                 self.result.events["contact"] = {"time_s": self.t, "ramp_s_m": self.ramp_s(),
@@ -639,9 +464,9 @@ class RefuelTask:
             # which takes out the law's steady errors (gravity model, friction)
             press += dt * (c.slide_force_N - self.normal_force()) * float(
                 self.force_offset(1.0, p.ramp_normal) @ p.ramp_normal)
-            press = min(max(press, 0.0), 0.1)
+            press = min(max(press, 0.0), c.slide_press_limit_m)
             rim0 = p.lip + s_set * p.up_ramp + (surface_h - press) * p.ramp_normal
-            self._drive(rim0 - c.nozzle_radius_m * p.down)
+            self._drive(rim0 - self.nozzle_radius_m * p.down)
             self._check_limits()
             if not near_lip:
                 surface_h = self.ramp_h()
@@ -649,12 +474,12 @@ class RefuelTask:
             if near_lip and drop > c.lip_drop_m:
                 self._locate_lip(self.ramp_s() + drop / wall, surface_h, "drop")
                 return
-            if self.ramp_s() < last_s - 0.002:
+            if self.ramp_s() < last_s - c.slide_progress_m:
                 last_s, last_t = self.ramp_s(), self.t
-            elif near_lip and self.t - last_t > 0.5:
+            elif near_lip and self.t - last_t > c.lip_stop_s:
                 self._locate_lip(self.ramp_s(), surface_h, "stop")
                 return
-            elif self.t - last_t > 2.0:
+            elif self.t - last_t > c.slide_stall_s:
                 raise _Abort(f"stalled on the slipway {1000 * self.ramp_s():.0f} mm from the lip")
             if self.ramp_s() < -c.lip_search_m:
                 raise _Abort(f"no lip found within {1000 * c.lip_search_m:.0f} mm past the "
@@ -696,13 +521,13 @@ class RefuelTask:
         to 3/10 and 2/10 under the six-DOF law with the guard in PUSH and LATCH)."""
         c = self.config
         self._axial.append(self.axial_force())
-        del self._axial[:-11]
+        del self._axial[:-(c.chatter_window_chunks + 1)]
         jumps = int(np.sum(np.abs(np.diff(self._axial)) > c.chatter_step_N))
         if jumps >= c.chatter_steps:
             chunk_ms = 1000 * c.chunk_cycles * self.clock.servo_period_s
             raise _Abort(f"the nozzle chatters on the port: the axial force jumped by more "
                          f"than {c.chatter_step_N:g} N between {chunk_ms:g} ms checks {jumps} "
-                         f"times in {10 * chunk_ms:g} ms (last {self._axial[-1]:.1f} N)")
+                         f"times in {c.chatter_window_chunks * chunk_ms:g} ms (last {self._axial[-1]:.1f} N)")
 
     def _insert(self) -> None:
         """Enter the bore under a light axial force. The squared-off port has no lead-in: a
@@ -714,21 +539,21 @@ class RefuelTask:
         c = self.config
         offsets = list(c.search_offsets_m)
         offset, tries = 0.0, 0
-        search = _AcrossSearch(c.search_step_m, c.search_height_m)
+        search = _AcrossSearch(c.search_step_m, c.search_height_m, c.search_off_axis_m)
         while True:
             self._timed_out()
             speed = (min(c.insert_speed_m_s, c.mouth_speed_m_s)
-                     if self.six_dof and self.depth() < ENTERED_M else c.insert_speed_m_s)
+                     if self.six_dof and self.depth() < c.entered_depth_m else c.insert_speed_m_s)
             pressing = self._pressing(self._feed(c.insert_force_N, speed, offset))
             self._check_limits()
-            if self.depth() < 0.005:
+            if self.depth() < c.chatter_depth_m:
                 self._check_chatter()
-            if self.six_dof and self.depth() > ENTERED_M:
+            if self.six_dof and self.depth() > c.entered_depth_m:
                 move = self._centre_on_tip()
                 if not search.centred:
                     search.shift += move
                     search.centred = True
-            if self.depth() > 0.005:
+            if self.depth() > c.align_depth_m:
                 self._align()
             if self.depth() >= c.entry_depth_m:
                 self.result.events["entered"] = {"time_s": self.t, "depth_m": self.depth(),
@@ -745,7 +570,7 @@ class RefuelTask:
                 # six-DOF law a nozzle moved across while still near the rim struck it
                 # with its side: the sensor saturated in one sample)
                 p, chunk_s = self.port, c.chunk_cycles * self.clock.servo_period_s
-                back = p.mouth + (self.depth() - 0.004) * p.u + offset * p.down + self._swing
+                back = p.mouth + (self.depth() - c.search_back_off_m) * p.u + offset * p.down + self._swing
                 last_offset = offset
                 if self.six_dof:
                     self._search_across(search, tries, where)
@@ -756,7 +581,7 @@ class RefuelTask:
                 tries += 1
                 across = (self.port.mouth - p.mouth) + (offset - last_offset) * p.down
                 for target in (back, back + across):
-                    for _ in range(max(1, round(0.3 / chunk_s))):
+                    for _ in range(max(1, round(c.search_move_s / chunk_s))):
                         self._drive(self._step_towards(target, c.insert_speed_m_s))
                 self._depths = []
                 self._axial = []
@@ -767,13 +592,13 @@ class RefuelTask:
         has the moment M = F_a c x u about the tip (F_int's moment), so c = u x M / F_a
         across the axis; a push under 1 N says nothing."""
         u, F_a = self.port.u, self.axial_force()
-        if F_a < 1.0:
+        if F_a < self.config.touch_force_N:
             return None
         c = np.cross(u, self.M) / F_a
         return c - (c @ u) * u
 
     def _centre_on_tip(self) -> np.ndarray:
-        """Six-DOF law, the nozzle in the bore (INSERT past ENTERED_M, PUSH, LATCH), every
+        """Six-DOF law, the nozzle in the bore (INSERT past ``entered_depth_m``, PUSH, LATCH), every
         chunk: the bore is where the tip is, so the estimate's axis moves across onto the tip
         and x0 asks for no side force, neither from a search step that went past the bore's
         axis nor from the estimate's error in azimuth or elevation as the nozzle goes deeper
@@ -809,7 +634,7 @@ class RefuelTask:
 
     def _push(self) -> None:
         c, p = self.config, self.port
-        open_depth = p.poppet_depth_m + 0.002
+        open_depth = p.poppet_depth_m + c.poppet_open_past_m
         while True:
             self._timed_out()
             ramp = min(1.0, self._elapsed() / c.push_ramp_s) if c.push_ramp_s > 0 else 1.0
@@ -823,7 +648,7 @@ class RefuelTask:
                 self.result.events["poppet_open"] = {"time_s": self.t, "depth_m": self.depth(),
                                                      "axial_force_N": self.axial_force()}
                 return
-            if self._jammed(pressing) and self.depth() < p.poppet_depth_m - 0.002:
+            if self._jammed(pressing) and self.depth() < p.poppet_depth_m - c.jam_short_of_poppet_m:
                 raise _Abort(f"jammed in the bore at depth {1000 * self.depth():.1f} mm "
                              f"(axial force {self.axial_force():.1f} N)")
 
@@ -834,7 +659,7 @@ class RefuelTask:
         while True:
             self._timed_out(f"depth {1000 * self.depth():.2f} mm (latched from "
                             f"{1000 * latched:.2f} mm), axial force {self.axial_force():.1f} N "
-                            f"(at least {0.85 * c.push_force_N:.1f} N)")
+                            f"(at least {c.latch_force_fraction * c.push_force_N:.1f} N)")
             if self.six_dof:
                 self._centre_on_tip()
             self._feed(c.push_force_N, c.insert_speed_m_s)
@@ -843,14 +668,14 @@ class RefuelTask:
             # (more than the poppet's spring at full stroke), so the poppet is on its stop.
             # Under the six-DOF law the estimate's depth carries the port's errors in azimuth
             # and elevation (the lip found on a slope that is not the estimate's): there the
-            # nozzle stopped for the hold with the full push, within LATCH_SLACK_M of it, is
+            # nozzle stopped for the hold with the full push, within ``latch_slack_m`` of it, is
             # on the stop too (measured: 2.5 and 5.3 mm short by the estimate with the poppet
             # at full stroke, at -2.4 deg elevation and -4 deg azimuth)
             gained = _depth_gained(depths, self.t, self.depth(), c.latch_hold_s)
             stopped = (self.six_dof and gained is not None
-                       and self.depth() >= latched - LATCH_SLACK_M and gained < LATCH_STILL_M)
+                       and self.depth() >= latched - c.latch_slack_m and gained < c.latch_still_m)
             if (self.depth() >= latched or stopped) and \
-                    self.axial_force() >= 0.85 * c.push_force_N:
+                    self.axial_force() >= c.latch_force_fraction * c.push_force_N:
                 since = self.t if since is None else since
                 if self.t - since >= c.latch_hold_s:
                     self.result.events["latched"] = {"time_s": self.t, "depth_m": self.depth(),
@@ -876,7 +701,7 @@ class RefuelTask:
                 raise _Abort(f"disconnect tension {tension:.1f} N over the limit "
                              f"{c.tension_limit_N:g} N")
             self._check_limits()
-            if self.depth() <= -0.01:
+            if self.depth() <= -c.out_of_port_m:
                 self.result.events["disconnected"] = {"time_s": self.t,
                                                       "peak_tension_N": peak}
                 return
@@ -886,7 +711,7 @@ class RefuelTask:
         out of the port, not across it)."""
         p = self.port
         rel = self.x_law - p.mouth
-        return p.mouth - 0.02 * p.u + float(rel @ p.down) * p.down + float(rel @ p.side) * p.side
+        return p.mouth - self.config.pull_out_to_m * p.u + float(rel @ p.down) * p.down + float(rel @ p.side) * p.side
 
     def _retract(self) -> None:
         self._retreat(check_time=True)
@@ -894,16 +719,17 @@ class RefuelTask:
     def _retreat(self, check_time: bool) -> None:
         """Back along the approach: lift off the ramp, to the approach point, to the start."""
         c, p = self.config, self.port
-        lift = self.x_law + 0.03 * p.ramp_normal
+        lift = self.x_law + c.retreat_lift_m * p.ramp_normal
         for target in (lift, self.approach, self.start):
             while True:
                 if check_time:
                     self._timed_out()
                 self._drive(self._step_towards(target, c.free_speed_m_s))
-                if self._arrived(target, 2 * c.approach_tolerance_m):
+                if self._arrived(target, c.retreat_tolerance_m):
                     break
-                if not check_time and self._elapsed() > 30.0:
-                    raise _Abort("the retreat did not reach its target in 30 s")
+                if not check_time and self._elapsed() > c.timeouts_s["ABORT"]:
+                    raise _Abort(f"the retreat did not reach its target in "
+                                 f"{c.timeouts_s['ABORT']:g} s")
 
     def _back_out_in_joint_space(self) -> None:
         """Abort in the port: the arm leaves the impedance law and joint PD (the coordinator's
@@ -917,13 +743,13 @@ class RefuelTask:
         model = servo.model
         q = servo.hw.read_encoders()
         X_out = model.fkine(q)
-        distance = max(0.0, self.depth()) + 0.02
+        distance = max(0.0, self.depth()) + c.pull_out_to_m
         X_out[:3, 3] -= distance * X_out[:3, 2]            # back along the tool's axis
         try:
             q_out = model.inverse_pose(X_out, q)
         except ModelInputError as exc:
             raise _Abort(f"no joints for the back-out pose: {exc}") from None
-        servo.move_to(q_out, distance / c.pull_speed_m_s, settle_s=0.2)
+        servo.move_to(q_out, distance / c.pull_speed_m_s, settle_s=c.back_out_settle_s)
         self._read()
         self.x0 = self.x_law.copy()
         if self.six_dof:
@@ -950,14 +776,15 @@ class RefuelTask:
         self.result.abort = abort
         self._enter("ABORT")
         try:
-            if self.depth() <= -0.01:                   # outside the port: relax in place
+            if self.depth() <= -c.out_of_port_m:        # outside the port: relax in place
                 self._relax(c.release_s)
             else:                                       # in it: back out under joint PD,
                 self._back_out_in_joint_space()         # then x0 walks on out along the axis
-                while self.depth() > -0.01:
+                while self.depth() > -c.out_of_port_m:
                     self._drive(self._step_towards(self._outside_mouth(), c.pull_speed_m_s))
-                    if self._elapsed() > 20.0:
-                        raise _Abort("could not pull out of the port in 20 s")
+                    if self._elapsed() > c.abort_pull_out_s:
+                        raise _Abort(f"could not pull out of the port in "
+                                     f"{c.abort_pull_out_s:g} s")
             self._phase_start = self.t
             self._retreat(check_time=False)
             abort["safe_retreat"] = True
