@@ -4,6 +4,7 @@ across the port axis against a model of where the face touches the rim."""
 
 import ast
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -11,7 +12,8 @@ import pytest
 import forcer
 from forcer import ConfigError
 from forcer.task.port import PortEstimate
-from forcer.task.refuel import PHASES, _AcrossSearch
+from forcer.task.laws import AcrossSearch
+from forcer.task.phases import PHASES
 from forcer.task.settings import load_settings
 
 
@@ -118,7 +120,7 @@ def _search_until_in(offset_m, first_touches=(), height_range_m=0.002, tries=16)
     touching the rim where it overhangs it (at its edge, in the direction of the offset),
     after ``first_touches`` misleading ones (a tilted face's low edge); the number of moves
     until the nozzle is within the clearance, and the moves along down in all."""
-    search = _AcrossSearch(0.002, height_range_m, 0.002)
+    search = AcrossSearch(load_settings({"search_height_m": height_range_m}))
     at = np.asarray(offset_m, dtype=float)
     down_m = 0.0
     for n in range(tries):
@@ -128,7 +130,8 @@ def _search_until_in(offset_m, first_touches=(), height_range_m=0.002, tries=16)
             touch = np.asarray(first_touches[n], dtype=float)
         else:
             touch = FACE_RADIUS_M * at / np.hypot(*at)
-        search.touched(touch[0] * SIDE + touch[1] * DOWN)
+        point = touch[0] * SIDE + touch[1] * DOWN
+        search.touched(SimpleNamespace(contact_point=lambda: point), True)
         move = search.next_move(SIDE, DOWN)
         at = at + np.array([move @ SIDE, move @ DOWN])
         down_m += float(move @ DOWN)

@@ -33,8 +33,10 @@ import numpy as np
 
 from forcer.coordinator.history import write_json_atomic
 from forcer.errors import ConfigError, ForcerError, RenderingUnavailable, SetError
+from forcer.task.arm import ServoArm
+from forcer.task.phases import PHASES
 from forcer.task.port import PortEstimate
-from forcer.task.refuel import PHASES, RefuelTask
+from forcer.task.refuel import RefuelTask
 from forcer.task.settings import load_settings, setting_ranges
 
 __all__ = ["DESIGN_Q_DEG", "elevation_trials", "judge_seated", "refuel", "refuel_elevation",
@@ -243,8 +245,8 @@ def refuel(out: Path, overrides, progress=None, video_frames: int = 80,
     wall = time.perf_counter()
     from forcer.hardware.sim.geometry import NOZZLE_HEAD_RADIUS_M
 
-    task = RefuelTask(servo, port, task_config, nozzle_radius_m=NOZZLE_HEAD_RADIUS_M,
-                      q_hold_rad=start, observer=observe)
+    task = RefuelTask(ServoArm(servo, q_hold_rad=start), port, task_config,
+                      nozzle_radius_m=NOZZLE_HEAD_RADIUS_M, observer=observe)
     stop = None
     try:
         with handle_signals(stop_request):
