@@ -1,10 +1,11 @@
-"""The refuelling task's settings and layering: bad input names the key and the allowed
-range; the state machine imports neither MuJoCo nor the hardware level; the six-DOF search
-across the port axis against a model of where the face touches the rim."""
+"""The refuelling task's settings and layering: the settings file's entries are checked as a
+run file's are (an unknown, missing or out-of-range entry names the file and the key path);
+bad input names the key and the allowed range; the task layer imports neither MuJoCo nor the
+hardware level. Its phases and strategies: tests/unit/test_task_phases.py."""
 
 import ast
+import dataclasses
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -12,9 +13,8 @@ import pytest
 import forcer
 from forcer import ConfigError
 from forcer.task.port import PortEstimate
-from forcer.task.laws import AcrossSearch
 from forcer.task.phases import PHASES
-from forcer.task.settings import load_settings
+from forcer.task.settings import SETTINGS_FILE, load_settings, setting_ranges
 
 
 @pytest.mark.parametrize("key, value, words", [
@@ -29,6 +29,42 @@ from forcer.task.settings import load_settings
 def test_bad_settings_name_the_key_and_the_range(key, value, words):
     with pytest.raises(ConfigError) as info:
         load_settings({key: value})
+    for word in words:
+        assert word in str(info.value)
+
+
+def test_every_setting_has_its_default_within_its_range_in_the_task_file():
+    ranges = setting_ranges()
+    settings = load_settings()
+    assert {k for k in ranges if not k.startswith("timeouts_s.")} == {
+        f.name for f in dataclasses.fields(settings) if f.name != "timeouts_s"}
+    for key, spec in ranges.items():
+        value = (settings.timeouts_s[key.split(".")[1]] if key.startswith("timeouts_s.")
+                 else getattr(settings, key))
+        assert value == spec.default
+        values = value if isinstance(value, tuple) else (value,)
+        assert all(spec.low <= v <= spec.high for v in values), key
+
+
+@pytest.mark.parametrize("edit, words", [
+    (("chunk_cycles = {", "chunk_cycle = { default = 5, range = [1, 9] }\nchunk_cycles = {"),
+     ["chunk_cycle: unknown key; allowed keys here: ", "chunk_cycles"]),
+    (("chunk_cycles = {", "chunk_cycle = {"), ["chunk_cycles: missing (required)"]),
+    (("chunk_cycles = {", "chunk_cycles = { unit = 's',"), ["chunk_cycles.unit: unknown key"]),
+    (("PUSH = { default = 8.0,", "PUSH = { default = 800.0,"),
+     ["timeouts_s.PUSH.default: 800 is out of range; allowed [0.1, 600]"]),
+    (("range = [1, 1000] }", "range = [1000, 1] }"), ["chunk_cycles.range: [1000, 1] is empty"]),
+    (("[timeouts_s]\n", "[timeouts_s]\nWAIT = { default = 1.0, range = [0.1, 2.0] }\n"),
+     ["timeouts_s.WAIT: unknown key"]),
+])
+def test_the_task_file_is_checked_naming_the_file_and_the_key_path(tmp_path, edit, words):
+    text = SETTINGS_FILE.read_text()
+    assert edit[0] in text
+    path = tmp_path / "refuel-task.toml"
+    path.write_text(text.replace(edit[0], edit[1], 1))
+    with pytest.raises(ConfigError) as info:
+        load_settings(path=path)
+    assert str(info.value).startswith(f"{path}: ")
     for word in words:
         assert word in str(info.value)
 
@@ -109,55 +145,3 @@ def test_elevation_table_draws_depend_on_the_seed_and_trial_only():
         from forcer.experiments.refuel import refuel_setup
 
         refuel_setup(["task.port_dy_m=0.5"])
-
-
-SIDE, DOWN = np.array([0.0, 1.0, 0.0]), np.array([0.5, 0.0, -0.866])
-FACE_RADIUS_M, CLEARANCE_M = 0.0324, 0.00127
-
-
-def _search_until_in(offset_m, first_touches=(), height_range_m=0.002, tries=16):
-    """Search from a nozzle ``offset_m`` (side, down; m) off the bore's axis, the face
-    touching the rim where it overhangs it (at its edge, in the direction of the offset),
-    after ``first_touches`` misleading ones (a tilted face's low edge); the number of moves
-    until the nozzle is within the clearance, and the moves along down in all."""
-    search = AcrossSearch(load_settings({"search_height_m": height_range_m}))
-    at = np.asarray(offset_m, dtype=float)
-    down_m = 0.0
-    for n in range(tries):
-        if np.hypot(*at) < CLEARANCE_M:
-            return n, down_m
-        if n < len(first_touches):
-            touch = np.asarray(first_touches[n], dtype=float)
-        else:
-            touch = FACE_RADIUS_M * at / np.hypot(*at)
-        point = touch[0] * SIDE + touch[1] * DOWN
-        search.touched(SimpleNamespace(contact_point=lambda: point), True)
-        move = search.next_move(SIDE, DOWN)
-        at = at + np.array([move @ SIDE, move @ DOWN])
-        down_m += float(move @ DOWN)
-    return None, down_m
-
-
-@pytest.mark.parametrize("offset_m, most", [((0.0097, 0.0008), 5), ((-0.006, 0.0), 3),
-                                            ((0.003, -0.0015), 4), ((0.0, 0.002), 1)])
-def test_the_search_moves_away_from_the_touch_onto_the_bore(offset_m, most):
-    moves, _ = _search_until_in(offset_m)
-    assert moves is not None and moves <= most
-
-
-def test_after_a_misleading_first_touch_the_step_grows_back():
-    """The sweep's trial 28 (seed 1): a tilted face touched first at its low edge, a little
-    to the wrong side, and the search stepped 2 mm away from the bore; halved on turning
-    back, the step doubles again while the touch stays on one side, so the 11.7 mm back
-    take 6 moves after the first (at a halved 1 mm step: 11)."""
-    moves, _ = _search_until_in((0.0097, 0.0008), first_touches=[(-0.0031, 0.032)])
-    assert moves is not None and moves <= 8
-
-
-def test_the_search_along_down_keeps_to_its_height_range():
-    """Touches at the face's low edge again and again (a tilt, not an offset) move the
-    estimate along down at most the height range, then across by the touch's side."""
-    low_edge = [(0.0005, 0.032)] * 6
-    moves, down_m = _search_until_in((0.0097, 0.0008), first_touches=low_edge)
-    assert abs(down_m) <= 0.002 + 1e-12
-    assert moves is not None

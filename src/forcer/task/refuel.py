@@ -269,12 +269,18 @@ class RefuelTask:
             raise
         return self.result
 
+    def run_phase(self, name: str) -> str:
+        """Run the phase ``name`` of the table (recorded in the timeline); returns the phase
+        its guard handed on to (DONE after the last). Abort when it aborts."""
+        self._enter(name)
+        following = self._run_phase(PHASE_TABLE[name])
+        self._leave("done")
+        return following
+
     def _run_from(self, name: str) -> None:
         """Run phase ``name`` and those its guards hand on to, until one is DONE."""
         while name != DONE:
-            self._enter(name)
-            name = self._run_phase(PHASE_TABLE[name])
-            self._leave("done")
+            name = self.run_phase(name)
 
     def _run_phase(self, phase) -> str:
         """Chunk after chunk: past the time limit, abort; drive to the phase's set point; run
