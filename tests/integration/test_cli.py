@@ -241,7 +241,7 @@ def test_run_refuel_ends_with_its_verdict_and_the_seat_figures(tmp_path, capsys,
     # the registry's verdict, the report's words, and no other judgement
     assert last == "verdict: " + judge(DEFAULT_REGISTRY.get("refuel"), saved, {}).line()
     assert last.startswith(f"verdict: reproduced: seated under the {name} law: "
-                           f"{1000 * c['seated_depth_m']:.1f} mm deep against the "
+                           f"{1000 * c['simulation']['depth_m']:.1f} mm deep against the "
                            f"{1000 * c['seated_depth_required_m']:.1f} mm the latch needs, the "
                            f"nozzle's axis {c['simulation']['axis_misalignment_deg']:.2f} deg "
                            "off the bore's")

@@ -60,6 +60,7 @@ DESIGN_DEPTH_M = 0.05
 START_ABOVE_M = 0.10          # the start pose: this far above the approach point
 JR3_LIMITS = (111.2, 111.2, 222.4, 8.473, 8.473, 8.473)      # Table 4.1: N, N m
 SEATED_TOLERANCE_M = 0.001    # the simulation check's allowance on the seated depth
+RADIAL_TOLERANCE_M = 0.0005   # ... and on the clearance (contact penetration, faceted staves)
 
 
 def _scenario_path(law: str = "two-dof") -> Path:
@@ -296,11 +297,20 @@ def _phase_table(summary: dict):
     return table
 
 
+def seated_depth_required_m(scene_params) -> float:
+    """The tip depth along the true bore's axis, from its mouth, that the simulation counts
+    as seated: where the latch engages (the closed poppet's face plus its stroke less the
+    latch's margin), less SEATED_TOLERANCE_M for contact penetration."""
+    return (scene_params.port_depth_m + scene_params.poppet_stroke_m
+            - scene_params.latch_margin_m) - SEATED_TOLERANCE_M
+
+
 def judge_seated(scene_params, tip_W, axis_W, poppet_m) -> dict:
-    """The simulation's verdict at one instant: the nozzle tip inside the true bore (radially
-    within the clearance, 0.5 mm allowed for contact penetration and the faceted staves), at
-    the seated depth (the poppet face's depth plus the stroke less the latch margin, 1 mm
-    allowed), the nozzle's axis within 2 deg of the bore's, and the latch joint engaged."""
+    """The simulation's verdict at one instant, ``seated``: the nozzle tip inside the true
+    bore (radially within the clearance, RADIAL_TOLERANCE_M more allowed), at least
+    :func:`seated_depth_required_m` deep, and the latch joint engaged. The nozzle's axis
+    against the bore's is measured (``axis_misalignment_deg``) and reported, not judged: the
+    bore's walls and the engaged latch are what hold a seated nozzle."""
     from forcer.hardware.sim.geometry import NOZZLE_CLEARANCE_M
     from forcer.hardware.sim.scenes import latch_engaged, port_geometry
 
@@ -308,14 +318,13 @@ def judge_seated(scene_params, tip_W, axis_W, poppet_m) -> dict:
     rel = np.asarray(tip_W, float) - geo["mouth"]
     depth = float(rel @ geo["u"])
     radial = float(np.linalg.norm(rel - depth * geo["u"]))
-    seated_depth = (scene_params.port_depth_m + scene_params.poppet_stroke_m
-                    - scene_params.latch_margin_m)
+    required = seated_depth_required_m(scene_params)
     misalignment = math.degrees(math.acos(min(1.0, abs(float(np.asarray(axis_W) @ geo["u"])))))
     checks = {
-        "depth_m": depth, "seated_depth_m": seated_depth, "radial_offset_m": radial,
+        "depth_m": depth, "seated_depth_required_m": required, "radial_offset_m": radial,
         "axis_misalignment_deg": misalignment, "poppet_m": float(poppet_m),
-        "inside_bore": radial <= NOZZLE_CLEARANCE_M + 0.0005,
-        "at_seated_depth": depth >= seated_depth - SEATED_TOLERANCE_M,
+        "inside_bore": radial <= NOZZLE_CLEARANCE_M + RADIAL_TOLERANCE_M,
+        "at_seated_depth": depth >= required,
         "latch_engaged": bool(latch_engaged(scene_params, poppet_m)),
     }
     checks["seated"] = checks["inside_bore"] and checks["at_seated_depth"] and checks["latch_engaged"]
@@ -377,8 +386,7 @@ def _summary(config, task_config, port, result, stop, errors, out, wall_s) -> di
         "port_error": errors,
         "criteria": {
             "seated_depth_m": None if latched is None else latched["depth_m"],
-            "seated_depth_required_m": port.poppet_depth_m + port.poppet_stroke_m
-            - task_config.latch_tolerance_m,
+            "seated_depth_required_m": seated_depth_required_m(scene),
             "poppet_open": opened is not None,
             "poppet_opened_at_axial_force_N": None if opened is None else opened["axial_force_N"],
             "latch_engaged": latched is not None,
@@ -464,10 +472,12 @@ def _errors_text(errors: dict) -> str:
 
 
 def refuel_verdict(run, others):
-    """Seated or not, and the seat's figures: the depth along the port's axis against the
-    depth the latch needs, the nozzle's axis against the bore's (the simulation's reading at
-    the latch), the peak interface force and the JR3's most loaded axis against its limit;
-    for a failure, the phase it ended in and why."""
+    """Seated or not, and the seat's figures: the tip's depth along the bore's axis (the
+    simulation's at the latch; without a latch, the task's reading where it ended) against
+    the depth the seat needs (:func:`seated_depth_required_m`), the nozzle's axis against
+    the bore's (the simulation's reading at the latch), the peak interface force and the
+    JR3's most loaded axis against its limit; for a failure, the phase it ended in and
+    why."""
     from forcer.organizer.registry import NOT, REPRODUCED, Verdict
 
     s = run.summary
@@ -475,8 +485,7 @@ def refuel_verdict(run, others):
     law = ("two-dof" if s["law"] != "six-dof" else
            "six-dof-torque" if s["six_dof_realisation"] == "torque" else "six-dof")
     abort, sim = s.get("abort"), c["simulation"]
-    depth = c["seated_depth_m"] if c["seated_depth_m"] is not None else (abort or {}).get(
-        "depth_m")
+    depth = sim["depth_m"] if sim is not None else (abort or {}).get("depth_m")
     need = f" against the {1000 * c['seated_depth_required_m']:.1f} mm the latch needs"
     seat = ["no depth in the port read" if depth is None else
             f"{1000 * depth:.1f} mm deep{need}" if depth >= 0 else
