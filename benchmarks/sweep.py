@@ -1,4 +1,4 @@
-"""The refuelling sweep of issue 12: ``forcer sweep refuel --trials 50 --seed 1`` (the port's
+"""The refuelling sweep: ``forcer sweep refuel --trials 50 --seed 1`` (the port's
 pose errors drawn within +-1 cm in x and y and +-4 deg in elevation and azimuth), six-DOF law
 by default (its admittance realisation; ``--law six-dof-torque`` the torque form), on the
 local process pool. Prints the wall time of the whole sweep, the success

@@ -138,9 +138,9 @@ def test_six_dof_refuel_seats_the_nozzle_with_the_wrist_off_the_singularity(tmp_
 
 @pytest.mark.slow
 def test_six_dof_refuel_turns_the_nozzle_onto_a_port_4_deg_off(tmp_path):
-    """What the six-DOF law buys (issue 12, item 3): at 4 deg of elevation error, past the
-    rigid nozzle's 1.8 deg, the task turns the held orientation the way the contact turns
-    the nozzle and seats it; judged from the simulation as above."""
+    """What the six-DOF law buys: at 4 deg of elevation error, past the rigid nozzle's
+    1.8 deg, the task turns the held orientation the way the contact turns the nozzle and
+    seats it; judged from the simulation as above."""
     summary = refuel(tmp_path, ["task.law=six-dof", "task.elevation_error_deg=4"],
                      video_frames=0)
     depth, radial, params, poppet = _deepest_seat(tmp_path)
