@@ -10,8 +10,21 @@ both with the same interface, chosen once from the servo's law (:func:`strategy_
   tip in the bore, the alignment of the nozzle by the contact moment, LATCH's stop rule, the
   slide's lead cap and the slow feed at the mouth.
 
-Each method's docstring says what it does under that law; the phases (:mod:`forcer.task.
-phases`) call them at the same places under either.
+The interface both have, where the phases (:mod:`forcer.task.phases`) call it:
+
+    held_pose(x0)            every chunk: the pose the law holds (None: the PD joints')
+    hold(X_WT)               DISCONNECT, the abort's back-out: hold the tool where it is
+    arrival_gap_m(gap)       APPROACH, RETRACT: the tip's distance from a target
+    at_approach_point(task)  APPROACH's end: the orientation trim
+    slide_set_point_m(...)   SLIDE: the set point down the ramp, capped or not
+    feed_speed_m_s(depth)    INSERT: the feed speed
+    jam_counts(at_cap)       INSERT, PUSH: whether no progress now counts towards a jam
+    search()                 INSERT: the search after a jam (touched, next_try, across_m)
+    follow_bore(task)        INSERT, PUSH, LATCH: the estimate onto the tip in the bore
+    align(task), swing_W_m   INSERT, PUSH: the nozzle turned by the contact moment
+    on_stop(...)             LATCH: a nozzle on the poppet's stop short of the latched depth
+
+Each method's docstring says what it does under that law.
 """
 
 from __future__ import annotations

@@ -7,8 +7,22 @@ six-DOF law differ, a phase asks the task's law strategy (:mod:`forcer.task.laws
 
     APPROACH -> CONTACT -> SLIDE -> INSERT -> PUSH -> LATCH -> DISCONNECT -> RETRACT
 
-and from any of them the safe ABORT. The functions here take the task (its measurements and
-moves) and the phase's state (``start``'s value).
+and from any of them the safe ABORT:
+
+    phase       set point each chunk          hands on when (it records)    aborts on
+    APPROACH    straight to the approach pt.  there (the law's trim)        a force in free space
+    CONTACT     along the ramp's normal       normal force (contact)        off the ramp, no ramp
+    SLIDE       down the ramp, pressed on it  a drop or stop (lip_found)    stall, no lip
+    INSERT      along the axis, force capped  entry depth (entered)         chatter, search used up
+    PUSH        the cap ramps to the push     past the poppet (poppet_open) a jam short of it
+    LATCH       the push held                 on the stop (latched)
+    DISCONNECT  released, out along the axis  out (disconnected)            tension
+    RETRACT     lift, approach point, start   at the start
+    ABORT       out of contact, then as RETRACT
+
+Every phase also aborts past its time limit, and those in contact on the force and moment
+limits. The functions here take the task (its measurements and moves) and the phase's state
+(``start``'s value).
 """
 
 from __future__ import annotations
