@@ -69,6 +69,27 @@ def test_the_task_file_is_checked_naming_the_file_and_the_key_path(tmp_path, edi
         assert word in str(info.value)
 
 
+def test_docs_refuel_md_lists_every_setting_with_the_file_s_default_and_range():
+    """docs/refuel.md's settings tables are a copy of the task file's: every setting, its
+    default and its range as the file has them."""
+    import re
+
+    text = (Path(forcer.__file__).parents[2] / "docs" / "refuel.md").read_text()
+    rows = {key: (default, allowed) for key, default, allowed in re.findall(
+        r"^\| `([\w.]+)` \| ([^|]+) \| ([^|]+) \|", text, re.MULTILINE)
+        if not key.startswith("task.")}           # the port errors' table
+    ranges = setting_ranges()
+    assert set(rows) == set(ranges)
+
+    def shown(v):
+        return "[" + ", ".join(f"{x:g}" for x in v) + "]" if isinstance(v, tuple) else f"{v:g}"
+
+    for key, spec in ranges.items():
+        default, allowed = (cell.strip() for cell in rows[key])
+        assert default == shown(spec.default), key
+        assert allowed.startswith(f"{spec.low:g} to {spec.high:g}"), key
+
+
 def test_partial_timeouts_keep_the_other_phases_defaults():
     config = load_settings({"timeouts_s.PUSH": 3.0})
     assert config.timeouts_s["PUSH"] == 3.0 and set(config.timeouts_s) == {*PHASES, "ABORT"}

@@ -667,7 +667,7 @@ def refuel_elevation(out: Path, overrides, progress=None) -> dict:
                        "mm in x and z, sensor noise 1 count; the same draws at every angle and "
                        f"for both laws; {len(planned)} runs, wall time {summary['wall_s']:.0f} s")
     table.notes.append("the rigid mock-up nozzle enters within about 1.8 deg (docs/hardware.md); "
-                       "the six-DOF law turns the nozzle onto the bore (task/refuel.py, _align)")
+                       "the six-DOF law turns the nozzle onto the bore (task/laws.py, SixDofLaw.align)")
     if interrupted:
         table.notes.append(interrupted.reason)
     written = write_experiment(Path(out), summary, [table], stop=interrupted)
