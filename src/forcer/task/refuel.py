@@ -271,7 +271,7 @@ class RefuelTask:
 
     def run_phase(self, name: str) -> str:
         """Run the phase ``name`` of the table (recorded in the timeline); returns the phase
-        its guard handed on to (DONE after the last). Abort when it aborts."""
+        its guard handed on to (DONE after the last); raises Abort when it aborts."""
         self._enter(name)
         following = self._run_phase(PHASE_TABLE[name])
         self._leave("done")
