@@ -33,7 +33,11 @@ import numpy as np
 
 from forcer.coordinator.history import write_json_atomic
 from forcer.errors import ConfigError, Interrupted, RenderingUnavailable, SetError
-from forcer.task.refuel import PHASES, PortEstimate, RefuelConfig, RefuelTask
+from forcer.task.arm import ServoArm
+from forcer.task.phases import PHASES
+from forcer.task.port import PortEstimate
+from forcer.task.refuel import RefuelTask
+from forcer.task.settings import load_settings, setting_ranges
 
 __all__ = ["DESIGN_Q_DEG", "elevation_trials", "judge_seated", "refuel", "refuel_elevation",
            "refuel_elevation_headline", "refuel_elevation_verdict", "refuel_headline",
@@ -56,6 +60,7 @@ DESIGN_DEPTH_M = 0.05
 START_ABOVE_M = 0.10          # the start pose: this far above the approach point
 JR3_LIMITS = (111.2, 111.2, 222.4, 8.473, 8.473, 8.473)      # Table 4.1: N, N m
 SEATED_TOLERANCE_M = 0.001    # the simulation check's allowance on the seated depth
+RADIAL_TOLERANCE_M = 0.0005   # ... and on the clearance (contact penetration, faceted staves)
 
 
 def _scenario_path(law: str = "two-dof") -> Path:
@@ -72,7 +77,7 @@ PORT_ERRORS = {"elevation_error_deg": (-10.0, 10.0), "azimuth_error_deg": (-10.0
 
 def _split(overrides) -> tuple[list[str], dict, dict, str]:
     """(run-config overrides, task settings, port errors, law) from ``key=value`` items:
-    ``task.<field>`` goes to RefuelConfig, the ``task.<PORT_ERRORS key>`` to the true
+    ``task.<setting>`` to the task's settings, the ``task.<PORT_ERRORS key>`` to the true
     scene (the estimate stays the nominal installation), ``task.law`` picks the task file
     (two-dof: refuel-2dof.toml, six-dof: refuel-6dof.toml, the six-DOF law realised by
     admittance; six-dof-torque: refuel-6dof-torque.toml, by torque). Each ``task.`` item is
@@ -98,23 +103,18 @@ def _split(overrides) -> tuple[list[str], dict, dict, str]:
                 raise SetError(item, f"task.{name} = {value!r} is not allowed; "
                                f"allowed: a number in [{low:g}, {high:g}]")
             errors[name] = float(value)
-        elif name.startswith("timeouts_s.") or name in RefuelConfig.__dataclass_fields__:
-            field = ({"timeouts_s": {name.split(".", 1)[1]: value}}
-                     if name.startswith("timeouts_s.") else {name: value})
+        elif name.startswith("timeouts_s.") or name in setting_ranges():
             try:
-                RefuelConfig(**field)                # the item on its own
-            except (ConfigError, TypeError) as exc:
+                load_settings({name: value})         # the item on its own
+            except ConfigError as exc:
                 raise SetError(item, str(exc)) from None
-            if "timeouts_s" in field:
-                task.setdefault("timeouts_s", {}).update(field["timeouts_s"])
-            else:
-                task.update(field)
+            task[name] = value
         else:
             raise SetError(item, f"unknown task key {key!r}; allowed: task.law, "
                            + ", ".join(f"task.{n}" for n in PORT_ERRORS) + ", "
                            "task.timeouts_s.<PHASE>, "
-                           + ", ".join(f"task.{n}" for n in RefuelConfig.__dataclass_fields__
-                                       if n != "timeouts_s"))
+                           + ", ".join(f"task.{n}" for n in setting_ranges()
+                                       if not n.startswith("timeouts_s.")))
     return run, task, errors, law
 
 
@@ -152,7 +152,7 @@ def _pose_for(model, q_guess, tip_xz, axis_xz) -> np.ndarray:
 
 
 def refuel_setup(overrides=()):
-    """Everything the run needs, checked before anything is written: (RunConfig, RefuelConfig,
+    """Everything the run needs, checked before anything is written: (RunConfig, RefuelSettings,
     PortEstimate, the nominal scene parameters, the start pose (rad; also the PD joints' and
     the six-DOF law's first held pose), the true port's errors against the estimate ({PORT_ERRORS key: value}))."""
     from forcer.hardware.sim.geometry import NOZZLE_HEAD_RADIUS_M
@@ -160,7 +160,7 @@ def refuel_setup(overrides=()):
     from forcer.organizer.scenario import load_run_config
 
     run_overrides, task_values, errors, law = _split(overrides)
-    task = RefuelConfig(nozzle_radius_m=NOZZLE_HEAD_RADIUS_M, **task_values)
+    task = load_settings(task_values)
     base = load_run_config(_scenario_path(law), run_overrides)
     if base.scene != "uarrsi-mockup":
         raise ConfigError(f"refuel: plant.scene.name must be 'uarrsi-mockup', got {base.scene!r}")
@@ -186,7 +186,7 @@ def refuel_setup(overrides=()):
     # tip at y = d2 = 0.14909 m, the plant's corke-1994 set at 0.15005 m, the port at 0.15)
     planar = model.planar()
     above = (port.lip + task.contact_up_ramp_m * port.up_ramp
-             + (task.standoff_m + START_ABOVE_M) * port.ramp_normal - task.nozzle_radius_m * port.down)
+             + (task.standoff_m + START_ABOVE_M) * port.ramp_normal - NOZZLE_HEAD_RADIUS_M * port.down)
     if law == "two-dof":
         q23 = planar.inverse_position(float(above[0]), float(above[2]), elbow="up")
         start = np.array([0.0, q23[0], q23[1], 0.0, 0.0, 0.0])
@@ -231,7 +231,7 @@ def refuel(out: Path, overrides, progress=None, video_frames: int = 80,
     poppet_adr = plant.model.jnt_qposadr[poppet.id]
     tip_site = plant.model.site("tool_tip").id
     truth = {"t": [], "poppet_m": [], "tip_W": [], "axis_W": []}
-    total = sum(task_config.timeouts_s.values())
+    total = sum(task_config.timeouts_s[phase] for phase in PHASES)
 
     def observe(t):
         data = plant.data
@@ -243,7 +243,10 @@ def refuel(out: Path, overrides, progress=None, video_frames: int = 80,
             progress(t, total)
 
     wall = time.perf_counter()
-    task = RefuelTask(servo, port, task_config, q_hold_rad=start, observer=observe)
+    from forcer.hardware.sim.geometry import NOZZLE_HEAD_RADIUS_M
+
+    task = RefuelTask(ServoArm(servo, q_hold_rad=start), port, task_config,
+                      nozzle_radius_m=NOZZLE_HEAD_RADIUS_M, observer=observe)
     with handle_signals(stop_request):
         stop = run_stopping_safely(servo, task.run)   # the coordinator's one stop path
     result = task.result
@@ -282,11 +285,20 @@ def _phase_table(summary: dict):
     return table
 
 
+def seated_depth_required_m(scene_params) -> float:
+    """The tip depth along the true bore's axis, from its mouth, that the simulation counts
+    as seated: where the latch engages (the closed poppet's face plus its stroke less the
+    latch's margin), less SEATED_TOLERANCE_M for contact penetration."""
+    return (scene_params.port_depth_m + scene_params.poppet_stroke_m
+            - scene_params.latch_margin_m) - SEATED_TOLERANCE_M
+
+
 def judge_seated(scene_params, tip_W, axis_W, poppet_m) -> dict:
-    """The simulation's verdict at one instant: the nozzle tip inside the true bore (radially
-    within the clearance, 0.5 mm allowed for contact penetration and the faceted staves), at
-    the seated depth (the poppet face's depth plus the stroke less the latch margin, 1 mm
-    allowed), the nozzle's axis within 2 deg of the bore's, and the latch joint engaged."""
+    """The simulation's verdict at one instant, ``seated``: the nozzle tip inside the true
+    bore (radially within the clearance, RADIAL_TOLERANCE_M more allowed), at least
+    :func:`seated_depth_required_m` deep, and the latch joint engaged. The nozzle's axis
+    against the bore's is measured (``axis_misalignment_deg``) and reported, not judged: the
+    bore's walls and the engaged latch are what hold a seated nozzle."""
     from forcer.hardware.sim.geometry import NOZZLE_CLEARANCE_M
     from forcer.hardware.sim.scenes import latch_engaged, port_geometry
 
@@ -294,14 +306,13 @@ def judge_seated(scene_params, tip_W, axis_W, poppet_m) -> dict:
     rel = np.asarray(tip_W, float) - geo["mouth"]
     depth = float(rel @ geo["u"])
     radial = float(np.linalg.norm(rel - depth * geo["u"]))
-    seated_depth = (scene_params.port_depth_m + scene_params.poppet_stroke_m
-                    - scene_params.latch_margin_m)
+    required = seated_depth_required_m(scene_params)
     misalignment = math.degrees(math.acos(min(1.0, abs(float(np.asarray(axis_W) @ geo["u"])))))
     checks = {
-        "depth_m": depth, "seated_depth_m": seated_depth, "radial_offset_m": radial,
+        "depth_m": depth, "seated_depth_required_m": required, "radial_offset_m": radial,
         "axis_misalignment_deg": misalignment, "poppet_m": float(poppet_m),
-        "inside_bore": radial <= NOZZLE_CLEARANCE_M + 0.0005,
-        "at_seated_depth": depth >= seated_depth - SEATED_TOLERANCE_M,
+        "inside_bore": radial <= NOZZLE_CLEARANCE_M + RADIAL_TOLERANCE_M,
+        "at_seated_depth": depth >= required,
         "latch_engaged": bool(latch_engaged(scene_params, poppet_m)),
     }
     checks["seated"] = checks["inside_bore"] and checks["at_seated_depth"] and checks["latch_engaged"]
@@ -332,7 +343,7 @@ def _summary(config, task_config, port, result, stop, errors, out, wall_s) -> di
     history = run.history
     t, q, F = history.array("t"), history.array("q"), history.array("F_int")
     model = config.controller_model()
-    peaks = sensor_frame_peaks(model, q, F, task_config.sensor_to_tip_m, stride=2)
+    peaks = sensor_frame_peaks(model, q, F, model.payload.sensor_to_tip_m, stride=2)
     truth = np.load(out / "plant_truth.npz")
     scene = Scene.make(config.scene, **config.scene_params).params
     latched = result.events.get("latched")
@@ -363,8 +374,7 @@ def _summary(config, task_config, port, result, stop, errors, out, wall_s) -> di
         "port_error": errors,
         "criteria": {
             "seated_depth_m": None if latched is None else latched["depth_m"],
-            "seated_depth_required_m": port.poppet_depth_m + port.poppet_stroke_m
-            - task_config.latch_tolerance_m,
+            "seated_depth_required_m": seated_depth_required_m(scene),
             "poppet_open": opened is not None,
             "poppet_opened_at_axial_force_N": None if opened is None else opened["axial_force_N"],
             "latch_engaged": latched is not None,
@@ -450,10 +460,12 @@ def _errors_text(errors: dict) -> str:
 
 
 def refuel_verdict(run, others):
-    """Seated or not, and the seat's figures: the depth along the port's axis against the
-    depth the latch needs, the nozzle's axis against the bore's (the simulation's reading at
-    the latch), the peak interface force and the JR3's most loaded axis against its limit;
-    for a failure, the phase it ended in and why."""
+    """Seated or not, and the seat's figures: the tip's depth along the bore's axis (the
+    simulation's at the latch; without a latch, the task's reading where it ended) against
+    the depth the seat needs (:func:`seated_depth_required_m`), the nozzle's axis against
+    the bore's (the simulation's reading at the latch), the peak interface force and the
+    JR3's most loaded axis against its limit; for a failure, the phase it ended in and
+    why."""
     from forcer.organizer.registry import NOT, REPRODUCED, Verdict
 
     s = run.summary
@@ -461,8 +473,7 @@ def refuel_verdict(run, others):
     law = ("two-dof" if s["law"] != "six-dof" else
            "six-dof-torque" if s["six_dof_realisation"] == "torque" else "six-dof")
     abort, sim = s.get("abort"), c["simulation"]
-    depth = c["seated_depth_m"] if c["seated_depth_m"] is not None else (abort or {}).get(
-        "depth_m")
+    depth = sim["depth_m"] if sim is not None else (abort or {}).get("depth_m")
     need = f" against the {1000 * c['seated_depth_required_m']:.1f} mm the latch needs"
     seat = ["no depth in the port read" if depth is None else
             f"{1000 * depth:.1f} mm deep{need}" if depth >= 0 else
@@ -646,7 +657,7 @@ def refuel_elevation(out: Path, overrides, progress=None) -> dict:
                        "mm in x and z, sensor noise 1 count; the same draws at every angle and "
                        f"for both laws; {len(planned)} runs, wall time {summary['wall_s']:.0f} s")
     table.notes.append("the rigid mock-up nozzle enters within about 1.8 deg (docs/hardware.md); "
-                       "the six-DOF law turns the nozzle onto the bore (task/refuel.py, _align)")
+                       "the six-DOF law turns the nozzle onto the bore (task/laws.py, SixDofLaw.align)")
     if interrupted:
         table.notes.append(interrupted.reason)
     written = write_experiment(Path(out), summary, [table], stop=interrupted)
