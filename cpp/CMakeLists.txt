@@ -44,8 +44,10 @@ message(STATUS "MuJoCo headers: ${MUJOCO_INCLUDE}")
 # requirements is reused instead of compiled again. pip builds each install in a fresh
 # environment, so without it `pip install -e ".[test]"` after `pip install -e .` would compile
 # everything a second time (every header path changes). The cache sits in the build folder.
-file(GLOB module_inputs "${CMAKE_CURRENT_SOURCE_DIR}/*.cpp" "${CMAKE_CURRENT_SOURCE_DIR}/*.hpp"
-     "${CMAKE_CURRENT_SOURCE_DIR}/*.map" "${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt")
+file(GLOB_RECURSE module_inputs "${CMAKE_CURRENT_SOURCE_DIR}/*.cpp"
+     "${CMAKE_CURRENT_SOURCE_DIR}/*.hpp")
+list(APPEND module_inputs "${CMAKE_CURRENT_SOURCE_DIR}/exports.map"
+     "${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt")
 list(SORT module_inputs)
 execute_process(
   COMMAND "${Python_EXECUTABLE}" -c
@@ -68,8 +70,12 @@ if(cached_module)
           PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE
                       WORLD_READ WORLD_EXECUTE)
 else()
-  nanobind_add_module(_core NB_STATIC NOMINSIZE servo_core.cpp six_dof.cpp chunk.cpp
-                      rigid_body.cpp bindings.cpp allocation_count.cpp)
+  # coordinator/: the servo cycle and its loop; sensing/: the JR3 device; hardware/sim/: the
+  # simulated arm's devices (the Python arm and the compiled loop both run them)
+  nanobind_add_module(_core NB_STATIC NOMINSIZE coordinator/servo_core.cpp
+                      coordinator/six_dof.cpp coordinator/chunk.cpp coordinator/rigid_body.cpp
+                      sensing/jr3.cpp hardware/sim/arm.cpp bindings.cpp allocation_count.cpp)
+  target_include_directories(_core PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
   set(PINOCCHIO_LIBRARY "${CMEEL_PREFIX}/lib/libpinocchio_default.so")
   if(NOT EXISTS "${PINOCCHIO_LIBRARY}")
     message(FATAL_ERROR "no ${PINOCCHIO_LIBRARY} (the libpinocchio build requirement)")
@@ -78,10 +84,11 @@ else()
   target_include_directories(_core SYSTEM PRIVATE "${CMEEL_PREFIX}/include/eigen3")
   # the Pinocchio and Boost headers and the defines its CMake package sets on
   # pinocchio::pinocchio_default, for the one file that includes them
-  set_source_files_properties(rigid_body.cpp PROPERTIES
+  set_source_files_properties(coordinator/rigid_body.cpp PROPERTIES
     INCLUDE_DIRECTORIES "${CMEEL_PREFIX}/include"
     COMPILE_DEFINITIONS "BOOST_MPL_LIMIT_LIST_SIZE=30;BOOST_MPL_LIMIT_VECTOR_SIZE=30;BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS;BOOST_FUSION_INVOKE_MAX_ARITY=12;PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION")
-  set_source_files_properties(chunk.cpp PROPERTIES INCLUDE_DIRECTORIES "${MUJOCO_INCLUDE}")
+  set_source_files_properties(hardware/sim/arm.cpp PROPERTIES
+    INCLUDE_DIRECTORIES "${MUJOCO_INCLUDE}")
   # installed as site-packages/forcer/_core*.so beside site-packages/cmeel.prefix
   set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/../cmeel.prefix/lib"
                                          BUILD_WITH_INSTALL_RPATH ON)

@@ -9,7 +9,7 @@
 #include <cstdlib>
 #include <new>
 
-#include "servo_core.hpp"
+#include "coordinator/servo_core.hpp"
 
 namespace {
 std::atomic<long> count{0};

@@ -4,7 +4,9 @@
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/vector.h>
 
-#include "servo_core.hpp"
+#include "coordinator/servo_core.hpp"
+#include "hardware/sim/arm.hpp"
+#include "sensing/jr3.hpp"
 
 namespace nb = nanobind;
 using namespace nb::literals;
@@ -51,12 +53,12 @@ nb::tuple run_recorded(Servo2& servo, Array<const double, -1, 6> q,
   return nb::make_tuple(done, status, allocations);
 }
 
-// Servo2::run_chunk on the history's chunk ``rows`` from row ``start_row``, with the JR3's
-// pre-drawn ``normals`` and a ring of the last force reads; returns (cycles done, rows
-// written, ChunkEnd, normals used, force reads, heap allocations the chunk made)
-nb::tuple run_chunk(Servo2& servo, Chunk& chunk, long n, Array<double, -1, -1> rows,
-                    long start_row, Array<const double, -1, 6> normals,
-                    Array<std::int64_t, -1> ring_ticks, Array<std::uint16_t, -1, 11> ring_words) {
+// Servo2::run_chunk on the simulated arm's devices and the history's chunk ``rows`` from
+// row ``start_row``, with a ring of the last force reads; returns (cycles done, rows written,
+// ChunkEnd, the arm's InterruptEnd, force reads, heap allocations the chunk made)
+nb::tuple run_chunk(Servo2& servo, Chunk& chunk, SimArm& arm, long n, Array<double, -1, -1> rows,
+                    long start_row, Array<std::int64_t, -1> ring_ticks,
+                    Array<std::uint16_t, -1, 11> ring_words) {
   if (static_cast<long>(rows.shape(1)) != chunk.columns.width)
     throw std::invalid_argument("run_chunk: the history rows have the wrong width");
   if (start_row < 0 || start_row > static_cast<long>(rows.shape(0)))
@@ -66,16 +68,22 @@ nb::tuple run_chunk(Servo2& servo, Chunk& chunk, long n, Array<double, -1, -1> r
   ChunkBuffers buffers;
   buffers.rows = rows.data() + start_row * chunk.columns.width;
   buffers.rows_free = static_cast<long>(rows.shape(0)) - start_row;
-  buffers.normals = normals.data();
-  buffers.normals_left = static_cast<long>(normals.shape(0));
   static_assert(sizeof(long) == sizeof(std::int64_t), "ring ticks are int64");
   buffers.ring_ticks = reinterpret_cast<long*>(ring_ticks.data());
   buffers.ring_words = ring_words.data();
   buffers.ring_size = static_cast<int>(ring_ticks.shape(0));
   const long before = heap_allocations();
-  const ChunkResult r = servo.run_chunk(chunk, n, buffers);
+  const ChunkResult r = servo.run_chunk(chunk, arm, n, buffers);
   const long allocations = heap_allocations() - before;
-  return nb::make_tuple(r.cycles, r.rows, r.end, r.normals_used, r.reads, allocations);
+  return nb::make_tuple(r.cycles, r.rows, r.end, r.interrupt_end, r.reads, allocations);
+}
+
+// JR3Sensor.convert: (counts, saturation flags), or None for a wrench that is not finite
+nb::object jr3_convert(Jr3& jr3, const Vec6& wrench_So_S, long time_us) {
+  Vec6i counts;
+  int flags = 0;
+  if (!jr3.convert(wrench_So_S, time_us, counts, flags)) return nb::none();
+  return nb::make_tuple(counts, flags);
 }
 
 }  // namespace
@@ -167,18 +175,6 @@ NB_MODULE(_core, m) {
   m.def("run_recorded", &run_recorded, "servo"_a, "q"_a, "packet_in"_a, "packets"_a,
         "coefficients"_a, "ages"_a, "q_hold_rad"_a, "tau"_a, "current"_a);
 
-#define FIELD(name) def_rw(#name, &Devices::name)
-  nb::class_<Devices>(m, "Devices")
-      .def(nb::init<>())
-      .FIELD(interrupt_steps).FIELD(timestep_us).FIELD(encoder_offsets_rad).FIELD(counts_per_rad)
-      .FIELD(encoder_resolution_rad).FIELD(current_limit_A).FIELD(torque_per_A)
-      .FIELD(plant_limits_rad).FIELD(steps).FIELD(latch_step).FIELD(interrupts).FIELD(current_A)
-      .FIELD(has_sensor).FIELD(ft_address).FIELD(cycle_us).FIELD(counts_per_unit).FIELD(gain)
-      .FIELD(bias).FIELD(noise_std).FIELD(noisy).FIELD(ideal).FIELD(lowpass_weight)
-      .FIELD(lowpassed).FIELD(converting).FIELD(finished)
-      .FIELD(converting_words).FIELD(finished_words).FIELD(converting_index)
-      .FIELD(finished_index).FIELD(read_index);
-#undef FIELD
 #define FIELD(name) def_rw(#name, &Coefficients::name)
   nb::class_<Coefficients>(m, "Coefficients")
       .def(nb::init<>())
@@ -206,19 +202,73 @@ NB_MODULE(_core, m) {
 #define FIELD(name) def_rw(#name, &Chunk::name)
   nb::class_<Chunk>(m, "Chunk")
       .def(nb::init<>())
-      .FIELD(devices).FIELD(parallel).FIELD(frozen).FIELD(columns).FIELD(dh).FIELD(tick)
-      .FIELD(servo_us)
+      .FIELD(parallel).FIELD(frozen).FIELD(columns).FIELD(dh).FIELD(tick).FIELD(servo_us)
       .FIELD(interrupts_per_servo).FIELD(parallel_every).FIELD(force_every)
-      .FIELD(progress_every).FIELD(q_hold_rad).FIELD(model).FIELD(data);
+      .FIELD(progress_every).FIELD(q_hold_rad);
 #undef FIELD
-  m.def("run_chunk", &run_chunk, "servo"_a, "chunk"_a, "n"_a, "rows"_a, "start_row"_a,
-        "normals"_a, "ring_ticks"_a, "ring_words"_a);
-  m.def("bind_mujoco", &bind_mujoco, "library_path"_a);
+  m.def("run_chunk", &run_chunk, "servo"_a, "chunk"_a, "arm"_a, "n"_a, "rows"_a,
+        "start_row"_a, "ring_ticks"_a, "ring_words"_a);
   m.def("coefficients", [](const Servo2& s, const Coefficients& p, const Vec2& q23) {
           return s.coefficients(p, q23);
         }, "servo"_a, "parallel"_a, "q23"_a);
-  m.attr("CHUNK_ENDS") = nb::make_tuple("done", "rows full", "progress", "yield", "range",
-                                        "unstable", "bad wrench");
+  m.attr("CHUNK_ENDS") = nb::make_tuple("done", "rows full", "progress", "yield",
+                                        "interrupted");
+
+  // -- the devices: the JR3 (sensing/jr3.hpp) and the simulated arm (hardware/sim/arm.hpp)
+#define FIELD(name) def_rw(#name, &Jr3Constants::name)
+  nb::class_<Jr3Constants>(m, "Jr3Constants")
+      .def(nb::init<>())
+      .FIELD(cycle_us).FIELD(counts_per_unit).FIELD(gain).FIELD(bias_So_S).FIELD(drift_per_min)
+      .FIELD(noise_std).FIELD(seed);
+#undef FIELD
+#define FIELD(name) def_rw(#name, &Jr3State::name)
+  nb::class_<Jr3State>(m, "Jr3State")
+      .def(nb::init<>())
+      .def(nb::init<const Jr3State&>(), "other"_a, "A copy of another state.")
+      .FIELD(converting).FIELD(converting_words).FIELD(converting_index).FIELD(finished)
+      .FIELD(finished_words).FIELD(finished_index).FIELD(read_index).FIELD(filtering)
+      .FIELD(lowpassed_So_S).FIELD(draws);
+#undef FIELD
+  nb::class_<Jr3>(m, "Jr3")
+      .def(nb::init<>())
+      .def_rw("constants", &Jr3::constants)
+      .def_rw("state", &Jr3::state)
+      .def("convert", &jr3_convert, "wrench_So_S"_a, "time_us"_a)
+      .def("update", &Jr3::update, "time_us"_a, "wrench_So_S"_a)
+      .def("low_pass", &Jr3::low_pass, "wrench_So_S"_a, "weight"_a, nb::rv_policy::copy)
+      .def("sample_ready", &Jr3::sample_ready, "time_us"_a)
+      .def("take", &Jr3::take);
+  m.def("encode_packet", &encode_packet, "counts"_a, "flags"_a, "sequence"_a);
+  m.def("standard_normal", &standard_normal, "seed"_a, "n"_a);
+#define FIELD(name) def_rw(#name, &ArmConstants::name)
+  nb::class_<ArmConstants>(m, "ArmConstants")
+      .def(nb::init<>())
+      .FIELD(interrupt_steps).FIELD(timestep_us).FIELD(encoder_offsets_rad)
+      .FIELD(encoder_resolution_rad).FIELD(counts_per_rad).FIELD(current_limit_A)
+      .FIELD(torque_per_A).FIELD(joint_limits_rad).FIELD(ft_address).FIELD(lowpass_weight)
+      .FIELD(model).FIELD(data);
+#undef FIELD
+#define FIELD(name) def_rw(#name, &ArmState::name)
+  nb::class_<ArmState>(m, "ArmState")
+      .def(nb::init<>())
+      .FIELD(steps).FIELD(latch_step).FIELD(interrupts).FIELD(current_A).FIELD(stopped);
+#undef FIELD
+  nb::class_<SimArm>(m, "SimArm")
+      .def(nb::init<const ArmConstants&, Jr3*>(), "constants"_a, "jr3"_a.none(),
+           nb::keep_alive<1, 3>())
+      .def_rw("constants", &SimArm::constants)
+      .def_rw("state", &SimArm::state)
+      .def("start", &SimArm::start)
+      .def("time_us", &SimArm::time_us)
+      .def("read_encoders", &SimArm::read_encoders)
+      .def("write_currents", &SimArm::write_currents, "current_A"_a)
+      .def("wait_for_interrupt", &SimArm::wait_for_interrupt)
+      .def("force_sample_ready", &SimArm::force_sample_ready)
+      .def("take_force_packet", &SimArm::take_force_packet)
+      .def("stop", &SimArm::stop);
+  m.def("bind_mujoco", &bind_mujoco, "library_path"_a);
+  m.attr("INTERRUPT_ENDS") = nb::make_tuple("done", "out of range", "plant unstable",
+                                            "bad wrench");
 
   m.def("heap_allocations", &heap_allocations,
         "operator new calls made by this module's code so far (Eigen, Pinocchio and the "

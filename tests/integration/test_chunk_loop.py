@@ -66,6 +66,19 @@ RUNS = {
 ADMITTANCE_STATE = ("p_c", "R_c", "v_c", "q_c", "qd_c", "integral")
 
 
+def _device_state(arm) -> dict:
+    """The simulated arm's and its JR3's device state, field by field (the noise generator's
+    counter included)."""
+    fields = {}
+    for prefix, state in (("arm", arm.device.state), ("jr3", arm.sensor.state)):
+        for name in dir(state):
+            if not name.startswith("__"):
+                value = getattr(state, name)
+                fields[f"{prefix}.{name}"] = (value.tolist() if isinstance(value, np.ndarray)
+                                              else value)
+    return fields
+
+
 def _run(name, chunked, monkeypatch):
     scenario, overrides, _ = RUNS[name]
     config = load_run_config(scenario, overrides)
@@ -113,15 +126,8 @@ def test_the_chunk_loop_closes_the_loop_as_the_per_cycle_path(core, name, monkey
         assert [(t, None if w is None else list(w), why) for t, w, why in servo_c.packets] \
             == [(t, None if w is None else list(w), why) for t, w, why in servo_r.packets]
     hw_c, hw_r = servo_c.hw, servo_r.hw
-    assert (hw_c.time_us, hw_c._interrupts, hw_c.stopped) == (hw_r.time_us, hw_r._interrupts,
-                                                              hw_r.stopped)
-    np.testing.assert_array_equal(hw_c.current_A, hw_r.current_A)
-    for field in ("_converting", "_finished", "_converting_index", "_finished_index",
-                  "_read_index"):
-        assert getattr(hw_c.sensor, field) == getattr(hw_r.sensor, field), field
-    assert hw_c.sensor.rng.bit_generator.state == hw_r.sensor.rng.bit_generator.state
-    if "lowpass" in name:
-        np.testing.assert_array_equal(hw_c.sensor.lowpassed_So_S, hw_r.sensor.lowpassed_So_S)
+    assert hw_c.stopped == hw_r.stopped
+    assert _device_state(hw_c) == _device_state(hw_r)
     assert (servo_c.tick, servo_c.readings, servo_c._frozen_count) == (
         servo_r.tick, servo_r.readings, servo_r._frozen_count)
     # the C++ loop ran the impedance cycles (each one it handed back ran on the per-cycle
@@ -144,8 +150,9 @@ def test_the_arms_own_range_stop_inside_a_chunk(core):
         built = build(config, backend="compiled")
         hw = built.servo.hw
         q3 = float(hw.plant.arm_qpos[2])
-        hw._lower[2], hw._upper[2] = q3 - 0.0003, q3 + 0.0003
-        hw._limits[2] = (hw._lower[2], hw._upper[2])
+        limits = hw.joint_limits_rad
+        limits[2] = (q3 - 0.0003, q3 + 0.0003)
+        hw.joint_limits_rad = limits
         if wrapped:
             built.servo.hw = ArmWrapper(hw)
         results.append((execute(config, built), hw, getattr(built.servo, "_chunk_loop", None)))
@@ -155,7 +162,7 @@ def test_the_arms_own_range_stop_inside_a_chunk(core):
     assert a.stop.reason == b.stop.reason and hw_a.stopped == hw_b.stopped
     assert a.history.rows == b.history.rows
     np.testing.assert_array_equal(a.history.array("q"), b.history.array("q"))
-    assert (hw_a.time_us, hw_a._interrupts) == (hw_b.time_us, hw_b._interrupts)
+    assert _device_state(hw_a) == _device_state(hw_b)
 
 
 def test_the_admittance_state_between_chunks_as_the_per_cycle_path(core, monkeypatch):

@@ -218,20 +218,37 @@ def test_bad_options_are_refused():
 def test_the_jr3_latches_at_the_first_plant_step_of_each_cycle(timestep_us, interrupt_us,
                                                                cycle_us):
     """The wait loop steps the plant in runs between latches; it must latch exactly where
-    stepping one plant step at a time would: at every step time t with t % cycle < step."""
-    arm = SimulatedArm.build(plant_set="thesis", friction="none", timestep_us=timestep_us,
-                             interrupt_period_us=interrupt_us,
-                             sensor_spec=JR3Spec(cycle_us=cycle_us))
-    latched, update = [], arm.sensor.update
-    arm.sensor.update = lambda t, wrench: (latched.append((t, arm.plant.data.time)),
-                                           update(t, wrench))
-    for _ in range(60):
-        arm.wait_for_interrupt()
+    stepping one plant step at a time would: at every step time t with t % cycle < step,
+    each latch the sample of the cycle t falls in, of the load at t. An arm interrupted at
+    every plant step shows its latches one by one; the arm with the longer interrupt must
+    hold the same JR3 state at every one of its interrupts."""
+    def arm_with(interrupt):
+        return SimulatedArm.build(plant_set="thesis", friction="none", timestep_us=timestep_us,
+                                  interrupt_period_us=interrupt,
+                                  sensor_spec=JR3Spec(cycle_us=cycle_us))
+
+    stepped, arm = arm_with(timestep_us), arm_with(interrupt_us)
+    per_interrupt = interrupt_us // timestep_us
+    latched = []               # (time of the latch, the sample's cycle index)
+    for step in range(60 * per_interrupt):
+        before = stepped.device.state.latch_step
+        stepped.wait_for_interrupt()
+        state = stepped.sensor.state
+        if stepped.device.state.latch_step != before:
+            latched.append((before * timestep_us, state.converting_index))
+            counts = decode_packet(state.converting_words).counts   # the load at the latch
+            np.testing.assert_array_equal(counts,
+                                          stepped.sensor.convert(stepped.plant.ft_wrench_So_S())[0])
+        if (step + 1) % per_interrupt == 0:
+            arm.wait_for_interrupt()
+            for name in ("converting", "converting_index", "finished", "finished_index"):
+                assert getattr(arm.sensor.state, name) == getattr(state, name), name
+            np.testing.assert_array_equal(arm.sensor.state.converting_words,
+                                          state.converting_words)
     end = 60 * interrupt_us
     expected = [t for t in range(timestep_us, end + 1, timestep_us) if t % cycle_us < timestep_us]
     assert [t for t, _ in latched] == expected
-    # the wrench is taken after the plant has really reached that time
-    np.testing.assert_allclose([s for _, s in latched], np.array(expected) * 1e-6, atol=1e-9)
+    assert [index for _, index in latched] == [t // cycle_us for t in expected]
     assert arm.time_us == end
 
 

@@ -9,6 +9,7 @@ import pytest
 
 from forcer.backend import python_forced
 from forcer.coordinator.parallel import InProcessParallel
+from forcer.hardware.interface import ArmWrapper
 from forcer.organizer.results import load_run
 from forcer.organizer.runner import build, execute
 from forcer.organizer.scenario import load_run_config
@@ -25,7 +26,8 @@ def _run_with(tmp_path, overrides, inject=None):
     assert result.stop_reason is not None, "the fault did not stop the run"
     assert result.stop.kind == "safety"
     assert servo.hw.stopped is not None                       # the arm itself is stopped
-    np.testing.assert_array_equal(servo.hw.current_A, 0.0)
+    arm = servo.hw.arm if isinstance(servo.hw, ArmWrapper) else servo.hw
+    np.testing.assert_array_equal(arm.current_A, 0.0)
     saved = load_run(tmp_path)
     assert saved.events[-1]["kind"] == "stop" and saved.events[-1]["detail"] == result.stop_reason
     assert saved.stop["reason"] == result.stop_reason and not saved.truncated
@@ -35,28 +37,31 @@ def _run_with(tmp_path, overrides, inject=None):
     return result
 
 
-def test_over_force_stops_with_maxfor(tmp_path):
-    def overload_later(servo):        # a 10 N m moment bias appears after 0.1 s (JR3: 8.473)
-        sensor, real = servo.hw.sensor, servo.hw.sensor.update
+class _Encoders(ArmWrapper):
+    """The arm with its encoder readings passed through ``change(reading, n)`` (n: the
+    reads so far, this one included)."""
 
-        def update(time_us, wrench):
-            if time_us > 100_000:
-                wrench = wrench + np.array([0, 0, 0, 10.0, 0, 0])
-            real(time_us, wrench)
-        sensor.update = update
-    result = _run_with(tmp_path, [], overload_later)
+    def __init__(self, arm, change) -> None:
+        super().__init__(arm)
+        self.change, self.reads = change, 0
+
+    def read_encoders(self) -> np.ndarray:
+        self.reads += 1
+        return self.change(self.arm.read_encoders(), self.reads)
+
+
+def test_over_force_stops_with_maxfor(tmp_path):
+    # a 10 N m moment bias appears after 0.1 s (JR3: 8.473 N m full scale)
+    result = _run_with(tmp_path, ['faults=[{kind = "bias-step", start_s = 0.1, size = 10.0, '
+                                  'channel = 4}]'])
     assert "MAXFOR" in result.stop_reason and "Mx" in result.stop_reason
 
 
 def _encoders_jump(after_reads: int, jump_deg):
     """A fault: after ``after_reads`` reads the encoders read ``jump_deg`` more."""
     def inject(servo):
-        real, calls = servo.hw.read_encoders, {"n": 0}
-
-        def read():
-            calls["n"] += 1
-            return real() + (np.deg2rad(jump_deg) if calls["n"] > after_reads else 0.0)
-        servo.hw.read_encoders = read
+        jump = np.deg2rad(jump_deg)
+        servo.hw = _Encoders(servo.hw, lambda q, n: q + jump if n > after_reads else q)
     return inject
 
 
@@ -103,14 +108,7 @@ def test_singularity_proximity_stops(tmp_path):
 
 def test_non_finite_joint_angles_stop(tmp_path):
     def corrupt_encoders(servo):
-        real = servo.hw.read_encoders
-        calls = {"n": 0}
-
-        def read():
-            calls["n"] += 1
-            q = real()
-            return q * np.nan if calls["n"] > 50 else q
-        servo.hw.read_encoders = read
+        servo.hw = _Encoders(servo.hw, lambda q, n: q * np.nan if n > 50 else q)
     result = _run_with(tmp_path, [], corrupt_encoders)
     assert "non-finite joint angles" in result.stop_reason
 

@@ -20,7 +20,7 @@ def arm():
 
 def _sensor(seed=0, noise_counts=1.0):
     return JR3Sensor(defects=JR3Defects(bias=BIAS, noise_std=noise_counts * SPEC.count_size),
-                     rng=np.random.default_rng(seed))
+                     seed=seed)
 
 
 def _readings(arm, sensor, q_measured, offsets_rad=np.zeros(6), n=100, F_env=None):

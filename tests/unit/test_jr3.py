@@ -36,12 +36,34 @@ def test_bias_gain_and_noise():
     counts, _ = biased.convert([0.0, 0.543, 0, 0, 0, 0])
     assert counts.tolist() == [10, 20, 0, 0, 0, 0]
     noisy = JR3Sensor(defects=JR3Defects(noise_std=spec.count_size * 3),
-                      rng=np.random.default_rng(7))
+                      seed=7)
     samples = np.array([noisy.convert(np.zeros(6))[0] for _ in range(4000)])
     np.testing.assert_allclose(samples.std(axis=0), 3 * np.sqrt(1 + 1 / 108), rtol=0.06)
     again = JR3Sensor(defects=JR3Defects(noise_std=spec.count_size * 3),
-                      rng=np.random.default_rng(7))
+                      seed=7)
     assert np.array_equal(samples[0], again.convert(np.zeros(6))[0])   # seeded: repeatable
+
+
+def test_the_noise_generator_state_is_the_draw_counter():
+    """The noise of the n-th noisy conversion is a function of the seed and n alone: the
+    generator's whole state is the device state's counter, so a sensor given another's state
+    draws what that one would have drawn next; a reset starts the stream again; the draws are
+    standard normals, independent across axes and seeds."""
+    spec = JR3Spec()
+    defects = JR3Defects(noise_std=spec.count_size * 5)
+    a, b = JR3Sensor(defects=defects, seed=3), JR3Sensor(defects=defects, seed=3)
+    first = [a.convert(np.zeros(6))[0] for _ in range(7)]
+    assert a.state.draws == 7 and b.state.draws == 0
+    b.device.state = a.state                               # a's state copied into b
+    assert np.array_equal(a.convert(np.zeros(6))[0], b.convert(np.zeros(6))[0])
+    a.reset()
+    assert a.state.draws == 0 and np.array_equal(a.convert(np.zeros(6))[0], first[0])
+    normals = np.array([JR3Sensor(seed=seed).standard_normals(n) for seed in range(20)
+                        for n in range(500)])
+    assert abs(normals.mean()) < 0.02 and abs(normals.std() - 1.0) < 0.02
+    assert np.abs(np.corrcoef(normals.T) - np.eye(6)).max() < 0.03
+    assert not np.array_equal(JR3Sensor(seed=1).standard_normals(0),
+                              JR3Sensor(seed=2).standard_normals(0))
 
 
 @settings(max_examples=200, deadline=None)
@@ -119,12 +141,14 @@ def test_non_finite_true_wrench_is_a_sensor_fault():
         JR3Sensor().convert([0, 0, np.nan, 0, 0, 0])
 
 
-# -- the plain numpy forms the device model used to have: its fast paths must equal them ----
-def _reference_convert(sensor, wrench):
+# -- the plain numpy forms of the device model: the compiled device must equal them ----------
+def _reference_convert(sensor, wrench, draws):
+    """``draws``: a one-element list, the noisy conversions so far (advanced here)."""
     d = sensor.defects
     value = d.gain * np.asarray(wrench, dtype=float) + d.bias
     if np.any(d.noise_std > 0):
-        value = value + sensor.rng.standard_normal(6) * d.noise_std
+        value = value + sensor.standard_normals(draws[0]) * d.noise_std
+        draws[0] += 1
     with np.errstate(over="ignore"):
         raw = np.round(value * (1.0 / sensor.spec.count_size))
     saturated = (raw < -2048) | (raw > 2047)
@@ -153,15 +177,16 @@ def test_fast_conversion_equals_the_plain_form_bit_for_bit(noisy):
     spec = JR3Spec()
     defects = JR3Defects(bias=rng.normal(0, 2, 6), gain=rng.uniform(0.9, 1.1, 6),
                          noise_std=spec.count_size * (2 if noisy else 0))
-    fast = JR3Sensor(spec, defects, rng=np.random.default_rng(5))
-    plain = JR3Sensor(spec, defects, rng=np.random.default_rng(5))
+    fast = JR3Sensor(spec, defects, seed=5)
+    plain = JR3Sensor(spec, defects, seed=5)
     cases = [rng.normal(0, 1, 6) * spec.full_scale * scale for scale in (0.01, 0.5, 1.5)
              for _ in range(300)]
     cases += [(np.arange(6) - 2.5) * spec.count_size,                  # exact half counts
               np.full(6, 1e300), np.full(6, -1e308), -0.0 * np.ones(6)]  # beyond any scale
+    draws = [0]
     for wrench in cases:
         counts, saturated = fast.convert(wrench)
-        want_counts, want_saturated = _reference_convert(plain, wrench)
+        want_counts, want_saturated = _reference_convert(plain, wrench, draws)
         assert counts.dtype == np.int64 and saturated.dtype == bool
         assert np.array_equal(counts, want_counts), wrench
         assert np.array_equal(saturated, want_saturated), wrench
@@ -170,13 +195,15 @@ def test_fast_conversion_equals_the_plain_form_bit_for_bit(noisy):
 def test_timed_packets_equal_the_plain_conversion_and_encoding():
     spec = JR3Spec(cycle_us=10_000)
     defects = JR3Defects(noise_std=spec.count_size)
-    sensor = JR3Sensor(spec, defects, rng=np.random.default_rng(3))
-    plain = JR3Sensor(spec, defects, rng=np.random.default_rng(3))
+    sensor = JR3Sensor(spec, defects, seed=3)
+    plain = JR3Sensor(spec, defects, seed=3)
     wrenches = np.random.default_rng(4).normal(0, 1.2, (300, 6)) * spec.full_scale
+    draws = [0]
     for k, wrench in enumerate(wrenches):
         sensor.update(k * 10_000, wrench)
         if k:                                # the sample latched one cycle ago
-            expected = _reference_packet(*_reference_convert(plain, wrenches[k - 1]), k - 1)
+            expected = _reference_packet(*_reference_convert(plain, wrenches[k - 1], draws),
+                                         k - 1)
             assert np.array_equal(sensor.read_packet(k * 10_000), expected)
 
 

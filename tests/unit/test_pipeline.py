@@ -126,7 +126,7 @@ def test_weight_removal_over_200_orientations_noise_off(arm):
 def test_weight_removal_over_200_orientations_noise_on(arm):
     pipeline = ForcePipeline.thesis(arm)
     noise = SPEC.count_size * np.array([4, 4, 2, 3, 3, 3])
-    sensor = JR3Sensor(defects=JR3Defects(noise_std=noise), rng=np.random.default_rng(5))
+    sensor = JR3Sensor(defects=JR3Defects(noise_std=noise), seed=5)
     rng = np.random.default_rng(12)
     z = []
     for _ in range(200):

@@ -1,67 +1,28 @@
-"""The closed loop in C++: ``forcer._core.run_chunk`` (cpp/chunk.cpp) runs whole servo cycles
-on the plain simulated arm, stepping the MuJoCo plant's own mjModel/mjData through MuJoCo's C
-API, with the arm's per-interrupt devices (encoders, amplifiers, the JR3's conversion and
-packet on its cycle), the compiled 2-DOF cycle, the in-process Parallel processor (exact
-model) and the frozen-encoder check, writing each cycle's row into the streaming history's
-preallocated chunk.
+"""The closed loop in C++: ``forcer._core.run_chunk`` (cpp/coordinator/chunk.cpp) runs whole
+servo cycles on an arm whose devices are compiled (``ArmInterface.compiled_arm``: the
+simulated arm's encoders, amplifiers, JR3 and plant stepping, the same code the Python arm
+calls), with the compiled cycle, the in-process Parallel processor (exact model) and the
+frozen-encoder check, writing each cycle's row into the streaming history's preallocated
+chunk.
 
-:class:`ChunkLoop` carries the state of the Python objects (the arm, its sensor, the Parallel
-processor, the servo's frozen-encoder counts) into the chunk and back, flushes the history,
-reports progress and checks the stop request between chunks (at every history flush and
-progress tick). A cycle the C++ loop cannot close, a stop or a sensor timeout, is handed back
-untouched (``yield``) and runs on the per-cycle path, which raises the stop in its own words;
-a stop inside an interrupt (joint range, an unstable plant, a non-finite wrench) is raised by
-repeating the Python call that raises it.
-
-Used by :meth:`ServoProcessor._run_compiled <forcer.coordinator.servo.ServoProcessor>` when
-the hardware is a :class:`~forcer.hardware.sim.arm.SimulatedArm` itself (not wrapped: a
-fault injector or a recorder sees every call; none of its, its plant's or its sensor's
-methods replaced on the instance) and the Parallel processor is an
-:class:`~forcer.coordinator.parallel.InProcessParallel` on the exact model (or none is used,
-under the full law); the friction observer keeps the per-cycle path.
+:class:`ChunkLoop` flushes the history, reports progress and checks the stop request between
+chunks (at every history flush and progress tick). A cycle the C++ loop cannot close, a stop
+or a sensor timeout, is handed back untouched (``yield``) and runs on the per-cycle path,
+which raises the stop in its own words; a stop inside an interrupt (joint range, an unstable
+plant, a non-finite wrench) is raised by the arm (``CompiledArm.raise_end``).
 """
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import numpy as np
 
 from forcer.control.impedance import FORCE_TERMS, ImpedanceCoefficients
 from forcer.coordinator.parallel import InProcessParallel
 from forcer.errors import SafetyStop
-from forcer.hardware.sim.arm import SimulatedArm
-from forcer.hardware.sim.plant import MUJOCO_WARNINGS, MujocoPlant
-from forcer.sensing.jr3 import JR3Sensor
 
 __all__ = ["ChunkLoop"]
 
 _RING = 64                       # force reads kept per chunk (the fault report keeps 50)
-_NO_NORMALS = np.zeros((0, 6))
-_bound = False
-
-
-def _bind(core_module) -> None:
-    """Point the core at mj_step of the MuJoCo library the mujoco module has loaded."""
-    global _bound
-    if not _bound:
-        import mujoco        # after forcer.hardware.sim, which picks MuJoCo's GL backend
-
-        folder = Path(mujoco.__file__).parent
-        library = sorted(folder.glob("libmujoco.so*")) or sorted(
-            folder.parent.glob("mujoco*/libmujoco.so*"))
-        if not library:
-            raise SafetyStop(f"no libmujoco.so beside {mujoco.__file__}")
-        core_module.bind_mujoco(str(library[0]))
-        _bound = True
-
-
-# what the C++ loop does in place of these objects' methods: one replaced on an instance
-# (a test's fault, a probe) keeps the per-cycle path, which calls it
-_ARM_CALLS = ("read_encoders", "write_currents", "read_force_packet", "wait_for_interrupt",
-              "stop_arm", "_check_range", "_latch_after")
-_PLANT_CALLS = ("step", "set_joint_torques", "ft_wrench_So_S")
-_SENSOR_CALLS = ("update", "read_packet", "_convert", "_promote")
 _PARALLEL_CALLS = ("coefficients", "post", "compute")
 
 
@@ -88,11 +49,8 @@ class ChunkLoop:
         from forcer.backend import compiled_core
 
         hw, parallel = servo.hw, servo.parallel
-        if not (_plain(hw, SimulatedArm, _ARM_CALLS) and _plain(hw.plant, MujocoPlant, _PLANT_CALLS)
-                and (hw.sensor is None or (_plain(hw.sensor, JR3Sensor, _SENSOR_CALLS)
-                                           # the arm latches on its spec's cycle
-                                           and hw.sensor.spec.cycle_us == hw.sensor._cycle_us))
-                and hw.stopped is None):
+        arm = hw.compiled_arm()
+        if arm is None or hw.stopped is not None:
             return None
         if servo.config.law == "simplified" and not (
                 _plain(parallel, InProcessParallel, _PARALLEL_CALLS) and parallel.model == "exact"
@@ -101,36 +59,19 @@ class ChunkLoop:
         kept = getattr(servo, "_chunk_loop", None)
         if kept is not None and kept.parts == (hw, parallel, servo.history, core):
             return kept
-        servo._chunk_loop = cls(compiled_core(), core, servo)
+        servo._chunk_loop = cls(compiled_core(), core, servo, arm)
         return servo._chunk_loop
 
-    def __init__(self, core_module, core, servo) -> None:
-        _bind(core_module)
-        self.module, self.core = core_module, core
+    def __init__(self, core_module, core, servo, arm) -> None:
+        self.module, self.core, self.arm = core_module, core, arm
         self.parts = (servo.hw, servo.parallel, servo.history, core)
-        hw, clock, history = servo.hw, servo._clock, servo.history
+        clock, history = servo._clock, servo.history
         ch = core_module.Chunk()
         ch.servo_us = clock.servo_us
         ch.interrupts_per_servo = clock.interrupts_per_servo
         ch.parallel_every = clock.parallel_servo_periods
         ch.force_every = clock.force_servo_periods
         ch.progress_every = servo._progress_every
-        ch.model, ch.data = hw.plant.model._address, hw.plant.data._address
-        d = ch.devices
-        d.interrupt_steps, d.timestep_us = hw._interrupt_steps, hw.plant.timestep_us
-        d.encoder_offsets_rad = hw.encoder_offsets_rad
-        d.counts_per_rad = hw._counts_per_rad
-        d.encoder_resolution_rad = hw.encoder_resolution_rad
-        d.current_limit_A, d.torque_per_A = hw._current_limit, hw._torque_per_A
-        d.plant_limits_rad = np.column_stack([hw._lower, hw._upper])
-        sensor = hw.sensor
-        d.has_sensor = sensor is not None
-        if sensor is not None:
-            d.ft_address = np.arange(hw.plant.model.nsensordata)[hw.plant._ft_slice].astype(
-                np.int32)
-            d.cycle_us = sensor._cycle_us
-            d.counts_per_unit = np.array(sensor._counts_per_unit)
-            d.lowpass_weight = hw._lowpass_weight or 0.0
         if servo.config.law == "simplified":
             p, parallel = ch.parallel, servo.parallel
             p.M_kg, p.B_N_s_per_m = parallel.gains.M, parallel.gains.B
@@ -165,27 +106,8 @@ class ChunkLoop:
 
     # -- the Python objects' state, into the chunk and back -----------------------------
     def _load(self, servo, q_hold) -> None:
-        ch, hw = self.chunk, servo.hw
+        ch = self.chunk
         ch.tick, ch.q_hold_rad = servo.tick, q_hold
-        d = ch.devices
-        d.steps, d.latch_step, d.interrupts = hw._steps, hw._latch_step, hw._interrupts
-        d.current_A = hw.current_A
-        sensor = hw.sensor
-        if sensor is not None:
-            defects = sensor.defects
-            d.gain, d.bias, d.noise_std = defects.gain, defects.bias, defects.noise_std
-            d.noisy, d.ideal = sensor._noisy, bool(sensor._ideal)
-            d.converting = sensor._converting is not None
-            if d.converting:
-                d.converting_words = np.array(sensor._converting, dtype=np.uint16)
-            d.finished = sensor._finished is not None
-            if d.finished:
-                d.finished_words = np.array(sensor._finished, dtype=np.uint16)
-            d.converting_index, d.finished_index = (sensor._converting_index,
-                                                    sensor._finished_index)
-            d.read_index = sensor._read_index
-            if d.lowpass_weight:
-                d.lowpassed = sensor.lowpassed_So_S
         if servo.config.law == "simplified":
             p, parallel = ch.parallel, servo.parallel
             p.ready = parallel._ready is not None
@@ -200,20 +122,8 @@ class ChunkLoop:
         f.q, f.count = np.array(servo._frozen_q), np.array(servo._frozen_count, dtype=np.int32)
 
     def _store(self, servo) -> None:
-        ch, hw = self.chunk, servo.hw
+        ch = self.chunk
         servo.tick = ch.tick
-        d = ch.devices
-        hw._steps, hw._latch_step, hw._interrupts = d.steps, d.latch_step, d.interrupts
-        hw.current_A = d.current_A.copy()
-        sensor = hw.sensor
-        if sensor is not None:
-            sensor._converting = d.converting_words.tolist() if d.converting else None
-            sensor._finished = d.finished_words.tolist() if d.finished else None
-            sensor._converting_index, sensor._finished_index = (d.converting_index,
-                                                                d.finished_index)
-            sensor._read_index = d.read_index
-            if d.lowpass_weight:
-                sensor.lowpassed_So_S = d.lowpassed.copy()
         if servo.config.law == "simplified":
             p, parallel = ch.parallel, servo.parallel
             parallel._ready = (p.ready_tick, _coefficients(p.ready_c, p.ready_q23)) \
@@ -231,36 +141,22 @@ class ChunkLoop:
         """Up to ``n_cycles`` servo cycles in C++; returns how many ran (fewer: the next one
         is for the per-cycle path)."""
         ch, history = self.chunk, servo.history
-        sensor = servo.hw.sensor
-        noisy = sensor is not None and sensor._noisy
-        latches_per_cycle = (ch.interrupts_per_servo * ch.devices.interrupt_steps
-                             * ch.devices.timestep_us / ch.devices.cycle_us) if noisy else 0
         self._load(servo, q_hold)
-        self._warnings = MUJOCO_WARNINGS.count
-        done, end = 0, "done"
+        done, end, interrupt_end = 0, "done", 0
         try:
             while done < n_cycles:
                 rows, fill = history.rows_buffer()
-                normals, rng_state = _NO_NORMALS, None
-                if noisy:       # the JR3's noise, drawn ahead and given back unused
-                    cycles = min(n_cycles - done, len(rows) - fill)
-                    rng_state = sensor.rng.bit_generator.state
-                    normals = sensor.rng.standard_normal(
-                        (int(cycles * latches_per_cycle) + 2, 6))
-                cycles, written, code, used, reads, allocations = self.module.run_chunk(
-                    self.core, ch, n_cycles - done, rows, fill, normals, self.ring_ticks,
-                    self.ring_words)
+                cycles, written, code, interrupt_end, reads, allocations = self.module.run_chunk(
+                    self.core, ch, self.arm.device, n_cycles - done, rows, fill,
+                    self.ring_ticks, self.ring_words)
                 self.allocations += allocations
                 self.cycles += cycles
-                if rng_state is not None:
-                    sensor.rng.bit_generator.state = rng_state
-                    sensor.rng.standard_normal((used, 6))
                 done += cycles
                 servo.tick = ch.tick
                 self._note_reads(servo, reads)
                 history.wrote(written, self.derives)
-                end = self.module.CHUNK_ENDS[code]      # cpp/servo_core.hpp's ChunkEnd
-                if end in ("range", "unstable", "bad wrench"):
+                end = self.module.CHUNK_ENDS[code]      # cpp/coordinator/servo_core.hpp
+                if end == "interrupted":
                     break
                 if end == "yield":
                     self.yields += 1
@@ -270,8 +166,10 @@ class ChunkLoop:
                     servo.progress(servo._clock.time_s(ch.tick))
         finally:
             self._store(servo)
-        if end in ("range", "unstable", "bad wrench"):
-            self._raise_plant_stop(servo, end)
+        if end == "interrupted":          # the arm raises it, in its words
+            self.arm.raise_end(interrupt_end)
+            raise SafetyStop(f"the compiled loop stopped inside an interrupt ({interrupt_end}) "
+                             "where the arm does not: the backends disagree")
         return done
 
     def _note_reads(self, servo, reads: int) -> None:
@@ -283,22 +181,6 @@ class ChunkLoop:
         for i in range(first, reads):
             k = i % _RING
             servo.packets.append((ticks[k], words[k], None))
-
-    def _raise_plant_stop(self, servo, end: str) -> None:
-        """Raise what the Python arm raises where the chunk stopped inside an interrupt:
-        repeat the call that raises it (the range check, the sensor update), or report
-        MuJoCo's warning as the plant's step does."""
-        hw = servo.hw
-        if end == "range":
-            hw._check_range()
-        elif end == "bad wrench":
-            hw.sensor.update(hw.time_us, hw.plant.ft_wrench_So_S())
-        elif MUJOCO_WARNINGS.count != self._warnings:
-            stop = MujocoPlant.unstable()
-            hw.stop_arm(str(stop))
-            raise stop
-        raise SafetyStop(f"the compiled loop stopped on '{end}' where the simulated arm does "
-                         "not: the backends disagree")
 
 
 def _coefficients(vector, q23) -> ImpedanceCoefficients:

@@ -9,10 +9,23 @@ coordinator's clock.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
-__all__ = ["ArmInterface", "ArmWrapper"]
+__all__ = ["ArmInterface", "ArmWrapper", "CompiledArm"]
+
+
+@dataclass(frozen=True)
+class CompiledArm:
+    """An arm's devices as compiled code a compiled servo loop drives directly, without a
+    Python call a cycle: ``device`` (``forcer._core.SimArm``), and ``raise_end``, which raises
+    what an interrupt that ended in a stop means, in the arm's own words (given the
+    device's InterruptEnd)."""
+
+    device: object
+    raise_end: Callable[[int], None]
 
 
 class ArmInterface(ABC):
@@ -66,10 +79,17 @@ class ArmInterface(ABC):
     def stopped(self) -> str | None:
         """Why the arm stopped, or None while it runs."""
 
+    def compiled_arm(self) -> CompiledArm | None:
+        """The arm's devices as compiled code a compiled servo loop may drive itself (whole
+        chunks of cycles without a call through this interface), or None: every call goes
+        through this interface."""
+        return None
+
 
 class ArmWrapper(ArmInterface):
     """An arm in front of another (``self.arm``): every call passes through; a subclass
-    overrides the ones it records or alters (the fault injector, the recorder)."""
+    overrides the ones it records or alters (the fault injector, the recorder). It offers no
+    compiled arm (:meth:`ArmInterface.compiled_arm` is None), so it sees every call."""
 
     def __init__(self, arm: ArmInterface) -> None:
         self.arm = arm

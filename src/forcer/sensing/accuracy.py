@@ -170,7 +170,7 @@ def force_accuracy_experiment(arm: Puma560 | None = None, sources: ErrorSources 
         pipeline = ForcePipeline.thesis(arm)
         sensor = JR3Sensor(spec, JR3Defects(bias=sources.sensor_bias,
                                             noise_std=sources.noise_std_counts * spec.count_size),
-                           rng=np.random.default_rng(rng.integers(2**63)))
+                           seed=int(rng.integers(2**63)))
         if calibration == "ready-pose":
             q = np.deg2rad(READY_POSE_DEG)
             pipeline.calibrate_ready_pose(_reading(sensor, arm, pipeline, q, sources))

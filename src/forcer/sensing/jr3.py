@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from forcer.errors import ModelInputError, SensorFault, SensorTimeout
+from forcer.errors import ConfigError, ModelInputError, SensorFault, SensorTimeout
 
 __all__ = [
     "AXES",
@@ -47,7 +47,9 @@ __all__ = [
     "JR3Sensor",
     "JR3Spec",
     "decode_packet",
+    "device_module",
     "encode_packet",
+    "non_finite_wrench",
 ]
 
 AXES = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
@@ -55,8 +57,6 @@ PACKET_WORDS = 11
 HEADER_WORD = 0x4A52
 TRAILER_WORD = 0x5AA5
 COUNT_MIN, COUNT_MAX = -2048, 2047
-_SIX = range(6)
-_NO_NOISE = (0.0,) * 6
 
 
 def _frozen(values, shape=(6,)) -> np.ndarray:
@@ -134,14 +134,17 @@ class JR3Defects:
         bias: constant offset added to every reading (the "bolting" error).
         gain: multiplicative gain per axis (1 = perfect; 1.01 = 1 % gain drift).
         noise_std: standard deviation of the Gaussian noise added before rounding.
+        drift_per_min: the bias's thermal drift, a ramp from time 0 (N/min for Fx Fy Fz,
+            N m/min for Mx My Mz): a sample latched at t carries bias + drift_per_min t.
     """
 
     bias: np.ndarray = field(default_factory=lambda: _frozen(np.zeros(6)))
     gain: np.ndarray = field(default_factory=lambda: _frozen(np.ones(6)))
     noise_std: np.ndarray = field(default_factory=lambda: _frozen(np.zeros(6)))
+    drift_per_min: np.ndarray = field(default_factory=lambda: _frozen(np.zeros(6)))
 
     def __post_init__(self) -> None:
-        for name in ("bias", "gain", "noise_std"):
+        for name in ("bias", "gain", "noise_std", "drift_per_min"):
             value = _frozen(getattr(self, name))
             if not np.all(np.isfinite(value)):
                 raise ModelInputError(f"JR3Defects.{name} must be finite, got {value}")
@@ -169,17 +172,9 @@ def encode_packet(counts: np.ndarray, saturated: np.ndarray, sequence: int) -> n
     flags = 0
     for i, s in enumerate(np.asarray(saturated, dtype=np.int64).tolist()):
         flags += s << i
-    return np.array(_packet_words([int(c) for c in values], flags, sequence), dtype=np.uint16)
-
-
-def _packet_words(counts: list, flags: int, sequence: int) -> list:
-    """The packet's words as Python ints (0..65535) from 6 int counts and the flag bits."""
-    status = flags | ((sequence % 256) << 8)
-    a, b, c, d, e, f = counts
-    words = [HEADER_WORD, status & 0xFFFF, a & 0xFFFF, b & 0xFFFF, c & 0xFFFF, d & 0xFFFF,
-             e & 0xFFFF, f & 0xFFFF, 0, TRAILER_WORD, TRAILER_WORD]
-    words[8] = _checksum(words)
-    return words
+    # the device's own encoder (cpp/sensing/jr3.cpp): one implementation of the layout
+    return device_module().encode_packet(np.array(values, dtype=np.int32), flags,
+                                          int(sequence) % 256)
 
 
 def _checksum(words: list) -> int:
@@ -229,13 +224,37 @@ def decode_packet(words) -> JR3Reading:
 _SATURATION = [np.array([(bits >> i) & 1 for i in range(6)], dtype=bool) for bits in range(64)]
 
 
+def device_module():
+    """forcer._core, which holds the device (ConfigError if it is not built)."""
+    from forcer.backend import compiled_core
+
+    core = compiled_core()
+    if core is None:
+        raise ConfigError("the JR3 device model is compiled (cpp/sensing/jr3.cpp, in "
+                          "forcer._core), which is not built: install the package with "
+                          "`python3 -m pip install -e .`")
+    return core
+
+
+def non_finite_wrench(wrench_So_S) -> SensorFault:
+    """The SensorFault of a true wrench that is not 6 finite numbers."""
+    return SensorFault(f"true wrench on the transducer must be 6 finite numbers, got "
+                       f"{np.asarray(wrench_So_S, dtype=float)}")
+
+
 class JR3Sensor:
     """The device: converts true wrenches to counts and serves packets on its cycle.
 
     Args:
         spec: full scales and cycle.
-        defects: bias, gain, noise.
-        rng: the random generator for the noise (passed in, never global).
+        defects: bias, drift, gain, noise.
+        seed: the noise generator's seed (the noise of the n-th noisy conversion is a
+            function of the seed and n alone: the generator's state is ``state.draws``).
+
+    The device is compiled (cpp/sensing/jr3.cpp, ``forcer._core.Jr3``): this class binds
+    it, and the simulated arm's compiled devices feed the same object, so either servo
+    backend runs the one implementation. Its state (``state``: the latched and finished
+    samples, the low-pass, the noise generator's counter) is the device's own.
 
     Use :meth:`convert` for one conversion with no timing. For the timed device, call
     :meth:`update` with the current time and the true wrench as often as the plant steps (it
@@ -245,107 +264,108 @@ class JR3Sensor:
     """
 
     def __init__(self, spec: JR3Spec | None = None, defects: JR3Defects | None = None,
-                 rng: np.random.Generator | None = None) -> None:
+                 seed: int = 0) -> None:
+        self.device = device_module().Jr3()
         self.spec = spec or JR3Spec()
-        self._counts_per_unit = (1.0 / self.spec.count_size).tolist()
-        self._cycle_us = self.spec.cycle_us
         self.defects = defects or JR3Defects()
-        self.rng = rng if rng is not None else np.random.default_rng(0)
-        self.reset()
+        self.seed = seed
 
-    def reset(self, rng: np.random.Generator | None = None) -> None:
-        """Forget all samples (and optionally take a new random generator)."""
-        if rng is not None:
-            self.rng = rng
-        self._converting: list | None = None   # packet words latched, conversion under way
-        self._converting_index = -1
-        self._finished: list | None = None     # packet words of the newest finished sample
-        self._finished_index = -1
-        self._read_index = -1                  # cycle index of the newest sample read
-        self.lowpassed_So_S: np.ndarray | None = None   # the low-pass's output (N, N m)
+    def _set_constants(self, **values) -> None:
+        constants = self.device.constants
+        for name, value in values.items():
+            setattr(constants, name, value)
+        self.device.constants = constants
 
-    def low_pass(self, wrench_So_S, weight: float) -> np.ndarray:
-        """The low-pass's output after one plant step with the true load ``wrench_So_S``
-        (weight: :meth:`JR3Spec.lowpass_weight` of the step); the first load starts it."""
-        y = self.lowpassed_So_S
-        if y is None:
-            self.lowpassed_So_S = y = np.array(wrench_So_S, dtype=float)
-        else:
-            y += weight * (wrench_So_S - y)
-        return y
+    @property
+    def spec(self) -> JR3Spec:
+        """What the sensor is (replace it to change the full scales or the cycle)."""
+        return self._spec
 
-    def convert(self, wrench_So_S) -> tuple[np.ndarray, np.ndarray]:
-        """Counts (int, 6) and saturation flags (bool, 6) for the true wrench F_So_S:
-        round((gain F + bias + noise) / count size), clipped to 12 bits."""
-        counts, flags = self._convert(wrench_So_S)
-        return np.array(counts, dtype=np.int64), _SATURATION[flags].copy()
-
-    def _convert(self, wrench_So_S) -> tuple[list, int]:
-        """:meth:`convert` on plain Python floats, the saturation flags as status-word bits:
-        the numbers are the same, a 6-vector is cheaper this way than through numpy."""
-        wrench = np.asarray(wrench_So_S, dtype=float)
-        values = wrench.tolist() if wrench.shape == (6,) else None
-        if values is None or not (math.isfinite(sum(values))
-                                  or all(map(math.isfinite, values))):
-            raise SensorFault(f"true wrench on the transducer must be 6 finite numbers, got "
-                              f"{wrench}")
-        gain, bias, per_count = self._gain, self._bias, self._counts_per_unit
-        if self._noisy:
-            noise = [n * s for n, s in zip(self.rng.standard_normal(6).tolist(),
-                                           self._noise_std)]
-        else:
-            noise = _NO_NOISE                    # + 0.0 changes no count
-        try:       # round() is half to even, as np.round
-            if self._ideal:                      # gain 1, bias 0, no noise: 1 F + 0 = F
-                raw = [round(f * c) for f, c in zip(values, per_count)]
-            else:
-                raw = [round((gain[i] * values[i] + bias[i] + noise[i]) * per_count[i])
-                       for i in _SIX]
-        except OverflowError:                    # so large it scaled to +-inf: saturated
-            scaled = [(gain[i] * values[i] + bias[i] + noise[i]) * per_count[i] for i in _SIX]
-            raw = [round(v) if math.isfinite(v) else COUNT_MAX + 1 if v > 0 else COUNT_MIN - 1
-                   for v in scaled]
-        if min(raw) >= COUNT_MIN and max(raw) <= COUNT_MAX:
-            return raw, 0
-        flags = sum(1 << i for i, r in enumerate(raw) if not COUNT_MIN <= r <= COUNT_MAX)
-        return [min(max(r, COUNT_MIN), COUNT_MAX) for r in raw], flags
+    @spec.setter
+    def spec(self, value: JR3Spec) -> None:
+        self._spec = value
+        self._set_constants(cycle_us=value.cycle_us, counts_per_unit=1.0 / value.count_size)
 
     @property
     def defects(self) -> JR3Defects:
-        """The sensor's defects (replace them to model a drift)."""
+        """The sensor's defects (replace them to model a change)."""
         return self._defects
 
     @defects.setter
     def defects(self, value: JR3Defects) -> None:
         self._defects = value
-        self._gain, self._bias = value.gain.tolist(), value.bias.tolist()
-        self._noise_std = value.noise_std.tolist()
-        self._noisy = bool(np.any(value.noise_std > 0))
-        self._ideal = not self._noisy and not np.any(value.bias) and np.all(value.gain == 1.0)
+        self._set_constants(gain=value.gain, bias_So_S=value.bias,
+                            drift_per_min=value.drift_per_min, noise_std=value.noise_std)
+
+    @property
+    def seed(self) -> int:
+        return self.device.constants.seed
+
+    @seed.setter
+    def seed(self, value: int) -> None:
+        self._set_constants(seed=int(value) % 2**64)
+
+    @property
+    def state(self):
+        """The device's state (``forcer._core.Jr3State``, live)."""
+        return self.device.state
+
+    def reset(self, seed: int | None = None) -> None:
+        """Forget all samples, the noise generator back at its start (optionally with a new
+        seed)."""
+        if seed is not None:
+            self.seed = seed
+        self.device.state = type(self.device.state)()
+
+    def low_pass(self, wrench_So_S, weight: float) -> np.ndarray:
+        """The low-pass's output after one plant step with the true load ``wrench_So_S``
+        (weight: :meth:`JR3Spec.lowpass_weight` of the step); the first load starts it."""
+        return np.array(self.device.low_pass(self._wrench(wrench_So_S), weight))
+
+    @property
+    def lowpassed_So_S(self) -> np.ndarray | None:
+        """The low-pass's output (N, N m), None before its first load."""
+        state = self.device.state
+        return state.lowpassed_So_S if state.filtering else None
+
+    def standard_normals(self, draw: int) -> np.ndarray:
+        """The six standard normals of the ``draw``-th noisy conversion (axis by axis)."""
+        core = device_module()
+        return np.array([core.standard_normal(self.seed, 6 * draw + i) for i in range(6)])
+
+    def convert(self, wrench_So_S, time_us: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """Counts (int, 6) and saturation flags (bool, 6) for the true wrench F_So_S at
+        ``time_us`` (the bias drifts with it): round((gain F + bias + drift t + noise) /
+        count size), clipped to 12 bits."""
+        converted = self.device.convert(self._wrench(wrench_So_S), time_us)
+        if converted is None:
+            raise non_finite_wrench(wrench_So_S)
+        counts, flags = converted
+        return counts.astype(np.int64), _SATURATION[flags].copy()
 
     def update(self, time_us: int, wrench_So_S) -> None:
         """Advance the device to ``time_us``; latch ``wrench_So_S`` if a cycle began since the
         last latch (the wrench is taken as the one at the cycle boundary). A latched sample
         is finished, and readable, one cycle later."""
-        index = time_us // self._cycle_us
-        self._promote(index)
-        if index > self._converting_index:
-            counts, flags = self._convert(wrench_So_S)
-            self._converting = _packet_words(counts, flags, index)
-            self._converting_index = index
-
-    def _promote(self, index_now: int) -> None:
-        if self._converting is not None and self._converting_index < index_now:
-            self._finished, self._finished_index = self._converting, self._converting_index
-            self._converting = None
+        if not self.device.update(time_us, self._wrench(wrench_So_S)):
+            raise non_finite_wrench(wrench_So_S)
 
     def read_packet(self, time_us: int) -> np.ndarray:
         """The packet of the newest finished sample not read yet; SensorTimeout if there is
         none (a read less than a cycle after the previous one)."""
-        self._promote(time_us // self._cycle_us)
-        if self._finished is None or self._finished_index <= self._read_index:
-            raise SensorTimeout(
-                f"JR3 read at t = {time_us} us: no new sample since the last read "
-                f"(one conversion takes {self._cycle_us} us)")
-        self._read_index = self._finished_index
-        return np.array(self._finished, dtype=np.uint16)
+        if not self.device.sample_ready(time_us):
+            raise self.timeout(time_us)
+        return self.device.take()
+
+    def timeout(self, time_us: int) -> SensorTimeout:
+        """The SensorTimeout of a read at ``time_us`` with no new sample."""
+        return SensorTimeout(f"JR3 read at t = {time_us} us: no new sample since the last "
+                             f"read (one conversion takes {self.spec.cycle_us} us)")
+
+    @staticmethod
+    def _wrench(wrench_So_S) -> np.ndarray:
+        wrench = np.asarray(wrench_So_S, dtype=float)
+        if wrench.shape != (6,):
+            raise non_finite_wrench(wrench)
+        return wrench
+

@@ -1,20 +1,46 @@
 """The simulated arm behind :class:`~forcer.hardware.interface.ArmInterface`: the MuJoCo plant,
-the JR3 model fed by the F/T site, encoders and motor amplifiers."""
+the JR3 model fed by the F/T site, encoders and motor amplifiers.
+
+The devices are compiled (cpp/hardware/sim/arm.cpp and cpp/sensing/jr3.cpp, ``forcer._core``):
+this class binds them, and a compiled servo loop given them by :meth:`SimulatedArm.
+compiled_arm` drives the same objects, so both servo backends run one implementation of the
+encoders, the amplifiers, the interrupt clock, the JR3's latch, conversion and packet, and
+the plant's stepping. The devices' state is theirs (``device.state``, ``sensor.state``)."""
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
 from forcer.errors import ConfigError, SafetyStop
-from forcer.hardware.interface import ArmInterface
+from forcer.hardware.interface import ArmInterface, CompiledArm
 from forcer.hardware.sim.plant import MujocoPlant
 from forcer.hardware.sim.scenes import Scene
 from forcer.model.friction import MotorModel
-from forcer.sensing.jr3 import JR3Defects, JR3Sensor, JR3Spec
+from forcer.sensing.jr3 import (JR3Defects, JR3Sensor, JR3Spec, device_module,
+                               non_finite_wrench)
 
 __all__ = ["SimulatedArm", "default_encoder_resolution_rad"]
+
+_bound = False
+
+
+def _bind_mujoco(core) -> None:
+    """Point the compiled devices at mj_step of the MuJoCo library the mujoco module has
+    loaded."""
+    global _bound
+    if not _bound:
+        import mujoco
+
+        folder = Path(mujoco.__file__).parent
+        library = sorted(folder.glob("libmujoco.so*")) or sorted(
+            folder.parent.glob("mujoco*/libmujoco.so*"))
+        if not library:
+            raise ConfigError(f"no libmujoco.so beside {mujoco.__file__}")
+        core.bind_mujoco(str(library[0]))
+        _bound = True
 
 
 def default_encoder_resolution_rad(motors: MotorModel) -> np.ndarray:
@@ -42,6 +68,8 @@ class SimulatedArm(ArmInterface):
         if interrupt_period_us % plant.timestep_us or interrupt_period_us <= 0:
             raise ConfigError(f"interrupt period {interrupt_period_us} us is not a positive "
                               f"multiple of the plant step {plant.timestep_us} us")
+        core = device_module()
+        _bind_mujoco(core)
         self.plant = plant
         self.sensor = sensor
         self.motors = MotorModel.from_parameters(plant.params)
@@ -51,30 +79,25 @@ class SimulatedArm(ArmInterface):
         self.encoder_resolution_rad = (default_encoder_resolution_rad(self.motors)
                                        if encoder_resolution_rad is None
                                        else np.asarray(encoder_resolution_rad, float))
-        self.joint_limits_rad = plant.params.joint_limits_rad
-        self._counts_per_rad = 1.0 / self.encoder_resolution_rad
-        self._lower = np.ascontiguousarray(self.joint_limits_rad[:, 0])
-        self._upper = np.ascontiguousarray(self.joint_limits_rad[:, 1])
-        self._limits = list(zip(self._lower.tolist(), self._upper.tolist()))
-        self._current_limit = self.motors.current_limit_A
-        self._minus_current_limit = -self._current_limit
-        self._torque_per_A = self.motors.gear_ratio * self.motors.torque_constant_Nm_per_A
-        self._encoder_buffer = np.empty(6)
-        self._interrupt_steps = interrupt_period_us // plant.timestep_us
-        self._steps = 0
-        self._latch_step = self._latch_after(0) if sensor is not None else -1
-        self._interrupts = 0
-        self._stopped: str | None = None
-        self.current_A = np.zeros(6)
-        # the JR3's low-pass runs at every plant step (None: no filter)
-        self._lowpass_weight = (sensor.spec.lowpass_weight(plant.timestep_us)
-                                if sensor is not None and sensor.spec.lowpass_Hz else None)
+        c = core.ArmConstants()
+        c.interrupt_steps = interrupt_period_us // plant.timestep_us
+        c.timestep_us = plant.timestep_us
+        c.encoder_offsets_rad = self.encoder_offsets_rad
+        c.encoder_resolution_rad = self.encoder_resolution_rad
+        c.counts_per_rad = 1.0 / self.encoder_resolution_rad
+        c.current_limit_A = self.motors.current_limit_A
+        c.torque_per_A = self.motors.gear_ratio * self.motors.torque_constant_Nm_per_A
+        c.joint_limits_rad = plant.params.joint_limits_rad
         if sensor is not None:
-            load = plant.ft_wrench_So_S()
-            if self._lowpass_weight is not None:
-                sensor.lowpassed_So_S = None
-                load = sensor.low_pass(load, self._lowpass_weight)
-            sensor.update(0, load)
+            c.ft_address = plant.ft_sensordata_indices()
+            # the JR3's low-pass runs at every plant step (0: no filter)
+            if sensor.spec.lowpass_Hz:
+                c.lowpass_weight = sensor.spec.lowpass_weight(plant.timestep_us)
+        c.model, c.data = plant.addresses()
+        self.device = core.SimArm(c, None if sensor is None else sensor.device)
+        self._stopped: str | None = None
+        if not self.device.start():
+            raise self._bad_wrench()
 
     @classmethod
     def build(cls, plant_set: str = "corke-1994", payload: str | None = "thesis",
@@ -85,8 +108,8 @@ class SimulatedArm(ArmInterface):
               **options) -> "SimulatedArm":
         """Everything from names: the plant's parameter set and payload presets, a scene, the
         friction mode, the start pose q0 (rad; default the ready pose), the sensor's
-        description (default: the JR3 of Table 4.1, 10 ms cycle) and defects, and the
-        optional flat pad on the tool's end (``tool_face_half_width_m``, 0: none).
+        description (default: the JR3 of Table 4.1, 10 ms cycle), defects and noise seed,
+        and the optional flat pad on the tool's end (``tool_face_half_width_m``, 0: none).
         ``with_sensor`` False: the payload without its JR3 (a driver that reads the encoders
         only; the plant moves the same)."""
         plant = MujocoPlant.from_names(plant_set, payload, scene, friction, timestep_us,
@@ -94,8 +117,7 @@ class SimulatedArm(ArmInterface):
         plant.reset(np.deg2rad([0, -90, 90, 0, 0, 0]) if q0 is None else np.asarray(q0, float))
         sensor = None
         if plant.payload is not None and with_sensor:
-            sensor = JR3Sensor(sensor_spec or JR3Spec(), sensor_defects,
-                               rng=np.random.default_rng(seed))
+            sensor = JR3Sensor(sensor_spec or JR3Spec(), sensor_defects, seed=seed)
         return cls(plant, sensor, **options)
 
     # -- ArmInterface -----------------------------------------------------------------------
@@ -105,55 +127,71 @@ class SimulatedArm(ArmInterface):
 
     @property
     def time_us(self) -> int:
-        return self._steps * self.plant.timestep_us
+        return self.device.time_us()
 
     @property
     def stopped(self) -> str | None:
         return self._stopped
+
+    @property
+    def interrupts(self) -> int:
+        """Interrupts so far."""
+        return self.device.state.interrupts
+
+    @property
+    def current_A(self) -> np.ndarray:
+        """The held motor currents (A), within the limits."""
+        return self.device.state.current_A.copy()
+
+    @property
+    def joint_limits_rad(self) -> np.ndarray:
+        """The plant's joint ranges (rad, 6 x 2: lower, upper), checked every interrupt."""
+        return self.device.constants.joint_limits_rad.copy()
+
+    @joint_limits_rad.setter
+    def joint_limits_rad(self, limits) -> None:
+        constants = self.device.constants
+        constants.joint_limits_rad = np.asarray(limits, dtype=float)
+        self.device.constants = constants
+
+    def compiled_arm(self) -> CompiledArm:
+        """The compiled devices, for a compiled servo loop to drive directly."""
+        return CompiledArm(self.device, self.raise_interrupt_end)
 
     def wait_for_interrupt(self) -> int:
         """Run the plant to the next interrupt, latching the JR3 at each of its cycle
         boundaries on the way (at the first plant step at or after the boundary; with the
         JR3's low-pass, its output then, fed every step); stop the arm if a joint leaves its
         range."""
-        plant, sensor = self.plant, self.sensor
-        end = self._steps + self._interrupt_steps
-        try:
-            if sensor is None:
-                plant.step(self._interrupt_steps)
-                self._steps = end
-            elif self._lowpass_weight is not None:     # the low-pass sees every step's load
-                weight, dt_us = self._lowpass_weight, plant.timestep_us
-                while self._steps < end:
-                    plant.step(1)
-                    self._steps += 1
-                    load = sensor.low_pass(plant.ft_wrench_So_S(), weight)
-                    if self._steps == self._latch_step:
-                        sensor.update(self._steps * dt_us, load)
-                        self._latch_step = self._latch_after(self._steps)
-            else:
-                steps, latch = self._steps, self._latch_step
-                while steps < end:
-                    stop = end if end < latch else latch
-                    plant.step(stop - steps)
-                    self._steps = steps = stop
-                    if stop == latch:
-                        sensor.update(stop * plant.timestep_us, plant.ft_wrench_So_S())
-                        self._latch_step = latch = self._latch_after(stop)
-        except SafetyStop as exc:             # the plant went unstable: stop, say why
-            self.stop_arm(str(exc))
-            raise
-        self._interrupts += 1
-        if self._stopped is None:
-            self._check_range()
-        return self._interrupts
+        self.raise_interrupt_end(self.device.wait_for_interrupt())
+        return self.interrupts
+
+    def raise_interrupt_end(self, end: int) -> None:
+        """Raise what an interrupt that ended in ``end`` (the compiled arm's InterruptEnd)
+        means: the plant unstable or a joint out of its range stops the arm (SafetyStop), a
+        non-finite load on the sensor is a SensorFault; nothing for a finished one."""
+        name = device_module().INTERRUPT_ENDS[end]
+        if name == "done":
+            return
+        if name == "plant unstable":              # MuJoCo warned and reset the state
+            stop = MujocoPlant.unstable()
+            self.stop_arm(str(stop))
+            raise stop
+        if name == "bad wrench":
+            raise self._bad_wrench()
+        q, limits = self.plant.arm_qpos, self.joint_limits_rad
+        j = next(j for j in range(6) if not limits[j, 0] <= q[j] <= limits[j, 1])
+        self.stop_arm(f"joint {j + 1} at {np.degrees(q[j]):.2f} deg left its range "
+                      f"{np.degrees(limits[j, 0]):.0f}..{np.degrees(limits[j, 1]):.0f} deg")
+        raise SafetyStop(self._stopped)
+
+    def _bad_wrench(self):
+        filtered = self.sensor.lowpassed_So_S
+        return non_finite_wrench(self.plant.ft_wrench_So_S() if filtered is None
+                                 else filtered)
 
     def read_encoders(self) -> np.ndarray:
-        buffer = self._encoder_buffer
-        np.add(self.plant.arm_qpos, self.encoder_offsets_rad, out=buffer)
-        np.multiply(buffer, self._counts_per_rad, out=buffer)
-        np.rint(buffer, out=buffer)                  # = np.round, half to even
-        return buffer * self.encoder_resolution_rad
+        return self.device.read_encoders()
 
     def write_currents(self, current_A) -> None:
         current = np.asarray(current_A, dtype=float)
@@ -162,39 +200,21 @@ class SimulatedArm(ArmInterface):
                                          or np.isfinite(current).all()):
             self.stop_arm(f"non-finite or malformed current command {current}")
             raise SafetyStop(self._stopped)
-        if self._stopped is not None:
-            return
-        self.current_A = np.minimum(np.maximum(current, self._minus_current_limit),
-                                    self._current_limit)
-        self.plant.set_joint_torques(self.current_A * self._torque_per_A)
+        self.device.write_currents(current)
 
     def read_force_packet(self) -> np.ndarray:
         if self.sensor is None:
             raise ConfigError("this arm has no force sensor (payload=None)")
-        return self.sensor.read_packet(self.time_us)
+        if not self.device.force_sample_ready():
+            raise self.sensor.timeout(self.time_us)
+        return self.device.take_force_packet()
 
     def stop_arm(self, reason: str) -> None:
         if self._stopped is None:
             self._stopped = reason
-        self.current_A = np.zeros(6)
-        self.plant.set_joint_torques(np.zeros(6))
+        self.device.stop()
         self.plant.lock_brakes()
 
     def power_off(self) -> None:
         self.stop_arm("arm power off")
 
-    # -- internals ----------------------------------------------------------------------------
-    def _latch_after(self, step: int) -> int:
-        """The first plant step at or after the JR3's next cycle boundary after ``step`` (a
-        sample is latched there); a cycle shorter than the plant step latches at every step."""
-        dt, cycle = self.plant.timestep_us, self.sensor.spec.cycle_us
-        return -(-((step * dt // cycle + 1) * cycle) // dt)
-
-    def _check_range(self) -> None:
-        q = self.plant.arm_qpos
-        for j, (x, (lower, upper)) in enumerate(zip(q.tolist(), self._limits)):
-            if x < lower or x > upper:
-                self.stop_arm(f"joint {j + 1} at {np.degrees(q[j]):.2f} deg left its range "
-                              f"{np.degrees(self._lower[j]):.0f}.."
-                              f"{np.degrees(self._upper[j]):.0f} deg")
-                raise SafetyStop(self._stopped)

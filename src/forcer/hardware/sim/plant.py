@@ -155,6 +155,16 @@ class MujocoPlant:
         the parent applies to the child; the JR3 reports the load on the child, its negative."""
         return -self.data.sensordata[self._ft_slice]
 
+    def ft_sensordata_indices(self) -> np.ndarray:
+        """Where the F/T site's six values (force, then torque) are in ``data.sensordata``."""
+        return np.arange(self.model.nsensordata)[self._ft_slice].astype(np.int32)
+
+    def addresses(self) -> tuple[int, int]:
+        """The addresses of the mjModel and mjData the bindings wrap (MuJoCo's interop
+        attribute ``_address``), for compiled code that steps this plant through MuJoCo's C
+        API."""
+        return self.model._address, self.data._address
+
     def penetrations(self) -> list[tuple[str, str, float]]:
         """Bodies overlapping now: (geom, geom, depth in m) for every contact deeper than
         zero, deepest first (after a forward pass, so it holds before the first step)."""

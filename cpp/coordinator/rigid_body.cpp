@@ -2,7 +2,7 @@
 // with the argument types libpinocchio_default instantiates (a configuration as
 // Eigen::Ref<const Eigen::VectorXd>, a Jacobian as a 6 x n matrix), so the calls link to the
 // library instead of instantiating here.
-#include "rigid_body.hpp"
+#include "coordinator/rigid_body.hpp"
 
 #include <stdexcept>
 #include <string>

@@ -6,7 +6,7 @@
 
 #include <memory>
 
-#include "servo_core.hpp"
+#include "coordinator/servo_core.hpp"
 
 namespace forcer {
 

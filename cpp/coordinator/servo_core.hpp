@@ -15,6 +15,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include "sensing/jr3.hpp"
 #include <cstdint>
 #include <cstddef>
 #include <limits>
@@ -27,11 +28,9 @@ using Vec2 = Eigen::Vector2d;
 using Mat2 = Eigen::Matrix2d;
 using Vec3 = Eigen::Vector3d;
 using Mat3 = Eigen::Matrix3d;
-using Vec6 = Eigen::Matrix<double, 6, 1>;
 using Mat4 = Eigen::Matrix4d;
 using Vec14 = Eigen::Matrix<double, 14, 1>;
 using Mat6 = Eigen::Matrix<double, 6, 6>;
-using Packet = Eigen::Matrix<std::uint16_t, 11, 1>;
 
 // What cycle() found. OK: tau and current are ready to send. Any other value is a stop,
 // found at the same point of the cycle as the Python servo finds it.
@@ -189,32 +188,8 @@ struct SixDofOutput {
 
 struct RigidBody;  // the Pinocchio model and data (rigid_body.hpp; the bindings never see it)
 
-// -- the closed loop in C++ (chunk.cpp) -----------------------------------------------------
-// The simulated arm's per-interrupt devices (forcer.hardware.sim.arm.SimulatedArm and its
-// JR3Sensor): encoders, amplifiers, the JR3's conversion and packet; their constants and
-// state, carried to and from the Python objects between chunks (forcer.coordinator.chunk).
-struct Devices {
-  int interrupt_steps = 1, timestep_us = 1000;
-  Vec6 encoder_offsets_rad = Vec6::Zero(), counts_per_rad = Vec6::Ones(),
-       encoder_resolution_rad = Vec6::Ones();
-  Vec6 current_limit_A = Vec6::Zero(), torque_per_A = Vec6::Ones();
-  Eigen::Matrix<double, 6, 2> plant_limits_rad = Eigen::Matrix<double, 6, 2>::Zero();
-  long steps = 0, latch_step = -1, interrupts = 0;
-  Vec6 current_A = Vec6::Zero();
-  // the JR3 (has_sensor false: a bare arm)
-  bool has_sensor = false;
-  Eigen::Matrix<int, 6, 1> ft_address = Eigen::Matrix<int, 6, 1>::Zero();  // in sensordata
-  long cycle_us = 10000;
-  Vec6 counts_per_unit = Vec6::Ones(), gain = Vec6::Ones(), bias = Vec6::Zero(),
-       noise_std = Vec6::Zero();
-  bool noisy = false, ideal = true;
-  // its low-pass (JR3Spec.lowpass_weight of the plant step; 0: none) and the filter's output
-  double lowpass_weight = 0.0;
-  Vec6 lowpassed = Vec6::Zero();
-  bool converting = false, finished = false;
-  Packet converting_words = Packet::Zero(), finished_words = Packet::Zero();
-  long converting_index = -1, finished_index = -1, read_index = -1;
-};
+// -- the closed loop in C++ (chunk.cpp), on the simulated arm's devices (hardware/sim) -----
+class SimArm;
 
 // forcer.coordinator.parallel.InProcessParallel with the exact model
 struct Coefficients {
@@ -251,13 +226,11 @@ struct DhChain {
 
 // Why run_chunk returned. DONE, ROWS_FULL and PROGRESS end a chunk at a cycle boundary;
 // YIELD: the next cycle needs the Python path (a stop, a sensor timeout, ...) and nothing of
-// it has happened; RANGE, UNSTABLE and BAD_WRENCH: the plant stopped inside an interrupt,
-// where the Python arm raises (the Python side repeats that last call to raise it).
-enum ChunkEnd : int { DONE = 0, ROWS_FULL = 1, PROGRESS = 2, YIELD = 3, RANGE = 4,
-                      UNSTABLE = 5, BAD_WRENCH = 6 };
+// it has happened; INTERRUPTED: an interrupt of the arm ended in a stop (interrupt_end, the
+// arm's InterruptEnd; the Python arm raises it in its words).
+enum ChunkEnd : int { DONE = 0, ROWS_FULL = 1, PROGRESS = 2, YIELD = 3, INTERRUPTED = 4 };
 
 struct Chunk {
-  Devices devices;
   Coefficients parallel;
   Frozen frozen;
   Columns columns;
@@ -266,28 +239,21 @@ struct Chunk {
   long servo_us = 1000;
   int interrupts_per_servo = 1, parallel_every = 1, force_every = 1, progress_every = 100;
   Vec6 q_hold_rad = Vec6::Zero();
-  std::uintptr_t model = 0, data = 0;  // the plant's mjModel* and mjData*
 };
 
 // the chunk's buffers, owned by the caller
 struct ChunkBuffers {
   double* rows = nullptr;            // the history's chunk, rows x columns.width
   long rows_free = 0;                // rows left in it from `rows`
-  const double* normals = nullptr;   // pre-drawn standard normals for the JR3 noise, 6 a latch
-  long normals_left = 0;
   long* ring_ticks = nullptr;        // the last force reads: tick and packet, a ring
   std::uint16_t* ring_words = nullptr;
   int ring_size = 0;
 };
 
 struct ChunkResult {
-  long cycles = 0, rows = 0, normals_used = 0, reads = 0;
-  int end = DONE;
+  long cycles = 0, rows = 0, reads = 0;
+  int end = DONE, interrupt_end = 0;
 };
-
-// bind MuJoCo's mj_step in the library the mujoco module has loaded (path to libmujoco);
-// throws if it is not loaded or its version is not the headers' version
-void bind_mujoco(const char* library_path);
 
 class Servo2 {
  public:
@@ -338,7 +304,7 @@ class Servo2 {
   // each cycle reads the encoders and the JR3, runs cycle() with the Parallel processor's
   // coefficients, posts q, checks for a frozen encoder, sends the currents, logs the row and
   // steps the plant through its interrupts.
-  ChunkResult run_chunk(Chunk& chunk, long n, ChunkBuffers& buffers);
+  ChunkResult run_chunk(Chunk& chunk, SimArm& arm, long n, ChunkBuffers& buffers);
   // InProcessParallel.compute with the exact model: the 14 numbers at q23
   Vec14 coefficients(const Coefficients& p, const Vec2& q23) const;
 

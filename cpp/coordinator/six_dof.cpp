@@ -8,7 +8,7 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 
-#include "rigid_body.hpp"
+#include "coordinator/rigid_body.hpp"
 
 namespace forcer {
 

@@ -1,17 +1,14 @@
 // The 2-DOF servo cycle; see servo_core.hpp. Each function names its Python counterpart.
-#include "servo_core.hpp"
+#include "coordinator/servo_core.hpp"
 
 #include <cmath>
 #include <stdexcept>
 
-#include "rigid_body.hpp"
+#include "coordinator/rigid_body.hpp"
 
 namespace forcer {
 
 namespace {
-
-constexpr int COUNT_MIN = -2048, COUNT_MAX = 2047;
-constexpr std::uint16_t HEADER_WORD = 0x4A52, TRAILER_WORD = 0x5AA5;
 
 // Python's float modulo: the result takes the sign of the divisor.
 double py_mod(double x, double m) {
