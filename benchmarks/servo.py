@@ -23,9 +23,9 @@ from loop import CASES, LOOPS, loop_ratio
 
 import numpy as np
 
-from forcer.experiments.timing import (_recorded_chunk, measure_compiled_cycle,
-                                     measure_compiled_six_dof_cycle, measure_servo_timing,
-                                     measure_six_dof_cycle, measure_six_dof_law, median_us,
+from forcer.experiments.timing import (measure_compiled_cycle, measure_compiled_six_dof_cycle,
+                                     measure_servo_timing, measure_six_dof_cycle,
+                                     measure_six_dof_law, median_us, recorded_cycles,
                                      timing_table)
 
 # the six-DOF law's admittance realisation with the refuelling task's admittance gains and
@@ -41,15 +41,15 @@ def measure_admittance(repeats: int, cycles: int = 2000) -> dict:
     tool's weight alone, the residual half count taken out by a deadband: the admittance at
     rest; under a load or a moving target an arm that does not move lets the commanded pose
     run away until the frozen-encoder stop): ``python``
-    the Python path (AdmittanceLaw), ``alone`` the compiled cycle alone (``Servo2.cycle6``
-    with ``admittance_torque`` through ``run_recorded`` over the per-cycle inputs a Python
-    call of ``cycles`` cycles read, the core's state, the admittance's included, set back
-    before each chunk), ``compiled`` a servo cycle on the compiled backend called cycle by
-    cycle (the reads and the history in Python)."""
+    the Python path (AdmittanceLaw), ``alone`` the compiled cycle alone (``forcer._core.Cycle``
+    through ``run_recorded`` over the per-cycle inputs a Python call of ``cycles`` cycles
+    read, from the same state each time, the admittance's included), ``compiled`` a servo
+    cycle on the compiled backend called cycle by cycle (the reads and the history in
+    Python)."""
     from forcer.backend import backend, compiled_core
-    from forcer.coordinator import compiled
+    from forcer.coordinator.compiled import recorded_inputs
     from forcer.hardware.fake import KinematicArm
-    from forcer.hardware.replay import Recording, RecordingArm
+    from forcer.hardware.replay import RecordingArm
     from forcer.organizer.runner import build
     from forcer.organizer.scenario import load_run_config
     from forcer.sensing import JR3Spec
@@ -71,24 +71,17 @@ def measure_admittance(repeats: int, cycles: int = 2000) -> dict:
         arm = KinematicArm(q_start, config.interrupt_us, counts * spec.count_size, spec)
         return build(config, hardware=arm, backend=backend_name)
 
-    recorded = built_on("python")
+    recorded, fresh = built_on("python"), built_on("python")
     servo = recorded.servo
     servo.hw = RecordingArm(servo.hw, servo.q_prev)
     servo.run_impedance(recorded.interpolator, cycles)
-    # the call read the encoders for its target, for the admittance's reset, then a cycle
-    rec = servo.hw.recording
-    target_q, reset_q = rec.encoders[0], rec.encoders[1]
-    inputs = compiled.chunk_inputs(module, Recording(rec.interrupt_period_us, rec.q_start,
-                                                     rec.encoders[1:], rec.force_reads),
-                                   [], servo.config.clock, cycles)
-    fresh = built_on("python")
-    fresh.servo._admittance.reset(reset_q)
-    core, chunk = _recorded_chunk(module, fresh, inputs, cycles)
-    core.six_dof.y0_m, core.six_dof.R0_W = fresh.servo.six_dof_target(target_q)
-    chunk.mark()
+    # the call read the encoders for its target, then once a cycle
+    inputs = recorded_inputs(module, servo.hw.recording, [], fresh.interpolator,
+                             servo.config.clock, cycles)
+    run = recorded_cycles(module, fresh, inputs, cycles)
     python, seam = built_on("python"), built_on("compiled")
     try:
-        return {"alone": median_us(chunk, repeats) / cycles,
+        return {"alone": median_us(run, repeats) / cycles,
                 **{name: median_us(lambda: b.servo.run_impedance(b.interpolator, cycles),
                                    repeats) / cycles
                    for name, b in (("python", python), ("compiled", seam))}}
@@ -113,7 +106,7 @@ def main() -> None:
           f"the Python reference's total {total:.1f} us ({total / default:.1f}x it)")
     core = measure_compiled_cycle(repeats)
     cycle, servo = core["cycle_us"], core["servo_us"]
-    print(f"compiled 2-DOF cycle (forcer._core, the cycle alone over recorded inputs): "
+    print(f"compiled 2-DOF cycle (forcer._core.Cycle alone over recorded inputs): "
           f"{cycle:.2f} us, {total / cycle:.1f}x the Python total of this run, "
           f"{9850 / cycle:.0f}x the thesis's 9.85 ms (goal: at most 2 us, at least 20x)")
     print(f"whole servo cycle on the compiled backend (reads, Parallel handshake and history "
@@ -124,7 +117,7 @@ def main() -> None:
     six_compiled = measure_six_dof_cycle(repeats, backend="compiled")
     law = measure_six_dof_law(repeats)
     six_alone = measure_compiled_six_dof_cycle(repeats)
-    print(f"compiled six-DOF cycle (Servo2.cycle6 alone over recorded inputs): "
+    print(f"compiled six-DOF cycle (forcer._core.Cycle alone over recorded inputs): "
           f"{six_alone:.2f} us, {six / six_alone:.1f}x the Python path's six-DOF cycle "
           f"(goal: at most 5 us, at least 20x)")
     print(f"six-DOF servo cycle on the compiled backend (the cycle compiled, called cycle by "
@@ -135,7 +128,7 @@ def main() -> None:
     adm = measure_admittance(repeats)
     print(f"six-DOF admittance servo cycle (Python path, AdmittanceLaw, six-dof-press at rest): "
           f"{adm['python']:.1f} us, {adm['python'] / six:.2f} x the torque form's Python cycle")
-    print(f"compiled admittance cycle (Servo2.cycle6 with admittance_torque alone over "
+    print(f"compiled admittance cycle (forcer._core.Cycle, the admittance, alone over "
           f"recorded inputs): {adm['alone']:.2f} us, {adm['python'] / adm['alone']:.1f}x the "
           f"Python path's admittance cycle, {adm['alone'] / six_alone:.2f} x the compiled "
           f"torque-form cycle")

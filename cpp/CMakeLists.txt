@@ -72,7 +72,7 @@ if(cached_module)
 else()
   # coordinator/: the servo cycle and its loop; sensing/: the JR3 device; hardware/sim/: the
   # simulated arm's devices (the Python arm and the compiled loop both run them)
-  nanobind_add_module(_core NB_STATIC NOMINSIZE coordinator/servo_core.cpp
+  nanobind_add_module(_core NB_STATIC NOMINSIZE coordinator/cycle.cpp
                       coordinator/six_dof.cpp coordinator/chunk.cpp coordinator/rigid_body.cpp
                       sensing/jr3.cpp hardware/sim/arm.cpp bindings.cpp allocation_count.cpp)
   target_include_directories(_core PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")

@@ -9,7 +9,7 @@
 #include <cstdlib>
 #include <new>
 
-#include "coordinator/servo_core.hpp"
+#include "coordinator/cycle.hpp"
 
 namespace {
 std::atomic<long> count{0};

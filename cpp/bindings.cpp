@@ -1,10 +1,13 @@
-// forcer._core: the nanobind module of the compiled servo core (servo_core.hpp).
+// forcer._core: the nanobind module of the compiled core: the servo cycle (coordinator/), the
+// JR3 device (sensing/) and the simulated arm's devices (hardware/sim/). The state structs
+// are bound from their field lists (coordinator/state.hpp), each with FIELDS, the names in
+// order, which forcer.coordinator.state's dataclasses must repeat.
 #include <nanobind/eigen/dense.h>
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/vector.h>
 
-#include "coordinator/servo_core.hpp"
+#include "coordinator/cycle.hpp"
 #include "hardware/sim/arm.hpp"
 #include "sensing/jr3.hpp"
 
@@ -17,63 +20,80 @@ namespace {
 template <typename T, long... Shape>
 using Array = nb::ndarray<T, nb::numpy, nb::shape<Shape...>, nb::c_contig, nb::device::cpu>;
 
-// The cycle (cycle6 under the six-DOF law, either realisation) over recorded inputs, n cycles, writing tau and
-// current per cycle into the given arrays; returns (cycles done, status of the last, heap allocations the cycles made): it
-// ends early at the first stop.
-nb::tuple run_recorded(Servo2& servo, Array<const double, -1, 6> q,
-                       Array<const std::int32_t, -1> packet_in,
+// the cycle over recorded inputs (`inputs` for the fields that do not change, then per cycle
+// the encoder reading, the force read, the coefficients and their age, the set point), n
+// cycles, writing tau and current per cycle into the given arrays; returns (cycles done,
+// status of the last, heap allocations the cycles made): it ends early at the first stop
+nb::tuple run_recorded(Cycle& cycle, const Constants& constants, State& state, Inputs inputs,
+                       Array<const double, -1, 6> q, Array<const std::int32_t, -1> packet_in,
                        Array<const std::uint16_t, -1, 11> packets,
                        Array<const double, -1, 14> coefficients,
-                       Array<const std::int32_t, -1> ages, const Vec6& q_hold,
-                       Array<double, -1, 6> tau, Array<double, -1, 6> current) {
+                       Array<const std::int32_t, -1> ages, Array<const double, -1, 2> x0_xz,
+                       Array<const double, -1, 2> v0_xz, Array<double, -1, 6> tau,
+                       Array<double, -1, 6> current) {
   const std::size_t n = q.shape(0);
   for (const std::size_t rows : {packet_in.shape(0), packets.shape(0), coefficients.shape(0),
-                                 ages.shape(0), tau.shape(0), current.shape(0)})
+                                 ages.shape(0), x0_xz.shape(0), v0_xz.shape(0), tau.shape(0),
+                                 current.shape(0)})
     if (rows != n) throw std::invalid_argument("run_recorded: every array needs one row a cycle");
   std::size_t done = 0;
-  int status = OK;
+  Outputs out;
   long allocations = 0;
   {
     nb::gil_scoped_release release;
     const long before = heap_allocations();
     for (; done < n; ++done) {
-      const Eigen::Map<const Vec6> q_now(q.data() + 6 * done);
-      const Eigen::Map<const Packet> packet(packets.data() + 11 * done);
-      status = servo.constants.law == SIX_DOF
-                   ? servo.cycle6(q_now, packet_in(done), packet)
-                   : servo.cycle(q_now, packet_in(done), packet,
-                                 Eigen::Map<const Vec14>(coefficients.data() + 14 * done),
-                                 ages(done), q_hold);
-      if (status != OK) break;
-      Eigen::Map<Vec6>(tau.data() + 6 * done) = servo.out.tau_Nm;
-      Eigen::Map<Vec6>(current.data() + 6 * done) = servo.out.current_A;
+      inputs.q_rad = Eigen::Map<const Vec6>(q.data() + 6 * done);
+      inputs.packet_in = packet_in(done);
+      inputs.packet = Eigen::Map<const Packet>(packets.data() + 11 * done);
+      inputs.coefficients = Eigen::Map<const Vec14>(coefficients.data() + 14 * done);
+      inputs.coefficient_age = ages(done);
+      inputs.x0_xz = Eigen::Map<const Vec2>(x0_xz.data() + 2 * done);
+      inputs.v0_xz = Eigen::Map<const Vec2>(v0_xz.data() + 2 * done);
+      cycle(constants, state, inputs, out);
+      if (out.status != OK) break;
+      Eigen::Map<Vec6>(tau.data() + 6 * done) = out.tau_Nm;
+      Eigen::Map<Vec6>(current.data() + 6 * done) = out.current_A;
+      state.tick += 1;
     }
     allocations = heap_allocations() - before;
   }
-  return nb::make_tuple(done, status, allocations);
+  return nb::make_tuple(done, out.status, allocations);
 }
 
-// Servo2::run_chunk on the simulated arm's devices and the history's chunk ``rows`` from
-// row ``start_row``, with a ring of the last force reads; returns (cycles done, rows written,
-// ChunkEnd, the arm's InterruptEnd, force reads, heap allocations the chunk made)
-nb::tuple run_chunk(Servo2& servo, Chunk& chunk, SimArm& arm, long n, Array<double, -1, -1> rows,
-                    long start_row, Array<std::int64_t, -1> ring_ticks,
-                    Array<std::uint16_t, -1, 11> ring_words) {
+// Cycle::run_chunk on the simulated arm's devices and the history's chunk ``rows`` from row
+// ``start_row``, the set points of the next cycles and a ring of the last force reads;
+// returns (cycles done, rows written, ChunkEnd, the arm's InterruptEnd, force reads, heap
+// allocations the chunk made)
+nb::tuple run_chunk(Cycle& cycle, const Constants& constants, State& state, Inputs& inputs,
+                    ParallelState& parallel, const Chunk& chunk, SimArm& arm, long n,
+                    Array<double, -1, -1> rows, long start_row, Array<const double, -1, 2> x0_xz,
+                    Array<const double, -1, 2> v0_xz, Array<const std::int64_t, -1> set_point,
+                    Array<std::int64_t, -1> ring_ticks, Array<std::uint16_t, -1, 11> ring_words) {
   if (static_cast<long>(rows.shape(1)) != chunk.columns.width)
     throw std::invalid_argument("run_chunk: the history rows have the wrong width");
   if (start_row < 0 || start_row > static_cast<long>(rows.shape(0)))
     throw std::invalid_argument("run_chunk: start_row outside the history chunk");
   if (ring_ticks.shape(0) != ring_words.shape(0) || ring_ticks.shape(0) == 0)
     throw std::invalid_argument("run_chunk: ring_ticks and ring_words need the same rows");
+  if (static_cast<long>(x0_xz.shape(0)) < n || static_cast<long>(v0_xz.shape(0)) < n ||
+      static_cast<long>(set_point.shape(0)) < n)
+    throw std::invalid_argument("run_chunk: a set point for each of the n cycles");
+  if (constants.loss_window < 1 || constants.loss_window > MAX_LOSS_WINDOW)
+    throw std::invalid_argument("run_chunk: loss_window outside 1..MAX_LOSS_WINDOW");
   ChunkBuffers buffers;
   buffers.rows = rows.data() + start_row * chunk.columns.width;
   buffers.rows_free = static_cast<long>(rows.shape(0)) - start_row;
+  buffers.x0_xz = x0_xz.data();
+  buffers.v0_xz = v0_xz.data();
+  buffers.set_point = set_point.data();
   static_assert(sizeof(long) == sizeof(std::int64_t), "ring ticks are int64");
   buffers.ring_ticks = reinterpret_cast<long*>(ring_ticks.data());
   buffers.ring_words = ring_words.data();
   buffers.ring_size = static_cast<int>(ring_ticks.shape(0));
   const long before = heap_allocations();
-  const ChunkResult r = servo.run_chunk(chunk, arm, n, buffers);
+  const ChunkResult r =
+      cycle.run_chunk(constants, state, inputs, parallel, chunk, arm, n, buffers);
   const long allocations = heap_allocations() - before;
   return nb::make_tuple(r.cycles, r.rows, r.end, r.interrupt_end, r.reads, allocations);
 }
@@ -86,10 +106,26 @@ nb::object jr3_convert(Jr3& jr3, const Vec6& wrench_So_S, long time_us) {
   return nb::make_tuple(counts, flags);
 }
 
+#define FORCER_BIND_FIELD(type, name, init) .def_rw(#name, &Bound::name)
+#define FORCER_FIELD_NAME(type, name, init) #name,
+
+// a state struct from its field list: a copy constructor and FIELDS
+template <typename T>
+nb::class_<T> bind_state(nb::module_& m, const char* name,
+                         std::initializer_list<const char*> names) {
+  nb::class_<T> bound(m, name);
+  bound.def(nb::init<>()).def(nb::init<const T&>(), "other"_a, "A copy of another value.");
+  nb::list fields;
+  for (const char* field : names) fields.append(field);
+  bound.attr("FIELDS") = nb::tuple(fields);
+  return bound;
+}
+
 }  // namespace
 
 NB_MODULE(_core, m) {
-  m.doc() = "The compiled servo core: the 2-DOF servo cycle (see forcer.coordinator.compiled)";
+  m.doc() = "The compiled core: the servo cycle (forcer.coordinator.state's contract), the JR3 "
+            "device and the simulated arm's devices";
 
   nb::class_<Planar>(m, "Planar")
       .def(nb::init<>())
@@ -100,92 +136,70 @@ NB_MODULE(_core, m) {
       .def_rw("m3", &Planar::m3).def_rw("x3c", &Planar::x3c).def_rw("z3c", &Planar::z3c)
       .def_rw("I3_axis", &Planar::I3_axis).def_rw("armature3", &Planar::armature3);
 
-#define FIELD(name) def_rw(#name, &Constants::name)
-  nb::class_<Constants>(m, "Constants")
-      .def(nb::init<>())
-      .FIELD(planar).FIELD(law).FIELD(force_term).FIELD(velocity_term)
-      .FIELD(K_N_per_m).FIELD(B_N_s_per_m).FIELD(M_kg).FIELD(kp_Nm_per_rad)
-      .FIELD(kv_Nm_s_per_rad).FIELD(servo_period_s).FIELD(velocity_alpha).FIELD(friction)
-      .FIELD(velocity_deadband_rad_s).FIELD(viscous_Nm_s_per_rad).FIELD(coulomb_positive_Nm)
-      .FIELD(coulomb_negative_Nm).FIELD(static_positive_Nm).FIELD(static_negative_Nm)
-      .FIELD(gravity_error_Nm).FIELD(gear_times_Km_Nm_per_A).FIELD(current_limit_A)
-      .FIELD(joint_limits_rad).FIELD(max_joint_rate_rad_s).FIELD(singularity_margin_rad)
-      .FIELD(max_missed_packets).FIELD(loss_allowed).FIELD(force_step_counts)
-      .FIELD(max_coefficient_age).FIELD(max_saturated_cycles).FIELD(count_size)
-      .FIELD(calibration_So_S).FIELD(force_limits).FIELD(joint_offsets_rad)
-      .FIELD(sensor_to_tip_m).FIELD(sensed_weight_N).FIELD(sensed_cg_Tt_S).FIELD(deadband)
-      .FIELD(deadband_N).FIELD(deadband_Nm);
-#undef FIELD
+  {
+    using Bound = Constants;
+    bind_state<Bound>(m, "Constants", {FORCER_CONSTANTS_FIELDS(FORCER_FIELD_NAME)})
+        FORCER_CONSTANTS_FIELDS(FORCER_BIND_FIELD);
+  }
+  {
+    using Bound = State;
+    bind_state<Bound>(m, "State", {FORCER_STATE_FIELDS(FORCER_FIELD_NAME)})
+        FORCER_STATE_FIELDS(FORCER_BIND_FIELD);
+  }
+  {
+    using Bound = Inputs;
+    bind_state<Bound>(m, "Inputs", {FORCER_INPUTS_FIELDS(FORCER_FIELD_NAME)})
+        FORCER_INPUTS_FIELDS(FORCER_BIND_FIELD);
+  }
+  {
+    using Bound = Outputs;
+    bind_state<Bound>(m, "Outputs", {FORCER_OUTPUTS_FIELDS(FORCER_FIELD_NAME)})
+        FORCER_OUTPUTS_FIELDS(FORCER_BIND_FIELD);
+  }
+  {
+    using Bound = ParallelState;
+    bind_state<Bound>(m, "ParallelState", {FORCER_PARALLEL_FIELDS(FORCER_FIELD_NAME)})
+        FORCER_PARALLEL_FIELDS(FORCER_BIND_FIELD);
+  }
+  m.attr("MAX_LOSS_WINDOW") = MAX_LOSS_WINDOW;
 
-#define FIELD(name) def_rw(#name, &State::name)
-  nb::class_<State>(m, "State")
-      .def(nb::init<>())
-      .def(nb::init<const State&>(), "other"_a, "A copy of another state.")
-      .FIELD(q_prev).FIELD(qd).FIELD(F_int).FIELD(missed).FIELD(readings)
-      .FIELD(readings_tried).FIELD(has_last_counts).FIELD(last_counts).FIELD(last_sequence)
-      .FIELD(lost_count).FIELD(saturated).FIELD(cycle).FIELD(lead_cycles).FIELD(lead_done)
-      .FIELD(lead_from).FIELD(p_c_W).FIELD(R_c_W).FIELD(v_c_W).FIELD(q_c_rad).FIELD(qd_c_rad_s)
-      .FIELD(integral_Nm);
-#undef FIELD
-
-#define FIELD(name) def_ro(#name, &Output::name)
-  nb::class_<Output>(m, "Output")
-      .FIELD(tau_Nm).FIELD(current_A).FIELD(x_xz).FIELD(x0_xz).FIELD(v0_xz).FIELD(read)
-      .FIELD(sequence).FIELD(counts).FIELD(saturation_bits).FIELD(set_point);
-#undef FIELD
-
-#define FIELD(name) def_rw(#name, &SixDof::name)
-  nb::class_<SixDof>(m, "SixDof")
-      .def(nb::init<>())
-      .FIELD(K).FIELD(B).FIELD(M).FIELD(task_frame).FIELD(R_WF).FIELD(length_scale_m)
-      .FIELD(damping_mass_kg).FIELD(force_term).FIELD(y0_m).FIELD(R0_W)
-      .FIELD(max_orientation_error_rad).FIELD(stop_mass_kg).FIELD(realisation)
-      .FIELD(integral_time_s).FIELD(integral_bound_Nm);
-#undef FIELD
-
-#define FIELD(name) def_ro(#name, &SixDofOutput::name)
-  nb::class_<SixDofOutput>(m, "SixDofOutput")
+#define FIELD(name) def_ro(#name, &LawOutput::name)
+  nb::class_<LawOutput>(m, "LawOutput")
       .FIELD(tau).FIELD(error_W).FIELD(gravity_Nm).FIELD(effective_mass_kg).FIELD(damping);
 #undef FIELD
 
-  nb::class_<Servo2>(m, "Servo2")
+  nb::class_<Cycle>(m, "Cycle")
       .def(nb::init<>())
-      .def("add_joint", &Servo2::add_joint, "X_parent_joint"_a, "mass_kg"_a, "com_m"_a,
+      .def("add_joint", &Cycle::add_joint, "X_parent_joint"_a, "mass_kg"_a, "com_m"_a,
            "inertia_kg_m2"_a)
-      .def("set_tool", &Servo2::set_tool, "X_joint6_tip"_a, "gravity_m_s2"_a,
+      .def("set_tool", &Cycle::set_tool, "X_joint6_tip"_a, "gravity_m_s2"_a,
            "armature_kg_m2"_a)
-      .def("set_table", &Servo2::set_table, "positions_xz"_a, "velocities_xz"_a,
-           "interpolations"_a)
-      .def("set_loss_window", &Servo2::set_loss_window, "window"_a)
-      .def_prop_rw("lost", &Servo2::lost, &Servo2::set_lost)
-      .def("cycle", &Servo2::cycle, "q"_a, "packet_in"_a, "packet"_a, "coefficients"_a,
-           "coefficient_age"_a, "q_hold_rad"_a)
-      .def("cycle6", &Servo2::cycle6, "q"_a, "packet_in"_a, "packet"_a)
-      .def("six_dof_torque", &Servo2::six_dof_torque, "q"_a, "qd"_a, "p0_W"_a, "R0_W"_a,
-           "v0_W"_a, "F_int_W"_a, nb::rv_policy::reference_internal)
-      .def("admittance_torque", &Servo2::admittance_torque, "q"_a, "qd"_a, "p0_W"_a, "R0_W"_a,
-           "v0_W"_a, "F_int_W"_a, nb::rv_policy::reference_internal)
-      .def("gravity", &Servo2::gravity, "q"_a)
-      .def("sensor_rotation", &Servo2::sensor_rotation, "q"_a)
-      .def_rw("constants", &Servo2::constants)
-      .def_rw("state", &Servo2::state)
-      .def_ro("out", &Servo2::out)
-      .def_rw("six_dof", &Servo2::six_dof)
-      .def_ro("six_dof_out", &Servo2::six_dof_out);
-  m.def("run_recorded", &run_recorded, "servo"_a, "q"_a, "packet_in"_a, "packets"_a,
-        "coefficients"_a, "ages"_a, "q_hold_rad"_a, "tau"_a, "current"_a);
+      .def("set_planar", &Cycle::set_planar, "planar"_a)
+      .def(
+          "__call__",
+          [](Cycle& cycle, const Constants& c, State& s, const Inputs& in) {
+            Outputs out;
+            cycle(c, s, in, out);
+            return out;
+          },
+          "constants"_a, "state"_a, "inputs"_a,
+          "One servo cycle (the contract): the state advanced in place, the outputs returned.")
+      .def("six_dof_torque", &Cycle::six_dof_torque, "constants"_a, "q"_a, "qd"_a, "p0_W"_a,
+           "R0_W"_a, "v0_W"_a, "F_int_W"_a)
+      .def("admittance_torque", &Cycle::admittance_torque, "constants"_a, "state"_a, "q"_a,
+           "qd"_a, "p0_W"_a, "R0_W"_a, "v0_W"_a, "F_int_W"_a)
+      .def("admittance_reset", &Cycle::admittance_reset, "state"_a, "q"_a)
+      .def("coefficients", &Cycle::coefficients, "parallel"_a, "q23"_a)
+      .def("gravity", &Cycle::gravity, "q"_a)
+      .def("sensor_rotation", &Cycle::sensor_rotation, "q"_a);
+  m.def("run_recorded", &run_recorded, "cycle"_a, "constants"_a, "state"_a, "inputs"_a, "q"_a,
+        "packet_in"_a, "packets"_a, "coefficients"_a, "ages"_a, "x0_xz"_a, "v0_xz"_a, "tau"_a,
+        "current"_a);
 
-#define FIELD(name) def_rw(#name, &Coefficients::name)
-  nb::class_<Coefficients>(m, "Coefficients")
+#define FIELD(name) def_rw(#name, &ParallelConstants::name)
+  nb::class_<ParallelConstants>(m, "ParallelConstants")
       .def(nb::init<>())
-      .FIELD(M_kg).FIELD(B_N_s_per_m).FIELD(force_term).FIELD(singularity_margin_rad)
-      .FIELD(ready).FIELD(pending).FIELD(ready_tick).FIELD(pending_tick).FIELD(ready_c)
-      .FIELD(pending_c).FIELD(ready_q23).FIELD(pending_q23);
-#undef FIELD
-#define FIELD(name) def_rw(#name, &Frozen::name)
-  nb::class_<Frozen>(m, "Frozen")
-      .def(nb::init<>())
-      .FIELD(every).FIELD(window_s).FIELD(torque_limit_Nm).FIELD(q).FIELD(count);
+      .FIELD(M_kg).FIELD(B_N_s_per_m).FIELD(force_term).FIELD(singularity_margin_rad);
 #undef FIELD
 #define FIELD(name) def_rw(#name, &Columns::name)
   nb::class_<Columns>(m, "Columns")
@@ -202,17 +216,18 @@ NB_MODULE(_core, m) {
 #define FIELD(name) def_rw(#name, &Chunk::name)
   nb::class_<Chunk>(m, "Chunk")
       .def(nb::init<>())
-      .FIELD(parallel).FIELD(frozen).FIELD(columns).FIELD(dh).FIELD(tick).FIELD(servo_us)
-      .FIELD(interrupts_per_servo).FIELD(parallel_every).FIELD(force_every)
-      .FIELD(progress_every).FIELD(q_hold_rad);
+      .FIELD(parallel).FIELD(columns).FIELD(dh).FIELD(servo_us).FIELD(interrupts_per_servo)
+      .FIELD(parallel_every).FIELD(force_every).FIELD(progress_every);
 #undef FIELD
-  m.def("run_chunk", &run_chunk, "servo"_a, "chunk"_a, "arm"_a, "n"_a, "rows"_a,
-        "start_row"_a, "ring_ticks"_a, "ring_words"_a);
-  m.def("coefficients", [](const Servo2& s, const Coefficients& p, const Vec2& q23) {
-          return s.coefficients(p, q23);
-        }, "servo"_a, "parallel"_a, "q23"_a);
+  m.def("run_chunk", &run_chunk, "cycle"_a, "constants"_a, "state"_a, "inputs"_a,
+        "parallel"_a, "chunk"_a, "arm"_a, "n"_a, "rows"_a, "start_row"_a, "x0_xz"_a,
+        "v0_xz"_a, "set_point"_a, "ring_ticks"_a, "ring_words"_a);
   m.attr("CHUNK_ENDS") = nb::make_tuple("done", "rows full", "progress", "yield",
                                         "interrupted");
+
+  m.def("heap_allocations", &heap_allocations,
+        "operator new calls made by this module's code so far (Eigen, Pinocchio and the "
+        "standard containers as instantiated here)");
 
   // -- the devices: the JR3 (sensing/jr3.hpp) and the simulated arm (hardware/sim/arm.hpp)
 #define FIELD(name) def_rw(#name, &Jr3Constants::name)
@@ -269,12 +284,4 @@ NB_MODULE(_core, m) {
   m.def("bind_mujoco", &bind_mujoco, "library_path"_a);
   m.attr("INTERRUPT_ENDS") = nb::make_tuple("done", "out of range", "plant unstable",
                                             "bad wrench");
-
-  m.def("heap_allocations", &heap_allocations,
-        "operator new calls made by this module's code so far (Eigen, Pinocchio and the "
-        "standard containers as instantiated here)");
-
-  m.attr("NOT_FORCE_TICK") = static_cast<int>(NOT_FORCE_TICK);
-  m.attr("PACKET") = static_cast<int>(PACKET);
-  m.attr("HARDWARE_FAULT") = static_cast<int>(HARDWARE_FAULT);
 }

@@ -1,11 +1,12 @@
-// The closed loop in C++: Servo2::run_chunk drives the simulated arm's devices
-// (hardware/sim/arm.hpp, the same code the Python arm calls) with the servo cycle and the
-// Parallel processor between. Each piece names its Python counterpart and keeps its order of
-// operations, so a chunk gives the numbers the per-cycle compiled path gives.
+// The closed loop in C++: Cycle::run_chunk is the per-cycle driver of
+// forcer.coordinator.servo (ServoProcessor._cycle) on the simulated arm's compiled devices
+// (hardware/sim/arm.hpp, the same code the Python arm calls), with the in-process Parallel
+// processor's lag. Each piece names its Python counterpart and keeps its order of operations,
+// so a chunk gives the numbers the per-cycle compiled path gives, bit for bit.
 #include <cmath>
 #include <stdexcept>
 
-#include "coordinator/rigid_body.hpp"
+#include "coordinator/cycle.hpp"
 #include "hardware/sim/arm.hpp"
 
 namespace forcer {
@@ -25,8 +26,8 @@ Vec3 DhChain::tip(const Vec6& q) const {
 }
 
 // impedance_coefficients(planar, q23, gains, force_term, "exact")
-Vec14 Servo2::coefficients(const Coefficients& p, const Vec2& q23) const {
-  const Planar& pl = constants.planar;
+Vec14 Cycle::coefficients(const ParallelConstants& p, const Vec2& q23) const {
+  const Planar& pl = planar_;
   const Mat2 I = pl.inertia(q23);
   const Vec2 S = pl.gravity(q23);
   const Mat2 J = pl.jacobian(q23);
@@ -48,140 +49,106 @@ Vec14 Servo2::coefficients(const Coefficients& p, const Vec2& q23) const {
   return c;
 }
 
-// ServoProcessor._check_frozen: false if it would stop (then nothing is changed)
-bool Servo2::frozen_ok(Frozen& f, const Vec6& q, const Vec6& tau, Frozen& next) {
-  next = f;
-  next.q = q;
-  bool any = false;
-  bool still[6];
-  for (int j = 0; j < 6; ++j) {
-    still[j] = q[j] == f.q[j];
-    any = any || still[j];
-  }
-  if (!any) {
-    next.count.setZero();
-    return true;
-  }
-  const Mat6 J = rigid_->tool_jacobian(q);
-  const Vec6 g = rigid_->gravity(q);
-  const Vec6 net = (tau - g) - J.transpose() * state.F_int;
-  for (int j = 0; j < 6; ++j) {
-    next.count[j] = still[j] && std::abs(net[j]) > f.torque_limit_Nm[j] ? f.count[j] + 1 : 0;
-    if (static_cast<double>(next.count[j] * f.every) * constants.servo_period_s >= f.window_s)
-      return false;
-  }
-  return true;
-}
-
-ChunkResult Servo2::run_chunk(Chunk& ch, SimArm& arm, long n, ChunkBuffers& b) {
-  if (lost_.empty()) throw std::runtime_error("run_chunk: no loss window");
-  Coefficients& par = ch.parallel;
+ChunkResult Cycle::run_chunk(const Constants& c, State& s, Inputs& in, ParallelState& par,
+                             const Chunk& ch, SimArm& arm, long n, ChunkBuffers& b) {
   const Columns& col = ch.columns;
-  const bool simplified = constants.law == SIMPLIFIED, six = constants.law == SIX_DOF;
+  const bool simplified = c.law == SIMPLIFIED, six = c.law == SIX_DOF;
   ChunkResult result;
+  Outputs out;
   while (result.cycles < n) {
     if (result.rows >= b.rows_free) {
       result.end = ROWS_FULL;
       break;
     }
-    const long tick = ch.tick;
-    const Vec6 q = arm.read_encoders();
+    const long tick = s.tick, k = result.cycles;
+    in.q_rad = arm.read_encoders();
     // SimulatedArm.read_force_packet on a force tick: a timeout goes to the Python path
-    int packet_in = NOT_FORCE_TICK;
+    in.packet_in = NOT_FORCE_TICK;
     if (tick % ch.force_every == 0) {
       if (!arm.force_sample_ready()) {
         result.end = YIELD;
         break;
       }
-      packet_in = PACKET;
+      in.packet_in = PACKET;
+      in.packet = arm.jr3->state.finished_words;
     }
     // InProcessParallel.coefficients
-    Vec14 c = Vec14::Zero();
-    int age = 0;
+    in.coefficient_age = 0;
+    ParallelState par_next = par;
     if (simplified) {
-      if (par.pending && par.pending_tick < tick) {
-        par.ready = true;
-        par.ready_tick = par.pending_tick;
-        par.ready_c = par.pending_c;
-        par.ready_q23 = par.pending_q23;
-        par.pending = false;
+      if (par_next.has_pending && par_next.pending_tick < tick) {
+        par_next.has_ready = true;
+        par_next.ready_tick = par_next.pending_tick;
+        par_next.ready_coefficients = par_next.pending_coefficients;
+        par_next.ready_q23 = par_next.pending_q23;
+        par_next.has_pending = false;
       }
-      if (!par.ready) {
+      if (!par_next.has_ready) {
         result.end = YIELD;
         break;
       }
-      c = par.ready_c;
-      age = static_cast<int>(tick - par.ready_tick);
+      in.coefficients = par_next.ready_coefficients;
+      in.coefficient_age = static_cast<int>(tick - par_next.ready_tick);
     }
-    const State before = state;
-    const std::size_t slot = static_cast<std::size_t>(state.readings_tried % lost_.size());
-    const bool lost_before = lost_[slot];
-    auto undo = [&]() {
-      state = before;
-      lost_[slot] = lost_before;
+    in.x0_xz << b.x0_xz[2 * k], b.x0_xz[2 * k + 1];
+    in.v0_xz << b.v0_xz[2 * k], b.v0_xz[2 * k + 1];
+    const State before = s;
+    (*this)(c, s, in, out);
+    if (out.status != OK) {
+      s = before;
       result.end = YIELD;
-    };
-    const Packet& words = arm.jr3 != nullptr ? arm.jr3->state.finished_words : Packet();
-    const int status = six ? cycle6(q, packet_in, words)
-                           : cycle(q, packet_in, words, c, age, ch.q_hold_rad);
-    if (status != OK) {
-      undo();
       break;
     }
     // InProcessParallel.post (its inverse Jacobian refuses a pose near the singularity)
     const bool post = simplified && tick % ch.parallel_every == 0;
-    const Vec2 q23 = q.segment<2>(1);
-    if (post && constants.planar.singularity_distance_rad(q23) < par.singularity_margin_rad) {
-      undo();
-      break;
-    }
-    Frozen frozen_next;
-    if (tick % ch.frozen.every == 0 && !frozen_ok(ch.frozen, q, out.tau_Nm, frozen_next)) {
-      undo();
+    const Vec2 q23 = in.q_rad.segment<2>(1);
+    if (post && planar_.singularity_distance_rad(q23) < ch.parallel.singularity_margin_rad) {
+      s = before;
+      result.end = YIELD;
       break;
     }
     // the cycle is committed from here on
-    if (tick % ch.frozen.every == 0) ch.frozen = frozen_next;
-    if (packet_in == PACKET) {
+    if (in.packet_in == PACKET) {
       const Packet& read = arm.take_force_packet();
-      const int k = static_cast<int>(result.reads % b.ring_size);
-      b.ring_ticks[k] = tick;
-      for (int i = 0; i < 11; ++i) b.ring_words[11 * k + i] = read[i];
+      const int r = static_cast<int>(result.reads % b.ring_size);
+      b.ring_ticks[r] = tick;
+      for (int i = 0; i < 11; ++i) b.ring_words[11 * r + i] = read[i];
       result.reads += 1;
     }
     if (post) {
-      par.pending = true;
-      par.pending_tick = tick;
-      par.pending_c = coefficients(par, q23);
-      par.pending_q23 = q23;
+      par_next.has_pending = true;
+      par_next.pending_tick = tick;
+      par_next.pending_coefficients = coefficients(ch.parallel, q23);
+      par_next.pending_q23 = q23;
     }
+    par = par_next;
     arm.write_currents(out.current_A);
-    // History.append of ServoProcessor._write
+    // History.append of ServoProcessor._log
     double* row = b.rows + result.rows * col.width;
     row[col.t] = static_cast<double>(tick * ch.servo_us) * 1e-6;
-    row[col.phase] = 1.0;
+    row[col.phase] = in.mode;
     for (int j = 0; j < 6; ++j) {
-      row[col.q + j] = q[j];
-      row[col.qd + j] = state.qd[j];
-      row[col.F_int + j] = state.F_int[j];
+      row[col.q + j] = in.q_rad[j];
+      row[col.qd + j] = s.qd[j];
+      row[col.F_int + j] = s.F_int[j];
       row[col.tau + j] = out.tau_Nm[j];
       row[col.current + j] = out.current_A[j];
-      row[col.pose_error + j] = six ? six_dof_out.error_W[j] : 0.0;
+      row[col.pose_error + j] = six ? out.error_W[j] : 0.0;
     }
     for (int i = 0; i < 2; ++i) {
       row[col.x_2dof + i] = out.x_xz[i];
       row[col.x0 + i] = out.x0_xz[i];
     }
-    row[col.age] = age;
-    row[col.set_point] = out.set_point;
-    row[col.missed] = state.missed;
+    row[col.age] = in.coefficient_age;
+    row[col.set_point] = static_cast<double>(b.set_point[k]);
+    row[col.missed] = s.missed;
     if (col.tip >= 0) {
-      const Vec3 tip = ch.dh.tip(q);
+      const Vec3 tip = ch.dh.tip(in.q_rad);
       for (int i = 0; i < 3; ++i) row[col.tip + i] = tip[i];
     }
     result.rows += 1;
     // the interrupts up to the next servo tick
-    for (int k = 0; k < ch.interrupts_per_servo; ++k) {
+    for (int i = 0; i < ch.interrupts_per_servo; ++i) {
       const int end = arm.wait_for_interrupt();
       if (end != INTERRUPT_DONE) {
         result.end = INTERRUPTED;
@@ -189,9 +156,9 @@ ChunkResult Servo2::run_chunk(Chunk& ch, SimArm& arm, long n, ChunkBuffers& b) {
         return result;
       }
     }
-    ch.tick += 1;
+    s.tick += 1;
     result.cycles += 1;
-    if (ch.tick % ch.progress_every == 0 && result.cycles < n) {
+    if (s.tick % ch.progress_every == 0 && result.cycles < n) {
       result.end = PROGRESS;
       break;
     }

@@ -92,6 +92,14 @@ ToolKinematics RigidBody::kinematics(const Vec6& q) {
   return k;
 }
 
+void RigidBody::momentum_terms(const Vec6& q, const Vec6& qd, Mat6& I, Mat6& C) {
+  Model& m = *m_;
+  const Mat6 upper = pinocchio::crba(m.model, m.data, Configuration(q));
+  I = Mat6(upper.triangularView<Eigen::Upper>()) +
+      Mat6(upper.triangularView<Eigen::StrictlyUpper>()).transpose();
+  C = pinocchio::computeCoriolisMatrix(m.model, m.data, Configuration(q), Configuration(qd));
+}
+
 Vec6 RigidBody::subtree_gravity() const {
   const pinocchio::Data& data = m_->data;
   const pinocchio::Motion up = -m_->model.gravity;

@@ -6,7 +6,7 @@
 
 #include <memory>
 
-#include "coordinator/servo_core.hpp"
+#include "coordinator/state.hpp"
 
 namespace forcer {
 
@@ -49,6 +49,10 @@ class RigidBody {
   // turns with its body, d/dt J_j = v_j x J_j): J_dot q_d, the tool tip's classical
   // acceleration (p_W the tip), and C(q, q_d), the bodies' forces on each joint axis
   void velocity_terms(const Vec6& qd, const Vec3& p_W, Vec6& Jdot_qd, Vec6& coriolis) const;
+  // the friction observer's terms at (q, q_d): I(q) (the CRBA, symmetric) and C(q, q_d),
+  // Pinocchio's Coriolis matrix (the one with I_dot = C + C^T), as Puma560.inertia and
+  // coriolis_matrix
+  void momentum_terms(const Vec6& q, const Vec6& qd, Mat6& I, Mat6& C);
 
  private:
   struct Model;

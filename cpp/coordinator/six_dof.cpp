@@ -1,6 +1,6 @@
 // The six-DOF law of forcer.control.impedance6 (SixDofLaw.torque), eq. 3.20 for six joints in
 // the operational-space form, and its admittance realisation (forcer.control.admittance6,
-// AdmittanceLaw.torque); its own file so it compiles beside servo_core.cpp.
+// AdmittanceLaw.torque); its own file so it compiles beside cycle.cpp.
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -8,6 +8,7 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 
+#include "coordinator/cycle.hpp"
 #include "coordinator/rigid_body.hpp"
 
 namespace forcer {
@@ -181,7 +182,7 @@ Vec6 in_world(const Mat3& R, const Vec6& d, const Vec6& x) {
 }
 
 // Gains6.R_WF_now: the task frame's orientation in world at the tool orientation R_WT
-Mat3 task_frame(const SixDof& c, const Mat3& R_WT) {
+Mat3 task_frame(const Constants& c, const Mat3& R_WT) {
   return c.task_frame == WORLD ? Mat3::Identity() : c.task_frame == TOOL ? R_WT : c.R_WF;
 }
 
@@ -203,7 +204,7 @@ struct Manipulability {
   double damping2 = 0.0;
 };
 
-Manipulability manipulability(const SixDof& c, const Mat6& J, const Mat6& I, SixDofOutput& o) {
+Manipulability manipulability(const Constants& c, const Mat6& J, const Mat6& I, LawOutput& o) {
   Manipulability m;
   const double L = c.length_scale_m;
   m.S << 1.0, 1.0, 1.0, L, L, L;
@@ -221,11 +222,10 @@ Manipulability manipulability(const SixDof& c, const Mat6& J, const Mat6& I, Six
 
 }  // namespace
 
-const SixDofOutput& Servo2::six_dof_torque(const Vec6& q, const Vec6& qd, const Vec3& p0_W,
-                                           const Mat3& R0_W, const Vec6& v0_W,
-                                           const Vec6& F_int_W) {
-  const SixDof& c = six_dof;
-  SixDofOutput& o = six_dof_out;
+LawOutput Cycle::six_dof_torque(const Constants& c, const Vec6& q, const Vec6& qd,
+                                const Vec3& p0_W, const Mat3& R0_W, const Vec6& v0_W,
+                                const Vec6& F_int_W) {
+  LawOutput o;
   const ToolKinematics k = rigid_->kinematics(q);
   const Mat3& R_WT = k.R_WT;
   const Vec3& p = k.p_W;
@@ -234,7 +234,8 @@ const SixDofOutput& Servo2::six_dof_torque(const Vec6& q, const Vec6& qd, const 
   const Vec6 v = J * qd;
   // Gains6.in_world: R6 diag(.) R6^T with R6 = diag(R_WF, R_WF)
   const Mat3 R_WF = task_frame(c, R_WT);
-  const Vec6 spring = in_world(R_WF, c.K, o.error_W) + in_world(R_WF, c.B, v0_W - v);
+  const Vec6 spring =
+      in_world(R_WF, c.six_dof_K, o.error_W) + in_world(R_WF, c.six_dof_B, v0_W - v);
   // S(q): each joint holds up its subtree
   o.gravity_Nm = rigid_->subtree_gravity();
   // SixDofLaw.cartesian_inertia: the damped least-squares Lambda
@@ -263,7 +264,7 @@ const SixDofOutput& Servo2::six_dof_torque(const Vec6& q, const Vec6& qd, const 
     inner += F;
     outer = F;
   }
-  const Vec6 Sw = S.cwiseProduct(in_world(R_WF, c.M.cwiseInverse(), inner) - Jdot_qd);
+  const Vec6 Sw = S.cwiseProduct(in_world(R_WF, c.six_dof_M.cwiseInverse(), inner) - Jdot_qd);
   // Lam w = S Lambda_s S w; Lambda_s = U diag(mu_i / (mu_i^2 + lambda^2)) U^T when damped, else
   // (Lambda_s^-1)^-1 (by its Cholesky factor; the same as U diag(1 / mu_i) U^T)
   Vec6 Lam_w;
@@ -293,19 +294,18 @@ const SixDofOutput& Servo2::six_dof_torque(const Vec6& q, const Vec6& qd, const 
 // it; q_c is not moved). The joint loop:
 //     tau = S(q) + Kp (q_c - q) + Kv (q_c_dot - q_d) + i,   i <- clip(i + Kp (q_c - q) dt / T_i)
 // error_W is the measured pose's error from the target, as six_dof_torque's.
-const SixDofOutput& Servo2::admittance_torque(const Vec6& q, const Vec6& qd, const Vec3& p0_W,
-                                              const Mat3& R0_W, const Vec6& v0_W,
-                                              const Vec6& F_int_W) {
-  const SixDof& c = six_dof;
-  const double dt_s = constants.servo_period_s;
-  SixDofOutput& o = six_dof_out;
-  State& s = state;
+LawOutput Cycle::admittance_torque(const Constants& c, State& s, const Vec6& q, const Vec6& qd,
+                                   const Vec3& p0_W, const Mat3& R0_W, const Vec6& v0_W,
+                                   const Vec6& F_int_W) {
+  const double dt_s = c.servo_period_s;
+  LawOutput o;
   // the admittance: the gains in world axes at the commanded orientation
   const Mat3 R_WF = task_frame(c, s.R_c_W);
   const Vec6 e_c = pose_error(p0_W, R0_W, s.p_c_W, s.R_c_W);
   const Vec6 accel =
-      in_world(R_WF, c.M.cwiseInverse(),
-               (in_world(R_WF, c.K, e_c) + in_world(R_WF, c.B, v0_W - s.v_c_W)) - F_int_W);
+      in_world(R_WF, c.six_dof_M.cwiseInverse(),
+               (in_world(R_WF, c.six_dof_K, e_c) + in_world(R_WF, c.six_dof_B, v0_W - s.v_c_W)) -
+                   F_int_W);
   s.v_c_W = s.v_c_W + accel * dt_s;
   s.p_c_W = s.p_c_W + s.v_c_W.head<3>() * dt_s;
   s.R_c_W = rotation_matrix(s.v_c_W.tail<3>() * dt_s) * s.R_c_W;
@@ -326,7 +326,7 @@ const SixDofOutput& Servo2::admittance_torque(const Vec6& q, const Vec6& qd, con
   s.q_c_rad = s.q_c_rad + solved.col(0);
   s.qd_c_rad_s = solved.col(1);
   // the stiff joint loop with its bounded integral (a NaN stays a NaN, as numpy's clip)
-  const Vec6& kp = constants.kp_Nm_per_rad;
+  const Vec6& kp = c.kp_Nm_per_rad;
   const Vec6 error_q = s.q_c_rad - q;
   for (int j = 0; j < 6; ++j) {
     const double bound = c.integral_bound_Nm[j];
@@ -335,34 +335,23 @@ const SixDofOutput& Servo2::admittance_torque(const Vec6& q, const Vec6& qd, con
   }
   o.gravity_Nm = gravity(q);
   o.tau = ((o.gravity_Nm + kp.cwiseProduct(error_q)) +
-           constants.kv_Nm_s_per_rad.cwiseProduct(s.qd_c_rad_s - qd)) +
+           c.kv_Nm_s_per_rad.cwiseProduct(s.qd_c_rad_s - qd)) +
           s.integral_Nm;
   const ToolPose X = rigid_->tool_pose(q);
   o.error_W = pose_error(p0_W, R0_W, X.p_W, X.R_WT);
   return o;
 }
 
-// ServoProcessor._run_six_dof's loop body with check_six_dof, _add_friction and the command
-int Servo2::cycle6(const Vec6& q, int packet_in, const Packet& packet) {
-  if (const int status = measure(q)) return status;
-  const Vec6 qd = state.qd;
-  if (const int status = read_force(q, packet_in, packet)) return status;
-  next_set_point();
-  const SixDof& six = six_dof;
-  const Vec3 p0(out.x0_xz[0], six.y0_m, out.x0_xz[1]);
-  Vec6 v0_W = Vec6::Zero();
-  v0_W[0] = out.v0_xz[0];
-  v0_W[2] = out.v0_xz[1];
-  const SixDofOutput& o =
-      six.realisation == ADMITTANCE ? admittance_torque(q, qd, p0, six.R0_W, v0_W, state.F_int)
-                                    : six_dof_torque(q, qd, p0, six.R0_W, v0_W, state.F_int);
-  if (!(o.error_W.tail<3>().norm() <= six.max_orientation_error_rad)) return ORIENTATION;
-  if (!(o.effective_mass_kg <= six.stop_mass_kg)) return MANIPULABILITY;
-  Vec6 tau = o.tau;
-  add_friction(qd, o.gravity_Nm, tau);
-  out.tau_Nm = tau;
-  out.x_xz = constants.planar.position(q.segment<2>(1));
-  return to_current(tau, out.current_A);
+// AdmittanceLaw.reset: the commanded pose at the arm's pose q (Puma560.fkine), at rest, the
+// integral zero
+void Cycle::admittance_reset(State& s, const Vec6& q) {
+  const ToolPose X = rigid_->tool_pose(q);
+  s.p_c_W = X.p_W;
+  s.R_c_W = X.R_WT;
+  s.v_c_W.setZero();
+  s.q_c_rad = q;
+  s.qd_c_rad_s.setZero();
+  s.integral_Nm.setZero();
 }
 
 }  // namespace forcer

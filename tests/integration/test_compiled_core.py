@@ -13,8 +13,11 @@ module fails them.
 import numpy as np
 import pytest
 
+from forcer.control.impedance6 import SixDofLaw
 from forcer.coordinator import compiled
-from forcer.hardware.replay import Recording, RecordingArm, RecordingParallel, ReplayArm
+from forcer.coordinator.reference import ReferenceCycle
+from forcer.coordinator.state import to_core
+from forcer.hardware.replay import RecordingArm, RecordingParallel, ReplayArm
 from forcer.organizer.runner import build, execute
 from forcer.organizer.scenario import load_run_config
 
@@ -87,7 +90,9 @@ def _replay(recordings, stream, overrides, backend, record_parallel=False):
 
 def _assert_same_cycles(python, compiled_run):
     (built_p, result_p), (built_c, result_c) = python, compiled_run
-    assert built_p.servo._core is None and built_c.servo._core is not None   # each ran its own
+    # each ran its own
+    assert isinstance(built_p.servo.cycle, ReferenceCycle)
+    assert not isinstance(built_c.servo.cycle, ReferenceCycle)
     assert result_c.stop_reason == result_p.stop_reason
     h_p, h_c = result_p.history, result_c.history
     assert h_c.rows == h_p.rows > 100
@@ -117,6 +122,9 @@ LAWS = [
     ("full", "thesis", "coulomb-viscous", False),
     ("full", "positive", "none", False),
     ("full", "passive", "stiction", False),
+    # the friction observer (MomentumObserver; compiled with the rest of the cycle)
+    ("simplified", "hogan", "observer", False),
+    ("full", "hogan", "observer", False),
 ]
 
 
@@ -158,18 +166,17 @@ def test_the_six_dof_law_gives_the_same_torques(core, recordings, stream, force_
     _assert_same_cycles(python, _replay(recordings, stream, overrides, "compiled"))
 
 
-ADMITTANCE_STATE = ("p_c", "R_c", "v_c", "q_c", "qd_c", "integral")
+ADMITTANCE_STATE = ("p_c_W", "R_c_W", "v_c_W", "q_c_rad", "qd_c_rad_s", "integral_Nm")
 
 
-def _assert_same_admittance_state(python_law, compiled_law):
-    """The admittance's state the compiled run stored back into its law is the Python
-    law's, to rounding (of each quantity's scale: the integral's, its bound)."""
+def _assert_same_admittance_state(python_servo, compiled_state):
+    """The admittance's state the compiled run left is the Python run's, to rounding (of
+    each quantity's scale: the integral's, its bound)."""
     for name in ADMITTANCE_STATE:
-        want, got = getattr(python_law, name), getattr(compiled_law, name)
-        assert got is not want
+        want, got = getattr(python_servo.state, name), getattr(compiled_state, name)
         scale = max(1.0, float(np.abs(want).max()))
-        if name == "integral":
-            scale = float(python_law.integral_bound_Nm.max())
+        if name == "integral_Nm":
+            scale = float(python_servo.constants.integral_bound_Nm.max())
         np.testing.assert_allclose(got, want, rtol=0, atol=RTOL * scale, err_msg=name)
 
 
@@ -181,7 +188,7 @@ ADMITTANCE_CASES = [
     ("adm-step", "tool", []),
     # the damped least-squares schedule on (it changes only the reported damping here)
     ("adm-rotational", "world", ["controller.six_dof.damping_mass_kg=5.0"]),
-    # the friction observer: the admittance's torques alone from the core (AdmittanceCore)
+    # the friction observer (compiled with the rest of the cycle)
     ("adm-rotational", "world", ["controller.friction_compensation='observer'"]),
 ]
 
@@ -195,17 +202,17 @@ def _case_id(stream, frame, extra) -> str:
 @pytest.mark.parametrize("stream, frame, extra", ADMITTANCE_CASES,
                          ids=[_case_id(*case) for case in ADMITTANCE_CASES])
 def test_the_admittance_gives_the_same_torques(core, recordings, stream, frame, extra):
-    """The admittance realisation's cycle from the core (Servo2.cycle6 with
+    """The admittance realisation's cycle from the core (forcer._core.Cycle with
     admittance_torque), every task frame: the same torques per cycle as AdmittanceLaw, and
-    the same admittance state left in the servo's law."""
+    the same admittance state left in the servo's state."""
     overrides = [f"controller.six_dof.task_frame='{frame}'", *extra]
     python = _replay(recordings, stream, overrides, "python")
     assert python[1].stop is None
     compiled_run = _replay(recordings, stream, overrides, "compiled")
     _assert_same_cycles(python, compiled_run)
-    law = python[0].servo._admittance
-    assert np.abs(law.v_c).max() > 0 and np.abs(law.integral).max() > 0   # it moved
-    _assert_same_admittance_state(law, compiled_run[0].servo._admittance)
+    state = python[0].servo.state
+    assert np.abs(state.v_c_W).max() > 0 and np.abs(state.integral_Nm).max() > 0   # it moved
+    _assert_same_admittance_state(python[0].servo, compiled_run[0].servo.state)
 
 
 def test_the_admittance_integral_at_its_bound_alike(core, recordings):
@@ -214,11 +221,12 @@ def test_the_admittance_integral_at_its_bound_alike(core, recordings):
     python = _replay(recordings, "adm-rotational", [], "python")
     compiled_run = _replay(recordings, "adm-rotational", [], "compiled")
     _assert_same_cycles(python, compiled_run)
-    law_p, law_c = python[0].servo._admittance, compiled_run[0].servo._admittance
-    at_bound = np.abs(law_p.integral) == law_p.integral_bound_Nm
+    servo_p, servo_c = python[0].servo, compiled_run[0].servo
+    bound = servo_p.constants.integral_bound_Nm
+    at_bound = np.abs(servo_p.state.integral_Nm) == bound
     assert at_bound[1] and not at_bound.all()
-    np.testing.assert_array_equal(np.abs(law_c.integral) == law_c.integral_bound_Nm, at_bound)
-    _assert_same_admittance_state(law_p, law_c)
+    np.testing.assert_array_equal(np.abs(servo_c.state.integral_Nm) == bound, at_bound)
+    _assert_same_admittance_state(servo_p, servo_c.state)
 
 
 def test_the_admittance_manipulability_stop_at_the_commanded_joints(core, recordings):
@@ -236,7 +244,9 @@ def test_the_admittance_manipulability_stop_at_the_commanded_joints(core, record
     stopped = python[1].history.rows               # the cycle that stopped logged nothing
     assert 100 < stopped < 550
     servo = python[0].servo
-    model, law = servo.model, servo._six_dof
+    six = servo.config.six_dof
+    model = servo.model
+    law = SixDofLaw(model, six.gains, servo.config.force_term, six.robustness)
     mass_at_q = [law.cartesian_inertia(model.jacobian(q), model.inertia(q))[1]
                  for q in python[1].history.array("q")]
     crossed_at_q = next((k for k, mass in enumerate(mass_at_q) if mass > limit_kg), None)
@@ -250,13 +260,16 @@ def test_a_non_finite_admittance_is_the_same_stop(core, recordings):
     for backend in ("python", "compiled"):
         config = load_run_config(*ADM_PRESS)
         built = build(config, hardware=ReplayArm(recordings["adm-press"]), backend=backend)
-        law = built.servo._admittance
-        law.reset(built.servo.q_prev)
-        law.v_c = np.array([0.0, np.nan, 0.0, 0.0, 0.0, 0.0])
-        built.servo._admittance_live = True
+        servo = built.servo
+        q = servo.q_prev
+        X = servo.model.fkine(q)
+        state = servo.state         # the admittance live at the arm's pose, its twist NaN
+        state.p_c_W, state.R_c_W, state.q_c_rad = X[:3, 3], X[:3, :3], q
+        state.v_c_W = np.array([0.0, np.nan, 0.0, 0.0, 0.0, 0.0])
+        state.admittance_live = True
         runs.append((built, execute(config, built)))
     (built_p, result_p), (built_c, result_c) = runs
-    assert built_c.servo._core is not None
+    assert not isinstance(built_c.servo.cycle, ReferenceCycle)
     assert "non-finite joint torques" in result_p.stop_reason
     assert result_c.stop_reason == result_p.stop_reason
     assert result_c.history.rows == result_p.history.rows == 0
@@ -266,8 +279,9 @@ def test_a_non_finite_admittance_is_the_same_stop(core, recordings):
 def test_the_admittance_state_between_calls_is_the_python_paths(core, recordings):
     """What a task does between calls, on a recorded stream: the admittance carries on from
     one run_impedance call to the next, starts afresh at the arm's pose after joint-PD hold
-    cycles (``_hold_cycle``), and a commanded pose and integral set on the law between calls
-    are the ones the next call integrates from; both backends the same cycles and state."""
+    cycles (the move's cycles make it not live), and a commanded pose and integral set in the
+    servo's state between calls are the ones the next call integrates from; both backends
+    the same cycles and state."""
     scenario, base = ADM_PRESS
 
     config = load_run_config(scenario, base)
@@ -278,16 +292,16 @@ def test_the_admittance_state_between_calls_is_the_python_paths(core, recordings
         servo.run_impedance(interpolator, 120)
         servo.run_impedance(interpolator, 120)
         servo.move_to(moved_q, 0.03, settle_s=0.03)
-        law = servo._admittance
-        q_c_before = law.q_c
-        servo.run_impedance(interpolator, 0)       # started afresh at the arm's pose
-        assert not law.v_c.any() and not law.qd_c.any() and not law.integral.any()
-        np.testing.assert_array_equal(law.p_c, servo.model.fkine(law.q_c)[:3, 3])
-        assert np.abs(law.q_c - servo.q_prev).max() < 1e-3
-        assert np.abs(law.q_c - q_c_before).max() > 1e-4
-        servo.run_impedance(interpolator, 120)
-        law.p_c = law.p_c + np.array([0.0, 0.001, -0.002])
-        law.integral = 0.5 * law.integral
+        state = servo.state
+        assert not state.admittance_live
+        q_c_before = np.array(state.q_c_rad)
+        servo.run_impedance(interpolator, 1)       # started afresh at the arm's pose
+        assert state.admittance_live
+        assert np.abs(state.q_c_rad - servo.q_prev).max() < 1e-3
+        assert np.abs(state.q_c_rad - q_c_before).max() > 1e-4
+        servo.run_impedance(interpolator, 119)
+        state.p_c_W = state.p_c_W + np.array([0.0, 0.001, -0.002])
+        state.integral_Nm = 0.5 * state.integral_Nm
         servo.run_impedance(interpolator, 120)
         servo.history.close()
         return servo
@@ -299,13 +313,14 @@ def test_the_admittance_state_between_calls_is_the_python_paths(core, recordings
     for backend in ("python", "compiled"):
         runs.append(calls(build(config, hardware=ReplayArm(arm.recording), backend=backend)))
     python, compiled_servo = runs
-    assert compiled_servo._core is not None and python._core is None
+    assert isinstance(python.cycle, ReferenceCycle)
+    assert not isinstance(compiled_servo.cycle, ReferenceCycle)
     h_p, h_c = python.history, compiled_servo.history
     assert h_c.rows == h_p.rows == 4 * 120 + 60
     assert np.count_nonzero(h_p.array("phase") == 0) == 60
     a, b = h_p.array("tau"), h_c.array("tau")
     assert (np.abs(b - a) / np.abs(a).max(axis=1, keepdims=True)).max() <= RTOL
-    _assert_same_admittance_state(python._admittance, compiled_servo._admittance)
+    _assert_same_admittance_state(python, compiled_servo.state)
 
 
 @pytest.mark.parametrize("law", ["simplified", "full"])
@@ -347,30 +362,45 @@ def test_deadband_and_a_calibrated_pipeline(core, recordings):
     _assert_same_cycles(*runs)
 
 
+def _recorded_run(core, fresh, inputs):
+    """``run_recorded`` over recorded ``inputs`` with a fresh build's compiled cycle,
+    constants and state; returns (cycles done, status, heap allocations, tau, current, the
+    state after)."""
+    servo = fresh.servo
+    n = len(inputs["q"])
+    state = to_core(servo.state, core) if isinstance(servo.cycle, ReferenceCycle) \
+        else servo.state
+    fixed = core.Inputs()
+    fixed.q_ref_rad = inputs.pop("q_hold_rad")
+    if servo.config.six_dof is not None:
+        fixed.y0_m, fixed.R0_W = servo.six_dof_target(fixed.q_ref_rad)
+    tau, current = np.zeros((n, 6)), np.zeros((n, 6))
+    cycle = compiled.compiled_cycle(core, servo.model, servo.planar)
+    done, status, allocations = core.run_recorded(
+        cycle, to_core(servo.constants, core), state, fixed, **inputs, tau=tau, current=current)
+    return done, status, allocations, tau, current, state
+
+
 def test_run_recorded_matches_the_python_cycle(core, recordings):
-    """The compiled chunk call over the per-cycle arrays of a recorded stream (encoder
-    readings, packets, the Parallel processor's coefficients and ages) gives the Python
-    servo's torques and currents, and allocates nothing on the heap."""
+    """The compiled cycle over the per-cycle arrays of a recorded stream (encoder readings,
+    packets, the Parallel processor's coefficients and ages, the set points) gives the
+    Python servo's torques and currents, and allocates nothing on the heap."""
     recording = recordings["press"]
     built, result = _replay(recordings, "press", [], "python", record_parallel=True)
     servo, history = built.servo, result.history
     n = history.rows
     answers = servo.parallel.answers
     assert [tick for tick, _, _ in answers] == list(range(n))
-    inputs = compiled.chunk_inputs(core, recording, answers, servo.config.clock, n)
     fresh = build(load_run_config(*PRESS), hardware=ReplayArm(recording))
-    chunk = compiled.build_core(core, fresh.servo)
-    compiled.set_pipeline(chunk, fresh.servo.pipeline)
-    compiled.set_table(chunk, fresh.interpolator)
-    compiled.load_state(chunk, fresh.servo, fresh.interpolator)
-    tau, current = np.zeros((n, 6)), np.zeros((n, 6))
-    done, status, allocations = core.run_recorded(chunk, **inputs, tau=tau, current=current)
+    inputs = compiled.recorded_inputs(core, recording, answers, fresh.interpolator,
+                                      servo.config.clock, n)
+    done, status, allocations, tau, current, _ = _recorded_run(core, fresh, inputs)
     assert (done, status) == (n, 0)
     # no heap allocation in any of the n cycles; the counter does count this module's
-    # allocations (building a core's rigid-body model allocates)
+    # allocations (building a cycle's rigid-body model allocates)
     assert allocations == 0
     before = core.heap_allocations()
-    compiled.build_core(core, fresh.servo)
+    compiled.compiled_cycle(core, fresh.servo.model, fresh.servo.planar)
     assert core.heap_allocations() > before
     for got, want in ((tau, history.array("tau")), (current, history.array("current"))):
         scale = np.abs(want).max(axis=1, keepdims=True)
@@ -378,28 +408,18 @@ def test_run_recorded_matches_the_python_cycle(core, recordings):
 
 
 def test_run_recorded_admittance_matches_the_python_cycle(core, recordings):
-    """The admittance realisation through the compiled chunk call over a recorded stream's
-    per-cycle arrays gives the Python servo's torques and currents, and allocates nothing
-    on the heap."""
+    """The admittance realisation through the compiled cycle over a recorded stream's
+    per-cycle arrays gives the Python servo's torques and currents and admittance state,
+    and allocates nothing on the heap."""
     recording = recordings["adm-press"]
     built, result = _replay(recordings, "adm-press", [], "python")
     history = result.history
     n = history.rows
-    # the call read the encoders for its target, then for the admittance's reset, then once
-    # a cycle
-    target_q, reset_q = recording.encoders[0], recording.encoders[1]
-    cycles = Recording(recording.interrupt_period_us, recording.q_start,
-                       recording.encoders[1:], recording.force_reads)
-    inputs = compiled.chunk_inputs(core, cycles, [], built.servo.config.clock, n)
     fresh = build(load_run_config(*ADM_PRESS), hardware=ReplayArm(recording))
-    chunk = compiled.build_core(core, fresh.servo)
-    compiled.set_pipeline(chunk, fresh.servo.pipeline)
-    compiled.set_table(chunk, fresh.interpolator)
-    chunk.six_dof.y0_m, chunk.six_dof.R0_W = fresh.servo.six_dof_target(target_q)
-    fresh.servo._admittance.reset(reset_q)
-    compiled.load_state(chunk, fresh.servo, fresh.interpolator)
-    tau, current = np.zeros((n, 6)), np.zeros((n, 6))
-    done, status, allocations = core.run_recorded(chunk, **inputs, tau=tau, current=current)
+    # the call read the encoders for its target, then once a cycle
+    inputs = compiled.recorded_inputs(core, recording, [], fresh.interpolator,
+                                      built.servo.config.clock, n)
+    done, status, allocations, tau, current, state = _recorded_run(core, fresh, inputs)
     assert (done, status) == (n, 0)
     assert allocations == 0
     print(f"\nadmittance over {n} recorded cycles: {allocations} heap allocations")
@@ -409,8 +429,7 @@ def test_run_recorded_admittance_matches_the_python_cycle(core, recordings):
         worst = max(worst, float((np.abs(got - want) / scale).max()))
     print(f"largest difference from the Python cycle: {worst:.3g} of the cycle's largest value")
     assert worst <= RTOL
-    compiled.store_state(chunk, fresh.servo, fresh.interpolator)
-    _assert_same_admittance_state(built.servo._admittance, fresh.servo._admittance)
+    _assert_same_admittance_state(built.servo, state)
 
 
 def test_the_backend_switch(monkeypatch, core):

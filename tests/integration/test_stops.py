@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from forcer.backend import python_forced
-from forcer.coordinator.parallel import InProcessParallel
+from forcer.coordinator.parallel import ParallelProcessor
 from forcer.hardware.interface import ArmWrapper
 from forcer.organizer.results import load_run
 from forcer.organizer.runner import build, execute
@@ -78,15 +78,29 @@ def test_sensor_timeouts_stop(tmp_path):
     assert "reads in a row brought no new sample" in result.stop_reason
 
 
-def test_stale_coefficients_stop(tmp_path):
-    class DyingParallel(InProcessParallel):
-        def post(self, servo_index, q23):
-            if servo_index < 100:
-                super().post(servo_index, q23)               # then it dies silently
+class _DyingParallel(ParallelProcessor):
+    """The Parallel processor that stops answering after servo tick 100 (silently)."""
 
+    def __init__(self, parallel) -> None:
+        self.parallel = parallel
+
+    def prime(self, servo_index, q23):
+        self.parallel.prime(servo_index, q23)
+
+    def post(self, servo_index, q23):
+        if servo_index < 100:
+            self.parallel.post(servo_index, q23)
+
+    def coefficients(self, servo_index):
+        return self.parallel.coefficients(servo_index)
+
+    def close(self):
+        self.parallel.close()
+
+
+def test_stale_coefficients_stop(tmp_path):
     def kill_parallel(servo):
-        p = servo.parallel
-        servo.parallel = DyingParallel(p.planar, p.gains, p.force_term, p.model)
+        servo.parallel = _DyingParallel(servo.parallel)
     result = _run_with(tmp_path, [], kill_parallel)
     assert "stale coefficients" in result.stop_reason
     age = load_run(tmp_path).history.array("coefficient_age")
@@ -117,16 +131,20 @@ def test_non_finite_joint_angles_stop(tmp_path):
 def test_non_finite_current_is_never_sent(tmp_path, backend):
     """An infinite gravity term from the 31st coefficient set on (the Parallel processor
     feeds both backends)."""
+    class CorruptParallel(_DyingParallel):
+        calls = 0
+
+        def post(self, servo_index, q23):
+            self.parallel.post(servo_index, q23)
+
+        def coefficients(self, servo_index):
+            self.calls += 1
+            c, age = self.parallel.coefficients(servo_index)
+            return (replace(c, S=c.S + np.inf) if self.calls > 30 else c), age
+
     def corrupt_coefficients(servo):
         servo.backend = backend
-        real = servo.parallel.coefficients
-        calls = {"n": 0}
-
-        def coefficients(servo_index):
-            calls["n"] += 1
-            c, age = real(servo_index)
-            return (replace(c, S=c.S + np.inf) if calls["n"] > 30 else c), age
-        servo.parallel.coefficients = coefficients
+        servo.parallel = CorruptParallel(servo.parallel)
     if backend == "compiled" and python_forced():
         pytest.skip("FORCER_BACKEND=python: the compiled core is not under test")
     result = _run_with(tmp_path, [], corrupt_coefficients)

@@ -58,3 +58,27 @@ def test_deliberate_errors_derive_from_forcer_error():
                 if isinstance(call, ast.Name) and call.id in builtin:
                     found.append(f"{path.relative_to(PACKAGE)}:{node.lineno} {call.id}")
     assert found == ["model/planar.py:40 TypeError"]
+
+
+def test_the_python_state_types_mirror_the_compiled_ones_field_for_field(core):
+    """coordinator/state.py's dataclasses and the C++ structs of cpp/coordinator/state.hpp
+    (bound from their field lists, FIELDS) have the same fields in the same order; a value
+    converts to its twin and back unchanged, field by field."""
+    from dataclasses import fields
+
+    import numpy as np
+
+    from forcer.coordinator import state
+
+    for name in ("Constants", "State", "Inputs", "Outputs", "ParallelState"):
+        python = [f.name for f in fields(getattr(state, name))]
+        assert python == list(getattr(core, name).FIELDS), name
+        compiled = getattr(core, name)()
+        assert all(hasattr(compiled, field) for field in python), name
+    value = state.State(tick=7, q_prev=np.arange(6.0), missed=2, last_sequence=200,
+                        lost=np.arange(state.MAX_LOSS_WINDOW, dtype=np.uint8) % 2,
+                        saturated=np.arange(6, dtype=np.int32), admittance_live=True,
+                        R_c_W=np.arange(9.0).reshape(3, 3))
+    back = state.from_core(state.to_core(value, core), state.State)
+    for f in fields(state.State):
+        np.testing.assert_array_equal(getattr(back, f.name), getattr(value, f.name), f.name)

@@ -199,3 +199,27 @@ def test_a_path_gets_the_velocity_its_set_points_move_at():
     np.testing.assert_allclose(table.velocities_xz, [[0.2, 0], [0.3, 0], [0, 0]])
     given = SetPointTable([[0.0, 0.0], [0.1, 0.0]], [[1.0, 0.0], [1.0, 0.0]])
     assert with_path_velocities(given, 0.5) is given          # a CSV's own velocities stand
+
+
+@pytest.mark.parametrize("rows, n, lead", [(1, 0, 0), (1, 4, 7), (5, 3, 0), (5, 0, 9), (40, 19, 25)])
+def test_a_block_of_set_points_is_next_called_in_a_row_bit_for_bit(rows, n, lead):
+    """Interpolator.block (what the chunked driver hands the compiled loop) gives what as
+    many calls of next() give, the set-point index after each included, bit for bit, through
+    the lead-in, the table and past its end; advance() then leaves it where next() would."""
+    rng = np.random.default_rng(rows + n + lead)
+    table = SetPointTable(rng.normal(0, 0.3, (rows, 2)))
+    table = SetPointTable(table.positions_xz, rng.normal(0, 0.1, (rows, 2)))
+    stepped, blocked = Interpolator(table, n), Interpolator(table, n)
+    for interpolator in (stepped, blocked):
+        if lead:
+            interpolator.lead_in([0.123, -0.456], lead)
+    cycles = lead + (n + 1) * rows + 7
+    for size in (1, 3, cycles // 2, cycles):
+        x0, v0, index = blocked.block(size)
+        blocked.advance(size)
+        for k in range(size):
+            want_x0, want_v0 = stepped.next()
+            assert x0[k].tolist() == want_x0.tolist() and v0[k].tolist() == want_v0.tolist()
+            assert index[k] == stepped.set_point_index
+        assert (blocked.cycle, blocked.set_point_index) == (stepped.cycle,
+                                                            stepped.set_point_index)

@@ -40,7 +40,7 @@ Units: SI. No simulator: the model is the controller's own (fkine, jacobian, gra
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -49,12 +49,28 @@ from forcer.control.joint_pd import JointPD
 from forcer.errors import ConfigError
 from forcer.spatial import rotation_matrix
 
-__all__ = ["AdmittanceLaw"]
+__all__ = ["AdmittanceLaw", "AdmittanceState"]
+
+
+@dataclass
+class AdmittanceState:
+    """The admittance's state (the servo's :class:`~forcer.coordinator.state.State` carries
+    the same fields): the commanded tool pose p_c_W, R_c_W and twist v_c_W (world axes), the
+    commanded joints q_c_rad and their rates qd_c_rad_s, each joint's integral (N m)."""
+
+    p_c_W: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    R_c_W: np.ndarray = field(default_factory=lambda: np.eye(3))
+    v_c_W: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    q_c_rad: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    qd_c_rad_s: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    integral_Nm: np.ndarray = field(default_factory=lambda: np.zeros(6))
 
 
 @dataclass
 class AdmittanceLaw:
-    """The six-DOF target impedance as an admittance on a stiff joint-space loop.
+    """The six-DOF target impedance as an admittance on a stiff joint-space loop. It holds no
+    state: :meth:`reset` and :meth:`torque` set and advance the state they are given (an
+    :class:`AdmittanceState`, or the servo's state, which has the same fields).
 
     Attributes:
         impedance: the six-DOF impedance law whose target dynamics (its gains) and
@@ -83,59 +99,59 @@ class AdmittanceLaw:
             raise ConfigError(f"admittance integral_bound_Nm must be 6 finite values >= 0, got "
                               f"{self.integral_bound_Nm!r}")
         self.integral_bound_Nm = bound
-        self.q_c = None
 
     @property
     def gains(self) -> Gains6:
         return self.impedance.gains
 
-    def reset(self, q) -> None:
+    def reset(self, state, q) -> None:
         """Start the commanded pose at the arm's pose ``q`` (at rest), the integral at zero."""
         q = np.asarray(q, dtype=float)
         X = self.impedance.model.fkine(q)
-        self.p_c, self.R_c = X[:3, 3].copy(), X[:3, :3].copy()
-        self.v_c = np.zeros(6)
-        self.q_c, self.qd_c = q.copy(), np.zeros(6)
-        self.integral = np.zeros(6)
+        state.p_c_W, state.R_c_W = X[:3, 3].copy(), X[:3, :3].copy()
+        state.v_c_W = np.zeros(6)
+        state.q_c_rad, state.qd_c_rad_s = q.copy(), np.zeros(6)
+        state.integral_Nm = np.zeros(6)
 
-    def torque(self, q, qd, p0_W, R0_W, v0_W, F_int_W) -> LawOutput:
-        """One servo cycle (the impedance law's arguments): the admittance integrated by
-        ``dt_s`` from the interface wrench F_int_W, the commanded joints moved onto the
-        commanded pose, the joint loop's torques. ``error_W`` is the measured pose's error
-        from the target (p0, R0), as the impedance law's. Call :meth:`reset` first."""
+    def torque(self, state, q, qd, p0_W, R0_W, v0_W, F_int_W) -> LawOutput:
+        """One servo cycle (the impedance law's arguments, and the admittance's ``state``,
+        advanced): the admittance integrated by ``dt_s`` from the interface wrench F_int_W,
+        the commanded joints moved onto the commanded pose, the joint loop's torques.
+        ``error_W`` is the measured pose's error from the target (p0, R0), as the impedance
+        law's. ``state`` must have been :meth:`reset`."""
         dt_s = self.dt_s
-        if self.q_c is None:
-            raise ConfigError("AdmittanceLaw.torque before reset(q)")
+        s = state
         m, law = self.impedance.model, self.impedance
         q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
         p0_W = np.asarray(p0_W, dtype=float)
         # the admittance (eq. 3.9 in six dimensions), the commanded pose's own error
-        K_W, B_W, Minv_W = self.gains.in_world(self.R_c)
-        e_c = np.concatenate([p0_W - self.p_c, orientation_error(R0_W, self.R_c)])
-        accel = Minv_W @ (K_W @ e_c + B_W @ (np.asarray(v0_W, float) - self.v_c)
+        K_W, B_W, Minv_W = self.gains.in_world(s.R_c_W)
+        e_c = np.concatenate([p0_W - s.p_c_W, orientation_error(R0_W, s.R_c_W)])
+        accel = Minv_W @ (K_W @ e_c + B_W @ (np.asarray(v0_W, float) - s.v_c_W)
                           - np.asarray(F_int_W, dtype=float))
-        self.v_c = self.v_c + accel * dt_s
-        self.p_c = self.p_c + self.v_c[:3] * dt_s
-        self.R_c = rotation_matrix(self.v_c[3:] * dt_s) @ self.R_c
+        s.v_c_W = s.v_c_W + accel * dt_s
+        s.p_c_W = s.p_c_W + s.v_c_W[:3] * dt_s
+        s.R_c_W = rotation_matrix(s.v_c_W[3:] * dt_s) @ s.R_c_W
         # the commanded joints onto the commanded pose: one Newton step from the last
-        X_c = m.fkine(self.q_c)
-        gap = np.concatenate([self.p_c - X_c[:3, 3], orientation_error(self.R_c, X_c[:3, :3])])
-        J_c = m.jacobian(self.q_c)
-        _, mass, damping = law.cartesian_inertia(J_c, m.inertia(self.q_c))
+        X_c = m.fkine(s.q_c_rad)
+        gap = np.concatenate([s.p_c_W - X_c[:3, 3], orientation_error(s.R_c_W, X_c[:3, :3])])
+        J_c = m.jacobian(s.q_c_rad)
+        _, mass, damping = law.cartesian_inertia(J_c, m.inertia(s.q_c_rad))
         if mass > (law.robustness.stop_mass_kg or np.inf):
             # the manipulability stop follows from the output; no step through J^-1 here
             g = m.gravity(q)
             return LawOutput(g, np.zeros(6), mass, damping, g)
-        solved = np.linalg.solve(J_c, np.stack([gap, self.v_c], axis=1))
-        self.q_c = self.q_c + solved[:, 0]
-        self.qd_c = solved[:, 1]
+        solved = np.linalg.solve(J_c, np.stack([gap, s.v_c_W], axis=1))
+        s.q_c_rad = s.q_c_rad + solved[:, 0]
+        s.qd_c_rad_s = solved[:, 1]
         # the stiff joint loop with its bounded integral
-        error_q = self.q_c - q
+        error_q = s.q_c_rad - q
         bound = self.integral_bound_Nm
-        self.integral = np.clip(self.integral + self.joint_pd.kp * error_q * dt_s
+        s.integral_Nm = np.clip(s.integral_Nm + self.joint_pd.kp * error_q * dt_s
                                 / self.integral_time_s, -bound, bound)
         g = m.gravity(q)
-        tau = g + self.joint_pd.kp * error_q + self.joint_pd.kv * (self.qd_c - qd) + self.integral
+        tau = (g + self.joint_pd.kp * error_q + self.joint_pd.kv * (s.qd_c_rad_s - qd)
+               + s.integral_Nm)
         X = m.fkine(q)
         error = np.concatenate([p0_W - X[:3, 3], orientation_error(R0_W, X[:3, :3])])
         return LawOutput(tau, error, mass, damping, g)

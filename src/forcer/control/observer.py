@@ -32,16 +32,31 @@ servo period, the motor torque of the cycle before held over it).
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
 from forcer.errors import ConfigError
 
-__all__ = ["MomentumObserver"]
+__all__ = ["MomentumObserver", "ObserverState"]
+
+
+@dataclass
+class ObserverState:
+    """The observer's state (the servo's :class:`~forcer.coordinator.state.State` carries the
+    same fields): started, p(0), the integral and the residual r (N m)."""
+
+    observer_started: bool = False
+    observer_p0: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    observer_integral: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    observer_residual_Nm: np.ndarray = field(default_factory=lambda: np.zeros(6))
 
 
 class MomentumObserver:
     """The generalized-momentum residual of a six-joint model (anything with ``inertia``,
     ``coriolis_matrix``, ``gravity`` and ``jacobian``: a :class:`~forcer.model.puma560.Puma560`).
+    It holds no state: :meth:`compensation` advances the state it is given (an
+    :class:`ObserverState`, or the servo's state, which has the same fields).
 
     Args:
         model: the controller's arm model.
@@ -56,27 +71,24 @@ class MomentumObserver:
                               f"{period_s!r} s must be > 0 with gain x period < 1")
         self.model, self.gain, self.dt = model, float(gain_per_s), float(period_s)
         self.limit_Nm = np.asarray(limit_Nm, dtype=float)
-        self._p0 = None
-        self._integral = np.zeros(6)
-        self.residual_Nm = np.zeros(6)
 
-    def reset(self) -> None:
-        """Start again at the next update (its momentum becomes p(0))."""
-        self._p0 = None
-
-    def compensation(self, q, qd, tau_sent_Nm, F_int_W, gravity_Nm) -> np.ndarray:
-        """One cycle: update r with the torque sent and the contact measured over the last
-        period, return -r bounded (N m, to add to the next command). ``gravity_Nm``: the
-        model's S(q), which the servo cycle has already computed."""
+    def compensation(self, state, q, qd, tau_sent_Nm, F_int_W, gravity_Nm) -> np.ndarray:
+        """One cycle: update r (in ``state``) with the torque sent and the contact measured
+        over the last period, return -r bounded (N m, to add to the next command); the first
+        cycle of a state not started takes its momentum as p(0). ``gravity_Nm``: the model's
+        S(q), which the servo cycle has already computed."""
         m = self.model
         p = m.inertia(q) @ qd
-        if self._p0 is None:
-            self._p0, self._integral[:] = p, 0.0
-            self.residual_Nm[:] = 0.0
+        if not state.observer_started:
+            state.observer_started, state.observer_p0 = True, p
+            state.observer_integral = np.zeros(6)
+            state.observer_residual_Nm = np.zeros(6)
             return np.zeros(6)
         beta = gravity_Nm - m.coriolis_matrix(q, qd).T @ qd
         contact = m.jacobian(q).T @ np.asarray(F_int_W, dtype=float)
-        self._integral += (np.asarray(tau_sent_Nm, dtype=float) - contact + self.residual_Nm
-                           - beta) * self.dt
-        self.residual_Nm = self.gain * (p - self._p0 - self._integral)
-        return np.clip(-self.residual_Nm, -self.limit_Nm, self.limit_Nm)
+        state.observer_integral = state.observer_integral + (
+            np.asarray(tau_sent_Nm, dtype=float) - contact + state.observer_residual_Nm
+            - beta) * self.dt
+        state.observer_residual_Nm = self.gain * (p - state.observer_p0
+                                                  - state.observer_integral)
+        return np.clip(-state.observer_residual_Nm, -self.limit_Nm, self.limit_Nm)

@@ -144,6 +144,39 @@ class Interpolator:
         s = j / (self.n + 1)
         return p[i] + s * (p[i + 1] - p[i]), v[i] + s * (v[i + 1] - v[i])
 
+    def block(self, cycles: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What the next ``cycles`` calls of :meth:`next` would give, at once and without
+        advancing (:meth:`advance` does): x0 (cycles, 2), v0 (cycles, 2) and the set-point
+        index after each call (cycles,), the same numbers bit for bit (the same operations,
+        element by element)."""
+        p, v = self.table.positions_xz, self.table.velocities_xz
+        per = self.n + 1
+        x0, v0 = np.empty((cycles, 2)), np.zeros((cycles, 2))
+        index = np.empty(cycles, dtype=np.int64)
+        lead = min(cycles, max(0, self._lead_cycles - self._lead_done))
+        if lead:
+            s = np.arange(self._lead_done + 1, self._lead_done + lead + 1) / self._lead_cycles
+            blend = (s * s * (3 - 2 * s))[:, None]
+            x0[:lead] = self._lead_from + blend * (p[0] - self._lead_from)
+            index[:lead] = self.set_point_index
+        if cycles > lead:
+            k = np.arange(self.cycle, self.cycle + cycles - lead)
+            i, j = np.divmod(k, per)
+            held = i >= len(p) - 1
+            i = np.minimum(i, max(0, len(p) - 2))
+            s = (j / per)[:, None]
+            moving = min(len(p) - 1, 1)                      # 0: one set point, always held
+            x0[lead:] = np.where(held[:, None], p[-1], p[i] + s * (p[i + moving] - p[i]))
+            v0[lead:] = np.where(held[:, None], v[-1], v[i] + s * (v[i + moving] - v[i]))
+            index[lead:] = np.minimum(k // per, len(p) - 1)
+        return x0, v0, index
+
+    def advance(self, cycles: int) -> None:
+        """Move on by ``cycles`` calls of :meth:`next` (after :meth:`block`)."""
+        lead = min(cycles, max(0, self._lead_cycles - self._lead_done))
+        self._lead_done += lead
+        self.cycle += cycles - lead
+
 
 def validate_table(table: SetPointTable, planar, joint_limits_rad, elbow: str = "up",
                    source: str = "trajectory") -> np.ndarray:

@@ -165,6 +165,14 @@ class History:
         there in place (every logged column), then says how many with :meth:`wrote`."""
         return self._chunk, self._fill
 
+    def column(self, name: str) -> int:
+        """The first column of the channel ``name`` in a row."""
+        return self._slices[name].start
+
+    def derived_channels(self) -> list[str]:
+        """The derived channels (filled at flush time from another channel)."""
+        return [name for name, channel in self.channels.items() if channel.derived_from]
+
     def derive_function(self, name: str):
         """The function that fills the derived channel ``name`` at flush time, or None."""
         return next((fn for target, _, fn in self._derive if target == self._slices[name]),

@@ -14,6 +14,7 @@ from abc import ABC, abstractmethod
 from contextlib import suppress
 
 from forcer.control.impedance import ImpedanceCoefficients, ImpedanceGains, impedance_coefficients
+from forcer.coordinator.state import ParallelState
 from forcer.errors import SafetyStop
 
 __all__ = ["InProcessParallel", "ParallelProcessor", "ProcessParallel"]
@@ -39,6 +40,24 @@ class ParallelProcessor(ABC):
     def close(self) -> None:
         """Release what the processor holds (a process, shared memory)."""
 
+    def loop_state(self) -> ParallelState | None:
+        """The processor's state as a compiled servo loop may carry it on, computing the
+        coefficients as this processor does (:class:`InProcessParallel` on the exact model),
+        or None: every answer comes through this interface (a process, a fault injector, a
+        recorder)."""
+        return None
+
+    def load_loop_state(self, state: ParallelState) -> None:
+        """Take back the state a compiled loop carried on (after :meth:`loop_state`)."""
+        raise NotImplementedError(f"{type(self).__name__} has no loop state")
+
+
+def _coefficients(state: ParallelState, ready: bool) -> ImpedanceCoefficients:
+    v = state.ready_coefficients if ready else state.pending_coefficients
+    q23 = state.ready_q23 if ready else state.pending_q23
+    return ImpedanceCoefficients(np.array(q23), v[0:4].reshape(2, 2), v[4:8].reshape(2, 2),
+                                 v[8:12].reshape(2, 2), v[12:14].copy())
+
 
 class InProcessParallel(ParallelProcessor):
     """Computes coefficients when posted q(k) and serves them from tick k + 1.
@@ -48,33 +67,52 @@ class InProcessParallel(ParallelProcessor):
         gains: the target impedance.
         force_term: "hogan", "thesis", "positive" or "passive".
         model: "exact" or "thesis" inertia and gravity.
+
+    Attributes:
+        state: the coefficients usable now and those posted (a
+            :class:`~forcer.coordinator.state.ParallelState`; the compiled servo loop carries
+            it on with the exact model, computing the 14 numbers as :meth:`compute` does).
     """
 
     def __init__(self, planar, gains: ImpedanceGains, force_term: str = "hogan",
                  model: str = "exact") -> None:
         self.planar, self.gains, self.force_term, self.model = planar, gains, force_term, model
-        self._ready: tuple[int, ImpedanceCoefficients] | None = None
-        self._pending: tuple[int, ImpedanceCoefficients] | None = None
+        self.state = ParallelState()
+        self._served: tuple = (None, None)    # (ready tick, the coefficients served for it)
 
     def compute(self, q23) -> ImpedanceCoefficients:
         return impedance_coefficients(self.planar, q23, self.gains, self.force_term, self.model)
 
     def prime(self, servo_index: int, q23) -> None:
-        self._ready, self._pending = (servo_index - 1, self.compute(q23)), None
+        given = self.compute(q23)
+        self.state = ParallelState(True, servo_index - 1, given.as_vector(), given.q23)
+        self._served = (servo_index - 1, given)
 
     def post(self, servo_index: int, q23) -> None:
-        self._pending = (servo_index, self.compute(q23))
+        given, s = self.compute(q23), self.state
+        s.has_pending, s.pending_tick = True, servo_index
+        s.pending_coefficients, s.pending_q23 = given.as_vector(), given.q23
 
     def coefficients(self, servo_index: int) -> tuple[ImpedanceCoefficients, int]:
-        if self._pending is not None and self._pending[0] < servo_index:
-            self._ready, self._pending = self._pending, None
-        if self._ready is None:
+        s = self.state
+        if s.has_pending and s.pending_tick < servo_index:
+            s.has_ready, s.ready_tick = True, s.pending_tick
+            s.ready_coefficients, s.ready_q23 = s.pending_coefficients, s.pending_q23
+            s.has_pending = False
+        if not s.has_ready:
             raise SafetyStop("the Parallel processor has no coefficients: prime() was not called")
-        computed_at, coefficients = self._ready
-        return coefficients, servo_index - computed_at
+        if self._served[0] != s.ready_tick or self._served[1] is None:
+            self._served = (s.ready_tick, _coefficients(s, ready=True))
+        return self._served[1], servo_index - s.ready_tick
 
     def close(self) -> None:
         """Nothing to release in-process."""
+
+    def loop_state(self) -> ParallelState | None:
+        return self.state if self.model == "exact" else None
+
+    def load_loop_state(self, state: ParallelState) -> None:
+        self.state, self._served = state, (None, None)
 
 
 def _worker(shm_name: str, spec: dict, parent_pid: int) -> None:

@@ -20,7 +20,7 @@ from forcer.errors import Interrupted, SafetyStop
 from forcer.sensing.jr3 import AXES
 
 __all__ = ["SafetyLimits", "StopRequest", "check_coefficient_age", "check_finite",
-           "check_force_step", "check_joint_range", "check_loss_rate",
+           "check_force_step", "check_frozen_encoder", "check_joint_range", "check_loss_rate",
            "check_missed_packets", "check_saturated_current", "check_singularity",
            "frozen_encoder_thresholds"]
 
@@ -156,6 +156,23 @@ def frozen_encoder_thresholds(friction_model, motors) -> list:
     breakaway torque, plus 3 % of its torque limit for the controller model's gravity error
     (the thesis set's gravity is up to 5 N m off the corke-1994 plant's on joint 2)."""
     return (1.5 * friction_model.breakaway_Nm + 0.03 * motors.torque_limit_Nm).tolist()
+
+
+def check_frozen_encoder(still, net_torque_Nm, checks_still, every: int, period_s: float,
+                         window_s: float, limits_Nm) -> None:
+    """Stop when a joint's encoder has shown not one count of motion (``still``, per joint,
+    since the last check; ``checks_still`` checks in a row before this one, one every
+    ``every`` servo periods) for ``window_s`` while the net torque on it, net of gravity and of
+    the measured contact load, is more than its friction can hold (``limits_Nm``,
+    :func:`frozen_encoder_thresholds`): its encoder is frozen."""
+    for j in range(6):
+        count = checks_still[j] + 1 if still[j] and abs(net_torque_Nm[j]) > limits_Nm[j] else 0
+        still_s = count * every * period_s
+        if still_s >= window_s:
+            raise SafetyStop(
+                f"joint {j + 1}'s encoder shows no motion for {still_s:.2f} s under a net "
+                f"torque of {net_torque_Nm[j]:+.1f} N m (its friction holds at most "
+                f"{limits_Nm[j]:.1f} N m): encoder frozen")
 
 
 def check_saturated_current(cycles_saturated, allowed_cycles: int) -> None:

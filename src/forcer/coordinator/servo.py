@@ -1,13 +1,28 @@
-"""The Servo processor (IMPSER2): one cycle reads the encoders and the force sensor, runs the
-force pipeline, advances the interpolation, computes the impedance torques for joints 2-3
-with the newest coefficients and PD for the others, adds friction compensation, sends the
-currents and logs. It also moves the arm between poses under joint PD (PFMAGE/TESTST).
+"""The Servo processor (IMPSER2): the loop driver over the cycle contract.
+
+One cycle (:mod:`forcer.coordinator.state`: ``cycle(constants, state, inputs) -> outputs``)
+reads the encoders and the force sensor, runs the force pipeline, computes the law's torques
+with the newest coefficients and PD for the other joints, adds friction compensation and
+checks every stop; the driver here feeds it: it reads the hardware, takes the Parallel
+processor's coefficients and the set point, runs the cycle, sends the currents, logs, waits
+for the interrupts and checks the stop request. The same driver runs the moves between poses
+under joint PD (PFMAGE/TESTST) and impedance control under every law, on either backend: the
+cycle is the Python reference (:class:`~forcer.coordinator.reference.ReferenceCycle`) or the
+compiled core's (``forcer._core.Cycle``), chosen once when the servo is made.
+
+Chunking is an option of the driver: on an arm whose devices are compiled
+(``ArmInterface.compiled_arm``, the simulated arm) with the compiled cycle and, under the
+simplified law, an in-process Parallel processor whose state a compiled loop may carry on,
+the same per-cycle steps run in C++ for whole chunks of cycles (``forcer._core.run_chunk``,
+cpp/coordinator/chunk.cpp) between the history's flushes, the progress ticks and the stop
+request's checks; a cycle the chunk cannot close (a stop, a sensor timeout) is handed back
+untouched and runs here, which raises the stop in its own words.
 
 With ``law = "six-dof"`` the cycle runs the six-DOF law of :mod:`forcer.control.impedance6`
-on all six joints instead (every term from the present state, no Parallel processor): the
-set point is a full pose, x and z from the set-point table, y and the orientation held from
-where impedance control starts. Its stops: the orientation error above
-``SixDofConfig.max_orientation_error_deg`` and the manipulability limit
+(or its admittance realisation) on all six joints (every term from the present state, no
+Parallel processor): the set point is a full pose, x and z from the set-point table, y and
+the orientation held from where impedance control starts. Its stops: the orientation error
+above ``SixDofConfig.max_orientation_error_deg`` and the manipulability limit
 (``SingularityRobustness.stop_mass_kg``).
 
 Sample and hold: currents computed at tick k act until tick k + 1; coefficients computed from
@@ -23,37 +38,43 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from forcer.backend import backend as choose_backend, compiled_core
-from forcer.control.admittance6 import AdmittanceLaw
-from forcer.control.impedance import ImpedanceGains, full_law_torque, simplified_law_torque
-from forcer.control.impedance6 import (Gains6, SingularityRobustness, SixDofLaw,
-                                       rotation_matrix)
-from forcer.control.joint_pd import JointPD, friction_compensation
-from forcer.control.observer import MomentumObserver
+from forcer.control.impedance import ImpedanceGains
+from forcer.control.impedance6 import (FORCE_TERMS as FORCE_TERMS_6, TASK_FRAMES, Gains6,
+                                       SingularityRobustness, rotation_matrix)
+from forcer.control.joint_pd import JointPD
 from forcer.control.trajectory import Interpolator
-from forcer.coordinator import chunk, compiled
+from forcer.coordinator import state as contract
 from forcer.coordinator.clock import Clock
+from forcer.coordinator.compiled import PLANAR_FIELDS, compiled_cycle
 from forcer.coordinator.history import Channel, History
 from forcer.coordinator.parallel import ParallelProcessor
+from forcer.coordinator.reference import ReferenceCycle
 from forcer.coordinator.safety import (SafetyLimits, StopRequest, check_coefficient_age,
-                                       check_finite, check_force_step, check_joint_range,
-                                       check_loss_rate, check_missed_packets,
-                                       check_saturated_current, check_singularity,
-                                       frozen_encoder_thresholds)
+                                       check_finite, check_force_step, check_frozen_encoder,
+                                       check_joint_range, check_loss_rate,
+                                       check_missed_packets, check_saturated_current,
+                                       check_singularity, frozen_encoder_thresholds)
+from forcer.coordinator.state import Constants, Inputs, ParallelState, State, from_core, to_core
 from forcer.errors import ConfigError, SafetyStop, SensorFault
 from forcer.hardware.interface import ArmInterface
 from forcer.model.puma560 import Puma560
 from forcer.sensing.jr3 import COUNT_MAX, decode_packet
 from forcer.sensing.pipeline import ForcePipeline
 
-__all__ = ["HISTORY_CHANNELS", "LAWS", "FRICTION_COMPENSATION", "PHASES", "ServoConfig",
-           "ServoProcessor", "SixDofConfig", "check_six_dof", "servo_history"]
+__all__ = ["ChunkCounts", "FRICTION_COMPENSATION", "HISTORY_CHANNELS", "LAWS", "PHASES",
+           "ServoConfig", "ServoProcessor", "SixDofConfig", "check_six_dof", "servo_constants",
+           "servo_history"]
 
-LAWS = ("simplified", "full", "six-dof")
-REALISATIONS = ("torque", "admittance")     # of the six-DOF law (SixDofConfig.realisation)
-FRICTION_COMPENSATION = ("none", "coulomb-viscous", "stiction", "observer")
-PHASES = {"move": 0, "impedance": 1}
+LAWS = contract.LAWS
+REALISATIONS = contract.REALISATIONS     # of the six-DOF law (SixDofConfig.realisation)
+FRICTION_COMPENSATION = contract.FRICTION_MODES
+PHASES = {"move": 0, "impedance": 1}     # the history's phase: the cycle's mode
 _JOINTS = tuple(str(j) for j in range(1, 7))
 _WRENCH = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
+MOVE, IMPEDANCE = contract.MODES.index("move"), contract.MODES.index("impedance")
+NOT_FORCE_TICK, PACKET, HARDWARE_FAULT = range(3)
+FRESH, DECODE_FAULT, STALE = (contract.READS.index(name)
+                              for name in ("fresh", "decode fault", "stale"))
 
 HISTORY_CHANNELS = [
     Channel("t", ("s",), "time of the servo tick"),
@@ -81,21 +102,16 @@ HISTORY_CHANNELS = [
             "log(R0 R^T), world axes; zero under the 2-DOF laws and between poses",
             ("x", "y", "z", "rx", "ry", "rz")),
 ]
-_NO_POSE_ERROR = np.zeros(6)
-_NO_PACKET = np.zeros(11, dtype=np.uint16)
-_NO_COEFFICIENTS = np.zeros(14)
-# cpp/servo_core.hpp's PacketIn and Read codes
-_NOT_FORCE_TICK, _PACKET, _HARDWARE_FAULT = 0, 1, 2
-_READ_FRESH, _READ_DECODE_FAULT, _READ_STALE = 1, 3, 4
 
 
 def _packet_words(packet) -> np.ndarray:
-    """A packet as the compiled cycle takes it, 11 uint16 words; anything else is decoded
-    here first, so a malformed one raises the SensorFault the Python path raises."""
+    """A packet as the cycle takes it, 11 uint16 words; anything else is decoded here first,
+    so a malformed one raises the SensorFault of a hardware fault."""
     if type(packet) is np.ndarray and packet.dtype == np.uint16 and packet.shape == (11,):
         return packet
     decode_packet(packet)
     return np.asarray(packet).astype(np.uint16)
+
 
 FAULT_REPORT_CYCLES = 50       # servo cycles of every stage in a fault report
 
@@ -232,6 +248,93 @@ class ServoConfig:
                               f"{self.velocity_filter_Hz!r}")
 
 
+def servo_constants(model: Puma560, planar, config: ServoConfig,
+                    pipeline: ForcePipeline) -> Constants:
+    """The cycle's constants for a servo on ``model`` (the controller's) with ``config`` and
+    ``pipeline`` as calibrated now: every number the cycle uses, in its units."""
+    clock, safety, six = config.clock, config.safety, config.six_dof
+    if not 1 <= safety.loss_window <= contract.MAX_LOSS_WINDOW:
+        raise ConfigError(f"safety loss_window must be in 1..{contract.MAX_LOSS_WINDOW}, got "
+                          f"{safety.loss_window!r}")
+    friction, motors = model.friction_model, model.motors
+    f = config.velocity_filter_Hz
+    force_step, moment_step = safety.max_force_step
+    calibration = pipeline.calibration
+    values = dict(
+        law=LAWS.index(config.law), force_term=FORCE_TERMS_6.index(config.force_term),
+        velocity_term=config.velocity_term,
+        kp_Nm_per_rad=config.joint_pd.kp, kv_Nm_s_per_rad=config.joint_pd.kv,
+        move_kp_Nm_per_rad=config.move_pd.kp, move_kv_Nm_s_per_rad=config.move_pd.kv,
+        servo_period_s=clock.servo_period_s,
+        velocity_alpha=(-1.0 if f is None
+                        else 1.0 - float(np.exp(-2 * np.pi * f * clock.servo_period_s))),
+        friction=FRICTION_COMPENSATION.index(config.friction_compensation),
+        viscous_Nm_s_per_rad=friction.viscous_Nm_s_per_rad,
+        coulomb_positive_Nm=friction.coulomb_positive_Nm,
+        coulomb_negative_Nm=friction.coulomb_negative_Nm,
+        static_positive_Nm=friction.static_positive_Nm,
+        static_negative_Nm=friction.static_negative_Nm,
+        gravity_error_Nm=np.broadcast_to(np.asarray(model.gravity_error_Nm, float), (6,)),
+        observer_gain_per_s=config.observer_gain_per_s,
+        observer_limit_Nm=2.0 * friction.breakaway_Nm + model.gravity_error_Nm,
+        gear_times_Km_Nm_per_A=motors.gear_ratio * motors.torque_constant_Nm_per_A,
+        current_limit_A=motors.current_limit_A,
+        joint_limits_rad=model.joint_limits_rad,
+        max_joint_rate_rad_s=safety.max_joint_rate_rad_s,
+        singularity_margin_rad=math.radians(safety.singularity_margin_deg),
+        max_missed_packets=safety.max_missed_packets, loss_window=safety.loss_window,
+        loss_allowed=int(safety.max_loss_fraction * safety.loss_window),
+        force_step_counts=np.array([force_step * (COUNT_MAX + 1)] * 3
+                                   + [moment_step * (COUNT_MAX + 1)] * 3),
+        # lock-step coefficients are always exactly one Parallel period old; two late
+        # answers are ridden through on older ones
+        max_coefficient_age=(safety.max_coefficient_age
+                             if safety.max_coefficient_age is not None
+                             else 3 * clock.parallel_servo_periods),
+        max_saturated_cycles=clock.servo_cycles(safety.max_saturated_s),
+        # frozen encoders: checked every 50 ms against the readings at the last check
+        frozen_every=max(1, clock.servo_cycles(0.05)), frozen_window_s=safety.frozen_encoder_s,
+        frozen_torque_limit_Nm=np.array(frozen_encoder_thresholds(friction, motors)),
+        count_size=pipeline.spec.count_size, calibration_So_S=calibration.constants_So_S,
+        force_limits=pipeline.limits, joint_offsets_rad=calibration.joint_offsets_rad,
+        sensor_to_tip_m=pipeline.sensor_to_tip_m, sensed_mass_kg=calibration.sensed_mass_kg,
+        gravity_m_s2=pipeline.gravity_m_s2, sensed_cg_Tt_S=calibration.sensed_cg_Tt_S,
+        deadband=pipeline.deadband is not None)
+    if pipeline.deadband is not None:
+        values["deadband_N"], values["deadband_Nm"] = pipeline.deadband
+    if six is None:
+        gains = config.gains
+        values.update(K_N_per_m=gains.K, B_N_s_per_m=gains.B, M_kg=gains.M)
+    else:
+        gains, robustness = six.gains, six.robustness
+        values.update(
+            six_dof_K=gains.K, six_dof_B=gains.B, six_dof_M=gains.M,
+            task_frame=TASK_FRAMES.index(gains.task_frame),
+            length_scale_m=robustness.length_scale_m,
+            damping_mass_kg=robustness.damping_mass_kg,
+            stop_mass_kg=(math.inf if robustness.stop_mass_kg is None
+                          else robustness.stop_mass_kg),
+            max_orientation_error_rad=math.radians(six.max_orientation_error_deg),
+            realisation=REALISATIONS.index(six.realisation),
+            integral_time_s=six.integral_time_s, integral_bound_Nm=friction.breakaway_Nm)
+        if gains.R_WF is not None:
+            values["R_WF"] = gains.R_WF
+    return Constants(**values)
+
+
+@dataclass
+class ChunkCounts:
+    """What the driver's chunked option did so far: servo cycles run in C++, cycles it
+    handed back to the per-cycle path, heap allocations made inside the chunks."""
+
+    cycles: int = 0
+    yields: int = 0
+    allocations: int = 0
+
+
+_RING = 64                       # force reads kept per chunk (the fault report keeps 50)
+
+
 class ServoProcessor:
     """Runs the coordinator's real-time part on an :class:`ArmInterface`.
 
@@ -246,11 +349,17 @@ class ServoProcessor:
             arm at the next cycle boundary with an :class:`~forcer.errors.Interrupted`.
         progress: called with the simulated time (s) about every 0.1 s of it.
         backend: "compiled" or "python" (default: as :func:`forcer.backend.backend` decides,
-            from ``FORCER_BACKEND``): compiled, the impedance cycles of every law run in
-            forcer._core, and on the plain simulated arm the whole closed loop, chunks of
-            cycles at a time (:mod:`forcer.coordinator.chunk`); with the friction observer
-            the 2-DOF cycles run on the Python path and the six-DOF law's torques alone
-            come from the core.
+            from ``FORCER_BACKEND``): the cycle of the compiled core or the Python reference,
+            for every law, mode and friction compensation.
+
+    Attributes:
+        state: the cycle's state (:class:`~forcer.coordinator.state.State`, or its compiled
+            twin on the compiled backend: the same fields; assign a whole field to change it).
+        constants: the cycle's constants (:class:`~forcer.coordinator.state.Constants`), made
+            again when the pipeline's calibration is replaced.
+        chunked: whether the driver may run chunks of cycles in C++ (the default; False:
+            every cycle from here).
+        chunk_counts: what the chunked option did (:class:`ChunkCounts`).
     """
 
     def __init__(self, hardware: ArmInterface, model: Puma560, pipeline: ForcePipeline,
@@ -264,242 +373,94 @@ class ServoProcessor:
         self.config, self.history = config, history
         self.stop_request = stop_request if stop_request is not None else StopRequest()
         self.progress = progress
-        clock = config.clock
         self.planar = model.planar(config.safety.singularity_margin_deg)
-        self.tick = 0
-        self.q_prev = hardware.read_encoders()
-        self.F_int = np.zeros(6)
-        self.qd = np.zeros(6)
-        f = config.velocity_filter_Hz
-        self._alpha = (None if f is None
-                       else 1.0 - float(np.exp(-2 * np.pi * f * clock.servo_period_s)))
-        self.missed = 0
-        self.readings = 0
-        self.readings_tried = 0
-        self.last_counts = None          # the newest sample's counts (a list of 6 ints)
-        # lock-step coefficients are always exactly one Parallel period old; two late answers
-        # are ridden through on older ones
-        self.max_age = (config.safety.max_coefficient_age
-                        if config.safety.max_coefficient_age is not None
-                        else 3 * clock.parallel_servo_periods)
-        # the hot path's constants, computed once
-        self._clock = clock
-        self._dt = clock.servo_period_s
+        self._clock = clock = config.clock
         self._interrupts = clock.interrupts_per_servo
         self._progress_every = clock.servo_cycles(0.1)
-        self._limits = model.joint_limits_rad.tolist()
-        self._max_rate = config.safety.max_joint_rate_rad_s
-        self._last_sequence = None
-        self._lost = [False] * config.safety.loss_window     # the last reads: lost or not
-        self._lost_count = 0
+        self._simplified = config.law == "simplified"
         self._loss_reason = ""
-        force_step, moment_step = config.safety.max_force_step
-        self._step_counts = ([force_step * (COUNT_MAX + 1)] * 3
-                             + [moment_step * (COUNT_MAX + 1)] * 3)
-        self._to_current = model.motors.torque_to_current
-        self._to_torque = model.motors.current_to_torque
-        self._observer = None
-        if config.friction_compensation == "observer":
-            limit = 2.0 * model.friction_model.breakaway_Nm
-            self._observer = MomentumObserver(model, config.observer_gain_per_s,
-                                              clock.servo_period_s,
-                                              limit + model.gravity_error_Nm)
-        self._tau_sent = np.zeros(6)
-        self._current_limits = model.motors.current_limit_A.tolist()
-        self._saturated = [0] * 6                # cycles in a row at the amplifier limit
-        self._max_saturated = clock.servo_cycles(config.safety.max_saturated_s)
-        # frozen encoders: checked every 50 ms against the readings at the last check
-        self._frozen_every = max(1, clock.servo_cycles(0.05))
-        self._frozen_window_s = config.safety.frozen_encoder_s
-        self._frozen_torque = frozen_encoder_thresholds(model.friction_model, model.motors)
-        self._frozen_q = self.q_prev.tolist()
-        self._frozen_count = [0] * 6
         # the last force reads: (servo tick, packet words or None, why it was not used or None)
         self.packets = deque(maxlen=FAULT_REPORT_CYCLES)
         self.phase = "move"
-        self._six_dof = (None if config.six_dof is None else
-                         SixDofLaw(model, config.six_dof.gains, config.force_term,
-                                   config.six_dof.robustness))
-        self._admittance = None          # the six-DOF law's admittance realisation, if chosen
-        if config.six_dof is not None and config.six_dof.realisation == "admittance":
-            self._admittance = AdmittanceLaw(
-                self._six_dof, config.joint_pd, config.six_dof.integral_time_s,
-                model.friction_model.breakaway_Nm, clock.servo_period_s)
-        self._admittance_live = False    # its commanded pose carries on from the last cycle
-        self.backend = choose_backend(backend)
-        self._core = None                # the compiled 2-DOF cycle, built on first use
-        self._core_calibration = None    # the calibration and table it holds
-        self._core_table = None
+        self.chunked = True
+        self.chunk_counts = ChunkCounts()
+        self._chunk_settings = None     # made on the first chunk
+        self._given = (None, None)      # the Parallel processor's last coefficients, as 14
+        self.constants = servo_constants(model, self.planar, config, pipeline)
+        self._calibration = pipeline.calibration
+        q0 = hardware.read_encoders()
+        self._backend, self.state = None, State(q_prev=q0.copy(), frozen_q=q0.copy())
+        self.backend = backend
 
-    # -- the pieces of a cycle --------------------------------------------------------------
-    def _measure(self):
-        q = self.hw.read_encoders()
-        # range, jumps and non-finite angles, in one pass
-        check_joint_range(q, self._limits, self.q_prev, self._dt, self._max_rate)
-        qd_raw = (q - self.q_prev) / self._dt
-        self.q_prev = q
-        self.qd = qd_raw if self._alpha is None else self.qd + self._alpha * (qd_raw - self.qd)
-        return q, self.qd
+    # -- the backend and the state ----------------------------------------------------------
+    @property
+    def backend(self) -> str:
+        return self._backend
 
-    def _read_force(self, q) -> None:
-        if not self._clock.is_force_tick(self.tick):
-            return
-        packet = None
-        try:
-            packet = self.hw.read_force_packet()
-            reading = decode_packet(packet)
-            # a new sample's sequence number is ahead of the last one (mod 256): a stuck sensor
-            # repeats it, a delayed or replayed packet steps back
-            last = self._last_sequence
-            fresh = last is None or 0 < (reading.sequence - last) % 256 < 128
-            if not fresh:
-                self._loss_reason = f"sequence number {reading.sequence} after {last}"
-        except SensorFault as exc:       # a timeout, or a corrupted packet: no usable sample
-            fresh, self._loss_reason = False, str(exc)
-        self.packets.append((self.tick, packet, None if fresh else self._loss_reason))
-        self._count_loss(not fresh)
-        if not fresh:                   # no new sample: F_int is held from the last one
-            self.missed += 1
-            check_missed_packets(self.missed, self.config.safety, self._loss_reason)
-            return
-        self._last_sequence = reading.sequence
-        self.missed = 0
-        self.readings += 1
-        self.F_int = self.pipeline.interface_force(reading.counts, q, reading.saturated)
-        counts = reading.counts.tolist()
-        if self.last_counts is not None:        # after MAXFOR, so an overload is named so
-            check_force_step(counts, self.last_counts, self._step_counts,
-                             self.pipeline.spec.count_size)
-        self.last_counts = counts
-
-    def _count_loss(self, lost: bool) -> None:
-        """The windowed loss rate of the force reads (a ring of the last reads)."""
-        ring = self._lost
-        slot = self.readings_tried % len(ring)
-        self._lost_count += lost - ring[slot]
-        ring[slot] = lost
-        self.readings_tried += 1
-        if self.readings_tried >= len(ring):
-            check_loss_rate(self._lost_count, len(ring), self.config.safety, self._loss_reason)
-
-    def _send(self, tau: np.ndarray, q, qd, x_2dof, x0, phase: int, age: int,
-              set_point: int = -1, pose_error_W=_NO_POSE_ERROR) -> None:
-        check_finite("joint torques", tau)
-        current = self._to_current(tau)
-        # within the amplifier limits (a NaN fails the comparison too): nothing else is sent
-        if not all(-limit < c < limit for c, limit in zip(current.tolist(),
-                                                           self._current_limits)):
-            current = self._saturate(current)
-        elif any(self._saturated):
-            self._saturated = [0] * 6
-        self._write(current, tau, q, qd, x_2dof, x0, phase, age, set_point, pose_error_W)
-
-    def _write(self, current, tau, q, qd, x_2dof, x0, phase: int, age: int, set_point: int,
-               pose_error_W=_NO_POSE_ERROR) -> None:
-        """Send a checked command, log the cycle, check for a frozen encoder, wait for the
-        next servo tick."""
-        self.hw.write_currents(current)
-        self._tau_sent = tau if self._observer is None else self._to_torque(current)
-        self.history.append(self._clock.time_s(self.tick), phase, q, qd, x_2dof, x0,
-                            self.F_int, tau, current, age, set_point, self.missed,
-                            pose_error_W)
-        if self.tick % self._frozen_every == 0:
-            self._check_frozen(q, tau)
-        for _ in range(self._interrupts):
-            self.hw.wait_for_interrupt()
-        self.tick += 1
-        self.stop_request.check()
-        if self.progress is not None and self.tick % self._progress_every == 0:
-            self.progress(self._clock.time_s(self.tick))
-
-    def _saturate(self, current: np.ndarray) -> np.ndarray:
-        """Clip a command to the amplifier limits and count the cycles each joint is held at
-        its limit; too many in a row stops."""
-        check_finite("motor currents", current)
-        limits = np.array(self._current_limits)
-        clipped = np.clip(current, -limits, limits)
-        at_limit = (np.abs(current) >= limits).tolist()
-        self._saturated = [n + 1 if hit else 0 for n, hit in zip(self._saturated, at_limit)]
-        check_saturated_current(self._saturated, self._max_saturated)
-        return clipped
-
-    def _check_frozen(self, q, tau) -> None:
-        """A joint whose reading has not moved one count over the window while the torque on
-        it, net of gravity and of the measured contact load, is more than its friction can
-        hold: its encoder is frozen. The environment pushes on the tool with -F_int, so the
-        net torque is tau - g(q) - J(q)^T F_int (eq. 3.19 at rest)."""
-        values = q.tolist()
-        if values == self._frozen_q:
-            still = [True] * 6
+    @backend.setter
+    def backend(self, asked: str | None) -> None:
+        """Choose the backend ("compiled", "python" or None: :func:`forcer.backend.backend`);
+        the state carries over."""
+        name = choose_backend(asked)
+        state = self.state if isinstance(self.state, State) else from_core(self.state, State)
+        self._backend = name
+        if name == "compiled":
+            core = compiled_core()
+            self._core = core
+            self.cycle = compiled_cycle(core, self.model, self.planar)
+            self.state = to_core(state, core)
+            self._inputs = core.Inputs()
+            self._cycle_constants = to_core(self.constants, core)
         else:
-            still = [a == b for a, b in zip(values, self._frozen_q)]
-            self._frozen_q = values
-        if not any(still):
-            self._frozen_count = [0] * 6
-            return
-        net = tau - self.model.dynamics.gravity(q) - self.model.jacobian(q).T @ self.F_int
-        for j, (is_still, torque, limit) in enumerate(zip(still, net.tolist(),
-                                                          self._frozen_torque)):
-            self._frozen_count[j] = self._frozen_count[j] + 1 if (
-                is_still and abs(torque) > limit) else 0
-            still_s = self._frozen_count[j] * self._frozen_every * self._dt
-            if still_s >= self._frozen_window_s:
-                raise SafetyStop(
-                    f"joint {j + 1}'s encoder shows no motion for {still_s:.2f} s under a "
-                    f"net torque of {torque:+.1f} N m (its friction holds at most "
-                    f"{limit:.1f} N m): encoder frozen")
+            self._core = None
+            self.cycle = ReferenceCycle(self.model, self.planar)
+            self.state = state
+            self._inputs = Inputs()
+            self._cycle_constants = self.constants
 
-    def fault_report(self, reason: str) -> dict:
-        """What a stop leaves beside the history (as libfranka's error report): the reason,
-        the phase, and the last FAULT_REPORT_CYCLES servo cycles of every pipeline stage
-        (the raw sensor packets, the wrench, set point, torques and currents)."""
-        rows = slice(-FAULT_REPORT_CYCLES, None)
-        cycles = {name: self.history.array(name, rows).tolist()
-                  for name in self.history.channels}
-        return {
-            "reason": reason, "phase": self.phase, "time_s": self._clock.time_s(self.tick),
-            "servo_tick": self.tick,
-            "faults": [f.as_dict() for f in getattr(self.hw, "faults", ())],
-            "cycles": cycles,
-            "packets": [{"servo_tick": tick,
-                         "words": None if packet is None else np.asarray(packet).tolist(),
-                         "not_used_because": why} for tick, packet, why in self.packets],
-        }
+    def _refresh_constants(self) -> None:
+        """The constants made again when the pipeline's calibration was replaced."""
+        if self.pipeline.calibration is not self._calibration:
+            self.constants = servo_constants(self.model, self.planar, self.config,
+                                             self.pipeline)
+            self._calibration = self.pipeline.calibration
+            self._cycle_constants = (self.constants if self._core is None
+                                     else to_core(self.constants, self._core))
 
-    def _add_friction(self, q, qd, tau, gravity_Nm) -> None:
-        """Add the friction compensation to ``tau`` (in place), if it is on. With stiction,
-        the direction a joint at rest is pushed is that of the torque beyond the model's
-        gravity ``gravity_Nm`` = S(q) (which every caller has computed for ``tau``), tau - S(q)
-        (gravity alone does not ask a joint to move), and only beyond the model's measured
-        gravity error (``friction_compensation``). With the observer, minus its estimate of
-        what the model leaves out, from the torque sent last cycle and the contact measured
-        (:class:`~forcer.control.observer.MomentumObserver`)."""
-        mode = self.config.friction_compensation
-        if mode == "observer":
-            tau += self._observer.compensation(q, qd, self._tau_sent, self.F_int, gravity_Nm)
-        elif mode == "coulomb-viscous":
-            tau += friction_compensation(self.model.friction_model, qd)
-        elif mode == "stiction":
-            tau += friction_compensation(self.model.friction_model, qd, stiction=True,
-                                         torque_demand=tau - gravity_Nm,
-                                         demand_band_Nm=self.model.gravity_error_Nm)
+    @property
+    def tick(self) -> int:
+        """The servo tick."""
+        return self.state.tick
 
-    # -- modes ----------------------------------------------------------------------------
-    def _hold_cycle(self, q_ref) -> None:
-        """One cycle of joint PD with gravity compensation towards q_ref (pose moves)."""
-        self._admittance_live = False
-        q, qd = self._measure()
-        self._read_force(q)
-        g = self.model.gravity(q)
-        tau = g + self.config.move_pd.torque(q_ref, q, qd)
-        self._add_friction(q, qd, tau, g)
-        self._send(tau, q, qd, self.planar.position(q[1:3]), self.planar.position(q_ref[1:3]),
-                   PHASES["move"], 0)
+    @property
+    def q_prev(self) -> np.ndarray:
+        """The last encoder reading (rad)."""
+        return np.array(self.state.q_prev)
 
+    @property
+    def F_int(self) -> np.ndarray:
+        """The interface wrench now (held between samples; world axes about the tool tip)."""
+        return np.array(self.state.F_int)
+
+    @property
+    def readings(self) -> int:
+        """New force samples so far."""
+        return self.state.readings
+
+    @property
+    def last_counts(self) -> list | None:
+        """The newest sample's counts (6 ints), None before the first."""
+        state = self.state
+        return [int(v) for v in state.last_counts] if state.has_last_counts else None
+
+    # -- the modes --------------------------------------------------------------------------
     def move_to(self, q_target, duration_s: float, settle_s: float = 0.5) -> None:
         """Joint PD with gravity compensation along a smooth joint-space ramp to q_target
         (the PFMAGE/TESTST moves), then hold for ``settle_s``."""
         self.phase = "move"
+        self._refresh_constants()
+        inputs = self._inputs
+        inputs.mode = MOVE
         q_start = self.hw.read_encoders()
         q_target = np.asarray(q_target, dtype=float)
         clock = self.config.clock
@@ -507,208 +468,57 @@ class ServoProcessor:
         n_total = clock.move_cycles(duration_s, settle_s)
         for i in range(n_total):
             s = min(1.0, (i + 1) / n_move)
-            self._hold_cycle(q_start + s * s * (3 - 2 * s) * (q_target - q_start))
+            inputs.q_ref_rad = q_start + s * s * (3 - 2 * s) * (q_target - q_start)
+            self._one_cycle(inputs)
 
     def collect_counts(self, n_samples: int) -> np.ndarray:
         """Hold still under joint PD and return the next ``n_samples`` sensor readings (counts)
         (for calibration)."""
         self.phase = "calibration"
-        q_hold = self.hw.read_encoders()
+        self._refresh_constants()
+        inputs = self._inputs
+        inputs.mode = MOVE
+        inputs.q_ref_rad = self.hw.read_encoders()
         samples = []
         while len(samples) < n_samples:
-            before = self.readings
-            self._hold_cycle(q_hold)
-            if self.readings > before:
+            before = self.state.readings
+            self._one_cycle(inputs)
+            if self.state.readings > before:
                 samples.append(self.last_counts)
         return np.array(samples)
 
     def run_impedance(self, interpolator: Interpolator, n_cycles: int, q_hold=None,
                       hold_pose_W=None) -> None:
-        """The impedance law on joints 2-3 and PD on 1, 4, 5, 6 for ``n_cycles`` servo cycles,
-        with the set points from ``interpolator``. ``q_hold``: the pose the joints outside the
-        law hold (default: where they are now); under the six-DOF law, the pose whose y and
-        orientation are held, so a task that runs the law in chunks keeps one target.
-        ``hold_pose_W`` (six-DOF law only): that target given directly, a 4 x 4 tool pose
-        in world whose y and orientation are held (it overrides ``q_hold``)."""
-        if self._six_dof is not None:
-            self._run_six_dof(interpolator, n_cycles, q_hold, hold_pose_W)
-            return
-        if hold_pose_W is not None:
-            raise ConfigError("hold_pose_W is for the six-dof law only")
-        if self.backend == "compiled" and self._observer is None:   # the observer: Python only
-            self._run_compiled(interpolator, n_cycles, q_hold)
-            return
-        q_now = self.hw.read_encoders()
-        q_hold = q_now.copy() if q_hold is None else np.asarray(q_hold, dtype=float)
-        gains = self.config.gains
-        simplified = self.config.law == "simplified"
-        velocity_term = self.config.velocity_term
-        if simplified:
-            self.parallel.prime(self.tick, q_now[1:3])
-        planar, margin = self.planar, self.config.safety.singularity_margin_deg
-        # q is checked (finite, in range) in _measure, so the model's own argument checks are
-        # skipped on the hot path: gravity straight from the rigid-body dynamics
-        pd, gravity = self.config.joint_pd, self.model.dynamics.gravity
-        impedance = PHASES["impedance"]
-        self.phase = "impedance"
-        for _ in range(n_cycles):
-            q, qd = self._measure()
-            q23, qd23 = q[1:3], qd[1:3]
-            check_singularity(planar, q23, margin)
-            self._read_force(q)
-            x0, v0 = interpolator.next()
-            F_xz = self.F_int[0:3:2]                 # (Fx, Fz)
-            x = planar.position(q23)
-            age = 0
-            if simplified:
-                coefficients, age = self.parallel.coefficients(self.tick)
-                check_coefficient_age(age, self.max_age)
-                tau23 = simplified_law_torque(coefficients, gains, x0, x, qd23, F_xz,
-                                              v0 if velocity_term else None)
-            else:
-                tau23 = full_law_torque(planar, q23, qd23, gains, x0, v0, F_xz,
-                                        self.config.force_term)
-            g = gravity(q)
-            tau = pd.torque(q_hold, q, qd) + g
-            tau[1:3] = tau23
-            self._add_friction(q, qd, tau, g)
-            if simplified and self._clock.is_parallel_tick(self.tick):
-                self.parallel.post(self.tick, q23)
-            self._send(tau, q, qd, x, x0, impedance, age, interpolator.set_point_index)
-
-    def _compiled(self, interpolator: Interpolator):
-        """The compiled cycle, with this pipeline's calibration and this interpolator's
-        table (rebuilt only when they were replaced)."""
-        if self._core is None:
-            self._core = compiled.build_core(compiled_core(), self)
-        if self._core_calibration is not self.pipeline.calibration:
-            compiled.set_pipeline(self._core, self.pipeline)
-            self._core_calibration = self.pipeline.calibration
-        held = self._core_table
-        if held is None or held[0] is not interpolator.table or held[1] != interpolator.n:
-            compiled.set_table(self._core, interpolator)
-            self._core_table = (interpolator.table, interpolator.n)
-        return self._core
-
-    def _run_compiled(self, interpolator: Interpolator, n_cycles: int, q_hold=None) -> None:
-        """:meth:`run_impedance` with the 2-DOF or six-DOF cycle in C++ (forcer._core,
-        ``Servo2.cycle`` or ``cycle6``, the six-DOF target set by :meth:`_run_six_dof`): the same reads,
-        the same Parallel processor and the same logging; the cycle's arithmetic and checks
-        compiled. On the plain simulated arm the loop itself runs in C++ too, chunks of cycles
-        at a time (:mod:`forcer.coordinator.chunk`); a cycle it cannot close (a stop, a sensor
-        timeout) runs here. The state goes back to this object when the call ends, however it
-        ends."""
-        core = self._compiled(interpolator)
-        if self._six_dof is None:           # (the six-DOF target is set already)
-            q_now = self.hw.read_encoders()
-            q_hold = q_now.copy() if q_hold is None else np.asarray(q_hold, dtype=float)
-            if self.config.law == "simplified":
-                self.parallel.prime(self.tick, q_now[1:3])
+        """The impedance law for ``n_cycles`` servo cycles, with the set points from
+        ``interpolator``: on joints 2-3 with PD on 1, 4, 5, 6 under the 2-DOF laws, on all six
+        under the six-DOF law. ``q_hold``: the pose the joints outside the law hold (default:
+        where they are now); under the six-DOF law, the pose whose y and orientation are held,
+        so a task that runs the law in chunks keeps one target. ``hold_pose_W`` (six-DOF law
+        only): that target given directly, a 4 x 4 tool pose in world whose y and
+        orientation are held (it overrides ``q_hold``)."""
+        self._refresh_constants()
+        inputs = self._inputs
+        inputs.mode = IMPEDANCE
+        if self.config.six_dof is not None:
+            inputs.y0_m, inputs.R0_W = self.six_dof_target(q_hold, hold_pose_W)
+            inputs.q_ref_rad = np.zeros(6)           # no PD joints under the six-DOF law
         else:
-            q_hold = np.zeros(6)                 # no PD joints under the six-DOF law
+            if hold_pose_W is not None:
+                raise ConfigError("hold_pose_W is for the six-dof law only")
+            q_now = self.hw.read_encoders()
+            inputs.q_ref_rad = q_now.copy() if q_hold is None else np.asarray(q_hold, float)
+            if self._simplified:
+                self.parallel.prime(self.tick, q_now[1:3])
         self.phase = "impedance"
-        loop = chunk.ChunkLoop.for_servo(self, core) if self._observer is None else None
-        self._given = None, _NO_COEFFICIENTS
-        compiled.load_state(core, self, interpolator)
-        try:
-            done = 0
-            while done < n_cycles:
-                if loop is not None:
-                    done += loop.run(self, n_cycles - done, q_hold)
-                    if done == n_cycles:
-                        break
-                self._compiled_cycle(core, q_hold)
-                done += 1
-        finally:
-            compiled.store_state(core, self, interpolator)
-
-    def _compiled_cycle(self, core, q_hold) -> None:
-        """One cycle of :meth:`_run_compiled` from Python."""
-        clock, out = self._clock, core.out
-        simplified = self.config.law == "simplified"
-        q = self.hw.read_encoders()
-        packet, words, packet_in = None, _NO_PACKET, _NOT_FORCE_TICK
-        if clock.is_force_tick(self.tick):
-            try:
-                packet = self.hw.read_force_packet()
-                words, packet_in = _packet_words(packet), _PACKET
-            except SensorFault as exc:       # a timeout or a malformed packet
-                packet_in, self._loss_reason = _HARDWARE_FAULT, str(exc)
-        age = 0
-        if simplified:
-            given, age = self.parallel.coefficients(self.tick)
-            if given is not self._given[0]:
-                self._given = given, given.as_vector()
-        six = self._six_dof is not None
-        status = (core.cycle6(q, packet_in, words) if six
-                  else core.cycle(q, packet_in, words, self._given[1], age, q_hold))
-        if packet_in != _NOT_FORCE_TICK:
-            self._note_read(core, packet)
-        if status:
-            compiled.raise_stop(status, core, self, q, age)
-        state = core.state
-        self.F_int, self.missed = state.F_int.copy(), state.missed
-        if simplified and clock.is_parallel_tick(self.tick):
-            self.parallel.post(self.tick, q[1:3])
-        self._write(out.current_A.copy(), out.tau_Nm.copy(), q, state.qd.copy(),
-                    out.x_xz.copy(), out.x0_xz.copy(), PHASES["impedance"], age, out.set_point,
-                    core.six_dof_out.error_W.copy() if six else _NO_POSE_ERROR)
-
-    def _note_read(self, core, packet) -> None:
-        """Keep a compiled cycle's force read for the fault report, with why it was not
-        used (the Python path's words)."""
-        read, why = core.out.read, None
-        if read == _READ_DECODE_FAULT:
-            try:
-                decode_packet(packet)
-            except SensorFault as exc:
-                self._loss_reason = str(exc)
-        elif read == _READ_STALE:
-            self._loss_reason = (f"sequence number {core.out.sequence} after "
-                                 f"{core.state.last_sequence}")
-        if read != _READ_FRESH:
-            why = self._loss_reason
-        self.packets.append((self.tick, packet, why))
-
-    def _run_six_dof(self, interpolator: Interpolator, n_cycles: int, q_hold=None,
-                     hold_pose_W=None) -> None:
-        """The six-DOF law on all joints for ``n_cycles`` servo cycles: x0 (x, z) and v0 from
-        ``interpolator``, y and the orientation held from ``hold_pose_W``, or else the tool
-        pose at ``q_hold`` (default: the pose at the start of this call), plus the configured
-        steps."""
-        law, six = self._six_dof, self.config.six_dof
-        y0, R0 = self.six_dof_target(q_hold, hold_pose_W)
-        if self._admittance is not None:
-            law = self._admittance
-            if not self._admittance_live:   # its commanded pose starts at the arm's
-                law.reset(self.hw.read_encoders())
-                self._admittance_live = True
-        if self.backend == "compiled":
-            core = self._compiled(interpolator)
-            if self._observer is None:          # the whole cycle compiled (Servo2.cycle6)
-                core.six_dof.y0_m, core.six_dof.R0_W = y0, R0
-                self._run_compiled(interpolator, n_cycles)
-                return
-            # the law compiled, the observer's part here
-            law = (compiled.SixDofCore(core) if self._admittance is None
-                   else compiled.AdmittanceCore(core, self._admittance))
-        p0, v0_W = np.array([0.0, y0, 0.0]), np.zeros(6)
-        limit = np.radians(six.max_orientation_error_deg)
-        stop_mass = six.robustness.stop_mass_kg
-        planar, impedance = self.planar, PHASES["impedance"]
-        self.phase = "impedance"
-        for _ in range(n_cycles):
-            q, qd = self._measure()
-            self._read_force(q)
-            x0, v0 = interpolator.next()
-            p0[0], p0[2] = x0
-            v0_W[0], v0_W[2] = v0
-            out = law.torque(q, qd, p0, R0, v0_W, self.F_int)
-            check_six_dof(out, limit, stop_mass)
-            tau = out.tau
-            self._add_friction(q, qd, tau, out.gravity_Nm)
-            self._send(tau, q, qd, planar.position(q[1:3]), x0, impedance, 0,
-                       interpolator.set_point_index, out.error_W)
+        done = 0
+        while done < n_cycles:
+            if self._chunkable():
+                done += self._run_chunks(inputs, interpolator, n_cycles - done)
+                if done == n_cycles:
+                    break
+            inputs.x0_xz, inputs.v0_xz = interpolator.next()
+            self._one_cycle(inputs, interpolator.set_point_index)
+            done += 1
 
     def six_dof_target(self, q_hold=None, hold_pose_W=None) -> tuple[float, np.ndarray]:
         """The six-DOF law's held y (m) and orientation R0 (3 x 3, world) for
@@ -729,7 +539,7 @@ class ServoProcessor:
         """Where the tool is now, (x, z): from the encoders through the 2-DOF kinematics, or,
         under the six-dof law, the six-joint kinematics."""
         q = self.hw.read_encoders()
-        if self._six_dof is not None:
+        if self.config.six_dof is not None:
             return self.model.fkine(q)[[0, 2], 3]
         return self.planar.position(q[1:3])
 
@@ -737,3 +547,227 @@ class ServoProcessor:
         """Stop the arm and record why (the history is flushed)."""
         self.hw.stop_arm(reason)
         self.history.event("stop", self._clock.time_s(self.tick), reason)
+
+    def fault_report(self, reason: str) -> dict:
+        """What a stop leaves beside the history (as libfranka's error report): the reason,
+        the phase, and the last FAULT_REPORT_CYCLES servo cycles of every pipeline stage
+        (the raw sensor packets, the wrench, set point, torques and currents)."""
+        rows = slice(-FAULT_REPORT_CYCLES, None)
+        cycles = {name: self.history.array(name, rows).tolist()
+                  for name in self.history.channels}
+        return {
+            "reason": reason, "phase": self.phase, "time_s": self._clock.time_s(self.tick),
+            "servo_tick": self.tick,
+            "faults": [f.as_dict() for f in getattr(self.hw, "faults", ())],
+            "cycles": cycles,
+            "packets": [{"servo_tick": tick,
+                         "words": None if packet is None else np.asarray(packet).tolist(),
+                         "not_used_because": why} for tick, packet, why in self.packets],
+        }
+
+    # -- one cycle --------------------------------------------------------------------------
+    def _one_cycle(self, inputs, set_point: int = -1) -> None:
+        """One servo cycle: the hardware's readings (and, under the simplified law, the
+        Parallel processor's coefficients) into the cycle, its command sent, logged, the
+        interrupts waited for; a stop the cycle found raised in its words."""
+        state, clock, hw = self.state, self._clock, self.hw
+        tick = state.tick
+        inputs.q_rad = q = hw.read_encoders()
+        packet, inputs.packet_in = None, NOT_FORCE_TICK
+        if clock.is_force_tick(tick):
+            try:
+                packet = hw.read_force_packet()
+                inputs.packet, inputs.packet_in = _packet_words(packet), PACKET
+            except SensorFault as exc:       # a timeout or a malformed packet
+                inputs.packet_in, self._loss_reason = HARDWARE_FAULT, str(exc)
+        coefficients = self._simplified and inputs.mode == IMPEDANCE
+        if coefficients:
+            given, age = self.parallel.coefficients(tick)
+            if given is not self._given[0]:
+                self._given = given, given.as_vector()
+            inputs.coefficients, inputs.coefficient_age = self._given[1], age
+        else:
+            inputs.coefficient_age = 0
+        out = self.cycle(self._cycle_constants, state, inputs)
+        if inputs.packet_in != NOT_FORCE_TICK:
+            self._note_read(out, packet)
+        if out.status:
+            self._raise_stop(out, inputs)
+        if coefficients and clock.is_parallel_tick(tick):
+            self.parallel.post(tick, q[1:3])
+        hw.write_currents(out.current_A)
+        self.history.append(clock.time_s(tick), inputs.mode, q, state.qd, out.x_xz, out.x0_xz,
+                            state.F_int, out.tau_Nm, out.current_A, inputs.coefficient_age,
+                            set_point, state.missed, out.error_W)
+        for _ in range(self._interrupts):
+            hw.wait_for_interrupt()
+        state.tick = tick + 1
+        self.stop_request.check()
+        if self.progress is not None and (tick + 1) % self._progress_every == 0:
+            self.progress(clock.time_s(tick + 1))
+
+    def _note_read(self, out, packet) -> None:
+        """Keep this tick's force read for the fault report, with why it was not used."""
+        read, why = out.read, None
+        if read == DECODE_FAULT:
+            try:
+                decode_packet(packet)
+            except SensorFault as exc:
+                self._loss_reason = str(exc)
+        elif read == STALE:
+            self._loss_reason = (f"sequence number {out.sequence} after "
+                                 f"{self.state.last_sequence}")
+        if read != FRESH:
+            why = self._loss_reason
+        self.packets.append((self.tick, packet, why))
+
+    def _raise_stop(self, out, inputs) -> None:
+        """Raise the SafetyStop of the condition the cycle stopped on (``out.status``),
+        through the check of it (the values the cycle left); SafetyStop saying the backends
+        disagree if that check finds nothing."""
+        state, c = self.state, self.constants
+        config, safety, q = self.config, self.config.safety, np.asarray(inputs.q_rad)
+        name = contract.STATUS[out.status]
+        if name == "joint range":
+            check_joint_range(q, c.joint_limits_rad.tolist(), np.asarray(state.q_prev),
+                              c.servo_period_s, c.max_joint_rate_rad_s)
+        elif name == "singularity":
+            check_singularity(self.planar, q[1:3], safety.singularity_margin_deg)
+        elif name == "loss rate":
+            check_loss_rate(state.lost_count, safety.loss_window, safety, self._loss_reason)
+        elif name == "missed packets":
+            check_missed_packets(state.missed, safety, self._loss_reason)
+        elif name == "MAXFOR":
+            saturated = np.array([(out.saturation_bits >> i) & 1 for i in range(6)], dtype=bool)
+            self.pipeline.interface_force_staged(out.counts, q, saturated)
+        elif name == "force step":
+            check_force_step([int(v) for v in out.counts], self.last_counts,
+                             c.force_step_counts.tolist(), c.count_size)
+        elif name == "coefficient age":
+            check_coefficient_age(inputs.coefficient_age, c.max_coefficient_age)
+        elif name == "non-finite torque":
+            check_finite("joint torques", out.tau_Nm)
+        elif name == "non-finite current":
+            check_finite("motor currents", out.current_A)
+        elif name == "saturated current":
+            check_saturated_current([int(v) for v in state.saturated], c.max_saturated_cycles)
+        elif name in ("orientation error", "manipulability"):
+            six = config.six_dof
+            check_six_dof(out, np.radians(six.max_orientation_error_deg),
+                          six.robustness.stop_mass_kg)
+        elif name == "frozen encoder":
+            net = (np.asarray(out.tau_Nm) - self.model.dynamics.gravity(q)
+                   - self.model.jacobian(q).T @ np.asarray(state.F_int))
+            check_frozen_encoder(q == np.asarray(state.frozen_q), net, state.frozen_count,
+                                 c.frozen_every, c.servo_period_s, c.frozen_window_s,
+                                 c.frozen_torque_limit_Nm)
+        raise SafetyStop(f"the servo cycle stopped on '{name}' where the Python check of it "
+                         f"does not (law {config.law}, servo tick {self.tick}): the backends "
+                         "disagree")
+
+    # -- the chunked option -----------------------------------------------------------------
+    def _chunkable(self) -> bool:
+        """Whether the next cycles may run in C++: chunking on, the compiled cycle, an arm
+        whose devices are compiled and running, and under the simplified law a Parallel
+        processor whose state a compiled loop may carry on, on this servo's links 2-3."""
+        if not self.chunked or self._core is None or self.hw.stopped is not None:
+            return False
+        if self.hw.compiled_arm() is None:
+            return False
+        if self._simplified:
+            parallel = self.parallel
+            if parallel.loop_state() is None or any(
+                    getattr(parallel.planar, name) != getattr(self.planar, name)
+                    for name in PLANAR_FIELDS):
+                return False
+        return True
+
+    def _chunk_of(self, core):
+        """The chunk's settings (the clock's rates, the history's columns, the Parallel
+        processor's constants), made once."""
+        if self._chunk_settings is not None:
+            return self._chunk_settings
+        clock, history = self._clock, self.history
+        ch = core.Chunk()
+        ch.servo_us = clock.servo_us
+        ch.interrupts_per_servo = clock.interrupts_per_servo
+        ch.parallel_every = clock.parallel_servo_periods
+        ch.force_every = clock.force_servo_periods
+        ch.progress_every = self._progress_every
+        if self._simplified:
+            p, parallel = ch.parallel, self.parallel
+            p.M_kg, p.B_N_s_per_m = parallel.gains.M, parallel.gains.B
+            p.force_term = FORCE_TERMS_6.index(parallel.force_term)
+            p.singularity_margin_rad = parallel.planar.singularity_margin_rad
+        columns = ch.columns
+        for name, column in (("t", "t"), ("phase", "phase"), ("q", "q"), ("qd", "qd"),
+                             ("x_2dof", "x_2dof"), ("x0", "x0"), ("F_int", "F_int"),
+                             ("tau", "tau"), ("current", "current"),
+                             ("coefficient_age", "age"), ("set_point", "set_point"),
+                             ("sensor_missed", "missed"), ("pose_error_W", "pose_error")):
+            setattr(columns, column, history.column(name))
+        columns.width = history.width
+        # the tool tip, derived from q, filled in C++ as the history's flush would fill it
+        derives = history.derived_channels() == ["tip"] and \
+            history.derive_function("tip") == self.model.tool_tip_positions
+        if derives:
+            columns.tip = history.column("tip")
+            p = self.model.parameters
+            ch.dh.a_m, ch.dh.d_m, ch.dh.alpha_rad = p.a_m, p.d_m, p.alpha_rad
+            ch.dh.tool_length_m = self.model.tool_length_m
+        self._chunk_settings = (ch, derives, np.zeros(_RING, dtype=np.int64),
+                                np.zeros((_RING, 11), dtype=np.uint16))
+        return self._chunk_settings
+
+    def _run_chunks(self, inputs, interpolator: Interpolator, n_cycles: int) -> int:
+        """Up to ``n_cycles`` impedance cycles in C++, a chunk at a time (to the next history
+        flush or progress tick); returns how many ran (fewer: the next one is for the
+        per-cycle path). The Parallel processor's state is carried into the loop and back."""
+        core, history, counts = self._core, self.history, self.chunk_counts
+        ch, derives, ring_ticks, ring_words = self._chunk_of(core)
+        arm = self.hw.compiled_arm()
+        parallel = (to_core(self.parallel.loop_state(), core) if self._simplified
+                    else core.ParallelState())
+        state, every = self.state, self._progress_every
+        done, end, interrupt_end = 0, "done", 0
+        try:
+            while done < n_cycles:
+                rows, fill = history.rows_buffer()
+                k = min(n_cycles - done, len(rows) - fill, every - state.tick % every)
+                x0, v0, set_point = interpolator.block(k)
+                cycles, written, code, interrupt_end, reads, allocations = core.run_chunk(
+                    self.cycle, self._cycle_constants, state, inputs, parallel, ch,
+                    arm.device, k, rows, fill, x0, v0, set_point, ring_ticks, ring_words)
+                interpolator.advance(cycles)
+                counts.allocations += allocations
+                counts.cycles += cycles
+                done += cycles
+                self._note_chunk_reads(reads, ring_ticks, ring_words)
+                history.wrote(written, derives)
+                end = core.CHUNK_ENDS[code]      # cpp/coordinator/cycle.hpp's ChunkEnd
+                if end == "interrupted":
+                    break
+                if end == "yield":
+                    counts.yields += 1
+                    break
+                self.stop_request.check()
+                if self.progress is not None and state.tick % every == 0:
+                    self.progress(self._clock.time_s(state.tick))
+        finally:
+            if self._simplified:
+                self.parallel.load_loop_state(from_core(parallel, ParallelState))
+        if end == "interrupted":          # the arm raises it, in its words
+            arm.raise_end(interrupt_end)
+            raise SafetyStop(f"the compiled loop stopped inside an interrupt ({interrupt_end}) "
+                             "where the arm does not: the backends disagree")
+        return done
+
+    def _note_chunk_reads(self, reads: int, ring_ticks, ring_words) -> None:
+        """A chunk's last force reads into the fault report's ring (all fresh)."""
+        first = max(0, reads - min(_RING, self.packets.maxlen))
+        if first == reads:
+            return
+        ticks, words = ring_ticks.tolist(), ring_words.copy()
+        for i in range(first, reads):
+            k = i % _RING
+            self.packets.append((ticks[k], words[k], None))

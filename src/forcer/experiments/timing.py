@@ -27,8 +27,9 @@ from forcer.organizer.runner import write_experiment
 from forcer.organizer.tables import Table
 from forcer.sensing import decode_packet
 
-__all__ = ["TABLE_5_3_MS", "measure_compiled_cycle", "measure_servo_timing",
-           "measure_six_dof_cycle", "measure_six_dof_law", "speed_up_text", "timing",
+__all__ = ["TABLE_5_3_MS", "measure_compiled_cycle", "measure_compiled_six_dof_cycle",
+           "measure_servo_timing", "measure_six_dof_cycle", "measure_six_dof_law",
+           "recorded_cycles", "speed_up_text", "timing",
            "timing_headline", "timing_verdict"]
 
 TABLE_5_3_MS = {"basic law": 7.50, "interpolation": 0.70, "force calculations": 1.40,
@@ -142,68 +143,74 @@ def measure_servo_timing(repeats: int = 7, cycles: int = 2000, progress=None) ->
 
 def measure_six_dof_law(repeats: int = 7) -> dict:
     """Microseconds per evaluation of the six-DOF law alone at the six-dof-press start pose
-    (moving, with a contact wrench): ``python`` SixDofLaw.torque, ``compiled`` the core's
-    six_dof_torque called from Python (the call's own cost included)."""
+    (moving, with a contact wrench): ``python`` SixDofLaw.torque, ``compiled`` the compiled
+    cycle's six_dof_torque called from Python (the call's own cost included)."""
     from forcer.backend import backend, compiled_core
-    from forcer.coordinator import compiled
+    from forcer.control.impedance6 import SixDofLaw
+    from forcer.coordinator.compiled import compiled_cycle
+    from forcer.coordinator.state import to_core
     from forcer.organizer.runner import build
     from forcer.organizer.scenario import load_run_config
 
     backend("compiled")
+    module = compiled_core()
     config = load_run_config("six-dof-press")
     built = build(config, hardware=_kinematic_arm(config), backend="python")
     try:
+        servo = built.servo
         q = np.deg2rad(config.start_q_deg)
         qd = np.array([0.01, -0.02, 0.03, 0.01, -0.01, 0.02])
         p0, R0 = np.array([0.67, 0.0, -0.82]), np.eye(3)
         v0, F = np.zeros(6), np.array([1.0, -2.0, 15.0, 0.1, 0.2, 0.0])
-        law = built.servo._six_dof
-        core = compiled.build_core(compiled_core(), built.servo)
+        six = servo.config.six_dof
+        law = SixDofLaw(servo.model, six.gains, servo.config.force_term, six.robustness)
+        cycle = compiled_cycle(module, servo.model, servo.planar)
+        constants = to_core(servo.constants, module)
         return {"python": median_us(lambda: law.torque(q, qd, p0, R0, v0, F), repeats),
-                "compiled": median_us(lambda: core.six_dof_torque(q, qd, p0, R0, v0, F),
-                                      repeats)}
+                "compiled": median_us(
+                    lambda: cycle.six_dof_torque(constants, q, qd, p0, R0, v0, F), repeats)}
     finally:
         built.servo.history.close()
 
 
-def _recorded_chunk(module, fresh, inputs: dict, cycles: int):
-    """The compiled core of ``fresh`` (a build of the run that was recorded), loaded with its
-    servo's state, and a callable that runs the recorded ``inputs`` through it (the state set
-    back before each call): (core, chunk). SafetyStop from chunk if it stops early."""
-    from forcer.coordinator import compiled
+def recorded_cycles(module, fresh, inputs: dict, cycles: int):
+    """A callable that runs recorded ``inputs`` (:func:`~forcer.coordinator.compiled.
+    recorded_inputs`) through the compiled cycle of ``fresh`` (a build of the run that was
+    recorded, not run), from its servo's state each time; SafetyStop if it stops early."""
+    from forcer.coordinator.compiled import compiled_cycle
+    from forcer.coordinator.state import State, from_core, to_core
     from forcer.errors import SafetyStop
 
-    core = compiled.build_core(module, fresh.servo)
-    compiled.set_pipeline(core, fresh.servo.pipeline)
-    compiled.set_table(core, fresh.interpolator)
-    compiled.load_state(core, fresh.servo, fresh.interpolator)
+    servo = fresh.servo
+    cycle = compiled_cycle(module, servo.model, servo.planar)
+    constants = to_core(servo.constants, module)
+    state = servo.state if isinstance(servo.state, State) else from_core(servo.state, State)
+    start = to_core(state, module)
+    fixed = module.Inputs()
+    arrays = dict(inputs)
+    fixed.q_ref_rad = arrays.pop("q_hold_rad")
+    if servo.config.six_dof is not None:
+        fixed.y0_m, fixed.R0_W = servo.six_dof_target(fixed.q_ref_rad)
     tau, current = np.zeros((cycles, 6)), np.zeros((cycles, 6))
-    start = {}
 
-    def chunk():
-        core.state, core.lost = start["state"], start["lost"]
-        done, status, _ = module.run_recorded(core, **inputs, tau=tau, current=current)
+    def run():
+        done, status, _ = module.run_recorded(cycle, constants, module.State(start), fixed,
+                                              **arrays, tau=tau, current=current)
         if done != cycles:
-            raise SafetyStop(f"the timed chunk stopped after {done} cycles ({status})")
-
-    def mark():
-        """Take the core's present state as the one each chunk starts from."""
-        start["state"], start["lost"] = module.State(core.state), core.lost
-
-    chunk.mark = mark
-    return core, chunk
+            raise SafetyStop(f"the timed cycles stopped after {done} ({status})")
+    return run
 
 
 def measure_compiled_cycle(repeats: int = 7, cycles: int = 2000) -> dict:
     """Microseconds per 2-DOF servo cycle of the compiled core (forcer._core; the plate
     press's simplified law) on the same KinematicArm, sensor load and answered Parallel
     processor as :func:`measure_servo_timing`'s total: ``cycle_us`` the compiled cycle alone
-    (``run_recorded`` over the per-cycle inputs a Python call of ``cycles`` cycles read, the
-    core's state set back before each chunk), ``servo_us`` a whole servo cycle through
-    ServoProcessor on the compiled backend (the hardware reads, the Parallel handshake and
-    the history in Python around the compiled cycle). ConfigError if the core is not built."""
+    (``run_recorded`` over the per-cycle inputs a Python call of ``cycles`` cycles read, from
+    the same state each time), ``servo_us`` a whole servo cycle through ServoProcessor on the
+    compiled backend (the hardware reads, the Parallel handshake and the history in Python
+    around the compiled cycle). ConfigError if the core is not built."""
     from forcer.backend import backend, compiled_core
-    from forcer.coordinator import compiled
+    from forcer.coordinator.compiled import recorded_inputs
     from forcer.hardware.replay import RecordingArm, RecordingParallel
     from forcer.organizer.runner import build
     from forcer.organizer.scenario import load_run_config
@@ -219,19 +226,17 @@ def measure_compiled_cycle(repeats: int = 7, cycles: int = 2000) -> dict:
         return build(config, hardware=_kinematic_arm(config), parallel=answered,
                      backend=backend_name)
 
-    recorded = built_on("python")
+    recorded, fresh = built_on("python"), built_on("python")
     servo = recorded.servo
     servo.hw = RecordingArm(servo.hw, servo.q_prev)
     servo.parallel = RecordingParallel(servo.parallel)
     servo.run_impedance(recorded.interpolator, cycles)
-    inputs = compiled.chunk_inputs(module, servo.hw.recording, servo.parallel.answers,
-                                   servo.config.clock, cycles)
-    fresh = built_on("python")
-    core, chunk = _recorded_chunk(module, fresh, inputs, cycles)
-    chunk.mark()
+    inputs = recorded_inputs(module, servo.hw.recording, servo.parallel.answers,
+                             fresh.interpolator, servo.config.clock, cycles)
+    run = recorded_cycles(module, fresh, inputs, cycles)
     seam = built_on("compiled")
     try:
-        return {"cycle_us": median_us(chunk, repeats) / cycles,
+        return {"cycle_us": median_us(run, repeats) / cycles,
                 "servo_us": median_us(lambda: seam.servo.run_impedance(seam.interpolator,
                                                                        cycles),
                                       repeats) / cycles}
@@ -241,12 +246,12 @@ def measure_compiled_cycle(repeats: int = 7, cycles: int = 2000) -> dict:
 
 
 def measure_compiled_six_dof_cycle(repeats: int = 7, cycles: int = 2000) -> float:
-    """Microseconds per six-DOF servo cycle of the compiled core alone (``Servo2.cycle6``
-    through ``run_recorded`` over the per-cycle inputs a Python call of ``cycles`` cycles of
-    the six-dof-press read on the same KinematicArm as :func:`measure_six_dof_cycle`; the
-    core's state set back before each chunk). ConfigError if the core is not built."""
+    """Microseconds per six-DOF servo cycle of the compiled cycle alone (``run_recorded``
+    over the per-cycle inputs a Python call of ``cycles`` cycles of the six-dof-press read on
+    the same KinematicArm as :func:`measure_six_dof_cycle`, from the same state each time).
+    ConfigError if the core is not built."""
     from forcer.backend import backend, compiled_core
-    from forcer.coordinator import compiled
+    from forcer.coordinator.compiled import recorded_inputs
     from forcer.hardware.replay import RecordingArm
     from forcer.organizer.runner import build
     from forcer.organizer.scenario import load_run_config
@@ -255,16 +260,15 @@ def measure_compiled_six_dof_cycle(repeats: int = 7, cycles: int = 2000) -> floa
     module = compiled_core()
     config = load_run_config("six-dof-press")
     recorded = build(config, hardware=_kinematic_arm(config), backend="python")
+    fresh = build(config, hardware=_kinematic_arm(config), backend="python")
     servo = recorded.servo
     servo.hw = RecordingArm(servo.hw, servo.q_prev)
     servo.run_impedance(recorded.interpolator, cycles)
-    inputs = compiled.chunk_inputs(module, servo.hw.recording, [], servo.config.clock, cycles)
-    fresh = build(config, hardware=_kinematic_arm(config), backend="python")
-    core, chunk = _recorded_chunk(module, fresh, inputs, cycles)
-    core.six_dof.y0_m, core.six_dof.R0_W = fresh.servo.six_dof_target(inputs["q_hold_rad"])
-    chunk.mark()
+    inputs = recorded_inputs(module, servo.hw.recording, [], fresh.interpolator,
+                             servo.config.clock, cycles)
+    run = recorded_cycles(module, fresh, inputs, cycles)
     try:
-        return median_us(chunk, repeats) / cycles
+        return median_us(run, repeats) / cycles
     finally:
         for built in (recorded, fresh):
             built.servo.history.close()
@@ -275,7 +279,7 @@ def measure_six_dof_cycle(repeats: int = 7, cycles: int = 2000,
     """Microseconds per servo cycle of the six-DOF law (Pinocchio's I, C, S, J and J_dot q_d,
     the 6x6 damped Lambda, every term in the cycle, history included) on the six-dof-press
     scenario, against the same KinematicArm and sensor load as :func:`measure_servo_timing`'s
-    2-DOF total; ``backend`` "compiled": the cycle from forcer._core (``Servo2.cycle6``),
+    2-DOF total; ``backend`` "compiled": the cycle from forcer._core (``Cycle``),
     called cycle by cycle, the reads and the history in Python."""
     from forcer.organizer.runner import build
     from forcer.organizer.scenario import load_run_config

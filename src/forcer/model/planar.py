@@ -109,6 +109,12 @@ class PlanarArm:
         self.armature2 = p.drives[1].armature_kg_m2
         self.armature3 = p.drives[2].armature_kg_m2
 
+    @property
+    def psi(self) -> float:
+        """atan2(a3, d64): the angle of the forearm vector (joint 3 to the tip) from z3
+        (rad); the links 2-3 singularity is at q3 = pi/2 - psi (mod pi)."""
+        return self._psi
+
     # -- kinematics ------------------------------------------------------------------------
     def position(self, q23) -> np.ndarray:
         """Tool-tip (px, pz) in world, eq. 3.23 (with the OCR's '- a2 cos q2' in pz read as
