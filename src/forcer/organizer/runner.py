@@ -141,7 +141,8 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
                                 source=f"{config.origin}: trajectory")
     spec = config.sensor_spec()                               # the one sensor description
     defects = JR3Defects(bias=config.sensor_bias,
-                         noise_std=config.sensor_noise_counts * spec.count_size)
+                         noise_std=config.sensor_noise_counts * spec.count_size,
+                         drift_per_min=config.sensor_drift_per_min)
     safety = SafetyLimits()
     servo_config = ServoConfig(
         clock=clock, gains=config.gains, law=config.law, force_term=config.force_term,

@@ -24,6 +24,8 @@ Schema (defaults in brackets)::
     cycle_us = 10000                  # the JR3's conversion cycle
     noise_counts = 0.0
     bias = [0, 0, 0, 0, 0, 0]         # N, N m
+    drift_per_min = [0, 0, 0, 0, 0, 0]   # the bias's thermal drift, a ramp from t = 0:
+                                      # N/min (Fx Fy Fz), N m/min (Mx My Mz)
     lowpass_Hz = 0.0                  # first-order low-pass ahead of the JR3's A/D; 0: none
     [controller]
     parameter_set = "thesis"         # a preset, or a parameter file (.toml; relative to this
@@ -147,6 +149,7 @@ class RunConfig:
     velocity_term: bool = False
     tool_face_half_width_m: float = 0.0   # plant: a flat square pad on the tool's end (0: none)
     observer_gain_per_s: float = 50.0     # the friction observer's bandwidth (1/s)
+    sensor_drift_per_min: tuple = (0.0,) * 6   # the JR3 bias's ramp (N/min, N m/min)
 
     def record(self) -> dict:
         """What config.json holds: the scenario document as it ran (file values with the
@@ -274,6 +277,8 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
     cycle = sensor.integer("cycle_us", low=100, high=100_000, default=d.sensor_cycle_us)
     noise = sensor.number("noise_counts", low=0.0, high=100.0, default=d.sensor_noise_counts)
     bias = tuple(sensor.vector("bias", 6, low=-100, high=100, default=d.sensor_bias))
+    drift = tuple(sensor.vector("drift_per_min", 6, low=-100, high=100,
+                                default=d.sensor_drift_per_min))
     lowpass = sensor.number("lowpass_Hz", low=0.0, high=10_000.0, default=d.sensor_lowpass_Hz)
     sensor.finish()
 
@@ -380,7 +385,7 @@ def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
                      start,
                      target, interpolations, set_points, csv_path, elbow, faults, t.file,
                      tuple(overrides), document, six_dof, step_W_m, velocity_term,
-                     tool_face, observer_gain)
+                     tool_face, observer_gain, sensor_drift_per_min=drift)
 
 
 def _six_dof(t: TomlTable, gains: ImpedanceGains):
