@@ -17,7 +17,8 @@ from forcer.control.impedance6 import SixDofLaw
 from forcer.coordinator import compiled
 from forcer.coordinator.reference import ReferenceCycle
 from forcer.coordinator.state import to_core
-from forcer.hardware.replay import RecordingArm, RecordingParallel, ReplayArm
+from forcer.coordinator.parallel import RecordingParallel
+from forcer.hardware.replay import RecordingArm, ReplayArm
 from forcer.organizer.runner import build, execute
 from forcer.organizer.scenario import load_run_config
 

@@ -1,5 +1,9 @@
-"""Layering rules of ARCHITECTURE.md: model/, sensing/ and control/ stay free of the simulator
-and of the hardware level."""
+"""Layering rules of ARCHITECTURE.md, enforced: each package's allowed imports (model/,
+sensing/ and control/ free of the simulator and the hardware level; the coordinator free of
+the simulated hardware and the organizer; the task level free of MuJoCo; the hardware level
+free of the coordinator and the organizer), no import circle among Forcer's modules, and no
+object reading or writing another object's private attributes. Every import counts, at
+module level or inside a function."""
 
 import ast
 from pathlib import Path
@@ -7,43 +11,162 @@ from pathlib import Path
 import forcer
 
 PACKAGE = Path(forcer.__file__).parent
-PURE_LAYERS = ["model", "sensing", "control"]
-FORBIDDEN = ("mujoco", "forcer.hardware")
+# each package (of forcer) and what it must not import (a module, or any of its submodules)
+RULES = {
+    "model": ("mujoco", "forcer.hardware"),
+    "sensing": ("mujoco", "forcer.hardware"),
+    "control": ("mujoco", "forcer.hardware"),
+    "coordinator": ("mujoco", "forcer.hardware.sim", "forcer.organizer"),
+    "task": ("mujoco", "forcer.hardware.sim"),
+    "hardware": ("forcer.coordinator", "forcer.organizer"),
+}
+
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
 def _imports(path: Path):
+    """Every module ``path`` imports (``from a import b``: a.b when that is a module)."""
     tree = ast.parse(path.read_text(), filename=str(path))
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             yield from (alias.name for alias in node.names)
         elif isinstance(node, ast.ImportFrom):
             if node.level:   # relative import: resolve against the package path
-                parts = path.relative_to(PACKAGE.parent).with_suffix("").parts[:-node.level]
-                yield ".".join(parts + ((node.module,) if node.module else ()))
-            elif node.module:
-                yield node.module
+                parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+                parts = parts[:len(parts) - node.level]
+                module = ".".join(parts + ((node.module,) if node.module else ()))
+            else:
+                module = node.module
+            for alias in node.names:
+                submodule = f"{module}.{alias.name}"
+                yield submodule if _is_module(submodule) else module
 
 
-def _offences(folder: Path):
+def _is_module(name: str) -> bool:
+    if not name.startswith("forcer."):
+        return False
+    path = PACKAGE.parent.joinpath(*name.split("."))
+    return path.with_suffix(".py").exists() or (path / "__init__.py").exists()
+
+
+def _offences(folder: Path, forbidden):
     return [(str(p.relative_to(PACKAGE)), name) for p in sorted(folder.rglob("*.py"))
             for name in _imports(p)
-            if any(name == f or name.startswith(f + ".") for f in FORBIDDEN)]
+            if any(name == f or name.startswith(f + ".") for f in forbidden)]
 
 
-def test_pure_layers_do_not_import_the_simulator_or_hardware():
-    present = [layer for layer in PURE_LAYERS if (PACKAGE / layer).exists()]
-    assert "model" in present   # the rule must always have something to check
-    assert {layer: _offences(PACKAGE / layer) for layer in present} == {l: [] for l in present}
+def test_each_package_imports_only_what_it_may():
+    assert all((PACKAGE / package).is_dir() for package in RULES)   # each rule checks something
+    offences = {package: _offences(PACKAGE / package, forbidden)
+                for package, forbidden in RULES.items()}
+    assert offences == {package: [] for package in RULES}
 
 
 def test_the_checker_catches_an_offending_import(tmp_path, monkeypatch):
     bad = PACKAGE / "model" / "_probe_offender.py"
     bad.write_text("import mujoco\nfrom ..hardware import interface\n")
     try:
-        found = {name for _, name in _offences(PACKAGE / "model")}
+        found = {name for _, name in _offences(PACKAGE / "model", RULES["model"])}
     finally:
         bad.unlink()
-    assert found == {"mujoco", "forcer.hardware"}
+    assert found == {"mujoco", "forcer.hardware.interface"}
+
+
+def _import_graph() -> dict:
+    """Each Forcer module and the Forcer modules it imports."""
+    paths = {_module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
+    return {name: sorted({i for i in _imports(path) if i in paths and i != name})
+            for name, path in paths.items()}
+
+
+def _circles(graph: dict) -> list:
+    """The strongly connected components of more than one module (Tarjan's algorithm)."""
+    index, low, stack, on_stack, found = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for v in graph:
+        if v not in index:
+            visit(v)
+    return found
+
+
+def test_there_is_no_import_circle():
+    graph = _import_graph()
+    assert "forcer.coordinator.servo" in graph and graph["forcer.coordinator.servo"]
+    assert _circles(graph) == []
+
+
+def test_the_circle_finder_finds_a_circle():
+    assert _circles({"a": ["b"], "b": ["c"], "c": ["a"], "d": ["a"]}) == [["a", "b", "c"]]
+    assert _circles({"a": ["b"], "b": []}) == []
+
+
+def _private_names() -> set:
+    """The private attribute and method names Forcer's classes define (``self._x = ...``,
+    ``def _x`` or ``_x = ...`` in a class body)."""
+    names = set()
+    for path in PACKAGE.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ClassDef):
+                for item in node.body:
+                    if isinstance(item, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                        names.add(item.name)
+                    elif isinstance(item, ast.Assign):
+                        names.update(t.id for t in item.targets if isinstance(t, ast.Name))
+                    elif isinstance(item, ast.AnnAssign) and isinstance(item.target, ast.Name):
+                        names.add(item.target.id)
+            elif (isinstance(node, ast.Attribute) and isinstance(node.ctx, ast.Store)
+                  and isinstance(node.value, ast.Name) and node.value.id == "self"):
+                names.add(node.attr)
+    return {n for n in names if n.startswith("_") and not n.endswith("__")}
+
+
+def _private_accesses(source: str, private: set) -> list:
+    """``x._name`` where ``_name`` is one of ``private`` and ``x`` is not the object itself
+    (self, cls, super())."""
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Attribute) and node.attr in private:
+            owner = node.value
+            if isinstance(owner, ast.Name) and owner.id in ("self", "cls"):
+                continue
+            if isinstance(owner, ast.Call) and getattr(owner.func, "id", None) == "super":
+                continue
+            found.append(f"{node.lineno}: {ast.unparse(node)}")
+    return found
+
+
+def test_no_object_reads_or_writes_another_objects_private_attributes():
+    private = _private_names()
+    assert {"_cycle", "_loss_reason", "_refresh_constants"} <= private
+    offences = {str(p.relative_to(PACKAGE)): _private_accesses(p.read_text(), private)
+                for p in sorted(PACKAGE.rglob("*.py"))}
+    assert {path: found for path, found in offences.items() if found} == {}
+    assert _private_accesses("servo._loss_reason = 1\nself._cycle()\n", private) == [
+        "1: servo._loss_reason"]
 
 
 def test_deliberate_errors_derive_from_forcer_error():

@@ -17,7 +17,7 @@ from forcer.control.impedance import ImpedanceCoefficients, ImpedanceGains, impe
 from forcer.coordinator.state import ParallelState
 from forcer.errors import SafetyStop
 
-__all__ = ["InProcessParallel", "ParallelProcessor", "ProcessParallel"]
+__all__ = ["InProcessParallel", "ParallelProcessor", "ProcessParallel", "RecordingParallel"]
 
 
 class ParallelProcessor(ABC):
@@ -274,3 +274,26 @@ class ProcessParallel(ParallelProcessor):
         self._shm.close()
         with suppress(FileNotFoundError):         # the worker removed it (it thought us gone)
             self._shm.unlink()
+
+
+class RecordingParallel(ParallelProcessor):
+    """``parallel`` with every answer kept: ``answers`` holds (servo tick, the 14
+    coefficients in CIMPG2VAX order, their age) for each ``coefficients`` call."""
+
+    def __init__(self, parallel: ParallelProcessor) -> None:
+        self.parallel = parallel
+        self.answers: list = []
+
+    def prime(self, servo_index: int, q23) -> None:
+        self.parallel.prime(servo_index, q23)
+
+    def post(self, servo_index: int, q23) -> None:
+        self.parallel.post(servo_index, q23)
+
+    def coefficients(self, servo_index: int):
+        coefficients, age = self.parallel.coefficients(servo_index)
+        self.answers.append((servo_index, coefficients.as_vector(), age))
+        return coefficients, age
+
+    def close(self) -> None:
+        self.parallel.close()

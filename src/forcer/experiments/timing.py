@@ -211,7 +211,8 @@ def measure_compiled_cycle(repeats: int = 7, cycles: int = 2000) -> dict:
     around the compiled cycle). ConfigError if the core is not built."""
     from forcer.backend import backend, compiled_core
     from forcer.coordinator.compiled import recorded_inputs
-    from forcer.hardware.replay import RecordingArm, RecordingParallel
+    from forcer.coordinator.parallel import RecordingParallel
+    from forcer.hardware.replay import RecordingArm
     from forcer.organizer.runner import build
     from forcer.organizer.scenario import load_run_config
 

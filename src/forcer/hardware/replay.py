@@ -5,8 +5,8 @@ changed law) can be fed exactly the inputs the first one saw.
 :class:`RecordingArm` wraps any :class:`~forcer.hardware.interface.ArmInterface` and keeps
 every encoder reading and every force read (the packet, or the SensorFault the read raised);
 :class:`ReplayArm` serves a :class:`Recording` open loop: the commands it is sent change
-nothing it returns. :class:`RecordingParallel` keeps what a Parallel processor answered
-each servo tick (the 14 coefficients and their age).
+nothing it returns. (What a Parallel processor answered is recorded by the coordinator's
+:class:`~forcer.coordinator.parallel.RecordingParallel`.)
 """
 
 from __future__ import annotations
@@ -15,11 +15,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from forcer.coordinator.parallel import ParallelProcessor
 from forcer.errors import SafetyStop, SensorFault
 from forcer.hardware.interface import ArmInterface, ArmWrapper
 
-__all__ = ["Recording", "RecordingArm", "RecordingParallel", "ReplayArm"]
+__all__ = ["Recording", "RecordingArm", "ReplayArm"]
 
 
 @dataclass
@@ -115,26 +114,3 @@ class ReplayArm(ArmInterface):
     @property
     def stopped(self) -> str | None:
         return self._stopped
-
-
-class RecordingParallel(ParallelProcessor):
-    """``parallel`` with every answer kept: ``answers`` holds (servo tick, the 14
-    coefficients in CIMPG2VAX order, their age) for each ``coefficients`` call."""
-
-    def __init__(self, parallel: ParallelProcessor) -> None:
-        self.parallel = parallel
-        self.answers: list = []
-
-    def prime(self, servo_index: int, q23) -> None:
-        self.parallel.prime(servo_index, q23)
-
-    def post(self, servo_index: int, q23) -> None:
-        self.parallel.post(servo_index, q23)
-
-    def coefficients(self, servo_index: int):
-        coefficients, age = self.parallel.coefficients(servo_index)
-        self.answers.append((servo_index, coefficients.as_vector(), age))
-        return coefficients, age
-
-    def close(self) -> None:
-        self.parallel.close()

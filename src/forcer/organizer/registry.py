@@ -564,10 +564,9 @@ def _lazy(function: str, module: str) -> Callable:
     return call
 
 
-def _press_figure(runs, out):
-    from forcer.organizer.plots import press_comparison_figure
-
-    return press_comparison_figure(runs, out)
+# the sign proof's figure, registered by module and function as the experiments are (the
+# figures module names runs through this one's run_heading: no import circle)
+_press_figure = _lazy("press_comparison_figure", "forcer.organizer.plots")
 
 
 DEFAULT_REGISTRY = Registry([
