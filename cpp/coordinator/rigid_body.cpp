@@ -2,7 +2,7 @@
 // with the argument types libpinocchio_default instantiates (a configuration as
 // Eigen::Ref<const Eigen::VectorXd>, a Jacobian as a 6 x n matrix), so the calls link to the
 // library instead of instantiating here.
-#include "rigid_body.hpp"
+#include "coordinator/rigid_body.hpp"
 
 #include <stdexcept>
 #include <string>
@@ -90,6 +90,14 @@ ToolKinematics RigidBody::kinematics(const Vec6& q) {
   k.I = Mat6(upper.triangularView<Eigen::Upper>()) +
         Mat6(upper.triangularView<Eigen::StrictlyUpper>()).transpose();
   return k;
+}
+
+void RigidBody::momentum_terms(const Vec6& q, const Vec6& qd, Mat6& I, Mat6& C) {
+  Model& m = *m_;
+  const Mat6 upper = pinocchio::crba(m.model, m.data, Configuration(q));
+  I = Mat6(upper.triangularView<Eigen::Upper>()) +
+      Mat6(upper.triangularView<Eigen::StrictlyUpper>()).transpose();
+  C = pinocchio::computeCoriolisMatrix(m.model, m.data, Configuration(q), Configuration(qd));
 }
 
 Vec6 RigidBody::subtree_gravity() const {
