@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,6 +16,15 @@ from forcer.organizer.results import load_run
 
 WIDTH = sum(c.width for c in HISTORY_CHANNELS)
 FLUSH_ROWS = 100          # 0.1 s of servo time at the plate press's 1 ms servo
+
+
+def _wait_stopped(pid: int) -> None:
+    """Until the process is stopped (state T in /proc/PID/stat): SIGSTOP takes effect when
+    the process next returns from the kernel."""
+    deadline = time.monotonic() + 10
+    while Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "T":
+        assert time.monotonic() < deadline
+        time.sleep(0.001)
 
 
 @pytest.mark.slow
@@ -40,6 +50,7 @@ def test_sigkill_at_random_moments_leaves_the_history_up_to_the_last_flush(tmp_p
             time.sleep(0.002)
         child.send_signal(signal.SIGSTOP)
         frozen_at = time.monotonic()
+        _wait_stopped(child.pid)       # a write in progress at SIGSTOP completes first
         on_disk = stream.stat().st_size // (8 * WIDTH)
         os.kill(child.pid, signal.SIGKILL)
         child.wait(timeout=30)
