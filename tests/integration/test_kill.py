@@ -15,7 +15,7 @@ from forcer.coordinator.servo import HISTORY_CHANNELS
 from forcer.organizer.results import load_run
 
 WIDTH = sum(c.width for c in HISTORY_CHANNELS)
-FLUSH_ROWS = 100          # 0.1 s of servo time at the plate press's 1 ms servo
+FLUSH_ROWS = 1000         # 1 s of servo time at the plate press's 1 ms servo
 
 
 def _wait_stopped(pid: int) -> None:
@@ -64,7 +64,7 @@ def test_sigkill_at_random_moments_leaves_the_history_up_to_the_last_flush(tmp_p
         for channel in ("q", "F_int", "current", "tip"):
             assert np.isfinite(saved.history.array(channel)).all()
         # the stream kept growing until the kill: what was lost is at most the one flush
-        # interval being filled (0.1 s of servo time, about 15-30 ms of wall time here)
+        # interval being filled (1 s of servo time, about 15-30 ms of wall time here)
         assert frozen_at - grew_at < 0.5, (trial, frozen_at - grew_at)
 
 

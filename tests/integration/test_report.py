@@ -50,17 +50,17 @@ def runs(tmp_path_factory):
     make("circle", "compliance-active", ["duration_s=0.5", "sequence=direct"])   # moving contact
     make("stationary", "stationary", ["duration_s=1"])       # calibrates and moves first
 
-    request = StopRequest()                    # Ctrl-C 0.2 s into the run
-    config = load_run_config("plate-press", ["duration_s=0.9"])
+    request = StopRequest()                    # Ctrl-C 1 s into the run (its first progress)
+    config = load_run_config("plate-press", ["duration_s=2.5"])
     folders["interrupted"] = root / "interrupted"
     built = build(config, folders["interrupted"], request,
-                  progress=lambda t: t >= 0.2 and request.request("test", 2))
+                  progress=lambda t: t >= 1.0 and request.request("test", 2))
     execute(config, built, folders["interrupted"])
 
-    config = load_run_config("plate-press", ["duration_s=0.7"])      # killed: never closed
+    config = load_run_config("plate-press", ["duration_s=3"])      # killed: never closed
     folders["killed"] = root / "killed"
     built = build(config, folders["killed"])
-    built.servo.run_impedance(built.interpolator, 250)
+    built.servo.run_impedance(built.interpolator, 2500)   # 2 s flushed
     built.servo.parallel.close()
     return folders
 
@@ -326,13 +326,13 @@ def test_a_run_that_ended_on_a_safety_stop_is_not_reproduced_and_shows_why(repor
 def test_interrupted_and_killed_runs_are_reported_as_such(report, runs):
     interrupted, killed = load_run(runs["interrupted"]), load_run(runs["killed"])
     assert interrupted.stop["kind"] == "interrupted" and not interrupted.truncated
-    assert 0.2 <= interrupted.summary["simulated_s"] < 0.5
-    assert killed.stop["kind"] == "killed" and killed.truncated and killed.history.rows == 200
+    assert 1.0 <= interrupted.summary["simulated_s"] < 1.5
+    assert killed.stop["kind"] == "killed" and killed.truncated and killed.history.rows == 2000
     page = _page(report[1])
     body = _run_section(page, run_heading(interrupted))
     assert "Forcer: interrupted" in body and "interrupted by test" in body
     body = _run_section(page, run_heading(killed))
-    assert "Forcer: interrupted" in body and "history truncated: 200 rows" in body
+    assert "Forcer: interrupted" in body and "history truncated: 2000 rows" in body
     assert "metrics (computed from the truncated history)" in body
     titles = {r.label: draw_figures(r)["xz_path.png"].axes[0].get_title().replace("\n", " ")
               for r in (interrupted, killed)}

@@ -1,7 +1,7 @@
 """History buffers (the thesis's post-test data), streamed to disk as the run goes.
 
 Each row is one servo cycle: named channels, each with a width and a unit per column. Rows go
-into a preallocated chunk; a full chunk (``rows_per_flush`` rows, 0.1 s of servo time by
+into a preallocated chunk; a full chunk (``rows_per_flush`` rows, 1 s of servo time by
 default) is appended to ``history.f64`` (raw little-endian float64 rows, append-only) and the
 chunk is reused, so memory stays flat however long the run. ``history.json`` describes the
 columns and says whether the history was closed; a run killed without warning leaves every
@@ -209,7 +209,9 @@ class History:
         if self.folder is None:
             self._memory.append(block.copy())
         else:
-            self._stream.write(np.ascontiguousarray(block, dtype="<f8").tobytes())
+            data = memoryview(np.ascontiguousarray(block, dtype="<f8")).cast("B")
+            while data:                          # an unbuffered write may take part of it
+                data = data[self._stream.write(data):]
         self._fill = self._derived_to = 0
 
     def _fill_derived(self) -> None:

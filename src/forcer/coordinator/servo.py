@@ -116,7 +116,7 @@ def _packet_words(packet) -> np.ndarray:
 FAULT_REPORT_CYCLES = 50       # servo cycles of every stage in a fault report
 
 
-def servo_history(model: Puma560, clock: Clock, folder, flush_s: float = 0.1,
+def servo_history(model: Puma560, clock: Clock, folder, flush_s: float = 1.0,
                   meta: dict | None = None) -> History:
     """The Servo processor's history: HISTORY_CHANNELS, flushed every ``flush_s`` of servo
     time, the tool tip derived from q at flush time."""
@@ -347,7 +347,7 @@ class ServoProcessor:
         history: where every cycle is logged (the logged channels of HISTORY_CHANNELS).
         stop_request: checked every cycle; a stop asked for from outside (a signal) stops the
             arm at the next cycle boundary with an :class:`~forcer.errors.Interrupted`.
-        progress: called with the simulated time (s) about every 0.1 s of it.
+        progress: called with the simulated time (s) about every 1 s of it.
         backend: "compiled" or "python" (default: as :func:`forcer.backend.backend` decides,
             from ``FORCER_BACKEND``): the cycle of the compiled core or the Python reference,
             for every law, mode and friction compensation.
@@ -376,7 +376,7 @@ class ServoProcessor:
         self.planar = model.planar(config.safety.singularity_margin_deg)
         self._clock = clock = config.clock
         self._interrupts = clock.interrupts_per_servo
-        self._progress_every = clock.servo_cycles(0.1)
+        self._progress_every = clock.servo_cycles(1.0)
         self._simplified = config.law == "simplified"
         self._loss_reason = ""
         # the last force reads: (servo tick, packet words or None, why it was not used or None)
@@ -602,9 +602,9 @@ class ServoProcessor:
         for _ in range(self._interrupts):
             hw.wait_for_interrupt()
         state.tick = tick + 1
-        self.stop_request.check()
         if self.progress is not None and (tick + 1) % self._progress_every == 0:
             self.progress(clock.time_s(tick + 1))
+        self.stop_request.check()
 
     def _note_read(self, out, packet) -> None:
         """Keep this tick's force read for the fault report, with why it was not used."""
@@ -750,9 +750,9 @@ class ServoProcessor:
                 if end == "yield":
                     counts.yields += 1
                     break
-                self.stop_request.check()
                 if self.progress is not None and state.tick % every == 0:
                     self.progress(self._clock.time_s(state.tick))
+                self.stop_request.check()
         finally:
             if self._simplified:
                 self.parallel.load_loop_state(from_core(parallel, ParallelState))
