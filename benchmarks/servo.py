@@ -47,9 +47,7 @@ def measure_admittance(repeats: int, cycles: int = 2000) -> dict:
     cycle on the compiled backend called cycle by cycle (the reads and the history in
     Python)."""
     from forcer.backend import backend, compiled_core
-    from forcer.coordinator.compiled import recorded_inputs
     from forcer.hardware.fake import KinematicArm
-    from forcer.hardware.replay import RecordingArm
     from forcer.organizer.runner import build
     from forcer.organizer.scenario import load_run_config
     from forcer.sensing import JR3Spec
@@ -71,14 +69,7 @@ def measure_admittance(repeats: int, cycles: int = 2000) -> dict:
         arm = KinematicArm(q_start, config.interrupt_us, counts * spec.count_size, spec)
         return build(config, hardware=arm, backend=backend_name)
 
-    recorded, fresh = built_on("python"), built_on("python")
-    servo = recorded.servo
-    servo.hw = RecordingArm(servo.hw, servo.q_prev)
-    servo.run_impedance(recorded.interpolator, cycles)
-    # the call read the encoders for its target, then once a cycle
-    inputs = recorded_inputs(module, servo.hw.recording, [], fresh.interpolator,
-                             servo.config.clock, cycles)
-    run = recorded_cycles(module, fresh, inputs, cycles)
+    run, (recorded, fresh) = recorded_cycles(module, built_on, cycles)
     python, seam = built_on("python"), built_on("compiled")
     try:
         return {"alone": median_us(run, repeats) / cycles,

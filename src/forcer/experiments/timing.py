@@ -173,14 +173,28 @@ def measure_six_dof_law(repeats: int = 7) -> dict:
         built.servo.history.close()
 
 
-def recorded_cycles(module, fresh, inputs: dict, cycles: int):
-    """A callable that runs recorded ``inputs`` (:func:`~forcer.coordinator.compiled.
-    recorded_inputs`) through the compiled cycle of ``fresh`` (a build of the run that was
-    recorded, not run), from its servo's state each time; SafetyStop if it stops early."""
-    from forcer.coordinator.compiled import compiled_cycle
+def recorded_cycles(module, built_on, cycles: int, parallel: bool = False):
+    """The compiled cycle alone over a recording: ``cycles`` cycles of a Python-path build
+    (``built_on("python")``) run with their arm's reads recorded (and the Parallel
+    processor's answers, ``parallel``), then a callable that runs those inputs
+    (:func:`~forcer.coordinator.compiled.recorded_inputs`) through the compiled cycle of a
+    second build of the same run, from its servo's state each time (SafetyStop if it stops
+    early); returns (the callable, the two builds, to close)."""
+    from forcer.coordinator.compiled import compiled_cycle, recorded_inputs
+    from forcer.coordinator.parallel import RecordingParallel
     from forcer.coordinator.state import State, from_core, to_core
     from forcer.errors import SafetyStop
+    from forcer.hardware.replay import RecordingArm
 
+    recorded, fresh = built_on("python"), built_on("python")
+    servo = recorded.servo
+    servo.hw = RecordingArm(servo.hw, servo.q_prev)
+    if parallel:
+        servo.parallel = RecordingParallel(servo.parallel)
+    servo.run_impedance(recorded.interpolator, cycles)
+    inputs = recorded_inputs(module, servo.hw.recording,
+                             servo.parallel.answers if parallel else [], fresh.interpolator,
+                             servo.config.clock, cycles)
     servo = fresh.servo
     cycle = compiled_cycle(module, servo.model, servo.planar)
     constants = to_core(servo.constants, module)
@@ -198,7 +212,7 @@ def recorded_cycles(module, fresh, inputs: dict, cycles: int):
                                               **arrays, tau=tau, current=current)
         if done != cycles:
             raise SafetyStop(f"the timed cycles stopped after {done} ({status})")
-    return run
+    return run, (recorded, fresh)
 
 
 def measure_compiled_cycle(repeats: int = 7, cycles: int = 2000) -> dict:
@@ -210,9 +224,6 @@ def measure_compiled_cycle(repeats: int = 7, cycles: int = 2000) -> dict:
     compiled backend (the hardware reads, the Parallel handshake and the history in Python
     around the compiled cycle). ConfigError if the core is not built."""
     from forcer.backend import backend, compiled_core
-    from forcer.coordinator.compiled import recorded_inputs
-    from forcer.coordinator.parallel import RecordingParallel
-    from forcer.hardware.replay import RecordingArm
     from forcer.organizer.runner import build
     from forcer.organizer.scenario import load_run_config
 
@@ -227,14 +238,7 @@ def measure_compiled_cycle(repeats: int = 7, cycles: int = 2000) -> dict:
         return build(config, hardware=_kinematic_arm(config), parallel=answered,
                      backend=backend_name)
 
-    recorded, fresh = built_on("python"), built_on("python")
-    servo = recorded.servo
-    servo.hw = RecordingArm(servo.hw, servo.q_prev)
-    servo.parallel = RecordingParallel(servo.parallel)
-    servo.run_impedance(recorded.interpolator, cycles)
-    inputs = recorded_inputs(module, servo.hw.recording, servo.parallel.answers,
-                             fresh.interpolator, servo.config.clock, cycles)
-    run = recorded_cycles(module, fresh, inputs, cycles)
+    run, (recorded, fresh) = recorded_cycles(module, built_on, cycles, parallel=True)
     seam = built_on("compiled")
     try:
         return {"cycle_us": median_us(run, repeats) / cycles,
@@ -252,26 +256,19 @@ def measure_compiled_six_dof_cycle(repeats: int = 7, cycles: int = 2000) -> floa
     the same KinematicArm as :func:`measure_six_dof_cycle`, from the same state each time).
     ConfigError if the core is not built."""
     from forcer.backend import backend, compiled_core
-    from forcer.coordinator.compiled import recorded_inputs
-    from forcer.hardware.replay import RecordingArm
     from forcer.organizer.runner import build
     from forcer.organizer.scenario import load_run_config
 
     backend("compiled")
     module = compiled_core()
     config = load_run_config("six-dof-press")
-    recorded = build(config, hardware=_kinematic_arm(config), backend="python")
-    fresh = build(config, hardware=_kinematic_arm(config), backend="python")
-    servo = recorded.servo
-    servo.hw = RecordingArm(servo.hw, servo.q_prev)
-    servo.run_impedance(recorded.interpolator, cycles)
-    inputs = recorded_inputs(module, servo.hw.recording, [], fresh.interpolator,
-                             servo.config.clock, cycles)
-    run = recorded_cycles(module, fresh, inputs, cycles)
+    run, builds = recorded_cycles(
+        module, lambda name: build(config, hardware=_kinematic_arm(config), backend=name),
+        cycles)
     try:
         return median_us(run, repeats) / cycles
     finally:
-        for built in (recorded, fresh):
+        for built in builds:
             built.servo.history.close()
 
 
