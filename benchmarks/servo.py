@@ -62,13 +62,14 @@ def measure_admittance(repeats: int, cycles: int = 2000) -> dict:
     config = load_run_config("six-dof-press", [
         *ADMITTANCE, f"trajectory.target_xz_m=[{x!r}, {z!r}]", "controller.deadband_N=0.5",
         "controller.deadband_Nm=0.05"])
-    spec = JR3Spec(cycle_us=config.sensor_cycle_us)
-    weight = build(config, hardware=KinematicArm(q_start, config.interrupt_us, None, spec))
+    spec = JR3Spec(cycle_us=config.sensor.cycle_us)
+    weight = build(config, hardware=KinematicArm(q_start, config.controller.interrupt_us, None,
+                                                 spec))
     counts = weight.servo.pipeline.counts_for(q_start)
     weight.servo.history.close()
 
     def built_on(backend_name):
-        arm = KinematicArm(q_start, config.interrupt_us, counts * spec.count_size, spec)
+        arm = KinematicArm(q_start, config.controller.interrupt_us, counts * spec.count_size, spec)
         return build(config, hardware=arm, backend=backend_name)
 
     recorded, fresh = built_on("python"), built_on("python")

@@ -20,6 +20,7 @@ SUBCOMMANDS = {
     "sweep": "many runs of an experiment over a grid or random draws of its keys, in parallel",
     "list": "list the experiments",
     "export": "a saved run's history as MCAP (opens in Foxglove), CSV or npz",
+    "keys": "every key of a run file and of a refuel run's task (docs/configuration.md)",
 }
 
 
@@ -73,6 +74,7 @@ def _parser() -> argparse.ArgumentParser:
     accuracy.add_argument("--study", action="store_true",
                           help="also run the defect study: which error gives the thesis's 4-6 N")
     sub.add_parser("list", help=SUBCOMMANDS["list"])
+    sub.add_parser("keys", help=SUBCOMMANDS["keys"])
     export = sub.add_parser("export", help=SUBCOMMANDS["export"])
     export.add_argument("folder", help="a run folder written by 'forcer run'")
     export.add_argument("--mcap", action="store_true",
@@ -407,8 +409,7 @@ def _list(registry) -> str:
     others = [n for n in builtin_scenarios() if n not in registry]
     if others:
         lines += ["other scenario files (forcer run NAME):"] + [f"  {n}" for n in others]
-    lines.append("or: forcer run FILE.toml (your own scenario; the keys are in "
-                 "forcer.organizer.scenario)")
+    lines.append("or: forcer run FILE.toml (your own scenario; forcer keys lists the keys)")
     return "\n".join(lines)
 
 
@@ -437,7 +438,39 @@ def _dispatch(args, registry) -> tuple[str, int]:
         return _export(args), 0
     if args.command == "sweep":
         return _sweep(args)
+    if args.command == "keys":
+        return configuration_reference(), 0
     return _list(registry), 0
+
+
+def configuration_reference() -> str:
+    """docs/configuration.md: every key of a run file and of a refuel run's ``task.`` items,
+    with unit, default and allowed values, printed from the schema."""
+    from forcer.config import keys_table
+    from forcer.experiments.refuel import RefuelKeys
+    from forcer.organizer.scenario import RunConfig
+    from forcer.task.settings import RefuelSettings
+
+    return "\n".join([
+        "# Configuration keys",
+        "",
+        "Printed from the schema by `forcer keys` (forcer.organizer.scenario.RunConfig, "
+        "forcer.task.settings.RefuelSettings); a test keeps this file in step with it.",
+        "",
+        "## A run file",
+        "",
+        "A run file is TOML; its tables are the key paths' parts (`[controller.six_dof]`). Each "
+        "key may be given with `--set key.path=value` (a TOML value; a bare word is a string). "
+        "Keys left out take their default; `-`: absent unless given.",
+        "",
+        keys_table(RunConfig),
+        "## A refuel run's task",
+        "",
+        "`forcer run refuel` and the refuel experiments take these as `--set task.<key>=value` "
+        "(docs/refuel.md describes the phases).",
+        "",
+        keys_table(RefuelKeys, "task."),
+        keys_table(RefuelSettings, "task.")])
 
 
 def main(argv: list[str] | None = None, registry=None) -> int:

@@ -173,7 +173,8 @@ def test_the_admittance_state_between_chunks_as_the_per_cycle_path(core):
     C++ loop loads the law's state at each call and stores it back, so the histories and
     the state are the per-cycle compiled path's bit for bit."""
     config = load_run_config("six-dof-press", ["duration_s=1.0", *ADMITTANCE])
-    moved_q = np.radians(config.start_q_deg) + np.radians([0.0, 0.1, -0.1, 0.0, 0.0, 0.0])
+    moved_q = (np.radians(config.trajectory.start_q_deg)
+               + np.radians([0.0, 0.1, -0.1, 0.0, 0.0, 0.0]))
     runs = []
     for chunked in (True, False):
         built = build(config, backend="compiled")

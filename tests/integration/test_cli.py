@@ -113,7 +113,7 @@ def test_sample_time_experiment_runs_three_servo_periods_and_the_six_dof_law(tmp
     assert "Fz_ripple_in_contact_N" in summary["cases"]["1ms"]
     # the six-DOF case runs its law at its documented pose, well off the wrist singularity
     six = load_run(tmp_path / "st" / "1ms six-dof")
-    assert six.config().law == "six-dof"
+    assert six.config().controller.law == "six-dof"
     assert summary["cases"]["1ms six-dof"]["q5_abs_min_deg"] > 15.0
 
 

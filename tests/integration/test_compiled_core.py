@@ -286,7 +286,8 @@ def test_the_admittance_state_between_calls_is_the_python_paths(core, recordings
     scenario, base = ADM_PRESS
 
     config = load_run_config(scenario, base)
-    moved_q = np.radians(config.start_q_deg) + np.radians([0.0, 0.1, -0.1, 0.0, 0.0, 0.0])
+    moved_q = (np.radians(config.trajectory.start_q_deg)
+               + np.radians([0.0, 0.1, -0.1, 0.0, 0.0, 0.0]))
 
     def calls(built):
         servo, interpolator = built.servo, built.interpolator

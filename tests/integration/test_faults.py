@@ -96,7 +96,7 @@ def test_a_stuck_sensor_stops_within_three_sensor_cycles(tmp_path):
     result, _, latency = _run(tmp_path, dict(kind="sensor-stuck", start_s=0.5))
     assert "sequence number" in result.stop_reason
     config = result.config
-    assert latency * config.servo_period_us / config.sensor_cycle_us <= 3
+    assert latency * config.controller.servo_period_us / config.sensor.cycle_us <= 3
 
 
 def test_a_delayed_packet_stream_is_ridden_through_on_older_samples(tmp_path):
@@ -151,8 +151,8 @@ def test_a_bias_step_moves_the_free_arm_as_the_statics_of_a_phantom_force_say(tm
     config = result.config
     Lam = Puma560.from_preset("corke-1994", payload=config.payload).planar().cartesian_inertia(
         q[after][:, 1:3].mean(0))
-    predicted = (np.eye(2) - np.diag(config.gains.M) @ np.linalg.inv(Lam)) @ b
-    Ke = config.gains.K * (x0[after] - x[after]).mean(0)
+    predicted = (np.eye(2) - np.diag(config.controller.gains.M) @ np.linalg.inv(Lam)) @ b
+    Ke = config.controller.gains.K * (x0[after] - x[after]).mean(0)
     np.testing.assert_allclose(Ke, predicted, atol=0.03 * 3.0)
 
 

@@ -26,7 +26,7 @@ def _config(start_q_deg, target_q_deg=None, extra=()):
 
 def _mass(config, q):
     six = config.six_dof
-    law = SixDofLaw(ARM, six.gains, config.force_term, six.robustness)
+    law = SixDofLaw(ARM, six.gains, config.controller.force_term, six.robustness)
     return law.cartesian_inertia(ARM.jacobian(q), ARM.inertia(q))[1]
 
 

@@ -25,8 +25,10 @@ def test_headline_number(case):
     assert contact["in_contact_fraction"] == 1.0
     assert abs(contact["relative_difference"]) <= case["prediction_rel"], contact
     if "d_m" in case:
-        planar = Puma560.from_preset(config.controller_set, payload=config.payload).planar()
-        Lam = planar.cartesian_inertia(np.deg2rad(config.start_q_deg)[1:3])
-        closed_form = -quasi_static_force(config.force_term, Lam, config.gains.M,
-                                          config.gains.K, [0.0, -case["d_m"]])[1]
+        planar = Puma560.from_preset(config.controller.parameter_set,
+                                     payload=config.payload).planar()
+        Lam = planar.cartesian_inertia(np.deg2rad(config.trajectory.start_q_deg)[1:3])
+        closed_form = -quasi_static_force(config.controller.force_term, Lam,
+                                          config.controller.gains.M,
+                                          config.controller.gains.K, [0.0, -case["d_m"]])[1]
         assert contact["normal_force_mean_N"] == pytest.approx(closed_form, rel=case["rel"])

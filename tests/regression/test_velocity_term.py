@@ -26,7 +26,7 @@ def test_the_velocity_term_removes_the_lag_of_the_simplified_law():
     config, without = _z_error_mid_path(False)
     _, with_term = _z_error_mid_path(True)
     v = -_path_speed_m_s(config)                   # the path runs down (-Z)
-    lag = config.gains.B[1] * v / config.gains.K[1]
+    lag = config.controller.gains.B[1] * v / config.controller.gains.K[1]
     assert without == pytest.approx(lag, rel=0.03)         # x0 - x = B v / K, here -5.8 mm
     assert abs(with_term) < 0.02 * abs(lag)
 

@@ -29,7 +29,7 @@ def test_target_dynamics_give_the_chapter_5_tables(wn, zeta, M, B):
                                             ("velocity-effects", 10.0, 1.15)])
 def test_shipped_chapter_5_files_give_back_their_design(name, wn, zeta):
     assert name in builtin_scenarios()
-    g = load_run_config(name).gains
+    g = load_run_config(name).controller.gains
     check = check_design(g.M, g.B, g.K, 0.014)
     np.testing.assert_allclose(check.wn_rad_s, wn, rtol=1e-4)
     np.testing.assert_allclose(check.zeta, zeta, rtol=1e-4)

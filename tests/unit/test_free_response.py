@@ -70,7 +70,7 @@ def test_six_dof_step_keys_are_refused_where_they_do_not_apply(overrides, key):
 
 def test_six_dof_step_keys_reach_the_servo_settings():
     config = load_run_config("six-dof-step", ["trajectory.rotation_step_W_deg=[6, -8, 4]"])
-    assert config.step_W_m == (0.05, 0.03, -0.04)
+    assert config.trajectory.step == (0.05, 0.03, -0.04)
     assert config.six_dof.y_step_m == 0.03
     np.testing.assert_allclose(config.six_dof.rotation_step_W_rad, np.radians([6, -8, 4]))
 

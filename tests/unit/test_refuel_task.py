@@ -1,6 +1,5 @@
-"""The refuelling task's settings and layering: the settings file's entries are checked as a
-run file's are (an unknown, missing or out-of-range entry names the file and the key path);
-bad input names the key and the allowed range; the task layer imports neither MuJoCo nor the
+"""The refuelling task's settings and layering: the settings' schema (each with its default
+within its range); bad input names the key and the allowed range; the task layer imports neither MuJoCo nor the
 hardware level. Its phases and strategies: tests/unit/test_task_phases.py."""
 
 import ast
@@ -12,17 +11,18 @@ import pytest
 
 import forcer
 from forcer import ConfigError
-from forcer.task.port import PortEstimate
+from forcer.config import describe
 from forcer.task.phases import PHASES
-from forcer.task.settings import SETTINGS_FILE, load_settings, setting_ranges
+from forcer.task.port import PortEstimate
+from forcer.task.settings import RefuelSettings, load_settings
 
 
 @pytest.mark.parametrize("key, value, words", [
     ("push_force_N", -5.0, ["task.push_force_N", "[1, 200]"]),
-    ("chunk_cycles", 2.5, ["task.chunk_cycles", "whole number"]),
+    ("chunk_cycles", 2.5, ["task.chunk_cycles", "must be an integer"]),
     ("tension_limit_N", float("nan"), ["task.tension_limit_N"]),
     ("search_offsets_m", (0.5,), ["task.search_offsets_m", "[-0.01, 0.01]"]),
-    ("chatter_steps", 0, ["task.chatter_steps", "[1, 50]"]),
+    ("chatter_steps", 0, ["task.chatter_steps", "allowed 1 to 50"]),
     ("timeouts_s.PUSH", 0.0, ["task.timeouts_s.PUSH", "[0.1, 600]"]),
     ("timeouts_s.WAIT", 1.0, ["task.timeouts_s.WAIT", "APPROACH"]),
 ])
@@ -33,67 +33,43 @@ def test_bad_settings_name_the_key_and_the_range(key, value, words):
         assert word in str(info.value)
 
 
-def test_every_setting_has_its_default_within_its_range_in_the_task_file():
-    ranges = setting_ranges()
+def test_every_setting_has_its_default_within_its_range():
     settings = load_settings()
-    assert {k for k in ranges if not k.startswith("timeouts_s.")} == {
-        f.name for f in dataclasses.fields(settings) if f.name != "timeouts_s"}
-    for key, spec in ranges.items():
-        value = (settings.timeouts_s[key.split(".")[1]] if key.startswith("timeouts_s.")
+    keys = list(describe(RefuelSettings))
+    assert len(keys) == len(dataclasses.fields(RefuelSettings)) - 1 + len(PHASES) + 1
+    for key, spec, default in keys:
+        value = (settings.timeouts_s.limit_s(key.split(".")[1]) if key.startswith("timeouts_s.")
                  else getattr(settings, key))
-        assert value == spec.default
+        assert value == default and spec.doc, key
         values = value if isinstance(value, tuple) else (value,)
         assert all(spec.low <= v <= spec.high for v in values), key
 
 
-@pytest.mark.parametrize("edit, words", [
-    (("chunk_cycles = {", "chunk_cycle = { default = 5, range = [1, 9] }\nchunk_cycles = {"),
-     ["chunk_cycle: unknown key; allowed keys here: ", "chunk_cycles"]),
-    (("chunk_cycles = {", "chunk_cycle = {"), ["chunk_cycles: missing (required)"]),
-    (("chunk_cycles = {", "chunk_cycles = { unit = 's',"), ["chunk_cycles.unit: unknown key"]),
-    (("PUSH = { default = 8.0,", "PUSH = { default = 800.0,"),
-     ["timeouts_s.PUSH.default: 800 is out of range; allowed [0.1, 600]"]),
-    (("range = [1, 1000] }", "range = [1000, 1] }"), ["chunk_cycles.range: [1000, 1] is empty"]),
-    (("[timeouts_s]\n", "[timeouts_s]\nWAIT = { default = 1.0, range = [0.1, 2.0] }\n"),
-     ["timeouts_s.WAIT: unknown key"]),
-])
-def test_the_task_file_is_checked_naming_the_file_and_the_key_path(tmp_path, edit, words):
-    text = SETTINGS_FILE.read_text()
-    assert edit[0] in text
-    path = tmp_path / "refuel-task.toml"
-    path.write_text(text.replace(edit[0], edit[1], 1))
-    with pytest.raises(ConfigError) as info:
-        load_settings(path=path)
-    assert str(info.value).startswith(f"{path}: ")
-    for word in words:
-        assert word in str(info.value)
-
-
 def test_docs_refuel_md_lists_every_setting_with_the_file_s_default_and_range():
-    """docs/refuel.md's settings tables are a copy of the task file's: every setting, its
-    default and its range as the file has them."""
+    """docs/refuel.md's settings tables are a copy of the schema's: every setting, its default
+    and its range."""
     import re
 
     text = (Path(forcer.__file__).parents[2] / "docs" / "refuel.md").read_text()
     rows = {key: (default, allowed) for key, default, allowed in re.findall(
         r"^\| `([\w.]+)` \| ([^|]+) \| ([^|]+) \|", text, re.MULTILINE)
         if not key.startswith("task.")}           # the port errors' table
-    ranges = setting_ranges()
+    ranges = {key: (spec, default) for key, spec, default in describe(RefuelSettings)}
     assert set(rows) == set(ranges)
 
     def shown(v):
         return "[" + ", ".join(f"{x:g}" for x in v) + "]" if isinstance(v, tuple) else f"{v:g}"
 
-    for key, spec in ranges.items():
+    for key, (spec, value) in ranges.items():
         default, allowed = (cell.strip() for cell in rows[key])
-        assert default == shown(spec.default), key
+        assert default == shown(value), key
         assert allowed.startswith(f"{spec.low:g} to {spec.high:g}"), key
 
 
 def test_partial_timeouts_keep_the_other_phases_defaults():
     config = load_settings({"timeouts_s.PUSH": 3.0})
-    assert config.timeouts_s["PUSH"] == 3.0 and set(config.timeouts_s) == {*PHASES, "ABORT"}
-    assert config.timeouts_s["SLIDE"] == load_settings().timeouts_s["SLIDE"]
+    assert config.timeouts_s.limit_s("PUSH") == 3.0
+    assert config.timeouts_s.limit_s("SLIDE") == load_settings().timeouts_s.limit_s("SLIDE")
 
 
 def test_overrides_are_checked_before_anything_runs():
@@ -101,7 +77,8 @@ def test_overrides_are_checked_before_anything_runs():
 
     with pytest.raises(ConfigError, match="task.elevation_error_deg"):
         refuel_setup(["task.elevation_error_deg=20"])
-    with pytest.raises(ConfigError, match="unknown task key 'task.pushforce'"):
+    with pytest.raises(ConfigError, match="task.pushforce: unknown key; allowed keys here: "
+                                          ".*push_force_N"):
         refuel_setup(["task.pushforce=3"])
 
 
@@ -121,13 +98,13 @@ def test_port_estimate_directions():
 
 
 def test_the_true_port_takes_the_pose_errors_and_the_estimate_stays_nominal():
-    from forcer.hardware.sim.scenes import Scene, port_geometry
     from forcer.experiments.refuel import refuel_setup
+    from forcer.hardware.sim.scenes import Scene, port_geometry
 
     config, _, port, nominal, *_ = refuel_setup(
         ["task.law=six-dof", "task.azimuth_error_deg=3", "task.port_dy_m=0.01",
          "task.elevation_error_deg=-2"])
-    true = port_geometry(Scene.make(config.scene, **config.scene_params).params)
+    true = port_geometry(Scene.make(config.plant.scene.name, **config.plant.scene.params).params)
     # the mock-up turned about the vertical through its mouth, and moved 10 mm across
     assert true["mouth"][1] == pytest.approx(port.mouth[1] + 0.01)
     assert np.degrees(np.arctan2(-true["u"][1], -true["u"][0])) == pytest.approx(3.0)
@@ -161,8 +138,8 @@ def test_elevation_table_draws_depend_on_the_seed_and_trial_only():
         from forcer.experiments.refuel import validate_elevation
 
         validate_elevation(["trials=0"])
-    with pytest.raises(ConfigError, match=r"task.port_dy_m = 0.5 is not allowed; allowed: "
-                                          r"a number in \[-0.02, 0.02\]"):
+    with pytest.raises(ConfigError, match=r"--set task.port_dy_m=0.5: task.port_dy_m: 0.5 is out "
+                                          r"of range; allowed \[-0.02, 0.02\]"):
         from forcer.experiments.refuel import refuel_setup
 
         refuel_setup(["task.port_dy_m=0.5"])

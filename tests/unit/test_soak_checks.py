@@ -23,13 +23,14 @@ class MadeUpHistory:
 def ideal(config):
     """The history the soak scenario should give: time from the tick, the index stepping every
     interpolations + 1 cycles, x0 starting each set point on it, K d in the plate, 0 above."""
-    table = load_set_points_csv(config.csv).positions_xz
-    per = config.interpolations + 1
+    table = load_set_points_csv(config.trajectory.csv).positions_xz
+    per = config.trajectory.interpolations + 1
     ticks = np.arange(len(table) * per)
     F = np.zeros((len(ticks), 6))
     pressing = table[ticks // per, 1] < table[0, 1]
-    F[pressing, 2] = -config.gains.K[1] * PRESS_M
-    return {"t": ticks * config.servo_period_us * 1e-6, "set_point": (ticks // per).astype(float),
+    F[pressing, 2] = -config.controller.gains.K[1] * PRESS_M
+    return {"t": ticks * config.controller.servo_period_us * 1e-6,
+            "set_point": (ticks // per).astype(float),
             "x0": np.repeat(table, per, axis=0), "F_int": F}
 
 

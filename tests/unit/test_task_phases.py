@@ -43,7 +43,7 @@ def test_the_guards_hand_on_from_approach_to_retract_in_order():
     for phase, following in zip(PHASES, (*PHASES[1:], DONE)):
         assert handed_on[phase] == {following}
     assert handed_on[ABORT] == {DONE}
-    assert set(load_settings().timeouts_s) == set(PHASE_TABLE)
+    assert {f.name for f in dataclasses.fields(load_settings().timeouts_s)} == set(PHASE_TABLE)
 
 
 def test_the_strategy_is_the_arm_law_s_chosen_once():
@@ -75,7 +75,7 @@ def test_each_phase_s_time_counts_from_its_start():
     for before, after in zip(result.timeline, result.timeline[1:]):
         assert after["start_s"] == before["end_s"]
     limits = load_settings().timeouts_s
-    assert all(e["end_s"] - e["start_s"] <= limits[e["phase"]] for e in result.timeline)
+    assert all(e["end_s"] - e["start_s"] <= limits.limit_s(e["phase"]) for e in result.timeline)
 
 
 # -- APPROACH -----------------------------------------------------------------------------

@@ -76,8 +76,8 @@ def sample_time(out: Path, overrides, progress=None) -> dict:
         summary["cases"][label].update(q5_abs_min_deg=float(q5.min()),
                                        stopped=result.stop_reason)
         drop_history(out / label)
-        table.add(label, config.law, f"{config.servo_period_us / 1000:g} ms",
-                  f"{config.sensor_cycle_us / 1000:g} ms", float(np.abs(F[:, 2]).max()),
+        table.add(label, config.controller.law, f"{config.controller.servo_period_us / 1000:g} ms",
+                  f"{config.sensor.cycle_us / 1000:g} ms", float(np.abs(F[:, 2]).max()),
                   round(sd, 2), f"{q5.min():.1f} / {q5.max():.1f}", result.stop_reason or "no")
         if result.stop is not None and result.stop.kind == "interrupted":
             return write_experiment(out, summary, [table], stop=result.stop)

@@ -80,7 +80,7 @@ class Check:
 
 
 def _rows_per_set_point(config: RunConfig) -> int:
-    return config.interpolations + 1
+    return config.trajectory.interpolations + 1
 
 
 def hold_forces(config: RunConfig, history, row: int) -> np.ndarray:
@@ -120,7 +120,7 @@ def drift_checks(config: RunConfig, history) -> list[Check]:
     expected_index = np.minimum(ticks // per, n_set_points - 1)
     wrong = np.flatnonzero(index != expected_index)
     # x0 on the first cycle of every set point is that set point, exactly
-    table = load_set_points_csv(config.csv).positions_xz
+    table = load_set_points_csv(config.trajectory.csv).positions_xz
     starts = history.array("x0", slice(0, None, per))
     x0_ok = starts.shape == table.shape and bool(np.array_equal(starts, table))
     checks.append(Check(
@@ -145,5 +145,5 @@ def drift_checks(config: RunConfig, history) -> list[Check]:
         "press force", bool(first_last <= FORCE_TOLERANCE_N),
         f"{len(forces)} presses; first {forces[0]:.6f} N, last {forces[-1]:.6f} N, difference "
         f"{first_last:.4f} N (allowed {FORCE_TOLERANCE_N:.4f} N, the JR3's resolution); spread "
-        f"over all {spread:.4f} N; K d = {config.gains.K[1] * PRESS_M:.3f} N"))
+        f"over all {spread:.4f} N; K d = {config.controller.gains.K[1] * PRESS_M:.3f} N"))
     return checks

@@ -79,7 +79,8 @@ def _kinematic_arm(config) -> KinematicArm:
     """The timed arm: still at the scenario's start pose, its sensor under a fixed load."""
     spec = config.sensor_spec()
     wrench = np.array([10, -20, -300, 5, 2, 1]) * spec.count_size
-    return KinematicArm(np.deg2rad(config.start_q_deg), config.interrupt_us, wrench, spec)
+    return KinematicArm(np.deg2rad(config.trajectory.start_q_deg), config.controller.interrupt_us,
+                        wrench, spec)
 
 
 def measure_servo_timing(repeats: int = 7, cycles: int = 2000, progress=None) -> dict:
@@ -91,16 +92,16 @@ def measure_servo_timing(repeats: int = 7, cycles: int = 2000, progress=None) ->
     from forcer.organizer.scenario import load_run_config
 
     config = load_run_config("plate-press")
-    start_q = np.deg2rad(config.start_q_deg)
+    start_q = np.deg2rad(config.trajectory.start_q_deg)
     arm = _kinematic_arm(config)
     model = config.controller_model()
-    answered = _AnsweredParallel(InProcessParallel(model.planar(), config.gains,
-                                                   config.force_term, config.model))
+    c = config.controller
+    answered = _AnsweredParallel(InProcessParallel(model.planar(), c.gains, c.force_term, c.model))
     built = build(config, hardware=arm, parallel=answered, backend="python")
     servo, interpolator = built.servo, built.interpolator
     packet = arm.read_force_packet()
     servo.parallel.prime(0, start_q[1:3])
-    model, planar, gains = servo.model, servo.planar, config.gains
+    model, planar, gains = servo.model, servo.planar, config.controller.gains
     q23, qd23 = start_q[1:3], np.array([0.01, -0.02])
     c = impedance_coefficients(planar, q23, gains)
     x, F = planar.position(q23), np.array([1.0, -5.0])
@@ -127,7 +128,7 @@ def measure_servo_timing(repeats: int = 7, cycles: int = 2000, progress=None) ->
     rows["overhead"] = max(rows["total"] - rows["basic law"] - rows["interpolation"]
                            - rows["force calculations"], 0.0)
     sim = SimulatedArm.build(plant_set="thesis", friction="none", q0=start_q,
-                             scene=Scene.make(config.scene, **config.scene_params))
+                             scene=Scene.make(config.plant.scene.name, **config.plant.scene.params))
     servo.history.close()
     extra = {"coefficient_update_us": lambda: impedance_coefficients(planar, q23, gains),
              "full_law_us": lambda: full_law_torque(planar, q23, qd23, gains, x0, np.zeros(2), F),
@@ -158,7 +159,7 @@ def measure_six_dof_law(repeats: int = 7) -> dict:
     built = build(config, hardware=_kinematic_arm(config), backend="python")
     try:
         servo = built.servo
-        q = np.deg2rad(config.start_q_deg)
+        q = np.deg2rad(config.trajectory.start_q_deg)
         qd = np.array([0.01, -0.02, 0.03, 0.01, -0.01, 0.02])
         p0, R0 = np.array([0.67, 0.0, -0.82]), np.eye(3)
         v0, F = np.zeros(6), np.array([1.0, -2.0, 15.0, 0.1, 0.2, 0.0])
@@ -222,8 +223,9 @@ def measure_compiled_cycle(repeats: int = 7, cycles: int = 2000) -> dict:
     model = config.controller_model()
 
     def built_on(backend_name):
-        answered = _AnsweredParallel(InProcessParallel(model.planar(), config.gains,
-                                                       config.force_term, config.model))
+        c = config.controller
+        answered = _AnsweredParallel(InProcessParallel(model.planar(), c.gains, c.force_term,
+                                                       c.model))
         return build(config, hardware=_kinematic_arm(config), parallel=answered,
                      backend=backend_name)
 

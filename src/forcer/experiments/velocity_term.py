@@ -53,7 +53,7 @@ def velocity_term(out: Path, overrides, progress=None) -> dict:
         done_s += result.summary["simulated_s"]
         s = result.summary
         speed_m_s = _path_speed_m_s(config)
-        lag_mm = 1000 * config.gains.B[1] * speed_m_s / config.gains.K[1]
+        lag_mm = 1000 * config.controller.gains.B[1] * speed_m_s / config.controller.gains.K[1]
         case = {"speed": speed, "plant": plant, "velocity_term": term, "folder": folder.name,
                 "tracking_x_rms_m": s.get("tracking_x_rms_m"),
                 "tracking_z_rms_m": s.get("tracking_z_rms_m"),
@@ -78,7 +78,8 @@ def _path_speed_m_s(config) -> float:
     """The linear test's set-point speed: its length over the set points' time."""
     from forcer.control.trajectory import LINEAR_Z_END_M, LINEAR_Z_START_M
 
-    seconds = (config.set_points - 1) * (config.interpolations + 1) * config.clock().servo_period_s
+    tr = config.trajectory
+    seconds = (tr.set_points - 1) * (tr.interpolations + 1) * config.clock().servo_period_s
     return abs(LINEAR_Z_START_M - LINEAR_Z_END_M) / seconds
 
 

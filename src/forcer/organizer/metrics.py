@@ -277,7 +277,7 @@ def headline_keys(run, summary: dict) -> list[str]:
         elif comparison_applies("steady press", config):
             keys = _STEADY_PRESS + (_FLAT_MOMENT if comparison_applies("flat moment", config)
                                     else ())
-        elif config.scene != "free-space":
+        elif config.plant.scene.name != "free-space":
             keys = _MOVING_CONTACT
         else:
             keys = _FREE_SPACE

@@ -89,7 +89,7 @@ def _deadband(run: LoadedRun):
     if run.summary is not None:
         band = run.summary.get("controller", {}).get("deadband")
     else:
-        band = run.config().deadband
+        band = run.config().controller.deadband
     return tuple(band) if band and any(b > 0 for b in band) else None
 
 

@@ -347,7 +347,7 @@ def _caption(run: LoadedRun, heading: str, png: Path) -> str:
     if run.record is not None and png.name in ("xz_path.png", "xz_time.png"):
         surface = contact_surface(run.config())
         if surface is not None:
-            what += f"; {surface_label(surface)} ({run.config().scene})"
+            what += f"; {surface_label(surface)} ({run.config().plant.scene.name})"
     band = (run.summary or {}).get("controller", {}).get("deadband")
     if png.name == "force_time.png" and band and any(band):
         what += f"; deadband ±{band[0]:g} N, ±{band[1]:g} N m"

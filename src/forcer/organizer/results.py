@@ -247,19 +247,19 @@ def contact_surface(config) -> tuple[np.ndarray, float] | None:
     """(outward normal in world, height along it) of the scene's contact surface, or None in
     free space. The platform scenes are horizontal: normal +z, at ``height_m``; the flat face
     has its own normal n, at n . centre."""
-    if config.scene == "free-space":
+    if config.plant.scene.name == "free-space":
         return None
-    if config.scene == "flat-face":
+    if config.plant.scene.name == "flat-face":
         from forcer.hardware.sim.scenes import Scene, face_frame
 
-        p = Scene.make(config.scene, **config.scene_params).params
+        p = Scene.make(config.plant.scene.name, **config.plant.scene.params).params
         normal = face_frame(p)[:, 2]
         return normal, float(normal @ [p.centre_x_m, p.centre_y_m, p.centre_z_m])
-    height = config.scene_params.get("height_m")
+    height = config.plant.scene.params.get("height_m")
     if height is None:
         from forcer.hardware.sim.scenes import Scene
 
-        height = getattr(Scene.make(config.scene).params, "height_m", None)
+        height = getattr(Scene.make(config.plant.scene.name).params, "height_m", None)
     if height is None:
         return None
     return np.array([0.0, 0.0, 1.0]), float(height)
@@ -292,17 +292,17 @@ def comparison_applies(comparison: str, config, summary: dict | None = None) -> 
         raise ResultsError(f"no comparison {comparison!r}; comparisons: {', '.join(COMPARISONS)}")
     if summary is not None and (not summary.get("contact") or summary.get("stop") is not None):
         return False
-    press = (config.scene != "free-space" and config.trajectory in ("hold", "step")
-             and config.force_term in CLOSED_FORMS)
+    press = (config.plant.scene.name != "free-space" and config.trajectory.kind in ("hold", "step")
+             and config.controller.force_term in CLOSED_FORMS)
     if comparison == "steady press":
         return press
-    return press and config.law == "six-dof" and config.tool_face_half_width_m > 0
+    return press and config.controller.law == "six-dof" and config.plant.tool_face_half_width_m > 0
 
 
 def _tool_xz(config, history, rows: slice) -> np.ndarray:
     """The tool's (x, z) as the law saw it: the 2-DOF kinematics, or under the six-dof law
     the six-joint tool tip (x0 minus the logged pose error)."""
-    if config.law == "six-dof":
+    if config.controller.law == "six-dof":
         return history.array("x0", rows) - history.array("pose_error_W", rows)[:, [0, 2]]
     return history.array("x_2dof", rows)
 
@@ -311,7 +311,7 @@ def summarize(config, history, stop, wall_s: float) -> dict:
     """Named metrics with units over the impedance phase. ``history`` is anything with
     ``array(name)`` (a live History or a RunHistory); ``stop`` a
     :class:`~forcer.coordinator.sequence.Stop` or None."""
-    servo_s = config.clock().servo_period_s
+    servo_s, c = config.clock().servo_period_s, config.controller
     metrics = {
         "name": config.name, "label": config.label, "kind": "scenario",
         "stopped": stop.reason if stop is not None else None,
@@ -319,13 +319,12 @@ def summarize(config, history, stop, wall_s: float) -> dict:
         "simulated_s": history.rows * servo_s,       # row k is servo tick k
         "timing": {"wall_s": wall_s},      # the only field that differs between equal runs
         "overrides": list(config.overrides),
-        "controller": {"parameter_set": config.controller_set, "law": config.law,
-                       "force_term": config.force_term,
-                       "K_N_per_m": config.gains.K.tolist(), "B_N_s_per_m": config.gains.B.tolist(),
-                       "M_kg": config.gains.M.tolist(), "servo_period_us": config.servo_period_us,
-                       "deadband": list(config.deadband) if config.deadband else None},
-        "plant": {"parameter_set": config.plant_set, "friction": config.plant_friction,
-                  "scene": config.scene},
+        "controller": {"parameter_set": c.parameter_set, "law": c.law, "force_term": c.force_term,
+                       "K_N_per_m": c.gains.K.tolist(), "B_N_s_per_m": c.gains.B.tolist(),
+                       "M_kg": c.gains.M.tolist(), "servo_period_us": c.servo_period_us,
+                       "deadband": list(c.deadband) if c.deadband else None},
+        "plant": {"parameter_set": config.plant.parameter_set, "friction": config.plant.friction,
+                  "scene": config.plant.scene.name},
         "payload": config.payload,
     }
     impedance = impedance_rows(history)
@@ -348,7 +347,7 @@ def summarize(config, history, stop, wall_s: float) -> dict:
                  _tool_xz(config, history, part), horizontal)
     metrics.update(sums.metrics())
     if surface is None:
-        if config.law == "six-dof" and config.trajectory == "step":
+        if config.controller.law == "six-dof" and config.trajectory.kind == "step":
             metrics["step"] = step_response(config, history, impedance)
         return metrics
     window = min(rows - first, config.clock().servo_cycles(STEADY_WINDOW_S))
@@ -476,27 +475,30 @@ def steady_contact(config, F_window, error_window, q, normal, window_s: float,
         "normal_force_sd_N": float(press.std()),
         "predicted_normal_force_N": None, "prediction": None, "relative_difference": None,
     }
-    if config.force_term not in CLOSED_FORMS:
+    if config.controller.force_term not in CLOSED_FORMS:
         return result
     arm = config.controller_model()
-    if config.law == "six-dof":
+    if config.controller.law == "six-dof":
         from forcer.control.impedance6 import SixDofLaw, quasi_static_wrench
 
-        law = SixDofLaw(arm, config.six_dof.gains, config.force_term, config.six_dof.robustness)
+        law = SixDofLaw(arm, config.six_dof.gains, config.controller.force_term,
+                        config.six_dof.robustness)
         Lam = law.cartesian_inertia(arm.jacobian(q), arm.inertia(q))[0]
         K_W, _, Minv_W = config.six_dof.gains.in_world(arm.fkine(q)[:3, :3])
-        F = quasi_static_wrench(config.force_term, Lam, Minv_W, K_W, pose_error_W)
+        F = quasi_static_wrench(config.controller.force_term, Lam, Minv_W, K_W, pose_error_W)
         predicted = -float(F[:3] @ normal)
         if q_start is not None:
             result["moment"] = _steady_moment(config, arm, F_window, F, Lam, Minv_W, K_W,
                                               normal, q_start)
     else:
         Lam = arm.planar().cartesian_inertia(q[1:3])
-        F_xz = quasi_static_force(config.force_term, Lam, config.gains.M, config.gains.K,
+        F_xz = quasi_static_force(config.controller.force_term, Lam, config.controller.gains.M,
+                                  config.controller.gains.K,
                                   error_window.mean(axis=0))
         predicted = -float(np.array([F_xz[0], 0.0, F_xz[1]]) @ normal)
     result.update(predicted_normal_force_N=predicted,
-                  prediction=f"{config.force_term}: {CLOSED_FORMS[config.force_term]}",
+                  prediction=f"{config.controller.force_term}: "
+                             f"{CLOSED_FORMS[config.controller.force_term]}",
                   relative_difference=(float((press.mean() - predicted) / abs(predicted))
                                        if abs(predicted) > 1e-9 else None))
     return result

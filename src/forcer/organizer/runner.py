@@ -71,30 +71,33 @@ class BuiltRun:
 
 def _table(config: RunConfig, model, planar, start_q, thesis_limit: bool) -> SetPointTable:
     # the tool tip at the start: the 2-DOF kinematics, or the six joints' for the six-dof law
-    start = (model.fkine(start_q)[[0, 2], 3] if config.law == "six-dof"
+    start = (model.fkine(start_q)[[0, 2], 3] if config.controller.law == "six-dof"
              else planar.position(start_q[1:3]))
-    target = np.array(config.target_xz_m) if config.target_xz_m is not None else start
-    if config.step_W_m is not None:             # the six-dof step: from the start pose
-        target = start + np.array(config.step_W_m)[[0, 2]]
-    if config.trajectory == "hold":
+    target_xz = config.trajectory.target_xz_m
+    target = np.array(target_xz) if target_xz is not None else start
+    if config.trajectory.step is not None:             # the six-dof step: from the start pose
+        target = start + np.array(config.trajectory.step)[[0, 2]]
+    if config.trajectory.kind == "hold":
         return SetPointTable([start, target])
-    if config.trajectory == "step":
+    if config.trajectory.kind == "step":
         return SetPointTable([target])
-    if config.trajectory == "linear":
-        return SetPointTable(paths.linear_path_xz(config.set_points), thesis_limit=thesis_limit)
-    if config.trajectory == "csv":
-        return paths.load_set_points_csv(config.csv, thesis_limit=thesis_limit)
-    return SetPointTable(paths.circle_path_xz(config.set_points), thesis_limit=thesis_limit)
+    if config.trajectory.kind == "linear":
+        return SetPointTable(paths.linear_path_xz(config.trajectory.set_points),
+                             thesis_limit=thesis_limit)
+    if config.trajectory.kind == "csv":
+        return paths.load_set_points_csv(config.trajectory.csv, thesis_limit=thesis_limit)
+    return SetPointTable(paths.circle_path_xz(config.trajectory.set_points),
+                         thesis_limit=thesis_limit)
 
 
 def plant_of(config: RunConfig):
     """The MuJoCo plant a run of ``config`` simulates (parameter set, payload, scene as it
     ran, friction, physics step, tool face), without the rest of the hardware: to replay or
     re-check a saved run (``load_run(folder).config()``)."""
-    return MujocoPlant.from_names(config.plant_set, config.payload,
-                                  Scene.make(config.scene, **config.scene_params),
-                                  config.plant_friction, config.plant_timestep_us,
-                                  config.tool_face_half_width_m)
+    return MujocoPlant.from_names(config.plant.parameter_set, config.payload,
+                                  Scene.make(config.plant.scene.name, **config.plant.scene.params),
+                                  config.plant.friction, config.plant.timestep_us,
+                                  config.plant.tool_face_half_width_m)
 
 
 def build(config: RunConfig, out_dir: str | Path | None = None,
@@ -122,57 +125,64 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
         j = int(np.argmax((start_q < model.joint_limits_rad[:, 0])
                           | (start_q > model.joint_limits_rad[:, 1])))
         raise ConfigError(f"{config.origin}: trajectory.start_q_deg: joint {j + 1} at "
-                          f"{config.start_q_deg[j]:g} deg is outside the joint ranges; allowed "
+                          f"{config.trajectory.start_q_deg[j]:g} deg is outside the joint ranges; "
+                          "allowed "
                           f"for it: {low[j]:g} to {high[j]:g} deg")
     _check_sampled_design(config)
-    seconds_per_set_point = (config.interpolations + 1) * clock.servo_period_s
+    seconds_per_set_point = (config.trajectory.interpolations + 1) * clock.servo_period_s
     # the commanded velocity v0 of a path (the full and six-DOF laws use it, the simplified
     # law with velocity_term); a hold or a step commands none
     table = _table(config, model, planar, start_q, clock.is_thesis_hardware)
-    if config.trajectory in ("linear", "circular", "csv"):
+    if config.trajectory.kind in ("linear", "circular", "csv"):
         table = paths.with_path_velocities(table, seconds_per_set_point)
-    if config.law == "six-dof":
+    if config.controller.law == "six-dof":
         # the links 2-3 inverse kinematics assume the wrist at zero, which the six-dof law does
         # not keep: its set points are checked for speed only (reach: its own stops)
         angles = np.zeros((0, 2))
     else:
-        angles = paths.validate_table(table, planar, model.joint_limits_rad, config.elbow,
+        angles = paths.validate_table(table, planar, model.joint_limits_rad,
+                                      config.trajectory.elbow,
                                       source=f"{config.origin}: trajectory")
     paths.check_set_point_rates(table, angles, seconds_per_set_point,
                                 source=f"{config.origin}: trajectory")
     spec = config.sensor_spec()                               # the one sensor description
-    defects = JR3Defects(bias=config.sensor_bias,
-                         noise_std=config.sensor_noise_counts * spec.count_size,
-                         drift_per_min=config.sensor_drift_per_min)
+    defects = JR3Defects(bias=config.sensor.bias,
+                         noise_std=config.sensor.noise_counts * spec.count_size,
+                         drift_per_min=config.sensor.drift_per_min)
     safety = SafetyLimits()
     servo_config = ServoConfig(
-        clock=clock, gains=config.gains, law=config.law, force_term=config.force_term,
-        joint_pd=JointPD.from_design(config.wrist_wn_rad_s, config.wrist_zeta),
-        friction_compensation=config.friction_compensation,
-        observer_gain_per_s=config.observer_gain_per_s,
-        velocity_filter_Hz=config.velocity_filter_Hz, safety=safety, six_dof=config.six_dof,
-        velocity_term=config.velocity_term)
-    pipeline = ForcePipeline.thesis(model, spec=spec, deadband=config.deadband,
+        clock=clock, gains=config.controller.gains, law=config.controller.law,
+        force_term=config.controller.force_term,
+        joint_pd=JointPD.from_design(config.controller.wrist_wn_rad_s,
+                                     config.controller.wrist_zeta),
+        friction_compensation=config.controller.friction_compensation,
+        observer_gain_per_s=config.controller.observer_gain_per_s,
+        velocity_filter_Hz=config.controller.velocity_filter_Hz or None, safety=safety,
+        six_dof=config.six_dof,
+        velocity_term=config.controller.velocity_term)
+    pipeline = ForcePipeline.thesis(model, spec=spec, deadband=config.controller.deadband,
                                     limit_factors=np.full(6, safety.over_force_fraction))
     if hardware is None:
         hardware = SimulatedArm.build(
-            plant_set=config.plant_set, payload=config.payload,
-            scene=Scene.make(config.scene, **config.scene_params),
-            friction=config.plant_friction,
+            plant_set=config.plant.parameter_set, payload=config.payload,
+            scene=Scene.make(config.plant.scene.name, **config.plant.scene.params),
+            friction=config.plant.friction,
             q0=sequence.ready_q_rad if sequence.calibrate else start_q,
-            timestep_us=config.plant_timestep_us, sensor_spec=spec, sensor_defects=defects,
-            tool_face_half_width_m=config.tool_face_half_width_m,
-            seed=config.seed, interrupt_period_us=config.interrupt_us,
-            encoder_offsets_rad=np.deg2rad(config.encoder_offsets_deg))
+            timestep_us=config.plant.timestep_us, sensor_spec=spec, sensor_defects=defects,
+            tool_face_half_width_m=config.plant.tool_face_half_width_m,
+            seed=config.seed, interrupt_period_us=config.controller.interrupt_us,
+            encoder_offsets_rad=np.deg2rad(config.plant.encoder_offsets_deg))
         _check_start_clear(config, hardware)
-    if parallel is None and config.parallel_mode == "process":
-        parallel = ProcessParallel(model, config.gains, config.force_term, config.model)
+    if parallel is None and config.controller.parallel_mode == "process":
+        parallel = ProcessParallel(model, config.controller.gains, config.controller.force_term,
+                                   config.controller.model)
     elif parallel is None:
-        parallel = InProcessParallel(planar, config.gains, config.force_term, config.model)
+        parallel = InProcessParallel(planar, config.controller.gains, config.controller.force_term,
+                                     config.controller.model)
     if config.faults:             # injected between the coordinator and the healthy devices
         hardware = FaultyArm(hardware, config.faults, seed=config.seed)
         parallel = FaultyParallel(parallel, config.faults, lambda: hardware.time_us,
-                                  config.parallel_servo_periods)
+                                  config.controller.parallel_servo_periods)
     out = Path(out_dir) if out_dir is not None else None
     if out is not None:
         prepare_out_dir(out, overwrite)
@@ -180,7 +190,7 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
     history = servo_history(model, clock, out, meta={"name": config.name})
     servo = ServoProcessor(hardware, model, pipeline, parallel, servo_config, history,
                            stop_request, progress, backend)
-    return BuiltRun(servo, Interpolator(table, config.interpolations), sequence)
+    return BuiltRun(servo, Interpolator(table, config.trajectory.interpolations), sequence)
 
 
 def _check_sampled_design(config: RunConfig) -> None:
@@ -189,16 +199,16 @@ def _check_sampled_design(config: RunConfig) -> None:
     config allows it (``controller.allow_unstable_design``)."""
     from forcer.control.design import check_design
 
-    gains, axes = config.gains, ("x", "z")
+    gains, axes = config.controller.gains, ("x", "z")
     if config.six_dof is not None:             # every axis of the six-DOF law
         from forcer.control.impedance6 import AXES
 
         gains, axes = config.six_dof.gains, AXES
     design = check_design(gains.M, gains.B, gains.K, config.clock().servo_period_s, axes=axes)
-    if design.warnings and not config.allow_unstable_design:
+    if design.warnings and not config.controller.allow_unstable_design:
         raise ConfigError(f"{config.origin}: controller: M = {gains.M.tolist()} kg, "
                           f"B = {gains.B.tolist()} N s/m, K = {gains.K.tolist()} "
-                          f"N/m at a {config.servo_period_us} us servo: "
+                          f"N/m at a {config.controller.servo_period_us} us servo: "
                           f"{'; '.join(design.warnings)}; set "
                           "controller.allow_unstable_design = true to run it anyway")
 
@@ -219,7 +229,7 @@ def _check_start_clear(config: RunConfig, hardware: SimulatedArm) -> None:
 
 def run_sequence_of(config: RunConfig) -> RunSequence:
     """The coordinator's sequence for a config."""
-    return RunSequence(np.deg2rad(config.start_q_deg), config.duration_s,
+    return RunSequence(np.deg2rad(config.trajectory.start_q_deg), config.duration_s,
                        calibrate=config.sequence == "thesis")
 
 

@@ -1,179 +1,452 @@
-"""Run configurations: one validated schema, read from TOML, every key checked (unknown keys,
-wrong types and out-of-range values are refused with the file, the key path and what is
-allowed). ``--set key.path=value`` style overrides go through :func:`apply_overrides`.
+"""Run configurations: the run file's schema as nested sections (:class:`RunConfig` and its
+sections mirror the TOML's tables), each key with its unit, default and allowed values, read
+by :func:`forcer.config.load_section` (unknown keys, wrong types and out-of-range values are
+refused with the file, the key path and what is allowed). ``--set key.path=value`` items are
+applied to the file's values first (:func:`forcer.config.apply_overrides`).
 
-Schema (defaults in brackets)::
-
-    name = "..."                      # required
-    duration_s = 5.0                  # impedance phase length, (0, 3600]
-    seed = 0
-    sequence = "direct"               # "direct": start at the start pose; "thesis": power on at
-                                      # the ready pose, calibrate there, move to the start pose
-    payload = "thesis"                # transducer + tool, on the plant and in the controller's
-                                      # model: a preset or a payload .toml file
-    [plant]
-    parameter_set = "corke-1994"      # the plant's set, independent of the controller's
-    friction = "stiction"             # none | coulomb-viscous | stiction
-    timestep_us = 1000
-    encoder_offsets_deg = [0, 0, 0, 0, 0, 0]
-    tool_face_half_width_m = 0.0      # 0, or a flat square pad on the tool's end, 0.005-0.1 m
-                                      # half width (forcer.hardware.sim.mjcf.payload_xml)
-    [plant.scene]
-    name = "free-space"               # and that scene's parameters (see forcer.hardware.sim.scenes)
-    [sensor]
-    cycle_us = 10000                  # the JR3's conversion cycle
-    noise_counts = 0.0
-    bias = [0, 0, 0, 0, 0, 0]         # N, N m
-    drift_per_min = [0, 0, 0, 0, 0, 0]   # the bias's thermal drift, a ramp from t = 0:
-                                      # N/min (Fx Fy Fz), N m/min (Mx My Mz)
-    lowpass_Hz = 0.0                  # first-order low-pass ahead of the JR3's A/D; 0: none
-    [controller]
-    parameter_set = "thesis"         # a preset, or a parameter file (.toml; relative to this
-                                      # file), e.g. the identified set of forcer run friction-id
-    law = "simplified"                # simplified (eq. 3.21) | full (eq. 3.20) | six-dof (eq.
-                                      # 3.20 on all six joints, forcer.control.impedance6)
-    force_term = "hogan"              # hogan | thesis | positive | passive (six-dof: | stiffness)
-    model = "exact"                   # exact | thesis (printed eq. 3.32-3.35)
-    K_N_per_m = 300.0
-    M_kg = ... and B_N_s_per_m = ...  # or wn_rad_s and zeta
-    interrupt_us = 7000               # the arm's interrupt
-    servo_period_us = 14000           # a multiple of the interrupt
-    parallel_servo_periods = 1
-    parallel_mode = "in-process"      # in-process | process (an OS process, shared memory)
-    wrist_wn_rad_s = 15.0             # PD of joints 1, 4, 5, 6 (GAININP.DAT is not in the thesis)
-    wrist_zeta = 1.0
-    friction_compensation = "none"    # none | coulomb-viscous | stiction | observer
-    observer_gain_per_s = 50.0        # the friction observer's bandwidth (observer only)
-    deadband_N = 0.0                  # 0: off
-    deadband_Nm = 0.0
-    velocity_filter_Hz = 50.0         # low-pass on encoder-difference velocities; 0: raw
-    allow_unstable_design = false     # run a design that breaks the sampled-stability rule
-    velocity_term = false             # simplified law: + IJM B v0 (section 6.2's recommendation)
-    [controller.six_dof]              # law = "six-dof" only; x, y, z take K, M, B from above
-    task_frame = "world"              # world | tool | fixed (then R_WF_rotation_vector_deg)
-    K_rot_Nm_per_rad = 20.0
-    M_rot_kg_m2 = 0.5 and B_rot_N_m_s_per_rad = ...  # or wn_rot_rad_s and zeta_rot
-    K = [6 values] ... M, B           # per axis (x, y, z, rx, ry, rz), instead of the scalars
-    length_scale_m = 0.35             # DLS: one radian counts as this length
-    damping_mass_kg = 500.0           # DLS starts past this effective Cartesian mass
-    stop_mass_kg = 1e5                # manipulability stop; 0: off
-    max_orientation_error_deg = 30.0  # orientation-error stop
-    realisation = "torque"            # torque (eq. 3.20) | admittance (forcer.control.admittance6:
-                                      # the same impedance as a commanded pose, joint PD + integral)
-    integral_time_s = 0.1             # admittance: the joint integral's time constant
-    [trajectory]
-    kind = "hold"                     # hold | step | linear | circular | csv
-    csv = "path.csv"                  # kind csv: columns x_m,z_m[,vx_m_s,vz_m_s]
-    elbow = "up"                      # the links 2-3 branch the set points are checked on
-    start_q_deg = [0, -115, 0, 0, 0, 0]
-    target_xz_m = [x, z]              # hold / step: where x0 goes (default: the start tip)
-    step_W_m = [dx, dy, dz]           # six-dof step: the position set point jumps by this from
-                                      # the start pose (m, world axes; instead of target_xz_m)
-    rotation_step_W_deg = [rx, ry, rz]  # six-dof step: the orientation set point is
-                                      # exp([r]x) R_start (rotation vector, deg, world axes)
-    interpolations = 19
-    set_points = 200                  # linear / circular: set points along the path
-    [[faults]]                        # any number: injected faults (forcer.hardware.sim.faults)
-    kind = "encoder-jump"             # and start_s, duration_s, size, channel
+docs/configuration.md lists every key with its unit, default and allowed values (``forcer
+keys`` prints the same tables).
 """
 
 from __future__ import annotations
 
 import math
-import tomllib
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
+from typing import Any
 
-from forcer.config import TomlTable, load_toml
+import numpy as np
+
+from forcer.config import (
+    REQUIRED,
+    TomlTable,
+    apply_overrides,
+    context,
+    describe,
+    load_section,
+    load_toml,
+    rest_setting,
+    setting,
+    subsection,
+)
 from forcer.control.design import target_dynamics
 from forcer.control.impedance import FORCE_TERMS, ImpedanceGains
 from forcer.control.impedance6 import FORCE_TERMS as FORCE_TERMS_6
-from forcer.errors import ConfigError, SetError
-from forcer.hardware.sim.mjcf import FRICTION_MODES
+from forcer.coordinator.state import FRICTION_MODES as COMPENSATIONS
+from forcer.coordinator.state import LAWS, REALISATIONS
+from forcer.errors import ConfigError
+from forcer.hardware.sim.mjcf import FRICTION_MODES, TOOL_FACE_HALF_WIDTH_RANGE_M
 from forcer.hardware.sim.scenes import SCENES
 from forcer.model.parameters import available_presets
 
-__all__ = ["RunConfig", "apply_overrides", "builtin_scenarios", "load_run_config",
-           "parse_override", "parse_run_config"]
+__all__ = ["ControllerConfig", "PlantConfig", "RunConfig", "SceneConfig", "SensorConfig",
+           "SixDofSection", "TrajectoryConfig", "builtin_scenarios",
+           "load_run_config", "parse_run_config"]
 
 TRAJECTORIES = ("hold", "step", "linear", "circular", "csv")
 
 
+def _payloads() -> list[str]:
+    from forcer.model.payload import available_payloads
+
+    return available_payloads()
+
+
+def _faults(t: TomlTable, key: str) -> tuple:
+    from forcer.hardware.sim.faults import parse_faults
+
+    return parse_faults(t.tables(key, optional=True))
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """``[plant.scene]``: the scene and its parameters."""
+
+    name: str = setting("free-space", choices=tuple(SCENES),
+                        doc="the scene (forcer.hardware.sim.scenes)")
+    params: dict = rest_setting(doc="the scene's parameters, by their names "
+                                    "(docs/hardware.md)")
+
+    def resolve(self, t: TomlTable) -> SceneConfig:
+        from forcer.hardware.sim.scenes import Scene
+
+        for key, value in self.params.items():          # each parameter is checked on its own
+            try:
+                Scene.make(self.name, **{key: value})
+            except ConfigError as exc:
+                raise t.error(key, str(exc)) from None
+        return self
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """``[plant]``: the simulated arm."""
+
+    parameter_set: str = setting("corke-1994", choices=available_presets,
+                                 doc="the plant's parameter set, independent of the "
+                                     "controller's")
+    friction: str = setting("stiction", choices=FRICTION_MODES, doc="the plant's joint friction")
+    timestep_us: int = setting(1000, unit="us", low=100, high=5000,
+                               doc="the physics step")
+    encoder_offsets_deg: tuple = setting((0.0,) * 6, unit="deg", low=-10, high=10, length=6,
+                                         doc="the encoders' zero errors")
+    tool_face_half_width_m: float = setting(
+        0.0, unit="m", low=0.0, high=TOOL_FACE_HALF_WIDTH_RANGE_M[1],
+        doc=f"0, or a flat square pad on the tool's end of this half width (at least "
+            f"{TOOL_FACE_HALF_WIDTH_RANGE_M[0]:g} m)")
+    scene: SceneConfig = subsection(SceneConfig)
+
+    def resolve(self, t: TomlTable) -> PlantConfig:
+        low, high = TOOL_FACE_HALF_WIDTH_RANGE_M
+        if 0.0 < self.tool_face_half_width_m < low:
+            raise t.error("tool_face_half_width_m",
+                          f"{self.tool_face_half_width_m!r} is not allowed; allowed: 0 (no tool "
+                          f"face) or [{low:g}, {high:g}] m")
+        return self
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """``[sensor]``: the JR3's defects and its conversion."""
+
+    cycle_us: int = setting(10_000, unit="us", low=100, high=100_000,
+                            doc="the JR3's conversion cycle")
+    noise_counts: float = setting(0.0, unit="counts", low=0.0, high=100.0,
+                                  doc="white noise on each reading (standard deviation)")
+    bias: tuple = setting((0.0,) * 6, unit="N, N m", low=-100, high=100, length=6,
+                          doc="the readings' bias (Fx Fy Fz Mx My Mz)")
+    drift_per_min: tuple = setting((0.0,) * 6, unit="N/min, N m/min", low=-100, high=100,
+                                   length=6, doc="the bias's thermal drift, a ramp from t = 0")
+    lowpass_Hz: float = setting(0.0, unit="Hz", low=0.0, high=10_000.0,
+                                doc="first-order low-pass ahead of the JR3's A/D; 0: none")
+
+
+@dataclass(frozen=True)
+class SixDofSection:
+    """``[controller.six_dof]`` (law = "six-dof" only): x, y, z take K, M, B from
+    ``[controller]``; the rotational axes' gains, the task frame, the DLS schedule, the
+    limits and the realisation."""
+
+    task_frame: str = setting("world", choices=("world", "tool", "fixed"),
+                              doc="the axes the gains are given in")
+    R_WF_rotation_vector_deg: tuple | None = setting(
+        None, unit="deg", low=-180, high=180, length=3,
+        doc="task_frame fixed: the frame's orientation in the world (rotation vector)")
+    K_rot_Nm_per_rad: float = setting(20.0, unit="N m/rad", low=0.0, high=1e4, low_open=True,
+                                      doc="rotational stiffness")
+    M_rot_kg_m2: float = setting(0.5, unit="kg m^2", low=0.0, high=100.0, low_open=True,
+                                 doc="rotational target inertia (or wn_rot_rad_s and zeta_rot)")
+    B_rot_N_m_s_per_rad: float | None = setting(
+        None, unit="N m s/rad", low=0.0, high=1e4,
+        doc="rotational damping; default: critical, 2 sqrt(K_rot M_rot)")
+    wn_rot_rad_s: float | None = setting(None, unit="rad/s", low=0.0, high=1000, low_open=True,
+                                         doc="rotational natural frequency, with zeta_rot")
+    zeta_rot: float | None = setting(None, low=0.0, high=10.0,
+                                     doc="rotational damping ratio, with wn_rot_rad_s")
+    K: tuple | None = setting(None, unit="N/m, N m/rad", low=0.0, high=1e6, low_open=True,
+                              length=6, doc="per-axis stiffness (x y z rx ry rz), instead of "
+                                            "the scalars")
+    M: tuple | None = setting(None, unit="kg, kg m^2", low=0.0, high=1000.0, low_open=True,
+                              length=6, doc="per-axis target inertia")
+    B: tuple | None = setting(None, unit="N s/m, N m s/rad", low=0.0, high=1e5, length=6,
+                              doc="per-axis damping")
+    length_scale_m: float = setting(0.35, unit="m", low=0.0, high=10.0, low_open=True,
+                                    doc="DLS: one radian counts as this length")
+    damping_mass_kg: float = setting(500.0, unit="kg", low=0.0, high=1e9, low_open=True,
+                                     doc="DLS starts past this effective Cartesian mass")
+    stop_mass_kg: float = setting(1e5, unit="kg", low=0.0, high=1e12,
+                                  doc="manipulability stop; 0: off")
+    max_orientation_error_deg: float = setting(30.0, unit="deg", low=0.0, high=180.0,
+                                               low_open=True, doc="orientation-error stop")
+    realisation: str = setting("torque", choices=REALISATIONS,
+                               doc="torque (eq. 3.20) | admittance (a commanded pose, joint PD "
+                                   "+ integral, forcer.control.admittance6)")
+    integral_time_s: float = setting(0.1, unit="s", low=0.0, high=100.0, low_open=True,
+                                     doc="admittance: the joint integral's time constant")
+
+    def resolve(self, t: TomlTable) -> SixDofSection:
+        if self.task_frame == "fixed" and self.R_WF_rotation_vector_deg is None:
+            raise t.error("R_WF_rotation_vector_deg", "missing (required)")
+        if self.task_frame != "fixed" and self.R_WF_rotation_vector_deg is not None:
+            raise t.error("R_WF_rotation_vector_deg", "is for task_frame = 'fixed' only")
+        if t.has("wn_rot_rad_s") or t.has("zeta_rot"):
+            if t.has("M_rot_kg_m2") or t.has("B_rot_N_m_s_per_rad"):
+                raise t.error("wn_rot_rad_s", "give either wn_rot_rad_s and zeta_rot, or "
+                                              "M_rot_kg_m2 and B_rot_N_m_s_per_rad")
+            for key in ("wn_rot_rad_s", "zeta_rot"):
+                if not t.has(key):
+                    raise t.error(key, "missing (required)")
+            M_rot, B_rot = target_dynamics(self.wn_rot_rad_s, self.zeta_rot,
+                                           self.K_rot_Nm_per_rad)
+            return replace(self, M_rot_kg_m2=M_rot, B_rot_N_m_s_per_rad=B_rot)
+        if self.B_rot_N_m_s_per_rad is None:
+            return replace(self, B_rot_N_m_s_per_rad=2.0 * math.sqrt(self.K_rot_Nm_per_rad
+                                                                     * self.M_rot_kg_m2))
+        return self
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """``[controller]``: the controller's model, law, gains and rates."""
+
+    parameter_set: str = setting("thesis", choices=available_presets,
+                                 or_file="parameter-set preset",
+                                 doc="the controller's model: a preset, or a parameter file "
+                                     "(relative to the run file), e.g. one forcer run "
+                                     "friction-id wrote")
+    law: str = setting("simplified", choices=LAWS,
+                       doc="simplified (eq. 3.21) | full (eq. 3.20) | six-dof (eq. 3.20 on all "
+                           "six joints, forcer.control.impedance6)")
+    force_term: str = setting("hogan", choices=FORCE_TERMS_6,
+                              doc=f"the force term; {FORCE_TERMS_6[-1]}: six-dof only")
+    model: str = setting("exact", choices=("exact", "thesis"),
+                         doc="exact | thesis (the printed eq. 3.32-3.35)")
+    K_N_per_m: float = setting(300.0, unit="N/m", low=0.0, high=1e6, low_open=True,
+                               doc="target stiffness")
+    M_kg: float = setting(6.122, unit="kg", low=0.0, high=1000.0, low_open=True,
+                          doc="target mass (or wn_rad_s and zeta)")
+    B_N_s_per_m: float | None = setting(None, unit="N s/m", low=0.0, high=1e5,
+                                        doc="target damping; default: critical, 2 sqrt(K M)")
+    wn_rad_s: float | None = setting(None, unit="rad/s", low=0.0, high=1000, low_open=True,
+                                     doc="target natural frequency, with zeta (instead of M, B)")
+    zeta: float | None = setting(None, low=0.0, high=10.0,
+                                 doc="target damping ratio, with wn_rad_s")
+    interrupt_us: int = setting(7000, unit="us", low=100, high=100_000,
+                                doc="the arm's interrupt")
+    servo_period_us: int = setting(14_000, unit="us", low=100, high=1_000_000,
+                                   doc="the servo period, a multiple of the interrupt")
+    parallel_servo_periods: int = setting(1, low=1, high=1000,
+                                          doc="servo periods per Parallel-processor update")
+    parallel_mode: str = setting("in-process", choices=("in-process", "process"),
+                                 doc="the Parallel processor: in-process, or an OS process "
+                                     "(shared memory)")
+    wrist_wn_rad_s: float = setting(15.0, unit="rad/s", low=0.0, high=1000.0, low_open=True,
+                                    doc="PD of joints 1, 4, 5, 6: natural frequency")
+    wrist_zeta: float = setting(1.0, low=0.0, high=10.0,
+                                doc="PD of joints 1, 4, 5, 6: damping ratio")
+    friction_compensation: str = setting("none", choices=COMPENSATIONS,
+                                         doc="the controller's friction compensation")
+    observer_gain_per_s: float = setting(50.0, unit="1/s", low=1.0, high=400.0,
+                                         doc="the friction observer's bandwidth (observer "
+                                             "only)")
+    deadband_N: float = setting(0.0, unit="N", low=0.0, high=1000.0,
+                                doc="force deadband; 0: off")
+    deadband_Nm: float = setting(0.0, unit="N m", low=0.0, high=100.0,
+                                 doc="moment deadband; 0: off")
+    velocity_filter_Hz: float = setting(50.0, unit="Hz", low=0.0, high=10_000.0,
+                                        doc="low-pass on encoder-difference velocities; 0: raw")
+    allow_unstable_design: bool = setting(False, doc="run a design that breaks the "
+                                                     "sampled-stability rule")
+    velocity_term: bool = setting(False, doc="simplified law: + IJM B v0 (section 6.2's "
+                                             "recommendation)")
+    six_dof: SixDofSection = subsection(SixDofSection)
+
+    def resolve(self, t: TomlTable) -> ControllerConfig:
+        law = self.law
+        if law != "six-dof" and self.force_term not in FORCE_TERMS:
+            raise t.error("force_term", f"{self.force_term!r} is not allowed; allowed: "
+                                        f"{', '.join(FORCE_TERMS)}")
+        resolved = self
+        if t.has("wn_rad_s") or t.has("zeta"):
+            if t.has("M_kg") or t.has("B_N_s_per_m"):
+                given = [k for k in ("wn_rad_s", "zeta", "M_kg", "B_N_s_per_m") if t.has(k)]
+                raise t.error("wn_rad_s", "give either wn_rad_s and zeta, or M_kg and "
+                                          f"B_N_s_per_m, not both (given: {', '.join(given)})",
+                              also=tuple(given))
+            for key in ("wn_rad_s", "zeta"):
+                if not t.has(key):
+                    raise t.error(key, "missing (required)")
+            M, B = target_dynamics(self.wn_rad_s, self.zeta, self.K_N_per_m)
+            resolved = replace(self, M_kg=M, B_N_s_per_m=B)
+        elif self.B_N_s_per_m is None:
+            resolved = replace(self, B_N_s_per_m=2.0 * math.sqrt(self.K_N_per_m * self.M_kg))
+        if self.velocity_term and law != "simplified":
+            raise t.error("velocity_term", f"is for the simplified law; the {law} law has the "
+                                           "commanded-velocity term always", also=("law",))
+        if t.has("six_dof") and law != "six-dof":
+            raise t.error("six_dof", f"is for law = 'six-dof' only (law is {law!r})",
+                          also=("law",))
+        if law == "six-dof" and self.parallel_mode != "in-process":
+            raise t.error("parallel_mode", "the six-dof law computes every term in the servo "
+                                           "cycle; allowed with it: 'in-process'",
+                          also=("law",))
+        return resolved
+
+    @property
+    def gains(self) -> ImpedanceGains:
+        """The target impedance of x and z."""
+        return ImpedanceGains(K=self.K_N_per_m, B=self.B_N_s_per_m, M=self.M_kg)
+
+    @property
+    def deadband(self) -> tuple[float, float] | None:
+        """(N, N m), or None when both are 0."""
+        if self.deadband_N > 0 or self.deadband_Nm > 0:
+            return (self.deadband_N, self.deadband_Nm)
+        return None
+
+
+@dataclass(frozen=True)
+class TrajectoryConfig:
+    """``[trajectory]``: the start pose and the set points."""
+
+    kind: str = setting("hold", choices=TRAJECTORIES, doc="the set points' path")
+    csv: str | None = setting(None, doc="kind csv: the file (columns x_m,z_m[,vx_m_s,vz_m_s]; "
+                                        "relative to the run file)")
+    elbow: str = setting("up", choices=("up", "down"),
+                         doc="the links 2-3 branch the set points are checked on")
+    start_q_deg: tuple = setting((0.0, -115.0, 0.0, 0.0, 0.0, 0.0), unit="deg", low=-360,
+                                 high=360, length=6, doc="the start pose")
+    target_xz_m: tuple | None = setting(None, unit="m", low=-2.0, high=2.0, length=2,
+                                        doc="hold / step: where x0 goes (default: the start "
+                                            "tip)")
+    step_W_m: tuple | None = setting(None, unit="m", low=-0.5, high=0.5, length=3,
+                                     doc="six-dof step: the position set point's jump from the "
+                                         "start pose (world axes; instead of target_xz_m)")
+    rotation_step_W_deg: tuple | None = setting(
+        None, unit="deg", low=-90.0, high=90.0, length=3,
+        doc="six-dof step: the orientation set point is exp([r]x) R_start (rotation vector, "
+            "world axes)")
+    interpolations: int = setting(19, low=0, high=100_000,
+                                  doc="interpolated set points between two table entries")
+    set_points: int = setting(200, low=2, high=100_000,
+                              doc="linear / circular: set points along the path")
+
+    def resolve(self, t: TomlTable) -> TrajectoryConfig:
+        if self.kind == "csv":
+            if self.csv is None:
+                raise t.error("csv", "missing (required)")
+            if not Path(self.csv).is_absolute():
+                return replace(self, csv=str(Path(t.file).parent / self.csv))
+        elif self.csv is not None:
+            raise t.error("csv", f"is for kind = 'csv' only (kind is {self.kind!r})")
+        return self
+
+    @property
+    def step(self) -> tuple | None:
+        """The six-dof step's position jump (m, world x, y, z): None without a step."""
+        if self.step_W_m is None and self.rotation_step_W_deg is None:
+            return None
+        return self.step_W_m or (0.0,) * 3
+
+
 @dataclass(frozen=True)
 class RunConfig:
-    """A validated run (see the module docstring for the keys)."""
+    """A validated run: the run file's keys (docs/configuration.md), and where they came
+    from."""
 
-    name: str
-    duration_s: float = 5.0
-    seed: int = 0
-    sequence: str = "direct"
-    payload: str = "thesis"
-    plant_set: str = "corke-1994"
-    plant_friction: str = "stiction"
-    plant_timestep_us: int = 1000
-    encoder_offsets_deg: tuple = (0.0,) * 6
-    scene: str = "free-space"
-    scene_params: dict = field(default_factory=dict)
-    sensor_cycle_us: int = 10_000
-    sensor_noise_counts: float = 0.0
-    sensor_bias: tuple = (0.0,) * 6
-    sensor_lowpass_Hz: float = 0.0
-    controller_set: str = "thesis"
-    law: str = "simplified"
-    force_term: str = "hogan"
-    model: str = "exact"
-    gains: ImpedanceGains = field(default_factory=lambda: ImpedanceGains.from_design(7.0, 1.0, 300.0))
-    interrupt_us: int = 7000
-    servo_period_us: int = 14_000
-    parallel_servo_periods: int = 1
-    parallel_mode: str = "in-process"
-    wrist_wn_rad_s: float = 15.0
-    wrist_zeta: float = 1.0
-    friction_compensation: str = "none"
-    deadband: tuple | None = None
-    velocity_filter_Hz: float | None = 50.0
-    allow_unstable_design: bool = False
-    trajectory: str = "hold"
-    start_q_deg: tuple = (0.0, -115.0, 0.0, 0.0, 0.0, 0.0)
-    target_xz_m: tuple | None = None
-    interpolations: int = 19
-    set_points: int = 200
-    csv: str | None = None
-    elbow: str = "up"
-    faults: tuple = ()
-    source: str = "<built in>"
-    overrides: tuple = ()
-    document: dict = field(default_factory=dict, compare=False)
-    six_dof: object | None = None     # a SixDofConfig with law "six-dof"
-    step_W_m: tuple | None = None     # six-dof step: the position step (m, world x, y, z)
-    velocity_term: bool = False
-    tool_face_half_width_m: float = 0.0   # plant: a flat square pad on the tool's end (0: none)
-    observer_gain_per_s: float = 50.0     # the friction observer's bandwidth (1/s)
-    sensor_drift_per_min: tuple = (0.0,) * 6   # the JR3 bias's ramp (N/min, N m/min)
+    name: str = setting(REQUIRED, doc="the run's name")
+    duration_s: float = setting(5.0, unit="s", low=0.0, high=3600.0, low_open=True,
+                                doc="the impedance phase's length")
+    seed: int = setting(0, low=0, high=2**31, doc="the random draws' seed (noise, faults)")
+    sequence: str = setting("direct", choices=("direct", "thesis"),
+                            doc="direct: start at the start pose; thesis: power on at the ready "
+                                "pose, calibrate there, move to the start pose")
+    payload: str = setting("thesis", choices=_payloads, or_file="payload preset",
+                           doc="transducer + tool, on the plant and in the controller's model")
+    plant: PlantConfig = subsection(PlantConfig)
+    sensor: SensorConfig = subsection(SensorConfig)
+    controller: ControllerConfig = subsection(ControllerConfig)
+    trajectory: TrajectoryConfig = subsection(TrajectoryConfig)
+    faults: tuple = setting((), read=_faults,
+                            doc="[[faults]] tables: injected faults, each with kind, start_s, "
+                                "duration_s, size and channel (docs/reliability.md)")
+    source: str = context("<built in>")
+    overrides: tuple = context(())
+    document: dict = context()
+
+    def resolve(self, t: TomlTable) -> RunConfig:
+        servo = self.controller.servo_period_us
+        if self.duration_s < servo * 1e-6:
+            raise t.error("duration_s", f"{self.duration_s:g} s is shorter than one servo "
+                                        f"period ({servo} us); allowed: at least "
+                                        f"{servo * 1e-6:g} s")
+        tr, law = self.trajectory, self.controller.law
+        tr_table = t.table("trajectory", optional=True)
+        if tr.step is not None:
+            key = "step_W_m" if tr.step_W_m is not None else "rotation_step_W_deg"
+            if law != "six-dof" or tr.kind != "step":
+                raise tr_table.error(key, f"is for kind = 'step' under law = 'six-dof' only "
+                                          f"(kind is {tr.kind!r}, law {law!r})")
+            if tr.step_W_m is not None and tr.target_xz_m is not None:
+                raise tr_table.error("step_W_m", "give either target_xz_m or step_W_m, not "
+                                                 "both")
+        if law == "six-dof":
+            six_table = t.table("controller", optional=True).table("six_dof", optional=True)
+            try:
+                self._robustness()
+            except ConfigError as exc:          # stop_mass_kg against damping_mass_kg
+                raise six_table.error("stop_mass_kg", str(exc),
+                                      also=("damping_mass_kg",)) from None
+            try:
+                self.six_dof_config(rotation_step=False)
+            except ConfigError as exc:
+                raise six_table.error("", str(exc)) from None
+            try:
+                self.six_dof_config()
+            except ConfigError as exc:
+                raise tr_table.error("rotation_step_W_deg", str(exc)) from None
+        if any(f.kind.startswith("parallel-") and f.kind != "parallel-late" for f in self.faults) \
+                and self.controller.parallel_mode != "process":
+            raise t.error("faults", "parallel-stop and parallel-kill need "
+                                    "controller.parallel_mode = 'process'")
+        return self
+
+    def _robustness(self):
+        from forcer.control.impedance6 import SingularityRobustness
+
+        s = self.controller.six_dof
+        return SingularityRobustness(length_scale_m=s.length_scale_m,
+                                     damping_mass_kg=s.damping_mass_kg,
+                                     stop_mass_kg=s.stop_mass_kg if s.stop_mass_kg > 0 else None)
+
+    def six_dof_config(self, rotation_step: bool = True):
+        """The six-DOF law's SixDofConfig (law "six-dof"): x, y, z take the controller's K,
+        M, B, the trajectory's step gives the y and orientation steps (``rotation_step``
+        False: without them)."""
+        from forcer.control.impedance6 import Gains6, rotation_matrix
+        from forcer.coordinator.servo import SixDofConfig
+
+        s, gains = self.controller.six_dof, self.controller.gains
+        R_WF = (None if s.R_WF_rotation_vector_deg is None
+                else rotation_matrix(np.radians(np.array(s.R_WF_rotation_vector_deg))))
+        K = np.concatenate([gains.K[:1].repeat(3), [s.K_rot_Nm_per_rad] * 3])
+        B = np.concatenate([gains.B[:1].repeat(3), [s.B_rot_N_m_s_per_rad] * 3])
+        M = np.concatenate([gains.M[:1].repeat(3), [s.M_rot_kg_m2] * 3])
+        K, B, M = (np.array(v if v is not None else d, dtype=float)
+                   for v, d in ((s.K, K), (s.B, B), (s.M, M)))
+        steps: dict[str, Any] = {}
+        step = self.trajectory.step
+        if rotation_step and step is not None:
+            rotation = np.radians(np.array(self.trajectory.rotation_step_W_deg or (0.0,) * 3))
+            steps = {"y_step_m": step[1], "rotation_step_W_rad": tuple(rotation.tolist())}
+        return SixDofConfig(Gains6(K, B, M, s.task_frame, R_WF), self._robustness(),
+                            s.max_orientation_error_deg, realisation=s.realisation,
+                            integral_time_s=s.integral_time_s, **steps)
+
+    @property
+    def six_dof(self):
+        """The six-DOF law's SixDofConfig; None under the other laws."""
+        return self.six_dof_config() if self.controller.law == "six-dof" else None
 
     def record(self) -> dict:
         """What config.json holds: the scenario document as it ran (file values with the
-        overrides applied), the overrides, the source file, and the resolved values."""
-        from dataclasses import asdict
-
+        overrides applied), the overrides, the source file, and the resolved values (the
+        sections as loaded, with the gains they give)."""
         resolved = asdict(self)
-        resolved.pop("document")
+        for key in ("document", "source", "overrides"):
+            resolved.pop(key)
         resolved["faults"] = [f.as_dict() for f in self.faults]
-        resolved["gains"] = {"K_N_per_m": self.gains.K.tolist(),
-                             "B_N_s_per_m": self.gains.B.tolist(), "M_kg": self.gains.M.tolist()}
-        if self.six_dof is not None:
-            six, g = self.six_dof, self.six_dof.gains
-            resolved["six_dof"] = {
+        gains = self.controller.gains
+        resolved["controller"]["gains"] = {"K_N_per_m": gains.K.tolist(),
+                                           "B_N_s_per_m": gains.B.tolist(),
+                                           "M_kg": gains.M.tolist()}
+        six = self.six_dof
+        if six is not None:
+            g = six.gains
+            resolved["controller"]["six_dof"]["gains"] = {
                 "K": g.K.tolist(), "B": g.B.tolist(), "M": g.M.tolist(),
-                "task_frame": g.task_frame,
                 "R_WF": None if g.R_WF is None else g.R_WF.tolist(),
-                "length_scale_m": six.robustness.length_scale_m,
-                "damping_mass_kg": six.robustness.damping_mass_kg,
-                "stop_mass_kg": six.robustness.stop_mass_kg,
-                "max_orientation_error_deg": six.max_orientation_error_deg,
-                "y_step_m": six.y_step_m,
-                "rotation_step_W_rad": list(six.rotation_step_W_rad),
-                "realisation": six.realisation, "integral_time_s": six.integral_time_s}
+                "y_step_m": six.y_step_m, "rotation_step_W_rad": list(six.rotation_step_W_rad)}
         return {"source": self.source, "overrides": list(self.overrides),
                 "document": self.document, "resolved": resolved}
 
@@ -182,14 +455,15 @@ class RunConfig:
         and low-pass)."""
         from forcer.sensing.jr3 import JR3Spec
 
-        return JR3Spec(cycle_us=self.sensor_cycle_us, lowpass_Hz=self.sensor_lowpass_Hz)
+        return JR3Spec(cycle_us=self.sensor.cycle_us, lowpass_Hz=self.sensor.lowpass_Hz)
 
     def clock(self):
         """The run's rates as a validated :class:`~forcer.coordinator.clock.Clock`."""
         from forcer.coordinator.clock import Clock
 
-        return Clock(self.plant_timestep_us, self.interrupt_us, self.servo_period_us,
-                     self.parallel_servo_periods, self.sensor_cycle_us)
+        c = self.controller
+        return Clock(self.plant.timestep_us, c.interrupt_us, c.servo_period_us,
+                     c.parallel_servo_periods, self.sensor.cycle_us)
 
     def controller_model(self):
         """The controller's model of the arm: its parameter set (a preset name or a .toml
@@ -197,7 +471,8 @@ class RunConfig:
         from forcer.model.parameters import parameters_path
         from forcer.model.puma560 import Puma560
 
-        return Puma560.from_file(parameters_path(self.controller_set), payload=self.payload)
+        return Puma560.from_file(parameters_path(self.controller.parameter_set),
+                                 payload=self.payload)
 
     @property
     def origin(self) -> str:
@@ -212,233 +487,13 @@ class RunConfig:
         return self.name + (f" [{', '.join(self.overrides)}]" if self.overrides else "")
 
 
-def _choice(t: TomlTable, key: str, allowed, default: str) -> str:
-    value = t.string(key, default=default)
-    if value not in allowed:
-        raise t.error(key, f"{value!r} is not allowed; allowed: {', '.join(allowed)}")
-    return value
-
-
-def _preset_or_file(t: TomlTable, key: str, presets, default: str, what: str,
-                    hint: str = "") -> str:
-    """A preset's name, or a .toml file (relative to the scenario file) as an absolute path."""
-    value = t.string(key, default=default)
-    if value in presets:
-        return value
-    path = Path(value) if Path(value).is_absolute() else Path(t.file).parent / value
-    if path.suffix != ".toml" or not path.is_file():
-        raise t.error(key, f"{value!r} is neither a {what} ({', '.join(presets)}) nor a .toml "
-                           f"file{hint}")
-    return str(path)
-
-
 def parse_run_config(t: TomlTable, overrides=()) -> RunConfig:
     """Validate a parsed TOML table into a RunConfig (``overrides``: the ``key=value`` items
     already applied to it, kept for the record)."""
     import copy
 
-    document = copy.deepcopy(t.raw)
-    d = RunConfig(name="")
-    name = t.string("name")
-    duration = t.number("duration_s", low=0.0, high=3600.0, low_open=True, default=d.duration_s)
-    seed = t.integer("seed", low=0, high=2**31, default=d.seed)
-    sequence = _choice(t, "sequence", ("direct", "thesis"), d.sequence)
-    from forcer.model.payload import available_payloads
-
-    payload = _preset_or_file(t, "payload", available_payloads(), d.payload, "payload preset")
-
-    plant = t.table("plant", optional=True)
-    plant_set = _choice(plant, "parameter_set", available_presets(), d.plant_set)
-    friction = _choice(plant, "friction", FRICTION_MODES, d.plant_friction)
-    timestep = plant.integer("timestep_us", low=100, high=5000, default=d.plant_timestep_us)
-    offsets = tuple(plant.vector("encoder_offsets_deg", 6, low=-10, high=10,
-                                 default=d.encoder_offsets_deg))
-    from forcer.hardware.sim.mjcf import TOOL_FACE_HALF_WIDTH_RANGE_M
-
-    low, high = TOOL_FACE_HALF_WIDTH_RANGE_M
-    tool_face = plant.number("tool_face_half_width_m", low=0.0, high=high, default=0.0)
-    if 0.0 < tool_face < low:
-        raise plant.error("tool_face_half_width_m", f"{tool_face!r} is not allowed; allowed: "
-                                                    f"0 (no tool face) or [{low:g}, {high:g}] m")
-    scene_table = plant.table("scene", optional=True)
-    scene = _choice(scene_table, "name", tuple(SCENES), d.scene)
-    scene_params = scene_table.rest()
-    from forcer.hardware.sim.scenes import Scene
-
-    for key, value in scene_params.items():          # each parameter is checked on its own
-        try:
-            Scene.make(scene, **{key: value})
-        except ConfigError as exc:
-            raise scene_table.error(key, str(exc)) from None
-    scene_table.finish()
-    plant.finish()
-
-    sensor = t.table("sensor", optional=True)
-    cycle = sensor.integer("cycle_us", low=100, high=100_000, default=d.sensor_cycle_us)
-    noise = sensor.number("noise_counts", low=0.0, high=100.0, default=d.sensor_noise_counts)
-    bias = tuple(sensor.vector("bias", 6, low=-100, high=100, default=d.sensor_bias))
-    drift = tuple(sensor.vector("drift_per_min", 6, low=-100, high=100,
-                                default=d.sensor_drift_per_min))
-    lowpass = sensor.number("lowpass_Hz", low=0.0, high=10_000.0, default=d.sensor_lowpass_Hz)
-    sensor.finish()
-
-    c = t.table("controller", optional=True)
-    controller_set = _preset_or_file(c, "parameter_set", available_presets(), d.controller_set,
-                                     "parameter-set preset",
-                                     " (e.g. one forcer run friction-id wrote)")
-    law = _choice(c, "law", ("simplified", "full", "six-dof"), d.law)
-    force_term = _choice(c, "force_term", FORCE_TERMS_6 if law == "six-dof" else FORCE_TERMS,
-                         d.force_term)
-    model = _choice(c, "model", ("exact", "thesis"), d.model)
-    K = c.number("K_N_per_m", low=0.0, high=1e6, low_open=True, default=300.0)
-    if c.has("wn_rad_s") or c.has("zeta"):
-        if c.has("M_kg") or c.has("B_N_s_per_m"):
-            given = [k for k in ("wn_rad_s", "zeta", "M_kg", "B_N_s_per_m") if c.has(k)]
-            raise c.error("wn_rad_s", "give either wn_rad_s and zeta, or M_kg and B_N_s_per_m, "
-                                      f"not both (given: {', '.join(given)})", also=tuple(given))
-        gains = ImpedanceGains.from_design(c.number("wn_rad_s", low=0.0, high=1000, low_open=True),
-                                           c.number("zeta", low=0.0, high=10.0), K)
-    else:
-        M = c.number("M_kg", low=0.0, high=1000.0, low_open=True, default=6.122)
-        B = c.number("B_N_s_per_m", low=0.0, high=1e5, default=2.0 * math.sqrt(K * M))
-        gains = ImpedanceGains(K=K, B=B, M=M)
-    interrupt = c.integer("interrupt_us", low=100, high=100_000, default=d.interrupt_us)
-    servo = c.integer("servo_period_us", low=100, high=1_000_000, default=d.servo_period_us)
-    parallel = c.integer("parallel_servo_periods", low=1, high=1000, default=1)
-    parallel_mode = _choice(c, "parallel_mode", ("in-process", "process"), d.parallel_mode)
-    wrist_wn = c.number("wrist_wn_rad_s", low=0.0, high=1000.0, low_open=True,
-                        default=d.wrist_wn_rad_s)
-    wrist_zeta = c.number("wrist_zeta", low=0.0, high=10.0, default=d.wrist_zeta)
-    comp = _choice(c, "friction_compensation", ("none", "coulomb-viscous", "stiction",
-                                                "observer"), d.friction_compensation)
-    observer_gain = c.number("observer_gain_per_s", low=1.0, high=400.0, default=50.0)
-    band_N = c.number("deadband_N", low=0.0, high=1000.0, default=0.0)
-    band_Nm = c.number("deadband_Nm", low=0.0, high=100.0, default=0.0)
-    velocity_filter = c.number("velocity_filter_Hz", low=0.0, high=10_000.0, default=50.0)
-    allow_unstable = c.boolean("allow_unstable_design", default=False)
-    velocity_term = c.boolean("velocity_term", default=False)
-    if velocity_term and law != "simplified":
-        raise c.error("velocity_term", f"is for the simplified law; the {law} law has the "
-                                       "commanded-velocity term always", also=("law",))
-    six_dof = None
-    if c.has("six_dof") and law != "six-dof":
-        raise c.error("six_dof", f"is for law = 'six-dof' only (law is {law!r})",
-                      also=("law",))
-    if law == "six-dof":
-        six_dof = _six_dof(c.table("six_dof", optional=True), gains)
-        if parallel_mode != "in-process":
-            raise c.error("parallel_mode", "the six-dof law computes every term in the servo "
-                                           "cycle; allowed with it: 'in-process'",
-                          also=("law",))
-    c.finish()
-    if duration < servo * 1e-6:
-        raise t.error("duration_s", f"{duration:g} s is shorter than one servo period "
-                                    f"({servo} us); allowed: at least {servo * 1e-6:g} s")
-
-    tr = t.table("trajectory", optional=True)
-    kind = _choice(tr, "kind", TRAJECTORIES, d.trajectory)
-    start = tuple(tr.vector("start_q_deg", 6, low=-360, high=360, default=d.start_q_deg))
-    target = (tuple(tr.vector("target_xz_m", 2, low=-2.0, high=2.0))
-              if tr.has("target_xz_m") else None)
-    interpolations = tr.integer("interpolations", low=0, high=100_000, default=d.interpolations)
-    set_points = tr.integer("set_points", low=2, high=100_000, default=d.set_points)
-    csv_path = None
-    if kind == "csv":
-        csv_path = tr.string("csv")
-        if not Path(csv_path).is_absolute():
-            csv_path = str(Path(t.file).parent / csv_path)
-    elbow = _choice(tr, "elbow", ("up", "down"), d.elbow)
-    step_W_m = None
-    if tr.has("step_W_m") or tr.has("rotation_step_W_deg"):
-        import dataclasses
-
-        import numpy as np
-
-        key = "step_W_m" if tr.has("step_W_m") else "rotation_step_W_deg"
-        if law != "six-dof" or kind != "step":
-            raise tr.error(key, f"is for kind = 'step' under law = 'six-dof' only (kind is "
-                                f"{kind!r}, law {law!r})")
-        if tr.has("step_W_m") and target is not None:
-            raise tr.error("step_W_m", "give either target_xz_m or step_W_m, not both")
-        step_W_m = tuple(tr.vector("step_W_m", 3, low=-0.5, high=0.5, default=(0.0,) * 3))
-        rotation = np.radians(tr.vector("rotation_step_W_deg", 3, low=-90.0, high=90.0,
-                                        default=(0.0,) * 3))
-        try:
-            six_dof = dataclasses.replace(six_dof, y_step_m=step_W_m[1],
-                                          rotation_step_W_rad=tuple(rotation.tolist()))
-        except ConfigError as exc:
-            raise tr.error("rotation_step_W_deg", str(exc)) from None
-    tr.finish()
-    from forcer.hardware.sim.faults import parse_faults
-
-    faults = parse_faults(t.tables("faults", optional=True))
-    if any(f.kind.startswith("parallel-") and f.kind != "parallel-late" for f in faults) \
-            and parallel_mode != "process":
-        raise t.error("faults", "parallel-stop and parallel-kill need "
-                                "controller.parallel_mode = 'process'")
-    t.finish()
-    return RunConfig(name, duration, seed, sequence, payload, plant_set, friction, timestep, offsets, scene,
-                     scene_params, cycle, noise, bias, lowpass, controller_set, law, force_term, model,
-                     gains, interrupt, servo, parallel, parallel_mode, wrist_wn, wrist_zeta, comp,
-                     (band_N, band_Nm) if band_N > 0 or band_Nm > 0 else None,
-                     velocity_filter if velocity_filter > 0 else None, allow_unstable, kind,
-                     start,
-                     target, interpolations, set_points, csv_path, elbow, faults, t.file,
-                     tuple(overrides), document, six_dof, step_W_m, velocity_term,
-                     tool_face, observer_gain, sensor_drift_per_min=drift)
-
-
-def _six_dof(t: TomlTable, gains: ImpedanceGains):
-    """The [controller.six_dof] table: rotational gains (x, y, z take the controller's), the
-    task frame, the DLS schedule and the limits."""
-    import numpy as np
-
-    from forcer.control.impedance6 import Gains6, SingularityRobustness, rotation_matrix
-    from forcer.coordinator.servo import REALISATIONS, SixDofConfig
-
-    frame = _choice(t, "task_frame", ("world", "tool", "fixed"), "world")
-    R_WF = None
-    if frame == "fixed":
-        R_WF = rotation_matrix(np.radians(t.vector("R_WF_rotation_vector_deg", 3, low=-180,
-                                                   high=180)))
-    K_rot = t.number("K_rot_Nm_per_rad", low=0.0, high=1e4, low_open=True, default=20.0)
-    if t.has("wn_rot_rad_s") or t.has("zeta_rot"):
-        if t.has("M_rot_kg_m2") or t.has("B_rot_N_m_s_per_rad"):
-            raise t.error("wn_rot_rad_s", "give either wn_rot_rad_s and zeta_rot, or "
-                                          "M_rot_kg_m2 and B_rot_N_m_s_per_rad")
-        M_rot, B_rot = target_dynamics(t.number("wn_rot_rad_s", low=0.0, high=1000,
-                                                low_open=True),
-                                       t.number("zeta_rot", low=0.0, high=10.0), K_rot)
-    else:
-        M_rot = t.number("M_rot_kg_m2", low=0.0, high=100.0, low_open=True, default=0.5)
-        B_rot = t.number("B_rot_N_m_s_per_rad", low=0.0, high=1e4,
-                         default=2.0 * math.sqrt(K_rot * M_rot))
-    K = np.concatenate([gains.K[:1].repeat(3), [K_rot] * 3])
-    B = np.concatenate([gains.B[:1].repeat(3), [B_rot] * 3])
-    M = np.concatenate([gains.M[:1].repeat(3), [M_rot] * 3])
-    K = t.vector("K", 6, low=0.0, high=1e6, low_open=True, default=K)
-    B = t.vector("B", 6, low=0.0, high=1e5, default=B)
-    M = t.vector("M", 6, low=0.0, high=1000.0, low_open=True, default=M)
-    stop = t.number("stop_mass_kg", low=0.0, high=1e12, default=1e5)
-    try:
-        robustness = SingularityRobustness(
-            length_scale_m=t.number("length_scale_m", low=0.0, high=10.0, low_open=True,
-                                    default=0.35),
-            damping_mass_kg=t.number("damping_mass_kg", low=0.0, high=1e9, low_open=True,
-                                     default=500.0),
-            stop_mass_kg=stop if stop > 0 else None)
-    except ConfigError as exc:           # stop_mass_kg against damping_mass_kg
-        raise t.error("stop_mass_kg", str(exc), also=("damping_mass_kg",)) from None
-    limit = t.number("max_orientation_error_deg", low=0.0, high=180.0, low_open=True,
-                     default=30.0)
-    realisation = _choice(t, "realisation", REALISATIONS, "torque")
-    integral_time = t.number("integral_time_s", low=0.0, high=100.0, low_open=True, default=0.1)
-    t.finish()
-    try:
-        return SixDofConfig(Gains6(K, B, M, frame, R_WF), robustness, limit,
-                            realisation=realisation, integral_time_s=integral_time)
-    except ConfigError as exc:
-        raise t.error("", str(exc)) from None
+    return load_section(RunConfig, t, source=t.file, overrides=tuple(overrides),
+                        document=copy.deepcopy(t.raw))
 
 
 def builtin_scenarios() -> list[str]:
@@ -464,9 +519,10 @@ def scenario_description(name: str) -> str:
     return words if end < 0 else words[:end + 1]
 
 
-def load_run_config(path: str | Path, overrides: list[str] = ()) -> RunConfig:
+def load_run_config(path: str | Path, overrides=(), values: dict | None = None) -> RunConfig:
     """Read a run file (or a shipped scenario by name), apply ``key.path=value`` overrides,
-    validate."""
+    then ``values`` (nested dicts of values in place of the file's, e.g. ``{"trajectory":
+    {"start_q_deg": [...]}}``: what a caller computed), validate."""
     if isinstance(path, str) and path in builtin_scenarios():
         from importlib import resources
 
@@ -476,46 +532,13 @@ def load_run_config(path: str | Path, overrides: list[str] = ()) -> RunConfig:
                           f"{', '.join(builtin_scenarios())}")
     table = load_toml(path)
     set_by = apply_overrides(table.raw, overrides)
+    _merge(table.raw, values or {})
     return parse_run_config(TomlTable(table.raw, table.file, "", set_by), overrides)
 
 
-def parse_override(item: str) -> tuple[str, object]:
-    """A ``--set`` item ``key.path=value`` -> (key path, value): the value in TOML syntax, a
-    bare word a string. SetError if it has no "=", or an empty key or an empty name in the
-    key path."""
-    key, sep, text = item.partition("=")
-    key = key.strip()
-    if not sep:
-        raise SetError(item, "expected key.path=value, e.g. duration_s=5")
-    if not key:
-        raise SetError(item, "the key is empty; expected key.path=value, e.g. "
-                       "duration_s=5")
-    if not all(part.strip() for part in key.split(".")):
-        raise SetError(item, f"the key {key} has an empty name between its dots; "
-                       "expected key.path=value, e.g. controller.K_N_per_m=500")
-    try:
-        value = tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = text
-    except RecursionError:
-        raise SetError(key, "the value is nested too deeply; allowed: a number, "
-                       "a string, true/false or a short list") from None
-    return key, value
-
-
-def apply_overrides(data: dict, overrides) -> dict[str, str]:
-    """Set ``a.b.c=value`` items (:func:`parse_override`) into nested dicts; return {key path:
-    the item that set it} (the last item of a key wins)."""
-    set_by = {}
-    for item in overrides:
-        key, value = parse_override(item)
-        node = data
-        parts = [part.strip() for part in key.split(".")]
-        for i, part in enumerate(parts[:-1]):
-            node = node.setdefault(part, {})
-            if not isinstance(node, dict):
-                raise SetError(item, f"{'.'.join(parts[:i + 1])} is not a table "
-                               f"(it holds {node!r})")
-        node[parts[-1]] = value
-        set_by[".".join(parts)] = item
-    return set_by
+def _merge(data: dict, values: dict) -> None:
+    for key, value in values.items():
+        if isinstance(value, dict) and isinstance(data.get(key), dict):
+            _merge(data[key], value)
+        else:
+            data[key] = value

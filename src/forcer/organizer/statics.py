@@ -32,7 +32,7 @@ def statics_check(run: LoadedRun, min_force_N: float = 3.0,
     if run.history is None or run.record is None:
         return None
     config = run.config()
-    if config.force_term not in STATIC_TERMS:
+    if config.controller.force_term not in STATIC_TERMS:
         return None
     planar = config.controller_model().planar()
     h, impedance = run.history, impedance_rows(run.history)
@@ -46,8 +46,10 @@ def statics_check(run: LoadedRun, min_force_N: float = 3.0,
         return None
     errors = []
     for k in rows[:: int(np.ceil(len(rows) / max_samples))]:
-        predicted = quasi_static_force(config.force_term, planar.cartesian_inertia(q[k, 1:3]),
-                                       config.gains.M, config.gains.K, x0[k] - x[k])[1]
+        gains = config.controller.gains
+        predicted = quasi_static_force(config.controller.force_term,
+                                       planar.cartesian_inertia(q[k, 1:3]),
+                                       gains.M, gains.K, x0[k] - x[k])[1]
         errors.append(abs(F[k, 2] - predicted) / max(abs(predicted), 1e-9))
-    return {"force_term": config.force_term, "samples": len(errors),
+    return {"force_term": config.controller.force_term, "samples": len(errors),
             "median_relative_error": float(np.median(errors))}

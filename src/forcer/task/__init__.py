@@ -7,7 +7,7 @@ see what a real arm knows, the encoders (tool position) and the interface force 
 - :mod:`forcer.task.laws`: what differs between the 2-DOF and the six-DOF law, one strategy
   per law.
 - :mod:`forcer.task.refuel`: the task that runs the phases (its measurements and moves).
-- :mod:`forcer.task.settings`: its settings, from ``forcer/data/tasks/refuel-task.toml``.
+- :mod:`forcer.task.settings`: its settings, each with its unit, default and range.
 - :mod:`forcer.task.port`: the port pose estimate; :mod:`forcer.task.arm`: the arm's calls the
   task makes, and the coordinator's Servo processor behind them.
 """

@@ -59,7 +59,7 @@ class RefuelTask:
     Args:
         arm: the arm, at the start pose, its law ready.
         port: the port pose estimate.
-        settings: the task's settings (default: the settings file's).
+        settings: the task's settings (default: their defaults).
         nozzle_radius_m: the nozzle head's radius (its lowest rim point slides on the ramp).
         start_W_m: where RETRACT ends (default: where the tip is at the start).
         observer: called with the simulated time after every chunk (the organizer records
@@ -286,7 +286,7 @@ class RefuelTask:
         """Chunk after chunk: past the time limit, abort; drive to the phase's set point; run
         its guards and updates in order. Returns the phase that follows."""
         state = phase.start(self)
-        limit_s = self.settings.timeouts_s[phase.name]
+        limit_s = self.settings.timeouts_s.limit_s(phase.name)
         while True:
             if self.elapsed_s() > limit_s:
                 raise Abort(phase.timeout_reason(self, state, limit_s, phase.name))
