@@ -257,9 +257,6 @@ def test_a_stopped_run_gives_its_numbers_and_no_steady_press(tmp_path, capsys, m
 ])
 @pytest.mark.parametrize("experiment", ["plate-press", "refuel"])
 def test_a_set_error_names_the_set_not_the_shipped_file(tmp_path, capsys, experiment, item, said):
-    if experiment == "refuel" and item.startswith("controller.M_kg"):
-        said = ("--set controller.M_kg=abc: controller.wn_rad_s: give either wn_rad_s and zeta, "
-                "or M_kg and B_N_s_per_m, not both")        # the task file sets wn_rad_s
     assert main(["run", experiment, "--out", str(tmp_path / "r"), "--set", item]) == 2
     line = _one_line_error(capsys)
     assert line == f"forcer: error: {said}" or line.startswith(f"forcer: error: {said}")
@@ -271,5 +268,4 @@ def test_a_refuel_task_item_is_named_when_it_is_refused(tmp_path, capsys):
     assert main(["run", "refuel", "--out", str(tmp_path / "r"), "--set",
                  "task.chunk_cycles=abc"]) == 2
     assert _one_line_error(capsys) == ("forcer: error: --set task.chunk_cycles=abc: "
-                                       "task.chunk_cycles = 'abc' is not allowed; allowed: a "
-                                       "whole number in [1, 1000]")
+                                       "task.chunk_cycles: must be an integer, got 'abc'")

@@ -216,10 +216,11 @@ def test_a_six_dof_abort_in_the_bore_backs_out_under_joint_pd_and_retreats_safel
 
 
 @pytest.mark.parametrize("item, said", [
-    ("task.law=rigid", "task.law = 'rigid' is not allowed; allowed: two-dof, six-dof, "
+    ("task.law=rigid", "task.law: 'rigid' is not allowed; allowed: two-dof, six-dof, "
                        "six-dof-torque"),
-    ("task.push_force_N=-1", "task.push_force_N = -1 is not allowed"),
-    ("task.elevation_error_deg=12", "task.elevation_error_deg = 12 is not allowed"),
+    ("task.push_force_N=-1", "task.push_force_N: -1 is out of range; allowed [1, 200]"),
+    ("task.elevation_error_deg=12", "task.elevation_error_deg: 12 is out of range; allowed "
+                                    "[-10, 10]"),
     ("controller.K_N_per_m=-1", "controller.K_N_per_m")])
 def test_forcer_run_refuel_refuses_bad_settings_and_leaves_no_folder(tmp_path, capsys, item, said):
     from forcer.cli import main

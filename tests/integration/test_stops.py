@@ -105,7 +105,7 @@ def test_stale_coefficients_stop(tmp_path):
     assert "stale coefficients" in result.stop_reason
     age = load_run(tmp_path).history.array("coefficient_age")
     # two late answers are ridden through on older coefficients, the third stops
-    assert age.max() == 3 * result.config.parallel_servo_periods and len(age) == 100 + 3
+    assert age.max() == 3 * result.config.controller.parallel_servo_periods and len(age) == 100 + 3
 
 
 def test_singularity_proximity_stops(tmp_path):
