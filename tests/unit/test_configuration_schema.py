@@ -32,8 +32,8 @@ def test_every_key_has_a_description_and_its_default_is_allowed(section):
                                else spec.choices()), key
             continue
         values = default if isinstance(default, tuple) else (default,)
-        low_ok = (lambda v: v > spec.low) if spec.low_open else (lambda v: v >= spec.low)
-        assert all(low_ok(v) and v <= spec.high for v in values), key
+        assert all((v > spec.low if spec.low_open else v >= spec.low) and v <= spec.high
+                   for v in values), key
 
 
 def test_nested_sections_hold_the_file_s_values_and_the_defaults():

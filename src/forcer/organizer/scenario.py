@@ -22,7 +22,6 @@ from forcer.config import (
     TomlTable,
     apply_overrides,
     context,
-    describe,
     load_section,
     load_toml,
     rest_setting,
