@@ -1,7 +1,9 @@
 """Layering rules of ARCHITECTURE.md, enforced: each package's allowed imports (model/,
-sensing/ and control/ free of the simulator and the hardware level; the coordinator free of
-the simulated hardware and the organizer; the task level free of MuJoCo; the hardware level
-free of the coordinator and the organizer), no import circle among Forcer's modules, and no
+sensing/ and control/ free of the simulator, the hardware level and every level above them;
+the coordinator free of MuJoCo, the simulated hardware and the levels above it (task,
+experiments, organizer); the task level free of MuJoCo, the simulated hardware, the
+experiments and the organizer; the hardware level free of every level above it), no import
+circle among Forcer's modules, and no
 object reading or writing another object's private attributes. Every import counts, at
 module level or inside a function."""
 
@@ -12,13 +14,15 @@ import forcer
 
 PACKAGE = Path(forcer.__file__).parent
 # each package (of forcer) and what it must not import (a module, or any of its submodules)
+ABOVE = ("forcer.coordinator", "forcer.task", "forcer.experiments", "forcer.organizer")
 RULES = {
-    "model": ("mujoco", "forcer.hardware"),
-    "sensing": ("mujoco", "forcer.hardware"),
-    "control": ("mujoco", "forcer.hardware"),
-    "coordinator": ("mujoco", "forcer.hardware.sim", "forcer.organizer"),
-    "task": ("mujoco", "forcer.hardware.sim"),
-    "hardware": ("forcer.coordinator", "forcer.organizer"),
+    "model": ("mujoco", "forcer.hardware", *ABOVE),
+    "sensing": ("mujoco", "forcer.hardware", *ABOVE),
+    "control": ("mujoco", "forcer.hardware", *ABOVE),
+    "coordinator": ("mujoco", "forcer.hardware.sim", "forcer.task", "forcer.experiments",
+                    "forcer.organizer"),
+    "task": ("mujoco", "forcer.hardware.sim", "forcer.experiments", "forcer.organizer"),
+    "hardware": ("forcer.coordinator", "forcer.task", "forcer.experiments", "forcer.organizer"),
 }
 
 
