@@ -179,40 +179,31 @@ def _progress(label: str, total: float, unit: str = "s simulated"):
     return Progress(total, label, unit=unit, what=what)
 
 
-def _contact_lines(summary: dict, config) -> list[str]:
-    """The steady press beside its closed form, and the flat moment beside K_rot theta, where
-    each applies (:func:`forcer.organizer.results.comparison_applies`)."""
-    from forcer.organizer.results import comparison_applies
+def _run_lines(saved) -> list[str]:
+    """A closed-loop run's numbers: its headline metrics where no check covers them
+    (:func:`forcer.organizer.metrics.headline_keys`, named, in their units), then each design
+    check that applies with its criterion and verdict
+    (:func:`forcer.organizer.results.design_checks`)."""
+    from forcer.organizer.metrics import describe, flatten, headline_keys
+    from forcer.organizer.results import comparison_applies, design_checks
 
-    c = summary.get("contact")
-    if not c:
-        return []
-    if summary.get("stop") is not None:
-        return ["  no steady press to compare with the statics: the run stopped before its "
-                "end"]
-    if not comparison_applies("steady press", config, summary):
-        return []
-    lines = [f"  steady press on the surface, last {c['window_s']:.3g} s: "
-             f"{c['normal_force_mean_N']:.2f} N (sd {c['normal_force_sd_N']:.2f} N; positive: "
-             "the tool pushes on it)"]
-    if c.get("predicted_normal_force_N") is not None:
-        lines.append(f"  predicted by {c['prediction']}: {c['predicted_normal_force_N']:.2f} N "
-                     f"({100 * c['relative_difference']:+.1f} %)")
-    m = c.get("moment")
-    if m and m.get("relative_difference") is not None and \
-            comparison_applies("flat moment", config, summary):
-        lines.append(f"  moment on the face {m['along_expected_mean_Nm']:.4f} N m against "
-                     f"K_rot theta = {m['expected_size_Nm']:.4f} N m for the tool held flat "
-                     f"(theta {m['flat_angle_deg']:.3f} deg; "
-                     f"{100 * m['relative_difference']:+.2f} %)")
-        if m.get("statics_relative_difference") is not None:
-            lines.append(f"  against the statics of the logged error, K_rot e: "
-                         f"{100 * m['statics_relative_difference']:+.2f} %")
-        loop = m["face_force_loop"]
-        lines.append(f"  force loop restricted to the face's constrained directions (normal, "
-                     f"two tilts): eigenvalues {', '.join(f'{v:.3f}' for v in loop['eigenvalues'])}"
-                     f", spectral radius {loop['spectral_radius']:.3f}")
-    return lines
+    summary, config = saved.summary, saved.config()
+    checks = design_checks(config, summary)
+    checked = tuple(prefix for prefix, name in (("contact.", "steady press"),
+                                                ("step.", "step response"))
+                    if any(c.name == name for c in checks))
+    flat = flatten(summary)
+    lines = []
+    for key in headline_keys(saved, flat):
+        if key != "simulated_s" and not key.startswith(checked):
+            metric = describe(key)
+            value = metric.shown(flat[key])
+            lines.append(f"  {metric.name} = {value:.4g}" + (f" {metric.unit}" if metric.unit
+                                                             else ""))
+    if summary.get("stop") is not None and comparison_applies("steady press", config):
+        lines.append("  no steady press to compare with its closed form: the run stopped "
+                     "before its end")
+    return lines + [f"  check {c.line()}" for c in checks]
 
 
 def _run(args, registry) -> tuple[str, int]:
@@ -249,11 +240,7 @@ def _run(args, registry) -> tuple[str, int]:
              if len(parts) > 1 else "")
     lines = [f"{head} after {s['simulated_s']:.2f} s simulated{split} "
              f"({s['timing']['wall_s']:.1f} s wall)"]
-    for key in ("F_int_Fx_mean_N", "F_int_Fz_mean_N", "F_int_Fz_peak_N", "tracking_x_rms_m",
-                "tracking_z_rms_m", "contact_fraction"):
-        if key in s:
-            lines.append(f"  {key} = {s[key]:.4g}")
-    lines += _contact_lines(s, saved.config())
+    lines += _run_lines(saved)
     lines.append(f"wrote {out}/summary.json, config.json, history.f64 (forcer export "
                  f"{out} --csv for CSV), events.json, " + ", ".join(
                      (["fault_report.json"] if saved.fault_report is not None else [])

@@ -60,7 +60,7 @@ def test_run_command_writes_summary_and_history(tmp_path, capsys):
     out = tmp_path / "press"
     assert main(["run", "plate-press", "--out", str(out), "--set", "duration_s=0.5"]) == 0
     text = capsys.readouterr().out
-    assert "ran to the end" in text and "F_int_Fz_mean_N" in text
+    assert "ran to the end" in text and "check sampled design: " in text
     summary = json.loads((out / "summary.json").read_text())
     assert summary["name"] == "plate-press" and summary["stopped"] is None
     assert not (out / "history.csv").exists()             # the stream is the history

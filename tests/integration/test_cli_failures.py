@@ -157,7 +157,7 @@ def test_a_toy_experiment_is_listed_run_and_reported_from_its_registry_entry(tmp
     assert main(["list"], registry=registry) == 0
     assert "toy" in capsys.readouterr().out
     assert main(["run", "toy", "--out", str(tmp_path / "toy-run")], registry=registry) == 0
-    assert "steady press on the surface" in capsys.readouterr().out
+    assert "check steady press: " in capsys.readouterr().out
     assert main(["report", str(tmp_path / "toy-run"), "--out", str(tmp_path / "report")],
                 registry=registry) == 0
     page = (tmp_path / "report" / "report.html").read_text()
@@ -173,9 +173,11 @@ def test_run_prints_the_steady_force_and_its_prediction(tmp_path, capsys):
     assert main(["run", "plate-press", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     contact = json.loads((out / "summary.json").read_text())["contact"]
-    assert (f"steady press on the surface, last 1 s: {contact['normal_force_mean_N']:.2f} N"
-            in printed)
-    assert f"{contact['predicted_normal_force_N']:.2f} N" in printed
+    assert (f"check steady press: {contact['normal_force_mean_N']:.2f} N on the surface (sd "
+            f"{contact['normal_force_sd_N']:.2f} N) over the last 1 s against "
+            f"{contact['predicted_normal_force_N']:.2f} N from the closed form hogan: K (x0 - x) "
+            f"({100 * contact['relative_difference']:+.1f} %); criterion: |difference| below "
+            "5 %: pass" in printed)
     assert contact["prediction"] == "hogan: K (x0 - x)"
     np.testing.assert_allclose(contact["predicted_normal_force_N"], 15.0, rtol=0.01)
     assert abs(contact["relative_difference"]) < 0.05
@@ -232,9 +234,9 @@ def test_a_stopped_run_gives_its_numbers_and_no_steady_press(tmp_path, capsys, m
     captured = capsys.readouterr()
     printed = captured.out
     assert "stopped: SafetyStop: joint 2's encoder moved 20.00 deg" in printed
-    assert "F_int_Fz_mean_N = " in printed                   # the numbers up to the stop
-    assert "steady press on the surface" not in printed and "predicted by" not in printed
-    assert "no steady press to compare with the statics: the run stopped" in printed
+    assert "interface force Fz, largest |Fz| = " in printed     # the numbers up to the stop
+    assert "check steady press" not in printed and "closed form hogan" not in printed
+    assert "no steady press to compare with its closed form: the run stopped" in printed
     assert printed.strip().splitlines()[-1].startswith(
         "verdict: not reproduced: ended on a safety stop (SafetyStop: joint 2's encoder")
     assert "no steady state to compare" in printed.strip().splitlines()[-1]

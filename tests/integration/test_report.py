@@ -259,7 +259,7 @@ def test_comparisons_are_shown_only_where_they_apply(report, runs):
         config = load_run_config(scenario)
         assert comparison_applies("steady press", config), scenario
         assert comparison_applies("flat moment", config) == held_flat, scenario
-    with pytest.raises(ResultsError, match="comparisons: steady press, flat moment"):
+    with pytest.raises(ResultsError, match="comparisons: steady press, flat moment, step response"):
         comparison_applies("moment", hogan.config())
 
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 __all__ = ["CATALOGUE", "Metric", "describe", "flatten", "headline_keys"]
 
@@ -193,7 +193,7 @@ _SUFFIXES = (("_N_s_per_m", "N s/m", 1.0), ("_N_per_m", "N/m", 1.0), ("_fraction
              ("_m", "m", 1.0), ("_s", "s", 1.0))
 
 
-@lru_cache(maxsize=None)
+@cache
 def describe(key: str) -> Metric:
     """The key's :class:`Metric`. The catalogue is tried on the whole key, then on its tails
     (the leading parts dropped, named in brackets: "cases.1ms.summary.F_int_Fz_peak_N" ->
@@ -271,12 +271,12 @@ def headline_keys(run, summary: dict) -> list[str]:
     elif run.kind != "scenario" or run.record is None:
         keys = _EXPERIMENT
     else:
-        config = run.config()
-        if any(k.startswith("step.") for k in summary):
+        config, nested = run.config(), run.summary
+        if comparison_applies("step response", config, nested):
             keys = _STEP
-        elif comparison_applies("steady press", config):
-            keys = _STEADY_PRESS + (_FLAT_MOMENT if comparison_applies("flat moment", config)
-                                    else ())
+        elif comparison_applies("steady press", config, nested):
+            keys = _STEADY_PRESS + (_FLAT_MOMENT if comparison_applies("flat moment", config,
+                                                                       nested) else ())
         elif config.scene != "free-space":
             keys = _MOVING_CONTACT
         else:

@@ -12,9 +12,9 @@ words), and which figures it draws beyond the standard three of a closed-loop ru
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 from forcer.errors import ConfigError
 
@@ -206,7 +206,7 @@ def combined_status(statuses) -> str:
     return NOT if NOT in statuses else NO_FINDING
 
 
-def run_words(run, registry: "Registry | None" = None) -> str:
+def run_words(run, registry: Registry | None = None) -> str:
     """What sets a run apart from the other runs of its experiment, in words: the title of the
     experiment's demo run whose overrides it has (of those, the one with the most), then its
     other overrides as "key = value"; "" for none."""
@@ -222,7 +222,7 @@ def run_words(run, registry: "Registry | None" = None) -> str:
     return ", ".join(([matched.title] if matched.title else []) + rest)
 
 
-def run_heading(run, registry: "Registry | None" = None) -> str:
+def run_heading(run, registry: Registry | None = None) -> str:
     """A run's name in the report and its figures: the experiment's name, then
     :func:`run_words` ("six-dof-wall-press: wall facing -y")."""
     words = run_words(run, registry)
@@ -317,7 +317,8 @@ def _circular(run, others) -> Verdict:
                    f"the track runs on average {100 * abs(ex):.1f} cm "
                    f"{'left of' if left else 'right of'} and {100 * abs(ez):.1f} cm "
                    f"{'above' if above else 'below'} the path (thesis: left and above), RMS "
-                   f"errors {_cm(run, 'tracking_x_rms_m'):.1f} / {_cm(run, 'tracking_z_rms_m'):.1f} cm")
+                   f"errors {_cm(run, 'tracking_x_rms_m'):.1f} / "
+                   f"{_cm(run, 'tracking_z_rms_m'):.1f} cm")
 
 
 def _velocity(run, others) -> Verdict:
@@ -333,23 +334,13 @@ def _velocity(run, others) -> Verdict:
                    f"{sz:.1f} cm at 19")
 
 
-def _steady_press(run) -> str:
-    c = run.summary.get("contact") or {}
-    if c.get("predicted_normal_force_N") is None:
-        return (f"steady press {c.get('normal_force_mean_N', 0.0):.2f} N "
-                f"(sd {c.get('normal_force_sd_N', 0.0):.2f})")
-    return (f"steady press {c['normal_force_mean_N']:.2f} N (sd {c['normal_force_sd_N']:.2f}) "
-            f"over the last {c['window_s']:.2g} s beside {c['predicted_normal_force_N']:.2f} N "
-            f"predicted by {c['prediction']} ({100 * c['relative_difference']:+.1f} %)")
-
-
-def _steady(run, comparison: str = "steady press") -> bool:
-    """Whether ``comparison`` applies to ``run`` (a loaded run, or a RunResult):
-    :func:`forcer.organizer.results.comparison_applies`."""
-    from forcer.organizer.results import comparison_applies
+def _check(run, name: str):
+    """The run's design check ``name`` (:func:`forcer.organizer.results.design_checks`), or
+    None where it does not apply; ``run`` a loaded run or a RunResult."""
+    from forcer.organizer.results import design_checks
 
     config = run.config() if callable(run.config) else run.config
-    return comparison_applies(comparison, config, run.summary)
+    return next((c for c in design_checks(config, run.summary) if c.name == name), None)
 
 
 def _not_steady(run) -> str:
@@ -358,43 +349,27 @@ def _not_steady(run) -> str:
     return "no closed form to compare: the run is not a static press"
 
 
-def _press_within(tolerance: float):
-    """A press's verdict: the steady force within ``tolerance`` of its law's closed form."""
-    def verdict(run, others) -> Verdict:
-        if not _steady(run):
-            return Verdict(NOT, _not_steady(run))
-        diff = (run.summary.get("contact") or {}).get("relative_difference")
-        if diff is None:
-            return Verdict(PARTLY, _steady_press(run) + "; this force term has no closed form")
-        return Verdict(REPRODUCED if abs(diff) < tolerance else NOT, _steady_press(run))
-    return verdict
+def _judged(run, name: str, absent: str | None = None) -> Verdict:
+    """Reproduced when the run's design check ``name`` passes; ``absent``: the words where
+    it does not apply (default: why there is no steady state)."""
+    check = _check(run, name)
+    if check is None:
+        return Verdict(NOT, _not_steady(run) if absent is None
+                       or (run.summary or {}).get("stop") is not None else absent)
+    return Verdict(REPRODUCED if check.passed else NOT, f"{check.text}; {check.criterion}")
 
 
-_plate_press = _press_within(0.05)
-_six_dof_press = _press_within(0.02)     # the six-DOF sign proof's target: within 2 %
+def _press(run, others) -> Verdict:
+    """The steady press within its tolerance of its law's closed form
+    (:func:`forcer.organizer.results.comparison_tolerance`)."""
+    return _judged(run, "steady press")
 
 
 def _six_dof_step(run, others) -> Verdict:
-    """RMS deviation from the designed response below 2 % of the step, in position and in
-    orientation (the target for the free-space steps at a 1 ms servo)."""
-    step = run.summary.get("step")
-    if not step:
-        return Verdict(NOT, "no step response in the summary (not a six-dof step run)")
-    parts, ok = [], True
-    for name, unit, scale, shown in (("position", "m", 100.0, "cm"),
-                                     ("orientation", "rad", 57.29577951308232, "deg")):
-        s = step[name]
-        if "rms_deviation_fraction" in s:
-            deviation = s["rms_deviation_fraction"]
-            ok = ok and deviation < 0.02
-            parts.append(f"{name} step {scale * s[f'step_{unit}']:.2f} {shown}: RMS deviation "
-                         f"{100 * deviation:.2f} % of the step over {s['window_s']:.2f} s")
-        else:
-            parts.append(f"{name} moved at most {scale * s[f'largest_excursion_{unit}']:.3f} "
-                         f"{shown}")
-    stepped = any("rms_deviation_fraction" in step[k] for k in ("position", "orientation"))
-    return Verdict(REPRODUCED if ok and stepped else NOT,
-                   "; ".join(parts) + " (target: below 2 %)")
+    """Each stepped axis's RMS deviation from the designed response within the step
+    response's tolerance (:func:`forcer.organizer.results.comparison_tolerance`)."""
+    return _judged(run, "step response", "no step response to compare (not a six-dof step "
+                                          "in free space)")
 
 
 # The wall press's three runs: the scenario's wall facing -x, a wall facing -y touching the
@@ -426,23 +401,10 @@ MISALIGNMENTS = {
 
 
 def _flat_moment(run, others) -> Verdict:
-    """The moment on the face within 5 % of K_rot theta for the tool's end held flat on it
-    (the rotational press's target; the same for the misalignment test's restoring
-    moment)."""
-    if not _steady(run, "flat moment"):
-        return Verdict(NOT, _not_steady(run))
-    m = (run.summary.get("contact") or {}).get("moment") or {}
-    diff = m.get("relative_difference")
-    if diff is None:
-        return Verdict(NOT, "no moment to compare (no orientation error with the tool held flat)")
-    sd = m["along_expected_sd_Nm"]
-    statics = m.get("statics_relative_difference")
-    text = (f"moment on the face {m['along_expected_mean_Nm']:.4f} N m (sd {sd:.4f}) against "
-            f"K_rot theta = {m['expected_size_Nm']:.4f} N m for the tool held flat (theta "
-            f"{m['flat_angle_deg']:.3f} deg): {100 * diff:+.2f} % (target: within 5 %)")
-    if statics is not None:
-        text += f"; K_rot e from the logged error {100 * statics:+.2f} %"
-    return Verdict(REPRODUCED if abs(diff) < 0.05 else NOT, text)
+    """The moment on the face within its tolerance of K_rot theta for the tool's end held
+    flat on it (the rotational press; the misalignment test's restoring moment)."""
+    return _judged(run, "flat moment", "no moment to compare (no orientation error with the "
+                                        "tool held flat)")
 
 
 def _compliance(run, others) -> Verdict:
@@ -587,7 +549,8 @@ DEFAULT_REGISTRY = Registry([
                verdict=_lazy("timing_verdict", TIMING),
                demo=(DemoRun(cost_s=12.0),), in_quick_demo=False, progress_unit="steps",
                takes_overrides=False, what="Table 5.3: the servo cycle's time",
-               thesis_figure="9.85 ms per cycle (PDP-11/73)", headline=_lazy("timing_headline", TIMING)),
+               thesis_figure="9.85 ms per cycle (PDP-11/73)",
+               headline=_lazy("timing_headline", TIMING)),
     Experiment("stationary", "thesis Table 5.4: the stationary test",
                "tracked well but for a 1.5 cm jump in X (stiction) and a 0.5 cm start-up jump, "
                "left uncorrected (section 5.3.1.1)", scenario="stationary",
@@ -636,7 +599,8 @@ DEFAULT_REGISTRY = Registry([
     Experiment("velocity-term", "the linear test at 4 and 19 interpolations with and without "
                "the commanded-velocity term, on the stiction plant and a frictionless one",
                "recommendation: add the commanded-velocity term (section 6.2)",
-               run=_lazy("velocity_term", VELOCITY_TERM), verdict=_lazy("velocity_term_verdict", VELOCITY_TERM),
+               run=_lazy("velocity_term", VELOCITY_TERM),
+               verdict=_lazy("velocity_term_verdict", VELOCITY_TERM),
                demo=(DemoRun(cost_s=4.0),), in_quick_demo=False,
                what="Recommendation: the commanded-velocity term",
                thesis_figure="recommended (section 6.2); target: the lag removed",
@@ -644,7 +608,8 @@ DEFAULT_REGISTRY = Registry([
     Experiment("sample-time", "compliance-active at a 14 and a 7 ms servo (10 ms JR3) and at "
                "1 ms with a 1 ms sensor, and the six-DOF law at 1 ms",
                "recommendation: a shorter sample time (a separate force processor, chapter 6)",
-               run=_lazy("sample_time", SAMPLE_TIME), verdict=_lazy("sample_time_verdict", SAMPLE_TIME),
+               run=_lazy("sample_time", SAMPLE_TIME),
+               verdict=_lazy("sample_time_verdict", SAMPLE_TIME),
                validate=_lazy("sample_time_configs", SAMPLE_TIME), demo=(DemoRun(cost_s=7.0),),
                in_quick_demo=False, what="Recommendation: a shorter sample time",
                thesis_figure="recommended (chapter 6); target: less force ripple",
@@ -712,7 +677,7 @@ DEFAULT_REGISTRY = Registry([
                "(not a thesis test) Hogan's law gives K d, the printed term "
                "K d / (1 + 2 M / Lambda), the passive law Lambda M^-1 K d (section 4.4.2 and "
                "eq. 3.20 against Appendix A)",
-               scenario="plate-press", verdict=_plate_press,
+               scenario="plate-press", verdict=_press,
                demo=tuple(DemoRun(term, (f"controller.force_term={term}",), title)
                           for term, title in FORCE_TERM_TITLES.items()),
                figures=_press_figure, what="Sign proof: a static press on the plate",
@@ -724,7 +689,7 @@ DEFAULT_REGISTRY = Registry([
                "(not a thesis test; the six-DOF law the thesis recommends, section 6.2) "
                "Hogan's term gives K d, the printed term and the passive law their "
                "six-dimensional closed forms",
-               scenario="six-dof-press", verdict=_six_dof_press,
+               scenario="six-dof-press", verdict=_press,
                what="Six-DOF sign proof: a press along Z",
                thesis_figure="(not a thesis test) K d, within 2 %", headline=_press_headline),
     Experiment("six-dof-wall-press", "the six-DOF sign proof along world X, Y and Z: "
@@ -733,7 +698,7 @@ DEFAULT_REGISTRY = Registry([
                "(not a thesis test)",
                "(not a thesis test; the six-DOF law the thesis recommends, section 6.2) "
                "Hogan's term presses K d along each axis (within 2 %)",
-               scenario="six-dof-wall-press", verdict=_six_dof_press,
+               scenario="six-dof-wall-press", verdict=_press,
                demo=tuple(DemoRun(axis, overrides, WALL_TITLES[axis])
                           for axis, overrides in WALL_PRESSES.items()),
                in_quick_demo=False, what="Six-DOF sign proof: presses along X, Y and Z",

@@ -10,7 +10,9 @@ experiment share a section with a comparison table and the experiment's group fi
 run is named in words (:func:`~forcer.organizer.registry.run_heading`). A run's metric table
 holds its headline numbers only, named and in units by the catalogue
 (:mod:`forcer.organizer.metrics`), closed-form comparisons only where they apply
-(:func:`~forcer.organizer.results.comparison_applies`); the whole summary is folded away
+(:func:`~forcer.organizer.results.comparison_applies`); above it, each design check that
+applies with its criterion and pass or fail (:func:`~forcer.organizer.results.design_checks`,
+:func:`~forcer.organizer.statics.statics_design_check`); the whole summary is folded away
 beneath it. A run that is not in the registry gets "no thesis figure" and still its numbers
 and figures. Both files are rendered from one list of parts (headings, paragraphs,
 :class:`~forcer.organizer.tables.Table` s, figures, the contents, folded tables), so they say
@@ -28,11 +30,25 @@ from pathlib import Path
 
 from forcer.organizer.metrics import describe, flatten, headline_keys
 from forcer.organizer.plots import status_note, surface_label, write_figures
-from forcer.organizer.registry import (DEFAULT_REGISTRY, INTERRUPTED, Registry, combined_status,
-                                       judge, run_heading, run_words, sweep_headline)
-from forcer.organizer.results import (LoadedRun, ResultsError, contact_surface, load_run,
-                                      summarize)
-from forcer.organizer.statics import statics_check
+from forcer.organizer.registry import (
+    DEFAULT_REGISTRY,
+    INTERRUPTED,
+    Registry,
+    combined_status,
+    judge,
+    run_heading,
+    run_words,
+    sweep_headline,
+)
+from forcer.organizer.results import (
+    LoadedRun,
+    ResultsError,
+    contact_surface,
+    design_checks,
+    load_run,
+    summarize,
+)
+from forcer.organizer.statics import statics_design_check
 from forcer.organizer.sweep import histogram_key
 from forcer.organizer.tables import Cell, Table, format_cell
 
@@ -73,6 +89,8 @@ p.verdict{padding:4px 8px;border-left:6px solid #888}p.reproduced{border-color:#
 p.partly-reproduced{border-color:#d90}p.not-reproduced{border-color:#c22}
 .stop{padding:4px 8px;background:#fde8e8;border:1px solid #c22}
 .note{font-size:0.9em;color:#555}
+p.check{padding:2px 8px;border-left:4px solid #888}
+p.pass{border-color:#2a2}p.fail{border-color:#c22}
 .missing{padding:4px 8px;border:1px dashed #999;color:#444}
 nav.toc{font-size:0.9em}nav.toc ul{columns:3;margin:0.3em 0;padding-left:1.2em}
 details{margin:0.6em 0}summary{cursor:pointer;color:#444}
@@ -239,7 +257,7 @@ def _comparison(name, group, registry: Registry, verdicts) -> Table:
 
 
 def _run_parts(run: LoadedRun, registry: Registry, verdict) -> list[_Part]:
-    """One run's subsection: verdict, stop, statics, tables, metrics (the whole summary
+    """One run's subsection: verdict, stop, design checks, tables, metrics (the whole summary
     folded beneath), figures."""
     heading = run_heading(run, registry)
     parts = [_Part("h3", heading),
@@ -259,13 +277,12 @@ def _run_parts(run: LoadedRun, registry: Registry, verdict) -> list[_Part]:
         end = f" at t = {t[0]:.2f} s" if len(t) else ""
         parts.append(_Part("p", f"history truncated: {run.history.rows} rows, ending{end} "
                                 "(the last flush before the run ended)", css="stop"))
-    if run.kind == "scenario" and run.history is not None:
-        check = statics_check(run)
-        if check is not None:
-            parts.append(_Part("p", f"closed-loop statics of the {check['force_term']} law "
-                                    "predict the slow contact forces to "
-                                    f"{100 * check['median_relative_error']:.1f} % (median over "
-                                    f"{check['samples']} samples)"))
+    if run.kind == "scenario" and run.record is not None:
+        checks = design_checks(run.config(), _summary(run))
+        statics = statics_design_check(run) if run.history is not None else None
+        for check in checks + ([statics] if statics is not None else []):
+            parts.append(_Part("p", f"check {check.line()}",
+                               css="check " + ("pass" if check.passed else "fail")))
     for data in run.tables:
         parts.append(_Part("table", table=Table.from_dict(data)))
     flat = flatten(_summary(run) or {})

@@ -19,14 +19,18 @@ the closed-form prediction of the law that ran
 (:func:`forcer.control.design.quasi_static_force` from the logged x0 - x and the arm's
 Cartesian inertia there; under the six-dof law
 :func:`forcer.control.impedance6.quasi_static_wrench` from the logged pose error and the
-six-DOF Cartesian inertia) and their relative difference; under the six-dof law also the
-moment part (``summary["contact"]["moment"]``: the moment on the surface beside K_rot times
-the orientation error with the tool's end held flat on it). Under the six-dof law the tool's
-(x, z) is the six-joint one, x0 minus the logged pose error, not the 2-DOF ``x_2dof``.
+six-DOF Cartesian inertia) and their relative difference. Under the six-dof law with a flat
+tool face, also the moment part (``summary["contact"]["moment"]``: the moment on the surface
+beside K_rot times the orientation error with the tool's end held flat on it); under Hogan's
+six-dof term, the sampled force loop on the contact (``summary["contact"]["force_loop"]``).
+Under the six-dof law the tool's (x, z) is the six-joint one, x0 minus the logged pose error,
+not the 2-DOF ``x_2dof``.
 
-The summary computes both comparisons for every contact run; :func:`comparison_applies` says
-where each means something (a static press; a flat tool face held on the surface), and the
-report shows them only there.
+The summary computes the closed forms for every contact run; :func:`comparison_applies` says
+where each means something (a static press; a flat tool face held tilted on the surface; a
+free-space step), :func:`comparison_tolerance` what it is held to, and :func:`design_checks`
+gives each check that applies with its criterion and verdict, as the command line prints
+them and the report shows them.
 """
 
 from __future__ import annotations
@@ -40,9 +44,10 @@ import numpy as np
 from forcer.coordinator.history import HISTORY_FORMAT, read_columns, row_range
 from forcer.errors import ChannelError, ForcerError
 
-__all__ = ["COMPARISONS", "LoadedRun", "ResultsError", "RunHistory", "comparison_applies",
-           "contact_surface", "drop_history", "impedance_rows", "load_run", "step_response",
-           "summarize", "STEADY_WINDOW_S"]
+__all__ = ["COMPARISONS", "Check", "LoadedRun", "ResultsError", "RunHistory",
+           "comparison_applies", "comparison_tolerance", "contact_surface", "design_checks",
+           "drop_history", "force_loop_check", "impedance_rows", "load_run",
+           "sampled_design_check", "step_response", "summarize", "STEADY_WINDOW_S"]
 
 STEADY_WINDOW_S = 1.0       # "steady": the last second of impedance control
 _CONTACT_N = 0.5            # |F| above this counts as contact
@@ -265,10 +270,26 @@ def contact_surface(config) -> tuple[np.ndarray, float] | None:
     return np.array([0.0, 0.0, 1.0]), float(height)
 
 
-COMPARISONS = ("steady press", "flat moment")
+COMPARISONS = ("steady press", "flat moment", "step response")
 # the steady press each force term's closed form predicts
 CLOSED_FORMS = {"hogan": "K (x0 - x)", "thesis": "K (x0 - x) / (1 + 2 M / Lambda)",
                 "passive": "Lambda M^-1 K (x0 - x)", "stiffness": "K (x0 - x)"}
+# each comparison's criterion: the largest relative difference at which it agrees (the steady
+# press by law: the 2-DOF statics leave out the wrist's give and the plant's friction)
+TOLERANCES = {("steady press", "six-dof"): 0.02, ("steady press", None): 0.05,
+              ("flat moment", None): 0.05, ("step response", None): 0.02}
+FLAT_TILT_MIN_DEG = 0.1      # the flat moment is compared where the tool is held tilted this much
+
+
+def comparison_tolerance(comparison: str, config) -> float:
+    """The largest relative difference at which ``comparison`` agrees for a run (its
+    RunConfig): the steady press within 2 % of its closed form under the six-dof law, 5 %
+    under the 2-DOF laws; the flat moment within 5 % of K_rot theta; the step response an RMS
+    deviation from the design below 2 % of the step. The one definition the command line, the
+    verdicts and the report use."""
+    if comparison not in COMPARISONS:
+        raise ResultsError(f"no comparison {comparison!r}; comparisons: {', '.join(COMPARISONS)}")
+    return TOLERANCES.get((comparison, config.law), TOLERANCES[(comparison, None)])
 
 
 def comparison_applies(comparison: str, config, summary: dict | None = None) -> bool:
@@ -282,21 +303,178 @@ def comparison_applies(comparison: str, config, summary: dict | None = None) -> 
       contact along a moving path (compliance-active's circle).
     - "flat moment": the moment on the face beside K_rot theta for the tool's end held flat
       (``contact.moment``): a steady press under the six-dof law with a flat tool face
-      (``plant.tool_face_half_width_m`` > 0).
+      (``plant.tool_face_half_width_m`` > 0); with the summary, the tool held at least
+      ``FLAT_TILT_MIN_DEG`` from its orientation set point (below that there is no moment
+      to compare, only noise).
+    - "step response": the pose error beside the designed free response (``step``): a step
+      of the set point in free space under the six-dof law.
 
-    With ``summary``, both also need the run to have a contact section and to have run to its
-    end: a run that stopped (a safety stop, an interruption) keeps its numbers over the window
-    before the stop, but its press had not reached a steady state there.
+    With ``summary``, all three also need the run to have run to its end: a run that stopped
+    (a safety stop, an interruption) keeps its numbers over the window before the stop, but
+    its press had not reached a steady state there; and the press comparisons need a contact
+    section (the tool touched the surface).
     """
     if comparison not in COMPARISONS:
         raise ResultsError(f"no comparison {comparison!r}; comparisons: {', '.join(COMPARISONS)}")
-    if summary is not None and (not summary.get("contact") or summary.get("stop") is not None):
+    if summary is not None and summary.get("stop") is not None:
+        return False
+    if comparison == "step response":
+        return (config.scene == "free-space" and config.law == "six-dof"
+                and config.trajectory == "step" and (summary is None or "step" in summary))
+    if summary is not None and not summary.get("contact"):
         return False
     press = (config.scene != "free-space" and config.trajectory in ("hold", "step")
              and config.force_term in CLOSED_FORMS)
     if comparison == "steady press":
         return press
-    return press and config.law == "six-dof" and config.tool_face_half_width_m > 0
+    if not (press and config.law == "six-dof" and config.tool_face_half_width_m > 0):
+        return False
+    if summary is None:
+        return True
+    moment = summary["contact"].get("moment") or {}
+    return moment.get("flat_angle_deg", 0.0) >= FLAT_TILT_MIN_DEG
+
+
+@dataclass(frozen=True)
+class Check:
+    """A design check of a run: what was measured or computed against what (``text``, with
+    the numbers), the criterion it is held to (``criterion``), whether it holds (``passed``)
+    and what the outcome means for the run (``meaning``)."""
+
+    name: str
+    text: str
+    criterion: str
+    passed: bool
+    meaning: str
+
+    def line(self) -> str:
+        return (f"{self.name}: {self.text}; criterion: {self.criterion}: "
+                f"{'pass' if self.passed else 'fail'}, {self.meaning}")
+
+
+def _relative(difference: float, tolerance: float) -> tuple[str, str, bool]:
+    """(the difference in words, the criterion, whether it holds)."""
+    return (f"{100 * difference:+.1f} %", f"|difference| below {100 * tolerance:g} %",
+            abs(difference) < tolerance)
+
+
+def design_checks(config, summary: dict | None = None) -> list[Check]:
+    """The design checks that apply to a closed-loop run (its RunConfig, and its summary once
+    it has run), each with its criterion and verdict: the sampled-design rule of section
+    5.2.2; the steady press, the flat moment and the step response against their closed
+    forms where :func:`comparison_applies` says they apply, held to
+    :func:`comparison_tolerance`; the sampled force loop of Hogan's six-dof term on the
+    contact (``contact.force_loop``). The command line prints them, the report shows them,
+    the verdicts of the presses, the flat moments and the steps judge by them."""
+    checks = [sampled_design_check(config)]
+    if summary is None or summary.get("stop") is not None:
+        return checks
+    c = summary.get("contact") or {}
+    if comparison_applies("steady press", config, summary) and \
+            c.get("relative_difference") is not None:
+        difference, criterion, passed = _relative(c["relative_difference"],
+                                                  comparison_tolerance("steady press", config))
+        checks.append(Check(
+            "steady press", f"{c['normal_force_mean_N']:.2f} N on the surface (sd "
+            f"{c['normal_force_sd_N']:.2f} N) over the last {c['window_s']:.3g} s against "
+            f"{c['predicted_normal_force_N']:.2f} N from the closed form {c['prediction']} "
+            f"({difference})", criterion, passed,
+            "the law presses as its statics say" if passed else
+            "the press departs from the law's statics"))
+    m = c.get("moment") or {}
+    if comparison_applies("flat moment", config, summary) and \
+            m.get("relative_difference") is not None:
+        tolerance = comparison_tolerance("flat moment", config)
+        difference, criterion, passed = _relative(m["relative_difference"], tolerance)
+        checks.append(Check(
+            "flat moment", f"{m['along_expected_mean_Nm']:.4f} N m on the face (sd "
+            f"{m['along_expected_sd_Nm']:.4f} N m) against K_rot theta = "
+            f"{m['expected_size_Nm']:.4f} N m for the tool held flat (theta "
+            f"{m['flat_angle_deg']:.3f} deg) ({difference})", criterion, passed,
+            "the face holds the tool flat and the law presses K_rot theta" if passed else
+            "the moment departs from K_rot theta"))
+        if m.get("statics_relative_difference") is not None:
+            difference, criterion, passed = _relative(m["statics_relative_difference"],
+                                                      tolerance)
+            checks.append(Check(
+                "moment statics", "the same moment against K_rot e of the logged orientation "
+                f"error ({difference})", criterion, passed,
+                "the law's statics hold" if passed else "the law's statics do not hold"))
+    if c.get("force_loop") is not None:
+        checks.append(force_loop_check(c["force_loop"]))
+    if comparison_applies("step response", config, summary):
+        checks.append(_step_check(summary["step"], comparison_tolerance("step response",
+                                                                        config)))
+    return checks
+
+
+def sampled_design_check(config) -> Check:
+    """The sampled-design rule of thesis section 5.2.2 (:func:`forcer.control.design.
+    check_design`): every s-plane pole of the target dynamics right of -0.1/Ts, on every
+    axis (x, z for the 2-DOF laws; the six axes of the six-dof law), for the sampled system
+    to behave as the continuous design. A rule of thumb, not a stability limit: a design
+    left of it still runs, only not as designed. A run refuses such a design unless
+    ``controller.allow_unstable_design`` is set."""
+    from forcer.control.design import check_design
+
+    gains, axes = config.gains, ("x", "z")
+    if config.six_dof is not None:
+        from forcer.control.impedance6 import AXES
+
+        gains, axes = config.six_dof.gains, AXES
+    design = check_design(gains.M, gains.B, gains.K, config.clock().servo_period_s, axes=axes)
+    worst = min(p.real for row in design.poles_s for p in row)
+    passed = not design.warnings
+    return Check("sampled design",
+                 f"leftmost s-plane pole of the target dynamics at sigma = {worst:.2f} 1/s "
+                 f"(axes {', '.join(axes)}; {config.servo_period_us / 1000:g} ms servo)",
+                 f"sigma right of -0.1/Ts = {design.sigma_limit:.2f} 1/s (section 5.2.2)",
+                 passed, "the sampled loop behaves as the continuous design" if passed else
+                 "the sampled loop does not behave as the continuous design (run as set by "
+                 "controller.allow_unstable_design)")
+
+
+def force_loop_check(loop: dict) -> Check:
+    """The sampled force loop of Hogan's term on a stiff contact (``contact.force_loop``;
+    :func:`forcer.control.design.contact_force_loop`): along the directions N the contact
+    constrains, the force error one servo period on is (I - Lambda_c N^T M^-1 N) times this
+    one's, so it dies out when every eigenvalue is inside the unit circle (spectral radius
+    below 1). The argument assumes a contact stiff enough to stop the arm within one servo
+    period; a softer contact or a shorter period can settle beyond it, so a radius of 1 or
+    more says the design has no margin on such a contact, not that this run diverged."""
+    values = ", ".join(f"{v:.3f}" for v in loop["eigenvalues"])
+    passed = loop["spectral_radius"] < 1.0
+    return Check(f"contact force loop ({loop['directions']})",
+                 f"eigenvalues of I - Lambda_c N^T M^-1 N {values}, spectral radius "
+                 f"{loop['spectral_radius']:.3f}", "spectral radius below 1", passed,
+                 "the force settles even on a contact that stops the arm within one servo "
+                 "period" if passed else
+                 "on a contact that stops the arm within one servo period the force error "
+                 "would grow each period; this contact settles only because it is softer "
+                 "than that or the period shorter (per direction, a target inertia above "
+                 "Lambda_c / 2 = " + ", ".join(f"{v:.3g}" for v in loop["safe_mass"])
+                 + " settles on it)")
+
+
+def _step_check(step: dict, tolerance: float) -> Check:
+    parts, deviations = [], []
+    for name, unit, scale, shown in (("position", "m", 100.0, "cm"),
+                                     ("orientation", "rad", 180.0 / np.pi, "deg")):
+        s = step[name]
+        if "rms_deviation_fraction" in s:
+            deviations.append(s["rms_deviation_fraction"])
+            parts.append(f"{name} step {scale * s[f'step_{unit}']:.2f} {shown}: RMS deviation "
+                         f"from the designed response {100 * s['rms_deviation_fraction']:.2f} % "
+                         f"of the step over {s['window_s']:.2f} s")
+        else:
+            parts.append(f"no {name} step ({name} moved at most "
+                         f"{scale * s[f'largest_excursion_{unit}']:.3f} {shown})")
+    passed = bool(deviations) and max(deviations) < tolerance
+    return Check("step response", "; ".join(parts),
+                 f"RMS deviation below {100 * tolerance:g} % of the step", passed,
+                 "each stepped axis follows M e'' + B e' + K e = 0" if passed else
+                 ("no step to compare" if not deviations else "the response departs from "
+                  "the design"))
 
 
 def _tool_xz(config, history, rows: slice) -> np.ndarray:
@@ -487,9 +665,11 @@ def steady_contact(config, F_window, error_window, q, normal, window_s: float,
         K_W, _, Minv_W = config.six_dof.gains.in_world(arm.fkine(q)[:3, :3])
         F = quasi_static_wrench(config.force_term, Lam, Minv_W, K_W, pose_error_W)
         predicted = -float(F[:3] @ normal)
-        if q_start is not None:
-            result["moment"] = _steady_moment(config, arm, F_window, F, Lam, Minv_W, K_W,
-                                              normal, q_start)
+        flat_face = config.tool_face_half_width_m > 0
+        if q_start is not None and flat_face:
+            result["moment"] = _steady_moment(config, arm, F_window, F, K_W, normal, q_start)
+        if config.force_term == "hogan":
+            result["force_loop"] = _force_loop(Lam, Minv_W, normal, flat_face)
     else:
         Lam = arm.planar().cartesian_inertia(q[1:3])
         F_xz = quasi_static_force(config.force_term, Lam, config.gains.M, config.gains.K,
@@ -502,17 +682,14 @@ def steady_contact(config, F_window, error_window, q, normal, window_s: float,
     return result
 
 
-def _steady_moment(config, arm, F_window, F_statics, Lam, Minv_W, K_W, normal, q_start) -> dict:
+def _steady_moment(config, arm, F_window, F_statics, K_W, normal, q_start) -> dict:
     """The six-dof contact's moment part (``summary["contact"]["moment"]``): the mean moment
     F_int[3:] (N m, about the tool tip, world axes: the moment the tool applies to the face)
     beside K_rot times the orientation error the tool would have with its end held flat on
     the face (:func:`forcer.control.impedance6.flat_contact_orientation_error`; the
     orientation set point is the start orientation turned by ``rotation_step_W_rad``), and
     beside the statics of the logged error (``quasi_static_wrench``); the relative
-    difference is along the expected moment. And the one-period force loop restricted to the
-    directions a flat tool face held flat constrains (normal, and the rotations about the
-    face's two axes; :func:`forcer.control.design.contact_force_loop`)."""
-    from forcer.control.design import contact_directions, contact_force_loop
+    difference is along the expected moment."""
     from forcer.control.impedance6 import flat_contact_orientation_error, rotation_matrix
 
     R_start = arm.fkine(q_start)[:3, :3]
@@ -523,7 +700,6 @@ def _steady_moment(config, arm, F_window, F_statics, Lam, Minv_W, K_W, normal, q
     size = float(np.linalg.norm(expected))
     along = measured @ (expected / size) if size > 1e-9 else None
     statics = None if along is None else float(np.asarray(F_statics[3:]) @ (expected / size))
-    loop = contact_force_loop(Lam, Minv_W, contact_directions(normal, True))
     return {
         "moment_W_mean_Nm": measured.mean(axis=0).tolist(),
         "moment_W_sd_Nm": measured.std(axis=0).tolist(),
@@ -538,9 +714,20 @@ def _steady_moment(config, arm, F_window, F_statics, Lam, Minv_W, K_W, normal, q
         "relative_difference": None if along is None else float((along.mean() - size) / size),
         "statics_relative_difference": (None if statics is None or abs(statics) < 1e-9
                                         else float((along.mean() - statics) / abs(statics))),
-        "face_force_loop": {"eigenvalues": [complex(v).real for v in loop.eigenvalues],
-                            "eigenvalues_imag": [complex(v).imag for v in loop.eigenvalues],
-                            "spectral_radius": loop.spectral_radius,
-                            "constrained_inertia": loop.cartesian_inertia.tolist(),
-                            "safe_mass": loop.safe_mass.tolist()},
     }
+
+
+def _force_loop(Lam, Minv_W, normal, flat_face: bool) -> dict:
+    """The one-period force loop of Hogan's term on the contact (``summary["contact"]
+    ["force_loop"]``; :func:`forcer.control.design.contact_force_loop`), restricted to the
+    directions the contact constrains: the normal for the tool's tip, the normal and the two
+    tilts of the face for a flat tool face held flat on it."""
+    from forcer.control.design import contact_directions, contact_force_loop
+
+    loop = contact_force_loop(Lam, Minv_W, contact_directions(normal, flat_face))
+    return {"directions": "normal, two tilts" if flat_face else "normal",
+            "eigenvalues": [complex(v).real for v in loop.eigenvalues],
+            "eigenvalues_imag": [complex(v).imag for v in loop.eigenvalues],
+            "spectral_radius": loop.spectral_radius,
+            "constrained_inertia": loop.cartesian_inertia.tolist(),
+            "safe_mass": loop.safe_mass.tolist()}

@@ -1,16 +1,18 @@
 """The closed-loop statics check of a saved contact run: at every slow sample in contact,
 the measured F_int against the prediction of :func:`forcer.control.design.quasi_static_force`
 from the logged x0, x and q, with the controller's model of the arm as it ran (its parameter
-set and payload). Reads the run through :mod:`forcer.organizer.results` only."""
+set and payload). The 2-DOF statics: they apply under the 2-DOF laws on a frictionless plant
+(friction holds the arm where the statics say it moves). Reads the run through
+:mod:`forcer.organizer.results` only."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from forcer.control.design import quasi_static_force
-from forcer.organizer.results import LoadedRun, impedance_rows
+from forcer.organizer.results import Check, LoadedRun, comparison_tolerance, impedance_rows
 
-__all__ = ["statics_check"]
+__all__ = ["statics_check", "statics_design_check"]
 
 STATIC_TERMS = ("hogan", "thesis", "passive")
 
@@ -27,12 +29,14 @@ def statics_check(run: LoadedRun, min_force_N: float = 3.0,
 
     Returns:
         {"force_term", "samples", "median_relative_error"}; None if the run has no history,
-        no statics for its force term, or fewer than 10 slow samples in contact.
+        no 2-DOF statics (the six-dof law, a plant with friction, a force term without
+        statics), or fewer than 10 slow samples in contact.
     """
     if run.history is None or run.record is None:
         return None
     config = run.config()
-    if config.force_term not in STATIC_TERMS:
+    if (config.force_term not in STATIC_TERMS or config.law == "six-dof"
+            or config.plant_friction != "none"):
         return None
     planar = config.controller_model().planar()
     h, impedance = run.history, impedance_rows(run.history)
@@ -51,3 +55,19 @@ def statics_check(run: LoadedRun, min_force_N: float = 3.0,
         errors.append(abs(F[k, 2] - predicted) / max(abs(predicted), 1e-9))
     return {"force_term": config.force_term, "samples": len(errors),
             "median_relative_error": float(np.median(errors))}
+
+
+def statics_design_check(run: LoadedRun) -> Check | None:
+    """:func:`statics_check` as a design check, held to the steady press's tolerance
+    (:func:`forcer.organizer.results.comparison_tolerance`); None where it does not apply."""
+    check = statics_check(run)
+    if check is None:
+        return None
+    tolerance = comparison_tolerance("steady press", run.config())
+    passed = check["median_relative_error"] < tolerance
+    return Check("contact statics", f"the {check['force_term']} law's closed-loop statics "
+                 f"against F_int z at {check['samples']} slow samples in contact: median "
+                 f"|difference| {100 * check['median_relative_error']:.1f} %",
+                 f"median below {100 * tolerance:g} %", passed,
+                 "the contact forces follow the law's statics" if passed else
+                 "the contact forces depart from the law's statics")
