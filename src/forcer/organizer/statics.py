@@ -10,11 +10,15 @@ from __future__ import annotations
 import numpy as np
 
 from forcer.control.design import quasi_static_force
-from forcer.organizer.results import Check, LoadedRun, comparison_tolerance, impedance_rows
+from forcer.organizer.results import Check, LoadedRun, impedance_rows
 
-__all__ = ["statics_check", "statics_design_check"]
+__all__ = ["STATICS_AGREEMENT", "statics_check", "statics_design_check"]
 
 STATIC_TERMS = ("hogan", "thesis", "passive")
+# the median relative difference within which a run's slow contact forces follow its law's
+# statics, per force term (a moving contact is only nearly static; the passive law's wider:
+# the wrist's PD compliance comes on top of its statics where the load bends the wrist)
+STATICS_AGREEMENT = {"hogan": 0.08, "thesis": 0.04, "passive": 0.15}
 
 
 def statics_check(run: LoadedRun, min_force_N: float = 3.0,
@@ -58,12 +62,12 @@ def statics_check(run: LoadedRun, min_force_N: float = 3.0,
 
 
 def statics_design_check(run: LoadedRun) -> Check | None:
-    """:func:`statics_check` as a design check, held to the steady press's tolerance
-    (:func:`forcer.organizer.results.comparison_tolerance`); None where it does not apply."""
+    """:func:`statics_check` as a design check, held to :data:`STATICS_AGREEMENT` for its
+    force term; None where it does not apply."""
     check = statics_check(run)
     if check is None:
         return None
-    tolerance = comparison_tolerance("steady press", run.config())
+    tolerance = STATICS_AGREEMENT[check["force_term"]]
     passed = check["median_relative_error"] < tolerance
     return Check("contact statics", f"the {check['force_term']} law's closed-loop statics "
                  f"against F_int z at {check['samples']} slow samples in contact: median "
