@@ -24,7 +24,8 @@ def test_the_quoted_plate_press_lines_are_printed(tmp_path, capsys):
     printed = _printed(tmp_path, capsys, "plant.scene.friction=0.0")
     if backend() == "python":
         assert "(`FORCER_BACKEND=python`) prints 14.95 N (sd 0.06 N, +0.0 %)" in README
-        assert "last 1 s: 14.95 N (sd 0.06 N;" in printed and "14.95 N (+0.0 %)" in printed
+        assert "steady press: 14.95 N on the surface (sd 0.06 N)" in printed
+        assert "hogan: K (x0 - x) (+0.0 %)" in printed
         return
     for line in filter(None, block.splitlines()):
         assert line in printed.splitlines(), line
@@ -32,10 +33,12 @@ def test_the_quoted_plate_press_lines_are_printed(tmp_path, capsys):
 
 def test_the_quoted_printed_sign_and_rough_plate_figures_are_printed(tmp_path, capsys):
     thesis = _printed(tmp_path, capsys, "controller.force_term=thesis")
-    assert "last 1 s: 6.37 N" in thesis and "(1 + 2 M / Lambda): 6.37 N" in thesis
-    assert "`6.37 N` beside `K (x0 - x) / (1 + 2 M /\nLambda): 6.37 N`" in README
-    rough = re.search(r"last 1 s: ([\d.]+) N \(sd ([\d.]+) N.*?\((-?[\d.]+) %\)",
-                      _printed(tmp_path, capsys), re.S)
+    assert "steady press: 6.37 N on the surface" in thesis
+    assert "against 6.37 N from the closed form thesis: K (x0 - x) / (1 + 2 M / Lambda)" in thesis
+    assert "`6.37 N` against `the closed form thesis:\nK (x0 - x) / (1 + 2 M / Lambda)`, 6.37 N" \
+        in README
+    rough = re.search(r"steady press: ([\d.]+) N on the surface \(sd ([\d.]+) N\).*?"
+                      r"\((-?[\d.]+) %\)", _printed(tmp_path, capsys))
     press, sd, difference = map(float, rough.groups())
     assert "about 14.7 N, 2 % under its prediction" in README and "about 0.9 N sd" in README
     assert round(press, 1) == 14.7 and round(-difference) == 2 and 0.7 < sd < 1.1

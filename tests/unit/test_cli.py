@@ -80,6 +80,9 @@ def test_a_free_space_run_prints_tracking_and_the_broken_sampled_design_rule(tmp
                              "sigma = -17.18 1/s (axes x, z; 14 ms servo); criterion: sigma "
                              "right of -0.1/Ts = -7.14 1/s (section 5.2.2): fail, ")
     assert "controller.allow_unstable_design" in design
+    # the verdict says what it was judged against
+    assert printed[-1].startswith("verdict: ") and "(criterion: Z within 0.3-3 x 6.8 cm)" in \
+        printed[-1]
 
 
 def test_a_free_space_step_prints_the_step_check_only(tmp_path, capsys):

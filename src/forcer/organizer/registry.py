@@ -17,6 +17,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from forcer.errors import ConfigError
+from forcer.organizer.criteria import (
+    CIRCULAR_OFFSET_MIN_M,
+    COMPLIANCE_RATIO_MAX,
+    LINEAR_Z_RATIO,
+    PASSIVE_FORCE_N,
+    STATIONARY_MAX_ERROR_M,
+    TOLERANCES,
+    percent,
+)
 
 __all__ = ["DEFAULT_REGISTRY", "MISALIGNMENTS", "ROTATIONAL_PRESSES", "WALL_PRESSES", "DemoRun",
            "DemoSweep", "Experiment", "Registry", "Verdict", "combined_status", "judge",
@@ -292,19 +301,22 @@ def _cm(run, key: str) -> float:
 
 def _linear(run, others) -> Verdict:
     x, z = _cm(run, "tracking_x_max_m"), _cm(run, "tracking_z_max_m")
-    ok = 0.3 < z / 6.8 < 3.0
+    low, high = LINEAR_Z_RATIO
+    ok = low < z / 6.8 < high
     return Verdict(REPRODUCED if ok else NOT,
-                   f"largest errors {x:.1f} cm (X), {z:.1f} cm (Z) beside 2.7 and 6.8 cm; "
-                   "friction without compensation and the thesis model against the corke-1994 "
-                   "plant set their size")
+                   f"largest errors {x:.1f} cm (X), {z:.1f} cm (Z) beside 2.7 and 6.8 cm "
+                   f"(criterion: Z within {low:g}-{high:g} x 6.8 cm); friction without "
+                   "compensation and the thesis model against the corke-1994 plant set their "
+                   "size")
 
 
 def _stationary(run, others) -> Verdict:
     x, z = _cm(run, "tracking_x_max_m"), _cm(run, "tracking_z_max_m")
-    ok = max(x, z) < 3.0
+    ok = max(x, z) < 100 * STATIONARY_MAX_ERROR_M
     return Verdict(REPRODUCED if ok else NOT,
                    f"largest errors {x:.1f} cm (X), {z:.1f} cm (Z) beside the thesis's 1.5 cm "
-                   "jump; stiction leaves small errors uncorrected"
+                   f"jump (criterion: both below {100 * STATIONARY_MAX_ERROR_M:g} cm); stiction "
+                   "leaves small errors uncorrected"
                    + ("" if ok else ", and here the thesis model's gravity against the "
                       "corke-1994 plant adds a steady offset"))
 
@@ -312,11 +324,12 @@ def _stationary(run, others) -> Verdict:
 def _circular(run, others) -> Verdict:
     s = run.summary
     ex, ez = s.get("tracking_x_mean_m", 0.0), s.get("tracking_z_mean_m", 0.0)
-    left, above = ex > 0, ez < 0          # error = x0 - x
+    left, above = ex > CIRCULAR_OFFSET_MIN_M, ez < -CIRCULAR_OFFSET_MIN_M      # error = x0 - x
     return Verdict(REPRODUCED if left and above else PARTLY,
-                   f"the track runs on average {100 * abs(ex):.1f} cm "
-                   f"{'left of' if left else 'right of'} and {100 * abs(ez):.1f} cm "
-                   f"{'above' if above else 'below'} the path (thesis: left and above), RMS "
+                   f"the track runs on average {1000 * abs(ex):.1f} mm "
+                   f"{'left of' if ex > 0 else 'right of'} and {1000 * abs(ez):.1f} mm "
+                   f"{'above' if ez < 0 else 'below'} the path (thesis: left and above; "
+                   f"criterion: each by at least {1000 * CIRCULAR_OFFSET_MIN_M:g} mm), RMS "
                    f"errors {_cm(run, 'tracking_x_rms_m'):.1f} / "
                    f"{_cm(run, 'tracking_z_rms_m'):.1f} cm")
 
@@ -331,7 +344,7 @@ def _velocity(run, others) -> Verdict:
     worse = x + z > sx + sz
     return Verdict(REPRODUCED if worse else NOT,
                    f"RMS errors {x:.1f} / {z:.1f} cm at 4 interpolations against {sx:.1f} / "
-                   f"{sz:.1f} cm at 19")
+                   f"{sz:.1f} cm at 19 (criterion: X + Z larger at 4)")
 
 
 def _check(run, name: str):
@@ -418,10 +431,10 @@ def _compliance(run, others) -> Verdict:
                                "(thesis: about 10 N passive, 2-3 N active)")
     ratio = mean / max(abs(passive.summary.get("F_int_Fz_mean_in_contact_N", 0.0)), 1e-9)
     if term == "thesis":
-        return Verdict(REPRODUCED if ratio < 0.75 else NOT,
+        return Verdict(REPRODUCED if ratio < COMPLIANCE_RATIO_MAX else NOT,
                        f"with the printed sign the active {mean:.1f} N is {ratio:.2f} x the "
-                       "passive (thesis about 1/3); the printed term divides K e by "
-                       "1 + 2 M / Lambda")
+                       f"passive (thesis about 1/3; criterion: below {COMPLIANCE_RATIO_MAX:g} "
+                       "x); the printed term divides K e by 1 + 2 M / Lambda")
     return Verdict(NOT, f"with Hogan's law the active {mean:.1f} N is {ratio:.2f} x the "
                         "passive; Hogan's law delivers K (x0 - x), so the thesis's lower active "
                         "force came from its printed sign")
@@ -431,10 +444,12 @@ def _passive(run, others) -> Verdict:
     s = run.summary
     mean = abs(s.get("F_int_Fz_mean_in_contact_N", 0.0))
     tangential = abs(s.get("F_int_Fx_mean_N", 0.0))
-    ok = 3.0 < mean < 30.0
+    low, high = PASSIVE_FORCE_N
+    ok = low < mean < high
     return Verdict(REPRODUCED if ok else NOT,
                    f"mean normal force in contact {mean:.1f} N, mean tangential "
-                   f"{tangential:.1f} N (thesis: about 10 N and 4 N)")
+                   f"{tangential:.1f} N (thesis: about 10 N and 4 N; criterion: normal within "
+                   f"{low:g}-{high:g} N)")
 
 
 # -- the shipped experiments' headline figures (short; the verdicts above say more) --------
@@ -497,6 +512,11 @@ def _velocity_headline(run, others) -> str:
         return text
     return (text + f", {_cm(slow, 'tracking_x_rms_m'):.1f} / "
             f"{_cm(slow, 'tracking_z_rms_m'):.1f} cm at 19")
+
+
+# the comparisons' tolerances in words (forcer.organizer.criteria.TOLERANCES)
+_PRESS_2DOF, _PRESS_6DOF = (percent(TOLERANCES[("steady press", law)]) for law in (None, "six-dof"))
+_MOMENT, _STEP = (percent(TOLERANCES[(name, None)]) for name in ("flat moment", "step response"))
 
 
 # the modules of the experiments that are more than one closed-loop run (forcer.experiments)
@@ -681,7 +701,7 @@ DEFAULT_REGISTRY = Registry([
                demo=tuple(DemoRun(term, (f"controller.force_term={term}",), title)
                           for term, title in FORCE_TERM_TITLES.items()),
                figures=_press_figure, what="Sign proof: a static press on the plate",
-               thesis_figure="(not a thesis test) each law's closed form, within 5 %",
+               thesis_figure="(not a thesis test) each law's closed form, within " + _PRESS_2DOF,
                headline=_press_headline),
     Experiment("six-dof-press", "the six-DOF sign proof along world Z: a frictionless static "
                "press on the stiff plate under the six-DOF law at a non-singular tool-down pose "
@@ -691,55 +711,56 @@ DEFAULT_REGISTRY = Registry([
                "six-dimensional closed forms",
                scenario="six-dof-press", verdict=_press,
                what="Six-DOF sign proof: a press along Z",
-               thesis_figure="(not a thesis test) K d, within 2 %", headline=_press_headline),
+               thesis_figure="(not a thesis test) K d, within " + _PRESS_6DOF,
+               headline=_press_headline),
     Experiment("six-dof-wall-press", "the six-DOF sign proof along world X, Y and Z: "
                "frictionless static presses on a stiff flat face (a wall facing -x, one facing "
                "-y, a horizontal face) under the six-DOF law at the non-singular tool-down pose "
                "(not a thesis test)",
                "(not a thesis test; the six-DOF law the thesis recommends, section 6.2) "
-               "Hogan's term presses K d along each axis (within 2 %)",
+               f"Hogan's term presses K d along each axis (within {_PRESS_6DOF})",
                scenario="six-dof-wall-press", verdict=_press,
                demo=tuple(DemoRun(axis, overrides, WALL_TITLES[axis])
                           for axis, overrides in WALL_PRESSES.items()),
                in_quick_demo=False, what="Six-DOF sign proof: presses along X, Y and Z",
-               thesis_figure="(not a thesis test) K d along each axis, within 2 %",
+               thesis_figure="(not a thesis test) K d along each axis, within " + _PRESS_6DOF,
                headline=_press_headline),
     Experiment("six-dof-rotational-press", "the six-DOF rotational sign proof: a flat tool "
                "face held flat on a stiff horizontal face, the orientation set point tilted "
                "2 deg about world y and about x, at the non-singular tool-down pose (not a "
                "thesis test)",
                "(not a thesis test; the six-DOF law the thesis recommends, section 6.2) "
-               "Hogan's term presses the moment K_rot theta on the face (within 5 %)",
+               f"Hogan's term presses the moment K_rot theta on the face (within {_MOMENT})",
                scenario="six-dof-rotational-press", verdict=_flat_moment,
                demo=tuple(DemoRun(axis, overrides, f"set point tilted 2 deg about world {axis}")
                           for axis, overrides in ROTATIONAL_PRESSES.items()),
                in_quick_demo=False, what="Six-DOF rotational sign proof",
-               thesis_figure="(not a thesis test) the moment K_rot theta, within 5 %",
+               thesis_figure="(not a thesis test) the moment K_rot theta, within " + _MOMENT,
                headline=_moment_headline),
     Experiment("misalignment", "the tool's flat end pressed on a flat face tilted 4 and 2 deg "
                "under an untilted orientation set point: the restoring moment against K_rot "
                "times the tilt (not a thesis test)",
                "(not a thesis test; the orientation compliance the refuelling task needs) "
                "the tool seats flat on the face and presses the restoring moment K_rot alpha "
-               "(within 5 %)",
+               f"(within {_MOMENT})",
                scenario="misalignment", verdict=_flat_moment,
                demo=tuple(DemoRun(tilt, overrides, f"face tilted {tilt[:-3]} deg")
                           for tilt, overrides in MISALIGNMENTS.items()),
                in_quick_demo=False, what="Six-DOF: the tool seats on a tilted face",
-               thesis_figure="(not a thesis test) the moment K_rot alpha, within 5 %",
+               thesis_figure="(not a thesis test) the moment K_rot alpha, within " + _MOMENT,
                headline=_moment_headline),
     Experiment("six-dof-step", "free-space steps in position and in orientation under the "
                "six-DOF law at a 1 ms servo, against the designed second-order response (not "
                "a thesis test)",
                "(not a thesis test; the six-DOF law and the shorter sample time the thesis "
                "recommends, section 6.2) each axis follows M e'' + B e' + K e = 0: RMS "
-               "deviation below 2 % of the step", scenario="six-dof-step",
+               f"deviation below {_STEP} of the step", scenario="six-dof-step",
                verdict=_six_dof_step,
                demo=(DemoRun("position", title="position step"),
                      DemoRun("orientation", ("trajectory.step_W_m=[0, 0, 0]",
                                              "trajectory.rotation_step_W_deg=[6, -8, 4]"),
                              "orientation step")),
                in_quick_demo=False, what="Six-DOF steps at a 1 ms servo",
-               thesis_figure="(not a thesis test) RMS deviation below 2 % of the step",
+               thesis_figure=f"(not a thesis test) RMS deviation below {_STEP} of the step",
                headline=_step_headline),
 ])

@@ -43,6 +43,7 @@ import numpy as np
 
 from forcer.coordinator.history import HISTORY_FORMAT, read_columns, row_range
 from forcer.errors import ChannelError, ForcerError
+from forcer.organizer.criteria import FLAT_TILT_MIN_DEG, TOLERANCES
 
 __all__ = ["COMPARISONS", "Check", "LoadedRun", "ResultsError", "RunHistory",
            "comparison_applies", "comparison_tolerance", "contact_surface", "design_checks",
@@ -274,13 +275,6 @@ COMPARISONS = ("steady press", "flat moment", "step response")
 # the steady press each force term's closed form predicts
 CLOSED_FORMS = {"hogan": "K (x0 - x)", "thesis": "K (x0 - x) / (1 + 2 M / Lambda)",
                 "passive": "Lambda M^-1 K (x0 - x)", "stiffness": "K (x0 - x)"}
-# each comparison's criterion: the largest relative difference at which it agrees (the steady
-# press by law: the 2-DOF statics leave out the wrist's give and the plant's friction)
-TOLERANCES = {("steady press", "six-dof"): 0.02, ("steady press", None): 0.05,
-              ("flat moment", None): 0.05, ("step response", None): 0.02}
-FLAT_TILT_MIN_DEG = 0.1      # the flat moment is compared where the tool is held tilted this much
-
-
 def comparison_tolerance(comparison: str, config) -> float:
     """The largest relative difference at which ``comparison`` agrees for a run (its
     RunConfig): the steady press within 2 % of its closed form under the six-dof law, 5 %

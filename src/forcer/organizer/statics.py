@@ -10,15 +10,12 @@ from __future__ import annotations
 import numpy as np
 
 from forcer.control.design import quasi_static_force
+from forcer.organizer.criteria import STATICS_AGREEMENT
 from forcer.organizer.results import Check, LoadedRun, impedance_rows
 
 __all__ = ["STATICS_AGREEMENT", "statics_check", "statics_design_check"]
 
 STATIC_TERMS = ("hogan", "thesis", "passive")
-# the median relative difference within which a run's slow contact forces follow its law's
-# statics, per force term (a moving contact is only nearly static; the passive law's wider:
-# the wrist's PD compliance comes on top of its statics where the load bends the wrist)
-STATICS_AGREEMENT = {"hogan": 0.08, "thesis": 0.04, "passive": 0.15}
 
 
 def statics_check(run: LoadedRun, min_force_N: float = 3.0,
