@@ -427,8 +427,10 @@ def _compliance(run, others) -> Verdict:
     passive = others.get("compliance-passive")
     term = s.get("controller", {}).get("force_term")
     if term == "passive" or passive is None or passive.summary is None:
+        why = ("the passive law's own run" if term == "passive" else
+               "no compliance-passive run beside it to compare with")
         return Verdict(PARTLY, f"mean normal force in contact {mean:.1f} N, peak {peak:.1f} N "
-                               "(thesis: about 10 N passive, 2-3 N active)")
+                               f"(thesis: about 10 N passive, 2-3 N active); {why}")
     ratio = mean / max(abs(passive.summary.get("F_int_Fz_mean_in_contact_N", 0.0)), 1e-9)
     if term == "thesis":
         return Verdict(REPRODUCED if ratio < COMPLIANCE_RATIO_MAX else NOT,
