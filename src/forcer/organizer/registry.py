@@ -12,11 +12,20 @@ words), and which figures it draws beyond the standard three of a closed-loop ru
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 from forcer.errors import ConfigError
+from forcer.organizer.criteria import (
+    CIRCULAR_OFFSET_MIN_M,
+    COMPLIANCE_RATIO_MAX,
+    LINEAR_Z_RATIO,
+    PASSIVE_FORCE_N,
+    STATIONARY_MAX_ERROR_M,
+    TOLERANCES,
+    percent,
+)
 
 __all__ = ["DEFAULT_REGISTRY", "MISALIGNMENTS", "ROTATIONAL_PRESSES", "WALL_PRESSES", "DemoRun",
            "DemoSweep", "Experiment", "Registry", "Verdict", "combined_status", "judge",
@@ -206,7 +215,7 @@ def combined_status(statuses) -> str:
     return NOT if NOT in statuses else NO_FINDING
 
 
-def run_words(run, registry: "Registry | None" = None) -> str:
+def run_words(run, registry: Registry | None = None) -> str:
     """What sets a run apart from the other runs of its experiment, in words: the title of the
     experiment's demo run whose overrides it has (of those, the one with the most), then its
     other overrides as "key = value"; "" for none."""
@@ -222,7 +231,7 @@ def run_words(run, registry: "Registry | None" = None) -> str:
     return ", ".join(([matched.title] if matched.title else []) + rest)
 
 
-def run_heading(run, registry: "Registry | None" = None) -> str:
+def run_heading(run, registry: Registry | None = None) -> str:
     """A run's name in the report and its figures: the experiment's name, then
     :func:`run_words` ("six-dof-wall-press: wall facing -y")."""
     words = run_words(run, registry)
@@ -292,19 +301,22 @@ def _cm(run, key: str) -> float:
 
 def _linear(run, others) -> Verdict:
     x, z = _cm(run, "tracking_x_max_m"), _cm(run, "tracking_z_max_m")
-    ok = 0.3 < z / 6.8 < 3.0
+    low, high = LINEAR_Z_RATIO
+    ok = low < z / 6.8 < high
     return Verdict(REPRODUCED if ok else NOT,
-                   f"largest errors {x:.1f} cm (X), {z:.1f} cm (Z) beside 2.7 and 6.8 cm; "
-                   "friction without compensation and the thesis model against the corke-1994 "
-                   "plant set their size")
+                   f"largest errors {x:.1f} cm (X), {z:.1f} cm (Z) beside 2.7 and 6.8 cm "
+                   f"(criterion: Z within {low:g}-{high:g} x 6.8 cm); friction without "
+                   "compensation and the thesis model against the corke-1994 plant set their "
+                   "size")
 
 
 def _stationary(run, others) -> Verdict:
     x, z = _cm(run, "tracking_x_max_m"), _cm(run, "tracking_z_max_m")
-    ok = max(x, z) < 3.0
+    ok = max(x, z) < 100 * STATIONARY_MAX_ERROR_M
     return Verdict(REPRODUCED if ok else NOT,
                    f"largest errors {x:.1f} cm (X), {z:.1f} cm (Z) beside the thesis's 1.5 cm "
-                   "jump; stiction leaves small errors uncorrected"
+                   f"jump (criterion: both below {100 * STATIONARY_MAX_ERROR_M:g} cm); stiction "
+                   "leaves small errors uncorrected"
                    + ("" if ok else ", and here the thesis model's gravity against the "
                       "corke-1994 plant adds a steady offset"))
 
@@ -312,12 +324,14 @@ def _stationary(run, others) -> Verdict:
 def _circular(run, others) -> Verdict:
     s = run.summary
     ex, ez = s.get("tracking_x_mean_m", 0.0), s.get("tracking_z_mean_m", 0.0)
-    left, above = ex > 0, ez < 0          # error = x0 - x
+    left, above = ex > CIRCULAR_OFFSET_MIN_M, ez < -CIRCULAR_OFFSET_MIN_M      # error = x0 - x
     return Verdict(REPRODUCED if left and above else PARTLY,
-                   f"the track runs on average {100 * abs(ex):.1f} cm "
-                   f"{'left of' if left else 'right of'} and {100 * abs(ez):.1f} cm "
-                   f"{'above' if above else 'below'} the path (thesis: left and above), RMS "
-                   f"errors {_cm(run, 'tracking_x_rms_m'):.1f} / {_cm(run, 'tracking_z_rms_m'):.1f} cm")
+                   f"the track runs on average {1000 * abs(ex):.1f} mm "
+                   f"{'left of' if ex > 0 else 'right of'} and {1000 * abs(ez):.1f} mm "
+                   f"{'above' if ez < 0 else 'below'} the path (thesis: left and above; "
+                   f"criterion: each by at least {1000 * CIRCULAR_OFFSET_MIN_M:g} mm), RMS "
+                   f"errors {_cm(run, 'tracking_x_rms_m'):.1f} / "
+                   f"{_cm(run, 'tracking_z_rms_m'):.1f} cm")
 
 
 def _velocity(run, others) -> Verdict:
@@ -330,26 +344,16 @@ def _velocity(run, others) -> Verdict:
     worse = x + z > sx + sz
     return Verdict(REPRODUCED if worse else NOT,
                    f"RMS errors {x:.1f} / {z:.1f} cm at 4 interpolations against {sx:.1f} / "
-                   f"{sz:.1f} cm at 19")
+                   f"{sz:.1f} cm at 19 (criterion: X + Z larger at 4)")
 
 
-def _steady_press(run) -> str:
-    c = run.summary.get("contact") or {}
-    if c.get("predicted_normal_force_N") is None:
-        return (f"steady press {c.get('normal_force_mean_N', 0.0):.2f} N "
-                f"(sd {c.get('normal_force_sd_N', 0.0):.2f})")
-    return (f"steady press {c['normal_force_mean_N']:.2f} N (sd {c['normal_force_sd_N']:.2f}) "
-            f"over the last {c['window_s']:.2g} s beside {c['predicted_normal_force_N']:.2f} N "
-            f"predicted by {c['prediction']} ({100 * c['relative_difference']:+.1f} %)")
-
-
-def _steady(run, comparison: str = "steady press") -> bool:
-    """Whether ``comparison`` applies to ``run`` (a loaded run, or a RunResult):
-    :func:`forcer.organizer.results.comparison_applies`."""
-    from forcer.organizer.results import comparison_applies
+def _check(run, name: str):
+    """The run's design check ``name`` (:func:`forcer.organizer.results.design_checks`), or
+    None where it does not apply; ``run`` a loaded run or a RunResult."""
+    from forcer.organizer.results import design_checks
 
     config = run.config() if callable(run.config) else run.config
-    return comparison_applies(comparison, config, run.summary)
+    return next((c for c in design_checks(config, run.summary) if c.name == name), None)
 
 
 def _not_steady(run) -> str:
@@ -358,43 +362,27 @@ def _not_steady(run) -> str:
     return "no closed form to compare: the run is not a static press"
 
 
-def _press_within(tolerance: float):
-    """A press's verdict: the steady force within ``tolerance`` of its law's closed form."""
-    def verdict(run, others) -> Verdict:
-        if not _steady(run):
-            return Verdict(NOT, _not_steady(run))
-        diff = (run.summary.get("contact") or {}).get("relative_difference")
-        if diff is None:
-            return Verdict(PARTLY, _steady_press(run) + "; this force term has no closed form")
-        return Verdict(REPRODUCED if abs(diff) < tolerance else NOT, _steady_press(run))
-    return verdict
+def _judged(run, name: str, absent: str | None = None) -> Verdict:
+    """Reproduced when the run's design check ``name`` passes; ``absent``: the words where
+    it does not apply (default: why there is no steady state)."""
+    check = _check(run, name)
+    if check is None:
+        return Verdict(NOT, _not_steady(run) if absent is None
+                       or (run.summary or {}).get("stop") is not None else absent)
+    return Verdict(REPRODUCED if check.passed else NOT, f"{check.text}; {check.criterion}")
 
 
-_plate_press = _press_within(0.05)
-_six_dof_press = _press_within(0.02)     # the six-DOF sign proof's target: within 2 %
+def _press(run, others) -> Verdict:
+    """The steady press within its tolerance of its law's closed form
+    (:func:`forcer.organizer.results.comparison_tolerance`)."""
+    return _judged(run, "steady press")
 
 
 def _six_dof_step(run, others) -> Verdict:
-    """RMS deviation from the designed response below 2 % of the step, in position and in
-    orientation (the target for the free-space steps at a 1 ms servo)."""
-    step = run.summary.get("step")
-    if not step:
-        return Verdict(NOT, "no step response in the summary (not a six-dof step run)")
-    parts, ok = [], True
-    for name, unit, scale, shown in (("position", "m", 100.0, "cm"),
-                                     ("orientation", "rad", 57.29577951308232, "deg")):
-        s = step[name]
-        if "rms_deviation_fraction" in s:
-            deviation = s["rms_deviation_fraction"]
-            ok = ok and deviation < 0.02
-            parts.append(f"{name} step {scale * s[f'step_{unit}']:.2f} {shown}: RMS deviation "
-                         f"{100 * deviation:.2f} % of the step over {s['window_s']:.2f} s")
-        else:
-            parts.append(f"{name} moved at most {scale * s[f'largest_excursion_{unit}']:.3f} "
-                         f"{shown}")
-    stepped = any("rms_deviation_fraction" in step[k] for k in ("position", "orientation"))
-    return Verdict(REPRODUCED if ok and stepped else NOT,
-                   "; ".join(parts) + " (target: below 2 %)")
+    """Each stepped axis's RMS deviation from the designed response within the step
+    response's tolerance (:func:`forcer.organizer.results.comparison_tolerance`)."""
+    return _judged(run, "step response", "no step response to compare (not a six-dof step "
+                                          "in free space)")
 
 
 # The wall press's three runs: the scenario's wall facing -x, a wall facing -y touching the
@@ -426,23 +414,10 @@ MISALIGNMENTS = {
 
 
 def _flat_moment(run, others) -> Verdict:
-    """The moment on the face within 5 % of K_rot theta for the tool's end held flat on it
-    (the rotational press's target; the same for the misalignment test's restoring
-    moment)."""
-    if not _steady(run, "flat moment"):
-        return Verdict(NOT, _not_steady(run))
-    m = (run.summary.get("contact") or {}).get("moment") or {}
-    diff = m.get("relative_difference")
-    if diff is None:
-        return Verdict(NOT, "no moment to compare (no orientation error with the tool held flat)")
-    sd = m["along_expected_sd_Nm"]
-    statics = m.get("statics_relative_difference")
-    text = (f"moment on the face {m['along_expected_mean_Nm']:.4f} N m (sd {sd:.4f}) against "
-            f"K_rot theta = {m['expected_size_Nm']:.4f} N m for the tool held flat (theta "
-            f"{m['flat_angle_deg']:.3f} deg): {100 * diff:+.2f} % (target: within 5 %)")
-    if statics is not None:
-        text += f"; K_rot e from the logged error {100 * statics:+.2f} %"
-    return Verdict(REPRODUCED if abs(diff) < 0.05 else NOT, text)
+    """The moment on the face within its tolerance of K_rot theta for the tool's end held
+    flat on it (the rotational press; the misalignment test's restoring moment)."""
+    return _judged(run, "flat moment", "no moment to compare (no orientation error with the "
+                                        "tool held flat)")
 
 
 def _compliance(run, others) -> Verdict:
@@ -452,14 +427,16 @@ def _compliance(run, others) -> Verdict:
     passive = others.get("compliance-passive")
     term = s.get("controller", {}).get("force_term")
     if term == "passive" or passive is None or passive.summary is None:
+        why = ("the passive law's own run" if term == "passive" else
+               "no compliance-passive run beside it to compare with")
         return Verdict(PARTLY, f"mean normal force in contact {mean:.1f} N, peak {peak:.1f} N "
-                               "(thesis: about 10 N passive, 2-3 N active)")
+                               f"(thesis: about 10 N passive, 2-3 N active); {why}")
     ratio = mean / max(abs(passive.summary.get("F_int_Fz_mean_in_contact_N", 0.0)), 1e-9)
     if term == "thesis":
-        return Verdict(REPRODUCED if ratio < 0.75 else NOT,
+        return Verdict(REPRODUCED if ratio < COMPLIANCE_RATIO_MAX else NOT,
                        f"with the printed sign the active {mean:.1f} N is {ratio:.2f} x the "
-                       "passive (thesis about 1/3); the printed term divides K e by "
-                       "1 + 2 M / Lambda")
+                       f"passive (thesis about 1/3; criterion: below {COMPLIANCE_RATIO_MAX:g} "
+                       "x); the printed term divides K e by 1 + 2 M / Lambda")
     return Verdict(NOT, f"with Hogan's law the active {mean:.1f} N is {ratio:.2f} x the "
                         "passive; Hogan's law delivers K (x0 - x), so the thesis's lower active "
                         "force came from its printed sign")
@@ -469,10 +446,12 @@ def _passive(run, others) -> Verdict:
     s = run.summary
     mean = abs(s.get("F_int_Fz_mean_in_contact_N", 0.0))
     tangential = abs(s.get("F_int_Fx_mean_N", 0.0))
-    ok = 3.0 < mean < 30.0
+    low, high = PASSIVE_FORCE_N
+    ok = low < mean < high
     return Verdict(REPRODUCED if ok else NOT,
                    f"mean normal force in contact {mean:.1f} N, mean tangential "
-                   f"{tangential:.1f} N (thesis: about 10 N and 4 N)")
+                   f"{tangential:.1f} N (thesis: about 10 N and 4 N; criterion: normal within "
+                   f"{low:g}-{high:g} N)")
 
 
 # -- the shipped experiments' headline figures (short; the verdicts above say more) --------
@@ -537,6 +516,11 @@ def _velocity_headline(run, others) -> str:
             f"{_cm(slow, 'tracking_z_rms_m'):.1f} cm at 19")
 
 
+# the comparisons' tolerances in words (forcer.organizer.criteria.TOLERANCES)
+_PRESS_2DOF, _PRESS_6DOF = (percent(TOLERANCES[("steady press", law)]) for law in (None, "six-dof"))
+_MOMENT, _STEP = (percent(TOLERANCES[(name, None)]) for name in ("flat moment", "step response"))
+
+
 # the modules of the experiments that are more than one closed-loop run (forcer.experiments)
 ACCURACY, TIMING = "forcer.experiments.accuracy", "forcer.experiments.timing"
 SAMPLE_TIME, VELOCITY_TERM = "forcer.experiments.sample_time", "forcer.experiments.velocity_term"
@@ -587,7 +571,8 @@ DEFAULT_REGISTRY = Registry([
                verdict=_lazy("timing_verdict", TIMING),
                demo=(DemoRun(cost_s=12.0),), in_quick_demo=False, progress_unit="steps",
                takes_overrides=False, what="Table 5.3: the servo cycle's time",
-               thesis_figure="9.85 ms per cycle (PDP-11/73)", headline=_lazy("timing_headline", TIMING)),
+               thesis_figure="9.85 ms per cycle (PDP-11/73)",
+               headline=_lazy("timing_headline", TIMING)),
     Experiment("stationary", "thesis Table 5.4: the stationary test",
                "tracked well but for a 1.5 cm jump in X (stiction) and a 0.5 cm start-up jump, "
                "left uncorrected (section 5.3.1.1)", scenario="stationary",
@@ -636,7 +621,8 @@ DEFAULT_REGISTRY = Registry([
     Experiment("velocity-term", "the linear test at 4 and 19 interpolations with and without "
                "the commanded-velocity term, on the stiction plant and a frictionless one",
                "recommendation: add the commanded-velocity term (section 6.2)",
-               run=_lazy("velocity_term", VELOCITY_TERM), verdict=_lazy("velocity_term_verdict", VELOCITY_TERM),
+               run=_lazy("velocity_term", VELOCITY_TERM),
+               verdict=_lazy("velocity_term_verdict", VELOCITY_TERM),
                demo=(DemoRun(cost_s=4.0),), in_quick_demo=False,
                what="Recommendation: the commanded-velocity term",
                thesis_figure="recommended (section 6.2); target: the lag removed",
@@ -644,7 +630,8 @@ DEFAULT_REGISTRY = Registry([
     Experiment("sample-time", "compliance-active at a 14 and a 7 ms servo (10 ms JR3) and at "
                "1 ms with a 1 ms sensor, and the six-DOF law at 1 ms",
                "recommendation: a shorter sample time (a separate force processor, chapter 6)",
-               run=_lazy("sample_time", SAMPLE_TIME), verdict=_lazy("sample_time_verdict", SAMPLE_TIME),
+               run=_lazy("sample_time", SAMPLE_TIME),
+               verdict=_lazy("sample_time_verdict", SAMPLE_TIME),
                validate=_lazy("sample_time_configs", SAMPLE_TIME), demo=(DemoRun(cost_s=7.0),),
                in_quick_demo=False, what="Recommendation: a shorter sample time",
                thesis_figure="recommended (chapter 6); target: less force ripple",
@@ -712,11 +699,11 @@ DEFAULT_REGISTRY = Registry([
                "(not a thesis test) Hogan's law gives K d, the printed term "
                "K d / (1 + 2 M / Lambda), the passive law Lambda M^-1 K d (section 4.4.2 and "
                "eq. 3.20 against Appendix A)",
-               scenario="plate-press", verdict=_plate_press,
+               scenario="plate-press", verdict=_press,
                demo=tuple(DemoRun(term, (f"controller.force_term={term}",), title)
                           for term, title in FORCE_TERM_TITLES.items()),
                figures=_press_figure, what="Sign proof: a static press on the plate",
-               thesis_figure="(not a thesis test) each law's closed form, within 5 %",
+               thesis_figure="(not a thesis test) each law's closed form, within " + _PRESS_2DOF,
                headline=_press_headline),
     Experiment("six-dof-press", "the six-DOF sign proof along world Z: a frictionless static "
                "press on the stiff plate under the six-DOF law at a non-singular tool-down pose "
@@ -724,57 +711,58 @@ DEFAULT_REGISTRY = Registry([
                "(not a thesis test; the six-DOF law the thesis recommends, section 6.2) "
                "Hogan's term gives K d, the printed term and the passive law their "
                "six-dimensional closed forms",
-               scenario="six-dof-press", verdict=_six_dof_press,
+               scenario="six-dof-press", verdict=_press,
                what="Six-DOF sign proof: a press along Z",
-               thesis_figure="(not a thesis test) K d, within 2 %", headline=_press_headline),
+               thesis_figure="(not a thesis test) K d, within " + _PRESS_6DOF,
+               headline=_press_headline),
     Experiment("six-dof-wall-press", "the six-DOF sign proof along world X, Y and Z: "
                "frictionless static presses on a stiff flat face (a wall facing -x, one facing "
                "-y, a horizontal face) under the six-DOF law at the non-singular tool-down pose "
                "(not a thesis test)",
                "(not a thesis test; the six-DOF law the thesis recommends, section 6.2) "
-               "Hogan's term presses K d along each axis (within 2 %)",
-               scenario="six-dof-wall-press", verdict=_six_dof_press,
+               f"Hogan's term presses K d along each axis (within {_PRESS_6DOF})",
+               scenario="six-dof-wall-press", verdict=_press,
                demo=tuple(DemoRun(axis, overrides, WALL_TITLES[axis])
                           for axis, overrides in WALL_PRESSES.items()),
                in_quick_demo=False, what="Six-DOF sign proof: presses along X, Y and Z",
-               thesis_figure="(not a thesis test) K d along each axis, within 2 %",
+               thesis_figure="(not a thesis test) K d along each axis, within " + _PRESS_6DOF,
                headline=_press_headline),
     Experiment("six-dof-rotational-press", "the six-DOF rotational sign proof: a flat tool "
                "face held flat on a stiff horizontal face, the orientation set point tilted "
                "2 deg about world y and about x, at the non-singular tool-down pose (not a "
                "thesis test)",
                "(not a thesis test; the six-DOF law the thesis recommends, section 6.2) "
-               "Hogan's term presses the moment K_rot theta on the face (within 5 %)",
+               f"Hogan's term presses the moment K_rot theta on the face (within {_MOMENT})",
                scenario="six-dof-rotational-press", verdict=_flat_moment,
                demo=tuple(DemoRun(axis, overrides, f"set point tilted 2 deg about world {axis}")
                           for axis, overrides in ROTATIONAL_PRESSES.items()),
                in_quick_demo=False, what="Six-DOF rotational sign proof",
-               thesis_figure="(not a thesis test) the moment K_rot theta, within 5 %",
+               thesis_figure="(not a thesis test) the moment K_rot theta, within " + _MOMENT,
                headline=_moment_headline),
     Experiment("misalignment", "the tool's flat end pressed on a flat face tilted 4 and 2 deg "
                "under an untilted orientation set point: the restoring moment against K_rot "
                "times the tilt (not a thesis test)",
                "(not a thesis test; the orientation compliance the refuelling task needs) "
                "the tool seats flat on the face and presses the restoring moment K_rot alpha "
-               "(within 5 %)",
+               f"(within {_MOMENT})",
                scenario="misalignment", verdict=_flat_moment,
                demo=tuple(DemoRun(tilt, overrides, f"face tilted {tilt[:-3]} deg")
                           for tilt, overrides in MISALIGNMENTS.items()),
                in_quick_demo=False, what="Six-DOF: the tool seats on a tilted face",
-               thesis_figure="(not a thesis test) the moment K_rot alpha, within 5 %",
+               thesis_figure="(not a thesis test) the moment K_rot alpha, within " + _MOMENT,
                headline=_moment_headline),
     Experiment("six-dof-step", "free-space steps in position and in orientation under the "
                "six-DOF law at a 1 ms servo, against the designed second-order response (not "
                "a thesis test)",
                "(not a thesis test; the six-DOF law and the shorter sample time the thesis "
                "recommends, section 6.2) each axis follows M e'' + B e' + K e = 0: RMS "
-               "deviation below 2 % of the step", scenario="six-dof-step",
+               f"deviation below {_STEP} of the step", scenario="six-dof-step",
                verdict=_six_dof_step,
                demo=(DemoRun("position", title="position step"),
                      DemoRun("orientation", ("trajectory.step_W_m=[0, 0, 0]",
                                              "trajectory.rotation_step_W_deg=[6, -8, 4]"),
                              "orientation step")),
                in_quick_demo=False, what="Six-DOF steps at a 1 ms servo",
-               thesis_figure="(not a thesis test) RMS deviation below 2 % of the step",
+               thesis_figure=f"(not a thesis test) RMS deviation below {_STEP} of the step",
                headline=_step_headline),
 ])
