@@ -19,7 +19,7 @@ from forcer.errors import ConfigError, SetError
 __all__ = ["TomlTable", "load_toml"]
 
 
-def load_toml(path: str | Path) -> "TomlTable":
+def load_toml(path: str | Path) -> TomlTable:
     """Read a TOML file into a :class:`TomlTable` (raises ConfigError if unreadable)."""
     path = Path(path)
     try:
@@ -182,7 +182,7 @@ class TomlTable:
         return value
 
     # -- nested tables -------------------------------------------------------------------
-    def table(self, key: str, optional: bool = False) -> "TomlTable":
+    def table(self, key: str, optional: bool = False) -> TomlTable:
         """A sub-table; with ``optional`` an empty one when the key is absent."""
         if optional and key not in self._data:
             self._used.add(key)
@@ -193,7 +193,7 @@ class TomlTable:
         return TomlTable(value, self._file, self._key(key), self._set_by)
 
     def tables(self, key: str, count: int | None = None,
-               optional: bool = False) -> list["TomlTable"]:
+               optional: bool = False) -> list[TomlTable]:
         """An array of ``[[key]]`` tables: exactly ``count`` of them, or any number when
         ``count`` is None; with ``optional`` none when the key is absent."""
         value = self._get(key, [] if optional else _REQUIRED)

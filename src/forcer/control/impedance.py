@@ -32,9 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from forcer.errors import ConfigError
-
 from forcer.control.design import target_dynamics
+from forcer.errors import ConfigError
 
 __all__ = ["FORCE_TERMS", "ImpedanceCoefficients", "ImpedanceGains", "full_law_torque",
            "impedance_coefficients", "simplified_law_torque"]
@@ -60,7 +59,7 @@ class ImpedanceGains:
             object.__setattr__(self, name, value)
 
     @classmethod
-    def from_design(cls, wn_rad_s: float, zeta: float, K_N_per_m: float) -> "ImpedanceGains":
+    def from_design(cls, wn_rad_s: float, zeta: float, K_N_per_m: float) -> ImpedanceGains:
         """Gains from (wn, zeta, K), the same on both axes (eq. 3.14-3.15)."""
         M, B = target_dynamics(wn_rad_s, zeta, K_N_per_m)
         return cls(K=K_N_per_m, B=B, M=M)

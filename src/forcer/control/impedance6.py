@@ -154,7 +154,7 @@ class Gains6:
     @classmethod
     def from_design(cls, wn_rad_s: float, zeta: float, K_N_per_m: float, wn_rot_rad_s: float,
                     zeta_rot: float, K_rot_Nm_per_rad: float, task_frame: str = "world",
-                    R_WF=None) -> "Gains6":
+                    R_WF=None) -> Gains6:
         """Gains from (wn, zeta, K) per kind of axis, the same on the three of each (eq. 3.14-
         3.15)."""
         M, B = target_dynamics(wn_rad_s, zeta, K_N_per_m)

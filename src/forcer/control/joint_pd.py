@@ -30,7 +30,7 @@ class JointPD:
     kv: np.ndarray
 
     @classmethod
-    def from_design(cls, wn_rad_s, zeta, jmin_kg_m2=JMIN_KG_M2) -> "JointPD":
+    def from_design(cls, wn_rad_s, zeta, jmin_kg_m2=JMIN_KG_M2) -> JointPD:
         """Kp = Jmin wn^2, Kv = 2 zeta wn Jmin (eq. 3.79); wn, zeta scalars or per joint."""
         wn = np.broadcast_to(np.asarray(wn_rad_s, float), (6,))
         z = np.broadcast_to(np.asarray(zeta, float), (6,))

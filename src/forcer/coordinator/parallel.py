@@ -8,10 +8,10 @@ shared memory, as the thesis's MicroVax did.
 
 from __future__ import annotations
 
-import numpy as np
-
 from abc import ABC, abstractmethod
 from contextlib import suppress
+
+import numpy as np
 
 from forcer.control.impedance import ImpedanceCoefficients, ImpedanceGains, impedance_coefficients
 from forcer.coordinator.state import ParallelState

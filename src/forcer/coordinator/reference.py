@@ -36,14 +36,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from forcer.control.admittance6 import AdmittanceLaw
-from forcer.control.impedance import (FORCE_TERMS, ImpedanceCoefficients, ImpedanceGains,
-                                      full_law_torque, simplified_law_torque)
+from forcer.control.impedance import (
+    FORCE_TERMS,
+    ImpedanceCoefficients,
+    ImpedanceGains,
+    full_law_torque,
+    simplified_law_torque,
+)
 from forcer.control.impedance6 import Gains6, SingularityRobustness, SixDofLaw
 from forcer.control.joint_pd import JointPD, friction_compensation
 from forcer.control.observer import MomentumObserver
 from forcer.coordinator.safety import check_force_step, check_joint_range
-from forcer.coordinator.state import (FORCE_TERMS as ALL_FORCE_TERMS, STATUS, TASK_FRAMES,
-                                      Constants, Inputs, Outputs, State)
+from forcer.coordinator.state import FORCE_TERMS as ALL_FORCE_TERMS
+from forcer.coordinator.state import STATUS, TASK_FRAMES, Constants, Inputs, Outputs, State
 from forcer.errors import SafetyStop, SensorFault
 from forcer.model.friction import FrictionModel
 from forcer.sensing.calibration import Calibration

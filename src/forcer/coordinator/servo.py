@@ -37,10 +37,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from forcer.backend import backend as choose_backend, compiled_core
+from forcer.backend import backend as choose_backend
+from forcer.backend import compiled_core
 from forcer.control.impedance import ImpedanceGains
-from forcer.control.impedance6 import (FORCE_TERMS as FORCE_TERMS_6, TASK_FRAMES, Gains6,
-                                       SingularityRobustness, rotation_matrix)
+from forcer.control.impedance6 import FORCE_TERMS as FORCE_TERMS_6
+from forcer.control.impedance6 import TASK_FRAMES, Gains6, SingularityRobustness, rotation_matrix
 from forcer.control.joint_pd import JointPD
 from forcer.control.trajectory import Interpolator
 from forcer.coordinator import state as contract
@@ -49,11 +50,20 @@ from forcer.coordinator.compiled import PLANAR_FIELDS, compiled_cycle
 from forcer.coordinator.history import Channel, History
 from forcer.coordinator.parallel import ParallelProcessor
 from forcer.coordinator.reference import ReferenceCycle
-from forcer.coordinator.safety import (SafetyLimits, StopRequest, check_coefficient_age,
-                                       check_finite, check_force_step, check_frozen_encoder,
-                                       check_joint_range, check_loss_rate,
-                                       check_missed_packets, check_saturated_current,
-                                       check_singularity, frozen_encoder_thresholds)
+from forcer.coordinator.safety import (
+    SafetyLimits,
+    StopRequest,
+    check_coefficient_age,
+    check_finite,
+    check_force_step,
+    check_frozen_encoder,
+    check_joint_range,
+    check_loss_rate,
+    check_missed_packets,
+    check_saturated_current,
+    check_singularity,
+    frozen_encoder_thresholds,
+)
 from forcer.coordinator.state import Constants, Inputs, ParallelState, State, from_core, to_core
 from forcer.errors import ConfigError, SafetyStop, SensorFault
 from forcer.hardware.interface import ArmInterface

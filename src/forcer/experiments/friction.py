@@ -30,8 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from forcer.errors import ConfigError
-from forcer.model.friction_fit import (SweepFit, fit_breakaway, fit_first_moments,
-                                       fit_sweep)
+from forcer.model.friction_fit import SweepFit, fit_breakaway, fit_first_moments, fit_sweep
 from forcer.model.parameters import Puma560Parameters, parameters_toml
 from forcer.model.puma560 import Puma560
 
@@ -427,8 +426,7 @@ def friction_id(out: Path, overrides, progress=None) -> dict:
     from forcer.errors import Interrupted
     from forcer.model.friction import FrictionModel
     from forcer.model.parameters import load_parameters, preset_path
-    from forcer.organizer.runner import write_experiment
-    from forcer.organizer.runner import handle_signals
+    from forcer.organizer.runner import handle_signals, write_experiment
     from forcer.organizer.tables import Table
 
     stop_request = StopRequest()                 # Ctrl-C / SIGTERM: stop at the next cycle
@@ -608,8 +606,7 @@ def friction_compensation(out: Path, overrides, progress=None) -> dict:
     from forcer.coordinator.safety import StopRequest
     from forcer.coordinator.sequence import Stop
     from forcer.errors import Interrupted
-    from forcer.organizer.runner import write_experiment
-    from forcer.organizer.runner import handle_signals, run
+    from forcer.organizer.runner import handle_signals, run, write_experiment
     from forcer.organizer.tables import Table
 
     source = identification_folder(overrides)

@@ -52,7 +52,7 @@ class FrictionModel:
         return np.maximum(np.abs(self.static_positive_Nm), np.abs(self.static_negative_Nm))
 
     @classmethod
-    def from_parameters(cls, params: Puma560Parameters) -> "FrictionModel":
+    def from_parameters(cls, params: Puma560Parameters) -> FrictionModel:
         """Joint-side friction of a parameter set."""
         coulomb = np.array([d.coulomb_joint_Nm for d in params.drives])
         static = np.array([d.static_joint_Nm for d in params.drives])
@@ -102,7 +102,7 @@ class MotorModel:
     current_limit_A: np.ndarray
 
     @classmethod
-    def from_parameters(cls, params: Puma560Parameters) -> "MotorModel":
+    def from_parameters(cls, params: Puma560Parameters) -> MotorModel:
         """The motors of a parameter set."""
         return cls(
             gear_ratio=_frozen([d.gear_ratio for d in params.drives]),

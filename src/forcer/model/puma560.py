@@ -57,13 +57,13 @@ class Puma560:
     # -- construction ----------------------------------------------------------------------
     @classmethod
     def from_preset(cls, name: str = "thesis",
-                    payload: str | Path | Payload | None = _DEFAULT_PAYLOAD) -> "Puma560":
+                    payload: str | Path | Payload | None = _DEFAULT_PAYLOAD) -> Puma560:
         """A shipped parameter set by name (``"thesis"``, ``"corke-1994"``)."""
         return cls.from_file(preset_path(name), payload=payload)
 
     @classmethod
     def from_file(cls, path: str | Path,
-                  payload: str | Path | Payload | None = _DEFAULT_PAYLOAD) -> "Puma560":
+                  payload: str | Path | Payload | None = _DEFAULT_PAYLOAD) -> Puma560:
         """A parameter set from a TOML file in the format of ``forcer/data/puma560``."""
         if payload is not None and not isinstance(payload, Payload):
             payload = load_payload(payload)

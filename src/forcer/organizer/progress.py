@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import sys
 import time
-from typing import Callable, TextIO
+from collections.abc import Callable
+from typing import TextIO
 
 __all__ = ["Progress", "format_duration"]
 
@@ -76,7 +77,7 @@ class Progress:
         self._last_done = 0.0        # ``done`` at the last write
         self._width = 0              # length of the line now on the terminal
 
-    def __enter__(self) -> "Progress":
+    def __enter__(self) -> Progress:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> bool:

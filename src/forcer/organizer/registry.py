@@ -12,9 +12,9 @@ words), and which figures it draws beyond the standard three of a closed-loop ru
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 from forcer.errors import ConfigError
 
@@ -206,7 +206,7 @@ def combined_status(statuses) -> str:
     return NOT if NOT in statuses else NO_FINDING
 
 
-def run_words(run, registry: "Registry | None" = None) -> str:
+def run_words(run, registry: Registry | None = None) -> str:
     """What sets a run apart from the other runs of its experiment, in words: the title of the
     experiment's demo run whose overrides it has (of those, the one with the most), then its
     other overrides as "key = value"; "" for none."""
@@ -222,7 +222,7 @@ def run_words(run, registry: "Registry | None" = None) -> str:
     return ", ".join(([matched.title] if matched.title else []) + rest)
 
 
-def run_heading(run, registry: "Registry | None" = None) -> str:
+def run_heading(run, registry: Registry | None = None) -> str:
     """A run's name in the report and its figures: the experiment's name, then
     :func:`run_words` ("six-dof-wall-press: wall facing -y")."""
     words = run_words(run, registry)

@@ -356,8 +356,8 @@ def _write_results(out: Path, record: dict) -> None:
     column per swept key (the overrides that differ between trials; those every trial has
     are in a note and the summary's ``common_overrides``) and per headline number, each
     named by :func:`forcer.organizer.metrics.describe`."""
-    from forcer.organizer.runner import write_experiment
     from forcer.organizer.metrics import describe
+    from forcer.organizer.runner import write_experiment
     from forcer.organizer.tables import Table, format_cell
 
     done = [t for t in record["trials"] if t["outcome"] is not None]

@@ -63,7 +63,7 @@ class Table:
                 "notes": self.notes}
 
     @classmethod
-    def from_dict(cls, data: dict) -> "Table":
+    def from_dict(cls, data: dict) -> Table:
         return cls(data["title"], list(data["columns"]), [list(r) for r in data["rows"]],
                    list(data.get("notes", [])))
 

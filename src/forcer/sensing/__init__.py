@@ -2,7 +2,14 @@
 No simulator here: everything runs on plain numbers."""
 
 from forcer.sensing.calibration import Calibration
-from forcer.sensing.jr3 import JR3Defects, JR3Reading, JR3Sensor, JR3Spec, decode_packet, encode_packet
+from forcer.sensing.jr3 import (
+    JR3Defects,
+    JR3Reading,
+    JR3Sensor,
+    JR3Spec,
+    decode_packet,
+    encode_packet,
+)
 from forcer.sensing.pipeline import ForcePipeline
 
 __all__ = [

@@ -23,8 +23,12 @@ import numpy as np
 
 from forcer.errors import ModelInputError, SafetyStop, SensorFault
 from forcer.model.puma560 import Puma560, as_joint_vector
-from forcer.sensing.calibration import (Calibration, fit_multi_pose, ready_pose_constants,
-                                        sensed_mass_from_two_readings)
+from forcer.sensing.calibration import (
+    Calibration,
+    fit_multi_pose,
+    ready_pose_constants,
+    sensed_mass_from_two_readings,
+)
 from forcer.sensing.jr3 import AXES, COUNT_MAX, COUNT_MIN, JR3Spec
 
 __all__ = [
@@ -151,7 +155,7 @@ class ForcePipeline:
 
     @classmethod
     def thesis(cls, arm: Puma560 | None = None, spec: JR3Spec | None = None,
-               **options) -> "ForcePipeline":
+               **options) -> ForcePipeline:
         """The thesis's pipeline: Table 4.1 full scales (or ``spec``), Table 4.2 tool (LTS,
         MTS, Lcgs), LIMIT = 1, no deadband, calibration constants zero until calibrated. The
         arm defaults to ``Puma560.from_preset("thesis")`` and must carry a payload."""

@@ -28,9 +28,9 @@ limits. The functions here take the task (its measurements and moves) and the ph
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from types import SimpleNamespace
-from typing import Callable
 
 import numpy as np
 

@@ -81,7 +81,7 @@ class PortEstimate:
         """The lower lip as an array (m, world)."""
         return np.asarray(self.lip_W_m, dtype=float)
 
-    def shifted(self, move_W_m) -> "PortEstimate":
+    def shifted(self, move_W_m) -> PortEstimate:
         """The estimate moved by ``move_W_m`` (m, world): mouth and lip together."""
         return replace(self, mouth_W_m=tuple(self.mouth + move_W_m),
                        lip_W_m=tuple(self.lip + move_W_m))

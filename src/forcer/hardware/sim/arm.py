@@ -19,8 +19,7 @@ from forcer.hardware.interface import ArmInterface, CompiledArm
 from forcer.hardware.sim.plant import MujocoPlant
 from forcer.hardware.sim.scenes import Scene
 from forcer.model.friction import MotorModel
-from forcer.sensing.jr3 import (JR3Defects, JR3Sensor, JR3Spec, device_module,
-                               non_finite_wrench)
+from forcer.sensing.jr3 import JR3Defects, JR3Sensor, JR3Spec, device_module, non_finite_wrench
 
 __all__ = ["SimulatedArm", "default_encoder_resolution_rad"]
 
@@ -105,7 +104,7 @@ class SimulatedArm(ArmInterface):
               q0=None, timestep_us: int = 1000, sensor_spec: JR3Spec | None = None,
               sensor_defects: JR3Defects | None = None, seed: int = 0,
               tool_face_half_width_m: float = 0.0, with_sensor: bool = True,
-              **options) -> "SimulatedArm":
+              **options) -> SimulatedArm:
         """Everything from names: the plant's parameter set and payload presets, a scene, the
         friction mode, the start pose q0 (rad; default the ready pose), the sensor's
         description (default: the JR3 of Table 4.1, 10 ms cycle), defects and noise seed,

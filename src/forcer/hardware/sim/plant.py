@@ -7,8 +7,7 @@ import mujoco
 import numpy as np
 
 from forcer.errors import ConfigError, SafetyStop
-from forcer.hardware.sim.mjcf import (FRICTION_MODES, arm_bodies_xml, friction_offset_Nm,
-                                      mjcf_head)
+from forcer.hardware.sim.mjcf import FRICTION_MODES, arm_bodies_xml, friction_offset_Nm, mjcf_head
 from forcer.hardware.sim.scenes import Scene, scene_xml
 from forcer.model.friction import FrictionModel
 from forcer.model.parameters import Puma560Parameters, load_parameters, preset_path
@@ -123,7 +122,7 @@ class MujocoPlant:
     @classmethod
     def from_names(cls, plant_set: str = "corke-1994", payload: str | None = "thesis",
                    scene: Scene | str = "free-space", friction: str = "stiction",
-                   timestep_us: int = 1000, tool_face_half_width_m: float = 0.0) -> "MujocoPlant":
+                   timestep_us: int = 1000, tool_face_half_width_m: float = 0.0) -> MujocoPlant:
         """The plant from names: a parameter-set preset, a payload preset (None: no tool),
         a scene (or its name), the friction mode, the physics step and the tool face."""
         return cls(load_parameters(preset_path(plant_set)),

@@ -241,7 +241,7 @@ class Scene:
     params: object
 
     @classmethod
-    def make(cls, name: str, **params) -> "Scene":
+    def make(cls, name: str, **params) -> Scene:
         """A scene by name with parameters overriding the defaults (ConfigError if unknown)."""
         if name not in SCENES:
             raise ConfigError(f"unknown scene {name!r}; available: {', '.join(SCENES)}")
