@@ -91,8 +91,8 @@ class DesignCheck:
         structural_limit_Hz: the highest controllable structural mode, 1 / (20 Ts).
         force_loop_eigenvalues: of (I - Lambda M^-1), the one-period force loop on a stiff
             contact (None without a Cartesian inertia); with ``constrained`` directions, of
-            the loop restricted to them (:func:`contact_force_loop`). The argument holds when the contact
-            settles within one servo period (a stiff surface, a slow servo): F(k) =
+            the loop restricted to them (:func:`contact_force_loop`). The argument holds when
+            the contact settles within one servo period (a stiff surface, a slow servo): F(k) =
             (I - Lambda M^-1) F(k-1) + ..., since the arm barely moves; a soft contact or a
             fast servo can stay stable beyond it (a 1 ms servo on the simulated aluminium
             plate does, with the thesis's M).
@@ -130,11 +130,11 @@ def check_design(M, B, K, servo_period_s: float, cartesian_inertia=None,
         raise ConfigError("M and K must be positive, B non-negative, the servo period positive")
     wn = np.sqrt(K / M)
     zeta = B / (2.0 * M * wn)
-    poles = []
+    pole_pairs = []
     for w, z in zip(wn, zeta):
         root = cmath.sqrt(complex(z * z - 1.0))
-        poles.append([-z * w + w * root, -z * w - w * root])
-    poles = np.array(poles)
+        pole_pairs.append([-z * w + w * root, -z * w - w * root])
+    poles = np.array(pole_pairs)
     sigma_limit = -0.1 / servo_period_s
     warnings = []
     for axis, row in zip(axes, poles):
@@ -157,11 +157,11 @@ def check_design(M, B, K, servo_period_s: float, cartesian_inertia=None,
             M = np.diag(np.linalg.inv(loop.target_inverse_mass))
         if np.any(np.abs(eigenvalues) >= 1.0):
             warnings.append(
-                f"force loop: (I - Lambda M^-1) has eigenvalues {np.round(eigenvalues, 3)} outside "
-                f"the unit circle: with M = {np.round(M, 3)} kg against the arm's Cartesian inertia "
-                f"diag {np.round(np.diag(Lam), 2)} kg, on a contact stiff enough to settle within "
-                f"one servo period the force chatters at half the servo rate; M above "
-                f"{np.round(safe, 2)} kg is safe")
+                f"force loop: (I - Lambda M^-1) has eigenvalues {np.round(eigenvalues, 3)} "
+                f"outside the unit circle: with M = {np.round(M, 3)} kg against the arm's "
+                f"Cartesian inertia diag {np.round(np.diag(Lam), 2)} kg, on a contact stiff "
+                f"enough to settle within one servo period the force chatters at half the servo "
+                f"rate; M above {np.round(safe, 2)} kg is safe")
     return DesignCheck(wn, zeta, poles, sigma_limit, np.exp(poles * servo_period_s), settling,
                        1.0 / (20.0 * servo_period_s), eigenvalues, safe, warnings)
 

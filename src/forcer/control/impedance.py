@@ -62,7 +62,7 @@ class ImpedanceGains:
     def from_design(cls, wn_rad_s: float, zeta: float, K_N_per_m: float) -> ImpedanceGains:
         """Gains from (wn, zeta, K), the same on both axes (eq. 3.14-3.15)."""
         M, B = target_dynamics(wn_rad_s, zeta, K_N_per_m)
-        return cls(K=K_N_per_m, B=B, M=M)
+        return cls(K=np.full(2, K_N_per_m), B=np.full(2, B), M=np.full(2, M))
 
 
 @dataclass(frozen=True)

@@ -62,12 +62,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from forcer.control.design import target_dynamics
 from forcer.errors import ConfigError
 from forcer.spatial import rotation_matrix, rotation_vector
+
+if TYPE_CHECKING:
+    from forcer.model.puma560 import Puma560
 
 __all__ = ["FORCE_TERMS", "TASK_FRAMES", "Gains6", "LawOutput",
            "SingularityRobustness", "SixDofLaw", "flat_contact_orientation_error",
@@ -159,14 +163,17 @@ class Gains6:
         3.15)."""
         M, B = target_dynamics(wn_rad_s, zeta, K_N_per_m)
         M_rot, B_rot = target_dynamics(wn_rot_rad_s, zeta_rot, K_rot_Nm_per_rad)
-        return cls(K=[K_N_per_m] * 3 + [K_rot_Nm_per_rad] * 3, B=[B] * 3 + [B_rot] * 3,
-                   M=[M] * 3 + [M_rot] * 3, task_frame=task_frame, R_WF=R_WF)
+        return cls(K=np.repeat([K_N_per_m, K_rot_Nm_per_rad], 3), B=np.repeat([B, B_rot], 3),
+                   M=np.repeat([M, M_rot], 3), task_frame=task_frame, R_WF=R_WF)
 
     def R_WF_now(self, R_WT: np.ndarray) -> np.ndarray:
         """The task frame's orientation in world at the present tool orientation."""
         if self.task_frame == "world":
             return np.eye(3)
-        return R_WT if self.task_frame == "tool" else self.R_WF
+        if self.task_frame == "tool":
+            return R_WT
+        assert self.R_WF is not None            # "fixed": __post_init__ required it
+        return self.R_WF
 
     def in_world(self, R_WT: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(K_W, B_W, M^-1_W): the 6x6 gains in world axes, R6 diag(.) R6^T."""
@@ -229,9 +236,9 @@ class LawOutput:
 
 @dataclass
 class SixDofLaw:
-    """The six-DOF impedance law on a model (anything with ``fkine``, ``jacobian``,
-    ``inertia``, ``coriolis``, ``gravity`` and ``jacobian_dot_qd``: a
-    :class:`~forcer.model.puma560.Puma560`).
+    """The six-DOF impedance law on the controller's arm model (a
+    :class:`~forcer.model.puma560.Puma560`: its ``fkine``, ``jacobian``, ``inertia``,
+    ``coriolis``, ``gravity`` and ``jacobian_dot_qd``).
 
     Attributes:
         model: the controller's arm model.
@@ -240,7 +247,7 @@ class SixDofLaw:
         robustness: the DLS schedule and the manipulability limit.
     """
 
-    model: object
+    model: Puma560
     gains: Gains6
     force_term: str = "hogan"
     robustness: SingularityRobustness = field(default_factory=SingularityRobustness)

@@ -66,7 +66,8 @@ class SetPointTable:
     def __init__(self, positions_xz, velocities_xz=None, thesis_limit: bool = False) -> None:
         positions = np.asarray(positions_xz, dtype=float)
         if positions.ndim != 2 or positions.shape[1] != 2 or len(positions) == 0:
-            raise ConfigError(f"set points must be an (n, 2) array of (x, z), got {positions.shape}")
+            raise ConfigError(f"set points must be an (n, 2) array of (x, z), got "
+                              f"{positions.shape}")
         if not np.all(np.isfinite(positions)):
             raise ConfigError("set points must be finite")
         if thesis_limit and len(positions) > THESIS_MAX_SET_POINTS:
@@ -198,7 +199,8 @@ def validate_table(table: SetPointTable, planar, joint_limits_rad, elbow: str = 
         if not inside:
             raise ConfigError(f"{source}: set point {row} (x {x:.4f}, z {z:.4f} m) needs joint "
                              f"angles (q2, q3) = {np.round(np.degrees(q23), 2)} deg, outside the "
-                             f"joint ranges {np.round(np.degrees(joint_limits_rad[1:3]), 0).tolist()}")
+                             f"joint ranges "
+                             f"{np.round(np.degrees(joint_limits_rad[1:3]), 0).tolist()}")
         angles.append(inside[0])
     return np.array(angles)
 
