@@ -59,10 +59,10 @@ def combine_mass_properties(
     Each body is (mass, com, inertia about its own com); the parallel-axis theorem moves every
     inertia to the combined centre of mass.
     """
-    mass = sum(m for m, _, _ in bodies)
+    mass = float(sum(m for m, _, _ in bodies))
     if mass <= 0.0:
-        return 0.0, np.zeros(3), sum(i for _, _, i in bodies)
-    com = sum(m * c for m, c, _ in bodies) / mass
+        return 0.0, np.zeros(3), sum((i for _, _, i in bodies), np.zeros((3, 3)))
+    com = sum((m * c for m, c, _ in bodies), np.zeros(3)) / mass
     inertia = np.zeros((3, 3))
     for m, c, i in bodies:
         r = c - com

@@ -54,6 +54,13 @@ def test_thesis_link3_and_wrist_recombine_to_tarns_lumped_values():
     assert np.sqrt(iyy_about_origin / mass) == pytest.approx(TARN_LINK3["k3y_m"], abs=1e-6)
 
 
+def test_no_bodies_combine_to_a_massless_body_with_a_3x3_inertia():
+    mass, com, inertia = combine_mass_properties([])
+    assert mass == 0.0
+    np.testing.assert_array_equal(com, np.zeros(3))
+    assert np.shape(inertia) == (3, 3) and not np.any(inertia)
+
+
 def test_thesis_rotor_inertias_carry_tarns_constants():
     params = Puma560.from_preset("thesis").parameters
     link2 = params.links[1]
