@@ -87,7 +87,9 @@ def fit_sweep(q_rad, qd_rad_s, tau_Nm) -> SweepFit:
     se = np.sqrt(np.diag(covariance))
     names = ("gravity_cos_Nm", "gravity_sin_Nm", "coulomb_positive_Nm", "coulomb_negative_Nm",
              "viscous_Nm_s_per_rad")
-    return SweepFit(*map(float, coef), standard_errors=dict(zip(names, map(float, se))),
+    gravity_cos, gravity_sin, coulomb_positive, coulomb_negative, viscous = map(float, coef)
+    return SweepFit(gravity_cos, gravity_sin, coulomb_positive, coulomb_negative, viscous,
+                    standard_errors=dict(zip(names, map(float, se))),
                     residual_rms_Nm=float(np.sqrt(np.mean(residual**2))), n_points=len(tau))
 
 

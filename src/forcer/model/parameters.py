@@ -261,7 +261,8 @@ def parameters_toml(params: Puma560Parameters, header: str = "") -> str:
                   "inertia_kg_m2 = " + _toml_list([I[0, 0], I[1, 1], I[2, 2], I[0, 1],
                                                    I[0, 2], I[1, 2]])]
     for i, d in enumerate(params.drives):
-        lines += ["", f"[[drive]]  # {i + 1}", f"motor_inertia_kg_m2 = {d.motor_inertia_kg_m2:.10g}",
+        lines += ["", f"[[drive]]  # {i + 1}",
+                  f"motor_inertia_kg_m2 = {d.motor_inertia_kg_m2:.10g}",
                   f"gear_ratio = {d.gear_ratio:.10g}",
                   f"viscous_Nm_s_per_rad = {d.viscous_Nm_s_per_rad:.10g}",
                   f"coulomb_Nm = {_toml_list(d.coulomb_Nm)}"]

@@ -43,7 +43,8 @@ def _q23(values) -> tuple[float, float]:
         raise ModelInputError(f"q23 must be two finite joint angles (q2, q3) in rad, got "
                               f"{values!r}") from None
     if not (math.isfinite(q2) and math.isfinite(q3)):
-        raise ModelInputError(f"q23 must be two finite joint angles (q2, q3) in rad, got {values!r}")
+        raise ModelInputError(f"q23 must be two finite joint angles (q2, q3) in rad, got "
+                              f"{values!r}")
     return q2, q3
 
 

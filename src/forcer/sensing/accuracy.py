@@ -78,7 +78,8 @@ class ErrorSources:
 
     encoder_offsets_deg: np.ndarray = field(
         default_factory=lambda: _vector([0, 0, 0, 2.0, 0, -2.0]))
-    sensor_bias: np.ndarray = field(default_factory=lambda: _vector([1.5, -2.0, 3.0, 0.1, -0.15, 0.05]))
+    sensor_bias: np.ndarray = field(
+        default_factory=lambda: _vector([1.5, -2.0, 3.0, 0.1, -0.15, 0.05]))
     noise_std_counts: np.ndarray = field(default_factory=lambda: np.ones(6))
     bias_drift: np.ndarray = field(default_factory=lambda: np.zeros(6))
     wrist_load_per_rad: np.ndarray = field(default_factory=lambda: np.zeros((6, 3)))
@@ -111,7 +112,8 @@ class AccuracyResult:
 
     def max_abs(self) -> tuple[float, float]:
         """Largest |force| (N) and |moment| (N m) error over every case and run."""
-        return float(np.max(np.abs(self.errors[..., :3]))), float(np.max(np.abs(self.errors[..., 3:])))
+        return (float(np.max(np.abs(self.errors[..., :3]))),
+                float(np.max(np.abs(self.errors[..., 3:]))))
 
     def table(self) -> str:
         """The table in the thesis's layout, Forcer's value and the thesis's side by side."""
@@ -119,9 +121,11 @@ class AccuracyResult:
         lines = [f"F_int error, {self.calibration} calibration (Forcer / thesis), N and N m", head]
         for case, pose in enumerate(TABLE_5_2_POSES_DEG):
             for run in range(self.errors.shape[1]):
-                label = f"{case + 1:<5d} {str(tuple(int(v) for v in pose)):29s}" if run == 0 else " " * 36
+                label = (f"{case + 1:<5d} {str(tuple(int(v) for v in pose)):29s}" if run == 0
+                         else " " * 36)
                 thesis = TABLE_5_2_THESIS[case, run] if run < 2 else np.full(6, np.nan)
-                cells = " ".join(f"{f:+7.3f}/{t:+7.3f}" for f, t in zip(self.errors[case, run], thesis))
+                cells = " ".join(f"{f:+7.3f}/{t:+7.3f}"
+                                 for f, t in zip(self.errors[case, run], thesis))
                 lines.append(f"{label}{run + 1:>3d}  {cells}")
         lines.append("noise level (4 sd): " + ", ".join(
             f"{a} {v:.3f}" for a, v in zip(AXES, self.noise_level)))
@@ -132,6 +136,7 @@ def _true_wrench(arm: Puma560, pipeline: ForcePipeline, q_true: np.ndarray,
                  sources: ErrorSources) -> np.ndarray:
     """F_So_S out of contact: the sensed weight at the true orientation, plus the wrist load."""
     p = arm.payload
+    assert p is not None               # ForcePipeline.thesis refused an arm without a payload
     R_WS = arm.fkine(q_true)[:3, :3]
     weight_S = R_WS.T @ np.array([0.0, 0.0, -p.sensed_mass_kg * arm.gravity_m_s2])
     cg_So_S = np.array([0.0, 0.0, pipeline.sensor_to_tip_m - p.sensed_cg_from_tip_m])
@@ -194,6 +199,7 @@ def _noise_level(spec: JR3Spec, sources: ErrorSources, arm: Puma560) -> np.ndarr
     reading at calibration and one at test, moments shifted by LTS, in any orientation."""
     se = spec.mean_reading_std(sources.noise_std_counts * spec.count_size,
                                sources.samples_per_reading)
+    assert arm.payload is not None     # ForcePipeline.thesis refused an arm without a payload
     lts = arm.payload.sensor_to_tip_m
     force = np.max(se[:3])
     moment = np.max(np.sqrt(se[3:] ** 2 + (lts * force) ** 2))
@@ -213,7 +219,8 @@ class DefectStudy:
 
     def table(self) -> str:
         lines = ["largest |F| (N) / |M| (N m) error per Table 5.2 case, ready-pose calibration",
-                 f"{'error source':52s}" + "".join(f"{'case ' + str(c + 1):>14s}" for c in range(4))]
+                 f"{'error source':52s}"
+                 + "".join(f"{'case ' + str(c + 1):>14s}" for c in range(4))]
         for label, cases in self.rows.items():
             lines.append(f"{label:52s}" + "".join(f"{f:8.2f}/{m:<5.2f}" for f, m in cases))
         return "\n".join(lines)
