@@ -48,7 +48,8 @@ class Clock:
     def thesis(cls, servo_ms: int = 14, parallel_servo_periods: int = 1,
                base_tick_us: int = 1000, sensor_cycle_us: int = 10_000) -> Clock:
         """The thesis's hardware: 7 ms interrupts, the servo a multiple of them."""
-        return cls(base_tick_us, THESIS_INTERRUPT_US, servo_ms * 1000, parallel_servo_periods, sensor_cycle_us)
+        return cls(base_tick_us, THESIS_INTERRUPT_US, servo_ms * 1000, parallel_servo_periods,
+                   sensor_cycle_us)
 
     @classmethod
     def modern(cls, servo_us: int = 1000, parallel_servo_periods: int = 1,

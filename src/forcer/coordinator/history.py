@@ -127,8 +127,12 @@ class History:
         self.width = start
         self.columns = [col for c in channels for col in c.columns]
         self.units = [u for c in channels for u in c.units]
-        self._derive = [(self._slices[name], self._slices[self.channels[name].derived_from], fn)
-                        for name, fn in (derive or {}).items()]
+        self._derive: list[tuple[slice, slice, Callable]] = []
+        for name, fn in (derive or {}).items():
+            source = self.channels[name].derived_from
+            if source is None:
+                raise ForcerError(f"a function for channel {name!r}, which is not derived")
+            self._derive.append((self._slices[name], self._slices[source], fn))
         missing = [c.name for c in channels if c.derived_from and c.name not in (derive or {})]
         if missing:
             raise ForcerError(f"derived channels without a function: {missing}")
@@ -250,6 +254,7 @@ class History:
         self._write_header(complete=True)
 
     def _write_header(self, complete: bool) -> None:
+        assert self.folder is not None         # only a history with a folder has a header
         header = {
             "format": HISTORY_FORMAT, "complete": complete, "rows": self.rows if complete else None,
             "dtype": "<f8", "width": self.width, "rows_per_flush": self.rows_per_flush,

@@ -259,6 +259,7 @@ class ProcessParallel(ParallelProcessor):
             elif self._buffer[3] == self._pending:
                 self._collect(self._pending, 0.0)
                 self._pending = None
+        assert self._ready is not None, "prime() comes first"
         computed_at, coefficients = self._ready
         return coefficients, servo_index - computed_at
 

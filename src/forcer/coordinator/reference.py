@@ -95,9 +95,8 @@ class ReferenceCycle:
 
     def __init__(self, model, planar) -> None:
         self.model, self.planar = model, planar
-        self._laws_of: tuple[Constants | None, _Laws | None] = (None, None)
-        self._coefficients_of: tuple[np.ndarray | None, ImpedanceCoefficients | None] = (
-            None, None)
+        self._laws_of: tuple[Constants, _Laws] | None = None
+        self._coefficients_of: tuple[np.ndarray, ImpedanceCoefficients] | None = None
 
     def __call__(self, constants: Constants, state: State, inputs: Inputs) -> Outputs:
         out = Outputs()
@@ -106,7 +105,7 @@ class ReferenceCycle:
 
     # -- the laws of a constants value ------------------------------------------------------
     def _laws(self, c: Constants) -> _Laws:
-        if self._laws_of[0] is not c:
+        if self._laws_of is None or self._laws_of[0] is not c:
             self._laws_of = (c, self._make_laws(c))
         return self._laws_of[1]
 
@@ -146,7 +145,7 @@ class ReferenceCycle:
     def _coefficients(self, vector) -> ImpedanceCoefficients:
         """The Parallel processor's 14 numbers as the simplified law takes them (the same
         vector: the same object, made once)."""
-        if self._coefficients_of[0] is not vector:
+        if self._coefficients_of is None or self._coefficients_of[0] is not vector:
             v = np.asarray(vector, dtype=float)
             self._coefficients_of = (vector, ImpedanceCoefficients(
                 np.zeros(2), v[0:4].reshape(2, 2), v[4:8].reshape(2, 2), v[8:12].reshape(2, 2),
@@ -192,6 +191,7 @@ class ReferenceCycle:
                     s.admittance_live = True
                 law = laws.admittance.torque(s, q, qd, p0, i.R0_W, v0_W, s.F_int)
             else:
+                assert laws.six_dof is not None    # the six-DOF law's constants made it
                 law = laws.six_dof.torque(q, qd, p0, i.R0_W, v0_W, s.F_int)
             out.error_W, out.gravity_Nm = law.error_W, law.gravity_Nm
             out.effective_mass_kg, out.damping = law.effective_mass_kg, law.damping
@@ -204,6 +204,7 @@ class ReferenceCycle:
             x0, v0 = np.array(i.x0_xz, dtype=float), np.asarray(i.v0_xz, dtype=float)
             out.x0_xz = x0
             F_xz = s.F_int[0:3:2]              # (Fx, Fz)
+            assert laws.gains is not None      # the 2-DOF laws' constants made them
             if c.law == SIMPLIFIED:
                 if i.coefficient_age > c.max_coefficient_age:
                     return COEFFICIENT_AGE
@@ -263,6 +264,7 @@ class ReferenceCycle:
         if not fresh:                              # no new sample: F_int is held
             s.missed += 1
             return MISSED_PACKETS if s.missed > c.max_missed_packets else OK
+        assert reading is not None                 # fresh: a packet was decoded
         s.last_sequence = reading.sequence
         s.missed = 0
         s.readings += 1
@@ -288,6 +290,7 @@ class ReferenceCycle:
         gravity error; with the observer, minus its estimate of what the model leaves out,
         from the torque sent last cycle and the contact measured."""
         if c.friction == OBSERVER:
+            assert laws.observer is not None       # the observer's constants made it
             tau += laws.observer.compensation(s, q, qd, s.tau_sent_Nm, s.F_int, gravity_Nm)
         elif c.friction == COULOMB_VISCOUS:
             tau += friction_compensation(laws.friction, qd, c.velocity_deadband_rad_s)

@@ -39,7 +39,7 @@ import numpy as np
 
 from forcer.backend import backend as choose_backend
 from forcer.backend import compiled_core
-from forcer.control.impedance import ImpedanceGains
+from forcer.control.impedance import ImpedanceCoefficients, ImpedanceGains
 from forcer.control.impedance6 import FORCE_TERMS as FORCE_TERMS_6
 from forcer.control.impedance6 import TASK_FRAMES, Gains6, SingularityRobustness, rotation_matrix
 from forcer.control.joint_pd import JointPD
@@ -48,7 +48,7 @@ from forcer.coordinator import state as contract
 from forcer.coordinator.clock import Clock
 from forcer.coordinator.compiled import PLANAR_FIELDS, compiled_cycle
 from forcer.coordinator.history import Channel, History
-from forcer.coordinator.parallel import ParallelProcessor
+from forcer.coordinator.parallel import InProcessParallel, ParallelProcessor
 from forcer.coordinator.reference import ReferenceCycle
 from forcer.coordinator.safety import (
     SafetyLimits,
@@ -316,10 +316,10 @@ def servo_constants(model: Puma560, planar, config: ServoConfig,
         gains = config.gains
         values.update(K_N_per_m=gains.K, B_N_s_per_m=gains.B, M_kg=gains.M)
     else:
-        gains, robustness = six.gains, six.robustness
+        gains6, robustness = six.gains, six.robustness
         values.update(
-            six_dof_K=gains.K, six_dof_B=gains.B, six_dof_M=gains.M,
-            task_frame=TASK_FRAMES.index(gains.task_frame),
+            six_dof_K=gains6.K, six_dof_B=gains6.B, six_dof_M=gains6.M,
+            task_frame=TASK_FRAMES.index(gains6.task_frame),
             length_scale_m=robustness.length_scale_m,
             damping_mass_kg=robustness.damping_mass_kg,
             stop_mass_kg=(math.inf if robustness.stop_mass_kg is None
@@ -327,8 +327,8 @@ def servo_constants(model: Puma560, planar, config: ServoConfig,
             max_orientation_error_rad=math.radians(six.max_orientation_error_deg),
             realisation=REALISATIONS.index(six.realisation),
             integral_time_s=six.integral_time_s, integral_bound_Nm=friction.breakaway_Nm)
-        if gains.R_WF is not None:
-            values["R_WF"] = gains.R_WF
+        if gains6.R_WF is not None:
+            values["R_WF"] = gains6.R_WF
     return Constants(**values)
 
 
@@ -390,16 +390,19 @@ class ServoProcessor:
         self._simplified = config.law == "simplified"
         self._loss_reason = ""
         # the last force reads: (servo tick, packet words or None, why it was not used or None)
-        self.packets = deque(maxlen=FAULT_REPORT_CYCLES)
+        self.packets: deque[tuple[int, np.ndarray | None, str | None]] = deque(
+            maxlen=FAULT_REPORT_CYCLES)
         self.phase = "move"
         self.chunked = True
         self.chunk_counts = ChunkCounts()
         self._chunk_settings = None     # made on the first chunk
-        self._given = (None, None)      # the Parallel processor's last coefficients, as 14
+        # the Parallel processor's last coefficients and their 14 numbers
+        self._given: tuple[ImpedanceCoefficients, np.ndarray] | None = None
         self.constants = servo_constants(model, self.planar, config, pipeline)
         self._calibration = pipeline.calibration
         q0 = hardware.read_encoders()
-        self._backend, self.state = None, State(q_prev=q0.copy(), frozen_q=q0.copy())
+        self._backend: str
+        self.state = State(q_prev=q0.copy(), frozen_q=q0.copy())
         self.backend = backend
 
     # -- the backend and the state ----------------------------------------------------------
@@ -489,12 +492,14 @@ class ServoProcessor:
         inputs = self._inputs
         inputs.mode = MOVE
         inputs.q_ref_rad = self.hw.read_encoders()
-        samples = []
+        samples: list[list] = []
         while len(samples) < n_samples:
             before = self.state.readings
             self._one_cycle(inputs)
             if self.state.readings > before:
-                samples.append(self.last_counts)
+                counts = self.last_counts
+                assert counts is not None          # a reading came this cycle
+                samples.append(counts)
         return np.array(samples)
 
     def run_impedance(self, interpolator: Interpolator, n_cycles: int, q_hold=None,
@@ -534,6 +539,9 @@ class ServoProcessor:
         """The six-DOF law's held y (m) and orientation R0 (3 x 3, world) for
         :meth:`run_impedance`'s ``q_hold`` and ``hold_pose_W``, the configured steps added."""
         six = self.config.six_dof
+        if six is None:
+            raise ConfigError(f"six_dof_target is for the six-dof law, not the "
+                              f"{self.config.law} law")
         if hold_pose_W is not None:
             X_start = np.asarray(hold_pose_W, dtype=float)
             if X_start.shape != (4, 4) or not np.all(np.isfinite(X_start)):
@@ -593,7 +601,7 @@ class ServoProcessor:
         coefficients = self._simplified and inputs.mode == IMPEDANCE
         if coefficients:
             given, age = self.parallel.coefficients(tick)
-            if given is not self._given[0]:
+            if self._given is None or given is not self._given[0]:
                 self._given = given, given.as_vector()
             inputs.coefficients, inputs.coefficient_age = self._given[1], age
         else:
@@ -651,7 +659,9 @@ class ServoProcessor:
             saturated = np.array([(out.saturation_bits >> i) & 1 for i in range(6)], dtype=bool)
             self.pipeline.interface_force_staged(out.counts, q, saturated)
         elif name == "force step":
-            check_force_step([int(v) for v in out.counts], self.last_counts,
+            last_counts = self.last_counts
+            assert last_counts is not None      # the step is from the last sample's counts
+            check_force_step([int(v) for v in out.counts], last_counts,
                              c.force_step_counts.tolist(), c.count_size)
         elif name == "coefficient age":
             check_coefficient_age(inputs.coefficient_age, c.max_coefficient_age)
@@ -663,6 +673,7 @@ class ServoProcessor:
             check_saturated_current([int(v) for v in state.saturated], c.max_saturated_cycles)
         elif name in ("orientation error", "manipulability"):
             six = config.six_dof
+            assert six is not None              # the six-DOF law's stops
             check_six_dof(out, np.radians(six.max_orientation_error_deg),
                           six.robustness.stop_mass_kg)
         elif name == "frozen encoder":
@@ -686,9 +697,10 @@ class ServoProcessor:
             return False
         if self._simplified:
             parallel = self.parallel
-            if parallel.loop_state() is None or any(
-                    getattr(parallel.planar, name) != getattr(self.planar, name)
-                    for name in PLANAR_FIELDS):
+            # a loop state is InProcessParallel's (ParallelProcessor.loop_state)
+            if (not isinstance(parallel, InProcessParallel) or parallel.loop_state() is None
+                    or any(getattr(parallel.planar, name) != getattr(self.planar, name)
+                           for name in PLANAR_FIELDS)):
                 return False
         return True
 
@@ -736,6 +748,7 @@ class ServoProcessor:
         core, history, counts = self._core, self.history, self.chunk_counts
         ch, derives, ring_ticks, ring_words = self._chunk_of(core)
         arm = self.hw.compiled_arm()
+        assert arm is not None                  # _chunkable saw it
         parallel = (to_core(self.parallel.loop_state(), core) if self._simplified
                     else core.ParallelState())
         state, every = self.state, self._progress_every
@@ -774,7 +787,7 @@ class ServoProcessor:
 
     def _note_chunk_reads(self, reads: int, ring_ticks, ring_words) -> None:
         """A chunk's last force reads into the fault report's ring (all fresh)."""
-        first = max(0, reads - min(_RING, self.packets.maxlen))
+        first = max(0, reads - min(_RING, FAULT_REPORT_CYCLES))
         if first == reads:
             return
         ticks, words = ring_ticks.tolist(), ring_words.copy()
