@@ -25,13 +25,18 @@ import signal
 from collections import deque
 from contextlib import suppress
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
 from forcer.errors import ConfigError, SensorFault, SensorTimeout
-from forcer.hardware.interface import ArmInterface, ArmWrapper
+from forcer.hardware.interface import ArmWrapper
 from forcer.sensing.jr3 import COUNT_MAX, COUNT_MIN, decode_packet, encode_packet
+
+if TYPE_CHECKING:
+    from forcer.control.impedance import ImpedanceCoefficients
+    from forcer.hardware.sim.arm import SimulatedArm
 
 __all__ = ["FAULT_KINDS", "Fault", "FaultKind", "FaultyArm", "FaultyParallel", "parse_faults"]
 
@@ -167,7 +172,9 @@ class FaultyArm(ArmWrapper):
     Every other attribute is the wrapped arm's (``plant``, ``sensor``, ``current_A``, ...).
     """
 
-    def __init__(self, arm: ArmInterface, faults, seed: int = 0) -> None:
+    arm: SimulatedArm
+
+    def __init__(self, arm: SimulatedArm, faults, seed: int = 0) -> None:
         super().__init__(arm)
         self.faults = tuple(faults)
         self._sensor = _of(self.faults, "sensor")
@@ -176,9 +183,10 @@ class FaultyArm(ArmWrapper):
         self._plant = _of(self.faults, "plant")
         self._rng = np.random.default_rng(seed)
         self._reads: dict[Fault, int] = {}           # reads since the fault began
-        self._held: dict[Fault, object] = {}         # a stuck packet or reading
+        self._stuck_packets: dict[Fault, np.ndarray] = {}
+        self._stuck_angles: dict[Fault, float] = {}
         self._happened: set[Fault] = set()           # plant faults (each happens once)
-        self._recent = deque(maxlen=51)              # the last packets read (for delays)
+        self._recent: deque[np.ndarray] = deque(maxlen=51)   # the last packets read (delays)
 
     def __getattr__(self, name):                     # plant, sensor, current_A, ...
         return getattr(self.arm, name)
@@ -203,10 +211,11 @@ class FaultyArm(ArmWrapper):
             if not fault.active(now):
                 continue
             j = fault.channel
+            assert j is not None                 # encoder faults take a joint (parse_faults)
             if fault.kind == "encoder-jump":
                 q[j] += math.radians(fault.size)
             elif fault.kind == "encoder-stuck":
-                q[j] = self._held.setdefault(fault, q[j])
+                q[j] = self._stuck_angles.setdefault(fault, q[j])
             else:                                          # encoder-noise
                 q[j] += math.radians(fault.size) * self._rng.standard_normal()
         return q
@@ -241,7 +250,7 @@ class FaultyArm(ArmWrapper):
         if kind == "packet-drop":
             return packet
         if kind == "sensor-stuck":
-            return self._held.setdefault(fault, packet).copy()
+            return self._stuck_packets.setdefault(fault, packet).copy()
         if kind == "packet-delay":
             k = int(fault.size)
             return self._recent[-1 - k].copy() if len(self._recent) > k else self._recent[0]
@@ -255,6 +264,7 @@ class FaultyArm(ArmWrapper):
         if kind == "corrupt-checksum":
             words[8] ^= 0x0001
             return words
+        assert fault.channel is not None     # the kinds below take one (parse_faults)
         if kind == "swap-words":
             a = 2 + fault.channel
             b = 2 + (fault.channel + 1) % 6
@@ -267,7 +277,9 @@ class FaultyArm(ArmWrapper):
         counts, saturated = reading.counts.copy(), reading.saturated.copy()
         axis = fault.channel
         if kind in ("sensor-spike", "bias-step"):
-            value = counts[axis] + round(fault.size / self.arm.sensor.spec.count_size[axis])
+            sensor = self.arm.sensor
+            assert sensor is not None            # the packet is the sensor's
+            value = counts[axis] + round(fault.size / sensor.spec.count_size[axis])
             if not COUNT_MIN <= value <= COUNT_MAX:
                 saturated[axis] = True
             counts[axis] = min(max(value, COUNT_MIN), COUNT_MAX)
@@ -288,7 +300,8 @@ class FaultyParallel:
         self.faults = tuple(_of(faults, "parallel"))
         self._time_us = time_us
         self._period = parallel_servo_periods
-        self._answers = deque(maxlen=1 + 1000 * parallel_servo_periods)
+        self._answers: deque[tuple[int, ImpedanceCoefficients]] = deque(
+            maxlen=1 + 1000 * parallel_servo_periods)
         self._signalled: set[Fault] = set()
         self._continued: set[Fault] = set()
         for fault in self.faults:

@@ -81,7 +81,8 @@ def mjcf_head(model_name: str, timestep_us: int, gravity_m_s2: float) -> str:
         impratio="10" gravity="0 0 {-gravity_m_s2:.9g}"/>
 <visual><global offwidth="960" offheight="720"/></visual>
 <default>
-  <default class="visual"><geom contype="0" conaffinity="0" group="1" rgba="0.85 0.85 0.8 1"/></default>
+  <default class="visual"><geom contype="0" conaffinity="0" group="1"
+      rgba="0.85 0.85 0.8 1"/></default>
   <default class="tool"><geom contype="1" conaffinity="1" group="2" friction="0.01 0.005 0.0001"
       solref="0.004 1" solimp="0 0.95 0.0005" condim="3"/></default>
 </default>"""
@@ -161,7 +162,8 @@ def payload_xml(payload: Payload, tool_face_half_width_m: float = 0.0) -> str:
         '<body name="transducer" pos="0 0 0">',
         f'  <inertial pos="0 0 {z_cg_unsensed:.12g}" mass="{m_unsensed:.12g}" '
         f'diaginertia="{_fmt([UNSENSED_INERTIA] * 3)}"/>',
-        f'  <geom class="visual" type="cylinder" size="0.0508 {z_sensor:.6g}" pos="0 0 {z_sensor:.6g}" rgba="0.2 0.2 0.2 1"/>',
+        f'  <geom class="visual" type="cylinder" size="0.0508 {z_sensor:.6g}" '
+        f'pos="0 0 {z_sensor:.6g}" rgba="0.2 0.2 0.2 1"/>',
         f'  <body name="sensed" pos="0 0 {z_sensor:.12g}">',
         '    <site name="ft" pos="0 0 0" size="0.005"/>',
         f'    <site name="tool_tip" pos="0 0 {tip_from_sensor:.12g}" size="0.004"/>',
@@ -205,7 +207,8 @@ def arm_bodies_xml(params: Puma560Parameters, payload: Payload | None, friction:
         lines.append(f'{indent}  <joint name="j{i + 1}" type="hinge" axis="0 0 1" '
                      f'range="{lower:.6g} {upper:.6g}" armature="{drive.armature_kg_m2:.12g}" '
                      f'damping="{damping:.12g}"/>')
-        lines.append(f'{indent}  {_inertial_xml(X_link, link.mass_kg, link.com_m, link.inertia_kg_m2)}')
+        inertial = _inertial_xml(X_link, link.mass_kg, link.com_m, link.inertia_kg_m2)
+        lines.append(f'{indent}  {inertial}')
         p = X_link[:3, 3]
         if np.linalg.norm(p) > 1e-6:
             lines.append(f'{indent}  <geom class="visual" type="capsule" size="0.04" '
@@ -219,7 +222,8 @@ def arm_bodies_xml(params: Puma560Parameters, payload: Payload | None, friction:
                  f'quat="{_fmt(quat_of(X_parent[:3, :3]))}">')
     lines.append(f'{indent}  <site name="flange" size="0.004"/>')
     if payload is not None:
-        lines.extend(f"{indent}  {line}" for line in payload_xml(payload, tool_face_half_width_m).splitlines())
+        lines.extend(f"{indent}  {line}"
+                     for line in payload_xml(payload, tool_face_half_width_m).splitlines())
     lines.append(f"{indent}</body>")
     for d in range(depth - 1, -1, -1):
         lines.append("  " * d + "</body>")

@@ -47,7 +47,8 @@ def plant_xml(params: Puma560Parameters, payload: Payload | None, scene: Scene,
     return f"""{mjcf_head(f"puma560-{params.name}", timestep_us, params.gravity_m_s2)}
 <worldbody>
 <light pos="-0.5 -1.5 2.0" dir="0.2 0.6 -1"/>
-<geom name="pedestal" class="visual" type="cylinder" size="0.1 0.33" pos="0 0 -0.42" rgba="0.4 0.4 0.45 1"/>
+<geom name="pedestal" class="visual" type="cylinder" size="0.1 0.33" pos="0 0 -0.42"
+      rgba="0.4 0.4 0.45 1"/>
 {arm}
 {scene_xml(scene)}
 </worldbody>
@@ -168,7 +169,7 @@ class MujocoPlant:
         """Bodies overlapping now: (geom, geom, depth in m) for every contact deeper than
         zero, deepest first (after a forward pass, so it holds before the first step)."""
         mujoco.mj_forward(self.model, self.data)
-        found = {}
+        found: dict[tuple[str, ...], float] = {}
         for contact in self.data.contact[:self.data.ncon]:
             if contact.dist < 0:
                 names = tuple(mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, g) or

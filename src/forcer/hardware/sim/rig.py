@@ -57,7 +57,8 @@ class ToolRig:
 {scene_xml(scene)}
 </worldbody>
 <actuator>
-  <motor name="fx" joint="rig_x"/><motor name="fz" joint="rig_z"/><motor name="tp" joint="rig_pitch"/>
+  <motor name="fx" joint="rig_x"/><motor name="fz" joint="rig_z"/>
+  <motor name="tp" joint="rig_pitch"/>
 </actuator>
 <sensor><force name="ft_force" site="ft"/><torque name="ft_torque" site="ft"/></sensor>
 </mujoco>"""

@@ -275,7 +275,8 @@ def _quat_y(angle_rad: float) -> tuple:
 def scene_xml(scene: Scene) -> str:
     """Worldbody XML of the scene's environment (geoms and bodies)."""
     p = scene.params
-    floor = '<geom name="floor" type="plane" pos="0 0 -0.75" size="2 2 0.1" rgba="0.3 0.33 0.36 1" contype="0" conaffinity="0"/>'
+    floor = ('<geom name="floor" type="plane" pos="0 0 -0.75" size="2 2 0.1" '
+             'rgba="0.3 0.33 0.36 1" contype="0" conaffinity="0"/>')
     if isinstance(p, FreeSpace):
         return floor
     if isinstance(p, AluminiumPlatform):
@@ -286,7 +287,8 @@ def scene_xml(scene: Scene) -> str:
         t = INCH
         return "\n".join([floor,
             f'<body name="foam" pos="{_f((p.centre_x_m, 0.15, p.height_m - t))}">',
-            f'  <joint name="foam_slide" type="slide" axis="0 0 1" stiffness="{p.stiffness_N_per_m:g}" '
+            '  <joint name="foam_slide" type="slide" axis="0 0 1" '
+            f'stiffness="{p.stiffness_N_per_m:g}" '
             f'damping="{p.damping_N_s_per_m:g}" range="-0.05 0.0" limited="true"/>',
             '  <inertial pos="0 0 0" mass="0.5" diaginertia="0.01 0.01 0.01"/>',
             "  " + _box("foam_top", (0, 0, 0), (p.size_m / 2, p.size_m / 2, t),
@@ -395,8 +397,9 @@ def _uarrsi(p: UarrsiMockup) -> list[str]:
     lines.append(_box("ramp", centre, (p.slipway_length_m / 2, half_w, t),
                       quat=_quat_y(-ramp), friction=p.friction))
     for side, sign in (("a", 1), ("b", -1)):
-        lines.append(_box(f"slipway_wall_{side}", centre + np.array([0, sign * (half_w + t), 0]) + normal * 0.03,
-                          (p.slipway_length_m / 2, t, 0.03), quat=_quat_y(-ramp), friction=p.friction))
+        wall_centre = centre + np.array([0, sign * (half_w + t), 0]) + normal * 0.03
+        lines.append(_box(f"slipway_wall_{side}", wall_centre, (p.slipway_length_m / 2, t, 0.03),
+                          quat=_quat_y(-ramp), friction=p.friction))
     # the bore: staves round u, inner faces on a circle of PORT_RADIUS_M
     u, mouth, depth = geo["u"], geo["mouth"], p.port_depth_m
     n = p.port_segments
@@ -410,14 +413,17 @@ def _uarrsi(p: UarrsiMockup) -> list[str]:
         tangent = np.cross(u, radial)
         centre = mouth + u * depth / 2 + radial * (PORT_RADIUS_M + stave_thickness / 2)
         R = np.column_stack([radial, tangent, u])
-        lines.append(_box(f"port_{k}", centre, (stave_thickness / 2, stave_half_width * (1 + stave_thickness / PORT_RADIUS_M), depth / 2),
-                          quat=quat_of(R), friction=p.friction, rgba="0.6 0.6 0.65 1"))
+        half_sizes = (stave_thickness / 2,
+                      stave_half_width * (1 + stave_thickness / PORT_RADIUS_M), depth / 2)
+        lines.append(_box(f"port_{k}", centre, half_sizes, quat=quat_of(R), friction=p.friction,
+                          rgba="0.6 0.6 0.65 1"))
     # the poppet: a disc at the bottom of the bore on a sprung slide along u, preloaded
     preload_travel = p.poppet_opening_force_N / p.poppet_stiffness_N_per_m
     R_bore = np.column_stack([e3, e2, u])
     lines += [
         f'<body name="poppet" pos="{_f(geo["poppet"])}" quat="{_f(quat_of(R_bore))}">',
-        f'  <joint name="poppet_slide" type="slide" axis="0 0 1" stiffness="{p.poppet_stiffness_N_per_m:g}" '
+        '  <joint name="poppet_slide" type="slide" axis="0 0 1" '
+        f'stiffness="{p.poppet_stiffness_N_per_m:g}" '
         f'springref="{-preload_travel:.9g}" range="0 {p.poppet_stroke_m:.9g}" damping="5" '
         'solreflimit="0.002 1"/>',
         '  <inertial pos="0 0 0.002" mass="0.05" diaginertia="1e-5 1e-5 1e-5"/>',
