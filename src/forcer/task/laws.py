@@ -223,7 +223,8 @@ class SixDofLaw:
         self._settings = settings
         self.hold_W = np.array(arm.start_hold_W, dtype=float)
         self.swing_W_m = np.zeros(3)   # x0's shift across the axis from the alignment
-        self._aligned_from = None      # the held orientation before the first alignment
+        # the held orientation before the first alignment
+        self._aligned_from: np.ndarray | None = None
 
     def held_pose(self, x0_W_m) -> np.ndarray:
         """The held pose, its y set to the set point's."""
@@ -254,7 +255,8 @@ class SixDofLaw:
         ``orientation_trim`` event."""
         s = self._settings
         chunk_s = s.chunk_cycles * task.servo_period_s
-        first = error = None
+        first: float | None = None
+        error: float | None = None
         for _ in range(s.trim_rounds):
             for _ in range(max(1, round(s.trim_settle_s / chunk_s))):
                 task.drive(task.x0)
@@ -264,6 +266,7 @@ class SixDofLaw:
             first = error if first is None else first
             if error > 0:
                 self._turn(cross / np.linalg.norm(cross) * error)
+        assert first is not None and error is not None    # trim_rounds >= 1 (its range)
         task.result.events["orientation_trim"] = {
             "time_s": task.t, "error_before_deg": math.degrees(first),
             "error_at_last_trim_deg": math.degrees(error)}

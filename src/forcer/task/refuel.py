@@ -83,7 +83,7 @@ class RefuelTask:
         self.approach = (p.lip + s.contact_up_ramp_m * p.up_ramp + s.standoff_m * p.ramp_normal
                          - nozzle_radius_m * p.down)
         self.result = RefuelResult()
-        self.phase = None
+        self.phase: str | None = None
         self.phase_start_s = 0.0
 
     # -- measurements ---------------------------------------------------------------------

@@ -12,6 +12,7 @@ from dataclasses import dataclass, fields
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 from forcer.config import TomlTable, load_toml
 from forcer.errors import ConfigError
@@ -177,7 +178,7 @@ def load_settings(values=None, path: Path = SETTINGS_FILE) -> RefuelSettings:
     """The settings file's defaults with ``values`` ({key: value}, keys as in
     :func:`setting_ranges`) in their place, each checked against its range."""
     ranges = setting_ranges(path)
-    chosen = {key: spec.default for key, spec in ranges.items()}
+    chosen: dict[str, Any] = {key: spec.default for key, spec in ranges.items()}
     for key, value in (values or {}).items():
         if key not in ranges:
             if key.startswith("timeouts_s."):
