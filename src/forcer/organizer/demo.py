@@ -102,6 +102,16 @@ def demo_plan(registry: Registry, quick: bool = False, full: bool = False) -> li
     return plan
 
 
+def _sweep_trials(plan: list[DemoItem], sweep: str) -> list[Trial]:
+    """The trials of the sweep in folder ``sweep``, in plan order."""
+    trials = []
+    for item in plan:
+        if item.sweep == sweep:
+            assert item.trial is not None         # a sweep's items are its trials
+            trials.append(item.trial)
+    return trials
+
+
 def _run_job(item: DemoItem, out: str) -> dict:
     """Run one job into its folder under ``out`` (in a pool worker or in this process) and
     return what the demo's lines need: stop, simulated seconds, wall time; a trial returns its
@@ -159,10 +169,10 @@ def _worker_start(pids) -> None:
 def _execute(plan: list[DemoItem], out: Path, workers: int, outer: StopRequest):
     """Yield (item, result) as jobs finish. At most ``workers`` jobs run at once; a free
     worker takes the longest job whose needs have finished (whatever their outcome: a job
-    whose need failed says why itself). Once ``outer`` asks for a stop, no job starts and the running ones are asked
-    to stop (SIGTERM to each worker: its run stops at the next servo cycle and is saved; a
-    terminal's Ctrl-C has reached the workers already, and a second stop request changes
-    nothing)."""
+    whose need failed says why itself). Once ``outer`` asks for a stop, no job starts and the
+    running ones are asked to stop (SIGTERM to each worker: its run stops at the next servo
+    cycle and is saved; a terminal's Ctrl-C has reached the workers already, and a second stop
+    request changes nothing)."""
     waiting = sorted(plan, key=lambda item: -item.cost_s)
     finished: set[str] = set()
 
@@ -179,7 +189,7 @@ def _execute(plan: list[DemoItem], out: Path, workers: int, outer: StopRequest):
             finished.add(item.folder)
             yield item, result
         return
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 
     from forcer.organizer.runner import pool_context
 
@@ -187,7 +197,7 @@ def _execute(plan: list[DemoItem], out: Path, workers: int, outer: StopRequest):
     pids = context.SimpleQueue()
     with ProcessPoolExecutor(max_workers=workers, mp_context=context,
                              initializer=_worker_start, initargs=(pids,)) as pool:
-        running = {}
+        running: dict[Future, DemoItem] = {}
         while True:
             while outer.reason is None and len(running) < workers and \
                     (item := next_job()) is not None:
@@ -243,9 +253,8 @@ def run_demo(out_dir: str | Path = "forcer-demo", quick: bool = False, echo=prin
     sweeps = {}
     for item in plan:
         if item.sweep and item.sweep not in sweeps:
-            sweeps[item.sweep] = start_sweep(
-                item.experiment, out / item.sweep,
-                [i.trial for i in plan if i.sweep == item.sweep], "the demo's pool")
+            sweeps[item.sweep] = start_sweep(item.experiment, out / item.sweep,
+                                             _sweep_trials(plan, item.sweep), "the demo's pool")
     outcomes: dict[str, dict] = {name: {} for name in sweeps}
     interrupted, finished = None, 0
     outer = StopRequest()                # Ctrl-C or SIGTERM: stop the runs, skip the rest

@@ -41,7 +41,7 @@ _CHUNK_ROWS = 20_000
 
 
 def _schema(history, channels) -> dict:
-    properties = {}
+    properties: dict[str, dict] = {}
     for name in channels:
         c = history.channels[name]
         units = c["units"]

@@ -13,8 +13,9 @@ Every title names the run (:func:`~forcer.organizer.registry.run_heading`: its e
 what sets it apart, in words) and says when it was interrupted, stopped or its history is
 truncated. Lines against time start at the start of impedance control (the test; a run of the
 thesis's sequence calibrates and moves first) and say where that was in the run. Long
-histories are thinned before plotting, at most :data:`MAX_POINTS` points per line: lines against time keep each bucket's minimum and maximum
-(an envelope, so spikes survive), the XZ path takes every n-th sample (a path has no envelope).
+histories are thinned before plotting, at most :data:`MAX_POINTS` points per line: lines
+against time keep each bucket's minimum and maximum (an envelope, so spikes survive), the XZ
+path takes every n-th sample (a path has no envelope).
 """
 
 from __future__ import annotations
@@ -242,11 +243,13 @@ def draw_press_comparison(runs: list[LoadedRun]):
     fig, ax = plt.subplots(figsize=(8, 4.8), dpi=110)
     for index, run in enumerate(runs):
         color = f"C{index % 10}"
+        history = run.history
+        assert history is not None           # the runs without one were left out
         rows = _impedance_rows(run)
-        t, _ = _test_time(run.history.array("t", rows))
+        t, _ = _test_time(history.array("t", rows))
         surface = contact_surface(run.config()) if run.record is not None else None
         normal = surface[0] if surface is not None else np.array([0.0, 0.0, 1.0])
-        press = -(run.history.array("F_int", rows)[:, :3] @ normal)
+        press = -(history.array("F_int", rows)[:, :3] @ normal)
         predicted = ((run.summary or {}).get("contact") or {}).get("predicted_normal_force_N")
         label = _run_label(run) + ("" if predicted is None else f"; predicted {predicted:.2f} N")
         ax.plot(*envelope(t, press), color=color, label=label)

@@ -73,20 +73,19 @@ class Progress:
         self.shown = False           # anything written yet
         self.closed = False
         self._broken = False
-        self._last_write = None      # wall time of the last write
+        self._last_write: float | None = None    # wall time of the last write
         self._last_done = 0.0        # ``done`` at the last write
         self._width = 0              # length of the line now on the terminal
 
     def __enter__(self) -> Progress:
         return self
 
-    def __exit__(self, exc_type, exc, tb) -> bool:
+    def __exit__(self, exc_type, exc, tb) -> None:
         if exc_type is None:
             self.finish()
         else:                        # Ctrl-C, SIGTERM (not an Exception), or an error
             self.close("ended by an error" if issubclass(exc_type, Exception)
                        else "interrupted")
-        return False
 
     def _fraction(self, done: float) -> float:
         return min(max(done / self.total, 0.0), 1.0) if self.total > 0 else 1.0

@@ -317,7 +317,8 @@ def _circular(run, others) -> Verdict:
                    f"the track runs on average {100 * abs(ex):.1f} cm "
                    f"{'left of' if left else 'right of'} and {100 * abs(ez):.1f} cm "
                    f"{'above' if above else 'below'} the path (thesis: left and above), RMS "
-                   f"errors {_cm(run, 'tracking_x_rms_m'):.1f} / {_cm(run, 'tracking_z_rms_m'):.1f} cm")
+                   f"errors {_cm(run, 'tracking_x_rms_m'):.1f} / "
+                   f"{_cm(run, 'tracking_z_rms_m'):.1f} cm")
 
 
 def _velocity(run, others) -> Verdict:
@@ -587,7 +588,8 @@ DEFAULT_REGISTRY = Registry([
                verdict=_lazy("timing_verdict", TIMING),
                demo=(DemoRun(cost_s=12.0),), in_quick_demo=False, progress_unit="steps",
                takes_overrides=False, what="Table 5.3: the servo cycle's time",
-               thesis_figure="9.85 ms per cycle (PDP-11/73)", headline=_lazy("timing_headline", TIMING)),
+               thesis_figure="9.85 ms per cycle (PDP-11/73)",
+               headline=_lazy("timing_headline", TIMING)),
     Experiment("stationary", "thesis Table 5.4: the stationary test",
                "tracked well but for a 1.5 cm jump in X (stiction) and a 0.5 cm start-up jump, "
                "left uncorrected (section 5.3.1.1)", scenario="stationary",
@@ -636,7 +638,8 @@ DEFAULT_REGISTRY = Registry([
     Experiment("velocity-term", "the linear test at 4 and 19 interpolations with and without "
                "the commanded-velocity term, on the stiction plant and a frictionless one",
                "recommendation: add the commanded-velocity term (section 6.2)",
-               run=_lazy("velocity_term", VELOCITY_TERM), verdict=_lazy("velocity_term_verdict", VELOCITY_TERM),
+               run=_lazy("velocity_term", VELOCITY_TERM),
+               verdict=_lazy("velocity_term_verdict", VELOCITY_TERM),
                demo=(DemoRun(cost_s=4.0),), in_quick_demo=False,
                what="Recommendation: the commanded-velocity term",
                thesis_figure="recommended (section 6.2); target: the lag removed",
@@ -644,7 +647,8 @@ DEFAULT_REGISTRY = Registry([
     Experiment("sample-time", "compliance-active at a 14 and a 7 ms servo (10 ms JR3) and at "
                "1 ms with a 1 ms sensor, and the six-DOF law at 1 ms",
                "recommendation: a shorter sample time (a separate force processor, chapter 6)",
-               run=_lazy("sample_time", SAMPLE_TIME), verdict=_lazy("sample_time_verdict", SAMPLE_TIME),
+               run=_lazy("sample_time", SAMPLE_TIME),
+               verdict=_lazy("sample_time_verdict", SAMPLE_TIME),
                validate=_lazy("sample_time_configs", SAMPLE_TIME), demo=(DemoRun(cost_s=7.0),),
                in_quick_demo=False, what="Recommendation: a shorter sample time",
                thesis_figure="recommended (chapter 6); target: less force ripple",

@@ -407,7 +407,7 @@ def _write_results(out: Path, record: dict) -> None:
         summary["success_rate"] = sum(successes) / len(successes)
         table.notes.append(f"success in {sum(successes):.0f} of {len(successes)} trials "
                            f"({100 * summary['success_rate']:.0f} %)")
-        phases = {}
+        phases: dict[str, int] = {}
         for t in done:
             if not t["outcome"]["numbers"].get("success"):
                 phase = (t["outcome"].get("abort") or {}).get("phase", "no abort")
