@@ -30,7 +30,13 @@ from pathlib import Path
 import numpy as np
 
 from forcer.errors import ConfigError
-from forcer.model.friction_fit import SweepFit, fit_breakaway, fit_first_moments, fit_sweep
+from forcer.model.friction_fit import (
+    BreakawayFit,
+    SweepFit,
+    fit_breakaway,
+    fit_first_moments,
+    fit_sweep,
+)
 from forcer.model.parameters import Puma560Parameters, parameters_toml
 from forcer.model.puma560 import Puma560
 
@@ -278,10 +284,14 @@ def identify(arm, model: Puma560, settings: FrictionIdSettings | None = None,
     drv = _Driver(arm, model, settings.pd_wn_rad_s, stop_request)
     joints = list(joints)
     total = len(joints) + (1 if gravity else 0)
-    sweeps, breakaway, points, ramps = [None] * 6, [None] * 6, [None] * 6, [None] * 6
+    sweeps: list[SweepFit | None] = [None] * 6
+    breakaway: list[BreakawayFit | None] = [None] * 6
+    points: list = [None] * 6
+    ramps: list = [None] * 6
     for k, j in enumerate(joints):
-        sweeps[j], points[j] = _sweep_joint(drv, j, settings)
-        ramps[j] = _breakaway_ramps(drv, j, sweeps[j], settings)
+        sweep, points[j] = _sweep_joint(drv, j, settings)
+        sweeps[j] = sweep
+        ramps[j] = _breakaway_ramps(drv, j, sweep, settings)
         breakaway[j] = fit_breakaway([b for _, b in ramps[j]])
         drv.move(np.deg2rad(_READY_DEG))
         if progress is not None:
@@ -630,7 +640,8 @@ def friction_compensation(out: Path, overrides, progress=None) -> dict:
                   "plant, thesis controller)",
                   ["scenario", "case", "X max (mm)", "Z max (mm)", "X final (mm)",
                    "Z final (mm)", "pauses", "paused (s)", "stopped"])
-    results, series = {}, {}
+    results: dict[str, dict] = {}
+    series: dict = {}
     total = len(COMPENSATION_SCENARIOS) * len(COMPENSATION_CASES)
     done = 0
     for scenario in COMPENSATION_SCENARIOS:

@@ -7,6 +7,7 @@ thesis's recommendation of a shorter sample time, chapter 6). Registered in
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -14,7 +15,8 @@ from forcer.organizer.registry import NOT, PARTLY, REPRODUCED, Verdict
 from forcer.organizer.runner import write_experiment
 from forcer.organizer.tables import Table
 
-__all__ = ["SAMPLE_TIME_CASES", "sample_time", "sample_time_configs", "sample_time_headline", "sample_time_verdict"]
+__all__ = ["SAMPLE_TIME_CASES", "sample_time", "sample_time_configs", "sample_time_headline",
+           "sample_time_verdict"]
 
 
 # the same path speed at every servo period: a set point lasts (N + 1) Ts = 20 x 14 ms
@@ -56,7 +58,7 @@ def sample_time(out: Path, overrides, progress=None) -> dict:
     from forcer.organizer.results import drop_history, impedance_rows, load_run
     from forcer.organizer.runner import run, simulated_length_s
 
-    summary = {"name": "sample-time", "cases": {}}
+    summary: dict[str, Any] = {"name": "sample-time", "cases": {}}
     table = Table("Force ripple on the plate against the servo period (compliance-active)",
                   ["case", "law", "servo", "sensor", "F_int Z peak (N)",
                    "F_int Z ripple in contact (N)", "q5 least / largest (deg)", "stopped"])

@@ -163,6 +163,7 @@ def measure_six_dof_law(repeats: int = 7) -> dict:
         p0, R0 = np.array([0.67, 0.0, -0.82]), np.eye(3)
         v0, F = np.zeros(6), np.array([1.0, -2.0, 15.0, 0.1, 0.2, 0.0])
         six = servo.config.six_dof
+        assert six is not None               # six-dof-press runs the six-DOF law
         law = SixDofLaw(servo.model, six.gains, servo.config.force_term, six.robustness)
         cycle = compiled_cycle(module, servo.model, servo.planar)
         constants = to_core(servo.constants, module)
@@ -296,12 +297,14 @@ def measure_six_dof_cycle(repeats: int = 7, cycles: int = 2000,
 
 def timing_table(result: dict) -> str:
     """Markdown table beside Table 5.3."""
-    lines = ["| Table 5.3 row | thesis (PDP-11/73) ms | Forcer us | speed-up |", "|---|---|---|---|"]
+    lines = ["| Table 5.3 row | thesis (PDP-11/73) ms | Forcer us | speed-up |",
+             "|---|---|---|---|"]
     for row in ("basic law", "interpolation", "force calculations", "overhead", "total"):
         us = result["rows_us"][row]
         lines.append(f"| {row} | {TABLE_5_3_MS[row]:.2f} | {us:.1f} | "
                      f"{speed_up_text(result['speed_up'][row])} |")
-    lines += ["", f"coefficient update (Parallel processor): {result['coefficient_update_us']:.1f} us; "
+    lines += ["", "coefficient update (Parallel processor): "
+              f"{result['coefficient_update_us']:.1f} us; "
               f"full law (eq. 3.20): {result['full_law_us']:.1f} us; one bare mj_step of the "
               f"plate-press scene: {result['mj_step_us']:.1f} us, so a servo cycle costs "
               f"{result['rows_us']['total'] / result['mj_step_us']:.1f} steps"]

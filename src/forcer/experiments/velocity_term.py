@@ -6,12 +6,14 @@ section 6.2). Registered in :mod:`forcer.organizer.registry`.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from forcer.organizer.registry import NOT, PARTLY, REPRODUCED, Verdict
 from forcer.organizer.runner import write_experiment
 from forcer.organizer.tables import Table
 
-__all__ = ["VELOCITY_TERM_CASES", "VELOCITY_TERM_PLANTS", "velocity_term", "velocity_term_headline", "velocity_term_verdict"]
+__all__ = ["VELOCITY_TERM_CASES", "VELOCITY_TERM_PLANTS", "velocity_term",
+           "velocity_term_headline", "velocity_term_verdict"]
 
 
 # the linear test at 4 interpolations (Table 5.7's gains) and at 19 (Table 5.5's), with and
@@ -44,7 +46,8 @@ def velocity_term(out: Path, overrides, progress=None) -> dict:
     table = Table("The linear test with and without the commanded-velocity term (section 6.2)",
                   ["speed", "plant", "velocity term", "X RMS (mm)", "Z RMS (mm)",
                    "Z largest (mm)", "lag B v / K (mm)", "stopped"])
-    summary, done_s = {"name": "velocity-term", "cases": []}, 0.0
+    summary: dict[str, Any] = {"name": "velocity-term", "cases": []}
+    done_s = 0.0
     for i, ((speed, plant, term), config) in enumerate(configs.items()):
         folder = out / f"run-{i}"
         report = (None if progress is None
@@ -87,7 +90,8 @@ def velocity_term_verdict(run, others) -> Verdict:
     free = {(c["speed"], c["velocity_term"]): c for c in cases if c["plant"].startswith("friction")}
     if len(free) < 4:
         return Verdict(PARTLY, "not every case ran")
-    removed = {speed: 1 - free[speed, True]["tracking_z_rms_m"] / free[speed, False]["tracking_z_rms_m"]
+    removed = {speed: 1 - (free[speed, True]["tracking_z_rms_m"]
+                           / free[speed, False]["tracking_z_rms_m"])
                for speed in VELOCITY_TERM_CASES}
     ok = all(r > 0.9 for r in removed.values())
     return Verdict(REPRODUCED if ok else NOT,
