@@ -8,10 +8,10 @@ shared memory, as the thesis's MicroVax did.
 
 from __future__ import annotations
 
-import numpy as np
-
 from abc import ABC, abstractmethod
 from contextlib import suppress
+
+import numpy as np
 
 from forcer.control.impedance import ImpedanceCoefficients, ImpedanceGains, impedance_coefficients
 from forcer.coordinator.state import ParallelState
@@ -259,6 +259,7 @@ class ProcessParallel(ParallelProcessor):
             elif self._buffer[3] == self._pending:
                 self._collect(self._pending, 0.0)
                 self._pending = None
+        assert self._ready is not None, "prime() comes first"
         computed_at, coefficients = self._ready
         return coefficients, servo_index - computed_at
 

@@ -7,8 +7,7 @@ import mujoco
 import numpy as np
 
 from forcer.errors import ConfigError, SafetyStop
-from forcer.hardware.sim.mjcf import (FRICTION_MODES, arm_bodies_xml, friction_offset_Nm,
-                                      mjcf_head)
+from forcer.hardware.sim.mjcf import FRICTION_MODES, arm_bodies_xml, friction_offset_Nm, mjcf_head
 from forcer.hardware.sim.scenes import Scene, scene_xml
 from forcer.model.friction import FrictionModel
 from forcer.model.parameters import Puma560Parameters, load_parameters, preset_path
@@ -48,7 +47,8 @@ def plant_xml(params: Puma560Parameters, payload: Payload | None, scene: Scene,
     return f"""{mjcf_head(f"puma560-{params.name}", timestep_us, params.gravity_m_s2)}
 <worldbody>
 <light pos="-0.5 -1.5 2.0" dir="0.2 0.6 -1"/>
-<geom name="pedestal" class="visual" type="cylinder" size="0.1 0.33" pos="0 0 -0.42" rgba="0.4 0.4 0.45 1"/>
+<geom name="pedestal" class="visual" type="cylinder" size="0.1 0.33" pos="0 0 -0.42"
+      rgba="0.4 0.4 0.45 1"/>
 {arm}
 {scene_xml(scene)}
 </worldbody>
@@ -123,7 +123,7 @@ class MujocoPlant:
     @classmethod
     def from_names(cls, plant_set: str = "corke-1994", payload: str | None = "thesis",
                    scene: Scene | str = "free-space", friction: str = "stiction",
-                   timestep_us: int = 1000, tool_face_half_width_m: float = 0.0) -> "MujocoPlant":
+                   timestep_us: int = 1000, tool_face_half_width_m: float = 0.0) -> MujocoPlant:
         """The plant from names: a parameter-set preset, a payload preset (None: no tool),
         a scene (or its name), the friction mode, the physics step and the tool face."""
         return cls(load_parameters(preset_path(plant_set)),
@@ -169,7 +169,7 @@ class MujocoPlant:
         """Bodies overlapping now: (geom, geom, depth in m) for every contact deeper than
         zero, deepest first (after a forward pass, so it holds before the first step)."""
         mujoco.mj_forward(self.model, self.data)
-        found = {}
+        found: dict[tuple[str, ...], float] = {}
         for contact in self.data.contact[:self.data.ncon]:
             if contact.dist < 0:
                 names = tuple(mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, g) or
