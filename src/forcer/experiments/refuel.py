@@ -27,17 +27,19 @@ import dataclasses
 import math
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from forcer.config import TomlTable, apply_overrides, load_section, parse_override, setting
 from forcer.coordinator.history import write_json_atomic
 from forcer.errors import ConfigError, Interrupted, RenderingUnavailable, SetError
 from forcer.task.arm import ServoArm
 from forcer.task.phases import PHASES
 from forcer.task.port import PortEstimate
 from forcer.task.refuel import RefuelTask
-from forcer.task.settings import load_settings, setting_ranges
+from forcer.task.settings import RefuelSettings
 
 __all__ = ["DESIGN_Q_DEG", "elevation_trials", "judge_seated", "refuel", "refuel_elevation",
            "refuel_elevation_headline", "refuel_elevation_verdict", "refuel_headline",
@@ -69,53 +71,46 @@ def _scenario_path(law: str = "two-dof") -> Path:
     return Path(str(resources.files("forcer.data") / "tasks" / LAWS[law]))
 
 
-# the true port's pose error against the estimate: task key -> (low, high) allowed
-PORT_ERRORS = {"elevation_error_deg": (-10.0, 10.0), "azimuth_error_deg": (-10.0, 10.0),
-               "port_dx_m": (-0.02, 0.02), "port_dy_m": (-0.02, 0.02),
-               "port_dz_m": (-0.02, 0.02)}
+@dataclass(frozen=True)
+class RefuelKeys:
+    """The ``task.`` keys of a refuel run besides the task's settings: the law (its task
+    file) and the true port's pose error against the estimate (the estimate stays the nominal
+    installation)."""
+
+    law: str = setting("two-dof", choices=tuple(LAWS),
+                       doc="two-dof: refuel-2dof.toml; six-dof: refuel-6dof.toml, the six-DOF "
+                           "law realised by admittance; six-dof-torque: refuel-6dof-torque.toml")
+    elevation_error_deg: float = setting(0.0, unit="deg", low=-10.0, high=10.0,
+                                         doc="the true port's axis turned down by this")
+    azimuth_error_deg: float = setting(0.0, unit="deg", low=-10.0, high=10.0,
+                                       doc="the true port's axis turned about the vertical")
+    port_dx_m: float = setting(0.0, unit="m", low=-0.02, high=0.02,
+                               doc="the true port shifted along world x")
+    port_dy_m: float = setting(0.0, unit="m", low=-0.02, high=0.02,
+                               doc="the true port shifted along world y")
+    port_dz_m: float = setting(0.0, unit="m", low=-0.02, high=0.02,
+                               doc="the true port shifted along world z")
 
 
-def _split(overrides) -> tuple[list[str], dict, dict, str]:
-    """(run-config overrides, task settings, port errors, law) from ``key=value`` items:
-    ``task.<setting>`` to the task's settings, the ``task.<PORT_ERRORS key>`` to the true
-    scene (the estimate stays the nominal installation), ``task.law`` picks the task file
-    (two-dof: refuel-2dof.toml, six-dof: refuel-6dof.toml, the six-DOF law realised by
-    admittance; six-dof-torque: refuel-6dof-torque.toml, by torque). Each ``task.`` item is
-    checked here (ConfigError naming the item)."""
-    from forcer.organizer.scenario import parse_override
+PORT_ERRORS = tuple(f.name for f in dataclasses.fields(RefuelKeys) if f.name != "law")
 
-    run, task, errors, law = [], {}, dict.fromkeys(PORT_ERRORS, 0.0), "two-dof"
+
+def _split(overrides) -> tuple[list[str], RefuelKeys, RefuelSettings]:
+    """(run-config overrides, the refuel keys, the task's settings) from ``key=value`` items:
+    ``task.`` items are read as :class:`RefuelKeys` and :class:`RefuelSettings` (an error
+    names the item), the others are the run file's."""
+    run, task = [], []
     for item in overrides:
-        key, value = parse_override(item)
-        if not key.startswith("task."):
-            run.append(item)
-            continue
-        name = key[len("task."):]
-        if name == "law":
-            if value not in LAWS:
-                raise SetError(item, f"task.law = {value!r} is not allowed; "
-                               "allowed: " + ", ".join(LAWS))
-            law = value
-        elif name in PORT_ERRORS:
-            low, high = PORT_ERRORS[name]
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-                    not low <= value <= high:
-                raise SetError(item, f"task.{name} = {value!r} is not allowed; "
-                               f"allowed: a number in [{low:g}, {high:g}]")
-            errors[name] = float(value)
-        elif name.startswith("timeouts_s.") or name in setting_ranges():
-            try:
-                load_settings({name: value})         # the item on its own
-            except ConfigError as exc:
-                raise SetError(item, str(exc)) from None
-            task[name] = value
-        else:
-            raise SetError(item, f"unknown task key {key!r}; allowed: task.law, "
-                           + ", ".join(f"task.{n}" for n in PORT_ERRORS) + ", "
-                           "task.timeouts_s.<PHASE>, "
-                           + ", ".join(f"task.{n}" for n in setting_ranges()
-                                       if not n.startswith("timeouts_s.")))
-    return run, task, errors, law
+        key, _ = parse_override(item)
+        (task if key.startswith("task.") else run).append(item)
+    data: dict = {}
+    set_by = apply_overrides(data, task)
+    table = TomlTable(data, "--set", "", set_by).table("task", optional=True)
+    keys = load_section(RefuelKeys, table, finish=False)
+    settings = load_section(RefuelSettings, table, finish=False)
+    table.finish(allowed=[f.name for cls in (RefuelKeys, RefuelSettings)
+                          for f in dataclasses.fields(cls)])
+    return run, keys, settings
 
 
 def _pose_for(model, q_guess, tip_xz, axis_xz) -> np.ndarray:
@@ -159,15 +154,16 @@ def refuel_setup(overrides=()):
     from forcer.hardware.sim.scenes import Scene, port_geometry
     from forcer.organizer.scenario import load_run_config
 
-    run_overrides, task_values, errors, law = _split(overrides)
-    task = load_settings(task_values)
+    run_overrides, keys, task = _split(overrides)
+    law, errors = keys.law, {name: getattr(keys, name) for name in PORT_ERRORS}
     base = load_run_config(_scenario_path(law), run_overrides)
-    if base.scene != "uarrsi-mockup":
-        raise ConfigError(f"refuel: plant.scene.name must be 'uarrsi-mockup', got {base.scene!r}")
+    if base.plant.scene.name != "uarrsi-mockup":
+        raise ConfigError("refuel: plant.scene.name must be 'uarrsi-mockup', got "
+                          f"{base.plant.scene.name!r}")
     model = base.controller_model()
     design = np.deg2rad(DESIGN_Q_DEG if law == "two-dof" else DESIGN_Q6_DEG)
     tip = model.fkine(design)[:3, 3]
-    nominal = Scene.make("uarrsi-mockup", **{k: v for k, v in base.scene_params.items()
+    nominal = Scene.make("uarrsi-mockup", **{k: v for k, v in base.plant.scene.params.items()
                                              if k not in ("port_x_m", "height_m")}).params
     alpha, ramp = math.radians(nominal.port_axis_deg), math.radians(nominal.ramp_deg)
     u = np.array([-math.cos(alpha), 0.0, -math.sin(alpha)])
@@ -175,7 +171,7 @@ def refuel_setup(overrides=()):
     from forcer.hardware.sim.geometry import PORT_RADIUS_M
 
     height = mouth[2] - PORT_RADIUS_M * math.cos(alpha) + nominal.slipway_length_m * math.sin(ramp)
-    placed = {**base.scene_params, "port_x_m": float(mouth[0]), "height_m": float(height)}
+    placed = {**base.plant.scene.params, "port_x_m": float(mouth[0]), "height_m": float(height)}
     nominal = Scene.make("uarrsi-mockup", **{**placed}).params
     geo = port_geometry(nominal)
     port = PortEstimate(mouth_W_m=tuple(geo["mouth"]), lip_W_m=tuple(geo["lip"]),
@@ -203,10 +199,9 @@ def refuel_setup(overrides=()):
     except ConfigError as exc:
         raise ConfigError(f"refuel: the true port, the estimate with {_errors_text(errors)}: "
                           f"{exc}") from None
-    start_deg = ", ".join(f"{v:.9g}" for v in np.degrees(start))
-    scene_items = [f"plant.scene.{k}={v!r}" for k, v in true_params.items()]
-    config = load_run_config(_scenario_path(law), [*run_overrides, *scene_items,
-                                                f"trajectory.start_q_deg=[{start_deg}]"])
+    config = load_run_config(_scenario_path(law), run_overrides, values={
+        "plant": {"scene": true_params},
+        "trajectory": {"start_q_deg": [float(v) for v in np.degrees(start)]}})
     # the placement is in the recorded document; the label shows the user's settings only
     config = dataclasses.replace(config, overrides=tuple(overrides))
     return config, task, port, nominal, start, errors
@@ -231,7 +226,7 @@ def refuel(out: Path, overrides, progress=None, video_frames: int = 80,
     poppet_adr = plant.model.jnt_qposadr[poppet.id]
     tip_site = plant.model.site("tool_tip").id
     truth = {"t": [], "poppet_m": [], "tip_W": [], "axis_W": []}
-    total = sum(task_config.timeouts_s[phase] for phase in PHASES)
+    total = sum(task_config.timeouts_s.limit_s(phase) for phase in PHASES)
 
     def observe(t):
         data = plant.data
@@ -345,7 +340,7 @@ def _summary(config, task_config, port, result, stop, errors, out, wall_s) -> di
     model = config.controller_model()
     peaks = sensor_frame_peaks(model, q, F, model.payload.sensor_to_tip_m, stride=2)
     truth = np.load(out / "plant_truth.npz")
-    scene = Scene.make(config.scene, **config.scene_params).params
+    scene = Scene.make(config.plant.scene.name, **config.plant.scene.params).params
     latched = result.events.get("latched")
     simulation = None
     if latched is not None:
@@ -366,7 +361,7 @@ def _summary(config, task_config, port, result, stop, errors, out, wall_s) -> di
     task_success = result.completed
     success = bool(task_success and simulation is not None and simulation["seated"] and within)
     return {
-        "kind": "experiment", "name": "refuel", "law": config.law,
+        "kind": "experiment", "name": "refuel", "law": config.controller.law,
         "six_dof_realisation": None if config.six_dof is None else config.six_dof.realisation,
         "success": success,
         "task_completed": task_success,
@@ -570,7 +565,7 @@ def _table_settings(overrides) -> tuple[int, int, tuple, list[str]]:
                                f"[1, {1000 if key == 'trials' else 10**6}]")
             trials, seed = (int(text), seed) if key == "trials" else (trials, int(text))
         elif key.strip() == "task.law":
-            law = _split([item])[3]
+            law = _split([item])[1].law
             laws = (law,)
         else:
             rest.append(item)
@@ -703,10 +698,10 @@ def write_video(out: Path, max_frames: int = 120, fps: int = 10, width: int = 48
     video library needed); RenderingUnavailable if no offscreen OpenGL is available."""
     import json
 
-    import forcer.hardware.sim  # noqa: F401  (chooses OSMesa before MuJoCo starts)
     import mujoco
     from PIL import Image, ImageDraw
 
+    import forcer.hardware.sim  # noqa: F401  (chooses OSMesa before MuJoCo starts)
     from forcer.hardware.sim.render import offscreen_renderer
     from forcer.organizer.results import load_run
     from forcer.organizer.runner import plant_of
