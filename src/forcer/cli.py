@@ -373,6 +373,9 @@ def _export(args) -> str:
         raise ConfigError(f"--out names one file; {len(formats)} formats asked "
                           f"({', '.join('--' + f for f in formats)}): export one at a time")
     run = load_run(args.folder)
+    if run.history is None:
+        raise ConfigError(f"forcer export: {args.folder} has no history to export")
+    rows = run.history.rows
     writers = {"mcap": lambda path: export_mcap(run, path, args.every),
                "csv": lambda path: export_csv(run, path),
                "npz": lambda path: export_npz(run, path)}
@@ -381,10 +384,10 @@ def _export(args) -> str:
     for f in formats:
         path = writers[f](Path(args.out) if args.out else Path(args.folder) / FORMATS[f])
         if f == "mcap":
-            lines.append(f"wrote {path}: {len(range(0, run.history.rows, args.every))} ticks "
+            lines.append(f"wrote {path}: {len(range(0, rows, args.every))} ticks "
                          f"on {', '.join(TOPICS)} and /events{note}")
         else:
-            lines.append(f"wrote {path}: {run.history.rows} servo cycles{note}")
+            lines.append(f"wrote {path}: {rows} servo cycles{note}")
     return "\n".join(lines)
 
 

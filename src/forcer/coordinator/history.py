@@ -213,7 +213,7 @@ class History:
         if self.folder is None:
             self._memory.append(block.copy())
         else:
-            data = memoryview(np.ascontiguousarray(block, dtype="<f8")).cast("B")
+            data = np.ascontiguousarray(block, dtype="<f8").data.cast("B")
             while data:                          # an unbuffered write may take part of it
                 data = data[self._stream.write(data):]
         self._fill = self._derived_to = 0

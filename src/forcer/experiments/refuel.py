@@ -29,6 +29,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -99,7 +100,8 @@ def _split(overrides) -> tuple[list[str], RefuelKeys, RefuelSettings]:
     """(run-config overrides, the refuel keys, the task's settings) from ``key=value`` items:
     ``task.`` items are read as :class:`RefuelKeys` and :class:`RefuelSettings` (an error
     names the item), the others are the run file's."""
-    run, task = [], []
+    run: list[str] = []
+    task: list[str] = []
     for item in overrides:
         key, _ = parse_override(item)
         (task if key.startswith("task.") else run).append(item)
@@ -214,6 +216,7 @@ def refuel(out: Path, overrides, progress=None, video_frames: int = 80,
     summary."""
     from forcer.coordinator.safety import StopRequest
     from forcer.coordinator.sequence import run_stopping_safely
+    from forcer.hardware.sim.arm import SimulatedArm
     from forcer.organizer.runner import build, handle_signals
 
     config, task_config, port, nominal, start, errors = refuel_setup(overrides)
@@ -221,11 +224,12 @@ def refuel(out: Path, overrides, progress=None, video_frames: int = 80,
     stop_request = StopRequest()                 # Ctrl-C / SIGTERM stop the arm at a cycle
     built = build(config, out, stop_request, overwrite=True)   # the folder the caller prepared
     servo = built.servo
+    assert isinstance(servo.hw, SimulatedArm)    # the run file's arm: no faults, no fake
     plant = servo.hw.plant
     poppet = plant.model.joint("poppet_slide")
     poppet_adr = plant.model.jnt_qposadr[poppet.id]
     tip_site = plant.model.site("tool_tip").id
-    truth = {"t": [], "poppet_m": [], "tip_W": [], "axis_W": []}
+    truth: dict[str, list] = {"t": [], "poppet_m": [], "tip_W": [], "axis_W": []}
     total = sum(task_config.timeouts_s.limit_s(phase) for phase in PHASES)
 
     def observe(t):
@@ -248,7 +252,9 @@ def refuel(out: Path, overrides, progress=None, video_frames: int = 80,
     wall_s = time.perf_counter() - wall
     if progress is not None and truth["t"]:
         progress(truth["t"][-1], total)          # where the task ended
-    np.savez(out / "plant_truth.npz", **{k: np.array(v) for k, v in truth.items()})
+    np.savez(out / "plant_truth.npz", t=np.array(truth["t"]),
+             poppet_m=np.array(truth["poppet_m"]), tip_W=np.array(truth["tip_W"]),
+             axis_W=np.array(truth["axis_W"]))
     write_json_atomic(out / "task.json", result.as_dict())
     summary = _summary(config, task_config, port, result, stop, errors, out, wall_s)
     write_json_atomic(out / "summary.json", summary)
@@ -336,6 +342,7 @@ def _summary(config, task_config, port, result, stop, errors, out, wall_s) -> di
 
     run = load_run(out)
     history = run.history
+    assert history is not None, out              # the run just written
     t, q, F = history.array("t"), history.array("q"), history.array("F_int")
     model = config.controller_model()
     peaks = sensor_frame_peaks(model, q, F, model.payload.sensor_to_tip_m, stride=2)
@@ -348,7 +355,7 @@ def _summary(config, task_config, port, result, stop, errors, out, wall_s) -> di
         k = min(k, len(truth["t"]) - 1)
         simulation = judge_seated(scene, truth["tip_W"][k], truth["axis_W"][k],
                                   truth["poppet_m"][k])
-    phases = {}
+    phases: dict[str, float] = {}
     for entry in result.timeline:
         if entry["end_s"] is not None:
             phases[entry["phase"]] = phases.get(entry["phase"], 0.0) + entry["end_s"] - entry["start_s"]
@@ -409,6 +416,7 @@ def write_timeline_figure(out: Path) -> Path:
     run = load_run(out)
     task = json.loads((Path(out) / "task.json").read_text())
     h = run.history
+    assert h is not None, out                    # the run just written
     t, F, x = h.array("t"), h.array("F_int"), h.array("x_2dof")
     plt = _pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(11, 8), sharex=True)
@@ -555,7 +563,8 @@ def elevation_trials(seed: int, trials: int) -> list[tuple[float, int, list[str]
 def _table_settings(overrides) -> tuple[int, int, tuple, list[str]]:
     """(trials, seed, laws, the other overrides): ``trials=N`` and ``seed=S`` (defaults 10
     and 1), ``task.law=L`` for one law only (default: both, side by side)."""
-    trials, seed, laws, rest = 10, 1, TABLE_LAWS, []
+    trials, seed, rest = 10, 1, []
+    laws: tuple[str, ...] = TABLE_LAWS
     for item in overrides:
         key, _, text = item.partition("=")
         if key in ("trials", "seed"):
@@ -565,8 +574,7 @@ def _table_settings(overrides) -> tuple[int, int, tuple, list[str]]:
                                f"[1, {1000 if key == 'trials' else 10**6}]")
             trials, seed = (int(text), seed) if key == "trials" else (trials, int(text))
         elif key.strip() == "task.law":
-            law = _split([item])[1].law
-            laws = (law,)
+            laws = (_split([item])[1].law,)
         else:
             rest.append(item)
     return trials, seed, laws, rest
@@ -592,7 +600,8 @@ def refuel_elevation(out: Path, overrides, progress=None) -> dict:
     from forcer.organizer.tables import Table
 
     trials, seed, laws, rest = _table_settings(overrides)
-    planned, where = [], {}
+    planned: list = []
+    where: dict = {}
     for law in laws:
         for angle, k, items in elevation_trials(seed, trials):
             where[len(planned)] = (law, angle, k)
@@ -600,7 +609,8 @@ def refuel_elevation(out: Path, overrides, progress=None) -> dict:
                                  (*rest, f"task.law={law}", *items),
                                  f"{law}-{angle:g}deg-{k:03d}"))
     wall = time.perf_counter()
-    outcomes, interrupted = {}, None
+    outcomes: dict = {}
+    interrupted = None
     try:
         execute_trials("refuel", Path(out), planned, progress=progress, outcomes=outcomes,
                        keep_histories=False)
@@ -611,7 +621,8 @@ def refuel_elevation(out: Path, overrides, progress=None) -> dict:
         name = "SIGTERM" if signum == 15 else "Ctrl-C"
         interrupted = Stop("interrupted", f"interrupted ({name}) after {len(outcomes)} of "
                            f"{len(planned)} runs", signum)
-    rows = {law: {angle: [] for angle in ELEVATION_ERRORS_DEG} for law in laws}
+    rows: dict[str, dict[float, list]] = {law: {angle: [] for angle in ELEVATION_ERRORS_DEG}
+                                          for law in laws}
     for index, outcome in sorted(outcomes.items()):
         law, angle, k = where[index]
         numbers = outcome["numbers"]
@@ -628,7 +639,7 @@ def refuel_elevation(out: Path, overrides, progress=None) -> dict:
                   + " against ".join(f"{LAW_NAMES[law]} law" for law in laws)
                   + f" ({trials} trial{'' if trials == 1 else 's'} per angle, seed {seed})",
                   header)
-    summary = {"name": "refuel-elevation", "laws": list(laws), "trials": trials, "seed": seed,
+    summary: dict[str, Any] = {"name": "refuel-elevation", "laws": list(laws), "trials": trials, "seed": seed,
                "rates": {law: {} for law in laws}, "cases": {law: {} for law in laws},
                "wall_s": None}
     for angle in ELEVATION_ERRORS_DEG:
@@ -636,7 +647,7 @@ def refuel_elevation(out: Path, overrides, progress=None) -> dict:
         for law in laws:
             results = rows[law][angle]
             ok = sum(r["success"] for r in results)
-            phases = {}
+            phases: dict[str, int] = {}
             for r in results:
                 if not r["success"]:
                     phase = (r["abort"] or {}).get("phase", "error" if r["error"]
@@ -711,6 +722,7 @@ def write_video(out: Path, max_frames: int = 120, fps: int = 10, width: int = 48
     plant = plant_of(run.config())
     model, data = plant.model, plant.data
     poppet_adr = model.jnt_qposadr[model.joint("poppet_slide").id]
+    assert run.history is not None, out          # the run just written
     t, q = run.history.array("t"), run.history.array("q")
     truth = np.load(out / "plant_truth.npz")
     timeline = json.loads((out / "task.json").read_text())["timeline"]

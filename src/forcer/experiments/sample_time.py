@@ -74,13 +74,19 @@ def sample_time(out: Path, overrides, progress=None) -> dict:
         F = result.history.array("F_int")
         sd = _ripple(F[:, 2], config.clock().servo_cycles(0.1))
         summary["cases"][label] = {"summary": result.summary, "Fz_ripple_in_contact_N": sd}
-        q5 = np.degrees(np.abs(result.history.array("q", impedance_rows(result.history))[:, 4]))
-        summary["cases"][label].update(q5_abs_min_deg=float(q5.min()),
-                                       stopped=result.stop_reason)
+        rows = impedance_rows(result.history)
+        if rows is None:                 # stopped before impedance control: no wrist to show
+            q5_text = "never reached impedance control"
+            summary["cases"][label].update(q5_abs_min_deg=None, stopped=result.stop_reason)
+        else:
+            q5 = np.degrees(np.abs(result.history.array("q", rows)[:, 4]))
+            q5_text = f"{q5.min():.1f} / {q5.max():.1f}"
+            summary["cases"][label].update(q5_abs_min_deg=float(q5.min()),
+                                           stopped=result.stop_reason)
         drop_history(out / label)
         table.add(label, config.controller.law, f"{config.controller.servo_period_us / 1000:g} ms",
                   f"{config.sensor.cycle_us / 1000:g} ms", float(np.abs(F[:, 2]).max()),
-                  round(sd, 2), f"{q5.min():.1f} / {q5.max():.1f}", result.stop_reason or "no")
+                  round(sd, 2), q5_text, result.stop_reason or "no")
         if result.stop is not None and result.stop.kind == "interrupted":
             return write_experiment(out, summary, [table], stop=result.stop)
     if progress is not None:

@@ -95,8 +95,9 @@ def measure_servo_timing(repeats: int = 7, cycles: int = 2000, progress=None) ->
     start_q = np.deg2rad(config.trajectory.start_q_deg)
     arm = _kinematic_arm(config)
     model = config.controller_model()
-    c = config.controller
-    answered = _AnsweredParallel(InProcessParallel(model.planar(), c.gains, c.force_term, c.model))
+    controller = config.controller
+    answered = _AnsweredParallel(InProcessParallel(model.planar(), controller.gains,
+                                                   controller.force_term, controller.model))
     built = build(config, hardware=arm, parallel=answered, backend="python")
     servo, interpolator = built.servo, built.interpolator
     packet = arm.read_force_packet()

@@ -266,6 +266,7 @@ def headline_keys(run, summary: dict) -> list[str]:
     sweep the headline numbers it has."""
     from forcer.organizer.results import comparison_applies
 
+    keys: tuple[str, ...]
     if run.sweep_of is not None:
         keys = _SWEEP
     elif run.kind != "scenario" or run.record is None:

@@ -111,7 +111,7 @@ def face_force_loop_table(arm: Puma560, q_deg=SIX_DOF_POSE_DEG, M_kg: float = 20
     from forcer.control.impedance6 import Gains6, SixDofLaw
 
     q = np.radians(q_deg)
-    law = SixDofLaw(arm, Gains6(K=1.0, B=0.0, M=1.0))
+    law = SixDofLaw(arm, Gains6(K=np.ones(6), B=np.zeros(6), M=np.ones(6)))
     Lam = law.cartesian_inertia(arm.jacobian(q), arm.inertia(q))[0]
     lines = [f"force loop of a flat tool face held flat, q = {tuple(q_deg)} deg, M = {M_kg:g} kg "
              "(eigenvalues of I - Lambda_c N^T M^-1 N; inside the unit circle: settles)"]

@@ -28,6 +28,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from forcer.errors import ForcerError
 from forcer.organizer.metrics import describe, flatten, headline_keys
 from forcer.organizer.plots import status_note, surface_label, write_figures
 from forcer.organizer.registry import (
@@ -110,6 +111,20 @@ class _Part:
     png: Path | None = None
     anchor: str = ""
     items: list = field(default_factory=list)
+
+    @property
+    def the_table(self) -> Table:
+        """The table of a "table" or "details" part."""
+        if self.table is None:
+            raise ForcerError(f"a {self.kind!r} part without its table")
+        return self.table
+
+    @property
+    def the_png(self) -> Path:
+        """The image of a "figure" part."""
+        if self.png is None:
+            raise ForcerError(f"a {self.kind!r} part without its image")
+        return self.png
 
 
 def anchor(name: str) -> str:
@@ -268,13 +283,14 @@ def _run_parts(run: LoadedRun, registry: Registry, verdict) -> list[_Part]:
         kind = {"safety": "ended on a safety stop", "interrupted": "interrupted",
                 "killed": "killed (history truncated)"}.get(run.stop["kind"], run.stop["kind"])
         parts.append(_Part("p", f"{kind}: {run.stop['reason']}", css="stop"))
-    if (run.summary or {}).get("note"):
-        parts.append(_Part("p", run.summary["note"], css="stop"))
+    note = (run.summary or {}).get("note")
+    if note:
+        parts.append(_Part("p", note, css="stop"))
     if run.fault_report is not None:
         parts.append(_Part("table", table=_fault_table(run.fault_report)))
-    if run.truncated:
-        t = run.history.array("t", slice(-1, None)) if run.history.rows else []
-        end = f" at t = {t[0]:.2f} s" if len(t) else ""
+    if run.truncated and run.history is not None:
+        end = (f" at t = {run.history.array('t', slice(-1, None))[0]:.2f} s"
+               if run.history.rows else "")
         parts.append(_Part("p", f"history truncated: {run.history.rows} rows, ending{end} "
                                 "(the last flush before the run ended)", css="stop"))
     if run.kind == "scenario" and run.record is not None:
@@ -328,7 +344,8 @@ def _fault_table(report: dict, last: int = 8) -> Table:
 
 def _summary(run: LoadedRun) -> dict | None:
     """The run's summary; for a killed run (none saved) computed from its truncated history."""
-    if run.summary is not None or run.record is None or not run.truncated or not run.history.rows:
+    if (run.summary is not None or run.record is None or not run.truncated
+            or run.history is None or not run.history.rows):
         return run.summary
     return summarize(run.config(), run.history, None, 0.0)
 
@@ -376,17 +393,17 @@ def _html(parts: list[_Part]) -> str:
     body = []
     for part in parts:
         if part.kind == "table":
-            body.append(part.table.to_html(part.css))
+            body.append(part.the_table.to_html(part.css))
         elif part.kind == "details":
             body.append(f"<details><summary>{html.escape(part.text)}</summary>"
-                        f"{part.table.to_html()}</details>")
+                        f"{part.the_table.to_html()}</details>")
         elif part.kind == "toc":
             items = "".join(f"<li><a href=\"#{html.escape(target)}\">{html.escape(text)}</a></li>"
                             for text, target in part.items)
             body.append(f"<nav class=\"toc\"><strong>Contents</strong><ul>{items}</ul></nav>")
         elif part.kind == "figure":
-            data = base64.b64encode(part.png.read_bytes()).decode("ascii")
-            mime = "image/gif" if part.png.suffix == ".gif" else "image/png"
+            data = base64.b64encode(part.the_png.read_bytes()).decode("ascii")
+            mime = "image/gif" if part.the_png.suffix == ".gif" else "image/png"
             body.append(f"<figure><img alt=\"{html.escape(part.text)}\" "
                         f"src=\"data:{mime};base64,{data}\">"
                         f"<figcaption>{html.escape(part.text)}</figcaption></figure>")
@@ -406,15 +423,15 @@ def _markdown(parts: list[_Part], out: Path) -> str:
     lines = []
     for part in parts:
         if part.kind == "table":
-            lines.append(part.table.to_markdown())
+            lines.append(part.the_table.to_markdown())
         elif part.kind == "details":
             lines.append(f"<details><summary>{html.escape(part.text)}</summary>\n\n"
-                         f"{part.table.to_markdown()}\n\n</details>")
+                         f"{part.the_table.to_markdown()}\n\n</details>")
         elif part.kind == "toc":
             lines.append("**Contents**\n\n" + "\n".join(f"- [{text}](#{target})"
                                                          for text, target in part.items))
         elif part.kind == "figure":
-            link = Path(os.path.relpath(part.png.resolve(), out.resolve())).as_posix()
+            link = Path(os.path.relpath(part.the_png.resolve(), out.resolve())).as_posix()
             alt = part.text.replace("[", "\\[").replace("]", "\\]")
             lines.append(f"![{alt}]({link})\n\n*{alt}*")
         elif part.kind == "p":

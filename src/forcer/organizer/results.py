@@ -256,9 +256,10 @@ def contact_surface(config) -> tuple[np.ndarray, float] | None:
     if config.plant.scene.name == "free-space":
         return None
     if config.plant.scene.name == "flat-face":
-        from forcer.hardware.sim.scenes import Scene, face_frame
+        from forcer.hardware.sim.scenes import FlatFace, Scene, face_frame
 
         p = Scene.make(config.plant.scene.name, **config.plant.scene.params).params
+        assert isinstance(p, FlatFace)               # the flat-face scene's parameters
         normal = face_frame(p)[:, 2]
         return normal, float(normal @ [p.centre_x_m, p.centre_y_m, p.centre_z_m])
     height = config.plant.scene.params.get("height_m")
@@ -403,21 +404,29 @@ def design_checks(config, summary: dict | None = None) -> list[Check]:
     return checks
 
 
-def sampled_design_check(config) -> Check:
-    """The sampled-design rule of thesis section 5.2.2 (:func:`forcer.control.design.
-    check_design`): every s-plane pole of the target dynamics right of -0.1/Ts, on every
-    axis (x, z for the 2-DOF laws; the six axes of the six-dof law), for the sampled system
-    to behave as the continuous design. A rule of thumb, not a stability limit: a design
-    left of it still runs, only not as designed. A run refuses such a design unless
-    ``controller.allow_unstable_design`` is set."""
+def sampled_design(config) -> tuple:
+    """(the gains, the axes, :func:`forcer.control.design.check_design`'s result) of a run's
+    target dynamics on every axis its law has: x and z for the 2-DOF laws, the six axes of
+    the six-dof law."""
     from forcer.control.design import check_design
 
-    gains, axes = config.controller.gains, ("x", "z")
+    gains = config.controller.gains
+    axes: tuple[str, ...] = ("x", "z")
     if config.six_dof is not None:
         from forcer.control.impedance6 import AXES
 
         gains, axes = config.six_dof.gains, AXES
-    design = check_design(gains.M, gains.B, gains.K, config.clock().servo_period_s, axes=axes)
+    return gains, axes, check_design(gains.M, gains.B, gains.K,
+                                     config.clock().servo_period_s, axes=axes)
+
+
+def sampled_design_check(config) -> Check:
+    """The sampled-design rule of thesis section 5.2.2 (:func:`sampled_design`): every
+    s-plane pole of the target dynamics right of -0.1/Ts, on every axis, for the sampled
+    system to behave as the continuous design. A rule of thumb, not a stability limit: a
+    design left of it still runs, only not as designed. A run refuses such a design unless
+    ``controller.allow_unstable_design`` is set."""
+    _, axes, design = sampled_design(config)
     worst = min(p.real for row in design.poles_s for p in row)
     passed = not design.warnings
     return Check("sampled design",
@@ -709,8 +718,9 @@ def _steady_moment(config, arm, F_window, F_statics, K_W, normal, q_start) -> di
         "along_expected_sd_Nm": None if along is None else float(along.std()),
         "expected_size_Nm": size,
         "relative_difference": None if along is None else float((along.mean() - size) / size),
-        "statics_relative_difference": (None if statics is None or abs(statics) < 1e-9
-                                        else float((along.mean() - statics) / abs(statics))),
+        "statics_relative_difference": (
+            None if along is None or statics is None or abs(statics) < 1e-9
+            else float((along.mean() - statics) / abs(statics))),
     }
 
 

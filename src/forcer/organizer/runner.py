@@ -16,6 +16,7 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -34,7 +35,7 @@ from forcer.hardware.sim.faults import FaultyArm, FaultyParallel
 from forcer.hardware.sim.plant import MujocoPlant
 from forcer.hardware.sim.scenes import Scene
 from forcer.organizer.outdir import prepare_out_dir
-from forcer.organizer.results import impedance_rows, summarize
+from forcer.organizer.results import impedance_rows, sampled_design, summarize
 from forcer.organizer.scenario import RunConfig
 from forcer.sensing.jr3 import JR3Defects
 from forcer.sensing.pipeline import ForcePipeline
@@ -146,9 +147,9 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
     paths.check_set_point_rates(table, angles, seconds_per_set_point,
                                 source=f"{config.origin}: trajectory")
     spec = config.sensor_spec()                               # the one sensor description
-    defects = JR3Defects(bias=config.sensor.bias,
+    defects = JR3Defects(bias=np.asarray(config.sensor.bias, dtype=float),
                          noise_std=config.sensor.noise_counts * spec.count_size,
-                         drift_per_min=config.sensor.drift_per_min)
+                         drift_per_min=np.asarray(config.sensor.drift_per_min, dtype=float))
     safety = SafetyLimits()
     servo_config = ServoConfig(
         clock=clock, gains=config.controller.gains, law=config.controller.law,
@@ -180,9 +181,15 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
         parallel = InProcessParallel(planar, config.controller.gains, config.controller.force_term,
                                      config.controller.model)
     if config.faults:             # injected between the coordinator and the healthy devices
+        if not isinstance(hardware, SimulatedArm):
+            raise ConfigError(f"{config.origin}: faults are injected into the simulated arm; "
+                              f"this run's arm is a {type(hardware).__name__}")
         hardware = FaultyArm(hardware, config.faults, seed=config.seed)
-        parallel = FaultyParallel(parallel, config.faults, lambda: hardware.time_us,
-                                  config.controller.parallel_servo_periods)
+        # a ParallelProcessor by its methods: the hardware level may not import the
+        # coordinator's base class
+        parallel = cast(ParallelProcessor, FaultyParallel(
+            parallel, config.faults, lambda: hardware.time_us,
+            config.controller.parallel_servo_periods))
     out = Path(out_dir) if out_dir is not None else None
     if out is not None:
         prepare_out_dir(out, overwrite)
@@ -197,14 +204,7 @@ def _check_sampled_design(config: RunConfig) -> None:
     """ConfigError if the target dynamics break the sampled-stability rule of section 5.2.2
     (a pole left of -0.1/Ts: the sampled system will not behave as designed), unless the
     config allows it (``controller.allow_unstable_design``)."""
-    from forcer.control.design import check_design
-
-    gains, axes = config.controller.gains, ("x", "z")
-    if config.six_dof is not None:             # every axis of the six-DOF law
-        from forcer.control.impedance6 import AXES
-
-        gains, axes = config.six_dof.gains, AXES
-    design = check_design(gains.M, gains.B, gains.K, config.clock().servo_period_s, axes=axes)
+    gains, _, design = sampled_design(config)
     if design.warnings and not config.controller.allow_unstable_design:
         raise ConfigError(f"{config.origin}: controller: M = {gains.M.tolist()} kg, "
                           f"B = {gains.B.tolist()} N s/m, K = {gains.K.tolist()} "
@@ -366,9 +366,10 @@ def _save_interrupted(out: Path, name: str, exc: BaseException) -> None:
         "note": "interrupted before it finished: what it had written is in its folder"})
 
 
-def _end_progress(line, summary: dict) -> None:
+def _end_progress(line, summary: dict | None) -> None:
     """The progress line's end: the stop that ended the run, or done (100 %, or done before
     the total), with the wall time the summary gives (if it gives one)."""
+    summary = summary or {}
     stop = summary.get("stop")
     wall_s = (summary.get("timing") or {}).get("wall_s")
     if stop is None:
@@ -392,7 +393,7 @@ def write_experiment(out: Path, summary: dict, tables, stop=None) -> dict:
 
 _NOTED_SIGNAL: list[int | None] = [None]   # a signal a pool worker got (note_interrupts)
 _POOL_WORKER = [False]                     # this process is a pool worker
-_SIGNAL_NAMES = {signal.SIGINT: "Ctrl-C (SIGINT)", signal.SIGTERM: "SIGTERM"}
+_SIGNAL_NAMES: dict[int, str] = {signal.SIGINT: "Ctrl-C (SIGINT)", signal.SIGTERM: "SIGTERM"}
 
 
 class _QuietStartProcess(multiprocessing.context.SpawnProcess):

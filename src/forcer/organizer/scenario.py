@@ -175,6 +175,7 @@ class SixDofSection:
             for key in ("wn_rot_rad_s", "zeta_rot"):
                 if not t.has(key):
                     raise t.error(key, "missing (required)")
+            assert self.wn_rot_rad_s is not None and self.zeta_rot is not None  # both given
             M_rot, B_rot = target_dynamics(self.wn_rot_rad_s, self.zeta_rot,
                                            self.K_rot_Nm_per_rad)
             return replace(self, M_rot_kg_m2=M_rot, B_rot_N_m_s_per_rad=B_rot)
@@ -255,6 +256,7 @@ class ControllerConfig:
             for key in ("wn_rad_s", "zeta"):
                 if not t.has(key):
                     raise t.error(key, "missing (required)")
+            assert self.wn_rad_s is not None and self.zeta is not None       # both given
             M, B = target_dynamics(self.wn_rad_s, self.zeta, self.K_N_per_m)
             resolved = replace(self, M_kg=M, B_N_s_per_m=B)
         elif self.B_N_s_per_m is None:
@@ -274,7 +276,9 @@ class ControllerConfig:
     @property
     def gains(self) -> ImpedanceGains:
         """The target impedance of x and z."""
-        return ImpedanceGains(K=self.K_N_per_m, B=self.B_N_s_per_m, M=self.M_kg)
+        assert self.B_N_s_per_m is not None, "resolve() sets the damping"
+        return ImpedanceGains(K=np.full(2, self.K_N_per_m), B=np.full(2, self.B_N_s_per_m),
+                              M=np.full(2, self.M_kg))
 
     @property
     def deadband(self) -> tuple[float, float] | None:
