@@ -49,8 +49,10 @@ def backend(asked: str | None = None) -> str:
     if asked not in BACKENDS:
         raise ConfigError(f"{source} {asked!r} is not allowed; allowed: {', '.join(BACKENDS)}")
     if asked == "compiled" and compiled_core() is None:
-        raise ConfigError(f"{source} 'compiled' asks for the compiled servo core, but "
-                          "forcer._core is not built: install the package with "
-                          "`python3 -m pip install -e .` (it compiles cpp/), or set "
-                          f"{ENV_VAR}=python for the Python reference")
+        raise ConfigError(
+            f"{source} 'compiled' asks for the compiled servo core, but "
+            "forcer._core is not built: install the package with "
+            "`python3 -m pip install -e .` (it compiles cpp/), or set "
+            f"{ENV_VAR}=python for the Python reference"
+        )
     return asked

@@ -25,8 +25,19 @@ import numpy as np
 
 from forcer.errors import ConfigError, SetError
 
-__all__ = ["REQUIRED", "Setting", "TomlTable", "apply_overrides", "context", "describe",
-           "keys_table", "load_section", "load_toml", "parse_override", "setting"]
+__all__ = [
+    "REQUIRED",
+    "Setting",
+    "TomlTable",
+    "apply_overrides",
+    "context",
+    "describe",
+    "keys_table",
+    "load_section",
+    "load_toml",
+    "parse_override",
+    "setting",
+]
 
 
 def load_toml(path: str | Path) -> TomlTable:
@@ -40,12 +51,15 @@ def load_toml(path: str | Path) -> TomlTable:
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
     except RecursionError:
-        raise ConfigError(f"{path}: arrays or tables nested too deeply to read; allowed: a "
-                          "few levels, as the schema has") from None
+        raise ConfigError(
+            f"{path}: arrays or tables nested too deeply to read; allowed: a "
+            "few levels, as the schema has"
+        ) from None
     except UnicodeDecodeError as exc:
-        raise ConfigError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start}); TOML "
-                          "files are UTF-8") from None
-    except (OSError, ValueError) as exc:          # ValueError: a NUL in the path
+        raise ConfigError(
+            f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start}); TOML files are UTF-8"
+        ) from None
+    except (OSError, ValueError) as exc:  # ValueError: a NUL in the path
         raise ConfigError(f"{path}: cannot be read: {exc}") from None
     return TomlTable(data, str(path), "")
 
@@ -59,8 +73,9 @@ class TomlTable:
     applied to the file's values): an error about such a key names the item, not the file.
     """
 
-    def __init__(self, data: dict[str, Any], file: str, path: str,
-                 set_by: dict[str, str] | None = None) -> None:
+    def __init__(
+        self, data: dict[str, Any], file: str, path: str, set_by: dict[str, str] | None = None
+    ) -> None:
         self._data = data
         self._file = file
         self._path = path
@@ -97,8 +112,7 @@ class TomlTable:
         """The ``--set`` item that gave the value at ``path``, one under it (``path`` a table)
         or one above it (``path`` inside a list or table the item gave); None: the file's."""
         for key, item in self._set_by.items():
-            if key == path or path.startswith((f"{key}.", f"{key}[")) \
-                    or key.startswith(f"{path}."):
+            if key == path or path.startswith((f"{key}.", f"{key}[")) or key.startswith(f"{path}."):
                 return item
         return None
 
@@ -136,8 +150,15 @@ class TomlTable:
             raise self.error(key, f"must be true or false, got {value!r}")
         return value
 
-    def number(self, key: str, *, low: float = -math.inf, high: float = math.inf,
-               low_open: bool = False, default: Any = None) -> float:
+    def number(
+        self,
+        key: str,
+        *,
+        low: float = -math.inf,
+        high: float = math.inf,
+        low_open: bool = False,
+        default: Any = None,
+    ) -> float:
         """A finite real number in [low, high] ((low, high] when ``low_open``)."""
         value = self._get(key, _REQUIRED if default is None else default)
         return self._check_number(key, value, low, high, low_open)
@@ -151,8 +172,16 @@ class TomlTable:
             raise self.error(key, f"{value} is out of range; allowed {low} to {high}")
         return value
 
-    def vector(self, key: str, length: int, *, low: float = -math.inf, high: float = math.inf,
-               low_open: bool = False, default: Any = None) -> np.ndarray:
+    def vector(
+        self,
+        key: str,
+        length: int,
+        *,
+        low: float = -math.inf,
+        high: float = math.inf,
+        low_open: bool = False,
+        default: Any = None,
+    ) -> np.ndarray:
         """A list of ``length`` finite numbers, each in [low, high] (required unless a
         default is given)."""
         if default is not None and key not in self._data:
@@ -161,40 +190,49 @@ class TomlTable:
         value = self._get(key, _REQUIRED)
         if not isinstance(value, list) or len(value) != length:
             raise self.error(key, f"must be a list of {length} numbers, got {value!r}")
-        out = [self._check_number(f"{key}[{i}]", v, low, high, low_open)
-               for i, v in enumerate(value)]
+        out = [
+            self._check_number(f"{key}[{i}]", v, low, high, low_open) for i, v in enumerate(value)
+        ]
         return np.array(out, dtype=float)
 
-    def numbers(self, key: str, max_length: int, *, low: float = -math.inf,
-                high: float = math.inf, default: Any = None) -> tuple[float, ...]:
+    def numbers(
+        self,
+        key: str,
+        max_length: int,
+        *,
+        low: float = -math.inf,
+        high: float = math.inf,
+        default: Any = None,
+    ) -> tuple[float, ...]:
         """A list of at most ``max_length`` finite numbers, each in [low, high] (required
         unless a default is given)."""
         value = self._get(key, _REQUIRED if default is None else list(default))
         if not isinstance(value, (list, tuple)) or len(value) > max_length:
-            raise self.error(key, f"must be a list of at most {max_length} numbers, got "
-                                  f"{value!r}")
-        return tuple(self._check_number(f"{key}[{i}]", v, low, high, False)
-                     for i, v in enumerate(value))
+            raise self.error(key, f"must be a list of at most {max_length} numbers, got {value!r}")
+        return tuple(
+            self._check_number(f"{key}[{i}]", v, low, high, False) for i, v in enumerate(value)
+        )
 
     def matrix(self, key: str, rows: int, cols: int, **limits: Any) -> np.ndarray:
         """A list of ``rows`` lists of ``cols`` numbers."""
         value = self._get(key, _REQUIRED)
         if not isinstance(value, list) or len(value) != rows:
             raise self.error(key, f"must be a list of {rows} lists of {cols} numbers")
-        sub = TomlTable({str(i): row for i, row in enumerate(value)}, self._file, self._path,
-                        self._set_by)
+        sub = TomlTable(
+            {str(i): row for i, row in enumerate(value)}, self._file, self._path, self._set_by
+        )
         return np.array([sub.vector(str(i), cols, **limits) for i in range(rows)])
 
-    def _check_number(self, key: str, value: Any, low: float, high: float,
-                      low_open: bool) -> float:
+    def _check_number(self, key: str, value: Any, low: float, high: float, low_open: bool) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.error(key, f"must be a number, got {value!r}")
         allowed = f"allowed {'(' if low_open else '['}{low:g}, {high:g}]"
         try:
             value = float(value)
-        except OverflowError:           # an integer beyond any float (TOML's have no limit)
-            raise self.error(key, f"an integer of {len(str(abs(value)))} digits is out of "
-                                  f"range; {allowed}") from None
+        except OverflowError:  # an integer beyond any float (TOML's have no limit)
+            raise self.error(
+                key, f"an integer of {len(str(abs(value)))} digits is out of range; {allowed}"
+            ) from None
         if not math.isfinite(value):
             raise self.error(key, f"must be finite, got {value}; {allowed}")
         below = value <= low if low_open else value < low
@@ -213,8 +251,7 @@ class TomlTable:
             raise self.error(key, "must be a table")
         return TomlTable(value, self._file, self._key(key), self._set_by)
 
-    def tables(self, key: str, count: int | None = None,
-               optional: bool = False) -> list[TomlTable]:
+    def tables(self, key: str, count: int | None = None, optional: bool = False) -> list[TomlTable]:
         """An array of ``[[key]]`` tables: exactly ``count`` of them, or any number when
         ``count`` is None; with ``optional`` none when the key is absent."""
         value = self._get(key, [] if optional else _REQUIRED)
@@ -223,8 +260,10 @@ class TomlTable:
             raise self.error(key, f"must be {wanted}[[{key}]] tables")
         if count is not None and len(value) != count:
             raise self.error(key, f"has {len(value)} entries; exactly {count} are needed")
-        return [TomlTable(v, self._file, f"{self._key(key)}[{i}]", self._set_by)
-                for i, v in enumerate(value)]
+        return [
+            TomlTable(v, self._file, f"{self._key(key)}[{i}]", self._set_by)
+            for i, v in enumerate(value)
+        ]
 
     def finish(self, allowed: Iterable[str] | None = None) -> None:
         """Reject every key that was not read (``allowed``: the keys to list as allowed;
@@ -295,10 +334,20 @@ def _number(value: float) -> str:
     return str(value) if isinstance(value, int) else f"{value:g}"
 
 
-def setting(default: Any = REQUIRED, *, doc: str, unit: str = "", low: float = -math.inf,
-            high: float = math.inf, low_open: bool = False, choices: Choices | None = None,
-            or_file: str = "", length: int | None = None, max_length: int | None = None,
-            read: Callable[[TomlTable, str], Any] | None = None) -> Any:
+def setting(
+    default: Any = REQUIRED,
+    *,
+    doc: str,
+    unit: str = "",
+    low: float = -math.inf,
+    high: float = math.inf,
+    low_open: bool = False,
+    choices: Choices | None = None,
+    or_file: str = "",
+    length: int | None = None,
+    max_length: int | None = None,
+    read: Callable[[TomlTable, str], Any] | None = None,
+) -> Any:
     """A section's field: a key with its default (:data:`REQUIRED`: none; None: absent
     unless given), unit, allowed values and description (see :class:`Setting`)."""
     spec = Setting(doc, unit, low, high, low_open, choices, or_file, length, max_length, read)
@@ -333,7 +382,7 @@ def load_section(cls: type[S], table: TomlTable, *, finish: bool = True, **given
     ``given``: the values of the :func:`context` fields."""
     hints = get_type_hints(cls)
     values: dict[str, Any] = {}
-    for f in fields(cls):          # type: ignore[arg-type]
+    for f in fields(cls):  # type: ignore[arg-type]
         if f.metadata.get("context"):
             if f.name in given:
                 values[f.name] = given[f.name]
@@ -342,8 +391,9 @@ def load_section(cls: type[S], table: TomlTable, *, finish: bool = True, **given
         spec = f.metadata.get("setting")
         if spec is None:
             if not (isinstance(kind, type) and is_dataclass(kind)):
-                raise ConfigError(f"the schema's {cls.__name__}.{f.name} is neither a setting "
-                                  "nor a section")
+                raise ConfigError(
+                    f"the schema's {cls.__name__}.{f.name} is neither a setting nor a section"
+                )
             values[f.name] = load_section(kind, table.table(f.name, optional=True))
         else:
             values[f.name] = _read(table, f.name, spec, kind, optional, f.default)
@@ -352,8 +402,13 @@ def load_section(cls: type[S], table: TomlTable, *, finish: bool = True, **given
     if resolve is not None:
         section = resolve(table)
     if finish:
-        table.finish(allowed=[f.name for f in fields(cls)          # type: ignore[arg-type]
-                              if not f.metadata.get("context")])
+        table.finish(
+            allowed=[
+                f.name
+                for f in fields(cls)  # type: ignore[arg-type]
+                if not f.metadata.get("context")
+            ]
+        )
     return section
 
 
@@ -369,8 +424,7 @@ def _choices(choices: Choices) -> tuple[str, ...]:
     return tuple(choices) if isinstance(choices, tuple) else tuple(choices())
 
 
-def _read(t: TomlTable, key: str, spec: Setting, kind: Any, optional: bool,
-          default: Any) -> Any:
+def _read(t: TomlTable, key: str, spec: Setting, kind: Any, optional: bool, default: Any) -> Any:
     """One setting's value from ``t`` (``default`` when absent)."""
     if spec.rest:
         return t.rest()
@@ -389,8 +443,10 @@ def _read(t: TomlTable, key: str, spec: Setting, kind: Any, optional: bool,
             raise t.error(key, f"{value!r} is not allowed; allowed: {', '.join(allowed)}")
         path = Path(value) if Path(value).is_absolute() else Path(t.file).parent / value
         if path.suffix != ".toml" or not path.is_file():
-            raise t.error(key, f"{value!r} is neither a {spec.or_file} ({', '.join(allowed)}) "
-                               "nor a .toml file")
+            raise t.error(
+                key,
+                f"{value!r} is neither a {spec.or_file} ({', '.join(allowed)}) nor a .toml file",
+            )
         return str(path)
     number = {"low": spec.low, "high": spec.high}
     if spec.length is not None:
@@ -426,8 +482,13 @@ def keys_table(cls: type, prefix: str = "") -> str:
     default, allowed values, what it is."""
     lines = ["| key | unit | default | allowed | what it is |", "|---|---|---|---|---|"]
     for key, spec, default in describe(cls, prefix):
-        shown = ("required" if default is REQUIRED else "-" if default is None or spec.rest
-                 else _shown(default))
+        shown = (
+            "required"
+            if default is REQUIRED
+            else "-"
+            if default is None or spec.rest
+            else _shown(default)
+        )
         cells = (f"`{key}`", spec.unit, shown, spec.allowed(), spec.doc)
         lines.append("| " + " | ".join(cell.replace("|", "\\|") for cell in cells) + " |")
     return "\n".join(lines) + "\n"
@@ -452,18 +513,23 @@ def parse_override(item: str) -> tuple[str, object]:
     if not sep:
         raise SetError(item, "expected key.path=value, e.g. duration_s=5")
     if not key:
-        raise SetError(item, "the key is empty; expected key.path=value, e.g. "
-                       "duration_s=5")
+        raise SetError(item, "the key is empty; expected key.path=value, e.g. duration_s=5")
     if not all(part.strip() for part in key.split(".")):
-        raise SetError(item, f"the key {key} has an empty name between its dots; "
-                       "expected key.path=value, e.g. controller.K_N_per_m=500")
+        raise SetError(
+            item,
+            f"the key {key} has an empty name between its dots; "
+            "expected key.path=value, e.g. controller.K_N_per_m=500",
+        )
     try:
         value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         value = text
     except RecursionError:
-        raise SetError(key, "the value is nested too deeply; allowed: a number, "
-                       "a string, true/false or a short list") from None
+        raise SetError(
+            key,
+            "the value is nested too deeply; allowed: a number, "
+            "a string, true/false or a short list",
+        ) from None
     return key, value
 
 
@@ -478,8 +544,9 @@ def apply_overrides(data: dict, overrides: Iterable[str]) -> dict[str, str]:
         for i, part in enumerate(parts[:-1]):
             node = node.setdefault(part, {})
             if not isinstance(node, dict):
-                raise SetError(item, f"{'.'.join(parts[:i + 1])} is not a table "
-                               f"(it holds {node!r})")
+                raise SetError(
+                    item, f"{'.'.join(parts[: i + 1])} is not a table (it holds {node!r})"
+                )
         node[parts[-1]] = value
         set_by[".".join(parts)] = item
     return set_by

@@ -24,12 +24,14 @@ __all__ = [
 def dh_transform(q: float, d: float, a: float, alpha: float) -> np.ndarray:
     """Standard Denavit-Hartenberg link transform ``Rz(q) Tz(d) Tx(a) Rx(alpha)`` (4x4)."""
     cq, sq, ca, sa = np.cos(q), np.sin(q), np.cos(alpha), np.sin(alpha)
-    return np.array([
-        [cq, -sq * ca, sq * sa, a * cq],
-        [sq, cq * ca, -cq * sa, a * sq],
-        [0.0, sa, ca, d],
-        [0.0, 0.0, 0.0, 1.0],
-    ])
+    return np.array(
+        [
+            [cq, -sq * ca, sq * sa, a * cq],
+            [sq, cq * ca, -cq * sa, a * sq],
+            [0.0, sa, ca, d],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
 
 
 def dh_fixed_part(d: float, a: float, alpha: float) -> np.ndarray:
@@ -44,8 +46,9 @@ def translation_z(length: float) -> np.ndarray:
     return X
 
 
-def transform_mass_properties(X_AB: np.ndarray, mass: float, com_B: np.ndarray,
-                              inertia_B: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+def transform_mass_properties(
+    X_AB: np.ndarray, mass: float, com_B: np.ndarray, inertia_B: np.ndarray
+) -> tuple[float, np.ndarray, np.ndarray]:
     """Express a body's centre of mass and inertia (about its COM), given in B, in frame A."""
     R_AB = X_AB[:3, :3]
     return mass, R_AB @ com_B + X_AB[:3, 3], R_AB @ inertia_B @ R_AB.T
@@ -81,8 +84,7 @@ def rotation_matrix(w) -> np.ndarray:
     W = _skew(w)
     if angle < 1e-8:
         return np.eye(3) + W + 0.5 * W @ W
-    return (np.eye(3) + math.sin(angle) / angle * W
-            + (1.0 - math.cos(angle)) / angle**2 * W @ W)
+    return np.eye(3) + math.sin(angle) / angle * W + (1.0 - math.cos(angle)) / angle**2 * W @ W
 
 
 def rotation_vector(R) -> np.ndarray:
@@ -103,9 +105,9 @@ def rotation_vector(R) -> np.ndarray:
         v[j] = (R[j, i] + R[i, j]) / (4.0 * s)
         v[k] = (R[k, i] + R[i, k]) / (4.0 * s)
         w = (R[k, j] - R[j, k]) / (4.0 * s)
-    if w < 0.0:                       # the sign rule: q and -q are the same rotation
+    if w < 0.0:  # the sign rule: q and -q are the same rotation
         w, v = -w, -v
     s = float(np.linalg.norm(v))
     if s < 1e-12:
-        return 2.0 * v                # angle -> 0: 2 atan2(s, w) / s -> 2
+        return 2.0 * v  # angle -> 0: 2 atan2(s, w) / s -> 2
     return 2.0 * math.atan2(s, w) / s * v

@@ -92,12 +92,15 @@ class AdmittanceLaw:
         if not self.dt_s > 0:
             raise ConfigError(f"admittance dt_s must be > 0, got {self.dt_s!r}")
         if not self.integral_time_s > 0:
-            raise ConfigError(f"admittance integral_time_s must be > 0, got "
-                              f"{self.integral_time_s!r}")
+            raise ConfigError(
+                f"admittance integral_time_s must be > 0, got {self.integral_time_s!r}"
+            )
         bound = np.asarray(self.integral_bound_Nm, dtype=float)
         if bound.shape != (6,) or not np.all(np.isfinite(bound)) or not np.all(bound >= 0):
-            raise ConfigError(f"admittance integral_bound_Nm must be 6 finite values >= 0, got "
-                              f"{self.integral_bound_Nm!r}")
+            raise ConfigError(
+                f"admittance integral_bound_Nm must be 6 finite values >= 0, got "
+                f"{self.integral_bound_Nm!r}"
+            )
         self.integral_bound_Nm = bound
 
     @property
@@ -127,8 +130,9 @@ class AdmittanceLaw:
         # the admittance (eq. 3.9 in six dimensions), the commanded pose's own error
         K_W, B_W, Minv_W = self.gains.in_world(s.R_c_W)
         e_c = np.concatenate([p0_W - s.p_c_W, orientation_error(R0_W, s.R_c_W)])
-        accel = Minv_W @ (K_W @ e_c + B_W @ (np.asarray(v0_W, float) - s.v_c_W)
-                          - np.asarray(F_int_W, dtype=float))
+        accel = Minv_W @ (
+            K_W @ e_c + B_W @ (np.asarray(v0_W, float) - s.v_c_W) - np.asarray(F_int_W, dtype=float)
+        )
         s.v_c_W = s.v_c_W + accel * dt_s
         s.p_c_W = s.p_c_W + s.v_c_W[:3] * dt_s
         s.R_c_W = rotation_matrix(s.v_c_W[3:] * dt_s) @ s.R_c_W
@@ -147,11 +151,13 @@ class AdmittanceLaw:
         # the stiff joint loop with its bounded integral
         error_q = s.q_c_rad - q
         bound = self.integral_bound_Nm
-        s.integral_Nm = np.clip(s.integral_Nm + self.joint_pd.kp * error_q * dt_s
-                                / self.integral_time_s, -bound, bound)
+        s.integral_Nm = np.clip(
+            s.integral_Nm + self.joint_pd.kp * error_q * dt_s / self.integral_time_s, -bound, bound
+        )
         g = m.gravity(q)
-        tau = (g + self.joint_pd.kp * error_q + self.joint_pd.kv * (s.qd_c_rad_s - qd)
-               + s.integral_Nm)
+        tau = (
+            g + self.joint_pd.kp * error_q + self.joint_pd.kv * (s.qd_c_rad_s - qd) + s.integral_Nm
+        )
         X = m.fkine(q)
         error = np.concatenate([p0_W - X[:3, 3], orientation_error(R0_W, X[:3, :3])])
         return LawOutput(tau, error, mass, damping, g)

@@ -14,9 +14,17 @@ import numpy as np
 
 from forcer.errors import ConfigError
 
-__all__ = ["ContactForceLoop", "DesignCheck", "check_design", "contact_directions",
-           "contact_force_loop", "free_response", "quasi_static_force", "settling_time_s",
-           "target_dynamics"]
+__all__ = [
+    "ContactForceLoop",
+    "DesignCheck",
+    "check_design",
+    "contact_directions",
+    "contact_force_loop",
+    "free_response",
+    "quasi_static_force",
+    "settling_time_s",
+    "target_dynamics",
+]
 
 
 def target_dynamics(wn_rad_s: float, zeta: float, K_N_per_m: float) -> tuple[float, float]:
@@ -30,9 +38,11 @@ def target_dynamics(wn_rad_s: float, zeta: float, K_N_per_m: float) -> tuple[flo
     M = K_N_per_m / wn2 if wn2 > 0 else math.inf
     B = 2.0 * zeta * wn_rad_s * M
     if not (math.isfinite(M) and math.isfinite(B) and M > 0):
-        raise ConfigError(f"wn = {wn_rad_s:g} rad/s with K = {K_N_per_m:g} N/m gives M = {M:g} "
-                          "kg: no finite positive target mass; allowed: wn with 0 < K / wn^2 "
-                          "< inf")
+        raise ConfigError(
+            f"wn = {wn_rad_s:g} rad/s with K = {K_N_per_m:g} N/m gives M = {M:g} "
+            "kg: no finite positive target mass; allowed: wn with 0 < K / wn^2 "
+            "< inf"
+        )
     return M, B
 
 
@@ -54,20 +64,22 @@ def free_response(M: float, B: float, K: float, t_s) -> np.ndarray:
     w2 = K / M - sigma * sigma
     x = math.sqrt(abs(w2)) * t
     if w2 >= 0:
-        cos, sin_over_x = np.cos(x), np.sinc(x / math.pi)          # sin(x) / x, 1 at 0
+        cos, sin_over_x = np.cos(x), np.sinc(x / math.pi)  # sin(x) / x, 1 at 0
     else:
         # exp(-sigma t) cosh x = exp(x - sigma t) (1 + exp(-2x)) / 2, and
         # exp(-sigma t) sinh(x) / x = exp(x - sigma t) (1 - exp(-2x)) / (2x)
         small = x < 1e-6
         decay = np.exp(x - sigma * t)
-        one_minus_over_x = np.where(small, 2.0 - 2.0 * x,
-                                    -np.expm1(-2.0 * x) / np.where(small, 1.0, x))
+        one_minus_over_x = np.where(
+            small, 2.0 - 2.0 * x, -np.expm1(-2.0 * x) / np.where(small, 1.0, x)
+        )
         return 0.5 * decay * ((1.0 + np.exp(-2.0 * x)) + sigma * t * one_minus_over_x)
     return np.exp(-sigma * t) * (cos + sigma * t * sin_over_x)
 
 
-def settling_time_s(M: float, B: float, K: float, band: float = 0.02,
-                    horizon_s: float = 100.0) -> float:
+def settling_time_s(
+    M: float, B: float, K: float, band: float = 0.02, horizon_s: float = 100.0
+) -> float:
     """When the designed free response (:func:`free_response`) last leaves +-band of zero
     (default 2 %), to 0.1 ms, within ``horizon_s`` (inf if it never settles there)."""
     t = np.arange(0.0, horizon_s, 1e-4)
@@ -114,8 +126,9 @@ class DesignCheck:
     warnings: list = field(default_factory=list)
 
 
-def check_design(M, B, K, servo_period_s: float, cartesian_inertia=None,
-                 axes=("x", "z"), constrained=None) -> DesignCheck:
+def check_design(
+    M, B, K, servo_period_s: float, cartesian_inertia=None, axes=("x", "z"), constrained=None
+) -> DesignCheck:
     """Check a diagonal (M, B, K) design (scalars or per axis) at a servo period.
 
     ``cartesian_inertia`` is the arm's Cartesian inertia Lambda at the tool along ``axes``
@@ -140,9 +153,11 @@ def check_design(M, B, K, servo_period_s: float, cartesian_inertia=None,
     for axis, row in zip(axes, poles):
         worst = min(p.real for p in row)
         if worst < sigma_limit:
-            warnings.append(f"{axis}: pole at sigma = {worst:.2f} 1/s is left of -0.1/Ts = "
-                            f"{sigma_limit:.2f} 1/s; the sampled system will not behave as "
-                            "designed (section 5.2.2)")
+            warnings.append(
+                f"{axis}: pole at sigma = {worst:.2f} 1/s is left of -0.1/Ts = "
+                f"{sigma_limit:.2f} 1/s; the sampled system will not behave as "
+                "designed (section 5.2.2)"
+            )
     slow = np.array([max(p.real for p in row) for row in poles])
     settling = np.where(slow < 0, 4.0 / np.abs(slow), math.inf)
     eigenvalues = safe = None
@@ -161,9 +176,20 @@ def check_design(M, B, K, servo_period_s: float, cartesian_inertia=None,
                 f"outside the unit circle: with M = {np.round(M, 3)} kg against the arm's "
                 f"Cartesian inertia diag {np.round(np.diag(Lam), 2)} kg, on a contact stiff "
                 f"enough to settle within one servo period the force chatters at half the servo "
-                f"rate; M above {np.round(safe, 2)} kg is safe")
-    return DesignCheck(wn, zeta, poles, sigma_limit, np.exp(poles * servo_period_s), settling,
-                       1.0 / (20.0 * servo_period_s), eigenvalues, safe, warnings)
+                f"rate; M above {np.round(safe, 2)} kg is safe"
+            )
+    return DesignCheck(
+        wn,
+        zeta,
+        poles,
+        sigma_limit,
+        np.exp(poles * servo_period_s),
+        settling,
+        1.0 / (20.0 * servo_period_s),
+        eigenvalues,
+        safe,
+        warnings,
+    )
 
 
 def contact_directions(normal_W, bears_moment: bool) -> np.ndarray:
@@ -223,13 +249,16 @@ def contact_force_loop(cartesian_inertia, Minv, constrained) -> ContactForceLoop
     Lam = np.asarray(cartesian_inertia, dtype=float)
     N = np.asarray(constrained, dtype=float)
     if Lam.shape != (6, 6) or N.ndim != 2 or N.shape[0] != 6 or not 1 <= N.shape[1] <= 6:
-        raise ConfigError(f"contact force loop: need a 6 x 6 Cartesian inertia and 6 x c "
-                          f"constrained directions (1 <= c <= 6), got {Lam.shape} and {N.shape}")
+        raise ConfigError(
+            f"contact force loop: need a 6 x 6 Cartesian inertia and 6 x c "
+            f"constrained directions (1 <= c <= 6), got {Lam.shape} and {N.shape}"
+        )
     Lam_c = np.linalg.inv(N.T @ np.linalg.solve(Lam, N))
     Mc_inv = N.T @ np.asarray(Minv, dtype=float) @ N
     eigenvalues = np.linalg.eigvals(np.eye(N.shape[1]) - Lam_c @ Mc_inv)
-    return ContactForceLoop(N, Lam_c, Mc_inv, eigenvalues, float(np.abs(eigenvalues).max()),
-                            np.diag(Lam_c) / 2.0)
+    return ContactForceLoop(
+        N, Lam_c, Mc_inv, eigenvalues, float(np.abs(eigenvalues).max()), np.diag(Lam_c) / 2.0
+    )
 
 
 def quasi_static_force(force_term: str, cartesian_inertia, M, K, error_xz) -> np.ndarray:
@@ -246,7 +275,7 @@ def quasi_static_force(force_term: str, cartesian_inertia, M, K, error_xz) -> np
     """
     M = np.broadcast_to(np.asarray(M, dtype=float), (2,))
     K = np.broadcast_to(np.asarray(K, dtype=float), (2,))
-    A = np.asarray(cartesian_inertia, dtype=float) / M        # Lambda M^-1 (columns scaled)
+    A = np.asarray(cartesian_inertia, dtype=float) / M  # Lambda M^-1 (columns scaled)
     Ke = K * np.asarray(error_xz, dtype=float)
     if force_term == "hogan":
         return Ke

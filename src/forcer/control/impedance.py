@@ -35,8 +35,14 @@ import numpy as np
 from forcer.control.design import target_dynamics
 from forcer.errors import ConfigError
 
-__all__ = ["FORCE_TERMS", "ImpedanceCoefficients", "ImpedanceGains", "full_law_torque",
-           "impedance_coefficients", "simplified_law_torque"]
+__all__ = [
+    "FORCE_TERMS",
+    "ImpedanceCoefficients",
+    "ImpedanceGains",
+    "full_law_torque",
+    "impedance_coefficients",
+    "simplified_law_torque",
+]
 
 FORCE_TERMS = ("hogan", "thesis", "positive", "passive")
 
@@ -52,8 +58,11 @@ class ImpedanceGains:
     def __post_init__(self) -> None:
         for name in ("K", "B", "M"):
             value = np.broadcast_to(np.asarray(getattr(self, name), dtype=float), (2,)).copy()
-            if not np.all(np.isfinite(value)) or np.any(value < 0) or (
-                    name != "B" and np.any(value <= 0)):
+            if (
+                not np.all(np.isfinite(value))
+                or np.any(value < 0)
+                or (name != "B" and np.any(value <= 0))
+            ):
                 raise ConfigError(f"impedance {name} must be positive and finite, got {value}")
             value.setflags(write=False)
             object.__setattr__(self, name, value)
@@ -78,8 +87,9 @@ class ImpedanceCoefficients:
 
     def as_vector(self) -> np.ndarray:
         """The 14 numbers in CIMPG2VAX order: IJM, IJMBJ, force term (row-major), S."""
-        return np.concatenate([self.IJM.ravel(), self.IJMBJ.ravel(), self.force_term.ravel(),
-                               self.S])
+        return np.concatenate(
+            [self.IJM.ravel(), self.IJMBJ.ravel(), self.force_term.ravel(), self.S]
+        )
 
 
 def _force_term(kind: str, J: np.ndarray, IJM: np.ndarray) -> np.ndarray:
@@ -94,8 +104,9 @@ def _force_term(kind: str, J: np.ndarray, IJM: np.ndarray) -> np.ndarray:
     raise ConfigError(f"force term {kind!r} is not one of {', '.join(FORCE_TERMS)}")
 
 
-def impedance_coefficients(planar, q23, gains: ImpedanceGains, force_term: str = "hogan",
-                           model: str = "exact") -> ImpedanceCoefficients:
+def impedance_coefficients(
+    planar, q23, gains: ImpedanceGains, force_term: str = "hogan", model: str = "exact"
+) -> ImpedanceCoefficients:
     """IJM = I J^-1 M^-1, IJMBJ = IJM B J, the force term and S(q) at q23 (eq. 3.21).
 
     ``model`` picks I and S: "exact" (closed forms of the parameter set) or "thesis" (the
@@ -109,25 +120,26 @@ def impedance_coefficients(planar, q23, gains: ImpedanceGains, force_term: str =
     else:
         raise ConfigError(f"model must be 'exact' or 'thesis', got {model!r}")
     J = planar.jacobian(q23)
-    IJM = I @ planar.inverse_jacobian(q23) / gains.M      # column j scaled by 1/M_j
+    IJM = I @ planar.inverse_jacobian(q23) / gains.M  # column j scaled by 1/M_j
     IJMBJ = (IJM * gains.B) @ J
     return ImpedanceCoefficients(q23.copy(), IJM, IJMBJ, _force_term(force_term, J, IJM), S)
 
 
-def simplified_law_torque(c: ImpedanceCoefficients, gains: ImpedanceGains, x0_xz, x_xz, qd23,
-                          F_int_xz, v0_xz=None) -> np.ndarray:
+def simplified_law_torque(
+    c: ImpedanceCoefficients, gains: ImpedanceGains, x0_xz, x_xz, qd23, F_int_xz, v0_xz=None
+) -> np.ndarray:
     """Eq. 3.21 without V: IJM K (x0 - x) + S - IJMBJ q_d + FT F_int (N m, joints 2-3); given
     the set point's velocity ``v0_xz`` (m/s), with eq. 3.20's commanded-velocity term
     IJM B v0 (the recommendation of section 6.2)."""
     target = gains.K * (np.asarray(x0_xz) - np.asarray(x_xz))
     if v0_xz is not None:
         target = target + gains.B * np.asarray(v0_xz)
-    return (c.IJM @ target + c.S - c.IJMBJ @ np.asarray(qd23)
-            + c.force_term @ np.asarray(F_int_xz))
+    return c.IJM @ target + c.S - c.IJMBJ @ np.asarray(qd23) + c.force_term @ np.asarray(F_int_xz)
 
 
-def full_law_torque(planar, q23, qd23, gains: ImpedanceGains, x0_xz, v0_xz, F_int_xz,
-                    force_term: str = "hogan") -> np.ndarray:
+def full_law_torque(
+    planar, q23, qd23, gains: ImpedanceGains, x0_xz, v0_xz, F_int_xz, force_term: str = "hogan"
+) -> np.ndarray:
     """Eq. 3.20 (A.20) without V, every term computed from the present state (exact model):
     I J^-1 M^-1 [K (x0 - x) + B (v0 - J q_d)] + S + FT F_int - I J^-1 J_dot q_d + C."""
     q23 = np.asarray(q23, dtype=float)
@@ -138,5 +150,10 @@ def full_law_torque(planar, q23, qd23, gains: ImpedanceGains, x0_xz, v0_xz, F_in
     IJM = IJ / gains.M
     x = planar.position(q23)
     target = gains.K * (np.asarray(x0_xz) - x) + gains.B * (np.asarray(v0_xz) - J @ qd23)
-    return (IJM @ target + planar.gravity(q23) + _force_term(force_term, J, IJM) @ F_int_xz
-            - IJ @ (planar.jacobian_dot(q23, qd23) @ qd23) + planar.coriolis(q23, qd23))
+    return (
+        IJM @ target
+        + planar.gravity(q23)
+        + _force_term(force_term, J, IJM) @ F_int_xz
+        - IJ @ (planar.jacobian_dot(q23, qd23) @ qd23)
+        + planar.coriolis(q23, qd23)
+    )

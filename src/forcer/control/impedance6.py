@@ -73,9 +73,19 @@ from forcer.spatial import rotation_matrix, rotation_vector
 if TYPE_CHECKING:
     from forcer.model.puma560 import Puma560
 
-__all__ = ["FORCE_TERMS", "TASK_FRAMES", "Gains6", "LawOutput",
-           "SingularityRobustness", "SixDofLaw", "flat_contact_orientation_error",
-           "orientation_error", "quasi_static_wrench", "rotation_matrix", "rotation_vector"]
+__all__ = [
+    "FORCE_TERMS",
+    "TASK_FRAMES",
+    "Gains6",
+    "LawOutput",
+    "SingularityRobustness",
+    "SixDofLaw",
+    "flat_contact_orientation_error",
+    "orientation_error",
+    "quasi_static_wrench",
+    "rotation_matrix",
+    "rotation_vector",
+]
 
 FORCE_TERMS = ("hogan", "thesis", "positive", "passive", "stiffness")
 TASK_FRAMES = ("world", "tool", "fixed")
@@ -111,8 +121,10 @@ def _positive6(name: str, value, allow_zero: bool) -> np.ndarray:
     array = np.broadcast_to(np.asarray(value, dtype=float), (6,)).copy()
     ok = np.all(np.isfinite(array)) and (np.all(array >= 0) if allow_zero else np.all(array > 0))
     if not ok:
-        raise ConfigError(f"six-dof impedance {name} must be 6 finite values "
-                          f"{'>= 0' if allow_zero else '> 0'} (x, y, z, rx, ry, rz), got {array}")
+        raise ConfigError(
+            f"six-dof impedance {name} must be 6 finite values "
+            f"{'>= 0' if allow_zero else '> 0'} (x, y, z, rx, ry, rz), got {array}"
+        )
     array.setflags(write=False)
     return array
 
@@ -139,32 +151,54 @@ class Gains6:
         for name in ("K", "B", "M"):
             object.__setattr__(self, name, _positive6(name, getattr(self, name), name == "B"))
         if self.task_frame not in TASK_FRAMES:
-            raise ConfigError(f"six-dof task_frame {self.task_frame!r} is not allowed; allowed: "
-                              f"{', '.join(TASK_FRAMES)}")
+            raise ConfigError(
+                f"six-dof task_frame {self.task_frame!r} is not allowed; allowed: "
+                f"{', '.join(TASK_FRAMES)}"
+            )
         if self.task_frame == "fixed":
             R = np.asarray(self.R_WF, dtype=float) if self.R_WF is not None else None
-            if (R is None or R.shape != (3, 3) or not np.all(np.isfinite(R))
-                    or not np.allclose(R @ R.T, np.eye(3), atol=1e-9)
-                    or not np.linalg.det(R) > 0):
-                raise ConfigError("six-dof task_frame 'fixed' needs R_WF, a 3x3 rotation matrix "
-                                  f"(orthonormal, det +1), got {self.R_WF!r}")
+            if (
+                R is None
+                or R.shape != (3, 3)
+                or not np.all(np.isfinite(R))
+                or not np.allclose(R @ R.T, np.eye(3), atol=1e-9)
+                or not np.linalg.det(R) > 0
+            ):
+                raise ConfigError(
+                    "six-dof task_frame 'fixed' needs R_WF, a 3x3 rotation matrix "
+                    f"(orthonormal, det +1), got {self.R_WF!r}"
+                )
             R = R.copy()
             R.setflags(write=False)
             object.__setattr__(self, "R_WF", R)
         elif self.R_WF is not None:
-            raise ConfigError(f"six-dof R_WF is only for task_frame 'fixed', not "
-                              f"{self.task_frame!r}")
+            raise ConfigError(
+                f"six-dof R_WF is only for task_frame 'fixed', not {self.task_frame!r}"
+            )
 
     @classmethod
-    def from_design(cls, wn_rad_s: float, zeta: float, K_N_per_m: float, wn_rot_rad_s: float,
-                    zeta_rot: float, K_rot_Nm_per_rad: float, task_frame: str = "world",
-                    R_WF=None) -> Gains6:
+    def from_design(
+        cls,
+        wn_rad_s: float,
+        zeta: float,
+        K_N_per_m: float,
+        wn_rot_rad_s: float,
+        zeta_rot: float,
+        K_rot_Nm_per_rad: float,
+        task_frame: str = "world",
+        R_WF=None,
+    ) -> Gains6:
         """Gains from (wn, zeta, K) per kind of axis, the same on the three of each (eq. 3.14-
         3.15)."""
         M, B = target_dynamics(wn_rad_s, zeta, K_N_per_m)
         M_rot, B_rot = target_dynamics(wn_rot_rad_s, zeta_rot, K_rot_Nm_per_rad)
-        return cls(K=np.repeat([K_N_per_m, K_rot_Nm_per_rad], 3), B=np.repeat([B, B_rot], 3),
-                   M=np.repeat([M, M_rot], 3), task_frame=task_frame, R_WF=R_WF)
+        return cls(
+            K=np.repeat([K_N_per_m, K_rot_Nm_per_rad], 3),
+            B=np.repeat([B, B_rot], 3),
+            M=np.repeat([M, M_rot], 3),
+            task_frame=task_frame,
+            R_WF=R_WF,
+        )
 
     def R_WF_now(self, R_WT: np.ndarray) -> np.ndarray:
         """The task frame's orientation in world at the present tool orientation."""
@@ -172,7 +206,7 @@ class Gains6:
             return np.eye(3)
         if self.task_frame == "tool":
             return R_WT
-        assert self.R_WF is not None            # "fixed": __post_init__ required it
+        assert self.R_WF is not None  # "fixed": __post_init__ required it
         return self.R_WF
 
     def in_world(self, R_WT: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -203,14 +237,18 @@ class SingularityRobustness:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.length_scale_m) and self.length_scale_m > 0):
-            raise ConfigError(f"six-dof length_scale_m must be > 0 and finite, got "
-                              f"{self.length_scale_m!r}")
+            raise ConfigError(
+                f"six-dof length_scale_m must be > 0 and finite, got {self.length_scale_m!r}"
+            )
         if not (math.isfinite(self.damping_mass_kg) and self.damping_mass_kg > 0):
-            raise ConfigError(f"six-dof damping_mass_kg must be > 0 and finite, got "
-                              f"{self.damping_mass_kg!r}")
+            raise ConfigError(
+                f"six-dof damping_mass_kg must be > 0 and finite, got {self.damping_mass_kg!r}"
+            )
         if self.stop_mass_kg is not None and not (self.stop_mass_kg > self.damping_mass_kg):
-            raise ConfigError(f"six-dof stop_mass_kg must be above damping_mass_kg "
-                              f"({self.damping_mass_kg:g} kg) or None, got {self.stop_mass_kg!r}")
+            raise ConfigError(
+                f"six-dof stop_mass_kg must be above damping_mass_kg "
+                f"({self.damping_mass_kg:g} kg) or None, got {self.stop_mass_kg!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -254,8 +292,9 @@ class SixDofLaw:
 
     def __post_init__(self) -> None:
         if self.force_term not in FORCE_TERMS:
-            raise ConfigError(f"six-dof force term {self.force_term!r} is not one of "
-                              f"{', '.join(FORCE_TERMS)}")
+            raise ConfigError(
+                f"six-dof force term {self.force_term!r} is not one of {', '.join(FORCE_TERMS)}"
+            )
         L = self.robustness.length_scale_m
         self._S = np.array([1.0, 1.0, 1.0, L, L, L])
 
@@ -264,7 +303,7 @@ class SixDofLaw:
         axes; kg, kg m, kg m^2 blocks), the largest effective scaled mass and the damping."""
         S = self._S
         Js = J * S[:, None]
-        inverse = Js @ np.linalg.solve(I, Js.T)             # Lambda_s^-1 = S J I^-1 J^T S
+        inverse = Js @ np.linalg.solve(I, Js.T)  # Lambda_s^-1 = S J I^-1 J^T S
         inverse = 0.5 * (inverse + inverse.T)
         mu, U = np.linalg.eigh(inverse)
         mu_min = max(float(mu[0]), 0.0)
@@ -319,5 +358,6 @@ def quasi_static_wrench(force_term: str, cartesian_inertia, Minv_W, K_W, error_W
         return np.linalg.solve(A + 2.0 * np.eye(6), A @ Ke)
     if force_term == "passive":
         return A @ Ke
-    raise ConfigError(f"no statics for force term {force_term!r}; use hogan, stiffness, "
-                      "thesis or passive")
+    raise ConfigError(
+        f"no statics for force term {force_term!r}; use hogan, stiffness, thesis or passive"
+    )

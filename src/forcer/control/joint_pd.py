@@ -42,9 +42,14 @@ class JointPD:
         return self.kp * (np.asarray(q_ref) - np.asarray(q)) - self.kv * np.asarray(qd)
 
 
-def friction_compensation(friction: FrictionModel, qd, velocity_deadband_rad_s: float = 0.002,
-                          stiction: bool = False, torque_demand=None,
-                          demand_band_Nm=0.0) -> np.ndarray:
+def friction_compensation(
+    friction: FrictionModel,
+    qd,
+    velocity_deadband_rad_s: float = 0.002,
+    stiction: bool = False,
+    torque_demand=None,
+    demand_band_Nm=0.0,
+) -> np.ndarray:
     """Torque that cancels the controller model's friction (N m, to add to the command).
 
     Moving (|q_d| above the deadband): Coulomb + viscous, V(q_d) of eq. 3.19. At rest, with
@@ -64,7 +69,10 @@ def friction_compensation(friction: FrictionModel, qd, velocity_deadband_rad_s: 
     if stiction and torque_demand is not None:
         demand = np.asarray(torque_demand, dtype=float)
         band = np.asarray(demand_band_Nm, dtype=float)
-        static = np.where(demand > band, friction.static_positive_Nm,
-                          np.where(demand < -band, friction.static_negative_Nm, 0.0))
+        static = np.where(
+            demand > band,
+            friction.static_positive_Nm,
+            np.where(demand < -band, friction.static_negative_Nm, 0.0),
+        )
         comp = np.where(moving, comp, static)
     return comp

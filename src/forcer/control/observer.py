@@ -67,8 +67,10 @@ class MomentumObserver:
 
     def __init__(self, model, gain_per_s: float, period_s: float, limit_Nm) -> None:
         if not gain_per_s > 0 or not period_s > 0 or gain_per_s * period_s >= 1.0:
-            raise ConfigError(f"friction observer: gain {gain_per_s!r} 1/s and period "
-                              f"{period_s!r} s must be > 0 with gain x period < 1")
+            raise ConfigError(
+                f"friction observer: gain {gain_per_s!r} 1/s and period "
+                f"{period_s!r} s must be > 0 with gain x period < 1"
+            )
         self.model, self.gain, self.dt = model, float(gain_per_s), float(period_s)
         self.limit_Nm = np.asarray(limit_Nm, dtype=float)
 
@@ -86,9 +88,10 @@ class MomentumObserver:
             return np.zeros(6)
         beta = gravity_Nm - m.coriolis_matrix(q, qd).T @ qd
         contact = m.jacobian(q).T @ np.asarray(F_int_W, dtype=float)
-        state.observer_integral = state.observer_integral + (
-            np.asarray(tau_sent_Nm, dtype=float) - contact + state.observer_residual_Nm
-            - beta) * self.dt
-        state.observer_residual_Nm = self.gain * (p - state.observer_p0
-                                                  - state.observer_integral)
+        state.observer_integral = (
+            state.observer_integral
+            + (np.asarray(tau_sent_Nm, dtype=float) - contact + state.observer_residual_Nm - beta)
+            * self.dt
+        )
+        state.observer_residual_Nm = self.gain * (p - state.observer_p0 - state.observer_integral)
         return np.clip(-state.observer_residual_Nm, -self.limit_Nm, self.limit_Nm)

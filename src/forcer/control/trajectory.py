@@ -27,13 +27,13 @@ __all__ = [
     "with_path_velocities",
 ]
 
-STATIONARY_POSE_DEG = (0.0, -135.0, 135.0, 0.0, 0.0, 0.0)   # Table 5.4 (tip X -0.32565, Z 1.1439)
-START_POSE_DEG = (0.0, -115.0, 0.0, 0.0, 0.0, 0.0)          # start of the linear and circle tests
-LINEAR_X_M = -0.9339                                        # the linear test runs straight down
+STATIONARY_POSE_DEG = (0.0, -135.0, 135.0, 0.0, 0.0, 0.0)  # Table 5.4 (tip X -0.32565, Z 1.1439)
+START_POSE_DEG = (0.0, -115.0, 0.0, 0.0, 0.0, 0.0)  # start of the linear and circle tests
+LINEAR_X_M = -0.9339  # the linear test runs straight down
 LINEAR_Z_START_M = 0.01853
 LINEAR_Z_END_M = -0.33086
 CIRCLE_CENTRE_XZ_M = (-0.934, -0.156)
-CIRCLE_RADIUS_M = 0.175                                     # starts at the top, moving +X
+CIRCLE_RADIUS_M = 0.175  # starts at the top, moving +X
 
 
 def linear_path_xz(n_points: int) -> np.ndarray:
@@ -46,11 +46,12 @@ def circle_path_xz(n_points: int) -> np.ndarray:
     """(n, 2) tool positions (x, z) once round the test circle, from the top towards +X."""
     theta = np.linspace(0.0, 2.0 * np.pi, n_points)
     cx, cz = CIRCLE_CENTRE_XZ_M
-    return np.column_stack([cx + CIRCLE_RADIUS_M * np.sin(theta),
-                            cz + CIRCLE_RADIUS_M * np.cos(theta)])
+    return np.column_stack(
+        [cx + CIRCLE_RADIUS_M * np.sin(theta), cz + CIRCLE_RADIUS_M * np.cos(theta)]
+    )
 
 
-THESIS_MAX_SET_POINTS = 1000      # the Servo processor's memory: 1000 x 6 set points
+THESIS_MAX_SET_POINTS = 1000  # the Servo processor's memory: 1000 x 6 set points
 
 
 class SetPointTable:
@@ -66,15 +67,21 @@ class SetPointTable:
     def __init__(self, positions_xz, velocities_xz=None, thesis_limit: bool = False) -> None:
         positions = np.asarray(positions_xz, dtype=float)
         if positions.ndim != 2 or positions.shape[1] != 2 or len(positions) == 0:
-            raise ConfigError(f"set points must be an (n, 2) array of (x, z), got "
-                              f"{positions.shape}")
+            raise ConfigError(
+                f"set points must be an (n, 2) array of (x, z), got {positions.shape}"
+            )
         if not np.all(np.isfinite(positions)):
             raise ConfigError("set points must be finite")
         if thesis_limit and len(positions) > THESIS_MAX_SET_POINTS:
-            raise ConfigError(f"{len(positions)} set points; the thesis's Servo processor held at "
-                             f"most {THESIS_MAX_SET_POINTS}")
-        velocities = (np.zeros_like(positions) if velocities_xz is None
-                      else np.asarray(velocities_xz, dtype=float))
+            raise ConfigError(
+                f"{len(positions)} set points; the thesis's Servo processor held at "
+                f"most {THESIS_MAX_SET_POINTS}"
+            )
+        velocities = (
+            np.zeros_like(positions)
+            if velocities_xz is None
+            else np.asarray(velocities_xz, dtype=float)
+        )
         if velocities.shape != positions.shape or not np.all(np.isfinite(velocities)):
             raise ConfigError("the velocity table must be finite and match the set points")
         self.positions_xz, self.velocities_xz = positions, velocities
@@ -166,7 +173,7 @@ class Interpolator:
             held = i >= len(p) - 1
             i = np.minimum(i, max(0, len(p) - 2))
             s = (j / per)[:, None]
-            moving = min(len(p) - 1, 1)                      # 0: one set point, always held
+            moving = min(len(p) - 1, 1)  # 0: one set point, always held
             x0[lead:] = np.where(held[:, None], p[-1], p[i] + s * (p[i + moving] - p[i]))
             v0[lead:] = np.where(held[:, None], v[-1], v[i] + s * (v[i + moving] - v[i]))
             index[lead:] = np.minimum(k // per, len(p) - 1)
@@ -179,8 +186,9 @@ class Interpolator:
         self.cycle += cycles - lead
 
 
-def validate_table(table: SetPointTable, planar, joint_limits_rad, elbow: str = "up",
-                   source: str = "trajectory") -> np.ndarray:
+def validate_table(
+    table: SetPointTable, planar, joint_limits_rad, elbow: str = "up", source: str = "trajectory"
+) -> np.ndarray:
     """Check every set point is reachable by links 2-3 on the given elbow with joints 2 and 3
     inside their ranges; return the (n, 2) joint angles. Raises ConfigError naming the first
     bad row."""
@@ -192,57 +200,68 @@ def validate_table(table: SetPointTable, planar, joint_limits_rad, elbow: str = 
         try:
             q23 = planar.inverse_position(float(x), float(z), elbow=elbow)
         except ReachError as exc:
-            raise ConfigError(f"{source}: set point {row} (x {x:.4f}, z {z:.4f} m) is outside "
-                             f"the workspace: {exc}") from None
+            raise ConfigError(
+                f"{source}: set point {row} (x {x:.4f}, z {z:.4f} m) is outside "
+                f"the workspace: {exc}"
+            ) from None
         candidates = [q23 + 2 * np.pi * np.array([a, b]) for a in (-1, 0, 1) for b in (-1, 0, 1)]
         inside = [c for c in candidates if np.all(c >= lower) and np.all(c <= upper)]
         if not inside:
-            raise ConfigError(f"{source}: set point {row} (x {x:.4f}, z {z:.4f} m) needs joint "
-                             f"angles (q2, q3) = {np.round(np.degrees(q23), 2)} deg, outside the "
-                             f"joint ranges "
-                             f"{np.round(np.degrees(joint_limits_rad[1:3]), 0).tolist()}")
+            raise ConfigError(
+                f"{source}: set point {row} (x {x:.4f}, z {z:.4f} m) needs joint "
+                f"angles (q2, q3) = {np.round(np.degrees(q23), 2)} deg, outside the "
+                f"joint ranges "
+                f"{np.round(np.degrees(joint_limits_rad[1:3]), 0).tolist()}"
+            )
         angles.append(inside[0])
     return np.array(angles)
 
 
-MAX_SET_POINT_SPEED_M_S = 2.0          # commanded tool speed in the velocity table
-MAX_SET_POINT_JOINT_RATE_RAD_S = 4.0   # about the PUMA 560's fastest joint
+MAX_SET_POINT_SPEED_M_S = 2.0  # commanded tool speed in the velocity table
+MAX_SET_POINT_JOINT_RATE_RAD_S = 4.0  # about the PUMA 560's fastest joint
 # the torque limits over the arm's own inertia give joints 1 and 2 23-41 rad/s^2 at the test
 # poses (before gravity takes its share), the others more
 MAX_SET_POINT_JOINT_ACCEL_RAD_S2 = 20.0
 MAX_CSV_SET_POINTS = 200_000
 
 
-def check_set_point_rates(table: SetPointTable, joint_angles, seconds_per_set_point: float,
-                          source: str = "trajectory") -> None:
+def check_set_point_rates(
+    table: SetPointTable, joint_angles, seconds_per_set_point: float, source: str = "trajectory"
+) -> None:
     """Refuse a table the arm cannot follow: a commanded velocity above
     MAX_SET_POINT_SPEED_M_S, consecutive set points whose joint angles (``joint_angles``
     from :func:`validate_table`) are further apart than MAX_SET_POINT_JOINT_RATE_RAD_S allows
     in the time between them (``seconds_per_set_point`` = (N + 1) Ts), or joint rates that
     change from one stretch to the next faster than MAX_SET_POINT_JOINT_ACCEL_RAD_S2.
     ConfigError names the first offending row."""
-    speed = np.hypot(table.velocities_xz[:, 0], table.velocities_xz[:, 1])   # no overflow
+    speed = np.hypot(table.velocities_xz[:, 0], table.velocities_xz[:, 1])  # no overflow
     if len(speed) and speed.max() > MAX_SET_POINT_SPEED_M_S:
         row = int(np.argmax(speed))
-        raise ConfigError(f"{source}: set point {row} commands {speed[row]:.3g} m/s; allowed: "
-                          f"at most {MAX_SET_POINT_SPEED_M_S:g} m/s")
+        raise ConfigError(
+            f"{source}: set point {row} commands {speed[row]:.3g} m/s; allowed: "
+            f"at most {MAX_SET_POINT_SPEED_M_S:g} m/s"
+        )
     if len(joint_angles) < 2 or not seconds_per_set_point > 0:
         return
-    joint_rates = np.diff(joint_angles, axis=0) / seconds_per_set_point     # per stretch
+    joint_rates = np.diff(joint_angles, axis=0) / seconds_per_set_point  # per stretch
     rates = np.abs(joint_rates).max(axis=1)
     if rates.max() > MAX_SET_POINT_JOINT_RATE_RAD_S:
         row = int(np.argmax(rates)) + 1
-        raise ConfigError(f"{source}: set point {row} asks a joint for {rates[row - 1]:.3g} "
-                          f"rad/s ({seconds_per_set_point:g} s from the one before); "
-                          f"allowed: at most {MAX_SET_POINT_JOINT_RATE_RAD_S:g} rad/s (more "
-                          "interpolations or set points closer together)")
+        raise ConfigError(
+            f"{source}: set point {row} asks a joint for {rates[row - 1]:.3g} "
+            f"rad/s ({seconds_per_set_point:g} s from the one before); "
+            f"allowed: at most {MAX_SET_POINT_JOINT_RATE_RAD_S:g} rad/s (more "
+            "interpolations or set points closer together)"
+        )
     accelerations = np.abs(np.diff(joint_rates, axis=0)).max(axis=1) / seconds_per_set_point
     if len(accelerations) and accelerations.max() > MAX_SET_POINT_JOINT_ACCEL_RAD_S2:
         row = int(np.argmax(accelerations)) + 1
-        raise ConfigError(f"{source}: at set point {row} a joint's rate changes by "
-                          f"{accelerations[row - 1]:.3g} rad/s^2; allowed: at most "
-                          f"{MAX_SET_POINT_JOINT_ACCEL_RAD_S2:g} rad/s^2 (a smoother path "
-                          "or more interpolations)")
+        raise ConfigError(
+            f"{source}: at set point {row} a joint's rate changes by "
+            f"{accelerations[row - 1]:.3g} rad/s^2; allowed: at most "
+            f"{MAX_SET_POINT_JOINT_ACCEL_RAD_S2:g} rad/s^2 (a smoother path "
+            "or more interpolations)"
+        )
 
 
 def load_set_points_csv(path, thesis_limit: bool = False) -> SetPointTable:
@@ -258,12 +277,14 @@ def load_set_points_csv(path, thesis_limit: bool = False) -> SetPointTable:
     except OSError as exc:
         raise ConfigError(f"{path}: cannot be read: {exc}") from None
     except UnicodeDecodeError as exc:
-        raise ConfigError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start}); "
-                          "allowed: a UTF-8 CSV file") from None
+        raise ConfigError(
+            f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start}); allowed: a UTF-8 CSV file"
+        ) from None
     except csv.Error as exc:
-        raise ConfigError(f"{path}: not a readable CSV file ({exc}); allowed: lines of "
-                          "comma-separated numbers") from None
-    except ValueError as exc:                     # a NUL in the path
+        raise ConfigError(
+            f"{path}: not a readable CSV file ({exc}); allowed: lines of comma-separated numbers"
+        ) from None
+    except ValueError as exc:  # a NUL in the path
         raise ConfigError(f"{path}: cannot be read: {exc}") from None
     if not rows:
         raise ConfigError(f"{path}: empty; expected a header x_m,z_m[,vx_m_s,vz_m_s]")
@@ -272,13 +293,15 @@ def load_set_points_csv(path, thesis_limit: bool = False) -> SetPointTable:
     if header not in allowed:
         raise ConfigError(f"{path}: header {header}; allowed: x_m,z_m or x_m,z_m,vx_m_s,vz_m_s")
     if len(rows) - 1 > MAX_CSV_SET_POINTS:
-        raise ConfigError(f"{path}: {len(rows) - 1} set points; allowed: at most "
-                          f"{MAX_CSV_SET_POINTS}")
+        raise ConfigError(
+            f"{path}: {len(rows) - 1} set points; allowed: at most {MAX_CSV_SET_POINTS}"
+        )
     values = []
     for number, row in enumerate(rows[1:], start=2):
         if len(row) != len(header):
-            raise ConfigError(f"{path}: line {number} has {len(row)} values, the header "
-                             f"{len(header)}")
+            raise ConfigError(
+                f"{path}: line {number} has {len(row)} values, the header {len(header)}"
+            )
         try:
             parsed = [float(v) for v in row]
         except ValueError:

@@ -17,7 +17,7 @@ from forcer.errors import ConfigError
 
 __all__ = ["Clock", "THESIS_INTERRUPT_US"]
 
-THESIS_INTERRUPT_US = 7000      # the PUMA arm interface's interrupt on the thesis's hardware
+THESIS_INTERRUPT_US = 7000  # the PUMA arm interface's interrupt on the thesis's hardware
 
 
 @dataclass(frozen=True)
@@ -31,29 +31,53 @@ class Clock:
     sensor_cycle_us: int
 
     def __post_init__(self) -> None:
-        for name in ("base_tick_us", "interrupt_us", "servo_us", "parallel_servo_periods",
-                     "sensor_cycle_us"):
+        for name in (
+            "base_tick_us",
+            "interrupt_us",
+            "servo_us",
+            "parallel_servo_periods",
+            "sensor_cycle_us",
+        ):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
                 raise ConfigError(f"clock: {name} must be a positive integer, got {value!r}")
         if self.interrupt_us % self.base_tick_us:
-            raise ConfigError(f"clock: the interrupt period {self.interrupt_us} us is not a "
-                              f"multiple of the base tick {self.base_tick_us} us")
+            raise ConfigError(
+                f"clock: the interrupt period {self.interrupt_us} us is not a "
+                f"multiple of the base tick {self.base_tick_us} us"
+            )
         if self.servo_us % self.interrupt_us:
-            raise ConfigError(f"clock: the servo period {self.servo_us} us is not a multiple of "
-                              f"the arm interrupt {self.interrupt_us} us; allowed: "
-                              f"{self.interrupt_us}, {2 * self.interrupt_us}, ... us")
+            raise ConfigError(
+                f"clock: the servo period {self.servo_us} us is not a multiple of "
+                f"the arm interrupt {self.interrupt_us} us; allowed: "
+                f"{self.interrupt_us}, {2 * self.interrupt_us}, ... us"
+            )
 
     @classmethod
-    def thesis(cls, servo_ms: int = 14, parallel_servo_periods: int = 1,
-               base_tick_us: int = 1000, sensor_cycle_us: int = 10_000) -> Clock:
+    def thesis(
+        cls,
+        servo_ms: int = 14,
+        parallel_servo_periods: int = 1,
+        base_tick_us: int = 1000,
+        sensor_cycle_us: int = 10_000,
+    ) -> Clock:
         """The thesis's hardware: 7 ms interrupts, the servo a multiple of them."""
-        return cls(base_tick_us, THESIS_INTERRUPT_US, servo_ms * 1000, parallel_servo_periods,
-                   sensor_cycle_us)
+        return cls(
+            base_tick_us,
+            THESIS_INTERRUPT_US,
+            servo_ms * 1000,
+            parallel_servo_periods,
+            sensor_cycle_us,
+        )
 
     @classmethod
-    def modern(cls, servo_us: int = 1000, parallel_servo_periods: int = 1,
-               base_tick_us: int = 1000, sensor_cycle_us: int = 1000) -> Clock:
+    def modern(
+        cls,
+        servo_us: int = 1000,
+        parallel_servo_periods: int = 1,
+        base_tick_us: int = 1000,
+        sensor_cycle_us: int = 1000,
+    ) -> Clock:
         """Interrupts every base tick: any multiple of the base tick as servo period."""
         return cls(base_tick_us, base_tick_us, servo_us, parallel_servo_periods, sensor_cycle_us)
 

@@ -33,7 +33,7 @@ from forcer.errors import ChannelError, ForcerError
 __all__ = ["Channel", "History", "HISTORY_FORMAT", "read_columns", "write_json_atomic"]
 
 HISTORY_FORMAT = "forcer-history-1"
-_READ_ROWS = 20_000          # rows per chunk when reading the stream
+_READ_ROWS = 20_000  # rows per chunk when reading the stream
 
 
 @dataclass(frozen=True)
@@ -72,7 +72,7 @@ def read_columns(path: Path, width: int, columns: slice, rows: range) -> np.ndar
     the file's size)."""
     step = rows.step
     out = np.empty((len(rows), columns.stop - columns.start))
-    per_chunk = max(1, _READ_ROWS // step) * step          # whole steps per chunk
+    per_chunk = max(1, _READ_ROWS // step) * step  # whole steps per chunk
     with Path(path).open("rb") as stream:
         stream.seek(rows.start * width * 8)
         filled = 0
@@ -80,7 +80,7 @@ def read_columns(path: Path, width: int, columns: slice, rows: range) -> np.ndar
             count = min(per_chunk, rows.stop - first)
             chunk = np.fromfile(stream, dtype="<f8", count=count * width).reshape(-1, width)
             picked = chunk[::step, columns]
-            out[filled:filled + len(picked)] = picked
+            out[filled : filled + len(picked)] = picked
             filled += len(picked)
     return out
 
@@ -113,9 +113,14 @@ class History:
         meta: extra facts for ``history.json`` (the servo period, ...).
     """
 
-    def __init__(self, channels: list[Channel], folder: str | Path | None,
-                 rows_per_flush: int, derive: dict[str, Callable] | None = None,
-                 meta: dict | None = None) -> None:
+    def __init__(
+        self,
+        channels: list[Channel],
+        folder: str | Path | None,
+        rows_per_flush: int,
+        derive: dict[str, Callable] | None = None,
+        meta: dict | None = None,
+    ) -> None:
         self.channels = {c.name: c for c in channels}
         self.folder = Path(folder) if folder is not None else None
         self.rows_per_flush = max(1, int(rows_per_flush))
@@ -137,15 +142,18 @@ class History:
         if missing:
             raise ForcerError(f"derived channels without a function: {missing}")
         # a scalar channel is written by index (cheaper than a one-element slice)
-        self._logged = [self._slices[c.name].start if c.width == 1 else self._slices[c.name]
-                        for c in channels if c.derived_from is None]
+        self._logged = [
+            self._slices[c.name].start if c.width == 1 else self._slices[c.name]
+            for c in channels
+            if c.derived_from is None
+        ]
         self._chunk = np.zeros((self.rows_per_flush, self.width))
         self._fill = 0
-        self._derived_to = 0                   # chunk rows whose derived channels are filled
-        self.rows = 0                          # rows appended so far
+        self._derived_to = 0  # chunk rows whose derived channels are filled
+        self.rows = 0  # rows appended so far
         self.events: list[dict] = []
         self.closed = False
-        self._memory: list[np.ndarray] = []    # folder None: flushed chunks
+        self._memory: list[np.ndarray] = []  # folder None: flushed chunks
         self.meta = dict(meta or {})
         if self.folder is not None:
             self.folder.mkdir(parents=True, exist_ok=True)
@@ -179,17 +187,18 @@ class History:
 
     def derive_function(self, name: str):
         """The function that fills the derived channel ``name`` at flush time, or None."""
-        return next((fn for target, _, fn in self._derive if target == self._slices[name]),
-                    None)
+        return next((fn for target, _, fn in self._derive if target == self._slices[name]), None)
 
     def wrote(self, n: int, derived: bool = False) -> None:
         """``n`` rows were written into :meth:`rows_buffer` from its free row on;
         ``derived``: with every derived channel filled too (as its function would)."""
         if not 0 <= n <= self.rows_per_flush - self._fill:
-            raise ForcerError(f"{n} rows do not fit the {self.rows_per_flush - self._fill} "
-                              "free rows of the history chunk")
+            raise ForcerError(
+                f"{n} rows do not fit the {self.rows_per_flush - self._fill} "
+                "free rows of the history chunk"
+            )
         if derived:
-            self._fill_derived()                 # the rows appended before these
+            self._fill_derived()  # the rows appended before these
             self._derived_to = self._fill + n
         self._fill += n
         self.rows += n
@@ -209,18 +218,18 @@ class History:
         if self._fill == 0:
             return
         self._fill_derived()
-        block = self._chunk[:self._fill]
+        block = self._chunk[: self._fill]
         if self.folder is None:
             self._memory.append(block.copy())
         else:
             data = np.ascontiguousarray(block, dtype="<f8").data.cast("B")
-            while data:                          # an unbuffered write may take part of it
-                data = data[self._stream.write(data):]
+            while data:  # an unbuffered write may take part of it
+                data = data[self._stream.write(data) :]
         self._fill = self._derived_to = 0
 
     def _fill_derived(self) -> None:
         """The derived channels of the pending rows not filled yet, vectorised."""
-        block = self._chunk[self._derived_to:self._fill]
+        block = self._chunk[self._derived_to : self._fill]
         if len(block):
             for target, source, fn in self._derive:
                 block[:, target] = np.reshape(fn(block[:, source]), (len(block), -1))
@@ -236,9 +245,12 @@ class History:
         s = self._slices[name]
         selected = row_range(rows, self.rows)
         if self.folder is None:
-            data = (np.concatenate([chunk[:, s] for chunk in self._memory]) if self._memory
-                    else np.empty((0, s.stop - s.start)))
-            data = data[selected.start:selected.stop:selected.step]
+            data = (
+                np.concatenate([chunk[:, s] for chunk in self._memory])
+                if self._memory
+                else np.empty((0, s.stop - s.start))
+            )
+            data = data[selected.start : selected.stop : selected.step]
         else:
             data = read_columns(self.folder / "history.f64", self.width, s, selected)
         return data[:, 0] if data.shape[1] == 1 else data
@@ -256,12 +268,23 @@ class History:
         self._write_header(complete=True)
 
     def _write_header(self, complete: bool) -> None:
-        assert self.folder is not None         # only a history with a folder has a header
+        assert self.folder is not None  # only a history with a folder has a header
         header = {
-            "format": HISTORY_FORMAT, "complete": complete, "rows": self.rows if complete else None,
-            "dtype": "<f8", "width": self.width, "rows_per_flush": self.rows_per_flush,
-            "channels": [{"name": c.name, "units": list(c.units), "columns": c.columns,
-                          "description": c.description} for c in self.channels.values()],
+            "format": HISTORY_FORMAT,
+            "complete": complete,
+            "rows": self.rows if complete else None,
+            "dtype": "<f8",
+            "width": self.width,
+            "rows_per_flush": self.rows_per_flush,
+            "channels": [
+                {
+                    "name": c.name,
+                    "units": list(c.units),
+                    "columns": c.columns,
+                    "description": c.description,
+                }
+                for c in self.channels.values()
+            ],
             **self.meta,
         }
         write_json_atomic(self.folder / "history.json", header)

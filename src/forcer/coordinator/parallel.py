@@ -55,8 +55,13 @@ class ParallelProcessor(ABC):
 def _coefficients(state: ParallelState, ready: bool) -> ImpedanceCoefficients:
     v = state.ready_coefficients if ready else state.pending_coefficients
     q23 = state.ready_q23 if ready else state.pending_q23
-    return ImpedanceCoefficients(np.array(q23), v[0:4].reshape(2, 2), v[4:8].reshape(2, 2),
-                                 v[8:12].reshape(2, 2), v[12:14].copy())
+    return ImpedanceCoefficients(
+        np.array(q23),
+        v[0:4].reshape(2, 2),
+        v[4:8].reshape(2, 2),
+        v[8:12].reshape(2, 2),
+        v[12:14].copy(),
+    )
 
 
 class InProcessParallel(ParallelProcessor):
@@ -74,11 +79,12 @@ class InProcessParallel(ParallelProcessor):
             it on with the exact model, computing the 14 numbers as :meth:`compute` does).
     """
 
-    def __init__(self, planar, gains: ImpedanceGains, force_term: str = "hogan",
-                 model: str = "exact") -> None:
+    def __init__(
+        self, planar, gains: ImpedanceGains, force_term: str = "hogan", model: str = "exact"
+    ) -> None:
         self.planar, self.gains, self.force_term, self.model = planar, gains, force_term, model
         self.state = ParallelState()
-        self._served: tuple = (None, None)    # (ready tick, the coefficients served for it)
+        self._served: tuple = (None, None)  # (ready tick, the coefficients served for it)
 
     def compute(self, q23) -> ImpedanceCoefficients:
         return impedance_coefficients(self.planar, q23, self.gains, self.force_term, self.model)
@@ -135,7 +141,7 @@ def _worker(shm_name: str, spec: dict, parent_pid: int) -> None:
     gains = ImpedanceGains(K=spec["K"], B=spec["B"], M=spec["M"])
     shm = shared_memory.SharedMemory(name=shm_name)
     buffer = np.ndarray((_SLOTS,), dtype=np.float64, buffer=shm.buf)
-    last = np.nan            # answer whatever is waiting, even a request made before we started
+    last = np.nan  # answer whatever is waiting, even a request made before we started
     orphaned = False
     next_check = time.monotonic() + _PARENT_CHECK_S
     try:
@@ -145,7 +151,7 @@ def _worker(shm_name: str, spec: dict, parent_pid: int) -> None:
                 time.sleep(20e-6)
                 if time.monotonic() > next_check:
                     next_check = time.monotonic() + _PARENT_CHECK_S
-                    if os.getppid() != parent_pid:          # re-parented: the servo is gone
+                    if os.getppid() != parent_pid:  # re-parented: the servo is gone
                         orphaned = True
                         break
                 continue
@@ -155,7 +161,7 @@ def _worker(shm_name: str, spec: dict, parent_pid: int) -> None:
                 c = impedance_coefficients(planar, q23, gains, spec["force_term"], spec["model"])
                 buffer[4:18] = c.as_vector()
                 buffer[18] = 0.0
-            except Exception:               # near a singularity: report, the servo decides
+            except Exception:  # near a singularity: report, the servo decides
                 buffer[18] = 1.0
             buffer[3] = tick
     finally:
@@ -166,7 +172,7 @@ def _worker(shm_name: str, spec: dict, parent_pid: int) -> None:
                 shm.unlink()
 
 
-_SLOTS = 20      # tick in, q2, q3, tick out, 14 coefficients, error flag, quit flag
+_SLOTS = 20  # tick in, q2, q3, tick out, 14 coefficients, error flag, quit flag
 _PARENT_CHECK_S = 0.2
 
 
@@ -183,9 +189,16 @@ class ProcessParallel(ParallelProcessor):
     :class:`InProcessParallel`.
     """
 
-    def __init__(self, arm, gains: ImpedanceGains, force_term: str = "hogan",
-                 model: str = "exact", singularity_margin_deg: float = 2.0,
-                 timeout_s: float = 0.5, lockstep: bool = True) -> None:
+    def __init__(
+        self,
+        arm,
+        gains: ImpedanceGains,
+        force_term: str = "hogan",
+        model: str = "exact",
+        singularity_margin_deg: float = 2.0,
+        timeout_s: float = 0.5,
+        lockstep: bool = True,
+    ) -> None:
         import multiprocessing as mp
         import os
         from multiprocessing import shared_memory
@@ -198,21 +211,30 @@ class ProcessParallel(ParallelProcessor):
         self._buffer = np.ndarray((_SLOTS,), dtype=np.float64, buffer=self._shm.buf)
         self._buffer[:] = np.nan
         self._buffer[19] = 0.0
-        spec = {"parameters": arm.parameters.source, "payload": arm.payload,
-                "margin_deg": singularity_margin_deg, "K": gains.K.tolist(),
-                "B": gains.B.tolist(), "M": gains.M.tolist(), "force_term": force_term,
-                "model": model}
+        spec = {
+            "parameters": arm.parameters.source,
+            "payload": arm.payload,
+            "margin_deg": singularity_margin_deg,
+            "K": gains.K.tolist(),
+            "B": gains.B.tolist(),
+            "M": gains.M.tolist(),
+            "force_term": force_term,
+            "model": model,
+        }
         self.process = mp.get_context("spawn").Process(
-            target=_worker, args=(self._shm.name, spec, os.getpid()), daemon=True,
-            name="forcer-parallel")
+            target=_worker,
+            args=(self._shm.name, spec, os.getpid()),
+            daemon=True,
+            name="forcer-parallel",
+        )
         self.process.start()
         self._ready: tuple[int, ImpedanceCoefficients] | None = None
         self._pending: int | None = None
-        self._late = False                     # the last answer did not come in time
+        self._late = False  # the last answer did not come in time
 
     def _send(self, servo_index: int, q23) -> None:
         self._buffer[1:3] = q23
-        self._buffer[0] = servo_index          # last: the tick is the flag
+        self._buffer[0] = servo_index  # last: the tick is the flag
 
     def _collect(self, servo_index: int, timeout_s: float) -> bool:
         import time
@@ -226,8 +248,12 @@ class ProcessParallel(ParallelProcessor):
             return False
         v = self._buffer[4:18].copy()
         q23 = self._buffer[1:3].copy()
-        self._ready = (servo_index, ImpedanceCoefficients(
-            q23, v[0:4].reshape(2, 2), v[4:8].reshape(2, 2), v[8:12].reshape(2, 2), v[12:14]))
+        self._ready = (
+            servo_index,
+            ImpedanceCoefficients(
+                q23, v[0:4].reshape(2, 2), v[4:8].reshape(2, 2), v[8:12].reshape(2, 2), v[12:14]
+            ),
+        )
         return True
 
     def prime(self, servo_index: int, q23) -> None:
@@ -252,9 +278,8 @@ class ProcessParallel(ParallelProcessor):
         what a wall-clock runner uses): take it only if it has already arrived, else keep the
         older coefficients; the returned age says how old they are."""
         if self._pending is not None and self._pending < servo_index:
-            if self.lockstep:         # after one answer that did not come, only look
-                self._late = not self._collect(self._pending,
-                                               0.0 if self._late else self.timeout_s)
+            if self.lockstep:  # after one answer that did not come, only look
+                self._late = not self._collect(self._pending, 0.0 if self._late else self.timeout_s)
                 self._pending = None
             elif self._buffer[3] == self._pending:
                 self._collect(self._pending, 0.0)
@@ -273,7 +298,7 @@ class ProcessParallel(ParallelProcessor):
             self.process.join(timeout=2.0)
         del self._buffer
         self._shm.close()
-        with suppress(FileNotFoundError):         # the worker removed it (it thought us gone)
+        with suppress(FileNotFoundError):  # the worker removed it (it thought us gone)
             self._shm.unlink()
 
 

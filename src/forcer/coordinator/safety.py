@@ -19,10 +19,20 @@ import numpy as np
 from forcer.errors import Interrupted, SafetyStop
 from forcer.sensing.jr3 import AXES
 
-__all__ = ["SafetyLimits", "StopRequest", "check_coefficient_age", "check_finite",
-           "check_force_step", "check_frozen_encoder", "check_joint_range", "check_loss_rate",
-           "check_missed_packets", "check_saturated_current", "check_singularity",
-           "frozen_encoder_thresholds"]
+__all__ = [
+    "SafetyLimits",
+    "StopRequest",
+    "check_coefficient_age",
+    "check_finite",
+    "check_force_step",
+    "check_frozen_encoder",
+    "check_joint_range",
+    "check_loss_rate",
+    "check_missed_packets",
+    "check_saturated_current",
+    "check_singularity",
+    "frozen_encoder_thresholds",
+]
 
 
 @dataclass(frozen=True)
@@ -99,8 +109,9 @@ def check_finite(name: str, values) -> None:
         raise SafetyStop(f"non-finite {name}: {values}")
 
 
-def check_joint_range(q, limits_rad, q_prev=None, period_s: float = 0.0,
-                      max_rate_rad_s: float = math.inf) -> None:
+def check_joint_range(
+    q, limits_rad, q_prev=None, period_s: float = 0.0, max_rate_rad_s: float = math.inf
+) -> None:
     """Stop when a measured joint angle is not finite or leaves its range, or (given the
     previous reading) moved further in one servo period than any motion of the arm can: an
     encoder jump or miscount. One pass: a NaN fails every comparison, so it is caught here and
@@ -112,43 +123,51 @@ def check_joint_range(q, limits_rad, q_prev=None, period_s: float = 0.0,
         lower, upper = limits_rad[j]
         if not lower <= x <= upper:
             check_finite("joint angles", values)
-            raise SafetyStop(f"joint {j + 1} at {math.degrees(x):.2f} deg is outside "
-                             f"{math.degrees(lower):.0f}..{math.degrees(upper):.0f} deg")
+            raise SafetyStop(
+                f"joint {j + 1} at {math.degrees(x):.2f} deg is outside "
+                f"{math.degrees(lower):.0f}..{math.degrees(upper):.0f} deg"
+            )
         if not -step <= x - p <= step:
-            raise SafetyStop(f"joint {j + 1}'s encoder moved {math.degrees(x - p):.2f} deg in "
-                             f"one servo period ({(x - p) / period_s:.0f} rad/s; no motion of "
-                             f"the arm is faster than {max_rate_rad_s:g} rad/s): encoder fault")
+            raise SafetyStop(
+                f"joint {j + 1}'s encoder moved {math.degrees(x - p):.2f} deg in "
+                f"one servo period ({(x - p) / period_s:.0f} rad/s; no motion of "
+                f"the arm is faster than {max_rate_rad_s:g} rad/s): encoder fault"
+            )
 
 
 def check_missed_packets(missed: int, limits: SafetyLimits, last_reason: str = "") -> None:
     """Stop after too many force-sensor reads in a row without a new sample."""
     if missed > limits.max_missed_packets:
-        raise SafetyStop(f"force sensor: {missed} reads in a row brought no new sample (timed "
-                         f"out, corrupted or repeated; allowed {limits.max_missed_packets})"
-                         + (f"; last: {last_reason}" if last_reason else ""))
+        raise SafetyStop(
+            f"force sensor: {missed} reads in a row brought no new sample (timed "
+            f"out, corrupted or repeated; allowed {limits.max_missed_packets})"
+            + (f"; last: {last_reason}" if last_reason else "")
+        )
 
 
 def check_loss_rate(lost: int, window: int, limits: SafetyLimits, last_reason: str = "") -> None:
     """Stop when more than the allowed share of the last ``window`` reads were lost."""
     allowed = int(limits.max_loss_fraction * window)
     if lost > allowed:
-        raise SafetyStop(f"force sensor: {lost} of the last {window} reads brought no new "
-                         f"sample (allowed {allowed})"
-                         + (f"; last: {last_reason}" if last_reason else ""))
+        raise SafetyStop(
+            f"force sensor: {lost} of the last {window} reads brought no new "
+            f"sample (allowed {allowed})" + (f"; last: {last_reason}" if last_reason else "")
+        )
 
 
-def check_force_step(counts_new: list, counts_old: list, allowed_counts: list,
-                     count_size) -> None:
+def check_force_step(counts_new: list, counts_old: list, allowed_counts: list, count_size) -> None:
     """Stop when a sensor axis changed by more than its ``allowed_counts`` between two
     consecutive new samples."""
     for i, (a, b, allowed) in enumerate(zip(counts_new, counts_old, allowed_counts)):
         if abs(a - b) > allowed:
             unit = "N" if i < 3 else "N m"
-            raise SafetyStop(f"force sensor: {AXES[i]} changed by {a - b:+d} counts "
-                             f"({(a - b) * count_size[i]:+.1f} {unit}) between two samples "
-                             f"(allowed {allowed:.0f} counts): faster than any contact "
-                             "the arm should make (a spike, a corrupted sample or violent "
-                             "vibration)")
+            raise SafetyStop(
+                f"force sensor: {AXES[i]} changed by {a - b:+d} counts "
+                f"({(a - b) * count_size[i]:+.1f} {unit}) between two samples "
+                f"(allowed {allowed:.0f} counts): faster than any contact "
+                "the arm should make (a spike, a corrupted sample or violent "
+                "vibration)"
+            )
 
 
 def frozen_encoder_thresholds(friction_model, motors) -> list:
@@ -158,8 +177,9 @@ def frozen_encoder_thresholds(friction_model, motors) -> list:
     return (1.5 * friction_model.breakaway_Nm + 0.03 * motors.torque_limit_Nm).tolist()
 
 
-def check_frozen_encoder(still, net_torque_Nm, checks_still, every: int, period_s: float,
-                         window_s: float, limits_Nm) -> None:
+def check_frozen_encoder(
+    still, net_torque_Nm, checks_still, every: int, period_s: float, window_s: float, limits_Nm
+) -> None:
     """Stop when a joint's encoder has shown not one count of motion (``still``, per joint,
     since the last check; ``checks_still`` checks in a row before this one, one every
     ``every`` servo periods) for ``window_s`` while the net torque on it, net of gravity and of
@@ -172,23 +192,28 @@ def check_frozen_encoder(still, net_torque_Nm, checks_still, every: int, period_
             raise SafetyStop(
                 f"joint {j + 1}'s encoder shows no motion for {still_s:.2f} s under a net "
                 f"torque of {net_torque_Nm[j]:+.1f} N m (its friction holds at most "
-                f"{limits_Nm[j]:.1f} N m): encoder frozen")
+                f"{limits_Nm[j]:.1f} N m): encoder frozen"
+            )
 
 
 def check_saturated_current(cycles_saturated, allowed_cycles: int) -> None:
     """Stop when a joint's current command has been at the amplifier limit too long."""
     for j, n in enumerate(cycles_saturated):
         if n > allowed_cycles:
-            raise SafetyStop(f"joint {j + 1}'s current command has been at the amplifier limit "
-                             f"for {n} servo periods (allowed {allowed_cycles}): the arm "
-                             "cannot give what the law asks")
+            raise SafetyStop(
+                f"joint {j + 1}'s current command has been at the amplifier limit "
+                f"for {n} servo periods (allowed {allowed_cycles}): the arm "
+                "cannot give what the law asks"
+            )
 
 
 def check_coefficient_age(age: int, allowed: int) -> None:
     """Stop when the Parallel processor's newest coefficients are too old."""
     if age > allowed:
-        raise SafetyStop(f"stale coefficients: {age} servo periods old (allowed {allowed}); "
-                         "the Parallel processor is late or dead")
+        raise SafetyStop(
+            f"stale coefficients: {age} servo periods old (allowed {allowed}); "
+            "the Parallel processor is late or dead"
+        )
 
 
 def check_singularity(planar, q23, margin_deg: float) -> None:
@@ -196,5 +221,7 @@ def check_singularity(planar, q23, margin_deg: float) -> None:
     distance_rad = planar.singularity_distance_rad(q23)
     if distance_rad < math.radians(margin_deg):
         distance = math.degrees(distance_rad)
-        raise SafetyStop(f"q3 = {math.degrees(q23[1]):.2f} deg is {distance:.2f} deg from the "
-                         f"links 2-3 singularity (margin {margin_deg} deg)")
+        raise SafetyStop(
+            f"q3 = {math.degrees(q23[1]):.2f} deg is {distance:.2f} deg from the "
+            f"links 2-3 singularity (margin {margin_deg} deg)"
+        )

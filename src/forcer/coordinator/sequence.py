@@ -16,7 +16,7 @@ from forcer.errors import ForcerError, Interrupted
 
 __all__ = ["READY_Q_DEG", "RunSequence", "Stop", "run_sequence", "run_stopping_safely"]
 
-READY_Q_DEG = (0.0, -90.0, 90.0, 0.0, 0.0, 0.0)     # the sensor calibration pose (eq. 3.61)
+READY_Q_DEG = (0.0, -90.0, 90.0, 0.0, 0.0, 0.0)  # the sensor calibration pose (eq. 3.61)
 
 
 @dataclass(frozen=True)
@@ -52,13 +52,14 @@ class RunSequence:
         servo cycles the run counts (the calibration's: one reading per force period)."""
         cycles = clock.servo_cycles(self.impedance_s)
         if self.calibrate:
-            cycles += (clock.move_cycles(self.ready_move_s, settle_s)
-                       + self.calibration_samples * clock.force_servo_periods
-                       + clock.move_cycles(self.start_move_s, settle_s))
+            cycles += (
+                clock.move_cycles(self.ready_move_s, settle_s)
+                + self.calibration_samples * clock.force_servo_periods
+                + clock.move_cycles(self.start_move_s, settle_s)
+            )
         return cycles * clock.servo_period_s
 
-    def parts_s(self, clock, impedance_start_s: float, end_s: float,
-                settle_s: float = 0.5) -> dict:
+    def parts_s(self, clock, impedance_start_s: float, end_s: float, settle_s: float = 0.5) -> dict:
         """How a run of this sequence spent its simulated time, from where impedance control
         began and where the run ended (s): under the thesis's sequence the calibration (the
         move to the ready pose and the readings there), the move to the start pose and the
@@ -66,8 +67,11 @@ class RunSequence:
         if not self.calibrate:
             return {"test": end_s}
         move = clock.move_cycles(self.start_move_s, settle_s) * clock.servo_period_s
-        return {"calibration": impedance_start_s - move, "move_to_start": move,
-                "test": end_s - impedance_start_s}
+        return {
+            "calibration": impedance_start_s - move,
+            "move_to_start": move,
+            "test": end_s - impedance_start_s,
+        }
 
 
 @dataclass(frozen=True)
@@ -84,8 +88,9 @@ class Stop:
         return {"kind": self.kind, "reason": self.reason, "signal": self.signal}
 
 
-def run_sequence(servo: ServoProcessor, sequence: RunSequence,
-                 interpolator: Interpolator) -> Stop | None:
+def run_sequence(
+    servo: ServoProcessor, sequence: RunSequence, interpolator: Interpolator
+) -> Stop | None:
     """Run the sequence; return None if it ran to the end, else the :class:`Stop`
     (:func:`run_stopping_safely`)."""
     clock = servo.config.clock
@@ -97,6 +102,7 @@ def run_sequence(servo: ServoProcessor, sequence: RunSequence,
             servo.move_to(sequence.start_q_rad, sequence.start_move_s)
             interpolator.lead_in(servo.tool_xz(), clock.servo_cycles(sequence.lead_in_s))
         servo.run_impedance(interpolator, clock.servo_cycles(sequence.impedance_s))
+
     return run_stopping_safely(servo, body)
 
 
@@ -116,15 +122,16 @@ def run_stopping_safely(servo: ServoProcessor, body) -> Stop | None:
         stop = Stop("interrupted", f"interrupted by {exc}", exc.signal)
     except ForcerError as exc:
         stop = Stop("safety", f"{type(exc).__name__}: {exc}")
-    except BaseException as exc:           # a crash: stop, save, re-raise
+    except BaseException as exc:  # a crash: stop, save, re-raise
         servo.stop(f"aborted: {type(exc).__name__}: {exc}")
         _close(servo)
         raise
     if stop is not None:
         servo.stop(stop.reason)
         if stop.kind == "safety" and servo.history.folder is not None:
-            write_json_atomic(servo.history.folder / "fault_report.json",
-                              servo.fault_report(stop.reason))
+            write_json_atomic(
+                servo.history.folder / "fault_report.json", servo.fault_report(stop.reason)
+            )
     _close(servo)
     return stop
 

@@ -71,46 +71,70 @@ from forcer.model.puma560 import Puma560
 from forcer.sensing.jr3 import COUNT_MAX, decode_packet
 from forcer.sensing.pipeline import ForcePipeline
 
-__all__ = ["ChunkCounts", "FRICTION_COMPENSATION", "HISTORY_CHANNELS", "LAWS", "PHASES",
-           "ServoConfig", "ServoProcessor", "SixDofConfig", "check_six_dof", "servo_constants",
-           "servo_history"]
+__all__ = [
+    "ChunkCounts",
+    "FRICTION_COMPENSATION",
+    "HISTORY_CHANNELS",
+    "LAWS",
+    "PHASES",
+    "ServoConfig",
+    "ServoProcessor",
+    "SixDofConfig",
+    "check_six_dof",
+    "servo_constants",
+    "servo_history",
+]
 
 LAWS = contract.LAWS
-REALISATIONS = contract.REALISATIONS     # of the six-DOF law (SixDofConfig.realisation)
+REALISATIONS = contract.REALISATIONS  # of the six-DOF law (SixDofConfig.realisation)
 FRICTION_COMPENSATION = contract.FRICTION_MODES
-PHASES = {"move": 0, "impedance": 1}     # the history's phase: the cycle's mode
+PHASES = {"move": 0, "impedance": 1}  # the history's phase: the cycle's mode
 _JOINTS = tuple(str(j) for j in range(1, 7))
 _WRENCH = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
 MOVE, IMPEDANCE = contract.MODES.index("move"), contract.MODES.index("impedance")
 NOT_FORCE_TICK, PACKET, HARDWARE_FAULT = range(3)
-FRESH, DECODE_FAULT, STALE = (contract.READS.index(name)
-                              for name in ("fresh", "decode fault", "stale"))
+FRESH, DECODE_FAULT, STALE = (
+    contract.READS.index(name) for name in ("fresh", "decode fault", "stale")
+)
 
 HISTORY_CHANNELS = [
     Channel("t", ("s",), "time of the servo tick"),
     Channel("phase", ("-",), "0 moving between poses (joint PD), 1 impedance control"),
     Channel("q", ("rad",) * 6, "joint angles as the encoders read them", _JOINTS),
-    Channel("qd", ("rad/s",) * 6, "joint velocities from encoder differences (filtered)",
-            _JOINTS),
-    Channel("x_2dof", ("m", "m"), "tool (x, z) from the thesis's links 2-3 kinematics",
-            ("x", "z")),
-    Channel("tip", ("m",) * 3, "tool tip (x, y, z) in world from all six joints",
-            ("x", "y", "z"), derived_from="q"),
-    Channel("x0", ("m", "m"), "the virtual trajectory (set point) x0, (x, z) in world",
-            ("x", "z")),
-    Channel("F_int", ("N", "N", "N", "N m", "N m", "N m"),
-            "interface force: the wrench the tool applies to the environment, world axes, "
-            "about the tool tip (held between sensor samples)", _WRENCH),
+    Channel("qd", ("rad/s",) * 6, "joint velocities from encoder differences (filtered)", _JOINTS),
+    Channel("x_2dof", ("m", "m"), "tool (x, z) from the thesis's links 2-3 kinematics", ("x", "z")),
+    Channel(
+        "tip",
+        ("m",) * 3,
+        "tool tip (x, y, z) in world from all six joints",
+        ("x", "y", "z"),
+        derived_from="q",
+    ),
+    Channel("x0", ("m", "m"), "the virtual trajectory (set point) x0, (x, z) in world", ("x", "z")),
+    Channel(
+        "F_int",
+        ("N", "N", "N", "N m", "N m", "N m"),
+        "interface force: the wrench the tool applies to the environment, world axes, "
+        "about the tool tip (held between sensor samples)",
+        _WRENCH,
+    ),
     Channel("tau", ("N m",) * 6, "joint torque commands", _JOINTS),
     Channel("current", ("A",) * 6, "motor current commands", _JOINTS),
     Channel("coefficient_age", ("servo periods",), "age of the impedance coefficients used"),
     Channel("set_point", ("-",), "set-point index, -1 while moving between poses"),
-    Channel("sensor_missed", ("reads",), "force reads in a row without a new sample (0: "
-            "F_int is fresh; more: held from the last good sample)"),
-    Channel("pose_error_W", ("m", "m", "m", "rad", "rad", "rad"),
-            "six-dof law: pose error, x0 - x of the tool tip and the rotation vector "
-            "log(R0 R^T), world axes; zero under the 2-DOF laws and between poses",
-            ("x", "y", "z", "rx", "ry", "rz")),
+    Channel(
+        "sensor_missed",
+        ("reads",),
+        "force reads in a row without a new sample (0: "
+        "F_int is fresh; more: held from the last good sample)",
+    ),
+    Channel(
+        "pose_error_W",
+        ("m", "m", "m", "rad", "rad", "rad"),
+        "six-dof law: pose error, x0 - x of the tool tip and the rotation vector "
+        "log(R0 R^T), world axes; zero under the 2-DOF laws and between poses",
+        ("x", "y", "z", "rx", "ry", "rz"),
+    ),
 ]
 
 
@@ -123,16 +147,21 @@ def _packet_words(packet) -> np.ndarray:
     return np.asarray(packet).astype(np.uint16)
 
 
-FAULT_REPORT_CYCLES = 50       # servo cycles of every stage in a fault report
+FAULT_REPORT_CYCLES = 50  # servo cycles of every stage in a fault report
 
 
-def servo_history(model: Puma560, clock: Clock, folder, flush_s: float = 1.0,
-                  meta: dict | None = None) -> History:
+def servo_history(
+    model: Puma560, clock: Clock, folder, flush_s: float = 1.0, meta: dict | None = None
+) -> History:
     """The Servo processor's history: HISTORY_CHANNELS, flushed every ``flush_s`` of servo
     time, the tool tip derived from q at flush time."""
-    return History(HISTORY_CHANNELS, folder, clock.servo_cycles(flush_s),
-                   derive={"tip": model.tool_tip_positions},
-                   meta={"servo_period_s": clock.servo_period_s, **(meta or {})})
+    return History(
+        HISTORY_CHANNELS,
+        folder,
+        clock.servo_cycles(flush_s),
+        derive={"tip": model.tool_tip_positions},
+        meta={"servo_period_s": clock.servo_period_s, **(meta or {})},
+    )
 
 
 @dataclass(frozen=True)
@@ -163,24 +192,33 @@ class SixDofConfig:
 
     def __post_init__(self) -> None:
         if self.realisation not in REALISATIONS:
-            raise ConfigError(f"six-dof realisation {self.realisation!r} is not allowed; "
-                              f"allowed: {', '.join(REALISATIONS)}")
+            raise ConfigError(
+                f"six-dof realisation {self.realisation!r} is not allowed; "
+                f"allowed: {', '.join(REALISATIONS)}"
+            )
         if not (math.isfinite(self.integral_time_s) and self.integral_time_s > 0):
-            raise ConfigError(f"six-dof integral_time_s must be > 0 and finite, got "
-                              f"{self.integral_time_s!r}")
+            raise ConfigError(
+                f"six-dof integral_time_s must be > 0 and finite, got {self.integral_time_s!r}"
+            )
         if not 0 < self.max_orientation_error_deg <= 180:
-            raise ConfigError(f"six-dof max_orientation_error_deg must be in (0, 180], got "
-                              f"{self.max_orientation_error_deg!r}")
+            raise ConfigError(
+                f"six-dof max_orientation_error_deg must be in (0, 180], got "
+                f"{self.max_orientation_error_deg!r}"
+            )
         step = np.asarray(self.rotation_step_W_rad, dtype=float)
-        if step.shape != (3,) or not np.all(np.isfinite(step)) \
-                or not np.linalg.norm(step) < np.radians(self.max_orientation_error_deg):
-            raise ConfigError(f"six-dof rotation_step_W_rad must be 3 finite values with a norm "
-                              f"below max_orientation_error_deg "
-                              f"({self.max_orientation_error_deg:g} deg), got "
-                              f"{self.rotation_step_W_rad!r}")
+        if (
+            step.shape != (3,)
+            or not np.all(np.isfinite(step))
+            or not np.linalg.norm(step) < np.radians(self.max_orientation_error_deg)
+        ):
+            raise ConfigError(
+                f"six-dof rotation_step_W_rad must be 3 finite values with a norm "
+                f"below max_orientation_error_deg "
+                f"({self.max_orientation_error_deg:g} deg), got "
+                f"{self.rotation_step_W_rad!r}"
+            )
         if not (math.isfinite(self.y_step_m) and abs(self.y_step_m) <= 0.5):
-            raise ConfigError(f"six-dof y_step_m must be in [-0.5, 0.5] m, got "
-                              f"{self.y_step_m!r}")
+            raise ConfigError(f"six-dof y_step_m must be in [-0.5, 0.5] m, got {self.y_step_m!r}")
 
 
 def check_six_dof(output, max_orientation_error_rad: float, stop_mass_kg: float | None) -> None:
@@ -188,13 +226,17 @@ def check_six_dof(output, max_orientation_error_rad: float, stop_mass_kg: float 
     largest effective Cartesian mass over ``stop_mass_kg``: a singularity)."""
     angle = float(np.linalg.norm(output.error_W[3:]))
     if not angle <= max_orientation_error_rad:
-        raise SafetyStop(f"orientation error {np.degrees(angle):.2f} deg is over the limit "
-                         f"{np.degrees(max_orientation_error_rad):.2f} deg")
+        raise SafetyStop(
+            f"orientation error {np.degrees(angle):.2f} deg is over the limit "
+            f"{np.degrees(max_orientation_error_rad):.2f} deg"
+        )
     if stop_mass_kg is not None and not output.effective_mass_kg <= stop_mass_kg:
-        raise SafetyStop(f"manipulability limit: the largest effective Cartesian mass "
-                         f"{output.effective_mass_kg:.4g} kg is over {stop_mass_kg:g} kg (a "
-                         "singularity: the wrist at q5 = 0, the arm stretched, or the wrist "
-                         "centre on the waist axis)")
+        raise SafetyStop(
+            f"manipulability limit: the largest effective Cartesian mass "
+            f"{output.effective_mass_kg:.4g} kg is over {stop_mass_kg:g} kg (a "
+            "singularity: the wrist at q5 = 0, the arm stretched, or the wrist "
+            "centre on the waist axis)"
+        )
 
 
 @dataclass(frozen=True)
@@ -242,42 +284,59 @@ class ServoConfig:
 
         six = self.law == "six-dof"
         if six != (self.six_dof is not None):
-            raise ConfigError("servo six_dof settings are needed with law 'six-dof' and allowed "
-                              f"only with it (law {self.law!r})")
+            raise ConfigError(
+                "servo six_dof settings are needed with law 'six-dof' and allowed "
+                f"only with it (law {self.law!r})"
+            )
         terms = impedance6.FORCE_TERMS if six else impedance.FORCE_TERMS
-        for name, allowed in (("law", LAWS), ("force_term", terms),
-                              ("friction_compensation", FRICTION_COMPENSATION)):
+        for name, allowed in (
+            ("law", LAWS),
+            ("force_term", terms),
+            ("friction_compensation", FRICTION_COMPENSATION),
+        ):
             if getattr(self, name) not in allowed:
-                raise ConfigError(f"servo {name} {getattr(self, name)!r} is not allowed; "
-                                  f"allowed: {', '.join(allowed)}")
+                raise ConfigError(
+                    f"servo {name} {getattr(self, name)!r} is not allowed; "
+                    f"allowed: {', '.join(allowed)}"
+                )
         if self.velocity_term and self.law != "simplified":
-            raise ConfigError(f"servo velocity_term is for the simplified law; the {self.law} "
-                              "law has the commanded-velocity term always")
+            raise ConfigError(
+                f"servo velocity_term is for the simplified law; the {self.law} "
+                "law has the commanded-velocity term always"
+            )
         if self.velocity_filter_Hz is not None and not self.velocity_filter_Hz > 0:
-            raise ConfigError(f"servo velocity_filter_Hz must be > 0 or None, got "
-                              f"{self.velocity_filter_Hz!r}")
+            raise ConfigError(
+                f"servo velocity_filter_Hz must be > 0 or None, got {self.velocity_filter_Hz!r}"
+            )
 
 
-def servo_constants(model: Puma560, planar, config: ServoConfig,
-                    pipeline: ForcePipeline) -> Constants:
+def servo_constants(
+    model: Puma560, planar, config: ServoConfig, pipeline: ForcePipeline
+) -> Constants:
     """The cycle's constants for a servo on ``model`` (the controller's) with ``config`` and
     ``pipeline`` as calibrated now: every number the cycle uses, in its units."""
     clock, safety, six = config.clock, config.safety, config.six_dof
     if not 1 <= safety.loss_window <= contract.MAX_LOSS_WINDOW:
-        raise ConfigError(f"safety loss_window must be in 1..{contract.MAX_LOSS_WINDOW}, got "
-                          f"{safety.loss_window!r}")
+        raise ConfigError(
+            f"safety loss_window must be in 1..{contract.MAX_LOSS_WINDOW}, got "
+            f"{safety.loss_window!r}"
+        )
     friction, motors = model.friction_model, model.motors
     f = config.velocity_filter_Hz
     force_step, moment_step = safety.max_force_step
     calibration = pipeline.calibration
     values = dict(
-        law=LAWS.index(config.law), force_term=FORCE_TERMS_6.index(config.force_term),
+        law=LAWS.index(config.law),
+        force_term=FORCE_TERMS_6.index(config.force_term),
         velocity_term=config.velocity_term,
-        kp_Nm_per_rad=config.joint_pd.kp, kv_Nm_s_per_rad=config.joint_pd.kv,
-        move_kp_Nm_per_rad=config.move_pd.kp, move_kv_Nm_s_per_rad=config.move_pd.kv,
+        kp_Nm_per_rad=config.joint_pd.kp,
+        kv_Nm_s_per_rad=config.joint_pd.kv,
+        move_kp_Nm_per_rad=config.move_pd.kp,
+        move_kv_Nm_s_per_rad=config.move_pd.kv,
         servo_period_s=clock.servo_period_s,
-        velocity_alpha=(-1.0 if f is None
-                        else 1.0 - float(np.exp(-2 * np.pi * f * clock.servo_period_s))),
+        velocity_alpha=(
+            -1.0 if f is None else 1.0 - float(np.exp(-2 * np.pi * f * clock.servo_period_s))
+        ),
         friction=FRICTION_COMPENSATION.index(config.friction_compensation),
         viscous_Nm_s_per_rad=friction.viscous_Nm_s_per_rad,
         coulomb_positive_Nm=friction.coulomb_positive_Nm,
@@ -292,24 +351,34 @@ def servo_constants(model: Puma560, planar, config: ServoConfig,
         joint_limits_rad=model.joint_limits_rad,
         max_joint_rate_rad_s=safety.max_joint_rate_rad_s,
         singularity_margin_rad=math.radians(safety.singularity_margin_deg),
-        max_missed_packets=safety.max_missed_packets, loss_window=safety.loss_window,
+        max_missed_packets=safety.max_missed_packets,
+        loss_window=safety.loss_window,
         loss_allowed=int(safety.max_loss_fraction * safety.loss_window),
-        force_step_counts=np.array([force_step * (COUNT_MAX + 1)] * 3
-                                   + [moment_step * (COUNT_MAX + 1)] * 3),
+        force_step_counts=np.array(
+            [force_step * (COUNT_MAX + 1)] * 3 + [moment_step * (COUNT_MAX + 1)] * 3
+        ),
         # lock-step coefficients are always exactly one Parallel period old; two late
         # answers are ridden through on older ones
-        max_coefficient_age=(safety.max_coefficient_age
-                             if safety.max_coefficient_age is not None
-                             else 3 * clock.parallel_servo_periods),
+        max_coefficient_age=(
+            safety.max_coefficient_age
+            if safety.max_coefficient_age is not None
+            else 3 * clock.parallel_servo_periods
+        ),
         max_saturated_cycles=clock.servo_cycles(safety.max_saturated_s),
         # frozen encoders: checked every 50 ms against the readings at the last check
-        frozen_every=max(1, clock.servo_cycles(0.05)), frozen_window_s=safety.frozen_encoder_s,
+        frozen_every=max(1, clock.servo_cycles(0.05)),
+        frozen_window_s=safety.frozen_encoder_s,
         frozen_torque_limit_Nm=np.array(frozen_encoder_thresholds(friction, motors)),
-        count_size=pipeline.spec.count_size, calibration_So_S=calibration.constants_So_S,
-        force_limits=pipeline.limits, joint_offsets_rad=calibration.joint_offsets_rad,
-        sensor_to_tip_m=pipeline.sensor_to_tip_m, sensed_mass_kg=calibration.sensed_mass_kg,
-        gravity_m_s2=pipeline.gravity_m_s2, sensed_cg_Tt_S=calibration.sensed_cg_Tt_S,
-        deadband=pipeline.deadband is not None)
+        count_size=pipeline.spec.count_size,
+        calibration_So_S=calibration.constants_So_S,
+        force_limits=pipeline.limits,
+        joint_offsets_rad=calibration.joint_offsets_rad,
+        sensor_to_tip_m=pipeline.sensor_to_tip_m,
+        sensed_mass_kg=calibration.sensed_mass_kg,
+        gravity_m_s2=pipeline.gravity_m_s2,
+        sensed_cg_Tt_S=calibration.sensed_cg_Tt_S,
+        deadband=pipeline.deadband is not None,
+    )
     if pipeline.deadband is not None:
         values["deadband_N"], values["deadband_Nm"] = pipeline.deadband
     if six is None:
@@ -318,15 +387,18 @@ def servo_constants(model: Puma560, planar, config: ServoConfig,
     else:
         gains6, robustness = six.gains, six.robustness
         values.update(
-            six_dof_K=gains6.K, six_dof_B=gains6.B, six_dof_M=gains6.M,
+            six_dof_K=gains6.K,
+            six_dof_B=gains6.B,
+            six_dof_M=gains6.M,
             task_frame=TASK_FRAMES.index(gains6.task_frame),
             length_scale_m=robustness.length_scale_m,
             damping_mass_kg=robustness.damping_mass_kg,
-            stop_mass_kg=(math.inf if robustness.stop_mass_kg is None
-                          else robustness.stop_mass_kg),
+            stop_mass_kg=(math.inf if robustness.stop_mass_kg is None else robustness.stop_mass_kg),
             max_orientation_error_rad=math.radians(six.max_orientation_error_deg),
             realisation=REALISATIONS.index(six.realisation),
-            integral_time_s=six.integral_time_s, integral_bound_Nm=friction.breakaway_Nm)
+            integral_time_s=six.integral_time_s,
+            integral_bound_Nm=friction.breakaway_Nm,
+        )
         if gains6.R_WF is not None:
             values["R_WF"] = gains6.R_WF
     return Constants(**values)
@@ -342,7 +414,7 @@ class ChunkCounts:
     allocations: int = 0
 
 
-_RING = 64                       # force reads kept per chunk (the fault report keeps 50)
+_RING = 64  # force reads kept per chunk (the fault report keeps 50)
 
 
 class ServoProcessor:
@@ -372,13 +444,23 @@ class ServoProcessor:
         chunk_counts: what the chunked option did (:class:`ChunkCounts`).
     """
 
-    def __init__(self, hardware: ArmInterface, model: Puma560, pipeline: ForcePipeline,
-                 parallel: ParallelProcessor, config: ServoConfig, history: History,
-                 stop_request: StopRequest | None = None, progress=None,
-                 backend: str | None = None) -> None:
+    def __init__(
+        self,
+        hardware: ArmInterface,
+        model: Puma560,
+        pipeline: ForcePipeline,
+        parallel: ParallelProcessor,
+        config: ServoConfig,
+        history: History,
+        stop_request: StopRequest | None = None,
+        progress=None,
+        backend: str | None = None,
+    ) -> None:
         if hardware.interrupt_period_us != config.clock.interrupt_us:
-            raise ConfigError(f"the hardware interrupts every {hardware.interrupt_period_us} us, "
-                              f"the clock expects {config.clock.interrupt_us} us")
+            raise ConfigError(
+                f"the hardware interrupts every {hardware.interrupt_period_us} us, "
+                f"the clock expects {config.clock.interrupt_us} us"
+            )
         self.hw, self.model, self.pipeline, self.parallel = hardware, model, pipeline, parallel
         self.config, self.history = config, history
         self.stop_request = stop_request if stop_request is not None else StopRequest()
@@ -391,11 +473,12 @@ class ServoProcessor:
         self._loss_reason = ""
         # the last force reads: (servo tick, packet words or None, why it was not used or None)
         self.packets: deque[tuple[int, np.ndarray | None, str | None]] = deque(
-            maxlen=FAULT_REPORT_CYCLES)
+            maxlen=FAULT_REPORT_CYCLES
+        )
         self.phase = "move"
         self.chunked = True
         self.chunk_counts = ChunkCounts()
-        self._chunk_settings = None     # made on the first chunk
+        self._chunk_settings = None  # made on the first chunk
         # the Parallel processor's last coefficients and their 14 numbers
         self._given: tuple[ImpedanceCoefficients, np.ndarray] | None = None
         self.constants = servo_constants(model, self.planar, config, pipeline)
@@ -434,11 +517,11 @@ class ServoProcessor:
     def _refresh_constants(self) -> None:
         """The constants made again when the pipeline's calibration was replaced."""
         if self.pipeline.calibration is not self._calibration:
-            self.constants = servo_constants(self.model, self.planar, self.config,
-                                             self.pipeline)
+            self.constants = servo_constants(self.model, self.planar, self.config, self.pipeline)
             self._calibration = self.pipeline.calibration
-            self._cycle_constants = (self.constants if self._core is None
-                                     else to_core(self.constants, self._core))
+            self._cycle_constants = (
+                self.constants if self._core is None else to_core(self.constants, self._core)
+            )
 
     @property
     def tick(self) -> int:
@@ -498,12 +581,13 @@ class ServoProcessor:
             self._one_cycle(inputs)
             if self.state.readings > before:
                 counts = self.last_counts
-                assert counts is not None          # a reading came this cycle
+                assert counts is not None  # a reading came this cycle
                 samples.append(counts)
         return np.array(samples)
 
-    def run_impedance(self, interpolator: Interpolator, n_cycles: int, q_hold=None,
-                      hold_pose_W=None) -> None:
+    def run_impedance(
+        self, interpolator: Interpolator, n_cycles: int, q_hold=None, hold_pose_W=None
+    ) -> None:
         """The impedance law for ``n_cycles`` servo cycles, with the set points from
         ``interpolator``: on joints 2-3 with PD on 1, 4, 5, 6 under the 2-DOF laws, on all six
         under the six-DOF law. ``q_hold``: the pose the joints outside the law hold (default:
@@ -516,7 +600,7 @@ class ServoProcessor:
         inputs.mode = IMPEDANCE
         if self.config.six_dof is not None:
             inputs.y0_m, inputs.R0_W = self.six_dof_target(q_hold, hold_pose_W)
-            inputs.q_ref_rad = np.zeros(6)           # no PD joints under the six-DOF law
+            inputs.q_ref_rad = np.zeros(6)  # no PD joints under the six-DOF law
         else:
             if hold_pose_W is not None:
                 raise ConfigError("hold_pose_W is for the six-dof law only")
@@ -540,16 +624,19 @@ class ServoProcessor:
         :meth:`run_impedance`'s ``q_hold`` and ``hold_pose_W``, the configured steps added."""
         six = self.config.six_dof
         if six is None:
-            raise ConfigError(f"six_dof_target is for the six-dof law, not the "
-                              f"{self.config.law} law")
+            raise ConfigError(
+                f"six_dof_target is for the six-dof law, not the {self.config.law} law"
+            )
         if hold_pose_W is not None:
             X_start = np.asarray(hold_pose_W, dtype=float)
             if X_start.shape != (4, 4) or not np.all(np.isfinite(X_start)):
-                raise ConfigError(f"hold_pose_W must be a finite 4 x 4 pose, got shape "
-                                  f"{X_start.shape}")
+                raise ConfigError(
+                    f"hold_pose_W must be a finite 4 x 4 pose, got shape {X_start.shape}"
+                )
         else:
-            X_start = self.model.fkine(self.hw.read_encoders() if q_hold is None
-                                       else np.asarray(q_hold, dtype=float))
+            X_start = self.model.fkine(
+                self.hw.read_encoders() if q_hold is None else np.asarray(q_hold, dtype=float)
+            )
         y0 = float(X_start[1, 3]) + six.y_step_m
         return y0, rotation_matrix(six.rotation_step_W_rad) @ X_start[:3, :3]
 
@@ -571,16 +658,22 @@ class ServoProcessor:
         the phase, and the last FAULT_REPORT_CYCLES servo cycles of every pipeline stage
         (the raw sensor packets, the wrench, set point, torques and currents)."""
         rows = slice(-FAULT_REPORT_CYCLES, None)
-        cycles = {name: self.history.array(name, rows).tolist()
-                  for name in self.history.channels}
+        cycles = {name: self.history.array(name, rows).tolist() for name in self.history.channels}
         return {
-            "reason": reason, "phase": self.phase, "time_s": self._clock.time_s(self.tick),
+            "reason": reason,
+            "phase": self.phase,
+            "time_s": self._clock.time_s(self.tick),
             "servo_tick": self.tick,
             "faults": [f.as_dict() for f in getattr(self.hw, "faults", ())],
             "cycles": cycles,
-            "packets": [{"servo_tick": tick,
-                         "words": None if packet is None else np.asarray(packet).tolist(),
-                         "not_used_because": why} for tick, packet, why in self.packets],
+            "packets": [
+                {
+                    "servo_tick": tick,
+                    "words": None if packet is None else np.asarray(packet).tolist(),
+                    "not_used_because": why,
+                }
+                for tick, packet, why in self.packets
+            ],
         }
 
     # -- one cycle --------------------------------------------------------------------------
@@ -596,7 +689,7 @@ class ServoProcessor:
             try:
                 packet = hw.read_force_packet()
                 inputs.packet, inputs.packet_in = _packet_words(packet), PACKET
-            except SensorFault as exc:       # a timeout or a malformed packet
+            except SensorFault as exc:  # a timeout or a malformed packet
                 inputs.packet_in, self._loss_reason = HARDWARE_FAULT, str(exc)
         coefficients = self._simplified and inputs.mode == IMPEDANCE
         if coefficients:
@@ -614,9 +707,21 @@ class ServoProcessor:
         if coefficients and clock.is_parallel_tick(tick):
             self.parallel.post(tick, q[1:3])
         hw.write_currents(out.current_A)
-        self.history.append(clock.time_s(tick), inputs.mode, q, state.qd, out.x_xz, out.x0_xz,
-                            state.F_int, out.tau_Nm, out.current_A, inputs.coefficient_age,
-                            set_point, state.missed, out.error_W)
+        self.history.append(
+            clock.time_s(tick),
+            inputs.mode,
+            q,
+            state.qd,
+            out.x_xz,
+            out.x0_xz,
+            state.F_int,
+            out.tau_Nm,
+            out.current_A,
+            inputs.coefficient_age,
+            set_point,
+            state.missed,
+            out.error_W,
+        )
         for _ in range(self._interrupts):
             hw.wait_for_interrupt()
         state.tick = tick + 1
@@ -633,8 +738,7 @@ class ServoProcessor:
             except SensorFault as exc:
                 self._loss_reason = str(exc)
         elif read == STALE:
-            self._loss_reason = (f"sequence number {out.sequence} after "
-                                 f"{self.state.last_sequence}")
+            self._loss_reason = f"sequence number {out.sequence} after {self.state.last_sequence}"
         if read != FRESH:
             why = self._loss_reason
         self.packets.append((self.tick, packet, why))
@@ -647,8 +751,13 @@ class ServoProcessor:
         config, safety, q = self.config, self.config.safety, np.asarray(inputs.q_rad)
         name = contract.STATUS[out.status]
         if name == "joint range":
-            check_joint_range(q, c.joint_limits_rad.tolist(), np.asarray(state.q_prev),
-                              c.servo_period_s, c.max_joint_rate_rad_s)
+            check_joint_range(
+                q,
+                c.joint_limits_rad.tolist(),
+                np.asarray(state.q_prev),
+                c.servo_period_s,
+                c.max_joint_rate_rad_s,
+            )
         elif name == "singularity":
             check_singularity(self.planar, q[1:3], safety.singularity_margin_deg)
         elif name == "loss rate":
@@ -660,9 +769,13 @@ class ServoProcessor:
             self.pipeline.interface_force_staged(out.counts, q, saturated)
         elif name == "force step":
             last_counts = self.last_counts
-            assert last_counts is not None      # the step is from the last sample's counts
-            check_force_step([int(v) for v in out.counts], last_counts,
-                             c.force_step_counts.tolist(), c.count_size)
+            assert last_counts is not None  # the step is from the last sample's counts
+            check_force_step(
+                [int(v) for v in out.counts],
+                last_counts,
+                c.force_step_counts.tolist(),
+                c.count_size,
+            )
         elif name == "coefficient age":
             check_coefficient_age(inputs.coefficient_age, c.max_coefficient_age)
         elif name == "non-finite torque":
@@ -673,18 +786,30 @@ class ServoProcessor:
             check_saturated_current([int(v) for v in state.saturated], c.max_saturated_cycles)
         elif name in ("orientation error", "manipulability"):
             six = config.six_dof
-            assert six is not None              # the six-DOF law's stops
-            check_six_dof(out, np.radians(six.max_orientation_error_deg),
-                          six.robustness.stop_mass_kg)
+            assert six is not None  # the six-DOF law's stops
+            check_six_dof(
+                out, np.radians(six.max_orientation_error_deg), six.robustness.stop_mass_kg
+            )
         elif name == "frozen encoder":
-            net = (np.asarray(out.tau_Nm) - self.model.dynamics.gravity(q)
-                   - self.model.jacobian(q).T @ np.asarray(state.F_int))
-            check_frozen_encoder(q == np.asarray(state.frozen_q), net, state.frozen_count,
-                                 c.frozen_every, c.servo_period_s, c.frozen_window_s,
-                                 c.frozen_torque_limit_Nm)
-        raise SafetyStop(f"the servo cycle stopped on '{name}' where the Python check of it "
-                         f"does not (law {config.law}, servo tick {self.tick}): the backends "
-                         "disagree")
+            net = (
+                np.asarray(out.tau_Nm)
+                - self.model.dynamics.gravity(q)
+                - self.model.jacobian(q).T @ np.asarray(state.F_int)
+            )
+            check_frozen_encoder(
+                q == np.asarray(state.frozen_q),
+                net,
+                state.frozen_count,
+                c.frozen_every,
+                c.servo_period_s,
+                c.frozen_window_s,
+                c.frozen_torque_limit_Nm,
+            )
+        raise SafetyStop(
+            f"the servo cycle stopped on '{name}' where the Python check of it "
+            f"does not (law {config.law}, servo tick {self.tick}): the backends "
+            "disagree"
+        )
 
     # -- the chunked option -----------------------------------------------------------------
     def _chunkable(self) -> bool:
@@ -698,9 +823,14 @@ class ServoProcessor:
         if self._simplified:
             parallel = self.parallel
             # a loop state is InProcessParallel's (ParallelProcessor.loop_state)
-            if (not isinstance(parallel, InProcessParallel) or parallel.loop_state() is None
-                    or any(getattr(parallel.planar, name) != getattr(self.planar, name)
-                           for name in PLANAR_FIELDS)):
+            if (
+                not isinstance(parallel, InProcessParallel)
+                or parallel.loop_state() is None
+                or any(
+                    getattr(parallel.planar, name) != getattr(self.planar, name)
+                    for name in PLANAR_FIELDS
+                )
+            ):
                 return False
         return True
 
@@ -722,23 +852,39 @@ class ServoProcessor:
             p.force_term = FORCE_TERMS_6.index(parallel.force_term)
             p.singularity_margin_rad = parallel.planar.singularity_margin_rad
         columns = ch.columns
-        for name, column in (("t", "t"), ("phase", "phase"), ("q", "q"), ("qd", "qd"),
-                             ("x_2dof", "x_2dof"), ("x0", "x0"), ("F_int", "F_int"),
-                             ("tau", "tau"), ("current", "current"),
-                             ("coefficient_age", "age"), ("set_point", "set_point"),
-                             ("sensor_missed", "missed"), ("pose_error_W", "pose_error")):
+        for name, column in (
+            ("t", "t"),
+            ("phase", "phase"),
+            ("q", "q"),
+            ("qd", "qd"),
+            ("x_2dof", "x_2dof"),
+            ("x0", "x0"),
+            ("F_int", "F_int"),
+            ("tau", "tau"),
+            ("current", "current"),
+            ("coefficient_age", "age"),
+            ("set_point", "set_point"),
+            ("sensor_missed", "missed"),
+            ("pose_error_W", "pose_error"),
+        ):
             setattr(columns, column, history.column(name))
         columns.width = history.width
         # the tool tip, derived from q, filled in C++ as the history's flush would fill it
-        derives = history.derived_channels() == ["tip"] and \
-            history.derive_function("tip") == self.model.tool_tip_positions
+        derives = (
+            history.derived_channels() == ["tip"]
+            and history.derive_function("tip") == self.model.tool_tip_positions
+        )
         if derives:
             columns.tip = history.column("tip")
             p = self.model.parameters
             ch.dh.a_m, ch.dh.d_m, ch.dh.alpha_rad = p.a_m, p.d_m, p.alpha_rad
             ch.dh.tool_length_m = self.model.tool_length_m
-        self._chunk_settings = (ch, derives, np.zeros(_RING, dtype=np.int64),
-                                np.zeros((_RING, 11), dtype=np.uint16))
+        self._chunk_settings = (
+            ch,
+            derives,
+            np.zeros(_RING, dtype=np.int64),
+            np.zeros((_RING, 11), dtype=np.uint16),
+        )
         return self._chunk_settings
 
     def _run_chunks(self, inputs, interpolator: Interpolator, n_cycles: int) -> int:
@@ -748,9 +894,10 @@ class ServoProcessor:
         core, history, counts = self._core, self.history, self.chunk_counts
         ch, derives, ring_ticks, ring_words = self._chunk_of(core)
         arm = self.hw.compiled_arm()
-        assert arm is not None                  # _chunkable saw it
-        parallel = (to_core(self.parallel.loop_state(), core) if self._simplified
-                    else core.ParallelState())
+        assert arm is not None  # _chunkable saw it
+        parallel = (
+            to_core(self.parallel.loop_state(), core) if self._simplified else core.ParallelState()
+        )
         state, every = self.state, self._progress_every
         done, end, interrupt_end = 0, "done", 0
         try:
@@ -759,15 +906,29 @@ class ServoProcessor:
                 k = min(n_cycles - done, len(rows) - fill, every - state.tick % every)
                 x0, v0, set_point = interpolator.block(k)
                 cycles, written, code, interrupt_end, reads, allocations = core.run_chunk(
-                    self.cycle, self._cycle_constants, state, inputs, parallel, ch,
-                    arm.device, k, rows, fill, x0, v0, set_point, ring_ticks, ring_words)
+                    self.cycle,
+                    self._cycle_constants,
+                    state,
+                    inputs,
+                    parallel,
+                    ch,
+                    arm.device,
+                    k,
+                    rows,
+                    fill,
+                    x0,
+                    v0,
+                    set_point,
+                    ring_ticks,
+                    ring_words,
+                )
                 interpolator.advance(cycles)
                 counts.allocations += allocations
                 counts.cycles += cycles
                 done += cycles
                 self._note_chunk_reads(reads, ring_ticks, ring_words)
                 history.wrote(written, derives)
-                end = core.CHUNK_ENDS[code]      # cpp/coordinator/cycle.hpp's ChunkEnd
+                end = core.CHUNK_ENDS[code]  # cpp/coordinator/cycle.hpp's ChunkEnd
                 if end == "interrupted":
                     break
                 if end == "yield":
@@ -779,10 +940,12 @@ class ServoProcessor:
         finally:
             if self._simplified:
                 self.parallel.load_loop_state(from_core(parallel, ParallelState))
-        if end == "interrupted":          # the arm raises it, in its words
+        if end == "interrupted":  # the arm raises it, in its words
             arm.raise_end(interrupt_end)
-            raise SafetyStop(f"the compiled loop stopped inside an interrupt ({interrupt_end}) "
-                             "where the arm does not: the backends disagree")
+            raise SafetyStop(
+                f"the compiled loop stopped inside an interrupt ({interrupt_end}) "
+                "where the arm does not: the backends disagree"
+            )
         return done
 
     def _note_chunk_reads(self, reads: int, ring_ticks, ring_words) -> None:

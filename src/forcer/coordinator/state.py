@@ -28,9 +28,25 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-__all__ = ["Constants", "FORCE_TERMS", "FRICTION_MODES", "Inputs", "LAWS", "MAX_LOSS_WINDOW",
-           "MODES", "Outputs", "PACKET_IN", "ParallelState", "READS", "REALISATIONS", "STATUS",
-           "State", "TASK_FRAMES", "from_core", "to_core"]
+__all__ = [
+    "Constants",
+    "FORCE_TERMS",
+    "FRICTION_MODES",
+    "Inputs",
+    "LAWS",
+    "MAX_LOSS_WINDOW",
+    "MODES",
+    "Outputs",
+    "PACKET_IN",
+    "ParallelState",
+    "READS",
+    "REALISATIONS",
+    "STATUS",
+    "State",
+    "TASK_FRAMES",
+    "from_core",
+    "to_core",
+]
 
 LAWS = ("simplified", "full", "six-dof")
 FORCE_TERMS = ("hogan", "thesis", "positive", "passive", "stiffness")
@@ -40,9 +56,22 @@ REALISATIONS = ("torque", "admittance")
 MODES = ("move", "impedance")
 PACKET_IN = ("not a force tick", "packet", "hardware fault")
 READS = ("no read", "fresh", "fault", "decode fault", "stale")
-STATUS = ("ok", "joint range", "singularity", "loss rate", "missed packets", "MAXFOR",
-          "force step", "coefficient age", "non-finite torque", "non-finite current",
-          "saturated current", "orientation error", "manipulability", "frozen encoder")
+STATUS = (
+    "ok",
+    "joint range",
+    "singularity",
+    "loss rate",
+    "missed packets",
+    "MAXFOR",
+    "force step",
+    "coefficient age",
+    "non-finite torque",
+    "non-finite current",
+    "saturated current",
+    "orientation error",
+    "manipulability",
+    "frozen encoder",
+)
 MAX_LOSS_WINDOW = 256
 
 
@@ -133,7 +162,7 @@ class Constants:
     deadband_Nm: float = 0.0
 
     def __post_init__(self) -> None:
-        for f in fields(self):            # frozen: no array is changed in place either
+        for f in fields(self):  # frozen: no array is changed in place either
             value = getattr(self, f.name)
             if isinstance(value, np.ndarray):
                 value = np.array(value, dtype=float)
@@ -145,21 +174,21 @@ class Constants:
 class State:
     """What the servo cycle changes (see cpp/coordinator/state.hpp for each field)."""
 
-    tick: int = 0                         # the servo tick (the driver advances it)
-    q_prev: np.ndarray = _zeros(6)        # the last encoder reading
-    qd: np.ndarray = _zeros(6)            # the filtered joint velocities
-    F_int: np.ndarray = _zeros(6)         # the interface wrench, held between samples
-    missed: int = 0                       # force reads in a row without a new sample
-    readings: int = 0                     # new samples so far
-    readings_tried: int = 0               # force reads so far
+    tick: int = 0  # the servo tick (the driver advances it)
+    q_prev: np.ndarray = _zeros(6)  # the last encoder reading
+    qd: np.ndarray = _zeros(6)  # the filtered joint velocities
+    F_int: np.ndarray = _zeros(6)  # the interface wrench, held between samples
+    missed: int = 0  # force reads in a row without a new sample
+    readings: int = 0  # new samples so far
+    readings_tried: int = 0  # force reads so far
     has_last_counts: bool = False
-    last_counts: np.ndarray = _zeros(6)   # the newest sample's counts
-    last_sequence: int = -1               # its sequence number (-1: none yet)
-    lost: np.ndarray = _zeros(MAX_LOSS_WINDOW, dtype=np.uint8)   # the last reads, a ring
+    last_counts: np.ndarray = _zeros(6)  # the newest sample's counts
+    last_sequence: int = -1  # its sequence number (-1: none yet)
+    lost: np.ndarray = _zeros(MAX_LOSS_WINDOW, dtype=np.uint8)  # the last reads, a ring
     lost_count: int = 0
-    saturated: np.ndarray = _zeros(6, dtype=np.int32)   # cycles in a row at the current limit
-    frozen_q: np.ndarray = _zeros(6)      # the readings at the last frozen-encoder check
-    frozen_count: np.ndarray = _zeros(6, dtype=np.int32)   # checks in a row with no motion
+    saturated: np.ndarray = _zeros(6, dtype=np.int32)  # cycles in a row at the current limit
+    frozen_q: np.ndarray = _zeros(6)  # the readings at the last frozen-encoder check
+    frozen_count: np.ndarray = _zeros(6, dtype=np.int32)  # checks in a row with no motion
     # the admittance (AdmittanceLaw): live, or to start at the arm's pose; the commanded
     # tool pose and twist (world), joints and their rates, each joint's bounded integral
     admittance_live: bool = False
@@ -181,16 +210,16 @@ class State:
 class Inputs:
     """What one cycle reads (see cpp/coordinator/state.hpp)."""
 
-    mode: int = 1                         # 0 move (joint PD to q_ref), 1 impedance
-    q_rad: np.ndarray = _zeros(6)         # the encoder reading
-    packet_in: int = 0                    # this tick's force read (PACKET_IN)
+    mode: int = 1  # 0 move (joint PD to q_ref), 1 impedance
+    q_rad: np.ndarray = _zeros(6)  # the encoder reading
+    packet_in: int = 0  # this tick's force read (PACKET_IN)
     packet: np.ndarray = _zeros(11, dtype=np.uint16)
-    coefficients: np.ndarray = _zeros(14)   # the Parallel processor's 14 (simplified law)
+    coefficients: np.ndarray = _zeros(14)  # the Parallel processor's 14 (simplified law)
     coefficient_age: int = 0
-    x0_xz: np.ndarray = _zeros(2)         # the set point (x, z) and its velocity
+    x0_xz: np.ndarray = _zeros(2)  # the set point (x, z) and its velocity
     v0_xz: np.ndarray = _zeros(2)
-    q_ref_rad: np.ndarray = _zeros(6)     # move: the pose; impedance: the PD joints' pose
-    y0_m: float = 0.0                     # the six-DOF law's held y and orientation
+    q_ref_rad: np.ndarray = _zeros(6)  # move: the pose; impedance: the PD joints' pose
+    y0_m: float = 0.0  # the six-DOF law's held y and orientation
     R0_W: np.ndarray = _eye()
 
 
@@ -199,18 +228,18 @@ class Outputs:
     """What one cycle gives (see cpp/coordinator/state.hpp)."""
 
     status: int = 0
-    tau_Nm: np.ndarray = _zeros(6)        # the torques and currents to send
+    tau_Nm: np.ndarray = _zeros(6)  # the torques and currents to send
     current_A: np.ndarray = _zeros(6)
-    x_xz: np.ndarray = _zeros(2)          # the tool (x, z), links 2-3 kinematics
-    x0_xz: np.ndarray = _zeros(2)         # the set point logged
-    read: int = 0                         # how the force read went (READS)
-    sequence: int = -1                    # a decoded packet's sequence number
-    counts: np.ndarray = _zeros(6)        # and its counts
+    x_xz: np.ndarray = _zeros(2)  # the tool (x, z), links 2-3 kinematics
+    x0_xz: np.ndarray = _zeros(2)  # the set point logged
+    read: int = 0  # how the force read went (READS)
+    sequence: int = -1  # a decoded packet's sequence number
+    counts: np.ndarray = _zeros(6)  # and its counts
     saturation_bits: int = 0
-    error_W: np.ndarray = _zeros(6)       # six-DOF: the pose error, world axes
-    effective_mass_kg: float = 0.0        # six-DOF: 1 / mu_min
-    damping: float = 0.0                  # six-DOF: the DLS lambda
-    gravity_Nm: np.ndarray = _zeros(6)    # S(q)
+    error_W: np.ndarray = _zeros(6)  # six-DOF: the pose error, world axes
+    effective_mass_kg: float = 0.0  # six-DOF: 1 / mu_min
+    damping: float = 0.0  # six-DOF: the DLS lambda
+    gravity_Nm: np.ndarray = _zeros(6)  # S(q)
 
 
 @dataclass

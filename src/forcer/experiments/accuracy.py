@@ -22,15 +22,22 @@ def _accuracy_table(result) -> Table:
     from forcer.sensing.accuracy import TABLE_5_2_POSES_DEG, TABLE_5_2_THESIS
     from forcer.sensing.jr3 import AXES
 
-    table = Table(f"F_int error after {result.calibration} calibration: Forcer / thesis "
-                  "(N, N m)", ["case", "pose (deg)", "run", *AXES])
+    table = Table(
+        f"F_int error after {result.calibration} calibration: Forcer / thesis (N, N m)",
+        ["case", "pose (deg)", "run", *AXES],
+    )
     for case, pose in enumerate(TABLE_5_2_POSES_DEG):
         for run in range(result.errors.shape[1]):
             thesis = TABLE_5_2_THESIS[case, run] if run < 2 else np.full(6, np.nan)
-            table.add(case + 1, str(tuple(int(v) for v in pose)), run + 1,
-                      *(f"{f:+.3f} / {t:+.3f}" for f, t in zip(result.errors[case, run], thesis)))
-    table.notes.append("noise level (4 sd): " + ", ".join(
-        f"{a} {v:.3f}" for a, v in zip(AXES, result.noise_level)))
+            table.add(
+                case + 1,
+                str(tuple(int(v) for v in pose)),
+                run + 1,
+                *(f"{f:+.3f} / {t:+.3f}" for f, t in zip(result.errors[case, run], thesis)),
+            )
+    table.notes.append(
+        "noise level (4 sd): " + ", ".join(f"{a} {v:.3f}" for a, v in zip(AXES, result.noise_level))
+    )
     return table
 
 
@@ -47,13 +54,18 @@ def force_accuracy(out: Path, overrides, progress=None) -> dict:
     study = defect_study()
     step(3, 3)
     cases = [f"case {c + 1}" for c in range(4)]
-    study_table = Table("Largest |F| (N) / |M| (N m) error per Table 5.2 case, ready-pose "
-                        "calibration, by error source", ["error source", *cases])
+    study_table = Table(
+        "Largest |F| (N) / |M| (N m) error per Table 5.2 case, ready-pose "
+        "calibration, by error source",
+        ["error source", *cases],
+    )
     for label, rows in study.rows.items():
         study_table.add(label, *(f"{f:.2f} / {m:.2f}" for f, m in rows))
     multi_table = _accuracy_table(multi)
-    multi_table.notes.append("encoder corrections found (deg, joints 4-6), per run: " + "; ".join(
-        np.array2string(o, precision=3) for o in multi.estimated_offsets_deg))
+    multi_table.notes.append(
+        "encoder corrections found (deg, joints 4-6), per run: "
+        + "; ".join(np.array2string(o, precision=3) for o in multi.estimated_offsets_deg)
+    )
     summary = {
         "name": "force-accuracy",
         "ready_pose_max_force_error_N": ready.max_abs()[0],
@@ -69,14 +81,19 @@ def force_accuracy(out: Path, overrides, progress=None) -> dict:
 
 def force_accuracy_verdict(run, others) -> Verdict:
     s = run.summary
-    return Verdict(PARTLY, f"encoder offsets alone give at most "
-                           f"{s['ready_pose_max_force_error_N']:.2f} N, not the thesis's 4-6 N, "
-                           "which a wrist-angle-dependent load reproduces; multi-pose "
-                           "calibration brings every case to "
-                           f"{s['multi_pose_max_force_error_N']:.3f} N")
+    return Verdict(
+        PARTLY,
+        f"encoder offsets alone give at most "
+        f"{s['ready_pose_max_force_error_N']:.2f} N, not the thesis's 4-6 N, "
+        "which a wrist-angle-dependent load reproduces; multi-pose "
+        "calibration brings every case to "
+        f"{s['multi_pose_max_force_error_N']:.3f} N",
+    )
 
 
 def force_accuracy_headline(run, others) -> str:
     s = run.summary
-    return (f"{s['ready_pose_max_force_error_N']:.2f} N from encoder offsets; "
-            f"{s['multi_pose_max_force_error_N']:.3f} N after multi-pose calibration")
+    return (
+        f"{s['ready_pose_max_force_error_N']:.2f} N from encoder offsets; "
+        f"{s['multi_pose_max_force_error_N']:.3f} N after multi-pose calibration"
+    )

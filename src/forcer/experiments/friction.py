@@ -40,10 +40,19 @@ from forcer.model.friction_fit import (
 from forcer.model.parameters import Puma560Parameters, parameters_toml
 from forcer.model.puma560 import Puma560
 
-__all__ = ["FrictionIdSettings", "IdentifiedFriction", "friction_compensation",
-           "friction_compensation_headline", "friction_compensation_verdict", "friction_id",
-           "friction_id_headline", "friction_id_verdict", "identification_folder", "identify",
-           "identified_parameters"]
+__all__ = [
+    "FrictionIdSettings",
+    "IdentifiedFriction",
+    "friction_compensation",
+    "friction_compensation_headline",
+    "friction_compensation_verdict",
+    "friction_id",
+    "friction_id_headline",
+    "friction_id_verdict",
+    "identification_folder",
+    "identify",
+    "identified_parameters",
+]
 
 _READY_DEG = (0.0, -90.0, 90.0, 0.0, 0.0, 0.0)
 
@@ -83,25 +92,30 @@ class FrictionIdSettings:
 
     def __post_init__(self) -> None:
         if not self.speeds_rad_s or min(self.speeds_rad_s) <= 0 or max(self.speeds_rad_s) > 2:
-            raise ConfigError(f"friction-id speeds_rad_s {self.speeds_rad_s}: allowed values "
-                              "in (0, 2] rad/s, at least one")
+            raise ConfigError(
+                f"friction-id speeds_rad_s {self.speeds_rad_s}: allowed values "
+                "in (0, 2] rad/s, at least one"
+            )
         if len(self.sweep_deg) != 6 or any(b - a < 90 for a, b in self.sweep_deg):
-            raise ConfigError(f"friction-id sweep_deg {self.sweep_deg}: six (start, end) "
-                              "pairs, each at least 90 deg wide (the width separates the "
-                              "Coulomb asymmetry from gravity)")
+            raise ConfigError(
+                f"friction-id sweep_deg {self.sweep_deg}: six (start, end) "
+                "pairs, each at least 90 deg wide (the width separates the "
+                "Coulomb asymmetry from gravity)"
+            )
         if not 2 <= self.ramps_per_direction <= 10:
-            raise ConfigError(f"friction-id ramps_per_direction {self.ramps_per_direction}: "
-                              "allowed 2..10")
+            raise ConfigError(
+                f"friction-id ramps_per_direction {self.ramps_per_direction}: allowed 2..10"
+            )
 
 
 @dataclass
 class IdentifiedFriction:
     """What the identification found (joint side, arrays of 6 where per joint)."""
 
-    sweeps: list            # SweepFit per joint
-    breakaway: list         # BreakawayFit per joint
-    points: list            # per joint: (q, qd, tau) arrays of the sweep stretches
-    ramps: list             # per joint: list of (q_rad, breakaway_Nm)
+    sweeps: list  # SweepFit per joint
+    breakaway: list  # BreakawayFit per joint
+    points: list  # per joint: (q, qd, tau) arrays of the sweep stretches
+    ramps: list  # per joint: list of (q_rad, breakaway_Nm)
     gravity_poses: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
     gravity_joint: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     gravity_Nm: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -138,8 +152,11 @@ class _Driver:
         tau = self.kp * (q_ref - q) + self.kv * (qd_ref - self.qd)
         for j, torque in (torque_override or {}).items():
             tau[j] = torque
-        current = np.clip(self.motors.torque_to_current(tau), -self.motors.current_limit_A,
-                          self.motors.current_limit_A)
+        current = np.clip(
+            self.motors.torque_to_current(tau),
+            -self.motors.current_limit_A,
+            self.motors.current_limit_A,
+        )
         self.arm.write_currents(current)
         self.arm.wait_for_interrupt()
         self.cycles += 1
@@ -234,8 +251,10 @@ def _breakaway_ramps(drv: _Driver, j: int, fit: SweepFit, settings: FrictionIdSe
                 q, _ = drv.cycle(hold, np.zeros(6), {j: torque})
                 log.append(torque)
                 moved = drv.q_history(window)
-                if i >= window and abs(moved[j]) / (window * drv.dt) > \
-                        settings.breakaway_velocity_rad_s:
+                if (
+                    i >= window
+                    and abs(moved[j]) / (window * drv.dt) > settings.breakaway_velocity_rad_s
+                ):
                     break
             else:
                 found.append((q_start, math.nan))
@@ -263,19 +282,28 @@ def _gravity_sweep(drv: _Driver, sweeps, settings: FrictionIdSettings):
                 for a, b in ((start[j], pose[j] + amplitude), (pose[j] + amplitude, start[j])):
                     rows, duration = drv.ramp(j, a, b, speed)
                     stretches = _stretches(rows, duration, 4, speed)
-                    means.append(np.mean([tau - float(sweeps[j].friction_Nm(qd))
-                                          for _, qd, tau in stretches]))
+                    means.append(
+                        np.mean(
+                            [tau - float(sweeps[j].friction_Nm(qd)) for _, qd, tau in stretches]
+                        )
+                    )
                     angles.append(np.mean([q for q, _, _ in stretches]))
                 measured[j] = np.mean(angles)
                 poses.append(measured)
                 joints.append(j)
-                torques.append(0.5 * (means[0] + means[1]))   # each direction weighs the same
+                torques.append(0.5 * (means[0] + means[1]))  # each direction weighs the same
     return np.array(poses), np.array(joints), np.array(torques)
 
 
-def identify(arm, model: Puma560, settings: FrictionIdSettings | None = None,
-             gravity: bool = True, joints=range(6), progress=None,
-             stop_request=None) -> IdentifiedFriction:
+def identify(
+    arm,
+    model: Puma560,
+    settings: FrictionIdSettings | None = None,
+    gravity: bool = True,
+    joints=range(6),
+    progress=None,
+    stop_request=None,
+) -> IdentifiedFriction:
     """Run the identification on ``arm`` (any ArmInterface) with ``model`` (the controller's:
     its motor constants turn currents into torques, its gravity is the fit's prior).
     ``progress(done, total)`` counts the steps (one per joint, one for the gravity sweep);
@@ -299,15 +327,17 @@ def identify(arm, model: Puma560, settings: FrictionIdSettings | None = None,
     result = IdentifiedFriction(sweeps, breakaway, points, ramps)
     if gravity:
         result.gravity_poses, result.gravity_joint, result.gravity_Nm = _gravity_sweep(
-            drv, sweeps, settings)
+            drv, sweeps, settings
+        )
         if progress is not None:
             progress(total, total)
     result.simulated_s = drv.cycles * drv.dt
     return result
 
 
-def identified_parameters(prior: Puma560, found: IdentifiedFriction, name: str = "identified",
-                          fit_gravity: bool = True) -> tuple[Puma560Parameters, dict]:
+def identified_parameters(
+    prior: Puma560, found: IdentifiedFriction, name: str = "identified", fit_gravity: bool = True
+) -> tuple[Puma560Parameters, dict]:
     """The prior's parameter set with the identified friction on every identified joint and,
     if a gravity sweep ran and ``fit_gravity``, the links' centres of mass refitted (masses and
     inertias kept). Each measured joint's ``gravity_error_Nm`` is the largest gap between the
@@ -322,31 +352,49 @@ def identified_parameters(prior: Puma560, found: IdentifiedFriction, name: str =
         drives[j] = dataclasses.replace(
             drives[j],
             viscous_Nm_s_per_rad=max(sweep.viscous_Nm_s_per_rad, 0.0) / G**2,
-            coulomb_Nm=np.array([max(sweep.coulomb_positive_Nm, 0.0),
-                                 min(sweep.coulomb_negative_Nm, 0.0)]) / G,
-            static_Nm=np.array([max(brk.static_positive_Nm, sweep.coulomb_positive_Nm),
-                                min(brk.static_negative_Nm, sweep.coulomb_negative_Nm)]) / G)
+            coulomb_Nm=np.array(
+                [max(sweep.coulomb_positive_Nm, 0.0), min(sweep.coulomb_negative_Nm, 0.0)]
+            )
+            / G,
+            static_Nm=np.array(
+                [
+                    max(brk.static_positive_Nm, sweep.coulomb_positive_Nm),
+                    min(brk.static_negative_Nm, sweep.coulomb_negative_Nm),
+                ]
+            )
+            / G,
+        )
     links = list(p.links)
     residuals = {}
     if len(found.gravity_Nm) and fit_gravity:
-        bodies = (2, 3)     # joints 2-3 are measured: links 2 and 3 take the correction
-        moments, before, after = fit_first_moments(prior.dynamics.model, found.gravity_poses,
-                                                   found.gravity_joint, found.gravity_Nm,
-                                                   bodies)
+        bodies = (2, 3)  # joints 2-3 are measured: links 2 and 3 take the correction
+        moments, before, after = fit_first_moments(
+            prior.dynamics.model, found.gravity_poses, found.gravity_joint, found.gravity_Nm, bodies
+        )
         residuals = {"gravity_rms_before_Nm": before, "gravity_rms_after_Nm": after}
         for body, mc in zip(bodies, moments):
             links[body - 1] = _link_with_first_moment(prior, body, mc)
-    params = dataclasses.replace(p, name=name, drives=tuple(drives), links=tuple(links),
-                                 description=f"{p.name} with friction identified on the "
-                                             "simulated arm (forcer run friction-id)",
-                                 source="<identified>")
+    params = dataclasses.replace(
+        p,
+        name=name,
+        drives=tuple(drives),
+        links=tuple(links),
+        description=f"{p.name} with friction identified on the "
+        "simulated arm (forcer run friction-id)",
+        source="<identified>",
+    )
     if len(found.gravity_Nm):
         model = Puma560(params, prior.payload)
-        gap = np.abs([tau - model.gravity(q)[j] for q, j, tau in
-                      zip(found.gravity_poses, found.gravity_joint, found.gravity_Nm)])
+        gap = np.abs(
+            [
+                tau - model.gravity(q)[j]
+                for q, j, tau in zip(found.gravity_poses, found.gravity_joint, found.gravity_Nm)
+            ]
+        )
         for j in np.unique(found.gravity_joint):
-            drives[j] = dataclasses.replace(drives[j], gravity_error_Nm=float(
-                gap[found.gravity_joint == j].max()))
+            drives[j] = dataclasses.replace(
+                drives[j], gravity_error_Nm=float(gap[found.gravity_joint == j].max())
+            )
         params = dataclasses.replace(params, drives=tuple(drives))
     return params, residuals
 
@@ -360,7 +408,7 @@ def _link_with_first_moment(prior: Puma560, body: int, mc_joint: np.ndarray):
     p = prior.parameters
     i = body - 1
     link = p.links[i]
-    X = dh_fixed_part(p.d_m[i], p.a_m[i], p.alpha_rad[i])       # joint frame <- link frame
+    X = dh_fixed_part(p.d_m[i], p.a_m[i], p.alpha_rad[i])  # joint frame <- link frame
     model_mc = prior.dynamics.model.inertias[body].mass * prior.dynamics.model.inertias[body].lever
     link_mc_joint = link.mass_kg * (X[:3, :3] @ link.com_m + X[:3, 3])
     new_link_mc_joint = link_mc_joint + (np.asarray(mc_joint) - model_mc)
@@ -388,14 +436,17 @@ def _compare(found: IdentifiedFriction, configured) -> list:
     for j in range(6):
         s, b = found.sweeps[j], found.breakaway[j]
         se = s.standard_errors
-        values = ((s.coulomb_positive_Nm, se["coulomb_positive_Nm"],
-                   configured.coulomb_positive_Nm[j]),
-                  (s.coulomb_negative_Nm, se["coulomb_negative_Nm"],
-                   configured.coulomb_negative_Nm[j]),
-                  (s.viscous_Nm_s_per_rad, se["viscous_Nm_s_per_rad"],
-                   configured.viscous_Nm_s_per_rad[j]),
-                  (b.static_positive_Nm, b.static_positive_sd_Nm, configured.static_positive_Nm[j]),
-                  (b.static_negative_Nm, b.static_negative_sd_Nm, configured.static_negative_Nm[j]))
+        values = (
+            (s.coulomb_positive_Nm, se["coulomb_positive_Nm"], configured.coulomb_positive_Nm[j]),
+            (s.coulomb_negative_Nm, se["coulomb_negative_Nm"], configured.coulomb_negative_Nm[j]),
+            (
+                s.viscous_Nm_s_per_rad,
+                se["viscous_Nm_s_per_rad"],
+                configured.viscous_Nm_s_per_rad[j],
+            ),
+            (b.static_positive_Nm, b.static_positive_sd_Nm, configured.static_positive_Nm[j]),
+            (b.static_negative_Nm, b.static_negative_sd_Nm, configured.static_negative_Nm[j]),
+        )
         for name, (value, spread, truth) in zip(_NAMES, values):
             rows.append((j + 1, name, value, spread, truth, value / truth - 1.0))
     return rows
@@ -412,19 +463,31 @@ def run_identification(out: Path, progress=None, stop_request=None):
 
     start = time.perf_counter()
     prior = Puma560.from_preset(CONTROLLER_SET)
-    arm = SimulatedArm.build(plant_set=PLANT_SET, payload="thesis", friction="stiction",
-                             q0=np.deg2rad(_READY_DEG), with_sensor=False)   # encoders only
+    arm = SimulatedArm.build(
+        plant_set=PLANT_SET,
+        payload="thesis",
+        friction="stiction",
+        q0=np.deg2rad(_READY_DEG),
+        with_sensor=False,
+    )  # encoders only
     found = identify(arm, prior, progress=progress, stop_request=stop_request)
     out.mkdir(parents=True, exist_ok=True)
     params, residuals = identified_parameters(prior, found)
-    write_parameters(params, out / "identified.toml",
-                     "Written by forcer run friction-id: the thesis set with the friction and the\n"
-                     "links 2-3 centres of mass identified on the corke-1994 stiction plant.")
-    friction_only, _ = identified_parameters(prior, found, name="identified-friction",
-                                             fit_gravity=False)
-    write_parameters(friction_only, out / "identified-friction.toml",
-                     "Written by forcer run friction-id: the thesis set with the friction\n"
-                     "identified on the corke-1994 stiction plant (gravity: the thesis's).")
+    write_parameters(
+        params,
+        out / "identified.toml",
+        "Written by forcer run friction-id: the thesis set with the friction and the\n"
+        "links 2-3 centres of mass identified on the corke-1994 stiction plant.",
+    )
+    friction_only, _ = identified_parameters(
+        prior, found, name="identified-friction", fit_gravity=False
+    )
+    write_parameters(
+        friction_only,
+        out / "identified-friction.toml",
+        "Written by forcer run friction-id: the thesis set with the friction\n"
+        "identified on the corke-1994 stiction plant (gravity: the thesis's).",
+    )
     return found, residuals, time.perf_counter() - start
 
 
@@ -439,42 +502,71 @@ def friction_id(out: Path, overrides, progress=None) -> dict:
     from forcer.organizer.runner import handle_signals, write_experiment
     from forcer.organizer.tables import Table
 
-    stop_request = StopRequest()                 # Ctrl-C / SIGTERM: stop at the next cycle
+    stop_request = StopRequest()  # Ctrl-C / SIGTERM: stop at the next cycle
     try:
         with handle_signals(stop_request):
             found, residuals, wall = run_identification(out, progress, stop_request)
     except Interrupted as exc:
-        return write_experiment(out, {"name": "friction-id"}, [],
-                                stop=Stop("interrupted", str(exc), exc.signal))
+        return write_experiment(
+            out, {"name": "friction-id"}, [], stop=Stop("interrupted", str(exc), exc.signal)
+        )
     configured = FrictionModel.from_parameters(load_parameters(preset_path(PLANT_SET)))
     rows = _compare(found, configured)
-    table = Table("Identified friction (joint side; +- the fit's standard error, breakaway: "
-                  "sd over 3 ramps) against the plant's parameter set (corke-1994)",
-                  ["joint", "quantity", "identified", "+-", "configured", "difference"])
+    table = Table(
+        "Identified friction (joint side; +- the fit's standard error, breakaway: "
+        "sd over 3 ramps) against the plant's parameter set (corke-1994)",
+        ["joint", "quantity", "identified", "+-", "configured", "difference"],
+    )
     for j, name, value, spread, truth, rel in rows:
-        table.add(j, name, round(value, 4), round(spread, 4), round(truth, 4),
-                  f"{100 * rel:+.1f} %")
-    table.notes.append("units: N m (Tc, Ts), N m s/rad (B). Stribeck velocity: not identified. "
-                       "The plant has a Stribeck curve (MuJoCo's LuGre element, vs = 0.01 rad/s "
-                       "at every joint), but the slowest sweep, 0.05 rad/s, is 5 vs, where the "
-                       "curve is down to exp(-25) of its height; the identified sets keep the "
-                       "prior's 0.01 rad/s")
-    gravity = Table("Gravity fit (quasi-static pose sweep, joints 2-3)",
-                    ["poses x joints", "RMS before (thesis model)", "RMS after",
-                     "largest gap j2 / j3, thesis model", "largest gap j2 / j3, fitted"])
-    gaps = [Puma560.from_file(out / name).gravity_error_Nm[1:3]
-            for name in ("identified-friction.toml", "identified.toml")]
-    gravity.add(len(found.gravity_Nm), round(residuals["gravity_rms_before_Nm"], 3),
-                round(residuals["gravity_rms_after_Nm"], 3),
-                *(f"{a:.2f} / {b:.2f}" for a, b in gaps))
-    gravity.notes.append("units: N m. The largest gap is each file's gravity_error_Nm: the "
-                         "stiction compensation pushes a joint at rest only on a demand beyond it")
+        table.add(
+            j, name, round(value, 4), round(spread, 4), round(truth, 4), f"{100 * rel:+.1f} %"
+        )
+    table.notes.append(
+        "units: N m (Tc, Ts), N m s/rad (B). Stribeck velocity: not identified. "
+        "The plant has a Stribeck curve (MuJoCo's LuGre element, vs = 0.01 rad/s "
+        "at every joint), but the slowest sweep, 0.05 rad/s, is 5 vs, where the "
+        "curve is down to exp(-25) of its height; the identified sets keep the "
+        "prior's 0.01 rad/s"
+    )
+    gravity = Table(
+        "Gravity fit (quasi-static pose sweep, joints 2-3)",
+        [
+            "poses x joints",
+            "RMS before (thesis model)",
+            "RMS after",
+            "largest gap j2 / j3, thesis model",
+            "largest gap j2 / j3, fitted",
+        ],
+    )
+    gaps = [
+        Puma560.from_file(out / name).gravity_error_Nm[1:3]
+        for name in ("identified-friction.toml", "identified.toml")
+    ]
+    gravity.add(
+        len(found.gravity_Nm),
+        round(residuals["gravity_rms_before_Nm"], 3),
+        round(residuals["gravity_rms_after_Nm"], 3),
+        *(f"{a:.2f} / {b:.2f}" for a, b in gaps),
+    )
+    gravity.notes.append(
+        "units: N m. The largest gap is each file's gravity_error_Nm: the "
+        "stiction compensation pushes a joint at rest only on a demand beyond it"
+    )
     worst = max(abs(r[5]) for r in rows)
-    summary = {"name": "friction-id", "simulated_s": found.simulated_s, "wall_s": wall,
-               "largest_relative_difference": worst,
-               "identified": [dict(zip(("joint", "quantity", "identified", "uncertainty",
-                                        "configured", "relative"), r)) for r in rows],
-               **residuals, "parameter_file": str(out / "identified.toml")}
+    summary = {
+        "name": "friction-id",
+        "simulated_s": found.simulated_s,
+        "wall_s": wall,
+        "largest_relative_difference": worst,
+        "identified": [
+            dict(
+                zip(("joint", "quantity", "identified", "uncertainty", "configured", "relative"), r)
+            )
+            for r in rows
+        ],
+        **residuals,
+        "parameter_file": str(out / "identified.toml"),
+    }
     torque_velocity_figure(found, out / "friction_id.png")
     return write_experiment(out, summary, [table, gravity])
 
@@ -483,9 +575,11 @@ def friction_id_verdict(run, others):
     from forcer.organizer.registry import NOT, REPRODUCED, Verdict
 
     worst = run.summary["largest_relative_difference"]
-    return Verdict(REPRODUCED if worst < 0.10 else NOT,
-                   f"every identified Coulomb, viscous and breakaway level within "
-                   f"{100 * worst:.1f} % of the plant's configured value (target 10 %)")
+    return Verdict(
+        REPRODUCED if worst < 0.10 else NOT,
+        f"every identified Coulomb, viscous and breakaway level within "
+        f"{100 * worst:.1f} % of the plant's configured value (target 10 %)",
+    )
 
 
 def friction_id_headline(run, others) -> str:
@@ -531,8 +625,9 @@ def tracking_series(config, history, min_pause_s: float = 0.04):
     x0 = history.array("x0", rows)
     e = x0 - history.array("x_2dof", rows)
     q = history.array("q", rows)[:, 1:3]
-    still = np.append(np.all(np.diff(q, axis=0) == 0, axis=1)
-                      & np.any(np.diff(x0, axis=0) != 0, axis=1), False)
+    still = np.append(
+        np.all(np.diff(q, axis=0) == 0, axis=1) & np.any(np.diff(x0, axis=0) != 0, axis=1), False
+    )
     paused = np.zeros(len(still), bool)
     start = None
     for i, s in enumerate(still):
@@ -553,20 +648,27 @@ def tracking_and_pauses(config, history, min_pause_s: float = 0.04) -> dict:
     dt = config.clock().servo_period_s
     last = max(1, int(round(1.0 / dt)))
     starts = int(np.sum(paused[1:] & ~paused[:-1]) + (paused[0] if len(paused) else 0))
-    return {"x_max_mm": 1000 * float(np.abs(e[:, 0]).max()),
-            "z_max_mm": 1000 * float(np.abs(e[:, 1]).max()),
-            "x_final_mm": 1000 * float(np.abs(e[-last:, 0].mean())),
-            "z_final_mm": 1000 * float(np.abs(e[-last:, 1].mean())),
-            "pauses": starts, "pause_s": float(paused.sum() * dt)}
+    return {
+        "x_max_mm": 1000 * float(np.abs(e[:, 0]).max()),
+        "z_max_mm": 1000 * float(np.abs(e[:, 1]).max()),
+        "x_final_mm": 1000 * float(np.abs(e[-last:, 0].mean())),
+        "z_final_mm": 1000 * float(np.abs(e[-last:, 1].mean())),
+        "pauses": starts,
+        "pause_s": float(paused.sum() * dt),
+    }
 
 
 COMPENSATION_CASES = {
     "before (no compensation)": (),
     "plant friction off": ("plant.friction=none",),
-    "identified friction": ("controller.friction_compensation=stiction",
-                            "controller.parameter_set={dir}/identified-friction.toml"),
-    "identified friction + gravity": ("controller.friction_compensation=stiction",
-                                      "controller.parameter_set={dir}/identified.toml"),
+    "identified friction": (
+        "controller.friction_compensation=stiction",
+        "controller.parameter_set={dir}/identified-friction.toml",
+    ),
+    "identified friction + gravity": (
+        "controller.friction_compensation=stiction",
+        "controller.parameter_set={dir}/identified.toml",
+    ),
     # the thesis model as it is: the observer estimates what it leaves out, friction and all
     "friction observer (thesis model)": ("controller.friction_compensation=observer",),
 }
@@ -593,16 +695,23 @@ def identification_folder(overrides) -> Path | None:
     for item in overrides:
         key, sep, value = item.partition("=")
         if key.strip() != IDENTIFICATION_KEY or not sep or not value.strip():
-            raise ConfigError(f"--set {item!r}: friction-compensation takes only "
-                              f"{IDENTIFICATION_KEY}=DIR (a 'forcer run friction-id' folder)")
+            raise ConfigError(
+                f"--set {item!r}: friction-compensation takes only "
+                f"{IDENTIFICATION_KEY}=DIR (a 'forcer run friction-id' folder)"
+            )
         folder = Path(value.strip().strip("'\""))
     if folder is not None:
-        missing = [n for n in ("identified.toml", "identified-friction.toml", "summary.json")
-                   if not (folder / n).is_file()]
+        missing = [
+            n
+            for n in ("identified.toml", "identified-friction.toml", "summary.json")
+            if not (folder / n).is_file()
+        ]
         if missing:
-            raise ConfigError(f"--set {IDENTIFICATION_KEY}={folder}: not a friction-id run "
-                              f"folder (no {', '.join(missing)}); run 'forcer run friction-id "
-                              f"--out {folder}' first")
+            raise ConfigError(
+                f"--set {IDENTIFICATION_KEY}={folder}: not a friction-id run "
+                f"folder (no {', '.join(missing)}); run 'forcer run friction-id "
+                f"--out {folder}' first"
+            )
     return folder
 
 
@@ -621,25 +730,40 @@ def friction_compensation(out: Path, overrides, progress=None) -> dict:
 
     source = identification_folder(overrides)
     if source is None:
-        stop_request = StopRequest()             # Ctrl-C / SIGTERM: stop at the next cycle
+        stop_request = StopRequest()  # Ctrl-C / SIGTERM: stop at the next cycle
         try:
             with handle_signals(stop_request):
-                found, residuals, wall = run_identification(out / "identification", None,
-                                                            stop_request)
+                found, residuals, wall = run_identification(
+                    out / "identification", None, stop_request
+                )
         except Interrupted as exc:
-            return write_experiment(out, {"name": "friction-compensation"}, [],
-                                    stop=Stop("interrupted", str(exc), exc.signal))
+            return write_experiment(
+                out,
+                {"name": "friction-compensation"},
+                [],
+                stop=Stop("interrupted", str(exc), exc.signal),
+            )
         identified = out / "identification"
     else:
         found_summary = json.loads((source / "summary.json").read_text())
-        residuals = {k: found_summary[k] for k in ("gravity_rms_before_Nm",
-                                                    "gravity_rms_after_Nm")}
+        residuals = {k: found_summary[k] for k in ("gravity_rms_before_Nm", "gravity_rms_after_Nm")}
         wall, identified = 0.0, source
-    table = Table("Tracking error and stick-slip pauses before and after friction compensation: "
-                  "the identified friction model, the friction observer (corke-1994 stiction "
-                  "plant, thesis controller)",
-                  ["scenario", "case", "X max (mm)", "Z max (mm)", "X final (mm)",
-                   "Z final (mm)", "pauses", "paused (s)", "stopped"])
+    table = Table(
+        "Tracking error and stick-slip pauses before and after friction compensation: "
+        "the identified friction model, the friction observer (corke-1994 stiction "
+        "plant, thesis controller)",
+        [
+            "scenario",
+            "case",
+            "X max (mm)",
+            "Z max (mm)",
+            "X final (mm)",
+            "Z final (mm)",
+            "pauses",
+            "paused (s)",
+            "stopped",
+        ],
+    )
     results: dict[str, dict] = {}
     series: dict = {}
     total = len(COMPENSATION_SCENARIOS) * len(COMPENSATION_CASES)
@@ -649,27 +773,48 @@ def friction_compensation(out: Path, overrides, progress=None) -> dict:
             config = compensation_case(scenario, case, identified)
             result = run(config, None)
             if result.stop is not None and result.stop.kind == "interrupted":
-                return write_experiment(out, {"name": "friction-compensation",
-                                              "cases": results}, [table], stop=result.stop)
+                return write_experiment(
+                    out,
+                    {"name": "friction-compensation", "cases": results},
+                    [table],
+                    stop=result.stop,
+                )
             m = tracking_and_pauses(config, result.history)
             m["stopped"] = result.stop_reason
             results[f"{scenario}: {case}"] = m
             series[scenario, case] = tracking_series(config, result.history)
-            table.add(scenario, case, round(m["x_max_mm"], 1), round(m["z_max_mm"], 1),
-                      round(m["x_final_mm"], 1), round(m["z_final_mm"], 1), m["pauses"],
-                      round(m["pause_s"], 2), m["stopped"] or "no")
+            table.add(
+                scenario,
+                case,
+                round(m["x_max_mm"], 1),
+                round(m["z_max_mm"], 1),
+                round(m["x_final_mm"], 1),
+                round(m["z_final_mm"], 1),
+                m["pauses"],
+                round(m["pause_s"], 2),
+                m["stopped"] or "no",
+            )
             done += 1
             if progress is not None:
                 progress(done, total)
-    table.notes.append("final: |mean x0 - x| over the last second; a pause: joints 2 and 3 "
-                       "both still for at least 40 ms while the set point moves")
+    table.notes.append(
+        "final: |mean x0 - x| over the last second; a pause: joints 2 and 3 "
+        "both still for at least 40 ms while the set point moves"
+    )
     off = results["stationary: plant friction off"]["x_final_mm"]
     comp = results["stationary: identified friction"]["x_final_mm"]
-    table.notes.append(f"stationary final X: {comp:.2f} mm with identified friction against "
-                       f"{off:.2f} mm with plant friction off ({comp - off:+.2f} mm; target "
-                       "within 1 mm)")
-    summary = {"name": "friction-compensation", "cases": results,
-               "identification_wall_s": wall, "identification": str(identified), **residuals}
+    table.notes.append(
+        f"stationary final X: {comp:.2f} mm with identified friction against "
+        f"{off:.2f} mm with plant friction off ({comp - off:+.2f} mm; target "
+        "within 1 mm)"
+    )
+    summary = {
+        "name": "friction-compensation",
+        "cases": results,
+        "identification_wall_s": wall,
+        "identification": str(identified),
+        **residuals,
+    }
     compensation_figure(series, results, out / "friction_compensation.png")
     return write_experiment(out, summary, [table])
 
@@ -688,16 +833,19 @@ def compensation_figure(series: dict, results: dict, path: Path) -> Path:
             t, e, paused = series[scenario, case]
             error_mm = 1000 * np.hypot(e[:, 0], e[:, 1])
             m = results[f"{scenario}: {case}"]
-            line, = ax.plot(t, error_mm, lw=1,
-                            label=f"{case}: {m['pauses']} pauses, {m['pause_s']:.2f} s")
+            (line,) = ax.plot(
+                t, error_mm, lw=1, label=f"{case}: {m['pauses']} pauses, {m['pause_s']:.2f} s"
+            )
             ax.plot(t[paused], error_mm[paused], ".", ms=2, color=line.get_color())
         ax.set_title(f"{scenario}: tracking error (dots: stick-slip pauses)", fontsize=10)
         ax.set_ylabel("|x0 - x| (mm)")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="upper right")
     axes[-1].set_xlabel("time in impedance control (s)")
-    fig.suptitle("friction-compensation: before and after friction compensation "
-                 "(corke-1994 stiction plant)", fontsize=11)
+    fig.suptitle(
+        "friction-compensation: before and after friction compensation (corke-1994 stiction plant)",
+        fontsize=11,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
@@ -706,8 +854,10 @@ def compensation_figure(series: dict, results: dict, path: Path) -> Path:
 
 def friction_compensation_headline(run, others) -> str:
     c = run.summary["cases"]
-    return (f"stationary final X error {c['stationary: identified friction']['x_final_mm']:.1f} "
-            f"mm, {c['stationary: plant friction off']['x_final_mm']:.1f} mm without friction")
+    return (
+        f"stationary final X error {c['stationary: identified friction']['x_final_mm']:.1f} "
+        f"mm, {c['stationary: plant friction off']['x_final_mm']:.1f} mm without friction"
+    )
 
 
 def friction_compensation_verdict(run, others):
@@ -718,17 +868,22 @@ def friction_compensation_verdict(run, others):
     comp = c["stationary: identified friction"]["x_final_mm"]
     full = c["stationary: identified friction + gravity"]["x_final_mm"]
     linear = [c[f"linear: identified friction{g}"] for g in ("", " + gravity")]
-    checks = [abs(comp - off) <= 1.0, full < 3.0,
-              all(m["x_max_mm"] < 27 and m["z_max_mm"] < 68 for m in linear)]
+    checks = [
+        abs(comp - off) <= 1.0,
+        full < 3.0,
+        all(m["x_max_mm"] < 27 and m["z_max_mm"] < 68 for m in linear),
+    ]
     status = REPRODUCED if all(checks) else PARTLY if any(checks) else NOT
-    return Verdict(status, f"stationary final X error {comp:.1f} mm with identified friction "
-                           f"(friction off {off:.1f} mm; target within 1 mm), {full:.1f} mm "
-                           "with identified gravity too (target 3 mm); linear largest "
-                           + ", ".join(f"{m['x_max_mm']:.1f} / {m['z_max_mm']:.1f}"
-                                       for m in linear)
-                           + " mm (X / Z; without / with identified gravity; thesis 27 / 68)"
-                           + "; the friction observer on the thesis model: stationary final "
-                           f"{c['stationary: friction observer (thesis model)']['x_final_mm']:.1f}"
-                           " mm, linear largest "
-                           f"{c['linear: friction observer (thesis model)']['x_max_mm']:.1f} / "
-                           f"{c['linear: friction observer (thesis model)']['z_max_mm']:.1f} mm")
+    return Verdict(
+        status,
+        f"stationary final X error {comp:.1f} mm with identified friction "
+        f"(friction off {off:.1f} mm; target within 1 mm), {full:.1f} mm "
+        "with identified gravity too (target 3 mm); linear largest "
+        + ", ".join(f"{m['x_max_mm']:.1f} / {m['z_max_mm']:.1f}" for m in linear)
+        + " mm (X / Z; without / with identified gravity; thesis 27 / 68)"
+        + "; the friction observer on the thesis model: stationary final "
+        f"{c['stationary: friction observer (thesis model)']['x_final_mm']:.1f}"
+        " mm, linear largest "
+        f"{c['linear: friction observer (thesis model)']['x_max_mm']:.1f} / "
+        f"{c['linear: friction observer (thesis model)']['z_max_mm']:.1f} mm",
+    )

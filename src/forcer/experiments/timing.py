@@ -27,13 +27,27 @@ from forcer.organizer.runner import write_experiment
 from forcer.organizer.tables import Table
 from forcer.sensing import decode_packet
 
-__all__ = ["TABLE_5_3_MS", "measure_compiled_cycle", "measure_compiled_six_dof_cycle",
-           "measure_servo_timing", "measure_six_dof_cycle", "measure_six_dof_law",
-           "recorded_cycles", "speed_up_text", "timing",
-           "timing_headline", "timing_verdict"]
+__all__ = [
+    "TABLE_5_3_MS",
+    "measure_compiled_cycle",
+    "measure_compiled_six_dof_cycle",
+    "measure_servo_timing",
+    "measure_six_dof_cycle",
+    "measure_six_dof_law",
+    "recorded_cycles",
+    "speed_up_text",
+    "timing",
+    "timing_headline",
+    "timing_verdict",
+]
 
-TABLE_5_3_MS = {"basic law": 7.50, "interpolation": 0.70, "force calculations": 1.40,
-                "overhead": 0.25, "total": 9.85}
+TABLE_5_3_MS = {
+    "basic law": 7.50,
+    "interpolation": 0.70,
+    "force calculations": 1.40,
+    "overhead": 0.25,
+    "total": 9.85,
+}
 
 
 def speed_up_text(speed_up: float | None) -> str:
@@ -79,8 +93,9 @@ def _kinematic_arm(config) -> KinematicArm:
     """The timed arm: still at the scenario's start pose, its sensor under a fixed load."""
     spec = config.sensor_spec()
     wrench = np.array([10, -20, -300, 5, 2, 1]) * spec.count_size
-    return KinematicArm(np.deg2rad(config.trajectory.start_q_deg), config.controller.interrupt_us,
-                        wrench, spec)
+    return KinematicArm(
+        np.deg2rad(config.trajectory.start_q_deg), config.controller.interrupt_us, wrench, spec
+    )
 
 
 def measure_servo_timing(repeats: int = 7, cycles: int = 2000, progress=None) -> dict:
@@ -96,8 +111,9 @@ def measure_servo_timing(repeats: int = 7, cycles: int = 2000, progress=None) ->
     arm = _kinematic_arm(config)
     model = config.controller_model()
     controller = config.controller
-    answered = _AnsweredParallel(InProcessParallel(model.planar(), controller.gains,
-                                                   controller.force_term, controller.model))
+    answered = _AnsweredParallel(
+        InProcessParallel(model.planar(), controller.gains, controller.force_term, controller.model)
+    )
     built = build(config, hardware=arm, parallel=answered, backend="python")
     servo, interpolator = built.servo, built.interpolator
     packet = arm.read_force_packet()
@@ -119,24 +135,35 @@ def measure_servo_timing(repeats: int = 7, cycles: int = 2000, progress=None) ->
         return servo.pipeline.interface_force(reading.counts, start_q, reading.saturated)
 
     step = progress or (lambda done, total: None)
-    pieces = {"basic law": basic_law, "interpolation": table.next,
-              "force calculations": force_calculations,
-              "total": lambda: servo.run_impedance(interpolator, cycles)}
+    pieces = {
+        "basic law": basic_law,
+        "interpolation": table.next,
+        "force calculations": force_calculations,
+        "total": lambda: servo.run_impedance(interpolator, cycles),
+    }
     rows = {}
     for i, (name, fn) in enumerate(pieces.items()):
         rows[name] = median_us(fn, repeats) / (cycles if name == "total" else 1)
         step(i + 1, 7)
-    rows["overhead"] = max(rows["total"] - rows["basic law"] - rows["interpolation"]
-                           - rows["force calculations"], 0.0)
-    sim = SimulatedArm.build(plant_set="thesis", friction="none", q0=start_q,
-                             scene=Scene.make(config.plant.scene.name, **config.plant.scene.params))
+    rows["overhead"] = max(
+        rows["total"] - rows["basic law"] - rows["interpolation"] - rows["force calculations"], 0.0
+    )
+    sim = SimulatedArm.build(
+        plant_set="thesis",
+        friction="none",
+        q0=start_q,
+        scene=Scene.make(config.plant.scene.name, **config.plant.scene.params),
+    )
     servo.history.close()
-    extra = {"coefficient_update_us": lambda: impedance_coefficients(planar, q23, gains),
-             "full_law_us": lambda: full_law_torque(planar, q23, qd23, gains, x0, np.zeros(2), F),
-             "mj_step_us": lambda: mujoco.mj_step(sim.plant.model, sim.plant.data)}
-    result = {"rows_us": rows,
-              "speed_up": {k: TABLE_5_3_MS[k] * 1000 / v if v > 0 else None
-                           for k, v in rows.items()}}
+    extra = {
+        "coefficient_update_us": lambda: impedance_coefficients(planar, q23, gains),
+        "full_law_us": lambda: full_law_torque(planar, q23, qd23, gains, x0, np.zeros(2), F),
+        "mj_step_us": lambda: mujoco.mj_step(sim.plant.model, sim.plant.data),
+    }
+    result = {
+        "rows_us": rows,
+        "speed_up": {k: TABLE_5_3_MS[k] * 1000 / v if v > 0 else None for k, v in rows.items()},
+    }
     for i, (name, fn) in enumerate(extra.items()):
         result[name] = median_us(fn, repeats)
         step(5 + i, 7)
@@ -165,13 +192,16 @@ def measure_six_dof_law(repeats: int = 7) -> dict:
         p0, R0 = np.array([0.67, 0.0, -0.82]), np.eye(3)
         v0, F = np.zeros(6), np.array([1.0, -2.0, 15.0, 0.1, 0.2, 0.0])
         six = servo.config.six_dof
-        assert six is not None               # six-dof-press runs the six-DOF law
+        assert six is not None  # six-dof-press runs the six-DOF law
         law = SixDofLaw(servo.model, six.gains, servo.config.force_term, six.robustness)
         cycle = compiled_cycle(module, servo.model, servo.planar)
         constants = to_core(servo.constants, module)
-        return {"python": median_us(lambda: law.torque(q, qd, p0, R0, v0, F), repeats),
-                "compiled": median_us(
-                    lambda: cycle.six_dof_torque(constants, q, qd, p0, R0, v0, F), repeats)}
+        return {
+            "python": median_us(lambda: law.torque(q, qd, p0, R0, v0, F), repeats),
+            "compiled": median_us(
+                lambda: cycle.six_dof_torque(constants, q, qd, p0, R0, v0, F), repeats
+            ),
+        }
     finally:
         built.servo.history.close()
 
@@ -195,9 +225,14 @@ def recorded_cycles(module, built_on, cycles: int, parallel: bool = False):
     if parallel:
         servo.parallel = RecordingParallel(servo.parallel)
     servo.run_impedance(recorded.interpolator, cycles)
-    inputs = recorded_inputs(module, servo.hw.recording,
-                             servo.parallel.answers if parallel else [], fresh.interpolator,
-                             servo.config.clock, cycles)
+    inputs = recorded_inputs(
+        module,
+        servo.hw.recording,
+        servo.parallel.answers if parallel else [],
+        fresh.interpolator,
+        servo.config.clock,
+        cycles,
+    )
     servo = fresh.servo
     cycle = compiled_cycle(module, servo.model, servo.planar)
     constants = to_core(servo.constants, module)
@@ -211,10 +246,12 @@ def recorded_cycles(module, built_on, cycles: int, parallel: bool = False):
     tau, current = np.zeros((cycles, 6)), np.zeros((cycles, 6))
 
     def run():
-        done, status, _ = module.run_recorded(cycle, constants, module.State(start), fixed,
-                                              **arrays, tau=tau, current=current)
+        done, status, _ = module.run_recorded(
+            cycle, constants, module.State(start), fixed, **arrays, tau=tau, current=current
+        )
         if done != cycles:
             raise SafetyStop(f"the timed cycles stopped after {done} ({status})")
+
     return run, (recorded, fresh)
 
 
@@ -230,25 +267,30 @@ def measure_compiled_cycle(repeats: int = 7, cycles: int = 2000) -> dict:
     from forcer.organizer.runner import build
     from forcer.organizer.scenario import load_run_config
 
-    backend("compiled")                       # the clear error when the core is not built
+    backend("compiled")  # the clear error when the core is not built
     module = compiled_core()
     config = load_run_config("plate-press")
     model = config.controller_model()
 
     def built_on(backend_name):
         c = config.controller
-        answered = _AnsweredParallel(InProcessParallel(model.planar(), c.gains, c.force_term,
-                                                       c.model))
-        return build(config, hardware=_kinematic_arm(config), parallel=answered,
-                     backend=backend_name)
+        answered = _AnsweredParallel(
+            InProcessParallel(model.planar(), c.gains, c.force_term, c.model)
+        )
+        return build(
+            config, hardware=_kinematic_arm(config), parallel=answered, backend=backend_name
+        )
 
     run, (recorded, fresh) = recorded_cycles(module, built_on, cycles, parallel=True)
     seam = built_on("compiled")
     try:
-        return {"cycle_us": median_us(run, repeats) / cycles,
-                "servo_us": median_us(lambda: seam.servo.run_impedance(seam.interpolator,
-                                                                       cycles),
-                                      repeats) / cycles}
+        return {
+            "cycle_us": median_us(run, repeats) / cycles,
+            "servo_us": median_us(
+                lambda: seam.servo.run_impedance(seam.interpolator, cycles), repeats
+            )
+            / cycles,
+        }
     finally:
         for built in (recorded, fresh, seam):
             built.servo.history.close()
@@ -267,8 +309,8 @@ def measure_compiled_six_dof_cycle(repeats: int = 7, cycles: int = 2000) -> floa
     module = compiled_core()
     config = load_run_config("six-dof-press")
     run, builds = recorded_cycles(
-        module, lambda name: build(config, hardware=_kinematic_arm(config), backend=name),
-        cycles)
+        module, lambda name: build(config, hardware=_kinematic_arm(config), backend=name), cycles
+    )
     try:
         return median_us(run, repeats) / cycles
     finally:
@@ -276,8 +318,7 @@ def measure_compiled_six_dof_cycle(repeats: int = 7, cycles: int = 2000) -> floa
             built.servo.history.close()
 
 
-def measure_six_dof_cycle(repeats: int = 7, cycles: int = 2000,
-                          backend: str = "python") -> float:
+def measure_six_dof_cycle(repeats: int = 7, cycles: int = 2000, backend: str = "python") -> float:
     """Microseconds per servo cycle of the six-DOF law (Pinocchio's I, C, S, J and J_dot q_d,
     the 6x6 damped Lambda, every term in the cycle, history included) on the six-dof-press
     scenario, against the same KinematicArm and sensor load as :func:`measure_servo_timing`'s
@@ -289,30 +330,39 @@ def measure_six_dof_cycle(repeats: int = 7, cycles: int = 2000,
     config = load_run_config("six-dof-press")
     built = build(config, hardware=_kinematic_arm(config), backend=backend)
     try:
-        return median_us(lambda: built.servo.run_impedance(built.interpolator, cycles),
-                         repeats) / cycles
+        return (
+            median_us(lambda: built.servo.run_impedance(built.interpolator, cycles), repeats)
+            / cycles
+        )
     finally:
         built.servo.history.close()
 
 
 def timing_table(result: dict) -> str:
     """Markdown table beside Table 5.3."""
-    lines = ["| Table 5.3 row | thesis (PDP-11/73) ms | Forcer us | speed-up |",
-             "|---|---|---|---|"]
+    lines = [
+        "| Table 5.3 row | thesis (PDP-11/73) ms | Forcer us | speed-up |",
+        "|---|---|---|---|",
+    ]
     for row in ("basic law", "interpolation", "force calculations", "overhead", "total"):
         us = result["rows_us"][row]
-        lines.append(f"| {row} | {TABLE_5_3_MS[row]:.2f} | {us:.1f} | "
-                     f"{speed_up_text(result['speed_up'][row])} |")
-    lines += ["", "coefficient update (Parallel processor): "
-              f"{result['coefficient_update_us']:.1f} us; "
-              f"full law (eq. 3.20): {result['full_law_us']:.1f} us; one bare mj_step of the "
-              f"plate-press scene: {result['mj_step_us']:.1f} us, so a servo cycle costs "
-              f"{result['rows_us']['total'] / result['mj_step_us']:.1f} steps"]
+        lines.append(
+            f"| {row} | {TABLE_5_3_MS[row]:.2f} | {us:.1f} | "
+            f"{speed_up_text(result['speed_up'][row])} |"
+        )
+    lines += [
+        "",
+        "coefficient update (Parallel processor): "
+        f"{result['coefficient_update_us']:.1f} us; "
+        f"full law (eq. 3.20): {result['full_law_us']:.1f} us; one bare mj_step of the "
+        f"plate-press scene: {result['mj_step_us']:.1f} us, so a servo cycle costs "
+        f"{result['rows_us']['total'] / result['mj_step_us']:.1f} steps",
+    ]
     return "\n".join(lines)
 
 
 # -- the timing experiment -----------------------------------------------------------------
-TIMING_REPEATS = 3      # medians of 3 timings of >= 0.2 s each (benchmarks/servo.py takes 7)
+TIMING_REPEATS = 3  # medians of 3 timings of >= 0.2 s each (benchmarks/servo.py takes 7)
 
 
 def timing(out: Path, overrides, progress=None) -> dict:
@@ -320,16 +370,20 @@ def timing(out: Path, overrides, progress=None) -> dict:
     from forcer.experiments.timing import TABLE_5_3_MS, measure_servo_timing, speed_up_text
 
     result = measure_servo_timing(repeats=TIMING_REPEATS, progress=progress)
-    table = Table("The servo cycle beside Table 5.3 (PDP-11/73)",
-                  ["Table 5.3 row", "thesis ms", "Forcer us", "speed-up"])
+    table = Table(
+        "The servo cycle beside Table 5.3 (PDP-11/73)",
+        ["Table 5.3 row", "thesis ms", "Forcer us", "speed-up"],
+    )
     for row in ("basic law", "interpolation", "force calculations", "overhead", "total"):
-        table.add(row, TABLE_5_3_MS[row], result["rows_us"][row],
-                  speed_up_text(result["speed_up"][row]))
+        table.add(
+            row, TABLE_5_3_MS[row], result["rows_us"][row], speed_up_text(result["speed_up"][row])
+        )
     table.notes.append(
         f"coefficient update (Parallel processor) {result['coefficient_update_us']:.1f} us; "
         f"full law (eq. 3.20) {result['full_law_us']:.1f} us; one bare mj_step of the "
         f"plate-press scene {result['mj_step_us']:.1f} us, so a servo cycle costs "
-        f"{result['rows_us']['total'] / result['mj_step_us']:.1f} steps")
+        f"{result['rows_us']['total'] / result['mj_step_us']:.1f} steps"
+    )
     return write_experiment(out, {"name": "timing", **result}, [table])
 
 
@@ -337,8 +391,11 @@ def timing_verdict(run, others) -> Verdict:
     from forcer.experiments.timing import speed_up_text
 
     total = run.summary["rows_us"]["total"]
-    return Verdict(REPRODUCED, f"a servo cycle takes {total:.0f} us here, a speed-up of "
-                               f"{speed_up_text(9850 / total)} over the PDP-11/73's 9.85 ms")
+    return Verdict(
+        REPRODUCED,
+        f"a servo cycle takes {total:.0f} us here, a speed-up of "
+        f"{speed_up_text(9850 / total)} over the PDP-11/73's 9.85 ms",
+    )
 
 
 def timing_headline(run, others) -> str:

@@ -24,8 +24,13 @@ class KinematicArm(ArmInterface):
         sensor_spec: the sensor's full scales (default the JR3 of Table 4.1).
     """
 
-    def __init__(self, q, interrupt_period_us: int = 7000, wrench_So_S=None,
-                 sensor_spec: JR3Spec | None = None) -> None:
+    def __init__(
+        self,
+        q,
+        interrupt_period_us: int = 7000,
+        wrench_So_S=None,
+        sensor_spec: JR3Spec | None = None,
+    ) -> None:
         self.q = np.array(q, dtype=float)
         self._interrupt_us = int(interrupt_period_us)
         self._interrupts = 0

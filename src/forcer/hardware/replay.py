@@ -40,8 +40,7 @@ class RecordingArm(ArmWrapper):
 
     def __init__(self, arm: ArmInterface, q_start) -> None:
         super().__init__(arm)
-        self.recording = Recording(arm.interrupt_period_us,
-                                   np.array(q_start, dtype=float))
+        self.recording = Recording(arm.interrupt_period_us, np.array(q_start, dtype=float))
 
     def read_encoders(self) -> np.ndarray:
         q = self.arm.read_encoders()

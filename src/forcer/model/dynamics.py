@@ -41,8 +41,7 @@ class RigidBodyDynamics:
             joint = model.addJoint(parent, pin.JointModelRZ(), X_parent_joint, f"joint{i + 1}")
             X_joint_link = dh_fixed_part(params.d_m[i], params.a_m[i], params.alpha_rad[i])
             link = params.links[i]
-            inertia = pin.Inertia(link.mass_kg, np.array(link.com_m),
-                                  np.array(link.inertia_kg_m2))
+            inertia = pin.Inertia(link.mass_kg, np.array(link.com_m), np.array(link.inertia_kg_m2))
             model.appendBodyToJoint(joint, inertia, pin.SE3(X_joint_link))
             parent = joint
             X_parent_joint = pin.SE3(X_joint_link)
@@ -87,8 +86,9 @@ class RigidBodyDynamics:
 
     def tool_jacobian(self, q: np.ndarray) -> np.ndarray:
         """Geometric Jacobian of the tool tip, world-aligned, rows (v, w) (6x6)."""
-        return pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame_id,
-                                        pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).copy()
+        return pin.computeFrameJacobian(
+            self.model, self.data, q, self.tool_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        ).copy()
 
     def tool_jacobian_dot_qd(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """J_dot q_d of the tool tip (6; m/s^2, rad/s^2; world axes, rows (a, alpha)): the
@@ -96,5 +96,5 @@ class RigidBodyDynamics:
         J q_dd + J_dot q_d."""
         pin.forwardKinematics(self.model, self.data, q, qd, np.zeros(self.model.nv))
         return pin.getFrameClassicalAcceleration(
-            self.model, self.data, self.tool_frame_id,
-            pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).vector.copy()
+            self.model, self.data, self.tool_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        ).vector.copy()

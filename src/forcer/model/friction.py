@@ -71,8 +71,9 @@ class FrictionModel:
         ``B qd + Tc+`` for qd > 0, ``B qd + Tc-`` for qd < 0, and 0 at exactly qd = 0 (at rest
         friction is whatever holds the joint, up to the static level; see ``stribeck_torque``).
         """
-        coulomb = np.where(qd > 0.0, self.coulomb_positive_Nm,
-                           np.where(qd < 0.0, self.coulomb_negative_Nm, 0.0))
+        coulomb = np.where(
+            qd > 0.0, self.coulomb_positive_Nm, np.where(qd < 0.0, self.coulomb_negative_Nm, 0.0)
+        )
         return self.viscous_Nm_s_per_rad * qd + coulomb
 
     def stribeck_torque(self, qd: np.ndarray) -> np.ndarray:

@@ -63,8 +63,9 @@ class SweepFit:
     def friction_Nm(self, qd_rad_s) -> np.ndarray:
         """The fitted Coulomb + viscous friction at velocity q_d (0 at rest)."""
         qd = np.asarray(qd_rad_s, dtype=float)
-        coulomb = np.where(qd > 0, self.coulomb_positive_Nm,
-                           np.where(qd < 0, self.coulomb_negative_Nm, 0.0))
+        coulomb = np.where(
+            qd > 0, self.coulomb_positive_Nm, np.where(qd < 0, self.coulomb_negative_Nm, 0.0)
+        )
         return coulomb + self.viscous_Nm_s_per_rad * qd
 
 
@@ -73,8 +74,9 @@ def fit_sweep(q_rad, qd_rad_s, tau_Nm) -> SweepFit:
     sweeps: arrays of mean angle, mean velocity and mean torque, both directions present."""
     q, qd, tau = (np.asarray(a, dtype=float).ravel() for a in (q_rad, qd_rad_s, tau_Nm))
     if not (len(q) == len(qd) == len(tau)):
-        raise ModelInputError(f"fit_sweep: q, qd and tau differ in length "
-                              f"({len(q)}, {len(qd)}, {len(tau)})")
+        raise ModelInputError(
+            f"fit_sweep: q, qd and tau differ in length ({len(q)}, {len(qd)}, {len(tau)})"
+        )
     if not (np.isfinite(q).all() and np.isfinite(qd).all() and np.isfinite(tau).all()):
         raise ModelInputError("fit_sweep: q, qd and tau must be finite")
     if (qd > 0).sum() < 3 or (qd < 0).sum() < 3:
@@ -85,12 +87,24 @@ def fit_sweep(q_rad, qd_rad_s, tau_Nm) -> SweepFit:
     dof = max(len(tau) - X.shape[1], 1)
     covariance = residual @ residual / dof * np.linalg.inv(X.T @ X)
     se = np.sqrt(np.diag(covariance))
-    names = ("gravity_cos_Nm", "gravity_sin_Nm", "coulomb_positive_Nm", "coulomb_negative_Nm",
-             "viscous_Nm_s_per_rad")
+    names = (
+        "gravity_cos_Nm",
+        "gravity_sin_Nm",
+        "coulomb_positive_Nm",
+        "coulomb_negative_Nm",
+        "viscous_Nm_s_per_rad",
+    )
     gravity_cos, gravity_sin, coulomb_positive, coulomb_negative, viscous = map(float, coef)
-    return SweepFit(gravity_cos, gravity_sin, coulomb_positive, coulomb_negative, viscous,
-                    standard_errors=dict(zip(names, map(float, se))),
-                    residual_rms_Nm=float(np.sqrt(np.mean(residual**2))), n_points=len(tau))
+    return SweepFit(
+        gravity_cos,
+        gravity_sin,
+        coulomb_positive,
+        coulomb_negative,
+        viscous,
+        standard_errors=dict(zip(names, map(float, se))),
+        residual_rms_Nm=float(np.sqrt(np.mean(residual**2))),
+        n_points=len(tau),
+    )
 
 
 @dataclass(frozen=True)
@@ -112,11 +126,11 @@ def fit_breakaway(breakaway_Nm) -> BreakawayFit:
     values = np.asarray(breakaway_Nm, dtype=float).ravel()
     up, down = values[values > 0], values[values < 0]
     if len(up) == 0 or len(down) == 0 or not np.isfinite(values).all():
-        raise ModelInputError(f"fit_breakaway: needs finite breakaways in both directions, "
-                              f"got {values.tolist()}")
-    sd = lambda a: float(a.std(ddof=1)) if len(a) > 1 else 0.0   # noqa: E731
-    return BreakawayFit(float(up.mean()), float(down.mean()), sd(up), sd(down),
-                        len(up), len(down))
+        raise ModelInputError(
+            f"fit_breakaway: needs finite breakaways in both directions, got {values.tolist()}"
+        )
+    sd = lambda a: float(a.std(ddof=1)) if len(a) > 1 else 0.0  # noqa: E731
+    return BreakawayFit(float(up.mean()), float(down.mean()), sd(up), sd(down), len(up), len(down))
 
 
 def _first_moment_columns(model: pin.Model, bodies) -> np.ndarray:
@@ -140,13 +154,17 @@ def fit_first_moments(model: pin.Model, q_rows, joint_index, tau_Nm, bodies=(2, 
     q_rows = np.asarray(q_rows, dtype=float)
     joint_index = np.asarray(joint_index, dtype=int)
     tau = np.asarray(tau_Nm, dtype=float)
-    if q_rows.ndim != 2 or q_rows.shape[1] != model.nq or not (
-            len(q_rows) == len(joint_index) == len(tau)):
+    if (
+        q_rows.ndim != 2
+        or q_rows.shape[1] != model.nq
+        or not (len(q_rows) == len(joint_index) == len(tau))
+    ):
         raise ModelInputError("fit_first_moments: q_rows (n, 6), joint_index (n,) and tau (n,)")
     data = model.createData()
     zero = np.zeros(model.nv)
-    prior = np.concatenate([model.inertias[i].toDynamicParameters()
-                            for i in range(1, model.njoints)])
+    prior = np.concatenate(
+        [model.inertias[i].toDynamicParameters() for i in range(1, model.njoints)]
+    )
     columns = _first_moment_columns(model, bodies)
     rows = []
     for q, j in zip(q_rows, joint_index):

@@ -148,8 +148,10 @@ def parameters_path(name_or_path: str | Path) -> Path:
         return preset_path(str(name_or_path))
     path = Path(name_or_path)
     if path.suffix != ".toml" or not path.is_file():
-        raise ConfigError(f"parameter set {str(name_or_path)!r} is neither a preset "
-                          f"({', '.join(available_presets())}) nor a .toml file")
+        raise ConfigError(
+            f"parameter set {str(name_or_path)!r} is neither a preset "
+            f"({', '.join(available_presets())}) nor a .toml file"
+        )
     return path
 
 
@@ -167,8 +169,10 @@ def load_parameters(path: str | Path) -> Puma560Parameters:
     limits_deg = kin.matrix("joint_limits_deg", N_JOINTS, 2, low=-360.0, high=360.0)
     for j, (lower, upper) in enumerate(limits_deg):
         if lower >= upper:
-            raise kin.error(f"joint_limits_deg[{j}]",
-                            f"lower limit {lower:g} must be below upper limit {upper:g}")
+            raise kin.error(
+                f"joint_limits_deg[{j}]",
+                f"lower limit {lower:g} must be below upper limit {upper:g}",
+            )
     kin.finish()
 
     links = tuple(_read_link(t) for t in root.tables("link", N_JOINTS))
@@ -196,8 +200,11 @@ def _read_link(t: TomlTable) -> LinkInertia:
     principal = np.linalg.eigvalsh(inertia)
     tol = 1e-12
     if principal[0] < -tol:
-        raise t.error("inertia_kg_m2", "is not positive semi-definite (a principal moment "
-                      f"is {principal[0]:.3g}); allowed: a physical inertia tensor")
+        raise t.error(
+            "inertia_kg_m2",
+            "is not positive semi-definite (a principal moment "
+            f"is {principal[0]:.3g}); allowed: a physical inertia tensor",
+        )
     t.finish()
     return LinkInertia(mass, _frozen(com), _frozen(inertia))
 
@@ -215,8 +222,10 @@ def _read_drive(t: TomlTable) -> DriveParameters:
     if t.has("static_Nm"):
         static = t.vector("static_Nm", 2, low=-100.0, high=100.0)
         if static[0] < coulomb[0] or static[1] > coulomb[1]:
-            raise t.error("static_Nm", f"{list(static)} must be [Ts+ >= Tc+, Ts- <= Tc-] "
-                                       f"(coulomb_Nm {list(coulomb)})")
+            raise t.error(
+                "static_Nm",
+                f"{list(static)} must be [Ts+ >= Tc+, Ts- <= Tc-] (coulomb_Nm {list(coulomb)})",
+            )
         static = _frozen(static)
         if t.has("static_over_coulomb"):
             raise t.error("static_Nm", "give either static_Nm or static_over_coulomb, not both")
@@ -225,12 +234,15 @@ def _read_drive(t: TomlTable) -> DriveParameters:
         gear_ratio=gear,
         viscous_Nm_s_per_rad=viscous,
         coulomb_Nm=_frozen(coulomb),
-        static_over_coulomb=1.0 if static is not None else t.number(
-            "static_over_coulomb", low=1.0, high=5.0),
-        stribeck_velocity_rad_s=t.number("stribeck_velocity_rad_s", low=0.0, high=10.0,
-                                         low_open=True),
-        torque_constant_Nm_per_A=t.number("torque_constant_Nm_per_A", low=0.0, high=10.0,
-                                          low_open=True),
+        static_over_coulomb=1.0
+        if static is not None
+        else t.number("static_over_coulomb", low=1.0, high=5.0),
+        stribeck_velocity_rad_s=t.number(
+            "stribeck_velocity_rad_s", low=0.0, high=10.0, low_open=True
+        ),
+        torque_constant_Nm_per_A=t.number(
+            "torque_constant_Nm_per_A", low=0.0, high=10.0, low_open=True
+        ),
         current_limit_A=t.number("current_limit_A", low=0.0, high=100.0, low_open=True),
         static_Nm=static,
         gravity_error_Nm=t.number("gravity_error_Nm", low=0.0, high=1000.0, default=0.0),
@@ -247,30 +259,47 @@ def parameters_toml(params: Puma560Parameters, header: str = "") -> str:
     """A parameter set as the TOML text ``load_parameters`` reads (``header``: comment lines
     put first)."""
     lines = [f"# {line}" if line else "#" for line in header.splitlines()]
-    lines += [f"name = {json.dumps(params.name)}",
-              f"description = {json.dumps(params.description)}",
-              f"gravity_m_s2 = {params.gravity_m_s2:.10g}", "", "[kinematics]",
-              f"alpha_deg = {_toml_list(np.rad2deg(params.alpha_rad))}",
-              f"a_m = {_toml_list(params.a_m)}", f"d_m = {_toml_list(params.d_m)}",
-              "joint_limits_deg = [" + ", ".join(_toml_list(row) for row in
-                                                 np.rad2deg(params.joint_limits_rad)) + "]"]
+    lines += [
+        f"name = {json.dumps(params.name)}",
+        f"description = {json.dumps(params.description)}",
+        f"gravity_m_s2 = {params.gravity_m_s2:.10g}",
+        "",
+        "[kinematics]",
+        f"alpha_deg = {_toml_list(np.rad2deg(params.alpha_rad))}",
+        f"a_m = {_toml_list(params.a_m)}",
+        f"d_m = {_toml_list(params.d_m)}",
+        "joint_limits_deg = ["
+        + ", ".join(_toml_list(row) for row in np.rad2deg(params.joint_limits_rad))
+        + "]",
+    ]
     for i, link in enumerate(params.links):
         I = link.inertia_kg_m2
-        lines += ["", f"[[link]]  # {i + 1}", f"mass_kg = {link.mass_kg:.10g}",
-                  f"com_m = {_toml_list(link.com_m)}",
-                  "inertia_kg_m2 = " + _toml_list([I[0, 0], I[1, 1], I[2, 2], I[0, 1],
-                                                   I[0, 2], I[1, 2]])]
+        lines += [
+            "",
+            f"[[link]]  # {i + 1}",
+            f"mass_kg = {link.mass_kg:.10g}",
+            f"com_m = {_toml_list(link.com_m)}",
+            "inertia_kg_m2 = " + _toml_list([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]),
+        ]
     for i, d in enumerate(params.drives):
-        lines += ["", f"[[drive]]  # {i + 1}",
-                  f"motor_inertia_kg_m2 = {d.motor_inertia_kg_m2:.10g}",
-                  f"gear_ratio = {d.gear_ratio:.10g}",
-                  f"viscous_Nm_s_per_rad = {d.viscous_Nm_s_per_rad:.10g}",
-                  f"coulomb_Nm = {_toml_list(d.coulomb_Nm)}"]
-        lines.append(f"static_Nm = {_toml_list(d.static_Nm)}" if d.static_Nm is not None
-                     else f"static_over_coulomb = {d.static_over_coulomb:.10g}")
-        lines += [f"stribeck_velocity_rad_s = {d.stribeck_velocity_rad_s:.10g}",
-                  f"torque_constant_Nm_per_A = {d.torque_constant_Nm_per_A:.10g}",
-                  f"current_limit_A = {d.current_limit_A:.10g}"]
+        lines += [
+            "",
+            f"[[drive]]  # {i + 1}",
+            f"motor_inertia_kg_m2 = {d.motor_inertia_kg_m2:.10g}",
+            f"gear_ratio = {d.gear_ratio:.10g}",
+            f"viscous_Nm_s_per_rad = {d.viscous_Nm_s_per_rad:.10g}",
+            f"coulomb_Nm = {_toml_list(d.coulomb_Nm)}",
+        ]
+        lines.append(
+            f"static_Nm = {_toml_list(d.static_Nm)}"
+            if d.static_Nm is not None
+            else f"static_over_coulomb = {d.static_over_coulomb:.10g}"
+        )
+        lines += [
+            f"stribeck_velocity_rad_s = {d.stribeck_velocity_rad_s:.10g}",
+            f"torque_constant_Nm_per_A = {d.torque_constant_Nm_per_A:.10g}",
+            f"current_limit_A = {d.current_limit_A:.10g}",
+        ]
         if d.gravity_error_Nm:
             lines.append(f"gravity_error_Nm = {d.gravity_error_Nm:.10g}")
     return "\n".join(lines) + "\n"

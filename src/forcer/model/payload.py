@@ -77,22 +77,29 @@ def load_payload(name_or_path: str | Path) -> Payload:
     else:
         path = Path(name_or_path)
         if path.suffix != ".toml":
-            raise ConfigError(f"unknown payload {str(name_or_path)!r}; available: "
-                              f"{', '.join(available_payloads())}, or a path to a .toml file")
+            raise ConfigError(
+                f"unknown payload {str(name_or_path)!r}; available: "
+                f"{', '.join(available_payloads())}, or a path to a .toml file"
+            )
     t = load_toml(path)
     name = t.string("name")
     t.string("description", default="")
     transducer = t.number("transducer_mass_kg", low=0.0, high=20.0)
     sensed_transducer = t.number("sensed_transducer_mass_kg", low=0.0, high=20.0)
     if sensed_transducer > transducer:
-        raise t.error("sensed_transducer_mass_kg",
-                      f"{sensed_transducer:g} kg exceeds the transducer mass {transducer:g} kg")
+        raise t.error(
+            "sensed_transducer_mass_kg",
+            f"{sensed_transducer:g} kg exceeds the transducer mass {transducer:g} kg",
+        )
     tool_mass = t.number("tool_mass_kg", low=0.0, high=20.0)
     tool_length = t.number("tool_length_m", low=0.0, high=2.0)
     sensor_to_tip = t.number("sensor_to_tip_m", low=0.0, high=2.0)
     if sensor_to_tip > tool_length:
-        raise t.error("sensor_to_tip_m", f"{sensor_to_tip:g} m is longer than tool_length_m "
-                      f"{tool_length:g} m; the sensor sits between flange and tip")
+        raise t.error(
+            "sensor_to_tip_m",
+            f"{sensor_to_tip:g} m is longer than tool_length_m "
+            f"{tool_length:g} m; the sensor sits between flange and tip",
+        )
     cg = t.number("cg_from_flange_m", low=0.0, high=tool_length)
     sensed_cg = t.number("sensed_cg_from_tip_m", low=0.0, high=tool_length)
     inertia = t.vector("inertia_about_cg_kg_m2", 3, low=0.0, high=10.0)
@@ -101,5 +108,16 @@ def load_payload(name_or_path: str | Path) -> Payload:
     t.finish()
     frozen = np.diag(inertia)
     frozen.setflags(write=False)
-    return Payload(name, transducer, sensed_transducer, tool_mass, tool_length, sensor_to_tip,
-                   cg, sensed_cg, frozen, segment, segments)
+    return Payload(
+        name,
+        transducer,
+        sensed_transducer,
+        tool_mass,
+        tool_length,
+        sensor_to_tip,
+        cg,
+        sensed_cg,
+        frozen,
+        segment,
+        segments,
+    )

@@ -25,10 +25,10 @@ __all__ = ["PlanarArm", "TARN_LINK3"]
 
 # Tarn & Bejczy's lumped link 3 + wrist, as quoted in thesis section 3.1.6.3 (eq. 3.32-3.34).
 TARN_LINK3 = {
-    "mass_kg": 6.97,          # m3 + m_wrist
-    "x_m": 0.0136,            # unloaded centre of mass, across the forearm
-    "z_m": 0.1522,            # unloaded centre of mass, along the forearm
-    "k3y_m": 0.28035,         # radius of gyration about y3, kept constant with payload
+    "mass_kg": 6.97,  # m3 + m_wrist
+    "x_m": 0.0136,  # unloaded centre of mass, across the forearm
+    "z_m": 0.1522,  # unloaded centre of mass, along the forearm
+    "k3y_m": 0.28035,  # radius of gyration about y3, kept constant with payload
 }
 
 _FGL_ALPHA = np.deg2rad([-90.0, 0.0, 90.0, -90.0, 90.0, 0.0])
@@ -40,11 +40,13 @@ def _q23(values) -> tuple[float, float]:
             raise TypeError
         q2, q3 = float(values[0]), float(values[1])
     except (TypeError, ValueError):
-        raise ModelInputError(f"q23 must be two finite joint angles (q2, q3) in rad, got "
-                              f"{values!r}") from None
+        raise ModelInputError(
+            f"q23 must be two finite joint angles (q2, q3) in rad, got {values!r}"
+        ) from None
     if not (math.isfinite(q2) and math.isfinite(q3)):
-        raise ModelInputError(f"q23 must be two finite joint angles (q2, q3) in rad, got "
-                              f"{values!r}")
+        raise ModelInputError(
+            f"q23 must be two finite joint angles (q2, q3) in rad, got {values!r}"
+        )
     return q2, q3
 
 
@@ -60,18 +62,23 @@ class PlanarArm:
     def __init__(self, arm, singularity_margin_deg: float = 2.0) -> None:
         p = arm.parameters
         if not np.allclose(p.alpha_rad, _FGL_ALPHA, atol=1e-9):
-            raise ConfigError(f"{p.source}: kinematics.alpha_deg: the planar closed forms are "
-                              "derived for the Fu-Gonzalez-Lee twists (-90, 0, 90, -90, 90, 0)")
+            raise ConfigError(
+                f"{p.source}: kinematics.alpha_deg: the planar closed forms are "
+                "derived for the Fu-Gonzalez-Lee twists (-90, 0, 90, -90, 90, 0)"
+            )
         zero = {"a_m": [0, 3, 4, 5], "d_m": [0, 2, 4]}
         for key, joints in zero.items():
             values = getattr(p, key)
             for j in joints:
                 if abs(values[j]) > 1e-12:
-                    raise ConfigError(f"{p.source}: kinematics.{key}[{j}] = {values[j]:g}: the "
-                                      "planar closed forms assume it is 0, as in the FGL table")
+                    raise ConfigError(
+                        f"{p.source}: kinematics.{key}[{j}] = {values[j]:g}: the "
+                        "planar closed forms assume it is 0, as in the FGL table"
+                    )
         if not 0.0 <= singularity_margin_deg < 90.0:
-            raise ModelInputError(f"singularity_margin_deg must be in [0, 90), got "
-                                  f"{singularity_margin_deg}")
+            raise ModelInputError(
+                f"singularity_margin_deg must be in [0, 90), got {singularity_margin_deg}"
+            )
         self.singularity_margin_rad = math.radians(singularity_margin_deg)
         self.a2 = float(p.a_m[1])
         self.a3 = float(p.a_m[2])
@@ -94,15 +101,21 @@ class PlanarArm:
         bodies = []
         for i in range(2, 6):
             link = p.links[i]
-            bodies.append(transform_mass_properties(X_3W @ poses[i], link.mass_kg,
-                                                    link.com_m, link.inertia_kg_m2))
+            bodies.append(
+                transform_mass_properties(
+                    X_3W @ poses[i], link.mass_kg, link.com_m, link.inertia_kg_m2
+                )
+            )
         payload = arm.payload
         self.payload_mass_kg = 0.0 if payload is None else payload.mass_kg
         self.payload_cg_along_forearm_m = 0.0
         if payload is not None:
             X_3cg = X_3W @ poses[5] @ translation_z(payload.cg_from_flange_m)
-            bodies.append(transform_mass_properties(X_3cg, payload.mass_kg, np.zeros(3),
-                                                    payload.inertia_about_cg_kg_m2))
+            bodies.append(
+                transform_mass_properties(
+                    X_3cg, payload.mass_kg, np.zeros(3), payload.inertia_about_cg_kg_m2
+                )
+            )
             self.payload_cg_along_forearm_m = float(X_3cg[2, 3])
         self.m3, com3, inertia3 = combine_mass_properties(bodies)
         self.x3c, self.z3c = float(com3[0]), float(com3[2])
@@ -123,10 +136,12 @@ class PlanarArm:
         q2, q3 = _q23(q23)
         s2, c2 = math.sin(q2), math.cos(q2)
         s23, c23 = math.sin(q2 + q3), math.cos(q2 + q3)
-        return np.array([
-            self.d64 * s23 + self.a3 * c23 + self.a2 * c2,
-            self.d64 * c23 - self.a3 * s23 - self.a2 * s2,
-        ])
+        return np.array(
+            [
+                self.d64 * s23 + self.a3 * c23 + self.a2 * c2,
+                self.d64 * c23 - self.a3 * s23 - self.a2 * s2,
+            ]
+        )
 
     def inverse_position(self, px: float, pz: float, elbow: str = "up") -> np.ndarray:
         """Joint angles (q2, q3) that put the tool tip at (px, pz).
@@ -142,12 +157,13 @@ class PlanarArm:
             raise ModelInputError(f"px, pz must be finite, got ({px}, {pz})")
         r2 = px * px + pz * pz
         R = self._forearm_m
-        s = (r2 - self.a2**2 - R**2) / (2.0 * self.a2 * R)   # = sin(q3 + psi)
-        if abs(s) > 1.0 + 1e-12:   # allow rounding at the boundary of the annulus
+        s = (r2 - self.a2**2 - R**2) / (2.0 * self.a2 * R)  # = sin(q3 + psi)
+        if abs(s) > 1.0 + 1e-12:  # allow rounding at the boundary of the annulus
             raise ReachError(
                 f"tool position (px, pz) = ({px:.4f}, {pz:.4f}) m is {math.sqrt(r2):.4f} m from "
                 f"the shoulder; links 2-3 reach from {abs(R - self.a2):.4f} to "
-                f"{R + self.a2:.4f} m")
+                f"{R + self.a2:.4f} m"
+            )
         s = min(1.0, max(-1.0, s))
         angle = math.asin(s) if elbow == "up" else math.pi - math.asin(s)
         q3 = angle - self._psi
@@ -189,7 +205,8 @@ class PlanarArm:
                 f"q3 = {math.degrees(q3):.2f} deg is {math.degrees(distance):.2f} deg from the "
                 f"links 2-3 singularity (q3 = {math.degrees(math.pi / 2 - self._psi):.2f} or "
                 f"{math.degrees(-math.pi / 2 - self._psi):.2f} deg); the margin is "
-                f"{math.degrees(self.singularity_margin_rad):.2f} deg (singularity_margin_deg)")
+                f"{math.degrees(self.singularity_margin_rad):.2f} deg (singularity_margin_deg)"
+            )
         J = self.jacobian(q23)
         det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
         return np.array([[J[1, 1], -J[0, 1]], [-J[1, 0], J[0, 0]]]) / det
@@ -210,8 +227,13 @@ class PlanarArm:
         c2_sq = (self.a2 + self.x2c) ** 2 + self.y2c**2
         i22 = self.I3_axis + self.m3 * r3_sq
         i12 = i22 + self.m3 * self.a2 * u
-        i11 = (self.I2_axis + self.m2 * c2_sq + self.armature2
-               + i22 + self.m3 * (self.a2**2 + 2.0 * self.a2 * u))
+        i11 = (
+            self.I2_axis
+            + self.m2 * c2_sq
+            + self.armature2
+            + i22
+            + self.m3 * (self.a2**2 + 2.0 * self.a2 * u)
+        )
         return np.array([[i11, i12], [i12, i22 + self.armature3]])
 
     def gravity(self, q23) -> np.ndarray:
@@ -222,8 +244,11 @@ class PlanarArm:
         s2, c2 = math.sin(q2), math.cos(q2)
         s23, c23 = math.sin(q2 + q3), math.cos(q2 + q3)
         s_3 = -self.g * self.m3 * ((self.a3 + self.x3c) * c23 + self.z3c * s23)
-        s_2 = (s_3 - self.g * self.m3 * self.a2 * c2
-               + self.g * self.m2 * (self.y2c * s2 - (self.a2 + self.x2c) * c2))
+        s_2 = (
+            s_3
+            - self.g * self.m3 * self.a2 * c2
+            + self.g * self.m2 * (self.y2c * s2 - (self.a2 + self.x2c) * c2)
+        )
         return np.array([s_2, s_3])
 
     def coriolis(self, q23, qd23) -> np.ndarray:
@@ -258,8 +283,7 @@ class PlanarArm:
         m = TARN_LINK3["mass_kg"]
         m3h = m + self.payload_mass_kg
         x3h = m * TARN_LINK3["x_m"] / m3h
-        z3h = (m * TARN_LINK3["z_m"]
-               + self.payload_mass_kg * self.payload_cg_along_forearm_m) / m3h
+        z3h = (m * TARN_LINK3["z_m"] + self.payload_mass_kg * self.payload_cg_along_forearm_m) / m3h
         return m3h, x3h, z3h
 
     def inertia_thesis(self, q23) -> np.ndarray:
@@ -310,8 +334,11 @@ class PlanarArm:
         m3h, x3h, z3h = self.loaded_link3_thesis()
         x2_tarn, y2_tarn = self.y2c, self.x2c
         s_3 = -self.g * m3h * ((x3h + self.a3) * c23 + z3h * s23)
-        s_2 = (s_3 - self.g * self.a2 * m3h * c2
-               + self.g * self.m2 * (x2_tarn * s2 - (y2_tarn + self.a2) * c2))
+        s_2 = (
+            s_3
+            - self.g * self.a2 * m3h * c2
+            + self.g * self.m2 * (x2_tarn * s2 - (y2_tarn + self.a2) * c2)
+        )
         return np.array([s_2, s_3])
 
 

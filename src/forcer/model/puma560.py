@@ -56,14 +56,16 @@ class Puma560:
 
     # -- construction ----------------------------------------------------------------------
     @classmethod
-    def from_preset(cls, name: str = "thesis",
-                    payload: str | Path | Payload | None = _DEFAULT_PAYLOAD) -> Puma560:
+    def from_preset(
+        cls, name: str = "thesis", payload: str | Path | Payload | None = _DEFAULT_PAYLOAD
+    ) -> Puma560:
         """A shipped parameter set by name (``"thesis"``, ``"corke-1994"``)."""
         return cls.from_file(preset_path(name), payload=payload)
 
     @classmethod
-    def from_file(cls, path: str | Path,
-                  payload: str | Path | Payload | None = _DEFAULT_PAYLOAD) -> Puma560:
+    def from_file(
+        cls, path: str | Path, payload: str | Path | Payload | None = _DEFAULT_PAYLOAD
+    ) -> Puma560:
         """A parameter set from a TOML file in the format of ``forcer/data/puma560``."""
         if payload is not None and not isinstance(payload, Payload):
             payload = load_payload(payload)
@@ -102,7 +104,7 @@ class Puma560:
         if q_rows.ndim != 2 or q_rows.shape[1] != 6:
             raise ModelInputError(f"q_rows must have shape (n, 6), got {q_rows.shape}")
         p = self.parameters
-        ct, st = np.cos(q_rows), np.sin(q_rows)                 # (n, 6): every joint at once
+        ct, st = np.cos(q_rows), np.sin(q_rows)  # (n, 6): every joint at once
         ca, sa = np.cos(p.alpha_rad), np.sin(p.alpha_rad)
         A = np.zeros((len(q_rows), 6, 4, 4))
         A[..., 0, 0], A[..., 0, 1], A[..., 0, 2], A[..., 0, 3] = ct, -st * ca, st * sa, p.a_m * ct
@@ -127,13 +129,16 @@ class Puma560:
         q = as_joint_vector(q_start).copy()
         for _ in range(iterations):
             X = self.fkine(q)
-            error = np.concatenate([X_target[:3, 3] - X[:3, 3],
-                                    rotation_vector(X_target[:3, :3] @ X[:3, :3].T)])
+            error = np.concatenate(
+                [X_target[:3, 3] - X[:3, 3], rotation_vector(X_target[:3, :3] @ X[:3, :3].T)]
+            )
             if np.abs(error).max() < 1e-9:
                 return q
             q = q + np.linalg.lstsq(self.jacobian(q), error, rcond=None)[0]
-        raise ModelInputError(f"inverse_pose: no joints within 1e-9 of the pose after "
-                              f"{iterations} Newton steps from q = {np.degrees(q_start)} deg")
+        raise ModelInputError(
+            f"inverse_pose: no joints within 1e-9 of the pose after "
+            f"{iterations} Newton steps from q = {np.degrees(q_start)} deg"
+        )
 
     def jacobian_dot_qd(self, q, qd) -> np.ndarray:
         """J_dot q_d (6): the tool tip's acceleration (linear, angular; world axes) at

@@ -85,8 +85,9 @@ def demo_plan(registry: Registry, quick: bool = False, full: bool = False) -> li
             overrides = [*demo_run.overrides, *(demo_run.full_overrides if full else ())]
             if quick and experiment.scenario is not None:
                 overrides += QUICK_OVERRIDES
-            plan.append(DemoItem(experiment.name, folder, tuple(overrides), demo_run.cost_s,
-                                 demo_run.needs))
+            plan.append(
+                DemoItem(experiment.name, folder, tuple(overrides), demo_run.cost_s, demo_run.needs)
+            )
     if quick:
         return plan
     for experiment in registry:
@@ -94,11 +95,24 @@ def demo_plan(registry: Registry, quick: bool = False, full: bool = False) -> li
         if sweep is None:
             continue
         folder = f"sweep-{experiment.name}"
-        trials = plan_trials({}, parse_uniform(default_draws(experiment.name)),
-                             sweep.full_trials if full else sweep.trials, sweep.seed,
-                             sweep.overrides)
-        plan += [DemoItem(experiment.name, f"{folder}/{t.folder}", t.overrides, sweep.cost_s,
-                          sweep=folder, trial=t) for t in trials]
+        trials = plan_trials(
+            {},
+            parse_uniform(default_draws(experiment.name)),
+            sweep.full_trials if full else sweep.trials,
+            sweep.seed,
+            sweep.overrides,
+        )
+        plan += [
+            DemoItem(
+                experiment.name,
+                f"{folder}/{t.folder}",
+                t.overrides,
+                sweep.cost_s,
+                sweep=folder,
+                trial=t,
+            )
+            for t in trials
+        ]
     return plan
 
 
@@ -107,7 +121,7 @@ def _sweep_trials(plan: list[DemoItem], sweep: str) -> list[Trial]:
     trials = []
     for item in plan:
         if item.sweep == sweep:
-            assert item.trial is not None         # a sweep's items are its trials
+            assert item.trial is not None  # a sweep's items are its trials
             trials.append(item.trial)
     return trials
 
@@ -130,11 +144,16 @@ def _run_job(item: DemoItem, out: str) -> dict:
     try:
         saved = run_experiment(DEFAULT_REGISTRY.get(item.experiment), folder, overrides)
     except ForcerError as exc:
-        return {"stop": {"kind": "error", "reason": f"{type(exc).__name__}: {exc}",
-                         "signal": None}, "wall_s": time.perf_counter() - wall}
-    except KeyboardInterrupt:            # an experiment that saved what ran, then passed it on
+        return {
+            "stop": {"kind": "error", "reason": f"{type(exc).__name__}: {exc}", "signal": None},
+            "wall_s": time.perf_counter() - wall,
+        }
+    except KeyboardInterrupt:  # an experiment that saved what ran, then passed it on
         stop = (load_run(folder).stop if Path(folder, "summary.json").is_file() else None) or {
-            "kind": "interrupted", "reason": "interrupted", "signal": None}
+            "kind": "interrupted",
+            "reason": "interrupted",
+            "signal": None,
+        }
         return {"stop": stop, "wall_s": time.perf_counter() - wall}
     simulated = (saved.summary or {}).get("simulated_s") if saved.kind == "scenario" else None
     return {"stop": saved.stop, "simulated_s": simulated, "wall_s": time.perf_counter() - wall}
@@ -151,8 +170,9 @@ def _note(item: DemoItem, result: dict) -> str:
         if "success" in numbers:
             parts.append("success" if numbers["success"] else "failure")
     if stop is not None:
-        parts.append(stop["reason"] if stop["kind"] == "interrupted"
-                     else f"stopped: {stop['reason']}")
+        parts.append(
+            stop["reason"] if stop["kind"] == "interrupted" else f"stopped: {stop['reason']}"
+        )
     parts.append(f"{result['wall_s']:.1f} s wall")
     return f"{item.folder}: " + ", ".join(parts)
 
@@ -195,12 +215,14 @@ def _execute(plan: list[DemoItem], out: Path, workers: int, outer: StopRequest):
 
     context = pool_context()
     pids = context.SimpleQueue()
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context,
-                             initializer=_worker_start, initargs=(pids,)) as pool:
+    with ProcessPoolExecutor(
+        max_workers=workers, mp_context=context, initializer=_worker_start, initargs=(pids,)
+    ) as pool:
         running: dict[Future, DemoItem] = {}
         while True:
-            while outer.reason is None and len(running) < workers and \
-                    (item := next_job()) is not None:
+            while (
+                outer.reason is None and len(running) < workers and (item := next_job()) is not None
+            ):
                 running[pool.submit(_run_job, item, str(out))] = item
             if not running:
                 return
@@ -218,9 +240,16 @@ def _execute(plan: list[DemoItem], out: Path, workers: int, outer: StopRequest):
                         pass
 
 
-def run_demo(out_dir: str | Path = "forcer-demo", quick: bool = False, echo=print,
-             registry: Registry = DEFAULT_REGISTRY, overwrite: bool = False,
-             progress=None, full: bool = False, workers: int | None = None) -> DemoResult:
+def run_demo(
+    out_dir: str | Path = "forcer-demo",
+    quick: bool = False,
+    echo=print,
+    registry: Registry = DEFAULT_REGISTRY,
+    overwrite: bool = False,
+    progress=None,
+    full: bool = False,
+    workers: int | None = None,
+) -> DemoResult:
     """Run everything into ``out_dir`` and write the report.
 
     Args:
@@ -246,18 +275,27 @@ def run_demo(out_dir: str | Path = "forcer-demo", quick: bool = False, echo=prin
     workers = workers or os.cpu_count() or 1
     if registry is not DEFAULT_REGISTRY:
         workers = 1
-    echo(f"{len(plan)} jobs on {workers} worker{'s' if workers > 1 else ''}"
-         + (" (the full versions)" if full else ""), flush=True)
-    write_json_atomic(out / PLAN_FILE, {"full": full, "quick": quick, "workers": workers,
-                                        "jobs": [item.folder for item in plan]})
+    echo(
+        f"{len(plan)} jobs on {workers} worker{'s' if workers > 1 else ''}"
+        + (" (the full versions)" if full else ""),
+        flush=True,
+    )
+    write_json_atomic(
+        out / PLAN_FILE,
+        {"full": full, "quick": quick, "workers": workers, "jobs": [item.folder for item in plan]},
+    )
     sweeps = {}
     for item in plan:
         if item.sweep and item.sweep not in sweeps:
-            sweeps[item.sweep] = start_sweep(item.experiment, out / item.sweep,
-                                             _sweep_trials(plan, item.sweep), "the demo's pool")
+            sweeps[item.sweep] = start_sweep(
+                item.experiment,
+                out / item.sweep,
+                _sweep_trials(plan, item.sweep),
+                "the demo's pool",
+            )
     outcomes: dict[str, dict] = {name: {} for name in sweeps}
     interrupted, finished = None, 0
-    outer = StopRequest()                # Ctrl-C or SIGTERM: stop the runs, skip the rest
+    outer = StopRequest()  # Ctrl-C or SIGTERM: stop the runs, skip the rest
     # progress in the jobs' estimated work (their cost_s), so long jobs count for more
     silent = progress or (lambda label, total, unit: _Silent())
     work, done_work = sum(item.cost_s for item in plan), 0.0
@@ -272,23 +310,32 @@ def run_demo(out_dir: str | Path = "forcer-demo", quick: bool = False, echo=prin
                 outcomes[item.sweep][item.trial.index] = result["outcome"]
             if stop is not None and stop["kind"] == "interrupted" and interrupted is None:
                 interrupted = Stop("interrupted", stop["reason"], stop.get("signal"))
-        if outer.reason is not None:     # the demo's own signal names the interruption
+        if outer.reason is not None:  # the demo's own signal names the interruption
             interrupted = Stop("interrupted", f"interrupted by {outer.reason}", outer.signal)
         if interrupted is not None:
-            line.close(f"{interrupted.reason}: {len(plan) - finished} of {len(plan)} jobs "
-                       "did not run")
+            line.close(
+                f"{interrupted.reason}: {len(plan) - finished} of {len(plan)} jobs did not run"
+            )
     for name, record in sweeps.items():
         finish_sweep(out / name, record, outcomes[name], time.perf_counter() - start)
     ran = {item.folder.split("/")[0] for item in plan if (out / item.folder).is_dir()}
-    folders = [out / name for name in dict.fromkeys(item.folder.split("/")[0] for item in plan)
-               if name in ran]
+    folders = [
+        out / name
+        for name in dict.fromkeys(item.folder.split("/")[0] for item in plan)
+        if name in ran
+    ]
     if interrupted is not None:
-        echo(f"{interrupted.reason}: {len(plan) - finished} of {len(plan)} jobs did not run; "
-             "the report shows what ran", flush=True)
+        echo(
+            f"{interrupted.reason}: {len(plan) - finished} of {len(plan)} jobs did not run; "
+            "the report shows what ran",
+            flush=True,
+        )
     html_path, md_path = write_report(folders, out, registry, _about(plan, quick, full))
     size_mb = sum(p.stat().st_size for p in out.rglob("*") if p.is_file()) / 1e6
-    echo(f"done in {time.perf_counter() - start:.0f} s, {size_mb:.0f} MB in {out}: {html_path} "
-         f"and {md_path}")
+    echo(
+        f"done in {time.perf_counter() - start:.0f} s, {size_mb:.0f} MB in {out}: {html_path} "
+        f"and {md_path}"
+    )
     return DemoResult(html_path, folders, interrupted)
 
 
@@ -303,8 +350,10 @@ def _about(plan: list[DemoItem], quick: bool, full: bool) -> str:
     sweeps = "".join(f"; {name}: {n} trials" for name, n in trials.items())
     if full:
         return f"Made by forcer demo --full, the longer versions{sweeps}."
-    return (f"Made by forcer demo{sweeps}; forcer demo --full runs the longer versions (more "
-            "sweep trials, the whole elevation table).")
+    return (
+        f"Made by forcer demo{sweeps}; forcer demo --full runs the longer versions (more "
+        "sweep trials, the whole elevation table)."
+    )
 
 
 class _Silent:

@@ -46,15 +46,17 @@ def _schema(history, channels) -> dict:
         c = history.channels[name]
         units = c["units"]
         if len(units) == 1:
-            properties[name] = {"type": "number",
-                                "description": f"{c['description']} ({units[0]})"}
+            properties[name] = {"type": "number", "description": f"{c['description']} ({units[0]})"}
         else:
-            columns = [col[len(name) + 1:] for col in c["columns"]]
+            columns = [col[len(name) + 1 :] for col in c["columns"]]
             properties[name] = {
                 "type": "object",
                 "description": c["description"],
-                "properties": {col: {"type": "number", "description": unit}
-                               for col, unit in zip(columns, units)}}
+                "properties": {
+                    col: {"type": "number", "description": unit}
+                    for col, unit in zip(columns, units)
+                },
+            }
     return {"type": "object", "properties": properties}
 
 
@@ -99,12 +101,15 @@ def export_npz(run, path: str | Path) -> Path:
             shape = (history.rows,) if width == 1 else (history.rows, width)
             with zf.open(f"{name}.npy", "w", force_zip64=True) as entry:
                 np.lib.format.write_array_header_1_0(
-                    entry, {"descr": "<f8", "fortran_order": False, "shape": shape})
+                    entry, {"descr": "<f8", "fortran_order": False, "shape": shape}
+                )
                 for rows in _rows(history):
                     entry.write(np.ascontiguousarray(history.array(name, rows)).tobytes())
         with zf.open("units.npy", "w") as entry:
-            np.lib.format.write_array(entry, np.array(
-                [f"{n}:{', '.join(c['units'])}" for n, c in history.channels.items()]))
+            np.lib.format.write_array(
+                entry,
+                np.array([f"{n}:{', '.join(c['units'])}" for n, c in history.channels.items()]),
+            )
     os.replace(tmp, path)
     return path
 
@@ -129,30 +134,51 @@ def export_mcap(run, path: str | Path, every: int = 1) -> Path:
         writer.start(profile="", library="forcer")
         ids = {}
         for topic, channels in TOPICS.items():
-            schema = writer.register_schema(f"forcer{topic.replace('/', '.')}", "jsonschema",
-                                            json.dumps(_schema(history, channels)).encode())
+            schema = writer.register_schema(
+                f"forcer{topic.replace('/', '.')}",
+                "jsonschema",
+                json.dumps(_schema(history, channels)).encode(),
+            )
             ids[topic] = writer.register_channel(topic, "json", schema)
-        event_schema = writer.register_schema("forcer.event", "jsonschema", json.dumps(
-            {"type": "object", "properties": {"kind": {"type": "string"},
-                                              "time_s": {"type": "number"},
-                                              "detail": {"type": "string"}}}).encode())
+        event_schema = writer.register_schema(
+            "forcer.event",
+            "jsonschema",
+            json.dumps(
+                {
+                    "type": "object",
+                    "properties": {
+                        "kind": {"type": "string"},
+                        "time_s": {"type": "number"},
+                        "detail": {"type": "string"},
+                    },
+                }
+            ).encode(),
+        )
         events = writer.register_channel("/events", "json", event_schema)
-        columns = {name: [col[len(name) + 1:] for col in history.channels[name]["columns"]]
-                   for channels in TOPICS.values() for name in channels}
+        columns = {
+            name: [col[len(name) + 1 :] for col in history.channels[name]["columns"]]
+            for channels in TOPICS.values()
+            for name in channels
+        }
         sequence = 0
         for rows in _rows(history, every):
             t_ns = (history.array("t", rows) * 1e9).round().astype("int64").tolist()
-            data = {name: history.array(name, rows).tolist()
-                    for channels in TOPICS.values() for name in channels}
+            data = {
+                name: history.array(name, rows).tolist()
+                for channels in TOPICS.values()
+                for name in channels
+            }
             for i, stamp in enumerate(t_ns):
                 for topic, channels in TOPICS.items():
                     message = {}
                     for name in channels:
                         value = data[name][i]
-                        message[name] = (dict(zip(columns[name], value))
-                                         if isinstance(value, list) else value)
-                    writer.add_message(ids[topic], stamp, json.dumps(message).encode(), stamp,
-                                       sequence)
+                        message[name] = (
+                            dict(zip(columns[name], value)) if isinstance(value, list) else value
+                        )
+                    writer.add_message(
+                        ids[topic], stamp, json.dumps(message).encode(), stamp, sequence
+                    )
                 sequence += 1
         for event in run.events:
             stamp = round(event["time_s"] * 1e9)

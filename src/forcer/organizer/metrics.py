@@ -32,7 +32,7 @@ class Metric:
 
     @property
     def label(self) -> str:
-        """"name (unit)", or the name alone."""
+        """ "name (unit)", or the name alone."""
         return f"{self.name} ({self.unit})" if self.unit else self.name
 
     def shown(self, value):
@@ -63,8 +63,12 @@ CATALOGUE = [
     (r"tracking_(?P<a>[xz])_rms_m", "tracking error in {A}, RMS", *_MM),
     (r"tracking_(?P<a>[xz])_max_m", "tracking error in {A}, largest", *_MM),
     (r"contact_fraction", "time in contact (|F| above 0.5 N)", *_PERCENT),
-    (r"force_vs_virtual_penetration_N_per_m", "force per virtual penetration (fitted slope)",
-     "N/m", 1.0),
+    (
+        r"force_vs_virtual_penetration_N_per_m",
+        "force per virtual penetration (fitted slope)",
+        "N/m",
+        1.0,
+    ),
     (r"max_virtual_penetration_m", "largest virtual penetration of the set point", *_MM),
     (r"simulated_s", "simulated time", "s", 1.0),
     (r"impedance_control_s", "time under impedance control", "s", 1.0),
@@ -93,48 +97,87 @@ CATALOGUE = [
     (r"contact\.normal_W", "surface normal, world axes", "", 1.0),
     (r"contact\.sign", "sign of the contact-normal force", "", 1.0),
     (r"contact\.in_contact_fraction", "time in contact over the steady window", *_PERCENT),
-    (r"contact\.normal_force_mean_N", "contact-normal force over the steady window, mean",
-     "N", 1.0),
-    (r"contact\.normal_force_sd_N", "contact-normal force over the steady window, sd", "N",
-     1.0),
-    (r"contact\.predicted_normal_force_N", "steady press its law's closed form predicts", "N",
-     1.0),
+    (
+        r"contact\.normal_force_mean_N",
+        "contact-normal force over the steady window, mean",
+        "N",
+        1.0,
+    ),
+    (r"contact\.normal_force_sd_N", "contact-normal force over the steady window, sd", "N", 1.0),
+    (r"contact\.predicted_normal_force_N", "steady press its law's closed form predicts", "N", 1.0),
     (r"contact\.prediction", "closed form of the steady press", "", 1.0),
     (r"contact\.relative_difference", "steady press against its closed form", *_PERCENT),
-    (r"contact\.moment\.along_expected_mean_Nm", "moment on the face along K_rot theta, mean",
-     "N m", 1.0),
-    (r"contact\.moment\.along_expected_sd_Nm", "moment on the face along K_rot theta, sd",
-     "N m", 1.0),
+    (
+        r"contact\.moment\.along_expected_mean_Nm",
+        "moment on the face along K_rot theta, mean",
+        "N m",
+        1.0,
+    ),
+    (
+        r"contact\.moment\.along_expected_sd_Nm",
+        "moment on the face along K_rot theta, sd",
+        "N m",
+        1.0,
+    ),
     (r"contact\.moment\.expected_size_Nm", "K_rot theta for the tool held flat", "N m", 1.0),
-    (r"contact\.moment\.relative_difference", "moment on the face against K_rot theta",
-     *_PERCENT),
-    (r"contact\.moment\.statics_relative_difference", "moment on the face against K_rot e of "
-     "the logged error", *_PERCENT),
+    (r"contact\.moment\.relative_difference", "moment on the face against K_rot theta", *_PERCENT),
+    (
+        r"contact\.moment\.statics_relative_difference",
+        "moment on the face against K_rot e of the logged error",
+        *_PERCENT,
+    ),
     (r"contact\.moment\.flat_angle_deg", "tilt theta of the tool held flat", "deg", 1.0),
     (r"contact\.moment\.moment_W_mean_Nm", "moment on the face, mean, world axes", "N m", 1.0),
     (r"contact\.moment\.moment_W_sd_Nm", "moment on the face, sd, world axes", "N m", 1.0),
-    (r"contact\.moment\.expected_flat_W_Nm", "K_rot theta for the tool held flat, world axes",
-     "N m", 1.0),
+    (
+        r"contact\.moment\.expected_flat_W_Nm",
+        "K_rot theta for the tool held flat, world axes",
+        "N m",
+        1.0,
+    ),
     (r"contact\.moment\.statics_W_Nm", "K_rot e of the logged error, world axes", "N m", 1.0),
-    (r"contact\.moment\.flat_orientation_error_W_rad", "orientation error of the tool held "
-     "flat, world axes", "rad", 1.0),
+    (
+        r"contact\.moment\.flat_orientation_error_W_rad",
+        "orientation error of the tool held flat, world axes",
+        "rad",
+        1.0,
+    ),
     (r"contact\.moment\.expected", "expected moment", "", 1.0),
     # six-dof steps
     (r"step\.position\.step_m", "position step", *_MM),
     (r"step\.orientation\.step_rad", "orientation step", *_DEG),
-    (r"step\.(?P<w>position|orientation)\.rms_deviation_fraction", "{w} step: RMS deviation "
-     "from the designed response, of the step", *_PERCENT),
-    (r"step\.(?P<w>position|orientation)\.settling_s_designed", "{w} step: designed 2 % "
-     "settling time", "s", 1.0),
+    (
+        r"step\.(?P<w>position|orientation)\.rms_deviation_fraction",
+        "{w} step: RMS deviation from the designed response, of the step",
+        *_PERCENT,
+    ),
+    (
+        r"step\.(?P<w>position|orientation)\.settling_s_designed",
+        "{w} step: designed 2 % settling time",
+        "s",
+        1.0,
+    ),
     (r"step\.(?P<w>position|orientation)\.window_s", "{w} step: window compared", "s", 1.0),
-    (r"step\.position\.largest_deviation_m", "position step: largest deviation from the "
-     "design", *_MM),
-    (r"step\.orientation\.largest_deviation_rad", "orientation step: largest deviation from "
-     "the design", *_DEG),
-    (r"step\.position\.largest_excursion_m", "position: largest excursion (no position step)",
-     *_MM),
-    (r"step\.orientation\.largest_excursion_rad", "orientation: largest excursion (no "
-     "orientation step)", *_DEG),
+    (
+        r"step\.position\.largest_deviation_m",
+        "position step: largest deviation from the design",
+        *_MM,
+    ),
+    (
+        r"step\.orientation\.largest_deviation_rad",
+        "orientation step: largest deviation from the design",
+        *_DEG,
+    ),
+    (
+        r"step\.position\.largest_excursion_m",
+        "position: largest excursion (no position step)",
+        *_MM,
+    ),
+    (
+        r"step\.orientation\.largest_excursion_rad",
+        "orientation: largest excursion (no orientation step)",
+        *_DEG,
+    ),
     (r"step\.frame", "task frame of the step", "", 1.0),
     (r"step\.initial_error_F", "initial pose error, task frame (m, rad)", "", 1.0),
     # the refuelling task
@@ -147,15 +190,17 @@ CATALOGUE = [
     (r"criteria\.seated_depth_m", "seated depth", *_MM),
     (r"criteria\.seated_depth_required_m", "seated depth required", *_MM),
     (r"criteria\.poppet_open", "poppet open", "", 1.0),
-    (r"criteria\.poppet_opened_at_axial_force_N", "axial force when the poppet opened", "N",
-     1.0),
+    (r"criteria\.poppet_opened_at_axial_force_N", "axial force when the poppet opened", "N", 1.0),
     (r"criteria\.latch_engaged", "latch engaged", "", 1.0),
     (r"criteria\.within_jr3_limits", "within the JR3's limits", "", 1.0),
     (r"criteria\.peak_interface_force_N", "largest interface force |F|", "N", 1.0),
-    (r"criteria\.peak_sensor_wrench\.(?P<q>F[xyz])_N", "largest sensor-frame force {q}", "N",
-     1.0),
-    (r"criteria\.peak_sensor_wrench\.(?P<q>M[xyz])_Nm", "largest sensor-frame moment {q}",
-     "N m", 1.0),
+    (r"criteria\.peak_sensor_wrench\.(?P<q>F[xyz])_N", "largest sensor-frame force {q}", "N", 1.0),
+    (
+        r"criteria\.peak_sensor_wrench\.(?P<q>M[xyz])_Nm",
+        "largest sensor-frame moment {q}",
+        "N m",
+        1.0,
+    ),
     (r"criteria\.jr3_limits\.(?P<q>F[xyz])_N", "JR3 limit {q}", "N", 1.0),
     (r"criteria\.jr3_limits\.(?P<q>M[xyz])_Nm", "JR3 limit {q}", "N m", 1.0),
     (r"phase_time_s\.(?P<p>\w+)", "time in {p}", "s", 1.0),
@@ -169,28 +214,49 @@ CATALOGUE = [
     (r"failures_by_phase\.(?P<p>.+)", "failures in {p}", "", 1.0),
     (r"common_overrides", "overrides of every trial", "", 1.0),
     # force-accuracy, timing, friction-id
-    (r"(?P<c>ready|multi)_pose_max_force_error_N", "largest force error after {c}-pose "
-     "calibration", "N", 1.0),
-    (r"(?P<c>ready|multi)_pose_max_moment_error_Nm", "largest moment error after {c}-pose "
-     "calibration", "N m", 1.0),
-    (r"multi_pose_offsets_found_deg", "encoder corrections found, joints 4-6, per run", "deg",
-     1.0),
+    (
+        r"(?P<c>ready|multi)_pose_max_force_error_N",
+        "largest force error after {c}-pose calibration",
+        "N",
+        1.0,
+    ),
+    (
+        r"(?P<c>ready|multi)_pose_max_moment_error_Nm",
+        "largest moment error after {c}-pose calibration",
+        "N m",
+        1.0,
+    ),
+    (r"multi_pose_offsets_found_deg", "encoder corrections found, joints 4-6, per run", "deg", 1.0),
     (r"noise_level_N_Nm", "noise level, 4 sd (N, N m)", "", 1.0),
     (r"rows_us\.(?P<r>.+)", "Table 5.3 row {r}, Forcer", "us", 1.0),
     (r"speed_up\.(?P<r>.+)", "Table 5.3 row {r}, speed-up over the PDP-11/73", "x", 1.0),
     (r"coefficient_update_us", "coefficient update (Parallel processor)", "us", 1.0),
     (r"full_law_us", "full law (eq. 3.20)", "us", 1.0),
     (r"mj_step_us", "one bare mj_step of the plate-press scene", "us", 1.0),
-    (r"largest_relative_difference", "largest difference, identified against configured",
-     *_PERCENT),
+    (
+        r"largest_relative_difference",
+        "largest difference, identified against configured",
+        *_PERCENT,
+    ),
 ]
 _COMPILED = [(re.compile(pattern), name, unit, scale) for pattern, name, unit, scale in CATALOGUE]
 
 # unit suffixes of keys the catalogue does not name: (suffix, unit, scale), longest first
-_SUFFIXES = (("_N_s_per_m", "N s/m", 1.0), ("_N_per_m", "N/m", 1.0), ("_fraction", *_PERCENT),
-             ("_Nm", "N m", 1.0), ("_mm", "mm", 1.0), ("_ms", "ms", 1.0), ("_us", "us", 1.0),
-             ("_deg", "deg", 1.0), ("_rad", "rad", 1.0), ("_kg", "kg", 1.0), ("_N", "N", 1.0),
-             ("_m", "m", 1.0), ("_s", "s", 1.0))
+_SUFFIXES = (
+    ("_N_s_per_m", "N s/m", 1.0),
+    ("_N_per_m", "N/m", 1.0),
+    ("_fraction", *_PERCENT),
+    ("_Nm", "N m", 1.0),
+    ("_mm", "mm", 1.0),
+    ("_ms", "ms", 1.0),
+    ("_us", "us", 1.0),
+    ("_deg", "deg", 1.0),
+    ("_rad", "rad", 1.0),
+    ("_kg", "kg", 1.0),
+    ("_N", "N", 1.0),
+    ("_m", "m", 1.0),
+    ("_s", "s", 1.0),
+)
 
 
 @cache
@@ -211,8 +277,9 @@ def describe(key: str) -> Metric:
     last = parts[-1]
     for suffix, unit, scale in _SUFFIXES:
         if last.endswith(suffix) and len(last) > len(suffix):
-            return Metric(last[:-len(suffix)].replace("_", " ") + _context(parts[:-1]), unit,
-                          scale)
+            return Metric(
+                last[: -len(suffix)].replace("_", " ") + _context(parts[:-1]), unit, scale
+            )
     return Metric(last.replace("_", " ") + _context(parts[:-1]))
 
 
@@ -239,23 +306,56 @@ def flatten(summary: dict, prefix: str = "") -> dict:
 
 
 # a run's headline numbers, by what the run is (the first of these sets whose condition holds)
-_FREE_SPACE = ("tracking_x_rms_m", "tracking_z_rms_m", "tracking_x_max_m", "tracking_z_max_m",
-               "tracking_x_mean_m", "tracking_z_mean_m")
-_MOVING_CONTACT = ("F_int_Fz_mean_in_contact_N", "F_int_Fz_peak_N", "F_int_Fx_mean_N",
-                   "contact_fraction", "tracking_x_rms_m", "tracking_z_rms_m")
-_STEADY_PRESS = ("contact.normal_force_mean_N", "contact.normal_force_sd_N",
-                 "contact.predicted_normal_force_N", "contact.relative_difference")
-_FLAT_MOMENT = ("contact.moment.along_expected_mean_Nm", "contact.moment.expected_size_Nm",
-                "contact.moment.relative_difference")
-_STEP = ("step.position.step_m", "step.position.rms_deviation_fraction",
-         "step.position.largest_excursion_m", "step.orientation.step_rad",
-         "step.orientation.rms_deviation_fraction", "step.orientation.largest_excursion_rad")
-_EXPERIMENT = ("success", "criteria.seated_depth_m", "criteria.poppet_opened_at_axial_force_N",
-               "criteria.latch_engaged", "criteria.within_jr3_limits",
-               "criteria.peak_interface_force_N", "ready_pose_max_force_error_N",
-               "ready_pose_max_moment_error_Nm", "multi_pose_max_force_error_N",
-               "multi_pose_max_moment_error_Nm", "largest_relative_difference", "rows_us.total",
-               "simulated_s")
+_FREE_SPACE = (
+    "tracking_x_rms_m",
+    "tracking_z_rms_m",
+    "tracking_x_max_m",
+    "tracking_z_max_m",
+    "tracking_x_mean_m",
+    "tracking_z_mean_m",
+)
+_MOVING_CONTACT = (
+    "F_int_Fz_mean_in_contact_N",
+    "F_int_Fz_peak_N",
+    "F_int_Fx_mean_N",
+    "contact_fraction",
+    "tracking_x_rms_m",
+    "tracking_z_rms_m",
+)
+_STEADY_PRESS = (
+    "contact.normal_force_mean_N",
+    "contact.normal_force_sd_N",
+    "contact.predicted_normal_force_N",
+    "contact.relative_difference",
+)
+_FLAT_MOMENT = (
+    "contact.moment.along_expected_mean_Nm",
+    "contact.moment.expected_size_Nm",
+    "contact.moment.relative_difference",
+)
+_STEP = (
+    "step.position.step_m",
+    "step.position.rms_deviation_fraction",
+    "step.position.largest_excursion_m",
+    "step.orientation.step_rad",
+    "step.orientation.rms_deviation_fraction",
+    "step.orientation.largest_excursion_rad",
+)
+_EXPERIMENT = (
+    "success",
+    "criteria.seated_depth_m",
+    "criteria.poppet_opened_at_axial_force_N",
+    "criteria.latch_engaged",
+    "criteria.within_jr3_limits",
+    "criteria.peak_interface_force_N",
+    "ready_pose_max_force_error_N",
+    "ready_pose_max_moment_error_Nm",
+    "multi_pose_max_force_error_N",
+    "multi_pose_max_moment_error_Nm",
+    "largest_relative_difference",
+    "rows_us.total",
+    "simulated_s",
+)
 _SWEEP = ("done", "trials", "success_rate", "stopped", "wall_s")
 
 
@@ -276,8 +376,9 @@ def headline_keys(run, summary: dict) -> list[str]:
         if comparison_applies("step response", config, nested):
             keys = _STEP
         elif comparison_applies("steady press", config, nested):
-            keys = _STEADY_PRESS + (_FLAT_MOMENT if comparison_applies("flat moment", config,
-                                                                       nested) else ())
+            keys = _STEADY_PRESS + (
+                _FLAT_MOMENT if comparison_applies("flat moment", config, nested) else ()
+            )
         elif config.plant.scene.name != "free-space":
             keys = _MOVING_CONTACT
         else:

@@ -12,8 +12,14 @@ from forcer.control import trajectory
 from forcer.model.payload import load_payload
 from forcer.model.puma560 import Puma560
 
-__all__ = ["GravityExtremes", "chapter5_joint2_gravity", "chapter5_test_poses",
-           "face_force_loop_table", "joint2_gravity_over_ranges", "model_summary"]
+__all__ = [
+    "GravityExtremes",
+    "chapter5_joint2_gravity",
+    "chapter5_test_poses",
+    "face_force_loop_table",
+    "joint2_gravity_over_ranges",
+    "model_summary",
+]
 
 THESIS_JOINT2_GRAVITY_NM = (-0.72, 62.5)
 
@@ -30,8 +36,9 @@ class GravityExtremes:
 
 def _extremes(values: np.ndarray, q23_deg: np.ndarray) -> GravityExtremes:
     i_min, i_max = int(np.argmin(values)), int(np.argmax(values))
-    return GravityExtremes(float(values[i_min]), tuple(q23_deg[i_min]),
-                           float(values[i_max]), tuple(q23_deg[i_max]))
+    return GravityExtremes(
+        float(values[i_min]), tuple(q23_deg[i_min]), float(values[i_max]), tuple(q23_deg[i_max])
+    )
 
 
 def joint2_gravity_over_ranges(arm: Puma560, step_deg: float = 0.5) -> GravityExtremes:
@@ -66,17 +73,22 @@ def chapter5_joint2_gravity(arm: Puma560, poses: np.ndarray) -> GravityExtremes:
 def model_summary(arm: Puma560) -> str:
     """A plain-text summary of an arm's parameter set and the thesis comparisons."""
     p = arm.parameters
-    lines = [f"parameter set: {p.name} ({p.description})", f"  file: {p.source}",
-             f"  gravity: {p.gravity_m_s2} m/s^2",
-             f"  payload: {arm.payload.name if arm.payload else 'none'}"
-             f" (tool length {arm.tool_length_m:.5f} m)",
-             "  link masses (kg): " + ", ".join(f"{link.mass_kg:g}" for link in p.links),
-             "  rotor inertias Jm G^2 (kg m^2): "
-             + ", ".join(f"{d.armature_kg_m2:.3f}" for d in p.drives),
-             "tool tip at the thesis poses (m):"]
-    for label, pose in (("stationary", trajectory.STATIONARY_POSE_DEG),
-                        ("start of linear/circle", trajectory.START_POSE_DEG),
-                        ("ready", (0.0, -90.0, 90.0, 0.0, 0.0, 0.0))):
+    lines = [
+        f"parameter set: {p.name} ({p.description})",
+        f"  file: {p.source}",
+        f"  gravity: {p.gravity_m_s2} m/s^2",
+        f"  payload: {arm.payload.name if arm.payload else 'none'}"
+        f" (tool length {arm.tool_length_m:.5f} m)",
+        "  link masses (kg): " + ", ".join(f"{link.mass_kg:g}" for link in p.links),
+        "  rotor inertias Jm G^2 (kg m^2): "
+        + ", ".join(f"{d.armature_kg_m2:.3f}" for d in p.drives),
+        "tool tip at the thesis poses (m):",
+    ]
+    for label, pose in (
+        ("stationary", trajectory.STATIONARY_POSE_DEG),
+        ("start of linear/circle", trajectory.START_POSE_DEG),
+        ("ready", (0.0, -90.0, 90.0, 0.0, 0.0, 0.0)),
+    ):
         x, y, z = arm.fkine(np.deg2rad(pose))[:3, 3]
         lines.append(f"  {label:24s} q = {pose} deg -> ({x:+.5f}, {y:+.5f}, {z:+.5f})")
     bare = Puma560(p, None)
@@ -99,9 +111,13 @@ def model_summary(arm: Puma560) -> str:
 SIX_DOF_POSE_DEG = (0.0, 0.0, 150.0, 0.0, 30.0, 0.0)
 
 
-def face_force_loop_table(arm: Puma560, q_deg=SIX_DOF_POSE_DEG, M_kg: float = 20.0,
-                          M_rot_kg_m2=(0.4, 0.5, 0.75, 1.0, 2.0),
-                          elevations_deg=(90.0, 88.0, 86.0)) -> str:
+def face_force_loop_table(
+    arm: Puma560,
+    q_deg=SIX_DOF_POSE_DEG,
+    M_kg: float = 20.0,
+    M_rot_kg_m2=(0.4, 0.5, 0.75, 1.0, 2.0),
+    elevations_deg=(90.0, 88.0, 86.0),
+) -> str:
     """The force loop of Hogan's term restricted to what a flat tool face held flat on a face
     constrains (normal, two tilts; :func:`forcer.control.design.contact_force_loop`) at the
     six-DOF pose, for target inertias M (translations) and M_rot, on faces whose normal
@@ -113,20 +129,26 @@ def face_force_loop_table(arm: Puma560, q_deg=SIX_DOF_POSE_DEG, M_kg: float = 20
     q = np.radians(q_deg)
     law = SixDofLaw(arm, Gains6(K=np.ones(6), B=np.zeros(6), M=np.ones(6)))
     Lam = law.cartesian_inertia(arm.jacobian(q), arm.inertia(q))[0]
-    lines = [f"force loop of a flat tool face held flat, q = {tuple(q_deg)} deg, M = {M_kg:g} kg "
-             "(eigenvalues of I - Lambda_c N^T M^-1 N; inside the unit circle: settles)"]
+    lines = [
+        f"force loop of a flat tool face held flat, q = {tuple(q_deg)} deg, M = {M_kg:g} kg "
+        "(eigenvalues of I - Lambda_c N^T M^-1 N; inside the unit circle: settles)"
+    ]
     for M_rot in M_rot_kg_m2:
         Minv = np.diag(1.0 / np.array([M_kg] * 3 + [M_rot] * 3))
         every = np.abs(np.linalg.eigvals(np.eye(6) - Lam @ Minv)).max()
         parts = []
         for elevation in elevations_deg:
             e = np.radians(elevation)
-            loop = contact_force_loop(Lam, Minv, contact_directions(
-                [-np.cos(e), 0.0, np.sin(e)], True))
+            loop = contact_force_loop(
+                Lam, Minv, contact_directions([-np.cos(e), 0.0, np.sin(e)], True)
+            )
             values = ", ".join(f"{v:.3f}" for v in np.sort(loop.eigenvalues.real))
             parts.append(f"elevation {elevation:g}: {values} (radius {loop.spectral_radius:.3f})")
-        lines.append(f"  M_rot {M_rot:g} kg m^2: " + "; ".join(parts)
-                     + f"; every axis constrained: radius {every:.2f}")
+        lines.append(
+            f"  M_rot {M_rot:g} kg m^2: "
+            + "; ".join(parts)
+            + f"; every axis constrained: radius {every:.2f}"
+        )
     return "\n".join(lines)
 
 

@@ -28,8 +28,11 @@ def _nearest_existing(path: Path) -> Path:
 def _protected_role(path: Path) -> str | None:
     """Why clearing ``path`` would be a disaster, or None when it would not."""
     target = path.resolve()
-    places = [("the root folder", Path(target.anchor)), ("the current directory", Path.cwd()),
-              ("the home directory", Path.home())]
+    places = [
+        ("the root folder", Path(target.anchor)),
+        ("the current directory", Path.cwd()),
+        ("the home directory", Path.home()),
+    ]
     for name, place in places:
         if target == place.resolve():
             return name
@@ -66,19 +69,24 @@ def check_out_dir(path: str | os.PathLike, overwrite: bool) -> Path:
         raise OutputDirError(f"{head} is under a file ({existing}); choose another --out")
     if not os.access(existing, os.W_OK | os.X_OK):
         where = "" if existing == out.absolute() else f" ({existing})"
-        raise OutputDirError(f"{head} is not writable{where}; fix its permissions or choose "
-                             "another --out")
+        raise OutputDirError(
+            f"{head} is not writable{where}; fix its permissions or choose another --out"
+        )
     if not out.is_dir() or not any(out.iterdir()):
         return out
     if not overwrite:
-        raise OutputDirError(f"{head} exists and is not empty; pass --overwrite to replace it, "
-                             "or choose another --out")
+        raise OutputDirError(
+            f"{head} exists and is not empty; pass --overwrite to replace it, "
+            "or choose another --out"
+        )
     role = _protected_role(out)
     if role:
         raise OutputDirError(f"{head} is {role}; refusing to clear it; choose another --out")
     if not (out / MARKER).is_file():
-        raise OutputDirError(f"{head} was not written by forcer (no {MARKER}); refusing to "
-                             "clear it; choose another --out")
+        raise OutputDirError(
+            f"{head} was not written by forcer (no {MARKER}); refusing to "
+            "clear it; choose another --out"
+        )
     return out
 
 
@@ -108,6 +116,7 @@ def prepare_out_dir(path: str | os.PathLike, overwrite: bool) -> Path:
         out.mkdir(parents=True, exist_ok=True)
         (out / MARKER).write_text("written by forcer; `--overwrite` may clear this folder\n")
     except OSError as exc:
-        raise OutputDirError(f"output folder {out}: cannot prepare it ({exc.strerror or exc}); "
-                             "choose another --out") from exc
+        raise OutputDirError(
+            f"output folder {out}: cannot prepare it ({exc.strerror or exc}); choose another --out"
+        ) from exc
     return out

@@ -27,9 +27,18 @@ import numpy as np
 
 from forcer.organizer.results import LoadedRun, contact_surface, impedance_rows, load_run
 
-__all__ = ["MAX_POINTS", "draw_figures", "draw_histogram", "draw_press_comparison", "envelope",
-           "press_comparison_figure", "status_note", "surface_label", "write_figures",
-           "write_histogram"]
+__all__ = [
+    "MAX_POINTS",
+    "draw_figures",
+    "draw_histogram",
+    "draw_press_comparison",
+    "envelope",
+    "press_comparison_figure",
+    "status_note",
+    "surface_label",
+    "write_figures",
+    "write_histogram",
+]
 
 MAX_POINTS = 20_000
 PRESS_FIGURE = "plate-press-comparison.png"
@@ -62,7 +71,7 @@ def _stride(n: int, max_points: int = MAX_POINTS) -> slice:
 
 
 def status_note(run: LoadedRun) -> str:
-    """"" for a run that ran to the end, else "(interrupted)", "(history truncated)" or
+    """ "" for a run that ran to the end, else "(interrupted)", "(history truncated)" or
     "(safety stop)"."""
     if run.truncated:
         return " (history truncated)"
@@ -128,8 +137,11 @@ def draw_figures(run: LoadedRun) -> dict:
     ax.plot(x2[step, 0], x2[step, 1], label="tool, 2-DOF kinematics (as the thesis logged)")
     ax.plot(tip[step, 0], tip[step, 1], alpha=0.8, label="tool tip, all six joints")
     if surface is not None:
-        _draw_surface(ax, surface, [min(a[:, 0].min() for a in (x0, x2, tip)),
-                                    max(a[:, 0].max() for a in (x0, x2, tip))])
+        _draw_surface(
+            ax,
+            surface,
+            [min(a[:, 0].min() for a in (x0, x2, tip)), max(a[:, 0].max() for a in (x0, x2, tip))],
+        )
     ax.set_xlabel("X (m)")
     ax.set_ylabel("Z (m)")
     ax.set_aspect("equal", adjustable="datalim")
@@ -144,8 +156,9 @@ def draw_figures(run: LoadedRun) -> dict:
         axes[0, col].plot(*envelope(t, x2[:, i]), label="2-DOF")
         axes[0, col].plot(*envelope(t, tip[:, i]), alpha=0.8, label="six joints")
         if surface is not None and name == "Z" and surface[0][2] == 1.0:
-            axes[0, col].axhline(surface[1], color="tab:brown", linewidth=1.5, zorder=1,
-                                 label="contact surface")
+            axes[0, col].axhline(
+                surface[1], color="tab:brown", linewidth=1.5, zorder=1, label="contact surface"
+            )
         axes[0, col].set_ylabel(f"{name} (m)")
         axes[0, col].legend(fontsize=8)
         axes[1, col].plot(*envelope(t, 1000 * (x0[:, i] - x2[:, i])))
@@ -163,15 +176,28 @@ def draw_figures(run: LoadedRun) -> dict:
         ax.plot(*envelope(t, F[:, column]), label=f"F_int {name}")
         if band is not None and band[0] > 0:
             for sign in (1, -1):
-                ax.axhline(sign * band[0], color="grey", linestyle=":", linewidth=1,
-                           label=f"deadband ±{band[0]:g} N" if sign == 1 else None)
+                ax.axhline(
+                    sign * band[0],
+                    color="grey",
+                    linestyle=":",
+                    linewidth=1,
+                    label=f"deadband ±{band[0]:g} N" if sign == 1 else None,
+                )
             ax.legend(fontsize=8, loc="upper right")
         ax.set_ylabel(f"F_int {name} ({units[i]})")
         ax.grid(alpha=0.3)
         if zero:
-            ax.text(0.5, 0.75, _zero_text(band), transform=ax.transAxes, ha="center",
-                    va="center", fontsize=10, color="tab:red",
-                    bbox={"facecolor": "white", "edgecolor": "tab:red"})
+            ax.text(
+                0.5,
+                0.75,
+                _zero_text(band),
+                transform=ax.transAxes,
+                ha="center",
+                va="center",
+                fontsize=10,
+                color="tab:red",
+                bbox={"facecolor": "white", "edgecolor": "tab:red"},
+            )
     axes[-1].set_xlabel(time_label)
     what = "interface force (the force the tool applies), world axes"
     if band is not None:
@@ -244,7 +270,7 @@ def draw_press_comparison(runs: list[LoadedRun]):
     for index, run in enumerate(runs):
         color = f"C{index % 10}"
         history = run.history
-        assert history is not None           # the runs without one were left out
+        assert history is not None  # the runs without one were left out
         rows = _impedance_rows(run)
         t, _ = _test_time(history.array("t", rows))
         surface = contact_surface(run.config()) if run.record is not None else None
@@ -259,8 +285,11 @@ def draw_press_comparison(runs: list[LoadedRun]):
     ax.set_ylabel("press on the plate, -F_int z (N)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    ax.set_title("plate-press: the press on the plate under each run's force term "
-                 "(dashed: predicted steady force)", fontsize=9)
+    ax.set_title(
+        "plate-press: the press on the plate under each run's force term "
+        "(dashed: predicted steady force)",
+        fontsize=9,
+    )
     return fig
 
 

@@ -55,9 +55,16 @@ class Progress:
     LOG_HEARTBEAT_S = 60.0
     BAR_WIDTH = 20
 
-    def __init__(self, total: float, label: str, unit: str = "s", what: str = "simulated",
-                 stream: TextIO | None = None, min_interval_s: float | None = None,
-                 clock: Callable[[], float] = time.monotonic):
+    def __init__(
+        self,
+        total: float,
+        label: str,
+        unit: str = "s",
+        what: str = "simulated",
+        stream: TextIO | None = None,
+        min_interval_s: float | None = None,
+        clock: Callable[[], float] = time.monotonic,
+    ):
         self.total, self.label, self.clock = float(total), label, clock
         self.units = f"{unit} {what}".strip()
         self.stream = sys.stderr if stream is None else stream
@@ -70,12 +77,12 @@ class Progress:
         self.min_interval_s = min_interval_s
         self.start = clock()
         self.done = 0.0
-        self.shown = False           # anything written yet
+        self.shown = False  # anything written yet
         self.closed = False
         self._broken = False
-        self._last_write: float | None = None    # wall time of the last write
-        self._last_done = 0.0        # ``done`` at the last write
-        self._width = 0              # length of the line now on the terminal
+        self._last_write: float | None = None  # wall time of the last write
+        self._last_done = 0.0  # ``done`` at the last write
+        self._width = 0  # length of the line now on the terminal
 
     def __enter__(self) -> Progress:
         return self
@@ -83,9 +90,8 @@ class Progress:
     def __exit__(self, exc_type, exc, tb) -> None:
         if exc_type is None:
             self.finish()
-        else:                        # Ctrl-C, SIGTERM (not an Exception), or an error
-            self.close("ended by an error" if issubclass(exc_type, Exception)
-                       else "interrupted")
+        else:  # Ctrl-C, SIGTERM (not an Exception), or an error
+            self.close("ended by an error" if issubclass(exc_type, Exception) else "interrupted")
 
     def _fraction(self, done: float) -> float:
         return min(max(done / self.total, 0.0), 1.0) if self.total > 0 else 1.0
@@ -97,10 +103,16 @@ class Progress:
 
     def _numbers(self) -> tuple[str, str]:
         """``done`` and ``total`` as shown: whole things without decimals."""
-        counts = float(self.total).is_integer() and float(self.done).is_integer() \
+        counts = (
+            float(self.total).is_integer()
+            and float(self.done).is_integer()
             and self.units.split(" ")[0] in ("trials", "steps", "runs")
-        return ((f"{self.done:.0f}", f"{self.total:.0f}") if counts
-                else (f"{self.done:.1f}", f"{self.total:.1f}"))
+        )
+        return (
+            (f"{self.done:.0f}", f"{self.total:.0f}")
+            if counts
+            else (f"{self.done:.1f}", f"{self.total:.1f}")
+        )
 
     def _status(self) -> str:
         fraction = self._fraction(self.done)
@@ -117,7 +129,7 @@ class Progress:
         try:
             self.stream.write(text)
             self.stream.flush()
-        except (OSError, ValueError):     # BrokenPipeError, or a closed file
+        except (OSError, ValueError):  # BrokenPipeError, or a closed file
             self._broken = True
 
     def _tty_line(self, text: str, end: str = "") -> None:
@@ -174,8 +186,7 @@ class Progress:
             self._end(self._status(), None, wall_s)
         else:
             done, total = self._numbers()
-            self._end(f"{self.label}: done at {done} {self.units} of {total} allowed", None,
-                      wall_s)
+            self._end(f"{self.label}: done at {done} {self.units} of {total} allowed", None, wall_s)
 
     def _end(self, status: str, final_note: str | None, wall_s: float | None) -> None:
         if self.closed:

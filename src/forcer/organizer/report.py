@@ -63,9 +63,9 @@ STANDARD_FIGURES = {
 # captions of the other figures a run folder can hold (their file names otherwise)
 OTHER_FIGURES = {
     "refuel-timeline.png": "the refuelling run: forces, tip position and poppet travel over "
-                           "time, the phases shaded",
+    "time, the phases shaded",
     "refuel.gif": "the refuelling run replayed in MuJoCo's offscreen renderer (from the "
-                  "history's joint angles and the simulated poppet)",
+    "history's joint angles and the simulated poppet)",
 }
 
 STYLE = """
@@ -133,8 +133,9 @@ def anchor(name: str) -> str:
     return re.sub(r"[^a-z0-9 _-]", "", name.lower()).replace(" ", "-")
 
 
-def write_report(folders, out_dir, registry: Registry = DEFAULT_REGISTRY,
-                 about: str = "") -> tuple[Path, Path]:
+def write_report(
+    folders, out_dir, registry: Registry = DEFAULT_REGISTRY, about: str = ""
+) -> tuple[Path, Path]:
     """Write report.html and report.md into ``out_dir`` from the given run folders.
 
     Args:
@@ -158,18 +159,32 @@ def write_report(folders, out_dir, registry: Registry = DEFAULT_REGISTRY,
     groups: dict[str, list[LoadedRun]] = {}
     for run in runs:
         groups.setdefault(run.name, []).append(run)
-    others = {name: next((r for r in group if r.summary is not None), group[0])
-              for name, group in groups.items()}
+    others = {
+        name: next((r for r in group if r.summary is not None), group[0])
+        for name, group in groups.items()
+    }
     verdicts = {id(run): judge(registry.find(run.name), run, others) for run in runs}
-    parts = [_Part("h1", "Forcer report"),
-             _Part("p", f"Forcer's numbers beside the thesis's: {len(runs)} run(s) of "
-                        f"{len(groups)} experiment(s). The headline first, then one section "
-                        "per experiment." + (f" {about}" if about else ""), css="note")]
+    parts = [
+        _Part("h1", "Forcer report"),
+        _Part(
+            "p",
+            f"Forcer's numbers beside the thesis's: {len(runs)} run(s) of "
+            f"{len(groups)} experiment(s). The headline first, then one section "
+            "per experiment." + (f" {about}" if about else ""),
+            css="note",
+        ),
+    ]
     headline = _headline(runs, registry, verdicts, others)
     if headline.rows:
         parts.append(_Part("table", table=headline, css="headline"))
-    parts.append(_Part("toc", items=[(_toc_text(name, group, registry), anchor(name))
-                                     for name, group in groups.items()]))
+    parts.append(
+        _Part(
+            "toc",
+            items=[
+                (_toc_text(name, group, registry), anchor(name)) for name, group in groups.items()
+            ],
+        )
+    )
     for name, group in groups.items():
         parts += _section(name, group, registry, verdicts, out)
     html_path, md_path = out / "report.html", out / "report.md"
@@ -186,8 +201,10 @@ def _experiment_of(run: LoadedRun) -> str:
 def _headline(runs, registry: Registry, verdicts, others) -> Table:
     """The headline table: a row per experiment in the report that has a headline row (in the
     order of its first run), its runs' and sweeps' figures side by side."""
-    table = Table("What Forcer reproduces (each row links to its section)",
-                  ["what", "thesis", "Forcer", "verdict"])
+    table = Table(
+        "What Forcer reproduces (each row links to its section)",
+        ["what", "thesis", "Forcer", "verdict"],
+    )
     for name in dict.fromkeys(_experiment_of(r) for r in runs):
         experiment = registry.find(name)
         if experiment is None or not experiment.what:
@@ -198,9 +215,12 @@ def _headline(runs, registry: Registry, verdicts, others) -> Table:
             figures.append(_headline_figure(experiment, run, verdicts[id(run)], others))
         sweep = next((r for r in mine if r.sweep_of is not None), None)
         status = combined_status(verdicts[id(r)].status for r in mine)
-        table.add(Cell(experiment.what, link=anchor(mine[0].name)), experiment.thesis_figure,
-                  Cell("; ".join(figures), link=anchor(sweep.name) if sweep else ""),
-                  Cell(status, css=status.replace(" ", "-")))
+        table.add(
+            Cell(experiment.what, link=anchor(mine[0].name)),
+            experiment.thesis_figure,
+            Cell("; ".join(figures), link=anchor(sweep.name) if sweep else ""),
+            Cell(status, css=status.replace(" ", "-")),
+        )
     return table
 
 
@@ -233,9 +253,14 @@ def _section(name, group, registry: Registry, verdicts, out: Path) -> list[_Part
     parts = [_Part("h2", name, anchor=anchor(name))]
     swept = registry.find(group[0].sweep_of) if group[0].sweep_of else None
     if swept is not None:
-        parts.append(_Part("p", f"A sweep of {swept.name}: its trials, a row each, and the "
-                                "distributions of their headline numbers. "
-                                f"{swept.name}: {swept.summary}"))
+        parts.append(
+            _Part(
+                "p",
+                f"A sweep of {swept.name}: its trials, a row each, and the "
+                "distributions of their headline numbers. "
+                f"{swept.name}: {swept.summary}",
+            )
+        )
         parts.append(_Part("p", f"Thesis: {swept.finding or 'no thesis figure'}"))
     elif experiment is None:
         parts.append(_Part("p", "Not in the experiment registry: no thesis figure."))
@@ -246,10 +271,14 @@ def _section(name, group, registry: Registry, verdicts, out: Path) -> list[_Part
         parts.append(_Part("table", table=_comparison(name, group, registry, verdicts)))
     if experiment is not None and experiment.figures is not None:
         for png in experiment.figures(group, out / "figures"):
-            labels = "; ".join((run_words(r, registry) or r.name) + status_note(r)
-                               for r in group)
-            parts.append(_Part("figure", f"{name}, all runs in this report ({labels}): "
-                                         f"{Path(png).stem}", png=Path(png)))
+            labels = "; ".join((run_words(r, registry) or r.name) + status_note(r) for r in group)
+            parts.append(
+                _Part(
+                    "figure",
+                    f"{name}, all runs in this report ({labels}): {Path(png).stem}",
+                    png=Path(png),
+                )
+            )
     for run in group:
         parts += _run_parts(run, registry, verdicts[id(run)])
     return parts
@@ -260,14 +289,18 @@ def _comparison(name, group, registry: Registry, verdicts) -> Table:
     their headline keys, in order)."""
     flats = [flatten(_summary(r) or {}) for r in group]
     keys = list(dict.fromkeys(k for r, flat in zip(group, flats) for k in headline_keys(r, flat)))
-    table = Table(f"{name}: the runs side by side",
-                  ["run", *(describe(k).label for k in keys), "stop", "verdict"])
+    table = Table(
+        f"{name}: the runs side by side",
+        ["run", *(describe(k).label for k in keys), "stop", "verdict"],
+    )
     for run, flat in zip(group, flats):
         status = verdicts[id(run)].status
-        table.add(run_words(run, registry) or run.name,
-                  *(describe(k).shown(flat.get(k)) if k in flat else None for k in keys),
-                  run.stop["reason"] if run.stop else "ran to the end",
-                  Cell(status, css=status.replace(" ", "-")))
+        table.add(
+            run_words(run, registry) or run.name,
+            *(describe(k).shown(flat.get(k)) if k in flat else None for k in keys),
+            run.stop["reason"] if run.stop else "ran to the end",
+            Cell(status, css=status.replace(" ", "-")),
+        )
     return table
 
 
@@ -275,13 +308,17 @@ def _run_parts(run: LoadedRun, registry: Registry, verdict) -> list[_Part]:
     """One run's subsection: verdict, stop, design checks, tables, metrics (the whole summary
     folded beneath), figures."""
     heading = run_heading(run, registry)
-    parts = [_Part("h3", heading),
-             _Part("p", f"Forcer: {verdict.line()}",
-                   css="verdict " + verdict.status.replace(" ", "-")),
-             _Part("p", f"folder: {run.folder}", css="note")]
+    parts = [
+        _Part("h3", heading),
+        _Part("p", f"Forcer: {verdict.line()}", css="verdict " + verdict.status.replace(" ", "-")),
+        _Part("p", f"folder: {run.folder}", css="note"),
+    ]
     if run.stop is not None:
-        kind = {"safety": "ended on a safety stop", "interrupted": "interrupted",
-                "killed": "killed (history truncated)"}.get(run.stop["kind"], run.stop["kind"])
+        kind = {
+            "safety": "ended on a safety stop",
+            "interrupted": "interrupted",
+            "killed": "killed (history truncated)",
+        }.get(run.stop["kind"], run.stop["kind"])
         parts.append(_Part("p", f"{kind}: {run.stop['reason']}", css="stop"))
     note = (run.summary or {}).get("note")
     if note:
@@ -289,16 +326,30 @@ def _run_parts(run: LoadedRun, registry: Registry, verdict) -> list[_Part]:
     if run.fault_report is not None:
         parts.append(_Part("table", table=_fault_table(run.fault_report)))
     if run.truncated and run.history is not None:
-        end = (f" at t = {run.history.array('t', slice(-1, None))[0]:.2f} s"
-               if run.history.rows else "")
-        parts.append(_Part("p", f"history truncated: {run.history.rows} rows, ending{end} "
-                                "(the last flush before the run ended)", css="stop"))
+        end = (
+            f" at t = {run.history.array('t', slice(-1, None))[0]:.2f} s"
+            if run.history.rows
+            else ""
+        )
+        parts.append(
+            _Part(
+                "p",
+                f"history truncated: {run.history.rows} rows, ending{end} "
+                "(the last flush before the run ended)",
+                css="stop",
+            )
+        )
     if run.kind == "scenario" and run.record is not None:
         checks = design_checks(run.config(), _summary(run))
         statics = statics_design_check(run) if run.history is not None else None
         for check in checks + ([statics] if statics is not None else []):
-            parts.append(_Part("p", f"check {check.line()}",
-                               css="check " + ("pass" if check.passed else "fail")))
+            parts.append(
+                _Part(
+                    "p",
+                    f"check {check.line()}",
+                    css="check " + ("pass" if check.passed else "fail"),
+                )
+            )
     for data in run.tables:
         parts.append(_Part("table", table=Table.from_dict(data)))
     flat = flatten(_summary(run) or {})
@@ -306,19 +357,28 @@ def _run_parts(run: LoadedRun, registry: Registry, verdict) -> list[_Part]:
     if metrics.rows:
         parts.append(_Part("table", table=metrics))
     if flat:
-        parts.append(_Part("details", f"the whole summary: {len(flat)} values, by key",
-                           table=_raw_summary(heading, flat)))
+        parts.append(
+            _Part(
+                "details",
+                f"the whole summary: {len(flat)} values, by key",
+                table=_raw_summary(heading, flat),
+            )
+        )
     figures = run.figures
-    if run.kind == "scenario" and run.history is not None and not any(
-            f.name in STANDARD_FIGURES for f in figures):
+    if (
+        run.kind == "scenario"
+        and run.history is not None
+        and not any(f.name in STANDARD_FIGURES for f in figures)
+    ):
         write_figures(run)
         figures = sorted(run.folder.glob("*.png"))
     order = list(STANDARD_FIGURES)
-    figures = sorted(figures, key=lambda f: (order.index(f.name) if f.name in order
-                                             else len(order), f.name))
+    figures = sorted(
+        figures, key=lambda f: (order.index(f.name) if f.name in order else len(order), f.name)
+    )
     for png in figures:
         parts.append(_Part("figure", _caption(run, heading, png), png=png))
-    for note in (run.summary or {}).get("figure_notes", []):     # a figure that is not there
+    for note in (run.summary or {}).get("figure_notes", []):  # a figure that is not there
         parts.append(_Part("p", note, css="missing"))
     return parts
 
@@ -326,26 +386,47 @@ def _run_parts(run: LoadedRun, registry: Registry, verdict) -> list[_Part]:
 def _fault_table(report: dict, last: int = 8) -> Table:
     """The fault report's last servo cycles, one row each (fault_report.json has all 50 of
     every channel, and the raw packets)."""
-    faults = "; ".join(f"{f['kind']} from {f['start_s']:g} s" + (
-        f" on channel {f['channel']}" if f["channel"] else "") for f in report["faults"])
-    table = Table(f"Fault report: the last {last} servo cycles before the stop ({report['phase']})",
-                  ["t (s)", "sensor reads missed", "|F_int| max (N, N m)", "|tau| max (N m)",
-                   "|current| max (A)"],
-                  notes=[f"injected: {faults}" if faults else "no injected fault",
-                         "fault_report.json holds the last 50 cycles of every channel and the "
-                         "last 50 sensor packets"])
+    faults = "; ".join(
+        f"{f['kind']} from {f['start_s']:g} s"
+        + (f" on channel {f['channel']}" if f["channel"] else "")
+        for f in report["faults"]
+    )
+    table = Table(
+        f"Fault report: the last {last} servo cycles before the stop ({report['phase']})",
+        [
+            "t (s)",
+            "sensor reads missed",
+            "|F_int| max (N, N m)",
+            "|tau| max (N m)",
+            "|current| max (A)",
+        ],
+        notes=[
+            f"injected: {faults}" if faults else "no injected fault",
+            "fault_report.json holds the last 50 cycles of every channel and the "
+            "last 50 sensor packets",
+        ],
+    )
     c = report["cycles"]
     for i in range(max(0, len(c["t"]) - last), len(c["t"])):
-        table.add(f"{c['t'][i]:.3f}", int(c["sensor_missed"][i]),
-                  f"{max(map(abs, c['F_int'][i])):.2f}", f"{max(map(abs, c['tau'][i])):.2f}",
-                  f"{max(map(abs, c['current'][i])):.3f}")
+        table.add(
+            f"{c['t'][i]:.3f}",
+            int(c["sensor_missed"][i]),
+            f"{max(map(abs, c['F_int'][i])):.2f}",
+            f"{max(map(abs, c['tau'][i])):.2f}",
+            f"{max(map(abs, c['current'][i])):.3f}",
+        )
     return table
 
 
 def _summary(run: LoadedRun) -> dict | None:
     """The run's summary; for a killed run (none saved) computed from its truncated history."""
-    if (run.summary is not None or run.record is None or not run.truncated
-            or run.history is None or not run.history.rows):
+    if (
+        run.summary is not None
+        or run.record is None
+        or not run.truncated
+        or run.history is None
+        or not run.history.rows
+    ):
         return run.summary
     return summarize(run.config(), run.history, None, 0.0)
 
@@ -367,17 +448,22 @@ def _raw_summary(heading: str, flat: dict) -> Table:
     table = Table(f"{heading}: summary.json", ["key", "metric", "value"])
     for key, value in flat.items():
         shown = describe(key).shown(value)
-        table.add(key, describe(key).label,
-                  "[" + ", ".join(map(format_cell, shown)) + "]" if isinstance(shown, list)
-                  else shown)
+        table.add(
+            key,
+            describe(key).label,
+            "[" + ", ".join(map(format_cell, shown)) + "]" if isinstance(shown, list) else shown,
+        )
     return table
 
 
 def _caption(run: LoadedRun, heading: str, png: Path) -> str:
     """The run's heading, then what the figure shows and what sets the run apart."""
     key = histogram_key(png.name) if run.sweep_of is not None else None
-    what = (STANDARD_FIGURES.get(png.name) or OTHER_FIGURES.get(png.name)
-            or (f"{describe(key).name}, its distribution over the trials" if key else png.stem))
+    what = (
+        STANDARD_FIGURES.get(png.name)
+        or OTHER_FIGURES.get(png.name)
+        or (f"{describe(key).name}, its distribution over the trials" if key else png.stem)
+    )
     if run.record is not None and png.name in ("xz_path.png", "xz_time.png"):
         surface = contact_surface(run.config())
         if surface is not None:
@@ -395,28 +481,37 @@ def _html(parts: list[_Part]) -> str:
         if part.kind == "table":
             body.append(part.the_table.to_html(part.css))
         elif part.kind == "details":
-            body.append(f"<details><summary>{html.escape(part.text)}</summary>"
-                        f"{part.the_table.to_html()}</details>")
+            body.append(
+                f"<details><summary>{html.escape(part.text)}</summary>"
+                f"{part.the_table.to_html()}</details>"
+            )
         elif part.kind == "toc":
-            items = "".join(f"<li><a href=\"#{html.escape(target)}\">{html.escape(text)}</a></li>"
-                            for text, target in part.items)
-            body.append(f"<nav class=\"toc\"><strong>Contents</strong><ul>{items}</ul></nav>")
+            items = "".join(
+                f'<li><a href="#{html.escape(target)}">{html.escape(text)}</a></li>'
+                for text, target in part.items
+            )
+            body.append(f'<nav class="toc"><strong>Contents</strong><ul>{items}</ul></nav>')
         elif part.kind == "figure":
             data = base64.b64encode(part.the_png.read_bytes()).decode("ascii")
             mime = "image/gif" if part.the_png.suffix == ".gif" else "image/png"
-            body.append(f"<figure><img alt=\"{html.escape(part.text)}\" "
-                        f"src=\"data:{mime};base64,{data}\">"
-                        f"<figcaption>{html.escape(part.text)}</figcaption></figure>")
+            body.append(
+                f'<figure><img alt="{html.escape(part.text)}" '
+                f'src="data:{mime};base64,{data}">'
+                f"<figcaption>{html.escape(part.text)}</figcaption></figure>"
+            )
         elif part.kind == "p":
-            css = f" class=\"{part.css}\"" if part.css else ""
+            css = f' class="{part.css}"' if part.css else ""
             body.append(f"<p{css}>{html.escape(part.text)}</p>")
         else:
-            target = f" id=\"{html.escape(part.anchor)}\"" if part.anchor else ""
+            target = f' id="{html.escape(part.anchor)}"' if part.anchor else ""
             body.append(f"<{part.kind}{target}>{html.escape(part.text)}</{part.kind}>")
-    return ("<!doctype html><html lang=\"en\"><head><meta charset=\"utf-8\">"
-            "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
-            f"<title>Forcer report</title><style>{STYLE}</style></head><body>\n"
-            + "\n".join(body) + "\n</body></html>\n")
+    return (
+        '<!doctype html><html lang="en"><head><meta charset="utf-8">'
+        '<meta name="viewport" content="width=device-width, initial-scale=1">'
+        f"<title>Forcer report</title><style>{STYLE}</style></head><body>\n"
+        + "\n".join(body)
+        + "\n</body></html>\n"
+    )
 
 
 def _markdown(parts: list[_Part], out: Path) -> str:
@@ -425,11 +520,15 @@ def _markdown(parts: list[_Part], out: Path) -> str:
         if part.kind == "table":
             lines.append(part.the_table.to_markdown())
         elif part.kind == "details":
-            lines.append(f"<details><summary>{html.escape(part.text)}</summary>\n\n"
-                         f"{part.the_table.to_markdown()}\n\n</details>")
+            lines.append(
+                f"<details><summary>{html.escape(part.text)}</summary>\n\n"
+                f"{part.the_table.to_markdown()}\n\n</details>"
+            )
         elif part.kind == "toc":
-            lines.append("**Contents**\n\n" + "\n".join(f"- [{text}](#{target})"
-                                                         for text, target in part.items))
+            lines.append(
+                "**Contents**\n\n"
+                + "\n".join(f"- [{text}](#{target})" for text, target in part.items)
+            )
         elif part.kind == "figure":
             link = Path(os.path.relpath(part.the_png.resolve(), out.resolve())).as_posix()
             alt = part.text.replace("[", "\\[").replace("]", "\\]")

@@ -45,13 +45,28 @@ from forcer.coordinator.history import HISTORY_FORMAT, read_columns, row_range
 from forcer.errors import ChannelError, ForcerError
 from forcer.organizer.criteria import FLAT_TILT_MIN_DEG, TOLERANCES
 
-__all__ = ["COMPARISONS", "Check", "LoadedRun", "ResultsError", "RunHistory",
-           "comparison_applies", "comparison_tolerance", "contact_surface", "design_checks",
-           "drop_history", "force_loop_check", "impedance_rows", "load_run",
-           "sampled_design_check", "step_response", "summarize", "STEADY_WINDOW_S"]
+__all__ = [
+    "COMPARISONS",
+    "Check",
+    "LoadedRun",
+    "ResultsError",
+    "RunHistory",
+    "comparison_applies",
+    "comparison_tolerance",
+    "contact_surface",
+    "design_checks",
+    "drop_history",
+    "force_loop_check",
+    "impedance_rows",
+    "load_run",
+    "sampled_design_check",
+    "step_response",
+    "summarize",
+    "STEADY_WINDOW_S",
+]
 
-STEADY_WINDOW_S = 1.0       # "steady": the last second of impedance control
-_CONTACT_N = 0.5            # |F| above this counts as contact
+STEADY_WINDOW_S = 1.0  # "steady": the last second of impedance control
+_CONTACT_N = 0.5  # |F| above this counts as contact
 
 
 class ResultsError(ForcerError):
@@ -73,8 +88,9 @@ class RunHistory:
         except (OSError, ValueError) as exc:
             raise ResultsError(f"{folder}: no readable history.json ({exc})") from None
         if header.get("format") != HISTORY_FORMAT:
-            raise ResultsError(f"{header_path}: format {header.get('format')!r}, expected "
-                               f"{HISTORY_FORMAT!r}")
+            raise ResultsError(
+                f"{header_path}: format {header.get('format')!r}, expected {HISTORY_FORMAT!r}"
+            )
         self.folder = folder
         self.width = int(header["width"])
         self.complete = bool(header["complete"])
@@ -108,8 +124,9 @@ class RunHistory:
         ``slice(-1000, None)`` for the last 1000 or ``slice(None, None, 10)`` for every
         tenth (plots of long runs)."""
         self._channel(name)
-        data = read_columns(self._stream, self.width, self._slices[name],
-                            row_range(rows, self.rows))
+        data = read_columns(
+            self._stream, self.width, self._slices[name], row_range(rows, self.rows)
+        )
         return data[:, 0] if data.shape[1] == 1 else data
 
 
@@ -162,8 +179,11 @@ class LoadedRun:
         """Why the run ended early ({"kind", "reason", ...}), None if it ran to the end.
         A run killed before writing its summary is reported as "killed"."""
         if self.summary is None:
-            return {"kind": "killed", "reason": "the run was killed before it finished "
-                    "(no summary.json); its history ends at the last flush"}
+            return {
+                "kind": "killed",
+                "reason": "the run was killed before it finished "
+                "(no summary.json); its history ends at the last flush",
+            }
         return self.summary.get("stop")
 
     @property
@@ -181,8 +201,9 @@ class LoadedRun:
 
         if self.record is None:
             raise ResultsError(f"{self.folder}: no config.json")
-        table = TomlTable(json.loads(json.dumps(self.record["document"])),
-                          self.record["source"], "")
+        table = TomlTable(
+            json.loads(json.dumps(self.record["document"])), self.record["source"], ""
+        )
         return parse_run_config(table, self.record.get("overrides", ()))
 
 
@@ -205,17 +226,26 @@ def load_run(folder) -> LoadedRun:
     summary = _read_json(folder / "summary.json", "summary")
     has_history = (folder / "history.json").exists()
     if record is None and summary is None and not has_history:
-        raise ResultsError(f"{folder}: no summary.json, config.json or history; run it with "
-                           "'forcer run' first")
+        raise ResultsError(
+            f"{folder}: no summary.json, config.json or history; run it with 'forcer run' first"
+        )
     history = RunHistory(folder) if has_history else None
-    name = ((summary or {}).get("name") or (record or {}).get("document", {}).get("name")
-            or folder.name)
+    name = (
+        (summary or {}).get("name") or (record or {}).get("document", {}).get("name") or folder.name
+    )
     kind = (summary or {}).get("kind", "scenario" if has_history else "experiment")
-    return LoadedRun(folder, name, kind, record, summary, history,
-                     _read_json(folder / "events.json", "events") or [],
-                     _read_json(folder / "tables.json", "tables") or [],
-                     sorted([*folder.glob("*.png"), *folder.glob("*.gif")]),
-                     _read_json(folder / "fault_report.json", "fault report"))
+    return LoadedRun(
+        folder,
+        name,
+        kind,
+        record,
+        summary,
+        history,
+        _read_json(folder / "events.json", "events") or [],
+        _read_json(folder / "tables.json", "tables") or [],
+        sorted([*folder.glob("*.png"), *folder.glob("*.gif")]),
+        _read_json(folder / "fault_report.json", "fault report"),
+    )
 
 
 def drop_history(folder) -> None:
@@ -228,11 +258,15 @@ def drop_history(folder) -> None:
     folder = Path(folder)
     summary = _read_json(folder / "summary.json", "summary")
     if summary is None:
-        raise ResultsError(f"{folder}: no summary.json; a history is dropped only after the "
-                           "run is summarised")
+        raise ResultsError(
+            f"{folder}: no summary.json; a history is dropped only after the run is summarised"
+        )
     header = _read_json(folder / "history.json", "history") or {}
-    summary["history"] = {"kept": False, "rows": header.get("rows"),
-                          "note": "not kept (a sweep's trial); config.json reruns it"}
+    summary["history"] = {
+        "kept": False,
+        "rows": header.get("rows"),
+        "note": "not kept (a sweep's trial); config.json reruns it",
+    }
     write_json_atomic(folder / "summary.json", summary)
     for name in ("history.f64", "history.json"):
         (folder / name).unlink(missing_ok=True)
@@ -259,7 +293,7 @@ def contact_surface(config) -> tuple[np.ndarray, float] | None:
         from forcer.hardware.sim.scenes import FlatFace, Scene, face_frame
 
         p = Scene.make(config.plant.scene.name, **config.plant.scene.params).params
-        assert isinstance(p, FlatFace)               # the flat-face scene's parameters
+        assert isinstance(p, FlatFace)  # the flat-face scene's parameters
         normal = face_frame(p)[:, 2]
         return normal, float(normal @ [p.centre_x_m, p.centre_y_m, p.centre_z_m])
     height = config.plant.scene.params.get("height_m")
@@ -274,8 +308,14 @@ def contact_surface(config) -> tuple[np.ndarray, float] | None:
 
 COMPARISONS = ("steady press", "flat moment", "step response")
 # the steady press each force term's closed form predicts
-CLOSED_FORMS = {"hogan": "K (x0 - x)", "thesis": "K (x0 - x) / (1 + 2 M / Lambda)",
-                "passive": "Lambda M^-1 K (x0 - x)", "stiffness": "K (x0 - x)"}
+CLOSED_FORMS = {
+    "hogan": "K (x0 - x)",
+    "thesis": "K (x0 - x) / (1 + 2 M / Lambda)",
+    "passive": "Lambda M^-1 K (x0 - x)",
+    "stiffness": "K (x0 - x)",
+}
+
+
 def comparison_tolerance(comparison: str, config) -> float:
     """The largest relative difference at which ``comparison`` agrees for a run (its
     RunConfig): the steady press within 2 % of its closed form under the six-dof law, 5 %
@@ -314,16 +354,24 @@ def comparison_applies(comparison: str, config, summary: dict | None = None) -> 
     if summary is not None and summary.get("stop") is not None:
         return False
     if comparison == "step response":
-        return (config.plant.scene.name == "free-space" and config.controller.law == "six-dof"
-                and config.trajectory.kind == "step" and (summary is None or "step" in summary))
+        return (
+            config.plant.scene.name == "free-space"
+            and config.controller.law == "six-dof"
+            and config.trajectory.kind == "step"
+            and (summary is None or "step" in summary)
+        )
     if summary is not None and not summary.get("contact"):
         return False
-    press = (config.plant.scene.name != "free-space" and config.trajectory.kind in ("hold", "step")
-             and config.controller.force_term in CLOSED_FORMS)
+    press = (
+        config.plant.scene.name != "free-space"
+        and config.trajectory.kind in ("hold", "step")
+        and config.controller.force_term in CLOSED_FORMS
+    )
     if comparison == "steady press":
         return press
-    if not (press and config.controller.law == "six-dof"
-            and config.plant.tool_face_half_width_m > 0):
+    if not (
+        press and config.controller.law == "six-dof" and config.plant.tool_face_half_width_m > 0
+    ):
         return False
     if summary is None:
         return True
@@ -344,14 +392,19 @@ class Check:
     meaning: str
 
     def line(self) -> str:
-        return (f"{self.name}: {self.text}; criterion: {self.criterion}: "
-                f"{'pass' if self.passed else 'fail'}, {self.meaning}")
+        return (
+            f"{self.name}: {self.text}; criterion: {self.criterion}: "
+            f"{'pass' if self.passed else 'fail'}, {self.meaning}"
+        )
 
 
 def _relative(difference: float, tolerance: float) -> tuple[str, str, bool]:
     """(the difference in words, the criterion, whether it holds)."""
-    return (f"{100 * difference:+.1f} %", f"|difference| below {100 * tolerance:g} %",
-            abs(difference) < tolerance)
+    return (
+        f"{100 * difference:+.1f} %",
+        f"|difference| below {100 * tolerance:g} %",
+        abs(difference) < tolerance,
+    )
 
 
 def design_checks(config, summary: dict | None = None) -> list[Check]:
@@ -366,41 +419,64 @@ def design_checks(config, summary: dict | None = None) -> list[Check]:
     if summary is None or summary.get("stop") is not None:
         return checks
     c = summary.get("contact") or {}
-    if comparison_applies("steady press", config, summary) and \
-            c.get("relative_difference") is not None:
-        difference, criterion, passed = _relative(c["relative_difference"],
-                                                  comparison_tolerance("steady press", config))
-        checks.append(Check(
-            "steady press", f"{c['normal_force_mean_N']:.2f} N on the surface (sd "
-            f"{c['normal_force_sd_N']:.2f} N) over the last {c['window_s']:.3g} s against "
-            f"{c['predicted_normal_force_N']:.2f} N from the closed form {c['prediction']} "
-            f"({difference})", criterion, passed,
-            "the law presses as its statics say" if passed else
-            "the press departs from the law's statics"))
+    if (
+        comparison_applies("steady press", config, summary)
+        and c.get("relative_difference") is not None
+    ):
+        difference, criterion, passed = _relative(
+            c["relative_difference"], comparison_tolerance("steady press", config)
+        )
+        checks.append(
+            Check(
+                "steady press",
+                f"{c['normal_force_mean_N']:.2f} N on the surface (sd "
+                f"{c['normal_force_sd_N']:.2f} N) over the last {c['window_s']:.3g} s against "
+                f"{c['predicted_normal_force_N']:.2f} N from the closed form {c['prediction']} "
+                f"({difference})",
+                criterion,
+                passed,
+                "the law presses as its statics say"
+                if passed
+                else "the press departs from the law's statics",
+            )
+        )
     m = c.get("moment") or {}
-    if comparison_applies("flat moment", config, summary) and \
-            m.get("relative_difference") is not None:
+    if (
+        comparison_applies("flat moment", config, summary)
+        and m.get("relative_difference") is not None
+    ):
         tolerance = comparison_tolerance("flat moment", config)
         difference, criterion, passed = _relative(m["relative_difference"], tolerance)
-        checks.append(Check(
-            "flat moment", f"{m['along_expected_mean_Nm']:.4f} N m on the face (sd "
-            f"{m['along_expected_sd_Nm']:.4f} N m) against K_rot theta = "
-            f"{m['expected_size_Nm']:.4f} N m for the tool held flat (theta "
-            f"{m['flat_angle_deg']:.3f} deg) ({difference})", criterion, passed,
-            "the face holds the tool flat and the law presses K_rot theta" if passed else
-            "the moment departs from K_rot theta"))
+        checks.append(
+            Check(
+                "flat moment",
+                f"{m['along_expected_mean_Nm']:.4f} N m on the face (sd "
+                f"{m['along_expected_sd_Nm']:.4f} N m) against K_rot theta = "
+                f"{m['expected_size_Nm']:.4f} N m for the tool held flat (theta "
+                f"{m['flat_angle_deg']:.3f} deg) ({difference})",
+                criterion,
+                passed,
+                "the face holds the tool flat and the law presses K_rot theta"
+                if passed
+                else "the moment departs from K_rot theta",
+            )
+        )
         if m.get("statics_relative_difference") is not None:
-            difference, criterion, passed = _relative(m["statics_relative_difference"],
-                                                      tolerance)
-            checks.append(Check(
-                "moment statics", "the same moment against K_rot e of the logged orientation "
-                f"error ({difference})", criterion, passed,
-                "the law's statics hold" if passed else "the law's statics do not hold"))
+            difference, criterion, passed = _relative(m["statics_relative_difference"], tolerance)
+            checks.append(
+                Check(
+                    "moment statics",
+                    "the same moment against K_rot e of the logged orientation "
+                    f"error ({difference})",
+                    criterion,
+                    passed,
+                    "the law's statics hold" if passed else "the law's statics do not hold",
+                )
+            )
     if c.get("force_loop") is not None:
         checks.append(force_loop_check(c["force_loop"]))
     if comparison_applies("step response", config, summary):
-        checks.append(_step_check(summary["step"], comparison_tolerance("step response",
-                                                                        config)))
+        checks.append(_step_check(summary["step"], comparison_tolerance("step response", config)))
     return checks
 
 
@@ -416,8 +492,11 @@ def sampled_design(config) -> tuple:
         from forcer.control.impedance6 import AXES
 
         gains, axes = config.six_dof.gains, AXES
-    return gains, axes, check_design(gains.M, gains.B, gains.K,
-                                     config.clock().servo_period_s, axes=axes)
+    return (
+        gains,
+        axes,
+        check_design(gains.M, gains.B, gains.K, config.clock().servo_period_s, axes=axes),
+    )
 
 
 def sampled_design_check(config) -> Check:
@@ -429,13 +508,17 @@ def sampled_design_check(config) -> Check:
     _, axes, design = sampled_design(config)
     worst = min(p.real for row in design.poles_s for p in row)
     passed = not design.warnings
-    return Check("sampled design",
-                 f"leftmost s-plane pole of the target dynamics at sigma = {worst:.2f} 1/s "
-                 f"(axes {', '.join(axes)}; {config.controller.servo_period_us / 1000:g} ms servo)",
-                 f"sigma right of -0.1/Ts = {design.sigma_limit:.2f} 1/s (section 5.2.2)",
-                 passed, "the sampled loop behaves as the continuous design" if passed else
-                 "the sampled loop does not behave as the continuous design (run as set by "
-                 "controller.allow_unstable_design)")
+    return Check(
+        "sampled design",
+        f"leftmost s-plane pole of the target dynamics at sigma = {worst:.2f} 1/s "
+        f"(axes {', '.join(axes)}; {config.controller.servo_period_us / 1000:g} ms servo)",
+        f"sigma right of -0.1/Ts = {design.sigma_limit:.2f} 1/s (section 5.2.2)",
+        passed,
+        "the sampled loop behaves as the continuous design"
+        if passed
+        else "the sampled loop does not behave as the continuous design (run as set by "
+        "controller.allow_unstable_design)",
+    )
 
 
 def force_loop_check(loop: dict) -> Check:
@@ -448,37 +531,50 @@ def force_loop_check(loop: dict) -> Check:
     more says the design has no margin on such a contact, not that this run diverged."""
     values = ", ".join(f"{v:.3f}" for v in loop["eigenvalues"])
     passed = loop["spectral_radius"] < 1.0
-    return Check(f"contact force loop ({loop['directions']})",
-                 f"eigenvalues of I - Lambda_c N^T M^-1 N {values}, spectral radius "
-                 f"{loop['spectral_radius']:.3f}", "spectral radius below 1", passed,
-                 "the force settles even on a contact that stops the arm within one servo "
-                 "period" if passed else
-                 "on a contact that stops the arm within one servo period the force error "
-                 "would grow each period; this contact settles only because it is softer "
-                 "than that or the period shorter (per direction, a target inertia above "
-                 "Lambda_c / 2 = " + ", ".join(f"{v:.3g}" for v in loop["safe_mass"])
-                 + " settles on it)")
+    return Check(
+        f"contact force loop ({loop['directions']})",
+        f"eigenvalues of I - Lambda_c N^T M^-1 N {values}, spectral radius "
+        f"{loop['spectral_radius']:.3f}",
+        "spectral radius below 1",
+        passed,
+        "the force settles even on a contact that stops the arm within one servo period"
+        if passed
+        else "on a contact that stops the arm within one servo period the force error "
+        "would grow each period; this contact settles only because it is softer "
+        "than that or the period shorter (per direction, a target inertia above "
+        "Lambda_c / 2 = " + ", ".join(f"{v:.3g}" for v in loop["safe_mass"]) + " settles on it)",
+    )
 
 
 def _step_check(step: dict, tolerance: float) -> Check:
     parts, deviations = [], []
-    for name, unit, scale, shown in (("position", "m", 100.0, "cm"),
-                                     ("orientation", "rad", 180.0 / np.pi, "deg")):
+    for name, unit, scale, shown in (
+        ("position", "m", 100.0, "cm"),
+        ("orientation", "rad", 180.0 / np.pi, "deg"),
+    ):
         s = step[name]
         if "rms_deviation_fraction" in s:
             deviations.append(s["rms_deviation_fraction"])
-            parts.append(f"{name} step {scale * s[f'step_{unit}']:.2f} {shown}: RMS deviation "
-                         f"from the designed response {100 * s['rms_deviation_fraction']:.2f} % "
-                         f"of the step over {s['window_s']:.2f} s")
+            parts.append(
+                f"{name} step {scale * s[f'step_{unit}']:.2f} {shown}: RMS deviation "
+                f"from the designed response {100 * s['rms_deviation_fraction']:.2f} % "
+                f"of the step over {s['window_s']:.2f} s"
+            )
         else:
-            parts.append(f"no {name} step ({name} moved at most "
-                         f"{scale * s[f'largest_excursion_{unit}']:.3f} {shown})")
+            parts.append(
+                f"no {name} step ({name} moved at most "
+                f"{scale * s[f'largest_excursion_{unit}']:.3f} {shown})"
+            )
     passed = bool(deviations) and max(deviations) < tolerance
-    return Check("step response", "; ".join(parts),
-                 f"RMS deviation below {100 * tolerance:g} % of the step", passed,
-                 "each stepped axis follows M e'' + B e' + K e = 0" if passed else
-                 ("no step to compare" if not deviations else "the response departs from "
-                  "the design"))
+    return Check(
+        "step response",
+        "; ".join(parts),
+        f"RMS deviation below {100 * tolerance:g} % of the step",
+        passed,
+        "each stepped axis follows M e'' + B e' + K e = 0"
+        if passed
+        else ("no step to compare" if not deviations else "the response departs from the design"),
+    )
 
 
 def _tool_xz(config, history, rows: slice) -> np.ndarray:
@@ -495,38 +591,56 @@ def summarize(config, history, stop, wall_s: float) -> dict:
     :class:`~forcer.coordinator.sequence.Stop` or None."""
     servo_s, c = config.clock().servo_period_s, config.controller
     metrics = {
-        "name": config.name, "label": config.label, "kind": "scenario",
+        "name": config.name,
+        "label": config.label,
+        "kind": "scenario",
         "stopped": stop.reason if stop is not None else None,
         "stop": None if stop is None else stop.as_dict(),
-        "simulated_s": history.rows * servo_s,       # row k is servo tick k
-        "timing": {"wall_s": wall_s},      # the only field that differs between equal runs
+        "simulated_s": history.rows * servo_s,  # row k is servo tick k
+        "timing": {"wall_s": wall_s},  # the only field that differs between equal runs
         "overrides": list(config.overrides),
-        "controller": {"parameter_set": c.parameter_set, "law": c.law, "force_term": c.force_term,
-                       "K_N_per_m": c.gains.K.tolist(), "B_N_s_per_m": c.gains.B.tolist(),
-                       "M_kg": c.gains.M.tolist(), "servo_period_us": c.servo_period_us,
-                       "deadband": list(c.deadband) if c.deadband else None},
-        "plant": {"parameter_set": config.plant.parameter_set, "friction": config.plant.friction,
-                  "scene": config.plant.scene.name},
+        "controller": {
+            "parameter_set": c.parameter_set,
+            "law": c.law,
+            "force_term": c.force_term,
+            "K_N_per_m": c.gains.K.tolist(),
+            "B_N_s_per_m": c.gains.B.tolist(),
+            "M_kg": c.gains.M.tolist(),
+            "servo_period_us": c.servo_period_us,
+            "deadband": list(c.deadband) if c.deadband else None,
+        },
+        "plant": {
+            "parameter_set": config.plant.parameter_set,
+            "friction": config.plant.friction,
+            "scene": config.plant.scene.name,
+        },
         "payload": config.payload,
     }
     impedance = impedance_rows(history)
-    if impedance is None:               # stopped while moving or calibrating
+    if impedance is None:  # stopped while moving or calibrating
         metrics["impedance_control_s"] = 0.0
-        metrics["note"] = ("the run ended before impedance control began: it has no metrics "
-                           "of impedance control, and its figures show the moves before it")
+        metrics["note"] = (
+            "the run ended before impedance control began: it has no metrics "
+            "of impedance control, and its figures show the moves before it"
+        )
         return metrics
     metrics["impedance_control_s"] = (impedance.stop - impedance.start) * servo_s
     # read in chunks so memory stays flat however long the run
     first, rows = impedance.start, impedance.stop
     surface = contact_surface(config)
     # the virtual-penetration fit is along z: for horizontal surfaces only
-    horizontal = (None if surface is None or not np.allclose(surface[0], [0.0, 0.0, 1.0])
-                  else surface[1])
+    horizontal = (
+        None if surface is None or not np.allclose(surface[0], [0.0, 0.0, 1.0]) else surface[1]
+    )
     sums = _Sums()
     for start in range(first, rows, _SUMMARY_ROWS):
         part = slice(start, min(start + _SUMMARY_ROWS, rows))
-        sums.add(history.array("F_int", part), history.array("x0", part),
-                 _tool_xz(config, history, part), horizontal)
+        sums.add(
+            history.array("F_int", part),
+            history.array("x0", part),
+            _tool_xz(config, history, part),
+            horizontal,
+        )
     metrics.update(sums.metrics())
     if surface is None:
         if config.controller.law == "six-dof" and config.trajectory.kind == "step":
@@ -537,14 +651,21 @@ def summarize(config, history, stop, wall_s: float) -> dict:
     error = history.array("x0", last) - _tool_xz(config, history, last)
     q = history.array("q", last).mean(axis=0)
     pose_error = history.array("pose_error_W", last).mean(axis=0)
-    metrics["contact"] = steady_contact(config, history.array("F_int", last), error, q,
-                                        surface[0], window * servo_s, pose_error,
-                                        history.array("q", slice(first, first + 1))[0])
+    metrics["contact"] = steady_contact(
+        config,
+        history.array("F_int", last),
+        error,
+        q,
+        surface[0],
+        window * servo_s,
+        pose_error,
+        history.array("q", slice(first, first + 1))[0],
+    )
     return metrics
 
 
 _SUMMARY_ROWS = 50_000
-_STEPPED = (1e-4, 1e-4)      # a position step of at least 0.1 mm, an orientation step 0.1 mrad
+_STEPPED = (1e-4, 1e-4)  # a position step of at least 0.1 mm, an orientation step 0.1 mrad
 
 
 def step_response(config, history, rows: slice) -> dict:
@@ -565,28 +686,40 @@ def step_response(config, history, rows: slice) -> dict:
     error = history.array("pose_error_W", rows)
     gains = config.six_dof.gains
     arm = config.controller_model()
-    R_WF = gains.R_WF_now(arm.fkine(history.array("q", slice(rows.start, rows.start + 1))[0])
-                          [:3, :3])
-    error_F = np.hstack([error[:, :3] @ R_WF, error[:, 3:] @ R_WF])     # R_WF^T e per row
+    R_WF = gains.R_WF_now(
+        arm.fkine(history.array("q", slice(rows.start, rows.start + 1))[0])[:3, :3]
+    )
+    error_F = np.hstack([error[:, :3] @ R_WF, error[:, 3:] @ R_WF])  # R_WF^T e per row
     e0 = error_F[0]
     out = {"frame": gains.task_frame, "initial_error_F": e0.tolist()}
-    for name, axes, unit, stepped in (("position", slice(0, 3), "m", _STEPPED[0]),
-                                      ("orientation", slice(3, 6), "rad", _STEPPED[1])):
+    for name, axes, unit, stepped in (
+        ("position", slice(0, 3), "m", _STEPPED[0]),
+        ("orientation", slice(3, 6), "rad", _STEPPED[1]),
+    ):
         size = float(np.linalg.norm(e0[axes]))
         if size < stepped:
-            out[name] = {f"step_{unit}": size, f"largest_excursion_{unit}":
-                         float(np.linalg.norm(error_F[:, axes], axis=1).max())}
+            out[name] = {
+                f"step_{unit}": size,
+                f"largest_excursion_{unit}": float(np.linalg.norm(error_F[:, axes], axis=1).max()),
+            }
             continue
         moved = [i for i in range(axes.start, axes.stop) if abs(e0[i]) >= stepped / 10]
-        design = np.column_stack([e0[i] * free_response(gains.M[i], gains.B[i], gains.K[i], t)
-                                  for i in range(axes.start, axes.stop)])
+        design = np.column_stack(
+            [
+                e0[i] * free_response(gains.M[i], gains.B[i], gains.K[i], t)
+                for i in range(axes.start, axes.stop)
+            ]
+        )
         settle = max(settling_time_s(gains.M[i], gains.B[i], gains.K[i]) for i in moved)
         window = t <= min(3.0 * settle, t[-1])
         deviation = np.linalg.norm(error_F[window, axes] - design[window], axis=1)
-        out[name] = {f"step_{unit}": size, "settling_s_designed": settle,
-                     "window_s": float(t[window][-1]),
-                     "rms_deviation_fraction": float(np.sqrt(np.mean(deviation ** 2)) / size),
-                     f"largest_deviation_{unit}": float(deviation.max())}
+        out[name] = {
+            f"step_{unit}": size,
+            "settling_s_designed": settle,
+            "window_s": float(t[window][-1]),
+            "rms_deviation_fraction": float(np.sqrt(np.mean(deviation**2)) / size),
+            f"largest_deviation_{unit}": float(deviation.max()),
+        }
     return out
 
 
@@ -598,7 +731,7 @@ class _Sums:
         self.F_sum, self.F_peak = np.zeros(6), np.zeros(6)
         self.e_sum, self.e_sq, self.e_max = np.zeros(2), np.zeros(2), np.zeros(2)
         self.contact, self.Fz_contact = 0, 0.0
-        self.fit = np.zeros(5)          # n, sum p, sum f, sum p^2, sum p f (force on penetration)
+        self.fit = np.zeros(5)  # n, sum p, sum f, sum p^2, sum p f (force on penetration)
         self.max_penetration = -np.inf
 
     def add(self, F, x0, x, surface_height) -> None:
@@ -607,7 +740,7 @@ class _Sums:
         self.F_sum += F.sum(axis=0)
         self.F_peak = np.maximum(self.F_peak, np.abs(F).max(axis=0))
         self.e_sum += error.sum(axis=0)
-        self.e_sq += (error ** 2).sum(axis=0)
+        self.e_sq += (error**2).sum(axis=0)
         self.e_max = np.maximum(self.e_max, np.abs(error).max(axis=0))
         contact = np.linalg.norm(F[:, :3], axis=1) > _CONTACT_N
         self.contact += int(contact.sum())
@@ -626,22 +759,23 @@ class _Sums:
             out[f"F_int_{axis}_mean_{unit}"] = float(self.F_sum[i] / self.n)
             out[f"F_int_{axis}_peak_{unit}"] = float(self.F_peak[i])
         for i, axis in enumerate(("x", "z")):
-            out[f"tracking_{axis}_mean_m"] = float(self.e_sum[i] / self.n)    # x0 - x
+            out[f"tracking_{axis}_mean_m"] = float(self.e_sum[i] / self.n)  # x0 - x
             out[f"tracking_{axis}_rms_m"] = float(np.sqrt(self.e_sq[i] / self.n))
             out[f"tracking_{axis}_max_m"] = float(self.e_max[i])
         out["contact_fraction"] = self.contact / self.n
-        out["F_int_Fz_mean_in_contact_N"] = (self.Fz_contact / self.contact if self.contact
-                                             else 0.0)
+        out["F_int_Fz_mean_in_contact_N"] = self.Fz_contact / self.contact if self.contact else 0.0
         n, sp, sf, spp, spf = self.fit
         if n > 10 and n * spp - sp * sp > 0:
-            out["force_vs_virtual_penetration_N_per_m"] = float((n * spf - sp * sf)
-                                                                / (n * spp - sp * sp))
+            out["force_vs_virtual_penetration_N_per_m"] = float(
+                (n * spf - sp * sf) / (n * spp - sp * sp)
+            )
             out["max_virtual_penetration_m"] = self.max_penetration
         return out
 
 
-def steady_contact(config, F_window, error_window, q, normal, window_s: float,
-                   pose_error_W=None, q_start=None) -> dict:
+def steady_contact(
+    config, F_window, error_window, q, normal, window_s: float, pose_error_W=None, q_start=None
+) -> dict:
     """The headline contact quantities over a window (see the module docstring); ``q`` the
     mean joint angles (6) over it, ``pose_error_W`` the six-dof law's mean pose error,
     ``q_start`` the joint angles where impedance control began (six-dof: the moment part)."""
@@ -655,7 +789,9 @@ def steady_contact(config, F_window, error_window, q, normal, window_s: float,
         "in_contact_fraction": float(np.mean(np.linalg.norm(F_window[:, :3], axis=1) > _CONTACT_N)),
         "normal_force_mean_N": float(press.mean()),
         "normal_force_sd_N": float(press.std()),
-        "predicted_normal_force_N": None, "prediction": None, "relative_difference": None,
+        "predicted_normal_force_N": None,
+        "prediction": None,
+        "relative_difference": None,
     }
     if config.controller.force_term not in CLOSED_FORMS:
         return result
@@ -663,8 +799,9 @@ def steady_contact(config, F_window, error_window, q, normal, window_s: float,
     if config.controller.law == "six-dof":
         from forcer.control.impedance6 import SixDofLaw, quasi_static_wrench
 
-        law = SixDofLaw(arm, config.six_dof.gains, config.controller.force_term,
-                        config.six_dof.robustness)
+        law = SixDofLaw(
+            arm, config.six_dof.gains, config.controller.force_term, config.six_dof.robustness
+        )
         Lam = law.cartesian_inertia(arm.jacobian(q), arm.inertia(q))[0]
         K_W, _, Minv_W = config.six_dof.gains.in_world(arm.fkine(q)[:3, :3])
         F = quasi_static_wrench(config.controller.force_term, Lam, Minv_W, K_W, pose_error_W)
@@ -676,15 +813,21 @@ def steady_contact(config, F_window, error_window, q, normal, window_s: float,
             result["force_loop"] = _force_loop(Lam, Minv_W, normal, flat_face)
     else:
         Lam = arm.planar().cartesian_inertia(q[1:3])
-        F_xz = quasi_static_force(config.controller.force_term, Lam, config.controller.gains.M,
-                                  config.controller.gains.K,
-                                  error_window.mean(axis=0))
+        F_xz = quasi_static_force(
+            config.controller.force_term,
+            Lam,
+            config.controller.gains.M,
+            config.controller.gains.K,
+            error_window.mean(axis=0),
+        )
         predicted = -float(np.array([F_xz[0], 0.0, F_xz[1]]) @ normal)
-    result.update(predicted_normal_force_N=predicted,
-                  prediction=f"{config.controller.force_term}: "
-                             f"{CLOSED_FORMS[config.controller.force_term]}",
-                  relative_difference=(float((press.mean() - predicted) / abs(predicted))
-                                       if abs(predicted) > 1e-9 else None))
+    result.update(
+        predicted_normal_force_N=predicted,
+        prediction=f"{config.controller.force_term}: {CLOSED_FORMS[config.controller.force_term]}",
+        relative_difference=(
+            float((press.mean() - predicted) / abs(predicted)) if abs(predicted) > 1e-9 else None
+        ),
+    )
     return result
 
 
@@ -719,8 +862,10 @@ def _steady_moment(config, arm, F_window, F_statics, K_W, normal, q_start) -> di
         "expected_size_Nm": size,
         "relative_difference": None if along is None else float((along.mean() - size) / size),
         "statics_relative_difference": (
-            None if along is None or statics is None or abs(statics) < 1e-9
-            else float((along.mean() - statics) / abs(statics))),
+            None
+            if along is None or statics is None or abs(statics) < 1e-9
+            else float((along.mean() - statics) / abs(statics))
+        ),
     }
 
 
@@ -732,9 +877,11 @@ def _force_loop(Lam, Minv_W, normal, flat_face: bool) -> dict:
     from forcer.control.design import contact_directions, contact_force_loop
 
     loop = contact_force_loop(Lam, Minv_W, contact_directions(normal, flat_face))
-    return {"directions": "normal, two tilts" if flat_face else "normal",
-            "eigenvalues": [complex(v).real for v in loop.eigenvalues],
-            "eigenvalues_imag": [complex(v).imag for v in loop.eigenvalues],
-            "spectral_radius": loop.spectral_radius,
-            "constrained_inertia": loop.cartesian_inertia.tolist(),
-            "safe_mass": loop.safe_mass.tolist()}
+    return {
+        "directions": "normal, two tilts" if flat_face else "normal",
+        "eigenvalues": [complex(v).real for v in loop.eigenvalues],
+        "eigenvalues_imag": [complex(v).imag for v in loop.eigenvalues],
+        "spectral_radius": loop.spectral_radius,
+        "constrained_inertia": loop.cartesian_inertia.tolist(),
+        "safe_mass": loop.safe_mass.tolist(),
+    }

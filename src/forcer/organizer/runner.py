@@ -40,9 +40,22 @@ from forcer.organizer.scenario import RunConfig
 from forcer.sensing.jr3 import JR3Defects
 from forcer.sensing.pipeline import ForcePipeline
 
-__all__ = ["BuiltRun", "RunResult", "build", "execute", "handle_signals", "note_interrupts",
-           "noted_signal", "plant_of", "pool_context", "run", "run_experiment", "run_sequence_of", "simulated_length_s",
-           "write_experiment"]
+__all__ = [
+    "BuiltRun",
+    "RunResult",
+    "build",
+    "execute",
+    "handle_signals",
+    "note_interrupts",
+    "noted_signal",
+    "plant_of",
+    "pool_context",
+    "run",
+    "run_experiment",
+    "run_sequence_of",
+    "simulated_length_s",
+    "write_experiment",
+]
 
 
 @dataclass
@@ -72,39 +85,54 @@ class BuiltRun:
 
 def _table(config: RunConfig, model, planar, start_q, thesis_limit: bool) -> SetPointTable:
     # the tool tip at the start: the 2-DOF kinematics, or the six joints' for the six-dof law
-    start = (model.fkine(start_q)[[0, 2], 3] if config.controller.law == "six-dof"
-             else planar.position(start_q[1:3]))
+    start = (
+        model.fkine(start_q)[[0, 2], 3]
+        if config.controller.law == "six-dof"
+        else planar.position(start_q[1:3])
+    )
     target_xz = config.trajectory.target_xz_m
     target = np.array(target_xz) if target_xz is not None else start
-    if config.trajectory.step is not None:             # the six-dof step: from the start pose
+    if config.trajectory.step is not None:  # the six-dof step: from the start pose
         target = start + np.array(config.trajectory.step)[[0, 2]]
     if config.trajectory.kind == "hold":
         return SetPointTable([start, target])
     if config.trajectory.kind == "step":
         return SetPointTable([target])
     if config.trajectory.kind == "linear":
-        return SetPointTable(paths.linear_path_xz(config.trajectory.set_points),
-                             thesis_limit=thesis_limit)
+        return SetPointTable(
+            paths.linear_path_xz(config.trajectory.set_points), thesis_limit=thesis_limit
+        )
     if config.trajectory.kind == "csv":
         return paths.load_set_points_csv(config.trajectory.csv, thesis_limit=thesis_limit)
-    return SetPointTable(paths.circle_path_xz(config.trajectory.set_points),
-                         thesis_limit=thesis_limit)
+    return SetPointTable(
+        paths.circle_path_xz(config.trajectory.set_points), thesis_limit=thesis_limit
+    )
 
 
 def plant_of(config: RunConfig):
     """The MuJoCo plant a run of ``config`` simulates (parameter set, payload, scene as it
     ran, friction, physics step, tool face), without the rest of the hardware: to replay or
     re-check a saved run (``load_run(folder).config()``)."""
-    return MujocoPlant.from_names(config.plant.parameter_set, config.payload,
-                                  Scene.make(config.plant.scene.name, **config.plant.scene.params),
-                                  config.plant.friction, config.plant.timestep_us,
-                                  config.plant.tool_face_half_width_m)
+    return MujocoPlant.from_names(
+        config.plant.parameter_set,
+        config.payload,
+        Scene.make(config.plant.scene.name, **config.plant.scene.params),
+        config.plant.friction,
+        config.plant.timestep_us,
+        config.plant.tool_face_half_width_m,
+    )
 
 
-def build(config: RunConfig, out_dir: str | Path | None = None,
-          stop_request: StopRequest | None = None, progress=None,
-          hardware: ArmInterface | None = None, parallel: ParallelProcessor | None = None,
-          overwrite: bool = False, backend: str | None = None) -> BuiltRun:
+def build(
+    config: RunConfig,
+    out_dir: str | Path | None = None,
+    stop_request: StopRequest | None = None,
+    progress=None,
+    hardware: ArmInterface | None = None,
+    parallel: ParallelProcessor | None = None,
+    overwrite: bool = False,
+    backend: str | None = None,
+) -> BuiltRun:
     """Wire the hardware, the force pipeline, the Parallel and Servo processors and the
     history for ``config``. ``hardware``: another arm to run on (default: the simulated arm
     the config describes; e.g. a :class:`~forcer.hardware.fake.KinematicArm`); ``parallel``:
@@ -123,12 +151,17 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
     clock = config.clock()
     if not model.within_limits(start_q):
         low, high = np.degrees(model.joint_limits_rad).T
-        j = int(np.argmax((start_q < model.joint_limits_rad[:, 0])
-                          | (start_q > model.joint_limits_rad[:, 1])))
-        raise ConfigError(f"{config.origin}: trajectory.start_q_deg: joint {j + 1} at "
-                          f"{config.trajectory.start_q_deg[j]:g} deg is outside the joint ranges; "
-                          "allowed "
-                          f"for it: {low[j]:g} to {high[j]:g} deg")
+        j = int(
+            np.argmax(
+                (start_q < model.joint_limits_rad[:, 0]) | (start_q > model.joint_limits_rad[:, 1])
+            )
+        )
+        raise ConfigError(
+            f"{config.origin}: trajectory.start_q_deg: joint {j + 1} at "
+            f"{config.trajectory.start_q_deg[j]:g} deg is outside the joint ranges; "
+            "allowed "
+            f"for it: {low[j]:g} to {high[j]:g} deg"
+        )
     _check_sampled_design(config)
     seconds_per_set_point = (config.trajectory.interpolations + 1) * clock.servo_period_s
     # the commanded velocity v0 of a path (the full and six-DOF laws use it, the simplified
@@ -141,62 +174,94 @@ def build(config: RunConfig, out_dir: str | Path | None = None,
         # not keep: its set points are checked for speed only (reach: its own stops)
         angles = np.zeros((0, 2))
     else:
-        angles = paths.validate_table(table, planar, model.joint_limits_rad,
-                                      config.trajectory.elbow,
-                                      source=f"{config.origin}: trajectory")
-    paths.check_set_point_rates(table, angles, seconds_per_set_point,
-                                source=f"{config.origin}: trajectory")
-    spec = config.sensor_spec()                               # the one sensor description
-    defects = JR3Defects(bias=np.asarray(config.sensor.bias, dtype=float),
-                         noise_std=config.sensor.noise_counts * spec.count_size,
-                         drift_per_min=np.asarray(config.sensor.drift_per_min, dtype=float))
+        angles = paths.validate_table(
+            table,
+            planar,
+            model.joint_limits_rad,
+            config.trajectory.elbow,
+            source=f"{config.origin}: trajectory",
+        )
+    paths.check_set_point_rates(
+        table, angles, seconds_per_set_point, source=f"{config.origin}: trajectory"
+    )
+    spec = config.sensor_spec()  # the one sensor description
+    defects = JR3Defects(
+        bias=np.asarray(config.sensor.bias, dtype=float),
+        noise_std=config.sensor.noise_counts * spec.count_size,
+        drift_per_min=np.asarray(config.sensor.drift_per_min, dtype=float),
+    )
     safety = SafetyLimits()
     servo_config = ServoConfig(
-        clock=clock, gains=config.controller.gains, law=config.controller.law,
+        clock=clock,
+        gains=config.controller.gains,
+        law=config.controller.law,
         force_term=config.controller.force_term,
-        joint_pd=JointPD.from_design(config.controller.wrist_wn_rad_s,
-                                     config.controller.wrist_zeta),
+        joint_pd=JointPD.from_design(
+            config.controller.wrist_wn_rad_s, config.controller.wrist_zeta
+        ),
         friction_compensation=config.controller.friction_compensation,
         observer_gain_per_s=config.controller.observer_gain_per_s,
-        velocity_filter_Hz=config.controller.velocity_filter_Hz or None, safety=safety,
+        velocity_filter_Hz=config.controller.velocity_filter_Hz or None,
+        safety=safety,
         six_dof=config.six_dof,
-        velocity_term=config.controller.velocity_term)
-    pipeline = ForcePipeline.thesis(model, spec=spec, deadband=config.controller.deadband,
-                                    limit_factors=np.full(6, safety.over_force_fraction))
+        velocity_term=config.controller.velocity_term,
+    )
+    pipeline = ForcePipeline.thesis(
+        model,
+        spec=spec,
+        deadband=config.controller.deadband,
+        limit_factors=np.full(6, safety.over_force_fraction),
+    )
     if hardware is None:
         hardware = SimulatedArm.build(
-            plant_set=config.plant.parameter_set, payload=config.payload,
+            plant_set=config.plant.parameter_set,
+            payload=config.payload,
             scene=Scene.make(config.plant.scene.name, **config.plant.scene.params),
             friction=config.plant.friction,
             q0=sequence.ready_q_rad if sequence.calibrate else start_q,
-            timestep_us=config.plant.timestep_us, sensor_spec=spec, sensor_defects=defects,
+            timestep_us=config.plant.timestep_us,
+            sensor_spec=spec,
+            sensor_defects=defects,
             tool_face_half_width_m=config.plant.tool_face_half_width_m,
-            seed=config.seed, interrupt_period_us=config.controller.interrupt_us,
-            encoder_offsets_rad=np.deg2rad(config.plant.encoder_offsets_deg))
+            seed=config.seed,
+            interrupt_period_us=config.controller.interrupt_us,
+            encoder_offsets_rad=np.deg2rad(config.plant.encoder_offsets_deg),
+        )
         _check_start_clear(config, hardware)
     if parallel is None and config.controller.parallel_mode == "process":
-        parallel = ProcessParallel(model, config.controller.gains, config.controller.force_term,
-                                   config.controller.model)
+        parallel = ProcessParallel(
+            model, config.controller.gains, config.controller.force_term, config.controller.model
+        )
     elif parallel is None:
-        parallel = InProcessParallel(planar, config.controller.gains, config.controller.force_term,
-                                     config.controller.model)
-    if config.faults:             # injected between the coordinator and the healthy devices
+        parallel = InProcessParallel(
+            planar, config.controller.gains, config.controller.force_term, config.controller.model
+        )
+    if config.faults:  # injected between the coordinator and the healthy devices
         if not isinstance(hardware, SimulatedArm):
-            raise ConfigError(f"{config.origin}: faults are injected into the simulated arm; "
-                              f"this run's arm is a {type(hardware).__name__}")
+            raise ConfigError(
+                f"{config.origin}: faults are injected into the simulated arm; "
+                f"this run's arm is a {type(hardware).__name__}"
+            )
         hardware = FaultyArm(hardware, config.faults, seed=config.seed)
         # a ParallelProcessor by its methods: the hardware level may not import the
         # coordinator's base class
-        parallel = cast(ParallelProcessor, FaultyParallel(
-            parallel, config.faults, lambda: hardware.time_us,
-            config.controller.parallel_servo_periods))
+        parallel = cast(
+            ParallelProcessor,
+            FaultyParallel(
+                parallel,
+                config.faults,
+                lambda: hardware.time_us,
+                config.controller.parallel_servo_periods,
+            ),
+        )
     out = Path(out_dir) if out_dir is not None else None
     if out is not None:
         prepare_out_dir(out, overwrite)
         write_json_atomic(out / "config.json", config.record())
     history = servo_history(model, clock, out, meta={"name": config.name})
-    servo = ServoProcessor(hardware, model, pipeline, parallel, servo_config, history,
-                           stop_request, progress, backend)
+    servo = ServoProcessor(
+        hardware, model, pipeline, parallel, servo_config, history, stop_request, progress, backend
+    )
     return BuiltRun(servo, Interpolator(table, config.trajectory.interpolations), sequence)
 
 
@@ -206,11 +271,13 @@ def _check_sampled_design(config: RunConfig) -> None:
     config allows it (``controller.allow_unstable_design``)."""
     gains, _, design = sampled_design(config)
     if design.warnings and not config.controller.allow_unstable_design:
-        raise ConfigError(f"{config.origin}: controller: M = {gains.M.tolist()} kg, "
-                          f"B = {gains.B.tolist()} N s/m, K = {gains.K.tolist()} "
-                          f"N/m at a {config.controller.servo_period_us} us servo: "
-                          f"{'; '.join(design.warnings)}; set "
-                          "controller.allow_unstable_design = true to run it anyway")
+        raise ConfigError(
+            f"{config.origin}: controller: M = {gains.M.tolist()} kg, "
+            f"B = {gains.B.tolist()} N s/m, K = {gains.K.tolist()} "
+            f"N/m at a {config.controller.servo_period_us} us servo: "
+            f"{'; '.join(design.warnings)}; set "
+            "controller.allow_unstable_design = true to run it anyway"
+        )
 
 
 START_PENETRATION_LIMIT_M = 0.001
@@ -222,15 +289,20 @@ def _check_start_clear(config: RunConfig, hardware: SimulatedArm) -> None:
     overlaps = hardware.plant.penetrations()
     if overlaps and overlaps[0][2] > START_PENETRATION_LIMIT_M:
         a, b, depth = overlaps[0]
-        raise ConfigError(f"{config.origin}: at the start pose {a} is {1000 * depth:.1f} mm "
-                          f"inside {b} (allowed: at most {1000 * START_PENETRATION_LIMIT_M:g} "
-                          "mm); move the scene (plant.scene.height_m) or the start pose")
+        raise ConfigError(
+            f"{config.origin}: at the start pose {a} is {1000 * depth:.1f} mm "
+            f"inside {b} (allowed: at most {1000 * START_PENETRATION_LIMIT_M:g} "
+            "mm); move the scene (plant.scene.height_m) or the start pose"
+        )
 
 
 def run_sequence_of(config: RunConfig) -> RunSequence:
     """The coordinator's sequence for a config."""
-    return RunSequence(np.deg2rad(config.trajectory.start_q_deg), config.duration_s,
-                       calibrate=config.sequence == "thesis")
+    return RunSequence(
+        np.deg2rad(config.trajectory.start_q_deg),
+        config.duration_s,
+        calibrate=config.sequence == "thesis",
+    )
 
 
 def simulated_length_s(config: RunConfig) -> float:
@@ -246,18 +318,20 @@ def execute(config: RunConfig, built: BuiltRun, out_dir: str | Path | None = Non
     history = built.servo.history
     summary = summarize(config, history, stop, time.perf_counter() - wall)
     impedance = impedance_rows(history)
-    if impedance is not None:          # where the simulated time went
+    if impedance is not None:  # where the simulated time went
         clock = config.clock()
         summary["sequence_s"] = built.sequence.parts_s(
-            clock, impedance.start * clock.servo_period_s, summary["simulated_s"])
+            clock, impedance.start * clock.servo_period_s, summary["simulated_s"]
+        )
     out = Path(out_dir) if out_dir is not None else None
     if out is not None:
         write_json_atomic(out / "summary.json", summary)
     return RunResult(config, history, stop, summary, out)
 
 
-def run(config: RunConfig, out_dir: str | Path | None = None, progress=None,
-        overwrite: bool = False) -> RunResult:
+def run(
+    config: RunConfig, out_dir: str | Path | None = None, progress=None, overwrite: bool = False
+) -> RunResult:
     """Run the configured sequence; a stop ends the run safely and is reported, not raised.
     Ctrl-C and SIGTERM stop it the same way (see :func:`handle_signals`). ``progress`` is
     called with the simulated seconds done; ``overwrite`` lets a non-empty Forcer output
@@ -277,8 +351,14 @@ def _silent(label, total, unit="s simulated"):
     return Progress(total, label, stream=io.StringIO())
 
 
-def run_experiment(experiment, out_dir: str | Path, overrides=(), progress=None,
-                   overwrite: bool = False, figures: bool = True):
+def run_experiment(
+    experiment,
+    out_dir: str | Path,
+    overrides=(),
+    progress=None,
+    overwrite: bool = False,
+    figures: bool = True,
+):
     """Run a registry entry into ``out_dir`` and return the saved run (a LoadedRun): a
     scenario experiment as one run with its figures, any other through its ``run`` function.
     The one way the command line and the demo run an experiment.
@@ -304,7 +384,7 @@ def run_experiment(experiment, out_dir: str | Path, overrides=(), progress=None,
         config = load_run_config(experiment.scenario, list(overrides))
         with progress(config.label, simulated_length_s(config)) as line:
             summary = run(config, out, progress=line.update, overwrite=overwrite).summary
-            done = summary["simulated_s"]           # a run to the end: all of it, 100 %
+            done = summary["simulated_s"]  # a run to the end: all of it, 100 %
             line.update(done, total=done if summary["stop"] is None else None)
             _end_progress(line, summary)
         if figures:
@@ -361,9 +441,15 @@ def _save_interrupted(out: Path, name: str, exc: BaseException) -> None:
         return
     signum = getattr(exc, "signal", None) or signal.SIGINT
     stop = Stop("interrupted", f"interrupted by {_SIGNAL_NAMES[signum]}", signum)
-    write_json_atomic(out / "summary.json", {
-        **(summary or {"name": name}), "kind": "experiment", "stop": stop.as_dict(),
-        "note": "interrupted before it finished: what it had written is in its folder"})
+    write_json_atomic(
+        out / "summary.json",
+        {
+            **(summary or {"name": name}),
+            "kind": "experiment",
+            "stop": stop.as_dict(),
+            "note": "interrupted before it finished: what it had written is in its folder",
+        },
+    )
 
 
 def _end_progress(line, summary: dict | None) -> None:
@@ -375,8 +461,10 @@ def _end_progress(line, summary: dict | None) -> None:
     if stop is None:
         line.finish(wall_s)
     else:
-        line.close(stop["reason"] if stop["kind"] == "interrupted"
-                   else f"stopped: {stop['reason']}", wall_s)
+        line.close(
+            stop["reason"] if stop["kind"] == "interrupted" else f"stopped: {stop['reason']}",
+            wall_s,
+        )
 
 
 def write_experiment(out: Path, summary: dict, tables, stop=None) -> dict:
@@ -386,13 +474,15 @@ def write_experiment(out: Path, summary: dict, tables, stop=None) -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / "tables.json", [t.as_dict() for t in tables])
-    write_json_atomic(out / "summary.json", {"kind": "experiment", **summary,
-                                             "stop": None if stop is None else stop.as_dict()})
+    write_json_atomic(
+        out / "summary.json",
+        {"kind": "experiment", **summary, "stop": None if stop is None else stop.as_dict()},
+    )
     return summary
 
 
-_NOTED_SIGNAL: list[int | None] = [None]   # a signal a pool worker got (note_interrupts)
-_POOL_WORKER = [False]                     # this process is a pool worker
+_NOTED_SIGNAL: list[int | None] = [None]  # a signal a pool worker got (note_interrupts)
+_POOL_WORKER = [False]  # this process is a pool worker
 _SIGNAL_NAMES: dict[int, str] = {signal.SIGINT: "Ctrl-C (SIGINT)", signal.SIGTERM: "SIGTERM"}
 
 
@@ -429,8 +519,10 @@ def note_interrupts() -> None:
     trial a worker has begun returns an outcome; the next :func:`handle_signals` block stops
     its run at the first servo cycle for it. One that reaches it during a run stops that run
     and is kept the same way: a worker told to stop stays stopped."""
+
     def note(signum, frame):
         _NOTED_SIGNAL[0] = signum
+
     _POOL_WORKER[0] = True
     for s in _SIGNAL_NAMES:
         signal.signal(s, note)
@@ -458,7 +550,7 @@ def handle_signals(stop_request: StopRequest):
         if signum == signal.SIGINT and stop_request.reason is not None:
             raise KeyboardInterrupt
         stop_request.request(names[signum], signum)
-        if _POOL_WORKER[0]:          # a pool worker: its later runs stop at once too
+        if _POOL_WORKER[0]:  # a pool worker: its later runs stop at once too
             _NOTED_SIGNAL[0] = signum
 
     previous = {s: signal.signal(s, handler) for s in names}

@@ -25,18 +25,38 @@ import numpy as np
 
 from forcer.errors import ConfigError, ForcerError, SetError
 
-__all__ = ["EXECUTORS", "Trial", "default_draws", "default_overrides", "execute_trials",
-           "finish_sweep", "histogram_key", "parse_grid", "parse_uniform", "plan_trials",
-           "run_guarded", "run_sweep", "run_trial", "start_sweep"]
+__all__ = [
+    "EXECUTORS",
+    "Trial",
+    "default_draws",
+    "default_overrides",
+    "execute_trials",
+    "finish_sweep",
+    "histogram_key",
+    "parse_grid",
+    "parse_uniform",
+    "plan_trials",
+    "run_guarded",
+    "run_sweep",
+    "run_trial",
+    "start_sweep",
+]
 
 EXECUTORS = ("local", "serial", "ray")
 MAX_TRIALS = 10_000
 # the headline numbers a sweep tabulates and draws, where the trials' summaries have them
 # (closed-loop runs; the refuelling task)
-_HISTOGRAM_KEYS = ("tracking_x_rms_m", "tracking_z_rms_m", "F_int_Fz_peak_N",
-                   "contact.normal_force_mean_N", "criteria.peak_interface_force_N",
-                   "criteria.peak_sensor_wrench.Mx_Nm", "criteria.peak_sensor_wrench.My_Nm",
-                   "phase_time_s.INSERT", "phase_time_s.PUSH")
+_HISTOGRAM_KEYS = (
+    "tracking_x_rms_m",
+    "tracking_z_rms_m",
+    "F_int_Fz_peak_N",
+    "contact.normal_force_mean_N",
+    "criteria.peak_interface_force_N",
+    "criteria.peak_sensor_wrench.Mx_Nm",
+    "criteria.peak_sensor_wrench.My_Nm",
+    "phase_time_s.INSERT",
+    "phase_time_s.PUSH",
+)
 
 
 @dataclass(frozen=True)
@@ -83,8 +103,10 @@ def parse_grid(items) -> dict[str, list[str]]:
         key, text = _key_value(item, "--grid")
         values = _split_values(text)
         if any(not v for v in values):
-            raise ConfigError(f"--grid {item!r}: an empty value; allowed: values separated by "
-                              "commas, e.g. controller.K_N_per_m=100,300,1000")
+            raise ConfigError(
+                f"--grid {item!r}: an empty value; allowed: values separated by "
+                "commas, e.g. controller.K_N_per_m=100,300,1000"
+            )
         if key in grid:
             raise ConfigError(f"--grid {key} is given twice")
         grid[key] = values
@@ -107,8 +129,9 @@ def parse_uniform(items) -> dict[str, tuple[float, float]]:
     return uniform
 
 
-def plan_trials(grid: dict, uniform: dict, trials: int, seed: int,
-                base_overrides=()) -> list[Trial]:
+def plan_trials(
+    grid: dict, uniform: dict, trials: int, seed: int, base_overrides=()
+) -> list[Trial]:
     """Every grid combination ``trials`` times; each trial draws its uniform keys from its own
     seed and runs with ``seed`` set to it."""
     if not 1 <= trials <= MAX_TRIALS:
@@ -124,13 +147,18 @@ def plan_trials(grid: dict, uniform: dict, trials: int, seed: int,
         raise ConfigError(f"the sweep has {total} trials; allowed: at most {MAX_TRIALS}")
     children = np.random.SeedSequence(seed).spawn(total)
     planned = []
-    for index, (combo, child) in enumerate(zip(
-            (c for c in combos for _ in range(trials)), children)):
+    for index, (combo, child) in enumerate(
+        zip((c for c in combos for _ in range(trials)), children)
+    ):
         rng = np.random.default_rng(child)
         trial_seed = int(child.generate_state(1)[0] % 2**31)
         draws = [f"{key}={rng.uniform(low, high)!r}" for key, (low, high) in uniform.items()]
-        overrides = (*base_overrides, *(f"{k}={v}" for k, v in zip(grid, combo)), *draws,
-                     f"seed={trial_seed}")
+        overrides = (
+            *base_overrides,
+            *(f"{k}={v}" for k, v in zip(grid, combo)),
+            *draws,
+            f"seed={trial_seed}",
+        )
         planned.append(Trial(index, trial_seed, overrides, f"trial-{index:04d}"))
     return planned
 
@@ -158,9 +186,14 @@ def run_trial(name: str, overrides, folder: str, keep_history: bool = True) -> d
     if not keep_history:
         drop_history(folder)
     summary = saved.summary or {}
-    return {"stop": saved.stop, "verdict": verdict.status, "verdict_text": verdict.text,
-            "numbers": _numbers(summary), "abort": summary.get("abort"),
-            "wall_s": time.perf_counter() - wall}
+    return {
+        "stop": saved.stop,
+        "verdict": verdict.status,
+        "verdict_text": verdict.text,
+        "numbers": _numbers(summary),
+        "abort": summary.get("abort"),
+        "wall_s": time.perf_counter() - wall,
+    }
 
 
 def _numbers(summary: dict, prefix: str = "") -> dict:
@@ -180,8 +213,7 @@ def _numbers(summary: dict, prefix: str = "") -> dict:
 
 def default_draws(name: str) -> list[str]:
     """The experiment's own ``--uniform`` items (its ``sweep_draws``; none for most)."""
-    return [f"{key}={low!r},{high!r}" for key, (low, high) in
-            _experiment(name).sweep_draws.items()]
+    return [f"{key}={low!r},{high!r}" for key, (low, high) in _experiment(name).sweep_draws.items()]
 
 
 def default_overrides(name: str, given: dict) -> tuple[list[str], list[str]]:
@@ -219,8 +251,7 @@ def check_trials(name: str, planned: list[Trial], given: dict | None = None) -> 
             raise ConfigError(f"{option}: {exc.reason}") from None
 
 
-def start_sweep(name: str, out: Path, planned: list[Trial], executor: str,
-                notes=()) -> dict:
+def start_sweep(name: str, out: Path, planned: list[Trial], executor: str, notes=()) -> dict:
     """Make the sweep folder ``out`` and write its plan (``sweep.json``); return the record
     that :func:`finish_sweep` completes. ``executor``: what runs the trials, in words;
     ``notes``: lines for the table's notes (what every trial runs with, e.g.
@@ -229,9 +260,14 @@ def start_sweep(name: str, out: Path, planned: list[Trial], executor: str,
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    record = {"kind": "experiment", "name": f"sweep {name}", "experiment": name,
-              "executor": executor, "notes": list(notes),
-              "trials": [asdict(t) for t in planned]}
+    record = {
+        "kind": "experiment",
+        "name": f"sweep {name}",
+        "experiment": name,
+        "executor": executor,
+        "notes": list(notes),
+        "trials": [asdict(t) for t in planned],
+    }
     write_json_atomic(out / "sweep.json", record)
     return record
 
@@ -249,9 +285,17 @@ def finish_sweep(out: Path, record: dict, outcomes: dict, wall_s: float) -> None
     _write_results(Path(out), record)
 
 
-def run_sweep(name: str, out: Path, planned: list[Trial], executor: str = "local",
-              workers: int | None = None, address: str | None = None, progress=None,
-              notes=(), keep_histories: bool = True) -> dict:
+def run_sweep(
+    name: str,
+    out: Path,
+    planned: list[Trial],
+    executor: str = "local",
+    workers: int | None = None,
+    address: str | None = None,
+    progress=None,
+    notes=(),
+    keep_histories: bool = True,
+) -> dict:
     """Run the planned trials of experiment ``name`` into ``out`` (an empty or new folder,
     see :func:`forcer.organizer.outdir.prepare_out_dir`) and write the sweep's results.
     ``progress(done, total)`` is called as trials finish; ``notes``: see
@@ -264,23 +308,33 @@ def run_sweep(name: str, out: Path, planned: list[Trial], executor: str = "local
     outcomes: dict[int, dict] = {}
     wall = time.perf_counter()
     try:
-        execute_trials(name, out, planned, executor, workers, address, progress, outcomes,
-                       keep_histories)
+        execute_trials(
+            name, out, planned, executor, workers, address, progress, outcomes, keep_histories
+        )
     finally:
         finish_sweep(out, record, outcomes, time.perf_counter() - wall)
     return record
 
 
-def execute_trials(name: str, out: Path, planned: list[Trial], executor: str = "local",
-                   workers: int | None = None, address: str | None = None, progress=None,
-                   outcomes: dict | None = None, keep_histories: bool = True) -> dict:
+def execute_trials(
+    name: str,
+    out: Path,
+    planned: list[Trial],
+    executor: str = "local",
+    workers: int | None = None,
+    address: str | None = None,
+    progress=None,
+    outcomes: dict | None = None,
+    keep_histories: bool = True,
+) -> dict:
     """Run the planned trials of experiment ``name`` into their folders under ``out`` on the
     executor and return {trial index: outcome} (``outcomes``, filled as trials finish, so a
     caller keeps what finished if the run is interrupted). ``progress(done, total)``;
     ``keep_histories``: see :func:`run_trial`."""
     outcomes = {} if outcomes is None else outcomes
-    jobs = [(t.index, (name, t.overrides, str(Path(out) / t.folder), keep_histories))
-            for t in planned]
+    jobs = [
+        (t.index, (name, t.overrides, str(Path(out) / t.folder), keep_histories)) for t in planned
+    ]
     for index, outcome in _execute(jobs, executor, workers, address):
         outcomes[index] = outcome
         if progress is not None:
@@ -301,23 +355,28 @@ def _execute(jobs, executor: str, workers: int | None, address: str | None):
         from forcer.organizer.runner import note_interrupts, noted_signal, pool_context
 
         n = workers or os.cpu_count() or 1
-        with ProcessPoolExecutor(max_workers=n, mp_context=pool_context(),
-                                 initializer=note_interrupts) as pool:
+        with ProcessPoolExecutor(
+            max_workers=n, mp_context=pool_context(), initializer=note_interrupts
+        ) as pool:
             futures = {pool.submit(run_guarded, *args): index for index, args in jobs}
             seen = set()
             try:
                 for future in as_completed(futures):
                     seen.add(future)
                     yield futures[future], future.result()
-                    if noted_signal() is not None:      # this process is a pool worker
-                        raise KeyboardInterrupt         # told to stop: no more trials
+                    if noted_signal() is not None:  # this process is a pool worker
+                        raise KeyboardInterrupt  # told to stop: no more trials
             except BaseException as exc:
                 # Ctrl-C (or an error): no new trials; the running ones finish and are kept
                 pool.shutdown(wait=True, cancel_futures=True)
                 if not isinstance(exc, GeneratorExit):
                     for future, index in futures.items():
-                        if future not in seen and future.done() and not future.cancelled() \
-                                and future.exception() is None:
+                        if (
+                            future not in seen
+                            and future.done()
+                            and not future.cancelled()
+                            and future.exception() is None
+                        ):
                             yield index, future.result()
                 raise
         return
@@ -346,9 +405,13 @@ def run_guarded(name, overrides, folder, keep_history: bool = True) -> dict:
     try:
         return run_trial(name, overrides, folder, keep_history)
     except ForcerError as exc:
-        return {"stop": {"kind": "error", "reason": f"{type(exc).__name__}: {exc}",
-                         "signal": None}, "verdict": "error", "verdict_text": str(exc),
-                "numbers": {}, "wall_s": 0.0}
+        return {
+            "stop": {"kind": "error", "reason": f"{type(exc).__name__}: {exc}", "signal": None},
+            "verdict": "error",
+            "verdict_text": str(exc),
+            "numbers": {},
+            "wall_s": 0.0,
+        }
 
 
 def _write_results(out: Path, record: dict) -> None:
@@ -362,51 +425,87 @@ def _write_results(out: Path, record: dict) -> None:
 
     done = [t for t in record["trials"] if t["outcome"] is not None]
     keys = [k for k in _HISTOGRAM_KEYS if any(k in t["outcome"]["numbers"] for t in done)]
-    successes = [t["outcome"]["numbers"]["success"] for t in done
-                 if "success" in t["outcome"]["numbers"]]
-    settings = [dict(o.split("=", 1) for o in t["overrides"] if not o.startswith("seed="))
-                for t in record["trials"]]
-    common = [f"{k}={v}" for k, v in settings[0].items()
-              if all(s.get(k) == v for s in settings)] if settings else []
-    swept = [k for k in dict.fromkeys(k for s in settings for k in s)
-             if f"{k}={settings[0].get(k)}" not in common]
+    successes = [
+        t["outcome"]["numbers"]["success"] for t in done if "success" in t["outcome"]["numbers"]
+    ]
+    settings = [
+        dict(o.split("=", 1) for o in t["overrides"] if not o.startswith("seed="))
+        for t in record["trials"]
+    ]
+    common = (
+        [f"{k}={v}" for k, v in settings[0].items() if all(s.get(k) == v for s in settings)]
+        if settings
+        else []
+    )
+    swept = [
+        k
+        for k in dict.fromkeys(k for s in settings for k in s)
+        if f"{k}={settings[0].get(k)}" not in common
+    ]
     flag = [describe("success").name, "failure (phase: reason)"] if successes else []
-    table = Table(f"Sweep of {record['experiment']}: {len(done)} of {len(record['trials'])} "
-                  "trials", ["trial", *(describe(k).label for k in swept), "stop",
-                             *([] if flag else ["verdict"]), *flag,
-                             *(describe(k).label for k in keys)])
+    table = Table(
+        f"Sweep of {record['experiment']}: {len(done)} of {len(record['trials'])} trials",
+        [
+            "trial",
+            *(describe(k).label for k in swept),
+            "stop",
+            *([] if flag else ["verdict"]),
+            *flag,
+            *(describe(k).label for k in keys),
+        ],
+    )
     for t, setting in zip(record["trials"], settings):
         o = t["outcome"]
         if o is None:
             continue
         abort = o.get("abort") or {}
-        failure = "-" if o["numbers"].get("success") else (
-            f"{abort['phase']}: {abort['reason']}" if abort else o["verdict_text"])
-        table.add(t["folder"], *(_shown(k, setting.get(k)) for k in swept),
-                  o["stop"]["reason"] if o["stop"] else "-",
-                  *([] if flag else [o["verdict"]]),
-                  *(["yes" if o["numbers"].get("success") else "no", failure] if flag else []),
-                  *(_shown(k, o["numbers"].get(k)) for k in keys))
+        failure = (
+            "-"
+            if o["numbers"].get("success")
+            else (f"{abort['phase']}: {abort['reason']}" if abort else o["verdict_text"])
+        )
+        table.add(
+            t["folder"],
+            *(_shown(k, setting.get(k)) for k in swept),
+            o["stop"]["reason"] if o["stop"] else "-",
+            *([] if flag else [o["verdict"]]),
+            *(["yes" if o["numbers"].get("success") else "no", failure] if flag else []),
+            *(_shown(k, o["numbers"].get(k)) for k in keys),
+        )
     stopped = sum(1 for t in done if t["outcome"]["stop"] is not None)
     table.notes += record.get("notes", [])
     defaults = {d.partition("=")[0] for d in _experiment(record["experiment"]).sweep_defaults}
     shared = [c.split("=", 1) for c in common if c.split("=", 1)[0] not in defaults]
     if shared:
-        table.notes.append("every trial: " + ", ".join(
-            f"{describe(k).label} = {format_cell(_shown(k, v))}" for k, v in shared))
-    table.notes.append(f"{stopped} of {len(done)} trials ended on a stop; executor "
-                       f"{record['executor']}, {record['wall_s']:.1f} s wall; each trial's "
-                       "run is in its folder")
-    summary = {"name": record["name"], "experiment": record["experiment"],
-               "trials": len(record["trials"]), "done": len(done),
-               "stopped": stopped, "wall_s": record["wall_s"], "common_overrides": common,
-               "swept": {k: _range(s.get(k) for s in settings) for k in swept},
-               "verdicts": {v: sum(1 for t in done if t["outcome"]["verdict"] == v)
-                            for v in sorted({t["outcome"]["verdict"] for t in done})}}
+        table.notes.append(
+            "every trial: "
+            + ", ".join(f"{describe(k).label} = {format_cell(_shown(k, v))}" for k, v in shared)
+        )
+    table.notes.append(
+        f"{stopped} of {len(done)} trials ended on a stop; executor "
+        f"{record['executor']}, {record['wall_s']:.1f} s wall; each trial's "
+        "run is in its folder"
+    )
+    summary = {
+        "name": record["name"],
+        "experiment": record["experiment"],
+        "trials": len(record["trials"]),
+        "done": len(done),
+        "stopped": stopped,
+        "wall_s": record["wall_s"],
+        "common_overrides": common,
+        "swept": {k: _range(s.get(k) for s in settings) for k in swept},
+        "verdicts": {
+            v: sum(1 for t in done if t["outcome"]["verdict"] == v)
+            for v in sorted({t["outcome"]["verdict"] for t in done})
+        },
+    }
     if successes:
         summary["success_rate"] = sum(successes) / len(successes)
-        table.notes.append(f"success in {sum(successes):.0f} of {len(successes)} trials "
-                           f"({100 * summary['success_rate']:.0f} %)")
+        table.notes.append(
+            f"success in {sum(successes):.0f} of {len(successes)} trials "
+            f"({100 * summary['success_rate']:.0f} %)"
+        )
         phases: dict[str, int] = {}
         for t in done:
             if not t["outcome"]["numbers"].get("success"):
@@ -414,8 +513,9 @@ def _write_results(out: Path, record: dict) -> None:
                 phases[phase] = phases.get(phase, 0) + 1
         summary["failures_by_phase"] = phases
         if phases:
-            table.notes.append("failures by phase: " + ", ".join(
-                f"{p} {n}" for p, n in sorted(phases.items())))
+            table.notes.append(
+                "failures by phase: " + ", ".join(f"{p} {n}" for p, n in sorted(phases.items()))
+            )
     write_experiment(out, summary, [table])
     _histograms(out, done, keys)
 
@@ -466,7 +566,14 @@ def _histograms(out: Path, done: list, keys: list) -> None:
 
     for key in keys:
         metric = describe(key)
-        values = [metric.shown(t["outcome"]["numbers"][key]) for t in done
-                  if key in t["outcome"]["numbers"]]
-        write_histogram(values, metric.label, f"{metric.name} over {len(values)} trials",
-                        out / _histogram_name(key))
+        values = [
+            metric.shown(t["outcome"]["numbers"][key])
+            for t in done
+            if key in t["outcome"]["numbers"]
+        ]
+        write_histogram(
+            values,
+            metric.label,
+            f"{metric.name} over {len(values)} trials",
+            out / _histogram_name(key),
+        )

@@ -49,31 +49,46 @@ class Table:
     def __post_init__(self) -> None:
         for row in self.rows:
             if len(row) != len(self.columns):
-                raise ForcerError(f"table {self.title!r}: a row has {len(row)} cells for "
-                                 f"{len(self.columns)} columns")
+                raise ForcerError(
+                    f"table {self.title!r}: a row has {len(row)} cells for "
+                    f"{len(self.columns)} columns"
+                )
 
     def add(self, *cells) -> None:
         if len(cells) != len(self.columns):
-            raise ForcerError(f"table {self.title!r}: {len(cells)} cells for "
-                             f"{len(self.columns)} columns")
+            raise ForcerError(
+                f"table {self.title!r}: {len(cells)} cells for {len(self.columns)} columns"
+            )
         self.rows.append(list(cells))
 
     def as_dict(self) -> dict:
-        return {"title": self.title, "columns": self.columns, "rows": self.rows,
-                "notes": self.notes}
+        return {
+            "title": self.title,
+            "columns": self.columns,
+            "rows": self.rows,
+            "notes": self.notes,
+        }
 
     @classmethod
     def from_dict(cls, data: dict) -> Table:
-        return cls(data["title"], list(data["columns"]), [list(r) for r in data["rows"]],
-                   list(data.get("notes", [])))
+        return cls(
+            data["title"],
+            list(data["columns"]),
+            [list(r) for r in data["rows"]],
+            list(data.get("notes", [])),
+        )
 
     def to_markdown(self) -> str:
         def cell(value) -> str:
             text = format_cell(value).replace("|", "\\|")
             return f"[{text}](#{value.link})" if isinstance(value, Cell) and value.link else text
 
-        lines = [f"**{self.title}**", "", "| " + " | ".join(map(cell, self.columns)) + " |",
-                 "|" + "---|" * len(self.columns)]
+        lines = [
+            f"**{self.title}**",
+            "",
+            "| " + " | ".join(map(cell, self.columns)) + " |",
+            "|" + "---|" * len(self.columns),
+        ]
         lines += ["| " + " | ".join(map(cell, row)) + " |" for row in self.rows]
         if self.notes:
             lines += [""] + self.notes
@@ -81,18 +96,21 @@ class Table:
 
     def to_html(self, css: str = "") -> str:
         """The table in its scrolling wrapper (``css``: a class for the table), notes under it."""
+
         def cell(value) -> str:
             text = html.escape(format_cell(value))
             if not isinstance(value, Cell):
                 return f"<td>{text}</td>"
             if value.link:
-                text = f"<a href=\"#{html.escape(value.link)}\">{text}</a>"
-            return f"<td class=\"{value.css}\">{text}</td>" if value.css else f"<td>{text}</td>"
+                text = f'<a href="#{html.escape(value.link)}">{text}</a>'
+            return f'<td class="{value.css}">{text}</td>' if value.css else f"<td>{text}</td>"
 
         head = "".join(f"<th>{html.escape(format_cell(c))}</th>" for c in self.columns)
         body = "".join("<tr>" + "".join(map(cell, row)) + "</tr>" for row in self.rows)
         notes = "".join(f"<p class='note'>{html.escape(n)}</p>" for n in self.notes)
-        css = f" class=\"{css}\"" if css else ""
-        return (f"<div class=\"table-wrap\"><table{css}><caption>{html.escape(self.title)}"
-                f"</caption><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>"
-                f"{notes}")
+        css = f' class="{css}"' if css else ""
+        return (
+            f'<div class="table-wrap"><table{css}><caption>{html.escape(self.title)}'
+            f"</caption><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>"
+            f"{notes}"
+        )

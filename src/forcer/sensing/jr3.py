@@ -81,7 +81,8 @@ class JR3Spec:
     """
 
     full_scale: np.ndarray = field(
-        default_factory=lambda: _frozen([111.2, 111.2, 222.4, 8.473, 8.473, 8.473]))
+        default_factory=lambda: _frozen([111.2, 111.2, 222.4, 8.473, 8.473, 8.473])
+    )
     cycle_us: int = 10_000
     lowpass_Hz: float = 0.0
 
@@ -92,8 +93,9 @@ class JR3Spec:
         if not (isinstance(self.cycle_us, int) and self.cycle_us > 0):
             raise ModelInputError(f"cycle_us must be a positive integer, got {self.cycle_us!r}")
         if not (math.isfinite(self.lowpass_Hz) and self.lowpass_Hz >= 0):
-            raise ModelInputError(f"lowpass_Hz must be finite and >= 0 (0: no filter), got "
-                                  f"{self.lowpass_Hz!r}")
+            raise ModelInputError(
+                f"lowpass_Hz must be finite and >= 0 (0: no filter), got {self.lowpass_Hz!r}"
+            )
 
     def lowpass_weight(self, step_us: int) -> float:
         """The low-pass's update weight for a load held over ``step_us``: the exact step of
@@ -116,8 +118,9 @@ class JR3Spec:
         noise_std = np.asarray(noise_std, dtype=float)
         rounding_var = self.count_size**2 / 12.0
         dithered = noise_std >= 0.5 * self.count_size
-        return np.sqrt(noise_std**2 / n_samples
-                       + np.where(dithered, rounding_var / n_samples, rounding_var))
+        return np.sqrt(
+            noise_std**2 / n_samples + np.where(dithered, rounding_var / n_samples, rounding_var)
+        )
 
     @property
     def resolution(self) -> np.ndarray:
@@ -167,14 +170,16 @@ def encode_packet(counts: np.ndarray, saturated: np.ndarray, sequence: int) -> n
     counts = np.asarray(counts)
     values = counts.tolist() if counts.shape == (6,) else None
     if values is None or min(values) < COUNT_MIN or max(values) > COUNT_MAX:
-        raise ModelInputError(f"counts must be 6 integers in [{COUNT_MIN}, {COUNT_MAX}], "
-                              f"got {counts}")
+        raise ModelInputError(
+            f"counts must be 6 integers in [{COUNT_MIN}, {COUNT_MAX}], got {counts}"
+        )
     flags = 0
     for i, s in enumerate(np.asarray(saturated, dtype=np.int64).tolist()):
         flags += s << i
     # the device's own encoder (cpp/sensing/jr3.cpp): one implementation of the layout
-    return device_module().encode_packet(np.array(values, dtype=np.int32), flags,
-                                          int(sequence) % 256)
+    return device_module().encode_packet(
+        np.array(values, dtype=np.int32), flags, int(sequence) % 256
+    )
 
 
 def _checksum(words: list) -> int:
@@ -189,15 +194,19 @@ def decode_packet(words) -> JR3Reading:
     """Check and unpack an 11-word packet; SensorFault names what is malformed."""
     try:
         array = np.asarray(words)
-    except (ValueError, TypeError) as exc:          # ragged or otherwise not an array
-        raise SensorFault(f"JR3 packet must be {PACKET_WORDS} 16-bit words, got {words!r} "
-                          f"({exc})") from None
+    except (ValueError, TypeError) as exc:  # ragged or otherwise not an array
+        raise SensorFault(
+            f"JR3 packet must be {PACKET_WORDS} 16-bit words, got {words!r} ({exc})"
+        ) from None
     if array.shape != (PACKET_WORDS,):
         raise SensorFault(f"JR3 packet must have {PACKET_WORDS} words, got shape {array.shape}")
     w = array.tolist()
-    if array.dtype.kind not in "iu":            # not an integer array
-        if array.dtype.kind not in "fb" or not np.isfinite(array).all() \
-                or (array != np.round(array)).any():
+    if array.dtype.kind not in "iu":  # not an integer array
+        if (
+            array.dtype.kind not in "fb"
+            or not np.isfinite(array).all()
+            or (array != np.round(array)).any()
+        ):
             raise SensorFault(f"JR3 packet words must be integers, got {array}")
         w = [int(v) for v in w]
     if array.dtype != np.uint16 and (min(w) < 0 or max(w) > 0xFFFF):
@@ -205,20 +214,20 @@ def decode_packet(words) -> JR3Reading:
     if w[0] != HEADER_WORD:
         raise SensorFault(f"JR3 packet header is 0x{w[0]:04X}, expected 0x{HEADER_WORD:04X}")
     if w[9] != TRAILER_WORD or w[10] != TRAILER_WORD:
-        raise SensorFault(f"JR3 packet trailer words are 0x{w[9]:04X}, 0x{w[10]:04X}; "
-                          f"expected 0x{TRAILER_WORD:04X} twice")
+        raise SensorFault(
+            f"JR3 packet trailer words are 0x{w[9]:04X}, 0x{w[10]:04X}; "
+            f"expected 0x{TRAILER_WORD:04X} twice"
+        )
     checksum = _checksum(w)
     if w[8] != checksum:
-        raise SensorFault(f"JR3 packet checksum is 0x{w[8]:04X}, the words give "
-                          f"0x{checksum:04X}")
+        raise SensorFault(f"JR3 packet checksum is 0x{w[8]:04X}, the words give 0x{checksum:04X}")
     if w[1] & 0x00C0:
         raise SensorFault(f"JR3 packet status word 0x{w[1]:04X} has reserved bits 6-7 set")
     counts = [v - 0x10000 if v >= 0x8000 else v for v in w[2:8]]
     if min(counts) < COUNT_MIN or max(counts) > COUNT_MAX:
         bad = [f"{AXES[i]}={c}" for i, c in enumerate(counts) if not COUNT_MIN <= c <= COUNT_MAX]
         raise SensorFault(f"JR3 packet counts out of the 12-bit range: {', '.join(bad)}")
-    return JR3Reading(np.array(counts, dtype=np.int64), _SATURATION[w[1] & 0x3F].copy(),
-                      w[1] >> 8)
+    return JR3Reading(np.array(counts, dtype=np.int64), _SATURATION[w[1] & 0x3F].copy(), w[1] >> 8)
 
 
 _SATURATION = [np.array([(bits >> i) & 1 for i in range(6)], dtype=bool) for bits in range(64)]
@@ -230,16 +239,20 @@ def device_module():
 
     core = compiled_core()
     if core is None:
-        raise ConfigError("the JR3 device model is compiled (cpp/sensing/jr3.cpp, in "
-                          "forcer._core), which is not built: install the package with "
-                          "`python3 -m pip install -e .`")
+        raise ConfigError(
+            "the JR3 device model is compiled (cpp/sensing/jr3.cpp, in "
+            "forcer._core), which is not built: install the package with "
+            "`python3 -m pip install -e .`"
+        )
     return core
 
 
 def non_finite_wrench(wrench_So_S) -> SensorFault:
     """The SensorFault of a true wrench that is not 6 finite numbers."""
-    return SensorFault(f"true wrench on the transducer must be 6 finite numbers, got "
-                       f"{np.asarray(wrench_So_S, dtype=float)}")
+    return SensorFault(
+        f"true wrench on the transducer must be 6 finite numbers, got "
+        f"{np.asarray(wrench_So_S, dtype=float)}"
+    )
 
 
 class JR3Sensor:
@@ -263,8 +276,9 @@ class JR3Sensor:
     and give :meth:`update` what it returns.
     """
 
-    def __init__(self, spec: JR3Spec | None = None, defects: JR3Defects | None = None,
-                 seed: int = 0) -> None:
+    def __init__(
+        self, spec: JR3Spec | None = None, defects: JR3Defects | None = None, seed: int = 0
+    ) -> None:
         self.device = device_module().Jr3()
         self.spec = spec or JR3Spec()
         self.defects = defects or JR3Defects()
@@ -294,8 +308,12 @@ class JR3Sensor:
     @defects.setter
     def defects(self, value: JR3Defects) -> None:
         self._defects = value
-        self._set_constants(gain=value.gain, bias_So_S=value.bias,
-                            drift_per_min=value.drift_per_min, noise_std=value.noise_std)
+        self._set_constants(
+            gain=value.gain,
+            bias_So_S=value.bias,
+            drift_per_min=value.drift_per_min,
+            noise_std=value.noise_std,
+        )
 
     @property
     def seed(self) -> int:
@@ -359,8 +377,10 @@ class JR3Sensor:
 
     def timeout(self, time_us: int) -> SensorTimeout:
         """The SensorTimeout of a read at ``time_us`` with no new sample."""
-        return SensorTimeout(f"JR3 read at t = {time_us} us: no new sample since the last "
-                             f"read (one conversion takes {self.spec.cycle_us} us)")
+        return SensorTimeout(
+            f"JR3 read at t = {time_us} us: no new sample since the last "
+            f"read (one conversion takes {self.spec.cycle_us} us)"
+        )
 
     @staticmethod
     def _wrench(wrench_So_S) -> np.ndarray:
@@ -368,4 +388,3 @@ class JR3Sensor:
         if wrench.shape != (6,):
             raise non_finite_wrench(wrench)
         return wrench
-

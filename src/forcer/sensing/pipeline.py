@@ -56,7 +56,7 @@ def subtract_calibration(F_m_So_S, constants_So_S) -> np.ndarray:
     return F_m_So_S - constants_So_S
 
 
-OVER_FORCE = "MAXFOR"        # the over-force stop's name, the first word of its message
+OVER_FORCE = "MAXFOR"  # the over-force stop's name, the first word of its message
 
 
 def check_limits(F_totext_So_S, limits, saturated=None, counts=None) -> None:
@@ -69,14 +69,18 @@ def check_limits(F_totext_So_S, limits, saturated=None, counts=None) -> None:
         rail = np.abs(np.asarray(counts)) >= COUNT_MAX
         if rail.any() and not (saturated is not None and np.asarray(saturated)[rail].all()):
             i = int(np.argmax(rail))
-            raise SafetyStop(f"{OVER_FORCE}: the JR3's {AXES[i]} reads {int(counts[i])} counts, at "
-                             f"the 12-bit rail, without its saturation flag")
+            raise SafetyStop(
+                f"{OVER_FORCE}: the JR3's {AXES[i]} reads {int(counts[i])} counts, at "
+                f"the 12-bit rail, without its saturation flag"
+            )
     over = np.abs(F_totext_So_S) > limits
     if over.any():
         i = int(np.argmax(over))
         unit = "N" if i < 3 else "N m"
-        raise SafetyStop(f"{OVER_FORCE}: sensor load {AXES[i]} = {F_totext_So_S[i]:+.3f} {unit} "
-                         f"exceeds the limit +-{limits[i]:.3f} {unit}")
+        raise SafetyStop(
+            f"{OVER_FORCE}: sensor load {AXES[i]} = {F_totext_So_S[i]:+.3f} {unit} "
+            f"exceeds the limit +-{limits[i]:.3f} {unit}"
+        )
     if saturated is not None and saturated.any():
         i = int(np.argmax(saturated))
         raise SafetyStop(f"{OVER_FORCE}: the JR3 saturated on {AXES[i]} (beyond its full scale)")
@@ -98,8 +102,9 @@ def rotate_to_world(F_Tt_S, R_WS) -> np.ndarray:
     return np.concatenate([R_WS @ F_Tt_S[:3], R_WS @ F_Tt_S[3:]])
 
 
-def remove_tool_weight(F_totext_Tt_W, R_WS, sensed_mass_kg: float, sensed_cg_Tt_S,
-                       gravity_m_s2: float) -> np.ndarray:
+def remove_tool_weight(
+    F_totext_Tt_W, R_WS, sensed_mass_kg: float, sensed_cg_Tt_S, gravity_m_s2: float
+) -> np.ndarray:
     """Eq. 3.54-3.60: F_int = -F_totext + F_g, with F_g the sensed weight (eq. 3.55) and its
     moment about the tip (eq. 3.56-3.59).
 
@@ -136,9 +141,15 @@ class ForcePipeline:
         deadband: (band_N, band_Nm), or None for no deadband.
     """
 
-    def __init__(self, arm: Puma560, spec: JR3Spec, sensor_to_tip_m: float,
-                 calibration: Calibration, limit_factors=None,
-                 deadband: tuple[float, float] | None = None) -> None:
+    def __init__(
+        self,
+        arm: Puma560,
+        spec: JR3Spec,
+        sensor_to_tip_m: float,
+        calibration: Calibration,
+        limit_factors=None,
+        deadband: tuple[float, float] | None = None,
+    ) -> None:
         self.arm = arm
         self.spec = spec
         self.sensor_to_tip_m = float(sensor_to_tip_m)
@@ -151,18 +162,21 @@ class ForcePipeline:
             raise ModelInputError(f"deadband must be (band_N >= 0, band_Nm >= 0), got {deadband}")
         self.deadband = deadband
         self.gravity_m_s2 = arm.gravity_m_s2
-        self._fast: tuple = (None,)       # see _fast_constants
+        self._fast: tuple = (None,)  # see _fast_constants
 
     @classmethod
-    def thesis(cls, arm: Puma560 | None = None, spec: JR3Spec | None = None,
-               **options) -> ForcePipeline:
+    def thesis(
+        cls, arm: Puma560 | None = None, spec: JR3Spec | None = None, **options
+    ) -> ForcePipeline:
         """The thesis's pipeline: Table 4.1 full scales (or ``spec``), Table 4.2 tool (LTS,
         MTS, Lcgs), LIMIT = 1, no deadband, calibration constants zero until calibrated. The
         arm defaults to ``Puma560.from_preset("thesis")`` and must carry a payload."""
         arm = arm if arm is not None else Puma560.from_preset("thesis")
         if arm.payload is None:
-            raise ModelInputError("ForcePipeline.thesis needs an arm with a payload "
-                                  "(the tool whose weight it removes)")
+            raise ModelInputError(
+                "ForcePipeline.thesis needs an arm with a payload "
+                "(the tool whose weight it removes)"
+            )
         p = arm.payload
         calibration = Calibration(
             constants_So_S=np.zeros(6),
@@ -171,8 +185,9 @@ class ForcePipeline:
             joint_offsets_rad=np.zeros(6),
             method="none (constants zero)",
         )
-        return cls(arm, spec if spec is not None else JR3Spec(), p.sensor_to_tip_m,
-                   calibration, **options)
+        return cls(
+            arm, spec if spec is not None else JR3Spec(), p.sensor_to_tip_m, calibration, **options
+        )
 
     # -- running -----------------------------------------------------------------------------
     def sensor_rotation(self, q) -> np.ndarray:
@@ -203,9 +218,12 @@ class ForcePipeline:
         F_m = list(map(operator.mul, n, per_count))
         F = list(map(operator.sub, F_m, constants))
         # eq. 3.39: anything over a limit, saturated or at the rail, stops in the staged form
-        if any(map(operator.gt, map(abs, F), limits)) or max(n) >= COUNT_MAX or (
-                min(n) <= -COUNT_MAX) or (
-                saturated is not None and any(np.asarray(saturated).tolist())):
+        if (
+            any(map(operator.gt, map(abs, F), limits))
+            or max(n) >= COUNT_MAX
+            or (min(n) <= -COUNT_MAX)
+            or (saturated is not None and any(np.asarray(saturated).tolist()))
+        ):
             return self.interface_force_staged(counts, q, saturated, trace)
         # eq. 3.42-3.46: moments about the tool tip
         fx, fy, fz, mx, my, mz = F
@@ -214,19 +232,30 @@ class ForcePipeline:
         # eq. 3.51: world axes, R_WS = 0R6 (as fkine, q already checked)
         X_WT = self.arm.dynamics.tool_pose(q_array if offsets is None else q_array + offsets)
         (r00, r01, r02, _), (r10, r11, r12, _), (r20, r21, r22, _), _ = X_WT.tolist()
-        Fw = [r00 * fx + r01 * fy + r02 * fz, r10 * fx + r11 * fy + r12 * fz,
-              r20 * fx + r21 * fy + r22 * fz, r00 * mx + r01 * my + r02 * mz,
-              r10 * mx + r11 * my + r12 * mz, r20 * mx + r21 * my + r22 * mz]
+        Fw = [
+            r00 * fx + r01 * fy + r02 * fz,
+            r10 * fx + r11 * fy + r12 * fz,
+            r20 * fx + r21 * fy + r22 * fz,
+            r00 * mx + r01 * my + r02 * mz,
+            r10 * mx + r11 * my + r12 * mz,
+            r20 * mx + r21 * my + r22 * mz,
+        ]
         # eq. 3.54-3.60: F_int = F_g - F_totext, the sensed weight at r = R_WS cg from the tip
         rx = r00 * cx + r01 * cy + r02 * cz
         ry = r10 * cx + r11 * cy + r12 * cz
-        F_int = np.array([-Fw[0], -Fw[1], -weight - Fw[2], -ry * weight - Fw[3],
-                          rx * weight - Fw[4], -Fw[5]])
+        F_int = np.array(
+            [-Fw[0], -Fw[1], -weight - Fw[2], -ry * weight - Fw[3], rx * weight - Fw[4], -Fw[5]]
+        )
         result = F_int if self.deadband is None else apply_deadband(F_int, *self.deadband)
         if trace is not None:
-            trace.update(F_m_So_S=np.array(F_m), F_totext_So_S=np.array(F),
-                         F_totext_Tt_S=np.array([fx, fy, fz, mx, my, mz]),
-                         F_totext_Tt_W=np.array(Fw), F_int_Tt_W=F_int, R_WS=X_WT[:3, :3])
+            trace.update(
+                F_m_So_S=np.array(F_m),
+                F_totext_So_S=np.array(F),
+                F_totext_Tt_S=np.array([fx, fy, fz, mx, my, mz]),
+                F_totext_Tt_W=np.array(Fw),
+                F_int_Tt_W=F_int,
+                R_WS=X_WT[:3, :3],
+            )
         return result
 
     def _fast_constants(self) -> tuple:
@@ -235,12 +264,20 @@ class ForcePipeline:
         construction."""
         c = self.calibration
         offsets = c.joint_offsets_rad if np.any(c.joint_offsets_rad) else None
-        return (c, self.spec.count_size.tolist(), c.constants_So_S.tolist(),
-                self.limits.tolist(), offsets, self.sensor_to_tip_m,
-                c.sensed_mass_kg * self.gravity_m_s2, tuple(c.sensed_cg_Tt_S.tolist()))
+        return (
+            c,
+            self.spec.count_size.tolist(),
+            c.constants_So_S.tolist(),
+            self.limits.tolist(),
+            offsets,
+            self.sensor_to_tip_m,
+            c.sensed_mass_kg * self.gravity_m_s2,
+            tuple(c.sensed_cg_Tt_S.tolist()),
+        )
 
-    def interface_force_staged(self, counts, q, saturated=None,
-                               trace: dict | None = None) -> np.ndarray:
+    def interface_force_staged(
+        self, counts, q, saturated=None, trace: dict | None = None
+    ) -> np.ndarray:
         """:meth:`interface_force` stage by stage, each stage the documented function of this
         module (the reference the fused form is tested against)."""
         counts = np.asarray(counts, dtype=float)
@@ -256,15 +293,21 @@ class ForcePipeline:
         check_limits(F_totext_So_S, self.limits, saturated, counts)
         F_totext_Tt_S = shift_to_tool_tip(F_totext_So_S, self.sensor_to_tip_m)
         F_totext_Tt_W = rotate_to_world(F_totext_Tt_S, R_WS)
-        F_int_Tt_W = remove_tool_weight(F_totext_Tt_W, R_WS, c.sensed_mass_kg, c.sensed_cg_Tt_S,
-                                        self.gravity_m_s2)
+        F_int_Tt_W = remove_tool_weight(
+            F_totext_Tt_W, R_WS, c.sensed_mass_kg, c.sensed_cg_Tt_S, self.gravity_m_s2
+        )
         result = F_int_Tt_W
         if self.deadband is not None:
             result = apply_deadband(F_int_Tt_W, *self.deadband)
         if trace is not None:
-            trace.update(F_m_So_S=F_m_So_S, F_totext_So_S=F_totext_So_S,
-                         F_totext_Tt_S=F_totext_Tt_S, F_totext_Tt_W=F_totext_Tt_W,
-                         F_int_Tt_W=F_int_Tt_W, R_WS=R_WS)
+            trace.update(
+                F_m_So_S=F_m_So_S,
+                F_totext_So_S=F_totext_So_S,
+                F_totext_Tt_S=F_totext_Tt_S,
+                F_totext_Tt_W=F_totext_Tt_W,
+                F_int_Tt_W=F_int_Tt_W,
+                R_WS=R_WS,
+            )
         return result
 
     def counts_for(self, q, F_int_Tt_W=None, constants_So_S=None) -> np.ndarray:
@@ -286,19 +329,27 @@ class ForcePipeline:
         R_WS = self.sensor_rotation(q)
         F_int = np.zeros(6) if F_int_Tt_W is None else np.asarray(F_int_Tt_W, dtype=float)
         bias = c.constants_So_S if constants_So_S is None else np.asarray(constants_So_S, float)
-        if F_int.shape != (6,) or bias.shape != (6,) or not (
-                np.isfinite(F_int).all() and np.isfinite(bias).all()):
-            raise ModelInputError(f"counts_for needs 6 finite numbers for F_int_Tt_W and for "
-                                  f"constants_So_S, got {F_int} and {bias}")
+        if (
+            F_int.shape != (6,)
+            or bias.shape != (6,)
+            or not (np.isfinite(F_int).all() and np.isfinite(bias).all())
+        ):
+            raise ModelInputError(
+                f"counts_for needs 6 finite numbers for F_int_Tt_W and for "
+                f"constants_So_S, got {F_int} and {bias}"
+            )
         # F_int = F_g - F_totext is its own inverse: F_totext = F_g - F_int
-        F_totext_Tt_W = remove_tool_weight(F_int, R_WS, c.sensed_mass_kg, c.sensed_cg_Tt_S,
-                                           self.gravity_m_s2)
-        F_totext_Tt_S = rotate_to_world(F_totext_Tt_W, R_WS.T)       # world -> sensor axes
+        F_totext_Tt_W = remove_tool_weight(
+            F_int, R_WS, c.sensed_mass_kg, c.sensed_cg_Tt_S, self.gravity_m_s2
+        )
+        F_totext_Tt_S = rotate_to_world(F_totext_Tt_W, R_WS.T)  # world -> sensor axes
         F_totext_So_S = shift_to_tool_tip(F_totext_Tt_S, -self.sensor_to_tip_m)  # tip -> So
         counts = np.round((F_totext_So_S + bias) / self.spec.count_size)
         if np.any((counts < COUNT_MIN) | (counts > COUNT_MAX)):
-            raise ModelInputError(f"counts_for: the load needs counts {counts}, beyond the "
-                                  f"sensor's 12 bits [{COUNT_MIN}, {COUNT_MAX}]")
+            raise ModelInputError(
+                f"counts_for: the load needs counts {counts}, beyond the "
+                f"sensor's 12 bits [{COUNT_MIN}, {COUNT_MAX}]"
+            )
         return counts.astype(np.int64)
 
     # -- calibration (thesis procedures) ---------------------------------------------------
@@ -310,22 +361,32 @@ class ForcePipeline:
         except Fcz = Fmz + MTS g; the weight has no lever arm about the sensor there. The
         result replaces ``self.calibration`` and is returned.
         """
-        constants = ready_pose_constants(counts, self.spec.count_size,
-                                         self.calibration.sensed_mass_kg, self.gravity_m_s2)
-        self.calibration = replace(self.calibration, constants_So_S=constants,
-                                   joint_offsets_rad=np.zeros(6), method="ready pose")
+        constants = ready_pose_constants(
+            counts, self.spec.count_size, self.calibration.sensed_mass_kg, self.gravity_m_s2
+        )
+        self.calibration = replace(
+            self.calibration,
+            constants_So_S=constants,
+            joint_offsets_rad=np.zeros(6),
+            method="ready pose",
+        )
         return self.calibration
 
     def calibrate_sensed_mass(self, counts_down, counts_up, tool_mass_kg: float) -> Calibration:
         """Eq. 3.66-3.72: the sensed transducer mass Mss from the tool hanging straight down
         and pointing straight up; sets MTS = MTool + Mss and Fcz. Returns the new calibration
         (Mss is its ``sensed_mass_kg`` less ``tool_mass_kg``)."""
-        fcz, mss = sensed_mass_from_two_readings(counts_down, counts_up, self.spec.count_size,
-                                                 tool_mass_kg, self.gravity_m_s2)
+        fcz, mss = sensed_mass_from_two_readings(
+            counts_down, counts_up, self.spec.count_size, tool_mass_kg, self.gravity_m_s2
+        )
         constants = np.array(self.calibration.constants_So_S, dtype=float)
         constants[2] = fcz
-        self.calibration = replace(self.calibration, constants_So_S=constants,
-                                   sensed_mass_kg=tool_mass_kg + mss, method="sensed mass")
+        self.calibration = replace(
+            self.calibration,
+            constants_So_S=constants,
+            sensed_mass_kg=tool_mass_kg + mss,
+            method="sensed mass",
+        )
         return self.calibration
 
     def calibrate_multi_pose(self, poses, estimate_offsets: bool = False, **options):

@@ -78,9 +78,12 @@ class ServoArm:
         X = servo.model.fkine(q)
         x = np.asarray(X[:3, 3], dtype=float)
         x_law = np.asarray(servo.tool_xz(), dtype=float)
-        return Reading(servo.config.clock.time_s(servo.tick), X,
-                       np.array([x_law[0], x[1], x_law[1]]),
-                       np.asarray(servo.F_int, dtype=float))
+        return Reading(
+            servo.config.clock.time_s(servo.tick),
+            X,
+            np.array([x_law[0], x[1], x_law[1]]),
+            np.asarray(servo.F_int, dtype=float),
+        )
 
     def run_chunk(self, x0_from_W_m, x0_to_W_m, n_cycles: int, hold_W=None) -> None:
         """``n_cycles`` servo cycles of the impedance law, x0 (x, z) ramping from
@@ -98,5 +101,4 @@ class ServoArm:
         ``X_WT`` over ``duration_s``, then hold for ``settle_s``. ModelInputError if no
         joints give that pose."""
         q = self.servo.hw.read_encoders()
-        self.servo.move_to(self.servo.model.inverse_pose(X_WT, q), duration_s,
-                           settle_s=settle_s)
+        self.servo.move_to(self.servo.model.inverse_pose(X_WT, q), duration_s, settle_s=settle_s)

@@ -38,7 +38,7 @@ from forcer.task.phases import Abort
 
 __all__ = ["AcrossSearch", "OffsetSearch", "PlanarLaw", "SixDofLaw", "strategy_for"]
 
-ROUNDING_M = 1e-12      # float rounding in the search's height range check (not a setting)
+ROUNDING_M = 1e-12  # float rounding in the search's height range check (not a setting)
 
 
 def strategy_for(arm, settings):
@@ -94,9 +94,9 @@ class AcrossSearch:
         self.shift_W_m = np.zeros(3)
         self._settings = settings
         self._touches: list = []
-        self._step = [settings.search_step_m, settings.search_step_m]    # side, down
-        self._last = [0.0, 0.0]            # the last move's sign along each
-        self._down_m = 0.0                 # the search's moves along down so far
+        self._step = [settings.search_step_m, settings.search_step_m]  # side, down
+        self._last = [0.0, 0.0]  # the last move's sign along each
+        self._down_m = 0.0  # the search's moves along down so far
 
     def touched(self, task, pressing: bool) -> None:
         """Keep where the face touches while x0 is at its force cap."""
@@ -113,11 +113,15 @@ class AcrossSearch:
             raise Abort(f"jammed at the mouth after {steps} search steps: {where}")
         move = self.next_move(port.side, port.down)
         if move is None:
-            raise Abort(f"jammed at the mouth with no touch off the axis to search away "
-                        f"from after {steps} search steps: {where}")
+            raise Abort(
+                f"jammed at the mouth with no touch off the axis to search away "
+                f"from after {steps} search steps: {where}"
+            )
         if np.linalg.norm(self.shift_W_m + move) > s.search_range_m:
-            raise Abort(f"jammed at the mouth: the search across used up its "
-                        f"{1000 * s.search_range_m:g} mm after {steps} steps: {where}")
+            raise Abort(
+                f"jammed at the mouth: the search across used up its "
+                f"{1000 * s.search_range_m:g} mm after {steps} steps: {where}"
+            )
         self.shift_W_m += move
         task.port = port.shifted(move)
 
@@ -136,8 +140,10 @@ class AcrossSearch:
         moves = [self._move(k, along[k]) for k in (0, 1)]
         if abs(along[0]) >= off_axis_m:
             k = 0
-        elif abs(along[1]) >= off_axis_m and abs(self._down_m + moves[1]) <= \
-                self._settings.search_height_m + ROUNDING_M:
+        elif (
+            abs(along[1]) >= off_axis_m
+            and abs(self._down_m + moves[1]) <= self._settings.search_height_m + ROUNDING_M
+        ):
             k = 1
         elif along[0] != 0.0:
             k = 0
@@ -152,8 +158,9 @@ class AcrossSearch:
         """The signed move along direction ``k`` away from a touch ``touch_m`` along it."""
         away, step = -math.copysign(1.0, touch_m), self._step[k]
         if self._last[k]:
-            step = step / 2 if away != self._last[k] else min(2 * step,
-                                                               self._settings.search_step_m)
+            step = (
+                step / 2 if away != self._last[k] else min(2 * step, self._settings.search_step_m)
+            )
         return away * step
 
 
@@ -165,7 +172,7 @@ class PlanarLaw:
 
     def __init__(self, settings) -> None:
         self._settings = settings
-        self.swing_W_m = np.zeros(3)   # no alignment: x0 never swings across the axis
+        self.swing_W_m = np.zeros(3)  # no alignment: x0 never swings across the axis
 
     def held_pose(self, x0_W_m):
         """None: the PD joints hold the start pose."""
@@ -222,7 +229,7 @@ class SixDofLaw:
     def __init__(self, arm, settings) -> None:
         self._settings = settings
         self.hold_W = np.array(arm.start_hold_W, dtype=float)
-        self.swing_W_m = np.zeros(3)   # x0's shift across the axis from the alignment
+        self.swing_W_m = np.zeros(3)  # x0's shift across the axis from the alignment
         # the held orientation before the first alignment
         self._aligned_from: np.ndarray | None = None
 
@@ -266,10 +273,12 @@ class SixDofLaw:
             first = error if first is None else first
             if error > 0:
                 self._turn(cross / np.linalg.norm(cross) * error)
-        assert first is not None and error is not None    # trim_rounds >= 1 (its range)
+        assert first is not None and error is not None  # trim_rounds >= 1 (its range)
         task.result.events["orientation_trim"] = {
-            "time_s": task.t, "error_before_deg": math.degrees(first),
-            "error_at_last_trim_deg": math.degrees(error)}
+            "time_s": task.t,
+            "error_before_deg": math.degrees(first),
+            "error_at_last_trim_deg": math.degrees(error),
+        }
 
     def slide_set_point_m(self, s_set_m: float, ramp_s_m: float, lead_m: float) -> float:
         """x0 never leads the rim point down the ramp by more than ``lead_m`` (what asks for
@@ -281,8 +290,11 @@ class SixDofLaw:
         """``mouth_speed_m_s`` until the nozzle is ``entered_depth_m`` deep: the admittance's
         stiff joint loop passes a face's strike on the rim to the sensor."""
         s = self._settings
-        return (min(s.insert_speed_m_s, s.mouth_speed_m_s) if depth_m < s.entered_depth_m
-                else s.insert_speed_m_s)
+        return (
+            min(s.insert_speed_m_s, s.mouth_speed_m_s)
+            if depth_m < s.entered_depth_m
+            else s.insert_speed_m_s
+        )
 
     def follow_bore(self, task) -> np.ndarray:
         """The nozzle in the bore: the bore is where the tip is, so the estimate's axis moves
@@ -311,7 +323,7 @@ class SixDofLaw:
             return
         axis = task.R_tool[:, 2]
         depth = max(0.0, task.depth())
-        M = task.M + depth * np.cross(axis, task.F)       # about the pivot at the mouth
+        M = task.M + depth * np.cross(axis, task.F)  # about the pivot at the mouth
         M_perp = M - (M @ axis) * axis
         dt = s.chunk_cycles * task.servo_period_s
         w = -s.align_gain_rad_per_Nm_s * M_perp * dt
@@ -325,7 +337,7 @@ class SixDofLaw:
         turned = math.degrees(math.acos(min(1.0, max(-1.0, cos))))
         if turned <= s.align_limit_deg:
             self.hold_W[:3, :3] = R_new
-            swing = np.cross(w, depth * axis)             # the tip swings about the pivot
+            swing = np.cross(w, depth * axis)  # the tip swings about the pivot
             self.swing_W_m += swing - (swing @ task.port.u) * task.port.u
             task.result.events["alignment_deg"] = turned
 
@@ -338,8 +350,11 @@ class SixDofLaw:
         poppet's stop: the estimate's depth carries the port's errors in azimuth and
         elevation (the lip was found on a slope that is not the estimate's)."""
         s = self._settings
-        return (gained_m is not None and depth_m >= latched_m - s.latch_slack_m
-                and gained_m < s.latch_still_m)
+        return (
+            gained_m is not None
+            and depth_m >= latched_m - s.latch_slack_m
+            and gained_m < s.latch_still_m
+        )
 
     def _turn(self, w_W) -> None:
         """Turn the held orientation by the rotation vector ``w_W`` (world)."""

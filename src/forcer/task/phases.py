@@ -36,8 +36,8 @@ import numpy as np
 
 __all__ = ["ABORT", "DONE", "PHASES", "PHASE_TABLE", "Abort", "Guard", "Phase", "Update"]
 
-ABORT = "ABORT"      # a guard's ``then``: the phase aborts, the guard's value is the reason
-DONE = "DONE"        # a guard's ``then``: the task (or the abort's retreat) is complete
+ABORT = "ABORT"  # a guard's ``then``: the phase aborts, the guard's value is the reason
+DONE = "DONE"  # a guard's ``then``: the task (or the abort's retreat) is complete
 
 
 class Abort(Exception):
@@ -103,8 +103,9 @@ def over_limits(task, state) -> str | None:
         return f"interface force {force:.1f} N over the task limit {s.force_limit_N:g} N"
     moment = task.sensor_moment()
     if moment > s.moment_limit_Nm:
-        return (f"moment at the sensor {moment:.2f} N m over the task limit "
-                f"{s.moment_limit_Nm:g} N m")
+        return (
+            f"moment at the sensor {moment:.2f} N m over the task limit {s.moment_limit_Nm:g} N m"
+        )
     return None
 
 
@@ -152,8 +153,9 @@ def _contact_start(task) -> SimpleNamespace:
 
 def _towards_ramp(task, state) -> np.ndarray:
     s = task.settings
-    return (task.x0 - s.contact_speed_m_s * s.chunk_cycles * task.servo_period_s
-            * task.port.ramp_normal)
+    return (
+        task.x0 - s.contact_speed_m_s * s.chunk_cycles * task.servo_period_s * task.port.ramp_normal
+    )
 
 
 def _off_the_ramp(task, state) -> str | None:
@@ -161,17 +163,22 @@ def _off_the_ramp(task, state) -> str | None:
     (a wall's top edge, the platform)."""
     s = task.settings
     if task.normal_force() >= s.contact_force_N and abs(task.ramp_h()) > s.contact_band_m:
-        return (f"contact {1000 * task.ramp_h():.0f} mm off the expected slipway surface "
-                "(a wall's edge or the platform?)")
+        return (
+            f"contact {1000 * task.ramp_h():.0f} mm off the expected slipway surface "
+            "(a wall's edge or the platform?)"
+        )
     return None
 
 
 def _on_the_ramp(task, state) -> bool:
     if task.normal_force() < task.settings.contact_force_N:
         return False
-    task.result.events["contact"] = {"time_s": task.t, "ramp_s_m": task.ramp_s(),
-                                     "ramp_h_m": task.ramp_h(),
-                                     "normal_force_N": task.normal_force()}
+    task.result.events["contact"] = {
+        "time_s": task.t,
+        "ramp_s_m": task.ramp_s(),
+        "ramp_h_m": task.ramp_h(),
+        "normal_force_N": task.normal_force(),
+    }
     return True
 
 
@@ -189,13 +196,18 @@ def _slide_start(task) -> SimpleNamespace:
     an integral on the normal force), and the lead that asks for the insert force."""
     s, p = task.settings, task.port
     return SimpleNamespace(
-        surface_h=task.ramp_h(), s_set=task.ramp_s(), last_s=task.ramp_s(), last_t=task.t,
+        surface_h=task.ramp_h(),
+        s_set=task.ramp_s(),
+        last_s=task.ramp_s(),
+        last_t=task.t,
         press=float(task.force_offset(s.slide_force_N, p.ramp_normal) @ p.ramp_normal),
         lead=float(task.force_offset(s.insert_force_N, p.up_ramp) @ p.up_ramp),
-        dt=s.chunk_cycles * task.servo_period_s, near_lip=False,
+        dt=s.chunk_cycles * task.servo_period_s,
+        near_lip=False,
         # the bore's lower wall falls away from the ramp by the axis's elevation less the
         # ramp's slope
-        wall=math.tan(math.radians(p.axis_elevation_deg - p.ramp_deg)))
+        wall=math.tan(math.radians(p.axis_elevation_deg - p.ramp_deg)),
+    )
 
 
 def _down_the_ramp(task, state) -> np.ndarray:
@@ -208,8 +220,11 @@ def _down_the_ramp(task, state) -> np.ndarray:
     speed = s.lip_speed_m_s if state.near_lip else s.slide_speed_m_s
     state.s_set = max(state.s_set - speed * state.dt, -s.lip_search_m)
     state.s_set = task.law.slide_set_point_m(state.s_set, task.ramp_s(), state.lead)
-    state.press += state.dt * (s.slide_force_N - task.normal_force()) * float(
-        task.force_offset(1.0, p.ramp_normal) @ p.ramp_normal)
+    state.press += (
+        state.dt
+        * (s.slide_force_N - task.normal_force())
+        * float(task.force_offset(1.0, p.ramp_normal) @ p.ramp_normal)
+    )
     state.press = min(max(state.press, 0.0), s.slide_press_limit_m)
     rim0 = p.lip + state.s_set * p.up_ramp + (state.surface_h - state.press) * p.ramp_normal
     return rim0 - task.nozzle_radius_m * p.down
@@ -259,13 +274,15 @@ def _past_the_lip_search(task, state) -> str | None:
 
 # -- INSERT: into the bore, searching across after a jam at the mouth ---------------------
 def _insert_start(task) -> SimpleNamespace:
-    return SimpleNamespace(search=task.law.search(), steps=0, centred=False, pressing=False,
-                           jam_depths=[], axial=[])
+    return SimpleNamespace(
+        search=task.law.search(), steps=0, centred=False, pressing=False, jam_depths=[], axial=[]
+    )
 
 
 def _feed_in(task, state) -> np.ndarray:
-    x0, at_cap = task.feed(task.settings.insert_force_N,
-                           task.law.feed_speed_m_s(task.depth()), state.search.across_m)
+    x0, at_cap = task.feed(
+        task.settings.insert_force_N, task.law.feed_speed_m_s(task.depth()), state.search.across_m
+    )
     state.pressing = task.law.jam_counts(at_cap)
     return x0
 
@@ -280,13 +297,15 @@ def _chatters(task, state) -> str | None:
     if task.depth() >= s.chatter_depth_m:
         return None
     state.axial.append(task.axial_force())
-    del state.axial[:-(s.chatter_window_chunks + 1)]
+    del state.axial[: -(s.chatter_window_chunks + 1)]
     jumps = int(np.sum(np.abs(np.diff(state.axial)) > s.chatter_step_N))
     if jumps >= s.chatter_steps:
         chunk_ms = 1000 * s.chunk_cycles * task.servo_period_s
-        return (f"the nozzle chatters on the port: the axial force jumped by more than "
-                f"{s.chatter_step_N:g} N between {chunk_ms:g} ms checks {jumps} times in "
-                f"{s.chatter_window_chunks * chunk_ms:g} ms (last {state.axial[-1]:.1f} N)")
+        return (
+            f"the nozzle chatters on the port: the axial force jumped by more than "
+            f"{s.chatter_step_N:g} N between {chunk_ms:g} ms checks {jumps} times in "
+            f"{s.chatter_window_chunks * chunk_ms:g} ms (last {state.axial[-1]:.1f} N)"
+        )
     return None
 
 
@@ -308,10 +327,13 @@ def _align_past_the_mouth(task, state) -> None:
 def _entered(task, state) -> bool:
     if task.depth() < task.settings.entry_depth_m:
         return False
-    task.result.events["entered"] = {"time_s": task.t, "depth_m": task.depth(),
-                                     "search_steps": state.steps,
-                                     "across_offset_m": state.search.across_m,
-                                     "search_shift_W_m": state.search.shift_W_m.tolist()}
+    task.result.events["entered"] = {
+        "time_s": task.t,
+        "depth_m": task.depth(),
+        "search_steps": state.steps,
+        "across_offset_m": state.search.across_m,
+        "search_shift_W_m": state.search.shift_W_m.tolist(),
+    }
     return True
 
 
@@ -330,8 +352,12 @@ def _search_after_a_jam(task, state) -> None:
         return
     where = f"depth {1000 * task.depth():.1f} mm, axial force {task.axial_force():.1f} N"
     p, chunk_s, search = task.port, s.chunk_cycles * task.servo_period_s, state.search
-    back = (p.mouth + (task.depth() - s.search_back_off_m) * p.u + search.across_m * p.down
-            + task.law.swing_W_m)
+    back = (
+        p.mouth
+        + (task.depth() - s.search_back_off_m) * p.u
+        + search.across_m * p.down
+        + task.law.swing_W_m
+    )
     last_across = search.across_m
     search.next_try(task, state.steps, where)
     state.steps += 1
@@ -346,8 +372,11 @@ def _search_after_a_jam(task, state) -> None:
 # -- PUSH: the axial force ramps up and opens the poppet ----------------------------------
 def _push_start(task) -> SimpleNamespace:
     p = task.port
-    return SimpleNamespace(open_depth=p.poppet_depth_m + task.settings.poppet_open_past_m,
-                           pressing=False, jam_depths=[])
+    return SimpleNamespace(
+        open_depth=p.poppet_depth_m + task.settings.poppet_open_past_m,
+        pressing=False,
+        jam_depths=[],
+    )
 
 
 def _push_on(task, state) -> np.ndarray:
@@ -369,25 +398,33 @@ def _align(task, state) -> None:
 def _poppet_open(task, state) -> bool:
     if task.depth() < state.open_depth:
         return False
-    task.result.events["poppet_open"] = {"time_s": task.t, "depth_m": task.depth(),
-                                         "axial_force_N": task.axial_force()}
+    task.result.events["poppet_open"] = {
+        "time_s": task.t,
+        "depth_m": task.depth(),
+        "axial_force_N": task.axial_force(),
+    }
     return True
 
 
 def _jammed_in_the_bore(task, state) -> str | None:
     """A jam ``jam_short_of_poppet_m`` or more short of the closed poppet's face."""
-    if task.jammed(state.jam_depths, state.pressing) and \
-            task.depth() < task.port.poppet_depth_m - task.settings.jam_short_of_poppet_m:
-        return (f"jammed in the bore at depth {1000 * task.depth():.1f} mm (axial force "
-                f"{task.axial_force():.1f} N)")
+    if (
+        task.jammed(state.jam_depths, state.pressing)
+        and task.depth() < task.port.poppet_depth_m - task.settings.jam_short_of_poppet_m
+    ):
+        return (
+            f"jammed in the bore at depth {1000 * task.depth():.1f} mm (axial force "
+            f"{task.axial_force():.1f} N)"
+        )
     return None
 
 
 # -- LATCH: the push held until the nozzle sits on the poppet's stop ----------------------
 def _latch_start(task) -> SimpleNamespace:
     p, s = task.port, task.settings
-    return SimpleNamespace(latched=p.poppet_depth_m + p.poppet_stroke_m - s.latch_tolerance_m,
-                           since=None, depths=[])
+    return SimpleNamespace(
+        latched=p.poppet_depth_m + p.poppet_stroke_m - s.latch_tolerance_m, since=None, depths=[]
+    )
 
 
 def _hold_the_push(task, state) -> np.ndarray:
@@ -402,12 +439,16 @@ def _latched(task, state) -> bool:
     s = task.settings
     gained = depth_gained(state.depths, task.t, task.depth(), s.latch_hold_s)
     stopped = task.law.on_stop(task.depth(), state.latched, gained)
-    if (task.depth() >= state.latched or stopped) and \
-            task.axial_force() >= s.latch_force_fraction * s.push_force_N:
+    if (
+        task.depth() >= state.latched or stopped
+    ) and task.axial_force() >= s.latch_force_fraction * s.push_force_N:
         state.since = task.t if state.since is None else state.since
         if task.t - state.since >= s.latch_hold_s:
-            task.result.events["latched"] = {"time_s": task.t, "depth_m": task.depth(),
-                                             "axial_force_N": task.axial_force()}
+            task.result.events["latched"] = {
+                "time_s": task.t,
+                "depth_m": task.depth(),
+                "axial_force_N": task.axial_force(),
+            }
             return True
     else:
         state.since = None
@@ -416,10 +457,12 @@ def _latched(task, state) -> bool:
 
 def _latch_timed_out(task, state, limit_s: float, name: str) -> str:
     s = task.settings
-    return (f"{name} timed out after {limit_s:g} s: depth {1000 * task.depth():.2f} mm "
-            f"(latched from {1000 * state.latched:.2f} mm), axial force "
-            f"{task.axial_force():.1f} N (at least "
-            f"{s.latch_force_fraction * s.push_force_N:.1f} N)")
+    return (
+        f"{name} timed out after {limit_s:g} s: depth {1000 * task.depth():.2f} mm "
+        f"(latched from {1000 * state.latched:.2f} mm), axial force "
+        f"{task.axial_force():.1f} N (at least "
+        f"{s.latch_force_fraction * s.push_force_N:.1f} N)"
+    )
 
 
 # -- DISCONNECT: release, then out along the axis ------------------------------------------
@@ -482,41 +525,104 @@ def _retreat_timed_out(task, state, limit_s: float, name: str) -> str:
 
 RETREAT_CHECKS = (Update(_next_target), Guard(_retreated, DONE))
 
-PHASE_TABLE = {phase.name: phase for phase in (
-    Phase("APPROACH", _to_approach_point,
-          (Guard(_unexpected_contact, ABORT), Guard(_at_approach_point, "CONTACT")),
-          on_done=_trim),
-    Phase("CONTACT", _towards_ramp,
-          (LIMITS, Guard(_off_the_ramp, ABORT), Guard(_on_the_ramp, "SLIDE"),
-           Guard(_no_slipway, ABORT)),
-          start=_contact_start),
-    Phase("SLIDE", _down_the_ramp,
-          (LIMITS, Update(_track_surface), Guard(_lip_dropped, "INSERT"),
-           Update(_note_progress), Guard(_stopped_at_lip, "INSERT"), Guard(_stalled, ABORT),
-           Guard(_past_the_lip_search, ABORT)),
-          start=_slide_start),
-    Phase("INSERT", _feed_in,
-          (LIMITS, Guard(_chatters, ABORT), Update(_follow_the_bore),
-           Update(_align_past_the_mouth), Guard(_entered, "PUSH"), Update(_note_touch),
-           Update(_search_after_a_jam)),
-          start=_insert_start),
-    Phase("PUSH", _push_on,
-          (LIMITS, Update(_align), Guard(_poppet_open, "LATCH"),
-           Guard(_jammed_in_the_bore, ABORT)),
-          start=_push_start),
-    Phase("LATCH", _hold_the_push, (LIMITS, Guard(_latched, "DISCONNECT")),
-          start=_latch_start, timeout_reason=_latch_timed_out),
-    Phase("DISCONNECT", _out_along_the_axis,
-          (Update(_track_tension), Guard(_over_tension, ABORT), LIMITS,
-           Guard(_out_of_the_port, "RETRACT")),
-          start=_disconnect_start),
-    Phase("RETRACT", _retreat_step, RETREAT_CHECKS, start=_retract_start),
-    Phase(ABORT, _retreat_step, RETREAT_CHECKS, start=_abort_start,
-          timeout_reason=_retreat_timed_out),
-)}
+PHASE_TABLE = {
+    phase.name: phase
+    for phase in (
+        Phase(
+            "APPROACH",
+            _to_approach_point,
+            (Guard(_unexpected_contact, ABORT), Guard(_at_approach_point, "CONTACT")),
+            on_done=_trim,
+        ),
+        Phase(
+            "CONTACT",
+            _towards_ramp,
+            (
+                LIMITS,
+                Guard(_off_the_ramp, ABORT),
+                Guard(_on_the_ramp, "SLIDE"),
+                Guard(_no_slipway, ABORT),
+            ),
+            start=_contact_start,
+        ),
+        Phase(
+            "SLIDE",
+            _down_the_ramp,
+            (
+                LIMITS,
+                Update(_track_surface),
+                Guard(_lip_dropped, "INSERT"),
+                Update(_note_progress),
+                Guard(_stopped_at_lip, "INSERT"),
+                Guard(_stalled, ABORT),
+                Guard(_past_the_lip_search, ABORT),
+            ),
+            start=_slide_start,
+        ),
+        Phase(
+            "INSERT",
+            _feed_in,
+            (
+                LIMITS,
+                Guard(_chatters, ABORT),
+                Update(_follow_the_bore),
+                Update(_align_past_the_mouth),
+                Guard(_entered, "PUSH"),
+                Update(_note_touch),
+                Update(_search_after_a_jam),
+            ),
+            start=_insert_start,
+        ),
+        Phase(
+            "PUSH",
+            _push_on,
+            (
+                LIMITS,
+                Update(_align),
+                Guard(_poppet_open, "LATCH"),
+                Guard(_jammed_in_the_bore, ABORT),
+            ),
+            start=_push_start,
+        ),
+        Phase(
+            "LATCH",
+            _hold_the_push,
+            (LIMITS, Guard(_latched, "DISCONNECT")),
+            start=_latch_start,
+            timeout_reason=_latch_timed_out,
+        ),
+        Phase(
+            "DISCONNECT",
+            _out_along_the_axis,
+            (
+                Update(_track_tension),
+                Guard(_over_tension, ABORT),
+                LIMITS,
+                Guard(_out_of_the_port, "RETRACT"),
+            ),
+            start=_disconnect_start,
+        ),
+        Phase("RETRACT", _retreat_step, RETREAT_CHECKS, start=_retract_start),
+        Phase(
+            ABORT,
+            _retreat_step,
+            RETREAT_CHECKS,
+            start=_abort_start,
+            timeout_reason=_retreat_timed_out,
+        ),
+    )
+}
 
-PHASES = ("APPROACH", "CONTACT", "SLIDE", "INSERT", "PUSH", "LATCH", "DISCONNECT",
-          "RETRACT")   # the task's sequence, as the guards hand on from APPROACH
+PHASES = (
+    "APPROACH",
+    "CONTACT",
+    "SLIDE",
+    "INSERT",
+    "PUSH",
+    "LATCH",
+    "DISCONNECT",
+    "RETRACT",
+)  # the task's sequence, as the guards hand on from APPROACH
 
 
 def depth_gained(samples: list, t: float, depth: float, window_s: float) -> float | None:

@@ -83,5 +83,6 @@ class PortEstimate:
 
     def shifted(self, move_W_m) -> PortEstimate:
         """The estimate moved by ``move_W_m`` (m, world): mouth and lip together."""
-        return replace(self, mouth_W_m=tuple(self.mouth + move_W_m),
-                       lip_W_m=tuple(self.lip + move_W_m))
+        return replace(
+            self, mouth_W_m=tuple(self.mouth + move_W_m), lip_W_m=tuple(self.lip + move_W_m)
+        )

@@ -48,8 +48,12 @@ class RefuelResult:
     events: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
-        return {"timeline": self.timeline, "completed": self.completed, "abort": self.abort,
-                "events": self.events}
+        return {
+            "timeline": self.timeline,
+            "completed": self.completed,
+            "abort": self.abort,
+            "events": self.events,
+        }
 
 
 class RefuelTask:
@@ -66,8 +70,16 @@ class RefuelTask:
             the simulation's truth there; the task never reads it).
     """
 
-    def __init__(self, arm, port: PortEstimate, settings: RefuelSettings | None = None, *,
-                 nozzle_radius_m: float, start_W_m=None, observer=None) -> None:
+    def __init__(
+        self,
+        arm,
+        port: PortEstimate,
+        settings: RefuelSettings | None = None,
+        *,
+        nozzle_radius_m: float,
+        start_W_m=None,
+        observer=None,
+    ) -> None:
         self.arm, self.port = arm, port
         self.settings = settings or load_settings()
         self.nozzle_radius_m = nozzle_radius_m
@@ -80,8 +92,12 @@ class RefuelTask:
         self.start = self.x_law.copy() if start_W_m is None else np.asarray(start_W_m, float)
         p, s = port, self.settings
         # the approach target: above the ramp, the nozzle's lowest rim point standing off
-        self.approach = (p.lip + s.contact_up_ramp_m * p.up_ramp + s.standoff_m * p.ramp_normal
-                         - nozzle_radius_m * p.down)
+        self.approach = (
+            p.lip
+            + s.contact_up_ramp_m * p.up_ramp
+            + s.standoff_m * p.ramp_normal
+            - nozzle_radius_m * p.down
+        )
         self.result = RefuelResult()
         self.phase: str | None = None
         self.phase_start_s = 0.0
@@ -152,9 +168,10 @@ class RefuelTask:
     def arrived(self, target, tolerance_m: float) -> bool:
         """x0 is at ``target`` and the tip within ``tolerance_m`` of it (as the law commands
         the tip: under the 2-DOF law in the arm's plane)."""
-        return bool(np.allclose(self.x0, target)
-                    and self.law.arrival_gap_m(self.x - np.asarray(target, float))
-                    < tolerance_m)
+        return bool(
+            np.allclose(self.x0, target)
+            and self.law.arrival_gap_m(self.x - np.asarray(target, float)) < tolerance_m
+        )
 
     def jammed(self, depths: list, pressing: bool) -> bool:
         """Less than ``jam_progress_m`` of depth gained over the last ``jam_window_s`` while
@@ -172,8 +189,7 @@ class RefuelTask:
         """One chunk: x0 ramps from the last set point to ``x0_end`` (the law's held pose
         with it), then the arm is read."""
         x0_end = np.asarray(x0_end, dtype=float)
-        self.arm.run_chunk(self.x0, x0_end, self.settings.chunk_cycles,
-                           self.law.held_pose(x0_end))
+        self.arm.run_chunk(self.x0, x0_end, self.settings.chunk_cycles, self.law.held_pose(x0_end))
         self.x0 = x0_end
         self._read()
         if self.observer is not None:
@@ -205,17 +221,24 @@ class RefuelTask:
         p = self.port
         shift = lip_s_m * p.up_ramp + surface_h_m * p.ramp_normal
         self.port = p.shifted(shift)
-        self.result.events["lip_found"] = {"time_s": self.t, "how": how,
-                                           "shift_W_m": [float(v) for v in shift],
-                                           "depth_m": self.depth()}
+        self.result.events["lip_found"] = {
+            "time_s": self.t,
+            "how": how,
+            "shift_W_m": [float(v) for v in shift],
+            "depth_m": self.depth(),
+        }
 
     def outside_mouth(self) -> np.ndarray:
         """``pull_out_to_m`` outside the mouth on the line of the tip along the estimated
         axis (the way out of the port, not across it)."""
         p = self.port
         rel = self.x_law - p.mouth
-        return (p.mouth - self.settings.pull_out_to_m * p.u + float(rel @ p.down) * p.down
-                + float(rel @ p.side) * p.side)
+        return (
+            p.mouth
+            - self.settings.pull_out_to_m * p.u
+            + float(rel @ p.down) * p.down
+            + float(rel @ p.side) * p.side
+        )
 
     def retreat_targets(self) -> list:
         """Back along the approach: lifted ``retreat_lift_m`` off the ramp, the approach
@@ -244,7 +267,7 @@ class RefuelTask:
         s = self.settings
         X_out = np.array(self.X_WT, dtype=float)
         distance = max(0.0, self.depth()) + s.pull_out_to_m
-        X_out[:3, 3] -= distance * X_out[:3, 2]            # back along the tool's axis
+        X_out[:3, 3] -= distance * X_out[:3, 2]  # back along the tool's axis
         try:
             self.arm.move_to_pose(X_out, distance / s.pull_speed_m_s, s.back_out_settle_s)
         except ModelInputError as exc:
@@ -264,8 +287,12 @@ class RefuelTask:
             self._abort(str(exc))
         except ForcerError as exc:
             self._leave("stopped")
-            self.result.abort = {"phase": self.phase, "reason": f"{type(exc).__name__}: {exc}",
-                                 "time_s": self.t, "safe_retreat": False}
+            self.result.abort = {
+                "phase": self.phase,
+                "reason": f"{type(exc).__name__}: {exc}",
+                "time_s": self.t,
+                "safe_retreat": False,
+            }
             raise
         return self.result
 
@@ -308,8 +335,13 @@ class RefuelTask:
         """The safe abort: the ABORT phase (leave the contact, retreat along the approach);
         recorded with the phase it left, why, and whether the retreat succeeded."""
         self._leave("aborted")
-        abort = {"phase": self.phase, "reason": reason, "time_s": self.t,
-                 "depth_m": self.depth(), "safe_retreat": False}
+        abort = {
+            "phase": self.phase,
+            "reason": reason,
+            "time_s": self.t,
+            "depth_m": self.depth(),
+            "safe_retreat": False,
+        }
         self.result.abort = abort
         try:
             self._run_from(ABORT)
@@ -321,8 +353,9 @@ class RefuelTask:
     def _enter(self, phase: str) -> None:
         self.phase = phase
         self.phase_start_s = self.t
-        self.result.timeline.append({"phase": phase, "start_s": self.t, "end_s": None,
-                                     "outcome": None})
+        self.result.timeline.append(
+            {"phase": phase, "start_s": self.t, "end_s": None, "outcome": None}
+        )
 
     def _leave(self, outcome: str) -> None:
         entry = self.result.timeline[-1]

@@ -35,7 +35,8 @@ def _bind_mujoco(core) -> None:
 
         folder = Path(mujoco.__file__).parent
         library = sorted(folder.glob("libmujoco.so*")) or sorted(
-            folder.parent.glob("mujoco*/libmujoco.so*"))
+            folder.parent.glob("mujoco*/libmujoco.so*")
+        )
         if not library:
             raise ConfigError(f"no libmujoco.so beside {mujoco.__file__}")
         core.bind_mujoco(str(library[0]))
@@ -61,23 +62,33 @@ class SimulatedArm(ArmInterface):
             :func:`default_encoder_resolution_rad`).
     """
 
-    def __init__(self, plant: MujocoPlant, sensor: JR3Sensor | None,
-                 interrupt_period_us: int = 7000, encoder_offsets_rad=None,
-                 encoder_resolution_rad=None) -> None:
+    def __init__(
+        self,
+        plant: MujocoPlant,
+        sensor: JR3Sensor | None,
+        interrupt_period_us: int = 7000,
+        encoder_offsets_rad=None,
+        encoder_resolution_rad=None,
+    ) -> None:
         if interrupt_period_us % plant.timestep_us or interrupt_period_us <= 0:
-            raise ConfigError(f"interrupt period {interrupt_period_us} us is not a positive "
-                              f"multiple of the plant step {plant.timestep_us} us")
+            raise ConfigError(
+                f"interrupt period {interrupt_period_us} us is not a positive "
+                f"multiple of the plant step {plant.timestep_us} us"
+            )
         core = device_module()
         _bind_mujoco(core)
         self.plant = plant
         self.sensor = sensor
         self.motors = MotorModel.from_parameters(plant.params)
         self._interrupt_us = interrupt_period_us
-        self.encoder_offsets_rad = (np.zeros(6) if encoder_offsets_rad is None
-                                    else np.asarray(encoder_offsets_rad, float))
-        self.encoder_resolution_rad = (default_encoder_resolution_rad(self.motors)
-                                       if encoder_resolution_rad is None
-                                       else np.asarray(encoder_resolution_rad, float))
+        self.encoder_offsets_rad = (
+            np.zeros(6) if encoder_offsets_rad is None else np.asarray(encoder_offsets_rad, float)
+        )
+        self.encoder_resolution_rad = (
+            default_encoder_resolution_rad(self.motors)
+            if encoder_resolution_rad is None
+            else np.asarray(encoder_resolution_rad, float)
+        )
         c = core.ArmConstants()
         c.interrupt_steps = interrupt_period_us // plant.timestep_us
         c.timestep_us = plant.timestep_us
@@ -99,20 +110,30 @@ class SimulatedArm(ArmInterface):
             raise self._bad_wrench()
 
     @classmethod
-    def build(cls, plant_set: str = "corke-1994", payload: str | None = "thesis",
-              scene: Scene | str = "free-space", friction: str = "stiction",
-              q0=None, timestep_us: int = 1000, sensor_spec: JR3Spec | None = None,
-              sensor_defects: JR3Defects | None = None, seed: int = 0,
-              tool_face_half_width_m: float = 0.0, with_sensor: bool = True,
-              **options) -> SimulatedArm:
+    def build(
+        cls,
+        plant_set: str = "corke-1994",
+        payload: str | None = "thesis",
+        scene: Scene | str = "free-space",
+        friction: str = "stiction",
+        q0=None,
+        timestep_us: int = 1000,
+        sensor_spec: JR3Spec | None = None,
+        sensor_defects: JR3Defects | None = None,
+        seed: int = 0,
+        tool_face_half_width_m: float = 0.0,
+        with_sensor: bool = True,
+        **options,
+    ) -> SimulatedArm:
         """Everything from names: the plant's parameter set and payload presets, a scene, the
         friction mode, the start pose q0 (rad; default the ready pose), the sensor's
         description (default: the JR3 of Table 4.1, 10 ms cycle), defects and noise seed,
         and the optional flat pad on the tool's end (``tool_face_half_width_m``, 0: none).
         ``with_sensor`` False: the payload without its JR3 (a driver that reads the encoders
         only; the plant moves the same)."""
-        plant = MujocoPlant.from_names(plant_set, payload, scene, friction, timestep_us,
-                                       tool_face_half_width_m)
+        plant = MujocoPlant.from_names(
+            plant_set, payload, scene, friction, timestep_us, tool_face_half_width_m
+        )
         plant.reset(np.deg2rad([0, -90, 90, 0, 0, 0]) if q0 is None else np.asarray(q0, float))
         sensor = None
         if plant.payload is not None and with_sensor:
@@ -172,7 +193,7 @@ class SimulatedArm(ArmInterface):
         name = device_module().INTERRUPT_ENDS[end]
         if name == "done":
             return
-        if name == "plant unstable":              # MuJoCo warned and reset the state
+        if name == "plant unstable":  # MuJoCo warned and reset the state
             stop = MujocoPlant.unstable()
             self.stop_arm(str(stop))
             raise stop
@@ -180,14 +201,15 @@ class SimulatedArm(ArmInterface):
             raise self._bad_wrench()
         q, limits = self.plant.arm_qpos, self.joint_limits_rad
         j = next(j for j in range(6) if not limits[j, 0] <= q[j] <= limits[j, 1])
-        self.stop_arm(f"joint {j + 1} at {np.degrees(q[j]):.2f} deg left its range "
-                      f"{np.degrees(limits[j, 0]):.0f}..{np.degrees(limits[j, 1]):.0f} deg")
+        self.stop_arm(
+            f"joint {j + 1} at {np.degrees(q[j]):.2f} deg left its range "
+            f"{np.degrees(limits[j, 0]):.0f}..{np.degrees(limits[j, 1]):.0f} deg"
+        )
         raise SafetyStop(self._stopped)
 
     def _bad_wrench(self):
         filtered = self.sensor.lowpassed_So_S
-        return non_finite_wrench(self.plant.ft_wrench_So_S() if filtered is None
-                                 else filtered)
+        return non_finite_wrench(self.plant.ft_wrench_So_S() if filtered is None else filtered)
 
     def read_encoders(self) -> np.ndarray:
         return self.device.read_encoders()
@@ -195,8 +217,9 @@ class SimulatedArm(ArmInterface):
     def write_currents(self, current_A) -> None:
         current = np.asarray(current_A, dtype=float)
         # a finite sum means every current is finite; an infinite one is checked per element
-        if current.shape != (6,) or not (math.isfinite(sum(current.tolist()))
-                                         or np.isfinite(current).all()):
+        if current.shape != (6,) or not (
+            math.isfinite(sum(current.tolist())) or np.isfinite(current).all()
+        ):
             self.stop_arm(f"non-finite or malformed current command {current}")
             raise SafetyStop(self._stopped)
         self.device.write_currents(current)
@@ -216,4 +239,3 @@ class SimulatedArm(ArmInterface):
 
     def power_off(self) -> None:
         self.stop_arm("arm power off")
-

@@ -30,14 +30,23 @@ from forcer.model.parameters import Puma560Parameters
 from forcer.model.payload import Payload
 from forcer.spatial import dh_fixed_part
 
-__all__ = ["FRICTION_MODES", "TOOL_FACE_HALF_WIDTH_RANGE_M", "TOOL_FACE_THICKNESS_M",
-           "FrictionPlantSettings", "arm_bodies_xml", "check_tool_face", "friction_offset_Nm",
-           "mjcf_head", "payload_xml", "physical_inertia"]
+__all__ = [
+    "FRICTION_MODES",
+    "TOOL_FACE_HALF_WIDTH_RANGE_M",
+    "TOOL_FACE_THICKNESS_M",
+    "FrictionPlantSettings",
+    "arm_bodies_xml",
+    "check_tool_face",
+    "friction_offset_Nm",
+    "mjcf_head",
+    "payload_xml",
+    "physical_inertia",
+]
 
 FRICTION_MODES = ("none", "coulomb-viscous", "stiction")
-SHAFT_RADIUS_M = 0.0127          # 1 in shaft
-UNSENSED_INERTIA = 1e-7          # the unsensed transducer part as (nearly) a point mass
-TOOL_FACE_THICKNESS_M = 0.004    # the square pad that gives the tool a flat face (option)
+SHAFT_RADIUS_M = 0.0127  # 1 in shaft
+UNSENSED_INERTIA = 1e-7  # the unsensed transducer part as (nearly) a point mass
+TOOL_FACE_THICKNESS_M = 0.004  # the square pad that gives the tool a flat face (option)
 TOOL_FACE_HALF_WIDTH_RANGE_M = (0.005, 0.1)
 
 
@@ -45,11 +54,16 @@ def check_tool_face(half_width_m: float) -> float:
     """The tool-face half width (m) if allowed: 0 (no pad: the nozzle's own end) or in
     TOOL_FACE_HALF_WIDTH_RANGE_M; else ConfigError naming the key and the range."""
     low, high = TOOL_FACE_HALF_WIDTH_RANGE_M
-    ok = (isinstance(half_width_m, (int, float)) and not isinstance(half_width_m, bool)
-          and (half_width_m == 0 or low <= half_width_m <= high))
+    ok = (
+        isinstance(half_width_m, (int, float))
+        and not isinstance(half_width_m, bool)
+        and (half_width_m == 0 or low <= half_width_m <= high)
+    )
     if not ok:
-        raise ConfigError(f"plant.tool_face_half_width_m = {half_width_m!r} is not allowed; "
-                          f"allowed: 0 (no tool face) or a number in [{low:g}, {high:g}] m")
+        raise ConfigError(
+            f"plant.tool_face_half_width_m = {half_width_m!r} is not allowed; "
+            f"allowed: 0 (no tool face) or a number in [{low:g}, {high:g}] m"
+        )
     return float(half_width_m)
 
 
@@ -94,7 +108,7 @@ def physical_inertia(inertia: np.ndarray) -> np.ndarray:
     triangle inequality). Unchanged if it is already physical. The largest moment, the one a
     link's own joint usually sees, never changes."""
     values, vectors = np.linalg.eigh(inertia)
-    a, b, c = values   # ascending
+    a, b, c = values  # ascending
     if a + b >= 1.01 * c and a > 0:
         return inertia
     delta = max(0.5 * (1.01 * c - a - b), 1e-9)
@@ -102,8 +116,9 @@ def physical_inertia(inertia: np.ndarray) -> np.ndarray:
     return vectors @ np.diag(values) @ vectors.T
 
 
-def _inertial_xml(X_body_link: np.ndarray, mass: float, com: np.ndarray,
-                  inertia: np.ndarray) -> str:
+def _inertial_xml(
+    X_body_link: np.ndarray, mass: float, com: np.ndarray, inertia: np.ndarray
+) -> str:
     R = X_body_link[:3, :3]
     pos = R @ com + X_body_link[:3, 3]
     I = physical_inertia(R @ inertia @ R.T)
@@ -140,21 +155,24 @@ def payload_xml(payload: Payload, tool_face_half_width_m: float = 0.0) -> str:
     m_unsensed = payload.transducer_mass_kg - payload.sensed_transducer_mass_kg
     m_sensed = payload.sensed_mass_kg
     z_sensor = payload.sensor_from_flange_m
-    z_cg_sensed = payload.tool_length_m - payload.sensed_cg_from_tip_m       # from the flange
+    z_cg_sensed = payload.tool_length_m - payload.sensed_cg_from_tip_m  # from the flange
     z_cg_all = payload.cg_from_flange_m
     z_cg_unsensed = (payload.mass_kg * z_cg_all - m_sensed * z_cg_sensed) / max(m_unsensed, 1e-12)
     # Inertia of the sensed part about its own centre of gravity: the payload's, less what the
     # two parts' offsets from the common centre of gravity already contribute.
-    transverse = (m_unsensed * (z_cg_unsensed - z_cg_all) ** 2
-                  + m_sensed * (z_cg_sensed - z_cg_all) ** 2)
+    transverse = (
+        m_unsensed * (z_cg_unsensed - z_cg_all) ** 2 + m_sensed * (z_cg_sensed - z_cg_all) ** 2
+    )
     I = np.diag(payload.inertia_about_cg_kg_m2).copy()
     I_sensed = I - np.array([transverse, transverse, 0.0]) - UNSENSED_INERTIA
     if np.any(I_sensed <= 0):
-        raise ConfigError(f"payload {payload.name!r}: inertia_about_cg_kg_m2 {list(I)} is "
-                          "smaller than its masses' offsets alone imply; raise it")
+        raise ConfigError(
+            f"payload {payload.name!r}: inertia_about_cg_kg_m2 {list(I)} is "
+            "smaller than its masses' offsets alone imply; raise it"
+        )
     tip_from_sensor = payload.sensor_to_tip_m
     head_radius, head_length = NOZZLE_HEAD_RADIUS_M, NOZZLE_HEAD_LENGTH_M
-    shaft_from = z_sensor     # the transducer face: the transducer is 2 z_sensor thick
+    shaft_from = z_sensor  # the transducer face: the transducer is 2 z_sensor thick
     shaft_to = tip_from_sensor - head_length
     head_end = tip_from_sensor - (TOOL_FACE_THICKNESS_M if face > 0 else 0.0)
     head_half = (head_end - shaft_to) / 2
@@ -176,16 +194,22 @@ def payload_xml(payload: Payload, tool_face_half_width_m: float = 0.0) -> str:
     ]
     if face > 0:
         t = TOOL_FACE_THICKNESS_M
-        lines.append(f'    <geom name="tool_face" class="tool" type="box" size="{face:.6g} '
-                     f'{face:.6g} {t / 2:.6g}" pos="0 0 {tip_from_sensor - t / 2:.12g}" '
-                     'rgba="0.3 0.5 0.8 1"/>')
-    lines += ['  </body>', '</body>']
+        lines.append(
+            f'    <geom name="tool_face" class="tool" type="box" size="{face:.6g} '
+            f'{face:.6g} {t / 2:.6g}" pos="0 0 {tip_from_sensor - t / 2:.12g}" '
+            'rgba="0.3 0.5 0.8 1"/>'
+        )
+    lines += ["  </body>", "</body>"]
     return "\n".join(lines)
 
 
-def arm_bodies_xml(params: Puma560Parameters, payload: Payload | None, friction: str,
-                   extended_range_deg: float = 5.0,
-                   tool_face_half_width_m: float = 0.0) -> tuple[str, str]:
+def arm_bodies_xml(
+    params: Puma560Parameters,
+    payload: Payload | None,
+    friction: str,
+    extended_range_deg: float = 5.0,
+    tool_face_half_width_m: float = 0.0,
+) -> tuple[str, str]:
     """(worldbody XML of the arm, actuator XML). Joint ranges are the set's limits widened by
     ``extended_range_deg`` (the mechanical stops lie beyond the software limits); the tool
     face as :func:`payload_xml`."""
@@ -197,33 +221,45 @@ def arm_bodies_xml(params: Puma560Parameters, payload: Payload | None, friction:
     for i in range(6):
         link = params.links[i]
         X_link = dh_fixed_part(params.d_m[i], params.a_m[i], params.alpha_rad[i])
-        lower, upper = np.rad2deg(params.joint_limits_rad[i]) + [-extended_range_deg,
-                                                                   extended_range_deg]
+        lower, upper = np.rad2deg(params.joint_limits_rad[i]) + [
+            -extended_range_deg,
+            extended_range_deg,
+        ]
         drive = params.drives[i]
         damping = drive.viscous_joint_Nm_s_per_rad if friction != "none" else 0.0
         indent = "  " * depth
-        lines.append(f'{indent}<body name="link{i + 1}" pos="{_fmt(X_parent[:3, 3])}" '
-                     f'quat="{_fmt(quat_of(X_parent[:3, :3]))}">')
-        lines.append(f'{indent}  <joint name="j{i + 1}" type="hinge" axis="0 0 1" '
-                     f'range="{lower:.6g} {upper:.6g}" armature="{drive.armature_kg_m2:.12g}" '
-                     f'damping="{damping:.12g}"/>')
+        lines.append(
+            f'{indent}<body name="link{i + 1}" pos="{_fmt(X_parent[:3, 3])}" '
+            f'quat="{_fmt(quat_of(X_parent[:3, :3]))}">'
+        )
+        lines.append(
+            f'{indent}  <joint name="j{i + 1}" type="hinge" axis="0 0 1" '
+            f'range="{lower:.6g} {upper:.6g}" armature="{drive.armature_kg_m2:.12g}" '
+            f'damping="{damping:.12g}"/>'
+        )
         inertial = _inertial_xml(X_link, link.mass_kg, link.com_m, link.inertia_kg_m2)
-        lines.append(f'{indent}  {inertial}')
+        lines.append(f"{indent}  {inertial}")
         p = X_link[:3, 3]
         if np.linalg.norm(p) > 1e-6:
-            lines.append(f'{indent}  <geom class="visual" type="capsule" size="0.04" '
-                         f'fromto="0 0 0 {_fmt(p)}"/>')
+            lines.append(
+                f'{indent}  <geom class="visual" type="capsule" size="0.04" '
+                f'fromto="0 0 0 {_fmt(p)}"/>'
+            )
         else:
             lines.append(f'{indent}  <geom class="visual" type="sphere" size="0.05"/>')
         X_parent = X_link
         depth += 1
     indent = "  " * depth
-    lines.append(f'{indent}<body name="flange" pos="{_fmt(X_parent[:3, 3])}" '
-                 f'quat="{_fmt(quat_of(X_parent[:3, :3]))}">')
+    lines.append(
+        f'{indent}<body name="flange" pos="{_fmt(X_parent[:3, 3])}" '
+        f'quat="{_fmt(quat_of(X_parent[:3, :3]))}">'
+    )
     lines.append(f'{indent}  <site name="flange" size="0.004"/>')
     if payload is not None:
-        lines.extend(f"{indent}  {line}"
-                     for line in payload_xml(payload, tool_face_half_width_m).splitlines())
+        lines.extend(
+            f"{indent}  {line}"
+            for line in payload_xml(payload, tool_face_half_width_m).splitlines()
+        )
     lines.append(f"{indent}</body>")
     for d in range(depth - 1, -1, -1):
         lines.append("  " * d + "</body>")
@@ -242,5 +278,6 @@ def arm_bodies_xml(params: Puma560Parameters, payload: Payload | None, friction:
             actuators.append(
                 f'<dcmotor name="friction{i + 1}" joint="j{i + 1}" input="none" resistance="1" '
                 f'motorconst="0" lugre="{stiffness:.6g} {damping:.6g} {coulomb:.6g} '
-                f'{static:.6g} {model.stribeck_velocity_rad_s[i]:.6g}"/>')
+                f'{static:.6g} {model.stribeck_velocity_rad_s[i]:.6g}"/>'
+            )
     return "\n".join(lines), "\n".join(actuators)

@@ -34,16 +34,29 @@ MUJOCO_WARNINGS = _MujocoWarnings()
 mujoco.set_mju_user_warning(MUJOCO_WARNINGS)
 
 
-def plant_xml(params: Puma560Parameters, payload: Payload | None, scene: Scene,
-              friction: str, timestep_us: int, tool_face_half_width_m: float = 0.0) -> str:
+def plant_xml(
+    params: Puma560Parameters,
+    payload: Payload | None,
+    scene: Scene,
+    friction: str,
+    timestep_us: int,
+    tool_face_half_width_m: float = 0.0,
+) -> str:
     """The whole MJCF document: options, arm, scene, actuators, brakes and the F/T sensor
     (``tool_face_half_width_m``: the optional flat pad on the tool, see ``payload_xml``)."""
-    arm, actuators = arm_bodies_xml(params, payload, friction,
-                                    tool_face_half_width_m=tool_face_half_width_m)
-    sensors = ('<force name="ft_force" site="ft"/>\n<torque name="ft_torque" site="ft"/>'
-               if payload is not None else "")
-    brakes = "\n".join(f'<joint name="brake{i + 1}" joint1="j{i + 1}" polycoef="0 1 0 0 0" '
-                       'active="false" solref="0.002 1"/>' for i in range(3))
+    arm, actuators = arm_bodies_xml(
+        params, payload, friction, tool_face_half_width_m=tool_face_half_width_m
+    )
+    sensors = (
+        '<force name="ft_force" site="ft"/>\n<torque name="ft_torque" site="ft"/>'
+        if payload is not None
+        else ""
+    )
+    brakes = "\n".join(
+        f'<joint name="brake{i + 1}" joint1="j{i + 1}" polycoef="0 1 0 0 0" '
+        'active="false" solref="0.002 1"/>'
+        for i in range(3)
+    )
     return f"""{mjcf_head(f"puma560-{params.name}", timestep_us, params.gravity_m_s2)}
 <worldbody>
 <light pos="-0.5 -1.5 2.0" dir="0.2 0.6 -1"/>
@@ -77,9 +90,15 @@ class MujocoPlant:
             pad on the tool's end (``mjcf.payload_xml``).
     """
 
-    def __init__(self, params: Puma560Parameters, payload: Payload | None,
-                 scene: Scene | None = None, friction: str = "stiction",
-                 timestep_us: int = 1000, tool_face_half_width_m: float = 0.0) -> None:
+    def __init__(
+        self,
+        params: Puma560Parameters,
+        payload: Payload | None,
+        scene: Scene | None = None,
+        friction: str = "stiction",
+        timestep_us: int = 1000,
+        tool_face_half_width_m: float = 0.0,
+    ) -> None:
         if friction not in FRICTION_MODES:
             raise ConfigError(f"plant friction {friction!r}: allowed {', '.join(FRICTION_MODES)}")
         if not (isinstance(timestep_us, int) and 100 <= timestep_us <= 5000):
@@ -89,47 +108,67 @@ class MujocoPlant:
         self.scene = scene if scene is not None else Scene.make("free-space")
         self.friction = friction
         self.timestep_us = timestep_us
-        self.xml = plant_xml(params, payload, self.scene, friction, timestep_us,
-                             tool_face_half_width_m)
+        self.xml = plant_xml(
+            params, payload, self.scene, friction, timestep_us, tool_face_half_width_m
+        )
         try:
             self.model = mujoco.MjModel.from_xml_string(self.xml)
         except ValueError as exc:
             raise ConfigError(f"the generated plant model does not compile: {exc}") from None
         self.data = mujoco.MjData(self.model)
-        self._qpos = np.array([self.model.jnt_qposadr[self.model.joint(f"j{i + 1}").id]
-                               for i in range(6)])
-        self._dof = np.array([self.model.jnt_dofadr[self.model.joint(f"j{i + 1}").id]
-                              for i in range(6)])
+        self._qpos = np.array(
+            [self.model.jnt_qposadr[self.model.joint(f"j{i + 1}").id] for i in range(6)]
+        )
+        self._dof = np.array(
+            [self.model.jnt_dofadr[self.model.joint(f"j{i + 1}").id] for i in range(6)]
+        )
         self._motor = np.array([self.model.actuator(f"m{i + 1}").id for i in range(6)])
         # the arm comes first in the model: its joints, dofs and motors are the first six
         for name, index in (("qpos", self._qpos), ("dof", self._dof), ("motor", self._motor)):
             if not np.array_equal(index, np.arange(6)):
-                raise ConfigError(f"plant model: the arm's {name} indices are {index}, "
-                                  "expected 0..5")
+                raise ConfigError(
+                    f"plant model: the arm's {name} indices are {index}, expected 0..5"
+                )
         # live views into MjData (it is never reallocated); arm_qpos is the read-only one
         self.arm_qpos = self.data.qpos[:6]
         self.arm_qpos.setflags(write=False)
         self._ctrl = self.data.ctrl[:6]
         self._brakes = np.array([self.model.equality(f"brake{i + 1}").id for i in range(3)])
-        self._offset_Nm = (friction_offset_Nm(FrictionModel.from_parameters(params))
-                           if friction != "none" else np.zeros(6))
+        self._offset_Nm = (
+            friction_offset_Nm(FrictionModel.from_parameters(params))
+            if friction != "none"
+            else np.zeros(6)
+        )
         if payload is not None:
             force, torque = (self.model.sensor(n).adr[0] for n in ("ft_force", "ft_torque"))
-            self._ft_slice = (slice(force, force + 6) if torque == force + 3
-                              else np.r_[force:force + 3, torque:torque + 3])
+            self._ft_slice = (
+                slice(force, force + 6)
+                if torque == force + 3
+                else np.r_[force : force + 3, torque : torque + 3]
+            )
         self.reset(np.zeros(6))
 
-
     @classmethod
-    def from_names(cls, plant_set: str = "corke-1994", payload: str | None = "thesis",
-                   scene: Scene | str = "free-space", friction: str = "stiction",
-                   timestep_us: int = 1000, tool_face_half_width_m: float = 0.0) -> MujocoPlant:
+    def from_names(
+        cls,
+        plant_set: str = "corke-1994",
+        payload: str | None = "thesis",
+        scene: Scene | str = "free-space",
+        friction: str = "stiction",
+        timestep_us: int = 1000,
+        tool_face_half_width_m: float = 0.0,
+    ) -> MujocoPlant:
         """The plant from names: a parameter-set preset, a payload preset (None: no tool),
         a scene (or its name), the friction mode, the physics step and the tool face."""
-        return cls(load_parameters(preset_path(plant_set)),
-                   load_payload(payload) if payload is not None else None,
-                   scene if isinstance(scene, Scene) else Scene.make(scene), friction,
-                   timestep_us, tool_face_half_width_m)
+        return cls(
+            load_parameters(preset_path(plant_set)),
+            load_payload(payload) if payload is not None else None,
+            scene if isinstance(scene, Scene) else Scene.make(scene),
+            friction,
+            timestep_us,
+            tool_face_half_width_m,
+        )
+
     def reset(self, q: np.ndarray) -> None:
         """Put the arm at rest at joint angles q (rad), brakes off."""
         mujoco.mj_resetData(self.model, self.data)
@@ -170,13 +209,14 @@ class MujocoPlant:
         zero, deepest first (after a forward pass, so it holds before the first step)."""
         mujoco.mj_forward(self.model, self.data)
         found: dict[tuple[str, ...], float] = {}
-        for contact in self.data.contact[:self.data.ncon]:
+        for contact in self.data.contact[: self.data.ncon]:
             if contact.dist < 0:
-                names = tuple(mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, g) or
-                              f"geom {g}" for g in (contact.geom1, contact.geom2))
+                names = tuple(
+                    mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom {g}"
+                    for g in (contact.geom1, contact.geom2)
+                )
                 found[names] = max(found.get(names, 0.0), -float(contact.dist))
-        return sorted(((a, b, depth) for (a, b), depth in found.items()),
-                      key=lambda item: -item[2])
+        return sorted(((a, b, depth) for (a, b), depth in found.items()), key=lambda item: -item[2])
 
     # -- inputs ---------------------------------------------------------------------------
     def set_joint_torques(self, tau_Nm: np.ndarray) -> None:

@@ -20,7 +20,7 @@ from forcer.model.payload import Payload, load_payload
 
 __all__ = ["ToolRig"]
 
-Y_LINE = 0.15   # the rig runs in the plane y = 0.15 m, over the scenes' centre line
+Y_LINE = 0.15  # the rig runs in the plane y = 0.15 m, over the scenes' centre line
 
 
 class ToolRig:
@@ -31,8 +31,13 @@ class ToolRig:
     helpers give the tip position, contacts and the F/T wrench (JR3 convention).
     """
 
-    def __init__(self, scene: Scene, payload: Payload | None = None,
-                 timestep_us: int = 1000, gravity_m_s2: float = 9.81) -> None:
+    def __init__(
+        self,
+        scene: Scene,
+        payload: Payload | None = None,
+        timestep_us: int = 1000,
+        gravity_m_s2: float = 9.81,
+    ) -> None:
         self.payload = payload if payload is not None else load_payload("thesis")
         self.scene = scene
         tool = payload_xml(self.payload)
@@ -95,8 +100,10 @@ class ToolRig:
             rate = self.data.qvel[self._v[2]]
             self.data.ctrl[0] = force_xz[0]
             self.data.ctrl[1] = force_xz[1] + self.lifted_mass_kg * self.gravity_m_s2
-            self.data.ctrl[2] = (pitch_stiffness * (self.pitch_target_rad - pitch)
-                                 - 2 * math.sqrt(pitch_stiffness * 0.05) * rate)
+            self.data.ctrl[2] = (
+                pitch_stiffness * (self.pitch_target_rad - pitch)
+                - 2 * math.sqrt(pitch_stiffness * 0.05) * rate
+            )
             mujoco.mj_step(self.model, self.data)
 
     # -- what it measures -----------------------------------------------------------------------
@@ -109,8 +116,7 @@ class ToolRig:
     def tip_velocity(self) -> np.ndarray:
         """Tool-tip linear velocity in world (m/s)."""
         vel = np.zeros(6)
-        mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, self._tip,
-                                 vel, 0)
+        mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, self._tip, vel, 0)
         return vel[3:]
 
     @property
@@ -138,8 +144,8 @@ class ToolRig:
             if geom_name is not None and other != self.model.geom(geom_name).id:
                 continue
             mujoco.mj_contactForce(self.model, self.data, i, wrench)
-            frame = c.frame.reshape(3, 3)          # rows: normal, tangent1, tangent2
-            force_W = frame.T @ wrench[:3]          # force on geom2 from geom1 ...
+            frame = c.frame.reshape(3, 3)  # rows: normal, tangent1, tangent2
+            force_W = frame.T @ wrench[:3]  # force on geom2 from geom1 ...
             sign = 1.0 if c.geom2 in self._tool_geoms else -1.0
             total += sign * force_W
             count += 1

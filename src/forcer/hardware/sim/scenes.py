@@ -18,8 +18,15 @@ import numpy as np
 from forcer.errors import ConfigError
 from forcer.hardware.sim.geometry import INCH, PORT_RADIUS_M, quat_of
 
-__all__ = ["SCENES", "Scene", "face_frame", "latch_engaged",
-           "port_clearance_range_m", "port_geometry", "scene_xml"]
+__all__ = [
+    "SCENES",
+    "Scene",
+    "face_frame",
+    "latch_engaged",
+    "port_clearance_range_m",
+    "port_geometry",
+    "scene_xml",
+]
 
 STIFF = 'solref="0.004 1" solimp="0 0.95 0.0005"'
 
@@ -194,17 +201,31 @@ SCENES = {
 # Allowed range of every scene parameter, by name (the same name means the same thing in every
 # scene): (low, high), both included. Integers must be whole numbers, tuples hold numbers.
 PARAMETER_RANGES = {
-    "height_m": (-2.0, 2.0), "centre_x_m": (-2.0, 2.0), "port_x_m": (-2.0, 2.0),
-    "friction": (0.0, 5.0), "size_m": (0.01, 5.0), "thickness_m": (0.001, 0.5),
-    "stiffness_N_per_m": (1.0, 1e7), "damping_N_s_per_m": (0.0, 1e5),
-    "hole_half_widths_m": (0.001, 0.5), "port_segments": (8, 400),
-    "port_depth_m": (0.01, 0.5), "poppet_opening_force_N": (0.1, 500.0),
-    "poppet_stiffness_N_per_m": (1.0, 1e6), "poppet_stroke_m": (0.001, 0.1),
-    "latch_margin_m": (0.0, 0.05), "slipway_length_m": (0.05, 2.0),
-    "slipway_width_m": (0.05, 2.0), "ramp_deg": (0.0, 60.0), "port_axis_deg": (0.0, 90.0),
-    "centre_y_m": (-2.0, 2.0), "centre_z_m": (-2.0, 2.0),
-    "normal_azimuth_deg": (-180.0, 180.0), "normal_elevation_deg": (-90.0, 90.0),
-    "port_y_m": (-2.0, 2.0), "azimuth_deg": (-45.0, 45.0),
+    "height_m": (-2.0, 2.0),
+    "centre_x_m": (-2.0, 2.0),
+    "port_x_m": (-2.0, 2.0),
+    "friction": (0.0, 5.0),
+    "size_m": (0.01, 5.0),
+    "thickness_m": (0.001, 0.5),
+    "stiffness_N_per_m": (1.0, 1e7),
+    "damping_N_s_per_m": (0.0, 1e5),
+    "hole_half_widths_m": (0.001, 0.5),
+    "port_segments": (8, 400),
+    "port_depth_m": (0.01, 0.5),
+    "poppet_opening_force_N": (0.1, 500.0),
+    "poppet_stiffness_N_per_m": (1.0, 1e6),
+    "poppet_stroke_m": (0.001, 0.1),
+    "latch_margin_m": (0.0, 0.05),
+    "slipway_length_m": (0.05, 2.0),
+    "slipway_width_m": (0.05, 2.0),
+    "ramp_deg": (0.0, 60.0),
+    "port_axis_deg": (0.0, 90.0),
+    "centre_y_m": (-2.0, 2.0),
+    "centre_z_m": (-2.0, 2.0),
+    "normal_azimuth_deg": (-180.0, 180.0),
+    "normal_elevation_deg": (-90.0, 90.0),
+    "port_y_m": (-2.0, 2.0),
+    "azimuth_deg": (-45.0, 45.0),
 }
 
 
@@ -217,13 +238,18 @@ def _checked(scene: str, name: str, value, default):
 
     def one(v):
         # the range first: it refuses nan, inf and integers too large for a float as well
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not low <= v <= high \
-                or (whole and v != int(v)):
+        if (
+            isinstance(v, bool)
+            or not isinstance(v, (int, float))
+            or not low <= v <= high
+            or (whole and v != int(v))
+        ):
             allowed = f"{kind} in [{low:g}, {high:g}]"
             if isinstance(default, tuple):
                 allowed = f"a list of 1 to 10 numbers, each in [{low:g}, {high:g}]"
-            raise ConfigError(f"scene {scene!r}: {name} = {value!r} is not allowed; "
-                              f"allowed: {allowed}")
+            raise ConfigError(
+                f"scene {scene!r}: {name} = {value!r} is not allowed; allowed: {allowed}"
+            )
         return int(v) if whole else float(v)
 
     if isinstance(default, tuple):
@@ -249,18 +275,24 @@ class Scene:
         allowed = {f.name for f in fields(kind)}
         unknown = sorted(set(params) - allowed)
         if unknown:
-            raise ConfigError(f"scene {name!r}: unknown parameter {unknown[0]!r}; allowed: "
-                              f"{', '.join(sorted(allowed)) or 'none'}")
+            raise ConfigError(
+                f"scene {name!r}: unknown parameter {unknown[0]!r}; allowed: "
+                f"{', '.join(sorted(allowed)) or 'none'}"
+            )
         defaults = kind()
-        checked = {key: _checked(name, key, value, getattr(defaults, key))
-                   for key, value in params.items()}
+        checked = {
+            key: _checked(name, key, value, getattr(defaults, key)) for key, value in params.items()
+        }
         return cls(name, kind(**checked))
 
 
-def _box(name, pos, half, quat=(1, 0, 0, 0), friction=0.5, rgba="0.75 0.75 0.78 1",
-         extra=STIFF) -> str:
-    return (f'<geom name="{name}" type="box" pos="{_f(pos)}" size="{_f(half)}" '
-            f'quat="{_f(quat)}" friction="{friction:g} 0.005 0.0001" rgba="{rgba}" {extra}/>')
+def _box(
+    name, pos, half, quat=(1, 0, 0, 0), friction=0.5, rgba="0.75 0.75 0.78 1", extra=STIFF
+) -> str:
+    return (
+        f'<geom name="{name}" type="box" pos="{_f(pos)}" size="{_f(half)}" '
+        f'quat="{_f(quat)}" friction="{friction:g} 0.005 0.0001" rgba="{rgba}" {extra}/>'
+    )
 
 
 def _f(values) -> str:
@@ -275,25 +307,46 @@ def _quat_y(angle_rad: float) -> tuple:
 def scene_xml(scene: Scene) -> str:
     """Worldbody XML of the scene's environment (geoms and bodies)."""
     p = scene.params
-    floor = ('<geom name="floor" type="plane" pos="0 0 -0.75" size="2 2 0.1" '
-             'rgba="0.3 0.33 0.36 1" contype="0" conaffinity="0"/>')
+    floor = (
+        '<geom name="floor" type="plane" pos="0 0 -0.75" size="2 2 0.1" '
+        'rgba="0.3 0.33 0.36 1" contype="0" conaffinity="0"/>'
+    )
     if isinstance(p, FreeSpace):
         return floor
     if isinstance(p, AluminiumPlatform):
         t = 0.25 * INCH / 2
-        return "\n".join([floor, _box("platform", (p.centre_x_m, 0.15, p.height_m - t),
-                                      (p.size_m / 2, p.size_m / 2, t), friction=p.friction)])
+        return "\n".join(
+            [
+                floor,
+                _box(
+                    "platform",
+                    (p.centre_x_m, 0.15, p.height_m - t),
+                    (p.size_m / 2, p.size_m / 2, t),
+                    friction=p.friction,
+                ),
+            ]
+        )
     if isinstance(p, FoamPlatform):
         t = INCH
-        return "\n".join([floor,
-            f'<body name="foam" pos="{_f((p.centre_x_m, 0.15, p.height_m - t))}">',
-            '  <joint name="foam_slide" type="slide" axis="0 0 1" '
-            f'stiffness="{p.stiffness_N_per_m:g}" '
-            f'damping="{p.damping_N_s_per_m:g}" range="-0.05 0.0" limited="true"/>',
-            '  <inertial pos="0 0 0" mass="0.5" diaginertia="0.01 0.01 0.01"/>',
-            "  " + _box("foam_top", (0, 0, 0), (p.size_m / 2, p.size_m / 2, t),
-                        friction=p.friction, rgba="0.9 0.85 0.4 1"),
-            '</body>'])
+        return "\n".join(
+            [
+                floor,
+                f'<body name="foam" pos="{_f((p.centre_x_m, 0.15, p.height_m - t))}">',
+                '  <joint name="foam_slide" type="slide" axis="0 0 1" '
+                f'stiffness="{p.stiffness_N_per_m:g}" '
+                f'damping="{p.damping_N_s_per_m:g}" range="-0.05 0.0" limited="true"/>',
+                '  <inertial pos="0 0 0" mass="0.5" diaginertia="0.01 0.01 0.01"/>',
+                "  "
+                + _box(
+                    "foam_top",
+                    (0, 0, 0),
+                    (p.size_m / 2, p.size_m / 2, t),
+                    friction=p.friction,
+                    rgba="0.9 0.85 0.4 1",
+                ),
+                "</body>",
+            ]
+        )
     if isinstance(p, HardwoodCutouts):
         return "\n".join([floor] + _board_with_holes(p))
     if isinstance(p, UarrsiMockup):
@@ -301,9 +354,18 @@ def scene_xml(scene: Scene) -> str:
     if isinstance(p, FlatFace):
         R = face_frame(p)
         centre = np.array([p.centre_x_m, p.centre_y_m, p.centre_z_m]) - R[:, 2] * p.thickness_m / 2
-        return "\n".join([floor, _box("face", centre, (p.size_m / 2, p.size_m / 2,
-                                                         p.thickness_m / 2),
-                                       quat=quat_of(R), friction=p.friction)])
+        return "\n".join(
+            [
+                floor,
+                _box(
+                    "face",
+                    centre,
+                    (p.size_m / 2, p.size_m / 2, p.thickness_m / 2),
+                    quat=quat_of(R),
+                    friction=p.friction,
+                ),
+            ]
+        )
     raise ConfigError(f"scene {scene.name!r} has no builder")
 
 
@@ -320,27 +382,46 @@ def _board_with_holes(p: HardwoodCutouts) -> list[str]:
     for k, hw in enumerate(p.hole_half_widths_m):
         cx = x_lo + pitch * (k + 0.5)
         # strip before the hole, full width in y
-        geoms.append(_box(f"wood_x{k}", ((x_edge + cx - hw) / 2, y0, z),
-                          ((cx - hw - x_edge) / 2, p.size_m / 2, half_t), friction=p.friction,
-                          rgba="0.55 0.35 0.2 1"))
+        geoms.append(
+            _box(
+                f"wood_x{k}",
+                ((x_edge + cx - hw) / 2, y0, z),
+                ((cx - hw - x_edge) / 2, p.size_m / 2, half_t),
+                friction=p.friction,
+                rgba="0.55 0.35 0.2 1",
+            )
+        )
         # the two strips beside the hole
         for side, sign in (("a", 1), ("b", -1)):
             y_mid = y0 + sign * (hw + (p.size_m / 2 - hw) / 2)
-            geoms.append(_box(f"wood_y{k}{side}", (cx, y_mid, z),
-                              (hw, (p.size_m / 2 - hw) / 2, half_t), friction=p.friction,
-                              rgba="0.55 0.35 0.2 1"))
+            geoms.append(
+                _box(
+                    f"wood_y{k}{side}",
+                    (cx, y_mid, z),
+                    (hw, (p.size_m / 2 - hw) / 2, half_t),
+                    friction=p.friction,
+                    rgba="0.55 0.35 0.2 1",
+                )
+            )
         x_edge = cx + hw
-    geoms.append(_box("wood_end", ((x_edge + x_hi) / 2, y0, z), ((x_hi - x_edge) / 2,
-                                                                p.size_m / 2, half_t),
-                      friction=p.friction, rgba="0.55 0.35 0.2 1"))
+    geoms.append(
+        _box(
+            "wood_end",
+            ((x_edge + x_hi) / 2, y0, z),
+            ((x_hi - x_edge) / 2, p.size_m / 2, half_t),
+            friction=p.friction,
+            rgba="0.55 0.35 0.2 1",
+        )
+    )
     return geoms
 
 
 def _yaw(angle_deg: float) -> np.ndarray:
     """Rotation about world z."""
     a = math.radians(angle_deg)
-    return np.array([[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0],
-                     [0.0, 0.0, 1.0]])
+    return np.array(
+        [[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0], [0.0, 0.0, 1.0]]
+    )
 
 
 def _unturned_port_geometry(p: UarrsiMockup) -> dict:
@@ -348,14 +429,21 @@ def _unturned_port_geometry(p: UarrsiMockup) -> dict:
     alpha = math.radians(p.port_axis_deg)
     ramp = math.radians(p.ramp_deg)
     u = np.array([-math.cos(alpha), 0.0, -math.sin(alpha)])
-    down = np.array([math.sin(alpha), 0.0, -math.cos(alpha)])     # across the bore, downward
+    down = np.array([math.sin(alpha), 0.0, -math.cos(alpha)])  # across the bore, downward
     up_ramp = np.array([math.cos(ramp), 0.0, math.sin(ramp)])
     lip_z = p.height_m - p.slipway_length_m * math.sin(ramp)
     mouth = np.array([p.port_x_m, p.port_y_m, lip_z - PORT_RADIUS_M * down[2]])
     lip = mouth + PORT_RADIUS_M * down
-    return {"u": u, "down": down, "up_ramp": up_ramp, "side": np.array([0.0, 1.0, 0.0]),
-            "mouth": mouth, "lip": lip, "ramp_top": lip + p.slipway_length_m * up_ramp,
-            "poppet": mouth + p.port_depth_m * u}
+    return {
+        "u": u,
+        "down": down,
+        "up_ramp": up_ramp,
+        "side": np.array([0.0, 1.0, 0.0]),
+        "mouth": mouth,
+        "lip": lip,
+        "ramp_top": lip + p.slipway_length_m * up_ramp,
+        "poppet": mouth + p.port_depth_m * u,
+    }
 
 
 def port_geometry(p: UarrsiMockup) -> dict:
@@ -375,8 +463,9 @@ def _uarrsi(p: UarrsiMockup) -> list[str]:
     parts are built unturned, in a fixed body at the mouth turned by the azimuth."""
     geo = _unturned_port_geometry(p)
     pivot = geo["mouth"]
-    geo = {k: v - pivot if k in ("mouth", "lip", "ramp_top", "poppet") else v
-           for k, v in geo.items()}
+    geo = {
+        k: v - pivot if k in ("mouth", "lip", "ramp_top", "poppet") else v for k, v in geo.items()
+    }
     y0, height = 0.0, p.height_m - pivot[2]
     t = 0.25 * INCH / 2
     half_w = p.slipway_width_m / 2
@@ -387,19 +476,42 @@ def _uarrsi(p: UarrsiMockup) -> list[str]:
     x_mid = (top[0] + geo["mouth"][0]) / 2
     x_half = (top[0] - geo["mouth"][0]) / 2 + 0.05
     for side, sign in (("a", 1), ("b", -1)):
-        lines.append(_box(f"platform_{side}", (x_mid, y0 + sign * (half_w + 0.1), height - t),
-                          (x_half, 0.1, t), friction=p.friction))
-    lines.append(_box("platform_beyond", (top[0] + 0.1, y0, height - t), (0.1, half_w, t),
-                      friction=p.friction))
+        lines.append(
+            _box(
+                f"platform_{side}",
+                (x_mid, y0 + sign * (half_w + 0.1), height - t),
+                (x_half, 0.1, t),
+                friction=p.friction,
+            )
+        )
+    lines.append(
+        _box(
+            "platform_beyond", (top[0] + 0.1, y0, height - t), (0.1, half_w, t), friction=p.friction
+        )
+    )
     # the ramp plate, its top face on the line lip -> ramp_top
     normal = np.array([-math.sin(ramp), 0.0, math.cos(ramp)])
     centre = (geo["lip"] + top) / 2 - normal * t
-    lines.append(_box("ramp", centre, (p.slipway_length_m / 2, half_w, t),
-                      quat=_quat_y(-ramp), friction=p.friction))
+    lines.append(
+        _box(
+            "ramp",
+            centre,
+            (p.slipway_length_m / 2, half_w, t),
+            quat=_quat_y(-ramp),
+            friction=p.friction,
+        )
+    )
     for side, sign in (("a", 1), ("b", -1)):
         wall_centre = centre + np.array([0, sign * (half_w + t), 0]) + normal * 0.03
-        lines.append(_box(f"slipway_wall_{side}", wall_centre, (p.slipway_length_m / 2, t, 0.03),
-                          quat=_quat_y(-ramp), friction=p.friction))
+        lines.append(
+            _box(
+                f"slipway_wall_{side}",
+                wall_centre,
+                (p.slipway_length_m / 2, t, 0.03),
+                quat=_quat_y(-ramp),
+                friction=p.friction,
+            )
+        )
     # the bore: staves round u, inner faces on a circle of PORT_RADIUS_M
     u, mouth, depth = geo["u"], geo["mouth"], p.port_depth_m
     n = p.port_segments
@@ -413,10 +525,21 @@ def _uarrsi(p: UarrsiMockup) -> list[str]:
         tangent = np.cross(u, radial)
         centre = mouth + u * depth / 2 + radial * (PORT_RADIUS_M + stave_thickness / 2)
         R = np.column_stack([radial, tangent, u])
-        half_sizes = (stave_thickness / 2,
-                      stave_half_width * (1 + stave_thickness / PORT_RADIUS_M), depth / 2)
-        lines.append(_box(f"port_{k}", centre, half_sizes, quat=quat_of(R), friction=p.friction,
-                          rgba="0.6 0.6 0.65 1"))
+        half_sizes = (
+            stave_thickness / 2,
+            stave_half_width * (1 + stave_thickness / PORT_RADIUS_M),
+            depth / 2,
+        )
+        lines.append(
+            _box(
+                f"port_{k}",
+                centre,
+                half_sizes,
+                quat=quat_of(R),
+                friction=p.friction,
+                rgba="0.6 0.6 0.65 1",
+            )
+        )
     # the poppet: a disc at the bottom of the bore on a sprung slide along u, preloaded
     preload_travel = p.poppet_opening_force_N / p.poppet_stiffness_N_per_m
     R_bore = np.column_stack([e3, e2, u])
@@ -429,8 +552,11 @@ def _uarrsi(p: UarrsiMockup) -> list[str]:
         '  <inertial pos="0 0 0.002" mass="0.05" diaginertia="1e-5 1e-5 1e-5"/>',
         f'  <geom name="poppet_face" type="cylinder" size="{PORT_RADIUS_M * 0.95:.9g} 0.002" '
         f'pos="0 0 0.002" rgba="0.8 0.2 0.2 1" friction="{p.friction:g} 0.005 0.0001" {STIFF}/>',
-        '</body>',
+        "</body>",
     ]
     turn = quat_of(_yaw(p.azimuth_deg))
-    return ([f'<body name="mockup" pos="{_f(pivot)}" quat="{_f(turn)}">']
-            + ["  " + line for line in lines] + ["</body>"])
+    return (
+        [f'<body name="mockup" pos="{_f(pivot)}" quat="{_f(turn)}">']
+        + ["  " + line for line in lines]
+        + ["</body>"]
+    )
