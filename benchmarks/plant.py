@@ -100,7 +100,7 @@ def main() -> None:
                   f"{ratio:8.2f}x   (contacts: {contacts})")
     # the default (compiled) backend does not call this interface every interrupt: its loop
     # in C++ does the devices' work there, with the servo cycle and the history as well
-    bare, through, ratio, contacts, _ = loop_ratio(CASES["14 ms"], "compiled, loop in C++",
+    bare, through, ratio, contacts, _, _ = loop_ratio(CASES["14 ms"], "compiled, loop in C++",
                                                    args.seconds)
     print(f"{'the compiled backend (loop.py)':30s} {7:7.0f}ms {bare:13.0f} {through:11.0f} "
           f"{1 / ratio:8.2f}x   (contacts: {contacts}; the devices, the 14 ms servo cycle and "

@@ -55,7 +55,7 @@ def measure_admittance(repeats: int, cycles: int = 2000) -> dict:
     backend("compiled")
     module = compiled_core()
     start = load_run_config("six-dof-press", ADMITTANCE)
-    q_start = np.deg2rad(start.start_q_deg)
+    q_start = np.deg2rad(start.trajectory.start_q_deg)
     x, _, z = start.controller_model().fkine(q_start)[:3, 3].tolist()
     config = load_run_config("six-dof-press", [
         *ADMITTANCE, f"trajectory.target_xz_m=[{x!r}, {z!r}]", "controller.deadband_N=0.5",
@@ -89,7 +89,7 @@ def main() -> None:
     result = measure_servo_timing(repeats)
     print(timing_table(result))
     total = result["rows_us"]["total"]
-    bare, through, _, _, steps = loop_ratio(CASES["1 ms"], LOOPS[0], 4.0)
+    bare, through, _, _, steps, _ = loop_ratio(CASES["1 ms"], LOOPS[0], 4.0)
     default = steps * (1.0 / through - 1.0 / bare) * 1e6
     print(f"\ntotal on the default backend (the plate press's closed loop in C++ at a 1 ms "
           f"servo, per servo cycle beyond its {steps} bare mj_step(s) of "
@@ -100,7 +100,7 @@ def main() -> None:
     cycle, servo = core["cycle_us"], core["servo_us"]
     print(f"compiled 2-DOF cycle (forcer._core.Cycle alone over recorded inputs): "
           f"{cycle:.2f} us, {total / cycle:.1f}x the Python total of this run, "
-          f"{9850 / cycle:.0f}x the thesis's 9.85 ms (goal: at most 2 us, at least 20x)")
+          f"{9850 / cycle:.0f}x the thesis's 9.85 ms (goal: at most 1 us, at least 20x)")
     print(f"whole servo cycle on the compiled backend (reads, Parallel handshake and history "
           f"in Python): {servo:.1f} us, {total / servo:.2f}x the Python total")
     six = measure_six_dof_cycle(repeats)
@@ -111,7 +111,7 @@ def main() -> None:
     six_alone = measure_compiled_six_dof_cycle(repeats)
     print(f"compiled six-DOF cycle (forcer._core.Cycle alone over recorded inputs): "
           f"{six_alone:.2f} us, {six / six_alone:.1f}x the Python path's six-DOF cycle "
-          f"(goal: at most 5 us, at least 20x)")
+          f"(goal: at most 2.5 us, at least 20x)")
     print(f"six-DOF servo cycle on the compiled backend (the cycle compiled, called cycle by "
           f"cycle: reads and history in Python): {six_compiled:.1f} us, "
           f"{six / six_compiled:.2f}x the Python path; "
