@@ -58,7 +58,7 @@ def _headline(summary) -> dict:
 
 
 def _nudged(scenario, overrides, sign):
-    q = [float(v) for v in load_run_config(scenario, list(overrides)).start_q_deg]
+    q = [float(v) for v in load_run_config(scenario, list(overrides)).trajectory.start_q_deg]
     q[1] += sign * NUDGE_DEG
     return _headline(_summary(scenario, [*overrides, f"trajectory.start_q_deg={q}"],
                               "python"))

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 from forcer import Puma560
+from forcer.config import TomlTable
 from forcer.control.design import check_design
-from forcer.control.impedance import ImpedanceGains
 from forcer.organizer.runner import run
-from forcer.organizer.scenario import RunConfig
+from forcer.organizer.scenario import parse_run_config
 
 START_DEG = (0.0, -115.0, 0.0, 0.0, 0.0, 0.0)
 STEP_M = 0.05
@@ -21,12 +21,15 @@ def _step(axis, servo_us, wn, zeta, duration=2.0):
     target = start.copy()
     target[axis] += STEP_M
     modern = servo_us < 7000
-    config = RunConfig(
-        name="step", duration_s=duration, plant_set="thesis", plant_friction="none",
-        scene="free-space", sensor_cycle_us=1000 if modern else 10_000,
-        gains=ImpedanceGains.from_design(wn, zeta, 300.0),
-        interrupt_us=1000 if modern else 7000, servo_period_us=servo_us, start_q_deg=START_DEG,
-        trajectory="step", target_xz_m=tuple(target))
+    run_file = {
+        "name": "step", "duration_s": duration,
+        "plant": {"parameter_set": "thesis", "friction": "none", "scene": {"name": "free-space"}},
+        "sensor": {"cycle_us": 1000 if modern else 10_000},
+        "controller": {"K_N_per_m": 300.0, "wn_rad_s": wn, "zeta": zeta,
+                       "interrupt_us": 1000 if modern else 7000, "servo_period_us": servo_us},
+        "trajectory": {"kind": "step", "start_q_deg": list(START_DEG),
+                       "target_xz_m": target.tolist()}}
+    config = parse_run_config(TomlTable(run_file, "step.toml", ""))
     result = run(config)
     assert result.stop_reason is None
     t = result.history.array("t")

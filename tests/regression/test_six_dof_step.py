@@ -3,13 +3,11 @@ frictionless thesis plant under the thesis controller model, each axis follows e
 designed free response of M e'' + B e' + K e = 0; the RMS deviation must be below 2 % of the
 step, in position and in orientation (the six-dof-step scenario and its orientation run)."""
 
-import dataclasses
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-from forcer.control.impedance6 import Gains6
 from forcer.organizer.registry import DEFAULT_REGISTRY, REPRODUCED
 from forcer.organizer.results import impedance_rows, step_response
 from forcer.organizer.runner import run
@@ -25,8 +23,8 @@ def _step(overrides=()):
 
 
 def _verdict(result):
-    return DEFAULT_REGISTRY.get("six-dof-step").verdict(SimpleNamespace(summary=result.summary),
-                                                        {})
+    run = SimpleNamespace(summary=result.summary, config=lambda: result.config)
+    return DEFAULT_REGISTRY.get("six-dof-step").verdict(run, {})
 
 
 @pytest.mark.slow
@@ -44,10 +42,8 @@ def test_position_step_follows_the_design():
     assert _verdict(result).status == REPRODUCED
     # the measure tells a different design apart: the same run against B 30 % higher is off
     # by 5.2 % (it is less sensitive to M: 30 % more mass shows as 2.0 %)
-    config = result.config
-    g = config.six_dof.gains
-    damper = dataclasses.replace(config, six_dof=dataclasses.replace(
-        config.six_dof, gains=Gains6(g.K, g.B * 1.3, g.M)))
+    B = [float(b) for b in result.config.six_dof.gains.B * 1.3]
+    damper = load_run_config("six-dof-step", [f"controller.six_dof.B={B}"])
     wrong = step_response(damper, result.history, impedance_rows(result.history))
     assert wrong["position"]["rms_deviation_fraction"] > 0.04
 

@@ -84,13 +84,15 @@ def velocity_term(out: Path, overrides, progress=None) -> dict:
             "stop": result.stop_reason,
         }
         summary["cases"].append(case)
+        # a run stopped before impedance control has no tracking: "-" in its cells
         table.add(
             speed,
             plant,
             "with" if term else "without",
-            round(1000 * case["tracking_x_rms_m"], 2),
-            round(1000 * case["tracking_z_rms_m"], 2),
-            round(1000 * case["tracking_z_max_m"], 2),
+            *(
+                "-" if case[key] is None else round(1000 * case[key], 2)
+                for key in ("tracking_x_rms_m", "tracking_z_rms_m", "tracking_z_max_m")
+            ),
             round(lag_mm, 2),
             result.stop_reason or "no",
         )
