@@ -183,12 +183,12 @@ class SixDofConfig:
     """
 
     gains: Gains6
-    robustness: SingularityRobustness = field(default_factory=SingularityRobustness)
-    max_orientation_error_deg: float = 30.0
+    robustness: SingularityRobustness
+    max_orientation_error_deg: float
+    realisation: str
+    integral_time_s: float
     y_step_m: float = 0.0
     rotation_step_W_rad: tuple = (0.0, 0.0, 0.0)
-    realisation: str = "torque"
-    integral_time_s: float = 0.1
 
     def __post_init__(self) -> None:
         if self.realisation not in REALISATIONS:

@@ -31,6 +31,7 @@ from forcer.config import (
 from forcer.control.design import target_dynamics
 from forcer.control.impedance import FORCE_TERMS, ImpedanceGains
 from forcer.control.impedance6 import FORCE_TERMS as FORCE_TERMS_6
+from forcer.control.impedance6 import SingularityRobustness
 from forcer.coordinator.state import FRICTION_MODES as COMPENSATIONS
 from forcer.coordinator.state import LAWS, REALISATIONS
 from forcer.errors import ConfigError
@@ -228,7 +229,7 @@ class SixDofSection:
         None, unit="N s/m, N m s/rad", low=0.0, high=1e5, length=6, doc="per-axis damping"
     )
     length_scale_m: float = setting(
-        0.35,
+        SingularityRobustness.length_scale_m,
         unit="m",
         low=0.0,
         high=10.0,
@@ -236,7 +237,7 @@ class SixDofSection:
         doc="DLS: one radian counts as this length",
     )
     damping_mass_kg: float = setting(
-        500.0,
+        SingularityRobustness.damping_mass_kg,
         unit="kg",
         low=0.0,
         high=1e9,
@@ -244,7 +245,11 @@ class SixDofSection:
         doc="DLS starts past this effective Cartesian mass",
     )
     stop_mass_kg: float = setting(
-        1e5, unit="kg", low=0.0, high=1e12, doc="manipulability stop; 0: off"
+        SingularityRobustness.stop_mass_kg,
+        unit="kg",
+        low=0.0,
+        high=1e12,
+        doc="manipulability stop; 0: off",
     )
     max_orientation_error_deg: float = setting(
         30.0, unit="deg", low=0.0, high=180.0, low_open=True, doc="orientation-error stop"
