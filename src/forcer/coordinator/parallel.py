@@ -40,17 +40,6 @@ class ParallelProcessor(ABC):
     def close(self) -> None:
         """Release what the processor holds (a process, shared memory)."""
 
-    def loop_state(self) -> ParallelState | None:
-        """The processor's state as a compiled servo loop may carry it on, computing the
-        coefficients as this processor does (:class:`InProcessParallel` on the exact model),
-        or None: every answer comes through this interface (a process, a fault injector, a
-        recorder)."""
-        return None
-
-    def load_loop_state(self, state: ParallelState) -> None:
-        """Take back the state a compiled loop carried on (after :meth:`loop_state`)."""
-        raise NotImplementedError(f"{type(self).__name__} has no loop state")
-
 
 def _coefficients(state: ParallelState, ready: bool) -> ImpedanceCoefficients:
     v = state.ready_coefficients if ready else state.pending_coefficients
@@ -115,9 +104,14 @@ class InProcessParallel(ParallelProcessor):
         """Nothing to release in-process."""
 
     def loop_state(self) -> ParallelState | None:
+        """The state as a compiled servo loop may carry it on, computing the coefficients as
+        this processor does (on the exact model), or None (the printed model: only this
+        processor computes it). Every other processor (a process, a fault injector, a
+        recorder) answers through the interface only."""
         return self.state if self.model == "exact" else None
 
     def load_loop_state(self, state: ParallelState) -> None:
+        """Take back the state a compiled loop carried on (after :meth:`loop_state`)."""
         self.state, self._served = state, (None, None)
 
 

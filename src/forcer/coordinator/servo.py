@@ -822,7 +822,7 @@ class ServoProcessor:
             return False
         if self._simplified:
             parallel = self.parallel
-            # a loop state is InProcessParallel's (ParallelProcessor.loop_state)
+            # only the in-process processor has a state a compiled loop carries on
             if (
                 not isinstance(parallel, InProcessParallel)
                 or parallel.loop_state() is None
@@ -895,8 +895,10 @@ class ServoProcessor:
         ch, derives, ring_ticks, ring_words = self._chunk_of(core)
         arm = self.hw.compiled_arm()
         assert arm is not None  # _chunkable saw it
+        processor = self.parallel if self._simplified else None
+        assert processor is None or isinstance(processor, InProcessParallel)  # _chunkable saw it
         parallel = (
-            to_core(self.parallel.loop_state(), core) if self._simplified else core.ParallelState()
+            core.ParallelState() if processor is None else to_core(processor.loop_state(), core)
         )
         state, every = self.state, self._progress_every
         done, end, interrupt_end = 0, "done", 0
@@ -938,8 +940,8 @@ class ServoProcessor:
                     self.progress(self._clock.time_s(state.tick))
                 self.stop_request.check()
         finally:
-            if self._simplified:
-                self.parallel.load_loop_state(from_core(parallel, ParallelState))
+            if processor is not None:
+                processor.load_loop_state(from_core(parallel, ParallelState))
         if end == "interrupted":  # the arm raises it, in its words
             arm.raise_end(interrupt_end)
             raise SafetyStop(

@@ -420,11 +420,6 @@ class FaultyParallel:
     def __getattr__(self, name):  # planar, gains, process, ...
         return getattr(self.parallel, name)
 
-    def loop_state(self):
-        """None: every answer comes through here, so the faults are seen (no compiled loop
-        carries the processor's state on)."""
-        return None
-
     def _signal(self) -> None:
         """Stop or kill the process when its fault begins; continue a stopped one when its
         fault ends."""
