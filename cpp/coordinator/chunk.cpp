@@ -12,11 +12,11 @@
 namespace forcer {
 
 // Puma560.tool_tip_positions for one row: A_1 ... A_6, then the tool length along a
-Vec3 DhChain::tip(const Vec6& q) const {
+Vec3 DhChain::tip(const Vec6& q, const Vec6& cos_alpha, const Vec6& sin_alpha) const {
   Mat4 X = Mat4::Identity();
   for (int i = 0; i < 6; ++i) {
     const double ct = std::cos(q[i]), st = std::sin(q[i]);
-    const double ca = std::cos(alpha_rad[i]), sa = std::sin(alpha_rad[i]);
+    const double ca = cos_alpha[i], sa = sin_alpha[i];
     Mat4 A;
     A << ct, -st * ca, st * sa, a_m[i] * ct, st, ct * ca, -ct * sa, a_m[i] * st, 0.0, sa, ca,
         d_m[i], 0.0, 0.0, 0.0, 1.0;
@@ -55,6 +55,11 @@ ChunkResult Cycle::run_chunk(const Constants& c, State& s, Inputs& in, ParallelS
   const bool simplified = c.law == SIMPLIFIED, six = c.law == SIX_DOF;
   ChunkResult result;
   Outputs out;
+  Vec6 cos_alpha, sin_alpha;  // std::cos and std::sin, as the tip took them every row
+  for (int i = 0; i < 6; ++i) {
+    cos_alpha[i] = std::cos(ch.dh.alpha_rad[i]);
+    sin_alpha[i] = std::sin(ch.dh.alpha_rad[i]);
+  }
   while (result.cycles < n) {
     if (result.rows >= b.rows_free) {
       result.end = ROWS_FULL;
@@ -143,7 +148,7 @@ ChunkResult Cycle::run_chunk(const Constants& c, State& s, Inputs& in, ParallelS
     row[col.set_point] = static_cast<double>(b.set_point[k]);
     row[col.missed] = s.missed;
     if (col.tip >= 0) {
-      const Vec3 tip = ch.dh.tip(in.q_rad);
+      const Vec3 tip = ch.dh.tip(in.q_rad, cos_alpha, sin_alpha);
       for (int i = 0; i < 3; ++i) row[col.tip + i] = tip[i];
     }
     result.rows += 1;

@@ -68,7 +68,8 @@ struct Columns {
 struct DhChain {
   Vec6 a_m = Vec6::Zero(), d_m = Vec6::Zero(), alpha_rad = Vec6::Zero();
   double tool_length_m = 0.0;
-  Vec3 tip(const Vec6& q) const;
+  // the tip at q, given cos and sin of alpha_rad (constant: a loop computes them once)
+  Vec3 tip(const Vec6& q, const Vec6& cos_alpha, const Vec6& sin_alpha) const;
 };
 
 // the driver's settings of a chunk (the clock's rates, the history's columns)
