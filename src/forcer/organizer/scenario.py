@@ -752,21 +752,6 @@ def builtin_scenarios() -> list[str]:
     return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
 
 
-def scenario_description(name: str) -> str:
-    """The first sentence of a shipped scenario file's leading comment."""
-    from importlib import resources
-
-    text = (resources.files("forcer.data") / "scenarios" / f"{name}.toml").read_text()
-    comment = []
-    for line in text.splitlines():
-        if not line.startswith("#"):
-            break
-        comment.append(line[1:].strip())
-    words = " ".join(comment)
-    end = words.find(". ")
-    return words if end < 0 else words[: end + 1]
-
-
 def load_run_config(path: str | Path, overrides=(), values: dict | None = None) -> RunConfig:
     """Read a run file (or a shipped scenario by name), apply ``key.path=value`` overrides,
     then ``values`` (nested dicts of values in place of the file's, e.g. ``{"trajectory":
